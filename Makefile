@@ -1,0 +1,29 @@
+# spiking-rtod-rig: the root build entry.
+#   make demo      set up, then run the E4 arena demo on the emulator
+#   make test      set up, then run the whole test suite (what CI runs)
+#   make bench     set up, then run the benchmarks (prints figures)
+#   make firmware  real AVR build of the Romeo firmware + size check
+PY ?= python3
+STAMP := build/.setup-stamp
+NATIVE_SRC := $(shell find emu/core firmware -name '*.cpp' -o -name '*.h' -o -name '*.ino' 2>/dev/null) CMakeLists.txt pyproject.toml
+
+.PHONY: setup demo test bench firmware clean
+setup: $(STAMP)
+$(STAMP): $(NATIVE_SRC) tools/setup.sh
+	PY=$(PY) tools/setup.sh
+	@mkdir -p build && touch $@
+
+demo: setup
+	rtod demo --out out/demo
+
+test: setup
+	$(PY) -m pytest
+
+bench: setup
+	$(PY) tools/bench/run_all.py
+
+firmware:
+	$(MAKE) -C firmware
+
+clean:
+	rm -rf build out firmware/build

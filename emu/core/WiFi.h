@@ -1,0 +1,76 @@
+// WiFi.h - ESP32 WiFi (arduino-esp32 compatible subset), native core.
+//
+// The radio is one "link" the rig controls from Python (wifi_set_link): in
+// AP mode it means a station (the host) is associated, in STA mode that the
+// access point is reachable. Nothing here takes real time beyond the call
+// costs: connecting happens when the rig says so.
+#ifndef WiFi_h
+#define WiFi_h
+
+#if !defined(RTOD_BOARD_HUZZAH32)
+#error "WiFi.h: only the HUZZAH32 (ESP32) board has WiFi"
+#endif
+
+#include <stdint.h>
+
+#include "Arduino.h"
+#include "IPAddress.h"
+#include "WiFiUdp.h"
+
+typedef enum {
+  WIFI_MODE_NULL = 0,
+  WIFI_MODE_STA,
+  WIFI_MODE_AP,
+  WIFI_MODE_APSTA,
+  WIFI_MODE_MAX
+} wifi_mode_t;
+#define WiFiMode_t wifi_mode_t
+#define WIFI_OFF WIFI_MODE_NULL
+#define WIFI_STA WIFI_MODE_STA
+#define WIFI_AP WIFI_MODE_AP
+#define WIFI_AP_STA WIFI_MODE_APSTA
+
+typedef enum {
+  WL_NO_SHIELD = 255,
+  WL_STOPPED = 254,
+  WL_IDLE_STATUS = 0,
+  WL_NO_SSID_AVAIL = 1,
+  WL_SCAN_COMPLETED = 2,
+  WL_CONNECTED = 3,
+  WL_CONNECT_FAILED = 4,
+  WL_CONNECTION_LOST = 5,
+  WL_DISCONNECTED = 6
+} wl_status_t;
+
+class WiFiClass {
+ public:
+  // generic
+  bool mode(wifi_mode_t m);
+  wifi_mode_t getMode();
+  bool setSleep(bool enabled);
+  bool setAutoReconnect(bool autoReconnect);
+  bool getAutoReconnect();
+  // soft AP
+  bool softAP(const char* ssid, const char* passphrase = nullptr, int channel = 1, int ssid_hidden = 0,
+              int max_connection = 4, bool ftm_responder = false);
+  bool softAPConfig(IPAddress local_ip, IPAddress gateway, IPAddress subnet,
+                    IPAddress dhcp_lease_start = (uint32_t)0);
+  bool softAPdisconnect(bool wifioff = false);
+  IPAddress softAPIP();
+  uint8_t softAPgetStationNum();
+  // station
+  wl_status_t begin(const char* ssid, const char* passphrase = nullptr, int32_t channel = 0,
+                    const uint8_t* bssid = nullptr, bool connect = true);
+  bool config(IPAddress local_ip, IPAddress gateway, IPAddress subnet, IPAddress dns1 = (uint32_t)0,
+              IPAddress dns2 = (uint32_t)0);
+  bool reconnect();
+  bool disconnect(bool wifioff = false, bool eraseap = false);
+  bool isConnected();
+  wl_status_t status();
+  uint8_t waitForConnectResult(unsigned long timeoutLength = 60000);
+  IPAddress localIP();
+};
+
+extern WiFiClass WiFi;
+
+#endif

@@ -1,0 +1,2 @@
+// avr/pgmspace.h - native stand-in (see ../pgmspace.h).
+#include "../pgmspace.h"

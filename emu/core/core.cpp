@@ -1,0 +1,620 @@
+// core.cpp - virtual time, the firmware fiber, pins, interrupts and the UART
+// line model of the rig's native Arduino core.
+#include <errno.h>
+#include <sys/mman.h>
+#include <ucontext.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstring>
+
+#include "Arduino.h"
+#include "rtod_core.h"
+
+namespace rtod {
+
+// Constructed before the sketch's globals (whose constructors may touch it).
+Board g __attribute__((init_priority(101)));
+
+static const uint64_t kDefaultCosts[C_COUNT] = {
+#if defined(RTOD_BOARD_ROMEO)
+#define RTOD_X(n, a, e) a,
+#else
+#define RTOD_X(n, a, e) e,
+#endif
+    RTOD_COSTS(RTOD_X)
+#undef RTOD_X
+};
+
+Board::Board() {
+  for (int i = 0; i < C_COUNT; i++) costs[i] = kDefaultCosts[i];
+#if defined(RTOD_BOARD_ROMEO)
+  uarts[0].rx_size = 64;
+  uarts[0].rx_cap = 63;   // AVR ring buffer: one slot always empty
+  uarts[0].tx_size = 64;
+  uarts[0].tx_cap = 64;   // 63 in the ring + UDR
+#else
+  for (int p = 0; p < kNumUarts; p++) {
+    uarts[p].rx_size = uarts[p].rx_cap = 256;
+    uarts[p].tx_size = uarts[p].tx_cap = 128;
+  }
+  wifi.ap_ip = parse_ip("192.168.4.1", nullptr);
+  wifi.sta_ip_cfg = parse_ip("192.168.1.50", nullptr);
+#endif
+}
+
+// ------------------------------------------------------------------ fiber
+static ucontext_t main_ctx, fiber_ctx;
+static void* fiber_stack = nullptr;
+static const size_t kStackSize = 512 * 1024;
+static const size_t kGuard = 64 * 1024;
+
+void suspend() {
+  g.st.yields++;
+  swapcontext(&fiber_ctx, &main_ctx);
+  g.st.resumes++;
+}
+
+static void fiber_main() {
+  try {
+    setup();
+    for (;;) {
+      loop();
+      g.st.loops++;
+      charge(C_loop);
+    }
+  } catch (const std::exception& e) {
+    g.crash_msg = e.what();
+  } catch (...) {
+    g.crash_msg = "unknown C++ exception";
+  }
+  g.crashed = true;
+  for (;;) swapcontext(&fiber_ctx, &main_ctx);
+}
+
+static std::string crash_text() {
+  char buf[64];
+  snprintf(buf, sizeof(buf), "%.6f", (double)g.now / 1e9);
+  return std::string("firmware crashed at t=") + buf + " s (virtual): " + g.crash_msg;
+}
+
+int run_until(uint64_t t) {
+  if (g.crashed) throw std::runtime_error(crash_text());
+  g.st.steps++;
+  if (t <= g.now) return 0;
+  if (!g.started) {
+    size_t total = kStackSize + kGuard;
+    void* mem = mmap(nullptr, total, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (mem == MAP_FAILED) throw std::runtime_error("rtod: cannot allocate the firmware stack");
+    mprotect(mem, kGuard, PROT_NONE);   // stack grows down into the guard: SIGSEGV, not corruption
+    fiber_stack = mem;
+    getcontext(&fiber_ctx);
+    fiber_ctx.uc_stack.ss_sp = (char*)mem + kGuard;
+    fiber_ctx.uc_stack.ss_size = kStackSize;
+    fiber_ctx.uc_link = nullptr;
+    makecontext(&fiber_ctx, fiber_main, 0);
+    g.started = true;
+  }
+  g.horizon = t;
+  g.watch_hit = false;
+  swapcontext(&main_ctx, &fiber_ctx);
+  if (g.crashed) throw std::runtime_error(crash_text());
+  return g.watch_hit ? 1 : 0;
+}
+
+// ------------------------------------------------------------------ time
+void charge_slow(uint64_t remaining) {
+  Board& b = g;
+  for (;;) {
+    uint64_t target = b.now + remaining;
+    uint64_t te = b.next_event_t;
+    if (te <= target && te <= b.horizon) {
+      uint64_t t = te > b.now ? te : b.now;
+      remaining = target - t;
+      b.now = t;
+      apply_next_event();   // an ISR may run here: it extends this charge
+      continue;
+    }
+    if (b.horizon < target) {
+      remaining = target - b.horizon;
+      b.now = b.horizon;
+      suspend();
+      continue;
+    }
+    b.now = target;
+    return;
+  }
+}
+
+static void update_next_event() {
+  g.next_event_t = g.events.empty() ? kNever : g.events.begin()->first.first;
+}
+
+void push_event(uint64_t t, Event&& e) {
+  g.events.emplace(std::make_pair(t, g.event_seq++), std::move(e));
+  update_next_event();
+}
+
+// ------------------------------------------------------------------ pins
+static bool pullup(const Pin& p) { return p.mode == RM_INPUT_PULLUP; }
+
+int pin_level(int pin) {
+  const Pin& p = g.pins[pin];
+  if (p.mode == RM_OUTPUT) return p.out;
+  if (p.driven) return p.ext;
+  return pullup(p) ? 1 : 0;
+}
+
+void log_pin(int pin, int kind, int value) { g.pin_events.push_back(PinEvent{g.now, pin, kind, value}); }
+
+static void run_isr(int pin) {
+  Board& b = g;
+  Irq& q = b.irqs[pin];
+  if (!q.fn) return;
+  b.st.isr_calls++;
+  b.in_isr = true;
+  uint64_t t0 = b.now;
+  charge(C_isr_entry);
+  q.fn();
+  b.isr_ns_total += b.now - t0;
+  b.in_isr = false;
+  b.irq_enabled = true;   // RETI
+}
+
+void service_irqs() {
+  Board& b = g;
+  while (b.npending > 0 && b.irq_enabled && !b.in_isr) {
+    // lowest pin first (INT0 before INT1 on the AVR)
+    for (int i = 0; i < kNumPins; i++) {
+      if (b.irqs[i].pending) {
+        b.irqs[i].pending = false;
+        b.npending--;
+        run_isr(i);
+        break;
+      }
+    }
+  }
+}
+
+static void apply_edge(int pin, int level) {
+  Board& b = g;
+  Pin& p = b.pins[pin];
+  int old = pin_level(pin);
+  int old_in = p.driven ? p.ext : (pullup(p) ? 1 : 0);
+  p.driven = true;
+  p.ext = (uint8_t)(level ? 1 : 0);
+  if (p.ext == old_in) return;
+  p.last_edge_t = b.now;
+  p.last_edge_isr_ns = b.isr_ns_total;
+  if (p.mode == RM_OUTPUT) return;   // an output pin does not see the external driver
+  (void)old;
+  Irq& q = b.irqs[pin];
+  if (!q.fn) return;
+  bool rising = p.ext == 1;
+  bool fire = (q.mode == 3) || (q.mode == 1 && rising) || (q.mode == 2 && !rising);
+  if (!fire) return;
+  if (b.irq_enabled && !b.in_isr && b.npending == 0) {
+    run_isr(pin);
+    service_irqs();
+  } else {
+    if (q.pending) {
+      b.st.isr_merged++;   // one flag per interrupt: edges while pending merge
+    } else {
+      q.pending = true;
+      b.npending++;
+    }
+    b.st.isr_deferred++;
+    service_irqs();
+  }
+}
+
+static void apply_uart(int port, uint8_t byte) {
+  Uart& u = g.uarts[port];
+  if (u.baud == 0) {
+    u.rx_dropped_closed++;
+    return;
+  }
+  if (u.rx.size() >= u.rx_cap) {
+    u.rx_overflows++;
+    return;
+  }
+  u.rx.push_back(byte);
+  u.rx_bytes++;
+}
+
+void apply_udp(Datagram&& d);   // WiFi.cpp
+
+void apply_next_event() {
+  Board& b = g;
+  auto node = b.events.extract(b.events.begin());
+  update_next_event();
+  b.st.events++;
+  Event& e = node.mapped();
+  switch (e.type) {
+    case EV_EDGE: apply_edge(e.a, e.b); break;
+    case EV_UART: apply_uart(e.a, (uint8_t)e.b); break;
+    case EV_UDP: apply_udp(std::move(e.dg)); break;
+    default: break;
+  }
+}
+
+// ------------------------------------------------------------------ uart line
+void uart_begin(int port, uint32_t baud, uint32_t bits) {
+  Uart& u = g.uarts[port];
+  if (baud == 0) baud = 1;
+  u.baud = baud;
+  u.bits = bits;
+  u.byte_ns = ((uint64_t)bits * 1000000000ull + baud / 2) / baud;
+}
+
+static void tx_prune(Uart& u) {
+  while (!u.tx_start.empty() && u.tx_start.front() <= g.now) u.tx_start.pop_front();
+}
+
+void uart_flush(int port) {
+  Uart& u = g.uarts[port];
+  uint64_t end = u.line_free;
+  wait_until(end, [] { return false; });
+  tx_prune(u);
+}
+
+void uart_end(int port) {
+  Uart& u = g.uarts[port];
+  if (u.baud) uart_flush(port);   // both cores drain TX before disabling
+  u.baud = 0;
+  u.rx.clear();
+}
+
+int uart_available(int port) { return (int)g.uarts[port].rx.size(); }
+
+int uart_read(int port) {
+  Uart& u = g.uarts[port];
+  if (u.rx.empty()) return -1;
+  int c = u.rx.front();
+  u.rx.pop_front();
+  return c;
+}
+
+int uart_peek(int port) {
+  Uart& u = g.uarts[port];
+  return u.rx.empty() ? -1 : u.rx.front();
+}
+
+int uart_available_for_write(int port) {
+  Uart& u = g.uarts[port];
+  tx_prune(u);
+  if (u.tx_start.size() >= u.tx_cap) return 0;
+#if defined(RTOD_BOARD_ROMEO)
+  // the AVR core reports free ring slots (63 max); UDR is not counted
+  size_t room = u.tx_cap - u.tx_start.size();
+  return (int)(room > 63 ? 63 : room);
+#else
+  return (int)(u.tx_cap - u.tx_start.size());
+#endif
+}
+
+size_t uart_write(int port, uint8_t c) {
+  Board& b = g;
+  Uart& u = b.uarts[port];
+  if (u.baud == 0) {
+    u.tx_dropped++;
+    return 0;
+  }
+  tx_prune(u);
+  if (u.tx_start.size() >= u.tx_cap) {
+    u.tx_blocked++;
+    uint64_t t0 = b.now;
+    // block until the oldest waiting byte moves onto the line (an ISR may
+    // write meanwhile, so re-check)
+    while (u.tx_start.size() >= u.tx_cap) {
+      uint64_t free_at = u.tx_start.front();
+      wait_until(free_at, [] { return false; });
+      tx_prune(u);
+      if (u.baud == 0) return 0;
+    }
+    u.tx_blocked_ns += b.now - t0;
+  }
+  uint64_t start = u.line_free > b.now ? u.line_free : b.now;
+  uint64_t end = start + u.byte_ns;
+  u.line_free = end;
+  if (start > b.now) u.tx_start.push_back(start);
+  u.tx_log.push_back(TxByte{end, c});
+  u.tx_bytes++;
+  return 1;
+}
+
+size_t uart_set_rx_size(int port, size_t n) {
+  Uart& u = g.uarts[port];
+  if (u.baud) return 0;   // arduino-esp32: only before begin()
+  u.rx_size = u.rx_cap = n;
+  return n;
+}
+
+size_t uart_set_tx_size(int port, size_t n) {
+  Uart& u = g.uarts[port];
+  if (u.baud) return 0;
+  if (n == 0) n = 128;    // 0 = FIFO only
+  u.tx_size = u.tx_cap = n;
+  return n;
+}
+
+// ------------------------------------------------------------------ ip helpers
+uint32_t parse_ip(const char* s, bool* ok) {
+  unsigned v[4];
+  char tail;
+  if (ok) *ok = false;
+  if (!s) return 0;
+  if (sscanf(s, "%u.%u.%u.%u%c", &v[0], &v[1], &v[2], &v[3], &tail) != 4) return 0;
+  for (int i = 0; i < 4; i++)
+    if (v[i] > 255) return 0;
+  if (ok) *ok = true;
+  return (uint32_t)v[0] | ((uint32_t)v[1] << 8) | ((uint32_t)v[2] << 16) | ((uint32_t)v[3] << 24);
+}
+
+std::string ip_to_string(uint32_t ip) {
+  char buf[20];
+  snprintf(buf, sizeof(buf), "%u.%u.%u.%u", ip & 255, (ip >> 8) & 255, (ip >> 16) & 255, (ip >> 24) & 255);
+  return buf;
+}
+
+}  // namespace rtod
+
+// ====================================================================
+// Arduino API
+// ====================================================================
+using namespace rtod;
+
+static inline bool valid_pin(uint8_t pin) {
+  if (pin < kNumPins) return true;
+  g.st.bad_pin_calls++;
+  return false;
+}
+
+static uint8_t rig_mode(uint8_t mode) {
+#if defined(RTOD_BOARD_ROMEO)
+  switch (mode) {
+    case OUTPUT: return RM_OUTPUT;
+    case INPUT_PULLUP: return RM_INPUT_PULLUP;
+    default: return RM_INPUT;
+  }
+#else
+  if ((mode & OUTPUT) == OUTPUT) return RM_OUTPUT;
+  if (mode & PULLUP) return RM_INPUT_PULLUP;
+  if (mode & PULLDOWN) return RM_INPUT_PULLDOWN;
+  return RM_INPUT;
+#endif
+}
+
+void pinMode(uint8_t pin, uint8_t mode) {
+  if (valid_pin(pin)) {
+    Pin& p = g.pins[pin];
+    uint8_t m = rig_mode(mode);
+    if (m != p.mode) {
+      p.mode = m;
+      log_pin(pin, K_MODE, m);
+    }
+  }
+  charge(C_pin_mode);
+}
+
+static void set_level(uint8_t pin, uint8_t level) {
+  Pin& p = g.pins[pin];
+  if (p.pwm_on) {   // digitalWrite turns PWM off (AVR turnOffPWM)
+    p.pwm_on = false;
+    p.pwm = 0;
+    log_pin(pin, K_PWM, 0);
+  }
+  if (p.out != level) {
+    p.out = level;
+    log_pin(pin, K_LEVEL, level);
+    if (p.watch) {
+      g.watch_hit = true;
+      g.st.watch_stops++;
+      suspend();   // run_until returns now, with now_ns() = the change instant
+    }
+  }
+}
+
+void digitalWrite(uint8_t pin, uint8_t val) {
+  if (valid_pin(pin)) set_level(pin, val ? 1 : 0);
+  charge(C_digital_write);
+}
+
+int digitalRead(uint8_t pin) {
+  int v = valid_pin(pin) ? pin_level(pin) : LOW;
+  charge(C_digital_read);
+  return v;
+}
+
+void analogWrite(uint8_t pin, int val) {
+  if (valid_pin(pin)) {
+    Pin& p = g.pins[pin];
+    if (val < 0) val = 0;
+    if (val > 255) val = 255;
+#if defined(RTOD_BOARD_ROMEO)
+    // AVR: pinMode(OUTPUT) first; 0 and 255 are plain digital levels, non-PWM
+    // pins get a digital level too
+    if (p.mode != RM_OUTPUT) {
+      p.mode = RM_OUTPUT;
+      log_pin(pin, K_MODE, RM_OUTPUT);
+    }
+    if (val == 0 || val == 255 || !digitalPinHasPWM(pin)) {
+      set_level(pin, val < 128 ? 0 : 1);
+      // the duty is still reported so motor models see analogWrite(0/255)
+      if (digitalPinHasPWM(pin) && p.pwm != (uint8_t)val) {
+        p.pwm = (uint8_t)val;
+        log_pin(pin, K_PWM, val);
+      }
+    } else
+#endif
+    {
+      if (!p.pwm_on || p.pwm != (uint8_t)val) {
+        p.pwm_on = true;
+        p.pwm = (uint8_t)val;
+        log_pin(pin, K_PWM, val);
+      }
+    }
+  }
+  charge(C_analog_write);
+}
+
+#if defined(RTOD_BOARD_ROMEO)
+int analogRead(uint8_t pin) {
+  if (pin < 14) pin += 14;   // channel numbers 0..5 mean A0..A5
+  int v = valid_pin(pin) ? g.pins[pin].analog : 0;
+  charge(C_analog_read);
+  return v;
+}
+#else
+uint16_t analogRead(uint8_t pin) {
+  uint16_t v = valid_pin(pin) ? g.pins[pin].analog : 0;
+  charge(C_analog_read);
+  return v;
+}
+#endif
+
+unsigned long millis(void) {
+  uint64_t t = g.now;
+#if defined(RTOD_BOARD_ROMEO)
+  // timer0 overflows every 1024 us; the AVR core adds 1 ms per overflow and
+  // an extra 1 ms each time the 24 us remainders reach 1000 us
+  uint64_t ovf = t / 1024000ull;
+  uint64_t ms = (ovf * 1024ull) / 1000ull;
+#else
+  uint64_t ms = t / 1000000ull;
+#endif
+  charge(C_millis);
+  return (unsigned long)(uint32_t)ms;
+}
+
+unsigned long micros(void) {
+  uint64_t t = g.now;
+#if defined(RTOD_BOARD_ROMEO)
+  uint64_t us = (t / 4000ull) * 4ull;   // timer0 tick: 4 us at 16 MHz / 64
+#else
+  uint64_t us = t / 1000ull;
+#endif
+  charge(C_micros);
+  return (unsigned long)(uint32_t)us;
+}
+
+static void delay_ns(uint64_t d, CostId c) {
+  uint64_t start = g.now;
+  charge(c);
+  wait_until(start + d, [] { return false; });
+}
+
+#if defined(RTOD_BOARD_ROMEO)
+void delay(unsigned long ms) {
+#else
+void delay(uint32_t ms) {
+#endif
+  if (g.in_isr) throw FirmwareError("delay() called inside an ISR (hangs/crashes the real board)");
+  delay_ns((uint64_t)(uint32_t)ms * 1000000ull, C_delay);
+}
+
+#if defined(RTOD_BOARD_ROMEO)
+void delayMicroseconds(unsigned int us) {
+  delay_ns((uint64_t)(uint16_t)us * 1000ull, C_delay_us);   // 16-bit argument on the AVR
+}
+#else
+void delayMicroseconds(uint32_t us) { delay_ns((uint64_t)us * 1000ull, C_delay_us); }
+#endif
+
+static unsigned long pulse_in(uint8_t pin, uint8_t state, unsigned long timeout, bool avr_loop) {
+  Board& b = g;
+  uint64_t start = b.now;
+  charge(C_pulse_in);
+  if (!valid_pin(pin)) return 0;
+  uint64_t deadline = start + (uint64_t)(uint32_t)timeout * 1000ull;
+  int want = state ? 1 : 0;
+  auto level_is = [pin](int v) { return [pin, v] { return pin_level(pin) == v; }; };
+  if (!wait_until(deadline, level_is(!want))) return 0;   // a pulse in progress ends
+  if (!wait_until(deadline, level_is(want))) return 0;    // the pulse starts
+  uint64_t t0 = b.pins[pin].last_edge_t, i0 = b.pins[pin].last_edge_isr_ns;
+  if (!wait_until(deadline, level_is(!want))) return 0;   // ... and ends
+  uint64_t t1 = b.pins[pin].last_edge_t, i1 = b.pins[pin].last_edge_isr_ns;
+  uint64_t w = t1 - t0;
+  // AVR pulseIn counts loop iterations: time spent in ISRs is not counted
+  if (avr_loop) w -= (i1 - i0);
+  return (unsigned long)(w / 1000ull);
+}
+
+unsigned long pulseIn(uint8_t pin, uint8_t state, unsigned long timeout) {
+  return pulse_in(pin, state, timeout, kAvr);
+}
+
+unsigned long pulseInLong(uint8_t pin, uint8_t state, unsigned long timeout) {
+  return pulse_in(pin, state, timeout, false);
+}
+
+void yield(void) { charge(C_yield); }
+
+void interrupts(void) {
+  if (!g.in_isr) {
+    g.irq_enabled = true;
+    service_irqs();
+  }
+  charge(C_irq_toggle);
+}
+
+void noInterrupts(void) {
+  if (!g.in_isr) g.irq_enabled = false;
+  charge(C_irq_toggle);
+}
+
+uint8_t rtod_irq_enabled(void) { return (g.irq_enabled && !g.in_isr) ? 1 : 0; }
+
+#if defined(RTOD_BOARD_HUZZAH32)
+void rtod_enter_critical(portMUX_TYPE* mux) {
+  if (mux->count++ == 0) mux->owner = rtod_irq_enabled();
+  noInterrupts();
+}
+void rtod_exit_critical(portMUX_TYPE* mux) {
+  if (mux->count > 0 && --mux->count == 0) {
+    if (mux->owner) interrupts();
+  }
+}
+#endif
+
+static int irq_pin(uint8_t num) {
+#if defined(RTOD_BOARD_ROMEO)
+  if (num == 0) return 2;
+  if (num == 1) return 3;
+  return -1;
+#else
+  return num < kNumPins ? num : -1;
+#endif
+}
+
+void attachInterrupt(uint8_t num, void (*fn)(void), int mode) {
+  int pin = irq_pin(num);
+  if (pin >= 0) {
+    int m = 0;
+    if (mode == RISING) m = 1;
+    else if (mode == FALLING) m = 2;
+    else if (mode == CHANGE) m = 3;
+    else throw FirmwareError("attachInterrupt: level-triggered modes are not modelled by the rig core");
+    Irq& q = g.irqs[pin];
+    q.fn = fn;
+    q.mode = m;
+  }
+  charge(C_attach_interrupt);
+}
+
+void detachInterrupt(uint8_t num) {
+  int pin = irq_pin(num);
+  if (pin >= 0) {
+    Irq& q = g.irqs[pin];
+    q.fn = nullptr;
+    if (q.pending) {
+      q.pending = false;
+      g.npending--;
+    }
+  }
+  charge(C_attach_interrupt);
+}
+
+long map(long x, long in_min, long in_max, long out_min, long out_max) {
+  return (x - in_min) * (out_max - out_min) / (in_max - in_min) + out_min;
+}

@@ -1,0 +1,320 @@
+// module.cpp - pybind11 glue: one board per extension module, free functions
+// only (no py::class_), so fresh copies of the module can be loaded side by
+// side (see emu/rtod_emu/board.py).
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include "rtod_core.h"
+
+#ifndef RTOD_MODULE_NAME
+#error "RTOD_MODULE_NAME must be defined (the module's import name, e.g. _romeo_ble)"
+#endif
+#ifndef RTOD_IMAGE
+#define RTOD_IMAGE "unknown"
+#endif
+
+namespace py = pybind11;
+
+namespace rtod {
+int run_until(uint64_t t);
+void push_event(uint64_t t, Event&& e);
+#if defined(RTOD_BOARD_HUZZAH32)
+void wifi_set_link(bool up, const std::string& ip, int status);
+int wifi_status();
+uint32_t board_ip();
+bool sta_connected();
+bool ap_up();
+#endif
+}  // namespace rtod
+
+using namespace rtod;
+
+static const char* const kCostNames[C_COUNT] = {
+#define RTOD_X(n, a, e) #n,
+    RTOD_COSTS(RTOD_X)
+#undef RTOD_X
+};
+
+static void check_pin(int pin) {
+  if (pin < 0 || pin >= kNumPins) throw py::value_error("pin " + std::to_string(pin) + " out of range");
+}
+
+static void check_port(int port) {
+  if (port < 0 || port >= kNumUarts) throw py::value_error("uart port " + std::to_string(port) + " out of range");
+}
+
+static uint64_t event_time(int64_t t, uint64_t& late_counter) {
+  if (t < 0) throw py::value_error("negative time");
+  uint64_t tt = (uint64_t)t;
+  if (tt < g.now) {
+    late_counter++;
+    tt = g.now;
+  }
+  return tt;
+}
+
+static void no_wifi() {
+#if !defined(RTOD_BOARD_HUZZAH32)
+  throw std::runtime_error(std::string("board ") + kBoardName + " has no WiFi");
+#endif
+}
+
+PYBIND11_MODULE(RTOD_MODULE_NAME, m) {
+  m.doc() = "One native board of the spiking-rtod rig (firmware image " RTOD_IMAGE ").";
+  m.attr("IMAGE") = RTOD_IMAGE;
+  m.attr("BOARD") = kBoardName;
+  m.attr("NUM_PINS") = kNumPins;
+  m.attr("NUM_UARTS") = kNumUarts;
+
+  m.def("run_until", &rtod::run_until, py::arg("t_ns"), py::call_guard<py::gil_scoped_release>(),
+        "Run the firmware until its clock reaches t_ns. 0 = reached, 1 = a watched pin changed.");
+  m.def("now_ns", [] { return g.now; });
+
+  m.def(
+      "set_watch",
+      [](int pin, bool on) {
+        check_pin(pin);
+        g.pins[pin].watch = on;
+      },
+      py::arg("pin"), py::arg("on") = true);
+
+  m.def(
+      "drive_pin",
+      [](int pin, int64_t t, int level) {
+        check_pin(pin);
+        Event e;
+        e.type = EV_EDGE;
+        e.a = pin;
+        e.b = level ? 1 : 0;
+        push_event(event_time(t, g.st.late_edges), std::move(e));
+      },
+      py::arg("pin"), py::arg("t_ns"), py::arg("level"));
+
+  m.def(
+      "drive_analog",
+      [](int pin, int value) {
+        check_pin(pin);
+        g.pins[pin].analog = (uint16_t)value;
+      },
+      py::arg("pin"), py::arg("value"), "Value analogRead(pin) returns from now on.");
+
+  m.def("take_pin_events", [] {
+    py::list out;
+    for (const PinEvent& e : g.pin_events) out.append(py::make_tuple(e.t, e.pin, e.kind, e.value));
+    g.pin_events.clear();
+    return out;
+  });
+
+  m.def(
+      "pin_state",
+      [](int pin) {
+        check_pin(pin);
+        const Pin& p = g.pins[pin];
+        int in = p.driven ? p.ext : (p.mode == RM_INPUT_PULLUP ? 1 : 0);
+        return py::make_tuple((int)p.mode, (int)p.out, p.pwm_on ? (int)p.pwm : 0, in);
+      },
+      py::arg("pin"));
+
+  m.def(
+      "uart_inject",
+      [](int port, const std::vector<std::pair<int64_t, int>>& bytes) {
+        check_port(port);
+        for (const auto& tb : bytes) {
+          Event e;
+          e.type = EV_UART;
+          e.a = port;
+          e.b = tb.second & 0xFF;
+          push_event(event_time(tb.first, g.st.late_uart), std::move(e));
+        }
+      },
+      py::arg("port"), py::arg("bytes"));
+
+  m.def(
+      "uart_take_tx",
+      [](int port, int64_t until) {
+        check_port(port);
+        Uart& u = g.uarts[port];
+        py::list out;
+        size_t n = 0;
+        for (; n < u.tx_log.size(); n++) {
+          const TxByte& b = u.tx_log[n];
+          if (until >= 0 && b.t > (uint64_t)until) break;
+          out.append(py::make_tuple(b.t, (int)b.b));
+        }
+        u.tx_log.erase(u.tx_log.begin(), u.tx_log.begin() + (long)n);
+        return out;
+      },
+      py::arg("port"), py::arg("until_ns") = -1,
+      "Bytes sent: (t_ns end of stop bit, byte). Committed bytes may end after now_ns(); until_ns >= 0 "
+      "returns only those ending by then.");
+
+  m.def(
+      "uart_info",
+      [](int port) {
+        check_port(port);
+        Uart& u = g.uarts[port];
+        size_t queued = 0;
+        for (uint64_t s : u.tx_start)
+          if (s > g.now) queued++;
+        py::dict d;
+        d["baud"] = u.baud;
+        d["bits_per_byte"] = u.bits;
+        d["byte_ns"] = u.baud ? u.byte_ns : 0;
+        d["rx_buffer"] = u.rx_size;
+        d["rx_capacity"] = u.rx_cap;
+        d["tx_buffer"] = u.tx_size;
+        d["tx_capacity"] = u.tx_cap;
+        d["rx_pending"] = u.rx.size();
+        d["tx_queued"] = queued;
+        d["tx_busy_until_ns"] = u.line_free;
+        d["rx_overflows"] = u.rx_overflows;
+        d["rx_bytes"] = u.rx_bytes;
+        d["rx_dropped_closed"] = u.rx_dropped_closed;
+        d["tx_bytes"] = u.tx_bytes;
+        d["tx_dropped"] = u.tx_dropped;
+        d["tx_blocked"] = u.tx_blocked;
+        d["tx_blocked_ns"] = u.tx_blocked_ns;
+        return d;
+      },
+      py::arg("port"));
+
+  m.def(
+      "udp_inject",
+      [](int64_t t, const std::string& src_ip, int src_port, int dst_port, py::bytes payload) {
+        no_wifi();
+        bool ok = false;
+        uint32_t ip = parse_ip(src_ip.c_str(), &ok);
+        if (!ok) throw py::value_error("bad src_ip '" + src_ip + "'");
+        Event e;
+        e.type = EV_UDP;
+        e.dg.ip = ip;
+        e.dg.sport = (uint16_t)src_port;
+        e.dg.dport = (uint16_t)dst_port;
+        std::string s = payload;
+        e.dg.data.assign(s.begin(), s.end());
+        e.dg.t = event_time(t, g.st.late_udp);
+        uint64_t tt = e.dg.t;
+        push_event(tt, std::move(e));
+      },
+      py::arg("t_ns"), py::arg("src_ip"), py::arg("src_port"), py::arg("dst_port"), py::arg("payload"));
+
+  m.def("udp_take_tx", [] {
+    no_wifi();
+    py::list out;
+    for (const Datagram& d : g.wifi.tx_log)
+      out.append(py::make_tuple(d.t, (int)d.sport, ip_to_string(d.ip), (int)d.dport,
+                                py::bytes((const char*)d.data.data(), d.data.size())));
+    g.wifi.tx_log.clear();
+    return out;
+  });
+
+  m.def(
+      "wifi_set_link",
+      [](bool up, const std::string& ip, int status) {
+        no_wifi();
+#if defined(RTOD_BOARD_HUZZAH32)
+        wifi_set_link(up, ip, status);
+#else
+        (void)up, (void)ip, (void)status;
+#endif
+      },
+      py::arg("up"), py::arg("ip") = "", py::arg("status") = -1,
+      "Radio link up/down at the board's current instant. ip: the station IP (default 192.168.1.50) "
+      "used while connected in STA mode. status: wl_status_t reported while down (default "
+      "WL_CONNECTION_LOST after a loss, else WL_DISCONNECTED).");
+
+  m.def("wifi_info", [] {
+    no_wifi();
+    py::dict d;
+#if defined(RTOD_BOARD_HUZZAH32)
+    Wifi& w = g.wifi;
+    static const char* modes[] = {"off", "sta", "ap", "ap_sta"};
+    d["mode"] = modes[w.mode & 3];
+    d["ssid"] = (w.mode & 2) ? w.ap_ssid : w.sta_ssid;
+    d["ap_ssid"] = w.ap_ssid;
+    d["sta_ssid"] = w.sta_ssid;
+    d["ap_on"] = w.ap_on;
+    d["ap_ip"] = ip_to_string(w.ap_ip);
+    d["ip"] = ip_to_string(board_ip());
+    d["status"] = wifi_status();
+    d["link"] = w.link;
+    d["connected"] = sta_connected();
+    d["stations"] = (ap_up() && w.link) ? 1 : 0;
+    d["auto_reconnect"] = w.auto_reconnect;
+    d["begin_calls"] = w.begin_calls;
+    d["softap_calls"] = w.softap_calls;
+    d["reconnect_calls"] = w.reconnect_calls;
+    d["disconnect_calls"] = w.disconnect_calls;
+    d["udp_tx"] = w.udp_tx;
+    d["udp_tx_dropped"] = w.udp_tx_dropped;
+    d["udp_rx"] = w.udp_rx;
+    d["udp_rx_no_socket"] = w.udp_rx_no_socket;
+    d["udp_rx_link_down"] = w.udp_rx_link_down;
+    d["udp_rx_overflows"] = w.udp_rx_overflows;
+    d["udp_rx_queue"] = w.udp_rx_queue;
+    py::list ports;
+    for (UdpSock* s : w.socks)
+      if (s->bound) ports.append(s->port);
+    d["udp_ports"] = ports;
+#endif
+    return d;
+  });
+
+  m.def("stats", [] {
+    py::dict d;
+    const Stats& s = g.st;
+    d["steps"] = s.steps;
+    d["resumes"] = s.resumes;
+    d["yields"] = s.yields;
+    d["isr_calls"] = s.isr_calls;
+    d["isr_deferred"] = s.isr_deferred;
+    d["isr_merged"] = s.isr_merged;
+    d["isr_ns"] = g.isr_ns_total;
+    d["late_edges"] = s.late_edges;
+    d["late_uart"] = s.late_uart;
+    d["late_udp"] = s.late_udp;
+    d["api_calls"] = s.api_calls;
+    d["loops"] = s.loops;
+    d["events"] = s.events;
+    d["events_pending"] = g.events.size();
+    d["watch_stops"] = s.watch_stops;
+    d["bad_pin_calls"] = s.bad_pin_calls;
+    d["interrupts_enabled"] = g.irq_enabled;
+    d["in_isr"] = g.in_isr;
+    d["crashed"] = g.crashed;
+    return d;
+  });
+
+  m.def(
+      "set_costs",
+      [](const std::map<std::string, int64_t>& costs) {
+        for (const auto& kv : costs) {
+          int id = -1;
+          for (int i = 0; i < C_COUNT; i++)
+            if (kv.first == kCostNames[i]) id = i;
+          if (id < 0) throw py::key_error("unknown cost '" + kv.first + "'");
+          if (kv.second < 0) throw py::value_error("negative cost for '" + kv.first + "'");
+          g.costs[id] = (uint64_t)kv.second;
+        }
+      },
+      py::arg("costs"), "Virtual-time cost (ns) per Arduino call, by name; see get_costs().");
+
+  m.def("get_costs", [] {
+    py::dict d;
+    for (int i = 0; i < C_COUNT; i++) d[kCostNames[i]] = g.costs[i];
+    return d;
+  });
+
+  m.def(
+      "set_config",
+      [](const std::map<std::string, int64_t>& cfg) {
+        for (const auto& kv : cfg) {
+          if (kv.first == "udp_rx_queue") {
+            g.wifi.udp_rx_queue = (size_t)(kv.second < 1 ? 1 : kv.second);
+          } else {
+            throw py::key_error("unknown config '" + kv.first + "'");
+          }
+        }
+      },
+      py::arg("config"), "Board limits: udp_rx_queue (datagrams queued per socket, default 6).");
+}

@@ -1,0 +1,264 @@
+// rtod_core.h - internal state of the rig's native Arduino core.
+//
+// Not part of the Arduino API: only the core's own sources include this.
+// One translation unit set (core + one sketch) = one board = one Python
+// extension module; all board state lives in the single global `rtod::g`.
+#pragma once
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include <deque>
+#include <map>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace rtod {
+
+#if defined(RTOD_BOARD_ROMEO)
+constexpr int kNumPins = 20;    // D0..D13, A0..A5 = 14..19
+constexpr int kNumUarts = 1;
+constexpr bool kAvr = true;
+constexpr const char* kBoardName = "ROMEO";
+#elif defined(RTOD_BOARD_HUZZAH32)
+constexpr int kNumPins = 40;    // GPIO0..GPIO39
+constexpr int kNumUarts = 3;
+constexpr bool kAvr = false;
+constexpr const char* kBoardName = "HUZZAH32";
+#else
+#error "rtod core: define RTOD_BOARD_ROMEO or RTOD_BOARD_HUZZAH32"
+#endif
+
+constexpr uint64_t kNever = ~(uint64_t)0;
+
+// Thrown by the core when the firmware does something the chip would not
+// survive (e.g. delay() inside an ISR). Caught at the top of the fiber and
+// turned into a Python RuntimeError by run_until().
+struct FirmwareError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// ------------------------------------------------------------------ costs
+// X(name, ROMEO default ns, HUZZAH32 default ns)
+#define RTOD_COSTS(X)              \
+  X(digital_write, 4000, 400)      \
+  X(digital_read, 4000, 400)       \
+  X(pin_mode, 4000, 1000)          \
+  X(analog_write, 6000, 2000)      \
+  X(analog_read, 112000, 20000)    \
+  X(millis, 1000, 100)             \
+  X(micros, 2000, 200)             \
+  X(delay, 1000, 200)              \
+  X(delay_us, 500, 100)            \
+  X(pulse_in, 4000, 1000)          \
+  X(attach_interrupt, 4000, 5000)  \
+  X(irq_toggle, 125, 50)           \
+  X(isr_entry, 3000, 2000)         \
+  X(loop, 2000, 200)               \
+  X(yield, 1000, 200)              \
+  X(serial_begin, 10000, 10000)    \
+  X(serial_available, 1000, 300)   \
+  X(serial_read, 1000, 300)        \
+  X(serial_write, 3000, 300)       \
+  X(serial_misc, 1000, 300)        \
+  X(print, 2000, 200)              \
+  X(wifi_call, 0, 5000)            \
+  X(udp_call, 0, 5000)             \
+  X(udp_io, 0, 300)
+
+enum CostId {
+#define RTOD_X(n, a, e) C_##n,
+  RTOD_COSTS(RTOD_X)
+#undef RTOD_X
+  C_COUNT
+};
+
+// ------------------------------------------------------------------- pins
+// Rig pin-mode codes (pin events of kind 2, pin_state): board independent.
+enum RigMode : uint8_t { RM_INPUT = 0, RM_OUTPUT = 1, RM_INPUT_PULLUP = 2, RM_INPUT_PULLDOWN = 3 };
+enum EventKind { K_LEVEL = 0, K_PWM = 1, K_MODE = 2 };
+
+struct Pin {
+  uint8_t mode = RM_INPUT;
+  uint8_t out = 0;          // output latch
+  uint8_t pwm = 0;          // PWM duty 0..255 (valid while pwm_on)
+  bool pwm_on = false;
+  bool driven = false;      // an external edge has been applied
+  uint8_t ext = 0;          // externally driven level
+  uint16_t analog = 0;      // value analogRead returns
+  bool watch = false;
+  uint64_t last_edge_t = 0;        // instant of the last input level change
+  uint64_t last_edge_isr_ns = 0;   // g.isr_ns_total at that instant
+};
+
+struct Irq {
+  void (*fn)() = nullptr;
+  int mode = 0;             // RIG edge: 1 rising, 2 falling, 3 change
+  bool pending = false;
+};
+
+struct PinEvent {
+  uint64_t t;
+  int pin, kind, value;
+};
+
+struct TxByte {
+  uint64_t t;   // end of stop bit
+  uint8_t b;
+};
+
+struct Uart {
+  uint32_t baud = 0;        // 0 = not begun
+  uint32_t bits = 10;       // bits per frame (start + data + parity + stop)
+  uint64_t byte_ns = 0;
+  size_t rx_size = 0;       // nominal buffer size (reported)
+  size_t rx_cap = 0;        // bytes it can hold
+  size_t tx_size = 0;
+  size_t tx_cap = 0;
+  std::deque<uint8_t> rx;
+  std::deque<uint64_t> tx_start;   // start instants of bytes still waiting in the buffer
+  uint64_t line_free = 0;          // end of the last committed byte
+  std::vector<TxByte> tx_log;      // taken by uart_take_tx
+  uint64_t rx_overflows = 0, rx_bytes = 0, rx_dropped_closed = 0;
+  uint64_t tx_bytes = 0, tx_dropped = 0, tx_blocked = 0, tx_blocked_ns = 0;
+};
+
+struct Datagram {
+  uint64_t t = 0;
+  uint32_t ip = 0;          // src ip (rx) / dst ip (tx), IPAddress layout
+  uint16_t sport = 0, dport = 0;
+  std::vector<uint8_t> data;
+};
+
+struct UdpSock {
+  uint16_t port = 0;
+  bool bound = false;
+  std::deque<Datagram> q;
+};
+
+struct Wifi {
+  int mode = 0;             // 0 off, 1 STA, 2 AP, 3 AP+STA
+  bool link = false;        // radio link (station associated / AP reachable)
+  bool ap_on = false;
+  std::string ap_ssid, sta_ssid;
+  uint32_t ap_ip = 0, sta_ip = 0, sta_ip_cfg = 0;
+  bool sta_wanted = false;  // begin()/reconnect() requested a connection
+  bool need_reconnect = false;
+  bool auto_reconnect = true;
+  int down_status = 6;      // WL_DISCONNECTED
+  uint64_t begin_calls = 0, softap_calls = 0, reconnect_calls = 0, disconnect_calls = 0;
+  uint64_t udp_tx = 0, udp_tx_dropped = 0, udp_rx = 0, udp_rx_no_socket = 0, udp_rx_link_down = 0,
+           udp_rx_overflows = 0;
+  size_t udp_rx_queue = 6;  // datagrams queued per socket (ESP-IDF CONFIG_LWIP_UDP_RECVMBOX_SIZE)
+  std::vector<UdpSock*> socks;
+  std::vector<Datagram> tx_log;
+  uint16_t next_ephemeral = 49152;
+};
+
+enum EvType { EV_EDGE = 0, EV_UART = 1, EV_UDP = 2 };
+struct Event {
+  int type = 0;
+  int a = 0, b = 0;         // EDGE: pin, level; UART: port, byte
+  Datagram dg;              // UDP
+};
+
+struct Stats {
+  uint64_t steps = 0, resumes = 0, yields = 0, isr_calls = 0, isr_deferred = 0, isr_merged = 0;
+  uint64_t late_edges = 0, late_uart = 0, late_udp = 0, api_calls = 0, loops = 0, events = 0;
+  uint64_t watch_stops = 0, bad_pin_calls = 0;
+};
+
+struct Board {
+  uint64_t now = 0;
+  uint64_t horizon = 0;
+  uint64_t next_event_t = kNever;
+  uint64_t costs[C_COUNT];
+  bool irq_enabled = true;
+  bool in_isr = false;
+  int npending = 0;
+  uint64_t isr_ns_total = 0;
+  Pin pins[kNumPins];
+  Irq irqs[kNumPins];
+  Uart uarts[kNumUarts];
+  Wifi wifi;
+  std::map<std::pair<uint64_t, uint64_t>, Event> events;
+  uint64_t event_seq = 0;
+  std::vector<PinEvent> pin_events;
+  Stats st;
+  // fiber
+  bool started = false, crashed = false, watch_hit = false;
+  std::string crash_msg;
+  Board();
+};
+
+extern Board g;
+
+// ------------------------------------------------------------ time & fiber
+void charge_slow(uint64_t remaining);
+void apply_next_event();
+void suspend();
+
+// Advance the clock by `c` ns of firmware work (extended by any ISR that runs
+// meanwhile), applying queued inputs whose instant is crossed and pausing at
+// the run_until horizon.
+inline void charge_ns(uint64_t c) {
+  Board& b = g;
+  b.st.api_calls++;
+  uint64_t target = b.now + c;
+  if (target < b.next_event_t && target <= b.horizon) {
+    b.now = target;
+    return;
+  }
+  charge_slow(c);
+}
+inline void charge(CostId id) { charge_ns(g.costs[id]); }
+
+// Block in virtual time until pred() holds or `deadline` (absolute) passes.
+// Inputs are applied (and ISRs run) at their instants meanwhile. Returns
+// true if pred() became true, false on timeout.
+template <class P>
+bool wait_until(uint64_t deadline, P pred) {
+  Board& b = g;
+  for (;;) {
+    if (pred()) return true;
+    if (b.now >= deadline) return false;
+    uint64_t te = b.next_event_t;
+    if (te <= deadline && te <= b.horizon) {
+      if (te > b.now) b.now = te;
+      apply_next_event();
+      continue;
+    }
+    if (b.horizon < deadline) {
+      b.now = b.horizon;
+      suspend();
+      continue;
+    }
+    b.now = deadline;
+  }
+}
+
+// ------------------------------------------------------------------ pins
+int pin_level(int pin);   // what digitalRead sees
+void log_pin(int pin, int kind, int value);
+void service_irqs();
+
+// ------------------------------------------------------------------ uart
+void uart_configure(int port, size_t rx_size, size_t rx_cap, size_t tx_size, size_t tx_cap);
+void uart_begin(int port, uint32_t baud, uint32_t bits);
+void uart_end(int port);
+int uart_available(int port);
+int uart_read(int port);
+int uart_peek(int port);
+size_t uart_write(int port, uint8_t c);
+int uart_available_for_write(int port);
+void uart_flush(int port);
+size_t uart_set_rx_size(int port, size_t n);
+size_t uart_set_tx_size(int port, size_t n);
+
+// ------------------------------------------------------------------ helpers
+uint32_t parse_ip(const char* s, bool* ok);
+std::string ip_to_string(uint32_t ip);
+
+}  // namespace rtod

@@ -1,0 +1,252 @@
+"""Python wrapper of one native board (see docs/architecture.md, "Native boards").
+
+Every ``Board`` loads a *fresh private copy* of its image's extension module:
+the shared object is copied to a temporary file, loaded under the module's
+real name with importlib, and the file is unlinked. A module holds exactly one
+board as C++ globals (the sketch's globals are the board's state), so two
+boards -- or two runs -- in one process never share firmware state.
+"""
+
+from __future__ import annotations
+
+import importlib.machinery
+import importlib.util
+import itertools
+import os
+import shutil
+import tempfile
+from typing import Any, Iterable, NamedTuple
+
+__all__ = [
+    "IMAGES",
+    "BUILD_COMMAND",
+    "Board",
+    "PinEvent",
+    "PinState",
+    "TxByte",
+    "Datagram",
+    "NativeModuleMissing",
+    "KIND_LEVEL",
+    "KIND_PWM",
+    "KIND_MODE",
+    "MODE_INPUT",
+    "MODE_OUTPUT",
+    "MODE_INPUT_PULLUP",
+    "MODE_INPUT_PULLDOWN",
+    "WL_IDLE_STATUS",
+    "WL_NO_SSID_AVAIL",
+    "WL_CONNECTED",
+    "WL_CONNECT_FAILED",
+    "WL_CONNECTION_LOST",
+    "WL_DISCONNECTED",
+    "WL_NO_SHIELD",
+]
+
+#: Firmware images that can be loaded (module ``rtod_emu._<image>``).
+IMAGES = ("romeo_ble", "romeo_ble_test", "huzzah32", "core_probe", "core_probe32")
+
+BUILD_COMMAND = "pip install --no-build-isolation -e .   (from the repository root)"
+
+# pin event kinds
+KIND_LEVEL = 0
+KIND_PWM = 1
+KIND_MODE = 2
+# rig pin-mode codes (board independent)
+MODE_INPUT = 0
+MODE_OUTPUT = 1
+MODE_INPUT_PULLUP = 2
+MODE_INPUT_PULLDOWN = 3
+# wl_status_t (arduino-esp32)
+WL_IDLE_STATUS = 0
+WL_NO_SSID_AVAIL = 1
+WL_CONNECTED = 3
+WL_CONNECT_FAILED = 4
+WL_CONNECTION_LOST = 5
+WL_DISCONNECTED = 6
+WL_NO_SHIELD = 255
+
+
+class PinEvent(NamedTuple):
+    t_ns: int
+    pin: int
+    kind: int  # KIND_LEVEL, KIND_PWM, KIND_MODE
+    value: int
+
+
+class PinState(NamedTuple):
+    mode: int  # MODE_*
+    out_level: int
+    pwm: int  # duty 0..255 while PWM is on, else 0
+    in_level: int  # external level (pull-up level when undriven)
+
+
+class TxByte(NamedTuple):
+    t_ns: int  # end of the stop bit
+    byte: int
+
+
+class Datagram(NamedTuple):
+    t_ns: int
+    src_port: int
+    dst_ip: str
+    dst_port: int
+    payload: bytes
+
+
+class NativeModuleMissing(ImportError):
+    """The native module of an image has not been built."""
+
+
+_counter = itertools.count()
+
+
+def _module_path(image: str) -> tuple[str, str]:
+    if image not in IMAGES:
+        raise ValueError(f"unknown image {image!r}; known: {', '.join(IMAGES)}")
+    fullname = f"rtod_emu._{image}"
+    spec = None
+    try:
+        spec = importlib.util.find_spec(fullname)
+    except (ImportError, ValueError):
+        spec = None
+    origin = getattr(spec, "origin", None) if spec is not None else None
+    if not origin or not os.path.isfile(origin):
+        # fall back to scanning the package directories
+        import rtod_emu
+
+        for d in list(getattr(rtod_emu, "__path__", [])):
+            for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+                cand = os.path.join(d, f"_{image}{suffix}")
+                if os.path.isfile(cand):
+                    origin = cand
+                    break
+            if origin and os.path.isfile(origin):
+                break
+    if not origin or not os.path.isfile(origin):
+        raise NativeModuleMissing(
+            f"native module {fullname} is not built (firmware image {image!r}). "
+            f"Build it with: {BUILD_COMMAND}. An image is only built if its .ino exists."
+        )
+    return fullname, origin
+
+
+def load_module(image: str):
+    """Load a fresh private copy of the image's native module."""
+    fullname, origin = _module_path(image)
+    suffix = next((s for s in importlib.machinery.EXTENSION_SUFFIXES if origin.endswith(s)), ".so")
+    fd, tmp = tempfile.mkstemp(prefix=f"rtod_{image}_{os.getpid()}_{next(_counter)}_", suffix=suffix)
+    os.close(fd)
+    try:
+        shutil.copyfile(origin, tmp)
+        loader = importlib.machinery.ExtensionFileLoader(fullname, tmp)
+        spec = importlib.util.spec_from_file_location(fullname, tmp, loader=loader)
+        mod = importlib.util.module_from_spec(spec)
+        loader.exec_module(mod)
+    finally:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+    return mod
+
+
+class Board:
+    """One emulated board running one firmware image in virtual time (ns)."""
+
+    def __init__(self, image: str, *, name: str | None = None, costs: dict | None = None):
+        self.image = image
+        self.name = name or image
+        self._m = load_module(image)
+        self.board = self._m.BOARD  # "ROMEO" or "HUZZAH32"
+        self.num_pins = self._m.NUM_PINS
+        self.num_uarts = self._m.NUM_UARTS
+        if costs:
+            self.set_costs(costs)
+
+    def __repr__(self) -> str:
+        return f"<Board {self.name!r} image={self.image} {self.board} t={self.now_ns} ns>"
+
+    @property
+    def module(self):
+        """The private native module (free functions)."""
+        return self._m
+
+    # -- time -------------------------------------------------------------
+    @property
+    def now_ns(self) -> int:
+        return self._m.now_ns()
+
+    def run_until(self, t_ns: int) -> bool:
+        """Run until the clock reaches t_ns; True if stopped early on a watched pin."""
+        return bool(self._m.run_until(int(t_ns)))
+
+    def run_for(self, dt_ns: int) -> bool:
+        return self.run_until(self.now_ns + int(dt_ns))
+
+    # -- pins -------------------------------------------------------------
+    def set_watch(self, pin: int, on: bool = True) -> None:
+        self._m.set_watch(pin, on)
+
+    def drive_pin(self, pin: int, t_ns: int, level: int) -> None:
+        self._m.drive_pin(pin, int(t_ns), 1 if level else 0)
+
+    def drive_pulse(self, pin: int, t_ns: int, width_ns: int, level: int = 1) -> None:
+        """Two edges: to `level` at t_ns, back at t_ns + width_ns."""
+        self.drive_pin(pin, t_ns, level)
+        self.drive_pin(pin, t_ns + width_ns, 0 if level else 1)
+
+    def drive_analog(self, pin: int, value: int) -> None:
+        self._m.drive_analog(pin, int(value))
+
+    def take_pin_events(self) -> list[PinEvent]:
+        return [PinEvent(*e) for e in self._m.take_pin_events()]
+
+    def pin_state(self, pin: int) -> PinState:
+        return PinState(*self._m.pin_state(pin))
+
+    # -- uart -------------------------------------------------------------
+    def uart_inject(self, port: int, items: Iterable[tuple[int, int]]) -> None:
+        self._m.uart_inject(port, [(int(t), int(b)) for t, b in items])
+
+    def uart_inject_bytes(self, port: int, t0_ns: int, data: bytes, byte_ns: int) -> None:
+        """Bytes back to back: the first stop bit ends at t0_ns, then every byte_ns."""
+        self.uart_inject(port, [(t0_ns + i * byte_ns, b) for i, b in enumerate(data)])
+
+    def uart_take_tx(self, port: int, until_ns: int = -1) -> list[TxByte]:
+        return [TxByte(*x) for x in self._m.uart_take_tx(port, int(until_ns))]
+
+    def uart_take_tx_bytes(self, port: int, until_ns: int = -1) -> bytes:
+        return bytes(b for _, b in self._m.uart_take_tx(port, int(until_ns)))
+
+    def uart_info(self, port: int) -> dict[str, Any]:
+        return self._m.uart_info(port)
+
+    # -- wifi / udp -------------------------------------------------------
+    def udp_inject(self, t_ns: int, src_ip: str, src_port: int, dst_port: int, payload: bytes) -> None:
+        self._m.udp_inject(int(t_ns), src_ip, src_port, dst_port, bytes(payload))
+
+    def udp_take_tx(self) -> list[Datagram]:
+        return [Datagram(*d) for d in self._m.udp_take_tx()]
+
+    def wifi_set_link(self, up: bool, ip: str = "", status: int = -1) -> None:
+        self._m.wifi_set_link(bool(up), ip, int(status))
+
+    def wifi_info(self) -> dict[str, Any]:
+        return self._m.wifi_info()
+
+    # -- core -------------------------------------------------------------
+    def stats(self) -> dict[str, Any]:
+        return self._m.stats()
+
+    def set_costs(self, costs: dict[str, int] | None = None, **kw: int) -> None:
+        d = dict(costs or {})
+        d.update(kw)
+        self._m.set_costs({k: int(v) for k, v in d.items()})
+
+    def get_costs(self) -> dict[str, int]:
+        return self._m.get_costs()
+
+    def set_config(self, config: dict[str, int] | None = None, **kw: int) -> None:
+        d = dict(config or {})
+        d.update(kw)
+        self._m.set_config({k: int(v) for k, v in d.items()})

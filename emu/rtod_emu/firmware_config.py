@@ -1,0 +1,48 @@
+"""Pins and constants of the firmware, read from the sketches' config.h.
+
+The firmware's config headers are the one place where pins and timings are
+defined; the emulator reads them instead of repeating the numbers. The
+headers are found next to the sources in a checkout, or in the copies the
+build installs beside the native modules (`rtod_emu/fwconfig/`).
+"""
+from __future__ import annotations
+
+import functools
+import re
+from pathlib import Path
+
+_CONST = re.compile(r"^\s*static\s+const\s+\w+\s+(\w+)\s*=\s*([0-9xXa-fA-F]+)[uUlL]*\s*;", re.M)
+
+_HERE = Path(__file__).resolve().parent
+_SEARCH = {
+    "romeo_ble": [_HERE.parents[1] / "firmware" / "romeo_ble" / "config.h", _HERE / "fwconfig" / "romeo_ble.h"],
+    "huzzah32": [_HERE.parents[1] / "firmware" / "huzzah32" / "config.h", _HERE / "fwconfig" / "huzzah32.h"],
+}
+
+
+class FirmwareConfigError(RuntimeError):
+    pass
+
+
+@functools.lru_cache(maxsize=None)
+def constants(sketch: str) -> dict[str, int]:
+    """`static const` integer constants of `sketch`'s config.h, by name."""
+    try:
+        candidates = _SEARCH[sketch]
+    except KeyError:
+        raise FirmwareConfigError(f"unknown sketch {sketch!r}; known: {sorted(_SEARCH)}") from None
+    for path in candidates:
+        if path.is_file():
+            text = path.read_text()
+            return {name: int(val, 0) for name, val in _CONST.findall(text)}
+    raise FirmwareConfigError(
+        f"config.h of {sketch} not found (looked in {', '.join(str(p) for p in candidates)}); "
+        "reinstall with `make setup`")
+
+
+def get(sketch: str, name: str) -> int:
+    c = constants(sketch)
+    try:
+        return c[name]
+    except KeyError:
+        raise FirmwareConfigError(f"{name} is not defined in {sketch}'s config.h") from None

@@ -1,0 +1,159 @@
+"""The emulated robot paced to the wall clock, talking real UDP on loopback.
+
+`rtod emu` runs this: both firmwares, the UART, the spike line, the sensor
+and the world advance in 1 ms quanta of virtual time, each quantum started no
+earlier than its wall-clock instant; the HUZZAH32's WiFiUDP is a real socket
+(default 127.0.0.2:8888), so an unmodified `rtod host --robot 127.0.0.2:8888
+--bind 127.0.0.1:8889` in another process drives it as it drives the real
+robot. The HUZZAH32's USB console and the Romeo's UART are pseudo-terminals
+that pyserial or any terminal can open.
+"""
+from __future__ import annotations
+
+import errno
+import os
+import select
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+
+from .cosim import HOST_ADDR, HUZZAH_CONSOLE_PORT, NS_PER_MS, EmulatedRobot
+from .models import LoopbackUdpPort
+from .scenario import Scenario
+from .trace import Trace
+
+
+@dataclass
+class PtyPort:
+    """A pseudo-terminal: the rig writes the board's output into the master
+    side; a user opens `path` (the slave) with pyserial or a terminal."""
+    name: str
+    master: int = -1
+    slave: int = -1
+    path: str = ""
+    dropped: int = 0
+    written: int = 0
+    _rx: bytearray = field(default_factory=bytearray)
+
+    def open(self) -> "PtyPort":
+        import tty
+
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)
+        os.set_blocking(self.master, False)
+        self.path = os.ttyname(self.slave)
+        return self
+
+    def write(self, data: bytes) -> None:
+        if self.master < 0 or not data:
+            return
+        try:
+            n = os.write(self.master, data)
+            self.written += n
+            self.dropped += len(data) - n
+        except BlockingIOError:
+            self.dropped += len(data)  # nobody reads: drop, never block the rig
+        except OSError as e:
+            if e.errno != errno.EIO:
+                raise
+            self.dropped += len(data)
+
+    def read(self) -> bytes:
+        if self.master < 0:
+            return b""
+        try:
+            return os.read(self.master, 4096)
+        except (BlockingIOError, OSError):
+            return b""
+
+    def close(self) -> None:
+        for fd in (self.master, self.slave):
+            if fd >= 0:
+                os.close(fd)
+        self.master = self.slave = -1
+
+
+class RealtimeRobot:
+    def __init__(self, scn: Scenario, bind=("127.0.0.2", 8888), host_real=("127.0.0.1", 8889),
+                 consoles: bool = True, trace: bool = False, quantum_ns: int = NS_PER_MS):
+        self.scn = scn
+        self.trace = Trace(enabled=trace)
+        self.consoles = {}
+        if consoles:
+            self.consoles = {"huzzah32": PtyPort("huzzah32 console").open(),
+                             "romeo": PtyPort("romeo uart").open()}
+        self.robot = EmulatedRobot(
+            scn, self.trace,
+            console_sink=self.consoles["huzzah32"].write if consoles else None,
+            romeo_uart_sink=self.consoles["romeo"].write if consoles else None)
+        self.port = LoopbackUdpPort(bind=bind, peers={HOST_ADDR: tuple(host_real)})
+        self.quantum_ns = quantum_ns
+        self.t_ns = 0
+        self.behind_quanta = 0      # quanta started later than one quantum after their instant
+        self.max_behind_ns = 0
+        self.udp_in = 0
+        self.udp_out = 0
+        self._stop = threading.Event()
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def run(self, duration_s: float | None = None, status: callable = None, status_every_s: float = 5.0) -> dict:
+        end = None if duration_s is None else int(duration_s * 1e9)
+        old = None
+        if threading.current_thread() is threading.main_thread():
+            old = signal.signal(signal.SIGINT, lambda *_: self._stop.set())
+        start = time.perf_counter_ns() - self.t_ns
+        next_status = time.monotonic() + status_every_s
+        hz = self.robot.huzzah
+        try:
+            while not self._stop.is_set() and (end is None or self.t_ns < end):
+                t1 = self.t_ns + self.quantum_ns
+                lag = time.perf_counter_ns() - start - self.t_ns
+                if lag < 0:
+                    r, _, _ = select.select([self.port.fileno()], [], [], -lag / 1e9)
+                    lag = time.perf_counter_ns() - start - self.t_ns
+                if lag > self.quantum_ns:
+                    self.behind_quanta += 1
+                    self.max_behind_ns = max(self.max_behind_ns, lag)
+                incoming = [(self.t_ns, src, payload) for payload, src in self.port.poll()]
+                self.udp_in += len(incoming)
+                con = self.consoles.get("huzzah32")
+                if con is not None:
+                    typed = con.read()
+                    if typed:
+                        hz.uart_inject(HUZZAH_CONSOLE_PORT, [(self.t_ns + i * 86_806, b) for i, b in enumerate(typed)])
+                for _t, _src, dst, payload in self.robot.step(t1, incoming):
+                    if self.port.send(payload, dst):
+                        self.udp_out += 1
+                self.t_ns = t1
+                if status is not None and time.monotonic() >= next_status:
+                    status(self.summary())
+                    next_status += status_every_s
+        finally:
+            if old is not None:
+                signal.signal(signal.SIGINT, old)
+        return self.summary()
+
+    def summary(self) -> dict:
+        rc = self.robot.counters()
+        return {
+            "sim_time_s": self.t_ns / 1e9,
+            "udp_in": self.udp_in,
+            "udp_out": self.udp_out,
+            "udp_foreign": self.port.foreign,
+            "udp_unroutable": self.port.unroutable,
+            "spike_pulses": self.robot.spike_line.counters.pulses,
+            "pings": rc["sensor"]["pings"],
+            "turns": self.robot.motors.turns,
+            "collisions": len(self.robot.robot.collisions),
+            "behind_quanta": self.behind_quanta,
+            "max_behind_ms": round(self.max_behind_ns / 1e6, 3),
+            "consoles": {k: v.path for k, v in self.consoles.items()},
+        }
+
+    def close(self) -> None:
+        self.port.close()
+        for c in self.consoles.values():
+            c.close()

@@ -1,0 +1,105 @@
+# Real AVR build of one Romeo BLE image with avr-gcc and Debian's
+# arduino-core-avr (packages gcc-avr, avr-libc, arduino-core-avr).
+#
+#   make -f avr.mk IMAGE=romeo_ble
+#   make -f avr.mk IMAGE=romeo_ble_test IMAGE_DEFS=-DRTOD_TEST_BUILD=1
+#   (BUILD_ROOT=dir puts the images in dir/$(IMAGE)/ instead of build/)
+#
+# Output: build/$(IMAGE)/$(IMAGE).elf and .hex (+ a size check that fails
+# when flash > 32256 B or static RAM > 1536 B). Normally driven by Makefile.
+
+# No implicit rules: the dependency files name core headers such as `new`,
+# which a built-in rule would otherwise try to "make" from new.cpp.
+MAKEFLAGS  += --no-builtin-rules
+.SUFFIXES:
+
+IMAGE      ?= romeo_ble
+IMAGE_DEFS ?=
+SKETCH     ?= romeo_ble
+
+FW_DIR     := $(patsubst %/,%,$(dir $(abspath $(lastword $(MAKEFILE_LIST)))))
+BUILD_ROOT ?= $(FW_DIR)/build
+BUILD      := $(BUILD_ROOT)/$(IMAGE)
+SKETCH_DIR := $(FW_DIR)/$(SKETCH)
+LIB_DIR    := $(FW_DIR)/rtod_link/src
+
+ARDUINO_AVR ?= /usr/share/arduino/hardware/arduino/avr
+CORE_DIR    := $(ARDUINO_AVR)/cores/arduino
+VARIANT_DIR := $(ARDUINO_AVR)/variants/standard
+
+CC      := avr-gcc
+CXX     := avr-g++
+OBJCOPY := avr-objcopy
+SIZE    := avr-size
+PYTHON  ?= python3
+
+FLASH_MAX ?= 32256
+RAM_MAX   ?= 1536
+
+# LTO works with Debian's avr-gcc 5.4; `make LTO=` turns it off.
+LTO ?= -flto
+
+MCU_FLAGS := -mmcu=atmega328p -DF_CPU=16000000L -DARDUINO=10819 -DARDUINO_AVR_UNO -DARDUINO_ARCH_AVR \
+             -DDECIMAL_DIG=__DECIMAL_DIG__
+COMMON    := $(MCU_FLAGS) -Os -g -ffunction-sections -fdata-sections $(LTO) -MMD -MP \
+             -I$(CORE_DIR) -I$(VARIANT_DIR) -I$(LIB_DIR) -I$(SKETCH_DIR) $(IMAGE_DEFS)
+CFLAGS    := $(COMMON) -std=gnu11 -fno-fat-lto-objects
+CXXFLAGS  := $(COMMON) -std=gnu++11 -fpermissive -fno-exceptions -fno-threadsafe-statics -Wno-error=narrowing
+ASFLAGS   := $(COMMON) -x assembler-with-cpp
+OWN_WARN  := -Wall -Wextra
+LDFLAGS   := -mmcu=atmega328p -Os $(LTO) -fuse-linker-plugin -Wl,--gc-sections
+
+CORE_C   := $(wildcard $(CORE_DIR)/*.c)
+CORE_CPP := $(wildcard $(CORE_DIR)/*.cpp)
+CORE_S   := $(wildcard $(CORE_DIR)/*.S)
+CORE_OBJ := $(patsubst $(CORE_DIR)/%,$(BUILD)/core/%.o,$(CORE_C) $(CORE_CPP) $(CORE_S))
+
+SKETCH_INO := $(SKETCH_DIR)/$(SKETCH).ino
+SKETCH_CPP := $(wildcard $(SKETCH_DIR)/*.cpp)
+LIB_CPP    := $(wildcard $(LIB_DIR)/*.cpp)
+OWN_OBJ    := $(BUILD)/sketch/$(SKETCH).ino.o \
+              $(patsubst $(SKETCH_DIR)/%,$(BUILD)/sketch/%.o,$(SKETCH_CPP)) \
+              $(patsubst $(LIB_DIR)/%,$(BUILD)/lib/%.o,$(LIB_CPP))
+
+ELF := $(BUILD)/$(IMAGE).elf
+HEX := $(BUILD)/$(IMAGE).hex
+
+.PHONY: all size
+all: $(HEX) size
+
+size: $(ELF)
+	$(PYTHON) $(FW_DIR)/check_size.py --name $(IMAGE) --flash-max $(FLASH_MAX) --ram-max $(RAM_MAX) $(ELF)
+
+$(HEX): $(ELF)
+	$(OBJCOPY) -O ihex -R .eeprom $< $@
+
+$(ELF): $(OWN_OBJ) $(CORE_OBJ)
+	$(CC) $(LDFLAGS) -o $@ $(OWN_OBJ) $(CORE_OBJ) -lm
+
+# the sketch: the .ino compiled as C++ with Arduino.h included first
+$(BUILD)/sketch/$(SKETCH).ino.o: $(SKETCH_INO) $(FW_DIR)/avr.mk
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXXFLAGS) $(OWN_WARN) -x c++ -include Arduino.h -c $< -o $@
+
+$(BUILD)/sketch/%.cpp.o: $(SKETCH_DIR)/%.cpp $(FW_DIR)/avr.mk
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXXFLAGS) $(OWN_WARN) -c $< -o $@
+
+$(BUILD)/lib/%.cpp.o: $(LIB_DIR)/%.cpp $(FW_DIR)/avr.mk
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXXFLAGS) $(OWN_WARN) -c $< -o $@
+
+# the Arduino core (its own warnings are not ours)
+$(BUILD)/core/%.c.o: $(CORE_DIR)/%.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -w -c $< -o $@
+
+$(BUILD)/core/%.cpp.o: $(CORE_DIR)/%.cpp
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXXFLAGS) -w -c $< -o $@
+
+$(BUILD)/core/%.S.o: $(CORE_DIR)/%.S
+	@mkdir -p $(dir $@)
+	$(CC) $(ASFLAGS) -w -c $< -o $@
+
+-include $(OWN_OBJ:.o=.d) $(CORE_OBJ:.o=.d)

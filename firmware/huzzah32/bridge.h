@@ -1,0 +1,138 @@
+// HUZZAH32 bridge logic, plain C++ (no Arduino dependency): takes bytes,
+// datagrams and time; acts through BridgeIO. The sketch (huzzah32.ino)
+// wires BridgeIO to Serial2, WiFiUDP and the spike pin.
+//
+//  - each complete UART frame from the Romeo -> one UDP datagram to the host
+//    (same TYPE and payload, the bridge's own u16 SEQ);
+//  - each valid SPIKE datagram from the host -> one pulse on the spike line
+//    (queued, generated non-blocking from pulses(now_us));
+//  - each valid CMD_* datagram (TYPE 0x10..0x1F) -> one UART frame to the
+//    Romeo (bridge's own u8 SEQ; dropped and counted if the UART TX buffer
+//    lacks room);
+//  - foreign source, malformed, duplicate, stale, unexpected type/length:
+//    dropped and counted; a partial UART frame idle for uart_timeout_ms is
+//    abandoned and counted as truncated.
+#ifndef HUZZAH_BRIDGE_H
+#define HUZZAH_BRIDGE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include <rtod_link.h>
+
+enum BridgeEvent {
+  EV_UART_BAD_HEADER = 0,  // a: total
+  EV_UART_BAD_CRC,         // a: total
+  EV_UART_TRUNCATED,       // a: total
+  EV_UART_SEQ_GAP,         // a: frames lost (Romeo SEQ gap), b: total lost
+  EV_ROMEO_HELLO,          // a: build, b: proto version
+  EV_UDP_FOREIGN,          // a: source IPv4 (a.b.c.d as a<<24|b<<16|c<<8|d), b: source port
+  EV_UDP_MALFORMED,        // a: rtod::DgramStatus, b: datagram length
+  EV_UDP_DUPLICATE,        // a: seq
+  EV_UDP_STALE,            // a: seq
+  EV_UDP_RESYNC,           // a: seq
+  EV_UDP_LOST,             // a: datagrams lost (host SEQ gap), b: seq
+  EV_UDP_BAD_TYPE,         // a: type, b: payload length (unexpected type or wrong length)
+  EV_UART_TX_FULL,         // a: type, b: total
+  EV_UDP_TX_FAIL,          // a: type, b: total (once per run of failures)
+  EV_PULSE_QUEUE_FULL,     // a: total
+  EV_COUNT
+};
+
+class BridgeIO {
+ public:
+  virtual ~BridgeIO() {}
+  // Send one datagram to the configured host; false if it could not be sent.
+  virtual bool udp_send(const uint8_t* data, size_t len) = 0;
+  // Free space in the UART TX buffer (bytes) and a write that fits in it.
+  virtual size_t uart_room() = 0;
+  virtual void uart_write(const uint8_t* data, size_t len) = 0;
+  // Spike line level.
+  virtual void spike_pin(bool high) = 0;
+  // Something worth one console line.
+  virtual void event(BridgeEvent ev, uint32_t a, uint32_t b) = 0;
+};
+
+struct BridgeConfig {
+  uint8_t host_ip[4];
+  uint16_t host_port;        // datagrams go to and are accepted only from host_ip:host_port
+  uint32_t pulse_width_us;   // spike pulse HIGH time
+  uint32_t pulse_gap_us;     // minimum LOW time between two pulses
+  uint32_t uart_timeout_ms;  // inter-byte timeout of the UART frame receiver
+  uint16_t pulse_queue_max;  // pending pulses kept at most (more: dropped, counted)
+};
+
+struct BridgeCounters {
+  uint32_t uart_frames;      // frames received from the Romeo
+  uint32_t uart_bad_header;
+  uint32_t uart_bad_crc;
+  uint32_t uart_truncated;
+  uint32_t uart_skipped;     // garbage bytes skipped while hunting
+  uint32_t uart_seq_lost;    // gaps in the Romeo's u8 SEQ
+  uint32_t udp_tx;           // datagrams sent to the host (frames + status)
+  uint32_t udp_tx_fail;
+  uint32_t udp_rx;           // datagrams received (any source)
+  uint32_t udp_foreign;      // not from host_ip:host_port
+  uint32_t udp_malformed;    // decode_datagram failed
+  uint32_t udp_duplicate;
+  uint32_t udp_stale;
+  uint32_t udp_resync;
+  uint32_t udp_lost;         // gaps in the host's u16 SEQ
+  uint32_t udp_bad_type;     // valid datagram of an unexpected type or payload length
+  uint32_t spikes_in;        // SPIKE datagrams accepted
+  uint32_t spikes_out;       // pulses started on the spike line
+  uint32_t pulse_queue_full;
+  uint32_t cmd_forwarded;    // CMD_* frames written to the UART
+  uint32_t uart_tx_full;     // CMD_* dropped: UART TX buffer lacked room
+  uint32_t status_sent;
+};
+
+class Bridge {
+ public:
+  Bridge(const BridgeConfig& cfg, BridgeIO& io);
+
+  // One byte from the Romeo's UART at now_ms.
+  void uart_rx(uint8_t b, uint32_t now_ms);
+  // Call when the UART RX buffer is empty: abandons a partial frame idle for
+  // uart_timeout_ms (counted as truncated).
+  void uart_check_timeout(uint32_t now_ms);
+  // One datagram received from src_ip:src_port.
+  void udp_rx(const uint8_t src_ip[4], uint16_t src_port, const uint8_t* data, size_t len,
+              uint32_t now_us);
+  // Spike-line pulse generator; call as often as possible.
+  void pulses(uint32_t now_us);
+  // BRIDGE_STATUS datagram to the host (every 5 s).
+  bool send_status();
+
+  const BridgeCounters& counters() const { return c_; }
+  uint16_t pulses_pending() const { return pending_; }
+  bool pulse_active() const { return phase_ != PH_IDLE; }
+  // BRIDGE_STATUS fields (u16, wrapping).
+  uint16_t status_uart_bad() const;
+  uint16_t status_udp_bad() const;
+  uint16_t udp_seq() const { return udp_seq_; }
+  const rtod::SeqTracker& host_seq() const { return host_seq_; }
+
+ private:
+  enum Phase { PH_IDLE = 0, PH_HIGH, PH_GAP };
+  bool send_datagram(uint8_t type, const uint8_t* payload, uint8_t len);
+  void on_uart_frame(const rtod::Message& m);
+  void sync_decoder_counters();
+
+  BridgeConfig cfg_;
+  BridgeIO& io_;
+  BridgeCounters c_;
+  rtod::FrameDecoder dec_;
+  rtod::SeqTracker host_seq_;
+  uint32_t last_rx_ms_;
+  uint16_t udp_seq_;
+  uint8_t uart_seq_;
+  bool have_romeo_seq_;
+  uint8_t romeo_seq_;
+  bool tx_failing_;
+  uint16_t pending_;
+  Phase phase_;
+  uint32_t phase_t_us_;
+};
+
+#endif

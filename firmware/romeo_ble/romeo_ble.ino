@@ -1,0 +1,254 @@
+// Romeo BLE firmware of the spiking obstacle-detection robot.
+//
+// Wiring only: the logic lives in maxhits.*, drive.*, synth.*, spike_ring.h
+// and the rtod_link library; every pin and constant is in config.h.
+//  - ranging: one HC-SR04 ping at most every PING_PERIOD_MS, maxHits filter,
+//    each accepted ToF -> one TOF frame on Serial (the link to the HUZZAH32);
+//  - spike line on INT0 (RISING): the ISR stamps each edge into a ring; the
+//    loop drains it into the drive state machine (forward / turn right);
+//  - test build (-DRTOD_TEST_BUILD=1): CMD_SYNTH / CMD_TELEMETRY handled,
+//    TLM_SPIKE / TLM_MOTOR / TLM_SENT sent when enabled. A production build
+//    counts and ignores CMD frames.
+// Serial writes never block: a frame that does not fit in the TX buffer is
+// dropped and counted.
+#include <Arduino.h>
+#include <rtod_link.h>
+
+#include "config.h"
+#include "drive.h"
+#include "maxhits.h"
+#include "spike_ring.h"
+#if RTOD_TEST_BUILD
+#include "synth.h"
+#endif
+
+// ------------------------------------------------------------ declarations
+void setup();
+void loop();
+static void onSpike();
+static bool sendFrame(uint8_t type, const uint8_t* payload, uint8_t len);
+static void applyMotors(DriveState s);
+static void motorChanged();
+static void serviceSpikes();
+static void serviceUart();
+static void handleFrame(const rtod::Message& m);
+static uint16_t ping();
+static void serviceRanging();
+static void sendTof(uint16_t tof);
+
+// ------------------------------------------------------------------- state
+static MaxHits filter(MAX_HITS, MAX_ERROR_US);
+static Drive drive(TURN_TIMEOUT_MS);
+static SpikeRing<SPIKE_RING_SIZE> spikeRing;
+static rtod::FrameDecoder rx;
+
+static uint8_t txSeq = 0;             // UART SEQ, advanced only when a frame is sent
+static uint32_t txFrames = 0;
+static uint32_t txDropped = 0;        // frames dropped: TX buffer full
+static uint32_t rxTruncated = 0;      // partial frames abandoned (inter-byte timeout)
+static uint32_t cmdIgnored = 0;       // CMD frames a production build ignores / unknown frames
+static uint32_t spikeOverflowSeen = 0;
+static uint32_t lastPingUs = 0;
+static bool pinged = false;
+static uint32_t lastRxMs = 0;
+
+#if RTOD_TEST_BUILD
+static Synth synth;
+static uint8_t tlmMask = 0;           // CMD_TELEMETRY bits; off after boot
+static uint32_t cmdBad = 0;           // CMD frames with a bad payload
+#endif
+
+// --------------------------------------------------------------------- ISR
+static void onSpike() {
+  // Interrupts are disabled inside the ISR: millis()/micros() are safe here.
+  uint32_t ms = millis();
+  uint32_t us = micros();
+  spikeRing.push(ms, us);
+}
+
+// ---------------------------------------------------------------- link out
+static bool sendFrame(uint8_t type, const uint8_t* payload, uint8_t len) {
+  uint8_t buf[rtod::FRAME_MAX];
+  size_t n = rtod::encode_frame(type, txSeq, payload, len, buf, sizeof(buf));
+  if (n == 0) return false;
+  if (Serial.availableForWrite() < (int)n) {
+    txDropped++;
+    return false;
+  }
+  Serial.write(buf, n);
+  txSeq++;
+  txFrames++;
+  return true;
+}
+
+static void sendTof(uint16_t tof) {
+  uint8_t p[rtod::LEN_TLM_SENT];
+  rtod::put_u16(p, tof);
+  bool sent = sendFrame(rtod::MSG_TOF, p, rtod::LEN_TOF);
+#if RTOD_TEST_BUILD
+  if (sent && (tlmMask & rtod::TLM_BIT_SENT)) {
+    rtod::put_u32(p + 2, millis());
+    sendFrame(rtod::MSG_TLM_SENT, p, rtod::LEN_TLM_SENT);
+  }
+#else
+  (void)sent;
+#endif
+}
+
+// ------------------------------------------------------------------ motors
+static void applyMotors(DriveState s) {
+  MotorOutputs o = drive_outputs(s, FORWARD_PWM, TURN_PWM);
+  digitalWrite(PIN_M1_DIR, o.m1_dir ? HIGH : LOW);
+  digitalWrite(PIN_M2_DIR, o.m2_dir ? HIGH : LOW);
+  analogWrite(PIN_M1_PWM, o.m1_pwm);
+  analogWrite(PIN_M2_PWM, o.m2_pwm);
+}
+
+static void motorChanged() {
+  applyMotors(drive.state());
+#if RTOD_TEST_BUILD
+  if (tlmMask & rtod::TLM_BIT_MOTOR) {
+    uint8_t p[rtod::LEN_TLM_MOTOR];
+    p[0] = (uint8_t)drive.state();
+    rtod::put_u32(p + 1, millis());
+    sendFrame(rtod::MSG_TLM_MOTOR, p, rtod::LEN_TLM_MOTOR);
+  }
+#endif
+}
+
+// ------------------------------------------------------------------ spikes
+static void serviceSpikes() {
+  for (;;) {
+    SpikeStamp s;
+    noInterrupts();
+    bool have = spikeRing.pop(&s);
+    interrupts();
+    if (!have) break;
+    if (drive.spike(s.ms)) motorChanged();
+#if RTOD_TEST_BUILD
+    if (tlmMask & rtod::TLM_BIT_SPIKES) {
+      uint8_t p[rtod::LEN_TLM_SPIKE];
+      rtod::put_u32(p, s.ms);
+      rtod::put_u32(p + 4, s.us);
+      sendFrame(rtod::MSG_TLM_SPIKE, p, rtod::LEN_TLM_SPIKE);
+    }
+#endif
+  }
+  // Edges whose stamps did not fit in the ring still restart the turn timeout.
+  noInterrupts();
+  uint32_t ov = spikeRing.overflow();
+  uint32_t lastMs = spikeRing.last_ms();
+  interrupts();
+  if (ov != spikeOverflowSeen) {
+    spikeOverflowSeen = ov;
+    if (drive.spike(lastMs)) motorChanged();
+  }
+  if (drive.update(millis())) motorChanged();
+}
+
+// ----------------------------------------------------------------- link in
+static void handleFrame(const rtod::Message& m) {
+#if RTOD_TEST_BUILD
+  switch (m.type) {
+    case rtod::MSG_CMD_SYNTH:
+      if (synth.apply_command(m.payload, m.len)) {
+        filter.reset();   // the new source starts a fresh maxHits count
+      } else {
+        cmdBad++;
+      }
+      break;
+    case rtod::MSG_CMD_TELEMETRY:
+      if (m.len == rtod::LEN_CMD_TELEMETRY) {
+        tlmMask = (uint8_t)(m.payload[0] & (rtod::TLM_BIT_SPIKES | rtod::TLM_BIT_MOTOR | rtod::TLM_BIT_SENT));
+      } else {
+        cmdBad++;
+      }
+      break;
+    default:
+      cmdIgnored++;
+      break;
+  }
+#else
+  (void)m;
+  cmdIgnored++;   // production: test-mode commands (and anything else) are ignored
+#endif
+}
+
+static void serviceUart() {
+  // Drain the RX buffer first, then judge the inter-byte timeout, so bytes
+  // that arrived while the loop was blocked in pulseIn are not mistaken for
+  // a stall.
+  while (Serial.available() > 0) {
+    int c = Serial.read();
+    if (c < 0) break;
+    lastRxMs = millis();
+    rx.push((uint8_t)c);
+    rtod::Message m;
+    while (rx.poll(&m)) handleFrame(m);
+  }
+  if (rx.pending() && (uint32_t)(millis() - lastRxMs) >= UART_INTERBYTE_TIMEOUT_MS) {
+    rx.reset();
+    rxTruncated++;
+  }
+}
+
+// ----------------------------------------------------------------- ranging
+static uint16_t ping() {
+  digitalWrite(PIN_TRIG, LOW);
+  delayMicroseconds(TRIG_LOW_US);
+  digitalWrite(PIN_TRIG, HIGH);
+  delayMicroseconds(TRIG_HIGH_US);
+  digitalWrite(PIN_TRIG, LOW);
+  // Blocks at most PULSEIN_TIMEOUT_US; 0 (no echo / too far) reads as far.
+  uint32_t echo = pulseIn(PIN_ECHO, HIGH, PULSEIN_TIMEOUT_US);
+  return clamp_echo(echo, TOF_MAX_US);
+}
+
+static void serviceRanging() {
+  uint32_t now = micros();
+  if (pinged && (uint32_t)(now - lastPingUs) < (uint32_t)PING_PERIOD_MS * 1000UL) return;
+  lastPingUs = now;
+  pinged = true;
+  uint16_t tof;
+#if RTOD_TEST_BUILD
+  if (synth.active()) {
+    tof = clamp_echo(synth.next(), TOF_MAX_US);   // replaces the reading; no trigger pulse
+  } else {
+    tof = ping();
+  }
+#else
+  tof = ping();
+#endif
+  uint16_t accepted;
+  if (filter.push(tof, &accepted)) sendTof(accepted);
+}
+
+// ------------------------------------------------------------ setup / loop
+void setup() {
+  Serial.begin(UART_BAUD);
+
+  pinMode(PIN_TRIG, OUTPUT);
+  digitalWrite(PIN_TRIG, LOW);
+  pinMode(PIN_ECHO, INPUT);
+
+  pinMode(PIN_M1_DIR, OUTPUT);
+  pinMode(PIN_M2_DIR, OUTPUT);
+  pinMode(PIN_M1_PWM, OUTPUT);
+  pinMode(PIN_M2_PWM, OUTPUT);
+  applyMotors(drive.state());
+
+  pinMode(PIN_SPIKE, INPUT);
+  attachInterrupt(digitalPinToInterrupt(PIN_SPIKE), onSpike, RISING);
+
+  uint8_t hello[rtod::LEN_TLM_HELLO];
+  hello[0] = RTOD_TEST_BUILD ? rtod::BUILD_TEST : rtod::BUILD_PRODUCTION;
+  hello[1] = rtod::PROTO_VERSION;
+  sendFrame(rtod::MSG_TLM_HELLO, hello, rtod::LEN_TLM_HELLO);
+}
+
+void loop() {
+  serviceSpikes();
+  serviceUart();
+  serviceRanging();   // may block up to PULSEIN_TIMEOUT_US; spikes are stamped by the ISR meanwhile
+  serviceSpikes();    // react to spikes that arrived during the ping right away
+}

@@ -1,0 +1,185 @@
+// rtod_link: the robot link protocol (docs/protocol.md), C++ side.
+//
+// Single source of truth for the firmware (both sketches) and the emulator's
+// native build; host/rtod_host/protocol.py is the Python twin and
+// firmware/rtod_link/test_vectors.json is checked by both.
+//
+// Plain C++: only <stdint.h>, <stddef.h>, <string.h>. No heap, no String,
+// no Arduino.h, no floating point. Valid for avr-gcc 5.4 (-std=gnu++11).
+#ifndef RTOD_LINK_H
+#define RTOD_LINK_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+namespace rtod {
+
+// ------------------------------------------------------------------ constants
+static const uint8_t PROTO_VERSION = 1;      // TLM_HELLO's proto version and the datagram VERSION
+static const uint8_t FRAME_START = 0xA5;
+static const uint8_t MAX_PAYLOAD = 16;
+static const uint8_t FRAME_OVERHEAD = 6;     // start, len, type, seq, crc(2)
+static const uint8_t FRAME_MAX = FRAME_OVERHEAD + MAX_PAYLOAD;   // 22
+static const uint8_t MAGIC0 = 0x52;          // 'R'
+static const uint8_t MAGIC1 = 0x54;          // 'T'
+static const uint8_t DGRAM_OVERHEAD = 8;     // magic(2), version, type, seq(2), crc(2)
+static const uint8_t DGRAM_MAX = DGRAM_OVERHEAD + MAX_PAYLOAD;   // 24
+static const uint16_t TOF_MAX_US = 5883;
+static const uint16_t STALE_WINDOW = 64;
+
+// Message types (docs/protocol.md, "Message types").
+enum MsgType {
+  MSG_TOF = 0x01,            // u16 tof_us
+  MSG_SPIKE = 0x02,          // u32 t_ms, u8 neuron
+  MSG_BRIDGE_STATUS = 0x03,  // u16 uart_bad, u16 udp_bad, u16 udp_foreign, u16 spikes_out
+  MSG_CMD_SYNTH = 0x10,      // u8 mode, u16 a, u16 b, u16 step          (test builds)
+  MSG_CMD_TELEMETRY = 0x11,  // u8 mask                                   (test builds)
+  MSG_TLM_SPIKE = 0x20,      // u32 millis, u32 micros                    (test builds)
+  MSG_TLM_MOTOR = 0x21,      // u8 state, u32 millis                      (test builds)
+  MSG_TLM_SENT = 0x22,       // u16 tof_us, u32 millis                    (test builds)
+  MSG_TLM_HELLO = 0x23       // u8 build, u8 proto version                (once at boot)
+};
+
+// Payload sizes of the known types.
+static const uint8_t LEN_TOF = 2;
+static const uint8_t LEN_SPIKE = 5;
+static const uint8_t LEN_BRIDGE_STATUS = 8;
+static const uint8_t LEN_CMD_SYNTH = 7;
+static const uint8_t LEN_CMD_TELEMETRY = 1;
+static const uint8_t LEN_TLM_SPIKE = 8;
+static const uint8_t LEN_TLM_MOTOR = 5;
+static const uint8_t LEN_TLM_SENT = 6;
+static const uint8_t LEN_TLM_HELLO = 2;
+
+// CMD_* types occupy 0x10..0x1F: the bridge re-frames any of them.
+inline bool is_cmd_type(uint8_t t) { return (t & 0xF0) == 0x10; }
+
+enum SynthMode { SYNTH_SENSOR = 0, SYNTH_FIXED = 1, SYNTH_TRIANGLE = 2, SYNTH_RAMP = 3 };
+enum MotorState { MOTOR_FORWARD = 0, MOTOR_TURN_RIGHT = 1, MOTOR_STOPPED = 2 };
+
+// CMD_TELEMETRY mask bits
+static const uint8_t TLM_BIT_SPIKES = 0x01;
+static const uint8_t TLM_BIT_MOTOR = 0x02;
+static const uint8_t TLM_BIT_SENT = 0x04;
+
+// TLM_HELLO build byte
+static const uint8_t BUILD_PRODUCTION = 0;
+static const uint8_t BUILD_TEST = 1;
+
+// ------------------------------------------------------- little-endian helpers
+inline void put_u16(uint8_t* p, uint16_t v) {
+  p[0] = (uint8_t)(v & 0xFF);
+  p[1] = (uint8_t)(v >> 8);
+}
+inline void put_u32(uint8_t* p, uint32_t v) {
+  p[0] = (uint8_t)(v & 0xFF);
+  p[1] = (uint8_t)((v >> 8) & 0xFF);
+  p[2] = (uint8_t)((v >> 16) & 0xFF);
+  p[3] = (uint8_t)(v >> 24);
+}
+inline uint16_t get_u16(const uint8_t* p) { return (uint16_t)(p[0] | ((uint16_t)p[1] << 8)); }
+inline uint32_t get_u32(const uint8_t* p) {
+  return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
+}
+
+// ------------------------------------------------------------------------ CRC
+// CRC-16/CCITT-FALSE: poly 0x1021, init 0xFFFF, no reflection, no final XOR.
+uint16_t crc16_update(uint16_t crc, uint8_t byte);
+uint16_t crc16(const uint8_t* data, size_t len, uint16_t crc = 0xFFFF);
+
+// -------------------------------------------------------------------- message
+// One decoded message (frame: seq is 0..255; datagram: 0..65535).
+struct Message {
+  uint8_t type;
+  uint8_t len;
+  uint16_t seq;
+  uint8_t payload[MAX_PAYLOAD];
+};
+
+// ----------------------------------------------------------------- UART frame
+// Writes one frame into out. Returns its length (6 + len), or 0 when len > 16
+// or out_size is too small (nothing written then).
+size_t encode_frame(uint8_t type, uint8_t seq, const uint8_t* payload, uint8_t len,
+                    uint8_t* out, size_t out_size);
+
+// Byte-at-a-time receiver with resynchronisation; same semantics and counters
+// as protocol.py's FrameDecoder:
+//  - a byte that is not 0xA5 while hunting counts as `skipped`;
+//  - LEN > 16: `bad_header`, hunt again from the byte after the marker;
+//  - CRC failure: `bad_crc`, hunt again from the byte after the failed marker
+//    (bytes already received are rescanned, so a frame hidden inside garbage
+//    is still found).
+// Usage (always drain after each byte):
+//     dec.push(b);
+//     while (dec.poll(&msg)) handle(msg);
+// One push can complete more than one frame (only after a CRC failure, when
+// the rescanned bytes hold complete frames), hence the poll loop.
+class FrameDecoder {
+ public:
+  FrameDecoder();
+  // Append one received byte. Returns false (byte dropped, `overflow`
+  // counted) only if the caller did not drain poll() before.
+  bool push(uint8_t b);
+  // Scan the buffered bytes; true with *out filled when a frame is complete.
+  bool poll(Message* out);
+  // Abandon a partial frame (inter-byte timeout). Counters are kept.
+  void reset();
+  // True while a partial frame (a start marker and maybe more) is buffered:
+  // a timeout now would abandon it.
+  bool pending() const { return n_ != 0; }
+  uint8_t buffered() const { return n_; }
+
+  uint32_t frames;
+  uint32_t bad_header;
+  uint32_t bad_crc;
+  uint32_t skipped;
+  uint32_t overflow;
+
+ private:
+  void drop_front(uint8_t k);
+  uint8_t buf_[FRAME_MAX];
+  uint8_t n_;
+};
+
+// -------------------------------------------------------------- UDP datagram
+enum DgramStatus {
+  DGRAM_OK = 0,
+  DGRAM_SHORT = 1,     // fewer than 8 bytes
+  DGRAM_MAGIC = 2,     // not 'R' 'T'
+  DGRAM_VERSION = 3,   // VERSION != 1
+  DGRAM_TOO_LONG = 4,  // more than 8 + 16 bytes
+  DGRAM_CRC = 5        // checksum mismatch
+};
+// Checks in this order: short, magic, version, too_long, crc (as protocol.py).
+DgramStatus decode_datagram(const uint8_t* data, size_t len, Message* out);
+// Writes one datagram into out. Returns its length (8 + len) or 0 when
+// len > 16 or out_size is too small.
+size_t encode_datagram(uint8_t type, uint16_t seq, const uint8_t* payload, uint8_t len,
+                       uint8_t* out, size_t out_size);
+// "ok", "short", "magic", "version", "too_long", "crc" (protocol.py's reasons).
+const char* dgram_status_name(DgramStatus s);
+
+// ------------------------------------------------------------ sequence check
+enum SeqVerdict { SEQ_NEW = 0, SEQ_DUPLICATE = 1, SEQ_STALE = 2, SEQ_RESYNC = 3 };
+
+// Receiver-side check of one peer's u16 sequence numbers (docs/protocol.md):
+// d = (seq - last) mod 65536; first: new; d == 0: duplicate; 1..32767: new
+// (d - 1 lost); 65536 - d <= 64: stale; further behind: resync (accepted).
+class SeqTracker {
+ public:
+  SeqTracker();
+  SeqVerdict check(uint16_t seq);
+  static bool accepted_verdict(SeqVerdict v) { return v == SEQ_NEW || v == SEQ_RESYNC; }
+  void reset();           // forget the peer (next datagram is "first")
+  bool has_last;
+  uint16_t last;
+  uint32_t accepted;
+  uint32_t duplicates;
+  uint32_t stale;
+  uint32_t resyncs;
+  uint32_t lost;
+};
+
+}  // namespace rtod
+
+#endif  // RTOD_LINK_H

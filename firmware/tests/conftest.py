@@ -1,0 +1,61 @@
+"""Shared fixtures of the firmware tests: build the native C++ test programs
+once per session with the host's g++ (ASan/UBSan when the compiler has them).
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+FW = Path(__file__).resolve().parents[1]
+NATIVE = FW / "tests" / "native"
+CXX = os.environ.get("CXX", "g++")
+
+LINK_SRC = [FW / "rtod_link/src/rtod_link.cpp"]
+UNIT_SRC = LINK_SRC + [
+    FW / "romeo_ble/maxhits.cpp",
+    FW / "romeo_ble/drive.cpp",
+    FW / "romeo_ble/synth.cpp",
+    FW / "huzzah32/bridge.cpp",
+    FW / "huzzah32/console.cpp",
+]
+INCLUDES = [f"-I{FW / 'rtod_link/src'}", f"-I{FW / 'romeo_ble'}", f"-I{FW / 'huzzah32'}"]
+WARN = ["-Wall", "-Wextra", "-Werror"] if os.environ.get("RTOD_WERROR", "1") == "1" else ["-Wall", "-Wextra"]
+
+
+def _sanitizer_flags(tmp: Path) -> list[str]:
+    flags = ["-fsanitize=address,undefined", "-fno-sanitize-recover=undefined"]
+    probe = tmp / "probe.cpp"
+    probe.write_text("int main() { return 0; }\n")
+    r = subprocess.run([CXX, *flags, str(probe), "-o", str(tmp / "probe")], capture_output=True)
+    return flags if r.returncode == 0 else []
+
+
+@pytest.fixture(scope="session")
+def native_build(tmp_path_factory):
+    if shutil.which(CXX) is None:
+        pytest.skip(f"{CXX} not found: native firmware tests need a C++11 compiler")
+    out = tmp_path_factory.mktemp("fw_native")
+    san = _sanitizer_flags(out)
+
+    def build(name: str, sources: list[Path]) -> Path:
+        exe = out / name
+        cmd = [CXX, "-std=c++11", "-O1", "-g", *WARN, *san, *INCLUDES, *map(str, sources), "-o", str(exe)]
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        assert r.returncode == 0, f"build of {name} failed:\n{' '.join(cmd)}\n{r.stderr}"
+        return exe
+
+    return build
+
+
+@pytest.fixture(scope="session")
+def link_driver(native_build):
+    return native_build("link_driver", [NATIVE / "link_driver.cpp", *LINK_SRC])
+
+
+@pytest.fixture(scope="session")
+def unit_tests_exe(native_build):
+    return native_build("unit_tests", [NATIVE / "unit_tests.cpp", *UNIT_SRC])

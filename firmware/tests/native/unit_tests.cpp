@@ -1,0 +1,906 @@
+// Native unit tests of the firmware's plain-C++ units: MaxHits, Drive,
+// Synth, SpikeRing (romeo_ble/), Bridge and console (huzzah32/), plus
+// FrameDecoder edge cases. Each TEST(name) is one pytest case
+// (firmware/tests/test_units.py runs `unit_tests NAME`).
+//   unit_tests            run all
+//   unit_tests NAME...    run the named tests
+//   unit_tests --list     print the names
+//   unit_tests --console-samples   print sample console lines
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include <rtod_link.h>
+
+#include "../../huzzah32/bridge.h"
+#include "../../huzzah32/console.h"
+#include "../../romeo_ble/drive.h"
+#include "../../romeo_ble/maxhits.h"
+#include "../../romeo_ble/spike_ring.h"
+#include "../../romeo_ble/synth.h"
+
+// ------------------------------------------------------------ tiny harness
+typedef void (*TestFn)();
+struct TestCase {
+  const char* name;
+  TestFn fn;
+};
+static std::vector<TestCase>& registry() {
+  static std::vector<TestCase> r;
+  return r;
+}
+struct Registrar {
+  Registrar(const char* n, TestFn f) { registry().push_back(TestCase{n, f}); }
+};
+static int g_failures = 0;
+#define TEST(name)                                  \
+  static void test_##name();                        \
+  static Registrar reg_##name(#name, test_##name);  \
+  static void test_##name()
+#define CHECK(cond)                                                          \
+  do {                                                                       \
+    if (!(cond)) {                                                           \
+      std::printf("  %s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
+      g_failures++;                                                          \
+    }                                                                        \
+  } while (0)
+#define CHECK_EQ(a, b)                                                                        \
+  do {                                                                                        \
+    long long va_ = (long long)(a), vb_ = (long long)(b);                                     \
+    if (va_ != vb_) {                                                                         \
+      std::printf("  %s:%d: CHECK_EQ failed: %s == %lld, %s == %lld\n", __FILE__, __LINE__, #a, \
+                  va_, #b, vb_);                                                              \
+      g_failures++;                                                                           \
+    }                                                                                         \
+  } while (0)
+
+// ================================================================= MaxHits
+
+// Push values; return the values sent.
+static std::vector<uint16_t> feed(MaxHits& f, const std::vector<uint16_t>& vals) {
+  std::vector<uint16_t> out;
+  for (uint16_t v : vals) {
+    uint16_t o = 0xFFFF;
+    if (f.push(v, &o)) out.push_back(o);
+  }
+  return out;
+}
+
+TEST(maxhits_consistent_readings_send_first) {
+  MaxHits f(4, 120);
+  uint16_t o = 0;
+  CHECK(!f.push(1000, &o));
+  CHECK(!f.push(1010, &o));
+  CHECK(!f.push(990, &o));
+  CHECK(f.push(1050, &o));
+  CHECK_EQ(o, 1000);   // `first` is sent, not the last or the mean
+  CHECK_EQ(f.hits(), 0);
+  std::vector<uint16_t> s = feed(f, {2000, 2001, 2002, 2003, 2004, 2005, 2006, 2007});
+  CHECK_EQ(s.size(), 2u);
+  CHECK_EQ(s[0], 2000);
+  CHECK_EQ(s[1], 2004);   // the count starts from zero after each send
+}
+
+TEST(maxhits_single_outlier_restarts_from_outlier) {
+  MaxHits f(4, 120);
+  std::vector<uint16_t> s = feed(f, {1000, 1000, 1000, 3000});
+  CHECK(s.empty());
+  CHECK_EQ(f.first(), 3000);
+  CHECK_EQ(f.hits(), 1);
+  s = feed(f, {3000, 3000});
+  CHECK(s.empty());
+  s = feed(f, {3010});
+  CHECK_EQ(s.size(), 1u);
+  CHECK_EQ(s[0], 3000);
+}
+
+TEST(maxhits_outlier_then_back_restarts_again) {
+  MaxHits f(4, 120);
+  // 1000 x3, a 3000 outlier, then 1000 again: 1000 restarts the count too.
+  std::vector<uint16_t> s = feed(f, {1000, 1000, 1000, 3000, 1000, 1000, 1000});
+  CHECK(s.empty());
+  s = feed(f, {1000});
+  CHECK_EQ(s.size(), 1u);
+  CHECK_EQ(s[0], 1000);
+}
+
+TEST(maxhits_alternating_values_never_send) {
+  MaxHits f(4, 120);
+  std::vector<uint16_t> v;
+  for (int i = 0; i < 40; i++) v.push_back(i % 2 ? 1500 : 1000);
+  CHECK(feed(f, v).empty());
+  CHECK_EQ(f.hits(), 1);
+}
+
+TEST(maxhits_exactly_at_max_error_is_consistent) {
+  MaxHits f(4, 120);
+  std::vector<uint16_t> s = feed(f, {1000, 1120, 880, 1120});
+  CHECK_EQ(s.size(), 1u);
+  CHECK_EQ(s[0], 1000);
+}
+
+TEST(maxhits_one_past_max_error_restarts) {
+  MaxHits f(4, 120);
+  CHECK(feed(f, {1000, 1121}).empty());
+  CHECK_EQ(f.first(), 1121);
+  CHECK_EQ(f.hits(), 1);
+  MaxHits g(4, 120);
+  CHECK(feed(g, {1000, 1000, 879}).empty());
+  CHECK_EQ(g.first(), 879);
+  CHECK_EQ(g.hits(), 1);
+  // comparisons are against `first`, not the previous reading
+  MaxHits h(4, 120);
+  CHECK(feed(h, {1000, 1100, 1200}).empty());
+  CHECK_EQ(h.first(), 1200);
+}
+
+TEST(maxhits_no_echo_clamps_to_far_never_zero) {
+  CHECK_EQ(clamp_echo(0, 5883), 5883);
+  CHECK_EQ(clamp_echo(5884, 5883), 5883);
+  CHECK_EQ(clamp_echo(38000, 5883), 5883);
+  CHECK_EQ(clamp_echo(100000000UL, 5883), 5883);
+  CHECK_EQ(clamp_echo(5883, 5883), 5883);
+  CHECK_EQ(clamp_echo(1, 5883), 1);
+  CHECK_EQ(clamp_echo(1470, 5883), 1470);
+  MaxHits f(4, 120);
+  std::vector<uint16_t> s = feed(f, {clamp_echo(0, 5883), clamp_echo(0, 5883), clamp_echo(40000, 5883),
+                                     clamp_echo(0, 5883)});
+  CHECK_EQ(s.size(), 1u);
+  CHECK_EQ(s[0], 5883);
+  // a real far echo and no echo are consistent with each other
+  MaxHits g(4, 120);
+  s = feed(g, {5800, clamp_echo(0, 5883), 5883, clamp_echo(7000, 5883)});
+  CHECK_EQ(s.size(), 1u);
+  CHECK_EQ(s[0], 5800);
+}
+
+TEST(maxhits_no_unsigned_underflow) {
+  MaxHits f(4, 120);
+  CHECK(feed(f, {50, 5883}).empty());   // |5883 - 50| is large, not a wrapped small number
+  CHECK_EQ(f.first(), 5883);
+  MaxHits g(4, 120);
+  CHECK(feed(g, {5883, 50}).empty());
+  CHECK_EQ(g.first(), 50);
+}
+
+TEST(maxhits_reset_clears_count) {
+  MaxHits f(4, 120);
+  feed(f, {1000, 1000, 1000});
+  f.reset();
+  CHECK(feed(f, {1000, 1000, 1000}).empty());
+  CHECK_EQ(feed(f, {1000}).size(), 1u);
+}
+
+// =================================================================== Drive
+
+TEST(drive_starts_forward_and_turns_on_spike) {
+  Drive d(500);
+  CHECK_EQ(d.state(), DRIVE_FORWARD);
+  CHECK(!d.update(100000));
+  CHECK(d.spike(1000));
+  CHECK_EQ(d.state(), DRIVE_TURN_RIGHT);
+  MotorOutputs o = drive_outputs(d.state(), 150, 120);
+  CHECK_EQ(o.m1_dir, 1);   // M1 forward
+  CHECK_EQ(o.m2_dir, 0);   // M2 backward
+  CHECK_EQ(o.m1_pwm, 120);
+  CHECK_EQ(o.m2_pwm, 120);
+  o = drive_outputs(DRIVE_FORWARD, 150, 120);
+  CHECK_EQ(o.m1_dir, 1);
+  CHECK_EQ(o.m2_dir, 1);
+  CHECK_EQ(o.m1_pwm, 150);
+  CHECK_EQ(o.m2_pwm, 150);
+  o = drive_outputs(DRIVE_STOPPED, 150, 120);
+  CHECK_EQ(o.m1_pwm, 0);
+  CHECK_EQ(o.m2_pwm, 0);
+}
+
+TEST(drive_forward_exactly_at_last_plus_timeout) {
+  Drive d(500);
+  d.spike(1000);
+  CHECK(!d.update(1000));
+  CHECK(!d.update(1499));
+  CHECK_EQ(d.state(), DRIVE_TURN_RIGHT);
+  CHECK(d.update(1500));
+  CHECK_EQ(d.state(), DRIVE_FORWARD);
+  CHECK(!d.update(1501));
+}
+
+TEST(drive_timeout_restarts_at_every_spike) {
+  Drive d(500);
+  CHECK(d.spike(1000));
+  CHECK(!d.spike(1400));   // still turning: no state change, timeout restarted
+  CHECK(!d.update(1500));
+  CHECK(!d.spike(1800));
+  CHECK(!d.update(2299));
+  CHECK_EQ(d.state(), DRIVE_TURN_RIGHT);
+  CHECK(d.update(2300));
+  CHECK_EQ(d.state(), DRIVE_FORWARD);
+  CHECK_EQ(d.spikes(), 3u);
+  CHECK(d.spike(2400));   // a new spike after going forward turns again
+  CHECK_EQ(d.state(), DRIVE_TURN_RIGHT);
+  CHECK(d.update(2900));
+}
+
+TEST(drive_spike_stamp_used_not_handling_time) {
+  Drive d(500);
+  d.spike(1000);   // edge at 1000, handled later (e.g. after a 10 ms pulseIn)
+  CHECK(d.update(1500));
+}
+
+TEST(drive_older_stamp_does_not_move_timeout_back) {
+  Drive d(500);
+  d.spike(1000);
+  d.spike(1300);
+  d.spike(1200);   // handled late, older than the newest
+  CHECK_EQ(d.last_spike_ms(), 1300u);
+  CHECK(!d.update(1799));
+  CHECK(d.update(1800));
+}
+
+TEST(drive_millis_wraparound) {
+  Drive d(500);
+  uint32_t t = 0xFFFFFF00UL;   // 256 ms before millis() wraps
+  CHECK(d.spike(t));
+  CHECK(!d.update(0xFFFFFFFFUL));
+  CHECK(!d.update(243));   // t + 499 after the wrap
+  CHECK_EQ(d.state(), DRIVE_TURN_RIGHT);
+  CHECK(d.update(244));    // t + 500
+  CHECK_EQ(d.state(), DRIVE_FORWARD);
+  // a spike just before the wrap restarting a timeout across it
+  Drive e(500);
+  e.spike(0xFFFFFE00UL);
+  e.spike(0xFFFFFFF0UL);
+  CHECK(!e.update(0x000001E3UL));   // 0xFFFFFFF0 + 499
+  CHECK(e.update(0x000001E4UL));    // 0xFFFFFFF0 + 500
+}
+
+TEST(drive_stop_and_start) {
+  Drive d(500);
+  d.stop();
+  CHECK_EQ(d.state(), DRIVE_STOPPED);
+  CHECK(!d.spike(10));
+  CHECK_EQ(d.state(), DRIVE_STOPPED);
+  d.start();
+  CHECK_EQ(d.state(), DRIVE_FORWARD);
+}
+
+// =================================================================== Synth
+
+static std::vector<uint16_t> take(Synth& s, int n) {
+  std::vector<uint16_t> v;
+  for (int i = 0; i < n; i++) v.push_back(s.next());
+  return v;
+}
+
+TEST(synth_fixed) {
+  Synth s;
+  CHECK(!s.active());
+  s.set(1, 1470, 0, 0);
+  CHECK(s.active());
+  std::vector<uint16_t> v = take(s, 5);
+  for (uint16_t x : v) CHECK_EQ(x, 1470);
+}
+
+TEST(synth_triangle_repeats) {
+  Synth s;
+  s.set(2, 100, 400, 100);
+  std::vector<uint16_t> want = {100, 200, 300, 400, 300, 200, 100, 200, 300, 400, 300};
+  CHECK(take(s, (int)want.size()) == want);
+  Synth t;
+  t.set(2, 100, 350, 100);   // step does not divide the span: ends are still hit
+  want = {100, 200, 300, 350, 250, 150, 100, 200};
+  CHECK(take(t, (int)want.size()) == want);
+  Synth u;
+  u.set(2, 400, 100, 150);   // a > b: starts downwards
+  want = {400, 250, 100, 250, 400, 250};
+  CHECK(take(u, (int)want.size()) == want);
+}
+
+TEST(synth_ramp_then_hold) {
+  Synth s;
+  s.set(3, 60, 300, 100);
+  std::vector<uint16_t> want = {60, 160, 260, 300, 300, 300};
+  CHECK(take(s, (int)want.size()) == want);
+  Synth t;
+  t.set(3, 3000, 60, 1000);
+  want = {3000, 2000, 1000, 60, 60};
+  CHECK(take(t, (int)want.size()) == want);
+}
+
+TEST(synth_command_payload) {
+  Synth s;
+  const uint8_t p[7] = {0x01, 0xbe, 0x05, 0x00, 0x00, 0x00, 0x00};   // test vector: mode 1, a = 1470
+  CHECK(s.apply_command(p, 7));
+  CHECK_EQ(s.mode(), 1);
+  CHECK_EQ(s.next(), 1470);
+  CHECK(!s.apply_command(p, 6));   // wrong length: ignored
+  CHECK_EQ(s.mode(), 1);
+  const uint8_t bad[7] = {0x09, 0, 0, 0, 0, 0, 0};
+  CHECK(!s.apply_command(bad, 7));   // unknown mode: ignored
+  const uint8_t off[7] = {0, 0, 0, 0, 0, 0, 0};
+  CHECK(s.apply_command(off, 7));
+  CHECK(!s.active());
+}
+
+// =============================================================== SpikeRing
+
+TEST(spike_ring_order_and_overflow) {
+  SpikeRing<8> r;
+  SpikeStamp s;
+  CHECK(!r.pop(&s));
+  for (uint32_t i = 0; i < 10; i++) r.push(100 + i, 100000 + i);
+  CHECK_EQ(r.count(), 10u);
+  CHECK_EQ(r.overflow(), 2u);   // holds 8
+  CHECK_EQ(r.pending(), 8);
+  CHECK_EQ(r.last_ms(), 109u);   // newest edge even though its stamp was dropped
+  for (uint32_t i = 0; i < 8; i++) {
+    CHECK(r.pop(&s));
+    CHECK_EQ(s.ms, 100 + i);
+    CHECK_EQ(s.us, 100000 + i);
+  }
+  CHECK(!r.pop(&s));
+  for (uint32_t i = 0; i < 20; i++) {   // wraps around the storage
+    r.push(i, i);
+    CHECK(r.pop(&s));
+    CHECK_EQ(s.ms, i);
+  }
+  CHECK_EQ(r.overflow(), 2u);
+}
+
+// ======================================================= FrameDecoder extra
+
+TEST(frame_decoder_reset_and_pending) {
+  rtod::FrameDecoder d;
+  uint8_t f[rtod::FRAME_MAX];
+  const uint8_t p[2] = {0xfb, 0x16};
+  size_t n = rtod::encode_frame(rtod::MSG_TOF, 3, p, 2, f, sizeof f);
+  CHECK_EQ(n, 8u);
+  rtod::Message m;
+  for (size_t i = 0; i < 5; i++) {
+    d.push(f[i]);
+    CHECK(!d.poll(&m));
+  }
+  CHECK(d.pending());
+  d.reset();   // inter-byte timeout
+  CHECK(!d.pending());
+  for (size_t i = 0; i < n; i++) d.push(f[i]);   // pushes without draining: fits (<= 22)
+  CHECK(d.poll(&m));
+  CHECK_EQ(m.type, 1);
+  CHECK_EQ(m.seq, 3);
+  CHECK_EQ(m.len, 2);
+  CHECK_EQ(d.frames, 1u);
+  CHECK_EQ(d.skipped, 0u);
+  CHECK(!d.pending());
+}
+
+TEST(frame_decoder_overflow_without_drain) {
+  rtod::FrameDecoder d;
+  for (int i = 0; i < rtod::FRAME_MAX; i++) CHECK(d.push(0xA5));
+  CHECK(!d.push(0xA5));
+  CHECK_EQ(d.overflow, 1u);
+  rtod::Message m;
+  while (d.poll(&m)) {
+  }
+  CHECK_EQ(d.bad_header, 22u - 1u);   // every marker followed by LEN 0xA5 is a bad header
+  CHECK(d.pending());                 // the last marker waits for its LEN
+}
+
+TEST(frame_decoder_several_frames_from_one_byte) {
+  // A start marker + LEN 14 whose 20-byte span hides two complete empty
+  // frames: its CRC fails on the last byte and the rescan finds both.
+  uint8_t a[6], b[6];
+  rtod::encode_frame(0x7f, 1, nullptr, 0, a, sizeof a);
+  rtod::encode_frame(0x7f, 2, nullptr, 0, b, sizeof b);
+  std::vector<uint8_t> s = {0xA5, 14, 0x01, 0x02};
+  s.insert(s.end(), a, a + 6);
+  s.insert(s.end(), b, b + 6);
+  for (int i = 0; i < 4; i++) s.push_back(0x00);
+  CHECK_EQ(s.size(), 20u);
+  rtod::FrameDecoder d;
+  int got = 0;
+  for (size_t i = 0; i < s.size(); i++) {
+    d.push(s[i]);
+    rtod::Message m;
+    int here = 0;
+    while (d.poll(&m)) here++;
+    if (i + 1 < s.size()) CHECK_EQ(here, 0);
+    got += here;
+  }
+  CHECK_EQ(got, 2);
+  CHECK_EQ(d.bad_crc, 1u);
+  CHECK_EQ(d.frames, 2u);
+  CHECK_EQ(d.skipped, 7u);   // 14, 01, 02 and the four trailing 00
+}
+
+TEST(encode_rejects_long_payload_and_small_buffer) {
+  uint8_t p[17] = {0};
+  uint8_t out[32];
+  CHECK_EQ(rtod::encode_frame(1, 0, p, 17, out, sizeof out), 0u);
+  CHECK_EQ(rtod::encode_datagram(1, 0, p, 17, out, sizeof out), 0u);
+  CHECK_EQ(rtod::encode_frame(1, 0, p, 16, out, 21), 0u);
+  CHECK_EQ(rtod::encode_frame(1, 0, p, 16, out, 22), 22u);
+  CHECK_EQ(rtod::encode_datagram(1, 0, p, 16, out, 23), 0u);
+  CHECK_EQ(rtod::encode_datagram(1, 0, p, 16, out, 24), 24u);
+  rtod::Message m;
+  CHECK_EQ(rtod::decode_datagram(out, 24, &m), rtod::DGRAM_OK);
+  CHECK_EQ(m.len, 16);
+  CHECK_EQ(rtod::decode_datagram(nullptr, 0, &m), rtod::DGRAM_SHORT);
+}
+
+TEST(le_helpers) {
+  uint8_t b[4];
+  rtod::put_u32(b, 0x12345678UL);
+  CHECK_EQ(b[0], 0x78);
+  CHECK_EQ(b[3], 0x12);
+  CHECK_EQ(rtod::get_u32(b), 0x12345678UL);
+  rtod::put_u16(b, 0xBEEF);
+  CHECK_EQ(b[0], 0xEF);
+  CHECK_EQ(rtod::get_u16(b), 0xBEEF);
+  CHECK(rtod::is_cmd_type(0x10));
+  CHECK(rtod::is_cmd_type(0x11));
+  CHECK(!rtod::is_cmd_type(0x02));
+  CHECK(!rtod::is_cmd_type(0x20));
+}
+
+// ================================================================== Bridge
+
+struct FakeIO : BridgeIO {
+  struct Edge {
+    uint32_t t;
+    bool level;
+  };
+  std::vector<std::vector<uint8_t> > sent;
+  std::vector<uint8_t> uart;
+  std::vector<Edge> edges;
+  std::vector<std::string> events;
+  size_t room = 128;
+  bool udp_ok = true;
+  uint32_t now_us = 0;
+  bool udp_send(const uint8_t* d, size_t n) override {
+    if (!udp_ok) return false;
+    sent.push_back(std::vector<uint8_t>(d, d + n));
+    return true;
+  }
+  size_t uart_room() override { return room; }
+  void uart_write(const uint8_t* d, size_t n) override {
+    CHECK(n <= room);
+    uart.insert(uart.end(), d, d + n);
+    room -= n;
+  }
+  void spike_pin(bool high) override { edges.push_back(Edge{now_us, high}); }
+  void event(BridgeEvent ev, uint32_t, uint32_t) override { events.push_back(event_name(ev)); }
+  int count_event(const char* name) const {
+    int n = 0;
+    for (const std::string& e : events) n += (e == name);
+    return n;
+  }
+};
+
+static const uint8_t HOST_IP[4] = {192, 168, 4, 2};
+static const uint8_t OTHER_IP[4] = {192, 168, 4, 3};
+
+static BridgeConfig test_config() {
+  BridgeConfig c;
+  std::memcpy(c.host_ip, HOST_IP, 4);
+  c.host_port = 8889;
+  c.pulse_width_us = 50;
+  c.pulse_gap_us = 50;
+  c.uart_timeout_ms = 10;
+  c.pulse_queue_max = 16;
+  return c;
+}
+
+static std::vector<uint8_t> dgram(uint8_t type, uint16_t seq, const std::vector<uint8_t>& p) {
+  uint8_t out[rtod::DGRAM_MAX];
+  size_t n = rtod::encode_datagram(type, seq, p.data(), (uint8_t)p.size(), out, sizeof out);
+  return std::vector<uint8_t>(out, out + n);
+}
+static std::vector<uint8_t> frame(uint8_t type, uint8_t seq, const std::vector<uint8_t>& p) {
+  uint8_t out[rtod::FRAME_MAX];
+  size_t n = rtod::encode_frame(type, seq, p.data(), (uint8_t)p.size(), out, sizeof out);
+  return std::vector<uint8_t>(out, out + n);
+}
+static const std::vector<uint8_t> SPIKE_P = {0x40, 0xe2, 0x01, 0x00, 0x00};
+
+static void rx(Bridge& b, FakeIO& io, const std::vector<uint8_t>& d, uint32_t t_us,
+               const uint8_t* ip = HOST_IP, uint16_t port = 8889) {
+  io.now_us = t_us;
+  b.udp_rx(ip, port, d.data(), d.size(), t_us);
+}
+static void at(Bridge& b, FakeIO& io, uint32_t t_us) {
+  io.now_us = t_us;
+  b.pulses(t_us);
+}
+static void uart_feed(Bridge& b, const std::vector<uint8_t>& bytes, uint32_t t_ms) {
+  for (uint8_t x : bytes) b.uart_rx(x, t_ms);
+}
+
+TEST(bridge_uart_frames_become_datagrams) {
+  FakeIO io;
+  Bridge b(test_config(), io);
+  uart_feed(b, frame(rtod::MSG_TLM_HELLO, 0, {1, 1}), 0);
+  uart_feed(b, frame(rtod::MSG_TOF, 1, {0xfb, 0x16}), 5);
+  uart_feed(b, frame(rtod::MSG_TLM_SPIKE, 2, {0xe8, 3, 0, 0, 0x44, 0x42, 0x0f, 0}), 6);
+  CHECK_EQ(io.sent.size(), 3u);
+  rtod::Message m;
+  CHECK_EQ(rtod::decode_datagram(io.sent[1].data(), io.sent[1].size(), &m), rtod::DGRAM_OK);
+  CHECK_EQ(m.type, rtod::MSG_TOF);
+  CHECK_EQ(m.seq, 1);   // the bridge's own u16 sequence
+  CHECK_EQ(m.len, 2);
+  CHECK_EQ(m.payload[0], 0xfb);
+  CHECK(io.sent[1] == dgram(rtod::MSG_TOF, 1, {0xfb, 0x16}));
+  CHECK(io.sent[2] == dgram(rtod::MSG_TLM_SPIKE, 2, {0xe8, 3, 0, 0, 0x44, 0x42, 0x0f, 0}));
+  CHECK_EQ(b.counters().uart_frames, 3u);
+  CHECK_EQ(b.counters().udp_tx, 3u);
+  CHECK_EQ(io.count_event("romeo_hello"), 1);
+  CHECK(io.uart.empty());
+  CHECK(io.edges.empty());
+}
+
+TEST(bridge_uart_garbage_and_bad_crc_counted) {
+  FakeIO io;
+  Bridge b(test_config(), io);
+  std::vector<uint8_t> bad = frame(rtod::MSG_TOF, 1, {0xe8, 0x03});
+  bad[4] ^= 0x10;   // corrupt the payload
+  std::vector<uint8_t> s = {0x00, 0xff, 0xA5, 0x40};   // garbage, a bad header
+  s.insert(s.end(), bad.begin(), bad.end());
+  std::vector<uint8_t> good = frame(rtod::MSG_TOF, 2, {0xd0, 0x07});
+  s.insert(s.end(), good.begin(), good.end());
+  uart_feed(b, s, 0);
+  CHECK_EQ(io.sent.size(), 1u);
+  CHECK_EQ(b.counters().uart_bad_header, 1u);
+  CHECK_EQ(b.counters().uart_bad_crc, 1u);
+  CHECK_EQ(io.count_event("uart_bad_header"), 1);
+  CHECK_EQ(io.count_event("uart_bad_crc"), 1);
+  CHECK_EQ(b.status_uart_bad(), 2);
+}
+
+TEST(bridge_uart_interbyte_timeout_truncates) {
+  FakeIO io;
+  Bridge b(test_config(), io);
+  std::vector<uint8_t> f = frame(rtod::MSG_TOF, 1, {0xe8, 0x03});
+  uart_feed(b, std::vector<uint8_t>(f.begin(), f.begin() + 4), 100);
+  b.uart_check_timeout(109);
+  CHECK_EQ(b.counters().uart_truncated, 0u);
+  b.uart_check_timeout(110);
+  CHECK_EQ(b.counters().uart_truncated, 1u);
+  CHECK_EQ(io.count_event("uart_truncated"), 1);
+  b.uart_check_timeout(500);   // nothing pending: no second count
+  CHECK_EQ(b.counters().uart_truncated, 1u);
+  uart_feed(b, f, 600);   // the next whole frame decodes
+  CHECK_EQ(io.sent.size(), 1u);
+  // the timeout is wrap-safe
+  uart_feed(b, std::vector<uint8_t>(f.begin(), f.begin() + 3), 0xFFFFFFFBUL);
+  b.uart_check_timeout(3);   // 8 ms later
+  CHECK_EQ(b.counters().uart_truncated, 1u);
+  b.uart_check_timeout(5);   // 10 ms later
+  CHECK_EQ(b.counters().uart_truncated, 2u);
+}
+
+TEST(bridge_uart_seq_gap_counted) {
+  FakeIO io;
+  Bridge b(test_config(), io);
+  uart_feed(b, frame(rtod::MSG_TOF, 1, {1, 0}), 0);
+  uart_feed(b, frame(rtod::MSG_TOF, 2, {1, 0}), 0);
+  uart_feed(b, frame(rtod::MSG_TOF, 5, {1, 0}), 0);
+  CHECK_EQ(b.counters().uart_seq_lost, 2u);
+  uart_feed(b, frame(rtod::MSG_TLM_HELLO, 0, {0, 1}), 0);   // reboot: restart
+  uart_feed(b, frame(rtod::MSG_TOF, 1, {1, 0}), 0);
+  CHECK_EQ(b.counters().uart_seq_lost, 2u);
+  CHECK_EQ(io.sent.size(), 5u);
+}
+
+TEST(bridge_spike_becomes_one_pulse) {
+  FakeIO io;
+  Bridge b(test_config(), io);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 0, SPIKE_P), 1000);
+  CHECK_EQ(io.edges.size(), 1u);   // started at once
+  CHECK_EQ(io.edges[0].t, 1000u);
+  CHECK(io.edges[0].level);
+  at(b, io, 1049);
+  CHECK_EQ(io.edges.size(), 1u);
+  at(b, io, 1050);
+  CHECK_EQ(io.edges.size(), 2u);
+  CHECK(!io.edges[1].level);
+  CHECK_EQ(b.counters().spikes_in, 1u);
+  CHECK_EQ(b.counters().spikes_out, 1u);
+  CHECK(io.sent.empty());   // SPIKE is never forwarded
+  CHECK(io.uart.empty());
+}
+
+TEST(bridge_close_spikes_are_queued_not_lost) {
+  FakeIO io;
+  Bridge b(test_config(), io);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 0, SPIKE_P), 1000);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 1, SPIKE_P), 1010);   // during the first pulse
+  rx(b, io, dgram(rtod::MSG_SPIKE, 2, SPIKE_P), 1010);   // same instant
+  CHECK_EQ(b.pulses_pending(), 2);
+  for (uint32_t t = 1010; t <= 1400; t += 1) at(b, io, t);
+  CHECK_EQ(b.counters().spikes_out, 3u);
+  CHECK_EQ(b.pulses_pending(), 0);
+  CHECK_EQ(io.edges.size(), 6u);
+  // widths >= 50 us, low gaps >= 50 us
+  CHECK_EQ(io.edges[1].t - io.edges[0].t, 50u);
+  CHECK_EQ(io.edges[2].t - io.edges[1].t, 50u);
+  CHECK_EQ(io.edges[3].t - io.edges[2].t, 50u);
+  CHECK_EQ(io.edges[4].t - io.edges[3].t, 50u);
+  CHECK_EQ(io.edges[5].t - io.edges[4].t, 50u);
+  for (size_t i = 0; i < io.edges.size(); i++) CHECK_EQ(io.edges[i].level, i % 2 == 0);
+}
+
+TEST(bridge_pulse_width_configurable_and_wrap_safe) {
+  FakeIO io;
+  BridgeConfig c = test_config();
+  c.pulse_width_us = 200;
+  Bridge b(c, io);
+  uint32_t t0 = 0xFFFFFFF0UL;
+  rx(b, io, dgram(rtod::MSG_SPIKE, 0, SPIKE_P), t0);
+  at(b, io, t0 + 199);   // wraps
+  CHECK_EQ(io.edges.size(), 1u);
+  at(b, io, t0 + 200);
+  CHECK_EQ(io.edges.size(), 2u);
+  CHECK_EQ(io.edges[1].t, (uint32_t)(t0 + 200));
+}
+
+TEST(bridge_pulse_queue_limit_counted) {
+  FakeIO io;
+  Bridge b(test_config(), io);   // queue max 16
+  for (uint16_t s = 0; s < 20; s++) rx(b, io, dgram(rtod::MSG_SPIKE, s, SPIKE_P), 1000);
+  CHECK_EQ(b.counters().spikes_in, 20u);
+  CHECK_EQ(b.pulses_pending(), 16);   // one is already on the line
+  CHECK_EQ(b.counters().pulse_queue_full, 3u);
+  CHECK_EQ(io.count_event("pulse_queue_full"), 3);
+}
+
+TEST(bridge_foreign_sources_dropped) {
+  FakeIO io;
+  Bridge b(test_config(), io);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 0, SPIKE_P), 1000, OTHER_IP, 8889);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 1, SPIKE_P), 1000, HOST_IP, 9999);
+  rx(b, io, dgram(rtod::MSG_CMD_TELEMETRY, 2, {7}), 1000, OTHER_IP, 8889);
+  CHECK(io.edges.empty());
+  CHECK(io.uart.empty());
+  CHECK_EQ(b.counters().udp_foreign, 3u);
+  CHECK_EQ(io.count_event("udp_foreign"), 3);
+  // the foreign datagrams did not touch the host's sequence state
+  rx(b, io, dgram(rtod::MSG_SPIKE, 0, SPIKE_P), 2000);
+  CHECK_EQ(b.counters().spikes_out, 1u);
+  CHECK_EQ(b.counters().udp_duplicate, 0u);
+}
+
+TEST(bridge_malformed_dropped) {
+  FakeIO io;
+  Bridge b(test_config(), io);
+  std::vector<uint8_t> d = dgram(rtod::MSG_SPIKE, 0, SPIKE_P);
+  std::vector<uint8_t> crc = d;
+  crc.back() ^= 1;
+  rx(b, io, crc, 0);
+  rx(b, io, std::vector<uint8_t>(d.begin(), d.begin() + 5), 0);   // short
+  std::vector<uint8_t> ver = d;
+  ver[2] = 2;
+  rx(b, io, ver, 0);
+  std::vector<uint8_t> mag = d;
+  mag[0] = 'X';
+  rx(b, io, mag, 0);
+  std::vector<uint8_t> lng(32, 0);
+  lng[0] = 'R';
+  lng[1] = 'T';
+  lng[2] = 1;
+  rx(b, io, lng, 0);
+  rx(b, io, std::vector<uint8_t>(), 0);
+  CHECK_EQ(b.counters().udp_malformed, 6u);
+  CHECK(io.edges.empty());
+  CHECK_EQ(b.status_udp_bad(), 6);
+  rx(b, io, d, 0);   // the sequence check still sees seq 0 as first
+  CHECK_EQ(b.counters().spikes_out, 1u);
+}
+
+TEST(bridge_duplicate_and_stale_dropped) {
+  FakeIO io;
+  Bridge b(test_config(), io);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 100, SPIKE_P), 0);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 100, SPIKE_P), 0);   // duplicate
+  rx(b, io, dgram(rtod::MSG_SPIKE, 103, SPIKE_P), 0);   // 2 lost
+  rx(b, io, dgram(rtod::MSG_SPIKE, 101, SPIKE_P), 0);   // stale (reordered)
+  rx(b, io, dgram(rtod::MSG_SPIKE, 40, SPIKE_P), 0);    // 63 behind: stale
+  rx(b, io, dgram(rtod::MSG_SPIKE, 39, SPIKE_P), 0);    // 64 behind: stale
+  CHECK_EQ(b.counters().udp_duplicate, 1u);
+  CHECK_EQ(b.counters().udp_stale, 3u);
+  CHECK_EQ(b.counters().udp_lost, 2u);
+  CHECK_EQ(b.counters().spikes_in, 2u);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 38, SPIKE_P), 0);    // 65 behind: host restarted, resync
+  CHECK_EQ(b.counters().udp_resync, 1u);
+  CHECK_EQ(b.counters().spikes_in, 3u);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 39, SPIKE_P), 0);
+  CHECK_EQ(b.counters().spikes_in, 4u);
+  CHECK_EQ(io.count_event("udp_duplicate"), 1);
+  CHECK_EQ(io.count_event("udp_stale"), 3);
+  CHECK_EQ(io.count_event("udp_lost"), 1);
+  CHECK_EQ(io.count_event("udp_resync"), 1);
+  CHECK_EQ(b.status_udp_bad(), 4);
+  // sequence wrap 65535 -> 0 is "new"
+  FakeIO io2;
+  Bridge c(test_config(), io2);
+  rx(c, io2, dgram(rtod::MSG_SPIKE, 65535, SPIKE_P), 0);
+  rx(c, io2, dgram(rtod::MSG_SPIKE, 0, SPIKE_P), 0);
+  CHECK_EQ(c.counters().spikes_in, 2u);
+  CHECK_EQ(c.counters().udp_lost, 0u);
+}
+
+TEST(bridge_cmd_reframed_to_uart) {
+  FakeIO io;
+  Bridge b(test_config(), io);
+  std::vector<uint8_t> p = {0x01, 0xbe, 0x05, 0x00, 0x00, 0x00, 0x00};
+  rx(b, io, dgram(rtod::MSG_CMD_SYNTH, 3, p), 0);
+  rx(b, io, dgram(rtod::MSG_CMD_TELEMETRY, 4, {0x07}), 0);
+  std::vector<uint8_t> want = frame(rtod::MSG_CMD_SYNTH, 0, p);   // the bridge's own u8 SEQ
+  std::vector<uint8_t> w2 = frame(rtod::MSG_CMD_TELEMETRY, 1, {0x07});
+  want.insert(want.end(), w2.begin(), w2.end());
+  CHECK(io.uart == want);
+  CHECK_EQ(b.counters().cmd_forwarded, 2u);
+  CHECK(io.sent.empty());
+  CHECK(io.edges.empty());
+}
+
+TEST(bridge_cmd_dropped_when_uart_tx_full) {
+  FakeIO io;
+  io.room = 12;   // a CMD_SYNTH frame is 13 bytes
+  Bridge b(test_config(), io);
+  std::vector<uint8_t> p = {0x01, 0xbe, 0x05, 0x00, 0x00, 0x00, 0x00};
+  rx(b, io, dgram(rtod::MSG_CMD_SYNTH, 0, p), 0);
+  CHECK(io.uart.empty());
+  CHECK_EQ(b.counters().uart_tx_full, 1u);
+  CHECK_EQ(io.count_event("uart_tx_full"), 1);
+  rx(b, io, dgram(rtod::MSG_CMD_TELEMETRY, 1, {0x01}), 0);   // 7 bytes: fits
+  CHECK_EQ(io.uart.size(), 7u);
+  CHECK(io.uart == frame(rtod::MSG_CMD_TELEMETRY, 0, {0x01}));   // SEQ not consumed by the drop
+}
+
+TEST(bridge_unexpected_type_or_length_dropped) {
+  FakeIO io;
+  Bridge b(test_config(), io);
+  rx(b, io, dgram(rtod::MSG_TOF, 0, {1, 2}), 0);           // host must not send TOF
+  rx(b, io, dgram(rtod::MSG_SPIKE, 1, {1, 2, 3}), 0);      // SPIKE with a wrong payload
+  rx(b, io, dgram(rtod::MSG_TLM_HELLO, 2, {1, 1}), 0);
+  CHECK_EQ(b.counters().udp_bad_type, 3u);
+  CHECK(io.edges.empty());
+  CHECK(io.uart.empty());
+  CHECK(io.sent.empty());
+  CHECK_EQ(b.status_udp_bad(), 3);
+}
+
+TEST(bridge_status_datagram) {
+  FakeIO io;
+  Bridge b(test_config(), io);
+  std::vector<uint8_t> bad = frame(rtod::MSG_TOF, 1, {0xe8, 0x03});
+  bad[5] ^= 1;
+  uart_feed(b, bad, 0);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 0, SPIKE_P), 0, OTHER_IP, 8889);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 0, SPIKE_P), 0);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 0, SPIKE_P), 0);   // duplicate
+  CHECK(b.send_status());
+  CHECK_EQ(io.sent.size(), 1u);
+  rtod::Message m;
+  CHECK_EQ(rtod::decode_datagram(io.sent[0].data(), io.sent[0].size(), &m), rtod::DGRAM_OK);
+  CHECK_EQ(m.type, rtod::MSG_BRIDGE_STATUS);
+  CHECK_EQ(m.len, 8);
+  CHECK_EQ(rtod::get_u16(m.payload + 0), 1);   // uart_bad
+  CHECK_EQ(rtod::get_u16(m.payload + 2), 1);   // udp_bad
+  CHECK_EQ(rtod::get_u16(m.payload + 4), 1);   // udp_foreign
+  CHECK_EQ(rtod::get_u16(m.payload + 6), 1);   // spikes_out
+  CHECK_EQ(b.counters().status_sent, 1u);
+}
+
+TEST(bridge_udp_send_failure_counted_once_per_run) {
+  FakeIO io;
+  io.udp_ok = false;
+  Bridge b(test_config(), io);
+  for (uint8_t s = 0; s < 3; s++) uart_feed(b, frame(rtod::MSG_TOF, s, {1, 0}), 0);
+  CHECK_EQ(b.counters().udp_tx_fail, 3u);
+  CHECK_EQ(io.count_event("udp_tx_fail"), 1);
+  io.udp_ok = true;
+  uart_feed(b, frame(rtod::MSG_TOF, 3, {1, 0}), 0);
+  CHECK_EQ(io.sent.size(), 1u);
+  rtod::Message m;
+  rtod::decode_datagram(io.sent[0].data(), io.sent[0].size(), &m);
+  CHECK_EQ(m.seq, 3);   // failed sends still used their sequence numbers
+  io.udp_ok = false;
+  uart_feed(b, frame(rtod::MSG_TOF, 4, {1, 0}), 0);
+  CHECK_EQ(io.count_event("udp_tx_fail"), 2);
+}
+
+// ================================================================= console
+
+TEST(console_queue_whole_lines_and_wrap) {
+  char store[32];
+  LineQueue q(store, sizeof store);
+  CHECK(q.push_line("0123456789", 10));   // 12 bytes with CRLF
+  CHECK(q.push_line("abcdefghij", 10));
+  CHECK(!q.push_line("ABCDEFGHIJ", 10));   // 36 > 32: skipped whole
+  CHECK_EQ(q.skipped, 1u);
+  std::string out;
+  const char* p;
+  size_t n = q.peek(&p, 5);   // the serial port takes 5 bytes
+  CHECK_EQ(n, 5u);
+  out.append(p, n);
+  q.consume(n);
+  CHECK(q.push_line("xyz", 3));   // now fits, wraps around the end
+  while ((n = q.peek(&p, 64)) > 0) {
+    out.append(p, n);
+    q.consume(n);
+  }
+  CHECK(out == "0123456789\r\nabcdefghij\r\nxyz\r\n");
+  CHECK_EQ(q.lines, 3u);
+}
+
+TEST(console_line_formats) {
+  char buf[CONSOLE_LINE_MAX];
+  size_t n = format_event_line(buf, sizeof buf, 1234, EV_UDP_FOREIGN, (192u << 24) | (168u << 16) | (4u << 8) | 9u, 5555);
+  CHECK(std::string(buf, n) == "EVENT t=1234 ev=udp_foreign ip=192.168.4.9 port=5555");
+  n = format_event_line(buf, sizeof buf, 7, EV_UDP_MALFORMED, rtod::DGRAM_CRC, 13);
+  CHECK(std::string(buf, n) == "EVENT t=7 ev=udp_malformed reason=crc len=13");
+  const uint8_t ip[4] = {192, 168, 4, 1};
+  n = format_wifi_line(buf, sizeof buf, 9, true, ip);
+  CHECK(std::string(buf, n) == "EVENT t=9 ev=wifi_up ip=192.168.4.1");
+  FakeIO io;
+  Bridge b(test_config(), io);
+  ConsoleLinkInfo li;
+  li.wifi_up = true;
+  std::memcpy(li.ip, ip, 4);
+  li.console_skipped = 0xFFFFFFFFUL;
+  n = format_status_line(buf, sizeof buf, 0xFFFFFFFFUL, b, li);
+  CHECK(n < sizeof buf - 1);   // fits even with 10-digit counters
+  CHECK(std::string(buf, n).find("STATUS t=4294967295 wifi=up ip=192.168.4.1 uart_frames=0 ") == 0);
+  CHECK(std::string(buf, n).find(" console_skipped=4294967295") != std::string::npos);
+}
+
+// Sample lines for test_units.py, which parses them as the README documents.
+static void console_samples() {
+  char buf[CONSOLE_LINE_MAX];
+  const uint8_t ip[4] = {192, 168, 4, 1};
+  const uint8_t host[4] = {192, 168, 4, 2};
+  std::printf("%.*s\n", (int)format_boot_line(buf, sizeof buf, 0, true, "robot_control", ip, host, 8889, 8888, true), buf);
+  for (int ev = 0; ev < EV_COUNT; ev++)
+    std::printf("%.*s\n", (int)format_event_line(buf, sizeof buf, 100 + ev, (BridgeEvent)ev, 3, 4), buf);
+  std::printf("%.*s\n", (int)format_wifi_line(buf, sizeof buf, 200, true, ip), buf);
+  std::printf("%.*s\n", (int)format_wifi_line(buf, sizeof buf, 201, false, ip), buf);
+  std::printf("%.*s\n", (int)format_wifi_retry_line(buf, sizeof buf, 202, 3, true), buf);
+  FakeIO io;
+  Bridge b(test_config(), io);
+  ConsoleLinkInfo li;
+  li.wifi_up = false;
+  std::memcpy(li.ip, ip, 4);
+  li.console_skipped = 2;
+  std::printf("%.*s\n", (int)format_status_line(buf, sizeof buf, 5000, b, li), buf);
+}
+
+// ==================================================================== main
+int main(int argc, char** argv) {
+  if (argc > 1 && std::strcmp(argv[1], "--list") == 0) {
+    for (const TestCase& t : registry()) std::printf("%s\n", t.name);
+    return 0;
+  }
+  if (argc > 1 && std::strcmp(argv[1], "--console-samples") == 0) {
+    console_samples();
+    return 0;
+  }
+  int ran = 0, failed = 0;
+  for (const TestCase& t : registry()) {
+    bool wanted = argc <= 1;
+    for (int i = 1; i < argc; i++) wanted = wanted || std::strcmp(argv[i], t.name) == 0;
+    if (!wanted) continue;
+    int before = g_failures;
+    t.fn();
+    ran++;
+    bool ok = g_failures == before;
+    failed += !ok;
+    std::printf("%s %s\n", ok ? "ok" : "FAIL", t.name);
+  }
+  if (ran == 0) {
+    std::printf("no such test\n");
+    return 2;
+  }
+  std::printf("%d tests, %d failed\n", ran, failed);
+  return failed ? 1 : 0;
+}

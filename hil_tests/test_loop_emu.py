@@ -1,0 +1,120 @@
+"""Closed-loop scenarios that need the emulator's ground truth (pins, the
+arena, the event trace): spike delivery timing, E3, E4, faults, determinism."""
+from __future__ import annotations
+
+import struct
+
+import pytest
+
+from rtod_emu.trace import Kind
+
+pytestmark = pytest.mark.emu_only
+NS = 1_000_000
+
+
+def _pulses(trace):
+    return [t for t, _ in trace.of(Kind.SPIKE_PULSE)]
+
+
+def _host_spikes(trace):
+    return [t for t, _ in trace.of(Kind.HOST_SPIKE)]
+
+
+def test_spike_delivery_latency_and_no_loss_on_nominal_links(make_rig):
+    """host output spike -> UDP -> bridge -> spike line -> Romeo pin: every
+    spike arrives, each within the budget the link settings imply."""
+    rig = make_rig("e1_threshold", duration_s=30.0, telemetry=1, synth={"a": 1177})
+    rig.run_for(30.0)
+    emu = rig.emu
+    host = _host_spikes(emu.trace)
+    pulses = _pulses(emu.trace)
+    assert len(host) > 200
+    assert len(pulses) == len(host), "nominal links lose no spike"
+    udp = emu.scn.links["udp"]
+    lat_min = (udp["latency_ms"] - udp["jitter_ms"]) * NS
+    lat_max = (udp["latency_ms"] + udp["jitter_ms"]) * NS
+    # budget: network latency + the bridge's loop (a pass of its loop()) +
+    # queueing behind a previous pulse (width 50 us + gap 50 us per spike
+    # already waiting); pulses are paired with spikes in order (UDP may
+    # reorder by jitter, so compare sorted sequences)
+    lat = [p - h for h, p in zip(sorted(host), sorted(pulses))]
+    assert min(lat) >= lat_min
+    assert max(lat) <= lat_max + 200_000
+    # the Romeo's ISR saw every pulse (TLM_SPIKE telemetry counts them)
+    isr = rig.telemetry_records("TLM_SPIKE")
+    assert len(isr) >= len(pulses) - 3   # the last few may still be in flight at the end
+    assert emu.summary()["drops"]["spike_line_lost_short"] == 0
+
+
+def test_udp_loss_and_jitter_are_counted_and_the_robot_still_turns(make_rig):
+    rig = make_rig("e1_threshold", duration_s=20.0, synth={"a": 1177},
+                   links={"udp": {"latency_ms": 5.0, "jitter_ms": 3.0, "loss": 0.2}})
+    rig.run_for(20.0)
+    s = rig.emu.summary()
+    lost = sum(c["lost"] for c in s["drops"]["udp"].values())
+    assert lost > 0
+    host_out = s["output_spikes"]
+    assert 0 < s["spike_pulses"] < host_out          # some spikes lost on the way down
+    assert s["turns"] >= 1
+    # the host's sequence tracking saw the uplink losses as gaps
+    assert s["drops"]["host_link"]["lost"] > 0
+
+
+def test_e3_object_appearing_at_25cm_reaction_is_quick_and_bounded(make_rig):
+    rig = make_rig("e3_appear")
+    rig.run_for(rig.emu.scn.duration_s)
+    out_ms = rig.output_spikes_ms()
+    appear = [(1000, 3000), (5000, 7000)]
+    for t_on, t_off in appear:
+        during = [t for t in out_ms if t_on <= t < t_off + 600]
+        assert during, f"output while the object is there ({t_on} ms)"
+        # reaction bound: one ping period (60 ms) + 4 maxHits readings
+        # (240 ms) + UART frame and UDP (~10 ms) + two injector spikes at
+        # the 25 cm ISI (~63 ms each) + synapse and membrane (~10 ms)
+        assert during[0] - t_on <= 450
+        # output ISIs lie between about the input ISI and twice it
+        inj = [t for t in rig.injected_ms() if t_on + 500 <= t < t_off]
+        in_isi = (inj[-1] - inj[0]) / (len(inj) - 1)
+        steady = [t for t in during if t_on + 500 <= t < t_off]
+        isis = [b - a for a, b in zip(steady, steady[1:])]
+        assert isis
+        assert 0.9 * in_isi <= min(isis) and max(isis) <= 2.1 * in_isi
+    # silent once it has gone (after the 500 ms turn timeout has no role here:
+    # silence is the host's output)
+    assert not [t for t in out_ms if 3800 <= t < 5000]
+    assert not [t for t in out_ms if 7800 <= t]
+
+
+def test_e4_arena_detects_walls_and_turns_without_colliding(make_rig):
+    rig = make_rig("e4_arena")
+    s = rig.emu.run()
+    assert s["sim_time_s"] == pytest.approx(120.0)
+    assert s["collisions"] == 0
+    assert s["turns"] >= 5
+    assert s["output_spikes"] > 0
+    # the robot went places: its path covers a good part of the pen
+    assert s["pings"] > 1500
+
+
+def test_same_seed_same_trace_different_seed_different_trace(make_rig):
+    a = make_rig("e4_arena", duration_s=15.0)
+    b = make_rig("e4_arena", duration_s=15.0)
+    c = make_rig("e4_arena", duration_s=15.0, seed=99)
+    for r in (a, b, c):
+        r.emu.run()
+    assert a.emu.trace.records == b.emu.trace.records
+    assert len(a.emu.trace.records) > 100
+    assert a.emu.trace.records != c.emu.trace.records
+
+
+def test_trace_files_roundtrip(make_rig, tmp_path):
+    from rtod_emu.trace import read_can
+
+    r = make_rig("e1_threshold", duration_s=3.0)
+    r.emu.run()
+    r.emu.trace.write_can(tmp_path / "t.asc")
+    r.emu.trace.write_tsv(tmp_path / "t.tsv")
+    back = read_can(tmp_path / "t.asc")
+    assert [(k, d) for _, k, d in back] == [(k, d) for _, k, d in r.emu.trace.sorted()]
+    lines = (tmp_path / "t.tsv").read_text().splitlines()
+    assert lines[0] == "t_ns\tkind\tdata" and len(lines) == len(back) + 1

@@ -1,0 +1,45 @@
+"""Real-time mode as on the bench: `rtod emu` and `rtod host` as two
+processes over loopback UDP; spikes flow both ways."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from rtod_tools.rig import free_udp_port
+
+pytestmark = pytest.mark.realtime
+
+
+def test_rtod_emu_and_rtod_host_as_two_processes():
+    robot_ip = "127.0.0.2"
+    try:
+        robot_port = free_udp_port(robot_ip)
+    except OSError:
+        robot_ip, robot_port = "127.0.0.1", free_udp_port("127.0.0.1")
+    host_port = free_udp_port("127.0.0.1")
+    rtod = [sys.executable, "-m", "rtod_tools.cli"]
+    emu = subprocess.Popen(rtod + ["emu", "--scenario", "e1_threshold", "--firmware", "romeo_ble_test",
+                                   "--bind", f"{robot_ip}:{robot_port}", "--host", f"127.0.0.1:{host_port}",
+                                   "--duration", "9", "--json"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        host = subprocess.run(rtod + ["host", "--robot", f"{robot_ip}:{robot_port}",
+                                      "--bind", f"127.0.0.1:{host_port}", "--duration", "6",
+                                      "--synth-tof", "1177", "--telemetry", "1", "--json"],
+                              capture_output=True, text=True, timeout=60)
+        emu_out, emu_err = emu.communicate(timeout=60)
+    finally:
+        if emu.poll() is None:
+            emu.kill()
+    assert host.returncode == 0, host.stderr
+    assert emu.returncode == 0, emu_err
+    h = json.loads(host.stdout)
+    e = json.loads(emu_out)
+    assert h["tof_received"] > 5                 # robot -> host
+    assert h["output_spikes"] > 10               # the SNN fired on 20 cm
+    assert e["spike_pulses"] > 10                # host -> robot: pulses on the spike line
+    assert e["udp_in"] > 10 and e["udp_out"] > 5
+    assert e["consoles"]["huzzah32"].startswith("/dev/")

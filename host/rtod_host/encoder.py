@@ -1,0 +1,122 @@
+"""ToF -> ISI rate coding and the live spike injector's schedule.
+
+    ISI [s] = (min(tof_us, 5883) / 5883)^2 + 0.001
+
+so the ISI spans [1 ms, 1001 ms]. The injector fires at host tick T when
+`T - last >= ISI`, checked once per 1 ms tick (the SNN's resolution).
+
+Exactness. Comparing floats would get edge cases wrong (in binary floating
+point `1.001 * 1000 == 1000.9999999999999`, so a float test would fire the
+ToF-5883 injector one tick early or late depending on how it is written).
+The comparison is done in exact integers instead:
+
+    T - last >= 1 + 1000 * x^2 / 5883^2        (all in ms, x = clamped ToF)
+    <=>  (T - last - 1) * 5883^2 >= 1000 * x^2
+
+which is equivalent to `T - last >= isi_ticks(x)` with
+`isi_ticks(x) = 1 + ceil(1000 * x^2 / 5883^2)`, the smallest whole number of
+ticks not shorter than the ISI. The ToF may be an int (as on the wire) or a
+float (taken at its exact binary value through `fractions.Fraction`).
+
+`last` before the first spike is the injector's start tick (`start_ms`,
+default 0): the first spike comes one ISI after the start, exactly as if a
+spike had been injected at the start tick (which it was not).
+"""
+from __future__ import annotations
+
+import math
+import numbers
+from fractions import Fraction
+
+from .protocol import TOF_MAX_US
+
+TOF_FULL_SCALE_US = TOF_MAX_US  # 5883 us ~ 100 cm: ISI 1.001 s
+_FS2 = TOF_FULL_SCALE_US * TOF_FULL_SCALE_US
+
+
+def _clamped_tof(tof_us) -> Fraction:
+    if isinstance(tof_us, bool) or not isinstance(tof_us, numbers.Real):
+        raise ValueError(f"ToF must be a real number of microseconds, got {tof_us!r}")
+    if isinstance(tof_us, float) and not math.isfinite(tof_us):
+        raise ValueError(f"ToF must be finite, got {tof_us!r}")
+    x = Fraction(tof_us)
+    if x < 0:
+        raise ValueError(f"ToF must not be negative, got {tof_us!r} us")
+    return min(x, Fraction(TOF_FULL_SCALE_US))
+
+
+def isi_exact_s(tof_us) -> Fraction:
+    """The ISI in seconds as an exact rational."""
+    x = _clamped_tof(tof_us)
+    return x * x / _FS2 + Fraction(1, 1000)
+
+
+def isi_s(tof_us) -> float:
+    """ISI in seconds for a ToF in microseconds (clamped to 5883 us).
+
+    Raises ValueError for negative, non-finite or non-numeric input."""
+    return float(isi_exact_s(tof_us))
+
+
+def isi_ticks(tof_us) -> int:
+    """Smallest number of 1 ms ticks that is >= the ISI: the injector fires
+    every `isi_ticks` ticks while the ToF stays the same."""
+    x = _clamped_tof(tof_us)
+    r = 1000 * x * x / _FS2  # ISI - 1 ms, in ms, exact
+    return 1 + math.ceil(r)
+
+
+class Injector:
+    """The live spike injector's schedule (one source neuron).
+
+    - starts with ToF 5883 us (no measurement yet: ISI 1.001 s);
+    - `set_tof(x)` changes the ISI; it takes effect at the next `tick()`
+      call (the host drains the link before ticking, so a ToF processed
+      before tick T is used by tick T). `last` is not changed by a new ToF:
+      a shorter ISI can fire at once if `T - last` already exceeds it.
+    - `tick(T)` returns True (one spike) when `T - last >= ISI`, then
+      `last = T`. At most one spike per tick (ISI >= 1 ms).
+    - before the first spike `last = start_ms`.
+    Ticks must be non-decreasing; calling tick() twice for the same T
+    cannot fire twice.
+    """
+
+    def __init__(self, start_ms: int = 0, tof_us=TOF_FULL_SCALE_US):
+        self.start_ms = int(start_ms)
+        self.last_ms = self.start_ms
+        self.spikes = 0
+        self.tof_us = tof_us
+        self._ticks = isi_ticks(tof_us)
+        self._prev_tick: int | None = None
+
+    @property
+    def isi_ticks(self) -> int:
+        return self._ticks
+
+    @property
+    def isi_s(self) -> float:
+        return isi_s(self.tof_us)
+
+    def set_tof(self, tof_us) -> None:
+        """New ToF (us); raises ValueError for invalid values (the wire's
+        u16 values are always valid; > 5883 clamps)."""
+        self._ticks = isi_ticks(tof_us)
+        self.tof_us = tof_us
+
+    def tick(self, now_ms: int) -> bool:
+        now_ms = int(now_ms)
+        if self._prev_tick is not None and now_ms < self._prev_tick:
+            raise ValueError(f"injector ticks must not go backwards ({now_ms} after {self._prev_tick})")
+        self._prev_tick = now_ms
+        if now_ms - self.last_ms >= self._ticks:
+            self.last_ms = now_ms
+            self.spikes += 1
+            return True
+        return False
+
+    def next_spike_ms(self) -> int:
+        """Tick of the next spike if the ToF does not change."""
+        t = self.last_ms + self._ticks
+        if self._prev_tick is not None and t <= self._prev_tick:
+            t = self._prev_tick + 1
+        return t

@@ -1,0 +1,296 @@
+"""The host stack and its two runners.
+
+Tick semantics (one host tick T = 1 ms of SNN time; T counts from the
+stack's start, 0, 1, 2 ...). Tick T is taken to happen at instant
+`T ms` after the start of the run. During tick T the stack:
+
+1. drains the link: every datagram waiting in the transport now is
+   processed; each accepted TOF sets the injector's ToF (so a ToF that
+   arrived before tick T is used by tick T) and is recorded as (T, tof);
+2. `injector.tick(T)`: if it fires, `backend.inject()` (recorded as T); the
+   spike acts on the neuron at T + delay (1 ms), see snn/base.py;
+3. `backend.step()` computes tick T; every output spike is sent at once as
+   one SPIKE datagram stamped T (recorded as (T, neuron)).
+
+`LockstepRunner` calls ticks when a caller's clock says so (the emulator's
+scheduler; no sleeping, no wall clock). `RealtimeRunner` paces the same ticks
+to the wall clock: tick T is due at `start + T - T0` ms (absolute schedule,
+so it never drifts; late ticks run back to back until caught up).
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+from array import array
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .encoder import Injector
+from .link import RobotLink
+from .protocol import MsgType
+
+
+class HostStack:
+    """Link + injector + backend + the run's timelines."""
+
+    def __init__(self, link: RobotLink, backend, injector: Injector | None = None,
+                 max_datagrams_per_tick: int = 1000, send_spikes: bool = True):
+        self.link = link
+        self.backend = backend
+        self.t_ms = 0  # next tick to run
+        self.injector = injector if injector is not None else Injector(start_ms=self.t_ms)
+        self.max_datagrams_per_tick = max_datagrams_per_tick
+        self.send_spikes = send_spikes
+        # timelines (ticks are host ticks, int ms)
+        self.tof_t = array("q")
+        self.tof_us = array("l")
+        self.inj_t = array("q")
+        self.out_t = array("q")
+        self.out_neuron = array("l")
+        self.tlm: list[tuple[int, str, tuple]] = []  # (T, type name, values): telemetry, status, hello
+        self.last_tof: int | None = None
+        self.on_message: Callable | None = None  # optional hook(T, Received)
+
+    # ---- one tick
+    def tick(self) -> list[int]:
+        T = self.t_ms
+        for m in self.link.poll(self.max_datagrams_per_tick):
+            if m.type == MsgType.TOF:
+                tof = m.values[0]
+                self.injector.set_tof(tof)
+                self.last_tof = tof
+                self.tof_t.append(T)
+                self.tof_us.append(tof)
+            else:
+                self.tlm.append((T, m.type.name, m.values))
+            if self.on_message is not None:
+                self.on_message(T, m)
+        if self.injector.tick(T):
+            self.backend.inject()
+            self.inj_t.append(T)
+        spikes = self.backend.step()
+        for n in spikes:
+            if self.send_spikes:
+                self.link.send_spike(T, n)
+            self.out_t.append(T)
+            self.out_neuron.append(int(n))
+        self.t_ms = T + 1
+        return list(spikes)
+
+    # ---- reporting
+    def summary(self) -> dict:
+        c = self.link.counters()
+        return {
+            "ticks": self.t_ms,
+            "tof_received": len(self.tof_t),
+            "last_tof_us": self.last_tof,
+            "injected": len(self.inj_t),
+            "output_spikes": len(self.out_t),
+            "first_output_ms": int(self.out_t[0]) if self.out_t else None,
+            "last_output_ms": int(self.out_t[-1]) if self.out_t else None,
+            "isi_ticks": self.injector.isi_ticks,
+            "backend": getattr(self.backend, "name", type(self.backend).__name__),
+            "robot": f"{self.link.robot[0]}:{self.link.robot[1]}",
+            "bridge_status": list(self.link.last_bridge_status) if self.link.last_bridge_status else None,
+            "hello": list(self.link.last_hello) if self.link.last_hello else None,
+            "link": c,
+        }
+
+    def timelines(self) -> dict[str, np.ndarray]:
+        d = {
+            "tof_rx_t_ms": np.asarray(self.tof_t, dtype=np.int64),
+            "tof_rx_us": np.asarray(self.tof_us, dtype=np.int64),
+            "injected_t_ms": np.asarray(self.inj_t, dtype=np.int64),
+            "output_t_ms": np.asarray(self.out_t, dtype=np.int64),
+            "output_neuron": np.asarray(self.out_neuron, dtype=np.int64),
+        }
+        try:
+            rec = self.backend.recording()
+        except Exception:  # noqa: BLE001 - a backend without recording still saves timelines
+            rec = None
+        if rec is not None:
+            for name in ("times_ms", "v", "gsyn_exc", "spikes_ms", "input_spikes_ms"):
+                v = getattr(rec, name, None)
+                if v is not None:
+                    d[f"rec_{name}"] = np.asarray(v)
+        return d
+
+    def save(self, out_dir: str | os.PathLike, extra: dict | None = None) -> dict[str, str]:
+        """Write summary.json and timelines.npz into out_dir; returns the paths."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        summary = self.summary()
+        if extra:
+            summary.update(extra)
+        summary["telemetry"] = [[t, name, list(v)] for t, name, v in self.tlm]
+        p_json = out / "summary.json"
+        p_npz = out / "timelines.npz"
+        p_json.write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
+        np.savez_compressed(p_npz, **self.timelines())
+        return {"summary": str(p_json), "timelines": str(p_npz)}
+
+    def close(self) -> None:
+        try:
+            self.backend.close()
+        finally:
+            self.link.close()
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+class LockstepRunner:
+    """Ticks the stack by a caller's clock: `advance_to(t)` runs every tick
+    T < t that has not run yet. No sleeping, no wall clock."""
+
+    def __init__(self, stack: HostStack):
+        self.stack = stack
+
+    @property
+    def t_ms(self) -> int:
+        return self.stack.t_ms
+
+    def advance_to(self, t_ms: int) -> list[tuple[int, int]]:
+        """Run ticks up to t_ms (exclusive); returns the (T, neuron) output
+        spikes of those ticks."""
+        out: list[tuple[int, int]] = []
+        stack = self.stack
+        while stack.t_ms < t_ms:
+            T = stack.t_ms
+            out.extend((T, n) for n in stack.tick())
+        return out
+
+    def run_ticks(self, n: int) -> list[tuple[int, int]]:
+        return self.advance_to(self.stack.t_ms + n)
+
+
+@dataclass
+class RunStats:
+    ticks: int = 0
+    wall_s: float = 0.0
+    lateness_p50_us: float | None = None
+    lateness_p99_us: float | None = None
+    lateness_max_us: float | None = None
+    late_ticks: int = 0  # ticks that started >= 1 tick after they were due
+    stopped_by: str = ""  # duration | stop_event | interrupt | error
+    extra: dict = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in ("ticks", "wall_s", "lateness_p50_us", "lateness_p99_us",
+                                          "lateness_max_us", "late_ticks", "stopped_by")}
+        d.update(self.extra)
+        return d
+
+
+def lateness_stats(lateness_ns, tick_ns: int = 1_000_000) -> dict:
+    a = np.asarray(lateness_ns, dtype=np.int64)
+    if a.size == 0:
+        return {"lateness_p50_us": None, "lateness_p99_us": None, "lateness_max_us": None, "late_ticks": 0}
+    return {
+        "lateness_p50_us": round(float(np.percentile(a, 50)) / 1000.0, 1),
+        "lateness_p99_us": round(float(np.percentile(a, 99)) / 1000.0, 1),
+        "lateness_max_us": round(float(a.max()) / 1000.0, 1),
+        "late_ticks": int((a >= tick_ns).sum()),
+    }
+
+
+class RealtimeRunner:
+    """Paces the stack's 1 ms ticks to the wall clock.
+
+    Tick T is due at `start_ns + (T - T0) * tick_ns` (T0 = the stack's tick
+    when run() starts). Lateness of a tick = the clock when it starts minus
+    when it was due (>= 0). When late, ticks run back to back until the
+    schedule is caught up; the schedule itself never moves, so there is no
+    drift. Between ticks the runner sleeps (`time.sleep`) until
+    `spin_ns` before the next due time, then busy-waits the rest (spin_ns=0:
+    no busy-waiting, lowest CPU use).
+
+    Stops on: the duration (a number of ticks), `stop_event.set()`, `stop()`
+    from another thread, SIGINT (a handler that just sets the stop flag is
+    installed while running when called from the main thread, so a tick is
+    never cut in half) or KeyboardInterrupt.
+    """
+
+    def __init__(self, stack: HostStack, tick_ns: int = 1_000_000, spin_ns: int = 0,
+                 clock: Callable[[], int] = time.perf_counter_ns):
+        self.stack = stack
+        self.tick_ns = int(tick_ns)
+        self.spin_ns = int(spin_ns)
+        self.clock = clock
+        self.lateness_ns = array("q")
+        self._stop = threading.Event()
+        self.stats: RunStats | None = None
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def run(self, duration_s: float | None = None, stop_event: threading.Event | None = None,
+            status: Callable[[HostStack, "RealtimeRunner"], None] | None = None,
+            status_every_s: float | None = None, handle_sigint: bool = True) -> RunStats:
+        stack = self.stack
+        clock = self.clock
+        tick_ns = self.tick_ns
+        n_ticks = None if not duration_s else max(0, int(round(duration_s * 1e9 / tick_ns)))
+        t0 = stack.t_ms
+        stop_flag = self._stop
+        stop_flag.clear()
+        stopped_by = "duration"
+
+        old_handler = None
+        self._sigint = False
+        if handle_sigint and threading.current_thread() is threading.main_thread():
+            def _on_sigint(signum, frame):  # noqa: ARG001
+                stop_flag.set()
+                self._sigint = True
+            old_handler = signal.signal(signal.SIGINT, _on_sigint)
+
+        status_ns = int(status_every_s * 1e9) if (status and status_every_s) else None
+        start = clock()
+        next_status = start + status_ns if status_ns else None
+        lat = self.lateness_ns
+        try:
+            while True:
+                if n_ticks is not None and stack.t_ms - t0 >= n_ticks:
+                    stopped_by = "duration"
+                    break
+                if stop_flag.is_set() or (stop_event is not None and stop_event.is_set()):
+                    stopped_by = "interrupt" if self._sigint else "stop_event"
+                    break
+                due = start + (stack.t_ms - t0) * tick_ns
+                now = clock()
+                wait = due - now
+                if wait > 0:
+                    sleep_ns = wait - self.spin_ns
+                    if sleep_ns > 0:
+                        time.sleep(sleep_ns / 1e9)
+                    while clock() < due:
+                        pass
+                    continue  # re-check stop conditions after sleeping
+                lat.append(-wait)
+                stack.tick()
+                if next_status is not None and now >= next_status:
+                    status(stack, self)
+                    next_status += status_ns
+        except KeyboardInterrupt:
+            stopped_by = "interrupt"
+        finally:
+            if old_handler is not None:
+                signal.signal(signal.SIGINT, old_handler)
+        wall = (clock() - start) / 1e9
+        ls = lateness_stats(lat, tick_ns)
+        self.stats = RunStats(ticks=stack.t_ms - t0, wall_s=round(wall, 3), stopped_by=stopped_by, **ls)
+        return self.stats
+
+    def lateness_so_far(self) -> dict:
+        return lateness_stats(self.lateness_ns[-10000:], self.tick_ns)

@@ -1,0 +1,319 @@
+"""HostStack with the lockstep and the real-time runners."""
+import os
+import signal
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from rtod_host import protocol
+from rtod_host.link import MemoryTransport, RobotLink, UdpTransport
+from rtod_host.protocol import MsgType, encode_datagram, pack_payload
+from rtod_host.runtime import HostStack, LockstepRunner, RealtimeRunner
+from rtod_host.snn.base import Recording
+
+ROBOT = ("192.168.4.1", 8888)
+
+
+class FakeBackend:
+    """Every `fire_every`-th input spike (after a `delay`-tick synapse) makes
+    output neuron 0 spike in the tick it arrives."""
+
+    name = "fake"
+
+    def __init__(self, fire_every=3, delay=1):
+        self.fire_every, self.delay = fire_every, delay
+        self._t = 0
+        self._pending = {}
+        self.n_in = 0
+        self.inputs, self.outputs = [], []
+        self.closed = False
+
+    @property
+    def t_ms(self):
+        return self._t
+
+    def inject(self):
+        self._pending[self._t + self.delay] = self._pending.get(self._t + self.delay, 0) + 1
+        self.inputs.append(self._t)
+
+    def step(self):
+        out = []
+        for _ in range(self._pending.pop(self._t, 0)):
+            self.n_in += 1
+            if self.n_in % self.fire_every == 0:
+                out = [0]
+        if out:
+            self.outputs.append(self._t)
+        self._t += 1
+        return out
+
+    def recording(self):
+        n = self._t
+        return Recording(np.arange(n), np.full(n, -65.0), np.zeros(n), np.array(self.outputs, dtype=np.int64),
+                         np.array(self.inputs, dtype=np.int64))
+
+    def close(self):
+        self.closed = True
+
+
+def reference_backend():
+    try:
+        from rtod_host import snn
+        return snn.make_backend("reference", snn.load_network())
+    except (ImportError, AttributeError) as e:
+        pytest.skip(f"reference backend not available yet: {e}")
+
+
+def tof(seq, us):
+    return encode_datagram(MsgType.TOF, seq, pack_payload(MsgType.TOF, us))
+
+
+def sent_spikes(tr):
+    return [protocol.decode_datagram(d).fields() for d, _ in tr.take_sent()]
+
+
+def lockstep(fire_every=3):
+    tr = MemoryTransport()
+    be = FakeBackend(fire_every)
+    stack = HostStack(RobotLink(tr, ROBOT), be)
+    return tr, be, stack, LockstepRunner(stack)
+
+
+# ------------------------------------------------------------------ lockstep
+
+def test_lockstep_tof_in_spikes_out():
+    tr, be, stack, run = lockstep()
+    tr.deliver(tof(0, 0), ROBOT)  # ISI 1 ms, processed by tick 0
+    out = run.advance_to(10)
+    # injections at 1..9 (last = start tick 0); they arrive at 2..9 within
+    # ticks < 10; every 3rd arrival fires: ticks 4 and 7
+    assert list(stack.inj_t) == list(range(1, 10))
+    assert out == [(4, 0), (7, 0)]
+    assert sent_spikes(tr) == [(4, 0), (7, 0)]
+    assert list(stack.tof_t) == [0] and list(stack.tof_us) == [0]
+    assert stack.t_ms == 10 and be.t_ms == 10
+
+
+def test_lockstep_spike_datagrams_seq_and_address():
+    tr, be, stack, run = lockstep(fire_every=1)
+    tr.deliver(tof(0, 0), ROBOT)
+    run.advance_to(6)
+    msgs = [(protocol.decode_datagram(d), a) for d, a in tr.take_sent()]
+    assert [(m.seq, m.fields()) for m, _ in msgs] == [(0, (2, 0)), (1, (3, 0)), (2, (4, 0)), (3, (5, 0))]
+    assert all(a == ROBOT for _, a in msgs)
+
+
+def test_lockstep_no_measurement_means_isi_1001():
+    tr, be, stack, run = lockstep()
+    run.advance_to(3500)
+    assert list(stack.inj_t) == [1001, 2002, 3003]
+    assert stack.summary()["tof_received"] == 0 and stack.summary()["last_tof_us"] is None
+
+
+def test_lockstep_tof_takes_effect_at_the_tick_it_is_processed():
+    tr, be, stack, run = lockstep()
+    run.advance_to(100)
+    tr.deliver(tof(0, 2294), ROBOT)  # arrives between tick 99 and tick 100
+    run.advance_to(101)
+    assert list(stack.tof_t) == [100]
+    run.advance_to(400)
+    assert list(stack.inj_t) == [154, 308]  # last = start 0; ISI 154 ticks
+    tr.deliver(tof(1, 0), ROBOT)
+    run.advance_to(403)
+    assert list(stack.inj_t) == [154, 308, 400, 401, 402]
+    assert list(stack.tof_t) == [100, 400] and list(stack.tof_us) == [2294, 0]
+
+
+def test_lockstep_drops_are_counted_and_ignored():
+    tr, be, stack, run = lockstep()
+    tr.deliver(tof(5, 0), ("10.0.0.9", 8888))  # foreign
+    tr.deliver(b"junk", ROBOT)
+    tr.deliver(tof(5, 2294), ROBOT)
+    tr.deliver(tof(5, 0), ROBOT)  # duplicate seq: must not change the ToF
+    run.advance_to(1)
+    assert stack.injector.tof_us == 2294
+    c = stack.summary()["link"]
+    assert (c["foreign"], c["duplicate"], c["malformed"]["short"], c["dropped"]) == (1, 1, 1, 3)
+
+
+def test_lockstep_records_telemetry_and_status():
+    tr, be, stack, run = lockstep()
+    tr.deliver(encode_datagram(MsgType.TLM_MOTOR, 0, pack_payload(MsgType.TLM_MOTOR, 1, 1234)), ROBOT)
+    run.advance_to(5)
+    tr.deliver(encode_datagram(MsgType.BRIDGE_STATUS, 1, pack_payload(MsgType.BRIDGE_STATUS, 0, 1, 2, 3)), ROBOT)
+    run.advance_to(6)
+    assert stack.tlm == [(0, "TLM_MOTOR", (1, 1234)), (5, "BRIDGE_STATUS", (0, 1, 2, 3))]
+    assert stack.summary()["bridge_status"] == [0, 1, 2, 3]
+
+
+def test_lockstep_advance_is_idempotent_and_run_ticks():
+    tr, be, stack, run = lockstep()
+    run.advance_to(10)
+    assert run.advance_to(5) == [] and stack.t_ms == 10
+    run.run_ticks(7)
+    assert stack.t_ms == 17 == be.t_ms
+
+
+def test_lockstep_flood_is_bounded_per_tick():
+    tr = MemoryTransport()
+    stack = HostStack(RobotLink(tr, ROBOT), FakeBackend(), max_datagrams_per_tick=100)
+    for i in range(250):
+        tr.deliver(b"x" * 10, ROBOT)
+    tr.deliver(tof(0, 0), ROBOT)
+    run = LockstepRunner(stack)
+    run.advance_to(2)
+    assert list(stack.tof_t) == []
+    run.advance_to(3)
+    assert list(stack.tof_t) == [2]
+
+
+def test_save(tmp_path):
+    tr, be, stack, run = lockstep()
+    tr.deliver(tof(0, 0), ROBOT)
+    run.advance_to(20)
+    paths = stack.save(tmp_path / "rec", extra={"note": "x"})
+    import json
+    s = json.loads(open(paths["summary"]).read())
+    assert s["output_spikes"] == len(stack.out_t) and s["note"] == "x" and s["ticks"] == 20
+    z = np.load(paths["timelines"])
+    assert list(z["tof_rx_t_ms"]) == [0] and list(z["tof_rx_us"]) == [0]
+    assert list(z["injected_t_ms"]) == list(range(1, 20))
+    assert list(z["output_t_ms"]) == list(stack.out_t)
+    assert list(z["rec_input_spikes_ms"]) == list(range(1, 20)) and len(z["rec_v"]) == 20
+    stack.close()
+    assert be.closed and tr.closed
+
+
+def test_lockstep_reference_backend():
+    be = reference_backend()
+    tr = MemoryTransport()
+    stack = HostStack(RobotLink(tr, ROBOT), be)
+    run = LockstepRunner(stack)
+    run.advance_to(2000)
+    assert len(stack.out_t) == 0  # ToF 5883 (no measurement) never makes the output fire
+    tr.deliver(tof(0, 60), ROBOT)
+    run.advance_to(2300)
+    assert len(stack.out_t) > 0 and all(t >= 2000 for t in stack.out_t)
+    assert [f[0] for f in sent_spikes(tr)] == list(stack.out_t)
+
+
+# ------------------------------------------------------------------ real time
+
+def test_realtime_duration_counts_ticks():
+    tr = MemoryTransport()
+    stack = HostStack(RobotLink(tr, ROBOT), FakeBackend())
+    stats = RealtimeRunner(stack).run(duration_s=0.05)
+    assert stats.ticks == 50 and stack.t_ms == 50 and stats.stopped_by == "duration"
+    assert stats.lateness_p50_us is not None and stats.lateness_max_us >= stats.lateness_p99_us >= 0
+
+
+def test_realtime_catches_up_without_drift():
+    # a fake clock: 100 us per reading, one 20 ms stall; no real waiting
+    state = {"t": 0, "n": 0}
+
+    def clock():
+        state["n"] += 1
+        state["t"] += 100_000 + (20_000_000 if state["n"] == 30 else 0)
+        return state["t"]
+
+    stack = HostStack(RobotLink(MemoryTransport(), ROBOT), FakeBackend())
+    r = RealtimeRunner(stack, clock=clock)
+    stats = r.run(duration_s=0.1, handle_sigint=False)
+    assert stats.ticks == 100
+    assert stats.late_ticks > 10  # the ticks behind the stall ran back to back
+    lat = np.asarray(r.lateness_ns)
+    assert lat.max() >= 19_000_000 and lat[-1] < 1_000_000  # caught up: schedule did not move
+
+
+def test_realtime_stop_event_and_stop():
+    stack = HostStack(RobotLink(MemoryTransport(), ROBOT), FakeBackend())
+    ev = threading.Event()
+    threading.Timer(0.05, ev.set).start()
+    stats = RealtimeRunner(stack).run(duration_s=10, stop_event=ev)
+    assert stats.stopped_by == "stop_event" and 0 < stats.ticks < 10000
+    r = RealtimeRunner(stack)
+    threading.Timer(0.05, r.stop).start()
+    t0 = stack.t_ms
+    stats = r.run()
+    assert stats.stopped_by == "stop_event" and stack.t_ms > t0
+
+
+def test_realtime_sigint_stops_cleanly():
+    stack = HostStack(RobotLink(MemoryTransport(), ROBOT), FakeBackend())
+    before = signal.getsignal(signal.SIGINT)
+    threading.Timer(0.05, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+    stats = RealtimeRunner(stack).run(duration_s=10)
+    assert stats.stopped_by == "interrupt" and stats.ticks > 0
+    assert signal.getsignal(signal.SIGINT) is before
+    assert stack.backend.t_ms == stack.t_ms  # no half tick
+
+
+class RobotPeer:
+    """Plays the robot on loopback: binds 127.0.0.2 (or 127.0.0.1), sends
+    TOF datagrams to the host, collects the SPIKE datagrams that come back."""
+
+    def __init__(self, tof_us=0, every_s=0.01, want_spikes=5, timeout_s=5.0):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.sock.bind(("127.0.0.2", 0))
+        except OSError:
+            self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.005)
+        self.addr = self.sock.getsockname()
+        self.tof_us, self.every_s, self.want, self.timeout_s = tof_us, every_s, want_spikes, timeout_s
+        self.spikes = []  # (seq, t_ms, neuron)
+        self.sent = 0
+        self.done = threading.Event()
+
+    def run(self, host_addr, stop_event):
+        deadline = time.monotonic() + self.timeout_s
+        next_send = 0.0
+        try:
+            while time.monotonic() < deadline and len(self.spikes) < self.want:
+                if time.monotonic() >= next_send:
+                    self.sock.sendto(tof(self.sent, self.tof_us), host_addr)
+                    self.sent += 1
+                    next_send = time.monotonic() + self.every_s
+                try:
+                    data, _ = self.sock.recvfrom(64)
+                except (socket.timeout, BlockingIOError):
+                    continue
+                m = protocol.decode_datagram(data)
+                if m.type == MsgType.SPIKE:
+                    self.spikes.append((m.seq,) + m.fields())
+        finally:
+            stop_event.set()
+            self.done.set()
+
+    def close(self):
+        self.sock.close()
+
+
+@pytest.mark.parametrize("kind", ["fake", "reference"])
+def test_realtime_udp_loopback_tof_in_spikes_out(kind):
+    be = FakeBackend() if kind == "fake" else reference_backend()
+    peer = RobotPeer(tof_us=0 if kind == "fake" else 60)
+    host_tr = UdpTransport(("127.0.0.1", 0))
+    stack = HostStack(RobotLink(host_tr, peer.addr), be)
+    stop = threading.Event()
+    th = threading.Thread(target=peer.run, args=(host_tr.local_addr, stop), daemon=True)
+    th.start()
+    try:
+        stats = RealtimeRunner(stack).run(duration_s=10, stop_event=stop)
+    finally:
+        stop.set()
+        th.join(5)
+        stack.close()
+        peer.close()
+    assert len(peer.spikes) >= 5, (peer.spikes, stack.summary())
+    seqs = [s[0] for s in peer.spikes]
+    assert seqs == list(range(len(seqs)))  # loopback: in order, none lost
+    ts = [s[1] for s in peer.spikes]
+    assert ts == sorted(ts) and ts == list(stack.out_t)[:len(ts)]
+    assert all(s[2] == 0 for s in peer.spikes)
+    s = stack.summary()
+    assert s["tof_received"] >= 1 and s["injected"] > 0 and s["link"]["dropped"] == 0
+    assert stats.stopped_by == "stop_event" and stats.ticks > 0

@@ -1,0 +1,1 @@
+"""The `rtod` command and the rig's tools."""

@@ -1,0 +1,44 @@
+"""`rtod`: one entry point; each subcommand lives in the module that owns it.
+
+A subcommand module exposes `register(subparsers)`, which adds its parser and
+sets `func` (called with the parsed args, returns an exit code). This file
+only lists the modules; it knows nothing else about them.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+SUBCOMMAND_MODULES = [
+    "rtod_host.cli_snn",
+    "rtod_host.cli_host",
+    "rtod_tools.flash",
+    "rtod_tools.demo",
+    "rtod_tools.threshold",
+    "rtod_tools.cli_emu",
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="rtod", description="spiking-rtod-rig: robot, emulator and host tools")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in SUBCOMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

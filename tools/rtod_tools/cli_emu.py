@@ -1,0 +1,70 @@
+"""`rtod emu`: the emulated robot as a UDP peer on loopback, in real time."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def _addr(s: str) -> tuple[str, int]:
+    ip, _, port = s.rpartition(":")
+    if not ip or not port.isdigit():
+        raise argparse.ArgumentTypeError(f"expected IP:PORT, got {s!r}")
+    return ip, int(port)
+
+
+def register(sub) -> None:
+    p = sub.add_parser("emu", help="run the emulated robot in real time as a UDP peer on loopback",
+                       description="Both firmwares and the world paced to the wall clock; the HUZZAH32's "
+                                   "WiFiUDP is a real socket, so `rtod host` in another process drives it. "
+                                   "Its USB console and the Romeo's UART are pseudo-terminals.")
+    p.add_argument("--scenario", default="e4_arena", help="shipped scenario name or TOML path")
+    p.add_argument("--bind", type=_addr, default=("127.0.0.2", 8888),
+                   help="real address of the robot's UDP socket (default 127.0.0.2:8888)")
+    p.add_argument("--host", type=_addr, default=("127.0.0.1", 8889),
+                   help="real address of the host process, seen by the firmware as 192.168.4.2:8889")
+    p.add_argument("--duration", type=float, help="stop after this many seconds (default: until Ctrl-C)")
+    p.add_argument("--firmware", choices=("romeo_ble", "romeo_ble_test"), help="override the Romeo image")
+    p.add_argument("--no-consoles", action="store_true", help="do not open pseudo-terminals")
+    p.add_argument("--status-every", type=float, default=5.0, help="status line period [s]")
+    p.add_argument("--json", action="store_true", help="print the final summary as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from rtod_emu.models import UdpBindError
+    from rtod_emu.realtime import RealtimeRobot
+    from rtod_emu.scenario import Scenario, ScenarioError
+
+    try:
+        scn = Scenario.load(args.scenario)
+        if args.firmware:
+            scn = scn.with_overrides(firmware=args.firmware)
+    except ScenarioError as e:
+        print(f"rtod emu: {e}", file=sys.stderr)
+        return 2
+    try:
+        rt = RealtimeRobot(scn, bind=args.bind, host_real=args.host, consoles=not args.no_consoles)
+    except UdpBindError as e:
+        print(f"rtod emu: {e}", file=sys.stderr)
+        return 2
+    try:
+        print(f"rtod emu: {scn.name} ({scn.firmware} + huzzah32), UDP {args.bind[0]}:{args.bind[1]}, "
+              f"host expected at {args.host[0]}:{args.host[1]}", file=sys.stderr)
+        for name, path in rt.summary()["consoles"].items():
+            print(f"rtod emu: {name} serial port {path}", file=sys.stderr)
+        sys.stderr.flush()
+
+        def status(s):
+            print(f"[{s['sim_time_s']:8.1f} s] udp in {s['udp_in']} out {s['udp_out']} "
+                  f"pulses {s['spike_pulses']} turns {s['turns']} collisions {s['collisions']} "
+                  f"behind {s['behind_quanta']}", file=sys.stderr, flush=True)
+
+        summary = rt.run(args.duration, status=None if args.json else status, status_every_s=args.status_every)
+    finally:
+        rt.close()
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        status(summary)
+    return 0

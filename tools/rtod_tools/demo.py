@@ -1,0 +1,96 @@
+"""`rtod demo`: the E4 arena run end to end on the emulator (lockstep, the
+reference backend), with a summary, the event trace and a figure."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .progress import Progress
+
+
+def register(sub) -> None:
+    p = sub.add_parser("demo", help="run the E4 arena scenario on the emulator and summarise it",
+                       description="Runs a scenario (default: E4 arena, 120 s) with both firmwares, the "
+                                   "links, the sensor, the world and the host SNN in lockstep virtual time.")
+    p.add_argument("--scenario", default="e4_arena", help="shipped scenario name or TOML path (default e4_arena)")
+    p.add_argument("--duration", type=float, help="override the scenario's duration [s]")
+    p.add_argument("--seed", type=int, help="override the scenario's seed")
+    p.add_argument("--mode", choices=("fixed", "float64"), help="reference backend arithmetic")
+    p.add_argument("--out", help="output folder: events.tsv, trace.asc, pins.vcd, summary.json, run.png")
+    p.add_argument("--trace-format", default="asc", choices=("asc", "blf"), help="python-can log format")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from rtod_emu.cosim import LockstepRig
+    from rtod_emu.scenario import Scenario, ScenarioError
+
+    try:
+        scn = Scenario.load(args.scenario)
+        over = {}
+        if args.duration is not None:
+            over["duration_s"] = args.duration
+        if args.seed is not None:
+            over["seed"] = args.seed
+        if args.mode:
+            over["host"] = {"mode": args.mode}
+        if over:
+            scn = scn.with_overrides(**over)
+    except ScenarioError as e:
+        print(f"rtod demo: {e}", file=sys.stderr)
+        return 2
+    rig = LockstepRig(scn, trace=True, sample_path=True)
+    prog = Progress(f"{scn.name}", enabled=not args.json)
+    summary = rig.run(progress=prog)
+    prog.close()
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        files = write_outputs(rig, out, args.trace_format)
+        summary["files"] = files
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print_summary(summary)
+    return 0
+
+
+def write_outputs(rig, out: Path, trace_format: str = "asc") -> dict:
+    from rtod_emu.trace import write_vcd
+
+    from .figures import run_figure
+
+    files = {
+        "events": str(rig.trace.write_tsv(out / "events.tsv")),
+        "trace": str(rig.trace.write_can(out / f"trace.{trace_format}")),
+        "pins": str(write_vcd(out / "pins.vcd", rig.robot.pin_log)),
+    }
+    files["figure"] = str(run_figure(rig.trace, out / "run.png", title=f"{rig.scn.name}: {rig.scn.description}",
+                                     duration_s=rig.t_ns / 1e9, arena=rig.robot.arena if rig.robot.arena.boxes else None,
+                                     path_xy=rig.path_xy))
+    summary_path = out / "summary.json"
+    s = rig.summary()
+    s["files"] = files
+    summary_path.write_text(json.dumps(s, indent=2) + "\n")
+    files["summary"] = str(summary_path)
+    rig.host.save(out / "host")
+    return files
+
+
+def print_summary(s: dict) -> None:
+    print(f"scenario {s['scenario']} (seed {s['seed']}, firmware {s['firmware']})")
+    print(f"  sim time      {s['sim_time_s']:.1f} s   wall time {s['wall_time_s']:.2f} s "
+          f"({s['speed_x_realtime']}x real time, quantum {s['quantum_ms']:g} ms)")
+    print(f"  ToF messages  {s['tof_messages']}   pings {s['pings']}")
+    print(f"  spikes        injected {s['injected_spikes']}, output {s['output_spikes']}, "
+          f"spike-line pulses {s['spike_pulses']}")
+    print(f"  robot         turns {s['turns']}, collisions {s['collisions']}, final pose {s['final_pose']}")
+    d = s["drops"]
+    print("  drops")
+    for k, v in d.items():
+        print(f"    {k:24s} {v}")
+    if "files" in s:
+        print("  wrote " + ", ".join(s["files"].values()))

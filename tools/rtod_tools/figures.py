@@ -1,0 +1,88 @@
+"""Figures of a rig run (matplotlib, no display needed)."""
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from rtod_emu.trace import Kind  # noqa: E402
+from rtod_host.protocol import MsgType  # noqa: E402
+
+MOTOR_NAMES = {0: "forward", 1: "turn right", 2: "stopped", 3: "turn left", 4: "backward", 5: "other"}
+
+
+def run_figure(trace, path: str | Path, title: str = "", duration_s: float | None = None,
+               arena=None, path_xy=None) -> Path:
+    """ToF, input spikes, output spikes and motor state over time (+ the
+    robot's path in the arena when given)."""
+    s = 1e-9
+    sensor = [(t * s, struct.unpack_from("<I", d)[0], d[4]) for t, d in trace.of(Kind.SENSOR)]
+    tof_up = [(t * s, struct.unpack_from("<H", d, 3)[0]) for t, d in trace.of(Kind.UDP_UP)
+              if d and d[0] == MsgType.TOF and len(d) >= 5]
+    inj = [t * s for t, _ in trace.of(Kind.HOST_INJECT)]
+    out = [t * s for t, _ in trace.of(Kind.HOST_SPIKE)]
+    pulses = [t * s for t, _ in trace.of(Kind.SPIKE_PULSE)]
+    motor = [(t * s, d[0]) for t, d in trace.of(Kind.MOTOR)]
+    collisions = [t * s for t, _ in trace.of(Kind.COLLISION)]
+
+    with_map = arena is not None and path_xy
+    fig = plt.figure(figsize=(13 if with_map else 10, 7.5))
+    if with_map:
+        gs = fig.add_gridspec(4, 2, width_ratios=[2.2, 1], hspace=0.15)
+        axes = [fig.add_subplot(gs[i, 0]) for i in range(4)]
+        axmap = fig.add_subplot(gs[:, 1])
+    else:
+        axes = list(fig.subplots(4, 1, sharex=True))
+    for a in axes[1:]:
+        a.sharex(axes[0])
+    ax = axes[0]
+    if sensor:
+        ax.plot([p[0] for p in sensor], [min(p[1], 6000) for p in sensor], ".", ms=2, color="0.6",
+                label="sensor echo (us)")
+    if tof_up:
+        ax.step([p[0] for p in tof_up], [p[1] for p in tof_up], where="post", color="C0",
+                label="ToF sent (maxHits)")
+    ax.set_ylabel("ToF [us]")
+    ax.legend(loc="upper right", fontsize=8)
+    axes[1].eventplot([inj], colors="C1", lineoffsets=0, linelengths=0.8)
+    axes[1].set_yticks([])
+    axes[1].set_ylabel(f"input\n{len(inj)} spikes")
+    axes[2].eventplot([out, pulses], colors=["C3", "C2"], lineoffsets=[0.5, -0.5], linelengths=0.8)
+    axes[2].set_yticks([0.5, -0.5], ["host out", "spike line"])
+    axes[2].set_ylabel(f"output\n{len(out)} spikes")
+    if motor:
+        xs, ys = [], []
+        for t, code in motor:
+            xs.append(t)
+            ys.append(code)
+        end = duration_s if duration_s else (xs[-1] + 1)
+        axes[3].step(xs + [end], ys + [ys[-1]], where="post", color="C4")
+    axes[3].set_yticks(sorted(set(MOTOR_NAMES) & (set(c for _, c in motor) | {0, 1})),
+                       [MOTOR_NAMES[c] for c in sorted(set(MOTOR_NAMES) & (set(c for _, c in motor) | {0, 1}))])
+    for t in collisions:
+        for a in axes:
+            a.axvline(t, color="red", lw=0.8)
+    axes[3].set_xlabel("rig time [s]")
+    if duration_s:
+        axes[0].set_xlim(0, duration_s)
+    for a in axes[:-1]:
+        plt.setp(a.get_xticklabels(), visible=False)
+    if with_map:
+        for b in arena.boxes:
+            cs = b.corners() + [b.corners()[0]]
+            axmap.fill([c[0] for c in cs], [c[1] for c in cs], color="#c8a36a", ec="#7a5a2a")
+        axmap.plot([p[0] for p in path_xy], [p[1] for p in path_xy], color="C0", lw=1)
+        axmap.plot(path_xy[0][0], path_xy[0][1], "go", ms=5, label="start")
+        axmap.plot(path_xy[-1][0], path_xy[-1][1], "ks", ms=5, label="end")
+        axmap.set_aspect("equal")
+        axmap.set_title("robot path", fontsize=10)
+        axmap.legend(fontsize=8, loc="upper right")
+    fig.suptitle(title)
+    p = Path(path)
+    fig.savefig(p, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return p

@@ -1,0 +1,91 @@
+"""`rtod threshold`: the threshold distance through the full closed loop (E1).
+
+For each distance tried, the test-build Romeo sends synthetic ToF for that
+distance (58.83 us per cm, the design's constant) through the maxHits filter,
+the UART, the bridge and UDP to the host, whose SNN either fires or stays
+silent; bisection narrows the distance to `--resolution` cm. Every answer
+comes from running the loop.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from .progress import Progress
+
+US_PER_CM = 58.83
+
+
+def register(sub) -> None:
+    p = sub.add_parser("threshold", help="find the threshold distance through the closed loop (E1)")
+    p.add_argument("--lo", type=float, default=10.0, help="near end of the search [cm] (must fire)")
+    p.add_argument("--hi", type=float, default=50.0, help="far end of the search [cm] (must be silent)")
+    p.add_argument("--resolution", type=float, default=0.1, help="stop when hi - lo <= this [cm]")
+    p.add_argument("--duration", type=float, default=None, help="run per distance [s] (default: scenario's)")
+    p.add_argument("--scenario", default="e1_threshold", help="template scenario (test build, synth fixed)")
+    p.add_argument("--mode", choices=("fixed", "float64"), help="reference backend arithmetic")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=run)
+
+
+def fires_at(scn, cm: float) -> tuple[bool, dict]:
+    from rtod_emu.cosim import LockstepRig
+
+    tof = int(round(cm * US_PER_CM))
+    rig = LockstepRig(scn.with_overrides(synth={"mode": "fixed", "a": tof}), trace=False)
+    s = rig.run()
+    return s["output_spikes"] > 0, {"cm": cm, "tof_us": tof, "output_spikes": s["output_spikes"],
+                                     "tof_messages": s["tof_messages"], "injected": s["injected_spikes"]}
+
+
+def run(args: argparse.Namespace) -> int:
+    from rtod_emu.scenario import Scenario, ScenarioError
+
+    try:
+        scn = Scenario.load(args.scenario)
+        if args.duration:
+            scn = scn.with_overrides(duration_s=args.duration)
+        if args.mode:
+            scn = scn.with_overrides(host={"mode": args.mode})
+        if scn.firmware != "romeo_ble_test":
+            raise ScenarioError("the threshold search needs the test build (synthetic ToF)")
+    except ScenarioError as e:
+        print(f"rtod threshold: {e}", file=sys.stderr)
+        return 2
+    if not (0 < args.lo < args.hi) or args.resolution <= 0:
+        print("rtod threshold: need 0 < --lo < --hi and --resolution > 0", file=sys.stderr)
+        return 2
+    lo, hi = args.lo, args.hi
+    tried = []
+    import math
+    steps = max(1, math.ceil(math.log2((hi - lo) / args.resolution))) + 2
+    prog = Progress("threshold", enabled=not args.json)
+    for end, want in ((lo, True), (hi, False)):
+        f, info = fires_at(scn, end)
+        tried.append(info)
+        prog(len(tried), steps)
+        if f != want:
+            print(f"rtod threshold: at {end} cm the loop {'is silent' if want else 'fires'}; "
+                  f"widen --lo/--hi", file=sys.stderr)
+            return 1
+    while hi - lo > args.resolution + 1e-9:
+        mid = round((lo + hi) / 2, 3)
+        f, info = fires_at(scn, mid)
+        tried.append(info)
+        prog(min(len(tried), steps - 1), steps)
+        if f:
+            lo = mid
+        else:
+            hi = mid
+    prog(steps, steps)
+    result = {"fires_cm": lo, "silent_cm": hi, "fires_tof_us": int(round(lo * US_PER_CM)),
+              "silent_tof_us": int(round(hi * US_PER_CM)), "us_per_cm": US_PER_CM,
+              "run_per_distance_s": scn.duration_s, "tried": tried}
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        print(f"threshold distance between {lo:.2f} cm (fires) and {hi:.2f} cm (silent)")
+        print(f"  ToF {result['fires_tof_us']} us fires, {result['silent_tof_us']} us silent; "
+              f"{len(tried)} closed-loop runs of {scn.duration_s:g} s")
+    return 0

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Installs what the rig needs on a Debian machine: the AVR toolchain and simavr
+# (apt, when missing and we may use it) and the Python packages (pip, editable
+# install that builds the native board modules). Safe to run repeatedly.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PY:-python3}
+EXTRAS=${EXTRAS:-test,nest}
+
+need_apt=()
+command -v avr-gcc >/dev/null || need_apt+=(gcc-avr binutils-avr avr-libc)
+[ -d /usr/share/arduino/hardware/arduino/avr/cores/arduino ] || need_apt+=(arduino-core-avr)
+command -v simavr >/dev/null || need_apt+=(simavr)
+command -v cmake >/dev/null || need_apt+=(cmake)
+command -v g++ >/dev/null || need_apt+=(g++)
+if [ ${#need_apt[@]} -gt 0 ]; then
+  SUDO=""
+  if [ "$(id -u)" != 0 ]; then
+    if command -v sudo >/dev/null; then SUDO=sudo; else
+      echo "setup: missing ${need_apt[*]} and not root: install them with apt-get (AVR tests will be skipped)" >&2
+      need_apt=()
+    fi
+  fi
+  if [ ${#need_apt[@]} -gt 0 ]; then
+    echo "setup: apt-get install ${need_apt[*]}" >&2
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${need_apt[@]}" >/dev/null
+  fi
+fi
+
+echo "setup: pip install -e .[$EXTRAS] (builds the native board modules)" >&2
+$PY -m pip install -q --disable-pip-version-check -e ".[$EXTRAS]"
