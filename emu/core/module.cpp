@@ -59,7 +59,39 @@ static void no_wifi() {
 #endif
 }
 
-PYBIND11_MODULE(RTOD_MODULE_NAME, m) {
+// Entry point. Not PYBIND11_MODULE: pybind11 3.x caches extension modules by
+// their spec name ("__pybind11_module_cache" in the interpreter state), so a
+// second copy of this .so loaded under the same name would get the first
+// copy's module object (and thus the first board). This is the same
+// multi-phase init without that cache.
+static void rtod_init_module(py::module_& m);
+
+static int rtod_exec(PyObject* pm) {
+  try {
+    pybind11::detail::ensure_internals();
+    auto m = py::reinterpret_borrow<py::module_>(pm);
+    rtod_init_module(m);
+    return 0;
+  }
+  PYBIND11_CATCH_INIT_EXCEPTIONS
+  return -1;
+}
+
+#define RTOD_PLUGIN_IMPL(name) PYBIND11_PLUGIN_IMPL(name)   // expands RTOD_MODULE_NAME first
+RTOD_PLUGIN_IMPL(RTOD_MODULE_NAME) {
+  PYBIND11_CHECK_PYTHON_VERSION
+  try {
+    pybind11::detail::ensure_internals();
+    static PyModuleDef_Slot slots[] = {{Py_mod_exec, reinterpret_cast<void*>(&rtod_exec)}, {0, nullptr}};
+    static PyModuleDef def{PyModuleDef_HEAD_INIT, PYBIND11_TOSTRING(RTOD_MODULE_NAME), nullptr, 0, nullptr, slots,
+                           nullptr, nullptr, nullptr};
+    return PyModuleDef_Init(&def);
+  }
+  PYBIND11_CATCH_INIT_EXCEPTIONS
+  return nullptr;
+}
+
+static void rtod_init_module(py::module_& m) {
   m.doc() = "One native board of the spiking-rtod rig (firmware image " RTOD_IMAGE ").";
   m.attr("IMAGE") = RTOD_IMAGE;
   m.attr("BOARD") = kBoardName;
@@ -295,6 +327,9 @@ PYBIND11_MODULE(RTOD_MODULE_NAME, m) {
           if (id < 0) throw py::key_error("unknown cost '" + kv.first + "'");
           if (kv.second < 0) throw py::value_error("negative cost for '" + kv.first + "'");
           g.costs[id] = (uint64_t)kv.second;
+          // a loop() iteration must advance time, or a sketch polling only
+          // free calls would spin forever at one instant
+          if (id == C_loop && g.costs[id] == 0) g.costs[id] = 1;
         }
       },
       py::arg("costs"), "Virtual-time cost (ns) per Arduino call, by name; see get_costs().");

@@ -40,6 +40,7 @@ HUZZAH_LINK_PORT = 2                 # Serial2
 HUZZAH_CONSOLE_PORT = 0              # Serial (USB)
 ROMEO_LINK_PORT = 0                  # Serial
 
+WORLD_STEP_NS = 20_000_000         # advance the arena model in steps of at most this
 MOTOR_SETTLE_NS = 200_000            # pin writes closer than this form one motor command
 
 
@@ -134,7 +135,7 @@ class EmulatedRobot:
         self.pin_trig = fw["PIN_TRIG"]
         self.pin_echo = fw["PIN_ECHO"]
         self.pin_spike_in = fw["PIN_SPIKE"]
-        self.pin_spike_out = hz["PIN_SPIKE_OUT"]
+        self.pin_spike_out = hz["PIN_SPIKE"]
         self.motor_pins = MotorPins(left_dir=fw["PIN_M1_DIR"], left_pwm=fw["PIN_M1_PWM"],
                                     right_dir=fw["PIN_M2_DIR"], right_pwm=fw["PIN_M2_PWM"])
         s_uart_up, s_uart_down, s_sensor, _ = _seeds(scn.seed, 4)
@@ -170,6 +171,7 @@ class EmulatedRobot:
         self._echo_rise: int | None = None
         self._spike_rise: int | None = None
         self._n_collisions = 0
+        self._n_motor = 0
         self.pin_log: dict[str, list[tuple[int, int]]] = {"trig": [], "echo": [], "spike_line": [],
                                                           "m1_dir": [], "m2_dir": []}
         self.events = sorted(((float(t), ev) for t, ev in scn.events), key=lambda e: e[0])
@@ -232,7 +234,11 @@ class EmulatedRobot:
                 self.romeo_uart_sink(bytes(b for _, b in up))
         self.motors.flush(ro.now_ns)
         self._trace_motor_changes()
-        self.robot.advance(ro.now_ns)
+        # the world needs advancing only for collision checks (the sensor
+        # asks the robot model for its pose at the ping instant itself);
+        # collisions are found at their exact instant within the step
+        if ro.now_ns - self.robot.t_ns >= WORLD_STEP_NS:
+            self.robot.advance(ro.now_ns)
         while self._n_collisions < len(self.robot.collisions):
             c = self.robot.collisions[self._n_collisions]
             idx = next((i for i, b in enumerate(self.arena.boxes) if b.name == c.box), 0xFFFF)
@@ -285,11 +291,11 @@ class EmulatedRobot:
             self.trace.add(t, kind, b"\xff" + payload[:7])
 
     def _trace_motor_changes(self) -> None:
-        while getattr(self, "_n_motor", 0) < len(self.motors.changes):
+        while self._n_motor < len(self.motors.changes):
             t, st = self.motors.changes[self._n_motor]
             l, r = self.motors.signed_duties()
             self.trace.add(t, Kind.MOTOR, struct.pack("<Bhh", MOTOR_CODES[st], l, r))
-            self._n_motor = getattr(self, "_n_motor", 0) + 1
+            self._n_motor += 1
 
     # ------------------------------------------------------------ reporting
     def counters(self) -> dict:
@@ -352,7 +358,6 @@ class LockstepRig:
     def __init__(self, scn: Scenario, trace: bool = True, backend=None, sample_path: bool = False):
         from rtod_host.link import RobotLink
         from rtod_host.runtime import HostStack, LockstepRunner
-        from rtod_host.snn import load_network, make_backend
 
         self.scn = scn
         self.trace = Trace(enabled=trace)
@@ -369,6 +374,8 @@ class LockstepRig:
         link = RobotLink(self.transport, robot=ROBOT_ADDR)
         h = scn.host
         if backend is None:
+            from rtod_host.snn import load_network, make_backend
+
             spec = load_network(h["network"], overrides=h["params"] or None)
             backend = make_backend(h["backend"], spec, mode=h["mode"])
         self.host = HostStack(link, backend)
@@ -379,7 +386,9 @@ class LockstepRig:
         if scn.telemetry:
             self._commands.append((int(sy["at_s"] * 1000), "telemetry", (int(scn.telemetry),)))
         if sy["mode"] != "sensor":
-            self._commands.append((int(sy["at_s"] * 1000), "synth",
+            # 10 ms after the telemetry command: UDP jitter must not reorder
+            # them (the bridge drops the older one as stale)
+            self._commands.append((int(sy["at_s"] * 1000) + 10, "synth",
                                    (SYNTH_MODES[sy["mode"]], int(sy["a"]), int(sy["b"]), int(sy["step"]))))
         self._n_inj = 0
         self._n_out = 0
@@ -398,6 +407,13 @@ class LockstepRig:
         pc = time.perf_counter
         a = pc()
         host, link = self.host, self.host.link
+        # everything arriving before t1 was sent before t0 (Q <= min latency)
+        to_robot = []
+        for d in self.net.deliver_until(t1 - 1):
+            if tuple(d.dst) == HOST_ADDR:
+                self.transport.deliver(d.t_ns, d.payload, tuple(d.src))
+            elif tuple(d.dst) == ROBOT_ADDR:
+                to_robot.append((d.t_ns, tuple(d.src), d.payload))
         for T in range(t0 // NS_PER_MS, t1 // NS_PER_MS):
             self.transport.now_ns = T * NS_PER_MS
             while self._commands and self._commands[0][0] <= T:
@@ -409,12 +425,6 @@ class LockstepRig:
             host.tick()
         self._trace_host()
         b = pc()
-        to_robot = []
-        for d in self.net.deliver_until(t1 - 1):
-            if tuple(d.dst) == HOST_ADDR:
-                self.transport.deliver(d.t_ns, d.payload, tuple(d.src))
-            elif tuple(d.dst) == ROBOT_ADDR:
-                to_robot.append((d.t_ns, tuple(d.src), d.payload))
         c = pc()
         sent = self.robot.step(t1, to_robot)
         d_ = pc()
@@ -461,7 +471,7 @@ class LockstepRig:
     # ------------------------------------------------------------ reporting
     def summary(self) -> dict:
         h = self.host.summary()
-        net = {f"{s[0]}:{s[1]}->{d[0]}:{d[1]}": vars(c) for (s, d), c in self.net.stats().items()}
+        net = {f"{s[0]}:{s[1]}->{d[0]}:{d[1]}": vars(c) for (s, d), c in self.net.stats.items()}
         rc = self.robot.counters()
         drops = {
             "uart_romeo_to_huzzah32": {k: rc["uart_romeo_to_huzzah32"][k] for k in rc["uart_romeo_to_huzzah32"]

@@ -32,8 +32,8 @@ DEFAULTS: dict[str, Any] = {
     "seed": 1,
     "firmware": "romeo_ble",
     "robot": {"x": 0.0, "y": 0.0, "heading_deg": 0.0,
-              "wheel_base_m": 0.15, "max_wheel_speed_mps": 0.5, "radius_m": 0.09,
-              "sensor_offset_m": 0.08},
+              "wheel_base_m": 0.15, "max_wheel_speed_mps": 0.15, "radius_m": 0.09,
+              "sensor_offset_m": 0.10},
     # world: either an arena (boxes) or a synthetic distance profile
     "arena": {"walled": None, "boxes": []},
     "sensor": {"source": "arena",          # arena | profile | none

@@ -169,10 +169,20 @@ def run(args, backend_factory=None) -> int:
           f"backend {getattr(backend, 'name', cfg.backend)}"
           + (f", {cfg.duration_s:g} s" if cfg.duration_s else ", until Ctrl-C"), file=status_out, flush=True)
 
-    if synth is not None:
-        link.send_synth(*synth)
-    if args.telemetry is not None:
-        link.send_telemetry(args.telemetry)
+    def send_commands():
+        if synth is not None:
+            link.send_synth(*synth)
+        if args.telemetry is not None:
+            link.send_telemetry(args.telemetry)
+
+    # The protocol has no acknowledgement: send the commands at start and
+    # once more when the robot is first heard (it may have been booting).
+    send_commands()
+    if synth is not None or args.telemetry is not None:
+        def on_first_message(_T, _msg):
+            stack.on_message = None
+            send_commands()
+        stack.on_message = on_first_message
 
     t_start = time.monotonic()
 

@@ -231,6 +231,8 @@ class RealtimeRunner:
         self.lateness_ns = array("q")
         self._stop = threading.Event()
         self.stats: RunStats | None = None
+        self.start_ns: int | None = None  # clock() when run() started; tick start_tick was due then
+        self.start_tick = 0
 
     def stop(self) -> None:
         self._stop.set()
@@ -257,6 +259,7 @@ class RealtimeRunner:
 
         status_ns = int(status_every_s * 1e9) if (status and status_every_s) else None
         start = clock()
+        self.start_ns, self.start_tick = start, t0
         next_status = start + status_ns if status_ns else None
         lat = self.lateness_ns
         try:
@@ -291,6 +294,13 @@ class RealtimeRunner:
         ls = lateness_stats(lat, tick_ns)
         self.stats = RunStats(ticks=stack.t_ms - t0, wall_s=round(wall, 3), stopped_by=stopped_by, **ls)
         return self.stats
+
+    def tick_started_ns(self, T: int) -> int | None:
+        """Clock reading when tick T (of the last run) started, if it ran."""
+        i = T - self.start_tick
+        if self.start_ns is None or not 0 <= i < len(self.lateness_ns):
+            return None
+        return self.start_ns + i * self.tick_ns + self.lateness_ns[i]
 
     def lateness_so_far(self) -> dict:
         return lateness_stats(self.lateness_ns[-10000:], self.tick_ns)

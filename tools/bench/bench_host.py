@@ -166,7 +166,11 @@ def peer_latency(bind_ip, host_addr, trials, ready, results):
         seq += 1
         # rest 0.6 s plus a random 0..1 ms, so the ToF's arrival is not
         # phase-locked to the host's tick boundaries
-        drain(time.monotonic() + 0.6 + rng.uniform(0.0, 0.001))
+        # (socket timeouts have 1 ms granularity: the jitter is a spin-wait)
+        drain(time.monotonic() + 0.6)
+        until = time.perf_counter() + rng.uniform(0.0, 0.001)
+        while time.perf_counter() < until:
+            pass
         t0 = time.perf_counter_ns()
         s.sendto(_tof(seq, 60), host_addr)
         seq += 1
@@ -181,14 +185,10 @@ def peer_latency(bind_ip, host_addr, trials, ready, results):
             t1 = time.perf_counter_ns()
             m = protocol.decode_datagram(data)
             if m.type == MsgType.SPIKE:
-                got = (t1 - t0, m.fields()[0])
+                got = (t1 - t0, m.fields()[0], t0, t1)
                 break
-        if got:
-            lat_ns.append(got[0])
-            spike_t.append(got[1])
-        else:
-            lat_ns.append(None)
-            spike_t.append(None)
+        lat_ns.append(got[0] if got else None)
+        spike_t.append(got[1:] if got else None)
     s.sendto(_tof(seq, 5883), host_addr)
     results.put({"lat_ns": lat_ns, "spike_t": spike_t})
 
@@ -230,6 +230,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seconds", type=float, help="part 1 duration [60; quick 5]")
     ap.add_argument("--trials", type=int, help="part 2 trials [60; quick 8]")
     ap.add_argument("--spin-us", type=int, default=0, help="RealtimeRunner busy-wait margin [0]")
+    ap.add_argument("--only", choices=["lateness", "latency"], help="run one part only")
     ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     a = ap.parse_args(argv)
     seconds = a.seconds or (5.0 if a.quick else 60.0)
@@ -238,7 +239,16 @@ def main(argv=None) -> int:
     print(f"machine: {m['platform']}; CPU {m['cpu']} x{m['cpus']}; Python {m['python']}; numpy {m['numpy']}")
     out = {"machine": m}
 
-    # part 1
+    if a.only in (None, "lateness"):
+        part1(a, seconds, out)
+    if a.only in (None, "latency"):
+        part2(a, trials, out)
+    if a.json:
+        Path(a.json).write_text(json.dumps(out, indent=2, default=str) + "\n")
+    return 0
+
+
+def part1(a, seconds, out):
     stack, runner, st, peer, used = run_part(a.backend, peer_stream, (seconds,), seconds, a.spin_us * 1000)
     print(f"\n[1] tick lateness, RealtimeRunner, backend {used}, {st.ticks} ticks in {st.wall_s:.1f} s "
           f"(spin {a.spin_us} us)")
@@ -248,7 +258,8 @@ def main(argv=None) -> int:
           f"{peer['spikes_received']} received by the peer")
     out["lateness"] = dict(st.as_dict(), backend=used, seconds=seconds)
 
-    # part 2
+
+def part2(a, trials, out):
     dur = trials * 0.75 + 1.0
     stack, runner, st, peer, used = run_part(a.backend, peer_latency, (trials,), dur, a.spin_us * 1000)
     lat = [x for x in peer["lat_ns"] if x is not None]
@@ -256,16 +267,23 @@ def main(argv=None) -> int:
     tof_t = np.asarray(stack.tof_t)
     tof_us = np.asarray(stack.tof_us)
     t60 = tof_t[tof_us == 60]
-    d_ticks = []
-    over = []
-    for ln, sp in zip(peer["lat_ns"], peer["spike_t"]):
+    d_ticks, over, wait_ms, net_ms, out_ms = [], [], [], [], []
+    for ln, info in zip(peer["lat_ns"], peer["spike_t"]):
         if ln is None:
             continue
+        sp, t0, t1 = info
         before = t60[t60 <= sp]
         if before.size:
-            d = int(sp - before[-1])
+            T = int(before[-1])
+            d = int(sp - T)
             d_ticks.append(d)
             over.append(ln / 1e6 - d)
+            # perf_counter_ns is CLOCK_MONOTONIC on Linux: comparable across processes
+            a_ns, b_ns = runner.tick_started_ns(T), runner.tick_started_ns(sp)
+            if a_ns is not None and b_ns is not None:
+                wait_ms.append((a_ns - t0) / 1e6)
+                net_ms.append((b_ns - a_ns) / 1e6)
+                out_ms.append((t1 - b_ns) / 1e6)
     print(f"\n[2] ToF(60 us) -> first SPIKE latency on loopback, backend {used}, {len(lat)} trials "
           f"({missed} without a spike)")
     if lat:
@@ -276,6 +294,16 @@ def main(argv=None) -> int:
         if over:
             print(f"    overhead = latency - D ms: p50 {_pct(over, 50):.3f} ms   p99 {_pct(over, 99):.3f} ms   "
                   f"(includes the 0..1 ms wait for the next tick)")
+        if wait_ms and sys.platform.startswith("linux"):
+            def f(x):
+                return f"p50 {_pct(x, 50):.3f} / p99 {_pct(x, 99):.3f} ms"
+            print(f"    breakdown: ToF sent -> its tick starts {f(wait_ms)}; that tick -> the output tick starts "
+                  f"{f(net_ms)}; output tick start -> SPIKE received by the peer {f(out_ms)}")
+        out["latency_breakdown_ms"] = {
+            "tof_to_tick_p50": round(_pct(wait_ms, 50), 3), "tof_to_tick_p99": round(_pct(wait_ms, 99), 3),
+            "tick_to_output_tick_p50": round(_pct(net_ms, 50), 3),
+            "output_tick_to_rx_p50": round(_pct(out_ms, 50), 3), "output_tick_to_rx_p99": round(_pct(out_ms, 99), 3),
+        } if wait_ms else None
         out["latency"] = {"backend": used, "trials": len(lat), "missed": missed,
                           "p50_ms": round(_pct(lms, 50), 3), "p99_ms": round(_pct(lms, 99), 3),
                           "max_ms": round(float(lms.max()), 3), "network_delay_ticks": dict(dc),
@@ -283,9 +311,6 @@ def main(argv=None) -> int:
                           "overhead_p99_ms": round(_pct(over, 99), 3) if over else None}
     print(f"    tick lateness during part 2: p50 {st.lateness_p50_us} us  p99 {st.lateness_p99_us} us  "
           f"max {st.lateness_max_us} us  late ticks {st.late_ticks}")
-    if a.json:
-        Path(a.json).write_text(json.dumps(out, indent=2, default=str) + "\n")
-    return 0
 
 
 if __name__ == "__main__":

@@ -38,21 +38,34 @@ class Rig:
     target = "?"
     emu = None  # LockstepRig on the emu target
 
+    COMMAND_SPACING_S = 0.01
+    _last_command_s: float | None = None
+
+    def _send_command(self, method: str, *args) -> None:
+        # commands closer than the network's jitter could arrive reordered,
+        # and the bridge drops the older one as stale: space them out
+        if self._last_command_s is not None:
+            gap = self.now_s - self._last_command_s
+            if gap < self.COMMAND_SPACING_S:
+                self.run_for(self.COMMAND_SPACING_S - gap)
+        self._command(method, *args)
+        self._last_command_s = self.now_s
+
     # ---- commands (sent by the host to the robot, as on the bench)
     def synth_fixed(self, tof_us: int) -> None:
-        self._command("send_synth", int(SynthMode.FIXED), int(tof_us), 0, 0)
+        self._send_command("send_synth", int(SynthMode.FIXED), int(tof_us), 0, 0)
 
     def synth_triangle(self, a: int, b: int, step: int) -> None:
-        self._command("send_synth", int(SynthMode.TRIANGLE), a, b, step)
+        self._send_command("send_synth", int(SynthMode.TRIANGLE), a, b, step)
 
     def synth_ramp(self, a: int, b: int, step: int) -> None:
-        self._command("send_synth", int(SynthMode.RAMP), a, b, step)
+        self._send_command("send_synth", int(SynthMode.RAMP), a, b, step)
 
     def synth_off(self) -> None:
-        self._command("send_synth", int(SynthMode.SENSOR), 0, 0, 0)
+        self._send_command("send_synth", int(SynthMode.SENSOR), 0, 0, 0)
 
     def telemetry(self, mask: int) -> None:
-        self._command("send_telemetry", int(mask))
+        self._send_command("send_telemetry", int(mask))
 
     # ---- observation (host side)
     def _stack(self):

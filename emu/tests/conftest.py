@@ -1,0 +1,270 @@
+"""Shared helpers of the emulator tests.
+
+pytest runs with --import-mode=importlib, so test modules cannot import a
+helper module: the firmware-test helpers live here and reach the tests
+through the ``fw`` fixture (``def test_x(fw): b = fw.romeo()``).
+
+Everything is virtual time in integer nanoseconds.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Iterable
+
+import pytest
+
+from rtod_emu.board import KIND_LEVEL, Board, NativeModuleMissing
+from rtod_host import protocol as P
+
+MS = 1_000_000
+US = 1_000
+
+# 38400 8N1: 10 bit-times per byte, rounded to the nanosecond (260.4 us)
+LINK_BAUD = 38400
+LINK_BYTE_NS = round(10 * 1_000_000_000 / LINK_BAUD)  # 260_417
+
+
+def _board(image: str) -> Board:
+    try:
+        return Board(image)
+    except NativeModuleMissing as e:  # pragma: no cover - build first
+        pytest.skip(str(e))
+
+
+# ------------------------------------------------------------------ Romeo
+class Romeo:
+    """Pins and constants of firmware/romeo_ble/config.h."""
+
+    TRIG, ECHO, SPIKE = 8, 9, 2
+    M1_DIR, M2_DIR, M1_PWM, M2_PWM = 4, 7, 5, 6
+    PORT = 0
+    PING_PERIOD_US = 60_000
+    TRIG_HIGH_US = 10
+    PULSEIN_TIMEOUT_US = 8_000
+    TOF_MAX_US = 5883
+    MAX_HITS = 4
+    MAX_ERROR_US = 120
+    TURN_TIMEOUT_MS = 500
+    FORWARD_PWM = TURN_PWM = 150
+    SPIKE_RING_SIZE = 8
+
+
+def avr_millis(t_ns: int) -> int:
+    """millis() of the AVR core at t_ns (timer0 overflow every 1024 us)."""
+    return (t_ns // 1_024_000) * 1024 // 1000
+
+
+def avr_micros(t_ns: int) -> int:
+    """micros() of the AVR core at t_ns (4 us timer0 tick)."""
+    return (t_ns // 4000) * 4
+
+
+NO_ECHO = None  # ECHO never rises
+STUCK = "stuck"  # ECHO rises and stays HIGH 38 ms (the module's no-echo timeout)
+STUCK_NS = 38 * MS
+
+
+class Sonar:
+    """Scripted HC-SR04 wired to a Romeo board.
+
+    ``run_until`` watches TRIG: run_until returns when TRIG changes; at each
+    falling edge of the trigger the next scripted reading is played on ECHO:
+    ECHO HIGH ``echo_delay_us`` after the fall, for ``reading`` us (an int),
+    or never (``NO_ECHO``), or for 38 ms (``STUCK``). Once the script is
+    exhausted every ping gets ``after``.
+    """
+
+    def __init__(self, board: Board, readings: Iterable = (), *, echo_delay_us: int = 460,
+                 after=NO_ECHO, on_fall: Callable[[int, int], None] | None = None):
+        self.b = board
+        self.script = list(readings)
+        self.after = after
+        self.echo_delay_ns = echo_delay_us * US
+        self.on_fall = on_fall
+        self.rises: list[int] = []
+        self.falls: list[int] = []
+        self.echoes: list[tuple[int, int] | None] = []  # (rise, fall) per ping
+        board.set_watch(Romeo.TRIG, True)
+
+    def reading(self, i: int):
+        return self.script[i] if i < len(self.script) else self.after
+
+    def run_until(self, t_ns: int) -> None:
+        b = self.b
+        while b.run_until(t_ns):
+            now = b.now_ns
+            if b.pin_state(Romeo.TRIG).out_level:
+                self.rises.append(now)
+                continue
+            self.falls.append(now)
+            i = len(self.falls) - 1
+            r = self.reading(i)
+            rise = now + self.echo_delay_ns
+            if r is NO_ECHO:
+                self.echoes.append(None)
+            else:
+                width = STUCK_NS if r == STUCK else int(r) * US
+                b.drive_pulse(Romeo.ECHO, rise, width)
+                self.echoes.append((rise, rise + width))
+            if self.on_fall:
+                self.on_fall(i, now)
+
+    def run_for(self, dt_ns: int) -> None:
+        self.run_until(self.b.now_ns + dt_ns)
+
+
+# ------------------------------------------------------------------ UART
+class UartRx:
+    """Frames a board wrote to one of its UARTs, decoded with FrameDecoder.
+
+    ``take()`` returns [(t_ns of the frame's last stop bit, Message)] of the
+    bytes sent since the last call (bytes committed to the line after now
+    included).
+    """
+
+    def __init__(self, board: Board, port: int):
+        self.b = board
+        self.port = port
+        self.dec = P.FrameDecoder()
+
+    def take(self) -> list[tuple[int, P.Message]]:
+        out = []
+        for t, byte in self.b.uart_take_tx(self.port):
+            for m in self.dec.feed(bytes([byte])):
+                out.append((t, m))
+        return out
+
+
+def inject_bytes(board: Board, port: int, t0_ns: int, data: bytes, byte_ns: int = LINK_BYTE_NS) -> int:
+    """Bytes back to back on the line: the first stop bit ends at t0_ns.
+    Returns the instant the last byte's stop bit ends."""
+    board.uart_inject(port, [(t0_ns + i * byte_ns, b) for i, b in enumerate(data)])
+    return t0_ns + (len(data) - 1) * byte_ns
+
+
+def levels(events, pin: int) -> list[tuple[int, int]]:
+    return [(e.t_ns, e.value) for e in events if e.pin == pin and e.kind == KIND_LEVEL]
+
+
+def pulses(events, pin: int) -> list[tuple[int, int]]:
+    """(rise, fall) of each HIGH pulse on an output pin."""
+    out, rise = [], None
+    for t, v in levels(events, pin):
+        if v and rise is None:
+            rise = t
+        elif not v and rise is not None:
+            out.append((rise, t))
+            rise = None
+    return out
+
+
+# --------------------------------------------------------------- HUZZAH32
+class Huzzah:
+    """Pins, ports and constants of firmware/huzzah32/config.h."""
+
+    SPIKE = 27
+    LINK_PORT = 2
+    CONSOLE_PORT = 0
+    CONSOLE_BAUD = 115200
+    LISTEN = 8888
+    HOST_IP = "192.168.4.2"
+    HOST_PORT = 8889
+    SELF_IP = "192.168.4.1"
+    PULSE_WIDTH_US = 50
+    PULSE_GAP_US = 50
+    UART_TIMEOUT_MS = 10
+    STATUS_PERIOD_MS = 5000
+
+
+@dataclass
+class Console:
+    """Lines of the HUZZAH32's USB console (port 0), parsed as README.md says."""
+
+    b: Board
+    _buf: bytes = b""
+    lines: list[tuple[str, dict]] = field(default_factory=list)
+
+    def poll(self) -> list[tuple[str, dict]]:
+        self._buf += self.b.uart_take_tx_bytes(Huzzah.CONSOLE_PORT)
+        new = []
+        while b"\r\n" in self._buf:
+            raw, self._buf = self._buf.split(b"\r\n", 1)
+            tag, *rest = raw.decode().strip().split()
+            new.append((tag, dict(kv.split("=", 1) for kv in rest)))
+        self.lines.extend(new)
+        return new
+
+    def events(self, ev: str | None = None) -> list[dict]:
+        self.poll()
+        return [f for tag, f in self.lines if tag == "EVENT" and (ev is None or f["ev"] == ev)]
+
+    def status(self) -> list[dict]:
+        self.poll()
+        return [f for tag, f in self.lines if tag == "STATUS"]
+
+
+def host_dgram(msg_type: int, seq: int, *values, payload: bytes | None = None) -> bytes:
+    if payload is None:
+        payload = P.pack_payload(msg_type, *values) if values else b""
+    return P.encode_datagram(msg_type, seq, payload)
+
+
+def spike_dgram(seq: int, t_ms: int = 0, neuron: int = 0) -> bytes:
+    return host_dgram(P.MsgType.SPIKE, seq, t_ms, neuron)
+
+
+def huzzah(boot_ms: int = 5) -> Board:
+    """A HUZZAH32 with its WiFi link up, run `boot_ms` so setup() is done."""
+    b = _board("huzzah32")
+    b.wifi_set_link(True)
+    b.run_until(boot_ms * MS)
+    return b
+
+
+def from_host(b: Board, t_ns: int, data: bytes, ip: str = Huzzah.HOST_IP, port: int = Huzzah.HOST_PORT) -> None:
+    b.udp_inject(t_ns, ip, port, Huzzah.LISTEN, data)
+
+
+def datagrams(b: Board) -> list[tuple[int, P.Message, object]]:
+    """(t_ns, decoded Message, raw Datagram) of what the board sent."""
+    return [(d.t_ns, P.decode_datagram(d.payload), d) for d in b.udp_take_tx()]
+
+
+class FW:
+    """Namespace handed to the firmware tests by the ``fw`` fixture."""
+
+    MS, US = MS, US
+    LINK_BYTE_NS = LINK_BYTE_NS
+    P = P
+    Romeo = Romeo
+    Huzzah = Huzzah
+    Sonar = Sonar
+    UartRx = UartRx
+    Console = Console
+    NO_ECHO, STUCK, STUCK_NS = NO_ECHO, STUCK, STUCK_NS
+    avr_millis = staticmethod(avr_millis)
+    avr_micros = staticmethod(avr_micros)
+    inject_bytes = staticmethod(inject_bytes)
+    levels = staticmethod(levels)
+    pulses = staticmethod(pulses)
+    host_dgram = staticmethod(host_dgram)
+    spike_dgram = staticmethod(spike_dgram)
+    huzzah = staticmethod(huzzah)
+    from_host = staticmethod(from_host)
+    datagrams = staticmethod(datagrams)
+
+    @staticmethod
+    def board(image: str) -> Board:
+        return _board(image)
+
+    @staticmethod
+    def romeo(image: str = "romeo_ble", boot_ms: int = 0) -> Board:
+        b = _board(image)
+        if boot_ms:
+            b.run_until(boot_ms * MS)
+        return b
+
+
+@pytest.fixture
+def fw():
+    return FW

@@ -1,0 +1,473 @@
+"""Backend `reference`: an in-process, steppable replica of sPyNNaker's
+IF_curr_exp update (spynnaker-if-curr-exp.md), in two modes:
+
+- `fixed`: bit-faithful integer emulation (s16.15 / u0.32, the chip's
+  constants from fixed.chip_constants, floor multiplies, 32-bit wrap);
+- `float64`: the same order of operations with ideal float64 constants
+  (init = (tau_syn/dt)(1 - e^(-dt/tau_syn)), no quantisation).
+
+Order inside tick t (both modes):
+  1. ring slot t (input scheduled for t) -> I_exc += input * init; slot cleared;
+  2. record v (before the update) and gsyn_exc (after step 1);
+  3. if refract_timer <= 0: alpha = (I_exc - I_inh + i_offset) * R + v_rest;
+     V = alpha - exp_TC * (alpha - V); else refract_timer -= 1;
+  4. V >= v_thresh -> spike stamped t, V = v_reset, refract_timer = T_refract;
+  5. I_exc *= decay.
+inject() during tick t writes slot t + delay_ticks.
+
+The single-neuron `step` is a closure over local ints (no attribute access,
+no numpy): it is on the emulator's hot path. When the state is quiescent
+(no pending input, I_exc = 0 and V a fixed point of the update) ticks are
+skipped arithmetically - the result is identical, only faster.
+`BatchReference` runs N independent neurons as numpy int64 / float64 arrays
+with the same arithmetic.
+"""
+from __future__ import annotations
+
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from .base import Recording
+from .fixed import (ACCUM_ONE, INT32_MIN, U032_ONE, chip_constants, encode, ideal_constants, mul_kk, to_float,
+                    wrap32)
+from .network import NetworkSpec
+
+MODES = ("fixed", "float64")
+
+
+class ReferenceBackend:
+    """base.Backend for one output neuron fed by one live injector."""
+
+    name = "reference"
+
+    def __init__(self, spec: NetworkSpec | None = None, mode: str = "fixed", record: bool = True):
+        if mode not in MODES:
+            raise ValueError(f"unknown reference mode {mode!r}; choose from {', '.join(MODES)}")
+        self.spec = spec or NetworkSpec()
+        self.mode = mode
+        self.record = record
+        self._times: list[int] = []
+        self._v: list = []
+        self._g: list = []
+        self._spikes: list[int] = []
+        self._inputs: list[int] = []
+        if mode == "fixed":
+            self.constants = chip_constants(self.spec.cell, self.spec.weight_nA, self.spec.dt_ms,
+                                            self.spec.weight_shift)
+            self._build_fixed()
+        else:
+            self.constants = ideal_constants(self.spec.cell, self.spec.weight_nA, self.spec.dt_ms)
+            self._build_float()
+
+    # ----------------------------------------------------------------- fixed
+    def _build_fixed(self) -> None:
+        c = self.constants
+        d = self.spec.delay_ticks
+        size = 1
+        while size < d + 1:
+            size <<= 1
+        mask = size - 1
+        ring = [0] * size
+        R, eTC, dec, init = c.R_raw, c.exp_TC_raw, c.decay_exc_raw, c.init_exc_raw
+        v_rest, v_reset, v_th, i_off = c.v_rest_raw, c.v_reset_raw, c.v_thresh_raw, c.i_offset_raw
+        T_ref, w_units, shift = c.T_refract, c.weight_units, c.weight_shift
+        times, vs, gs, spikes, inputs = self._times, self._v, self._g, self._spikes, self._inputs
+        record = self.record
+        W = 0x80000000
+        M = 0xFFFFFFFF
+        # Fast path without per-operation 32-bit wrapping: exact whenever no
+        # intermediate can leave int32. With |V| < 2**29 and |alpha| <= 2**29
+        # every intermediate stays below 2**31 (|exp_TC| <= 1), and
+        # |alpha| <= 2**29 holds for |I| < LI. Outside that box the slow
+        # path wraps every add/sub exactly as the chip does.
+        LV = 1 << 29
+        LI = ((LV - abs(v_rest)) << 15) // max(R, 1) - abs(i_off)
+        t = 0
+        V = v_rest
+        I = 0
+        rt = 0
+        Vq = None  # V known to be a fixed point of the update while I == 0 and no input
+
+        def inject() -> None:
+            k = (t + d) & mask
+            x = ring[k] + w_units
+            ring[k] = x if x < 0xFFFF else 0xFFFF  # ring buffer saturates
+            if record:
+                inputs.append(t)
+
+        def step() -> list[int]:
+            nonlocal t, V, I, rt, Vq
+            k = t & mask
+            x = ring[k]
+            if x:
+                ring[k] = 0
+                I += ((x << shift) * init) >> 32
+                if I >= W:
+                    I = ((I + W) & M) - W
+            if record:
+                times.append(t)
+                vs.append(V)
+                gs.append(I)
+            tick = t
+            t += 1
+            if rt <= 0:
+                if I == 0 and V == Vq:
+                    return []  # quiescent: update leaves V as it is, I stays 0
+                V0 = V
+                if -LI < I < LI and -LV < V < LV:
+                    alpha = (((I + i_off) * R) >> 15) + v_rest
+                    V = alpha - ((eTC * (alpha - V)) >> 15)
+                else:
+                    inp = ((I + i_off + W) & M) - W  # I_inh is always 0 here
+                    alpha = ((((inp * R) >> 15) + v_rest + W) & M) - W
+                    V = ((alpha - ((eTC * (((alpha - V + W) & M) - W)) >> 15) + W) & M) - W
+                if V >= v_th:
+                    V = v_reset
+                    rt = T_ref
+                    I = (I * dec) >> 32
+                    if record:
+                        spikes.append(tick)
+                    return [0]
+                if I == 0:
+                    if V == V0:
+                        Vq = V
+                else:
+                    I = (I * dec) >> 32
+                return []
+            rt -= 1
+            if V >= v_th:
+                V = v_reset
+                rt = T_ref
+                I = (I * dec) >> 32
+                if record:
+                    spikes.append(tick)
+                return [0]
+            I = (I * dec) >> 32
+            return []
+
+        def get_state():
+            return (t, V, I, rt)
+
+        def put_state(nt, nV, nI, nrt):
+            nonlocal t, V, I, rt, Vq
+            t, V, I, rt = nt, nV, nI, nrt
+            Vq = None
+
+        self.inject = inject
+        self.step = step
+        self._get_state = get_state
+        self._put_state = put_state
+        self._ring = ring
+        self._to_v = to_float
+        self._to_i = to_float
+
+    # ----------------------------------------------------------------- float
+    def _build_float(self) -> None:
+        c = self.constants
+        cell = self.spec.cell
+        d = self.spec.delay_ticks
+        size = 1
+        while size < d + 1:
+            size <<= 1
+        mask = size - 1
+        ring = [0.0] * size
+        R, eTC, dec, init = c.R, c.exp_TC, c.decay, c.init
+        v_rest, v_reset, v_th, i_off = cell["v_rest"], cell["v_reset"], cell["v_thresh"], cell["i_offset"]
+        T_ref, w = c.T_refract, float(self.spec.weight_nA)
+        times, vs, gs, spikes, inputs = self._times, self._v, self._g, self._spikes, self._inputs
+        record = self.record
+        t = 0
+        V = float(v_rest)
+        I = 0.0
+        rt = 0
+
+        def inject() -> None:
+            ring[(t + d) & mask] += w
+            if record:
+                inputs.append(t)
+
+        def step() -> list[int]:
+            nonlocal t, V, I, rt
+            k = t & mask
+            x = ring[k]
+            if x:
+                ring[k] = 0.0
+                I += x * init
+            if record:
+                times.append(t)
+                vs.append(V)
+                gs.append(I)
+            tick = t
+            t += 1
+            if rt <= 0:
+                alpha = (I + i_off) * R + v_rest
+                V = alpha - eTC * (alpha - V)
+            else:
+                rt -= 1
+            I *= dec
+            if V >= v_th:
+                V = v_reset
+                rt = T_ref
+                if record:
+                    spikes.append(tick)
+                return [0]
+            return []
+
+        def get_state():
+            return (t, V, I, rt)
+
+        def put_state(nt, nV, nI, nrt):
+            nonlocal t, V, I, rt
+            t, V, I, rt = nt, nV, nI, nrt
+
+        self.inject = inject
+        self.step = step
+        self._get_state = get_state
+        self._put_state = put_state
+        self._ring = ring
+        self._to_v = float
+        self._to_i = float
+
+    # ----------------------------------------------------------------- Backend API
+    @property
+    def t_ms(self) -> int:
+        return self._get_state()[0]
+
+    @property
+    def v_mV(self) -> float:
+        """Current membrane potential (after the last computed tick)."""
+        return self._to_v(self._get_state()[1])
+
+    @property
+    def i_exc_nA(self) -> float:
+        """Synaptic current after the last tick's decay (what the next tick
+        starts from, before its input)."""
+        return self._to_i(self._get_state()[2])
+
+    def set_state(self, v_mV: float | None = None, i_exc_nA: float | None = None,
+                  refract_ticks: int | None = None) -> None:
+        """Put the neuron in a given state (used by the firing-window tools).
+        In fixed mode the values are encoded like parameters (half-even)."""
+        t, V, I, rt = self._get_state()
+        if self.mode == "fixed":
+            if v_mV is not None:
+                V = encode(v_mV)
+            if i_exc_nA is not None:
+                I = encode(i_exc_nA)
+        else:
+            if v_mV is not None:
+                V = float(v_mV)
+            if i_exc_nA is not None:
+                I = float(i_exc_nA)
+        if refract_ticks is not None:
+            rt = int(refract_ticks)
+        self._put_state(t, V, I, rt)
+
+    def set_raw_state(self, V, I, refract_ticks: int = 0) -> None:
+        """Set V and I_exc in the mode's own representation (raw ints in fixed mode)."""
+        t = self._get_state()[0]
+        self._put_state(t, V, I, int(refract_ticks))
+
+    def raw_state(self) -> tuple:
+        """(t, V, I_exc, refract_timer) in the mode's own representation."""
+        return self._get_state()
+
+    def recording(self) -> Recording:
+        if self.mode == "fixed":
+            v = np.asarray(self._v, dtype=np.int64) / ACCUM_ONE
+            g = np.asarray(self._g, dtype=np.int64) / ACCUM_ONE
+        else:
+            v = np.asarray(self._v, dtype=np.float64)
+            g = np.asarray(self._g, dtype=np.float64)
+        return Recording(
+            times_ms=np.asarray(self._times, dtype=np.int64), v=v, gsyn_exc=g,
+            spikes_ms=np.asarray(self._spikes, dtype=np.int64),
+            input_spikes_ms=np.asarray(self._inputs, dtype=np.int64),
+        )
+
+    def raw_v(self) -> list:
+        """Recorded V as the mode's raw values (ints in fixed mode)."""
+        return list(self._v)
+
+    def close(self) -> None:
+        pass
+
+    # ----------------------------------------------------------------- conveniences
+    def run_train(self, input_spike_ticks: Iterable[int], duration_ms: int) -> Recording:
+        """Inject at the given host ticks (relative to now), run `duration_ms`
+        ticks, return the whole recording."""
+        return run_train_on(self, input_spike_ticks, duration_ms)
+
+
+def run_train_on(backend, input_spike_ticks: Iterable[int], duration_ms: int) -> Recording:
+    """Drive any base.Backend with a train of injector ticks (relative to its
+    current t_ms); repeated ticks inject more than one spike."""
+    start = backend.t_ms
+    ticks = sorted(int(t) for t in input_spike_ticks)
+    if ticks and ticks[0] < 0:
+        raise ValueError("input spike ticks must be >= 0")
+    i = 0
+    n = len(ticks)
+    inject, step = backend.inject, backend.step
+    for k in range(int(duration_ms)):
+        while i < n and ticks[i] == k:
+            inject()
+            i += 1
+        step()
+    del start
+    return backend.recording()
+
+
+def run_train(input_spike_ticks: Iterable[int], duration_ms: int, spec: NetworkSpec | None = None,
+              mode: str = "fixed") -> Recording:
+    """One fresh reference neuron driven by a train; returns its Recording."""
+    return ReferenceBackend(spec, mode).run_train(input_spike_ticks, duration_ms)
+
+
+def constant_isi_train(isi_ms: int, duration_ms: int, first_ms: int | None = None) -> list[int]:
+    """Injector ticks of a constant-ISI train: first spike at `first_ms`
+    (default: one ISI after 0, as the host's injector does), then every ISI."""
+    if isi_ms < 1:
+        raise ValueError("ISI must be >= 1 ms")
+    start = isi_ms if first_ms is None else first_ms
+    return list(range(start, duration_ms, isi_ms))
+
+
+# --------------------------------------------------------------------------- batch
+
+class BatchReference:
+    """N independent neurons (same network), vectorised over numpy arrays.
+
+    Same arithmetic as ReferenceBackend (int64 holding s16.15 / u0.32 in
+    fixed mode, float64 otherwise). `step(inject_mask)` injects one spike per
+    True entry during the current tick, computes the tick and returns the
+    boolean array of neurons that spiked (stamped with the tick)."""
+
+    def __init__(self, n: int, spec: NetworkSpec | None = None, mode: str = "fixed", record_v: bool = False):
+        if mode not in MODES:
+            raise ValueError(f"unknown reference mode {mode!r}; choose from {', '.join(MODES)}")
+        self.n = int(n)
+        self.spec = spec or NetworkSpec()
+        self.mode = mode
+        self.t = 0
+        self.d = self.spec.delay_ticks
+        self.record_v = record_v
+        self.v_trace: list[np.ndarray] = []
+        self.g_trace: list[np.ndarray] = []
+        if mode == "fixed":
+            c = self.constants = chip_constants(self.spec.cell, self.spec.weight_nA, self.spec.dt_ms,
+                                                self.spec.weight_shift)
+            dt = np.int64
+            self.V = np.full(n, c.v_rest_raw, dtype=dt)
+            self.I = np.zeros(n, dtype=dt)
+        else:
+            c = self.constants = ideal_constants(self.spec.cell, self.spec.weight_nA, self.spec.dt_ms)
+            dt = np.float64
+            self.V = np.full(n, self.spec.cell["v_rest"], dtype=dt)
+            self.I = np.zeros(n, dtype=dt)
+        self.rt = np.zeros(n, dtype=np.int64)
+        self.ring = np.zeros((self.d + 1, n), dtype=dt)
+
+    def set_state(self, v_mV=None, i_exc_nA=None) -> None:
+        if self.mode == "fixed":
+            if v_mV is not None:
+                self.V[:] = np.round(np.asarray(v_mV, dtype=np.float64) * ACCUM_ONE).astype(np.int64)
+            if i_exc_nA is not None:
+                self.I[:] = np.round(np.asarray(i_exc_nA, dtype=np.float64) * ACCUM_ONE).astype(np.int64)
+        else:
+            if v_mV is not None:
+                self.V[:] = v_mV
+            if i_exc_nA is not None:
+                self.I[:] = i_exc_nA
+
+    @staticmethod
+    def _wrap(x: np.ndarray) -> np.ndarray:
+        return ((x + 0x80000000) & 0xFFFFFFFF) - 0x80000000
+
+    def step(self, inject_mask: np.ndarray | None = None) -> np.ndarray:
+        d1 = self.d + 1
+        if inject_mask is not None:
+            slot = (self.t + self.d) % d1
+            if self.mode == "fixed":
+                r = self.ring[slot] + np.asarray(inject_mask, dtype=np.int64) * self.constants.weight_units
+                np.minimum(r, 0xFFFF, out=r)
+                self.ring[slot] = r
+            else:
+                self.ring[slot] += np.asarray(inject_mask, dtype=np.float64) * self.spec.weight_nA
+        k = self.t % d1
+        x = self.ring[k]
+        c = self.constants
+        if self.mode == "fixed":
+            w = self._wrap
+            if x.any():
+                self.I = w(self.I + (((x << c.weight_shift) * c.init_exc_raw) >> 32))
+                self.ring[k] = 0
+            if self.record_v:
+                self.v_trace.append(self.V.copy())
+                self.g_trace.append(self.I.copy())
+            active = self.rt <= 0
+            inp = w(self.I + c.i_offset_raw)
+            alpha = w(((inp * c.R_raw) >> 15) + c.v_rest_raw)
+            newV = w(alpha - ((c.exp_TC_raw * w(alpha - self.V)) >> 15))
+            V = np.where(active, newV, self.V)
+            self.rt = np.where(active, self.rt, self.rt - 1)
+            fired = V >= c.v_thresh_raw
+            self.V = np.where(fired, c.v_reset_raw, V)
+            self.rt = np.where(fired, c.T_refract, self.rt)
+            self.I = (self.I * c.decay_exc_raw) >> 32
+        else:
+            cell = self.spec.cell
+            if x.any():
+                self.I = self.I + x * c.init
+                self.ring[k] = 0.0
+            if self.record_v:
+                self.v_trace.append(self.V.copy())
+                self.g_trace.append(self.I.copy())
+            active = self.rt <= 0
+            alpha = (self.I + cell["i_offset"]) * c.R + cell["v_rest"]
+            V = np.where(active, alpha - c.exp_TC * (alpha - self.V), self.V)
+            self.rt = np.where(active, self.rt, self.rt - 1)
+            fired = V >= cell["v_thresh"]
+            self.V = np.where(fired, cell["v_reset"], V)
+            self.rt = np.where(fired, c.T_refract, self.rt)
+            self.I = self.I * c.decay
+        self.t += 1
+        return fired
+
+    def run_trains(self, trains: Sequence[Iterable[int]], duration_ms: int) -> list[list[int]]:
+        """One input train per neuron (ticks relative to now); returns each
+        neuron's output spike stamps."""
+        if len(trains) != self.n:
+            raise ValueError(f"need {self.n} trains, got {len(trains)}")
+        counts = np.zeros((int(duration_ms), self.n), dtype=np.int64)
+        for j, tr in enumerate(trains):
+            for t in tr:
+                if 0 <= t < duration_ms:
+                    counts[int(t), j] += 1
+        start = self.t
+        outs: list[list[int]] = [[] for _ in range(self.n)]
+        for k in range(int(duration_ms)):
+            row = counts[k]
+            fired = self._step_counts(row) if row.any() else self.step(None)
+            if fired.any():
+                for j in np.nonzero(fired)[0]:
+                    outs[j].append(start + k)
+        return outs
+
+    def _step_counts(self, counts: np.ndarray) -> np.ndarray:
+        # several spikes of one neuron in one tick add in the ring slot
+        if self.mode == "fixed" or counts.max() <= 1:
+            if counts.max() <= 1:
+                return self.step(counts.astype(bool))
+        slot = (self.t + self.d) % (self.d + 1)
+        if self.mode == "fixed":
+            r = self.ring[slot] + counts * self.constants.weight_units
+            self.ring[slot] = np.minimum(r, 0xFFFF)
+        else:
+            self.ring[slot] += counts * self.spec.weight_nA
+        return self.step(None)
+
+
+__all__ = ["ReferenceBackend", "BatchReference", "run_train", "run_train_on", "constant_isi_train", "MODES",
+           "INT32_MIN", "U032_ONE", "mul_kk", "wrap32"]
