@@ -57,7 +57,9 @@ function(rtod_board_module NAME SKETCH_DIR BOARD)
   file(GENERATE OUTPUT "${wrapper}" CONTENT "${content}")
   file(GLOB sketch_sources CONFIGURE_DEPENDS "${sketch_dir}/*.cpp" "${sketch_dir}/*.c")
 
-  pybind11_add_module(${NAME} MODULE
+  # NO_EXTRAS: no LTO (it tripled the link time for no measurable speed-up:
+  # the hot path, rtod::charge_ns, is inline in rtod_core.h) and no strip
+  pybind11_add_module(${NAME} MODULE NO_EXTRAS
     "${wrapper}" ${sketch_sources} ${RTOD_LINK_SOURCES} ${RTOD_CORE_SOURCES})
   target_include_directories(${NAME} PRIVATE "${RTOD_CORE_DIR}" "${RTOD_LINK_DIR}" "${sketch_dir}")
   if(BOARD STREQUAL "ROMEO")

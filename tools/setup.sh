@@ -11,6 +11,8 @@ need_apt=()
 command -v avr-gcc >/dev/null || need_apt+=(gcc-avr binutils-avr avr-libc)
 [ -d /usr/share/arduino/hardware/arduino/avr/cores/arduino ] || need_apt+=(arduino-core-avr)
 command -v simavr >/dev/null || need_apt+=(simavr)
+# simavr's library + headers for the native-vs-simavr benchmark
+[ -f /usr/include/simavr/sim_avr.h ] || need_apt+=(libsimavr-dev libelf-dev pkg-config)
 command -v cmake >/dev/null || need_apt+=(cmake)
 command -v g++ >/dev/null || need_apt+=(g++)
 if [ ${#need_apt[@]} -gt 0 ]; then

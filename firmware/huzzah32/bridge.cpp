@@ -155,12 +155,14 @@ void Bridge::udp_rx(const uint8_t src_ip[4], uint16_t src_port, const uint8_t* d
 // --------------------------------------------------------- pulse generator
 
 void Bridge::pulses(uint32_t now_us) {
-  if (phase_ == PH_HIGH && (uint32_t)(now_us - phase_t_us_) >= cfg_.pulse_width_us) {
+  // Strictly greater: two micros() readings can be up to 1 us short of the
+  // true interval, so a difference of w + 1 guarantees at least w us.
+  if (phase_ == PH_HIGH && (uint32_t)(now_us - phase_t_us_) > cfg_.pulse_width_us) {
     io_.spike_pin(false);
     phase_ = PH_GAP;
     phase_t_us_ = now_us;
   }
-  if (phase_ == PH_GAP && (uint32_t)(now_us - phase_t_us_) >= cfg_.pulse_gap_us) {
+  if (phase_ == PH_GAP && (uint32_t)(now_us - phase_t_us_) > cfg_.pulse_gap_us) {
     phase_ = PH_IDLE;
   }
   if (phase_ == PH_IDLE && pending_ > 0) {

@@ -25,6 +25,7 @@ static const uint16_t UART_INTERBYTE_TIMEOUT_MS = 10;
 
 // ---- ranging
 static const uint16_t PING_PERIOD_MS = 60;        // no two triggers closer than this
+static const uint8_t MICROS_STEP_US = 4;          // micros() advances in 4 us steps at 16 MHz
 static const uint16_t TRIG_LOW_US = 2;            // settle LOW before the trigger pulse
 static const uint16_t TRIG_HIGH_US = 10;          // HC-SR04 trigger pulse width
 // pulseIn timeout: the maximum useful echo (TOF_MAX_US = 5883 us) plus about

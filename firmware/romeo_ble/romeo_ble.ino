@@ -47,7 +47,7 @@ static uint32_t txFrames = 0;
 static uint32_t txDropped = 0;        // frames dropped: TX buffer full
 static uint32_t rxTruncated = 0;      // partial frames abandoned (inter-byte timeout)
 static uint32_t cmdIgnored = 0;       // CMD frames a production build ignores / unknown frames
-static uint32_t spikeOverflowSeen = 0;
+static uint32_t spikesSeen = 0;          // ISR count already given to the drive
 static uint32_t lastPingUs = 0;
 static bool pinged = false;
 static uint32_t lastRxMs = 0;
@@ -118,30 +118,39 @@ static void motorChanged() {
 
 // ------------------------------------------------------------------ spikes
 static void serviceSpikes() {
+  // The drive reacts to every edge at once, from the ISR's count and the
+  // newest edge's stamp (the turn timeout runs from the LAST spike).
+  noInterrupts();
+  uint32_t count = spikeRing.count();
+  uint32_t lastMs = spikeRing.last_ms();
+  interrupts();
+  if (count != spikesSeen) {
+    spikesSeen = count;
+    if (drive.spike(lastMs)) motorChanged();
+  }
+  // The stamps in the ring only feed telemetry: one TLM_SPIKE each, popped
+  // only when the UART has room for its frame, so none is dropped while the
+  // TX buffer drains (a full ring counts its overflow; the host sees the gap
+  // in TLM_SPIKE's count field).
   for (;;) {
+#if RTOD_TEST_BUILD
+    bool report = (tlmMask & rtod::TLM_BIT_SPIKES) != 0;
+    if (report && Serial.availableForWrite() < (int)(rtod::FRAME_OVERHEAD + rtod::LEN_TLM_SPIKE)) break;
+#endif
     SpikeStamp s;
     noInterrupts();
     bool have = spikeRing.pop(&s);
     interrupts();
     if (!have) break;
-    if (drive.spike(s.ms)) motorChanged();
 #if RTOD_TEST_BUILD
-    if (tlmMask & rtod::TLM_BIT_SPIKES) {
+    if (report) {
       uint8_t p[rtod::LEN_TLM_SPIKE];
       rtod::put_u32(p, s.ms);
       rtod::put_u32(p + 4, s.us);
+      rtod::put_u16(p + 8, (uint16_t)s.n);
       sendFrame(rtod::MSG_TLM_SPIKE, p, rtod::LEN_TLM_SPIKE);
     }
 #endif
-  }
-  // Edges whose stamps did not fit in the ring still restart the turn timeout.
-  noInterrupts();
-  uint32_t ov = spikeRing.overflow();
-  uint32_t lastMs = spikeRing.last_ms();
-  interrupts();
-  if (ov != spikeOverflowSeen) {
-    spikeOverflowSeen = ov;
-    if (drive.spike(lastMs)) motorChanged();
   }
   if (drive.update(millis())) motorChanged();
 }
@@ -206,7 +215,8 @@ static uint16_t ping() {
 
 static void serviceRanging() {
   uint32_t now = micros();
-  if (pinged && (uint32_t)(now - lastPingUs) < (uint32_t)PING_PERIOD_MS * 1000UL) return;
+  // two micros() readings can be one step short of the true interval: wait one more step
+  if (pinged && (uint32_t)(now - lastPingUs) < (uint32_t)PING_PERIOD_MS * 1000UL + MICROS_STEP_US) return;
   lastPingUs = now;
   pinged = true;
   uint16_t tof;

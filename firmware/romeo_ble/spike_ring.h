@@ -9,6 +9,7 @@
 struct SpikeStamp {
   uint32_t ms;
   uint32_t us;
+  uint16_t n;   // the ISR's running count at this edge (low 16 bits)
 };
 
 template <uint8_t N>   // N: a power of two <= 128; holds N pending stamps
@@ -27,6 +28,7 @@ class SpikeRing {
     uint8_t i = (uint8_t)((head_ + fill_) & (N - 1));
     ms_[i] = ms;
     us_[i] = us;
+    n_[i] = (uint16_t)count_;
     fill_++;
   }
   // Main-loop side (interrupts disabled by the caller).
@@ -34,6 +36,7 @@ class SpikeRing {
     if (fill_ == 0) return false;
     out->ms = ms_[head_];
     out->us = us_[head_];
+    out->n = n_[head_];
     head_ = (uint8_t)((head_ + 1) & (N - 1));
     fill_--;
     return true;
@@ -46,6 +49,7 @@ class SpikeRing {
  private:
   volatile uint32_t ms_[N];
   volatile uint32_t us_[N];
+  volatile uint16_t n_[N];
   volatile uint8_t head_;
   volatile uint8_t fill_;
   volatile uint32_t count_;

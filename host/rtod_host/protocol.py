@@ -53,7 +53,7 @@ PAYLOAD_FORMATS: dict[MsgType, str] = {
     MsgType.BRIDGE_STATUS: "<HHHH",
     MsgType.CMD_SYNTH: "<BHHH",
     MsgType.CMD_TELEMETRY: "<B",
-    MsgType.TLM_SPIKE: "<II",
+    MsgType.TLM_SPIKE: "<IIH",
     MsgType.TLM_MOTOR: "<BI",
     MsgType.TLM_SENT: "<HI",
     MsgType.TLM_HELLO: "<BB",

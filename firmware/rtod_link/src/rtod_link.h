@@ -34,7 +34,7 @@ enum MsgType {
   MSG_BRIDGE_STATUS = 0x03,  // u16 uart_bad, u16 udp_bad, u16 udp_foreign, u16 spikes_out
   MSG_CMD_SYNTH = 0x10,      // u8 mode, u16 a, u16 b, u16 step          (test builds)
   MSG_CMD_TELEMETRY = 0x11,  // u8 mask                                   (test builds)
-  MSG_TLM_SPIKE = 0x20,      // u32 millis, u32 micros                    (test builds)
+  MSG_TLM_SPIKE = 0x20,      // u32 millis, u32 micros, u16 spike count   (test builds)
   MSG_TLM_MOTOR = 0x21,      // u8 state, u32 millis                      (test builds)
   MSG_TLM_SENT = 0x22,       // u16 tof_us, u32 millis                    (test builds)
   MSG_TLM_HELLO = 0x23       // u8 build, u8 proto version                (once at boot)
@@ -46,7 +46,7 @@ static const uint8_t LEN_SPIKE = 5;
 static const uint8_t LEN_BRIDGE_STATUS = 8;
 static const uint8_t LEN_CMD_SYNTH = 7;
 static const uint8_t LEN_CMD_TELEMETRY = 1;
-static const uint8_t LEN_TLM_SPIKE = 8;
+static const uint8_t LEN_TLM_SPIKE = 10;
 static const uint8_t LEN_TLM_MOTOR = 5;
 static const uint8_t LEN_TLM_SENT = 6;
 static const uint8_t LEN_TLM_HELLO = 2;

@@ -598,9 +598,9 @@ TEST(bridge_spike_becomes_one_pulse) {
   CHECK_EQ(io.edges.size(), 1u);   // started at once
   CHECK_EQ(io.edges[0].t, 1000u);
   CHECK(io.edges[0].level);
-  at(b, io, 1049);
+  at(b, io, 1050);   // a micros() difference of 50 may be 49.x us of real time
   CHECK_EQ(io.edges.size(), 1u);
-  at(b, io, 1050);
+  at(b, io, 1051);
   CHECK_EQ(io.edges.size(), 2u);
   CHECK(!io.edges[1].level);
   CHECK_EQ(b.counters().spikes_in, 1u);
@@ -620,12 +620,12 @@ TEST(bridge_close_spikes_are_queued_not_lost) {
   CHECK_EQ(b.counters().spikes_out, 3u);
   CHECK_EQ(b.pulses_pending(), 0);
   CHECK_EQ(io.edges.size(), 6u);
-  // widths >= 50 us, low gaps >= 50 us
-  CHECK_EQ(io.edges[1].t - io.edges[0].t, 50u);
-  CHECK_EQ(io.edges[2].t - io.edges[1].t, 50u);
-  CHECK_EQ(io.edges[3].t - io.edges[2].t, 50u);
-  CHECK_EQ(io.edges[4].t - io.edges[3].t, 50u);
-  CHECK_EQ(io.edges[5].t - io.edges[4].t, 50u);
+  // widths and low gaps: a micros() difference of 51, so >= 50 us of real time
+  CHECK_EQ(io.edges[1].t - io.edges[0].t, 51u);
+  CHECK_EQ(io.edges[2].t - io.edges[1].t, 51u);
+  CHECK_EQ(io.edges[3].t - io.edges[2].t, 51u);
+  CHECK_EQ(io.edges[4].t - io.edges[3].t, 51u);
+  CHECK_EQ(io.edges[5].t - io.edges[4].t, 51u);
   for (size_t i = 0; i < io.edges.size(); i++) CHECK_EQ(io.edges[i].level, i % 2 == 0);
 }
 
@@ -636,11 +636,11 @@ TEST(bridge_pulse_width_configurable_and_wrap_safe) {
   Bridge b(c, io);
   uint32_t t0 = 0xFFFFFFF0UL;
   rx(b, io, dgram(rtod::MSG_SPIKE, 0, SPIKE_P), t0);
-  at(b, io, t0 + 199);   // wraps
+  at(b, io, t0 + 200);   // wraps
   CHECK_EQ(io.edges.size(), 1u);
-  at(b, io, t0 + 200);
+  at(b, io, t0 + 201);
   CHECK_EQ(io.edges.size(), 2u);
-  CHECK_EQ(io.edges[1].t, (uint32_t)(t0 + 200));
+  CHECK_EQ(io.edges[1].t, (uint32_t)(t0 + 201));
 }
 
 TEST(bridge_pulse_queue_limit_counted) {

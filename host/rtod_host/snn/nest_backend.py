@@ -7,10 +7,12 @@ Facts it designs around (spynnaker-if-curr-exp.md):
   a new spike time earlier than now + 3 ms, so live injection needs NEST to
   run LAG_TICKS = 3 ticks *behind* the host: a spike injected during host
   tick T is given to NEST as source time T + 3 in NEST's clock, which is host
-  tick T in host coordinates, and NEST has then only simulated up to host
-  tick T - 3. Consequence: `step()` during host tick T returns the output
-  spikes of host tick T - 3 (stamped T - 3): the nest backend answers 3 ticks
-  late. `recording()` (and `finish()`) run NEST the last 3 ticks, so recorded
+  tick T in host coordinates, and PyNN has then only simulated up to host
+  tick T - 3. PyNN runs the NEST kernel one min_delay (1 ms) past its own
+  clock, so the spike recorder already holds one tick more. Consequence:
+  `step()` during host tick T returns the output spikes of host tick T - 2
+  (OUTPUT_LAG_TICKS; they are stamped T - 2 in the recording): the nest
+  backend answers 2 ticks late. `recording()` (and `finish()`) run NEST the last 3 ticks, so recorded
   data covers every host tick. `run_train` sets the whole train before one
   run and has no lag;
 - `spike_buffer_shrink_limit = 0` keeps the per-step cost flat;
@@ -39,7 +41,8 @@ import numpy as np
 from .base import Recording
 from .network import NetworkSpec
 
-LAG_TICKS = 3
+LAG_TICKS = 3  # input: NEST (PyNN clock) runs this far behind the host
+OUTPUT_LAG_TICKS = LAG_TICKS - 1  # step() of tick T reports tick T - 2
 
 
 class NestUnavailable(RuntimeError):
@@ -129,7 +132,7 @@ class NestBackend:
 
     def step(self) -> list[int]:
         """Advance one host tick; returns [0] if the output spiked at host tick
-        t_ms - 3 (see module doc: NEST answers LAG_TICKS late)."""
+        T - OUTPUT_LAG_TICKS, T being the tick just computed (module doc)."""
         self._t += 1
         new = self._advance(1)
         return [0] * len(new)

@@ -1,0 +1,48 @@
+"""Backend registry (re-exported by rtod_host.snn)."""
+from __future__ import annotations
+
+from typing import Any, Callable, Mapping
+
+from .base import Backend, Recording
+from .network import NetworkError, NetworkSpec, load_network
+
+DEFAULT_BACKEND = "reference"
+
+
+def _make_reference(spec: NetworkSpec, mode: str = "fixed", **options: Any):
+    from .reference import ReferenceBackend
+    return ReferenceBackend(spec, mode=mode, **options)
+
+
+def _make_nest(spec: NetworkSpec, **options: Any):
+    from .nest_backend import NestBackend
+    return NestBackend(spec, **options)
+
+
+def _make_spinnaker(spec: NetworkSpec, **options: Any):
+    from .spinnaker_backend import SpinnakerBackend
+    return SpinnakerBackend(spec, **options)
+
+
+BACKENDS: dict[str, Callable[..., Any]] = {
+    "reference": _make_reference,
+    "nest": _make_nest,
+    "spinnaker": _make_spinnaker,
+}
+
+
+def make_backend(name: str | None = None, spec: NetworkSpec | None = None, **options: Any) -> Backend:
+    """Create a backend by name (reference | nest | spinnaker; default
+    reference). Options go to its constructor, e.g. mode="fixed"|"float64"
+    for reference, virtual_board=True for spinnaker. Backends with heavy
+    dependencies import them only here."""
+    name = name or DEFAULT_BACKEND
+    try:
+        factory = BACKENDS[name]
+    except KeyError:
+        raise ValueError(f"unknown SNN backend {name!r}; choose from {', '.join(BACKENDS)}") from None
+    return factory(spec or NetworkSpec(), **options)
+
+
+__all__ = ["Backend", "Recording", "NetworkSpec", "NetworkError", "load_network", "make_backend", "BACKENDS",
+           "DEFAULT_BACKEND"]
