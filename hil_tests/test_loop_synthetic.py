@@ -33,9 +33,11 @@ def test_turn_timeout_500ms_through_the_whole_loop(make_rig):
     rig.run_for(2.5)
     rig.synth_fixed(FAR_US)
     rig.run_for(2.5)
-    spikes = [v for _, _, v in rig.telemetry_records("TLM_SPIKE")]   # (millis, micros)
+    spikes = [v for _, _, v in rig.telemetry_records("TLM_SPIKE")]   # (millis, micros, count)
     motor = [v for _, _, v in rig.telemetry_records("TLM_MOTOR")]    # (state, millis)
     assert len(spikes) >= 10, "the Romeo's ISR saw the spikes"
+    counts = [n for _, _, n in spikes]
+    assert counts == list(range(counts[0], counts[0] + len(counts))), "no telemetry lost"
     turn_starts = [ms for st, ms in motor if st == 1]
     forwards = [ms for st, ms in motor if st == 0]
     assert turn_starts, "the robot turned"
@@ -43,7 +45,7 @@ def test_turn_timeout_500ms_through_the_whole_loop(make_rig):
     assert 0 <= turn_starts[0] - first_spike_ms <= 10, "turn starts on the first spike"
     resumed = [ms for ms in forwards if ms > turn_starts[0]]
     assert resumed, "forward again after the spikes stopped"
-    last_spike_ms = max(ms for ms, _ in spikes if ms < resumed[0])
+    last_spike_ms = max(ms for ms, _, _ in spikes if ms < resumed[0])
     # bound: the main loop notices the timeout at its next pass; the longest
     # pass is a ping (pulseIn timeout 8 ms) plus a few ms of loop work
     assert 500 <= resumed[0] - last_spike_ms <= 512

@@ -36,7 +36,7 @@ def test_rtod_emu_and_rtod_host_as_two_processes():
             emu.kill()
     assert host.returncode == 0, host.stderr
     assert emu.returncode == 0, emu_err
-    h = json.loads(host.stdout)
+    h = json.loads(host.stdout)["stack"]
     e = json.loads(emu_out)
     assert h["tof_received"] > 5                 # robot -> host
     assert h["output_spikes"] > 10               # the SNN fired on 20 cm

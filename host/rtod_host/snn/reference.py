@@ -29,8 +29,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from .base import Recording
-from .fixed import (ACCUM_ONE, INT32_MIN, U032_ONE, chip_constants, encode, ideal_constants, mul_kk, to_float,
-                    wrap32)
+from .fixed import ACCUM_ONE, chip_constants, encode, ideal_constants, to_float
 from .network import NetworkSpec
 
 MODES = ("fixed", "float64")
@@ -303,7 +302,6 @@ class ReferenceBackend:
 def run_train_on(backend, input_spike_ticks: Iterable[int], duration_ms: int) -> Recording:
     """Drive any base.Backend with a train of injector ticks (relative to its
     current t_ms); repeated ticks inject more than one spike."""
-    start = backend.t_ms
     ticks = sorted(int(t) for t in input_spike_ticks)
     if ticks and ticks[0] < 0:
         raise ValueError("input spike ticks must be >= 0")
@@ -315,7 +313,6 @@ def run_train_on(backend, input_spike_ticks: Iterable[int], duration_ms: int) ->
             inject()
             i += 1
         step()
-    del start
     return backend.recording()
 
 
@@ -469,5 +466,4 @@ class BatchReference:
         return self.step(None)
 
 
-__all__ = ["ReferenceBackend", "BatchReference", "run_train", "run_train_on", "constant_isi_train", "MODES",
-           "INT32_MIN", "U032_ONE", "mul_kk", "wrap32"]
+__all__ = ["ReferenceBackend", "BatchReference", "run_train", "run_train_on", "constant_isi_train", "MODES"]
