@@ -484,6 +484,9 @@ class LockstepRig:
             "host_link": {k: v for k, v in h["link"].items() if k not in ("accepted", "sent")},
             "host_late_datagrams": self.transport.late,
         }
+        bs = h.get("bridge_status")
+        if bs:  # the HUZZAH32's own counters, from its last BRIDGE_STATUS datagram
+            drops["bridge"] = {"uart_bad": bs[0], "udp_bad": bs[1], "udp_foreign": bs[2]}
         return {
             "scenario": self.scn.name,
             "seed": self.scn.seed,

@@ -88,9 +88,31 @@ def print_summary(s: dict) -> None:
     print(f"  spikes        injected {s['injected_spikes']}, output {s['output_spikes']}, "
           f"spike-line pulses {s['spike_pulses']}")
     print(f"  robot         turns {s['turns']}, collisions {s['collisions']}, final pose {s['final_pose']}")
-    d = s["drops"]
-    print("  drops")
-    for k, v in d.items():
-        print(f"    {k:24s} {v}")
+    print("  drops (every link; zero is good)")
+    for name, counts in drop_lines(s["drops"]):
+        print(f"    {name:34s} {counts}")
     if "files" in s:
         print("  wrote " + ", ".join(s["files"].values()))
+
+
+def _flat(prefix: str, v, out: list) -> None:
+    if isinstance(v, dict):
+        for k, vv in v.items():
+            _flat(f"{prefix}.{k}" if prefix else k, vv, out)
+    else:
+        out.append((prefix, v))
+
+
+def drop_lines(drops: dict) -> list[tuple[str, str]]:
+    """One line per link: its total and the non-zero reasons."""
+    lines = []
+    for link, v in drops.items():
+        flat: list = []
+        _flat("", v, flat)
+        flat = [(k, n) for k, n in flat if isinstance(n, int) and k not in ("delivered", "rx_datagrams",
+                                                                               "dropped") and
+                not k.startswith("by_type") and not k.startswith("tx_")]
+        total = sum(n for _, n in flat)
+        detail = ", ".join(f"{k} {n}" for k, n in flat if n)
+        lines.append((link, f"{total}" + (f" ({detail})" if detail else "")))
+    return lines
