@@ -14,9 +14,12 @@ $(STAMP): $(NATIVE_SRC) tools/setup.sh
 	@mkdir -p build && touch $@
 
 demo: setup
-	rtod demo --out out/demo
+	$(PY) -m rtod_tools.cli demo --out out/demo
+
+SPINNAKER_PY := $(CURDIR)/build/spinnaker-venv/bin/python
 
 test: setup
+	@if [ -x $(SPINNAKER_PY) ]; then export RTOD_SPYNNAKER_PYTHON=$(SPINNAKER_PY); fi; \
 	$(PY) -m pytest
 
 bench: setup

@@ -2,7 +2,6 @@
 arena, the event trace): spike delivery timing, E3, E4, faults, determinism."""
 from __future__ import annotations
 
-import struct
 
 import pytest
 

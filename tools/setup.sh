@@ -32,3 +32,18 @@ fi
 
 echo "setup: pip install -e .[$EXTRAS] (builds the native board modules)" >&2
 $PY -m pip install -q --disable-pip-version-check -e ".[$EXTRAS]"
+
+# sPyNNaker (optional extra, ~400 MB with its dependencies) in its own venv
+# that sees the system site-packages, so its pins cannot disturb the rig's
+# environment; the sPyNNaker virtual-board test runs with this interpreter
+# (RTOD_SPYNNAKER_PYTHON, set by the Makefile). WITH_SPINNAKER=0 skips it.
+if [ "${WITH_SPINNAKER:-1}" = 1 ]; then
+  VENV=build/spinnaker-venv
+  if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import spynnaker" 2>/dev/null; then
+    echo "setup: sPyNNaker 1!7.4.1 into $VENV" >&2
+    if ! { $PY -m venv --system-site-packages "$VENV" &&
+           "$VENV/bin/pip" install -q --disable-pip-version-check "sPyNNaker==1!7.4.1"; }; then
+      echo "setup: sPyNNaker could not be installed; its virtual-board test will be skipped" >&2
+    fi
+  fi
+fi

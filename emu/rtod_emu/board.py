@@ -198,6 +198,22 @@ class Board:
     def drive_analog(self, pin: int, value: int) -> None:
         self._m.drive_analog(pin, int(value))
 
+    # bits of pending_outputs()
+    OUT_PINS = 0x1
+    OUT_UDP = 0x100
+
+    @staticmethod
+    def out_uart(port: int) -> int:
+        return 2 << port
+
+    def pending_outputs(self) -> int:
+        """Which take_* calls have something: bit 0 pin events, bit 1+port
+        UART TX on that port, bit 8 UDP datagrams (one cheap call)."""
+        return self._m.pending_outputs()
+
+    def uart_baud(self, port: int) -> int:
+        return self._m.uart_baud(port)
+
     def take_pin_events(self) -> list[PinEvent]:
         return [PinEvent(*e) for e in self._m.take_pin_events()]
 

@@ -24,7 +24,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable
 
-from rtod_host.protocol import FrameDecoder, MsgType, decode_datagram, ProtocolError
+from rtod_host.protocol import FrameDecoder, decode_datagram, ProtocolError
 
 from . import firmware_config
 from .board import Board
@@ -194,39 +194,47 @@ class EmulatedRobot:
 
         hz.run_until(t1)
         hz_now = hz.now_ns
-        out = [(d.t_ns, ROBOT_ADDR, (d.dst_ip, d.dst_port), bytes(d.payload)) for d in hz.udp_take_tx()]
-        for t, _src, _dst, payload in out:
-            self.trace_datagram(t, Kind.UDP_UP, payload)
-        edges = [(e.t_ns, e.value) for e in hz.take_pin_events() if e.pin == self.pin_spike_out and e.kind == 0]
-        for t, lvl in self.spike_line.carry(edges, hz_now):
-            ro.drive_pin(self.pin_spike_in, t, lvl)
-            self.pin_log["spike_line"].append((t, lvl))
-            if lvl:
-                self._spike_rise = t
-            elif self._spike_rise is not None:
-                self.trace.add(self._spike_rise, Kind.SPIKE_PULSE, u32(t - self._spike_rise))
-                self._spike_rise = None
-        down = hz.uart_take_tx(HUZZAH_LINK_PORT)
-        if down:
-            rx = self.uart_down.carry(down, hz.uart_info(HUZZAH_LINK_PORT)["baud"],
-                                      ro.uart_info(ROMEO_LINK_PORT)["baud"], now_ns=hz_now)
+        pend = hz.pending_outputs()
+        out = []
+        if pend & Board.OUT_UDP:
+            out = [(d.t_ns, ROBOT_ADDR, (d.dst_ip, d.dst_port), bytes(d.payload)) for d in hz.udp_take_tx()]
+            for t, _src, _dst, payload in out:
+                self.trace_datagram(t, Kind.UDP_UP, payload)
+        edges = []
+        if pend & Board.OUT_PINS:
+            edges = [(e.t_ns, e.value) for e in hz.take_pin_events() if e.pin == self.pin_spike_out and e.kind == 0]
+        if edges or self.spike_line.pending_rise_ns is not None:
+            for t, lvl in self.spike_line.carry(edges, hz_now):
+                ro.drive_pin(self.pin_spike_in, t, lvl)
+                self.pin_log["spike_line"].append((t, lvl))
+                if lvl:
+                    self._spike_rise = t
+                elif self._spike_rise is not None:
+                    self.trace.add(self._spike_rise, Kind.SPIKE_PULSE, u32(t - self._spike_rise))
+                    self._spike_rise = None
+        if pend & Board.out_uart(HUZZAH_LINK_PORT):
+            down = hz.uart_take_tx(HUZZAH_LINK_PORT)
+            rx = self.uart_down.carry(down, hz.uart_baud(HUZZAH_LINK_PORT), ro.uart_baud(ROMEO_LINK_PORT),
+                                      now_ns=hz_now)
             if rx:
                 ro.uart_inject(ROMEO_LINK_PORT, rx)
             self._trace_frames(down, self._dec_down, Kind.UART_DOWN)
-        console = hz.uart_take_tx(HUZZAH_CONSOLE_PORT)
-        if console and self.console_sink is not None:
-            self.console_sink(bytes(b for _, b in console))
+        if pend & Board.out_uart(HUZZAH_CONSOLE_PORT):
+            console = hz.uart_take_tx(HUZZAH_CONSOLE_PORT)
+            if self.console_sink is not None:
+                self.console_sink(bytes(b for _, b in console))
 
         target = min(t1, self.spike_line.horizon_ns(hz_now))
         while ro.now_ns < target:
             stopped = ro.run_until(target)
-            self._route_romeo_pins(ro.take_pin_events())
+            if ro.pending_outputs() & Board.OUT_PINS:
+                self._route_romeo_pins(ro.take_pin_events())
             if not stopped:
                 break
-        up = ro.uart_take_tx(ROMEO_LINK_PORT)
-        if up:
-            rx = self.uart_up.carry(up, ro.uart_info(ROMEO_LINK_PORT)["baud"],
-                                    hz.uart_info(HUZZAH_LINK_PORT)["baud"], now_ns=ro.now_ns)
+        if ro.pending_outputs() & Board.out_uart(ROMEO_LINK_PORT):
+            up = ro.uart_take_tx(ROMEO_LINK_PORT)
+            rx = self.uart_up.carry(up, ro.uart_baud(ROMEO_LINK_PORT), hz.uart_baud(HUZZAH_LINK_PORT),
+                                    now_ns=ro.now_ns)
             if rx:
                 hz.uart_inject(HUZZAH_LINK_PORT, rx)
             self._trace_frames(up, self._dec_up, Kind.UART_UP)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from rtod_host.snn.network import NetworkSpec
-from rtod_host.snn.reference import constant_isi_train, run_train, run_train_on
+from rtod_host.snn.reference import constant_isi_train, run_train
 
 
 def _nest_ok():

@@ -8,24 +8,16 @@ stack, the network and scheduler). Prints figures; asserts nothing.
 """
 from __future__ import annotations
 
+import sys as _sys
+from pathlib import Path as _Path
+
+_sys.path.insert(0, str(_Path(__file__).resolve().parent))
+from benchinfo import machine, machine_line  # noqa: E402  (tools/bench/benchinfo.py)
+
 import argparse
 import json
-import platform
 import sys
 import time
-
-
-def machine() -> str:
-    cpu = "?"
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    import os
-    return f"{platform.platform()} | {cpu} x{os.cpu_count()} | Python {platform.python_version()}"
 
 
 def run_plain(duration: float, trace: bool) -> dict:
@@ -106,7 +98,7 @@ def main(argv=None) -> int:
                           "instrumented": inst}, indent=2))
         return 0
     print(f"bench_emu: lockstep E4 arena, {dur:g} s simulated")
-    print(f"machine: {machine()}")
+    print(f"machine: {machine_line()}")
     s = plain["summary"]
     print(f"  run: {s['tof_messages']} ToF messages, {s['output_spikes']} output spikes, {s['turns']} turns, "
           f"{s['collisions']} collisions, quantum {s['quantum_ms']:g} ms")

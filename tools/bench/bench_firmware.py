@@ -37,10 +37,15 @@ Prints figures; asserts nothing. Exit status 1 when a side could not run.
 """
 from __future__ import annotations
 
+import sys as _sys
+from pathlib import Path as _Path
+
+_sys.path.insert(0, str(_Path(__file__).resolve().parent))
+from benchinfo import machine, machine_line  # noqa: E402  (tools/bench/benchinfo.py)
+
 import argparse
 import json
 import os
-import platform
 import shutil
 import statistics
 import subprocess
@@ -59,19 +64,6 @@ NS_PER_S = 1_000_000_000
 
 
 # ------------------------------------------------------------------ helpers
-def machine() -> dict:
-    cpu = platform.processor() or ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {"platform": platform.platform(), "cpu": cpu, "cpus": os.cpu_count(),
-            "python": platform.python_version()}
-
-
 def _import_rig():
     """(Board, FrameDecoder, MsgType, firmware_config) or raise ImportError."""
     try:
@@ -270,7 +262,7 @@ def main(argv=None) -> int:
 
     m = machine()
     print("bench_firmware: Romeo BLE firmware (production image), native build vs simavr")
-    print(f"machine: {m['platform']}; CPU {m['cpu']} x{m['cpus']}; Python {m['python']}")
+    print(f"machine: {machine_line()}")
     print(f"workload: {seconds:g} simulated s; ECHO {a.echo_us:g} us starting {a.echo_delay_us:g} us after each "
           f"TRIG fall; {a.spike_width_us:g} us spike pulses on D2 at {a.spike_hz:g} Hz; "
           f"median wall time of {repeat} run(s) per build")

@@ -25,12 +25,16 @@ D ms + host/UDP overhead; the "overhead" column is latency - D ms.
 """
 from __future__ import annotations
 
+import sys as _sys
+from pathlib import Path as _Path
+
+_sys.path.insert(0, str(_Path(__file__).resolve().parent))
+from benchinfo import machine, machine_line  # noqa: E402  (tools/bench/benchinfo.py)
+
 import argparse
 import collections
 import json
 import multiprocessing as mp
-import os
-import platform
 import random
 import socket
 import sys
@@ -98,19 +102,6 @@ def make_backend(kind: str):
                 raise SystemExit(f"bench_host: reference backend not available: {e}")
             print(f"note: reference backend not available ({e}); using the fake backend", flush=True)
     return BenchFakeBackend(), "fake"
-
-
-def machine() -> dict:
-    cpu = platform.processor() or ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {"platform": platform.platform(), "cpu": cpu, "cpus": os.cpu_count(),
-            "python": platform.python_version(), "numpy": np.__version__}
 
 
 def _tof(seq, us):
@@ -236,7 +227,7 @@ def main(argv=None) -> int:
     seconds = a.seconds or (5.0 if a.quick else 60.0)
     trials = a.trials or (8 if a.quick else 60)
     m = machine()
-    print(f"machine: {m['platform']}; CPU {m['cpu']} x{m['cpus']}; Python {m['python']}; numpy {m['numpy']}")
+    print(f"machine: {machine_line()}")
     out = {"machine": m}
 
     if a.only in (None, "lateness"):
@@ -290,7 +281,7 @@ def part2(a, trials, out):
         lms = np.asarray(lat) / 1e6
         print(f"    latency  p50 {_pct(lms, 50):.3f} ms   p99 {_pct(lms, 99):.3f} ms   max {lms.max():.3f} ms")
         dc = collections.Counter(d_ticks)
-        print(f"    network delay D (ToF tick -> output tick): " + ", ".join(f"{k} ticks x{v}" for k, v in sorted(dc.items())))
+        print("    network delay D (ToF tick -> output tick): " + ", ".join(f"{k} ticks x{v}" for k, v in sorted(dc.items())))
         if over:
             print(f"    overhead = latency - D ms: p50 {_pct(over, 50):.3f} ms   p99 {_pct(over, 99):.3f} ms   "
                   f"(includes the 0..1 ms wait for the next tick)")

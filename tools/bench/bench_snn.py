@@ -14,6 +14,12 @@
 """
 from __future__ import annotations
 
+import sys as _sys
+from pathlib import Path as _Path
+
+_sys.path.insert(0, str(_Path(__file__).resolve().parent))
+from benchinfo import machine_line  # noqa: E402  (tools/bench/benchinfo.py)
+
 import argparse
 import platform
 import sys
@@ -28,16 +34,6 @@ import numpy as np  # noqa: E402
 
 from rtod_host.snn.network import NetworkSpec  # noqa: E402
 from rtod_host.snn.reference import BatchReference, ReferenceBackend  # noqa: E402
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def bench_single(mode: str, isi: int, ticks: int, record: bool) -> float:
@@ -108,7 +104,7 @@ def main(argv=None) -> int:
     bticks = 500 if a.quick else 2000
     nticks = 1000 if a.quick else 5000
 
-    print(f"machine: {platform.platform()}; CPU: {cpu_model()}")
+    print(f"machine: {machine_line()}")
     print(f"python {platform.python_version()}, numpy {np.__version__}")
     print(f"\nsingle neuron, reference backend, {ticks} ticks (best of 3), inject()+step() per tick incl. loop")
     print(f"  (empty loop with a no-op step(): {bench_loop_overhead(20, ticks):.0f} ns/tick)")

@@ -360,11 +360,23 @@ class DiffDrive:
             if commit:
                 self._hist.append((st.t, st.x, st.y, st.h))
             return
+        # Free room around the footprint: while the distance moved stays
+        # below it, no box can be reached and the overlap test is skipped
+        # (the centre moves at most |v| dt per sub-step, straight or on an arc).
+        free = -1.0 if st.contact else arena.clearance(st.x, st.y, r)[0]
+        speed = abs(v)
         while st.t < t_end:
             dt_ns = min(self.max_substep_ns, t_end - st.t)
             dt = dt_ns * 1e-9
             nx, ny, nh = self._integrate(st.x, st.y, st.h, v, w, dt)
-            hit = arena.overlapping(nx, ny, r)
+            step = speed * dt
+            if free > step:
+                free -= step
+                hit = None
+            else:
+                hit = arena.overlapping(nx, ny, r)
+                if hit is None and not st.contact:
+                    free = arena.clearance(nx, ny, r)[0]
             if hit is None:
                 st.x, st.y, st.h = nx, ny, nh
                 if st.contact and arena.clearance(nx, ny, r)[0] > self.release_m:

@@ -1,7 +1,7 @@
 """Backend registry (re-exported by rtod_host.snn)."""
 from __future__ import annotations
 
-from typing import Any, Callable, Mapping
+from typing import Any, Callable
 
 from .base import Backend, Recording
 from .network import NetworkError, NetworkSpec, load_network

@@ -152,22 +152,22 @@ def predict_output_for_isi(spec: NetworkSpec, isi_ms: int, duration_ms: int, mod
     ticks = constant_isi_train(isi_ms, duration_ms)
     b = ReferenceBackend(spec, mode, record=False)
     cache: dict[tuple, int] = {}
+    prev_state: tuple | None = None
     k = 0
     for t in range(duration_ms):
         if k < len(ticks) and ticks[k] == t:
-            if k > 0:
-                key = prev_state
-                W = cache.get(key)
+            if prev_state is not None:
+                W = cache.get(prev_state)
                 if W is None:
-                    w = _window_from_raw(spec, mode, key)
-                    W = cache[key] = w
+                    W = cache[prev_state] = _window_from_raw(spec, mode, prev_state)
                 if isi_ms <= W:
                     return True
             prev_state = b.raw_state()[1:3]
             b.inject()
             k += 1
-        if b.step():
-            return True  # fired: its window contained... (fires alone)
+        # the run only moves the state on; whether it fired is not looked
+        # at, so the prediction rests on the windows alone
+        b.step()
     return False
 
 
