@@ -22,12 +22,12 @@ def _host_spikes(trace):
 def test_spike_delivery_latency_and_no_loss_on_nominal_links(make_rig):
     """host output spike -> UDP -> bridge -> spike line -> Romeo pin: every
     spike arrives, each within the budget the link settings imply."""
-    rig = make_rig("e1_threshold", duration_s=30.0, telemetry=1, synth={"a": 1177})
-    rig.run_for(30.0)
+    rig = make_rig("e1_threshold", duration_s=60.0, telemetry=1, synth={"a": 1177})
+    rig.run_for(60.0)
     emu = rig.emu
     host = _host_spikes(emu.trace)
     pulses = _pulses(emu.trace)
-    assert len(host) > 200
+    assert len(host) > 1000
     assert len(pulses) == len(host), "nominal links lose no spike"
     udp = emu.scn.links["udp"]
     lat_min = (udp["latency_ms"] - udp["jitter_ms"]) * NS
@@ -57,6 +57,30 @@ def test_udp_loss_and_jitter_are_counted_and_the_robot_still_turns(make_rig):
     assert s["turns"] >= 1
     # the host's sequence tracking saw the uplink losses as gaps
     assert s["drops"]["host_link"]["lost"] > 0
+
+
+def test_udp_duplicates_and_reordering_are_dropped_by_both_ends(make_rig):
+    rig = make_rig("e1_threshold", duration_s=20.0, synth={"a": 1177},
+                   links={"udp": {"latency_ms": 4.0, "jitter_ms": 2.0, "duplicate": 0.2, "reorder": 0.1}})
+    rig.run_for(20.0)
+    s = rig.emu.summary()
+    host = s["drops"]["host_link"]
+    assert host["duplicate"] > 0                       # robot -> host duplicates dropped by the host
+    assert s["drops"]["bridge"]["udp_bad"] > 0         # host -> robot duplicates/stale dropped by the bridge
+    # every output spike still made exactly one pulse: duplicates never double a spike
+    assert s["spike_pulses"] <= s["output_spikes"]
+    assert s["spike_pulses"] >= 0.9 * s["output_spikes"]
+
+
+def test_uart_bit_flips_are_caught_by_the_crc_and_the_loop_keeps_working(make_rig):
+    rig = make_rig("e1_threshold", duration_s=20.0, synth={"a": 1177}, links={"uart": {"flip": 0.02}})
+    rig.run_for(20.0)
+    s = rig.emu.summary()
+    assert s["drops"]["uart_romeo_to_huzzah32"]["flipped"] > 0
+    assert s["drops"]["bridge"]["uart_bad"] > 0        # the bridge's decoder rejected the corrupted frames
+    tofs = [v for _, v in rig.tof_received()]
+    assert set(tofs) <= {1177, 5883}                   # no corrupted value got through
+    assert s["output_spikes"] > 50 and s["turns"] >= 1
 
 
 def test_e3_object_appearing_at_25cm_reaction_is_quick_and_bounded(make_rig):
@@ -115,5 +139,9 @@ def test_trace_files_roundtrip(make_rig, tmp_path):
     r.emu.trace.write_tsv(tmp_path / "t.tsv")
     back = read_can(tmp_path / "t.asc")
     assert [(k, d) for _, k, d in back] == [(k, d) for _, k, d in r.emu.trace.sorted()]
+    r.emu.trace.write_can(tmp_path / "t.blf")
+    blf = read_can(tmp_path / "t.blf")
+    assert [(k, d) for _, k, d in blf] == [(k, d) for _, k, d in r.emu.trace.sorted()]
+    assert all(abs(a[0] - b[0]) < 2_000 for a, b in zip(blf, r.emu.trace.sorted()))
     lines = (tmp_path / "t.tsv").read_text().splitlines()
     assert lines[0] == "t_ns\tkind\tdata" and len(lines) == len(back) + 1

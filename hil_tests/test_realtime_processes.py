@@ -43,3 +43,24 @@ def test_rtod_emu_and_rtod_host_as_two_processes():
     assert e["spike_pulses"] > 10                # host -> robot: pulses on the spike line
     assert e["udp_in"] > 10 and e["udp_out"] > 5
     assert e["consoles"]["huzzah32"].startswith("/dev/")
+
+
+def test_emulated_consoles_are_serial_ports_pyserial_can_open():
+    """The HUZZAH32's USB console of a real-time robot, read with pyserial as
+    a bench test reads the real board's CP2104 port."""
+    import serial
+
+    from rtod_emu.realtime import RealtimeRobot
+    from rtod_emu.scenario import Scenario
+
+    rt = RealtimeRobot(Scenario.load("e3_appear"), bind=("127.0.0.1", free_udp_port("127.0.0.1")),
+                       host_real=("127.0.0.1", free_udp_port("127.0.0.1")))
+    try:
+        path = rt.summary()["consoles"]["huzzah32"]
+        with serial.Serial(path, 115200, timeout=0.2) as port:
+            rt.run(0.5)
+            text = port.read(4096).decode(errors="replace")
+    finally:
+        rt.close()
+    assert "BOOT" in text and "fw=huzzah32" in text
+    assert "ev=wifi_up" in text
