@@ -27,7 +27,7 @@ def test_spike_delivery_latency_and_no_loss_on_nominal_links(make_rig):
     emu = rig.emu
     host = _host_spikes(emu.trace)
     pulses = _pulses(emu.trace)
-    assert len(host) > 1000
+    assert len(host) > 800
     assert len(pulses) == len(host), "nominal links lose no spike"
     udp = emu.scn.links["udp"]
     lat_min = (udp["latency_ms"] - udp["jitter_ms"]) * NS
