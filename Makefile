@@ -18,9 +18,12 @@ demo: setup
 
 SPINNAKER_PY := $(CURDIR)/build/spinnaker-venv/bin/python
 
+# the whole suite (lockstep emulator target), then the scenario tests again on
+# the emulated robot in real time over loopback (the bench wiring, no boards)
 test: setup
 	@if [ -x $(SPINNAKER_PY) ]; then export RTOD_SPYNNAKER_PYTHON=$(SPINNAKER_PY); fi; \
 	$(PY) -m pytest
+	$(PY) -m pytest hil_tests --target emu-rt -m "not realtime"
 
 bench: setup
 	$(PY) tools/bench/run_all.py
