@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from rtod_emu.trace import Kind
+from rtod_host.trace import Kind
 
 pytestmark = pytest.mark.emu_only
 NS = 1_000_000
@@ -131,7 +131,7 @@ def test_same_seed_same_trace_different_seed_different_trace(make_rig):
 
 
 def test_trace_files_roundtrip(make_rig, tmp_path):
-    from rtod_emu.trace import read_can
+    from rtod_host.trace import read_can
 
     r = make_rig("e1_threshold", duration_s=3.0)
     r.emu.run()

@@ -31,7 +31,7 @@ from .board import Board
 from .models import (Arena, Box, DiffDrive, HcSr04, MotorPins, ProfileSource, SonarArenaSource,
                      SpikeLine, UartChannel, UdpNetwork, profiles)
 from .scenario import SYNTH_MODES, Scenario
-from .trace import Kind, Trace, u32
+from rtod_host.trace import HostCursor, Kind, Trace, u32
 
 NS_PER_MS = 1_000_000
 ROBOT_ADDR = ("192.168.4.1", 8888)   # HUZZAH32 in AP mode (firmware/huzzah32/config.h)
@@ -398,8 +398,7 @@ class LockstepRig:
             # them (the bridge drops the older one as stale)
             self._commands.append((int(sy["at_s"] * 1000) + 10, "synth",
                                    (SYNTH_MODES[sy["mode"]], int(sy["a"]), int(sy["b"]), int(sy["step"]))))
-        self._n_inj = 0
-        self._n_out = 0
+        self._host_cursor = HostCursor()
         self.wall_s = 0.0
         self.sample_path = sample_path
         self.path_xy: list[tuple[float, float]] = []
@@ -448,17 +447,8 @@ class LockstepRig:
             self.path_xy.append((p.x, p.y))
 
     def _trace_host(self) -> None:
-        if not self.trace.enabled:
-            return
-        h = self.host
-        while self._n_inj < len(h.inj_t):
-            T = h.inj_t[self._n_inj]
-            self.trace.add(T * NS_PER_MS, Kind.HOST_INJECT, u32(T))
-            self._n_inj += 1
-        while self._n_out < len(h.out_t):
-            T = h.out_t[self._n_out]
-            self.trace.add(T * NS_PER_MS, Kind.HOST_SPIKE, u32(T) + bytes([h.out_neuron[self._n_out] & 0xFF]))
-            self._n_out += 1
+        if self.trace.enabled:
+            self.trace.records.extend(self._host_cursor.pull(self.host))
 
     def run(self, duration_s: float | None = None, progress: Callable[[float, float], None] | None = None) -> dict:
         end = int(round((duration_s if duration_s is not None else self.scn.duration_s) * 1e9))

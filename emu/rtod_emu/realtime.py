@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from .cosim import HOST_ADDR, HUZZAH_CONSOLE_PORT, NS_PER_MS, EmulatedRobot
 from .models import LoopbackUdpPort
 from .scenario import Scenario
-from .trace import Trace
+from rtod_host.trace import Trace
 
 
 @dataclass

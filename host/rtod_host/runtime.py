@@ -133,7 +133,12 @@ class HostStack:
         p_npz = out / "timelines.npz"
         p_json.write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
         np.savez_compressed(p_npz, **self.timelines())
-        return {"summary": str(p_json), "timelines": str(p_npz)}
+        from .trace import from_host
+
+        tr = from_host(self)
+        p_tsv = tr.write_tsv(out / "host_events.tsv")
+        p_asc = tr.write_can(out / "host_trace.asc")
+        return {"summary": str(p_json), "timelines": str(p_npz), "events": str(p_tsv), "trace": str(p_asc)}
 
     def close(self) -> None:
         try:

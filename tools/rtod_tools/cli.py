@@ -17,6 +17,7 @@ SUBCOMMAND_MODULES = [
     "rtod_tools.demo",
     "rtod_tools.threshold",
     "rtod_tools.cli_emu",
+    "rtod_tools.cli_trace",
 ]
 
 

@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def write_outputs(rig, out: Path, trace_format: str = "asc") -> dict:
-    from rtod_emu.trace import write_vcd
+    from rtod_host.trace import write_vcd
 
     from .figures import run_figure
 

@@ -1,0 +1,167 @@
+"""`rtod trace`: look at, convert and compare rig traces (events.tsv or any
+python-can log: .asc, .blf, ...)."""
+from __future__ import annotations
+
+import argparse
+import json
+import struct
+import sys
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser("trace", help="show, convert or compare rig traces",
+                       description="Traces are one record per event (time, kind, <= 8 bytes); the kinds "
+                                   "and their CAN arbitration IDs are listed by `rtod trace kinds`.")
+    tsub = p.add_subparsers(dest="trace_cmd", metavar="ACTION")
+    s = tsub.add_parser("show", help="counts per kind and the first events, decoded")
+    s.add_argument("file")
+    s.add_argument("--events", type=int, default=20, help="how many events to list [20]")
+    s.add_argument("--kind", action="append", help="only these kinds (name, e.g. HOST_SPIKE)")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=show)
+    c = tsub.add_parser("convert", help="convert between events.tsv, .asc and .blf")
+    c.add_argument("src")
+    c.add_argument("dst")
+    c.set_defaults(func=convert)
+    m = tsub.add_parser("compare", help="per-kind statistics of two traces side by side (emu vs bench)")
+    m.add_argument("a")
+    m.add_argument("b")
+    m.add_argument("--kind", action="append", help="only these kinds")
+    m.add_argument("--json", action="store_true")
+    m.set_defaults(func=compare)
+    k = tsub.add_parser("kinds", help="the event kinds and their arbitration IDs")
+    k.set_defaults(func=kinds)
+    p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
+
+
+def _kinds(names) -> list[int] | None:
+    from rtod_host.trace import Kind
+
+    if not names:
+        return None
+    try:
+        return [int(Kind[n.upper()]) for n in names]
+    except KeyError as e:
+        raise ValueError(f"unknown kind {e.args[0]!r}; see `rtod trace kinds`") from None
+
+
+def _load(path: str):
+    from rtod_host.trace import read
+
+    return read(path)
+
+
+def describe(kind: int, data: bytes) -> str:
+    """One event in words."""
+    from rtod_host.protocol import MsgType
+    from rtod_host.trace import Kind
+
+    try:
+        k = Kind(kind)
+    except ValueError:
+        return data.hex()
+    try:
+        if k in (Kind.UART_UP, Kind.UART_DOWN):
+            return f"{MsgType(data[0]).name} seq {data[1]} payload {data[2:].hex()}"
+        if k in (Kind.UDP_UP, Kind.UDP_DOWN, Kind.HOST_RX):
+            name = MsgType(data[0]).name if data[0] in MsgType._value2member_map_ else f"0x{data[0]:02x}"
+            extra = f" tof {struct.unpack_from('<H', data, 3)[0]} us" if data[0] == MsgType.TOF else ""
+            return f"{name} seq {struct.unpack_from('<H', data, 1)[0]}{extra}"
+        if k == Kind.SPIKE_PULSE:
+            return f"width {struct.unpack('<I', data[:4])[0] / 1000:.1f} us"
+        if k == Kind.SENSOR:
+            w = struct.unpack('<I', data[:4])[0]
+            return "no echo" if data[4] else f"echo {w} us"
+        if k in (Kind.HOST_INJECT, Kind.HOST_SPIKE):
+            return f"tick {struct.unpack('<I', data[:4])[0]}"
+        if k == Kind.MOTOR:
+            st, l, r = struct.unpack("<Bhh", data[:5])
+            return f"state {st} duty L {l} R {r}"
+        if k == Kind.COLLISION:
+            x, y, i = struct.unpack("<hhH", data[:6])
+            return f"at ({x / 1000:.3f}, {y / 1000:.3f}) m, box {i}"
+        if k == Kind.WIFI:
+            return "link up" if data[0] else "link down"
+    except (struct.error, IndexError, ValueError):
+        pass
+    return data.hex()
+
+
+def show(args) -> int:
+    from rtod_host.trace import Kind
+
+    try:
+        recs = _load(args.file)
+        only = _kinds(args.kind)
+    except (OSError, ValueError) as e:
+        print(f"rtod trace: {e}", file=sys.stderr)
+        return 2
+    if only:
+        recs = [r for r in recs if r[1] in only]
+    counts: dict[str, int] = {}
+    for _, k, _ in recs:
+        name = Kind(k).name if k in Kind._value2member_map_ else f"0x{k:03x}"
+        counts[name] = counts.get(name, 0) + 1
+    span = (recs[-1][0] - recs[0][0]) / 1e9 if recs else 0.0
+    if args.json:
+        print(json.dumps({"file": args.file, "events": len(recs), "span_s": span, "counts": counts,
+                          "first": [[t, Kind(k).name if k in Kind._value2member_map_ else k,
+                                     describe(k, d)] for t, k, d in recs[:args.events]]}, indent=2))
+        return 0
+    print(f"{args.file}: {len(recs)} events over {span:.3f} s")
+    for name, n in counts.items():
+        print(f"  {name:12s} {n}")
+    for t, k, d in recs[:args.events]:
+        name = Kind(k).name if k in Kind._value2member_map_ else f"0x{k:03x}"
+        print(f"  {t / 1e9:12.6f}  {name:12s} {describe(k, d)}")
+    return 0
+
+
+def convert(args) -> int:
+    from rtod_host.trace import Trace
+
+    try:
+        recs = _load(args.src)
+        tr = Trace(records=list(recs))
+        dst = Path(args.dst)
+        if dst.suffix == ".tsv":
+            tr.write_tsv(dst)
+        else:
+            tr.write_can(dst)
+    except (OSError, ValueError) as e:
+        print(f"rtod trace: {e}", file=sys.stderr)
+        return 2
+    print(f"{args.src} -> {args.dst}: {len(recs)} events")
+    return 0
+
+
+def compare(args) -> int:
+    from rtod_host.trace import compare as cmp
+
+    try:
+        a, b = _load(args.a), _load(args.b)
+        rows = cmp(a, b, _kinds(args.kind))
+    except (OSError, ValueError) as e:
+        print(f"rtod trace: {e}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps({"a": args.a, "b": args.b, "kinds": rows}, indent=2))
+        return 0
+    print(f"a = {args.a}\nb = {args.b}")
+    print(f"  {'kind':12s} {'count a':>8s} {'count b':>8s} {'rate a Hz':>10s} {'rate b Hz':>10s} {'max offset ms':>14s}")
+
+    def f(v):
+        return "-" if v is None else f"{v:.2f}"
+    for name, r in rows.items():
+        print(f"  {name:12s} {r['a']['count']:8d} {r['b']['count']:8d} {f(r['a']['rate_hz']):>10s} "
+              f"{f(r['b']['rate_hz']):>10s} {f(r.get('max_offset_ms')):>14s}")
+    return 0
+
+
+def kinds(args) -> int:
+    from rtod_host.trace import Kind
+
+    for k in Kind:
+        print(f"  0x{int(k):03x}  {k.name}")
+    return 0
