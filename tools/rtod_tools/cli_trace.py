@@ -2,7 +2,6 @@
 python-can log: .asc, .blf, ...)."""
 from __future__ import annotations
 
-import argparse
 import json
 import struct
 import sys
