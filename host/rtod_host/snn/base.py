@@ -31,6 +31,33 @@ class Recording:
     spikes_ms: np.ndarray
     input_spikes_ms: np.ndarray
 
+    def to_neo(self, dt_ms: float = 1.0, name: str = "output"):
+        """The recording as a neo Block laid out like PyNN's
+        `population.get_data()`: one Segment with AnalogSignals "v" (mV) and
+        "gsyn_exc" (nA, one channel each) and the output SpikeTrain, plus the
+        injector's spikes as a second SpikeTrain annotated source="injector".
+        Needs neo (installed with PyNN)."""
+        import neo
+        import quantities as pq
+
+        t_stop = (float(self.times_ms[-1]) + dt_ms) if len(self.times_ms) else 0.0
+        t_stop = max([t_stop] + [float(x) + dt_ms for x in self.spikes_ms] +
+                     [float(x) + dt_ms for x in self.input_spikes_ms])
+        t0 = float(self.times_ms[0]) if len(self.times_ms) else 0.0
+        seg = neo.Segment(name=name)
+        if len(self.times_ms):
+            for sig_name, data, unit in (("v", self.v, pq.mV), ("gsyn_exc", self.gsyn_exc, pq.nA)):
+                seg.analogsignals.append(neo.AnalogSignal(
+                    np.asarray(data, dtype=float).reshape(-1, 1), units=unit, t_start=t0 * pq.ms,
+                    sampling_period=dt_ms * pq.ms, name=sig_name))
+        seg.spiketrains.append(neo.SpikeTrain(np.asarray(self.spikes_ms, dtype=float) * pq.ms,
+                                              t_stop=t_stop * pq.ms, t_start=0 * pq.ms, source="output"))
+        seg.spiketrains.append(neo.SpikeTrain(np.asarray(self.input_spikes_ms, dtype=float) * pq.ms,
+                                              t_stop=t_stop * pq.ms, t_start=0 * pq.ms, source="injector"))
+        block = neo.Block(name=name)
+        block.segments.append(seg)
+        return block
+
 
 class Backend(Protocol):
     name: str
