@@ -64,3 +64,43 @@ def test_emulated_consoles_are_serial_ports_pyserial_can_open():
         rt.close()
     assert "BOOT" in text and "fw=huzzah32" in text
     assert "ev=wifi_up" in text
+
+
+def test_bench_target_code_against_an_emulated_robot():
+    """The bench target (BenchRig: host in real time + the HUZZAH32's USB
+    console read with pyserial) driven against `rtod emu`, whose console is a
+    pty: the same code a bench run uses, with an emulated peer."""
+    import re
+    import select
+    import time
+
+    from rtod_tools.rig import BenchRig
+
+    robot_port = free_udp_port("127.0.0.1")
+    host_port = free_udp_port("127.0.0.1")
+    emu = subprocess.Popen([sys.executable, "-m", "rtod_tools.cli", "emu", "--scenario", "e1_threshold",
+                            "--firmware", "romeo_ble_test", "--bind", f"127.0.0.1:{robot_port}",
+                            "--host", f"127.0.0.1:{host_port}", "--duration", "14"],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    rig = None
+    try:
+        console = None
+        deadline = time.monotonic() + 30
+        while console is None and time.monotonic() < deadline:
+            r, _, _ = select.select([emu.stderr], [], [], 1.0)
+            if r:
+                m = re.search(r"huzzah32 serial port (\S+)", emu.stderr.readline())
+                if m:
+                    console = m.group(1)
+        assert console, "rtod emu printed its console pty"
+        rig = BenchRig(robot=("127.0.0.1", robot_port), bind=("127.0.0.1", host_port), console_port=console)
+        rig.wait_ready()
+        rig.synth_fixed(1177)
+        rig.run_for(6.0)            # > one 5 s status period of the bridge
+        assert len(rig.output_spikes_ms()) > 10
+        assert any(line.startswith("STATUS") for line in rig.console_lines), rig.console_lines[-5:]
+    finally:
+        if rig is not None:
+            rig.close()
+        emu.terminate()
+        emu.wait(timeout=10)
