@@ -43,7 +43,7 @@ __all__ = [
 ]
 
 #: Firmware images that can be loaded (module ``rtod_emu._<image>``).
-IMAGES = ("romeo_ble", "romeo_ble_test", "huzzah32", "core_probe", "core_probe32")
+IMAGES = ("romeo_ble", "romeo_ble_test", "huzzah32", "huzzah32_sta", "core_probe", "core_probe32")
 
 BUILD_COMMAND = "pip install --no-build-isolation -e .   (from the repository root)"
 
