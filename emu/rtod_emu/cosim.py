@@ -30,7 +30,7 @@ from . import firmware_config
 from .board import Board
 from .models import (Arena, Box, DiffDrive, HcSr04, MotorPins, ProfileSource, SonarArenaSource,
                      SpikeLine, UartChannel, UdpNetwork, profiles)
-from .scenario import SYNTH_MODES, Scenario
+from .scenario import SYNTH_MODES, Scenario, ScenarioError
 from rtod_host.trace import HostCursor, Kind, Trace, u32
 
 NS_PER_MS = 1_000_000
@@ -42,6 +42,15 @@ ROMEO_LINK_PORT = 0                  # Serial
 
 WORLD_STEP_NS = 20_000_000         # advance the arena model in steps of at most this
 MOTOR_SETTLE_NS = 200_000            # pin writes closer than this form one motor command
+
+
+def _built(scn: Scenario, what: str, fn, *args, **kw):
+    """Build one model from the scenario; a value the model rejects becomes
+    a ScenarioError that names the scenario and the part."""
+    try:
+        return fn(*args, **kw)
+    except (ValueError, TypeError, KeyError, OverflowError) as e:
+        raise ScenarioError(f"scenario {scn.name!r} ({scn.source}): {what}: {e}") from e
 
 
 def _seeds(seed: int, n: int) -> list[int]:
@@ -145,26 +154,30 @@ class EmulatedRobot:
         self.romeo.set_watch(self.pin_trig, True)
 
         u = scn.links["uart"]
-        self.uart_up = UartChannel("romeo->huzzah32", drop_prob=u["drop"], flip_prob=u["flip"], seed=s_uart_up)
-        self.uart_down = UartChannel("huzzah32->romeo", drop_prob=u["drop"], flip_prob=u["flip"], seed=s_uart_down)
-        self.spike_line = SpikeLine(int(scn.links["spike_line"]["min_pulse_ns"]))
+        B = _built
+        self.uart_up = B(scn, "links.uart", UartChannel, "romeo->huzzah32", drop_prob=u["drop"],
+                         flip_prob=u["flip"], seed=s_uart_up)
+        self.uart_down = B(scn, "links.uart", UartChannel, "huzzah32->romeo", drop_prob=u["drop"],
+                           flip_prob=u["flip"], seed=s_uart_down)
+        self.spike_line = B(scn, "links.spike_line", SpikeLine, int(scn.links["spike_line"]["min_pulse_ns"]))
 
         r = scn.robot
-        self.arena = build_arena(scn)
-        self.robot = DiffDrive(self.arena, (float(r["x"]), float(r["y"]), _rad(float(r["heading_deg"]))),
-                               wheel_base_m=r["wheel_base_m"], max_wheel_speed_mps=r["max_wheel_speed_mps"],
-                               radius_m=r["radius_m"], sensor_offset_m=r["sensor_offset_m"],
-                               pins=self.motor_pins)
+        self.arena = B(scn, "arena", build_arena, scn)
+        self.robot = B(scn, "robot", DiffDrive, self.arena,
+                       (float(r["x"]), float(r["y"]), _rad(float(r["heading_deg"]))),
+                       wheel_base_m=r["wheel_base_m"], max_wheel_speed_mps=r["max_wheel_speed_mps"],
+                       radius_m=r["radius_m"], sensor_offset_m=r["sensor_offset_m"], pins=self.motor_pins)
         s = scn.sensor
         if s["source"] == "arena":
-            source = SonarArenaSource(self.arena, self.robot, cone_half_deg=s["cone_half_deg"], rays=s["rays"],
-                                      max_incidence_deg=s["max_incidence_deg"], max_range_m=s["max_range_m"])
+            source = B(scn, "sensor", SonarArenaSource, self.arena, self.robot, cone_half_deg=s["cone_half_deg"],
+                       rays=s["rays"], max_incidence_deg=s["max_incidence_deg"], max_range_m=s["max_range_m"])
         elif s["source"] == "profile":
-            source = ProfileSource(profiles.steps(scn.profile_points()))
+            source = ProfileSource(B(scn, "sensor.profile", profiles.steps, scn.profile_points()))
         else:
             source = ProfileSource(profiles.constant(None))
-        self.sensor = HcSr04(source, temperature_c=s["temperature_c"], noise_std_us=s["noise_std_us"],
-                             echo_delay_us=s["echo_delay_us"], max_range_m=s["max_range_m"], seed=s_sensor)
+        self.sensor = B(scn, "sensor", HcSr04, source, temperature_c=s["temperature_c"],
+                        noise_std_us=s["noise_std_us"], echo_delay_us=s["echo_delay_us"],
+                        max_range_m=s["max_range_m"], seed=s_sensor)
         self.motors = MotorTracker(self.motor_pins)
         self._dec_up = FrameDecoder()
         self._dec_down = FrameDecoder()
@@ -372,9 +385,9 @@ class LockstepRig:
         self.robot = EmulatedRobot(scn, self.trace)
         u = scn.links["udp"]
         (s_net,) = _seeds(scn.seed + 7919, 1)
-        self.net = UdpNetwork(latency_ns=int(u["latency_ms"] * NS_PER_MS), jitter_ns=int(u["jitter_ms"] * NS_PER_MS),
-                              loss=u["loss"], duplicate=u["duplicate"], reorder=u["reorder"],
-                              corrupt=u["corrupt"], seed=s_net)
+        self.net = _built(scn, "links.udp", UdpNetwork, latency_ns=int(u["latency_ms"] * NS_PER_MS),
+                          jitter_ns=int(u["jitter_ms"] * NS_PER_MS), loss=u["loss"], duplicate=u["duplicate"],
+                          reorder=u["reorder"], corrupt=u["corrupt"], seed=s_net)
         min_lat = self.net.min_latency_ns
         # quantum: whole host ticks, no longer than the fastest datagram
         self.quantum_ns = max(NS_PER_MS, (min_lat // NS_PER_MS) * NS_PER_MS)
@@ -384,8 +397,11 @@ class LockstepRig:
         if backend is None:
             from rtod_host.snn import load_network, make_backend
 
-            spec = load_network(h["network"], overrides=h["params"] or None)
-            backend = make_backend(h["backend"], spec, mode=h["mode"])
+            try:
+                spec = load_network(h["network"], overrides=h["params"] or None)
+                backend = make_backend(h["backend"], spec, mode=h["mode"])
+            except (ValueError, TypeError, KeyError, ImportError, OSError) as e:
+                raise ScenarioError(f"scenario {scn.name!r} ({scn.source}): host: {e}") from e
         self.host = HostStack(link, backend)
         self.runner = LockstepRunner(self.host)
         self.t_ns = 0

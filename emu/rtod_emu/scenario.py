@@ -9,6 +9,7 @@ experiments (system.md E1-E4); see README "How to add a scenario".
 from __future__ import annotations
 
 import copy
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -92,9 +93,11 @@ class Scenario:
         if not p.is_file():
             raise ScenarioError(f"scenario {name_or_path!r} not found; shipped: {', '.join(shipped())}")
         try:
-            d = tomllib.loads(p.read_text())
-        except tomllib.TOMLDecodeError as e:
-            raise ScenarioError(f"{p}: {e}") from None
+            d = tomllib.loads(p.read_text(encoding="utf-8"))
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+            raise ScenarioError(f"{p}: not a valid TOML file: {e}") from None
+        except OSError as e:
+            raise ScenarioError(f"{p}: {e.strerror or e}") from None
         return cls.from_dict(d, str(p))
 
     def with_overrides(self, **over) -> "Scenario":
@@ -108,41 +111,153 @@ class Scenario:
             raise AttributeError(k) from None
 
     def validate(self) -> None:
+        """Types first (from DEFAULTS), then ranges and cross-checks; every
+        problem is a ScenarioError naming the key."""
         d = self.data
-        if not (isinstance(d["duration_s"], (int, float)) and d["duration_s"] > 0):
-            raise ScenarioError(f"duration_s must be > 0, got {d['duration_s']!r}")
+        _check_types(DEFAULTS, d, "")
+        num = _num
+        num("duration_s", d["duration_s"], lo=0.0, lo_open=True)
         if d["firmware"] not in FIRMWARE_IMAGES:
             raise ScenarioError(f"firmware must be one of {FIRMWARE_IMAGES}, got {d['firmware']!r}")
-        if d["synth"]["mode"] not in SYNTH_MODES:
-            raise ScenarioError(f"synth.mode must be one of {sorted(SYNTH_MODES)}")
-        if d["synth"]["mode"] != "sensor" and d["firmware"] != "romeo_ble_test":
+        sy = d["synth"]
+        if sy["mode"] not in SYNTH_MODES:
+            raise ScenarioError(f"synth.mode must be one of {sorted(SYNTH_MODES)}, got {sy['mode']!r}")
+        if sy["mode"] != "sensor" and d["firmware"] != "romeo_ble_test":
             raise ScenarioError("synthetic ToF needs the test build: set firmware = \"romeo_ble_test\"")
-        if d["sensor"]["source"] not in ("arena", "profile", "none"):
-            raise ScenarioError("sensor.source must be arena, profile or none")
-        if d["sensor"]["source"] == "profile":
-            for pt in d["sensor"]["profile"]:
-                if not (isinstance(pt, list) and len(pt) == 2 and isinstance(pt[0], (int, float))):
-                    raise ScenarioError(f"sensor.profile entries are [t_s, cm or \"none\"], got {pt!r}")
+        for k in ("a", "b", "step"):
+            if not (isinstance(sy[k], int) and not isinstance(sy[k], bool) and 0 <= sy[k] <= 0xFFFF):
+                raise ScenarioError(f"synth.{k} must be an integer ToF in us, 0..65535, got {sy[k]!r}")
+        num("synth.at_s", sy["at_s"], lo=0.0)
+        if not (isinstance(d["telemetry"], int) and 0 <= d["telemetry"] <= 0xFF):
+            raise ScenarioError(f"telemetry must be a mask 0..255 (0x01 spikes, 0x02 motor, 0x04 sent), "
+                                f"got {d['telemetry']!r}")
+        r = d["robot"]
+        for k in ("x", "y", "heading_deg", "sensor_offset_m"):
+            num(f"robot.{k}", r[k])
+        for k in ("wheel_base_m", "radius_m"):
+            num(f"robot.{k}", r[k], lo=0.0, lo_open=True)
+        num("robot.max_wheel_speed_mps", r["max_wheel_speed_mps"], lo=0.0)
+        a = d["arena"]
+        if a["walled"] is not None:
+            if not isinstance(a["walled"], dict):
+                raise ScenarioError("arena.walled must be a table with width, height (and thickness)")
+            _keys("arena.walled", a["walled"], required=("width", "height"), optional=("thickness",))
+            for k, v in a["walled"].items():
+                num(f"arena.walled.{k}", v, lo=0.0, lo_open=True)
+            w = a["walled"]
+            if not (0.0 < r["x"] < w["width"] and 0.0 < r["y"] < w["height"]):
+                raise ScenarioError(f"robot start ({r['x']}, {r['y']}) is outside the walled arena "
+                                    f"0..{w['width']} x 0..{w['height']} m")
+        if not isinstance(a["boxes"], list):
+            raise ScenarioError("arena.boxes must be a list of [[arena.boxes]] tables")
+        for i, b in enumerate(a["boxes"]):
+            where = f"arena.boxes[{i}]"
+            if not isinstance(b, dict):
+                raise ScenarioError(f"{where} must be a table (cx, cy, w, h, angle_deg, name)")
+            _keys(where, b, required=("cx", "cy", "w", "h"), optional=("angle_deg", "name"))
+            for k in ("cx", "cy", "angle_deg"):
+                if k in b:
+                    num(f"{where}.{k}", b[k])
+            for k in ("w", "h"):
+                num(f"{where}.{k}", b[k], lo=0.0, lo_open=True)
+            if "name" in b and not isinstance(b["name"], str):
+                raise ScenarioError(f"{where}.name must be a string")
+        sn = d["sensor"]
+        if sn["source"] not in ("arena", "profile", "none"):
+            raise ScenarioError(f"sensor.source must be arena, profile or none, got {sn['source']!r}")
+        for k, lo in (("noise_std_us", 0.0), ("echo_delay_us", 0.0), ("cone_half_deg", 0.0),
+                      ("max_incidence_deg", 0.0)):
+            num(f"sensor.{k}", sn[k], lo=lo)
+        num("sensor.temperature_c", sn["temperature_c"], lo=-60.0, hi=80.0)
+        num("sensor.max_range_m", sn["max_range_m"], lo=0.02, lo_open=True)
+        if not (isinstance(sn["rays"], int) and not isinstance(sn["rays"], bool) and sn["rays"] >= 1):
+            raise ScenarioError(f"sensor.rays must be an integer >= 1, got {sn['rays']!r}")
+        for i, pt in enumerate(sn["profile"]):
+            if not (isinstance(pt, list) and len(pt) == 2):
+                raise ScenarioError(f"sensor.profile[{i}] must be [t_s, cm or \"none\"], got {pt!r}")
+            num(f"sensor.profile[{i}] time", pt[0], lo=0.0)
+            if pt[1] not in ("none", None):
+                num(f"sensor.profile[{i}] distance (cm)", pt[1], lo=0.0)
+        if sn["source"] == "profile" and not sn["profile"]:
+            raise ScenarioError("sensor.source = \"profile\" needs a sensor.profile list")
         udp = d["links"]["udp"]
-        if udp["latency_ms"] < 0 or udp["jitter_ms"] < 0 or udp["jitter_ms"] > udp["latency_ms"]:
-            raise ScenarioError("links.udp needs latency_ms >= jitter_ms >= 0")
+        for k in ("latency_ms", "jitter_ms"):
+            num(f"links.udp.{k}", udp[k], lo=0.0)
+        if udp["jitter_ms"] > udp["latency_ms"]:
+            raise ScenarioError("links.udp needs latency_ms >= jitter_ms")
         for k in ("loss", "duplicate", "reorder", "corrupt"):
-            if not 0.0 <= udp[k] <= 1.0:
-                raise ScenarioError(f"links.udp.{k} must be within [0, 1]")
+            num(f"links.udp.{k}", udp[k], lo=0.0, hi=1.0)
         for k in ("drop", "flip"):
-            if not 0.0 <= d["links"]["uart"][k] <= 1.0:
-                raise ScenarioError(f"links.uart.{k} must be within [0, 1]")
-        for ev in d["events"]:
+            num(f"links.uart.{k}", d["links"]["uart"][k], lo=0.0, hi=1.0)
+        mp = d["links"]["spike_line"]["min_pulse_ns"]
+        if not (isinstance(mp, int) and not isinstance(mp, bool) and mp >= 0):
+            raise ScenarioError(f"links.spike_line.min_pulse_ns must be an integer >= 0, got {mp!r}")
+        for i, ev in enumerate(d["events"]):
             if not (isinstance(ev, list) and len(ev) == 2 and ev[1] in ("wifi_down", "wifi_up")):
-                raise ScenarioError(f"events entries are [t_s, \"wifi_down\"|\"wifi_up\"], got {ev!r}")
-        if d["host"]["mode"] not in ("fixed", "float64"):
-            raise ScenarioError("host.mode must be fixed or float64")
+                raise ScenarioError(f"events[{i}] must be [t_s, \"wifi_down\"|\"wifi_up\"], got {ev!r}")
+            num(f"events[{i}] time", ev[0], lo=0.0)
+        h = d["host"]
+        if h["mode"] not in ("fixed", "float64"):
+            raise ScenarioError(f"host.mode must be fixed or float64, got {h['mode']!r}")
+        if h["network"] is not None and not isinstance(h["network"], str):
+            raise ScenarioError("host.network must be the path of a network TOML file")
+        if not isinstance(h["params"], dict):
+            raise ScenarioError("host.params must be a table of IF_curr_exp parameters")
+        if not isinstance(d["seed"], int) or isinstance(d["seed"], bool):
+            raise ScenarioError(f"seed must be an integer, got {d['seed']!r}")
 
     def profile_points(self) -> list[tuple[float, float | None]]:
         pts = []
         for t, cm in self.data["sensor"]["profile"]:
             pts.append((float(t), None if cm in ("none", None) else float(cm)))
         return pts
+
+
+def _num(name: str, v, lo: float | None = None, hi: float | None = None, lo_open: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ScenarioError(f"{name} must be a number, got {v!r}")
+    if not math.isfinite(v):
+        raise ScenarioError(f"{name} must be finite, got {v!r}")
+    if lo is not None and (v <= lo if lo_open else v < lo):
+        raise ScenarioError(f"{name} must be {'>' if lo_open else '>='} {lo:g}, got {v!r}")
+    if hi is not None and v > hi:
+        raise ScenarioError(f"{name} must be <= {hi:g}, got {v!r}")
+    return float(v)
+
+
+def _keys(where: str, d: dict, required=(), optional=()) -> None:
+    missing = [k for k in required if k not in d]
+    if missing:
+        raise ScenarioError(f"{where} is missing {', '.join(missing)}")
+    unknown = [k for k in d if k not in required and k not in optional]
+    if unknown:
+        raise ScenarioError(f"{where}: unknown key {unknown[0]!r} (known: {', '.join(required + optional)})")
+
+
+def _check_types(defaults: dict, d: dict, path: str) -> None:
+    """Each value must have the type of its default (int where a float is
+    expected is fine; bool never counts as a number)."""
+    for k, dv in defaults.items():
+        v = d[k]
+        where = f"{path}{k}"
+        if dv is None or k in ("params", "walled", "boxes"):
+            continue            # optional tables / free-form: checked in validate()
+        if isinstance(dv, dict):
+            if not isinstance(v, dict):
+                raise ScenarioError(f"{where} must be a table")
+            _check_types(dv, v, where + ".")
+        elif isinstance(dv, bool):
+            if not isinstance(v, bool):
+                raise ScenarioError(f"{where} must be true or false, got {v!r}")
+        elif isinstance(dv, (int, float)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ScenarioError(f"{where} must be a number, got {v!r}")
+        elif isinstance(dv, str):
+            if not isinstance(v, str):
+                raise ScenarioError(f"{where} must be a string, got {v!r}")
+        elif isinstance(dv, list):
+            if not isinstance(v, list):
+                raise ScenarioError(f"{where} must be a list, got {v!r}")
 
 
 def shipped() -> list[str]:

@@ -30,6 +30,14 @@ def register(subparsers) -> argparse.ArgumentParser:
     return p
 
 
+def _mask(s: str) -> int:
+    """An integer in any base Python reads (7, 0x07, 0b111)."""
+    try:
+        return int(s, 0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer mask such as 3 or 0x07, got {s!r}") from None
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE", help="host TOML file (keys: rtod_host/default_host.toml)")
     p.add_argument("--robot", metavar="IP:PORT", help="robot (bridge) address [192.168.4.1:8888]")
@@ -40,14 +48,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mode", choices=hconfig.BACKEND_MODES, help="reference backend arithmetic [fixed]")
     p.add_argument("--network", metavar="FILE", help="network description file [built-in]")
     p.add_argument("--duration", metavar="S", type=float, help="run for S seconds [0: until Ctrl-C]")
-    p.add_argument("--out", metavar="DIR", help="write summary.json + timelines.npz into DIR")
+    p.add_argument("--out", metavar="DIR", help="write summary.json, timelines.npz and the host trace (host_events.tsv, host_trace.asc) into DIR")
     p.add_argument("--status-every", metavar="S", type=float, help="seconds between status lines [5; 0: none]")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--synth-tof", metavar="US", type=int,
                    help="test-build robot: send CMD_SYNTH fixed ToF US at start")
     g.add_argument("--synth-ramp", metavar="A,B,STEP",
                    help="test-build robot: send CMD_SYNTH triangle ramp A->B->A, STEP us per ping, at start")
-    p.add_argument("--telemetry", metavar="MASK", type=lambda s: int(s, 0),
+    p.add_argument("--telemetry", metavar="MASK", type=_mask,
                    help="test-build robot: send CMD_TELEMETRY MASK at start (0x01 spikes, 0x02 motor, 0x04 sent)")
     p.add_argument("--json", action="store_true", help="print the final summary as JSON (status lines go to stderr)")
 
@@ -130,7 +138,7 @@ def final_text(result: dict) -> str:
         f"output spikes {st['output_spikes']}",
         f"  link: rx {c['rx_datagrams']}, accepted {c['accepted']}, dropped {c['dropped']} "
         f"(foreign {c['foreign']}, duplicate {c['duplicate']}, stale {c['stale']}, malformed "
-        + ", ".join(f"{k} {v}" for k, v in c["malformed"].items() if v) + f"), resync {c['resync']}, "
+        + (", ".join(f"{k} {v}" for k, v in c["malformed"].items() if v) or "0") + f"), resync {c['resync']}, "
         f"lost {c['lost']}, tx spikes {c['tx_spikes']}",
         f"  tick lateness p50 {run['lateness_p50_us']} us, p99 {run['lateness_p99_us']} us, "
         f"max {run['lateness_max_us']} us, late ticks {run['late_ticks']}",

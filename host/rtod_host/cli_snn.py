@@ -102,7 +102,11 @@ def cmd_response(args) -> int:
         D = args.duration_ms
         from .snn.reference import constant_isi_train
         if args.train is not None:
-            train = [t for t in _parse_train(args.train) if t < D]
+            train = _parse_train(args.train)
+            late = [t for t in train if t >= D]
+            if late:
+                raise _BadInput(f"--train: spike at {late[0]} ms is outside the run (--duration-ms {D}: "
+                                f"ticks 0..{D - 1})")
         elif args.tof_us is not None:
             if args.tof_us < 0:
                 raise _BadInput("--tof-us must be >= 0")

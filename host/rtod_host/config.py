@@ -163,9 +163,11 @@ def from_dict(data: dict, base: HostConfig | None = None, source: str = "config"
 def load_file(path: str | Path, base: HostConfig | None = None) -> HostConfig:
     p = Path(path)
     try:
-        text = p.read_text()
+        text = p.read_text(encoding="utf-8")
     except OSError as e:
         raise ConfigError(f"cannot read config file {p}: {e.strerror or e}") from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{p}: not a text (UTF-8) TOML file: {e}") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:

@@ -33,7 +33,11 @@ Addr = tuple[str, int]
 DEFAULT_ROBOT: Addr = ("192.168.4.1", 8888)
 DEFAULT_BIND: Addr = ("0.0.0.0", 8889)
 
-MALFORMED_REASONS = ("short", "magic", "version", "too_long", "crc", "unknown_type", "bad_length")
+MALFORMED_REASONS = ("short", "magic", "version", "too_long", "crc", "unknown_type", "bad_length",
+                     "wrong_direction")
+# what a robot (its bridge) sends; a host -> robot type coming back is dropped
+FROM_ROBOT = frozenset({MsgType.TOF, MsgType.BRIDGE_STATUS, MsgType.TLM_SPIKE, MsgType.TLM_MOTOR,
+                        MsgType.TLM_SENT, MsgType.TLM_HELLO})
 SEQ_DROP_REASONS = ("duplicate", "stale")
 
 
@@ -221,6 +225,9 @@ class RobotLink:
             self.malformed[e.reason] += 1
             return None
         mtype = MsgType(msg.type)
+        if mtype not in FROM_ROBOT:
+            self.malformed["wrong_direction"] += 1
+            return None
         self.accepted += 1
         self.by_type[mtype.name] = self.by_type.get(mtype.name, 0) + 1
         if mtype == MsgType.BRIDGE_STATUS:

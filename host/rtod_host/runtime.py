@@ -50,10 +50,12 @@ class HostStack:
         # timelines (ticks are host ticks, int ms)
         self.tof_t = array("q")
         self.tof_us = array("l")
+        self.tof_seq = array("l")       # robot (bridge) UDP sequence number of each TOF
         self.inj_t = array("q")
         self.out_t = array("q")
         self.out_neuron = array("l")
         self.tlm: list[tuple[int, str, tuple]] = []  # (T, type name, values): telemetry, status, hello
+        self.tlm_seq: list[int] = []    # their sequence numbers
         self.last_tof: int | None = None
         self.on_message: Callable | None = None  # optional hook(T, Received)
 
@@ -67,8 +69,10 @@ class HostStack:
                 self.last_tof = tof
                 self.tof_t.append(T)
                 self.tof_us.append(tof)
+                self.tof_seq.append(m.seq)
             else:
                 self.tlm.append((T, m.type.name, m.values))
+                self.tlm_seq.append(m.seq)
             if self.on_message is not None:
                 self.on_message(T, m)
         if self.injector.tick(T):

@@ -62,10 +62,12 @@ class Trace:
         return p
 
     def write_can(self, path: str | Path) -> Path:
-        """python-can log; the format follows the suffix (.asc, .blf, ...)."""
+        """python-can log; the format follows the suffix (.asc or .blf)."""
         import can  # python-can
 
-        p = Path(path)
+        p = check_suffix(path)
+        if p.suffix.lower() == ".tsv":
+            return self.write_tsv(p)
         with can.Logger(str(p)) as log:
             for t, k, d in self.sorted():
                 log.on_message_received(can.Message(timestamp=t / 1e9, arbitration_id=k,
@@ -88,12 +90,34 @@ def read_tsv(path: str | Path) -> list[tuple[int, int, bytes]]:
     return out
 
 
-def read(path: str | Path) -> list[tuple[int, int, bytes]]:
-    """Records from an events.tsv or any python-can log, by suffix."""
+SUFFIXES = (".tsv", ".asc", ".blf")
+
+
+def check_suffix(path: str | Path) -> Path:
     p = Path(path)
+    if p.suffix.lower() not in SUFFIXES:
+        raise ValueError(f"{p}: trace files are {', '.join(SUFFIXES)} (events.tsv, or a python-can "
+                         f"ASC/BLF log), not {p.suffix or 'no suffix'!r}")
+    return p
+
+
+def read(path: str | Path) -> list[tuple[int, int, bytes]]:
+    """Records from an events.tsv, a .asc or a .blf log; ValueError (with
+    the file's name) for anything that is not one of them."""
+    p = check_suffix(path)
     if not p.is_file():
         raise FileNotFoundError(f"no trace file {p}")
-    return read_tsv(p) if p.suffix == ".tsv" else read_can(p)
+    if p.suffix.lower() == ".tsv":
+        return read_tsv(p)
+    if p.suffix.lower() == ".asc":
+        with p.open(errors="replace") as f:
+            head = f.read(4096)
+        if head.strip() and "base hex" not in head and "base dec" not in head:
+            raise ValueError(f"{p}: not an ASC log (no 'base hex|dec' header)")
+    try:
+        return read_can(p)
+    except Exception as e:  # noqa: BLE001 - python-can raises many kinds on a corrupt file
+        raise ValueError(f"{p}: cannot read it as a {p.suffix[1:].upper()} log: {type(e).__name__}: {e}") from None
 
 
 class HostCursor:
@@ -112,15 +136,17 @@ class HostCursor:
         recs = []
         for i in range(n["tof"], len(stack.tof_t)):
             recs.append((stack.tof_t[i] * ms, int(Kind.HOST_RX),
-                         bytes([MsgType.TOF, 0, 0]) + struct.pack("<H", stack.tof_us[i])))
+                         bytes([MsgType.TOF]) + struct.pack("<HH", stack.tof_seq[i] & 0xFFFF, stack.tof_us[i])))
         n["tof"] = len(stack.tof_t)
-        for T, name, values in stack.tlm[n["tlm"]:]:
+        for i in range(n["tlm"], len(stack.tlm)):
+            T, name, values = stack.tlm[i]
             t = MsgType[name]
             try:
                 payload = struct.pack(PAYLOAD_FORMATS[t], *values)
             except (KeyError, struct.error):
                 payload = b""
-            recs.append((T * ms, int(Kind.HOST_RX), bytes([t, 0, 0]) + payload[:5]))
+            recs.append((T * ms, int(Kind.HOST_RX),
+                         bytes([t]) + struct.pack("<H", stack.tlm_seq[i] & 0xFFFF) + payload[:5]))
         n["tlm"] = len(stack.tlm)
         for T in stack.inj_t[n["inj"]:]:
             recs.append((T * ms, int(Kind.HOST_INJECT), u32(T)))

@@ -207,3 +207,20 @@ def test_udp_transport_loopback():
     finally:
         a.close()
         b.close()
+
+
+def test_host_to_robot_types_coming_from_the_robot_are_dropped():
+    """SPIKE and CMD_* only ever go host -> robot: one arriving from the
+    robot (a loop, a replay, a confused peer) is dropped and counted."""
+    from rtod_host.protocol import MsgType, encode_datagram, pack_payload
+
+    t = MemoryTransport()
+    link = RobotLink(t, robot=("192.168.4.1", 8888))
+    t.deliver(encode_datagram(MsgType.SPIKE, 0, pack_payload(MsgType.SPIKE, 5, 0)), ("192.168.4.1", 8888))
+    t.deliver(encode_datagram(MsgType.CMD_TELEMETRY, 1, b"\x01"), ("192.168.4.1", 8888))
+    t.deliver(encode_datagram(MsgType.TOF, 2, pack_payload(MsgType.TOF, 1000)), ("192.168.4.1", 8888))
+    got = link.poll()
+    assert [m.type for m in got] == [MsgType.TOF]
+    c = link.counters()
+    assert c["malformed"] == zero_malformed(wrong_direction=2)
+    assert c["accepted"] == 1 and c["dropped"] == 2

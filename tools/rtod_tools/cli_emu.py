@@ -8,9 +8,19 @@ import sys
 
 def _addr(s: str) -> tuple[str, int]:
     ip, _, port = s.rpartition(":")
-    if not ip or not port.isdigit():
-        raise argparse.ArgumentTypeError(f"expected IP:PORT, got {s!r}")
+    if not ip or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise argparse.ArgumentTypeError(f"expected IP:PORT with a port 0..65535, got {s!r}")
     return ip, int(port)
+
+
+def _positive(s: str) -> float:
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {s!r}") from None
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {s!r}")
+    return v
 
 
 def register(sub) -> None:
@@ -23,10 +33,10 @@ def register(sub) -> None:
                    help="real address of the robot's UDP socket (default 127.0.0.2:8888)")
     p.add_argument("--host", type=_addr, default=("127.0.0.1", 8889),
                    help="real address of the host process, seen by the firmware as 192.168.4.2:8889")
-    p.add_argument("--duration", type=float, help="stop after this many seconds (default: until Ctrl-C)")
+    p.add_argument("--duration", type=_positive, help="stop after this many seconds (default: until Ctrl-C)")
     p.add_argument("--firmware", choices=("romeo_ble", "romeo_ble_test"), help="override the Romeo image")
     p.add_argument("--no-consoles", action="store_true", help="do not open pseudo-terminals")
-    p.add_argument("--status-every", type=float, default=5.0, help="status line period [s]")
+    p.add_argument("--status-every", type=float, default=5.0, help="status line period [s; 0: none]")
     p.add_argument("--json", action="store_true", help="print the final summary as JSON")
     p.set_defaults(func=run)
 
@@ -43,9 +53,12 @@ def run(args: argparse.Namespace) -> int:
     except ScenarioError as e:
         print(f"rtod emu: {e}", file=sys.stderr)
         return 2
+    if args.status_every < 0:
+        print("rtod emu: --status-every must be >= 0", file=sys.stderr)
+        return 2
     try:
         rt = RealtimeRobot(scn, bind=args.bind, host_real=args.host, consoles=not args.no_consoles)
-    except UdpBindError as e:
+    except (UdpBindError, ScenarioError) as e:
         print(f"rtod emu: {e}", file=sys.stderr)
         return 2
     try:
@@ -60,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
                   f"pulses {s['spike_pulses']} turns {s['turns']} collisions {s['collisions']} "
                   f"behind {s['behind_quanta']}", file=sys.stderr, flush=True)
 
-        summary = rt.run(args.duration, status=None if args.json else status, status_every_s=args.status_every)
+        summary = rt.run(args.duration, status=None if (args.json or args.status_every == 0) else status,
+                         status_every_s=args.status_every or 5.0)
     finally:
         rt.close()
     if args.json:

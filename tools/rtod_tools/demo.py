@@ -39,16 +39,30 @@ def run(args: argparse.Namespace) -> int:
             over["host"] = {"mode": args.mode}
         if over:
             scn = scn.with_overrides(**over)
+        rig = LockstepRig(scn, trace=True, sample_path=True)
     except ScenarioError as e:
         print(f"rtod demo: {e}", file=sys.stderr)
         return 2
-    rig = LockstepRig(scn, trace=True, sample_path=True)
-    prog = Progress(f"{scn.name}", enabled=not args.json)
-    summary = rig.run(progress=prog)
-    prog.close()
+    out = None
     if args.out:
         out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
+        try:   # before the run: a bad --out must not cost a long run
+            out.mkdir(parents=True, exist_ok=True)
+            (out / ".rtod-write-test").touch()
+            (out / ".rtod-write-test").unlink()
+        except OSError as e:
+            print(f"rtod demo: cannot write to --out {out}: {e.strerror or e}", file=sys.stderr)
+            return 2
+    prog = Progress(f"{scn.name}", enabled=not args.json)
+    try:
+        summary = rig.run(progress=prog)
+    except KeyboardInterrupt:
+        prog.close()
+        print(f"rtod demo: interrupted at {rig.t_ns / 1e9:.1f} s of simulated time; nothing written",
+              file=sys.stderr)
+        return 130
+    prog.close()
+    if out is not None:
         files = write_outputs(rig, out, args.trace_format)
         summary["files"] = files
     if args.json:
@@ -76,7 +90,8 @@ def write_outputs(rig, out: Path, trace_format: str = "asc") -> dict:
     s["files"] = files
     summary_path.write_text(json.dumps(s, indent=2) + "\n")
     files["summary"] = str(summary_path)
-    rig.host.save(out / "host")
+    for k, v in rig.host.save(out / "host").items():
+        files[f"host_{k}"] = v
     return files
 
 

@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         scn = Scenario.load(args.scenario)
-        if args.duration:
+        if args.duration is not None and args.duration > 0:
             scn = scn.with_overrides(duration_s=args.duration)
         if args.mode:
             scn = scn.with_overrides(host={"mode": args.mode})
@@ -56,13 +56,22 @@ def run(args: argparse.Namespace) -> int:
     if not (0 < args.lo < args.hi) or args.resolution <= 0:
         print("rtod threshold: need 0 < --lo < --hi and --resolution > 0", file=sys.stderr)
         return 2
+    if args.duration is not None and args.duration <= 0:
+        print("rtod threshold: --duration must be > 0", file=sys.stderr)
+        return 2
     lo, hi = args.lo, args.hi
     tried = []
     import math
     steps = max(1, math.ceil(math.log2((hi - lo) / args.resolution))) + 2
-    prog = Progress("threshold", enabled=not args.json)
+    prog = Progress("threshold", enabled=not args.json, unit="runs")
+    try:
+        f, info = fires_at(scn, lo)   # the first build: a bad template fails here, clearly
+    except ScenarioError as e:
+        print(f"rtod threshold: {e}", file=sys.stderr)
+        return 2
+    first = (f, info)
     for end, want in ((lo, True), (hi, False)):
-        f, info = fires_at(scn, end)
+        f, info = first if end == lo else fires_at(scn, end)
         tried.append(info)
         prog(len(tried), steps)
         if f != want:

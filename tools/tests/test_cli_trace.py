@@ -58,3 +58,18 @@ def test_bad_inputs_are_clear_errors(tmp_path, capsys):
     (tmp_path / "ok.tsv").write_text("t_ns\tkind\tdata\n")
     assert main(["trace", "show", str(tmp_path / "ok.tsv"), "--kind", "NOPE"]) == 2
     assert "unknown kind" in capsys.readouterr().err
+
+
+def test_host_rx_records_carry_the_robot_sequence_numbers(run_dir):
+    """HOST_RX has the bridge's UDP seq of each accepted message, the same
+    numbers the emulator saw leave the robot (UDP_UP)."""
+    import struct
+
+    from rtod_host.trace import Kind, read
+
+    emu = read(run_dir / "events.tsv")
+    host = read(run_dir / "host" / "host_events.tsv")
+    up = sorted(struct.unpack_from("<H", d, 1)[0] for _, k, d in emu if k == Kind.UDP_UP)
+    rx = sorted(struct.unpack_from("<H", d, 1)[0] for _, k, d in host if k == Kind.HOST_RX)
+    assert rx and rx == up[:len(rx)]
+    assert len(set(rx)) == len(rx)

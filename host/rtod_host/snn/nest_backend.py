@@ -33,6 +33,7 @@ by the tick shift above.
 """
 from __future__ import annotations
 
+import os
 import warnings
 from typing import Iterable
 
@@ -50,6 +51,9 @@ class NestUnavailable(RuntimeError):
 
 
 def _import_nest():
+    # NEST prints its banner on stdout at import unless PYNEST_QUIET is set;
+    # stdout belongs to the commands' --json output
+    os.environ.setdefault("PYNEST_QUIET", "1")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

@@ -179,8 +179,10 @@ def load_network(path: str | Path | None = None, overrides: Mapping[str, Any] | 
             data = tomllib.load(f)
     except FileNotFoundError:
         raise NetworkError(f"network file not found: {p}") from None
-    except tomllib.TOMLDecodeError as e:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise NetworkError(f"{p}: not valid TOML: {e}") from None
+    except OSError as e:
+        raise NetworkError(f"cannot read network file {p}: {e.strerror or e}") from None
     spec = spec_from_mapping(data, source=str(p))
     if overrides:
         spec = spec.with_overrides(overrides)
