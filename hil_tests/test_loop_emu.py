@@ -114,6 +114,9 @@ def test_e4_arena_detects_walls_and_turns_without_colliding(make_rig):
     assert s["sim_time_s"] == pytest.approx(120.0)
     assert s["collisions"] == 0
     assert s["turns"] >= 5
+    # both boards' own counters (ROMEO_STATUS, BRIDGE_STATUS): nothing dropped
+    assert set(s["drops"]["romeo"].values()) == {0}
+    assert set(s["drops"]["bridge"].values()) == {0}
     assert s["output_spikes"] > 0
     # the robot went places: its path covers a good part of the pen
     assert s["pings"] > 1500

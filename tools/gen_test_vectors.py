@@ -31,6 +31,7 @@ def build() -> dict:
              (MsgType.CMD_SYNTH, 3, pack_payload(MsgType.CMD_SYNTH, 1, 1470, 0, 0)),
              (MsgType.TLM_SPIKE, 9, pack_payload(MsgType.TLM_SPIKE, 1000, 1000004, 17)),
              (MsgType.TLM_HELLO, 0, pack_payload(MsgType.TLM_HELLO, 1, 1)),
+             (MsgType.ROMEO_STATUS, 200, pack_payload(MsgType.ROMEO_STATUS, 1, 2, 3, 65535)),
              (MsgType.CMD_TELEMETRY, 1, b"\x07"), (0x7F, 42, b"")]
     for t, s, p in cases:
         v["frames"].append({"type": int(t), "seq": s, "payload": p.hex(), "frame": encode_frame(t, s, p).hex()})

@@ -501,6 +501,9 @@ class LockstepRig:
         bs = h.get("bridge_status")
         if bs:  # the HUZZAH32's own counters, from its last BRIDGE_STATUS datagram
             drops["bridge"] = {"uart_bad": bs[0], "udp_bad": bs[1], "udp_foreign": bs[2]}
+        rs = h.get("romeo_status")
+        if rs:  # the Romeo's own counters, from its last ROMEO_STATUS frame
+            drops["romeo"] = {"tx_dropped": rs[0], "rx_bad": rs[1], "cmd_ignored": rs[2], "stamps_lost": rs[3]}
         return {
             "scenario": self.scn.name,
             "seed": self.scn.seed,

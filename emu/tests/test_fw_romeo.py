@@ -446,3 +446,38 @@ def test_production_build_ignores_cmd_frames(fw):
     vals = [v for _, v in tofs(rx)]
     assert len(s.rises) >= n_rises + 20
     assert vals and set(vals) == {2500}
+
+
+# ------------------------------------------------------------ ROMEO_STATUS
+def _status_frames(rx):
+    return [(t, m.fields()) for t, m in rx.take() if m.type == 0x04]
+
+
+def test_romeo_status_every_5s_reports_its_own_drops(fw):
+    """ROMEO_STATUS carries the Romeo's drop counters (so none of its losses is
+    silent): a CMD frame a production build ignores, a corrupted frame, a
+    truncated one."""
+    b = fw.romeo("romeo_ble")
+    s = fw.Sonar(b, [], after=2500)
+    rx = fw.UartRx(b, 0)
+    s.run_until(20 * MS)
+    good = fw.P.encode_frame(fw.P.MsgType.CMD_TELEMETRY, 0, b"\x01")
+    bad = bytearray(good)
+    bad[4] ^= 0x01                                   # payload bit flip: CRC fails
+    t = fw.inject_bytes(b, 0, 30 * MS, good)         # ignored by production
+    t = fw.inject_bytes(b, 0, t + 5 * MS, bytes(bad))
+    fw.inject_bytes(b, 0, t + 5 * MS, good[:3])      # then silence: truncated
+    s.run_until(10_100 * MS)
+    st = _status_frames(rx)
+    assert len(st) == 2                              # at ~5 s and ~10 s
+    assert 5000 * MS <= st[0][0] <= 5000 * MS + 20 * MS
+    tx_dropped, rx_bad, cmd_ignored, stamps_lost = st[-1][1]
+    assert (tx_dropped, rx_bad, cmd_ignored, stamps_lost) == (0, 2, 1, 0)
+
+
+def test_romeo_status_counts_spike_stamps_lost_to_a_full_ring(fw):
+    b, s, burst, tl, m2 = _burst_in_pulsein(fw, 16, 500 * US)
+    rx = fw.UartRx(b, 0)
+    s.run_until(5_100 * MS)
+    st = _status_frames(rx)
+    assert st and st[-1][1][3] == 8                  # 16 edges, 8 stamps fitted the ring

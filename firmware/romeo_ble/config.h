@@ -43,6 +43,9 @@ static const uint32_t TURN_TIMEOUT_MS = 500;      // forward again 500 ms after 
 static const uint8_t FORWARD_PWM = 150;
 static const uint8_t TURN_PWM = 150;
 
+// ---- status
+static const uint32_t STATUS_PERIOD_MS = 5000;    // ROMEO_STATUS frame (drop counters) every 5 s
+
 // ---- spike ISR ring
 static const uint8_t SPIKE_RING_SIZE = 8;         // power of two
 

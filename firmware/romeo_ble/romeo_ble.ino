@@ -35,6 +35,7 @@ static void handleFrame(const rtod::Message& m);
 static uint16_t ping();
 static void serviceRanging();
 static void sendTof(uint16_t tof);
+static void serviceStatus();
 
 // ------------------------------------------------------------------- state
 static MaxHits filter(MAX_HITS, MAX_ERROR_US);
@@ -51,6 +52,7 @@ static uint32_t spikesSeen = 0;          // ISR count already given to the drive
 static uint32_t lastPingUs = 0;
 static bool pinged = false;
 static uint32_t lastRxMs = 0;
+static uint32_t lastStatusMs = 0;
 
 #if RTOD_TEST_BUILD
 static Synth synth;
@@ -233,6 +235,28 @@ static void serviceRanging() {
   if (filter.push(tof, &accepted)) sendTof(accepted);
 }
 
+// ------------------------------------------------------------------ status
+// The Romeo's own drop counters, so that none of its losses is silent: a
+// ROMEO_STATUS frame every STATUS_PERIOD_MS (running totals, u16, wrap).
+static void serviceStatus() {
+  uint32_t now = millis();
+  if ((uint32_t)(now - lastStatusMs) < STATUS_PERIOD_MS) return;
+  lastStatusMs = now;
+  noInterrupts();
+  uint32_t lost = spikeRing.overflow();
+  interrupts();
+  uint32_t ignored = cmdIgnored;
+#if RTOD_TEST_BUILD
+  ignored += cmdBad;
+#endif
+  uint8_t p[rtod::LEN_ROMEO_STATUS];
+  rtod::put_u16(p, (uint16_t)txDropped);
+  rtod::put_u16(p + 2, (uint16_t)(rx.bad_header + rx.bad_crc + rxTruncated));
+  rtod::put_u16(p + 4, (uint16_t)ignored);
+  rtod::put_u16(p + 6, (uint16_t)lost);
+  sendFrame(rtod::MSG_ROMEO_STATUS, p, rtod::LEN_ROMEO_STATUS);
+}
+
 // ------------------------------------------------------------ setup / loop
 void setup() {
   Serial.begin(UART_BAUD);
@@ -261,4 +285,5 @@ void loop() {
   serviceUart();
   serviceRanging();   // may block up to PULSEIN_TIMEOUT_US; spikes are stamped by the ISR meanwhile
   serviceSpikes();    // react to spikes that arrived during the ping right away
+  serviceStatus();
 }

@@ -36,7 +36,8 @@ DEFAULT_BIND: Addr = ("0.0.0.0", 8889)
 MALFORMED_REASONS = ("short", "magic", "version", "too_long", "crc", "unknown_type", "bad_length",
                      "wrong_direction")
 # what a robot (its bridge) sends; a host -> robot type coming back is dropped
-FROM_ROBOT = frozenset({MsgType.TOF, MsgType.BRIDGE_STATUS, MsgType.TLM_SPIKE, MsgType.TLM_MOTOR,
+FROM_ROBOT = frozenset({MsgType.TOF, MsgType.BRIDGE_STATUS, MsgType.ROMEO_STATUS, MsgType.TLM_SPIKE,
+                        MsgType.TLM_MOTOR,
                         MsgType.TLM_SENT, MsgType.TLM_HELLO})
 SEQ_DROP_REASONS = ("duplicate", "stale")
 
@@ -185,6 +186,7 @@ class RobotLink:
         self.tx_spikes = 0
         self.tx_commands = 0
         self.last_bridge_status: tuple | None = None
+        self.last_romeo_status: tuple | None = None
         self.last_hello: tuple | None = None
 
     # ---- receive
@@ -232,6 +234,8 @@ class RobotLink:
         self.by_type[mtype.name] = self.by_type.get(mtype.name, 0) + 1
         if mtype == MsgType.BRIDGE_STATUS:
             self.last_bridge_status = values
+        elif mtype == MsgType.ROMEO_STATUS:
+            self.last_romeo_status = values
         elif mtype == MsgType.TLM_HELLO:
             self.last_hello = values
         return Received(mtype, msg.seq, values, src)

@@ -21,6 +21,7 @@ class MsgType(enum.IntEnum):
     TOF = 0x01
     SPIKE = 0x02
     BRIDGE_STATUS = 0x03
+    ROMEO_STATUS = 0x04
     CMD_SYNTH = 0x10
     CMD_TELEMETRY = 0x11
     TLM_SPIKE = 0x20
@@ -51,6 +52,7 @@ PAYLOAD_FORMATS: dict[MsgType, str] = {
     MsgType.TOF: "<H",
     MsgType.SPIKE: "<IB",
     MsgType.BRIDGE_STATUS: "<HHHH",
+    MsgType.ROMEO_STATUS: "<HHHH",
     MsgType.CMD_SYNTH: "<BHHH",
     MsgType.CMD_TELEMETRY: "<B",
     MsgType.TLM_SPIKE: "<IIH",

@@ -102,6 +102,7 @@ class HostStack:
             "backend": getattr(self.backend, "name", type(self.backend).__name__),
             "robot": f"{self.link.robot[0]}:{self.link.robot[1]}",
             "bridge_status": list(self.link.last_bridge_status) if self.link.last_bridge_status else None,
+            "romeo_status": list(self.link.last_romeo_status) if self.link.last_romeo_status else None,
             "hello": list(self.link.last_hello) if self.link.last_hello else None,
             "link": c,
         }

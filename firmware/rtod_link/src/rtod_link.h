@@ -32,6 +32,7 @@ enum MsgType {
   MSG_TOF = 0x01,            // u16 tof_us
   MSG_SPIKE = 0x02,          // u32 t_ms, u8 neuron
   MSG_BRIDGE_STATUS = 0x03,  // u16 uart_bad, u16 udp_bad, u16 udp_foreign, u16 spikes_out
+  MSG_ROMEO_STATUS = 0x04,   // u16 tx_dropped, u16 rx_bad, u16 cmd_ignored, u16 stamps_lost
   MSG_CMD_SYNTH = 0x10,      // u8 mode, u16 a, u16 b, u16 step          (test builds)
   MSG_CMD_TELEMETRY = 0x11,  // u8 mask                                   (test builds)
   MSG_TLM_SPIKE = 0x20,      // u32 millis, u32 micros, u16 spike count   (test builds)
@@ -44,6 +45,7 @@ enum MsgType {
 static const uint8_t LEN_TOF = 2;
 static const uint8_t LEN_SPIKE = 5;
 static const uint8_t LEN_BRIDGE_STATUS = 8;
+static const uint8_t LEN_ROMEO_STATUS = 8;
 static const uint8_t LEN_CMD_SYNTH = 7;
 static const uint8_t LEN_CMD_TELEMETRY = 1;
 static const uint8_t LEN_TLM_SPIKE = 10;
