@@ -205,9 +205,10 @@ class EmulatedRobot:
             hz.udp_inject(t, ip, port, ROBOT_ADDR[1], payload)
             self.trace_datagram(t, Kind.UDP_DOWN, payload)
 
-        hz.run_until(t1)
-        hz_now = hz.now_ns
-        pend = hz.pending_outputs()
+        hzm, rom = hz.module, ro.module
+        hzm.run_until(t1)
+        hz_now = t1                       # run_until returns at exactly t1 (no watch on the HUZZAH32)
+        pend = hzm.pending_outputs()
         out = []
         if pend & Board.OUT_UDP:
             out = [(d.t_ns, ROBOT_ADDR, (d.dst_ip, d.dst_port), bytes(d.payload)) for d in hz.udp_take_tx()]
@@ -237,29 +238,34 @@ class EmulatedRobot:
             if self.console_sink is not None:
                 self.console_sink(bytes(b for _, b in console))
 
-        target = min(t1, self.spike_line.horizon_ns(hz_now))
-        while ro.now_ns < target:
-            stopped = ro.run_until(target)
-            if ro.pending_outputs() & Board.OUT_PINS:
+        sl = self.spike_line
+        target = t1 if sl.pending_rise_ns is None else min(t1, sl.horizon_ns(hz_now))
+        ro_now = rom.now_ns()
+        while ro_now < target:
+            stopped = rom.run_until(target)
+            ro_now = rom.now_ns() if stopped else target
+            if rom.pending_outputs() & Board.OUT_PINS:
                 self._route_romeo_pins(ro.take_pin_events())
             if not stopped:
                 break
-        if ro.pending_outputs() & Board.out_uart(ROMEO_LINK_PORT):
+        if rom.pending_outputs() & Board.out_uart(ROMEO_LINK_PORT):
             up = ro.uart_take_tx(ROMEO_LINK_PORT)
             rx = self.uart_up.carry(up, ro.uart_baud(ROMEO_LINK_PORT), hz.uart_baud(HUZZAH_LINK_PORT),
-                                    now_ns=ro.now_ns)
+                                    now_ns=ro_now)
             if rx:
                 hz.uart_inject(HUZZAH_LINK_PORT, rx)
             self._trace_frames(up, self._dec_up, Kind.UART_UP)
             if self.romeo_uart_sink is not None:
                 self.romeo_uart_sink(bytes(b for _, b in up))
-        self.motors.flush(ro.now_ns)
-        self._trace_motor_changes()
+        m = self.motors
+        if m._pending is not None:
+            m.flush(ro_now)
+            self._trace_motor_changes()
         # the world needs advancing only for collision checks (the sensor
         # asks the robot model for its pose at the ping instant itself);
         # collisions are found at their exact instant within the step
-        if ro.now_ns - self.robot.t_ns >= WORLD_STEP_NS:
-            self.robot.advance(ro.now_ns)
+        if ro_now - self.robot.t_ns >= WORLD_STEP_NS:
+            self.robot.advance(ro_now)
         while self._n_collisions < len(self.robot.collisions):
             c = self.robot.collisions[self._n_collisions]
             idx = next((i for i, b in enumerate(self.arena.boxes) if b.name == c.box), 0xFFFF)

@@ -54,9 +54,15 @@ def run_instrumented(duration: float) -> dict:
 
     boards = {"huzzah32": rig.robot.huzzah, "romeo": rig.robot.romeo}
     for bname, b in boards.items():
-        for m in ("run_until", "take_pin_events", "uart_take_tx", "uart_info", "udp_take_tx",
-                  "drive_pin", "uart_inject", "udp_inject"):
-            wrap(b, m, f"{bname}.{m}")
+        # the scheduler calls the native module directly on its hot path and
+        # the Board wrapper elsewhere: time both (a wrapper's time includes
+        # its module call, so module calls made through a wrapper are not
+        # wrapped twice: only the module's own functions are)
+        mod = b.module
+        for m in ("run_until", "now_ns", "pending_outputs", "take_pin_events", "uart_take_tx",
+                  "uart_baud", "udp_take_tx", "drive_pin", "uart_inject", "udp_inject"):
+            if hasattr(mod, m):
+                wrap(mod, m, f"{bname}.{m}")
     wrap(rig.robot, "step", "robot.step")
     wrap(rig.host, "tick", "host.tick")
     t = pc()
