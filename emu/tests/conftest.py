@@ -268,3 +268,32 @@ class FW:
 @pytest.fixture
 def fw():
     return FW
+
+
+# ------------------------------------------------------- core probe sketch
+CORE_PROBE_A0 = {"core_probe": 14, "core_probe32": 26}
+
+
+@pytest.fixture
+def probe(request):
+    """probe(mode, image=..., quiet=True, **costs) -> a fresh core_probe board
+    running `mode` (the sketch reads it from A0; modes: core_probe.ino).
+    quiet: every Arduino call free and one loop() pass = 1 us, so the
+    arithmetic of the core tests is readable; **costs then set explicitly.
+    The default image is the test module's PROBE_IMAGE (else core_probe)."""
+    default_image = getattr(request.module, "PROBE_IMAGE", "core_probe")
+
+    def make(mode, image=None, quiet=True, **costs):
+        image = image or default_image
+        try:
+            b = Board(image)
+        except NativeModuleMissing as e:  # pragma: no cover
+            pytest.skip(str(e))
+        if quiet:
+            b.set_costs({k: 0 for k in b.get_costs()})
+            b.set_costs(loop=1000)
+        if costs:
+            b.set_costs(costs)
+        b.drive_analog(CORE_PROBE_A0[image], mode)
+        return b
+    return make

@@ -8,7 +8,7 @@ need a cost set it explicitly.
 
 import pytest
 
-from rtod_emu.board import KIND_LEVEL, KIND_MODE, Board, NativeModuleMissing, PinEvent
+from rtod_emu.board import KIND_LEVEL, KIND_MODE, PinEvent
 
 MS = 1_000_000
 US = 1_000
@@ -17,22 +17,9 @@ US = 1_000
 M_BLINK, M_ECHO, M_IRQ_RISING, M_IRQ_FALLING, M_IRQ_CHANGE, M_IRQ_IN_DELAY = 0, 1, 2, 3, 4, 5
 M_PULSEIN, M_NOINT, M_BUSY_MILLIS, M_POLL_MILLIS, M_ISR_CRASH, M_MIRROR, M_TIMESTAMPS = 6, 7, 8, 9, 12, 17, 18
 
-A0 = {"core_probe": 14, "core_probe32": 26}
 LED, MARK, IRQ, PULSE, IN = 13, 12, 2, 9, 4
 
 
-def probe(mode, image="core_probe", quiet=True, **costs):
-    try:
-        b = Board(image)
-    except NativeModuleMissing as e:  # pragma: no cover
-        pytest.skip(str(e))
-    if quiet:
-        b.set_costs({k: 0 for k in b.get_costs()})
-        b.set_costs(loop=1000)
-    if costs:
-        b.set_costs(costs)
-    b.drive_analog(A0[image], mode)
-    return b
 
 
 def levels(events, pin):
@@ -44,7 +31,7 @@ def text(b, port=0):
 
 
 # --------------------------------------------------------------- clock / delay
-def test_blink_default_costs_exact_timestamps():
+def test_blink_default_costs_exact_timestamps(probe):
     b = probe(M_BLINK, quiet=False)
     c = b.get_costs()
     assert c["analog_read"] == 112_000 and c["digital_write"] == 4_000 and c["loop"] == 2_000
@@ -66,7 +53,7 @@ def test_blink_default_costs_exact_timestamps():
     assert b.stats()["loops"] == 4  # loop() returns and is called again
 
 
-def test_run_until_past_and_present_is_noop():
+def test_run_until_past_and_present_is_noop(probe):
     b = probe(M_BLINK)
     assert b.run_until(5 * MS) is False
     assert b.run_until(5 * MS) is False
@@ -74,7 +61,7 @@ def test_run_until_past_and_present_is_noop():
     assert b.now_ns == 5 * MS
 
 
-def test_watch_returns_early_at_the_change_instant():
+def test_watch_returns_early_at_the_change_instant(probe):
     b = probe(M_BLINK)
     b.set_watch(LED)
     assert b.run_until(10_000 * MS) is True
@@ -88,7 +75,7 @@ def test_watch_returns_early_at_the_change_instant():
     assert b.stats()["watch_stops"] == 2
 
 
-def test_busy_wait_on_millis_advances_by_call_costs():
+def test_busy_wait_on_millis_advances_by_call_costs(probe):
     # loop(): t0 = millis(); while (millis() - t0 < 100) {}; toggle LED
     b = probe(M_BUSY_MILLIS, quiet=False)
     b.set_costs({k: 0 for k in b.get_costs()})
@@ -114,14 +101,14 @@ def test_busy_wait_on_millis_advances_by_call_costs():
         ("core_probe32", 1_023_999_000, (1023, 1_023_999)),
     ],
 )
-def test_millis_micros_resolution(image, t_ns, expect):
+def test_millis_micros_resolution(probe, image, t_ns, expect):
     b = probe(M_TIMESTAMPS, image)
     b.uart_inject(0, [(t_ns, ord("x"))])
     b.run_until(t_ns + 5 * MS)
     assert text(b) == f"{expect[0]} {expect[1]}\r\n"
 
 
-def test_digital_read_sees_latest_applied_edge():
+def test_digital_read_sees_latest_applied_edge(probe):
     b = probe(M_MIRROR)
     b.drive_pin(IN, 1 * MS, 1)
     b.drive_pin(IN, 2 * MS + 500, 0)
@@ -131,7 +118,7 @@ def test_digital_read_sees_latest_applied_edge():
     assert b.pin_state(IN).in_level == 0
 
 
-def test_late_edge_is_applied_now_and_counted():
+def test_late_edge_is_applied_now_and_counted(probe):
     b = probe(M_MIRROR)
     b.run_until(10 * MS)
     b.drive_pin(IN, 5 * MS, 1)  # in the board's past
@@ -143,7 +130,7 @@ def test_late_edge_is_applied_now_and_counted():
 
 
 # --------------------------------------------------------------- pulseIn
-def test_pulsein_width_timeout_and_pulse_in_progress():
+def test_pulsein_width_timeout_and_pulse_in_progress(probe):
     # loop(): w = pulseIn(9, HIGH, 20000); toggle LED; Serial.println(w)
     b = probe(M_PULSEIN)
     b.drive_pulse(PULSE, 1 * MS, 500 * US)  # measured: 500 us
@@ -160,7 +147,7 @@ def test_pulsein_width_timeout_and_pulse_in_progress():
 
 
 @pytest.mark.parametrize("image,width", [("core_probe", 493), ("core_probe32", 500)])
-def test_isr_runs_inside_pulsein_at_the_edge_instant(image, width):
+def test_isr_runs_inside_pulsein_at_the_edge_instant(probe, image, width):
     b = probe(M_PULSEIN, image, isr_entry=3000, digital_write=4000)
     b.drive_pulse(PULSE, 1 * MS, 500 * US)
     b.drive_pin(IRQ, 1_200_000, 1)  # CHANGE interrupt while pulseIn measures
@@ -184,7 +171,7 @@ def test_isr_runs_inside_pulsein_at_the_edge_instant(image, width):
     ],
 )
 @pytest.mark.parametrize("image", ["core_probe", "core_probe32"])
-def test_attach_interrupt_modes_fire_at_edge_instant(image, mode, marks):
+def test_attach_interrupt_modes_fire_at_edge_instant(probe, image, mode, marks):
     b = probe(mode, image, isr_entry=3000)
     for i, t in enumerate([1, 2, 3, 4]):
         b.drive_pin(IRQ, t * MS, 1 if i % 2 == 0 else 0)
@@ -195,7 +182,7 @@ def test_attach_interrupt_modes_fire_at_edge_instant(image, mode, marks):
     assert text(b) == f"n={len(marks)}\r\n"
 
 
-def test_isr_fires_while_sketch_sits_in_delay():
+def test_isr_fires_while_sketch_sits_in_delay(probe):
     # loop(): delay(1000); toggle LED
     b = probe(M_IRQ_IN_DELAY, isr_entry=3000, digital_write=4000)
     b.drive_pin(IRQ, 500 * MS, 1)
@@ -205,7 +192,7 @@ def test_isr_fires_while_sketch_sits_in_delay():
     assert levels(ev, LED) == [(1_000 * MS, 1)]  # delay() ends on time despite the ISR
 
 
-def test_nointerrupts_defers_and_merges_edges():
+def test_nointerrupts_defers_and_merges_edges(probe):
     # loop(): noInterrupts(); LED HIGH; delayMicroseconds(1000); LED LOW; interrupts(); delay(10)
     b = probe(M_NOINT, isr_entry=3000)
     b.drive_pin(IRQ, 300 * US, 1)
@@ -221,7 +208,7 @@ def test_nointerrupts_defers_and_merges_edges():
     assert s["isr_calls"] == 2 and s["isr_deferred"] == 2 and s["isr_merged"] == 1
 
 
-def test_firmware_error_in_isr_raises_python_exception():
+def test_firmware_error_in_isr_raises_python_exception(probe):
     b = probe(M_ISR_CRASH)
     b.drive_pin(IRQ, 1 * MS, 1)
     with pytest.raises(RuntimeError, match=r"delay\(\) called inside an ISR"):

@@ -3,25 +3,13 @@ Print formatting (through the core_probe sketch)."""
 
 import pytest
 
-from rtod_emu.board import KIND_LEVEL, Board, NativeModuleMissing
+from rtod_emu.board import KIND_LEVEL
 
 MS = 1_000_000
 M_ECHO, M_UART_TX, M_RX_OVERFLOW, M_SERIAL2, M_PRINT = 1, 10, 11, 15, 16
-A0 = {"core_probe": 14, "core_probe32": 26}
 LED = 13
 
 
-def probe(mode, image="core_probe", **costs):
-    try:
-        b = Board(image)
-    except NativeModuleMissing as e:  # pragma: no cover
-        pytest.skip(str(e))
-    b.set_costs({k: 0 for k in b.get_costs()})
-    b.set_costs(loop=1000)
-    if costs:
-        b.set_costs(costs)
-    b.drive_analog(A0[image], mode)
-    return b
 
 
 def byte_ns(baud, bits=10):
@@ -29,7 +17,7 @@ def byte_ns(baud, bits=10):
 
 
 @pytest.mark.parametrize("image", ["core_probe", "core_probe32"])
-def test_echo_byte_timing_is_ten_bit_times(image):
+def test_echo_byte_timing_is_ten_bit_times(probe, image):
     b = probe(M_ECHO, image)
     bt = byte_ns(115200)
     assert bt == 86_806
@@ -43,7 +31,7 @@ def test_echo_byte_timing_is_ten_bit_times(image):
     assert info["baud"] == 115200 and info["rx_bytes"] == 2 and info["tx_bytes"] == 2
 
 
-def test_tx_buffer_blocks_write_and_flush_waits_for_last_stop_bit():
+def test_tx_buffer_blocks_write_and_flush_waits_for_last_stop_bit(probe):
     # setup(): Serial.write('x') before begin; begin(9600); write 100 bytes;
     # LED HIGH; flush(); LED LOW
     b = probe(M_UART_TX)
@@ -64,7 +52,7 @@ def test_tx_buffer_blocks_write_and_flush_waits_for_last_stop_bit():
     assert info["tx_buffer"] == 64 and info["rx_buffer"] == 64
 
 
-def test_uart_take_tx_until():
+def test_uart_take_tx_until(probe):
     b = probe(M_UART_TX)
     bt = byte_ns(9600)
     b.run_until(10 * MS)
@@ -77,7 +65,7 @@ def test_uart_take_tx_until():
 
 
 @pytest.mark.parametrize("image,stored", [("core_probe", 63), ("core_probe32", 256)])
-def test_rx_overflow_is_counted(image, stored):
+def test_rx_overflow_is_counted(probe, image, stored):
     # setup(): begin(38400); delay(1000); count available bytes; println(count)
     b = probe(M_RX_OVERFLOW, image)
     bt = byte_ns(38400)
@@ -89,7 +77,7 @@ def test_rx_overflow_is_counted(image, stored):
     assert info["rx_overflows"] == 300 - stored
 
 
-def test_rx_before_begin_is_dropped():
+def test_rx_before_begin_is_dropped(probe):
     b = probe(M_RX_OVERFLOW)
     b.uart_inject(0, [(0, 0x55)])  # begin() is called at t=0, after this byte
     b.set_costs(analog_read=1000)
@@ -98,13 +86,13 @@ def test_rx_before_begin_is_dropped():
     assert b.uart_take_tx_bytes(0) == b"0\r\n"
 
 
-def test_print_formatting_romeo():
+def test_print_formatting_romeo(probe):
     b = probe(M_PRINT)
     b.run_until(100 * MS)
     assert b.uart_take_tx_bytes(0) == b"FFFFFFFF 12345 -42 101 4000000000 c flash BEEF 1.50 19\r\n"
 
 
-def test_print_formatting_and_printf_huzzah32():
+def test_print_formatting_and_printf_huzzah32(probe):
     b = probe(M_PRINT, "core_probe32")
     b.run_until(100 * MS)
     assert b.uart_take_tx_bytes(0) == (
@@ -112,7 +100,7 @@ def test_print_formatting_and_printf_huzzah32():
     )
 
 
-def test_huzzah32_serial2_is_its_own_port():
+def test_huzzah32_serial2_is_its_own_port(probe):
     b = probe(M_SERIAL2, "core_probe32")
     bt = byte_ns(38400)
     b.uart_inject(2, [(1 * MS, 0xA5), (1 * MS + bt, 0x01)])

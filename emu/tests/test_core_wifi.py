@@ -10,28 +10,16 @@ from rtod_emu.board import (
     WL_NO_SSID_AVAIL,
     Board,
     Datagram,
-    NativeModuleMissing,
 )
 
 MS = 1_000_000
 M_IRQ_RISING, M_UDP_AP, M_WIFI_STA, M_BLINK = 2, 13, 14, 0
-A0 = {"core_probe": 14, "core_probe32": 26}
 
 
-def probe(mode, image="core_probe32", **costs):
-    try:
-        b = Board(image)
-    except NativeModuleMissing as e:  # pragma: no cover
-        pytest.skip(str(e))
-    b.set_costs({k: 0 for k in b.get_costs()})
-    b.set_costs(loop=1000)
-    if costs:
-        b.set_costs(costs)
-    b.drive_analog(A0[image], mode)
-    return b
+PROBE_IMAGE = "core_probe32"  # default image of the probe fixture (conftest.py)
 
 
-def test_udp_ap_in_and_out():
+def test_udp_ap_in_and_out(probe):
     # setup(): WiFi.mode(AP); softAP("robot_control", "12345678"); udp.begin(8888)
     # loop(): reply to each datagram with its payload reversed; every 100 ms a
     # "tick" to 192.168.4.2:8889; print endPacket() results
@@ -64,7 +52,7 @@ def test_udp_ap_in_and_out():
     assert b.wifi_info()["udp_rx_link_down"] == 1
 
 
-def test_udp_rx_queue_limit():
+def test_udp_rx_queue_limit(probe):
     b = probe(M_UDP_AP, loop=1000, delay=0)
     b.set_config(udp_rx_queue=2)
     b.wifi_set_link(True)
@@ -75,7 +63,7 @@ def test_udp_rx_queue_limit():
     assert b.wifi_info()["udp_rx_overflows"] == 2
 
 
-def test_wifi_sta_status_and_ip():
+def test_wifi_sta_status_and_ip(probe):
     b = probe(M_WIFI_STA)
     b.run_until(50 * MS)
     assert b.uart_take_tx_bytes(0) == b"s6 0.0.0.0\r\n"  # WL_DISCONNECTED
@@ -97,13 +85,13 @@ def test_wifi_sta_status_and_ip():
     assert WL_DISCONNECTED == 6 and WL_CONNECTION_LOST == 5
 
 
-def test_romeo_has_no_wifi():
+def test_romeo_has_no_wifi(probe):
     b = probe(M_BLINK, "core_probe")
     with pytest.raises(RuntimeError, match="no WiFi"):
         b.udp_inject(0, "1.2.3.4", 1, 2, b"")
 
 
-def test_two_boards_of_one_image_are_independent():
+def test_two_boards_of_one_image_are_independent(probe):
     a = probe(M_IRQ_RISING, "core_probe", isr_entry=3000)
     b = probe(M_IRQ_RISING, "core_probe", isr_entry=5000)
     assert a.module is not b.module
@@ -122,7 +110,7 @@ def test_two_boards_of_one_image_are_independent():
     assert a.stats()["isr_calls"] == 2 and b.stats()["isr_calls"] == 0
 
 
-def test_a_fresh_board_after_one_is_dropped():
+def test_a_fresh_board_after_one_is_dropped(probe):
     a = probe(M_IRQ_RISING, "core_probe")
     a.drive_pin(2, 1 * MS, 1)
     a.run_until(2 * MS)
@@ -131,7 +119,7 @@ def test_a_fresh_board_after_one_is_dropped():
     assert b.now_ns == 0 and b.stats()["isr_calls"] == 0
 
 
-def test_romeo_and_huzzah32_in_one_process():
+def test_romeo_and_huzzah32_in_one_process(probe):
     r = probe(M_BLINK, "core_probe")
     h = probe(M_BLINK, "core_probe32")
     assert (r.board, h.board) == ("ROMEO", "HUZZAH32")
