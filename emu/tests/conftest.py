@@ -13,7 +13,7 @@ from typing import Callable, Iterable
 
 import pytest
 
-from rtod_emu.board import KIND_LEVEL, Board, NativeModuleMissing
+from rtod_emu.board import KIND_LEVEL, Board
 from rtod_host import protocol as P
 
 MS = 1_000_000
@@ -25,10 +25,9 @@ LINK_BYTE_NS = round(10 * 1_000_000_000 / LINK_BAUD)  # 260_417
 
 
 def _board(image: str) -> Board:
-    try:
-        return Board(image)
-    except NativeModuleMissing as e:  # pragma: no cover - build first
-        pytest.skip(str(e))
+    # no skip when the native module is missing: after `make setup` it must
+    # exist, and NativeModuleMissing names the build command
+    return Board(image)
 
 
 # ------------------------------------------------------------------ Romeo
@@ -285,10 +284,7 @@ def probe(request):
 
     def make(mode, image=None, quiet=True, **costs):
         image = image or default_image
-        try:
-            b = Board(image)
-        except NativeModuleMissing as e:  # pragma: no cover
-            pytest.skip(str(e))
+        b = Board(image)   # a missing native module fails the test (its message says how to build)
         if quiet:
             b.set_costs({k: 0 for k in b.get_costs()})
             b.set_costs(loop=1000)
