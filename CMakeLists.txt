@@ -86,3 +86,9 @@ rtod_board_module(_huzzah32 firmware/huzzah32 HUZZAH32)
 rtod_board_module(_huzzah32_sta firmware/huzzah32 HUZZAH32 RTOD_WIFI_MODE=1)
 rtod_board_module(_core_probe emu/tests/sketches/core_probe ROMEO)
 rtod_board_module(_core_probe32 emu/tests/sketches/core_probe HUZZAH32)
+
+# The emulator reads pins and constants from the sketches' config.h
+# (rtod_emu.firmware_config); a non-editable install has no checkout beside
+# it, so the headers go next to the native modules.
+install(FILES firmware/romeo_ble/config.h DESTINATION rtod_emu/fwconfig RENAME romeo_ble.h)
+install(FILES firmware/huzzah32/config.h DESTINATION rtod_emu/fwconfig RENAME huzzah32.h)
