@@ -18,6 +18,7 @@ than the minimum UDP latency. In each quantum [t, t+Q):
 """
 from __future__ import annotations
 
+import math
 import random
 import struct
 import time
@@ -339,7 +340,6 @@ class EmulatedRobot:
 
 
 def _rad(deg: float) -> float:
-    import math
     return math.radians(deg)
 
 

@@ -19,6 +19,7 @@ import time
 from dataclasses import dataclass, field
 
 from .cosim import HOST_ADDR, HUZZAH_CONSOLE_PORT, NS_PER_MS, EmulatedRobot
+from . import firmware_config
 from .models import LoopbackUdpPort
 from .scenario import Scenario
 from rtod_host.trace import Trace
@@ -74,6 +75,9 @@ class PtyPort:
         self.master = self.slave = -1
 
 
+CONSOLE_BAUD = firmware_config.get("huzzah32", "CONSOLE_BAUD")
+
+
 class RealtimeRobot:
     def __init__(self, scn: Scenario, bind=("127.0.0.2", 8888), host_real=("127.0.0.1", 8889),
                  consoles: bool = True, trace: bool = False, quantum_ns: int = NS_PER_MS):
@@ -123,7 +127,8 @@ class RealtimeRobot:
                 if con is not None:
                     typed = con.read()
                     if typed:
-                        hz.uart_inject(HUZZAH_CONSOLE_PORT, [(self.t_ns + i * 86_806, b) for i, b in enumerate(typed)])
+                        byte_ns = 10 * 1_000_000_000 // CONSOLE_BAUD   # console bytes arrive back to back
+                        hz.uart_inject(HUZZAH_CONSOLE_PORT, [(self.t_ns + i * byte_ns, b) for i, b in enumerate(typed)])
                 for _t, _src, dst, payload in self.robot.step(t1, incoming):
                     if self.port.send(payload, dst):
                         self.udp_out += 1

@@ -35,6 +35,14 @@ from .network import NetworkSpec
 MODES = ("fixed", "float64")
 
 
+def _ring_buffer(delay_ticks: int, zero):
+    """The synaptic input ring (a power of two > delay, as on the chip) and its index mask."""
+    size = 1
+    while size < delay_ticks + 1:
+        size <<= 1
+    return [zero] * size, size - 1
+
+
 class ReferenceBackend:
     """base.Backend for one output neuron fed by one live injector."""
 
@@ -63,11 +71,7 @@ class ReferenceBackend:
     def _build_fixed(self) -> None:
         c = self.constants
         d = self.spec.delay_ticks
-        size = 1
-        while size < d + 1:
-            size <<= 1
-        mask = size - 1
-        ring = [0] * size
+        ring, mask = _ring_buffer(d, 0)
         R, eTC, dec, init = c.R_raw, c.exp_TC_raw, c.decay_exc_raw, c.init_exc_raw
         v_rest, v_reset, v_th, i_off = c.v_rest_raw, c.v_reset_raw, c.v_thresh_raw, c.i_offset_raw
         T_ref, w_units, shift = c.T_refract, c.weight_units, c.weight_shift
@@ -166,11 +170,7 @@ class ReferenceBackend:
         c = self.constants
         cell = self.spec.cell
         d = self.spec.delay_ticks
-        size = 1
-        while size < d + 1:
-            size <<= 1
-        mask = size - 1
-        ring = [0.0] * size
+        ring, mask = _ring_buffer(d, 0.0)
         R, eTC, dec, init = c.R, c.exp_TC, c.decay, c.init
         v_rest, v_reset, v_th, i_off = cell["v_rest"], cell["v_reset"], cell["v_thresh"], cell["i_offset"]
         T_ref, w = c.T_refract, float(self.spec.weight_nA)
