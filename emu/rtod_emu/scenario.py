@@ -47,7 +47,12 @@ DEFAULTS: dict[str, Any] = {
     "telemetry": 0,
     "links": {
         "udp": {"latency_ms": 3.0, "jitter_ms": 1.0, "loss": 0.0, "duplicate": 0.0,
-                "reorder": 0.0, "corrupt": 0.0},
+                "reorder": 0.0, "corrupt": 0.0,
+                # realistic WiFi (models/wifi.py, docs/emulator-models.md 3a), all off by default:
+                # heavy-tailed extra delay, Gilbert-Elliott bursts, scheduled stalls, replayed delays
+                "tail": "none", "tail_ms": 0.0, "tail_shape": 1.0, "tail_prob": 1.0, "tail_max_ms": 1000.0,
+                "burst_good_ms": 0.0, "burst_bad_ms": 0.0, "burst_loss": 1.0,
+                "stalls": [], "stall_mode": "hold", "delay_csv": ""},
         "uart": {"drop": 0.0, "flip": 0.0},
         "spike_line": {"min_pulse_ns": 125},
     },
@@ -184,9 +189,13 @@ class Scenario:
         for k in ("latency_ms", "jitter_ms"):
             num(f"links.udp.{k}", udp[k], lo=0.0)
         if udp["jitter_ms"] > udp["latency_ms"]:
-            raise ScenarioError("links.udp needs latency_ms >= jitter_ms")
-        for k in ("loss", "duplicate", "reorder", "corrupt"):
+            raise ScenarioError("links.udp needs latency_ms >= jitter_ms (for delays spread wider than "
+                                "the latency, add a tail: links.udp.tail = \"lognormal\" or \"pareto\")")
+        for k in ("loss", "duplicate", "reorder", "corrupt", "tail_prob", "burst_loss"):
             num(f"links.udp.{k}", udp[k], lo=0.0, hi=1.0)
+        for k in ("tail_ms", "tail_shape", "tail_max_ms", "burst_good_ms", "burst_bad_ms"):
+            num(f"links.udp.{k}", udp[k], lo=0.0)
+        self.wifi_kwargs()          # the WiFi effects' own checks (and the delay CSV is readable)
         for k in ("drop", "flip"):
             num(f"links.uart.{k}", d["links"]["uart"][k], lo=0.0, hi=1.0)
         mp = d["links"]["spike_line"]["min_pulse_ns"]
@@ -205,6 +214,18 @@ class Scenario:
             raise ScenarioError("host.params must be a table of IF_curr_exp parameters")
         if not isinstance(d["seed"], int) or isinstance(d["seed"], bool):
             raise ScenarioError(f"seed must be an integer, got {d['seed']!r}")
+
+    def wifi_kwargs(self) -> dict:
+        """The keyword-only UdpNetwork arguments for the realistic WiFi
+        effects of [links.udp] (empty when none is set); a relative
+        delay_csv is relative to the scenario file's folder."""
+        from .models.wifi import udp_wifi_kwargs
+
+        base = Path(self.source).parent if self.source != "<dict>" else None
+        try:
+            return udp_wifi_kwargs(self.data["links"]["udp"], base)
+        except ValueError as e:
+            raise ScenarioError(f"links.udp.{e}") from None
 
     def profile_points(self) -> list[tuple[float, float | None]]:
         pts = []

@@ -11,15 +11,24 @@ send instant); a "reordered" datagram gets an extra delay drawn uniformly in
 ``reorder_delay_ns`` (default 2..5 ms) so that later datagrams overtake it; a
 duplicate is a second copy with its own jitter draw.  Payloads are untouched
 unless ``corrupt`` > 0 (one byte XORed with a random non-zero value).
+
+Realistic WiFi effects (keyword-only, all off by default; ``wifi.py``):
+a heavy-tailed extra delay (``tail``), Gilbert-Elliott burst loss
+(``burst``), scheduled stalls (``stalls``, ``stall_mode``) and a replayed
+measured delay (``delay_trace``, replacing latency +- jitter). They draw from
+a second stream of their own, so the base draws above stay exactly as they
+are, with or without them.
 """
 from __future__ import annotations
 
+import bisect
 import heapq
 import random
 from dataclasses import dataclass
 from typing import NamedTuple
 
 from ._util import check_nonneg, check_prob
+from .wifi import STALL_MODES, BurstLoss, DelayTrace, GilbertElliott, TailDelay, check_stalls, uniform_open
 
 __all__ = ["UdpNetwork", "Delivery", "LinkCounters"]
 
@@ -43,6 +52,11 @@ class LinkCounters:
     duplicated: int = 0
     reordered: int = 0
     corrupted: int = 0
+    # realistic WiFi effects (wifi.py); burst_lost and stall_lost are in `lost` too
+    burst_lost: int = 0
+    stall_lost: int = 0
+    stalled: int = 0          # held by a stall (hold mode), delivered after it
+    tail_delayed: int = 0     # got a tail delay > 0
 
 
 def _check_endpoint(name: str, ep) -> Endpoint:
@@ -61,7 +75,9 @@ class UdpNetwork:
     def __init__(self, latency_ns: int = 2_000_000, jitter_ns: int = 1_000_000,
                  loss: float = 0.0, duplicate: float = 0.0, reorder: float = 0.0,
                  reorder_delay_ns: tuple[int, int] = (2_000_000, 5_000_000),
-                 corrupt: float = 0.0, seed: int = 0):
+                 corrupt: float = 0.0, seed: int = 0, *, tail: TailDelay | None = None,
+                 burst: BurstLoss | None = None, stalls=(), stall_mode: str = "hold",
+                 delay_trace: DelayTrace | None = None):
         self.latency_ns = check_nonneg("latency_ns", latency_ns, integer=True)
         self.jitter_ns = check_nonneg("jitter_ns", jitter_ns, integer=True)
         self.loss = check_prob("loss", loss)
@@ -82,11 +98,39 @@ class UdpNetwork:
         self._queue: list[tuple[int, int, Delivery]] = []   # (arrival, order, delivery)
         self._order = 0
         self._counters: dict[tuple[Endpoint, Endpoint], LinkCounters] = {}
+        if tail is not None and not isinstance(tail, TailDelay):
+            raise ValueError(f"tail must be a TailDelay, got {tail!r}")
+        if burst is not None and not isinstance(burst, BurstLoss):
+            raise ValueError(f"burst must be a BurstLoss, got {burst!r}")
+        if delay_trace is not None and not isinstance(delay_trace, DelayTrace):
+            raise ValueError(f"delay_trace must be a DelayTrace, got {delay_trace!r}")
+        if stall_mode not in STALL_MODES:
+            raise ValueError(f"stall_mode must be one of {STALL_MODES}, got {stall_mode!r}")
+        self.tail = tail
+        self.burst = burst
+        self.stalls = check_stalls(stalls)
+        merged: list[list[int]] = []           # overlapping stalls merge into one
+        for s0, d in self.stalls:
+            if merged and s0 <= merged[-1][1]:
+                merged[-1][1] = max(merged[-1][1], s0 + d)
+            else:
+                merged.append([s0, s0 + d])
+        self._stall_starts = [a for a, _ in merged]
+        self._stall_ends = [b for _, b in merged]
+        self.stall_mode = stall_mode
+        self.delay_trace = delay_trace
+        self._chain = GilbertElliott(burst, seed) if burst is not None else None
+        # the effects' own stream: never touches self._rng
+        self._wifi = any(x is not None for x in (tail, burst, delay_trace)) or bool(self.stalls)
+        self._wrng = random.Random(f"wifi:{seed}")
+        self._n_sent = 0
 
     # ------------------------------------------------------------------ API
     @property
     def min_latency_ns(self) -> int:
         """Smallest possible send->arrival time (the scheduler's max quantum)."""
+        if self.delay_trace is not None:
+            return self.delay_trace.min_ns
         return max(0, self.latency_ns - self.jitter_ns)
 
     def counters(self, src: Endpoint, dst: Endpoint) -> LinkCounters:
@@ -117,6 +161,10 @@ class UdpNetwork:
         r_cor = r.random()
         cor_pos = r.randrange(max(1, len(payload)))
         cor_val = r.randint(1, 255)
+        if self._wifi:
+            self._send_wifi(t_ns, src, dst, payload, c, r_loss, jit, r_reo, extra, r_dup, jit2,
+                            r_cor, cor_pos, cor_val)
+            return
         if r_loss < self.loss:
             c.lost += 1
             return
@@ -152,6 +200,64 @@ class UdpNetwork:
         return out
 
     # ------------------------------------------------------------ internals
+    def _send_wifi(self, t_ns, src, dst, payload, c, r_loss, jit, r_reo, extra, r_dup, jit2,
+                   r_cor, cor_pos, cor_val) -> None:
+        """`send` with the realistic effects: the base draws are given (made
+        by `send` exactly as without them), the effects' draws come from
+        their own stream, four per datagram whatever the settings."""
+        w = self._wrng
+        u_burst = w.random()
+        u_pick1, u_val1 = uniform_open(w), uniform_open(w)
+        u_pick2, u_val2 = uniform_open(w), uniform_open(w)
+        n = self._n_sent
+        self._n_sent += 1
+        if r_loss < self.loss:
+            c.lost += 1
+            return
+        if self._chain is not None and self._chain.is_bad(t_ns) and u_burst < self.burst.loss_bad:
+            c.lost += 1
+            c.burst_lost += 1
+            return
+        stall_end = self._stall_end(t_ns)
+        if stall_end is not None and self.stall_mode == "drop":
+            c.lost += 1
+            c.stall_lost += 1
+            return
+        if payload and r_cor < self.corrupt:
+            b = bytearray(payload)
+            b[cor_pos] ^= cor_val
+            payload = bytes(b)
+            c.corrupted += 1
+        if self.delay_trace is not None:
+            d1 = d2 = self.delay_trace.delay_ns(t_ns, n)
+        else:
+            d1, d2 = self.latency_ns + jit, self.latency_ns + jit2
+        if self.tail is not None:
+            x1, x2 = self.tail.sample_ns(u_pick1, u_val1), self.tail.sample_ns(u_pick2, u_val2)
+            if x1:
+                c.tail_delayed += 1
+            d1, d2 = d1 + x1, d2 + x2
+        # held by a stall: the datagram leaves when the radio is back
+        t_out = t_ns if stall_end is None else stall_end
+        if stall_end is not None:
+            c.stalled += 1
+        arrival = max(t_ns, t_out + d1)
+        if r_reo < self.reorder:
+            arrival += extra
+            c.reordered += 1
+        self._push(arrival, Delivery(arrival, src, dst, payload, t_ns, 0))
+        if r_dup < self.duplicate:
+            c.duplicated += 1
+            a2 = max(t_ns, t_out + d2)
+            self._push(a2, Delivery(a2, src, dst, payload, t_ns, 1))
+
+    def _stall_end(self, t_ns: int) -> int | None:
+        """End of the stall covering `t_ns`, or None."""
+        i = bisect.bisect_right(self._stall_starts, t_ns) - 1
+        if i >= 0 and t_ns < self._stall_ends[i]:
+            return self._stall_ends[i]
+        return None
+
     def _push(self, arrival: int, d: Delivery) -> None:
         heapq.heappush(self._queue, (arrival, self._order, d))
         self._order += 1
