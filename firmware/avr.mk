@@ -6,7 +6,8 @@
 #   (BUILD_ROOT=dir puts the images in dir/$(IMAGE)/ instead of build/)
 #
 # Output: build/$(IMAGE)/$(IMAGE).elf and .hex (+ a size check that fails
-# when flash > 32256 B or static RAM > 1536 B). Normally driven by Makefile.
+# when flash > 32256 B or static RAM > 1536 B) and $(IMAGE).manifest.json
+# (the firmware id, firmware/build_id.py). Normally driven by Makefile.
 
 # No implicit rules: the dependency files name core headers such as `new`,
 # which a built-in rule would otherwise try to "make" from new.cpp.
@@ -42,7 +43,7 @@ LTO ?= -flto
 MCU_FLAGS := -mmcu=atmega328p -DF_CPU=16000000L -DARDUINO=10819 -DARDUINO_AVR_UNO -DARDUINO_ARCH_AVR \
              -DDECIMAL_DIG=__DECIMAL_DIG__
 COMMON    := $(MCU_FLAGS) -Os -g -ffunction-sections -fdata-sections $(LTO) -MMD -MP \
-             -I$(CORE_DIR) -I$(VARIANT_DIR) -I$(LIB_DIR) -I$(SKETCH_DIR) $(IMAGE_DEFS)
+             -I$(CORE_DIR) -I$(VARIANT_DIR) -I$(LIB_DIR) -I$(SKETCH_DIR) -I$(BUILD)/gen $(IMAGE_DEFS)
 CFLAGS    := $(COMMON) -std=gnu11 -fno-fat-lto-objects
 CXXFLAGS  := $(COMMON) -std=gnu++11 -fpermissive -fno-exceptions -fno-threadsafe-statics -Wno-error=narrowing
 ASFLAGS   := $(COMMON) -x assembler-with-cpp
@@ -63,9 +64,25 @@ OWN_OBJ    := $(BUILD)/sketch/$(SKETCH).ino.o \
 
 ELF := $(BUILD)/$(IMAGE).elf
 HEX := $(BUILD)/$(IMAGE).hex
+GEN := $(BUILD)/gen
+ID_HEADER := $(GEN)/rtod_build_id.h
+MANIFEST  := $(BUILD)/$(IMAGE).manifest.json
 
-.PHONY: all size
-all: $(HEX) size
+.PHONY: all size FORCE
+all: $(HEX) size $(MANIFEST)
+
+# The firmware id (firmware/build_id.py) of the sources as they are now:
+# the script runs on every make and rewrites the header only when the id
+# changed, so the objects that include it rebuild exactly then. The manifest
+# beside the ELF is written once the ELF is linked (rtod flash and the
+# simavr tier compare it with the tree).
+$(ID_HEADER): FORCE
+	@$(PYTHON) $(FW_DIR)/build_id.py --tree $(FW_DIR)/.. --image $(IMAGE) --sketch firmware/$(SKETCH) --avr \
+	  $(patsubst -D%,--define %,$(IMAGE_DEFS)) --header $@
+
+$(MANIFEST): $(ELF)
+	@$(PYTHON) $(FW_DIR)/build_id.py --tree $(FW_DIR)/.. --image $(IMAGE) --sketch firmware/$(SKETCH) --avr \
+	  $(patsubst -D%,--define %,$(IMAGE_DEFS)) --manifest $@
 
 size: $(ELF)
 	$(PYTHON) $(FW_DIR)/check_size.py --name $(IMAGE) --flash-max $(FLASH_MAX) --ram-max $(RAM_MAX) $(ELF)
@@ -77,15 +94,15 @@ $(ELF): $(OWN_OBJ) $(CORE_OBJ)
 	$(CC) $(LDFLAGS) -o $@ $(OWN_OBJ) $(CORE_OBJ) -lm
 
 # the sketch: the .ino compiled as C++ with Arduino.h included first
-$(BUILD)/sketch/$(SKETCH).ino.o: $(SKETCH_INO) $(FW_DIR)/avr.mk
+$(BUILD)/sketch/$(SKETCH).ino.o: $(SKETCH_INO) $(FW_DIR)/avr.mk $(ID_HEADER)
 	@mkdir -p $(dir $@)
 	$(CXX) $(CXXFLAGS) $(OWN_WARN) -x c++ -include Arduino.h -c $< -o $@
 
-$(BUILD)/sketch/%.cpp.o: $(SKETCH_DIR)/%.cpp $(FW_DIR)/avr.mk
+$(BUILD)/sketch/%.cpp.o: $(SKETCH_DIR)/%.cpp $(FW_DIR)/avr.mk $(ID_HEADER)
 	@mkdir -p $(dir $@)
 	$(CXX) $(CXXFLAGS) $(OWN_WARN) -c $< -o $@
 
-$(BUILD)/lib/%.cpp.o: $(LIB_DIR)/%.cpp $(FW_DIR)/avr.mk
+$(BUILD)/lib/%.cpp.o: $(LIB_DIR)/%.cpp $(FW_DIR)/avr.mk $(ID_HEADER)
 	@mkdir -p $(dir $@)
 	$(CXX) $(CXXFLAGS) $(OWN_WARN) -c $< -o $@
 

@@ -32,7 +32,10 @@ def build() -> dict:
              (MsgType.TLM_SPIKE, 9, pack_payload(MsgType.TLM_SPIKE, 1000, 1000004, 17)),
              (MsgType.TLM_HELLO, 0, pack_payload(MsgType.TLM_HELLO, 1, 1)),
              (MsgType.ROMEO_STATUS, 200, pack_payload(MsgType.ROMEO_STATUS, 1, 2, 3, 65535)),
-             (MsgType.CMD_TELEMETRY, 1, b"\x07"), (0x7F, 42, b"")]
+             (MsgType.CMD_TELEMETRY, 1, b"\x07"), (0x7F, 42, b""),
+             (MsgType.CMD_HELLO, 3, pack_payload(MsgType.CMD_HELLO)),
+             (MsgType.TLM_IDENT, 4, pack_payload(MsgType.TLM_IDENT, 1, 1, 0x14E12BFD)),
+             (MsgType.BRIDGE_IDENT, 5, pack_payload(MsgType.BRIDGE_IDENT, 1, 0, 0x85F22484))]
     for t, s, p in cases:
         v["frames"].append({"type": int(t), "seq": s, "payload": p.hex(), "frame": encode_frame(t, s, p).hex()})
     for t, s, p in cases + [(MsgType.SPIKE, 65535, pack_payload(MsgType.SPIKE, 0xFFFFFFFF, 0))]:

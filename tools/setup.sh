@@ -5,7 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-python3}
-EXTRAS=${EXTRAS:-test,nest}
+EXTRAS=${EXTRAS:-test,nest,dev,sweep}
 
 need_apt=()
 command -v avr-gcc >/dev/null || need_apt+=(gcc-avr binutils-avr avr-libc)
@@ -30,8 +30,12 @@ if [ ${#need_apt[@]} -gt 0 ]; then
   fi
 fi
 
+# The build tools go into this environment (not only pip's isolated build):
+# the rig rebuilds a changed firmware image itself (emu/rtod_emu/native.py)
+echo "setup: pip install build tools (scikit-build-core, pybind11, ninja)" >&2
+$PY -m pip install -q --disable-pip-version-check "scikit-build-core>=0.10" "pybind11>=2.12" "ninja>=1.11"
 echo "setup: pip install -e .[$EXTRAS] (builds the native board modules)" >&2
-$PY -m pip install -q --disable-pip-version-check -e ".[$EXTRAS]"
+$PY -m pip install -q --disable-pip-version-check --no-build-isolation -e ".[$EXTRAS]"
 
 # sPyNNaker (optional extra, ~400 MB with its dependencies) in its own venv
 # that sees the system site-packages, so its pins cannot disturb the rig's

@@ -1,17 +1,12 @@
 // module.cpp - pybind11 glue: one board per extension module, free functions
 // only (no py::class_), so fresh copies of the module can be loaded side by
-// side (see emu/rtod_emu/board.py).
+// side (see emu/rtod_emu/board.py). Compiled once per board; the image's
+// generated entry point (rtod_module.h) names the module.
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
 #include "rtod_core.h"
-
-#ifndef RTOD_MODULE_NAME
-#error "RTOD_MODULE_NAME must be defined (the module's import name, e.g. _romeo_ble)"
-#endif
-#ifndef RTOD_IMAGE
-#define RTOD_IMAGE "unknown"
-#endif
+#include "rtod_module.h"
 
 namespace py = pybind11;
 
@@ -64,6 +59,7 @@ static void no_wifi() {
 // second copy of this .so loaded under the same name would get the first
 // copy's module object (and thus the first board). This is the same
 // multi-phase init without that cache.
+static const RtodImageInfo* g_image = nullptr;
 static void rtod_init_module(py::module_& m);
 
 static int rtod_exec(PyObject* pm) {
@@ -77,13 +73,13 @@ static int rtod_exec(PyObject* pm) {
   return -1;
 }
 
-#define RTOD_PLUGIN_IMPL(name) PYBIND11_PLUGIN_IMPL(name)   // expands RTOD_MODULE_NAME first
-RTOD_PLUGIN_IMPL(RTOD_MODULE_NAME) {
+PyObject* rtod_module_create(const RtodImageInfo* info) {
   PYBIND11_CHECK_PYTHON_VERSION
   try {
     pybind11::detail::ensure_internals();
+    g_image = info;
     static PyModuleDef_Slot slots[] = {{Py_mod_exec, reinterpret_cast<void*>(&rtod_exec)}, {0, nullptr}};
-    static PyModuleDef def{PyModuleDef_HEAD_INIT, PYBIND11_TOSTRING(RTOD_MODULE_NAME), nullptr, 0, nullptr, slots,
+    static PyModuleDef def{PyModuleDef_HEAD_INIT, info->module_name, nullptr, 0, nullptr, slots,
                            nullptr, nullptr, nullptr};
     return PyModuleDef_Init(&def);
   }
@@ -92,8 +88,13 @@ RTOD_PLUGIN_IMPL(RTOD_MODULE_NAME) {
 }
 
 static void rtod_init_module(py::module_& m) {
-  m.doc() = "One native board of the spiking-rtod rig (firmware image " RTOD_IMAGE ").";
-  m.attr("IMAGE") = RTOD_IMAGE;
+  const RtodImageInfo& im = *g_image;
+  m.doc() = std::string("One native board of the spiking-rtod rig (firmware image ") + im.image + ").";
+  m.attr("IMAGE") = im.image;
+  m.attr("FIRMWARE_ID") = im.firmware_id32;      // what the firmware reports (TLM_IDENT / BRIDGE_IDENT)
+  m.attr("FIRMWARE_ID_HEX") = im.firmware_id;
+  m.attr("MODULE_HASH") = im.module_hash;
+  m.attr("MANIFEST") = im.manifest;              // JSON: what this module was built from
   m.attr("BOARD") = kBoardName;
   m.attr("NUM_PINS") = kNumPins;
   m.attr("NUM_UARTS") = kNumUarts;

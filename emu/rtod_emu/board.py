@@ -17,6 +17,9 @@ import shutil
 import tempfile
 from typing import Any, Iterable, NamedTuple
 
+from . import native
+from .native import NativeModuleMissing, StaleFirmware
+
 __all__ = [
     "IMAGES",
     "BUILD_COMMAND",
@@ -26,6 +29,7 @@ __all__ = [
     "TxByte",
     "Datagram",
     "NativeModuleMissing",
+    "StaleFirmware",
     "KIND_LEVEL",
     "KIND_PWM",
     "KIND_MODE",
@@ -45,7 +49,7 @@ __all__ = [
 #: Firmware images that can be loaded (module ``rtod_emu._<image>``).
 IMAGES = ("romeo_ble", "romeo_ble_test", "huzzah32", "huzzah32_sta", "core_probe", "core_probe32")
 
-BUILD_COMMAND = "pip install --no-build-isolation -e .   (from the repository root)"
+BUILD_COMMAND = native.REBUILD_HINT
 
 # pin event kinds
 KIND_LEVEL = 0
@@ -93,47 +97,17 @@ class Datagram(NamedTuple):
     payload: bytes
 
 
-class NativeModuleMissing(ImportError):
-    """The native module of an image has not been built."""
-
-
 _counter = itertools.count()
 
 
-def _module_path(image: str) -> tuple[str, str]:
+def load_module(image: str):
+    """Load a fresh private copy of the image's native module, after checking
+    that it was built from the current sources (rtod_emu.native)."""
     if image not in IMAGES:
         raise ValueError(f"unknown image {image!r}; known: {', '.join(IMAGES)}")
+    origin, manifest = native.locate(image)
     fullname = f"rtod_emu._{image}"
-    spec = None
-    try:
-        spec = importlib.util.find_spec(fullname)
-    except (ImportError, ValueError):
-        spec = None
-    origin = getattr(spec, "origin", None) if spec is not None else None
-    if not origin or not os.path.isfile(origin):
-        # fall back to scanning the package directories
-        import rtod_emu
-
-        for d in list(getattr(rtod_emu, "__path__", [])):
-            for suffix in importlib.machinery.EXTENSION_SUFFIXES:
-                cand = os.path.join(d, f"_{image}{suffix}")
-                if os.path.isfile(cand):
-                    origin = cand
-                    break
-            if origin and os.path.isfile(origin):
-                break
-    if not origin or not os.path.isfile(origin):
-        raise NativeModuleMissing(
-            f"native module {fullname} is not built (firmware image {image!r}). "
-            f"Build it with: {BUILD_COMMAND}. An image is only built if its .ino exists."
-        )
-    return fullname, origin
-
-
-def load_module(image: str):
-    """Load a fresh private copy of the image's native module."""
-    fullname, origin = _module_path(image)
-    suffix = next((s for s in importlib.machinery.EXTENSION_SUFFIXES if origin.endswith(s)), ".so")
+    suffix = next((s for s in importlib.machinery.EXTENSION_SUFFIXES if str(origin).endswith(s)), ".so")
     fd, tmp = tempfile.mkstemp(prefix=f"rtod_{image}_{os.getpid()}_{next(_counter)}_", suffix=suffix)
     os.close(fd)
     try:
@@ -147,6 +121,9 @@ def load_module(image: str):
             os.unlink(tmp)
         except OSError:
             pass
+    embedded = getattr(mod, "MODULE_HASH", None)
+    if manifest and embedded is not None and manifest.get("module_hash") != embedded:
+        raise native.StaleFirmware(image, [], f"{origin} does not match the manifest beside it")
     return mod
 
 
@@ -158,6 +135,7 @@ class Board:
         self.name = name or image
         self._m = load_module(image)
         self.board = self._m.BOARD  # "ROMEO" or "HUZZAH32"
+        self.firmware_id = int(getattr(self._m, "FIRMWARE_ID", 0))   # what the firmware reports
         self.num_pins = self._m.NUM_PINS
         self.num_uarts = self._m.NUM_UARTS
         if costs:
@@ -170,6 +148,13 @@ class Board:
     def module(self):
         """The private native module (free functions)."""
         return self._m
+
+    @property
+    def manifest(self) -> dict:
+        """What this module was built from (firmware/build_id.py)."""
+        import json
+
+        return json.loads(getattr(self._m, "MANIFEST", "{}") or "{}")
 
     # -- time -------------------------------------------------------------
     @property

@@ -14,10 +14,17 @@ from pathlib import Path
 _CONST = re.compile(r"^\s*static\s+const\s+\w+\s+(\w+)\s*=\s*([0-9xXa-fA-F]+)[uUlL]*\s*;", re.M)
 
 _HERE = Path(__file__).resolve().parent
-_SEARCH = {
-    "romeo_ble": [_HERE.parents[1] / "firmware" / "romeo_ble" / "config.h", _HERE / "fwconfig" / "romeo_ble.h"],
-    "huzzah32": [_HERE.parents[1] / "firmware" / "huzzah32" / "config.h", _HERE / "fwconfig" / "huzzah32.h"],
-}
+_SKETCHES = ("romeo_ble", "huzzah32")
+
+
+def _search(sketch: str) -> list[Path]:
+    """The source tree's config.h (the one the native modules are built
+    from, rtod_emu.native), then the copy an installed wheel carries."""
+    from .native import source_tree
+
+    tree = source_tree()
+    out = [tree / "firmware" / sketch / "config.h"] if tree is not None else []
+    return out + [_HERE / "fwconfig" / f"{sketch}.h"]
 
 
 class FirmwareConfigError(RuntimeError):
@@ -27,10 +34,9 @@ class FirmwareConfigError(RuntimeError):
 @functools.lru_cache(maxsize=None)
 def constants(sketch: str) -> dict[str, int]:
     """`static const` integer constants of `sketch`'s config.h, by name."""
-    try:
-        candidates = _SEARCH[sketch]
-    except KeyError:
-        raise FirmwareConfigError(f"unknown sketch {sketch!r}; known: {sorted(_SEARCH)}") from None
+    if sketch not in _SKETCHES:
+        raise FirmwareConfigError(f"unknown sketch {sketch!r}; known: {sorted(_SKETCHES)}")
+    candidates = _search(sketch)
     for path in candidates:
         if path.is_file():
             text = path.read_text()

@@ -135,6 +135,7 @@ void Bridge::udp_rx(const uint8_t src_ip[4], uint16_t src_port, const uint8_t* d
     return;
   }
   if (rtod::is_cmd_type(m.type)) {
+    if (m.type == rtod::MSG_CMD_HELLO) send_ident();   // then forwarded: the Romeo answers too
     uint8_t buf[rtod::FRAME_MAX];
     size_t n = rtod::encode_frame(m.type, uart_seq_, m.payload, m.len, buf, sizeof(buf));
     if (n == 0) return;   // cannot happen: a decoded payload is <= 16 bytes
@@ -182,6 +183,17 @@ uint16_t Bridge::status_uart_bad() const {
 
 uint16_t Bridge::status_udp_bad() const {
   return (uint16_t)(c_.udp_malformed + c_.udp_duplicate + c_.udp_stale + c_.udp_bad_type);
+}
+
+bool Bridge::send_ident() {
+  uint8_t p[rtod::LEN_BRIDGE_IDENT];
+  p[0] = rtod::PROTO_VERSION;
+  p[1] = cfg_.wifi_mode;
+  rtod::put_u32(p + 2, cfg_.firmware_id);
+  bool ok = send_datagram(rtod::MSG_BRIDGE_IDENT, p, sizeof(p));
+  if (ok) c_.ident_sent++;
+  io_.event(EV_IDENT, cfg_.firmware_id, rtod::PROTO_VERSION);
+  return ok;
 }
 
 bool Bridge::send_status() {

@@ -8,7 +8,8 @@
 //    (queued, generated non-blocking from pulses(now_us));
 //  - each valid CMD_* datagram (TYPE 0x10..0x1F) -> one UART frame to the
 //    Romeo (bridge's own u8 SEQ; dropped and counted if the UART TX buffer
-//    lacks room);
+//    lacks room); a CMD_HELLO is also answered with a BRIDGE_IDENT datagram
+//    (the bridge's own identity) before it is forwarded;
 //  - foreign source, malformed, duplicate, stale, unexpected type/length:
 //    dropped and counted; a partial UART frame idle for uart_timeout_ms is
 //    abandoned and counted as truncated.
@@ -36,6 +37,7 @@ enum BridgeEvent {
   EV_UART_TX_FULL,         // a: type, b: total
   EV_UDP_TX_FAIL,          // a: type, b: total (once per run of failures)
   EV_PULSE_QUEUE_FULL,     // a: total
+  EV_IDENT,                // a: firmware id, b: proto version (answered a CMD_HELLO)
   EV_COUNT
 };
 
@@ -60,6 +62,8 @@ struct BridgeConfig {
   uint32_t pulse_gap_us;     // minimum LOW time between two pulses
   uint32_t uart_timeout_ms;  // inter-byte timeout of the UART frame receiver
   uint16_t pulse_queue_max;  // pending pulses kept at most (more: dropped, counted)
+  uint32_t firmware_id;      // reported in BRIDGE_IDENT (rtod::FIRMWARE_ID)
+  uint8_t wifi_mode;         // reported in BRIDGE_IDENT: 0 access point, 1 station
 };
 
 struct BridgeCounters {
@@ -85,6 +89,7 @@ struct BridgeCounters {
   uint32_t cmd_forwarded;    // CMD_* frames written to the UART
   uint32_t uart_tx_full;     // CMD_* dropped: UART TX buffer lacked room
   uint32_t status_sent;
+  uint32_t ident_sent;       // BRIDGE_IDENT answers to CMD_HELLO
 };
 
 class Bridge {
@@ -103,6 +108,8 @@ class Bridge {
   void pulses(uint32_t now_us);
   // BRIDGE_STATUS datagram to the host (every 5 s).
   bool send_status();
+  // BRIDGE_IDENT datagram (answer to CMD_HELLO).
+  bool send_ident();
 
   const BridgeCounters& counters() const { return c_; }
   uint16_t pulses_pending() const { return pending_; }

@@ -36,6 +36,7 @@ static const char* const kEventNames[EV_COUNT] = {
     "uart_bad_header", "uart_bad_crc", "uart_truncated", "uart_seq_gap", "romeo_hello",
     "udp_foreign",     "udp_malformed", "udp_duplicate", "udp_stale",   "udp_resync",
     "udp_lost",        "udp_bad_type", "uart_tx_full",  "udp_tx_fail", "pulse_queue_full",
+    "ident",
 };
 
 const char* event_name(BridgeEvent ev) {
@@ -63,6 +64,9 @@ size_t format_event_line(char* out, size_t n, uint32_t now_ms, BridgeEvent ev, u
       break;
     case EV_ROMEO_HELLO:
       r = snprintf(out, n, "EVENT t=%lu ev=%s build=%lu proto=%lu", t, name, ua, ub);
+      break;
+    case EV_IDENT:
+      r = snprintf(out, n, "EVENT t=%lu ev=%s fw=huzzah32 id=%08lx proto=%lu", t, name, ua, ub);
       break;
     case EV_UDP_FOREIGN:
       r = snprintf(out, n, "EVENT t=%lu ev=%s ip=%lu.%lu.%lu.%lu port=%lu", t, name, (ua >> 24) & 0xFF,

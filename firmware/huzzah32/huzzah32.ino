@@ -80,6 +80,8 @@ static BridgeConfig makeConfig() {
   c.pulse_gap_us = SPIKE_PULSE_GAP_US;
   c.uart_timeout_ms = UART_INTERBYTE_TIMEOUT_MS;
   c.pulse_queue_max = SPIKE_QUEUE_MAX;
+  c.firmware_id = rtod::FIRMWARE_ID;
+  c.wifi_mode = kApMode ? 0 : 1;
   return c;
 }
 

@@ -36,6 +36,7 @@ static uint16_t ping();
 static void serviceRanging();
 static void sendTof(uint16_t tof);
 static void serviceStatus();
+static void sendIdent();
 
 // ------------------------------------------------------------------- state
 static MaxHits filter(MAX_HITS, MAX_ERROR_US);
@@ -158,7 +159,20 @@ static void serviceSpikes() {
 }
 
 // ----------------------------------------------------------------- link in
+static void sendIdent() {
+  // who this board is (all builds): the rig checks it before testing
+  uint8_t p[rtod::LEN_TLM_IDENT];
+  p[0] = RTOD_TEST_BUILD ? rtod::BUILD_TEST : rtod::BUILD_PRODUCTION;
+  p[1] = rtod::PROTO_VERSION;
+  rtod::put_u32(p + 2, rtod::FIRMWARE_ID);
+  sendFrame(rtod::MSG_TLM_IDENT, p, rtod::LEN_TLM_IDENT);
+}
+
 static void handleFrame(const rtod::Message& m) {
+  if (m.type == rtod::MSG_CMD_HELLO) {   // identification, not a test command: every build answers
+    sendIdent();
+    return;
+  }
 #if RTOD_TEST_BUILD
   switch (m.type) {
     case rtod::MSG_CMD_SYNTH:

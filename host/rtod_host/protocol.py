@@ -5,6 +5,7 @@ is the C++ side; firmware/rtod_link/test_vectors.json is checked by both.
 """
 from __future__ import annotations
 
+import binascii
 import enum
 import struct
 from dataclasses import dataclass, field
@@ -22,12 +23,15 @@ class MsgType(enum.IntEnum):
     SPIKE = 0x02
     BRIDGE_STATUS = 0x03
     ROMEO_STATUS = 0x04
+    BRIDGE_IDENT = 0x05
     CMD_SYNTH = 0x10
     CMD_TELEMETRY = 0x11
+    CMD_HELLO = 0x12
     TLM_SPIKE = 0x20
     TLM_MOTOR = 0x21
     TLM_SENT = 0x22
     TLM_HELLO = 0x23
+    TLM_IDENT = 0x24
 
 
 class SynthMode(enum.IntEnum):
@@ -59,7 +63,21 @@ PAYLOAD_FORMATS: dict[MsgType, str] = {
     MsgType.TLM_MOTOR: "<BI",
     MsgType.TLM_SENT: "<HI",
     MsgType.TLM_HELLO: "<BB",
+    MsgType.BRIDGE_IDENT: "<BBI",
+    MsgType.CMD_HELLO: "<",
+    MsgType.TLM_IDENT: "<BBI",
 }
+
+# identity messages: their firmware id is who a board is, not what it did,
+# so trace records keep only the fields before it (trace_payload)
+IDENT_TYPES = {MsgType.BRIDGE_IDENT: 2, MsgType.TLM_IDENT: 2}
+
+
+def trace_payload(msg_type: int, payload: bytes) -> bytes:
+    """A message's payload as trace records keep it: identity messages lose
+    their firmware id, so two builds that behave alike trace alike."""
+    keep = IDENT_TYPES.get(msg_type)
+    return payload if keep is None else payload[:keep]
 
 
 class ProtocolError(ValueError):
@@ -71,13 +89,9 @@ class ProtocolError(ValueError):
 
 
 def crc16(data: bytes, crc: int = 0xFFFF) -> int:
-    """CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection)."""
-    for b in data:
-        crc ^= b << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
-            crc &= 0xFFFF
-    return crc
+    """CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection):
+    binascii's CRC-CCITT (XMODEM) routine with the FALSE variant's init."""
+    return binascii.crc_hqx(bytes(data), crc)
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,18 @@
 #include <stddef.h>
 #include <stdint.h>
 
+// The build's firmware id (firmware/build_id.py): the rig's builds (avr.mk,
+// CMake, rtod flash) generate rtod_build_id.h; a build outside the rig (the
+// Arduino IDE) has none and reports 0, "unknown".
+#if defined(__has_include)
+#if __has_include("rtod_build_id.h")
+#include "rtod_build_id.h"
+#endif
+#endif
+#ifndef RTOD_FIRMWARE_ID
+#define RTOD_FIRMWARE_ID 0UL
+#endif
+
 namespace rtod {
 
 // ------------------------------------------------------------------ constants
@@ -26,6 +38,7 @@ static const uint8_t DGRAM_OVERHEAD = 8;     // magic(2), version, type, seq(2),
 static const uint8_t DGRAM_MAX = DGRAM_OVERHEAD + MAX_PAYLOAD;   // 24
 static const uint16_t TOF_MAX_US = 5883;
 static const uint16_t STALE_WINDOW = 64;
+static const uint32_t FIRMWARE_ID = (uint32_t)RTOD_FIRMWARE_ID;   // 0: built outside the rig
 
 // Message types (docs/protocol.md, "Message types").
 enum MsgType {
@@ -33,12 +46,15 @@ enum MsgType {
   MSG_SPIKE = 0x02,          // u32 t_ms, u8 neuron
   MSG_BRIDGE_STATUS = 0x03,  // u16 uart_bad, u16 udp_bad, u16 udp_foreign, u16 spikes_out
   MSG_ROMEO_STATUS = 0x04,   // u16 tx_dropped, u16 rx_bad, u16 cmd_ignored, u16 stamps_lost
+  MSG_BRIDGE_IDENT = 0x05,   // u8 proto version, u8 wifi mode, u32 firmware id (answer to CMD_HELLO)
   MSG_CMD_SYNTH = 0x10,      // u8 mode, u16 a, u16 b, u16 step          (test builds)
   MSG_CMD_TELEMETRY = 0x11,  // u8 mask                                   (test builds)
+  MSG_CMD_HELLO = 0x12,      // (empty): who are you? -> BRIDGE_IDENT + TLM_IDENT (all builds)
   MSG_TLM_SPIKE = 0x20,      // u32 millis, u32 micros, u16 spike count   (test builds)
   MSG_TLM_MOTOR = 0x21,      // u8 state, u32 millis                      (test builds)
   MSG_TLM_SENT = 0x22,       // u16 tof_us, u32 millis                    (test builds)
-  MSG_TLM_HELLO = 0x23       // u8 build, u8 proto version                (once at boot)
+  MSG_TLM_HELLO = 0x23,      // u8 build, u8 proto version                (once at boot)
+  MSG_TLM_IDENT = 0x24       // u8 build, u8 proto version, u32 firmware id (answer to CMD_HELLO)
 };
 
 // Payload sizes of the known types.
@@ -52,6 +68,9 @@ static const uint8_t LEN_TLM_SPIKE = 10;
 static const uint8_t LEN_TLM_MOTOR = 5;
 static const uint8_t LEN_TLM_SENT = 6;
 static const uint8_t LEN_TLM_HELLO = 2;
+static const uint8_t LEN_BRIDGE_IDENT = 6;
+static const uint8_t LEN_CMD_HELLO = 0;
+static const uint8_t LEN_TLM_IDENT = 6;
 
 // CMD_* types occupy 0x10..0x1F: the bridge re-frames any of them.
 inline bool is_cmd_type(uint8_t t) { return (t & 0xF0) == 0x10; }

@@ -488,6 +488,8 @@ static BridgeConfig test_config() {
   c.pulse_gap_us = 50;
   c.uart_timeout_ms = 10;
   c.pulse_queue_max = 16;
+  c.firmware_id = 0x12345678;
+  c.wifi_mode = 0;
   return c;
 }
 

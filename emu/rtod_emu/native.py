@@ -1,0 +1,254 @@
+"""Finding a native board module that was built from the sources in front of you.
+
+A native module (`rtod_emu._<image>`) is the firmware compiled with the
+rig's core. Testing yesterday's module against today's sources is worse than
+no test, so the rig never loads one blindly:
+
+* The **source tree** is `$RTOD_REPO` if set, else the checkout this package
+  lives in (a folder with CMakeLists.txt and firmware/build_id.py), else none
+  (an installed wheel: its modules are used as they are).
+* Every module has a manifest (`_<image>.manifest.json` beside it, the same
+  JSON inside it): the hashes of every file it was built from
+  (firmware/build_id.py). With a source tree, a module is used only when its
+  module hash equals the tree's.
+* Candidates, in order: the rig's own build folder `<tree>/build/native`,
+  `$RTOD_NATIVE_DIR`, the installed package. None matching -> the image is
+  rebuilt into `<tree>/build/native` (CMake + Ninja, only that image; about
+  1 s after an edit, ~15 s the first time) and a one-line notice names the
+  files that changed. `RTOD_STALE_FIRMWARE=error` refuses instead, as does a
+  machine without the build tools: `StaleFirmware` names the changed files
+  and the command that rebuilds.
+"""
+from __future__ import annotations
+
+import fcntl
+import functools
+import importlib.machinery
+import importlib.util
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = ["NativeModuleMissing", "StaleFirmware", "FirmwareBuildError", "source_tree", "locate",
+           "rebuild", "tree_identity", "build_id_module", "REBUILD_HINT"]
+
+REBUILD_HINT = "make setup   (or: pip install --no-build-isolation -e .)"
+# (image, changed files, seconds) of every rebuild in this process: the
+# rig's pytest plugin lists them at the end of a run
+REBUILDS: list[tuple[str, list[str], float]] = []
+_PKG = Path(__file__).resolve().parent
+
+
+class NativeModuleMissing(ImportError):
+    """The native module of an image has not been built."""
+
+
+class StaleFirmware(RuntimeError):
+    """Every built module of an image is older than its sources."""
+
+    def __init__(self, image: str, changed: list[str], why: str = ""):
+        self.image = image
+        self.changed = changed
+        shown = ", ".join(changed[:6]) + (f" (+{len(changed) - 6} more)" if len(changed) > 6 else "")
+        super().__init__(
+            f"native module of firmware image {image!r} is stale: {shown or 'its build description'} "
+            f"changed since it was built{'; ' + why if why else ''}. Rebuild with: {REBUILD_HINT}")
+
+
+class FirmwareBuildError(RuntimeError):
+    """Rebuilding a native image failed (compiler output in the message)."""
+
+
+def _is_tree(p: Path) -> bool:
+    return (p / "CMakeLists.txt").is_file() and (p / "firmware" / "build_id.py").is_file()
+
+
+def source_tree() -> Path | None:
+    """The firmware source tree the rig runs (see the module docstring)."""
+    env = os.environ.get("RTOD_REPO")
+    if env:
+        p = Path(env).expanduser().resolve()
+        if not _is_tree(p):
+            raise NativeModuleMissing(f"RTOD_REPO={env}: not a spiking-rtod-rig tree "
+                                      "(no CMakeLists.txt and firmware/build_id.py there)")
+        return p
+    here = _PKG.parents[1]
+    return here if _is_tree(here) else None
+
+
+@functools.lru_cache(maxsize=None)
+def _load_build_id(path: str):
+    spec = importlib.util.spec_from_file_location("rtod_firmware_build_id", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def build_id_module(tree: Path | None = None):
+    """firmware/build_id.py of the tree (the one definition of identity)."""
+    tree = tree or source_tree()
+    if tree is None:
+        raise NativeModuleMissing("no source tree (set RTOD_REPO to a checkout)")
+    return _load_build_id(str(tree / "firmware" / "build_id.py"))
+
+
+def tree_identity(image: str, definition: dict, tree: Path | None = None, native: bool = True) -> dict:
+    """The manifest a build of `image` from the tree would have now."""
+    tree = tree or source_tree()
+    bid = build_id_module(tree)
+    return bid.identity(tree, image, definition["sketch_dir"], definition.get("defines", []),
+                        definition.get("board", ""), native=native)
+
+
+# ------------------------------------------------------------------ candidates
+def _suffixes() -> list[str]:
+    return list(importlib.machinery.EXTENSION_SUFFIXES)
+
+
+def _so_in(d: Path, image: str) -> Path | None:
+    for suf in _suffixes():
+        p = d / f"_{image}{suf}"
+        if p.is_file():
+            return p
+    return None
+
+
+def _installed(image: str) -> Path | None:
+    fullname = f"rtod_emu._{image}"
+    try:
+        spec = importlib.util.find_spec(fullname)
+    except (ImportError, ValueError):
+        spec = None
+    origin = getattr(spec, "origin", None) if spec is not None else None
+    if origin and os.path.isfile(origin):
+        return Path(origin)
+    import rtod_emu
+
+    for d in list(getattr(rtod_emu, "__path__", [])):
+        p = _so_in(Path(d), image)
+        if p is not None:
+            return p
+    return None
+
+
+def native_build_dir(tree: Path) -> Path:
+    return tree / "build" / "native"
+
+
+def _candidates(image: str, tree: Path | None) -> list[Path]:
+    out: list[Path] = []
+    if tree is not None:
+        p = _so_in(native_build_dir(tree), image)
+        if p:
+            out.append(p)
+    env = os.environ.get("RTOD_NATIVE_DIR")
+    if env:
+        p = _so_in(Path(env), image)
+        if p:
+            out.append(p)
+    p = _installed(image)
+    if p and p not in out:
+        out.append(p)
+    return out
+
+
+def read_manifest(so: Path) -> dict | None:
+    m = so.with_name(so.name.split(".")[0] + ".manifest.json")
+    try:
+        return json.loads(m.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+# ------------------------------------------------------------------ lookup
+def locate(image: str) -> tuple[Path, dict | None]:
+    """The module file to load for `image` and its manifest; rebuilds a
+    stale image (or raises StaleFirmware / NativeModuleMissing)."""
+    tree = source_tree()
+    cands = _candidates(image, tree)
+    if tree is None:
+        if not cands:
+            raise NativeModuleMissing(f"native module rtod_emu._{image} is not installed (firmware image "
+                                      f"{image!r}) and there is no source tree to build it from")
+        return cands[0], read_manifest(cands[0])
+    manifests = [(c, read_manifest(c)) for c in cands]
+    definition = next((m for _, m in manifests if m), None)
+    if definition is not None:
+        now = tree_identity(image, definition, tree)
+        for c, m in manifests:
+            if m and m.get("module_hash") == now["module_hash"]:
+                return c, m
+        changed = build_id_module(tree).changed_files(manifests[0][1] or definition, now) if manifests else []
+    else:
+        changed = []
+    if os.environ.get("RTOD_STALE_FIRMWARE", "rebuild") == "error":
+        if not cands:
+            raise NativeModuleMissing(f"native module rtod_emu._{image} is not built; build it with: {REBUILD_HINT}")
+        raise StaleFirmware(image, changed, "RTOD_STALE_FIRMWARE=error")
+    so = rebuild(image, tree, changed)
+    return so, read_manifest(so)
+
+
+def _tool_problem() -> str | None:
+    if shutil.which("cmake") is None:
+        return "cmake is not installed"
+    if shutil.which("c++") is None and shutil.which("g++") is None:
+        return "no C++ compiler"
+    try:
+        import pybind11  # noqa: F401
+    except ImportError:
+        return "pybind11 is not installed in this Python"
+    return None
+
+
+def _run(cmd: list[str], cwd: Path) -> None:
+    r = subprocess.run(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    if r.returncode != 0:
+        tail = "\n".join(r.stdout.splitlines()[-40:])
+        raise FirmwareBuildError(f"`{' '.join(cmd)}` failed ({r.returncode}):\n{tail}")
+
+
+def rebuild(image: str, tree: Path | None = None, changed: list[str] | None = None) -> Path:
+    """Build `image` into <tree>/build/native (configuring it once); returns
+    the module file. Serialised across processes by a lock file."""
+    tree = tree or source_tree()
+    if tree is None:
+        raise NativeModuleMissing("no source tree to rebuild from")
+    problem = _tool_problem()
+    if problem:
+        raise StaleFirmware(image, changed or [], f"cannot rebuild here: {problem}")
+    bdir = native_build_dir(tree)
+    bdir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    with open(bdir / ".rtod-build.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (bdir / "CMakeCache.txt").is_file():
+            import pybind11
+
+            cmd = ["cmake", "-S", str(tree), "-B", str(bdir), "-DCMAKE_BUILD_TYPE=Release",
+                   f"-Dpybind11_DIR={pybind11.get_cmake_dir()}", f"-DPython_EXECUTABLE={sys.executable}"]
+            if shutil.which("ninja"):
+                cmd += ["-G", "Ninja"]
+            _run(cmd, tree)
+        _run(["cmake", "--build", str(bdir), "--target", f"_{image}"], tree)
+    so = _so_in(bdir, image)
+    if so is None:
+        raise FirmwareBuildError(f"the build of {image!r} finished but left no module in {bdir}")
+    what = ", ".join((changed or [])[:4]) or "no module matched the sources"
+    dt = time.perf_counter() - t0
+    REBUILDS.append((image, list(changed or []), dt))
+    print(f"rtod: rebuilt firmware image {image} ({what}) in {dt:.1f} s", file=sys.stderr, flush=True)
+    return so
+
+
+def manifest_summary(m: dict | None) -> dict[str, Any]:
+    """The identity fields worth reporting (summaries, JUnit properties)."""
+    if not m:
+        return {}
+    return {"image": m.get("image"), "firmware_id": f"{m.get('firmware_id32', 0):08x}",
+            "module_hash": (m.get("module_hash") or "")[:16]}
