@@ -23,7 +23,7 @@ SPINNAKER_PY := $(CURDIR)/build/spinnaker-venv/bin/python
 test: setup
 	@if [ -x $(SPINNAKER_PY) ]; then export RTOD_SPYNNAKER_PYTHON=$(SPINNAKER_PY); fi; \
 	$(PY) -m pytest
-	$(PY) -m pytest hil_tests --target emu-rt -m "not realtime"
+	$(PY) -m pytest hil_tests --rig-target emu-rt -m "not realtime"
 
 bench: setup
 	$(PY) tools/bench/run_all.py

@@ -81,3 +81,25 @@ def test_e2_rate_falls_with_distance_silent_above_threshold(make_rig):
     # it resumes on the way back down
     t_peak = max(tofs, key=lambda p: p[1])[0]
     assert any(t > t_peak for t in out)
+
+
+def test_boards_say_who_they_are_on_the_link_and_the_console(make_rig):
+    """CMD_HELLO: the bridge answers BRIDGE_IDENT (and logs it on its
+    console), the Romeo TLM_IDENT; the ids are this tree's builds."""
+    import pytest
+
+    from rtod_tools.rig import check_firmware
+
+    rig = make_rig("e1_threshold", synth={"mode": "sensor"})
+    rig.wait_ready()
+    got = rig.identify()
+    assert got["romeo"]["build"] == "test" and got["romeo"]["proto"] == 1
+    assert got["huzzah32"]["wifi_mode"] == "ap"
+    ids = check_firmware(rig, "romeo_ble_test", got)
+    assert int(ids["huzzah32"], 16) == got["huzzah32"]["firmware_id"]
+    tof = rig.expect_frame("TOF", timeout_s=1.0)
+    assert tof.values[0] == FAR_US
+    if rig.target == "bench" and getattr(rig, "console", None) is None:
+        pytest.skip("no --rig-console: the HUZZAH32's console is not read")
+    m = rig.expect_console(r"ev=ident fw=huzzah32 id=([0-9a-f]{8})", timeout_s=2.0)
+    assert int(m.group(1), 16) == got["huzzah32"]["firmware_id"]

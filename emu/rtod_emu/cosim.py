@@ -25,7 +25,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable
 
-from rtod_host.protocol import FrameDecoder, decode_datagram, ProtocolError
+from rtod_host.protocol import FrameDecoder, decode_datagram, ProtocolError, trace_payload
 
 from . import firmware_config
 from .board import Board
@@ -307,14 +307,14 @@ class EmulatedRobot:
             return
         for t, b in timed_bytes:
             for m in dec.feed(bytes([b])):
-                self.trace.add(t, kind, bytes([m.type, m.seq]) + m.payload[:6])
+                self.trace.add(t, kind, bytes([m.type, m.seq]) + trace_payload(m.type, m.payload)[:6])
 
     def trace_datagram(self, t: int, kind: Kind, payload: bytes) -> None:
         if not self.trace.enabled:
             return
         try:
             m = decode_datagram(payload)
-            self.trace.add(t, kind, bytes([m.type]) + struct.pack("<H", m.seq) + m.payload[:5])
+            self.trace.add(t, kind, bytes([m.type]) + struct.pack("<H", m.seq) + trace_payload(m.type, m.payload)[:5])
         except ProtocolError:
             self.trace.add(t, kind, b"\xff" + payload[:7])
 
@@ -382,13 +382,14 @@ class LockstepTransport:
 class LockstepRig:
     """Robot + network + host stack, all on the scheduler's virtual clock."""
 
-    def __init__(self, scn: Scenario, trace: bool = True, backend=None, sample_path: bool = False):
+    def __init__(self, scn: Scenario, trace: bool = True, backend=None, sample_path: bool = False,
+                 console_sink: Callable[[bytes], None] | None = None):
         from rtod_host.link import RobotLink
         from rtod_host.runtime import HostStack, LockstepRunner
 
         self.scn = scn
         self.trace = Trace(enabled=trace)
-        self.robot = EmulatedRobot(scn, self.trace)
+        self.robot = EmulatedRobot(scn, self.trace, console_sink=console_sink)
         u = scn.links["udp"]
         (s_net,) = _seeds(scn.seed + 7919, 1)
         self.net = _built(scn, "links.udp", UdpNetwork, latency_ns=int(u["latency_ms"] * NS_PER_MS),
@@ -411,15 +412,7 @@ class LockstepRig:
         self.host = HostStack(link, backend)
         self.runner = LockstepRunner(self.host)
         self.t_ns = 0
-        self._commands = []
-        sy = scn.synth
-        if scn.telemetry:
-            self._commands.append((int(sy["at_s"] * 1000), "telemetry", (int(scn.telemetry),)))
-        if sy["mode"] != "sensor":
-            # 10 ms after the telemetry command: UDP jitter must not reorder
-            # them (the bridge drops the older one as stale)
-            self._commands.append((int(sy["at_s"] * 1000) + 10, "synth",
-                                   (SYNTH_MODES[sy["mode"]], int(sy["a"]), int(sy["b"]), int(sy["step"]))))
+        self._commands = scn.start_commands()   # (host tick, link method, args)
         self._host_cursor = HostCursor()
         self.wall_s = 0.0
         self.sample_path = sample_path
@@ -427,7 +420,7 @@ class LockstepRig:
         self.timing = {"host": 0.0, "boards_and_models": 0.0, "network": 0.0}
 
     def schedule_synth(self, at_ms: int, mode: str, a: int, b: int = 0, step: int = 0) -> None:
-        self._commands.append((at_ms, "synth", (SYNTH_MODES[mode], a, b, step)))
+        self._commands.append((at_ms, "send_synth", (SYNTH_MODES[mode], a, b, step)))
         self._commands.sort(key=lambda c: c[0])
 
     def step(self) -> None:
@@ -446,11 +439,8 @@ class LockstepRig:
         for T in range(t0 // NS_PER_MS, t1 // NS_PER_MS):
             self.transport.now_ns = T * NS_PER_MS
             while self._commands and self._commands[0][0] <= T:
-                _, what, args = self._commands.pop(0)
-                if what == "synth":
-                    link.send_synth(*args)
-                else:
-                    link.send_telemetry(*args)
+                _, method, args = self._commands.pop(0)
+                getattr(link, method)(*args)
             host.tick()
         self._trace_host()
         b = pc()

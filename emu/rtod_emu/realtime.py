@@ -13,7 +13,6 @@ from __future__ import annotations
 import errno
 import os
 import select
-import signal
 import threading
 import time
 from dataclasses import dataclass, field
@@ -76,6 +75,10 @@ class PtyPort:
 
 
 CONSOLE_BAUD = firmware_config.get("huzzah32", "CONSOLE_BAUD")
+# falling behind the wall clock by more than this is worth one warning: the
+# host sees the robot's datagrams late by as much (rig choice: 10 UDP
+# latencies of the default link)
+SLIP_WARN_NS = 30 * NS_PER_MS
 
 
 class RealtimeRobot:
@@ -99,47 +102,53 @@ class RealtimeRobot:
         self.udp_in = 0
         self.udp_out = 0
         self._stop = threading.Event()
+        # called once, the first time pacing slips by more than SLIP_WARN_NS
+        self.on_slip: callable = None
+        self._warned_slip = False
 
     def stop(self) -> None:
         self._stop.set()
 
     def run(self, duration_s: float | None = None, status: callable = None, status_every_s: float = 5.0) -> dict:
+        """Run until `duration_s` of virtual time, `stop()`, SIGINT or SIGTERM."""
+        from rtod_host.runtime import stop_on_signals
+
         end = None if duration_s is None else int(duration_s * 1e9)
-        old = None
-        if threading.current_thread() is threading.main_thread():
-            old = signal.signal(signal.SIGINT, lambda *_: self._stop.set())
-        start = time.perf_counter_ns() - self.t_ns
-        next_status = time.monotonic() + status_every_s
-        hz = self.robot.huzzah
-        try:
+        with stop_on_signals(lambda _signum: self._stop.set()):
+            start = time.perf_counter_ns() - self.t_ns
+            next_status = time.monotonic() + status_every_s
             while not self._stop.is_set() and (end is None or self.t_ns < end):
-                t1 = self.t_ns + self.quantum_ns
-                lag = time.perf_counter_ns() - start - self.t_ns
-                if lag < 0:
-                    r, _, _ = select.select([self.port.fileno()], [], [], -lag / 1e9)
-                    lag = time.perf_counter_ns() - start - self.t_ns
-                if lag > self.quantum_ns:
-                    self.behind_quanta += 1
-                    self.max_behind_ns = max(self.max_behind_ns, lag)
-                incoming = [(self.t_ns, src, payload) for payload, src in self.port.poll()]
-                self.udp_in += len(incoming)
-                con = self.consoles.get("huzzah32")
-                if con is not None:
-                    typed = con.read()
-                    if typed:
-                        byte_ns = 10 * 1_000_000_000 // CONSOLE_BAUD   # console bytes arrive back to back
-                        hz.uart_inject(HUZZAH_CONSOLE_PORT, [(self.t_ns + i * byte_ns, b) for i, b in enumerate(typed)])
-                for _t, _src, dst, payload in self.robot.step(t1, incoming):
-                    if self.port.send(payload, dst):
-                        self.udp_out += 1
-                self.t_ns = t1
+                self._quantum(start)
                 if status is not None and time.monotonic() >= next_status:
                     status(self.summary())
                     next_status += status_every_s
-        finally:
-            if old is not None:
-                signal.signal(signal.SIGINT, old)
         return self.summary()
+
+    def _quantum(self, start: int) -> None:
+        t1 = self.t_ns + self.quantum_ns
+        lag = time.perf_counter_ns() - start - self.t_ns
+        if lag < 0:
+            select.select([self.port.fileno()], [], [], -lag / 1e9)
+            lag = time.perf_counter_ns() - start - self.t_ns
+        if lag > self.quantum_ns:
+            self.behind_quanta += 1
+            self.max_behind_ns = max(self.max_behind_ns, lag)
+            if lag > SLIP_WARN_NS and not self._warned_slip and self.on_slip is not None:
+                self._warned_slip = True
+                self.on_slip(self.t_ns, lag)
+        incoming = [(self.t_ns, src, payload) for payload, src in self.port.poll()]
+        self.udp_in += len(incoming)
+        con = self.consoles.get("huzzah32")
+        if con is not None:
+            typed = con.read()
+            if typed:
+                byte_ns = 10 * 1_000_000_000 // CONSOLE_BAUD   # console bytes arrive back to back
+                self.robot.huzzah.uart_inject(HUZZAH_CONSOLE_PORT,
+                                              [(self.t_ns + i * byte_ns, b) for i, b in enumerate(typed)])
+        for _t, _src, dst, payload in self.robot.step(t1, incoming):
+            if self.port.send(payload, dst):
+                self.udp_out += 1
+        self.t_ns = t1
 
     def summary(self) -> dict:
         rc = self.robot.counters()

@@ -9,6 +9,7 @@ experiments (system.md E1-E4); see README "How to add a scenario".
 from __future__ import annotations
 
 import copy
+import json
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -91,16 +92,19 @@ class Scenario:
 
     @classmethod
     def load(cls, name_or_path: str | Path) -> "Scenario":
-        """A path to a TOML file, or the name of a shipped scenario (e4_arena)."""
+        """A path to a TOML file (or a JSON one written by `save`), or the
+        name of a shipped scenario (e4_arena)."""
         p = Path(name_or_path)
         if not p.suffix and not p.exists():
             p = SCENARIO_DIR / f"{name_or_path}.toml"
         if not p.is_file():
             raise ScenarioError(f"scenario {name_or_path!r} not found; shipped: {', '.join(shipped())}")
         try:
-            d = tomllib.loads(p.read_text(encoding="utf-8"))
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-            raise ScenarioError(f"{p}: not a valid TOML file: {e}") from None
+            text = p.read_text(encoding="utf-8")
+            d = json.loads(text) if p.suffix.lower() == ".json" else tomllib.loads(text)
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError, json.JSONDecodeError) as e:
+            kind = "JSON" if p.suffix.lower() == ".json" else "TOML"
+            raise ScenarioError(f"{p}: not a valid {kind} file: {e}") from None
         except OSError as e:
             raise ScenarioError(f"{p}: {e.strerror or e}") from None
         return cls.from_dict(d, str(p))
@@ -214,6 +218,29 @@ class Scenario:
             raise ScenarioError("host.params must be a table of IF_curr_exp parameters")
         if not isinstance(d["seed"], int) or isinstance(d["seed"], bool):
             raise ScenarioError(f"seed must be an integer, got {d['seed']!r}")
+
+    def start_commands(self) -> list[tuple[int, str, tuple]]:
+        """What the host sends when the scenario starts, on every target:
+        (host tick, RobotLink method, args): the telemetry mask at synth.at_s,
+        then the synthetic ToF profile 10 ms later (UDP jitter must not
+        reorder them: the bridge drops the older one as stale)."""
+        out = []
+        sy = self.data["synth"]
+        at = int(sy["at_s"] * 1000)
+        if self.data["telemetry"]:
+            out.append((at, "send_telemetry", (int(self.data["telemetry"]),)))
+        if sy["mode"] != "sensor":
+            out.append((at + 10, "send_synth", (SYNTH_MODES[sy["mode"]], int(sy["a"]), int(sy["b"]),
+                                                int(sy["step"]))))
+        return out
+
+    def save(self, path: str | Path) -> Path:
+        """The whole scenario (defaults filled in) as a JSON file that
+        `Scenario.load` reads back: how a scenario with overrides travels to
+        another process (`rtod emu`)."""
+        p = Path(path)
+        p.write_text(json.dumps(self.data, indent=1) + "\n")
+        return p
 
     def wifi_kwargs(self) -> dict:
         """The keyword-only UdpNetwork arguments for the realistic WiFi

@@ -37,8 +37,8 @@ MALFORMED_REASONS = ("short", "magic", "version", "too_long", "crc", "unknown_ty
                      "wrong_direction")
 # what a robot (its bridge) sends; a host -> robot type coming back is dropped
 FROM_ROBOT = frozenset({MsgType.TOF, MsgType.BRIDGE_STATUS, MsgType.ROMEO_STATUS, MsgType.TLM_SPIKE,
-                        MsgType.TLM_MOTOR,
-                        MsgType.TLM_SENT, MsgType.TLM_HELLO})
+                        MsgType.TLM_MOTOR, MsgType.TLM_SENT, MsgType.TLM_HELLO, MsgType.BRIDGE_IDENT,
+                        MsgType.TLM_IDENT})
 SEQ_DROP_REASONS = ("duplicate", "stale")
 
 
@@ -188,6 +188,11 @@ class RobotLink:
         self.last_bridge_status: tuple | None = None
         self.last_romeo_status: tuple | None = None
         self.last_hello: tuple | None = None
+        self.bridge_ident: tuple | None = None   # (proto, wifi mode, firmware id): answer to CMD_HELLO
+        self.romeo_ident: tuple | None = None    # (build, proto, firmware id)
+        # optional tap(direction "rx"|"tx", datagram, peer, verdict): every
+        # datagram and what became of it (the rig's per-test logs)
+        self.tap = None
 
     # ---- receive
     def _from_robot(self, src: Addr) -> bool:
@@ -198,38 +203,45 @@ class RobotLink:
     def handle(self, data: bytes, src: Addr) -> Received | None:
         """Process one datagram; returns the accepted message or None (dropped,
         counted)."""
+        r, verdict = self._handle(data, src)
+        if self.tap is not None:
+            self.tap("rx", data, src, verdict)
+        return r
+
+    def _handle(self, data: bytes, src: Addr) -> tuple[Received | None, str]:
         self.rx_datagrams += 1
         try:
             src = (str(src[0]), int(src[1]))
         except Exception:  # noqa: BLE001 - a transport handing us junk must not crash us
             self.foreign += 1
-            return None
+            return None, "foreign"
         if not self._from_robot(src):
             self.foreign += 1
-            return None
+            return None, "foreign"
         try:
             msg = protocol.decode_datagram(bytes(data))
         except ProtocolError as e:
-            self.malformed[e.reason if e.reason in self.malformed else "short"] += 1
-            return None
+            reason = e.reason if e.reason in self.malformed else "short"
+            self.malformed[reason] += 1
+            return None, reason
         except Exception:  # noqa: BLE001 - never raise on bad input
             self.malformed["short"] += 1
-            return None
+            return None, "short"
         tracker = self.trackers.get(src)
         if tracker is None:
             tracker = self.trackers[src] = SeqTracker()
         verdict = tracker.check(msg.seq)
         if verdict in (SeqVerdict.DUPLICATE, SeqVerdict.STALE):
-            return None
+            return None, verdict.name.lower()
         try:
             values = protocol.unpack_payload(msg.type, msg.payload)
         except ProtocolError as e:
             self.malformed[e.reason] += 1
-            return None
+            return None, e.reason
         mtype = MsgType(msg.type)
         if mtype not in FROM_ROBOT:
             self.malformed["wrong_direction"] += 1
-            return None
+            return None, "wrong_direction"
         self.accepted += 1
         self.by_type[mtype.name] = self.by_type.get(mtype.name, 0) + 1
         if mtype == MsgType.BRIDGE_STATUS:
@@ -238,7 +250,11 @@ class RobotLink:
             self.last_romeo_status = values
         elif mtype == MsgType.TLM_HELLO:
             self.last_hello = values
-        return Received(mtype, msg.seq, values, src)
+        elif mtype == MsgType.BRIDGE_IDENT:
+            self.bridge_ident = values
+        elif mtype == MsgType.TLM_IDENT:
+            self.romeo_ident = values
+        return Received(mtype, msg.seq, values, src), "accepted" if verdict != SeqVerdict.RESYNC else "accepted (resync)"
 
     def poll(self, max_datagrams: int | None = None) -> list[Received]:
         """Drain the transport (at most `max_datagrams`); accepted messages in
@@ -258,7 +274,10 @@ class RobotLink:
     # ---- send
     def _send(self, msg_type: MsgType, *values) -> None:
         payload = protocol.pack_payload(msg_type, *values)
-        self.transport.send(protocol.encode_datagram(msg_type, self.tx_seq, payload), self.robot)
+        data = protocol.encode_datagram(msg_type, self.tx_seq, payload)
+        self.transport.send(data, self.robot)
+        if self.tap is not None:
+            self.tap("tx", data, self.robot, "sent")
         self.tx_seq = (self.tx_seq + 1) & 0xFFFF
 
     def send_spike(self, t_ms: int, neuron: int = 0) -> None:
@@ -285,6 +304,12 @@ class RobotLink:
 
     def send_synth_off(self) -> None:
         self.send_synth(protocol.SynthMode.SENSOR)
+
+    def send_hello(self) -> None:
+        """CMD_HELLO: the bridge answers BRIDGE_IDENT, the Romeo TLM_IDENT
+        (every build): who is there, running which firmware."""
+        self._send(MsgType.CMD_HELLO)
+        self.tx_commands += 1
 
     def send_telemetry(self, mask: int) -> None:
         """CMD_TELEMETRY mask (protocol.TLM_* bits; test builds only)."""

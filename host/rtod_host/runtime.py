@@ -19,6 +19,7 @@ so it never drifts; late ticks run back to back until caught up).
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -34,6 +35,26 @@ import numpy as np
 from .encoder import Injector
 from .link import RobotLink
 from .protocol import MsgType
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def stop_on_signals(on_stop: Callable[[int], None]):
+    """While inside: SIGINT and SIGTERM call `on_stop(signum)` (which should
+    only set a flag) instead of killing the process, so a run ends at a clean
+    point and still reports. A no-op outside the main thread (signals are
+    only delivered there)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {s: signal.signal(s, lambda signum, _frame: on_stop(signum)) for s in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 class HostStack:
@@ -193,7 +214,7 @@ class RunStats:
     lateness_p99_us: float | None = None
     lateness_max_us: float | None = None
     late_ticks: int = 0  # ticks that started >= 1 tick after they were due
-    stopped_by: str = ""  # duration | stop_event | interrupt | error
+    stopped_by: str = ""  # duration | stop_event | interrupt (SIGINT) | terminate (SIGTERM) | error
     extra: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
@@ -227,9 +248,9 @@ class RealtimeRunner:
     no busy-waiting, lowest CPU use).
 
     Stops on: the duration (a number of ticks), `stop_event.set()`, `stop()`
-    from another thread, SIGINT (a handler that just sets the stop flag is
-    installed while running when called from the main thread, so a tick is
-    never cut in half) or KeyboardInterrupt.
+    from another thread, SIGINT or SIGTERM (`stop_on_signals`: a handler that
+    just sets the stop flag is installed while running when called from the
+    main thread, so a tick is never cut in half) or KeyboardInterrupt.
     """
 
     def __init__(self, stack: HostStack, tick_ns: int = 1_000_000, spin_ns: int = 0,
@@ -259,26 +280,27 @@ class RealtimeRunner:
         stop_flag.clear()
         stopped_by = "duration"
 
-        old_handler = None
-        self._sigint = False
-        if handle_sigint and threading.current_thread() is threading.main_thread():
-            def _on_sigint(signum, frame):  # noqa: ARG001
-                stop_flag.set()
-                self._sigint = True
-            old_handler = signal.signal(signal.SIGINT, _on_sigint)
+        self._signal: int | None = None
+
+        def _on_signal(signum):
+            self._signal = signum
+            stop_flag.set()
 
         status_ns = int(status_every_s * 1e9) if (status and status_every_s) else None
         start = clock()
         self.start_ns, self.start_tick = start, t0
         next_status = start + status_ns if status_ns else None
         lat = self.lateness_ns
+        guard = stop_on_signals(_on_signal) if handle_sigint else contextlib.nullcontext()
         try:
+            guard.__enter__()   # left in the finally below
             while True:
                 if n_ticks is not None and stack.t_ms - t0 >= n_ticks:
                     stopped_by = "duration"
                     break
                 if stop_flag.is_set() or (stop_event is not None and stop_event.is_set()):
-                    stopped_by = "interrupt" if self._sigint else "stop_event"
+                    stopped_by = ("stop_event" if self._signal is None else
+                                  "interrupt" if self._signal == signal.SIGINT else "terminate")
                     break
                 due = start + (stack.t_ms - t0) * tick_ns
                 now = clock()
@@ -298,8 +320,7 @@ class RealtimeRunner:
         except KeyboardInterrupt:
             stopped_by = "interrupt"
         finally:
-            if old_handler is not None:
-                signal.signal(signal.SIGINT, old_handler)
+            guard.__exit__(None, None, None)
         wall = (clock() - start) / 1e9
         ls = lateness_stats(lat, tick_ns)
         self.stats = RunStats(ticks=stack.t_ms - t0, wall_s=round(wall, 3), stopped_by=stopped_by, **ls)

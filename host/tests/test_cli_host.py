@@ -248,7 +248,8 @@ def test_parse_addr():
     assert config.parse_addr("0.0.0.0:0", "x", allow_zero_port=True) == ("0.0.0.0", 0)
 
 
-def test_sigint_stops_cleanly_and_writes(tmp_path):
+@pytest.mark.parametrize("signame,why", [("SIGINT", "interrupt"), ("SIGTERM", "terminate")])
+def test_a_signal_stops_cleanly_and_writes(tmp_path, signame, why):
     import os
     import signal
     import subprocess
@@ -274,11 +275,11 @@ def test_sigint_stops_cleanly_and_writes(tmp_path):
         line = p.stdout.readline()  # "rtod host: listening on ..." once the runner is about to start
         assert "listening" in line
         time.sleep(0.3)
-        p.send_signal(signal.SIGINT)
+        p.send_signal(getattr(signal, signame))
         out, err = p.communicate(timeout=10)
     finally:
         if p.poll() is None:
             p.kill()
     assert p.returncode == 0, err
-    assert "stopped by interrupt" in out
+    assert f"stopped by {why}" in out
     assert (tmp_path / "o" / "summary.json").exists() and (tmp_path / "o" / "timelines.npz").exists()

@@ -6,11 +6,17 @@ import json
 import sys
 
 
-def _addr(s: str) -> tuple[str, int]:
-    ip, _, port = s.rpartition(":")
-    if not ip or not port.isdigit() or not 0 <= int(port) <= 65535:
-        raise argparse.ArgumentTypeError(f"expected IP:PORT with a port 0..65535, got {s!r}")
-    return ip, int(port)
+def _addr(s: str, allow_zero_port: bool = False) -> tuple[str, int]:
+    from rtod_host.config import ConfigError, parse_addr
+
+    try:
+        return parse_addr(s, "address", allow_zero_port=allow_zero_port)
+    except ConfigError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def _bind_addr(s: str) -> tuple[str, int]:
+    return _addr(s, allow_zero_port=True)
 
 
 def _positive(s: str) -> float:
@@ -29,8 +35,9 @@ def register(sub) -> None:
                                    "WiFiUDP is a real socket, so `rtod host` in another process drives it. "
                                    "Its USB console and the Romeo's UART are pseudo-terminals.")
     p.add_argument("--scenario", default="e4_arena", help="shipped scenario name or TOML path")
-    p.add_argument("--bind", type=_addr, default=("127.0.0.2", 8888),
-                   help="real address of the robot's UDP socket (default 127.0.0.2:8888)")
+    p.add_argument("--bind", type=_bind_addr, default=("127.0.0.2", 8888),
+                   help="real address of the robot's UDP socket (default 127.0.0.2:8888; port 0: any free "
+                        "port, reported in --ready-file)")
     p.add_argument("--host", type=_addr, default=("127.0.0.1", 8889),
                    help="real address of the host process, seen by the firmware as 192.168.4.2:8889")
     p.add_argument("--duration", type=_positive, help="stop after this many seconds (default: until Ctrl-C)")
@@ -38,7 +45,18 @@ def register(sub) -> None:
     p.add_argument("--no-consoles", action="store_true", help="do not open pseudo-terminals")
     p.add_argument("--status-every", type=float, default=5.0, help="status line period [s; 0: none]")
     p.add_argument("--json", action="store_true", help="print the final summary as JSON")
+    p.add_argument("--ready-file", metavar="FILE",
+                   help="once running, write a JSON object here: the robot's address and the console ptys")
     p.set_defaults(func=run)
+
+
+def _write_ready(path: str, info: dict) -> None:
+    import os
+
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "w") as f:
+        json.dump(info, f)
+    os.replace(tmp, path)   # readers never see half a file
 
 
 def run(args: argparse.Namespace) -> int:
@@ -62,17 +80,28 @@ def run(args: argparse.Namespace) -> int:
         print(f"rtod emu: {e}", file=sys.stderr)
         return 2
     try:
-        print(f"rtod emu: {scn.name} ({scn.firmware} + huzzah32), UDP {args.bind[0]}:{args.bind[1]}, "
+        bound = rt.port.address
+        print(f"rtod emu: {scn.name} ({scn.firmware} + huzzah32), UDP {bound[0]}:{bound[1]}, "
               f"host expected at {args.host[0]}:{args.host[1]}", file=sys.stderr)
         for name, path in rt.summary()["consoles"].items():
             print(f"rtod emu: {name} serial port {path}", file=sys.stderr)
         sys.stderr.flush()
+        if args.ready_file:
+            _write_ready(args.ready_file, {"robot": list(rt.port.address), "host": list(args.host),
+                                           "consoles": rt.summary()["consoles"], "scenario": scn.name,
+                                           "firmware": scn.firmware})
 
         def status(s):
             print(f"[{s['sim_time_s']:8.1f} s] udp in {s['udp_in']} out {s['udp_out']} "
                   f"pulses {s['spike_pulses']} turns {s['turns']} collisions {s['collisions']} "
                   f"behind {s['behind_quanta']}", file=sys.stderr, flush=True)
 
+        def slipped(t_ns, lag_ns):
+            print(f"rtod emu: warning: falling behind real time: {lag_ns / 1e6:.1f} ms late at "
+                  f"t={t_ns / 1e9:.1f} s (the host sees the robot's datagrams that much later; "
+                  f"`behind` in the status counts such quanta)", file=sys.stderr, flush=True)
+
+        rt.on_slip = slipped
         summary = rt.run(args.duration, status=None if (args.json or args.status_every == 0) else status,
                          status_every_s=args.status_every or 5.0)
     finally:

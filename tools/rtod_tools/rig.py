@@ -4,34 +4,99 @@ loopback (`emu-rt`) or the real boards on the bench (`bench`).
 
 What a test may use on every target:
 - commands to a test-build Romeo: `synth_fixed`, `synth_triangle`,
-  `synth_ramp`, `synth_off`, `telemetry(mask)`;
+  `synth_ramp`, `synth_off`, `telemetry(mask)`; `hello()` asks both boards
+  who they are (`identity()`);
 - `run_for(seconds)`: let the rig run (virtual time on `emu`, wall time
-  elsewhere);
+  elsewhere); `expect_console(pattern, timeout_s)` waits for a HUZZAH32
+  console line, `expect_frame(type, timeout_s)` for a message from the robot
+  (both in virtual time on `emu`);
 - what the host saw: `tof_received()`, `injected_ms()`, `output_spikes_ms()`,
   `telemetry_records(name)` (TLM_SPIKE / TLM_MOTOR / TLM_SENT with the
-  Romeo's own millis/micros), `host_counters()`.
+  Romeo's own millis/micros), `host_counters()`, `console_lines`.
 Ground truth that only an emulator has (pins, traces, the arena) is under
 `rig.emu` (None on other targets); tests that need it mark themselves
-`emu_only`.
+`emu_only`. The scenario's start commands (its `telemetry` mask and `synth`
+profile) are sent by the host on every target, at the scenario's `synth.at_s`.
+
+`attach_logs(dir)` writes, for one test: `huzzah32_console.log` (console
+lines), `romeo_frames.log` (every message from the Romeo, decoded) and
+`host_datagrams.log` (every datagram the host sent or received, decoded, or
+why it was dropped).
 """
 from __future__ import annotations
 
 import json
 import queue
+import re
 import signal
-import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
+from pathlib import Path
 
-from rtod_host.protocol import SynthMode
+from rtod_host.protocol import MsgType, SynthMode
 
 NS_PER_MS = 1_000_000
+ROMEO_TYPES = frozenset({MsgType.TOF, MsgType.ROMEO_STATUS, MsgType.TLM_SPIKE, MsgType.TLM_MOTOR,
+                         MsgType.TLM_SENT, MsgType.TLM_HELLO, MsgType.TLM_IDENT})
+IDENT_WAIT_S = 4.0
 
 
 class RigError(RuntimeError):
     pass
+
+
+class RigTimeout(RigError, AssertionError):
+    """An expect_* that did not see what it waited for."""
+
+
+def _msg_type(t) -> MsgType:
+    if isinstance(t, MsgType):
+        return t
+    if isinstance(t, str):
+        try:
+            return MsgType[t.upper()]
+        except KeyError:
+            raise ValueError(f"unknown message type {t!r}; known: {', '.join(m.name for m in MsgType)}") from None
+    return MsgType(int(t))
+
+
+class RigLogs:
+    """The per-test log files (see the module docstring)."""
+
+    def __init__(self, folder: str | Path):
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self._console = open(self.folder / "huzzah32_console.log", "w", buffering=1)
+        self._frames = open(self.folder / "romeo_frames.log", "w", buffering=1)
+        self._dgrams = open(self.folder / "host_datagrams.log", "w", buffering=1)
+        self._lock = threading.Lock()
+
+    def console(self, t_s: float, line: str) -> None:
+        with self._lock:
+            self._console.write(f"{t_s:12.6f}  {line}\n")
+
+    def frame(self, t_ms: int, m) -> None:
+        with self._lock:
+            self._frames.write(f"{t_ms / 1e3:12.3f}  {m.type.name:14s} seq {m.seq:5d}  {list(m.values)}\n")
+
+    def datagram(self, t_ms: int, direction: str, peer, data: bytes, verdict: str) -> None:
+        from rtod_host import protocol
+
+        try:
+            d = protocol.decode_datagram(bytes(data))
+            name = MsgType(d.type).name if d.type in MsgType._value2member_map_ else f"0x{d.type:02x}"
+            what = f"{name:14s} seq {d.seq:5d} payload {d.payload.hex()}"
+        except protocol.ProtocolError as e:
+            what = f"undecodable ({e.reason}) {bytes(data)[:24].hex()}"
+        with self._lock:
+            self._dgrams.write(f"{t_ms / 1e3:12.3f}  {direction} {peer[0]}:{peer[1]}  {what}  [{verdict}]\n")
+
+    def close(self) -> None:
+        for f in (self._console, self._frames, self._dgrams):
+            f.close()
 
 
 class Rig:
@@ -40,7 +105,15 @@ class Rig:
 
     COMMAND_SPACING_S = 0.01
     _last_command_s: float | None = None
+    logs: RigLogs | None = None
 
+    def __init__(self):
+        self.console_lines: list[str] = []
+        self._console_cursor = 0
+        self._messages: list[tuple[int, object]] = []   # (host tick, Received) from the robot
+        self._frame_cursor = 0
+
+    # ---- commands (sent by the host to the robot, as on the bench)
     def _send_command(self, method: str, *args) -> None:
         # commands closer than the network's jitter could arrive reordered,
         # and the bridge drops the older one as stale: space them out
@@ -51,7 +124,6 @@ class Rig:
         self._command(method, *args)
         self._last_command_s = self.now_s
 
-    # ---- commands (sent by the host to the robot, as on the bench)
     def synth_fixed(self, tof_us: int) -> None:
         self._send_command("send_synth", int(SynthMode.FIXED), int(tof_us), 0, 0)
 
@@ -66,6 +138,11 @@ class Rig:
 
     def telemetry(self, mask: int) -> None:
         self._send_command("send_telemetry", int(mask))
+
+    def hello(self) -> None:
+        """CMD_HELLO: both boards answer with their identity (BRIDGE_IDENT,
+        TLM_IDENT)."""
+        self._send_command("send_hello")
 
     # ---- observation (host side)
     def _stack(self):
@@ -91,6 +168,34 @@ class Rig:
     def host_ms(self) -> int:
         return self._stack().t_ms
 
+    def identity(self) -> dict:
+        """What the boards said about themselves (after `hello()`):
+        {"romeo": {"build", "proto", "firmware_id"}, "huzzah32": {...}};
+        a board that has not answered is missing."""
+        link = self._stack().link
+        out = {}
+        if link.romeo_ident:
+            b, p, fid = link.romeo_ident
+            out["romeo"] = {"build": "test" if b == 1 else "production", "proto": p, "firmware_id": fid}
+        if link.bridge_ident:
+            p, mode, fid = link.bridge_ident
+            out["huzzah32"] = {"proto": p, "wifi_mode": "sta" if mode == 1 else "ap", "firmware_id": fid}
+        return out
+
+    def identify(self, timeout_s: float = IDENT_WAIT_S) -> dict:
+        """Ask both boards who they are (CMD_HELLO, repeated every 0.5 s of
+        rig time) until both answered or `timeout_s` passed; `identity()`."""
+        waited = 0.0
+        while waited < timeout_s:
+            self.hello()
+            for _ in range(10):
+                got = self.identity()
+                if "romeo" in got and "huzzah32" in got:
+                    return got
+                self.run_for(0.05)
+                waited += 0.05
+        return self.identity()
+
     def wait_ready(self, timeout_s: float = 15.0) -> float:
         """Run until the host has heard the robot (a first ToF datagram: both
         boards booted, the bridge up); returns the rig time then."""
@@ -104,8 +209,73 @@ class Rig:
             waited += step
         return self.now_s
 
-    def close(self) -> None:
-        pass
+    # ---- messages and console lines, and waiting for them
+    def _on_message(self, T: int, m) -> None:
+        self._messages.append((T, m))
+        if self.logs is not None and m.type in ROMEO_TYPES:
+            self.logs.frame(T, m)
+
+    def _on_console_line(self, t_s: float, line: str) -> None:
+        self.console_lines.append(line)
+        if self.logs is not None:
+            self.logs.console(t_s, line)
+
+    def _wait_step_s(self) -> float:
+        return 0.01
+
+    def expect_frame(self, msg_type, timeout_s: float = 5.0):
+        """The next message of `msg_type` (name, number or MsgType) the host
+        accepts from the robot after the previous expect_frame; its
+        Received (type, seq, values). Raises RigTimeout after timeout_s of
+        rig time."""
+        want = _msg_type(msg_type)
+        waited = 0.0
+        while True:
+            while self._frame_cursor < len(self._messages):
+                _, m = self._messages[self._frame_cursor]
+                self._frame_cursor += 1
+                if m.type == want:
+                    return m
+            if waited >= timeout_s:
+                raise RigTimeout(f"no {want.name} from the robot within {timeout_s} s ({self.target})")
+            step = self._wait_step_s()
+            self.run_for(step)
+            waited += step
+
+    def expect_console(self, pattern: str, timeout_s: float = 5.0) -> re.Match:
+        """The first HUZZAH32 console line after the previous expect_console
+        that matches `pattern` (a regex, searched); raises RigTimeout."""
+        rx = re.compile(pattern)
+        waited = 0.0
+        while True:
+            while self._console_cursor < len(self.console_lines):
+                line = self.console_lines[self._console_cursor]
+                self._console_cursor += 1
+                mt = rx.search(line)
+                if mt:
+                    return mt
+            if waited >= timeout_s:
+                tail = " | ".join(self.console_lines[-3:])
+                raise RigTimeout(f"no console line matching {pattern!r} within {timeout_s} s ({self.target}); "
+                                 f"last lines: {tail or '(none)'}")
+            step = self._wait_step_s()
+            self.run_for(step)
+            waited += step
+
+    # ---- logs
+    def attach_logs(self, folder: str | Path) -> RigLogs:
+        self.logs = RigLogs(folder)
+        for line in self.console_lines:
+            self.logs.console(0.0, line)
+        link = self._stack().link
+        logs = self.logs
+        host = self._stack()
+        link.tap = lambda direction, data, peer, verdict: logs.datagram(host.t_ms, direction, peer, data, verdict)
+        return logs
+
+    def close(self):
+        if self.logs is not None:
+            self.logs.close()
 
 
 # ------------------------------------------------------------------ emu
@@ -116,7 +286,17 @@ class EmuRig(Rig):
     def __init__(self, scenario, **lockstep_kw):
         from rtod_emu.cosim import LockstepRig
 
-        self.emu = LockstepRig(scenario, **lockstep_kw)
+        super().__init__()
+        self._console_buf = bytearray()
+        self.emu = LockstepRig(scenario, console_sink=self._console_bytes, **lockstep_kw)
+        self.emu.host.on_message = self._on_message
+
+    def _console_bytes(self, data: bytes) -> None:
+        self._console_buf += data
+        while b"\n" in self._console_buf:
+            line, _, rest = bytes(self._console_buf).partition(b"\n")
+            self._console_buf = bytearray(rest)
+            self._on_console_line(self.emu.t_ns / 1e9, line.decode(errors="replace").rstrip("\r"))
 
     def _stack(self):
         return self.emu.host
@@ -137,11 +317,14 @@ class EmuRig(Rig):
 # ------------------------------------------------- host in a real-time thread
 class _QueuedStack:
     """Wraps a HostStack so that commands from the test thread run on the
-    runner's thread at the start of a tick (no shared-socket races)."""
+    runner's thread at the start of a tick (no shared-socket races), and
+    scheduled commands at their tick."""
 
-    def __init__(self, stack):
+    def __init__(self, stack, scheduled=()):
         self._stack = stack
         self.commands: queue.Queue = queue.Queue()
+        self.scheduled = sorted(scheduled, key=lambda c: c[0])
+        self.t0: int | None = None
 
     def tick(self):
         while True:
@@ -150,6 +333,11 @@ class _QueuedStack:
             except queue.Empty:
                 break
             fn()
+        if self.t0 is None:
+            self.t0 = self._stack.t_ms
+        while self.scheduled and self.scheduled[0][0] <= self._stack.t_ms - self.t0:
+            _, method, args = self.scheduled.pop(0)
+            getattr(self._stack.link, method)(*args)
         return self._stack.tick()
 
     def __getattr__(self, k):
@@ -161,15 +349,17 @@ class RealtimeHostRig(Rig):
     UDP to a robot at `robot` (emulated or real)."""
 
     def __init__(self, robot: tuple[str, int], bind: tuple[str, int], backend: str = "reference",
-                 mode: str = "fixed"):
-        from rtod_host.link import RobotLink, UdpTransport
+                 mode: str = "fixed", scheduled=(), transport=None):
+        from rtod_host.link import RobotLink
         from rtod_host.runtime import HostStack, RealtimeRunner
         from rtod_host.snn import load_network, make_backend
 
-        self.transport = UdpTransport(bind=bind)
+        super().__init__()
+        self.transport = transport if transport is not None else listen(bind)
         self.stack = HostStack(RobotLink(self.transport, robot=robot),
                                make_backend(backend, load_network(None), mode=mode))
-        self._q = _QueuedStack(self.stack)
+        self.stack.on_message = self._on_message
+        self._q = _QueuedStack(self.stack, scheduled)
         self.runner = RealtimeRunner(self._q)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="rtod-host", daemon=True)
@@ -179,7 +369,7 @@ class RealtimeHostRig(Rig):
 
     def _run(self):
         try:
-            self.runner.run(stop_event=self._stop)
+            self.runner.run(stop_event=self._stop, handle_sigint=False)
         except BaseException as e:  # noqa: BLE001 - surfaced to the test thread
             self._error = e
 
@@ -198,6 +388,9 @@ class RealtimeHostRig(Rig):
             time.sleep(min(0.05, max(0.0, end - time.monotonic())))
             self._stack()
 
+    def _wait_step_s(self) -> float:
+        return 0.05
+
     @property
     def now_s(self) -> float:
         return time.monotonic() - self._t0
@@ -206,33 +399,141 @@ class RealtimeHostRig(Rig):
         self._stop.set()
         self._thread.join(timeout=5)
         self.stack.close()
+        super().close()
+
+
+def listen(bind: tuple[str, int]):
+    """The host's UDP socket (port 0: any free port, see .local_addr)."""
+    from rtod_host.link import UdpTransport
+
+    try:
+        return UdpTransport(bind=bind)
+    except OSError as e:
+        raise RigError(f"cannot listen on {bind[0]}:{bind[1]}: {e.strerror or e}") from None
 
 
 def free_udp_port(ip: str = "127.0.0.1") -> int:
+    import socket
+
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind((ip, 0))
         return s.getsockname()[1]
 
 
-class EmuRtRig(RealtimeHostRig):
-    """`rtod emu` in a child process (real time, real loopback UDP) + the
-    host stack in this process: the bench wiring without boards."""
+def _can_bind(ip: str) -> bool:
+    try:
+        free_udp_port(ip)
+        return True
+    except OSError:
+        return False
+
+
+class _ConsoleReader(threading.Thread):
+    """Reads the HUZZAH32's USB console (pyserial) into lines."""
+
+    def __init__(self, port, on_line):
+        super().__init__(name="rtod-console", daemon=True)
+        self.port = port
+        self.on_line = on_line
+        self.stop = threading.Event()
+        self.t0 = time.monotonic()
+        self.error: Exception | None = None
+
+    def run(self):
+        buf = b""
+        while not self.stop.is_set():
+            try:
+                chunk = self.port.read(4096)
+            except Exception as e:  # noqa: BLE001 - a vanished port ends the reader, reported
+                self.error = e
+                return
+            if not chunk:
+                continue
+            buf += chunk
+            while b"\n" in buf:
+                line, _, buf = buf.partition(b"\n")
+                self.on_line(time.monotonic() - self.t0, line.decode(errors="replace").rstrip("\r"))
+
+
+class BenchRig(RealtimeHostRig):
+    """The real robot: firmware on the Romeo (test build for synthetic
+    ToF), the bridge on the HUZZAH32, this PC on the robot's WiFi;
+    optionally the HUZZAH32's USB console (`console_port`) for its lines."""
+    target = "bench"
+
+    def __init__(self, robot=("192.168.4.1", 8888), bind=("0.0.0.0", 8889), console_port: str | None = None,
+                 scheduled=(), transport=None, **kw):
+        self.console = None
+        self._reader = None
+        if console_port:
+            import serial  # pyserial
+
+            try:
+                self.console = serial.Serial(console_port, 115200, timeout=0.1)
+            except (serial.SerialException, OSError) as e:
+                raise RigError(f"cannot open the HUZZAH32 console {console_port}: {e}") from None
+        self.robot_addr = tuple(robot)
+        super().__init__(robot, bind, scheduled=scheduled, transport=transport, **kw)
+        if self.console is not None:
+            self._reader = _ConsoleReader(self.console, self._on_console_line)
+            self._reader.start()
+
+    def close(self) -> None:
+        super().close()
+        if self._reader is not None:
+            self._reader.stop.set()
+            self._reader.join(timeout=2)
+        if self.console is not None:
+            self.console.close()
+
+
+class EmuRtRig(BenchRig):
+    """`rtod emu` in a child process (real time, real loopback UDP, its
+    HUZZAH32 console a pty read with pyserial) + the host stack in this
+    process: the bench code, wired to an emulated robot."""
     target = "emu-rt"
 
-    def __init__(self, scenario_name: str = "e1_threshold", firmware: str = "romeo_ble_test",
-                 duration_s: float = 60.0, **kw):
-        robot_ip = "127.0.0.2"
-        try:
-            robot_port = free_udp_port(robot_ip)
-        except OSError:
-            robot_ip, robot_port = "127.0.0.1", free_udp_port("127.0.0.1")
-        host_port = free_udp_port("127.0.0.1")
-        self.robot_addr = (robot_ip, robot_port)
-        cmd = [sys.executable, "-m", "rtod_tools.cli", "emu", "--scenario", scenario_name,
-               "--firmware", firmware, "--bind", f"{robot_ip}:{robot_port}", "--host", f"127.0.0.1:{host_port}",
-               "--duration", str(duration_s), "--no-consoles", "--json"]
+    def __init__(self, scenario, duration_s: float | None = None, consoles: bool = True, **kw):
+        transport = listen(("127.0.0.1", 0))
+        host = transport.local_addr
+        self._tmp = tempfile.TemporaryDirectory(prefix="rtod-emurt-")
+        scn_file = Path(self._tmp.name) / "scenario.json"
+        scenario.save(scn_file)
+        ready = Path(self._tmp.name) / "ready.json"
+        dur = duration_s if duration_s is not None else scenario.duration_s + 30
+        # the robot on 127.0.0.2 when the machine routes it (a real peer's
+        # address differs from the host's), any free port, told back in
+        # the ready file
+        robot_ip = "127.0.0.2" if _can_bind("127.0.0.2") else "127.0.0.1"
+        cmd = [sys.executable, "-m", "rtod_tools.cli", "emu", "--scenario", str(scn_file),
+               "--bind", f"{robot_ip}:0", "--host", f"{host[0]}:{host[1]}",
+               "--duration", str(dur), "--json", "--ready-file", str(ready)]
+        if not consoles:
+            cmd.append("--no-consoles")
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        super().__init__(self.robot_addr, ("127.0.0.1", host_port), **kw)
+        try:
+            info = self._wait_ready_file(ready)
+        except RigError:
+            transport.close()
+            raise
+        console = info.get("consoles", {}).get("huzzah32") if consoles else None
+        super().__init__(tuple(info["robot"]), host, console_port=console,
+                         scheduled=scenario.start_commands(), transport=transport, **kw)
+
+    def _wait_ready_file(self, ready: Path, timeout_s: float = 30.0) -> dict:
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if self.proc.poll() is not None:
+                err = self.proc.stderr.read() if self.proc.stderr else ""
+                raise RigError(f"rtod emu exited with {self.proc.returncode} before it was ready: {err[-2000:]}")
+            if ready.is_file():
+                try:
+                    return json.loads(ready.read_text())
+                except ValueError:
+                    pass   # being written
+            time.sleep(0.02)
+        self.proc.kill()
+        raise RigError(f"rtod emu was not ready within {timeout_s} s")
 
     def _stack(self):
         if self.proc.poll() not in (None, 0):
@@ -243,7 +544,7 @@ class EmuRtRig(RealtimeHostRig):
     def close(self) -> dict:
         super().close()
         if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
+            self.proc.send_signal(signal.SIGTERM)
         try:
             out, err = self.proc.communicate(timeout=10)
         except subprocess.TimeoutExpired:
@@ -253,40 +554,45 @@ class EmuRtRig(RealtimeHostRig):
             self.emu_summary = json.loads(out) if out.strip() else {}
         except json.JSONDecodeError:
             self.emu_summary = {"stdout": out[-2000:], "stderr": err[-2000:]}
+        self._tmp.cleanup()
         return self.emu_summary
 
 
-class BenchRig(RealtimeHostRig):
-    """The real robot: test-build firmware on the Romeo, the bridge on the
-    HUZZAH32, this PC on the robot's WiFi. Optionally the HUZZAH32's USB
-    console for its status lines."""
-    target = "bench"
+def expected_firmware_ids(romeo_image: str) -> dict:
+    """{board: (image, firmware id)} of the local tree's builds of
+    `romeo_image` and the HUZZAH32 bridge: what a robot flashed from this
+    tree reports (the id covers the firmware sources only, so the native
+    build the rig has, checked fresh by rtod_emu.native, has the same)."""
+    from rtod_emu import native
 
-    def __init__(self, robot=("192.168.4.1", 8888), bind=("0.0.0.0", 8889), console_port: str | None = None,
-                 **kw):
-        self.console = None
-        self.console_lines: list[str] = []
-        if console_port:
-            import serial  # pyserial
+    out = {}
+    for board, image in (("romeo", romeo_image), ("huzzah32", "huzzah32")):
+        try:
+            _, manifest = native.locate(image)
+        except (native.NativeModuleMissing, native.StaleFirmware, native.FirmwareBuildError) as e:
+            raise RigError(f"cannot tell which firmware {image} the tree builds: {e}") from None
+        out[board] = (image, int((manifest or {}).get("firmware_id32", 0)))
+    return out
 
-            try:
-                self.console = serial.Serial(console_port, 115200, timeout=0.1)
-            except serial.SerialException as e:
-                raise RigError(f"cannot open the HUZZAH32 console {console_port}: {e}") from None
-        super().__init__(robot, bind, **kw)
 
-    def run_for(self, seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            if self.console is not None:
-                line = self.console.readline().decode(errors="replace").strip()
-                if line:
-                    self.console_lines.append(line)
-            else:
-                time.sleep(0.05)
-            self._stack()
-
-    def close(self) -> None:
-        super().close()
-        if self.console is not None:
-            self.console.close()
+def check_firmware(rig: Rig, romeo_image: str, ident: dict | None = None) -> dict:
+    """Raise RigError unless both boards report the firmware ids of the
+    local tree's builds (`romeo_image` on the Romeo). Returns the ids."""
+    ident = ident if ident is not None else rig.identity()
+    want = expected_firmware_ids(romeo_image)
+    problems = []
+    for board, (image, fid) in want.items():
+        got = ident.get(board)
+        if got is None:
+            problems.append(f"the {board} did not say who it is (no {'TLM' if board == 'romeo' else 'BRIDGE'}_IDENT)")
+        elif got["firmware_id"] != fid:
+            shown = "unknown (built outside the rig)" if got["firmware_id"] == 0 else f"{got['firmware_id']:08x}"
+            problems.append(f"the {board} runs firmware {shown}, the tree's {image} is {fid:08x}: "
+                            f"flash it with `rtod flash {board} --image {image}`"
+                            if board == "romeo" else
+                            f"the {board} runs firmware {shown}, the tree's {image} is {fid:08x}: "
+                            f"flash it with `rtod flash huzzah32`")
+    if problems:
+        raise RigError("firmware under test is not what the robot runs: " + "; ".join(problems) +
+                       " (or pass --rig-no-confirm-firmware)")
+    return {board: f"{fid:08x}" for board, (_, fid) in want.items()}

@@ -1,0 +1,221 @@
+"""pytest support of the spiking-rtod rig, for this repository or any other.
+
+Installed with the rig (entry point `pytest11`: rtod_rig), so any test suite
+in the environment can use it:
+
+    def test_near_fires(make_rig):
+        rig = make_rig("e1_threshold", synth={"mode": "sensor"})
+        rig.wait_ready()
+        rig.synth_fixed(1177)
+        rig.run_for(3.0)
+        assert rig.output_spikes_ms()
+
+Options (all prefixed, validated at start-up):
+  --rig-target emu|emu-rt|bench   lockstep emulator (default), the emulated
+                                  robot in real time over loopback, or the
+                                  real boards
+  --rig-robot IP:PORT             bench: the robot's (HUZZAH32's) address
+  --rig-bind IP:PORT              bench: where the host listens
+  --rig-console PORT              bench: the HUZZAH32's USB console
+  --rig-logdir DIR                per-test logs: DIR/<test>/huzzah32_console.log,
+                                  romeo_frames.log, host_datagrams.log
+  --rig-confirm-firmware / --rig-no-confirm-firmware
+                                  check that the boards run the firmware of
+                                  this tree (default: on for bench and emu-rt)
+Fixtures: `make_rig(scenario, **overrides)`, `rig` (the scenario of the
+test's `rig_scenario` marker, else the ini value `rig_scenario`,
+e1_threshold), `rig_target`. Marker: `emu_only` (skipped on other targets).
+Every rig test records JUnit properties: rig_target, romeo_image and the
+firmware ids.
+
+On bench the first rig test runs a preflight (console port opens, both
+boards answer CMD_HELLO within a few seconds); when it fails the whole run
+stops with one message instead of timing out test by test.
+"""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+TARGETS = ("emu", "emu-rt", "bench")
+# scenario keys the real world can honour: what the host sends at start,
+# the image the robot must run and how long to run
+BENCH_KEYS = frozenset({"firmware", "duration_s", "synth", "telemetry", "name", "description"})
+
+
+def pytest_addoption(parser):
+    g = parser.getgroup("rtod-rig", "spiking-rtod rig (rtod_tools.pytest_plugin)")
+    g.addoption("--rig-target", default="emu", choices=TARGETS,
+                help="where rig tests run: emu (lockstep emulator, default), emu-rt (emulated robot in real "
+                     "time over loopback UDP), bench (the real boards)")
+    g.addoption("--rig-robot", default="192.168.4.1:8888", metavar="IP:PORT",
+                help="bench: the robot's (HUZZAH32's) UDP address [192.168.4.1:8888]")
+    g.addoption("--rig-bind", default="0.0.0.0:8889", metavar="IP:PORT",
+                help="bench: the host's UDP listen address [0.0.0.0:8889]")
+    g.addoption("--rig-console", default=None, metavar="PORT",
+                help="bench: the HUZZAH32's USB console serial port (e.g. /dev/ttyUSB0)")
+    g.addoption("--rig-logdir", default=None, metavar="DIR",
+                help="write per-test logs (HUZZAH32 console, Romeo frames, host datagrams) under DIR")
+    g.addoption("--rig-confirm-firmware", dest="rig_confirm_firmware", action="store_true", default=None,
+                help="check the boards run this tree's firmware before testing (default on bench and emu-rt)")
+    g.addoption("--rig-no-confirm-firmware", dest="rig_confirm_firmware", action="store_false",
+                help="do not check the boards' firmware ids")
+    parser.addini("rig_scenario", "scenario of the `rig` fixture", default="e1_threshold")
+
+
+class RigOptions:
+    def __init__(self, config):
+        from rtod_host.config import ConfigError, parse_addr
+
+        self.target = config.getoption("--rig-target")
+        try:
+            self.robot = parse_addr(config.getoption("--rig-robot"), "--rig-robot")
+            self.bind = parse_addr(config.getoption("--rig-bind"), "--rig-bind", allow_zero_port=True)
+        except ConfigError as e:
+            raise pytest.UsageError(str(e)) from None
+        self.console = config.getoption("--rig-console")
+        logdir = config.getoption("--rig-logdir")
+        self.logdir = Path(logdir).resolve() if logdir else None
+        if self.logdir is not None:
+            try:
+                self.logdir.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise pytest.UsageError(f"--rig-logdir {logdir}: {e.strerror or e}") from None
+        confirm = config.getoption("rig_confirm_firmware")
+        self.confirm_firmware = (self.target in ("bench", "emu-rt")) if confirm is None else bool(confirm)
+        if self.console and self.target != "bench":
+            raise pytest.UsageError("--rig-console is for --rig-target bench (emu-rt opens the emulated "
+                                    "robot's console itself)")
+        self.scenario = config.getini("rig_scenario")
+        self.preflight_done = False
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "emu_only: needs the lockstep emulator's ground truth "
+                                       "(skipped on --rig-target emu-rt and bench)")
+    config.addinivalue_line("markers", "rig_scenario(name): the scenario of the `rig` fixture")
+    config._rtod_rig = RigOptions(config)
+
+
+def pytest_report_header(config):
+    o = getattr(config, "_rtod_rig", None)
+    if o is None:
+        return None
+    where = f", robot {o.robot[0]}:{o.robot[1]}" if o.target == "bench" else ""
+    return f"rtod rig: target {o.target}{where}, confirm firmware {'on' if o.confirm_firmware else 'off'}"
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    import sys
+
+    native = sys.modules.get("rtod_emu.native")
+    for image, changed, dt in getattr(native, "REBUILDS", []):
+        what = ", ".join(changed[:4]) or "no module matched the sources"
+        terminalreporter.write_line(f"rtod rig: rebuilt firmware image {image} ({what}) in {dt:.1f} s")
+
+
+def pytest_collection_modifyitems(config, items):
+    target = config._rtod_rig.target
+    if target == "emu":
+        return
+    skip = pytest.mark.skip(reason=f"emu_only test (target is {target})")
+    for item in items:
+        if "emu_only" in item.keywords:
+            item.add_marker(skip)
+
+
+def _test_folder(nodeid: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", nodeid).strip("_")[:150]
+
+
+@pytest.fixture(scope="session")
+def rig_target(pytestconfig) -> str:
+    return pytestconfig._rtod_rig.target
+
+
+def _preflight(opts: RigOptions) -> None:
+    """Once per session on bench: one clear message, not a timeout per test."""
+    from rtod_tools import rig as rigmod
+
+    opts.preflight_done = True
+    try:
+        r = rigmod.BenchRig(opts.robot, opts.bind, console_port=opts.console)
+    except rigmod.RigError as e:
+        pytest.exit(f"rtod rig preflight: {e}", returncode=pytest.ExitCode.TESTS_FAILED)
+    try:
+        got = r.identify()
+    finally:
+        r.close()
+    if not got:
+        pytest.exit(f"rtod rig preflight: no answer from the robot at {opts.robot[0]}:{opts.robot[1]} within "
+                    f"{rigmod.IDENT_WAIT_S:g} s (listening on {opts.bind[0]}:{opts.bind[1]}; is this PC on the "
+                    f"robot's WiFi and the bridge powered?)", returncode=pytest.ExitCode.TESTS_FAILED)
+    if "romeo" not in got:
+        pytest.exit("rtod rig preflight: the HUZZAH32 answered but the Romeo did not (UART wiring, or the "
+                    "Romeo is not running the rig's firmware)", returncode=pytest.ExitCode.TESTS_FAILED)
+
+
+@pytest.fixture
+def make_rig(request):
+    """make_rig(scenario, **overrides) -> a Rig on the selected target.
+    On emu the scenario (with overrides) defines the whole world; on emu-rt
+    it runs in `rtod emu`; on bench it names the firmware the robot must run
+    and what the host sends at start (other overrides are refused)."""
+    from rtod_emu.scenario import Scenario, ScenarioError
+    from rtod_tools import rig as rigmod
+
+    opts: RigOptions = request.config._rtod_rig
+    made = []
+
+    def factory(name: str, **over):
+        try:
+            scn = Scenario.load(name)
+            if over:
+                scn = scn.with_overrides(**over)
+        except ScenarioError as e:
+            raise rigmod.RigError(f"make_rig({name!r}): {e}") from None
+        if opts.target == "emu":
+            r = rigmod.EmuRig(scn)
+        elif opts.target == "emu-rt":
+            r = rigmod.EmuRtRig(scn)
+        else:
+            refused = sorted(set(over) - BENCH_KEYS)
+            if refused:
+                raise rigmod.RigError(f"make_rig({name!r}): the bench cannot honour overrides of "
+                                      f"{', '.join(refused)} (the real world has no scenario file); "
+                                      f"mark the test emu_only or drop them")
+            if not opts.preflight_done:
+                _preflight(opts)
+            r = rigmod.BenchRig(opts.robot, opts.bind, console_port=opts.console,
+                                scheduled=scn.start_commands())
+        made.append(r)
+        if opts.logdir is not None:
+            r.attach_logs(opts.logdir / _test_folder(request.node.nodeid) / (f"rig{len(made)}"
+                                                                              if len(made) > 1 else ""))
+        props = request.node.user_properties
+        props.append(("rig_target", opts.target))
+        props.append(("romeo_image", scn.firmware))
+        if opts.confirm_firmware:
+            ids = rigmod.check_firmware(r, scn.firmware, r.identify())
+        elif r.emu is not None:   # lockstep: the boards are this tree's modules (rtod_emu.native)
+            ids = {"romeo": f"{r.emu.robot.romeo.firmware_id:08x}", "huzzah32": f"{r.emu.robot.huzzah.firmware_id:08x}"}
+        else:
+            ids = {board: f"{fid:08x}" for board, (_, fid) in rigmod.expected_firmware_ids(scn.firmware).items()}
+        for board, fid in ids.items():
+            props.append((f"{board}_firmware_id", fid))
+        return r
+
+    yield factory
+    for r in made:
+        r.close()
+
+
+@pytest.fixture
+def rig(request, make_rig):
+    """A rig on the selected target running the test's scenario
+    (@pytest.mark.rig_scenario("e3_appear"), else the ini `rig_scenario`)."""
+    m = request.node.get_closest_marker("rig_scenario")
+    name = m.args[0] if m is not None and m.args else request.config._rtod_rig.scenario
+    return make_rig(name)
