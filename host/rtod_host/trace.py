@@ -14,6 +14,7 @@ bench alike, which is what `rtod trace compare` lines up.
 """
 from __future__ import annotations
 
+import datetime as _dt
 import enum
 import struct
 from dataclasses import dataclass, field
@@ -40,6 +41,9 @@ class Kind(enum.IntEnum):
 class Trace:
     records: list[tuple[int, int, bytes]] = field(default_factory=list)
     enabled: bool = True
+    # wall-clock start of the run: the date in ASC/VCD headers (events.tsv
+    # has none, so the same run writes the same bytes on any day)
+    started: _dt.datetime = field(default_factory=_dt.datetime.now)
 
     def add(self, t_ns: int, kind: Kind, data: bytes = b"") -> None:
         if self.enabled:
@@ -62,17 +66,50 @@ class Trace:
         return p
 
     def write_can(self, path: str | Path) -> Path:
-        """python-can log; the format follows the suffix (.asc or .blf)."""
+        """python-can log; the format follows the suffix (.asc or .blf).
+        Both keep nanoseconds: ASC timestamps have 9 decimals (rig seconds)
+        and its headers carry the run's real date; BLF stores ns offsets from
+        the rig's zero (so its header date is that zero, 1970)."""
         import can  # python-can
 
         p = check_suffix(path)
         if p.suffix.lower() == ".tsv":
             return self.write_tsv(p)
-        with can.Logger(str(p)) as log:
+        if p.suffix.lower() == ".asc":
+            log = _asc_writer(p, self.started)
+        else:
+            log = can.BLFWriter(str(p))
+            # offsets from the rig's zero, in ns (python-can would start at
+            # the first event, truncated to ms, and read it back as zero);
+            # so a BLF header's date is the rig's zero, not the run's
+            log.start_timestamp = 0.0
+        # BLF's writer truncates seconds * 1e9 to an integer: half a ns more
+        # makes that the exact ns (ASC's "%.9f" rounds by itself)
+        half = 0.5 if p.suffix.lower() == ".blf" else 0.0
+        with log:
             for t, k, d in self.sorted():
-                log.on_message_received(can.Message(timestamp=t / 1e9, arbitration_id=k,
+                log.on_message_received(can.Message(timestamp=(t + half) / 1e9, arbitration_id=k,
                                                     is_extended_id=False, data=d))
         return p
+
+
+def _asc_writer(path: Path, started: _dt.datetime):
+    """python-can's ASC writer with nanosecond timestamps and the run's date
+    in the trigger block (its own takes the date from the first timestamp,
+    which for rig seconds is 1970)."""
+    import can
+
+    class RigAscWriter(can.ASCWriter):
+        FORMAT_EVENT = "{timestamp: 13.9f} {message}\n"
+
+        def __init__(self, file):
+            super().__init__(file)
+            self.file.write(f"Begin Triggerblock {self._format_header_datetime(started)}\n")
+            self.header_written = True
+            self.started = self.last_timestamp = 0.0   # timestamps are rig seconds from power-on
+            self.log_event("Start of measurement", 0.0)
+
+    return RigAscWriter(str(path))
 
 
 def read_tsv(path: str | Path) -> list[tuple[int, int, bytes]]:
@@ -129,7 +166,7 @@ class HostCursor:
         self._n = {"tof": 0, "tlm": 0, "inj": 0, "out": 0}
 
     def pull(self, stack) -> list[tuple[int, int, bytes]]:
-        from .protocol import PAYLOAD_FORMATS, MsgType
+        from .protocol import PAYLOAD_FORMATS, MsgType, trace_payload
 
         ms = 1_000_000
         n = self._n
@@ -142,7 +179,7 @@ class HostCursor:
             T, name, values = stack.tlm[i]
             t = MsgType[name]
             try:
-                payload = struct.pack(PAYLOAD_FORMATS[t], *values)
+                payload = trace_payload(t, struct.pack(PAYLOAD_FORMATS[t], *values))
             except (KeyError, struct.error):
                 payload = b""
             recs.append((T * ms, int(Kind.HOST_RX),
@@ -211,8 +248,10 @@ def u32(v: int) -> bytes:
     return struct.pack("<I", int(v) & 0xFFFFFFFF)
 
 
-def write_vcd(path: str | Path, signals: dict[str, list[tuple[int, int]]], timescale: str = "1 ns") -> Path:
-    """Pin-level signals {name: [(t_ns, level), ...]} as a VCD file."""
+def write_vcd(path: str | Path, signals: dict[str, list[tuple[int, int]]], timescale: str = "1 ns",
+              started: _dt.datetime | None = None) -> Path:
+    """Pin-level signals {name: [(t_ns, level), ...]} as a VCD file; its
+    $date is the run's (`started`, default now)."""
     from vcd import VCDWriter
 
     p = Path(path)
@@ -220,7 +259,8 @@ def write_vcd(path: str | Path, signals: dict[str, list[tuple[int, int]]], times
     for name, edges in signals.items():
         changes.extend((t, name, v) for t, v in edges)
     changes.sort(key=lambda c: c[0])
-    with p.open("w") as f, VCDWriter(f, timescale=timescale, date="rtod") as w:
+    date = (started or _dt.datetime.now()).strftime("%Y-%m-%d %H:%M:%S")
+    with p.open("w") as f, VCDWriter(f, timescale=timescale, date=date, version="spiking-rtod-rig") as w:
         vars_ = {name: w.register_var("rig", name, "wire", size=1, init=0) for name in signals}
         last_t = -1
         for t, name, v in changes:
@@ -228,3 +268,76 @@ def write_vcd(path: str | Path, signals: dict[str, list[tuple[int, int]]], times
             w.change(vars_[name], t, 1 if v else 0)
             last_t = t
     return p
+
+
+_TIMESCALE_NS = {"s": 1_000_000_000, "ms": 1_000_000, "us": 1_000, "ns": 1, "ps": 0.001, "fs": 0.000001}
+
+
+def read_vcd(path: str | Path) -> dict[str, list[tuple[int, int]]]:
+    """Scalar signals of a VCD file as {name: [(t_ns, level), ...]} (the
+    file's timescale converted to ns); ValueError when it is not a VCD."""
+    from vcd.reader import TokenKind, tokenize
+
+    p = Path(path)
+    names: dict[str, str] = {}
+    out: dict[str, list[tuple[int, int]]] = {}
+    scale = 1.0
+    t = 0
+    try:
+        with p.open("rb") as f:
+            for tok in tokenize(f):
+                k = tok.kind
+                if k is TokenKind.TIMESCALE:
+                    ts = tok.timescale
+                    scale = int(getattr(ts.magnitude, "value", ts.magnitude)) * _TIMESCALE_NS[ts.unit.value]
+                elif k is TokenKind.VAR:
+                    names[tok.var.id_code] = tok.var.reference
+                    out.setdefault(tok.var.reference, [])
+                elif k is TokenKind.CHANGE_TIME:
+                    t = int(round(tok.time_change * scale))
+                elif k is TokenKind.CHANGE_SCALAR:
+                    name = names.get(tok.scalar_change.id_code)
+                    if name is not None:
+                        v = tok.scalar_change.value
+                        out[name].append((t, 1 if v == "1" else 0))
+    except Exception as e:  # noqa: BLE001 - pyvcd raises several kinds on a bad file
+        raise ValueError(f"{p}: not a readable VCD file: {type(e).__name__}: {e}") from None
+    return out
+
+
+def differences(a: list[tuple[int, int, bytes]], b: list[tuple[int, int, bytes]], tolerance_ns: int = 0,
+                kinds: list[int] | None = None) -> list[dict]:
+    """Where two traces disagree, earliest first: per kind the n-th events
+    are paired; a pair differs when its payloads differ or its times are
+    more than `tolerance_ns` apart, and an event without a partner differs.
+    [] when the traces match."""
+    def by_kind(recs):
+        d: dict[int, list[tuple[int, bytes]]] = {}
+        for t, k, data in recs:
+            if kinds is None or k in kinds:
+                d.setdefault(k, []).append((t, bytes(data)))
+        for v in d.values():
+            v.sort(key=lambda r: r[0])
+        return d
+
+    ka, kb = by_kind(a), by_kind(b)
+    out = []
+    for k in set(ka) | set(kb):
+        ea, eb = ka.get(k, []), kb.get(k, [])
+        name = Kind(k).name if k in Kind._value2member_map_ else f"0x{k:03x}"
+        for i in range(max(len(ea), len(eb))):
+            x = ea[i] if i < len(ea) else None
+            y = eb[i] if i < len(eb) else None
+            if x is not None and y is not None:
+                dt = y[0] - x[0]
+                if x[1] == y[1] and abs(dt) <= tolerance_ns:
+                    continue
+                what = "payload" if x[1] != y[1] else "time"
+            else:
+                what = "only in a" if y is None else "only in b"
+            out.append({"t_ns": min(r[0] for r in (x, y) if r is not None), "kind": name, "index": i,
+                        "what": what, "a": None if x is None else [x[0], x[1].hex()],
+                        "b": None if y is None else [y[0], y[1].hex()],
+                        "dt_ns": (y[0] - x[0]) if x is not None and y is not None else None})
+    out.sort(key=lambda d: (d["t_ns"], d["kind"], d["index"]))
+    return out

@@ -18,11 +18,24 @@ SUBCOMMAND_MODULES = [
     "rtod_tools.threshold",
     "rtod_tools.cli_emu",
     "rtod_tools.cli_trace",
+    "rtod_tools.sweep",
+    "rtod_tools.cli_console",
 ]
+
+
+def version() -> str:
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as dist_version
+
+    try:
+        return dist_version("spiking-rtod-rig")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="rtod", description="spiking-rtod-rig: robot, emulator and host tools")
+    parser.add_argument("--version", action="version", version=f"rtod (spiking-rtod-rig) {version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMAND_MODULES:
         importlib.import_module(name).register(sub)

@@ -13,8 +13,8 @@ def register(sub) -> None:
                        description="Traces are one record per event (time, kind, <= 8 bytes); the kinds "
                                    "and their CAN arbitration IDs are listed by `rtod trace kinds`.")
     tsub = p.add_subparsers(dest="trace_cmd", metavar="ACTION")
-    s = tsub.add_parser("show", help="counts per kind and the first events, decoded")
-    s.add_argument("file")
+    s = tsub.add_parser("show", help="counts per kind and the first events, decoded (or a pins.vcd's signals)")
+    s.add_argument("file", help="events.tsv, .asc, .blf, or a pins.vcd")
     s.add_argument("--events", type=int, default=20, help="how many events to list [20]")
     s.add_argument("--kind", action="append", help="only these kinds (name, e.g. HOST_SPIKE)")
     s.add_argument("--json", action="store_true")
@@ -23,10 +23,18 @@ def register(sub) -> None:
     c.add_argument("src")
     c.add_argument("dst")
     c.set_defaults(func=convert)
-    m = tsub.add_parser("compare", help="per-kind statistics of two traces side by side (emu vs bench)")
+    m = tsub.add_parser("compare", help="compare two traces: per-kind statistics and the first differences; "
+                                        "exit 1 when they differ beyond the tolerance",
+                        description="Pairs the n-th events of each kind; a pair differs when the payloads differ "
+                                    "or the times are more than --tolerance-us apart, and an unpaired event differs. "
+                                    "Exit 0: the traces match; 1: they differ; 2: a file could not be read.")
     m.add_argument("a")
     m.add_argument("b")
-    m.add_argument("--kind", action="append", help="only these kinds")
+    m.add_argument("--tolerance-us", type=float, default=0.0, metavar="T",
+                   help="largest time offset of a matching pair, us [0: exact]")
+    m.add_argument("--kind", "--kinds", dest="kind", action="append", nargs="+",
+                   help="only these kinds (names, e.g. HOST_SPIKE UART_UP)")
+    m.add_argument("--max-diffs", type=int, default=10, help="differences to print [10]")
     m.add_argument("--json", action="store_true")
     m.set_defaults(func=compare)
     k = tsub.add_parser("kinds", help="the event kinds and their arbitration IDs")
@@ -39,6 +47,7 @@ def _kinds(names) -> list[int] | None:
 
     if not names:
         return None
+    names = [n for group in names for n in (group if isinstance(group, list) else [group])]
     try:
         return [int(Kind[n.upper()]) for n in names]
     except KeyError as e:
@@ -90,6 +99,8 @@ def describe(kind: int, data: bytes) -> str:
 def show(args) -> int:
     from rtod_host.trace import Kind
 
+    if Path(args.file).suffix.lower() == ".vcd":
+        return show_vcd(args)
     try:
         recs = _load(args.file)
         only = _kinds(args.kind)
@@ -113,7 +124,35 @@ def show(args) -> int:
         print(f"  {name:12s} {n}")
     for t, k, d in recs[:args.events]:
         name = Kind(k).name if k in Kind._value2member_map_ else f"0x{k:03x}"
-        print(f"  {t / 1e9:12.6f}  {name:12s} {describe(k, d)}")
+        print(f"  {t / 1e9:12.9f}  {name:12s} {describe(k, d)}")
+    return 0
+
+
+def show_vcd(args) -> int:
+    """A pins.vcd: its signals, their edge counts and the first edges."""
+    from rtod_host.trace import read_vcd
+
+    try:
+        sigs = read_vcd(args.file)
+    except (OSError, ValueError) as e:
+        print(f"rtod trace: {e}", file=sys.stderr)
+        return 2
+    if args.kind:
+        wanted = {n for group in args.kind for n in (group if isinstance(group, list) else [group])}
+        sigs = {k: v for k, v in sigs.items() if k in wanted}
+    # the initial value (#0 $dumpvars) is a level, not an edge
+    edges = {name: [(t, v) for i, (t, v) in enumerate(ch) if i > 0 or v != 0] for name, ch in sigs.items()}
+    merged = sorted((t, name, v) for name, ch in edges.items() for t, v in ch)
+    if args.json:
+        print(json.dumps({"file": args.file, "signals": {k: len(v) for k, v in edges.items()},
+                          "first": [[t, name, v] for t, name, v in merged[:args.events]]}, indent=2))
+        return 0
+    span = (merged[-1][0] - merged[0][0]) / 1e9 if merged else 0.0
+    print(f"{args.file}: {len(sigs)} signals, {len(merged)} edges over {span:.3f} s")
+    for name, ch in edges.items():
+        print(f"  {name:12s} {len(ch)} edges")
+    for t, name, v in merged[:args.events]:
+        print(f"  {t / 1e9:12.9f}  {name:12s} -> {v}")
     return 0
 
 
@@ -136,17 +175,25 @@ def convert(args) -> int:
 
 
 def compare(args) -> int:
-    from rtod_host.trace import compare as cmp
+    from rtod_host.trace import compare as stats, differences
 
+    if args.tolerance_us < 0:
+        print("rtod trace: --tolerance-us must be >= 0", file=sys.stderr)
+        return 2
     try:
         a, b = _load(args.a), _load(args.b)
-        rows = cmp(a, b, _kinds(args.kind))
+        only = _kinds(args.kind)
     except (OSError, ValueError) as e:
         print(f"rtod trace: {e}", file=sys.stderr)
         return 2
+    rows = stats(a, b, only)
+    diffs = differences(a, b, int(round(args.tolerance_us * 1000)), only)
+    verdict = "match" if not diffs else "differ"
     if args.json:
-        print(json.dumps({"a": args.a, "b": args.b, "kinds": rows}, indent=2))
-        return 0
+        print(json.dumps({"a": args.a, "b": args.b, "tolerance_us": args.tolerance_us, "verdict": verdict,
+                          "differences": len(diffs), "first_differences": diffs[:args.max_diffs],
+                          "kinds": rows}, indent=2))
+        return 0 if not diffs else 1
     print(f"a = {args.a}\nb = {args.b}")
     print(f"  {'kind':12s} {'count a':>8s} {'count b':>8s} {'rate a Hz':>10s} {'rate b Hz':>10s} {'max offset ms':>14s}")
 
@@ -155,7 +202,15 @@ def compare(args) -> int:
     for name, r in rows.items():
         print(f"  {name:12s} {r['a']['count']:8d} {r['b']['count']:8d} {f(r['a']['rate_hz']):>10s} "
               f"{f(r['b']['rate_hz']):>10s} {f(r.get('max_offset_ms')):>14s}")
-    return 0
+    if not diffs:
+        print(f"traces match (tolerance {args.tolerance_us:g} us)")
+        return 0
+    print(f"traces differ: {len(diffs)} difference(s) beyond {args.tolerance_us:g} us; first {min(len(diffs), args.max_diffs)}:")
+    for d in diffs[:args.max_diffs]:
+        side = lambda v: "-" if v is None else f"{v[0] / 1e9:.9f} s {v[1]}"
+        dt = f" (b - a = {d['dt_ns'] / 1e3:.3f} us)" if d["dt_ns"] is not None else ""
+        print(f"  {d['kind']:12s} #{d['index']:<5d} {d['what']:9s} a: {side(d['a'])}   b: {side(d['b'])}{dt}")
+    return 1
 
 
 def kinds(args) -> int:

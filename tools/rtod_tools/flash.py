@@ -84,12 +84,15 @@ def serial_ports() -> list[Port]:
     return [Port(p.device, p.vid, p.pid, p.description or "") for p in list_ports.comports()]
 
 
-def pick_port(board: str, ids: dict[tuple[int, int], str], explicit: str | None) -> str:
+def pick_port(board: str, ids: dict[tuple[int, int], str], explicit: str | None, dry_run: bool = False) -> str:
     if explicit:
         return explicit
     ports = serial_ports()
     found = [p for p in ports if p.vid is not None and (p.vid, p.pid) in ids]
     seen = "\n".join(f"  {p.label()}" for p in ports) or "  (none)"
+    if not found and dry_run:
+        print(f"note: no {board} found on USB; the commands below use <PORT> (pass --port)", file=sys.stderr)
+        return "<PORT>"
     if not found:
         wanted = ", ".join(f"{v:04x}:{p:04x} {d}" for (v, p), d in ids.items())
         raise FlashError(f"no {board} found on USB (looked for {wanted}).\nSerial ports seen:\n{seen}\n"
@@ -122,11 +125,44 @@ def run(cmd: list[str], dry_run: bool, cwd: Path | None = None) -> int:
         raise FlashError(f"cannot run {cmd[0]}: {e}") from None
 
 
+def _build_id(repo: Path):
+    from rtod_emu.native import build_id_module
+
+    return build_id_module(repo)
+
+
+def write_id_header(repo: Path, image: str, sketch: str, defines: list[str], out: Path, dry_run: bool) -> int:
+    """rtod_build_id.h for a build outside the rig's own build files; returns the id."""
+    bid = _build_id(repo)
+    m = bid.identity(repo, image, sketch, defines, native=False)
+    if not dry_run:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(bid.header_text(m))
+    return m["firmware_id32"]
+
+
+def avr_firmware_id(repo: Path, image: str) -> int:
+    """The firmware id of the ELF `make` just built, checked against the
+    tree (a stale ELF would make the bench check meaningless)."""
+    import json
+
+    manifest = repo / "firmware" / "build" / image / f"{image}.manifest.json"
+    try:
+        m = json.loads(manifest.read_text())
+    except (OSError, ValueError) as e:
+        raise FlashError(f"no manifest beside the ELF ({manifest}: {e}); run make -C firmware") from None
+    now = _build_id(repo).identity(repo, image, m.get("sketch_dir", ""), m.get("defines", []), native=False)
+    if m.get("firmware_id") != now["firmware_id"]:
+        raise FlashError(f"{manifest} does not match the sources (firmware id {m.get('firmware_id32', 0):08x} vs "
+                         f"{now['firmware_id32']:08x}): rebuild with make -C firmware {image}")
+    return int(now["firmware_id32"])
+
+
 def flash_romeo(args: argparse.Namespace) -> int:
     repo = find_repo()
     fw = repo / "firmware"
     image = args.image
-    port = pick_port("Romeo BLE", ROMEO_USB_IDS, args.port)
+    port = pick_port("Romeo BLE", ROMEO_USB_IDS, args.port, args.dry_run)
     need_tool("make", "install make, gcc-avr, avr-libc and arduino-core-avr", args.dry_run)
     avrdude = need_tool("avrdude", "apt-get install avrdude", args.dry_run)
     rc = run(["make", "-C", str(fw), image], args.dry_run)
@@ -135,6 +171,8 @@ def flash_romeo(args: argparse.Namespace) -> int:
     hexfile = fw / "build" / image / f"{image}.hex"
     if not args.dry_run and not hexfile.is_file():
         raise FlashError(f"build produced no {hexfile}")
+    if not args.dry_run:
+        print(f"{image}: firmware id {avr_firmware_id(repo, image):08x} (the Romeo reports it in TLM_IDENT)")
     return run([avrdude, "-p", "atmega328p", "-c", "arduino", "-P", port, "-b", "115200",
                 "-U", f"flash:w:{hexfile}:i"], args.dry_run)
 
@@ -142,14 +180,18 @@ def flash_romeo(args: argparse.Namespace) -> int:
 def flash_huzzah32(args: argparse.Namespace) -> int:
     repo = find_repo()
     fw = repo / "firmware"
-    port = pick_port("HUZZAH32", HUZZAH32_USB_IDS, args.port)
+    port = pick_port("HUZZAH32", HUZZAH32_USB_IDS, args.port, args.dry_run)
     cli = need_tool("arduino-cli", "install arduino-cli and the esp32 core "
                     "(arduino-cli core install esp32:esp32); see firmware/README.md", args.dry_run)
     if not (fw / "huzzah32" / "secrets.h").exists():
         print("note: firmware/huzzah32/secrets.h not found: building with the defaults "
               "(open AP 'robot_control'; copy secrets.h.template to set a password)", file=sys.stderr)
-    rc = run([cli, "compile", "--fqbn", HUZZAH32_FQBN, str(fw / "huzzah32"), "--library", str(fw / "rtod_link")],
-             args.dry_run)
+    # the firmware id header (firmware/build_id.py) goes on the include path
+    gen = fw / "build" / "huzzah32" / "gen"
+    fid = write_id_header(repo, "huzzah32", "firmware/huzzah32", [], gen / "rtod_build_id.h", args.dry_run)
+    print(f"huzzah32: firmware id {fid:08x} (the bridge reports it in BRIDGE_IDENT)")
+    rc = run([cli, "compile", "--fqbn", HUZZAH32_FQBN, str(fw / "huzzah32"), "--library", str(fw / "rtod_link"),
+              "--build-property", f"compiler.cpp.extra_flags=-I{gen}"], args.dry_run)
     if rc != 0:
         return rc
     return run([cli, "upload", "-p", port, "--fqbn", HUZZAH32_FQBN, str(fw / "huzzah32")], args.dry_run)

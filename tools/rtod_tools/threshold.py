@@ -18,7 +18,12 @@ US_PER_CM = 58.83
 
 
 def register(sub) -> None:
-    p = sub.add_parser("threshold", help="find the threshold distance through the closed loop (E1)")
+    p = sub.add_parser("threshold", help="find the threshold distance through the closed loop (E1)",
+                       description="Experiment E1 through the whole emulated loop: for each distance tried the "
+                                   "test-build Romeo sends synthetic ToF for it (58.83 us/cm) through maxHits, the "
+                                   "UART, the bridge and UDP to the host's SNN; bisection between --lo (must fire) "
+                                   "and --hi (must stay silent) narrows the threshold to --resolution cm. Prints "
+                                   "the last distance that fires and the first that does not.")
     p.add_argument("--lo", type=float, default=10.0, help="near end of the search [cm] (must fire)")
     p.add_argument("--hi", type=float, default=50.0, help="far end of the search [cm] (must be silent)")
     p.add_argument("--resolution", type=float, default=0.1, help="stop when hi - lo <= this [cm]")

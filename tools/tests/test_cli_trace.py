@@ -31,8 +31,66 @@ def test_convert_roundtrip_tsv_asc_blf(run_dir, tmp_path):
     assert main(["trace", "convert", str(tmp_path / "x.blf"), str(tmp_path / "y.tsv")]) == 0
     a = read(run_dir / "events.tsv")
     b = read(tmp_path / "y.tsv")
-    assert [(k, d) for _, k, d in a] == [(k, d) for _, k, d in b]
-    assert max(abs(x[0] - y[0]) for x, y in zip(a, b)) < 2_000   # BLF keeps ~us timestamps
+    assert a == b   # nanoseconds survive BLF
+
+
+@pytest.mark.parametrize("fmt", ["asc", "blf"])
+def test_a_run_and_its_round_tripped_conversion_compare_equal(run_dir, tmp_path, capsys, fmt):
+    conv = tmp_path / f"rt.{fmt}"
+    assert main(["trace", "convert", str(run_dir / "events.tsv"), str(conv)]) == 0
+    assert main(["trace", "convert", str(conv), str(tmp_path / "back.tsv")]) == 0
+    assert (tmp_path / "back.tsv").read_bytes() == (run_dir / "events.tsv").read_bytes()
+    capsys.readouterr()
+    assert main(["trace", "compare", str(run_dir / "events.tsv"), str(conv)]) == 0
+    assert "traces match (tolerance 0 us)" in capsys.readouterr().out
+
+
+def test_two_different_runs_differ_exit_1_with_the_first_differences(run_dir, tmp_path, capsys):
+    other = tmp_path / "other"
+    assert main(["demo", "--duration", "8", "--seed", "99", "--json", "--out", str(other)]) == 0
+    capsys.readouterr()
+    assert main(["trace", "compare", str(run_dir / "events.tsv"), str(other / "events.tsv")]) == 1
+    out = capsys.readouterr().out
+    assert "traces differ:" in out and "first " in out
+    assert main(["trace", "compare", str(run_dir / "events.tsv"), str(other / "events.tsv"), "--json"]) == 1
+    d = json.loads(capsys.readouterr().out)
+    assert d["verdict"] == "differ" and d["differences"] > 0
+    first = d["first_differences"][0]
+    assert first["t_ns"] == min(x["t_ns"] for x in d["first_differences"])
+
+
+def test_tolerance_and_kinds(tmp_path, capsys):
+    from rtod_host.trace import Kind, Trace
+
+    Trace(records=[(1_000, Kind.SENSOR, b"\x01"), (5_000, Kind.MOTOR, b"\x00")]).write_tsv(tmp_path / "a.tsv")
+    Trace(records=[(1_700, Kind.SENSOR, b"\x01"), (5_000, Kind.MOTOR, b"\x01")]).write_tsv(tmp_path / "b.tsv")
+    a, b = str(tmp_path / "a.tsv"), str(tmp_path / "b.tsv")
+    assert main(["trace", "compare", a, b, "--kinds", "SENSOR"]) == 1             # 0.7 us apart
+    assert main(["trace", "compare", a, b, "--kinds", "SENSOR", "--tolerance-us", "0.7"]) == 0
+    assert main(["trace", "compare", a, b, "--tolerance-us", "1"]) == 1           # MOTOR payload differs
+    capsys.readouterr()
+    assert main(["trace", "compare", a, b, "--tolerance-us", "-1"]) == 2
+    assert "--tolerance-us must be >= 0" in capsys.readouterr().err
+
+
+def test_headers_carry_the_runs_date(run_dir):
+    import datetime as dt
+
+    year = str(dt.date.today().year)
+    asc = (run_dir / "trace.asc").read_text().splitlines()[:6]
+    assert any(line.startswith("Begin Triggerblock") and year in line for line in asc)
+    assert not any("1970" in line for line in asc)
+    vcd = (run_dir / "pins.vcd").read_text().splitlines()[0]
+    assert vcd.startswith("$date") and year in vcd
+
+
+def test_show_reads_a_vcd(run_dir, capsys):
+    capsys.readouterr()
+    assert main(["trace", "show", str(run_dir / "pins.vcd"), "--json", "--events", "3"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert set(d["signals"]) == {"trig", "echo", "spike_line", "m1_dir", "m2_dir"}
+    assert d["signals"]["trig"] > 200 and d["signals"]["echo"] == d["signals"]["trig"]
+    assert len(d["first"]) == 3
 
 
 def test_host_trace_matches_the_emulator_view(run_dir, capsys):

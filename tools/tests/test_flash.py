@@ -50,7 +50,7 @@ def run_cli(argv: list[str]) -> int:
 
 def test_no_port_is_a_clear_error(ports, capsys):
     ports.append(FakePort("/dev/ttyS0", None, None, "n/a"))
-    assert run_cli(["flash", "huzzah32", "--dry-run"]) == 2
+    assert run_cli(["flash", "huzzah32"]) == 2
     err = capsys.readouterr().err
     assert "no HUZZAH32 found" in err
     assert "10c4:ea60" in err
@@ -59,10 +59,18 @@ def test_no_port_is_a_clear_error(ports, capsys):
 
 
 def test_no_romeo_is_a_clear_error(ports, capsys):
-    assert run_cli(["flash", "romeo", "--dry-run"]) == 2
+    assert run_cli(["flash", "romeo"]) == 2
     err = capsys.readouterr().err
     assert "no Romeo BLE found" in err
     assert "(none)" in err
+
+
+@pytest.mark.parametrize("board", ["romeo", "huzzah32"])
+def test_dry_run_without_a_board_prints_the_commands(ports, capsys, board):
+    assert run_cli(["flash", board, "--dry-run"]) == 0
+    cap = capsys.readouterr()
+    assert "<PORT>" in cap.out and "(dry run)" in cap.out
+    assert "--port" in cap.err
 
 
 def test_cp2104_port_gives_the_huzzah32_commands(ports, capsys):
@@ -71,13 +79,14 @@ def test_cp2104_port_gives_the_huzzah32_commands(ports, capsys):
     out = capsys.readouterr().out
     fw = REPO / "firmware"
     assert (f"(dry run) arduino-cli compile --fqbn esp32:esp32:featheresp32 {fw / 'huzzah32'} "
-            f"--library {fw / 'rtod_link'}") in out
+            f"--library {fw / 'rtod_link'} --build-property compiler.cpp.extra_flags=-I") in out
+    assert "huzzah32: firmware id " in out
     assert f"(dry run) arduino-cli upload -p /dev/ttyUSB3 --fqbn esp32:esp32:featheresp32 {fw / 'huzzah32'}" in out
 
 
 def test_cp2104_is_not_taken_for_a_romeo(ports, capsys):
     ports.append(FakePort("/dev/ttyUSB3", 0x10C4, 0xEA60, "CP2104"))
-    assert run_cli(["flash", "romeo", "--dry-run"]) == 2
+    assert run_cli(["flash", "romeo"]) == 2
     assert "/dev/ttyUSB3" in capsys.readouterr().err
 
 
@@ -123,6 +132,7 @@ def test_real_run_runs_the_printed_commands(ports, capsys, monkeypatch):
         return subprocess.CompletedProcess(cmd, 0)
 
     monkeypatch.setattr(flash.subprocess, "run", fake_run)
+    monkeypatch.setattr(flash, "avr_firmware_id", lambda repo, image: 0x1234abcd)
     hexfile = REPO / "firmware" / "build" / "romeo_ble" / "romeo_ble.hex"
     monkeypatch.setattr(Path, "is_file", lambda self: True if self == hexfile else Path.exists(self))
     assert run_cli(["flash", "romeo"]) == 0
@@ -131,6 +141,7 @@ def test_real_run_runs_the_printed_commands(ports, capsys, monkeypatch):
     assert calls[1][-1] == f"flash:w:{hexfile}:i"
     out = capsys.readouterr().out
     assert "$ make -C" in out and "$ avrdude" in out
+    assert "firmware id 1234abcd" in out
 
 
 def test_build_failure_stops_before_flashing(ports, monkeypatch):

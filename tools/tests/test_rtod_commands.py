@@ -67,3 +67,109 @@ def test_rtod_emu_runs_in_real_time_with_consoles(capsys):
     assert s["pings"] >= 20
     assert s["udp_out"] >= 1          # TOF datagrams went out to the (absent) host
     assert all(p.startswith("/dev/") for p in s["consoles"].values())
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0
+    assert capsys.readouterr().out.startswith("rtod (spiking-rtod-rig) ")
+
+
+def _start_emu(tmp_path, *extra):
+    import subprocess
+    import sys
+    import time
+
+    ready = tmp_path / "ready.json"
+    p = subprocess.Popen([sys.executable, "-m", "rtod_tools.cli", "emu", "--scenario", "e1_threshold",
+                          "--bind", "127.0.0.1:0", "--host", "127.0.0.1:9", "--duration", "60", "--json",
+                          "--ready-file", str(ready), *extra],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for _ in range(1500):
+        if ready.is_file() or p.poll() is not None:
+            break
+        time.sleep(0.02)
+    assert ready.is_file(), p.stderr.read() if p.poll() is not None else "no ready file"
+    return p, json.loads(ready.read_text())
+
+
+@pytest.mark.realtime
+def test_rtod_emu_sigterm_ends_like_ctrl_c_with_its_summary(tmp_path):
+    import signal
+    import time
+
+    p, info = _start_emu(tmp_path)
+    try:
+        assert info["robot"][0] == "127.0.0.1" and info["robot"][1] > 0   # port 0: a free one, told back
+        time.sleep(0.5)
+        p.send_signal(signal.SIGTERM)
+        out, err = p.communicate(timeout=20)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 0, err
+    s = json.loads(out)
+    assert 0.3 < s["sim_time_s"] < 60
+
+
+@pytest.mark.realtime
+def test_rtod_console_decodes_the_emulated_romeo_uart(tmp_path):
+    import subprocess
+    import sys
+
+    p, info = _start_emu(tmp_path)
+    try:
+        r = subprocess.run([sys.executable, "-m", "rtod_tools.cli", "console", info["consoles"]["romeo"],
+                            "--duration", "1.0"], capture_output=True, text=True, timeout=30)
+    finally:
+        p.kill()
+        p.communicate()
+    assert r.returncode == 0, r.stderr
+    lines = [ln for ln in r.stdout.splitlines() if ln.strip()]
+    assert lines and all(" TOF " in ln or "ROMEO_STATUS" in ln for ln in lines)
+    assert " 5883" in r.stdout     # nobody sent the synthetic profile: the robot on the stand reads far
+    assert "bad crc 0" in r.stderr
+
+
+def test_rtod_console_unknown_port_is_a_clear_error(capsys):
+    assert main(["console", "/dev/does-not-exist-rtod"]) == 2
+    assert "cannot open /dev/does-not-exist-rtod" in capsys.readouterr().err
+
+
+def test_rtod_emu_warns_once_when_pacing_slips():
+    import time
+
+    from rtod_emu.realtime import SLIP_WARN_NS, RealtimeRobot
+    from rtod_emu.scenario import Scenario
+    from rtod_tools.rig import free_udp_port
+
+    rt = RealtimeRobot(Scenario.load("e3_appear"), bind=("127.0.0.1", free_udp_port()),
+                       host_real=("127.0.0.1", 9), consoles=False)
+    warned = []
+    rt.on_slip = lambda t_ns, lag_ns: warned.append(lag_ns)
+    try:
+        start = time.perf_counter_ns() - 2 * SLIP_WARN_NS    # as if 60 ms late already
+        for _ in range(5):
+            rt._quantum(start)
+    finally:
+        rt.close()
+    assert len(warned) == 1 and warned[0] > SLIP_WARN_NS
+    assert rt.behind_quanta == 5
+
+
+def test_firmware_check_names_the_mismatch_and_the_flash_command():
+    from rtod_emu.scenario import Scenario
+    from rtod_tools import rig as rigmod
+
+    r = rigmod.EmuRig(Scenario.load("e1_threshold"))     # runs romeo_ble_test
+    try:
+        ident = r.identify()
+        assert ident["romeo"]["build"] == "test" and ident["huzzah32"]["wifi_mode"] == "ap"
+        assert rigmod.check_firmware(r, "romeo_ble_test", ident)["romeo"] == f"{ident['romeo']['firmware_id']:08x}"
+        with pytest.raises(rigmod.RigError) as e:
+            rigmod.check_firmware(r, "romeo_ble", ident)     # the tree's production image differs
+        assert "rtod flash romeo --image romeo_ble" in str(e.value)
+        assert "the huzzah32 runs" not in str(e.value)          # the bridge does match
+    finally:
+        r.close()
