@@ -1,0 +1,198 @@
+"""Population, PopulationView and Assembly of `rtod_host.pynn` (pyNN.common
+subclasses). A Population keeps its parameters as arrays (PyNN names and
+units) and owns one engine group; views and assemblies address it."""
+from __future__ import annotations
+
+import numpy as np
+from pyNN import common, errors
+from pyNN.parameters import LazyArray, ParameterSpace, simplify
+
+from . import engine as E
+from . import simulator
+from .recording import Recorder
+from .standardmodels import IF_cond_exp, IF_curr_exp, SpikeInjector, SpikeSourceArray, SpikeSourcePoisson
+
+ADDITIONAL_PARAMETERS = ("seed", "spikes_per_second", "ring_buffer_sigma", "max_rate")
+
+
+class Assembly(common.Assembly):
+    _simulator = simulator
+
+    @property
+    def receptor_types(self):
+        """Receptor types common to all populations, in the first one's order
+        (PyNN 0.13 returns a set's order, so an Assembly's default receptor
+        could be 'inhibitory' depending on the process's hash seed)."""
+        common_rts = set.intersection(*(set(p.celltype.receptor_types) for p in self.populations))
+        return [r for r in self.populations[0].celltype.receptor_types if r in common_rts]
+
+
+def _native_of(pop, names):
+    ct = pop.celltype
+    if any(n in ct.computed_parameters() for n in names):
+        names = ct.get_native_names()
+    else:
+        names = ct.get_native_names(*names)
+    return names
+
+
+class PopulationView(common.PopulationView):
+    _assembly_class = Assembly
+    _simulator = simulator
+
+    def _get_view(self, selector, label=None):
+        return PopulationView(self, selector, label)
+
+    def _gp_indices(self) -> np.ndarray:
+        return np.asarray(self.index_in_grandparent(np.arange(self.size)), dtype=np.int64)
+
+    def _get_parameters(self, *names):
+        gp = self.grandparent
+        idx = self._gp_indices()
+        native = {n: simplify(np.asarray(gp._parameters[n])[idx]) for n in _native_of(gp, names)}
+        return self.celltype.reverse_translate(ParameterSpace(native, shape=(self.size,)))
+
+    def _set_parameters(self, parameter_space):
+        gp = self.grandparent
+        idx = self._gp_indices()
+        parameter_space.evaluate(simplify=False)
+        new = {name: np.array(gp._parameters[name], copy=True) for name in parameter_space.keys()}
+        for name, value in parameter_space.items():
+            new[name][idx] = value
+        gp._check_and_store(new)
+
+    def _set_initial_value_array(self, variable, initial_values):
+        gp = self.grandparent
+        gp._store_initial(variable, initial_values, self._gp_indices())
+
+
+class Population(common.Population):
+    __doc__ = common.Population.__doc__
+    _simulator = simulator
+    _recorder_class = Recorder
+    _assembly_class = Assembly
+
+    def __init__(self, size, cellclass, cellparams=None, structure=None, initial_values={}, label=None,
+                 additional_parameters=None, **additional_kwargs):
+        extra = dict(additional_parameters or {})
+        extra.update(additional_kwargs)
+        unknown = sorted(set(extra) - set(ADDITIONAL_PARAMETERS))
+        if unknown:
+            raise ValueError(f"unknown additional parameter(s) {unknown} for a Population; "
+                             f"rtod_host.pynn knows {', '.join(ADDITIONAL_PARAMETERS)}")
+        self._additional = extra
+        self._group = None
+        self._initial = {}
+        self._forced_shifts = {}  # receptor -> ring-buffer shift, set by the host stack's --param weight_shift
+        super().__init__(size, cellclass, cellparams=cellparams, structure=structure,
+                         initial_values=initial_values, label=label)
+
+    # ---------------------------------------------------------------- cells
+    def _create_cells(self):
+        ct = self.celltype
+        if not isinstance(ct, (IF_curr_exp, IF_cond_exp, SpikeSourceArray, SpikeSourcePoisson, SpikeInjector)):
+            raise NotImplementedError(
+                f"cell type {type(ct).__module__}.{type(ct).__name__} is not supported by rtod_host.pynn; "
+                f"use rtod_host.pynn's IF_curr_exp, IF_cond_exp, SpikeSourceArray, SpikeSourcePoisson or "
+                f"external_devices.SpikeInjector")
+        st = simulator.state
+        if self.size < 1:
+            raise ValueError(f"population {self.label!r}: size must be >= 1, got {self.size}")
+        first = st.id_counter
+        self.all_cells = np.array([simulator.ID(i) for i in range(first, first + self.size)], dtype=simulator.ID)
+        for cell in self.all_cells:
+            cell.parent = self
+        self._mask_local = np.ones(self.size, dtype=bool)
+        ps = ct.native_parameters
+        ps.shape = (self.size,)
+        ps.evaluate(simplify=False)
+        self._parameters = {}
+        self._check_and_store(dict(ps.items()), register=False)
+        st.id_counter += self.size
+        self._index = len(st.populations)
+        st.register_population(self)
+
+    def _check_and_store(self, new: dict, register: bool = True) -> None:
+        params = dict(self._parameters)
+        for name, value in new.items():
+            arr = np.asarray(value)
+            if arr.dtype != object:
+                arr = np.array(np.broadcast_to(arr, (self.size,)), dtype=np.float64)
+            params[name] = arr
+        ct = self.celltype
+        if isinstance(ct, (IF_curr_exp, IF_cond_exp)):
+            keys = E.COND_KEYS if isinstance(ct, IF_cond_exp) else E.CURR_KEYS
+            E.check_cell_parameters(params, self.size, self.label, simulator.state.dt, keys)
+        elif isinstance(ct, SpikeSourceArray):
+            for i, seq in enumerate(params["spike_times"]):
+                times = np.asarray(getattr(seq, "value", seq), dtype=np.float64).reshape(-1)
+                if times.size and (np.diff(times) < 0).any():
+                    raise errors.InvalidParameterValueError(
+                        f"population {self.label!r}: spike_times of neuron {i} are not in increasing order")
+        self._parameters = params
+        if register:
+            simulator.state.params_changed(self)
+
+    def _make_group(self, engine):
+        ct = self.celltype
+        n, label = self.size, self.label
+        if isinstance(ct, (IF_curr_exp, IF_cond_exp)):
+            return E.NeuronGroup(n, label, ct.engine_model, engine.mode, engine.dt)
+        if isinstance(ct, SpikeSourceArray):
+            return E.SpikeArrayGroup(n, label, engine.dt)
+        if isinstance(ct, SpikeSourcePoisson):
+            seed = self._additional.get("seed")
+            if seed is None:
+                seed = int(np.random.SeedSequence([simulator.state.poisson_seed, self._index]).generate_state(1)[0])
+            return E.PoissonGroup(n, label, engine.dt, seed)
+        return E.InjectorGroup(n, label)
+
+    def _push_parameters(self, now_tick: int) -> None:
+        g = self._group
+        if isinstance(g, E.SpikeArrayGroup):
+            g.set_spike_times(self._parameters["spike_times"], now_tick)
+        elif isinstance(g, (E.NeuronGroup, E.PoissonGroup)):
+            g.set_parameters(self._parameters)
+
+    # ---------------------------------------------------------------- initial values
+    def _store_initial(self, variable, initial_values, idx=None) -> None:
+        if isinstance(initial_values, LazyArray):
+            n = self.size if idx is None else len(idx)
+            initial_values.shape = (n,)
+            vals = initial_values.evaluate(simplify=False)
+        else:
+            vals = initial_values
+        vals = np.array(np.broadcast_to(np.asarray(vals, dtype=np.float64), (self.size if idx is None else len(idx),)))
+        if not np.isfinite(vals).all():
+            raise ValueError(f"population {self.label!r}: initial {variable} must be finite")
+        cur = self._initial.get(variable)
+        if cur is None:
+            cur = np.zeros(self.size)
+        cur = np.array(cur, copy=True)
+        if idx is None:
+            cur[:] = vals
+        else:
+            cur[idx] = vals
+        self._initial[variable] = cur
+        simulator.state.initial_changed(self)
+
+    def _set_initial_value_array(self, variable, initial_values):
+        self._store_initial(variable, initial_values)
+
+    def _initial_arrays(self) -> dict:
+        return dict(self._initial)
+
+    # ---------------------------------------------------------------- parameters
+    def _get_view(self, selector, label=None):
+        return PopulationView(self, selector, label)
+
+    def _get_parameters(self, *names):
+        native = {n: simplify(self._parameters[n]) for n in _native_of(self, names)}
+        return self.celltype.reverse_translate(ParameterSpace(native, shape=(self.local_size,)))
+
+    def _get_native_parameters(self, *names):
+        return ParameterSpace({n: simplify(self._parameters[n]) for n in names}, shape=(self.local_size,))
+
+    def _set_parameters(self, parameter_space):
+        parameter_space.evaluate(simplify=False, mask=self._mask_local)
+        self._check_and_store(dict(parameter_space.items()))

@@ -1,0 +1,150 @@
+"""Cell and synapse types of `rtod_host.pynn`.
+
+Implemented: IF_curr_exp, IF_cond_exp, SpikeSourceArray, SpikeSourcePoisson,
+SpikeInjector (sPyNNaker's live input; also as
+`external_devices.SpikeInjector(...)`), StaticSynapse. Parameter names and
+units are PyNN's (native names = PyNN names). Every other PyNN standard model
+exists under its PyNN name and raises NotImplementedError when created, with
+the list of what is implemented (docs/snn.md).
+
+IF_curr_exp records 'spikes', 'v', 'gsyn_exc', 'gsyn_inh' as sPyNNaker does
+(gsyn_* of a current-based neuron is its synaptic current, nA); IF_cond_exp
+the same with conductances in uS.
+"""
+from __future__ import annotations
+
+import numpy as np
+from pyNN import errors
+from pyNN.standardmodels import StandardCellType, build_translations, cells, synapses
+
+from .simulator import state
+
+IMPLEMENTED_CELLS = ("IF_curr_exp", "IF_cond_exp", "SpikeSourceArray", "SpikeSourcePoisson", "SpikeInjector")
+IMPLEMENTED_SYNAPSES = ("StaticSynapse",)
+
+
+def _identity(*names):
+    return build_translations(*[(n, n) for n in names])
+
+
+class IF_curr_exp(cells.IF_curr_exp):
+    __doc__ = cells.IF_curr_exp.__doc__
+    translations = _identity(*cells.IF_curr_exp.default_parameters)
+    recordable = ["spikes", "v", "gsyn_exc", "gsyn_inh"]
+    units = dict(cells.IF_curr_exp.units, gsyn_exc="nA", gsyn_inh="nA")
+    engine_model = "curr"
+
+
+class IF_cond_exp(cells.IF_cond_exp):
+    __doc__ = cells.IF_cond_exp.__doc__
+    translations = _identity(*cells.IF_cond_exp.default_parameters)
+    engine_model = "cond"
+
+
+class SpikeSourceArray(cells.SpikeSourceArray):
+    __doc__ = cells.SpikeSourceArray.__doc__
+    translations = _identity("spike_times")
+
+
+class SpikeSourcePoisson(cells.SpikeSourcePoisson):
+    __doc__ = cells.SpikeSourcePoisson.__doc__ + """
+    rtod_host.pynn: the random stream is numpy's PCG64, seeded per population
+    (Population(..., additional_parameters={"seed": n}), otherwise from
+    setup(rng_seed=...) and the population's creation index), not the
+    SpiNNaker chip's generator: statistics agree, spike times do not."""
+    translations = _identity(*cells.SpikeSourcePoisson.default_parameters)
+
+
+class SpikeInjector(StandardCellType):
+    """A live spike source (sPyNNaker's SpikeInjector): its neurons spike
+    when a SpynnakerLiveSpikesConnection sends to the population's label, or
+    when the host stack injects (rtod_host.pynn.hosted)."""
+
+    default_parameters: dict = {}
+    default_initial_values: dict = {}
+    recordable = ["spikes"]
+    injectable = False
+    receptor_types = ()
+    units: dict = {}
+    translations = build_translations()
+
+    def __init__(self, notify=True, database_notify_host=None, database_notify_port_num=None,
+                 database_ack_port_num=None, **parameters):
+        super().__init__(**parameters)
+        self.database_notify_port_num = database_notify_port_num
+
+
+class StaticSynapse(synapses.StaticSynapse):
+    __doc__ = synapses.StaticSynapse.__doc__ + """
+    rtod_host.pynn follows sPyNNaker: the magnitude of the weight is used,
+    so inhibitory weights may be given positive (sPyNNaker's habit) or
+    negative (PyNN's convention for current-based synapses), but all of one
+    sign in a projection; excitatory weights must be >= 0. Delays are
+    rounded to whole time steps (at least one)."""
+    translations = _identity("weight", "delay")
+
+    def _get_minimum_delay(self):
+        d = state.min_delay
+        return state.dt if d == "auto" else d
+
+
+def _check_weights(weights, projection):
+    w = np.asarray(weights, dtype=np.float64)
+    if not np.isfinite(w).all():
+        raise errors.ConnectionError(f"projection {projection.label!r}: weights must be finite")
+    if projection.receptor_type == "excitatory" and (w < 0).any():
+        raise errors.ConnectionError(
+            f"projection {projection.label!r}: excitatory weights must be >= 0 (got {w[w < 0].flat[0]})")
+    if (w < 0).any() and (w > 0).any():
+        raise errors.ConnectionError(f"projection {projection.label!r}: weights must be all >= 0 or all <= 0")
+
+
+StaticSynapse.parameter_checks = {"weight": _check_weights}
+
+
+# --------------------------------------------------------------------------- not implemented
+
+def _unsupported(base, kind: str):
+    implemented = IMPLEMENTED_CELLS if kind == "cell type" else (
+        IMPLEMENTED_SYNAPSES if kind == "synapse type" else ())
+
+    def __init__(self, *args, **kwargs):
+        what = ", ".join(implemented) if implemented else "none"
+        raise NotImplementedError(
+            f"{base.__name__} is not implemented by rtod_host.pynn (the sPyNNaker replica); "
+            f"implemented {kind}s: {what} (docs/snn.md)")
+
+    return type(base.__name__, (base,), {"__init__": __init__, "__doc__": base.__doc__})
+
+
+_NOT_CELLS = ("IF_curr_alpha", "IF_cond_alpha", "IF_curr_delta", "IF_cond_exp_gsfa_grr", "IF_facets_hardware1",
+              "HH_cond_exp", "EIF_cond_alpha_isfa_ista", "EIF_cond_exp_isfa_ista", "Izhikevich", "GIF_cond_exp",
+              "SpikeSourceGamma", "SpikeSourceInhGamma", "SpikeSourcePoissonRefractory", "PointNeuron")
+_NOT_SYNAPSES = ("TsodyksMarkramSynapse", "STDPMechanism", "ElectricalSynapse", "SimpleStochasticSynapse",
+                 "StochasticTsodyksMarkramSynapse", "MultiQuantalSynapse", "AdditiveWeightDependence",
+                 "MultiplicativeWeightDependence", "AdditivePotentiationMultiplicativeDepression",
+                 "GutigWeightDependence", "SpikePairRule", "Vogels2011Rule")
+_NOT_ELECTRODES = ("DCSource", "StepCurrentSource", "ACSource", "NoisyCurrentSource")
+_NOT_COMPONENTS = ("AdExp", "LIF")  # components of PyNN's composed PointNeuron models
+_NOT_RECEPTORS = ("CurrExpPostSynapticResponse", "CondExpPostSynapticResponse", "CondAlphaPostSynapticResponse",
+                  "CondBetaPostSynapticResponse")
+
+for _n in _NOT_CELLS:
+    globals()[_n] = _unsupported(getattr(cells, _n), "cell type")
+for _n in _NOT_SYNAPSES:
+    globals()[_n] = _unsupported(getattr(synapses, _n), "synapse type")
+from pyNN.standardmodels import electrodes as _electrodes  # noqa: E402
+
+for _n in _NOT_ELECTRODES:
+    globals()[_n] = _unsupported(getattr(_electrodes, _n), "current source")
+
+for _n in _NOT_COMPONENTS:
+    globals()[_n] = _unsupported(getattr(cells, _n), "cell type")
+from pyNN.standardmodels import receptors as _receptors  # noqa: E402
+
+for _n in _NOT_RECEPTORS:
+    globals()[_n] = _unsupported(getattr(_receptors, _n), "post-synaptic response")
+
+NOT_IMPLEMENTED = _NOT_CELLS + _NOT_SYNAPSES + _NOT_ELECTRODES + _NOT_COMPONENTS + _NOT_RECEPTORS
+
+__all__ = list(IMPLEMENTED_CELLS) + list(IMPLEMENTED_SYNAPSES) + list(NOT_IMPLEMENTED)
