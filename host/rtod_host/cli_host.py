@@ -46,7 +46,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="accept datagrams from any source port of the robot IP")
     p.add_argument("--backend", metavar="NAME", help="SNN backend [reference]")
     p.add_argument("--mode", choices=hconfig.BACKEND_MODES, help="reference backend arithmetic [fixed]")
-    p.add_argument("--network", metavar="FILE", help="network description file [built-in]")
+    p.add_argument("--network", metavar="FILE",
+                   help="network TOML, or a PyNN network script (.py; run it with --backend pynn-rtod) [built-in]")
     p.add_argument("--duration", metavar="S", type=float, help="run for S seconds [0: until Ctrl-C]")
     p.add_argument("--out", metavar="DIR", help="write summary.json, timelines.npz and the host trace (host_events.tsv, host_trace.asc) into DIR")
     p.add_argument("--status-every", metavar="S", type=float, help="seconds between status lines [5; 0: none]")
@@ -85,7 +86,7 @@ def build_backend(cfg: HostConfig):
         where = cfg.network_file or "built-in network"
         raise HostError(f"cannot load network ({where}): {e}") from None
     opts = dict(cfg.backend_options)
-    if cfg.backend == "reference":
+    if cfg.backend in ("reference", "pynn-rtod"):
         opts.setdefault("mode", cfg.mode)
     try:
         return make_backend(cfg.backend, spec, **opts)

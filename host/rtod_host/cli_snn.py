@@ -1,8 +1,8 @@
 """`rtod snn ...`: drive the SNN model, show the chip's constants, firing windows.
 
-    rtod snn response [--isi-ms X | --train t1,t2,... | --tof-us T] [--duration-ms D]
-                      [--mode fixed|float64] [--backend reference|nest]
-                      [--config FILE] [--param name=value ...] [--json]
+    rtod snn response [--isi-ms X[,Y...] | --train t1,t2,... | --tof-us T] [--duration-ms D]
+                      [--mode fixed|float64] [--backend reference|nest|pynn-rtod]
+                      [--config FILE | --network FILE.toml|SCRIPT.py] [--param name=value ...] [--json]
     rtod snn constants [--mode fixed|float64] [--config FILE] [--param ...] [--json]
     rtod snn windows [--mode ...] [--config FILE] [--param ...] [--max-isi N] [--out PNG] [--json]
 
@@ -32,7 +32,12 @@ def _spec(args):
     for p in args.param or []:
         name, value = parse_param(p)
         overrides[name] = value
-    return load_network(args.config, overrides)
+    spec = load_network(args.config, overrides)
+    if not getattr(spec, "reducible", True) and getattr(args, "backend", None) != "pynn-rtod":
+        # a PyNN network script that is not the two-neuron network (rtod_host.pynn.hosted)
+        raise NetworkError(f"{spec.script} is not the two-neuron network ({spec.reason}); "
+                           f"run it with rtod snn response --backend pynn-rtod")
+    return spec
 
 
 def _parse_train(text: str) -> list[int]:
@@ -53,10 +58,20 @@ def _parse_train(text: str) -> list[int]:
     return sorted(out)
 
 
+def _isi_list(text: str) -> list[float]:
+    """--isi-ms: one ISI, or one per injector neuron (comma separated)."""
+    try:
+        return [float(x) for x in text.split(",") if x.strip()] or [float(text)]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected ms, e.g. 20 or 100,200, got {text!r}") from None
+
+
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mode", choices=("fixed", "float64"), default="fixed",
                    help="reference arithmetic: fixed = bit-faithful s16.15 (default), float64 = ideal")
-    p.add_argument("--config", metavar="FILE", help="network TOML (default: rtod_host/snn/default_network.toml)")
+    p.add_argument("--config", "--network", dest="config", metavar="FILE",
+                   help="network TOML or PyNN network script (.py, e.g. examples/two_neuron.py) "
+                        "(default: rtod_host/snn/default_network.toml)")
     p.add_argument("--param", action="append", metavar="NAME=VALUE",
                    help="override a network parameter (cell keys such as v_thresh, or weight_nA, delay_ms, ...)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
@@ -69,11 +84,14 @@ def register(subparsers) -> None:
 
     r = sub.add_parser("response", help="drive the output neuron with an input train, print its output")
     g = r.add_mutually_exclusive_group()
-    g.add_argument("--isi-ms", type=float, help="constant input ISI in ms (first spike one ISI after 0)")
+    g.add_argument("--isi-ms", type=_isi_list, metavar="MS[,MS...]",
+                   help="constant input ISI in ms (first spike one ISI after 0); with --backend pynn-rtod one "
+                        "per injector neuron, or one for all")
     g.add_argument("--train", help="input spike ticks in ms, comma separated")
     g.add_argument("--tof-us", type=float, help="ToF in us -> ISI = (tof/5883)^2 + 0.001 s on the 1 ms grid")
     r.add_argument("--duration-ms", type=int, default=2000)
-    r.add_argument("--backend", choices=("reference", "nest"), default="reference")
+    r.add_argument("--backend", choices=("reference", "nest", "pynn-rtod"), default="reference",
+                   help="pynn-rtod: the network script (--network) on the replica as a PyNN backend")
     _common(r)
     r.set_defaults(func=cmd_response)
 
@@ -101,6 +119,7 @@ def cmd_response(args) -> int:
             raise _BadInput("--duration-ms must be >= 1")
         D = args.duration_ms
         from .snn.reference import constant_isi_train
+        trains = None
         if args.train is not None:
             train = _parse_train(args.train)
             late = [t for t in train if t >= D]
@@ -112,15 +131,26 @@ def cmd_response(args) -> int:
                 raise _BadInput("--tof-us must be >= 0")
             train = constant_isi_train(_isi_ticks_from_tof(args.tof_us), D)
         else:
-            isi = 20.0 if args.isi_ms is None else args.isi_ms
-            if isi < 1 or isi != int(isi):
-                raise _BadInput("--isi-ms must be a whole number of ms >= 1 (the 1 ms grid)")
-            train = constant_isi_train(int(isi), D)
+            isis = [20.0] if args.isi_ms is None else args.isi_ms
+            for isi in isis:
+                if isi < 1 or isi != int(isi):
+                    raise _BadInput("--isi-ms must be a whole number of ms >= 1 (the 1 ms grid)")
+            trains = [constant_isi_train(int(isi), D) for isi in isis]
+            train = trains[0]
+            if len(trains) > 1 and args.backend != "pynn-rtod":
+                raise _BadInput("several --isi-ms values (one per injector neuron) need --backend pynn-rtod")
     except (NetworkError, _BadInput, ValueError) as e:
         return _fail(str(e))
     from .snn.registry import make_backend
     from .snn.reference import run_train_on
-    if args.backend == "nest":
+    outputs = None
+    if args.backend == "pynn-rtod":
+        try:
+            rec, outputs = _run_pynn(spec, args.mode, trains or [train], D)
+        except (NetworkError, _BadInput, ValueError) as e:
+            return _fail(str(e))
+        mode = args.mode
+    elif args.backend == "nest":
         try:
             b = make_backend("nest", spec)
         except RuntimeError as e:
@@ -137,8 +167,9 @@ def cmd_response(args) -> int:
         mode = args.mode
     from .snn.windows import firing_window, minimum_firing_potential
     ref_mode = args.mode
-    vmin = minimum_firing_potential(spec, 0.0, ref_mode)
-    win = firing_window(spec, mode=ref_mode)
+    two_neuron = getattr(spec, "reducible", True)  # a network script may be a bigger network
+    vmin = minimum_firing_potential(spec, 0.0, ref_mode) if two_neuron else None
+    win = firing_window(spec, mode=ref_mode) if two_neuron else None
     import numpy as np
     v = rec.v[~np.isnan(rec.v)] if len(rec.v) else rec.v
     out = {
@@ -150,9 +181,12 @@ def cmd_response(args) -> int:
         "v_max_mV": float(v.max()) if len(v) else None,
         "v_final_mV": float(v[-1]) if len(v) else None,
         "min_firing_potential_mV": vmin,
-        "firing_window_from_rest_ms": win.length_ms,
-        "epsp_peak_from_rest_mV": win.peak_mV,
+        "firing_window_from_rest_ms": win.length_ms if win else None,
+        "epsp_peak_from_rest_mV": win.peak_mV if win else None,
     }
+    if outputs is not None:
+        out["network"] = str(getattr(spec, "script", "") or "default two-neuron script")
+        out["outputs"] = outputs
     if args.json:
         print(json.dumps(out))
         return 0
@@ -160,12 +194,49 @@ def cmd_response(args) -> int:
     ins = out["input_spikes_ms"]
     print("input  spikes (ms):", _short(ins))
     print("output spikes (ms):", _short(out["output_spikes_ms"]), f"({out['n_output']})")
+    for o in outputs or []:
+        if len(outputs) > 1 or o["size"] > 1:
+            for nid, ticks in o["spikes_ms"].items():
+                print(f"  {o['label']}[{int(nid) - o['first_id']}] (output id {nid}):", _short(ticks))
     if out["v_min_mV"] is not None:
         print(f"v: min {out['v_min_mV']:.6f}  max {out['v_max_mV']:.6f}  final {out['v_final_mV']:.6f} mV")
+    if win is None:
+        return 0
     print(f"minimum firing potential (one spike, I=0): {vmin:.6f} mV; "
           f"firing window after a spike from rest: {win.length_ms} ms (EPSP peak {win.peak_mV:.6f} mV "
           f"{win.peak_tick} ms after the injection)")
     return 0
+
+
+def _run_pynn(spec, mode: str, trains: list[list[int]], D: int):
+    """Drive a network script (backend pynn-rtod) with one train per injector
+    neuron (one train: every neuron gets it); returns the Recording (v of
+    the first output neuron) and the spikes of every live-output population."""
+    from .snn.registry import make_backend
+    b = make_backend("pynn-rtod", spec, mode=mode)
+    try:
+        n_inj = b.injector.size
+        if len(trains) == 1:
+            trains = trains * n_inj
+        elif len(trains) != n_inj:
+            raise _BadInput(f"{len(trains)} ISIs given for injector {b.injector.label!r} of {n_inj} neurons")
+        by_tick: dict[int, list[int]] = {}
+        for neuron, tr in enumerate(trains):
+            for t in tr:
+                by_tick.setdefault(int(t), []).append(neuron)
+        got: dict[int, list[int]] = {}
+        for k in range(D):
+            if k in by_tick:
+                b.inject_neurons(by_tick[k])
+            for nid in b.step():
+                got.setdefault(nid, []).append(k)
+        rec = b.recording()
+        outputs = [{"label": q.label, "first_id": first, "size": q.size,
+                    "spikes_ms": {str(first + i): got.get(first + i, []) for i in range(q.size)}}
+                   for q, first in b._net.outputs]
+    finally:
+        b.close()
+    return rec, outputs
 
 
 def _short(xs: list, n: int = 20) -> str:

@@ -172,8 +172,13 @@ def spec_from_mapping(data: Mapping[str, Any], base: NetworkSpec | None = None, 
 
 def load_network(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> NetworkSpec:
     """Default network (default_network.toml), or the TOML file at `path`
-    (keys missing there keep their defaults), then `overrides`."""
+    (keys missing there keep their defaults), then `overrides`. A `.py` path
+    is a PyNN network script: its description (rtod_host.pynn.hosted.script_spec,
+    a NetworkSpec that also carries the script for backend pynn-rtod)."""
     p = Path(path) if path is not None else DEFAULT_TOML
+    if p.suffix == ".py":
+        from ..pynn.hosted import script_spec
+        return script_spec(p, overrides)
     try:
         with open(p, "rb") as f:
             data = tomllib.load(f)

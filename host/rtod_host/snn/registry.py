@@ -24,16 +24,24 @@ def _make_spinnaker(spec: NetworkSpec, **options: Any):
     return SpinnakerBackend(spec, **options)
 
 
+def _make_pynn_rtod(spec: NetworkSpec, mode: str = "fixed", **options: Any):
+    from ..pynn.hosted import ScriptBackend
+    return ScriptBackend(spec, mode=mode, **options)
+
+
 BACKENDS: dict[str, Callable[..., Any]] = {
     "reference": _make_reference,
     "nest": _make_nest,
     "spinnaker": _make_spinnaker,
+    # a PyNN network script (the spec's .script, else the default two-neuron
+    # script) on the replica as a PyNN backend: rtod_host.pynn.hosted
+    "pynn-rtod": _make_pynn_rtod,
 }
 
 
 def make_backend(name: str | None = None, spec: NetworkSpec | None = None, **options: Any) -> Backend:
-    """Create a backend by name (reference | nest | spinnaker; default
-    reference). Options go to its constructor, e.g. mode="fixed"|"float64"
+    """Create a backend by name (reference | nest | spinnaker | pynn-rtod;
+    default reference). Options go to its constructor, e.g. mode="fixed"|"float64"
     for reference, virtual_board=True for spinnaker. Backends with heavy
     dependencies import them only here."""
     name = name or DEFAULT_BACKEND
@@ -41,6 +49,10 @@ def make_backend(name: str | None = None, spec: NetworkSpec | None = None, **opt
         factory = BACKENDS[name]
     except KeyError:
         raise ValueError(f"unknown SNN backend {name!r}; choose from {', '.join(BACKENDS)}") from None
+    if not getattr(spec, "reducible", True) and name != "pynn-rtod":
+        # a network script that is not the two-neuron topology (rtod_host.pynn.hosted)
+        raise NetworkError(f"backend {name!r} runs the two-neuron network only; {spec.script} has "
+                           f"{spec.reason} - use backend 'pynn-rtod'")
     return factory(spec or NetworkSpec(), **options)
 
 

@@ -1,0 +1,1 @@
+../host/rtod_host/pynn/networks/two_neuron.py
