@@ -1,0 +1,365 @@
+"""Running a sweep on Dask: one task per point, results to Parquet, resumable.
+
+- Cluster: a `LocalCluster` of `workers` processes (one thread each: a rig
+  is single-threaded Python) on this machine, or an existing scheduler by
+  address (`tcp://host:8786`); its workers need the rig installed.
+- Each finished point is appended to `DIR/journal.jsonl` at once (the
+  resume record), and `DIR/results.parquet` is written from it at the end
+  (also after Ctrl-C): one row per point of the current spec.
+- Resume: a point whose id is in the journal is not run again (its id is a
+  hash of the scenario data, the point's values, its seed and the metrics);
+  `retry_failed` re-runs the rows that carry an error.
+- A point that raises is a row with `error`. A worker that dies holding a
+  run (running it, or holding it next in line) has Dask reschedule the run,
+  up to `retries` times (the scheduler's allowed-failures); the row's
+  `retries` column is that count (the scheduler's `suspicious` count of the
+  task); past it the row says KilledWorker.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from .metrics import INT_METRICS, STANDARD
+from .point import empty_row, run_point, task_for
+from .spec import SweepSpec
+
+JOURNAL = "journal.jsonl"
+RESULTS = "results.parquet"
+SUMMARY = "summary.json"
+CONNECT_TIMEOUT_S = 15
+WORKER_WAIT_S = 60
+
+
+class SweepError(RuntimeError):
+    pass
+
+
+@dataclass
+class SweepResult:
+    out: str
+    results: str
+    scenario: str
+    points: int                      # settings combinations (grid x random samples)
+    seeds: int
+    runs_total: int                  # points x seeds: the rows of results.parquet
+    runs_run: int = 0                # by this invocation
+    runs_skipped: int = 0            # already in the journal (resumed)
+    failed: int = 0                  # rows with an error, in the whole results file
+    failed_this_run: int = 0
+    retried: int = 0                 # runs of this invocation Dask rescheduled after a worker died
+    reschedules: int = 0             # the sum of their `retries`
+    workers: int = 0
+    scheduler: str = ""
+    wall_s: float = 0.0
+    sim_s: float = 0.0               # simulated seconds run by this invocation
+    sim_s_per_wall_s: float | None = None
+    mean_point_wall_s: float | None = None
+    interrupted: bool = False
+    plots: list = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+# ---------------------------------------------------------------- journal / parquet
+def read_journal(out: Path) -> dict[str, dict]:
+    """point_id -> its latest row (a torn last line from a kill is skipped)."""
+    rows: dict[str, dict] = {}
+    p = out / JOURNAL
+    if p.is_file():
+        for line in p.read_text(encoding="utf-8").splitlines():
+            try:
+                r = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if isinstance(r, dict) and "point_id" in r:
+                rows[r["point_id"]] = r
+    elif (out / RESULTS).is_file():          # a results file without its journal: resume from it
+        import pyarrow.parquet as pq
+
+        for r in pq.read_table(out / RESULTS).to_pylist():
+            rows[r["point_id"]] = r
+    return rows
+
+
+def _column_type(values: list):
+    import pyarrow as pa
+
+    vals = [v for v in values if v is not None]
+    if vals and all(isinstance(v, bool) for v in vals):
+        return pa.bool_(), values
+    if vals and all(isinstance(v, int) and not isinstance(v, bool) for v in vals):
+        return pa.int64(), values
+    if vals and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
+        return pa.float64(), [None if v is None else float(v) for v in values]
+    if all(isinstance(v, str) for v in vals):
+        return pa.string(), values
+    return pa.string(), [None if v is None else json.dumps(v) for v in values]
+
+
+def columns(spec: SweepSpec) -> list[str]:
+    return ["point_id", *spec.keys, "seed", *STANDARD, *spec.metrics, "error", "retries"]
+
+
+def write_results(spec: SweepSpec, out: Path, rows: list[dict]) -> Path:
+    """results.parquet: one row per point, columns in `columns(spec)` order
+    (a metric with no value is null; swept values of mixed kinds as JSON)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    arrays, fields = [], []
+    for c in columns(spec):
+        vals = [r.get(c) for r in rows]
+        if c in INT_METRICS or c in ("seed", "retries"):
+            typ = pa.int64()
+        elif c in STANDARD or c in spec.metrics and c not in INT_METRICS:
+            typ, vals = _column_type(vals)
+            if typ == pa.int64():
+                typ, vals = pa.float64(), [None if v is None else float(v) for v in vals]
+        elif c in ("point_id", "error"):
+            typ = pa.string()
+        else:
+            typ, vals = _column_type(vals)
+        arrays.append(pa.array(vals, type=typ))
+        fields.append(pa.field(c, typ))
+    table = pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata={
+        b"rtod_sweep": json.dumps({"spec": str(spec.path), "scenario": spec.scenario, "keys": spec.keys,
+                                   "grid": list(spec.grid), "metrics": [*STANDARD, *spec.metrics],
+                                   "labels": spec.labels, "plots": spec.plots,
+                                   "description": spec.description}).encode()}))
+    tmp = out / (RESULTS + ".tmp")
+    pq.write_table(table, tmp)
+    os.replace(tmp, out / RESULTS)
+    return out / RESULTS
+
+
+# ---------------------------------------------------------------- progress
+class SweepProgress:
+    """`sweep NAME [####......] 12/24 runs (4 resumed), 1 failed, 0 retried, ETA 0:34` on stderr."""
+
+    def __init__(self, label: str, total: int, skipped: int, enabled: bool, stream=None):
+        self.stream = stream or sys.stderr
+        self.enabled = enabled and getattr(self.stream, "isatty", lambda: False)()
+        self.label, self.total, self.skipped = label, total, skipped
+        self.t0 = time.perf_counter()
+        self.shown = False
+
+    def __call__(self, done: int, failed: int, retried: int) -> None:
+        if not self.enabled:
+            return
+        ran = done - self.skipped
+        left = self.total - done
+        el = time.perf_counter() - self.t0
+        eta = "?" if ran <= 0 else _hms(el / ran * left)
+        w = 30
+        frac = 1.0 if self.total == 0 else done / self.total
+        bar = "#" * int(frac * w) + "." * (w - int(frac * w))
+        res = f" ({self.skipped} resumed)" if self.skipped else ""
+        self.stream.write(f"\r{self.label} [{bar}] {done}/{self.total} runs{res}, {failed} failed, "
+                          f"{retried} retried, ETA {eta}   ")
+        self.stream.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+            self.shown = False
+
+
+def _hms(s: float) -> str:
+    s = int(round(s))
+    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60}:{s % 60:02d}"
+
+
+# ---------------------------------------------------------------- the cluster
+def _suspicious(dask_scheduler=None, keys=()):
+    # runs on the scheduler (pickled by value: the scheduler need not have the rig)
+    return {k: dask_scheduler.tasks[k].suspicious for k in keys if k in dask_scheduler.tasks}
+
+
+_suspicious.__module__ = "__main__"      # cloudpickle: by value
+
+
+class _Cluster:
+    """A Client on a new LocalCluster or on an existing scheduler; closes
+    what it opened (and only that)."""
+
+    def __init__(self, workers: int | None, scheduler: str | None, retries: int,
+                 connect_timeout_s: float = CONNECT_TIMEOUT_S):
+        import dask
+        from distributed import Client, LocalCluster
+
+        self.cluster = None
+        # one task per worker thread at a time (saturation 1.0): a worker that
+        # dies then takes only the run it was running with it, so `retries`
+        # counts that run alone (a scheduler of its own keeps its settings)
+        self._cfg = dask.config.set({"distributed.scheduler.allowed-failures": retries,
+                                     "distributed.scheduler.worker-saturation": 1.0,
+                                     "distributed.admin.system-monitor.gil.enabled": False})
+        self._cfg.__enter__()
+        try:
+            if scheduler:
+                try:
+                    self.client = Client(scheduler, timeout=f"{connect_timeout_s}s")
+                except (OSError, TimeoutError) as e:
+                    raise SweepError(f"cannot reach the Dask scheduler at {scheduler} within "
+                                     f"{connect_timeout_s:g} s: {e}") from None
+                try:
+                    self.client.wait_for_workers(1, timeout=WORKER_WAIT_S)
+                except TimeoutError:
+                    self.client.close()
+                    raise SweepError(f"the Dask scheduler at {scheduler} has no workers "
+                                     f"(waited {WORKER_WAIT_S} s); start one: dask worker {scheduler}") from None
+                self.address = scheduler
+            else:
+                n = workers or os.cpu_count() or 1
+                # no dashboard; the scheduler's small HTTP server on a free
+                # loopback port (not 8787: two sweeps at once would clash)
+                self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                            host="127.0.0.1", dashboard_address=None,
+                                            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                                            silence_logs=logging.ERROR)
+                self.client = Client(self.cluster)
+                self.address = self.cluster.scheduler_address
+        except BaseException:
+            self.close()
+            raise
+
+    @property
+    def n_workers(self) -> int:
+        return len(self.client.scheduler_info(n_workers=-1)["workers"])
+
+    def close(self) -> None:
+        client = getattr(self, "client", None)
+        if client is not None:
+            client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+        if self._cfg is not None:
+            self._cfg.__exit__(None, None, None)
+            self._cfg = None
+
+
+# ---------------------------------------------------------------- the sweep
+def prepare_out(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".rtod-write-test"
+        probe.touch()
+        probe.unlink()
+    except OSError as e:
+        raise SweepError(f"cannot write to --out {out}: {e.strerror or e}") from None
+
+
+def run_sweep(spec: SweepSpec, out: str | Path, workers: int | None = None, scheduler: str | None = None,
+              progress: bool = True, retry_failed: bool = False,
+              point_fn: Callable[[dict], dict] = run_point,
+              connect_timeout_s: float = CONNECT_TIMEOUT_S) -> SweepResult:
+    out = Path(out)
+    prepare_out(out)
+    (out / "spec.toml").write_text(spec.text, encoding="utf-8")
+    points = spec.points()
+    done = read_journal(out)
+    todo = [p for p in points if p.point_id not in done or (retry_failed and done[p.point_id].get("error"))]
+    ids = {p.point_id for p in points}
+    res = SweepResult(out=str(out), results=str(out / RESULTS), scenario=spec.scenario,
+                      points=len(points) // len(spec.seeds), seeds=len(spec.seeds), runs_total=len(points),
+                      runs_skipped=len(points) - len(todo))
+    prog = SweepProgress(f"sweep {spec.path.stem}", len(points), res.runs_skipped, enabled=progress)
+
+    def failed_total() -> int:
+        return sum(1 for pid in ids if pid in done and done[pid].get("error"))
+
+    t0 = time.perf_counter()
+    point_walls = []
+    if todo:
+        cl = _Cluster(workers, scheduler, spec.retries, connect_timeout_s)
+        res.scheduler, res.workers = cl.address, cl.n_workers
+        try:
+            from distributed import as_completed
+
+            c = cl.client
+            by_key = {}
+            futures = []
+            for p in todo:
+                task = task_for(spec, p)
+                f = c.submit(point_fn, task, key=f"rtod-sweep-{p.point_id}", pure=False, retries=spec.retries)
+                by_key[f.key] = task
+                futures.append(f)
+            n_done = res.runs_skipped
+            prog(n_done, failed_total(), 0)
+            jp = out / JOURNAL
+            torn = jp.is_file() and jp.stat().st_size > 0 and not jp.read_bytes().endswith(b"\n")
+            with jp.open("a", encoding="utf-8") as journal:
+                if torn:                   # a run killed mid-line: start on a fresh one
+                    journal.write("\n")
+                for batch in as_completed(futures).batches():
+                    try:
+                        deaths = c.run_on_scheduler(_suspicious, keys=[f.key for f in batch])
+                    except Exception:  # noqa: BLE001 - a count we cannot read is not a failure
+                        deaths = {}
+                    for f in batch:
+                        task = by_key[f.key]
+                        if f.status == "finished":
+                            row = f.result()
+                        else:
+                            row = empty_row(task)
+                            try:
+                                e = f.exception()
+                            except BaseException as ce:  # noqa: BLE001 - cancelled: the scheduler went away
+                                e = ce
+                            row["error"] = f"{type(e).__name__}: {e}"
+                        row["retries"] = int(deaths.get(f.key, 0))
+                        res.reschedules += row["retries"]
+                        res.retried += 1 if row["retries"] else 0
+                        if row.get("error"):
+                            res.failed_this_run += 1
+                        if row.get("sim_time_s"):
+                            res.sim_s += row["sim_time_s"]
+                        if row.get("wall_time_s") is not None:
+                            point_walls.append(row["wall_time_s"])
+                        done[row["point_id"]] = row
+                        journal.write(json.dumps(row) + "\n")
+                        journal.flush()
+                        res.runs_run += 1
+                        n_done += 1
+                        f.release()
+                    prog(n_done, failed_total(), res.retried)
+        except KeyboardInterrupt:
+            res.interrupted = True
+        finally:
+            prog.close()
+            cl.close()
+    res.wall_s = round(time.perf_counter() - t0, 3)
+    rows = [done[p.point_id] for p in points if p.point_id in done]
+    write_results(spec, out, rows)
+    res.failed = failed_total()
+    res.sim_s = round(res.sim_s, 3)
+    if res.runs_run and res.wall_s > 0:
+        res.sim_s_per_wall_s = round(res.sim_s / res.wall_s, 2)
+    if point_walls:
+        res.mean_point_wall_s = round(sum(point_walls) / len(point_walls), 4)
+    old = {}
+    if (out / SUMMARY).is_file():
+        try:
+            old = json.loads((out / SUMMARY).read_text())
+        except (OSError, json.JSONDecodeError):
+            old = {}
+    res.plots = old.get("plots", [])
+    (out / SUMMARY).write_text(json.dumps(res.to_dict(), indent=2) + "\n")
+    if res.interrupted:
+        raise KeyboardInterrupt
+    return res
+
+
+def finite(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
