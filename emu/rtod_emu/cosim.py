@@ -394,7 +394,7 @@ class LockstepRig:
         (s_net,) = _seeds(scn.seed + 7919, 1)
         self.net = _built(scn, "links.udp", UdpNetwork, latency_ns=int(u["latency_ms"] * NS_PER_MS),
                           jitter_ns=int(u["jitter_ms"] * NS_PER_MS), loss=u["loss"], duplicate=u["duplicate"],
-                          reorder=u["reorder"], corrupt=u["corrupt"], seed=s_net)
+                          reorder=u["reorder"], corrupt=u["corrupt"], seed=s_net, **scn.wifi_kwargs())
         min_lat = self.net.min_latency_ns
         # quantum: whole host ticks, no longer than the fastest datagram
         self.quantum_ns = max(NS_PER_MS, (min_lat // NS_PER_MS) * NS_PER_MS)
