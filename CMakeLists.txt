@@ -43,6 +43,14 @@ file(GLOB_RECURSE RTOD_LINK_FILES CONFIGURE_DEPENDS "${RTOD_LINK_DIR}/*.h" "${RT
 
 # -O2 after CMake's -O3; warnings visible (never errors) for firmware and core
 set(RTOD_CXX_OPTIONS -O2 -Wall -Wextra -fvisibility=hidden -fvisibility-inlines-hidden)
+# The firmware's heap and rand() go through emu/core/wrap.cpp (the
+# fast-forward must see them); symbols bound at load (-z now), so the
+# module's writable memory holds only program state.
+set(RTOD_WRAPPED malloc calloc realloc free rand srand random srandom _Znwm _Znam _ZdlPv _ZdaPv _ZdlPvm _ZdaPvm)
+set(RTOD_LINK_OPTIONS -Wl,-z,now)
+foreach(sym IN LISTS RTOD_WRAPPED)
+  list(APPEND RTOD_LINK_OPTIONS "-Wl,--wrap=${sym}")
+endforeach()
 
 # rtod_core_<BOARD>: the core (and the pybind11 glue) compiled once per board
 function(rtod_board_core BOARD)
@@ -119,6 +127,7 @@ function(rtod_board_module NAME SKETCH_DIR BOARD)
   target_include_directories(${NAME} PRIVATE "${gen}" "${RTOD_CORE_DIR}" "${RTOD_LINK_DIR}" "${sketch_dir}")
   target_compile_definitions(${NAME} PRIVATE RTOD_NATIVE=1 ARDUINO=10819 ${RTOD_BOARD_DEFS_${BOARD}} ${ARGN})
   target_compile_options(${NAME} PRIVATE ${RTOD_CXX_OPTIONS})
+  target_link_options(${NAME} PRIVATE ${RTOD_LINK_OPTIONS})
   set_target_properties(${NAME} PROPERTIES CXX_VISIBILITY_PRESET hidden C_VISIBILITY_PRESET hidden)
   # the manifest goes beside the module only once the module is linked
   add_custom_command(TARGET ${NAME} POST_BUILD

@@ -98,6 +98,7 @@ bool WiFiClass::mode(wifi_mode_t m) {
   charge(C_wifi_call);
   Wifi& w = W();
   if ((int)m < 0 || (int)m >= WIFI_MODE_MAX) return false;
+  mutate();
   w.mode = (int)m;
   if (!(w.mode & WIFI_MODE_AP)) w.ap_on = false;
   return true;
@@ -115,6 +116,7 @@ bool WiFiClass::setSleep(bool) {
 
 bool WiFiClass::setAutoReconnect(bool on) {
   charge(C_wifi_call);
+  mutate();
   W().auto_reconnect = on;
   return true;
 }
@@ -126,6 +128,7 @@ bool WiFiClass::getAutoReconnect() {
 
 bool WiFiClass::softAP(const char* ssid, const char* passphrase, int, int, int, bool) {
   charge(C_wifi_call);
+  mutate();
   Wifi& w = W();
   w.softap_calls++;
   if (!ssid || !*ssid || strlen(ssid) > 32) return false;
@@ -138,6 +141,7 @@ bool WiFiClass::softAP(const char* ssid, const char* passphrase, int, int, int, 
 
 bool WiFiClass::softAPConfig(IPAddress local_ip, IPAddress, IPAddress, IPAddress) {
   charge(C_wifi_call);
+  mutate();
   Wifi& w = W();
   w.mode |= WIFI_MODE_AP;
   w.ap_ip = (uint32_t)local_ip;
@@ -146,6 +150,7 @@ bool WiFiClass::softAPConfig(IPAddress local_ip, IPAddress, IPAddress, IPAddress
 
 bool WiFiClass::softAPdisconnect(bool wifioff) {
   charge(C_wifi_call);
+  mutate();
   Wifi& w = W();
   w.ap_on = false;
   if (wifioff) w.mode &= ~WIFI_MODE_AP;
@@ -165,6 +170,7 @@ uint8_t WiFiClass::softAPgetStationNum() {
 
 wl_status_t WiFiClass::begin(const char* ssid, const char*, int32_t, const uint8_t*, bool connect) {
   charge(C_wifi_call);
+  mutate();
   Wifi& w = W();
   w.begin_calls++;
   if (!ssid || !*ssid) return WL_CONNECT_FAILED;
@@ -178,6 +184,7 @@ wl_status_t WiFiClass::begin(const char* ssid, const char*, int32_t, const uint8
 
 bool WiFiClass::config(IPAddress local_ip, IPAddress, IPAddress, IPAddress, IPAddress) {
   charge(C_wifi_call);
+  mutate();
   Wifi& w = W();
   if ((uint32_t)local_ip != 0) {
     w.sta_ip_cfg = (uint32_t)local_ip;
@@ -188,6 +195,7 @@ bool WiFiClass::config(IPAddress local_ip, IPAddress, IPAddress, IPAddress, IPAd
 
 bool WiFiClass::reconnect() {
   charge(C_wifi_call);
+  mutate();
   Wifi& w = W();
   w.reconnect_calls++;
   if (!(w.mode & WIFI_MODE_STA) || w.sta_ssid.empty()) return false;
@@ -198,6 +206,7 @@ bool WiFiClass::reconnect() {
 
 bool WiFiClass::disconnect(bool wifioff, bool) {
   charge(C_wifi_call);
+  mutate();
   Wifi& w = W();
   w.disconnect_calls++;
   w.sta_wanted = false;
@@ -255,6 +264,7 @@ uint8_t WiFiUDP::begin(IPAddress, uint16_t port) { return begin(port); }
 
 uint8_t WiFiUDP::begin(uint16_t port) {
   charge(C_udp_call);
+  mutate();
   if (sock_->bound) {   // the real begin() stops first
     sock_->bound = false;
     sock_->q.clear();
@@ -268,6 +278,7 @@ uint8_t WiFiUDP::begin(uint16_t port) {
 
 void WiFiUDP::stop() {
   charge(C_udp_call);
+  mutate();
   sock_->bound = false;
   sock_->q.clear();
   rx_.clear();
@@ -279,6 +290,7 @@ void WiFiUDP::stop() {
 int WiFiUDP::beginPacket() {
   charge(C_udp_call);
   if (!remote_port_) return 0;
+  mutate();
   tx_open_ = true;
   tx_ip_ = remote_ip_;
   tx_port_ = remote_port_;
@@ -288,6 +300,7 @@ int WiFiUDP::beginPacket() {
 
 int WiFiUDP::beginPacket(IPAddress ip, uint16_t port) {
   charge(C_udp_call);
+  mutate();
   tx_open_ = true;
   tx_ip_ = (uint32_t)ip;
   tx_port_ = port;
@@ -308,6 +321,7 @@ int WiFiUDP::beginPacket(const char* host, uint16_t port) {
 int WiFiUDP::endPacket() {
   charge(C_udp_call);
   if (!tx_open_) return 0;
+  mutate();
   tx_open_ = false;
   Wifi& w = W();
   if (!net_up()) {
@@ -330,6 +344,7 @@ int WiFiUDP::endPacket() {
 size_t WiFiUDP::write(uint8_t c) {
   charge(C_udp_io);
   if (!tx_open_ || tx_.size() >= kUdpTxMax) return 0;
+  mutate();
   tx_.push_back(c);
   return 1;
 }
@@ -337,6 +352,7 @@ size_t WiFiUDP::write(uint8_t c) {
 size_t WiFiUDP::write(const uint8_t* buffer, size_t size) {
   charge(C_udp_io);
   if (!tx_open_) return 0;
+  mutate();
   size_t room = kUdpTxMax - tx_.size();
   if (size > room) size = room;
   tx_.insert(tx_.end(), buffer, buffer + size);
@@ -349,6 +365,7 @@ int WiFiUDP::parsePacket() {
   rx_pos_ = 0;
   rx_valid_ = false;
   if (!sock_->bound || sock_->q.empty()) return 0;
+  mutate();   // a datagram is taken from the socket's queue
   Datagram d = std::move(sock_->q.front());
   sock_->q.pop_front();
   rx_.swap(d.data);

@@ -5,6 +5,7 @@
 #include <ucontext.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstring>
 
@@ -50,18 +51,30 @@ static const size_t kStackSize = 512 * 1024;
 static const size_t kGuard = 64 * 1024;
 
 void suspend() {
+  if (g.ff.probing) probe_abort();   // a probe never leaves the window it was given
   g.st.yields++;
+  g.ff.in_fiber = false;
   swapcontext(&fiber_ctx, &main_ctx);
+  g.ff.in_fiber = true;
   g.st.resumes++;
+}
+
+// what the fast-forward's memory comparison must not look at (ff.cpp)
+void fiber_exclusions(std::vector<std::pair<const void*, size_t>>& out) {
+  out.push_back({&main_ctx, sizeof(main_ctx)});
+  out.push_back({&fiber_ctx, sizeof(fiber_ctx)});
+  out.push_back({&fiber_stack, sizeof(fiber_stack)});
 }
 
 static void fiber_main() {
   try {
     setup();
     for (;;) {
+      ff_pass_begin();
       loop();
       g.st.loops++;
       charge(C_loop);
+      ff_pass_end();
     }
   } catch (const std::exception& e) {
     g.crash_msg = e.what();
@@ -97,7 +110,9 @@ int run_until(uint64_t t) {
   }
   g.horizon = t;
   g.watch_hit = false;
+  g.ff.in_fiber = true;
   swapcontext(&main_ctx, &fiber_ctx);
+  g.ff.in_fiber = false;
   if (g.crashed) throw std::runtime_error(crash_text());
   return g.watch_hit ? 1 : 0;
 }
@@ -145,12 +160,13 @@ int pin_level(int pin) {
   return pullup(p) ? 1 : 0;
 }
 
-void log_pin(int pin, int kind, int value) { g.pin_events.push_back(PinEvent{g.now, pin, kind, value}); }
+void log_pin(int pin, int kind, int value) { g.pin_events.push_back(PinEvent{g.now, pin, kind, value}); }   // after mutate()
 
 static void run_isr(int pin) {
   Board& b = g;
   Irq& q = b.irqs[pin];
   if (!q.fn) return;
+  mutate();
   b.st.isr_calls++;
   b.in_isr = true;
   uint64_t t0 = b.now;
@@ -226,6 +242,7 @@ void apply_udp(Datagram&& d);   // WiFi.cpp
 
 void apply_next_event() {
   Board& b = g;
+  mutate();   // an input is consumed
   auto node = b.events.extract(b.events.begin());
   update_next_event();
   b.st.events++;
@@ -240,6 +257,7 @@ void apply_next_event() {
 
 // ------------------------------------------------------------------ uart line
 void uart_begin(int port, uint32_t baud, uint32_t bits) {
+  mutate();
   Uart& u = g.uarts[port];
   if (baud == 0) baud = 1;
   u.baud = baud;
@@ -247,7 +265,16 @@ void uart_begin(int port, uint32_t baud, uint32_t bits) {
   u.byte_ns = ((uint64_t)bits * 1000000000ull + baud / 2) / baud;
 }
 
+// Bytes still waiting in the TX buffer at `now` (their start lies ahead).
+// A pure function of time: a fast-forward probe runs at a future instant and
+// must leave nothing behind, so only real (non-probe) calls drop the bytes
+// that have left (tx_prune).
+static size_t tx_waiting(const Uart& u) {
+  return (size_t)(u.tx_start.end() - std::upper_bound(u.tx_start.begin(), u.tx_start.end(), g.now));
+}
+
 static void tx_prune(Uart& u) {
+  if (g.ff.probing) return;
   while (!u.tx_start.empty() && u.tx_start.front() <= g.now) u.tx_start.pop_front();
 }
 
@@ -259,6 +286,7 @@ void uart_flush(int port) {
 }
 
 void uart_end(int port) {
+  mutate();
   Uart& u = g.uarts[port];
   if (u.baud) uart_flush(port);   // both cores drain TX before disabling
   u.baud = 0;
@@ -270,6 +298,7 @@ int uart_available(int port) { return (int)g.uarts[port].rx.size(); }
 int uart_read(int port) {
   Uart& u = g.uarts[port];
   if (u.rx.empty()) return -1;
+  mutate();
   int c = u.rx.front();
   u.rx.pop_front();
   return c;
@@ -283,19 +312,21 @@ int uart_peek(int port) {
 int uart_available_for_write(int port) {
   Uart& u = g.uarts[port];
   tx_prune(u);
-  if (u.tx_start.size() >= u.tx_cap) return 0;
+  size_t waiting = tx_waiting(u);
+  if (waiting >= u.tx_cap) return 0;
 #if defined(RTOD_BOARD_ROMEO)
   // the AVR core reports free ring slots (63 max); UDR is not counted
-  size_t room = u.tx_cap - u.tx_start.size();
+  size_t room = u.tx_cap - waiting;
   return (int)(room > 63 ? 63 : room);
 #else
-  return (int)(u.tx_cap - u.tx_start.size());
+  return (int)(u.tx_cap - waiting);
 #endif
 }
 
 size_t uart_write(int port, uint8_t c) {
   Board& b = g;
   Uart& u = b.uarts[port];
+  mutate();
   if (u.baud == 0) {
     u.tx_dropped++;
     return 0;
@@ -324,6 +355,7 @@ size_t uart_write(int port, uint8_t c) {
 }
 
 size_t uart_set_rx_size(int port, size_t n) {
+  mutate();
   Uart& u = g.uarts[port];
   if (u.baud) return 0;   // arduino-esp32: only before begin()
   u.rx_size = u.rx_cap = n;
@@ -331,6 +363,7 @@ size_t uart_set_rx_size(int port, size_t n) {
 }
 
 size_t uart_set_tx_size(int port, size_t n) {
+  mutate();
   Uart& u = g.uarts[port];
   if (u.baud) return 0;
   if (n == 0) n = 128;    // 0 = FIFO only
@@ -390,6 +423,7 @@ void pinMode(uint8_t pin, uint8_t mode) {
     Pin& p = g.pins[pin];
     uint8_t m = rig_mode(mode);
     if (m != p.mode) {
+      mutate();
       p.mode = m;
       log_pin(pin, K_MODE, m);
     }
@@ -399,6 +433,7 @@ void pinMode(uint8_t pin, uint8_t mode) {
 
 static void set_level(uint8_t pin, uint8_t level) {
   Pin& p = g.pins[pin];
+  if (p.pwm_on || p.out != level) mutate();
   if (p.pwm_on) {   // digitalWrite turns PWM off (AVR turnOffPWM)
     p.pwm_on = false;
     p.pwm = 0;
@@ -431,6 +466,7 @@ void analogWrite(uint8_t pin, int val) {
     Pin& p = g.pins[pin];
     if (val < 0) val = 0;
     if (val > 255) val = 255;
+    mutate();   // conservative: analogWrite is not an idle call
 #if defined(RTOD_BOARD_ROMEO)
     // AVR: pinMode(OUTPUT) first; 0 and 255 are plain digital levels, non-PWM
     // pins get a digital level too
@@ -595,6 +631,7 @@ void attachInterrupt(uint8_t num, void (*fn)(void), int mode) {
     else if (mode == FALLING) m = 2;
     else if (mode == CHANGE) m = 3;
     else throw FirmwareError("attachInterrupt: level-triggered modes are not modelled by the rig core");
+    mutate();
     Irq& q = g.irqs[pin];
     q.fn = fn;
     q.mode = m;
@@ -605,6 +642,7 @@ void attachInterrupt(uint8_t num, void (*fn)(void), int mode) {
 void detachInterrupt(uint8_t num) {
   int pin = irq_pin(num);
   if (pin >= 0) {
+    mutate();
     Irq& q = g.irqs[pin];
     q.fn = nullptr;
     if (q.pending) {

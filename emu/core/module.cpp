@@ -108,6 +108,7 @@ static void rtod_init_module(py::module_& m) {
       [](int pin, bool on) {
         check_pin(pin);
         g.pins[pin].watch = on;
+        g.ff.epoch++;
       },
       py::arg("pin"), py::arg("on") = true);
 
@@ -128,6 +129,7 @@ static void rtod_init_module(py::module_& m) {
       [](int pin, int value) {
         check_pin(pin);
         g.pins[pin].analog = (uint16_t)value;
+        g.ff.epoch++;   // what analogRead returns changed: no idle pass spans this
       },
       py::arg("pin"), py::arg("value"), "Value analogRead(pin) returns from now on.");
 
@@ -266,6 +268,7 @@ static void rtod_init_module(py::module_& m) {
         no_wifi();
 #if defined(RTOD_BOARD_HUZZAH32)
         wifi_set_link(up, ip, status);
+        g.ff.epoch++;
 #else
         (void)up, (void)ip, (void)status;
 #endif
@@ -334,6 +337,14 @@ static void rtod_init_module(py::module_& m) {
     d["interrupts_enabled"] = g.irq_enabled;
     d["in_isr"] = g.in_isr;
     d["crashed"] = g.crashed;
+    d["fast_forward"] = g.ff.enabled;
+    d["passes_run"] = s.loops;
+    d["passes_skipped"] = g.ff.skipped;
+    d["ff_verified"] = g.ff.verified;
+    d["ff_attempts"] = g.ff.attempts;
+    d["ff_probes"] = g.ff.probes;
+    d["ff_probe_fails"] = g.ff.probe_fails;
+    d["ff_memory_bytes"] = g.ff.snap.size();
     return d;
   });
 
@@ -347,6 +358,7 @@ static void rtod_init_module(py::module_& m) {
           if (id < 0) throw py::key_error("unknown cost '" + kv.first + "'");
           if (kv.second < 0) throw py::value_error("negative cost for '" + kv.first + "'");
           g.costs[id] = (uint64_t)kv.second;
+          g.ff.epoch++;
           // a loop() iteration must advance time, or a sketch polling only
           // free calls would spin forever at one instant
           if (id == C_loop && g.costs[id] == 0) g.costs[id] = 1;
@@ -366,10 +378,15 @@ static void rtod_init_module(py::module_& m) {
         for (const auto& kv : cfg) {
           if (kv.first == "udp_rx_queue") {
             g.wifi.udp_rx_queue = (size_t)(kv.second < 1 ? 1 : kv.second);
+          } else if (kv.first == "fast_forward") {
+            g.ff.enabled = kv.second != 0;
+            g.ff.want_snap = g.ff.prev_clean = false;
           } else {
             throw py::key_error("unknown config '" + kv.first + "'");
           }
         }
       },
-      py::arg("config"), "Board limits: udp_rx_queue (datagrams queued per socket, default 6).");
+      py::arg("config"),
+      "Board settings: udp_rx_queue (datagrams queued per socket, default 6); fast_forward (1, default: "
+      "skip idle loop() passes, verified; 0: run every pass).");
 }

@@ -170,6 +170,42 @@ struct Stats {
   uint64_t watch_stops = 0, bad_pin_calls = 0;
 };
 
+// Thrown by mutate() while a fast-forward probe runs: the probe pass was
+// about to change something observable. Not a std::exception, so nothing
+// but the probe driver catches it by type.
+struct ProbeAbort {};
+
+// Exact idle-pass fast-forward (ff.cpp, emu/core/README.md). A loop() pass is
+// idle when it changes nothing observable: no mutate() (outputs, inputs
+// consumed, core state, heap, rand), the sketch's writable memory equal at
+// its start and end, interrupts as they were. After such a pass the core
+// skips the following passes up to the next instant anything can change
+// (the next input event, the run_until horizon), and verifies the skip by
+// running the last skipped pass speculatively (a probe that aborts at the
+// first mutation, with the memory restored); a failed probe bisects for the
+// first non-idle pass.
+struct FastForward {
+  bool enabled = true;
+  bool probing = false;
+  bool abort_pending = false;    // a probe asked to abort (kept if firmware swallowed the throw)
+  bool in_fiber = false;         // the firmware fiber is running
+  uint64_t mut = 0;              // observable changes so far
+  uint64_t epoch = 0;            // changes of inputs made from Python (drive_analog, set_costs, ...)
+  uint64_t hash = 0;             // running hash of the call sequence (costs charged)
+  // the pass in progress
+  uint64_t p_start = 0, p_mut = 0, p_epoch = 0, p_hash = 0, p_api = 0;
+  bool p_irq = true, p_snap = false;
+  // the previous clean pass (candidate signature)
+  bool prev_clean = false, want_snap = false;
+  uint64_t prev_hash = 0, prev_dur = 0;
+  // the sketch's writable memory: regions and a snapshot of them
+  std::vector<std::pair<uint8_t*, size_t>> regions;
+  std::vector<uint8_t> snap;
+  bool regions_ready = false;
+  // counters (Board.stats())
+  uint64_t skipped = 0, attempts = 0, probes = 0, probe_fails = 0, verified = 0;
+};
+
 struct Board {
   uint64_t now = 0;
   uint64_t horizon = 0;
@@ -187,6 +223,7 @@ struct Board {
   uint64_t event_seq = 0;
   std::vector<PinEvent> pin_events;
   Stats st;
+  FastForward ff;
   // fiber
   bool started = false, crashed = false, watch_hit = false;
   std::string crash_msg;
@@ -199,6 +236,19 @@ extern Board g;
 void charge_slow(uint64_t remaining);
 void apply_next_event();
 void suspend();
+// fast-forward hooks around each loop() pass (ff.cpp)
+void ff_pass_begin();
+void ff_pass_end();
+
+[[noreturn]] void probe_abort();
+
+// Something observable is about to change (an output, an input consumed,
+// core or heap state): the pass is not idle; a fast-forward probe stops
+// here, before the change happens.
+inline void mutate() {
+  if (g.ff.probing) probe_abort();
+  g.ff.mut++;
+}
 
 // Advance the clock by `c` ns of firmware work (extended by any ISR that runs
 // meanwhile), applying queued inputs whose instant is crossed and pausing at
@@ -206,6 +256,7 @@ void suspend();
 inline void charge_ns(uint64_t c) {
   Board& b = g;
   b.st.api_calls++;
+  b.ff.hash = (b.ff.hash ^ c) * 0x100000001b3ull;
   uint64_t target = b.now + c;
   if (target < b.next_event_t && target <= b.horizon) {
     b.now = target;

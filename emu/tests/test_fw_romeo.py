@@ -199,8 +199,9 @@ def test_pulsein_bounded_by_timeout_spikes_still_serviced(fw, reading):
     # the loop only sees the spike after pulseIn returned: never more than
     # the 8 ms timeout after the trigger (plus the ping's digitalWrite)
     assert fall + 8 * MS <= turn[0] <= fall + 8 * MS + LOOP_PASS
-    # and the loop keeps running between pings
-    assert b.stats()["loops"] > 1000
+    # and the loop keeps running between pings (executed or skipped as idle)
+    st = b.stats()
+    assert st["passes_run"] + st["passes_skipped"] > 1000
 
 
 # -------------------------------------------------------------------- drive

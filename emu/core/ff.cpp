@@ -1,0 +1,267 @@
+// ff.cpp - exact idle-pass fast-forward of the rig's native core.
+//
+// The firmware's loop() runs on the fiber as on the chip: pass after pass.
+// Almost every pass of a polling sketch is idle: it reads the clock and a few
+// inputs, finds nothing to do and returns. Executing them all is what caps
+// the emulator's speed; skipping them must not change a single event.
+//
+// A pass is idle when, between its start and its end:
+//   - nothing observable changed: no mutate() (every output, every input
+//     consumed, every change of core state, heap allocation or rand() in the
+//     firmware goes through it), no input changed from Python (epoch);
+//   - the sketch's writable memory (this module's writable segment, minus
+//     the core's own state and the fiber contexts) is the same;
+//   - interrupts are enabled as before and no ISR ran.
+// Two clean passes in a row with the same call sequence (hash of the costs
+// charged) and the same duration d make the next pass a candidate: its
+// memory is snapshotted and, if it is idle too, the passes after it are
+// skipped up to the last one that ends before the next instant anything can
+// change (the next input event, the run_until horizon): n passes. The skip
+// is verified, not assumed: the last of them runs as a probe at its own
+// start time (mutate() aborts it before any change; memory compared and
+// restored). If the probe is idle too, time moves by n * d at once. If not,
+// a bisection over the window (more probes) finds the first non-idle pass,
+// and the passes before it are skipped; that pass then runs for real.
+//
+// What "exact" rests on: within one window the idle passes differ only in
+// the time they read, and the firmware's idle decisions change at most once
+// in a window (elapsed-time comparisons such as millis() - last >= period:
+// true from some instant on). That is how Arduino sketches keep time; a
+// sketch that flips a decision on and off within one window without any
+// input (e.g. if (millis() % 100 < 50) ... with no output) can be skipped
+// wrongly: run it with fast-forward off (set_config({"fast_forward": 0})).
+// Heap and rand() state are outside the compared memory: a pass that
+// touches them is never idle.
+#include <link.h>
+
+#include <algorithm>
+#include <cstring>
+
+#include "Arduino.h"
+#include "rtod_core.h"
+
+namespace rtod {
+
+void fiber_exclusions(std::vector<std::pair<const void*, size_t>>& out);   // core.cpp
+
+static const uint64_t kHashSeed = 0xcbf29ce484222325ull;
+
+[[noreturn]] void probe_abort() {
+  g.ff.abort_pending = true;
+  throw ProbeAbort();
+}
+
+// ------------------------------------------------------------------ memory
+struct PhdrSearch {
+  const void* probe;
+  std::vector<std::pair<uintptr_t, uintptr_t>> rw, relro;
+  bool found = false;
+};
+
+static int phdr_cb(struct dl_phdr_info* info, size_t, void* data) {
+  PhdrSearch* s = static_cast<PhdrSearch*>(data);
+  uintptr_t p = (uintptr_t)s->probe;
+  bool mine = false;
+  for (int i = 0; i < info->dlpi_phnum; i++) {
+    const ElfW(Phdr)& ph = info->dlpi_phdr[i];
+    if (ph.p_type != PT_LOAD) continue;
+    uintptr_t a = info->dlpi_addr + ph.p_vaddr;
+    if (p >= a && p < a + ph.p_memsz) mine = true;
+  }
+  if (!mine) return 0;
+  for (int i = 0; i < info->dlpi_phnum; i++) {
+    const ElfW(Phdr)& ph = info->dlpi_phdr[i];
+    uintptr_t a = info->dlpi_addr + ph.p_vaddr;
+    if (ph.p_type == PT_LOAD && (ph.p_flags & PF_W)) s->rw.push_back({a, a + ph.p_memsz});
+    if (ph.p_type == PT_GNU_RELRO) s->relro.push_back({a, a + ph.p_memsz});
+  }
+  s->found = true;
+  return 1;
+}
+
+// [a, b) minus every range in `cut`
+static void subtract(std::vector<std::pair<uintptr_t, uintptr_t>>& v,
+                     const std::vector<std::pair<uintptr_t, uintptr_t>>& cut) {
+  for (const auto& c : cut) {
+    std::vector<std::pair<uintptr_t, uintptr_t>> out;
+    for (const auto& r : v) {
+      if (c.second <= r.first || c.first >= r.second) {
+        out.push_back(r);
+        continue;
+      }
+      if (r.first < c.first) out.push_back({r.first, c.first});
+      if (c.second < r.second) out.push_back({c.second, r.second});
+    }
+    v.swap(out);
+  }
+}
+
+static void compute_regions() {
+  FastForward& f = g.ff;
+  PhdrSearch s;
+  s.probe = (const void*)&g;
+  dl_iterate_phdr(phdr_cb, &s);
+  std::vector<std::pair<uintptr_t, uintptr_t>> v = s.rw, cut = s.relro;
+  cut.push_back({(uintptr_t)&g, (uintptr_t)&g + sizeof(g)});
+  std::vector<std::pair<const void*, size_t>> ex;
+  fiber_exclusions(ex);
+  for (const auto& e : ex) cut.push_back({(uintptr_t)e.first, (uintptr_t)e.first + e.second});
+  subtract(v, cut);
+  size_t total = 0;
+  for (const auto& r : v) {
+    if (r.second > r.first) {
+      f.regions.push_back({(uint8_t*)r.first, r.second - r.first});
+      total += r.second - r.first;
+    }
+  }
+  f.snap.resize(total);
+  f.regions_ready = true;
+  if (!s.found) f.enabled = false;   // cannot see our own memory: no skipping
+}
+
+static void snapshot() {
+  FastForward& f = g.ff;
+  uint8_t* d = f.snap.data();
+  for (const auto& r : f.regions) {
+    memcpy(d, r.first, r.second);
+    d += r.second;
+  }
+}
+
+static bool memory_equal() {
+  FastForward& f = g.ff;
+  const uint8_t* d = f.snap.data();
+  for (const auto& r : f.regions) {
+    if (memcmp(d, r.first, r.second) != 0) return false;
+    d += r.second;
+  }
+  return true;
+}
+
+static void memory_restore() {
+  FastForward& f = g.ff;
+  const uint8_t* d = f.snap.data();
+  for (const auto& r : f.regions) {
+    if (memcmp(d, r.first, r.second) != 0) memcpy(r.first, d, r.second);
+    d += r.second;
+  }
+}
+
+// ------------------------------------------------------------------ probes
+// Run the pass that starts at `start` speculatively; true when it is idle
+// with the reference signature (ends at start + d, same call hash). State is
+// as before the call either way.
+static bool probe(uint64_t start, uint64_t d, uint64_t h) {
+  Board& b = g;
+  FastForward& f = b.ff;
+  const uint64_t now0 = b.now, hash0 = f.hash, mut0 = f.mut, api0 = b.st.api_calls, loops0 = b.st.loops;
+  const bool irq0 = b.irq_enabled;
+  b.now = start;
+  f.hash = kHashSeed;
+  f.probing = true;
+  f.abort_pending = false;
+  bool ok = true;
+  try {
+    loop();
+    b.st.loops++;
+    charge(C_loop);
+  } catch (...) {   // ProbeAbort, or a firmware error the real pass will meet again
+    ok = false;
+  }
+  f.probing = false;
+  if (f.abort_pending) ok = false;
+  f.abort_pending = false;
+  if (ok) ok = b.now == start + d && f.hash == h && b.irq_enabled == irq0 && !b.in_isr && f.mut == mut0 && memory_equal();
+  if (!ok) memory_restore();
+  b.now = now0;
+  f.hash = hash0;
+  f.mut = mut0;
+  b.irq_enabled = irq0;
+  b.in_isr = false;
+  b.st.api_calls = api0;
+  b.st.loops = loops0;
+  f.probes++;
+  if (!ok) f.probe_fails++;
+  return ok;
+}
+
+// After a verified idle pass of duration d and hash h: skip what can be
+// skipped. Returns the number of passes skipped.
+static uint64_t skip(uint64_t d, uint64_t h, uint64_t calls) {
+  Board& b = g;
+  FastForward& f = b.ff;
+  const uint64_t t0 = b.now;
+  uint64_t limit = b.horizon;
+  if (b.next_event_t != kNever && b.next_event_t - 1 < limit) limit = b.next_event_t - 1;
+  if (limit <= t0 || d == 0) return 0;
+  uint64_t n = (limit - t0) / d;   // passes [t0 + i d, t0 + (i+1) d] that end by `limit`
+  if (n < 2) return 0;
+  f.attempts++;
+  uint64_t take;
+  if (probe(t0 + (n - 1) * d, d, h)) {
+    take = n;
+  } else {
+    // first non-idle pass in [0, n - 1]: bisect (good: idle, bad: not)
+    int64_t good = -1, bad = (int64_t)n - 1;
+    while (bad - good > 1) {
+      int64_t mid = good + (bad - good) / 2;
+      if (probe(t0 + (uint64_t)mid * d, d, h)) good = mid;
+      else bad = mid;
+    }
+    take = (uint64_t)(good + 1);
+  }
+  b.now = t0 + take * d;
+  b.st.api_calls += take * calls;
+  f.skipped += take;
+  return take;
+}
+
+// ------------------------------------------------------------------ hooks
+void ff_pass_begin() {
+  Board& b = g;
+  FastForward& f = b.ff;
+  f.p_start = b.now;
+  f.p_mut = f.mut;
+  f.p_epoch = f.epoch;
+  f.p_api = b.st.api_calls;
+  f.p_irq = b.irq_enabled;
+  f.hash = kHashSeed;
+  f.p_snap = false;
+  if (f.enabled && f.want_snap) {
+    if (!f.regions_ready) compute_regions();
+    if (f.enabled) {
+      snapshot();
+      f.p_snap = true;
+    }
+    f.want_snap = false;
+  }
+}
+
+void ff_pass_end() {
+  Board& b = g;
+  FastForward& f = b.ff;
+  if (!f.enabled) return;
+  const uint64_t dur = b.now - f.p_start, h = f.hash, calls = b.st.api_calls - f.p_api;
+  const bool clean = f.mut == f.p_mut && f.epoch == f.p_epoch && b.irq_enabled == f.p_irq && !b.in_isr;
+  if (!clean) {
+    f.prev_clean = false;
+    return;
+  }
+  const bool same = f.prev_clean && f.prev_hash == h && f.prev_dur == dur;
+  f.prev_clean = true;
+  f.prev_hash = h;
+  f.prev_dur = dur;
+  if (!f.p_snap) {
+    f.want_snap = same;   // a candidate: verify the next pass against a snapshot
+    return;
+  }
+  if (!memory_equal()) {   // the sketch changed its state: not idle
+    f.prev_clean = false;
+    return;
+  }
+  f.verified++;
+  if (same) skip(dur, h, calls);
+  f.want_snap = true;   // still idle: the pass after the window is a candidate again
+}
+
+}  // namespace rtod
