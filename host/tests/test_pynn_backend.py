@@ -266,3 +266,32 @@ def test_foreign_cell_types_and_short_delays_are_refused():
         sim.setup()  # sPyNNaker 7.4.1's default: PyNN's 0.1 ms
     assert sim.get_time_step() == 0.1
     sim.end()
+
+
+def test_no_wrap_fast_path_equals_the_wrapped_arithmetic():
+    """The engine skips per-operation 32-bit wrapping while the state is in
+    a box where nothing can wrap; on random states (inside the box and far
+    outside it, where every add/sub wraps) it must equal the always-wrapping
+    path bit for bit."""
+    from rtod_host.pynn.engine import NeuronGroup
+
+    rng = np.random.default_rng(7)
+    n = 400
+    params = dict(DEFAULT_CELL, tau_m=20.0, tau_refrac=1.0)
+    for scale in (2**16, 2**26, 2**31 - 1):
+        groups = []
+        for fast in (True, False):
+            g = NeuronGroup(n, "g", "curr", "fixed", 1.0)
+            g.set_parameters({k: np.full(n, v) for k, v in params.items()})
+            if not fast:
+                g.fast_input = -1  # never inside the box: always the wrapped path
+            groups.append(g)
+        V0 = rng.integers(-scale, scale, n)
+        Ie = rng.integers(0, scale, n)
+        Ii = rng.integers(0, scale, n)
+        for g in groups:
+            g.V, g.Ie, g.Ii = V0.copy(), Ie.copy(), Ii.copy()
+        for t in range(3):
+            fired = [g.update(t) for g in groups]
+            assert np.array_equal(fired[0], fired[1])
+            assert np.array_equal(groups[0].V, groups[1].V) and np.array_equal(groups[0].Ie, groups[1].Ie)

@@ -38,6 +38,7 @@ EXC, INH = 0, 1
 COND_WEIGHT_SCALE = 1024.0
 COND_SHIFT = 10
 RING_MAX = 0xFFFF  # a ring-buffer slot saturates at 16 bits
+FAST_V = 1 << 29  # see NeuronGroup.set_parameters: the no-wrap fast path
 CURR_KEYS = ("tau_m", "cm", "tau_syn_E", "tau_syn_I", "tau_refrac", "v_rest", "v_reset", "v_thresh", "i_offset")
 COND_KEYS = CURR_KEYS + ("e_rev_E", "e_rev_I")
 TIME_KEYS = ("tau_m", "cm", "tau_syn_E", "tau_syn_I", "tau_refrac")
@@ -348,6 +349,14 @@ class NeuronGroup(Group):
             val = _encode_column(col, k, label) if self.fixed else np.array(col, dtype=np.float64)
             setattr(self, "_" + k, _scalar_or_array(val))
         self.refractory_possible = bool(np.any(np.asarray(self.T_ref) > 0))
+        if self.fixed:
+            # |input| <= fast_input and |V| < 2**29 keep every intermediate of the
+            # update inside int32 (|alpha| <= 2**29, |alpha - V| < 2**30,
+            # exp_TC <= 1.0): then no add/sub can wrap and update() may skip the
+            # per-operation 32-bit wrapping (the reference backend's fast path)
+            r = int(np.max(np.abs(np.asarray(self.R))))
+            vr = int(np.max(np.abs(np.asarray(self._v_rest))))
+            self.fast_input = ((FAST_V - vr) << 15) // max(r, 1) if vr < FAST_V else -1
 
     def set_state(self, v=None, isyn_exc=None, isyn_inh=None, idx=None) -> None:
         """Set state variables (PyNN units: mV, nA or uS) for all neurons or `idx`."""
@@ -442,14 +451,22 @@ class NeuronGroup(Group):
             e, _ = self.gsyn(Ie[:1], Ii[:1])
             self.probe(tick, float(self.v_float(V[:1])[0]), float(e[0]))
         if self.fixed:
+            newV = None
             if self.model == "cond":
                 exc = fx.mul_kk(Ie >> COND_SHIFT, fx.sub(self._e_rev_E, V))
                 inh = fx.wrap32(-fx.mul_kk(Ii >> COND_SHIFT, fx.sub(self._e_rev_I, V)))
                 inp = fx.add(fx.sub(exc, inh), self._i_offset)
             else:
-                inp = fx.add(fx.sub(Ie, Ii), self._i_offset)
-            alpha = fx.add(fx.mul_kk(inp, self.R), self._v_rest)
-            newV = fx.sub(alpha, fx.mul_kk(self.eTC, fx.sub(alpha, V)))
+                inp = Ie - Ii + self._i_offset  # exact in int64; wrapped below unless inside the fast box
+                lim = self.fast_input
+                if inp.max() <= lim and inp.min() >= -lim and V.max() < FAST_V and V.min() > -FAST_V:
+                    alpha = ((inp * self.R) >> 15) + self._v_rest
+                    newV = alpha - ((self.eTC * (alpha - V)) >> 15)
+                else:
+                    inp = fx.wrap32(inp)
+            if newV is None:
+                alpha = fx.add(fx.mul_kk(inp, self.R), self._v_rest)
+                newV = fx.sub(alpha, fx.mul_kk(self.eTC, fx.sub(alpha, V)))
         else:
             if self.model == "cond":
                 exc = Ie * (self._e_rev_E - V)
@@ -492,7 +509,8 @@ class NeuronGroup(Group):
 class SynapseBlock:
     """All synapses from one group to one neuron group's receptor, rows by
     presynaptic index (CSR): target index, weight (ring units in fixed mode,
-    nA / uS in float64 mode) and delay in ticks."""
+    nA / uS in float64 mode) and delay in ticks. Stored as int32 where the
+    values fit (the gather per tick is memory-bound)."""
 
     def __init__(self, pre: Group, post: NeuronGroup, receptor: int, pre_idx, post_idx, weights, delays):
         self.pre, self.post, self.receptor = pre, post, receptor
@@ -500,46 +518,67 @@ class SynapseBlock:
         order = np.argsort(pre_idx, kind="stable")
         self.indptr = np.zeros(pre.n + 1, dtype=np.int64)
         np.cumsum(np.bincount(pre_idx, minlength=pre.n), out=self.indptr[1:])
-        self.target = np.asarray(post_idx, dtype=np.int64)[order]
-        self.weight = np.asarray(weights)[order]
+        small = len(pre_idx) < 2 ** 31 - 1 and post.n < 2 ** 31 - 1
+        self.idx_dtype = np.int32 if small else np.int64
+        self.target = np.asarray(post_idx, dtype=self.idx_dtype)[order]
+        w = np.asarray(weights)[order]
+        self.weight = w.astype(np.int32) if (np.issubdtype(w.dtype, np.integer) and small) else w
+        # one weight for the whole block (integer ring units): count the hits instead of summing weights
+        self.const_weight = (int(w[0]) if w.size and np.issubdtype(w.dtype, np.integer) and (w == w[0]).all()
+                             else None)
         d = np.asarray(delays, dtype=np.int64)[order]
         self.max_delay = int(d.max()) if d.size else 1
         self.const_delay = int(d[0]) if d.size and (d == d[0]).all() else None
-        self.delay = d
+        self.delay = d.astype(np.int32) if small else d
 
     def __len__(self) -> int:
         return len(self.target)
 
-    def deliver(self, idx: np.ndarray, tick: int) -> None:
+    def rows(self, idx: np.ndarray):
+        """Positions of the synapses of presynaptic neurons `idx` (a slice
+        for one neuron, else an index array built with one cumsum)."""
         ip = self.indptr
         if idx.size == 1:
             a, b = ip[idx[0]], ip[idx[0] + 1]
-            if a == b:
-                return
-            sel = slice(a, b)
-        else:
-            starts = ip[idx]
-            lens = ip[idx + 1] - starts
-            tot = int(lens.sum())
-            if tot == 0:
-                return
-            offs = np.cumsum(lens) - lens
-            sel = np.arange(tot, dtype=np.int64) + np.repeat(starts - offs, lens)
+            return slice(a, b) if a < b else None
+        starts = ip[idx]
+        lens = ip[idx + 1] - starts
+        nz = lens > 0
+        if not nz.all():
+            starts, lens = starts[nz], lens[nz]
+            if not lens.size:
+                return None
+        tot = int(lens.sum())
+        step = np.ones(tot, dtype=self.idx_dtype)
+        step[0] = starts[0]
+        if lens.size > 1:
+            step[np.cumsum(lens[:-1])] = starts[1:] - (starts[:-1] + lens[:-1] - 1)
+        return np.cumsum(step, dtype=self.idx_dtype)
+
+    def deliver(self, idx: np.ndarray, tick: int) -> None:
+        sel = self.rows(idx)
+        if sel is None:
+            return
         tgt = self.target[sel]
-        w = self.weight[sel]
+        w = self.const_weight if self.const_weight is not None else self.weight[sel]
         post = self.post
         ring = post.rings[self.receptor]
-        n = post.n
         if self.const_delay is not None:
-            row = ring[(tick + self.const_delay) & post.mask]
-            _scatter_add(row, tgt, w, n)
+            _scatter_add(ring[(tick + self.const_delay) & post.mask], tgt, w, post.n)
         else:
-            flat = ((tick + self.delay[sel]) & post.mask) * n + tgt
+            flat = ((tick + self.delay[sel]) & post.mask).astype(np.int64) * post.n + tgt
             _scatter_add(ring.reshape(-1), flat, w, ring.size)
 
 
-def _scatter_add(target: np.ndarray, idx: np.ndarray, w: np.ndarray, size: int) -> None:
-    if idx.size > 64 and idx.size * 4 > size:
+def _scatter_add(target: np.ndarray, idx: np.ndarray, w, size: int) -> None:
+    """target[idx] += w (w an array, or one integer for every hit)."""
+    dense = idx.size > 64 and idx.size * 4 > size
+    if np.isscalar(w):
+        if dense:
+            target += np.bincount(idx, minlength=size) * w
+        else:
+            np.add.at(target, idx, w)
+    elif dense:
         s = np.bincount(idx, weights=w, minlength=size)
         target += s.astype(target.dtype) if target.dtype != s.dtype else s
     else:
