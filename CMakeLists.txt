@@ -147,6 +147,33 @@ rtod_board_module(_huzzah32_sta firmware/huzzah32 HUZZAH32 RTOD_WIFI_MODE=1)
 rtod_board_module(_core_probe emu/tests/sketches/core_probe ROMEO)
 rtod_board_module(_core_probe32 emu/tests/sketches/core_probe HUZZAH32)
 
+# The co-simulation kernel (emu/kernel): the robot side of the lockstep
+# emulator in C++ (parts, nets, trace), an exact port of the Python models.
+# Floating point as Python's: IEEE double, no FMA contraction. It links the
+# link library for decoding frames into trace records, and carries a
+# manifest like the images (rtod_emu.native rebuilds it when stale).
+set(RTOD_KERNEL_DIR "${RTOD_SRC}/emu/kernel")
+file(GLOB RTOD_KERNEL_SOURCES CONFIGURE_DEPENDS "${RTOD_KERNEL_DIR}/*.cpp")
+file(GLOB RTOD_KERNEL_FILES CONFIGURE_DEPENDS "${RTOD_KERNEL_DIR}/*.cpp" "${RTOD_KERNEL_DIR}/*.h")
+set(kgen "${CMAKE_CURRENT_BINARY_DIR}/_kernel")
+add_custom_command(
+  OUTPUT "${kgen}/rtod_build_id.h" "${kgen}/_kernel.manifest.json"
+  COMMAND "${Python_EXECUTABLE}" "${RTOD_BUILD_ID}" --tree "${RTOD_SRC}" --image kernel --sketch emu/kernel
+          --board KERNEL --header "${kgen}/rtod_build_id.h" --manifest "${kgen}/_kernel.manifest.json"
+  DEPENDS ${RTOD_KERNEL_FILES} ${RTOD_LINK_FILES} ${RTOD_CORE_FILES} "${RTOD_SRC}/CMakeLists.txt" "${RTOD_BUILD_ID}"
+  COMMENT "rtod: identity of the kernel"
+  VERBATIM)
+pybind11_add_module(_kernel MODULE NO_EXTRAS ${RTOD_KERNEL_SOURCES} ${RTOD_LINK_SOURCES}
+  "${kgen}/rtod_build_id.h")
+target_include_directories(_kernel PRIVATE "${kgen}" "${RTOD_KERNEL_DIR}" "${RTOD_LINK_DIR}" "${RTOD_CORE_DIR}")
+target_compile_options(_kernel PRIVATE -O2 -Wall -Wextra -ffp-contract=off -fno-fast-math)
+add_custom_command(TARGET _kernel POST_BUILD
+  COMMAND "${CMAKE_COMMAND}" -E copy_if_different "${kgen}/_kernel.manifest.json"
+          "$<TARGET_FILE_DIR:_kernel>/_kernel.manifest.json"
+  VERBATIM)
+install(TARGETS _kernel LIBRARY DESTINATION rtod_emu)
+install(FILES "${kgen}/_kernel.manifest.json" DESTINATION rtod_emu)
+
 # The emulator reads pins and constants from the sketches' config.h
 # (rtod_emu.firmware_config); a non-editable install has no checkout beside
 # it, so the headers go next to the native modules.

@@ -194,6 +194,25 @@ def locate(image: str) -> tuple[Path, dict | None]:
     return so, read_manifest(so)
 
 
+_RIG_MODULES: dict[str, object] = {}
+
+
+def load_rig_module(name: str = "kernel"):
+    """The rig's own native module `rtod_emu._<name>` (the co-simulation
+    kernel), checked fresh like a firmware image; loaded once per process
+    (it holds no global state: every kernel object is an instance)."""
+    mod = _RIG_MODULES.get(name)
+    if mod is not None:
+        return mod
+    origin, _manifest = locate(name)
+    loader = importlib.machinery.ExtensionFileLoader(f"rtod_emu._{name}", str(origin))
+    spec = importlib.util.spec_from_file_location(f"rtod_emu._{name}", str(origin), loader=loader)
+    mod = importlib.util.module_from_spec(spec)
+    loader.exec_module(mod)
+    _RIG_MODULES[name] = mod
+    return mod
+
+
 def _tool_problem() -> str | None:
     if shutil.which("cmake") is None:
         return "cmake is not installed"
@@ -252,3 +271,30 @@ def manifest_summary(m: dict | None) -> dict[str, Any]:
         return {}
     return {"image": m.get("image"), "firmware_id": f"{m.get('firmware_id32', 0):08x}",
             "module_hash": (m.get("module_hash") or "")[:16]}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m rtod_emu.native [IMAGE ...]`: check each image (default:
+    all, and the kernel) against the tree and rebuild the stale ones."""
+    import argparse
+
+    from .board import IMAGES
+
+    ap = argparse.ArgumentParser(prog="python -m rtod_emu.native",
+                                 description="Check native modules against the source tree; rebuild stale ones.")
+    ap.add_argument("images", nargs="*", help=f"images (default: all of {', '.join(IMAGES)} and kernel)")
+    args = ap.parse_args(argv)
+    names = args.images or [*IMAGES, "kernel"]
+    rc = 0
+    for name in names:
+        try:
+            path, m = locate(name)
+            print(f"{name:16s} {(m or {}).get('firmware_id32', 0):08x}  {path}")
+        except (NativeModuleMissing, StaleFirmware, FirmwareBuildError) as e:
+            print(f"{name:16s} error: {e}", file=sys.stderr)
+            rc = 1
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())
