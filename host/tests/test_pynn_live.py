@@ -129,19 +129,18 @@ def test_paper_script_in_real_time_against_rtod_emu():
 
     robot_port = free_udp_port("127.0.0.1")
     host_port = free_udp_port("127.0.0.1")
-    emu = subprocess.Popen([sys.executable, "-m", "rtod_tools.cli", "emu", "--scenario", "e1_threshold",
-                            "--firmware", "romeo_ble_test", "--bind", f"127.0.0.1:{robot_port}",
-                            "--host", f"127.0.0.1:{host_port}", "--duration", "6", "--json"],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        host = subprocess.run([sys.executable, str(ROOT / "examples" / "two_neuron.py"),
-                               "--robot", f"127.0.0.1:{robot_port}", "--bind", f"127.0.0.1:{host_port}",
-                               "--duration", "3", "--synth-tof", "1177", "--json"],
-                              capture_output=True, text=True, timeout=60)
-        emu_out, emu_err = emu.communicate(timeout=60)
-    finally:
-        if emu.poll() is None:
+    robot = ["--scenario", "e1_threshold", "--firmware", "romeo_ble_test", "--bind", f"127.0.0.1:{robot_port}",
+             "--host", f"127.0.0.1:{host_port}", "--duration", "6", "--json"]
+    paper_host = [str(ROOT / "examples" / "two_neuron.py"), "--robot", f"127.0.0.1:{robot_port}",
+                  "--bind", f"127.0.0.1:{host_port}", "--duration", "3", "--synth-tof", "1177", "--json"]
+    with subprocess.Popen([sys.executable, "-m", "rtod_tools.cli", "emu", *robot], stdout=subprocess.PIPE,
+                          stderr=subprocess.DEVNULL, text=True) as emu:
+        try:
+            host = subprocess.run([sys.executable, *paper_host], capture_output=True, text=True, timeout=60)
+            emu_out = emu.communicate(timeout=60)[0]
+        except BaseException:
             emu.kill()
+            raise
     assert host.returncode == 0, host.stderr
     h = json.loads(host.stdout)
     inj = [int(t) for t in h["injector_spikes_ms"]]

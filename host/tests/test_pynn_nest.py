@@ -18,26 +18,10 @@ crossing that close to threshold can fall either way. After a near-tie the neuro
 later spikes differ (one model reset a tick earlier). fixed vs float64: the
 same, with near-ties of < 3 uV (s16.15 quantisation of weights and state).
 """
-import importlib.util
 import warnings
 
 import numpy as np
 import pytest
-
-
-def _nest_ok():
-    if importlib.util.find_spec("pyNN") is None or importlib.util.find_spec("nest") is None:
-        return False
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            import pyNN.nest  # noqa: F401
-        return True
-    except Exception:
-        return False
-
-
-pytestmark = pytest.mark.skipif(not _nest_ok(), reason="pyNN.nest / NEST not importable")
 
 CELL = dict(cm=1.0, tau_m=100.0, tau_refrac=2.0, tau_syn_E=5.0, tau_syn_I=5.0, v_rest=-65.0, v_reset=-65.0,
             v_thresh=-59.5, i_offset=0.0)
@@ -80,8 +64,13 @@ def run(sim, net, **setup):
 @pytest.fixture(scope="module")
 def runs():
     import rtod_host.pynn as rt
-    import nest
-    import pyNN.nest as pnest
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            import nest
+            import pyNN.nest as pnest
+    except Exception as e:  # noqa: BLE001 - NEST missing or failing to start
+        pytest.skip(f"pyNN.nest / NEST not usable: {type(e).__name__}: {e}")
 
     nest.set_verbosity("M_ERROR")
     net = random_network()

@@ -157,6 +157,10 @@ def record_gsyn(source, filename):
     return record(["gsyn_exc", "gsyn_inh"], source, filename)
 
 
+def set_number_of_neurons_per_core(neuron_type, max_permitted):
+    """sPyNNaker's core-splitting hint; accepted and ignored (no cores here)."""
+
+
 def list_standard_models():
     """The StandardCellType classes this backend implements."""
     from .standardmodels import IMPLEMENTED_CELLS

@@ -155,18 +155,17 @@ class SpynnakerLiveSpikesConnection:
         return self._local_host
 
     def add_send_label(self, label: str) -> None:
-        if self._send_labels is None:
-            self._send_labels = []
-        if label not in self._send_labels:
-            self._send_labels.append(label)
+        self._send_labels = self._with(self._send_labels, label)
         self._add_label(label, receive=False)
 
     def add_receive_label(self, label: str) -> None:
-        if self._receive_labels is None:
-            self._receive_labels = []
-        if label not in self._receive_labels:
-            self._receive_labels.append(label)
+        self._receive_labels = self._with(self._receive_labels, label)
         self._add_label(label, receive=True)
+
+    @staticmethod
+    def _with(labels, label: str) -> list:
+        labels = list(labels or [])
+        return labels if label in labels else labels + [label]
 
     def _labels_of(self, table: dict, label: str, what: str) -> list:
         if label not in table:

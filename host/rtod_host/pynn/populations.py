@@ -87,6 +87,9 @@ class Population(common.Population):
         super().__init__(size, cellclass, cellparams=cellparams, structure=structure,
                          initial_values=initial_values, label=label)
 
+    def set_max_atoms_per_core(self, max_atoms_per_core) -> None:
+        """sPyNNaker's core-splitting hint; accepted and ignored (no cores here)."""
+
     # ---------------------------------------------------------------- cells
     def _create_cells(self):
         ct = self.celltype
