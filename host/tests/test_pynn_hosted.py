@@ -160,3 +160,19 @@ def test_bad_scripts_give_clear_errors(case, tmp_path):
         load_network(p)
     with pytest.raises(NetworkError, match="not found"):
         load_network(tmp_path / "missing.py")
+
+
+def test_hosted_mode_ends_with_the_script():
+    """Only the script's own sim.run() hands over; afterwards (even with the
+    backend still open) the module runs networks as usual."""
+    import rtod_host.pynn as sim
+
+    b = make_backend("pynn-rtod", load_network(TWO))
+    b.step()
+    sim.setup(timestep=1.0)
+    p = sim.Population(1, sim.IF_curr_exp(i_offset=1.0))
+    p.record("spikes")
+    sim.run(100)
+    assert sim.get_current_time() == 100.0 and len(p.get_data().segments[0].spiketrains[0]) > 0
+    sim.end()
+    b.close()

@@ -82,6 +82,7 @@ def setup(timestep=None, min_delay="auto", max_delay=None, database_socket_addre
     common.setup(timestep, timestep if min_delay == "auto" else min_delay, **extra_params)
     st = simulator.state
     st.clear()
+    st.setup_count += 1
     st.dt = timestep
     st.min_delay = min_delay
     st.max_delay = "auto" if max_delay in (None, "auto") else float(max_delay)
@@ -92,13 +93,12 @@ def setup(timestep=None, min_delay="auto", max_delay=None, database_socket_addre
 
 
 def end(compatible_output=True):
-    """Write data requested with a filename; later live connections start a
-    new binding. The network and its recordings stay readable."""
+    """Write data requested with a filename. The network and its
+    recordings stay readable."""
     st = simulator.state
     for population, variables, filename in st.write_on_end:
         population.write_data(get_io(filename), variables)
     st.write_on_end = []
-    st.generation += 1
 
 
 run, run_until = common.build_run(simulator)

@@ -3,12 +3,12 @@ replica: SpikeInjector, activate_live_output_for, SpynnakerLiveSpikesConnection,
 request_stop, run_forever, with sPyNNaker's call signatures.
 
 There is no board and no UDP: a connection talks to the simulator in this
-process. When a run starts, every open connection created since the last
-end() (or whose local_port was given to SpikeInjector /
-activate_live_output_for of this network) is bound to the network, as the
-database handshake binds it on a board: its send labels must be
-SpikeInjector populations and its receive labels populations activated for
-live output (otherwise ConfigurationError). Then, as sPyNNaker does:
+process. When a run starts, every open connection of this network (made since its
+setup(), or whose local_port was given to SpikeInjector /
+activate_live_output_for here, or made earlier with labels that all fit)
+is bound to it, as the database handshake binds it on a board: its send
+labels must be SpikeInjector populations and its receive labels populations
+activated for live output (otherwise ConfigurationError). Then, as sPyNNaker does:
 
 - init callbacks: (label, n_neurons, run_time_ms, machine_timestep_ms), once;
 - start/resume callbacks: (label, connection) on their own thread at every
@@ -133,7 +133,7 @@ class SpynnakerLiveSpikesConnection:
         for label in (self._send_labels or []):
             self._add_label(label, receive=False)
         self._closed = False
-        self._generation = state.generation
+        self._network = state.setup_count  # the network (setup() call) it was made in
         self._initialised = False
         self._running = False
         _registry.append(self)
@@ -214,23 +214,36 @@ class SpynnakerLiveSpikesConnection:
 
     # ---- the simulator's side
     def _bind(self, st) -> bool:
+        """Bind to the network if it is this connection's: made since the
+        network's setup() or named by port in it (then its labels must fit,
+        else ConfigurationError), or made earlier with labels that all fit."""
         if self._closed:
             return False
-        if self._generation != st.generation and self._local_port not in st.notify_ports:
-            return False
+        problems = self._label_problems(st)
+        if not problems:
+            return True
+        if self._network == st.setup_count or self._local_port in st.notify_ports:
+            raise ConfigurationError(problems[0])
+        return False  # a connection of an earlier network
+
+    def _label_problems(self, st) -> list:
         from .standardmodels import SpikeInjector as Inj
 
-        for label in self._send_labels or []:
-            pop = st.population_by_label(label)
-            if not isinstance(pop.celltype, Inj):
-                raise ConfigurationError(f"live connection send label {label!r}: that population is not a "
-                                         f"SpikeInjector ({type(pop.celltype).__name__})")
-        for label in self._receive_labels or []:
-            pop = st.population_by_label(label)
-            if pop not in st.live_outputs:
-                raise ConfigurationError(f"live connection receive label {label!r}: that population is not "
-                                         f"activated for live output (activate_live_output_for)")
-        return True
+        out = []
+        for label, receive in [(x, False) for x in self._send_labels or []] + \
+                [(x, True) for x in self._receive_labels or []]:
+            try:
+                pop = st.population_by_label(label)
+            except ConfigurationError as e:
+                out.append(f"live connection {'receive' if receive else 'send'} label: {e}")
+                continue
+            if not receive and not isinstance(pop.celltype, Inj):
+                out.append(f"live connection send label {label!r}: that population is not a SpikeInjector "
+                           f"({type(pop.celltype).__name__})")
+            if receive and pop not in st.live_outputs:
+                out.append(f"live connection receive label {label!r}: that population is not activated "
+                           f"for live output (activate_live_output_for)")
+        return out
 
     def _on_run_start(self, run_ms, dt: float, threaded: bool) -> None:
         if not self._initialised:

@@ -78,8 +78,8 @@ def _sim():
 
 
 def load_script(path: str | os.PathLike | None = None, mode: str | None = None, injector: str | None = None):
-    """Execute a network script in hosted mode; returns a LoadedNetwork.
-    The simulator stays hosted until `release()`."""
+    """Execute a network script in hosted mode (only while it runs: a later
+    sim.run() is an ordinary run again); returns a LoadedNetwork."""
     sim = _sim()
     from . import external_devices as ext
     from .simulator import HandOver, state
@@ -105,6 +105,7 @@ def load_script(path: str | os.PathLike | None = None, mode: str | None = None, 
     except Exception as e:  # noqa: BLE001 - any failure of a user's script is reported with its file
         release()
         raise ScriptError(f"{p}: {type(e).__name__}: {e}") from e
+    release()
     conns = [c for c in ext._registry[first_conn:] if not c._closed]
     if not state.populations:
         release()
@@ -240,7 +241,7 @@ class ScriptBackend:
                                   f"{net.injector.label!r} (size {net.injector.size})")
             self._engine = state.build()
             state.bind_live()
-            state._notify_start(None)
+            state._notify_start(None, start_callbacks=False)  # the rig's encoder is the spike source
         except Exception:
             _close_network()
             raise

@@ -60,11 +60,11 @@ class State(common.control.BaseState):
         self.max_delay = "auto"
         self.mode = "fixed"
         self.realtime = None  # None: real time iff a live connection is bound
-        self.hosted = False  # set while the host stack loads / drives a network script (hosted.py)
+        self.hosted = False  # set while the host stack executes a network script (hosted.py)
         self.override_mode = None  # the host stack's --mode wins over the script's setup(mode=...)
         self._dispatcher = None
         self.poisson_seed = DEFAULT_POISSON_SEED
-        self.generation = 0  # bumped by end(): live connections made before are no longer bound
+        self.setup_count = 0  # bumped by every setup(): which network a live connection was made in
         self.segment_counter = -1
         self.clear()
 
@@ -264,10 +264,10 @@ class State(common.control.BaseState):
         self.bound_connections = bound
         return bound
 
-    def _notify_start(self, n) -> None:
+    def _notify_start(self, n, start_callbacks: bool = True) -> None:
         run_ms = None if n is None else n * self.dt
         for conn in self.bound_connections:
-            conn._on_run_start(run_ms, self.dt, threaded=not self.hosted)
+            conn._on_run_start(run_ms, self.dt, threaded=start_callbacks)
 
     def _notify_stop(self) -> None:
         for conn in self.bound_connections:
