@@ -295,3 +295,17 @@ def test_no_wrap_fast_path_equals_the_wrapped_arithmetic():
             fired = [g.update(t) for g in groups]
             assert np.array_equal(fired[0], fired[1])
             assert np.array_equal(groups[0].V, groups[1].V) and np.array_equal(groups[0].Ie, groups[1].Ie)
+
+
+@pytest.mark.parametrize("mode, first", [("fixed", (round(0.01 * 1024 * 2**15) >> 10) / 2**15), ("float64", 0.01)])
+def test_cond_exp_initial_conductance_in_both_modes(mode, first):
+    sim.setup(timestep=1.0, mode=mode)
+    p = sim.Population(1, sim.IF_cond_exp(), initial_values={"gsyn_exc": 0.01})
+    p.record(["gsyn_exc", "v"])
+    sim.run(3)
+    seg = p.get_data().segments[0]
+    g = seg.filter(name="gsyn_exc")[0].magnitude[:, 0]
+    v = seg.filter(name="v")[0].magnitude[:, 0]
+    sim.end()
+    assert g[0] == first and g[1] < g[0]  # the chip keeps g x 1024 and uses g >> 10
+    assert v[1] > v[0] == -65.0  # pulled towards e_rev_E

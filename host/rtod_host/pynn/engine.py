@@ -361,7 +361,8 @@ class NeuronGroup(Group):
     def set_state(self, v=None, isyn_exc=None, isyn_inh=None, idx=None) -> None:
         """Set state variables (PyNN units: mV, nA or uS) for all neurons or `idx`."""
         sel = slice(None) if idx is None else idx
-        scale = COND_WEIGHT_SCALE if self.model == "cond" else 1.0
+        # the chip holds a conductance x 1024 (COND_WEIGHT_SCALE); float64 holds it as is
+        scale = COND_WEIGHT_SCALE if (self.model == "cond" and self.fixed) else 1.0
         for name, arr, value, k in (("v", self.V, v, 1.0), ("isyn_exc", self.Ie, isyn_exc, scale),
                                     ("isyn_inh", self.Ii, isyn_inh, scale)):
             if value is None:

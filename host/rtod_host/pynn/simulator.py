@@ -185,7 +185,7 @@ class State(common.control.BaseState):
         """n ticks (None: until request_stop, real time only)."""
         if self.hosted:
             raise HandOver()
-        eng = self.build()
+        self.build()
         self.running = True
         live = self.bind_live()
         realtime = self.realtime if self.realtime is not None else bool(live)
@@ -204,7 +204,6 @@ class State(common.control.BaseState):
                         break
         finally:
             self._notify_stop()
-        del eng
 
     def tick_once(self, late: bool = True) -> list:
         """Drain live input, compute one tick, deliver live output."""
