@@ -101,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
         if res.runs_run:
             print(f"  {res.workers} workers at {res.scheduler}; wall {res.wall_s:.1f} s, "
                   f"{res.sim_s:.0f} s simulated ({res.sim_s_per_wall_s} sim s per wall s), "
-                  f"{res.mean_point_wall_s} s per run on a worker")
+                  f"{res.mean_run_wall_s} s per run on a worker")
         print(f"  wrote {res.results}")
     # failed runs are rows, not a failed sweep; but nothing working at all is
     return 1 if res.failed_this_run and res.failed_this_run == res.runs_run else 0

@@ -4,8 +4,9 @@ A metric over one swept key is a curve (the aggregate over seeds and every
 other key, with the min..max band of the runs); over two, a heatmap with
 each cell's value written in it. Aggregates: mean, median, min, max, and
 rate = the fraction of runs with a value > 0 (collisions -> collision
-rate). Runs with an error are left out (a cell with none left is grey,
-marked "err"). PNGs go into DIR and are listed in DIR/summary.json and
+rate). Runs with an error are left out; a cell without a value is grey,
+marked "err" (every run failed) or "none" (no run had a value, e.g. no
+detection at all). PNGs go into DIR and are listed in DIR/summary.json and
 DIR/summary.md.
 """
 from __future__ import annotations
@@ -108,11 +109,15 @@ def plot_one(rows: list[dict], meta: dict, out: Path, metric: str, x: str, y: st
     else:
         xs, ys_ = _order(r[x] for r in rows), _order(r[y] for r in rows)
         grid = np.full((len(ys_), len(xs)), np.nan)
+        empty = {}                      # why a cell has no value: every run failed, or none had one
         for j, vy in enumerate(ys_):
             for i, vx in enumerate(xs):
                 v = _agg([r.get(metric) for r in ok if r[x] == vx and r[y] == vy], agg)
                 if v is not None:
                     grid[j, i] = v
+                else:
+                    cell = [r for r in rows if r[x] == vx and r[y] == vy]
+                    empty[j, i] = "err" if cell and all(r.get("error") for r in cell) else "none"
         fig, ax = plt.subplots(figsize=(1.2 * len(xs) + 3.2, 0.75 * len(ys_) + 2.4))
         cmap = plt.get_cmap("viridis").with_extremes(bad="0.8")
         im = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap=cmap,
@@ -126,7 +131,8 @@ def plot_one(rows: list[dict], meta: dict, out: Path, metric: str, x: str, y: st
         for j in range(len(ys_)):
             for i in range(len(xs)):
                 v = grid[j, i]
-                txt = "err" if math.isnan(v) else (f"{v:.2f}" if agg == "rate" or abs(v) < 10 else f"{v:.0f}")
+                txt = empty.get((j, i), "") if math.isnan(v) else (f"{v:.2f}" if agg == "rate" or abs(v) < 10
+                                                                    else f"{v:.0f}")
                 ax.text(i, j, txt, ha="center", va="center", fontsize=8,
                         color="black" if math.isnan(v) or v > mid else "white")
         fig.colorbar(im, ax=ax, label=_metric_label(metric, agg))

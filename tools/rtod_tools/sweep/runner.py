@@ -61,7 +61,7 @@ class SweepResult:
     wall_s: float = 0.0
     sim_s: float = 0.0               # simulated seconds run by this invocation
     sim_s_per_wall_s: float | None = None
-    mean_point_wall_s: float | None = None
+    mean_run_wall_s: float | None = None
     interrupted: bool = False
     plots: list = field(default_factory=list)
 
@@ -347,7 +347,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, workers: int | None = None, sche
     if res.runs_run and res.wall_s > 0:
         res.sim_s_per_wall_s = round(res.sim_s / res.wall_s, 2)
     if point_walls:
-        res.mean_point_wall_s = round(sum(point_walls) / len(point_walls), 4)
+        res.mean_run_wall_s = round(sum(point_walls) / len(point_walls), 4)
     old = {}
     if (out / SUMMARY).is_file():
         try:
