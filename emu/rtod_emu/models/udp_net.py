@@ -162,25 +162,54 @@ class UdpNetwork:
         cor_pos = r.randrange(max(1, len(payload)))
         cor_val = r.randint(1, 255)
         if self._wifi:
-            self._send_wifi(t_ns, src, dst, payload, c, r_loss, jit, r_reo, extra, r_dup, jit2,
-                            r_cor, cor_pos, cor_val)
-            return
+            # the effects' own stream: five draws per datagram whatever the settings
+            w = self._wrng
+            u_burst = w.random()
+            u_pick1, u_val1 = uniform_open(w), uniform_open(w)
+            u_pick2, u_val2 = uniform_open(w), uniform_open(w)
+            n = self._n_sent
+            self._n_sent += 1
         if r_loss < self.loss:
             c.lost += 1
             return
+        stall_end = None
+        if self._wifi:
+            if self._chain is not None and self._chain.is_bad(t_ns) and u_burst < self.burst.loss_bad:
+                c.lost += 1
+                c.burst_lost += 1
+                return
+            stall_end = self._stall_end(t_ns)
+            if stall_end is not None and self.stall_mode == "drop":
+                c.lost += 1
+                c.stall_lost += 1
+                return
         if payload and r_cor < self.corrupt:
             b = bytearray(payload)
             b[cor_pos] ^= cor_val
             payload = bytes(b)
             c.corrupted += 1
-        arrival = max(t_ns, t_ns + self.latency_ns + jit)
+        if self.delay_trace is not None:
+            d1 = d2 = self.delay_trace.delay_ns(t_ns, n)
+        else:
+            d1, d2 = self.latency_ns + jit, self.latency_ns + jit2
+        if self.tail is not None:
+            x1, x2 = self.tail.sample_ns(u_pick1, u_val1), self.tail.sample_ns(u_pick2, u_val2)
+            if x1:
+                c.tail_delayed += 1
+            d1, d2 = d1 + x1, d2 + x2
+        # held by a stall: the datagram leaves when the radio is back
+        t_out = t_ns
+        if stall_end is not None:
+            t_out = stall_end
+            c.stalled += 1
+        arrival = max(t_ns, t_out + d1)
         if r_reo < self.reorder:
             arrival += extra
             c.reordered += 1
         self._push(arrival, Delivery(arrival, src, dst, payload, t_ns, 0))
         if r_dup < self.duplicate:
             c.duplicated += 1
-            a2 = max(t_ns, t_ns + self.latency_ns + jit2)
+            a2 = max(t_ns, t_out + d2)
             self._push(a2, Delivery(a2, src, dst, payload, t_ns, 1))
 
     def next_arrival_ns(self) -> int | None:
@@ -200,57 +229,6 @@ class UdpNetwork:
         return out
 
     # ------------------------------------------------------------ internals
-    def _send_wifi(self, t_ns, src, dst, payload, c, r_loss, jit, r_reo, extra, r_dup, jit2,
-                   r_cor, cor_pos, cor_val) -> None:
-        """`send` with the realistic effects: the base draws are given (made
-        by `send` exactly as without them), the effects' draws come from
-        their own stream, four per datagram whatever the settings."""
-        w = self._wrng
-        u_burst = w.random()
-        u_pick1, u_val1 = uniform_open(w), uniform_open(w)
-        u_pick2, u_val2 = uniform_open(w), uniform_open(w)
-        n = self._n_sent
-        self._n_sent += 1
-        if r_loss < self.loss:
-            c.lost += 1
-            return
-        if self._chain is not None and self._chain.is_bad(t_ns) and u_burst < self.burst.loss_bad:
-            c.lost += 1
-            c.burst_lost += 1
-            return
-        stall_end = self._stall_end(t_ns)
-        if stall_end is not None and self.stall_mode == "drop":
-            c.lost += 1
-            c.stall_lost += 1
-            return
-        if payload and r_cor < self.corrupt:
-            b = bytearray(payload)
-            b[cor_pos] ^= cor_val
-            payload = bytes(b)
-            c.corrupted += 1
-        if self.delay_trace is not None:
-            d1 = d2 = self.delay_trace.delay_ns(t_ns, n)
-        else:
-            d1, d2 = self.latency_ns + jit, self.latency_ns + jit2
-        if self.tail is not None:
-            x1, x2 = self.tail.sample_ns(u_pick1, u_val1), self.tail.sample_ns(u_pick2, u_val2)
-            if x1:
-                c.tail_delayed += 1
-            d1, d2 = d1 + x1, d2 + x2
-        # held by a stall: the datagram leaves when the radio is back
-        t_out = t_ns if stall_end is None else stall_end
-        if stall_end is not None:
-            c.stalled += 1
-        arrival = max(t_ns, t_out + d1)
-        if r_reo < self.reorder:
-            arrival += extra
-            c.reordered += 1
-        self._push(arrival, Delivery(arrival, src, dst, payload, t_ns, 0))
-        if r_dup < self.duplicate:
-            c.duplicated += 1
-            a2 = max(t_ns, t_out + d2)
-            self._push(a2, Delivery(a2, src, dst, payload, t_ns, 1))
-
     def _stall_end(self, t_ns: int) -> int | None:
         """End of the stall covering `t_ns`, or None."""
         i = bisect.bisect_right(self._stall_starts, t_ns) - 1

@@ -17,7 +17,7 @@ import re
 import statistics
 from pathlib import Path
 
-from .runner import RESULTS, SUMMARY, SweepError
+from .runner import RESULTS, SUMMARY, SweepError, read_summary
 from .spec import AGGS, SpecError, check_plot
 
 
@@ -191,12 +191,7 @@ def plot_sweep(out: str | Path, metric: str | None = None, x: str | None = None,
 
 
 def _record(out: Path, made: list[str], rows: list[dict], meta: dict) -> None:
-    s = {}
-    if (out / SUMMARY).is_file():
-        try:
-            s = json.loads((out / SUMMARY).read_text())
-        except (OSError, json.JSONDecodeError):
-            s = {}
+    s = read_summary(out)
     plots = list(dict.fromkeys([*s.get("plots", []), *[Path(m).name for m in made]]))
     s["plots"] = plots
     (out / SUMMARY).write_text(json.dumps(s, indent=2) + "\n")

@@ -141,6 +141,14 @@ def write_results(spec: SweepSpec, out: Path, rows: list[dict]) -> Path:
     return out / RESULTS
 
 
+def read_summary(out: Path) -> dict:
+    """DIR/summary.json, or {} when there is none (or it is unreadable)."""
+    try:
+        return json.loads((out / SUMMARY).read_text())
+    except (OSError, json.JSONDecodeError):
+        return {}
+
+
 # ---------------------------------------------------------------- progress
 class SweepProgress:
     """`sweep NAME [####......] 12/24 runs (4 resumed), 1 failed, 0 retried, ETA 0:34` on stderr."""
@@ -348,13 +356,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, workers: int | None = None, sche
         res.sim_s_per_wall_s = round(res.sim_s / res.wall_s, 2)
     if point_walls:
         res.mean_run_wall_s = round(sum(point_walls) / len(point_walls), 4)
-    old = {}
-    if (out / SUMMARY).is_file():
-        try:
-            old = json.loads((out / SUMMARY).read_text())
-        except (OSError, json.JSONDecodeError):
-            old = {}
-    res.plots = old.get("plots", [])
+    res.plots = read_summary(out).get("plots", [])
     (out / SUMMARY).write_text(json.dumps(res.to_dict(), indent=2) + "\n")
     if res.interrupted:
         raise KeyboardInterrupt
