@@ -176,3 +176,39 @@ def test_hosted_mode_ends_with_the_script():
     assert sim.get_current_time() == 100.0 and len(p.get_data().segments[0].spiketrains[0]) > 0
     sim.end()
     b.close()
+
+
+def _spynnaker_python():
+    import importlib.util
+    import os
+    import sys
+
+    if os.environ.get("RTOD_SPYNNAKER_PYTHON"):
+        return os.environ["RTOD_SPYNNAKER_PYTHON"]
+    return sys.executable if importlib.util.find_spec("spynnaker") is not None else None
+
+
+@pytest.mark.skipif(_spynnaker_python() is None, reason="sPyNNaker not installed (set RTOD_SPYNNAKER_PYTHON)")
+@pytest.mark.parametrize("example", [TWO, SENSORS], ids=["two_neuron", "two_sensors"])
+def test_examples_build_on_spynnaker_with_only_the_import_line_changed(example, tmp_path):
+    """The examples on sPyNNaker 7.4.1 itself (virtual board: the network
+    and the live connection are built with sPyNNaker's own classes; nothing
+    runs - with a receive label a virtual board would wait forever)."""
+    import os
+    import subprocess
+
+    text = example.read_text()
+    lines = [ln for ln in text.splitlines() if ln.startswith("import rtod_host.pynn as sim")]
+    assert len(lines) == 1
+    board = tmp_path / example.name
+    board.write_text(text.replace(lines[0], "import pyNN.spiNNaker as sim"))
+    assert sum(a != b for a, b in zip(text.splitlines(), board.read_text().splitlines())) == 1
+    (tmp_path / ".spynnaker.cfg").write_text("[Machine]\nmachine_name = None\nversion = 5\nvirtual_board = True\n")
+    check = (f"import runpy\nns = runpy.run_path({str(board)!r}, run_name='check')\n"
+             "sim = ns['sim']\nprint('MODULE', sim.__name__)\n"
+             "print('LABELS', sorted(p.label for p in [ns['injector']] + list(ns.get('outputs') or [ns['output']])))\n"
+             "ns['live'].close()\nsim.end()\n")
+    p = subprocess.run([_spynnaker_python(), "-c", check], cwd=tmp_path, env=dict(os.environ, HOME=str(tmp_path)),
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    assert "MODULE pyNN.spiNNaker" in p.stdout and "'injector'" in p.stdout
