@@ -31,6 +31,24 @@ constexpr double kPi = 3.141592653589793;          // Py_MATH_PI
 const double kDegToRad = kPi / 180.0;              // mathmodule.c degToRad
 const double kRadToDeg = 180.0 / kPi;              // mathmodule.c radToDeg
 
+// math.sin / math.cos: libm's sin and cos, each on its own. GCC turns a
+// sin(x) and a cos(x) of the same x into one sincos(x) call; glibc's gives
+// the same bits, but CPython calls the two, so the port does too: sin's
+// argument goes through an empty asm the optimiser cannot see through.
+inline double opaque(double x) {
+#if defined(__x86_64__) || defined(__i386__)
+  __asm__("" : "+x"(x));
+#elif defined(__aarch64__)
+  __asm__("" : "+w"(x));
+#else
+  volatile double v = x;
+  x = v;
+#endif
+  return x;
+}
+inline double py_sin(double x) { return std::sin(opaque(x)); }
+inline double py_cos(double x) { return std::cos(x); }
+
 inline double py_min(double a, double b) { return b < a ? b : a; }
 inline double py_max(double a, double b) { return b > a ? b : a; }
 
@@ -237,8 +255,8 @@ Box::Box(double cx, double cy, double w, double h, double angle_deg, std::string
     throw std::invalid_argument("Box " + py_repr_str(name_) + ": width and height must be > 0, got w=" +
                                 py_repr_float(w) + ", h=" + py_repr_float(h));
   double a = py_radians(angle_deg);
-  c_ = std::cos(a);
-  s_ = std::sin(a);
+  c_ = py_cos(a);
+  s_ = py_sin(a);
   hx_ = w_ / 2;
   hy_ = h_ / 2;
 }
@@ -356,7 +374,7 @@ static inline double incidence_deg(double cos_inc) { return py_degrees(std::acos
 
 std::optional<std::pair<double, double>> Box::raycast(double ox, double oy, double angle_rad) const {
   double d, ci;
-  if (!ray_hit(ox, oy, std::cos(angle_rad), std::sin(angle_rad), &d, &ci)) return std::nullopt;
+  if (!ray_hit(ox, oy, py_cos(angle_rad), py_sin(angle_rad), &d, &ci)) return std::nullopt;
   return std::make_pair(d, incidence_deg(ci));
 }
 
@@ -383,7 +401,7 @@ Arena Arena::walled(double width, double height, double thickness, double ox, do
 
 std::optional<RayHit> Arena::raycast(double ox, double oy, double angle_rad, double max_range) const {
   // Box.raycast computes the direction per box: the same two values
-  const double dxw = std::cos(angle_rad), dyw = std::sin(angle_rad);
+  const double dxw = py_cos(angle_rad), dyw = py_sin(angle_rad);
   int best = -1;
   double best_d = 0.0, best_ci = 0.0;
   const size_t n = boxes_.size();
@@ -410,7 +428,7 @@ void Arena::local_origins(double ox, double oy, double* local_xy) const {
 }
 
 std::optional<RayHit> Arena::raycast_local(const double* local_xy, double angle_rad, double max_range) const {
-  const double dxw = std::cos(angle_rad), dyw = std::sin(angle_rad);
+  const double dxw = py_cos(angle_rad), dyw = py_sin(angle_rad);
   int best = -1;
   double best_d = 0.0, best_ci = 0.0;
   const size_t n = boxes_.size();
@@ -530,7 +548,7 @@ Pose DiffDrive::pose_at(int64_t t_ns) const {
 
 Pose DiffDrive::sensor_at(int64_t t_ns) const {
   Pose p = pose_at(t_ns);
-  return Pose{p.x + p_.sensor_offset_m * std::cos(p.heading), p.y + p_.sensor_offset_m * std::sin(p.heading),
+  return Pose{p.x + p_.sensor_offset_m * py_cos(p.heading), p.y + p_.sensor_offset_m * py_sin(p.heading),
               p.heading};
 }
 
@@ -572,15 +590,15 @@ size_t DiffDrive::run_(DriveState& st, int64_t t_target, bool commit) const {
 void DiffDrive::integrate(double x, double y, double h, double v, double w, double dt, double* nx, double* ny,
                           double* nh) {
   if (std::fabs(w) < 1e-12) {
-    *nx = x + v * dt * std::cos(h);
-    *ny = y + v * dt * std::sin(h);
+    *nx = x + v * dt * py_cos(h);
+    *ny = y + v * dt * py_sin(h);
     *nh = h;
     return;
   }
   double h1 = h + w * dt;
   double r = v / w;
-  *nx = x + r * (std::sin(h1) - std::sin(h));
-  *ny = y - r * (std::cos(h1) - std::cos(h));
+  *nx = x + r * (py_sin(h1) - py_sin(h));
+  *ny = y - r * (py_cos(h1) - py_cos(h));
   *nh = h1;
 }
 
@@ -695,16 +713,12 @@ std::optional<Echo> SonarArenaSource::at(int64_t t_ns) {
 
 // ------------------------------------------------------------- bindings
 // For the differential tests (emu/tests/test_kernel_world.py); the
-// scheduler uses the C++ classes directly. Echoes are (distance_m,
-// incidence_deg) tuples (kernel.h's Echo is not bound here), boxes are
-// returned as indices into the arena's box list.
+// scheduler uses the C++ classes directly. Boxes are returned as indices
+// into the arena's box list, poses as (x, y, heading) tuples, echoes as the
+// Echo bound by hcsr04.cpp.
 namespace py = pybind11;
 using namespace pybind11::literals;
 
-static py::object echo_obj(const std::optional<Echo>& e) {
-  if (!e) return py::none();
-  return py::make_tuple(e->distance_m, e->incidence_deg);
-}
 static py::tuple pose_obj(const Pose& p) { return py::make_tuple(p.x, p.y, p.heading); }
 
 void bind_world(py::module_& m) {
@@ -866,7 +880,8 @@ void bind_world(py::module_& m) {
         return py::make_tuple(nx, ny, nh);
       });
 
-  py::class_<SonarArenaSource>(m, "SonarArenaSource")
+  // a DistanceSource (bound by hcsr04.cpp, with Echo): a C++ HcSr04 takes it
+  py::class_<SonarArenaSource, DistanceSource>(m, "SonarArenaSource", "models/world.py SonarArenaSource")
       .def(py::init<const Arena&, const DiffDrive&, double, int, double, double>(), "arena"_a, "robot"_a,
            "cone_half_deg"_a = 15.0, "rays"_a = 7, "max_incidence_deg"_a = 60.0, "max_range_m"_a = 10.0,
            py::keep_alive<1, 2>(), py::keep_alive<1, 3>())
@@ -875,9 +890,7 @@ void bind_world(py::module_& m) {
       .def_property_readonly("max_incidence_deg", &SonarArenaSource::max_incidence_deg)
       .def_property_readonly("max_range_m", &SonarArenaSource::max_range_m)
       .def_property_readonly("offsets", &SonarArenaSource::offsets)
-      .def("echo_from", [](const SonarArenaSource& s, double x, double y, double h) { return echo_obj(s.echo_from(x, y, h)); })
-      .def("__call__", [](SonarArenaSource& s, int64_t t) { return echo_obj(s.at(t)); }, "t_ns"_a)
-      .def("at", [](SonarArenaSource& s, int64_t t) { return echo_obj(s.at(t)); }, "t_ns"_a);
+      .def("echo_from", &SonarArenaSource::echo_from, "x"_a, "y"_a, "heading"_a);
 
   // timing helpers for the tests' benchmark (C++ loops, no Python in between)
   m.def(

@@ -50,6 +50,11 @@ def both_raise(fpy, fk, what=""):
     return rp, rk
 
 
+def echo(e):
+    """A Python Echo (NamedTuple) or a kernel Echo as a tuple, or None."""
+    return None if e is None else (e.distance_m, e.incidence_deg)
+
+
 def index_of(py_arena, box) -> int | None:
     if box is None:
         return None
@@ -316,8 +321,7 @@ class Pair:
             return False
         assert_same(tuple(out[0]), out[1], f"{what}: pose_at({t})")
         assert_same(self.py.sensor_at(t), self.k.sensor_at(t), f"{what}: sensor_at({t})")
-        e = self.ps(t)
-        assert_same(None if e is None else tuple(e), self.ks(t), f"{what}: sonar({t})")
+        assert_same(echo(self.ps(t)), echo(self.ks(t)), f"{what}: sonar({t})")
         return True
 
 
@@ -457,8 +461,7 @@ def test_diffdrive_scheduler_like_runs():
                 next_cmd += r.randrange(5 * MS, 400 * MS)
             for tp in range(t, t1, 60 * MS):
                 tq = tp + r.randrange(0, 60 * MS)
-                e = ps(tq)
-                assert_same(None if e is None else tuple(e), ks(tq), f"seed {seed} step {step} ping")
+                assert_same(echo(ps(tq)), echo(ks(tq)), f"seed {seed} step {step} ping")
             py.advance(t1)
             k.advance(t1)
             t = t1
@@ -571,11 +574,44 @@ def test_sonar_echo_random():
         ps, ks = W.SonarArenaSource(pa, py, **kw), K.SonarArenaSource(ka, k, **kw)
         for _ in range(50):
             x, y, h = r.uniform(-4, 6), r.uniform(-4, 6), r.uniform(-7, 7)
-            e = ps.echo_from(x, y, h)
-            assert_same(None if e is None else tuple(e), ks.echo_from(x, y, h), f"case {case}")
+            e = echo(ps.echo_from(x, y, h))
+            assert_same(e, echo(ks.echo_from(x, y, h)), f"case {case}")
             n_echo += e is not None
-        assert_same(None if ps(0) is None else tuple(ps(0)), ks(0), f"case {case} at 0")
+        assert_same(echo(ps(0)), echo(ks(0)), f"case {case} at 0")
+        assert_same(echo(ps(0)), echo(ks.at(0)), f"case {case} at(0)")
     assert n_echo > 2000
+
+
+def test_sonar_as_the_kernels_hcsr04_source():
+    """The kernel's HcSr04 pinging through SonarArenaSource (a DistanceSource)
+    while the robot drives: the same ECHO edges as the Python models."""
+    from rtod_emu.models.hcsr04 import HcSr04
+
+    boxes = [("crate", 1.2, 0.75, 0.3, 0.2, 25.0)]
+    pa = W.Arena.walled(2.0, 1.5, boxes=[W.Box(cx, cy, w, h, a, n) for n, cx, cy, w, h, a in boxes])
+    ka = K.Arena.walled(2.0, 1.5, boxes=[K.Box(cx, cy, w, h, a, n) for n, cx, cy, w, h, a in boxes])
+    kw = dict(pose=(0.4, 0.4, 0.3), max_wheel_speed_mps=0.15, sensor_offset_m=0.1)
+    py, k = W.DiffDrive(pa, **kw), K.DiffDrive(ka, **kw)
+    hp, hk = HcSr04(W.SonarArenaSource(pa, py)), K.HcSr04(K.SonarArenaSource(ka, k))
+    assert isinstance(K.SonarArenaSource(ka, k), K.DistanceSource)
+    r = random.Random(13)
+    t, n_echo = 0, 0
+    for step in range(300):
+        if step % 25 == 0:
+            fwd = r.random() < 0.6
+            ev = [(t + 3 * MS, 4, 0, 1), (t + 3 * MS, 7, 0, int(fwd)), (t + 3 * MS, 5, 1, 255), (t + 3 * MS, 6, 1, 255)]
+            py.on_pin_events(ev)
+            k.on_pin_events(ev)
+        trig = [(t + 7 * MS, 1), (t + 7 * MS + 10_000, 0)]
+        ep, ek = hp.on_trig_edges(trig), hk.on_trig_edges(trig)
+        assert ep == [tuple(e) for e in ek], f"step {step}"
+        n_echo += len(ep) == 2 and ep[1][0] - ep[0][0] != hp.no_echo_ns
+        t += 60 * MS
+        for tt in range(t - 40 * MS, t + 1, 20 * MS):
+            py.advance(tt)
+            k.advance(tt)
+    assert_same(tuple(py.pose), k.pose)
+    assert n_echo > 100
 
 
 # --------------------------------------------------------------- benchmark
