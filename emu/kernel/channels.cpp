@@ -1,9 +1,11 @@
 // channels.cpp - UartChannel and SpikeLine (ports of models/uart.py and
 // models/spike_line.py).
-#include "channels.h"
-
+// pybind11 before the kernel headers: their forward declarations of
+// pybind11 classes must not come first (visibility warnings)
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
+
+#include "channels.h"
 
 #include <chrono>
 #include <limits>
@@ -71,47 +73,47 @@ void UartChannel::carry(const TimedByte* tx, size_t n, int64_t src_baud, int64_t
     if (frames_pending()) {  // leftovers of an earlier mismatch: line idle after them
       receive(dst_baud, POS_INF);
       reset_waveform();
+      for (const Received& r : received_) apply_faults(r.t, r.b, r.framing_error, out);
     }
-    for (size_t i = 0; i < n; i++) received_.push_back(Received{tx[i].t, tx[i].b, false});
-  } else {
-    counters_.baud_mismatch += count;
-    const double bit_ns = NS / static_cast<double>(src_baud);
-    for (size_t i = 0; i < n; i++) {
-      double start = static_cast<double>(tx[i].t) - 10.0 * bit_ns;
-      uint32_t bits = (static_cast<uint32_t>(tx[i].b) << 1) | (1u << 9);
-      frames_.push_back(Frame{start, bit_ns, bits});
-      starts_.push_back(start);
-    }
-    double known = frames_pending() ? frames_.back().start + 10.0 * frames_.back().bit_ns : NEG_INF;
-    if (now_ns) {
-      // any byte not reported yet ends after now, so starts after now - 10 bits
-      double idle = static_cast<double>(*now_ns) - 10.0 * bit_ns;
-      if (idle > known) known = idle;
-    }
-    receive(dst_baud, known);
+    for (size_t i = 0; i < n; i++) apply_faults(tx[i].t, tx[i].b, false, out);
+    return;
   }
-  apply_faults(out);
+  // mismatch: the sender's waveform, sampled by a receiver at dst_baud
+  counters_.baud_mismatch += count;
+  const double bit_ns = NS / static_cast<double>(src_baud);
+  for (size_t i = 0; i < n; i++) {
+    double start = static_cast<double>(tx[i].t) - 10.0 * bit_ns;
+    uint32_t bits = (static_cast<uint32_t>(tx[i].b) << 1) | (1u << 9);
+    frames_.push_back(Frame{start, bit_ns, bits});
+    starts_.push_back(start);
+  }
+  double known = frames_pending() ? frames_.back().start + 10.0 * frames_.back().bit_ns : NEG_INF;
+  if (now_ns) {
+    // any byte not reported yet ends after now, so starts after now - 10 bits
+    double idle = static_cast<double>(*now_ns) - 10.0 * bit_ns;
+    if (idle > known) known = idle;
+  }
+  receive(dst_baud, known);
+  for (const Received& r : received_) apply_faults(r.t, r.b, r.framing_error, out);
 }
 
-void UartChannel::apply_faults(std::vector<TimedByte>& out) {
+void UartChannel::apply_faults(int64_t t, uint8_t b, bool framing_error, std::vector<TimedByte>& out) {
+  // three draws for every received character, whatever the settings
   UartCounters& c = counters_;
-  for (const Received& r : received_) {
-    if (r.framing_error) c.framing_errors++;
-    double r_drop = rng_.random();
-    double r_flip = rng_.random();
-    int bit = static_cast<int>(rng_.randbelow(8));  // randrange(8)
-    if (r_drop < drop_prob_) {
-      c.dropped++;
-      continue;
-    }
-    uint8_t b = r.b;
-    if (r_flip < flip_prob_) {
-      b = static_cast<uint8_t>(b ^ (1u << bit));
-      c.flipped++;
-    }
-    c.delivered++;
-    out.push_back(TimedByte{r.t, b});
+  if (framing_error) c.framing_errors++;
+  double r_drop = rng_.random();
+  double r_flip = rng_.random();
+  int bit = static_cast<int>(rng_.randbelow(8));  // randrange(8)
+  if (r_drop < drop_prob_) {
+    c.dropped++;
+    return;
   }
+  if (r_flip < flip_prob_) {
+    b = static_cast<uint8_t>(b ^ (1u << bit));
+    c.flipped++;
+  }
+  c.delivered++;
+  out.push_back(TimedByte{t, b});
 }
 
 void UartChannel::reset_waveform() {

@@ -84,7 +84,7 @@ class UartChannel {
   std::optional<double> next_fall(double t) const;
   void receive(int64_t dst_baud, double known_until);  // appends to received_
   void reset_waveform();
-  void apply_faults(std::vector<TimedByte>& out);
+  void apply_faults(int64_t t, uint8_t b, bool framing_error, std::vector<TimedByte>& out);
 
   std::string name_;
   double drop_prob_;

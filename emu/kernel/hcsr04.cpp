@@ -1,9 +1,11 @@
 // hcsr04.cpp - HcSr04 (port of models/hcsr04.py) and the distance sources
 // of models/profiles.py.
-#include "hcsr04.h"
-
+// pybind11 before the kernel headers: their forward declarations of
+// pybind11 classes must not come first (visibility warnings)
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
+
+#include "hcsr04.h"
 
 #include <algorithm>
 #include <chrono>

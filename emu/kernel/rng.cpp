@@ -5,6 +5,8 @@
 #include <pybind11/stl.h>
 
 #include <charconv>
+#include <chrono>
+#include <cstdio>
 #include <cstring>
 #include <stdexcept>
 
@@ -259,6 +261,24 @@ std::vector<uint32_t> seed_words(const pyb::int_& n) {
   }
   return key;
 }
+// ns per draw, in a C++ loop: random() / gauss() / randbelow(8)
+double bench_rng(int64_t calls, const std::string& what) {
+  PyRandom r(1);
+  double acc = 0.0;
+  auto t0 = std::chrono::steady_clock::now();
+  if (what == "gauss") {
+    for (int64_t c = 0; c < calls; c++) acc += r.gauss(0.0, 1.0);
+  } else if (what == "randbelow8") {
+    for (int64_t c = 0; c < calls; c++) acc += static_cast<double>(r.randbelow(8));
+  } else {
+    for (int64_t c = 0; c < calls; c++) acc += r.random();
+  }
+  auto dt = std::chrono::steady_clock::now() - t0;
+  volatile double sink = acc;  // keep the loop
+  (void)sink;
+  return static_cast<double>(std::chrono::duration_cast<std::chrono::nanoseconds>(dt).count()) /
+         static_cast<double>(calls > 0 ? calls : 1);
+}
 }  // namespace
 
 void bind_rng(pybind11::module_& m) {
@@ -294,6 +314,7 @@ void bind_rng(pybind11::module_& m) {
         r.set_state(w, g);
       });
   // CPython numeric helpers, bound for the differential tests
+  m.def("_bench_rng", &bench_rng, pyb::arg("calls"), pyb::arg("what") = "random");
   m.def("_py_floordiv", &cpy::floordiv);
   m.def("_py_round_int", &cpy::round_int);
   m.def("_py_repr", &cpy::repr);
