@@ -3,7 +3,7 @@
 PyRandom vs random.Random, UartChannel / SpikeLine vs models.uart /
 models.spike_line, HcSr04 and the distance sources vs models.hcsr04 /
 models.profiles, MotorTracker vs cosim.MotorTracker. Every randomized test is
-a seeded loop (a failure names its case), driving the Python model and the
+a seeded loop (a failure names its case) or a hypothesis search, driving the Python model and the
 C++ port with the same inputs and comparing every output, counter and state
 after every call; floats are compared by float.hex() (so -0.0 != 0.0).
 Errors must be the same ValueError with the same message, and leave both in
@@ -15,6 +15,8 @@ import math
 import random
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rtod_emu.cosim import MOTOR_CODES, MOTOR_SETTLE_NS, MotorTracker
 from rtod_emu.models import HcSr04, MotorPins, ProfileSource, SpikeLine, UartChannel, profiles
@@ -513,3 +515,84 @@ def test_motor_codes_and_pins():
     k.flush(3_000_000)
     assert py.changes == k.changes and py.turns == k.turns == 0
     assert [s for _, s in k.changes] == ["forward", "stopped"]
+
+
+# ================================================================== hypothesis searches
+_calls = st.lists(st.tuples(st.lists(st.tuples(st.integers(0, 2_000_000), st.integers(-5, 300)), max_size=12),
+                            st.integers(300, 1_000_000), st.integers(0, 1_000_000),
+                            st.one_of(st.none(), st.integers(-1_000_000, 20_000_000))), max_size=8)
+
+
+@settings(max_examples=250, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), drop=st.sampled_from([0.0, 0.1, 0.9]), flip=st.sampled_from([0.0, 0.2, 1.0]),
+       tol=st.floats(0.0, 1.0), calls=_calls)
+def test_uart_any_bauds(seed, drop, flip, tol, calls):
+    """Arbitrary bauds (any ratio), byte spacings (back to back, overlapping,
+    idle) and sender clocks, several calls."""
+    py, k = UartChannel("h", drop, flip, seed, tol), K.UartChannel("h", drop, flip, seed, tol)
+    t = 0
+    for gaps, src, dst, now in calls:
+        tx = []
+        for dt, b in gaps:
+            t += dt
+            tx.append((t, b))
+        now = None if now is None else t + now
+        call_both(lambda: py.carry(tx, src, dst, now), lambda: k.carry(tx, src, dst, now), (src, dst, now))
+        assert exact(vars(py.counters), k.counters)
+
+
+@settings(max_examples=250, deadline=None)
+@given(mp=st.integers(0, 400), calls=st.lists(st.tuples(st.lists(st.tuples(st.integers(0, 500), st.integers(0, 2)),
+                                                                  max_size=8), st.integers(-50, 600)), max_size=12))
+def test_spike_line_any_edges(mp, calls):
+    py, k = SpikeLine(mp), K.SpikeLine(mp)
+    t = 0
+    for gaps, now in calls:
+        edges = []
+        for dt, lvl in gaps:
+            t += dt
+            edges.append((t, lvl))
+        call_both(lambda: py.carry(edges, t + now), lambda: k.carry(edges, t + now), (edges, now))
+        assert exact(vars(py.counters), k.counters)
+        assert py.pending_rise_ns == k.pending_rise_ns and py.horizon_ns(t + now) == k.horizon_ns(t + now)
+
+
+@settings(max_examples=200, deadline=None)
+@given(points=st.lists(st.tuples(st.floats(-1.0, 3.0), st.one_of(st.none(), st.floats(0.0, 600.0))),
+                       min_size=1, max_size=8),
+       temperature=st.floats(-60.0, 80.0), noise=st.one_of(st.just(0.0), st.floats(0.0, 10_000.0)),
+       delay=st.floats(0.0, 2000.0), min_trigger=st.floats(0.0, 50.0), seed=st.integers(0, 2**32 - 1),
+       pulses=st.lists(st.tuples(st.integers(0, 80_000_000), st.integers(0, 60_000)), max_size=20))
+def test_hcsr04_any_profile(points, temperature, noise, delay, min_trigger, seed, pulses):
+    cfg = dict(temperature_c=temperature, noise_std_us=noise, echo_delay_us=delay, min_trigger_us=min_trigger,
+               seed=seed)
+    py = HcSr04(ProfileSource(profiles.steps(points)), **cfg)
+    k = K.HcSr04(K.StepsProfileSource(points), **cfg)
+    t = 0
+    for gap, width in pulses:
+        t += gap
+        edges = [(t, 1), (t + width, 0)]
+        t += width
+        assert exact(py.on_trig_edges(edges), k.on_trig_edges(edges)), edges
+        assert exact(vars(py.counters), k.counters)
+        assert exact(None if py.last_ping is None else tuple(py.last_ping), k.last_ping)
+
+
+@settings(max_examples=200, deadline=None)
+@given(events=st.lists(st.tuples(st.integers(0, 450_000), st.integers(3, 8), st.integers(0, 3),
+                                 st.integers(-300, 300)), max_size=40),
+       fwd=st.integers(0, 1))
+def test_motor_tracker_any_events(events, fwd):
+    py = MotorTracker(MotorPins(left_forward_level=fwd))
+    k = K.MotorTracker(K.MotorPins(left_forward_level=fwd))
+    t = 0
+    for dt, pin, kind, value in events:
+        t += dt
+        if kind == 3:
+            py.flush(t)
+            k.flush(t)
+        else:
+            py.feed(t, pin, kind, value)
+            k.feed(t, pin, kind, value)
+        assert (py.state, py.changes, py.signed_duties(), py.turns, py._pending) == \
+            (k.state, k.changes, k.signed_duties(), k.turns, k.pending)
