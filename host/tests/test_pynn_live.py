@@ -44,15 +44,15 @@ def test_lockstep_live_spikes_give_the_reference_output():
     conn.add_init_callback("injector", lambda *a: inits.append(a))
     conn.add_start_resume_callback("injector", lambda label, c: started.set())
     train = constant_isi_train(20, 600)
-    for k in range(600):
-        sim.run(1)  # computes tick k
-        if k in train:
-            conn.send_spike("injector", 0)  # arrives during tick k -> acts at k + 1
+    for k in train:
+        sim.run_until(k + 1)  # ticks up to k computed
+        conn.send_spike("injector", 0)  # arrives during tick k -> acts at k + 1
+    sim.run_until(600)
     ref = run_train(train, 600)
     assert [t for _, t, _ in got] == ref.spikes_ms.tolist() and len(got) > 5
     assert all(label == "output" and ids == [0] for label, _, ids in got)
     assert no_time == [("output", 0, None)] * len(got)
-    assert inits == [("injector", 1, 1.0, 1.0)]  # (label, n_neurons, run_time_ms of the first run, timestep)
+    assert inits == [("injector", 1, 21.0, 1.0)]  # (label, n_neurons, run_time_ms of the first run, timestep)
     assert started.wait(10)  # start/resume callbacks run on their own thread, as on sPyNNaker
     conn.close()
     sim.end()

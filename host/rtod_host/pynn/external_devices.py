@@ -32,12 +32,19 @@ from .simulator import ConfigurationError, state
 from .standardmodels import SpikeInjector as _SpikeInjectorType
 
 NOTIFY_PORT = 19999
-_registry: list = []
+_registry: list = []  # open connections, in creation order
 _ports = itertools.count(40000)
+_serials = itertools.count(1)
 
 
-def open_connections() -> list:
-    return [c for c in _registry if not c._closed]
+def open_connections(since: int = 0) -> list:
+    """Open connections (made after serial `since`); closed ones are dropped."""
+    _registry[:] = [c for c in _registry if not c._closed]
+    return [c for c in _registry if c._serial > since]
+
+
+def last_serial() -> int:
+    return _registry[-1]._serial if _registry else 0
 
 
 def _port_used(port) -> None:
@@ -134,6 +141,7 @@ class SpynnakerLiveSpikesConnection:
             self._add_label(label, receive=False)
         self._closed = False
         self._network = state.setup_count  # the network (setup() call) it was made in
+        self._serial = next(_serials)
         self._initialised = False
         self._running = False
         _registry.append(self)

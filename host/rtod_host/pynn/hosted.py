@@ -90,7 +90,7 @@ def load_script(path: str | os.PathLike | None = None, mode: str | None = None, 
         raise ScriptError(f"network script not found: {p}")
     if mode is not None and mode not in sim.MODES:
         raise ScriptError(f"unknown mode {mode!r}; choose from {', '.join(sim.MODES)}")
-    first_conn = len(ext._registry)
+    first_conn = ext.last_serial()
     state.hosted = True
     state.override_mode = mode
     sim.setup(timestep=1.0)  # a clean state; the script's own setup() replaces it
@@ -106,7 +106,7 @@ def load_script(path: str | os.PathLike | None = None, mode: str | None = None, 
         release()
         raise ScriptError(f"{p}: {type(e).__name__}: {e}") from e
     release()
-    conns = [c for c in ext._registry[first_conn:] if not c._closed]
+    conns = ext.open_connections(since=first_conn)
     if not state.populations:
         release()
         raise ScriptError(f"{p}: the script built no populations")
