@@ -8,6 +8,7 @@
 #include "channels.h"
 
 #include <chrono>
+#include <initializer_list>
 #include <limits>
 #include <stdexcept>
 #include <utility>
@@ -295,6 +296,13 @@ pyb::list edges_to_py(const std::vector<Edge>& v) {
   return out;
 }
 
+// a counters struct as the model's vars(counters): {name: value} in field order
+pyb::dict named_ints(std::initializer_list<std::pair<const char*, int64_t>> fields) {
+  pyb::dict d;
+  for (const auto& f : fields) d[f.first] = f.second;
+  return d;
+}
+
 double bench_ns(const std::chrono::steady_clock::time_point& t0, int64_t calls) {
   auto dt = std::chrono::steady_clock::now() - t0;
   return static_cast<double>(std::chrono::duration_cast<std::chrono::nanoseconds>(dt).count()) /
@@ -326,25 +334,14 @@ pyb::list bytes_to_py(const std::vector<TimedByte>& v) {
 }
 
 pyb::dict uart_counters(const UartCounters& c) {
-  pyb::dict d;
-  d["bytes"] = c.bytes;
-  d["delivered"] = c.delivered;
-  d["dropped"] = c.dropped;
-  d["flipped"] = c.flipped;
-  d["framing_errors"] = c.framing_errors;
-  d["baud_mismatch"] = c.baud_mismatch;
-  d["lost_no_receiver"] = c.lost_no_receiver;
-  return d;
+  return bindutil::named_ints({{"bytes", c.bytes}, {"delivered", c.delivered}, {"dropped", c.dropped},
+                               {"flipped", c.flipped}, {"framing_errors", c.framing_errors},
+                               {"baud_mismatch", c.baud_mismatch}, {"lost_no_receiver", c.lost_no_receiver}});
 }
 
 pyb::dict spike_counters(const SpikeLineCounters& c) {
-  pyb::dict d;
-  d["pulses"] = c.pulses;
-  d["lost_short"] = c.lost_short;
-  d["held"] = c.held;
-  d["edges_in"] = c.edges_in;
-  d["redundant"] = c.redundant;
-  return d;
+  return bindutil::named_ints({{"pulses", c.pulses}, {"lost_short", c.lost_short}, {"held", c.held},
+                               {"edges_in", c.edges_in}, {"redundant", c.redundant}});
 }
 
 // ns per carry() of `bytes` matched-baud bytes with faults armed (C++ loop)

@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <initializer_list>
 #include <cmath>
 #include <stdexcept>
 
@@ -200,17 +201,14 @@ namespace bindutil {  // defined in channels.cpp
 std::vector<Edge> edges_from_py(pyb::handle seq);
 pyb::list edges_to_py(const std::vector<Edge>& v);
 double bench_ns(const std::chrono::steady_clock::time_point& t0, int64_t calls);
+pyb::dict named_ints(std::initializer_list<std::pair<const char*, int64_t>> fields);
 }  // namespace bindutil
 
 namespace {
 pyb::dict hcsr04_counters(const HcSr04Counters& c) {
-  pyb::dict d;
-  d["pings"] = c.pings;
-  d["echoes"] = c.echoes;
-  d["no_echo"] = c.no_echo;
-  d["ignored_short_trigger"] = c.ignored_short_trigger;
-  d["ignored_busy"] = c.ignored_busy;
-  return d;
+  return bindutil::named_ints({{"pings", c.pings}, {"echoes", c.echoes}, {"no_echo", c.no_echo},
+                               {"ignored_short_trigger", c.ignored_short_trigger},
+                               {"ignored_busy", c.ignored_busy}});
 }
 
 pyb::object ping_to_py(const std::optional<Ping>& p) {
