@@ -309,3 +309,23 @@ def test_cond_exp_initial_conductance_in_both_modes(mode, first):
     sim.end()
     assert g[0] == first and g[1] < g[0]  # the chip keeps g x 1024 and uses g >> 10
     assert v[1] > v[0] == -65.0  # pulled towards e_rev_E
+
+
+def test_initialize_during_a_run_sets_only_that_variable():
+    sim.setup(timestep=1.0)
+    src = sim.Population(1, sim.SpikeSourceArray(spike_times=[2.0]))
+    p = sim.Population(2, sim.IF_curr_exp(tau_m=20.0))
+    sim.Projection(src, p, sim.AllToAllConnector(), sim.StaticSynapse(weight=1.0, delay=1.0))
+    p.record("v")
+    sim.run(10)
+    v_before = p.get_data().segments[0].filter(name="v")[0].magnitude[-1].copy()
+    p.initialize(isyn_exc=0.0)  # V keeps its value
+    sim.run(1)
+    assert np.array_equal(p.get_data().segments[0].filter(name="v")[0].magnitude[10], v_before)
+    p.initialize(v=-70.0)
+    sim.run(1)
+    assert np.all(p.get_data().segments[0].filter(name="v")[0].magnitude[11] == -70.0)
+    sim.reset()
+    sim.run(1)
+    assert np.all(p.get_data().segments[-1].filter(name="v")[0].magnitude[0] == -70.0)  # reset uses the latest
+    sim.end()

@@ -177,7 +177,7 @@ class Population(common.Population):
         else:
             cur[idx] = vals
         self._initial[variable] = cur
-        simulator.state.initial_changed(self)
+        simulator.state.initial_changed(self, variable)
 
     def _set_initial_value_array(self, variable, initial_values):
         self._store_initial(variable, initial_values)

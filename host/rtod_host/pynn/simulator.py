@@ -78,7 +78,7 @@ class State(common.control.BaseState):
         self.id_counter = 0
         self.engine = None
         self._param_dirty = set()
-        self._init_dirty = set()
+        self._init_dirty = {}  # population -> initial values set since the last build
         self._structure_dirty = True
         self.inbox = collections.deque()
         self.stop_requested = threading.Event()
@@ -109,7 +109,7 @@ class State(common.control.BaseState):
     def register_population(self, pop) -> None:
         self.populations.append(pop)
         self._param_dirty.add(pop)
-        self._init_dirty.add(pop)
+        self._init_dirty[pop] = None  # all of them
         if self.engine is not None:
             self._add_group(pop)
 
@@ -120,8 +120,12 @@ class State(common.control.BaseState):
     def params_changed(self, pop) -> None:
         self._param_dirty.add(pop)
 
-    def initial_changed(self, pop) -> None:
-        self._init_dirty.add(pop)
+    def initial_changed(self, pop, variable: str) -> None:
+        """initialize(): applied to the current state at the next build (only
+        that variable), and kept for reset()."""
+        names = self._init_dirty.get(pop, set())
+        if names is not None:
+            self._init_dirty[pop] = names | {variable}
 
     def structure_changed(self) -> None:
         self._structure_dirty = True
@@ -141,10 +145,12 @@ class State(common.control.BaseState):
         pop._group = g
         self.engine.groups.append(g)
 
-    def _apply_initial(self, pop) -> None:
+    def _apply_initial(self, pop, only=None) -> None:
         g = pop._group
         if g is not None and g.is_neuron:
             iv = pop._initial_arrays()
+            if only is not None:
+                iv = {k: v for k, v in iv.items() if k in only}
             ie = iv.get("isyn_exc", iv.get("gsyn_exc"))
             ii = iv.get("isyn_inh", iv.get("gsyn_inh"))
             g.set_state(v=iv.get("v"), isyn_exc=ie, isyn_inh=ii)
@@ -162,8 +168,8 @@ class State(common.control.BaseState):
         for pop in list(self._param_dirty):
             pop._push_parameters(eng.tick)
         self._param_dirty.clear()
-        for pop in list(self._init_dirty):
-            self._apply_initial(pop)
+        for pop, only in list(self._init_dirty.items()):
+            self._apply_initial(pop, only)
         self._init_dirty.clear()
         if self._structure_dirty:
             from .projections import build_blocks
