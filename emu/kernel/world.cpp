@@ -285,35 +285,47 @@ double Box::signed_distance(double x, double y) const {
   return py_hypot(py_max(qx, 0.0), py_max(qy, 0.0));
 }
 
-bool Box::ray_hit(double ox, double oy, double dxw, double dyw, double* distance, double* cos_inc) const {
-  double dx = ox - cx_, dy = oy - cy_;
-  double lox = dx * c_ + dy * s_, loy = -dx * s_ + dy * c_;
-  double ldx = dxw * c_ + dyw * s_;
-  double ldy = -dxw * s_ + dyw * c_;
+// One slab of Box.raycast's test (o, d, half: one axis in box coordinates).
+// 0: no hit, whatever the other axis says; 1: go on; 2: go on, this slab
+// gave t_near (its face is the one hit so far). Besides Python's parallel
+// case it returns 0 for a ray outside the slab moving away from it: t1, t2
+// < 0, so t_far < 0 in the end (fewer divisions, same result).
+static inline int slab(double o, double d, double half, double& t_near, double& t_far) {
+  if (std::fabs(d) < kEps) return std::fabs(o) > half ? 0 : 1;
+  if (d > 0 ? o > half : o < -half) return 0;
+  double t1 = (-half - o) / d, t2 = (half - o) / d;
+  if (t1 > t2) std::swap(t1, t2);
+  int entered = 1;
+  if (t1 > t_near) {
+    t_near = t1;
+    entered = 2;
+  }
+  t_far = py_min(t_far, t2);
+  return entered;
+}
+
+bool Box::ray_hit_local(double lox, double loy, double dxw, double dyw, double max_range, const double* nearer,
+                        double* distance, double* cos_inc) const {
+  const double ldx = dxw * c_ + dyw * s_;
+  const double ldy = -dxw * s_ + dyw * c_;
   double t_near = -INFINITY, t_far = INFINITY, lnx = 0.0, lny = 0.0;
   bool have_normal = false;
-  const double os[2] = {lox, loy}, ds[2] = {ldx, ldy}, halves[2] = {hx_, hy_};
-  for (int axis = 0; axis < 2; ++axis) {
-    double o = os[axis], d = ds[axis], half = halves[axis];
-    if (std::fabs(d) < kEps) {
-      if (std::fabs(o) > half) return false;
-      continue;
-    }
-    double t1 = (-half - o) / d, t2 = (half - o) / d;
-    double n = d > 0 ? -1.0 : 1.0;   // face hit first faces against the ray
-    if (t1 > t2) std::swap(t1, t2);
-    if (t1 > t_near) {
-      t_near = t1;
-      have_normal = true;
-      if (axis == 0) {
-        lnx = n;
-        lny = 0.0;
-      } else {
-        lnx = 0.0;
-        lny = n;
-      }
-    }
-    t_far = py_min(t_far, t2);
+  int a = slab(lox, ldx, hx_, t_near, t_far);   // axis 0
+  if (a == 0) return false;
+  if (a == 2) {
+    have_normal = true;
+    lnx = ldx > 0 ? -1.0 : 1.0;   // the face hit first faces against the ray
+    lny = 0.0;
+  }
+  // t_near only grows and t_far only shrinks: these outcomes stand (NaNs
+  // fail the comparisons and go on)
+  if (t_far < 0 || t_near > max_range || (nearer && t_near >= *nearer)) return false;
+  a = slab(loy, ldy, hy_, t_near, t_far);       // axis 1
+  if (a == 0) return false;
+  if (a == 2) {
+    have_normal = true;
+    lnx = 0.0;
+    lny = ldy > 0 ? -1.0 : 1.0;
   }
   if (t_near > t_far || t_far < 0 || t_near < 0 || !have_normal) return false;
   *distance = t_near;
@@ -321,53 +333,9 @@ bool Box::ray_hit(double ox, double oy, double dxw, double dyw, double* distance
   return true;
 }
 
-// ray_hit's slab test, giving up early where the outcome is already known:
-// t_near only grows and t_far only shrinks from one axis to the next, so
-// t_far < 0, or t_near beyond max_range or not below *nearer, stays so; a
-// ray outside a slab moving away from it has t1, t2 < 0 (t_far < 0). NaNs
-// fail every comparison, so they never take an early exit.
-bool Box::ray_hit_within(double lox, double loy, double dxw, double dyw, double max_range, const double* nearer,
-                         double* distance, double* cos_inc) const {
-  const double ldx = dxw * c_ + dyw * s_;
-  const double ldy = -dxw * s_ + dyw * c_;
-  double t_near = -INFINITY, t_far = INFINITY, lnx = 0.0, lny = 0.0;
-  bool have_normal = false;
-  // axis 0
-  if (std::fabs(ldx) < kEps) {
-    if (std::fabs(lox) > hx_) return false;
-  } else {
-    if (ldx > 0 ? lox > hx_ : lox < -hx_) return false;
-    double t1 = (-hx_ - lox) / ldx, t2 = (hx_ - lox) / ldx;
-    if (t1 > t2) std::swap(t1, t2);
-    if (t1 > t_near) {
-      t_near = t1;
-      have_normal = true;
-      lnx = ldx > 0 ? -1.0 : 1.0;
-      lny = 0.0;
-    }
-    t_far = py_min(t_far, t2);
-    if (t_far < 0 || t_near > max_range || (nearer && t_near >= *nearer)) return false;
-  }
-  // axis 1
-  if (std::fabs(ldy) < kEps) {
-    if (std::fabs(loy) > hy_) return false;
-  } else {
-    if (ldy > 0 ? loy > hy_ : loy < -hy_) return false;
-    double t1 = (-hy_ - loy) / ldy, t2 = (hy_ - loy) / ldy;
-    if (t1 > t2) std::swap(t1, t2);
-    if (t1 > t_near) {
-      t_near = t1;
-      have_normal = true;
-      lnx = 0.0;
-      lny = ldy > 0 ? -1.0 : 1.0;
-    }
-    t_far = py_min(t_far, t2);
-  }
-  if (t_near > t_far || t_far < 0 || t_near < 0 || !have_normal) return false;
-  if (!(t_near <= max_range) || (nearer && !(t_near < *nearer))) return false;
-  *distance = t_near;
-  *cos_inc = std::fabs(ldx * lnx + ldy * lny);
-  return true;
+bool Box::ray_hit(double ox, double oy, double dxw, double dyw, double* distance, double* cos_inc) const {
+  std::pair<double, double> lo = to_local(ox, oy);
+  return ray_hit_local(lo.first, lo.second, dxw, dyw, INFINITY, nullptr, distance, cos_inc);
 }
 
 static inline double incidence_deg(double cos_inc) { return py_degrees(std::acos(py_min(1.0, cos_inc))); }
@@ -400,22 +368,15 @@ Arena Arena::walled(double width, double height, double thickness, double ox, do
 }
 
 std::optional<RayHit> Arena::raycast(double ox, double oy, double angle_rad, double max_range) const {
-  // Box.raycast computes the direction per box: the same two values
-  const double dxw = py_cos(angle_rad), dyw = py_sin(angle_rad);
-  int best = -1;
-  double best_d = 0.0, best_ci = 0.0;
-  const size_t n = boxes_.size();
-  for (size_t i = 0; i < n; ++i) {
-    std::pair<double, double> lo = boxes_[i].to_local(ox, oy);
-    double d, ci;
-    if (boxes_[i].ray_hit_within(lo.first, lo.second, dxw, dyw, max_range, best < 0 ? nullptr : &best_d, &d, &ci)) {
-      best = int(i);
-      best_d = d;
-      best_ci = ci;
-    }
+  constexpr size_t kStack = 64;
+  if (boxes_.size() > kStack) {   // (no arena this large is shipped)
+    std::vector<double> local(2 * boxes_.size());
+    local_origins(ox, oy, local.data());
+    return raycast_local(local.data(), angle_rad, max_range);
   }
-  if (best < 0) return std::nullopt;
-  return RayHit{best_d, incidence_deg(best_ci), best, &boxes_[size_t(best)]};
+  double local[2 * kStack];
+  local_origins(ox, oy, local);
+  return raycast_local(local, angle_rad, max_range);
 }
 
 void Arena::local_origins(double ox, double oy, double* local_xy) const {
@@ -428,14 +389,17 @@ void Arena::local_origins(double ox, double oy, double* local_xy) const {
 }
 
 std::optional<RayHit> Arena::raycast_local(const double* local_xy, double angle_rad, double max_range) const {
+  // Box.raycast computes the direction per box: the same two values
   const double dxw = py_cos(angle_rad), dyw = py_sin(angle_rad);
   int best = -1;
   double best_d = 0.0, best_ci = 0.0;
   const size_t n = boxes_.size();
   for (size_t i = 0; i < n; ++i) {
     double d, ci;
-    if (boxes_[i].ray_hit_within(local_xy[2 * i], local_xy[2 * i + 1], dxw, dyw, max_range,
-                                 best < 0 ? nullptr : &best_d, &d, &ci)) {
+    // Arena.raycast's condition; the box gives up early when it cannot meet it
+    if (boxes_[i].ray_hit_local(local_xy[2 * i], local_xy[2 * i + 1], dxw, dyw, max_range,
+                                best < 0 ? nullptr : &best_d, &d, &ci) &&
+        d <= max_range && (best < 0 || d < best_d)) {
       best = int(i);
       best_d = d;
       best_ci = ci;
@@ -692,9 +656,9 @@ SonarArenaSource::SonarArenaSource(const Arena& arena, const DiffDrive& robot, d
 
 std::optional<Echo> SonarArenaSource::echo_from(double x, double y, double heading) const {
   // every ray starts at (x, y): its coordinates in each box once for all
-  constexpr size_t kLocal = 64;
-  double local[2 * kLocal];
-  const bool shared = arena_.boxes().size() <= kLocal;
+  constexpr size_t kStack = 64;
+  double local[2 * kStack];
+  const bool shared = arena_.boxes().size() <= kStack;
   if (shared) arena_.local_origins(x, y, local);
   std::optional<Echo> best;
   for (double off : offsets_) {

@@ -64,11 +64,11 @@ class Box {
   // incidence in degrees is py_degrees(acos(min(1.0, cos_inc)))).
   bool ray_hit(double ox, double oy, double dxw, double dyw, double* distance, double* cos_inc) const;
   // The same from the origin in box coordinates (lox, loy) = to_local(ox,
-  // oy), true only for a hit at distance <= max_range and < *nearer (when
-  // nearer is not null): Arena::raycast's test, which gives up as soon as
-  // the hit cannot qualify (same results, fewer divisions).
-  bool ray_hit_within(double lox, double loy, double dxw, double dyw, double max_range, const double* nearer,
-                      double* distance, double* cos_inc) const;
+  // oy); it may give up early (false) once the hit could not be at a
+  // distance <= max_range and < *nearer (nearer may be null): the caller
+  // still applies that condition (Arena::raycast's) to a hit it returns.
+  bool ray_hit_local(double lox, double loy, double dxw, double dyw, double max_range, const double* nearer,
+                     double* distance, double* cos_inc) const;
 
  private:
   double cx_, cy_, w_, h_, angle_deg_;
@@ -105,9 +105,9 @@ class Arena {
 
   std::optional<RayHit> raycast(double ox, double oy, double angle_rad,
                                 double max_range = std::numeric_limits<double>::infinity()) const;
-  // raycast() with the origin given in every box's coordinates:
-  // local_xy[2 i], local_xy[2 i + 1] = boxes()[i].to_local(ox, oy) (fill it
-  // with local_origins; several rays from one origin share it: the sonar)
+  // raycast() with the origin in every box's coordinates: local_xy[2 i],
+  // local_xy[2 i + 1] = boxes()[i].to_local(ox, oy), as local_origins fills
+  // it (several rays from one origin share it: the sonar's fan)
   std::optional<RayHit> raycast_local(const double* local_xy, double angle_rad,
                                       double max_range = std::numeric_limits<double>::infinity()) const;
   void local_origins(double ox, double oy, double* local_xy) const;
