@@ -616,21 +616,30 @@ def test_sonar_as_the_kernels_hcsr04_source():
 
 # --------------------------------------------------------------- benchmark
 def test_kernel_world_speed(capsys):
-    """ns per 7-ray echo (walled arena + 2 boxes) and per 20 ms advance."""
+    """ns (CPU time of this thread: the machine may be busy) per 7-ray echo
+    in a walled arena with two boxes, and per 20 ms advance."""
+    import time
+
     boxes = [("crate", 1.2, 0.75, 0.3, 0.2, 20.0), ("post", 0.5, 1.1, 0.1, 0.1, 45.0)]
     ka = K.Arena.walled(2.0, 1.5, boxes=[K.Box(cx, cy, w, h, a, n) for n, cx, cy, w, h, a in boxes])
-    k = K.DiffDrive(ka, pose=(0.3, 0.3, 0.4), max_wheel_speed_mps=0.15, sensor_offset_m=0.1)
-    ks = K.SonarArenaSource(ka, k)
     r = random.Random(12)
     poses = [(r.uniform(0.1, 1.9), r.uniform(0.1, 1.4), r.uniform(-4, 4)) for _ in range(1000)]
-    ns_echo = min(K._world_bench_echo(ks, poses, 50)[0] for _ in range(3))
     evs, tc = [], 0
     while tc < 200 * S:
         fwd = r.random() < 0.7
         evs += [(tc, 4, 0, 1), (tc, 7, 0, int(fwd)), (tc, 5, 1, 255), (tc, 6, 1, 255)]
         tc += r.randrange(5 * MS, 400 * MS)
-    ns_adv = K._world_bench_advance(k, evs, 20 * MS, 10_000)
+    ns_echo, ns_adv = [], []
+    for _ in range(3):
+        k = K.DiffDrive(ka, pose=(0.3, 0.3, 0.4), max_wheel_speed_mps=0.15, sensor_offset_m=0.1)
+        ks = K.SonarArenaSource(ka, k)
+        t0 = time.thread_time_ns()
+        K._world_bench_echo(ks, poses, 50)
+        ns_echo.append((time.thread_time_ns() - t0) / (50 * len(poses)))
+        t0 = time.thread_time_ns()
+        K._world_bench_advance(k, evs, 20 * MS, 10_000)
+        ns_adv.append((time.thread_time_ns() - t0) / 10_000)
     with capsys.disabled():
-        print(f"\nkernel world: {ns_echo:.0f} ns per 7-ray echo, {ns_adv:.0f} ns per 20 ms advance "
+        print(f"\nkernel world: {min(ns_echo):.0f} ns per 7-ray echo, {min(ns_adv):.0f} ns per 20 ms advance "
               f"({len(k.collisions)} collisions)")
-    assert ns_echo < 50_000 and ns_adv < 50_000
+    assert min(ns_echo) < 20_000 and min(ns_adv) < 20_000
