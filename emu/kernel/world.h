@@ -93,6 +93,8 @@ class Arena {
  public:
   Arena() {}
   explicit Arena(std::vector<Box> boxes);
+  // append (a DiffDrive on this arena sees it); the reference, like every
+  // Box* and RayHit::box, is valid until the next add
   const Box& add(Box box);
   const std::vector<Box>& boxes() const { return boxes_; }
   int index_of(const Box* b) const { return b ? int(b - boxes_.data()) : -1; }
@@ -107,7 +109,8 @@ class Arena {
                                 double max_range = std::numeric_limits<double>::infinity()) const;
   // raycast() with the origin in every box's coordinates: local_xy[2 i],
   // local_xy[2 i + 1] = boxes()[i].to_local(ox, oy), as local_origins fills
-  // it (several rays from one origin share it: the sonar's fan)
+  // it, 2 * boxes().size() doubles (several rays from one origin share it:
+  // the sonar's fan)
   std::optional<RayHit> raycast_local(const double* local_xy, double angle_rad,
                                       double max_range = std::numeric_limits<double>::infinity()) const;
   void local_origins(double ox, double oy, double* local_xy) const;
