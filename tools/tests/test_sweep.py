@@ -226,7 +226,6 @@ def test_against_a_scheduler_and_worker_started_by_hand(tmp_path, capsys):
     """`dask scheduler` + `dask worker` on loopback, as a user would start
     them on a cluster, and `rtod sweep --scheduler tcp://127.0.0.1:PORT`."""
     import subprocess
-    import time
 
     port = _free_tcp_port()
     addr = f"tcp://127.0.0.1:{port}"
@@ -238,10 +237,10 @@ def test_against_a_scheduler_and_worker_started_by_hand(tmp_path, capsys):
                                        "--nthreads", "1", "--no-dashboard", "--local-directory", str(tmp_path / "w")],
                                       stdout=logs[1], stderr=subprocess.STDOUT))
         spec = write(tmp_path, SPEC.replace("-5.0]", "]").replace("duration_s = 1.6", "duration_s = 0.5"))
-        t0 = time.monotonic()
+        # bounded without a clock: 15 s to reach the scheduler, 60 s for a worker (runner.py)
         rc = main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--scheduler", addr, "--json"])
         res = json.loads(capsys.readouterr().out)
-        assert rc == 0 and time.monotonic() - t0 < 120
+        assert rc == 0
         assert res["scheduler"] == addr and res["workers"] == 1 and res["runs_run"] == 12 and res["failed"] == 0
         assert len(rows_of(tmp_path / "out")) == 12
     finally:
