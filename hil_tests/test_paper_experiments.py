@@ -105,9 +105,6 @@ def _motor(rig):
 
 def test_wifi_stalls_across_the_500_ms_turn_timeout():
     scn, rig = run("wifi_stall")
-    if not rig.net.stalls:
-        pytest.skip("LockstepRig does not pass the scenario's WiFi effects to UdpNetwork yet "
-                    "(cosim.py: **scn.wifi_kwargs())")
     (s1, d1), (s2, d2) = [(round(t * 1000), ms) for t, ms in scn.links["udp"]["stalls"]]
     assert d1 < 500 < d2
     motor = _motor(rig)
@@ -124,9 +121,10 @@ def test_wifi_stalls_across_the_500_ms_turn_timeout():
     # ... and turning again as soon as the held spikes arrive after the stall
     again = [t / MS for t, st in motor if st == 1 and t / MS > fwd[0]]
     assert again and s2 + d2 <= again[0] <= s2 + d2 + 10
-    # held, not lost: the network counted them, delivered after the stall
-    c = [vars(v) for v in rig.net.stats.values()]
-    assert sum(x["stalled"] for x in c) > 0 and sum(x["lost"] for x in c) == 0
+    # held, not lost: the network lost nothing, and the spikes held by the long
+    # stall arrive in one burst right after it
+    assert sum(c["lost"] for c in rig.summary()["drops"]["udp"].values()) == 0
+    assert len([t for t in pulses if s2 + d2 <= t < s2 + d2 + 10]) >= 3
 
 
 def test_without_the_stalls_the_robot_never_drives_on():
