@@ -170,11 +170,6 @@ struct Stats {
   uint64_t watch_stops = 0, bad_pin_calls = 0;
 };
 
-// Thrown by mutate() while a fast-forward probe runs: the probe pass was
-// about to change something observable. Not a std::exception, so nothing
-// but the probe driver catches it by type.
-struct ProbeAbort {};
-
 // Exact idle-pass fast-forward (ff.cpp, emu/core/README.md). A loop() pass is
 // idle when it changes nothing observable: no mutate() (outputs, inputs
 // consumed, core state, heap, rand), the sketch's writable memory equal at
@@ -202,9 +197,24 @@ struct FastForward {
   std::vector<std::pair<uint8_t*, size_t>> regions;
   std::vector<uint8_t> snap;
   bool regions_ready = false;
+  // the verified idle window: every pass starting at win_t0 + i * win_d that
+  // ends by win_end is idle (given no input before it); passes after a
+  // skip continue in it without new probes while nothing changed
+  bool win_valid = false;
+  uint64_t win_t0 = 0, win_d = 0, win_h = 0, win_end = 0, win_mut = 0, win_epoch = 0;
+  // how far beyond the horizon a window may be verified (the kernel sets it
+  // to what it can use: the end of the run); 0: up to the horizon only
+  uint64_t peek_until = 0;
+  // while suspended inside a blocking wait or a charge: the instant it ends
+  // (the firmware does nothing observable before it but react to inputs)
+  uint64_t blocked_until = 0;
   // counters (Board.stats())
-  uint64_t skipped = 0, attempts = 0, probes = 0, probe_fails = 0, verified = 0;
+  uint64_t skipped = 0, attempts = 0, probes = 0, probe_fails = 0, verified = 0, window_hits = 0;
 };
+
+// The instant before which this board does nothing observable, given no new
+// input (the end of its verified idle window), or its current time.
+uint64_t ff_idle_until();
 
 struct Board {
   uint64_t now = 0;
@@ -224,6 +234,9 @@ struct Board {
   std::vector<PinEvent> pin_events;
   Stats st;
   FastForward ff;
+  // rand()/random() of this board's libc (wrap.cpp): per board, so two
+  // boards in one process never share a sequence
+  uint64_t rand_next = 1, random_next = 1;
   // fiber
   bool started = false, crashed = false, watch_hit = false;
   std::string crash_msg;
@@ -283,7 +296,9 @@ bool wait_until(uint64_t deadline, P pred) {
     }
     if (b.horizon < deadline) {
       b.now = b.horizon;
+      b.ff.blocked_until = deadline;   // nothing happens before this but inputs (ff_idle_until)
       suspend();
+      b.ff.blocked_until = 0;
       continue;
     }
     b.now = deadline;

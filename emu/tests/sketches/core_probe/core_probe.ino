@@ -31,6 +31,13 @@ enum Mode {
   M_PRINT = 16,
   M_MIRROR = 17,
   M_TIMESTAMPS = 18,
+  // idle-pass fast-forward (emu/tests/test_core_fast_forward.py)
+  M_FF_POLL = 19,     // toggles LED every 37 ms by polling millis(): idle passes between
+  M_FF_RAND = 20,     // calls rand() every pass: libc state changes, never idle
+  M_FF_HEAP = 21,     // malloc/free every pass: heap state changes, never idle
+  M_FF_COUNT = 22,    // counts passes in a static; LED high at the 5000th
+  M_FF_RAND_ONCE = 23, // idle polling, one rand() at 50 ms
+  M_RAND_PRINT = 24    // prints rand() x3, random(), then srand(7) and rand()
 };
 
 static const uint8_t PIN_LED = 13;
@@ -49,8 +56,10 @@ static int mode = 0;
 static volatile uint32_t edgeCount = 0;
 static volatile uint8_t markLevel = 0;
 static uint8_t ledLevel = 0;
-static uint32_t loops = 0;
 static int lastIn = -1;
+static uint32_t ffLast = 0;
+static volatile uint32_t ffPasses = 0;
+static int ffSeen = 0;
 
 #if defined(ARDUINO_ARCH_ESP32)
 static WiFiUDP udp;
@@ -163,6 +172,17 @@ void setup() {
     case M_MIRROR:
       pinMode(PIN_IN, INPUT);
       break;
+    case M_RAND_PRINT:
+      Serial.begin(115200);
+      for (uint8_t i = 0; i < 3; i++) {
+        Serial.print((long)rand());
+        Serial.print(' ');
+      }
+      Serial.print((long)random());
+      Serial.print(' ');
+      srand(7);
+      Serial.println((long)rand());
+      break;
     case M_TIMESTAMPS:
       Serial.begin(115200);
       while (!Serial) {
@@ -191,7 +211,6 @@ void setup() {
 }
 
 void loop() {
-  loops++;
   switch (mode) {
     case M_BLINK:
       digitalWrite(PIN_LED, HIGH);
@@ -243,6 +262,33 @@ void loop() {
       }
       break;
     }
+    case M_FF_POLL:
+      if (millis() - ffLast >= 37) {
+        ffLast = millis();
+        toggleLed();
+      }
+      break;
+    case M_FF_RAND:
+      if ((rand() & 0xFF) == 0) toggleLed();
+      break;
+    case M_FF_HEAP: {
+      volatile uint8_t* m = (volatile uint8_t*)malloc(8);
+      if (m != nullptr) {
+        m[0] = 1;
+        free((void*)m);
+      }
+      break;
+    }
+    case M_FF_COUNT:
+      ffPasses = ffPasses + 1;
+      if (ffPasses == 5000) digitalWrite(PIN_LED, HIGH);
+      break;
+    case M_FF_RAND_ONCE:
+      if (ffSeen == 0 && millis() >= 50) {
+        ffSeen = rand() | 1;
+        toggleLed();
+      }
+      break;
     case M_TIMESTAMPS: {
       // report millis()/micros() when a byte arrives
       if (Serial.available() > 0) {
