@@ -133,7 +133,9 @@ void charge_slow(uint64_t remaining) {
     if (b.horizon < target) {
       remaining = target - b.horizon;
       b.now = b.horizon;
+      b.ff.blocked_until = target;
       suspend();
+      b.ff.blocked_until = 0;
       continue;
     }
     b.now = target;

@@ -33,6 +33,7 @@
 // Heap and rand() state are outside the compared memory: a pass that
 // touches them is never idle.
 #include <link.h>
+#include <setjmp.h>
 
 #include <algorithm>
 #include <cstring>
@@ -46,9 +47,19 @@ void fiber_exclusions(std::vector<std::pair<const void*, size_t>>& out);   // co
 
 static const uint64_t kHashSeed = 0xcbf29ce484222325ull;
 
+// A probe stops at its first mutate() with a jump back to the probe driver,
+// not an exception: most probes that find activity fail this way, and
+// unwinding costs microseconds (more with every board copy loaded, as the
+// unwinder searches the loaded objects). What the jump skips is firmware and
+// core code between loop() and that mutate(): no change has been made (a
+// mutate() comes before every change, and the heap is never touched in a
+// pass that gets this far without one), and the memory is restored from the
+// snapshot anyway. (The jump buffer is not part of the compared memory.)
+static jmp_buf probe_jmp;
+
 [[noreturn]] void probe_abort() {
   g.ff.abort_pending = true;
-  throw ProbeAbort();
+  _longjmp(probe_jmp, 1);
 }
 
 // ------------------------------------------------------------------ memory
@@ -105,6 +116,7 @@ static void compute_regions() {
   cut.push_back({(uintptr_t)&g, (uintptr_t)&g + sizeof(g)});
   std::vector<std::pair<const void*, size_t>> ex;
   fiber_exclusions(ex);
+  ex.push_back({&probe_jmp, sizeof(probe_jmp)});
   for (const auto& e : ex) cut.push_back({(uintptr_t)e.first, (uintptr_t)e.first + e.second});
   subtract(v, cut);
   size_t total = 0;
@@ -156,23 +168,30 @@ static bool probe(uint64_t start, uint64_t d, uint64_t h) {
   FastForward& f = b.ff;
   const uint64_t now0 = b.now, hash0 = f.hash, mut0 = f.mut, api0 = b.st.api_calls, loops0 = b.st.loops;
   const bool irq0 = b.irq_enabled;
+  const uint64_t horizon0 = b.horizon;
   b.now = start;
+  if (b.horizon < start + d) b.horizon = start + d;   // a probe may lie beyond the horizon: it is not committed
   f.hash = kHashSeed;
   f.probing = true;
   f.abort_pending = false;
   bool ok = true;
-  try {
-    loop();
-    b.st.loops++;
-    charge(C_loop);
-  } catch (...) {   // ProbeAbort, or a firmware error the real pass will meet again
-    ok = false;
+  if (_setjmp(probe_jmp) == 0) {
+    try {
+      loop();
+      b.st.loops++;
+      charge(C_loop);
+    } catch (...) {   // a firmware error: the real pass will meet it again
+      ok = false;
+    }
+  } else {
+    ok = false;   // probe_abort()
   }
   f.probing = false;
   if (f.abort_pending) ok = false;
   f.abort_pending = false;
   if (ok) ok = b.now == start + d && f.hash == h && b.irq_enabled == irq0 && !b.in_isr && f.mut == mut0 && memory_equal();
   if (!ok) memory_restore();
+  b.horizon = horizon0;
   b.now = now0;
   f.hash = hash0;
   f.mut = mut0;
@@ -185,21 +204,37 @@ static bool probe(uint64_t start, uint64_t d, uint64_t h) {
   return ok;
 }
 
-// After a verified idle pass of duration d and hash h: skip what can be
-// skipped. Returns the number of passes skipped.
-static uint64_t skip(uint64_t d, uint64_t h, uint64_t calls) {
+// Skip n passes of duration d from now (their effects are none).
+static void commit(uint64_t n, uint64_t d, uint64_t calls) {
+  g.now += n * d;
+  g.st.api_calls += n * calls;
+  g.ff.skipped += n;
+}
+
+// The passes that may be skipped from t0 end by this instant: before the next
+// input event, and by the horizon (commit) or the peek limit (verification).
+static uint64_t event_limit(uint64_t t0) {
+  uint64_t ev = g.next_event_t == kNever ? kNever : g.next_event_t - 1;
+  return ev < t0 ? t0 : ev;
+}
+
+// After a verified idle pass of duration d and hash h: verify the window of
+// idle passes ahead (up to the next input, and as far as the kernel can use
+// it: max(horizon, peek_until)), remember it, and skip the part of it that
+// lies before the horizon.
+static void skip(uint64_t d, uint64_t h, uint64_t calls) {
   Board& b = g;
   FastForward& f = b.ff;
   const uint64_t t0 = b.now;
-  uint64_t limit = b.horizon;
-  if (b.next_event_t != kNever && b.next_event_t - 1 < limit) limit = b.next_event_t - 1;
-  if (limit <= t0 || d == 0) return 0;
-  uint64_t n = (limit - t0) / d;   // passes [t0 + i d, t0 + (i+1) d] that end by `limit`
-  if (n < 2) return 0;
+  if (d == 0) return;
+  uint64_t vlimit = std::min(event_limit(t0), std::max(b.horizon, f.peek_until));
+  if (vlimit <= t0) return;
+  uint64_t n = (vlimit - t0) / d;   // passes [t0 + i d, t0 + (i+1) d] that end by vlimit
+  if (n < 2) return;
   f.attempts++;
-  uint64_t take;
+  uint64_t idle;
   if (probe(t0 + (n - 1) * d, d, h)) {
-    take = n;
+    idle = n;
   } else {
     // first non-idle pass in [0, n - 1]: bisect (good: idle, bad: not)
     int64_t good = -1, bad = (int64_t)n - 1;
@@ -208,12 +243,42 @@ static uint64_t skip(uint64_t d, uint64_t h, uint64_t calls) {
       if (probe(t0 + (uint64_t)mid * d, d, h)) good = mid;
       else bad = mid;
     }
-    take = (uint64_t)(good + 1);
+    idle = (uint64_t)(good + 1);
   }
-  b.now = t0 + take * d;
-  b.st.api_calls += take * calls;
-  f.skipped += take;
-  return take;
+  f.win_valid = true;
+  f.win_t0 = t0;
+  f.win_d = d;
+  f.win_h = h;
+  f.win_end = t0 + idle * d;
+  f.win_mut = f.mut;
+  f.win_epoch = f.epoch;
+  uint64_t climit = std::min(f.win_end, std::min(event_limit(t0), b.horizon));
+  if (climit > t0) commit((climit - t0) / d, d, calls);
+}
+
+// A clean pass just ended at now inside a remembered window: skip on in it.
+static bool skip_in_window(uint64_t dur, uint64_t h, uint64_t calls) {
+  Board& b = g;
+  FastForward& f = b.ff;
+  if (!f.win_valid || f.mut != f.win_mut || f.epoch != f.win_epoch || dur != f.win_d || h != f.win_h)
+    return false;
+  const uint64_t t0 = b.now;
+  if (t0 < f.win_t0 || (t0 - f.win_t0) % f.win_d != 0 || t0 >= f.win_end) return false;
+  uint64_t climit = std::min(f.win_end, std::min(event_limit(t0), b.horizon));
+  if (climit > t0) commit((climit - t0) / f.win_d, f.win_d, calls);
+  f.window_hits++;
+  return true;
+}
+
+uint64_t ff_idle_until() {
+  const FastForward& f = g.ff;
+  const uint64_t now = g.now;
+  if (!f.enabled) return now;
+  uint64_t end = now;
+  if (f.blocked_until > now) end = f.blocked_until;   // inside a wait or a charge: it ends then
+  if (f.win_valid && f.mut == f.win_mut && f.epoch == f.win_epoch && f.win_end > end) end = f.win_end;
+  end = std::min(end, g.next_event_t);   // an input is activity at its instant
+  return end > now ? end : now;
 }
 
 // ------------------------------------------------------------------ hooks
@@ -245,8 +310,10 @@ void ff_pass_end() {
   const bool clean = f.mut == f.p_mut && f.epoch == f.p_epoch && b.irq_enabled == f.p_irq && !b.in_isr;
   if (!clean) {
     f.prev_clean = false;
+    f.win_valid = false;
     return;
   }
+  if (skip_in_window(dur, h, calls)) return;
   const bool same = f.prev_clean && f.prev_hash == h && f.prev_dur == dur;
   f.prev_clean = true;
   f.prev_hash = h;
@@ -257,6 +324,7 @@ void ff_pass_end() {
   }
   if (!memory_equal()) {   // the sketch changed its state: not idle
     f.prev_clean = false;
+    f.win_valid = false;
     return;
   }
   f.verified++;

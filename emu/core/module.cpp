@@ -5,6 +5,10 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
+#include <cstring>
+
+#include "board_api.h"
 #include "rtod_core.h"
 #include "rtod_module.h"
 
@@ -12,6 +16,7 @@ namespace py = pybind11;
 
 namespace rtod {
 int run_until(uint64_t t);
+static int run_until_api(int64_t t) { return run_until(t < 0 ? 0 : (uint64_t)t); }
 void push_event(uint64_t t, Event&& e);
 #if defined(RTOD_BOARD_HUZZAH32)
 void wifi_set_link(bool up, const std::string& ip, int status);
@@ -23,6 +28,128 @@ bool ap_up();
 }  // namespace rtod
 
 using namespace rtod;
+
+// ------------------------------------------------------------------ C table
+// board_api.h: the same operations as the Python functions below, for the
+// kernel. Each copy of this module has its own table, pointing into itself.
+namespace {
+
+int64_t api_now() { return (int64_t)g.now; }
+int64_t api_idle_until() { return (int64_t)ff_idle_until(); }
+void api_set_peek(int64_t t) { g.ff.peek_until = t < 0 ? 0 : (uint64_t)t; }
+int64_t api_next_event() { return g.next_event_t == kNever ? INT64_MAX : (int64_t)g.next_event_t; }
+void api_set_watch(int pin, int on) {
+  if (pin < 0 || pin >= kNumPins) return;
+  g.pins[pin].watch = on != 0;
+  g.ff.epoch++;
+}
+uint64_t api_time(int64_t t, uint64_t& late) {
+  uint64_t tt = t < 0 ? 0 : (uint64_t)t;
+  if (tt < g.now) {
+    late++;
+    tt = g.now;
+  }
+  return tt;
+}
+void api_drive_pin(int pin, int64_t t, int level) {
+  if (pin < 0 || pin >= kNumPins) return;
+  Event e;
+  e.type = EV_EDGE;
+  e.a = pin;
+  e.b = level ? 1 : 0;
+  push_event(api_time(t, g.st.late_edges), std::move(e));
+}
+int api_pending_outputs() {
+  int mask = g.pin_events.empty() ? 0 : 1;
+  for (int port = 0; port < kNumUarts; port++)
+    if (!g.uarts[port].tx_log.empty()) mask |= 2 << port;
+#if defined(RTOD_BOARD_HUZZAH32)
+  if (!g.wifi.tx_log.empty()) mask |= 0x100;
+#endif
+  return mask;
+}
+size_t api_take_pin_events(RtodPinEvent* out, size_t cap) {
+  size_t n = std::min(cap, g.pin_events.size());
+  for (size_t i = 0; i < n; i++) {
+    const PinEvent& e = g.pin_events[i];
+    out[i] = RtodPinEvent{(int64_t)e.t, e.pin, e.kind, e.value};
+  }
+  g.pin_events.erase(g.pin_events.begin(), g.pin_events.begin() + (long)n);
+  return n;
+}
+uint32_t api_uart_baud(int port) { return (port >= 0 && port < kNumUarts) ? g.uarts[port].baud : 0; }
+size_t api_uart_take_tx(int port, int64_t until, RtodTxByte* out, size_t cap) {
+  if (port < 0 || port >= kNumUarts) return 0;
+  Uart& u = g.uarts[port];
+  size_t n = 0;
+  for (; n < u.tx_log.size() && n < cap; n++) {
+    const TxByte& b = u.tx_log[n];
+    if (until >= 0 && b.t > (uint64_t)until) break;
+    out[n] = RtodTxByte{(int64_t)b.t, b.b};
+  }
+  u.tx_log.erase(u.tx_log.begin(), u.tx_log.begin() + (long)n);
+  return n;
+}
+void api_uart_inject(int port, const RtodTxByte* bytes, size_t n) {
+  if (port < 0 || port >= kNumUarts) return;
+  for (size_t i = 0; i < n; i++) {
+    Event e;
+    e.type = EV_UART;
+    e.a = port;
+    e.b = bytes[i].b;
+    push_event(api_time(bytes[i].t, g.st.late_uart), std::move(e));
+  }
+}
+void api_udp_inject(int64_t t, uint32_t ip, uint16_t sport, uint16_t dport, const uint8_t* data, size_t len) {
+#if defined(RTOD_BOARD_HUZZAH32)
+  Event e;
+  e.type = EV_UDP;
+  e.dg.ip = ip;
+  e.dg.sport = sport;
+  e.dg.dport = dport;
+  e.dg.data.assign(data, data + len);
+  e.dg.t = api_time(t, g.st.late_udp);
+  uint64_t tt = e.dg.t;
+  push_event(tt, std::move(e));
+#else
+  (void)t, (void)ip, (void)sport, (void)dport, (void)data, (void)len;
+#endif
+}
+int api_udp_take_one(int64_t* t, uint16_t* sport, uint32_t* ip, uint16_t* dport, uint8_t* buf, size_t cap,
+                     size_t* len) {
+#if defined(RTOD_BOARD_HUZZAH32)
+  auto& log = g.wifi.tx_log;
+  if (log.empty()) return 0;
+  const Datagram& d = log.front();
+  *t = (int64_t)d.t;
+  *sport = d.sport;
+  *ip = d.ip;
+  *dport = d.dport;
+  size_t n = std::min(cap, d.data.size());
+  memcpy(buf, d.data.data(), n);
+  *len = n;
+  log.erase(log.begin());
+  return 1;
+#else
+  (void)t, (void)sport, (void)ip, (void)dport, (void)buf, (void)cap, (void)len;
+  return 0;
+#endif
+}
+void api_wifi_set_link(int up) {
+#if defined(RTOD_BOARD_HUZZAH32)
+  wifi_set_link(up != 0, std::string(), -1);
+  g.ff.epoch++;
+#else
+  (void)up;
+#endif
+}
+
+const RtodBoardApi kApi = {RTOD_BOARD_API_VERSION, &rtod::run_until_api, api_now, api_idle_until, api_set_peek,
+                           api_next_event, api_set_watch, api_drive_pin, api_pending_outputs,
+                           api_take_pin_events, api_uart_baud, api_uart_take_tx, api_uart_inject, api_udp_inject,
+                           api_udp_take_one, api_wifi_set_link};
+
+}  // namespace
 
 static const char* const kCostNames[C_COUNT] = {
 #define RTOD_X(n, a, e) #n,
@@ -102,6 +229,15 @@ static void rtod_init_module(py::module_& m) {
   m.def("run_until", &rtod::run_until, py::arg("t_ns"), py::call_guard<py::gil_scoped_release>(),
         "Run the firmware until its clock reaches t_ns. 0 = reached, 1 = a watched pin changed.");
   m.def("now_ns", [] { return g.now; });
+  m.def(
+      "api", [] { return py::capsule((void*)&kApi, RTOD_BOARD_API_NAME); },
+      "This board's C function table (emu/core/board_api.h) for the co-simulation kernel.");
+  m.def("idle_until", [] { return ff_idle_until(); },
+        "The instant before which the firmware does nothing observable, given no new input (the end of its "
+        "verified idle window), or now_ns().");
+  m.def(
+      "set_peek", [](int64_t t) { g.ff.peek_until = t < 0 ? 0 : (uint64_t)t; }, py::arg("t_ns"),
+      "How far beyond the run_until horizon the fast-forward may verify idle passes (0: the horizon).");
 
   m.def(
       "set_watch",
@@ -345,6 +481,7 @@ static void rtod_init_module(py::module_& m) {
     d["ff_probes"] = g.ff.probes;
     d["ff_probe_fails"] = g.ff.probe_fails;
     d["ff_memory_bytes"] = g.ff.snap.size();
+    d["ff_window_hits"] = g.ff.window_hits;
     return d;
   });
 

@@ -11,4 +11,5 @@ PYBIND11_MODULE(_kernel, m) {
   rtod::kernel::bind_motors(m);
   rtod::kernel::bind_world(m);
   rtod::kernel::bind_robot(m);
+  rtod::kernel::bind_neuron(m);
 }

@@ -93,7 +93,8 @@ class RealtimeRobot:
         self.robot = EmulatedRobot(
             scn, self.trace,
             console_sink=self.consoles["huzzah32"].write if consoles else None,
-            romeo_uart_sink=self.consoles["romeo"].write if consoles else None)
+            romeo_uart_sink=self.consoles["romeo"].write if consoles else None, quantum_ns=quantum_ns,
+            fast_forward=bool(scn.fast_forward))
         self.port = LoopbackUdpPort(bind=bind, peers={HOST_ADDR: tuple(host_real)})
         self.quantum_ns = quantum_ns
         self.t_ns = 0
@@ -148,6 +149,7 @@ class RealtimeRobot:
         for _t, _src, dst, payload in self.robot.step(t1, incoming):
             if self.port.send(payload, dst):
                 self.udp_out += 1
+        self.robot.flush_trace()
         self.t_ns = t1
 
     def summary(self) -> dict:
@@ -158,7 +160,7 @@ class RealtimeRobot:
             "udp_out": self.udp_out,
             "udp_foreign": self.port.foreign,
             "udp_unroutable": self.port.unroutable,
-            "spike_pulses": self.robot.spike_line.counters.pulses,
+            "spike_pulses": self.robot.spike_line.counters["pulses"],
             "pings": rc["sensor"]["pings"],
             "turns": self.robot.motors.turns,
             "collisions": len(self.robot.robot.collisions),

@@ -60,6 +60,8 @@ DEFAULTS: dict[str, Any] = {
     "host": {"backend": "reference", "mode": "fixed", "network": None, "params": {}},
     # optional script of injected events: [[t_s, "wifi_down"|"wifi_up"], ...]
     "events": [],
+    # skip idle loop() passes and idle quanta (exact; false: step and run everything)
+    "fast_forward": True,
 }
 
 

@@ -114,6 +114,15 @@ class Injector:
             return True
         return False
 
+    def passed(self, now_ms: int) -> None:
+        """Ticks up to now_ms ran without this injector firing (a scheduler
+        that ran them in bulk, having checked next_spike_ms): the same
+        state as tick() for each of them."""
+        now_ms = int(now_ms)
+        if now_ms >= self.next_spike_ms():
+            raise ValueError(f"injector would fire by tick {self.next_spike_ms()}, not idle up to {now_ms}")
+        self._prev_tick = now_ms
+
     def next_spike_ms(self) -> int:
         """Tick of the next spike if the ToF does not change."""
         t = self.last_ms + self._ticks

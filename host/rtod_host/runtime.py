@@ -79,10 +79,15 @@ class HostStack:
         self.tlm_seq: list[int] = []    # their sequence numbers
         self.last_tof: int | None = None
         self.on_message: Callable | None = None  # optional hook(T, Received)
+        # optional clock(T): called before tick T's link traffic (a lockstep
+        # transport that stamps what it sends with the tick's time)
+        self.clock: Callable[[int], None] | None = None
 
     # ---- one tick
     def tick(self) -> list[int]:
         T = self.t_ms
+        if self.clock is not None:
+            self.clock(T)
         for m in self.link.poll(self.max_datagrams_per_tick):
             if m.type == MsgType.TOF:
                 tof = m.values[0]
@@ -107,6 +112,37 @@ class HostStack:
             self.out_neuron.append(int(n))
         self.t_ms = T + 1
         return list(spikes)
+
+    def run_idle(self, n: int) -> int:
+        """Run up to n ticks in which nothing arrives and the injector does
+        not fire (the caller knows: nothing in the transport, n ticks before
+        injector.next_spike_ms()), as n calls of tick() would, but in one
+        backend call where the backend has `run_idle`. Stops after the first
+        tick with output spikes (sent as tick() sends them). Returns the
+        number of ticks run."""
+        if n <= 0:
+            return 0
+        T0 = self.t_ms
+        fn = getattr(self.backend, "run_idle", None)
+        if fn is None:
+            for i in range(n):
+                if self.tick():
+                    return i + 1
+            return n
+        hit = fn(n)
+        ran = n if hit is None else hit[0] + 1
+        self.injector.passed(T0 + ran - 1)
+        self.t_ms = T0 + ran
+        if hit is not None:
+            T = T0 + hit[0]
+            if self.clock is not None:
+                self.clock(T)
+            for nid in hit[1]:
+                if self.send_spikes:
+                    self.link.send_spike(T, nid)
+                self.out_t.append(T)
+                self.out_neuron.append(int(nid))
+        return ran
 
     # ---- reporting
     def summary(self) -> dict:

@@ -166,10 +166,13 @@ class HostCursor:
         self._n = {"tof": 0, "tlm": 0, "inj": 0, "out": 0}
 
     def pull(self, stack) -> list[tuple[int, int, bytes]]:
+        n = self._n
+        if (n["tof"] == len(stack.tof_t) and n["tlm"] == len(stack.tlm) and n["inj"] == len(stack.inj_t)
+                and n["out"] == len(stack.out_t)):
+            return []   # nothing new (most calls of a lockstep run)
         from .protocol import PAYLOAD_FORMATS, MsgType, trace_payload
 
         ms = 1_000_000
-        n = self._n
         recs = []
         for i in range(n["tof"], len(stack.tof_t)):
             recs.append((stack.tof_t[i] * ms, int(Kind.HOST_RX),

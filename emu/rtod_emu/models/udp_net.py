@@ -215,6 +215,12 @@ class UdpNetwork:
     def next_arrival_ns(self) -> int | None:
         return self._queue[0][0] if self._queue else None
 
+    def next_arrival_to(self, dst: Endpoint) -> int | None:
+        """Arrival instant of the next datagram in flight to `dst` (None: none)."""
+        dst = tuple(dst)
+        times = [a for a, _, d in self._queue if tuple(d.dst) == dst]
+        return min(times) if times else None
+
     def deliver_until(self, t_ns: int) -> list[Delivery]:
         """Datagrams arriving at or before ``t_ns`` (inclusive: for a quantum
         [t, t+Q) call ``deliver_until(t + Q - 1)``), in arrival order; ties in

@@ -19,6 +19,9 @@ The single-neuron `step` is a closure over local ints (no attribute access,
 no numpy): it is on the emulator's hot path. When the state is quiescent
 (no pending input, I_exc = 0 and V a fixed point of the update) ticks are
 skipped arithmetically - the result is identical, only faster.
+`run_idle(n)` computes n ticks without input in one call (the scheduler's
+bulk host ticks), stopping at the first that spikes: (offset, neurons) or
+None; at rest the remaining ticks cost one list extend.
 `BatchReference` runs N independent neurons as numpy int64 / float64 arrays
 with the same arithmetic.
 """
@@ -54,6 +57,7 @@ class ReferenceBackend:
         self.spec = spec or NetworkSpec()
         self.mode = mode
         self.record = record
+        self._accel = None   # set_accelerator
         self._times: list[int] = []
         self._v: list = []
         self._g: list = []
@@ -157,8 +161,43 @@ class ReferenceBackend:
             t, V, I, rt = nt, nV, nI, nrt
             Vq = None
 
+        consts = (R, eTC, dec, init, v_rest, v_reset, v_th, i_off, T_ref, shift, LV, LI, mask)
+
+        def run_idle(n: int):
+            """n ticks with no injection; stops at the first that spikes."""
+            nonlocal t, V, I, rt, Vq
+            accel = self._accel
+            if accel is not None and n > 1:
+                t0 = t
+                t, V, I, rt, Vq, hit, v_rec, g_rec = accel(consts, (t, V, I, rt, Vq), ring, n, record)
+                if record:
+                    times.extend(range(t0, t))
+                    vs.extend(v_rec)
+                    gs.extend(g_rec)
+                if hit < 0:
+                    return None
+                if record:
+                    spikes.append(t - 1)
+                return (hit, [0])
+            i = 0
+            while i < n:
+                if I == 0 and V == Vq and rt <= 0 and not any(ring):
+                    # at rest: every remaining tick records the same state
+                    k = n - i
+                    if record:
+                        times.extend(range(t, t + k))
+                        vs.extend([V] * k)
+                        gs.extend([0] * k)
+                    t += k
+                    return None
+                if step():
+                    return (i, [0])
+                i += 1
+            return None
+
         self.inject = inject
         self.step = step
+        self.run_idle = run_idle
         self._get_state = get_state
         self._put_state = put_state
         self._ring = ring
@@ -220,13 +259,42 @@ class ReferenceBackend:
             nonlocal t, V, I, rt
             t, V, I, rt = nt, nV, nI, nrt
 
+        consts = (R, eTC, dec, init, float(v_rest), float(v_reset), float(v_th), float(i_off), T_ref, mask)
+
+        def run_idle(n: int):
+            nonlocal t, V, I, rt
+            accel = self._accel
+            if accel is not None and n > 1:
+                t0 = t
+                t, V, I, rt, _vq, hit, v_rec, g_rec = accel(consts, (t, V, I, rt, None), ring, n, record)
+                if record:
+                    times.extend(range(t0, t))
+                    vs.extend(v_rec)
+                    gs.extend(g_rec)
+                if hit < 0:
+                    return None
+                if record:
+                    spikes.append(t - 1)
+                return (hit, [0])
+            for i in range(n):
+                if step():
+                    return (i, [0])
+            return None
+
         self.inject = inject
         self.step = step
+        self.run_idle = run_idle
         self._get_state = get_state
         self._put_state = put_state
         self._ring = ring
         self._to_v = float
         self._to_i = float
+
+    def set_accelerator(self, fn) -> None:
+        """A native implementation of run_idle's tick loop (the emulator's
+        kernel has one: rtod_emu._kernel.fixed_neuron_run / float_neuron_run,
+        an exact port); None: pure Python."""
+        self._accel = fn
 
     # ----------------------------------------------------------------- Backend API
     @property

@@ -1,0 +1,329 @@
+"""The robot as a declaration: boards, parts and the nets between their ports.
+
+`declare(scenario)` says what the robot is made of, as data:
+
+    boards  the two firmware boards, in the order they run within a quantum
+            (the HUZZAH32 first: its spike line reaches the Romeo at the
+            exact instants; the Romeo's UART bytes reach it one quantum late)
+    parts   the spike line, the two UART channels, the HC-SR04, the motor
+            tracker, the arena world (and any part a user adds: a Python
+            object that listens to board pins and drives board pins)
+    nets    ("huzzah32.pin27", "spike_line.in"), ("spike_line.out", "romeo.pin2"), ...
+    vcd     pin-level signals for pins.vcd: name -> tap
+    events  the scenario's scripted WiFi link changes
+
+and `EmulatedRobot` builds it in the C++ kernel (emu/kernel/robot.h) and
+steps it. Adding a part (a second sensor, a bumper switch, a third board)
+is an entry in these lists and, for a new kind of part, a model; the
+scheduler never changes. See docs/emulator.md, "Parts and nets".
+"""
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+from . import firmware_config
+from .board import Board
+from .scenario import Scenario, ScenarioError
+
+NS_PER_MS = 1_000_000
+ROBOT_ADDR = ("192.168.4.1", 8888)   # HUZZAH32 in AP mode (firmware/huzzah32/config.h)
+HOST_ADDR = ("192.168.4.2", 8889)    # the PC
+HUZZAH_LINK_PORT = 2                 # Serial2
+HUZZAH_CONSOLE_PORT = 0              # Serial (USB)
+ROMEO_LINK_PORT = 0                  # Serial
+WORLD_STEP_NS = 20_000_000           # the arena model moves in steps of at most this
+PATH_EVERY_NS = 20_000_000           # the robot's path is sampled this often (figures)
+
+# trace kinds of the parts' records (host/rtod_host/trace.py Kind)
+from rtod_host.trace import Kind  # noqa: E402
+
+
+def _seeds(seed: int, n: int) -> list[int]:
+    r = random.Random(seed)
+    return [r.getrandbits(32) for _ in range(n)]
+
+
+def _built(scn: Scenario, what: str, fn, *args, **kw):
+    """Build one part from the scenario; a value the model rejects becomes a
+    ScenarioError that names the scenario and the part."""
+    try:
+        return fn(*args, **kw)
+    except (ValueError, TypeError, KeyError, OverflowError) as e:
+        raise ScenarioError(f"scenario {scn.name!r} ({scn.source}): {what}: {e}") from e
+
+
+@dataclass
+class Declaration:
+    boards: list[dict] = field(default_factory=list)
+    parts: list[dict] = field(default_factory=list)
+    nets: list[tuple[str, str]] = field(default_factory=list)
+    vcd: dict[str, str] = field(default_factory=dict)
+    events: list[tuple[float, str, str]] = field(default_factory=list)   # (t_s, wifi_up|wifi_down, board)
+
+    def part(self, name: str) -> dict:
+        for p in self.parts:
+            if p["name"] == name:
+                return p
+        raise KeyError(name)
+
+
+def declare(scn: Scenario) -> Declaration:
+    """The robot of a scenario as data (see the module docstring)."""
+    fw = firmware_config.constants("romeo_ble")
+    hz = firmware_config.constants("huzzah32")
+    s_uart_up, s_uart_down, s_sensor, _ = _seeds(scn.seed, 4)
+    u = scn.links["uart"]
+    r = scn.robot
+    s = scn.sensor
+    trig, echo, spike_in, spike_out = fw["PIN_TRIG"], fw["PIN_ECHO"], fw["PIN_SPIKE"], hz["PIN_SPIKE"]
+    m1d, m1p, m2d, m2p = fw["PIN_M1_DIR"], fw["PIN_M1_PWM"], fw["PIN_M2_DIR"], fw["PIN_M2_PWM"]
+    if s["source"] == "arena":
+        source: dict = {"type": "world", "world": "world", "cone_half_deg": s["cone_half_deg"], "rays": s["rays"],
+                        "max_incidence_deg": s["max_incidence_deg"], "max_range_m": s["max_range_m"]}
+    elif s["source"] == "profile":
+        source = {"type": "steps", "points": scn.profile_points()}
+    else:
+        source = {"type": "none"}
+    d = Declaration()
+    d.boards = [
+        {"name": "huzzah32", "image": "huzzah32", "ip": ROBOT_ADDR[0], "udp_port": ROBOT_ADDR[1]},
+        {"name": "romeo", "image": scn.firmware, "ip": "0.0.0.0", "udp_port": 0},
+    ]
+    d.parts = [
+        {"name": "spike_line", "type": "spike_line", "min_pulse_ns": int(scn.links["spike_line"]["min_pulse_ns"])},
+        {"name": "uart_down", "type": "uart", "label": "huzzah32->romeo", "drop": u["drop"], "flip": u["flip"],
+         "seed": s_uart_down, "trace": int(Kind.UART_DOWN)},
+        {"name": "uart_up", "type": "uart", "label": "romeo->huzzah32", "drop": u["drop"], "flip": u["flip"],
+         "seed": s_uart_up, "trace": int(Kind.UART_UP)},
+        {"name": "motors", "type": "motors", "pins": (m1d, m1p, m2d, m2p)},
+        {"name": "world", "type": "world", "arena": scn.arena, "x": float(r["x"]), "y": float(r["y"]),
+         "heading": math.radians(float(r["heading_deg"])), "wheel_base_m": r["wheel_base_m"],
+         "max_wheel_speed_mps": r["max_wheel_speed_mps"], "radius_m": r["radius_m"],
+         "sensor_offset_m": r["sensor_offset_m"], "pins": (m1d, m1p, m2d, m2p)},
+        {"name": "sensor", "type": "hcsr04", "temperature_c": s["temperature_c"], "noise_std_us": s["noise_std_us"],
+         "echo_delay_us": s["echo_delay_us"], "max_range_m": s["max_range_m"], "seed": s_sensor, "source": source},
+    ]
+    # in this order: a board's outputs cross its nets in declaration order
+    d.nets = [
+        ("huzzah32.udp", "network"),
+        (f"huzzah32.pin{spike_out}", "spike_line.in"), (f"spike_line.out", f"romeo.pin{spike_in}"),
+        (f"huzzah32.uart{HUZZAH_LINK_PORT}", "uart_down.in"), ("uart_down.out", f"romeo.uart{ROMEO_LINK_PORT}"),
+        (f"huzzah32.uart{HUZZAH_CONSOLE_PORT}", "console"),
+        (f"romeo.pin{m1d}", "motors.in"), (f"romeo.pin{m1p}", "motors.in"),
+        (f"romeo.pin{m2d}", "motors.in"), (f"romeo.pin{m2p}", "motors.in"),
+        ("motors.out", "world.motors"),
+        (f"romeo.pin{trig}", "sensor.trig"), ("sensor.echo", f"romeo.pin{echo}"),
+        (f"romeo.uart{ROMEO_LINK_PORT}", "uart_up.in"), ("uart_up.out", f"huzzah32.uart{HUZZAH_LINK_PORT}"),
+        (f"romeo.uart{ROMEO_LINK_PORT}", "uart_sink"),
+    ]
+    d.vcd = {"trig": f"romeo.pin{trig}", "echo": "sensor.echo", "spike_line": "spike_line.out",
+             "m1_dir": f"romeo.pin{m1d}", "m2_dir": f"romeo.pin{m2d}"}
+    d.events = [(0.0, "wifi_up", "huzzah32")] + [(float(t), ev, "huzzah32") for t, ev in scn.events]
+    return d
+
+
+def _arena(K, arena_decl: dict):
+    boxes = [K.Box(float(b["cx"]), float(b["cy"]), float(b["w"]), float(b["h"]), float(b.get("angle_deg", 0.0)),
+                   str(b.get("name", f"box{i}")))
+             for i, b in enumerate(arena_decl.get("boxes", []))]
+    w = arena_decl.get("walled")
+    if w:
+        return K.Arena.walled(float(w["width"]), float(w["height"]), float(w.get("thickness", 0.05)), boxes=boxes)
+    return K.Arena(boxes)
+
+
+def _counters(obj) -> dict:
+    c = obj.counters
+    return dict(c) if isinstance(c, dict) else {k: getattr(c, k) for k in dir(c) if not k.startswith("_")}
+
+
+class EmulatedRobot:
+    """The robot side (both boards, their links, the sensor, the motors and
+    the arena), built from `declare(scn)` in the C++ kernel. Talks UDP through
+    whoever calls `step` (the lockstep scheduler, or the real-time loop)."""
+
+    def __init__(self, scn: Scenario, trace=None, console_sink: Callable[[bytes], None] | None = None,
+                 romeo_uart_sink: Callable[[bytes], None] | None = None, quantum_ns: int = 2 * NS_PER_MS,
+                 fast_forward: bool = True, declaration: Declaration | None = None, sample_path: bool = False):
+        from rtod_host.trace import Trace
+
+        from .native import load_rig_module
+
+        K = load_rig_module("kernel")
+        self.scn = scn
+        self.trace = trace if trace is not None else Trace(enabled=False)
+        self.console_sink = console_sink
+        self.romeo_uart_sink = romeo_uart_sink
+        self.declaration = d = declaration or declare(scn)
+        self.boards: dict[str, Board] = {}
+        for bd in d.boards:
+            b = Board(bd["image"], name=bd["name"])
+            if not fast_forward:
+                b.set_config(fast_forward=0)
+            self.boards[bd["name"]] = b
+        self.fast_forward = fast_forward
+        k = self.kernel = K.Robot([(bd["name"], self.boards[bd["name"]].module.api(), bd["ip"], bd["udp_port"])
+                                   for bd in d.boards], quantum_ns, WORLD_STEP_NS,
+                                  PATH_EVERY_NS if sample_path else 0)
+        self._parts: dict[str, Any] = {}
+        self._py_parts: list = []
+        for p in d.parts:
+            self._add_part(K, scn, k, p)
+        for src, dst in d.nets:
+            k.connect(src, dst)
+        for sig, tap in d.vcd.items():
+            k.add_vcd(sig, tap)
+        for t, ev, board in d.events:
+            k.add_event(float(t), ev == "wifi_up", board)
+        k.set_trace(bool(self.trace.enabled))
+        k.set_console(console_sink is not None)
+        k.set_uart_sink(romeo_uart_sink is not None)
+        _built(scn, "nets", k.finish)
+        self.flush_trace()
+        self.t_ns = 0
+
+    def _add_part(self, K, scn, k, p: dict) -> None:
+        name, typ = p["name"], p["type"]
+        if typ == "spike_line":
+            obj = _built(scn, "links.spike_line", k.add_spike_line, name, int(p["min_pulse_ns"]))
+        elif typ == "uart":
+            obj = _built(scn, "links.uart", k.add_uart, name, float(p["drop"]), float(p["flip"]), int(p["seed"]),
+                         int(p["trace"]))
+        elif typ == "motors":
+            ld, lp, rd, rp = p["pins"]
+            obj = k.add_motors(name, ld, lp, rd, rp, trace=bool(p.get("trace", True)))
+        elif typ == "world":
+            arena = _built(scn, "arena", _arena, K, p["arena"])
+            ld, lp, rd, rp = p["pins"]
+            obj = _built(scn, "robot", k.add_world, name, arena, p["x"], p["y"], p["heading"],
+                         float(p["wheel_base_m"]), float(p["max_wheel_speed_mps"]), float(p["radius_m"]),
+                         float(p["sensor_offset_m"]), ld, lp, rd, rp)
+        elif typ == "hcsr04":
+            obj = _built(scn, "sensor", k.add_sensor, name, float(p["temperature_c"]), float(p["noise_std_us"]),
+                         float(p["echo_delay_us"]), float(p["max_range_m"]), int(p["seed"]))
+            src = p["source"]
+            if src["type"] == "world":
+                _built(scn, "sensor", k.set_sensor_source_world, name, src["world"], float(src["cone_half_deg"]),
+                       int(src["rays"]), float(src["max_incidence_deg"]), float(src["max_range_m"]))
+            elif src["type"] == "steps":
+                _built(scn, "sensor.profile", k.set_sensor_source_steps, name,
+                       [(float(t), None if cm is None else float(cm)) for t, cm in src["points"]])
+            elif src["type"] == "python":
+                k.set_sensor_source_python(name, src["fn"])
+            else:
+                k.set_sensor_source_none(name)
+        elif typ == "python":
+            obj = p["model"]
+            k.add_py_part(name, obj, list(p.get("listen", [])))
+            self._py_parts.append(obj)
+        else:
+            raise ScenarioError(f"unknown part type {typ!r} (part {name!r})")
+        self._parts[name] = obj
+
+    # ------------------------------------------------------------ stepping
+    def step(self, t1: int, udp_in=()) -> list[tuple[int, tuple, tuple, bytes]]:
+        """Advance the robot to t1 (one quantum). `udp_in`: [(t_ns, (src_ip,
+        src_port), payload)] arriving at the HUZZAH32. Returns datagrams it
+        sent: (t_ns, src, dst, payload)."""
+        out = self.kernel.step(int(t1), list(udp_in))
+        self._after()
+        self.t_ns = int(t1)
+        return out
+
+    def next_activity(self) -> int:
+        """The earliest instant anything in the robot can happen (ns)."""
+        return self.kernel.next_activity()
+
+    def advance_idle(self, t_ns: int) -> None:
+        """Move to t_ns when nothing happens before it (next_activity() >= t_ns)."""
+        self.kernel.advance_idle(int(t_ns))
+        self._after()
+        self.t_ns = int(t_ns)
+
+    def set_peek(self, t_ns: int) -> None:
+        """How far ahead the boards may verify their idle windows."""
+        self.kernel.set_peek(int(t_ns))
+
+    def _after(self) -> None:
+        if self.console_sink is not None:
+            data = self.kernel.take_console()
+            if data:
+                self.console_sink(data)
+        if self.romeo_uart_sink is not None:
+            data = self.kernel.take_uart_sink()
+            if data:
+                self.romeo_uart_sink(data)
+
+    def take_trace(self) -> list[tuple[int, int, bytes, int]]:
+        """Robot records since the last call: (t_ns, kind, data, quantum end)."""
+        return self.kernel.take_trace()
+
+    def flush_trace(self) -> None:
+        """Append the robot's new records to its own trace (a caller that
+        does not merge them with a host's, as the real-time loop)."""
+        if self.trace.enabled:
+            self.trace.records.extend((t, k, d) for t, k, d, _q in self.kernel.take_trace())
+
+    def take_path(self) -> list[tuple[float, float]]:
+        return self.kernel.take_path()
+
+    # ------------------------------------------------------------ the parts
+    @property
+    def romeo(self) -> Board:
+        return self.boards["romeo"]
+
+    @property
+    def huzzah(self) -> Board:
+        return self.boards["huzzah32"]
+
+    @property
+    def robot(self):
+        """The arena world's differential-drive robot (pose, collisions, sensor_at)."""
+        return self._parts["world"]
+
+    @property
+    def arena(self):
+        return self.kernel.arena("world")
+
+    @property
+    def spike_line(self):
+        return self._parts["spike_line"]
+
+    @property
+    def sensor(self):
+        return self._parts["sensor"]
+
+    @property
+    def motors(self):
+        return self._parts["motors"]
+
+    @property
+    def uart_up(self):
+        return self._parts["uart_up"]
+
+    @property
+    def uart_down(self):
+        return self._parts["uart_down"]
+
+    @property
+    def pin_log(self) -> dict[str, list[tuple[int, int]]]:
+        return self.kernel.vcd()
+
+    def counters(self) -> dict:
+        ro_u = self.romeo.uart_info(ROMEO_LINK_PORT)
+        hz_u = self.huzzah.uart_info(HUZZAH_LINK_PORT)
+        return {
+            "uart_romeo_to_huzzah32": dict(_counters(self.uart_up), rx_overflows=hz_u["rx_overflows"]),
+            "uart_huzzah32_to_romeo": dict(_counters(self.uart_down), rx_overflows=ro_u["rx_overflows"]),
+            "spike_line": _counters(self.spike_line),
+            "sensor": _counters(self.sensor),
+            "romeo_core": self.romeo.stats(),
+            "huzzah32_core": self.huzzah.stats(),
+        }
+
+
+__all__ = ["Declaration", "declare", "EmulatedRobot", "ROBOT_ADDR", "HOST_ADDR", "HUZZAH_LINK_PORT",
+           "HUZZAH_CONSOLE_PORT", "ROMEO_LINK_PORT", "NS_PER_MS", "WORLD_STEP_NS"]
