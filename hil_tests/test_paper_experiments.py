@@ -21,13 +21,17 @@ pytestmark = pytest.mark.emu_only
 MS = 1_000_000
 
 
-def run(name: str, **over):
-    scn = Scenario.load(name)
-    if over:
-        scn = scn.with_overrides(**over)
-    rig = LockstepRig(scn, trace=True)
-    rig.run()
-    return scn, rig
+@pytest.fixture
+def run(rig_fast_forward):
+    """run(name, **overrides) -> (scenario, finished LockstepRig)."""
+    def _run(name: str, **over):
+        scn = Scenario.load(name)
+        if over:
+            scn = scn.with_overrides(**over)
+        rig = LockstepRig(scn, trace=True, fast_forward=rig_fast_forward)
+        rig.run()
+        return scn, rig
+    return _run
 
 
 def windows(scn):
@@ -44,7 +48,7 @@ def reaction_bound_ms(isi_in_ms: float) -> float:
     return 60 + 240 + 10 + 2 * isi_in_ms + 10
 
 
-def test_e3_several_distances_output_isi_grows_with_distance_and_stops_beyond_threshold():
+def test_e3_several_distances_output_isi_grows_with_distance_and_stops_beyond_threshold(run):
     scn, rig = run("e3_distances")
     out, inj, tof_t, tof_us = (list(rig.host.out_t), list(rig.host.inj_t), list(rig.host.tof_t),
                                list(rig.host.tof_us))
@@ -79,7 +83,7 @@ def test_e3_several_distances_output_isi_grows_with_distance_and_stops_beyond_th
     assert list(medians.values()) == sorted(medians.values()) and len(set(medians.values())) == 4
 
 
-def test_e2_abrupt_jumps_rate_falls_with_distance_silent_above_threshold_and_resumes():
+def test_e2_abrupt_jumps_rate_falls_with_distance_silent_above_threshold_and_resumes(run):
     scn, rig = run("e2_jumps")
     out, tof_t, tof_us = list(rig.host.out_t), list(rig.host.tof_t), list(rig.host.tof_us)
     rate = {}
@@ -103,7 +107,7 @@ def _motor(rig):
     return [(t, d[0]) for t, d in rig.trace.of(Kind.MOTOR)]       # 0 forward, 1 turn right
 
 
-def test_wifi_stalls_across_the_500_ms_turn_timeout():
+def test_wifi_stalls_across_the_500_ms_turn_timeout(run):
     scn, rig = run("wifi_stall")
     (s1, d1), (s2, d2) = [(round(t * 1000), ms) for t, ms in scn.links["udp"]["stalls"]]
     assert d1 < 500 < d2
@@ -127,7 +131,7 @@ def test_wifi_stalls_across_the_500_ms_turn_timeout():
     assert len([t for t in pulses if s2 + d2 <= t < s2 + d2 + 10]) >= 3
 
 
-def test_without_the_stalls_the_robot_never_drives_on():
+def test_without_the_stalls_the_robot_never_drives_on(run):
     scn, rig = run("wifi_stall", links={"udp": {"stalls": []}})
     motor = _motor(rig)
     first_turn = next(t for t, st in motor if st == 1)

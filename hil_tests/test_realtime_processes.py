@@ -13,7 +13,7 @@ from rtod_tools.rig import free_udp_port
 pytestmark = pytest.mark.realtime
 
 
-def test_rtod_emu_and_rtod_host_as_two_processes():
+def test_rtod_emu_and_rtod_host_as_two_processes(rig_fast_forward):
     robot_ip = "127.0.0.2"
     try:
         robot_port = free_udp_port(robot_ip)
@@ -23,7 +23,7 @@ def test_rtod_emu_and_rtod_host_as_two_processes():
     rtod = [sys.executable, "-m", "rtod_tools.cli"]
     emu = subprocess.Popen(rtod + ["emu", "--scenario", "e1_threshold", "--firmware", "romeo_ble_test",
                                    "--bind", f"{robot_ip}:{robot_port}", "--host", f"127.0.0.1:{host_port}",
-                                   "--duration", "9", "--json"],
+                                   "--duration", "9", "--json"] + ([] if rig_fast_forward else ["--no-fast-forward"]),
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         host = subprocess.run(rtod + ["host", "--robot", f"{robot_ip}:{robot_port}",
@@ -45,7 +45,7 @@ def test_rtod_emu_and_rtod_host_as_two_processes():
     assert e["consoles"]["huzzah32"].startswith("/dev/")
 
 
-def test_emulated_consoles_are_serial_ports_pyserial_can_open():
+def test_emulated_consoles_are_serial_ports_pyserial_can_open(rig_fast_forward):
     """The HUZZAH32's USB console of a real-time robot, read with pyserial as
     a bench test reads the real board's CP2104 port."""
     import serial
@@ -53,7 +53,7 @@ def test_emulated_consoles_are_serial_ports_pyserial_can_open():
     from rtod_emu.realtime import RealtimeRobot
     from rtod_emu.scenario import Scenario
 
-    rt = RealtimeRobot(Scenario.load("e3_appear"), bind=("127.0.0.1", free_udp_port("127.0.0.1")),
+    rt = RealtimeRobot(Scenario.load("e3_appear").with_overrides(fast_forward=rig_fast_forward), bind=("127.0.0.1", free_udp_port("127.0.0.1")),
                        host_real=("127.0.0.1", free_udp_port("127.0.0.1")))
     try:
         path = rt.summary()["consoles"]["huzzah32"]
@@ -66,7 +66,7 @@ def test_emulated_consoles_are_serial_ports_pyserial_can_open():
     assert "ev=wifi_up" in text
 
 
-def test_bench_target_code_against_an_emulated_robot():
+def test_bench_target_code_against_an_emulated_robot(rig_fast_forward):
     """The bench target (BenchRig: host in real time + the HUZZAH32's USB
     console read with pyserial) driven against `rtod emu`, whose console is a
     pty: the same code a bench run uses, with an emulated peer."""
@@ -80,7 +80,8 @@ def test_bench_target_code_against_an_emulated_robot():
     host_port = free_udp_port("127.0.0.1")
     emu = subprocess.Popen([sys.executable, "-m", "rtod_tools.cli", "emu", "--scenario", "e1_threshold",
                             "--firmware", "romeo_ble_test", "--bind", f"127.0.0.1:{robot_port}",
-                            "--host", f"127.0.0.1:{host_port}", "--duration", "14"],
+                            "--host", f"127.0.0.1:{host_port}", "--duration", "14"]
+                           + ([] if rig_fast_forward else ["--no-fast-forward"]),
                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     rig = None
     try:

@@ -43,6 +43,8 @@ def register(sub) -> None:
     p.add_argument("--duration", type=_positive, help="stop after this many seconds (default: until Ctrl-C)")
     p.add_argument("--firmware", choices=("romeo_ble", "romeo_ble_test"), help="override the Romeo image")
     p.add_argument("--no-consoles", action="store_true", help="do not open pseudo-terminals")
+    p.add_argument("--no-fast-forward", dest="fast_forward", action="store_false",
+                   help="run every loop() pass of both firmwares (no idle-pass skipping)")
     p.add_argument("--status-every", type=float, default=5.0, help="status line period [s; 0: none]")
     p.add_argument("--json", action="store_true", help="print the final summary as JSON")
     p.add_argument("--ready-file", metavar="FILE",
@@ -68,6 +70,8 @@ def run(args: argparse.Namespace) -> int:
         scn = Scenario.load(args.scenario)
         if args.firmware:
             scn = scn.with_overrides(firmware=args.firmware)
+        if not args.fast_forward:
+            scn = scn.with_overrides(fast_forward=False)
     except ScenarioError as e:
         print(f"rtod emu: {e}", file=sys.stderr)
         return 2

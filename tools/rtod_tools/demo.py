@@ -21,6 +21,8 @@ def register(sub) -> None:
     p.add_argument("--out", help="output folder: events.tsv, trace.asc, pins.vcd, summary.json, run.png")
     p.add_argument("--trace-format", default="asc", choices=("asc", "blf"), help="python-can log format")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
+    p.add_argument("--no-fast-forward", dest="fast_forward", action="store_false",
+                   help="step every quantum and run every loop() pass (no idle-pass skipping, no run to the next event; same trace, slower)")
     p.set_defaults(func=run)
 
 
@@ -37,6 +39,8 @@ def run(args: argparse.Namespace) -> int:
             over["seed"] = args.seed
         if args.mode:
             over["host"] = {"mode": args.mode}
+        if not args.fast_forward:
+            over["fast_forward"] = False
         if over:
             scn = scn.with_overrides(**over)
         rig = LockstepRig(scn, trace=True, sample_path=True)
@@ -99,6 +103,8 @@ def print_summary(s: dict) -> None:
     print(f"scenario {s['scenario']} (seed {s['seed']}, firmware {s['firmware']})")
     print(f"  sim time      {s['sim_time_s']:.1f} s   wall time {s['wall_time_s']:.2f} s "
           f"({s['speed_x_realtime']}x real time, quantum {s['quantum_ms']:g} ms)")
+    print(f"  fast-forward  {'on' if s['fast_forward'] else 'off'}: {s['passes_skipped']} idle loop() passes "
+          f"skipped, {s['quanta_stepped']} quanta stepped")
     print(f"  ToF messages  {s['tof_messages']}   pings {s['pings']}")
     print(f"  spikes        injected {s['injected_spikes']}, output {s['output_spikes']}, "
           f"spike-line pulses {s['spike_pulses']}")

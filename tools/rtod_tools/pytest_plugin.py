@@ -62,6 +62,9 @@ def pytest_addoption(parser):
                 help="check the boards run this tree's firmware before testing (default on bench and emu-rt)")
     g.addoption("--rig-no-confirm-firmware", dest="rig_confirm_firmware", action="store_false",
                 help="do not check the boards' firmware ids")
+    g.addoption("--rig-no-fast-forward", "--no-fast-forward", dest="rig_fast_forward", action="store_false",
+                default=True, help="emu and emu-rt: run every loop() pass and step every quantum (the "
+                                   "emulator's fast-forward off; traces must not change)")
     parser.addini("rig_scenario", "scenario of the `rig` fixture", default="e1_threshold")
 
 
@@ -89,6 +92,7 @@ class RigOptions:
             raise pytest.UsageError("--rig-console is for --rig-target bench (emu-rt opens the emulated "
                                     "robot's console itself)")
         self.scenario = config.getini("rig_scenario")
+        self.fast_forward = bool(config.getoption("rig_fast_forward"))
         self.preflight_done = False
 
 
@@ -104,7 +108,8 @@ def pytest_report_header(config):
     if o is None:
         return None
     where = f", robot {o.robot[0]}:{o.robot[1]}" if o.target == "bench" else ""
-    return f"rtod rig: target {o.target}{where}, confirm firmware {'on' if o.confirm_firmware else 'off'}"
+    ff = "" if o.target == "bench" else f", fast-forward {'on' if o.fast_forward else 'off'}"
+    return f"rtod rig: target {o.target}{where}, confirm firmware {'on' if o.confirm_firmware else 'off'}{ff}"
 
 
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
@@ -133,6 +138,13 @@ def _test_folder(nodeid: str) -> str:
 @pytest.fixture(scope="session")
 def rig_target(pytestconfig) -> str:
     return pytestconfig._rtod_rig.target
+
+
+@pytest.fixture(scope="session")
+def rig_fast_forward(pytestconfig) -> bool:
+    """False under --rig-no-fast-forward: emulator runs made by hand (not
+    through make_rig) pass it on, e.g. LockstepRig(scn, fast_forward=...)."""
+    return pytestconfig._rtod_rig.fast_forward
 
 
 def _preflight(opts: RigOptions) -> None:
@@ -174,6 +186,8 @@ def make_rig(request):
             scn = Scenario.load(name)
             if over:
                 scn = scn.with_overrides(**over)
+            if not opts.fast_forward and opts.target != "bench":
+                scn = scn.with_overrides(fast_forward=False)
         except ScenarioError as e:
             raise rigmod.RigError(f"make_rig({name!r}): {e}") from None
         if opts.target == "emu":

@@ -31,6 +31,8 @@ def register(sub) -> None:
     p.add_argument("--scenario", default="e1_threshold", help="template scenario (test build, synth fixed)")
     p.add_argument("--mode", choices=("fixed", "float64"), help="reference backend arithmetic")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--no-fast-forward", dest="fast_forward", action="store_false",
+                   help="step every quantum and run every loop() pass (no idle-pass skipping, no run to the next event; same trace, slower)")
     p.set_defaults(func=run)
 
 
@@ -53,6 +55,8 @@ def run(args: argparse.Namespace) -> int:
             scn = scn.with_overrides(duration_s=args.duration)
         if args.mode:
             scn = scn.with_overrides(host={"mode": args.mode})
+        if not args.fast_forward:
+            scn = scn.with_overrides(fast_forward=False)
         if scn.firmware != "romeo_ble_test":
             raise ScenarioError("the threshold search needs the test build (synthetic ToF)")
     except ScenarioError as e:
