@@ -277,13 +277,14 @@ int Robot::vcd_index(const std::string& tap) const {
   return -1;
 }
 
+int Robot::board_index(const std::string& name) const {
+  for (size_t i = 0; i < boards_.size(); i++)
+    if (boards_[i]->name == name) return (int)i;
+  return -1;
+}
+
 void Robot::finish() {
   if (finished_) return;
-  auto board_index = [&](const std::string& n) -> int {
-    for (size_t i = 0; i < boards_.size(); i++)
-      if (boards_[i]->name == n) return (int)i;
-    return -1;
-  };
   auto part_of = [&](const std::string& n, DestKind* kind) -> int {
     for (size_t i = 0; i < spike_lines_.size(); i++)
       if (spike_lines_[i]->name == n) return *kind = D_SPIKE, (int)i;
@@ -397,6 +398,10 @@ void Robot::finish() {
       if (bi < 0 || !port_num(bport, "pin", &pin))
         throw std::invalid_argument("python part " + p->name + ": listens to 'board.pinN', got '" + l + "'");
       boards_[bi]->pin_dests[pin].push_back(Dest{D_PY, (int)(&p - &py_parts_[0])});
+      // the board stops at each change of a listened pin, so the part sees
+      // it at its instant and can answer before the board runs on (causality,
+      // as for the HC-SR04's TRIG)
+      boards_[bi]->watch.push_back(pin);
     }
   }
   // vcd taps: "board.pinN" (its level changes), "<spike line>.out", "<sensor>.echo"
@@ -559,7 +564,9 @@ void Robot::route_pins(Board& b, const RtodPinEvent* ev, size_t n) {
 void Robot::apply_py_drives() {
   for (auto& p : py_parts_) {
     for (const PyPart::Drive& d : p->part->take_drives()) {
-      if (d.board < 0 || d.board >= (int)boards_.size()) continue;
+      if (d.board < 0 || d.board >= (int)boards_.size())
+        throw std::invalid_argument("python part " + p->name + ": drive of board index " + std::to_string(d.board) +
+                                    " (the robot has " + std::to_string(boards_.size()) + " boards)");
       boards_[d.board]->api->drive_pin(d.pin, d.t, d.level);
     }
   }
@@ -743,6 +750,7 @@ void Robot::step(int64_t t1, const std::vector<InDatagram>& in, std::vector<OutD
     uint8_t b = ev.up ? 1 : 0;
     trace((int64_t)(ev.t_s * 1e9), TK_WIFI, &b, 1);
   }
+  apply_py_drives();   // a Python part's timed drives (its next_activity() brought the scheduler here)
   Board* net_board = nullptr;
   for (auto& b : boards_)
     if (b->udp_net) net_board = b.get();
@@ -852,10 +860,11 @@ std::string ip_str(uint32_t ip) {
 }
 
 // a Python object with on_pin(board, pin, t_ns, value), take_drives() ->
-// [(board index, pin, t_ns, level)] and next_activity() -> t_ns | None
+// [(board name or index, pin, t_ns, level)] and next_activity() -> t_ns | None
 class PyObjectPart final : public PyPart {
  public:
-  explicit PyObjectPart(py::object o) : o_(std::move(o)) {}
+  PyObjectPart(py::object o, const Robot* robot, std::string name)
+      : o_(std::move(o)), robot_(robot), name_(std::move(name)) {}
   void on_pin(const std::string& board, int pin, int64_t t, int value) override {
     o_.attr("on_pin")(board, pin, t, value);
   }
@@ -863,7 +872,17 @@ class PyObjectPart final : public PyPart {
     std::vector<Drive> out;
     for (auto item : o_.attr("take_drives")()) {
       auto t = item.cast<py::tuple>();
-      out.push_back(Drive{t[0].cast<int>(), t[1].cast<int>(), t[2].cast<int64_t>(), t[3].cast<int>()});
+      if (t.size() != 4)
+        throw std::invalid_argument("python part " + name_ + ": take_drives() items are (board, pin, t_ns, level)");
+      int board = -1;
+      if (py::isinstance<py::str>(t[0])) {
+        const std::string bn = t[0].cast<std::string>();
+        board = robot_->board_index(bn);
+        if (board < 0) throw std::invalid_argument("python part " + name_ + ": no board '" + bn + "'");
+      } else {
+        board = t[0].cast<int>();
+      }
+      out.push_back(Drive{board, t[1].cast<int>(), t[2].cast<int64_t>(), t[3].cast<int>()});
     }
     return out;
   }
@@ -874,6 +893,8 @@ class PyObjectPart final : public PyPart {
 
  private:
   py::object o_;
+  const Robot* robot_;
+  std::string name_;
 };
 
 }  // namespace
@@ -935,7 +956,7 @@ void bind_robot(py::module_& m) {
            })
       .def("add_py_part",
            [](Robot& r, const std::string& name, py::object part, const std::vector<std::string>& listen) {
-             r.add_py_part(name, std::make_shared<PyObjectPart>(part), listen);
+             r.add_py_part(name, std::make_shared<PyObjectPart>(part, &r, name), listen);
            })
       .def("connect", &Robot::connect)
       .def("add_vcd", &Robot::add_vcd)

@@ -132,6 +132,7 @@ class Robot {
   void set_uart_sink(bool on) { uart_sink_on_ = on; }
   void set_peek(int64_t t);
   void finish();   // resolve the nets, set the watches, apply the events at t = 0
+  int board_index(const std::string& name) const;   // -1: no such board
 
   // ---- running
   void step(int64_t t1, const std::vector<InDatagram>& in, std::vector<OutDatagram>& out);

@@ -86,7 +86,8 @@ class LockstepRig:
     """Robot + network + host stack, all on the scheduler's virtual clock."""
 
     def __init__(self, scn: Scenario, trace: bool = True, backend=None, sample_path: bool = False,
-                 console_sink: Callable[[bytes], None] | None = None, fast_forward: bool | None = None):
+                 console_sink: Callable[[bytes], None] | None = None, fast_forward: bool | None = None,
+                 declaration: "_robot.Declaration | None" = None):
         from rtod_host.link import RobotLink
         from rtod_host.runtime import HostStack, LockstepRunner
 
@@ -102,7 +103,8 @@ class LockstepRig:
         # quantum: whole host ticks, no longer than the fastest datagram
         self.quantum_ns = max(NS_PER_MS, min(MAX_QUANTUM_NS, (min_lat // NS_PER_MS) * NS_PER_MS))
         self.robot = EmulatedRobot(scn, self.trace, console_sink=console_sink, quantum_ns=self.quantum_ns,
-                                   fast_forward=self.fast_forward, sample_path=sample_path)
+                                   fast_forward=self.fast_forward, sample_path=sample_path,
+                                   declaration=declaration)
         self.transport = LockstepTransport(self.net)
         link = RobotLink(self.transport, robot=ROBOT_ADDR)
         h = scn.host

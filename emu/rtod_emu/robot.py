@@ -315,14 +315,20 @@ class EmulatedRobot:
     def counters(self) -> dict:
         ro_u = self.romeo.uart_info(ROMEO_LINK_PORT)
         hz_u = self.huzzah.uart_info(HUZZAH_LINK_PORT)
-        return {
+        sensor = self._parts.get("sensor")
+        out = {
             "uart_romeo_to_huzzah32": dict(_counters(self.uart_up), rx_overflows=hz_u["rx_overflows"]),
             "uart_huzzah32_to_romeo": dict(_counters(self.uart_down), rx_overflows=ro_u["rx_overflows"]),
             "spike_line": _counters(self.spike_line),
-            "sensor": _counters(self.sensor),
+            # a declaration without the C++ HC-SR04 (e.g. a Python model in its place) has no pings counter
+            "sensor": _counters(sensor) if sensor is not None else {"pings": None},
             "romeo_core": self.romeo.stats(),
             "huzzah32_core": self.huzzah.stats(),
         }
+        for p in self.declaration.parts:   # a Python part may publish `counters` (a dict)
+            if p["type"] == "python" and isinstance(getattr(p["model"], "counters", None), dict):
+                out[p["name"]] = dict(p["model"].counters)
+        return out
 
 
 __all__ = ["Declaration", "declare", "EmulatedRobot", "ROBOT_ADDR", "HOST_ADDR", "HUZZAH_LINK_PORT",
