@@ -6,6 +6,7 @@
 #include <pybind11/stl.h>
 
 #include <algorithm>
+#include <chrono>
 #include <climits>
 #include <cmath>
 #include <cstring>
@@ -26,6 +27,22 @@ struct Dest {
   int index;
 };
 
+// adds the lifetime of the object to *acc (seconds) when acc is set: the
+// per-part cost figures of tools/bench/bench_emu.py (off by default)
+class ProfTimer {
+ public:
+  explicit ProfTimer(double* acc) : acc_(acc) {
+    if (acc_) t0_ = std::chrono::steady_clock::now();
+  }
+  ~ProfTimer() {
+    if (acc_) *acc_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+  }
+
+ private:
+  double* acc_;
+  std::chrono::steady_clock::time_point t0_;
+};
+
 struct Robot::Board {
   std::string name;
   const RtodBoardApi* api;
@@ -38,6 +55,7 @@ struct Robot::Board {
   std::map<int, std::vector<Dest>> uart_dests;
   std::vector<int> inbound_spike_lines;        // spike lines driving its pins: limit its run
   std::vector<int> watch;                      // pins that feed a sensor
+  double prof_s = 0;                           // time in its run_until (profiling)
 };
 
 struct Robot::SpikeLinePart {
@@ -275,6 +293,21 @@ int Robot::vcd_index(const std::string& tap) const {
   for (size_t i = 0; i < vcd_decl_.size(); i++)
     if (vcd_decl_[i].second == tap) return (int)i;
   return -1;
+}
+
+void Robot::set_profile(bool on) {
+  profile_on_ = on;
+  prof_sensor_ = prof_world_ = prof_py_ = 0;
+  for (auto& b : boards_) b->prof_s = 0;
+}
+
+std::map<std::string, double> Robot::profile() const {
+  std::map<std::string, double> m;
+  for (auto& b : boards_) m[b->name + " firmware"] = b->prof_s;
+  if (!sensors_.empty()) m["sensor"] = prof_sensor_;
+  if (!worlds_.empty()) m["world"] = prof_world_;
+  if (!py_parts_.empty()) m["python parts"] = prof_py_;
+  return m;
 }
 
 int Robot::board_index(const std::string& name) const {
@@ -520,7 +553,10 @@ void Robot::route_pins(Board& b, const RtodPinEvent* ev, size_t n) {
           break;
         }
         case D_PY:
-          py_parts_[d.index]->part->on_pin(b.name, e.pin, e.t, e.value);
+          {
+            ProfTimer pt(prof(prof_py_));
+            py_parts_[d.index]->part->on_pin(b.name, e.pin, e.t, e.value);
+          }
           break;
         default:
           break;
@@ -532,7 +568,10 @@ void Robot::route_pins(Board& b, const RtodPinEvent* ev, size_t n) {
   for (auto& mp : motors_) {
     MotorsPart& m = *mp;
     if (m.batch.empty()) continue;
-    if (m.world >= 0) worlds_[m.world]->robot->on_pin_events(m.batch);
+    if (m.world >= 0) {
+      ProfTimer pt(prof(prof_world_));
+      worlds_[m.world]->robot->on_pin_events(m.batch);
+    }
     m.batch.clear();
   }
   for (auto& sp : sensors_) {
@@ -540,7 +579,10 @@ void Robot::route_pins(Board& b, const RtodPinEvent* ev, size_t n) {
     if (s.batch.empty()) continue;
     Board& sb = *boards_[s.board];
     edge_buf_.clear();
-    s.model.on_trig_edges(s.batch.data(), s.batch.size(), edge_buf_);
+    {
+      ProfTimer pt(prof(prof_sensor_));
+      s.model.on_trig_edges(s.batch.data(), s.batch.size(), edge_buf_);
+    }
     s.batch.clear();
     for (const Edge& e : edge_buf_) {
       sb.api->drive_pin(s.echo_pin, e.t, e.level);
@@ -562,6 +604,7 @@ void Robot::route_pins(Board& b, const RtodPinEvent* ev, size_t n) {
 }
 
 void Robot::apply_py_drives() {
+  ProfTimer pt(py_parts_.empty() ? nullptr : prof(prof_py_));
   for (auto& p : py_parts_) {
     for (const PyPart::Drive& d : p->part->take_drives()) {
       if (d.board < 0 || d.board >= (int)boards_.size())
@@ -689,7 +732,11 @@ void Robot::run_board(Board& b, int64_t t1, std::vector<OutDatagram>& out) {
   const RtodBoardApi* a = b.api;
   int64_t now = a->now();
   while (now < target) {
-    int stopped = a->run_until(target);
+    int stopped;
+    {
+      ProfTimer pt(prof(b.prof_s));
+      stopped = a->run_until(target);
+    }
     now = stopped ? a->now() : target;
     if (a->pending_outputs() & 1) {
       size_t k;
@@ -711,6 +758,7 @@ void Robot::run_board(Board& b, int64_t t1, std::vector<OutDatagram>& out) {
 }
 
 void Robot::world_tick(WorldPart& w, int64_t ref_now) {
+  ProfTimer pt(prof(prof_world_));
   DiffDrive& r = *w.robot;
   if (ref_now - r.t_ns() >= world_step_ns_) r.advance(ref_now);
   const auto& cs = r.collisions();
@@ -743,6 +791,7 @@ void Robot::sample_path(int64_t quantum_end) {
 
 void Robot::step(int64_t t1, const std::vector<InDatagram>& in, std::vector<OutDatagram>& out) {
   if (!finished_) finish();
+  steps_++;
   quantum_end_ = t1;
   while (next_event_ < events_.size() && events_[next_event_].t_s * 1e9 < (double)t1) {
     const Event& ev = events_[next_event_++];
@@ -769,6 +818,24 @@ void Robot::step(int64_t t1, const std::vector<InDatagram>& in, std::vector<OutD
   t_ = t1;
 }
 
+int64_t Robot::run_quanta(int64_t t_end, std::vector<OutDatagram>& out) {
+  if (!finished_) finish();
+  const std::vector<InDatagram> none;
+  while (t_ < t_end) {
+    // as the scheduler does quantum by quantum: over an idle stretch in one
+    // move, then the quantum in which something happens
+    const int64_t act = next_activity();
+    const int64_t J = std::min(std::max(t_, (act / quantum_ns_) * quantum_ns_), t_end);
+    if (J > t_) advance_idle(J);
+    if (t_ >= t_end) break;
+    step(std::min((t_ / quantum_ns_ + 1) * quantum_ns_, t_end), none, out);
+    // a datagram, console or UART-sink bytes go to the caller now (its
+    // instant matters to the network and the sinks' readers)
+    if (!out.empty() || !console_.empty() || !uart_sink_.empty()) break;
+  }
+  return t_;
+}
+
 int64_t Robot::next_activity() const {
   int64_t a = INT64_MAX;
   if (next_event_ < events_.size()) {
@@ -790,7 +857,12 @@ void Robot::advance_idle(int64_t t_to) {
   for (auto& b : boards_) {
     const RtodBoardApi* a = b->api;
     if (a->now() < t_to) {
-      if (a->run_until(t_to) != 0 || a->pending_outputs() != 0)
+      int stopped;
+      {
+        ProfTimer pt(prof(b->prof_s));
+        stopped = a->run_until(t_to);
+      }
+      if (stopped != 0 || a->pending_outputs() != 0)
         throw std::logic_error("board " + b->name + " was active in a window the kernel took for idle (at " +
                                std::to_string(a->now()) + " ns): please report this");
     }
@@ -958,6 +1030,10 @@ void bind_robot(py::module_& m) {
            [](Robot& r, const std::string& name, py::object part, const std::vector<std::string>& listen) {
              r.add_py_part(name, std::make_shared<PyObjectPart>(part, &r, name), listen);
            })
+      .def("set_profile", &Robot::set_profile, py::arg("on"),
+           "Time each part (boards' run_until, the sensors with their sources, the worlds, Python parts); "
+           "costs a clock read per call.")
+      .def("profile", &Robot::profile, "Seconds spent in each part since set_profile(True).")
       .def("connect", &Robot::connect)
       .def("add_vcd", &Robot::add_vcd)
       .def("add_event", &Robot::add_event)
@@ -987,9 +1063,24 @@ void bind_robot(py::module_& m) {
           py::arg("t1_ns"), py::arg("udp_in"),
           "One quantum up to t1_ns: udp_in [(t_ns, (ip, port), payload)] arrive at the networked board; "
           "returns its datagrams [(t_ns, src, dst, payload)].")
+      .def(
+          "run_quanta",
+          [](Robot& r, int64_t t_end) {
+            std::vector<OutDatagram> out;
+            r.run_quanta(t_end, out);
+            py::list res;
+            for (const auto& d : out)
+              res.append(py::make_tuple(d.t, py::make_tuple(ip_str(d.src_ip), d.src_port),
+                                        py::make_tuple(ip_str(d.dst_ip), d.dst_port), py::bytes(d.payload)));
+            return res;
+          },
+          py::arg("t_end_ns"),
+          "Quanta up to t_end_ns with no datagram arriving (the caller knows), idle stretches in one move; "
+          "stops after the first quantum that sends a datagram or console/sink bytes. Returns those datagrams.")
       .def("next_activity", &Robot::next_activity)
       .def("advance_idle", &Robot::advance_idle)
       .def_property_readonly("t_ns", &Robot::t_ns)
+      .def_property_readonly("steps", &Robot::steps, "Quanta stepped so far (not moved over as idle).")
       .def("take_trace",
            [](Robot& r) {
              py::list out;

@@ -133,12 +133,19 @@ class Robot {
   void set_peek(int64_t t);
   void finish();   // resolve the nets, set the watches, apply the events at t = 0
   int board_index(const std::string& name) const;   // -1: no such board
+  void set_profile(bool on);                         // per-part time accounting (off by default)
+  std::map<std::string, double> profile() const;     // seconds per part since set_profile(true)
 
   // ---- running
   void step(int64_t t1, const std::vector<InDatagram>& in, std::vector<OutDatagram>& out);
+  // quanta up to t_end (no datagram arrives before it: the caller knows),
+  // idle stretches in one move; stops after the first quantum in which a
+  // datagram or console/sink bytes leave. Returns the time reached.
+  int64_t run_quanta(int64_t t_end, std::vector<OutDatagram>& out);
   int64_t next_activity() const;
   void advance_idle(int64_t t_to);
   int64_t t_ns() const { return t_; }
+  int64_t steps() const { return steps_; }
 
   // ---- observation
   std::vector<TraceRecord> take_trace();
@@ -195,7 +202,11 @@ class Robot {
   int64_t quantum_ns_, world_step_ns_, path_every_ns_;
   int64_t t_ = 0;
   int64_t quantum_end_ = 0;
+  int64_t steps_ = 0;
   bool trace_on_ = true, console_on_ = false, uart_sink_on_ = false, finished_ = false;
+  bool profile_on_ = false;
+  double prof_sensor_ = 0, prof_world_ = 0, prof_py_ = 0;
+  double* prof(double& acc) { return profile_on_ ? &acc : nullptr; }
   std::vector<TraceRecord> trace_;
   std::string console_, uart_sink_;
   std::map<std::string, std::vector<std::pair<int64_t, int>>> vcd_;

@@ -125,6 +125,7 @@ class LockstepRig:
             K = load_rig_module("kernel")
             backend.set_accelerator(K.fixed_neuron_run if getattr(backend, "mode", "") == "fixed"
                                     else K.float_neuron_run)
+        self._quiet = getattr(backend, "quiet", None)   # the reference backend's; others: None
         self.runner = LockstepRunner(self.host)
         self.t_ns = 0
         self._commands = scn.start_commands()   # (host tick, link method, args)
@@ -132,8 +133,12 @@ class LockstepRig:
         self.wall_s = 0.0
         self.sample_path = sample_path
         self.path_xy: list[tuple[float, float]] = []
-        self.quanta_stepped = 0
         self.timing = {"host": 0.0, "robot": 0.0, "network": 0.0}
+
+    @property
+    def quanta_stepped(self) -> int:
+        """Quanta the robot stepped (the others it moved over as idle)."""
+        return self.robot.quanta_stepped
 
     def schedule_synth(self, at_ms: int, mode: str, a: int, b: int = 0, step: int = 0) -> None:
         self._commands.append((at_ms, "send_synth", (SYNTH_MODES[mode], a, b, step)))
@@ -231,7 +236,6 @@ class LockstepRig:
         self.timing["robot"] += c - b
         self.timing["network"] += pc() - c
         self.t_ns = t1
-        self.quanta_stepped += 1
 
     def step(self) -> None:
         """One quantum (to the next quantum boundary)."""
@@ -270,7 +274,72 @@ class LockstepRig:
             self.timing["host"] += b - a
             self.timing["robot"] += pc() - b
         if self.t_ns < end:
-            self._quantum(min((self.t_ns // Q + 1) * Q, end))
+            R = self._robot_run_bound(end)
+            if R - self.t_ns >= 2 * Q:
+                self._robot_run(R)
+            else:
+                self._quantum(min((self.t_ns // Q + 1) * Q, end))
+
+    def _host_quiet_until_ms(self) -> int | None:
+        """The first host tick that can send anything, given no new arrival
+        from the robot (None: not known, e.g. a backend without quiet() or a
+        neuron that may still spike). Before it the host only runs idle ticks."""
+        host = self.host
+        quiet = self._quiet
+        if quiet is None or not quiet():
+            return None
+        k = host.injector.next_spike_ms()
+        if self._commands:
+            k = min(k, self._commands[0][0])
+        for a in (self.transport.next_arrival_ns(), self.net.next_arrival_to(HOST_ADDR)):
+            if a is not None:
+                k = min(k, -(-a // NS_PER_MS))
+        return max(k, host.t_ms)
+
+    def _robot_run_bound(self, end: int) -> int:
+        """How far the robot may run on its own from t: before the quantum
+        of the next datagram that reaches it, and before anything the host
+        can send once it stops being quiet could arrive."""
+        t, Q = self.t_ns, self.quantum_ns
+        if not self.fast_forward or t % Q:
+            return t
+        quiet = self._host_quiet_until_ms()
+        if quiet is None:
+            return t
+        bound = min(quiet * NS_PER_MS + self.net.min_latency_ns, end)
+        arr = self.net.next_arrival_to(ROBOT_ADDR)
+        if arr is not None:
+            bound = min(bound, arr)
+        return max(t, (bound // Q) * Q)
+
+    def _robot_run(self, R: int) -> None:
+        """The robot over the quanta up to R in one kernel call (it stops
+        after the first quantum that sends), then the host's ticks to the
+        same instant: exactly the quantum-by-quantum result, because the
+        host sends nothing the robot could see before R and nothing the
+        robot sent can reach the host before the robot's stop."""
+        pc = time.perf_counter
+        a = pc()
+        t0 = self.t_ns
+        sent = self.robot.run_quanta(R)
+        t1 = self.robot.t_ns
+        # the sinks hear the last quantum's bytes at its start, as when stepped one by one
+        self.t_ns = max(t0, t1 - self.quantum_ns)
+        self.robot.flush_sinks()
+        b = pc()
+        self._deliver(t1 - 1, robot_ok=False)
+        self._host_bulk(t1, stop_on_send=False)
+        host_recs = self._host_cursor.pull(self.host) if self.trace.enabled else []
+        c = pc()
+        for t, src, dst, payload in sent:
+            self.net.send(t, src, dst, payload)
+        self._merge_trace(host_recs, self.robot.take_trace())
+        if self.sample_path:
+            self.path_xy.extend(self.robot.take_path())
+        self.timing["robot"] += b - a
+        self.timing["host"] += c - b
+        self.timing["network"] += pc() - c
+        self.t_ns = t1
 
     def run(self, duration_s: float | None = None, progress: Callable[[float, float], None] | None = None) -> dict:
         """Run to `duration_s` of virtual time (default: the scenario's); never past it."""

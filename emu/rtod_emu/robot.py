@@ -233,6 +233,19 @@ class EmulatedRobot:
         self.t_ns = int(t1)
         return out
 
+    def run_quanta(self, t_end: int) -> list[tuple[int, tuple, tuple, bytes]]:
+        """Quanta up to t_end with no datagram arriving (the caller knows),
+        idle stretches in one move; stops after the first quantum that sends
+        a datagram or console/sink bytes (the caller hands those to the sinks
+        with flush_sinks() at the instant it chooses). Returns the datagrams."""
+        out = self.kernel.run_quanta(int(t_end))
+        self.t_ns = self.kernel.t_ns
+        return out
+
+    @property
+    def quanta_stepped(self) -> int:
+        return self.kernel.steps
+
     def next_activity(self) -> int:
         """The earliest instant anything in the robot can happen (ns)."""
         return self.kernel.next_activity()
@@ -246,6 +259,10 @@ class EmulatedRobot:
     def set_peek(self, t_ns: int) -> None:
         """How far ahead the boards may verify their idle windows."""
         self.kernel.set_peek(int(t_ns))
+
+    def flush_sinks(self) -> None:
+        """Console and UART-sink bytes produced so far, to their sinks."""
+        self._after()
 
     def _after(self) -> None:
         if self.console_sink is not None:

@@ -152,3 +152,44 @@ def test_unknown_mode_and_backend():
         ReferenceBackend(mode="float32")
     with pytest.raises(ValueError):
         make_backend("brian2")
+
+
+# ------------------------------------------------------------ quiet()
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=60, deadline=None)
+@given(mode=st.sampled_from(["fixed", "float64"]), weight=st.floats(0.2, 3.9), thresh=st.floats(-64.5, -50.0),
+       i_offset=st.sampled_from([0.0, 0.05, 0.3]), injections=st.lists(st.integers(0, 60), max_size=12),
+       after=st.integers(0, 80))
+def test_quiet_means_no_spike_before_the_next_input(mode, weight, thresh, i_offset, injections, after):
+    """The scheduler lets the robot run ahead of a host whose neuron is
+    quiet(); so quiet() must never be True when a spike can still come
+    without new input: run on from every quiet state without injecting and
+    look for one."""
+    spec = NetworkSpec().with_overrides({"weight_nA": weight, "v_thresh": thresh, "i_offset": i_offset})
+    b = ReferenceBackend(spec, mode, record=False)
+    inj = set(injections)
+    quiet_seen = 0
+    for T in range(max(injections, default=0) + after + 1):
+        if T in inj:
+            b.inject()
+        if b.quiet():
+            quiet_seen += 1
+            probe = ReferenceBackend(spec, mode, record=False)
+            probe._put_state(*b._get_state())
+            probe._ring[:] = b._ring
+            assert all(probe.step() == [] for _ in range(400)), f"quiet at tick {T} but it spiked"
+        b.step()
+    if i_offset == 0.0 and not injections:
+        assert quiet_seen > 0    # a neuron at rest with nothing queued is quiet
+
+
+def test_quiet_is_false_while_input_is_queued_or_current_can_still_cross():
+    spec = NetworkSpec().with_overrides({"weight_nA": 3.0, "v_thresh": -63.0})
+    b = ReferenceBackend(spec, "fixed", record=False)
+    assert b.quiet()
+    b.inject()
+    assert not b.quiet()          # in the delay ring
+    b.step()
+    assert not b.quiet()          # current big enough to cross

@@ -1,10 +1,17 @@
 #!/usr/bin/env python3
-"""Lockstep emulator speed on the E4 arena scenario: simulated seconds per
-wall second, and where the wall time goes (the two firmwares' native
-execution, the other board calls, the Python models and glue, the host
-stack, the network and scheduler). Prints figures; asserts nothing.
+"""Lockstep emulator speed: every shipped scenario with fast-forward on and
+off, side by side in one run (x real time, idle loop() passes skipped,
+quanta stepped), and where the time goes part by part. Prints figures;
+asserts nothing.
 
-    python3 tools/bench/bench_emu.py [--quick] [--duration S] [--json]
+    python3 tools/bench/bench_emu.py [--quick] [--repeat N] [--scenario NAME ...] [--json]
+
+Each run is as `rtod demo` makes it (trace on, reference backend). x real
+time is simulated seconds per second of this process's CPU time (best of
+--repeat runs: on a shared machine the CPU time moves less than the wall
+time; both are printed). The per-part table times the kernel's parts from
+inside C++ (Robot.set_profile) in a separate run, so its clock reads do not
+touch the speed figures.
 """
 from __future__ import annotations
 
@@ -19,105 +26,112 @@ import json
 import sys
 import time
 
+GOAL_X = 1000.0          # issue 8: E4 (rtod demo) at >= 1000x real time
+QUICK_CAP_S = 20.0
 
-def run_plain(duration: float, trace: bool) -> dict:
+
+def _rig(name: str, ff: bool, duration: float | None):
     from rtod_emu.cosim import LockstepRig
     from rtod_emu.scenario import Scenario
 
-    rig = LockstepRig(Scenario.load("e4_arena").with_overrides(duration_s=duration), trace=trace)
-    t = time.perf_counter()
+    scn = Scenario.load(name)
+    if duration is not None:
+        scn = scn.with_overrides(duration_s=duration)
+    return LockstepRig(scn, trace=True, fast_forward=ff)
+
+
+def timed_run(name: str, ff: bool, duration: float | None) -> dict:
+    rig = _rig(name, ff, duration)
+    c0, w0 = time.process_time(), time.perf_counter()
     s = rig.run()
-    wall = time.perf_counter() - t
-    return {"wall_s": wall, "x_realtime": duration / wall, "summary": s}
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    sim = s["sim_time_s"]
+    return {"cpu_s": cpu, "wall_s": wall, "x_cpu": sim / cpu if cpu > 0 else float("inf"),
+            "x_wall": sim / wall, "sim_s": sim, "passes_skipped": s["passes_skipped"],
+            "passes_run": (s_r := rig.robot.counters())["romeo_core"]["passes_run"]
+            + s_r["huzzah32_core"]["passes_run"], "quanta_stepped": s["quanta_stepped"],
+            "output_spikes": s["output_spikes"], "turns": s["turns"]}
 
 
-def run_instrumented(duration: float) -> dict:
-    """The same run with every board call and the robot/host steps timed."""
-    from rtod_emu.cosim import LockstepRig
-    from rtod_emu.scenario import Scenario
+def best_of(name: str, ff: bool, duration: float | None, repeat: int) -> dict:
+    runs = [timed_run(name, ff, duration) for _ in range(repeat)]
+    best = min(runs, key=lambda r: r["cpu_s"])
+    best["cpu_s_all"] = [round(r["cpu_s"], 4) for r in runs]
+    return best
 
-    rig = LockstepRig(Scenario.load("e4_arena").with_overrides(duration_s=duration), trace=False)
-    acc: dict[str, float] = {}
-    calls: dict[str, int] = {}
-    pc = time.perf_counter
 
-    def wrap(obj, name, key):
-        f = getattr(obj, name)
-
-        def g(*a, **k):
-            t = pc()
-            v = f(*a, **k)
-            acc[key] = acc.get(key, 0.0) + pc() - t
-            calls[key] = calls.get(key, 0) + 1
-            return v
-        setattr(obj, name, g)
-
-    boards = {"huzzah32": rig.robot.huzzah, "romeo": rig.robot.romeo}
-    for bname, b in boards.items():
-        # the scheduler calls the native module directly on its hot path and
-        # the Board wrapper elsewhere: time both (a wrapper's time includes
-        # its module call, so module calls made through a wrapper are not
-        # wrapped twice: only the module's own functions are)
-        mod = b.module
-        for m in ("run_until", "now_ns", "pending_outputs", "take_pin_events", "uart_take_tx",
-                  "uart_baud", "udp_take_tx", "drive_pin", "uart_inject", "udp_inject"):
-            if hasattr(mod, m):
-                wrap(mod, m, f"{bname}.{m}")
-    wrap(rig.robot, "step", "robot.step")
-    wrap(rig.host, "tick", "host.tick")
-    t = pc()
-    rig.run()
-    wall = pc() - t
-    fw = {b: acc.get(f"{b}.run_until", 0.0) for b in boards}
-    other_board = sum(v for k, v in acc.items() if "." in k and k.split(".")[0] in boards
-                      and not k.endswith("run_until"))
-    robot = acc.get("robot.step", 0.0)
-    host = acc.get("host.tick", 0.0)
-    parts = {
-        "huzzah32 firmware (native run_until)": fw["huzzah32"],
-        "romeo firmware (native run_until)": fw["romeo"],
-        "other board calls (pybind11)": other_board,
-        "models + glue (Python, robot side)": robot - sum(fw.values()) - other_board,
-        "host stack ticks (Python)": host,
-        "network + scheduler (Python)": wall - robot - host,
-    }
-    quanta = calls.get("robot.step", 1)
-    return {"wall_s": wall, "x_realtime": duration / wall, "quanta": quanta,
-            "quantum_ms": rig.quantum_ns / 1e6, "parts_s": parts,
-            "us_per_quantum": {k: v / quanta * 1e6 for k, v in parts.items()}}
+def profiled_run(name: str, ff: bool, duration: float | None) -> dict:
+    """Seconds per part: the boards' firmware (run_until), the sensor with
+    its ray cast, the world, the kernel's own routing and trace, the host
+    stack (ticks and bulk idle ticks), the network and the Python scheduler."""
+    rig = _rig(name, ff, duration)
+    rig.robot.kernel.set_profile(True)
+    c0 = time.process_time()
+    s = rig.run()
+    cpu = time.process_time() - c0
+    prof = dict(rig.robot.kernel.profile())
+    robot = rig.timing["robot"]
+    parts = {k: v for k, v in prof.items()}
+    parts["kernel routing + trace (C++)"] = max(0.0, robot - sum(prof.values()))
+    parts["host stack (Python + C++ idle ticks)"] = rig.timing["host"]
+    parts["network + scheduler (Python)"] = max(0.0, cpu - robot - rig.timing["host"])
+    return {"cpu_s": cpu, "sim_s": s["sim_time_s"], "parts_s": parts,
+            "ms_per_sim_s": {k: 1e3 * v / s["sim_time_s"] for k, v in parts.items()}}
 
 
 def main(argv=None) -> int:
+    from rtod_emu.scenario import Scenario, shipped
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="20 s of simulated time instead of 120 s")
-    ap.add_argument("--duration", type=float, help="simulated seconds")
+    ap.add_argument("--quick", action="store_true", help=f"cap every run at {QUICK_CAP_S:g} s simulated, 1 repeat")
+    ap.add_argument("--repeat", type=int, help="runs per configuration, best CPU time kept (default 3)")
+    ap.add_argument("--scenario", action="append", help="only these scenarios (default: every shipped one)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    dur = a.duration or (20.0 if a.quick else 120.0)
-    plain = run_plain(dur, trace=False)
-    traced = run_plain(dur, trace=True)
-    inst = run_instrumented(dur)
+    repeat = a.repeat or (1 if a.quick else 3)
+    names = a.scenario or shipped()
+    rows = []
+    for name in names:
+        shipped_s = Scenario.load(name).duration_s
+        dur = min(shipped_s, QUICK_CAP_S) if a.quick else None
+        on = best_of(name, True, dur, repeat)
+        off = best_of(name, False, dur, repeat)
+        same = all(on[k] == off[k] for k in ("output_spikes", "turns", "sim_s"))
+        rows.append({"scenario": name, "on": on, "off": off, "same_outcome": same})
+        if not a.json:
+            print(f"  ran {name}: on {on['x_cpu']:.0f}x, off {off['x_cpu']:.0f}x", file=sys.stderr, flush=True)
+    e4 = "e4_arena" if "e4_arena" in names else names[0]
+    e4_dur = min(Scenario.load(e4).duration_s, QUICK_CAP_S) if a.quick else None
+    prof_on = profiled_run(e4, True, e4_dur)
+    prof_off = profiled_run(e4, False, e4_dur)
     if a.json:
-        print(json.dumps({"machine": machine(), "duration_s": dur, "plain": {k: v for k, v in plain.items()
-                                                                             if k != "summary"},
-                          "traced": {k: v for k, v in traced.items() if k != "summary"},
-                          "instrumented": inst}, indent=2))
+        print(json.dumps({"machine": machine(), "repeat": repeat, "rows": rows,
+                          "profile": {"scenario": e4, "on": prof_on, "off": prof_off}}, indent=2))
         return 0
-    print(f"bench_emu: lockstep E4 arena, {dur:g} s simulated")
+
+    print(f"bench_emu: lockstep emulator, every scenario with fast-forward on and off "
+          f"(trace on, as rtod demo; best CPU time of {repeat})")
     print(f"machine: {machine_line()}")
-    s = plain["summary"]
-    print(f"  run: {s['tof_messages']} ToF messages, {s['output_spikes']} output spikes, {s['turns']} turns, "
-          f"{s['collisions']} collisions, quantum {s['quantum_ms']:g} ms")
-    print(f"  {'mode':28s} {'wall s':>8s} {'x real time':>12s}")
-    print(f"  {'trace off':28s} {plain['wall_s']:8.3f} {plain['x_realtime']:12.1f}")
-    print(f"  {'trace on (as rtod demo)':28s} {traced['wall_s']:8.3f} {traced['x_realtime']:12.1f}")
-    print(f"  {'instrumented':28s} {inst['wall_s']:8.3f} {inst['x_realtime']:12.1f}")
-    print(f"  where the time goes ({inst['quanta']} quanta of {inst['quantum_ms']:g} ms; instrumented run):")
-    for k, v in inst["parts_s"].items():
-        print(f"    {k:40s} {v:7.3f} s {100 * v / inst['wall_s']:5.1f} %  {inst['us_per_quantum'][k]:6.2f} us/quantum")
-    target = 1000.0
-    if plain["x_realtime"] < target:
-        print(f"  below the {target:g}x target: see docs/benchmarks.md (Lockstep emulator) for why")
+    print(f"  {'scenario':14s} {'sim s':>6s} | {'ff on x':>8s} {'ff off x':>8s} {'speedup':>7s} | "
+          f"{'passes skipped':>15s} {'passes run':>11s} | {'quanta on':>9s} {'quanta off':>10s} | wall x on/off")
+    for r in rows:
+        on, off = r["on"], r["off"]
+        print(f"  {r['scenario']:14s} {on['sim_s']:6.1f} | {on['x_cpu']:8.0f} {off['x_cpu']:8.0f} "
+              f"{off['cpu_s'] / on['cpu_s']:7.1f} | {on['passes_skipped']:15d} {on['passes_run']:11d} | "
+              f"{on['quanta_stepped']:9d} {off['quanta_stepped']:10d} | {on['x_wall']:.0f}/{off['x_wall']:.0f}"
+              + ("" if r["same_outcome"] else "   OUTCOME DIFFERS (a bug: see test_trace_reference)"))
+    print(f"  where the CPU time goes, {e4} ({prof_on['sim_s']:g} s simulated), ms per simulated second:")
+    print(f"    {'part':40s} {'ff on':>8s} {'ff off':>8s}")
+    keys = list(dict.fromkeys(list(prof_off["ms_per_sim_s"]) + list(prof_on["ms_per_sim_s"])))
+    for k in keys:
+        print(f"    {k:40s} {prof_on['ms_per_sim_s'].get(k, 0):8.3f} {prof_off['ms_per_sim_s'].get(k, 0):8.3f}")
+    print(f"    {'total (profiled run)':40s} {1e3 * prof_on['cpu_s'] / prof_on['sim_s']:8.3f} "
+          f"{1e3 * prof_off['cpu_s'] / prof_off['sim_s']:8.3f}")
+    e4row = next(r for r in rows if r["scenario"] == e4)
+    x = e4row["on"]["x_cpu"]
+    verdict = "met" if x >= GOAL_X else "MISSED (docs/benchmarks.md: the figure and the next lever)"
+    print(f"  goal: {e4} >= {GOAL_X:g}x real time with fast-forward: {x:.0f}x CPU ({e4row['on']['x_wall']:.0f}x "
+          f"wall) -> {verdict}")
     return 0
 
 

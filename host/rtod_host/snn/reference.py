@@ -195,9 +195,23 @@ class ReferenceBackend:
                 i += 1
             return None
 
+        def quiet() -> bool:
+            """True when the neuron cannot spike before its next input: none
+            queued, and M = max(V, alpha(I), alpha(0)) below threshold. Each
+            update makes V' = alpha - floor(eTC * (alpha - V) / 2^15) with
+            0 <= eTC <= 2^15, so V' <= max(V, alpha) (floor included); I
+            decays towards 0 from either side, so alpha stays between
+            alpha(I) and alpha(0); refractory ticks hold V. Checked only in
+            the fast path's box, where the arithmetic does not wrap."""
+            if any(ring) or not (-LI < I < LI and -LV < V < LV) or not (0 <= eTC <= 1 << 15):
+                return False
+            m = max(V, (((I + i_off) * R) >> 15) + v_rest, ((i_off * R) >> 15) + v_rest)
+            return m < v_th
+
         self.inject = inject
         self.step = step
         self.run_idle = run_idle
+        self.quiet = quiet
         self._get_state = get_state
         self._put_state = put_state
         self._ring = ring
@@ -281,9 +295,18 @@ class ReferenceBackend:
                     return (i, [0])
             return None
 
+        def quiet() -> bool:
+            """As in fixed mode (V' a convex combination of V and alpha, I
+            decaying towards 0), with a margin of 1e-6 mV for rounding."""
+            if any(ring) or not (0.0 <= eTC <= 1.0) or not (0.0 <= dec <= 1.0):
+                return False
+            m = max(V, (I + i_off) * R + v_rest, i_off * R + v_rest)
+            return m + 1e-6 < v_th
+
         self.inject = inject
         self.step = step
         self.run_idle = run_idle
+        self.quiet = quiet
         self._get_state = get_state
         self._put_state = put_state
         self._ring = ring
