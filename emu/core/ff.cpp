@@ -218,6 +218,61 @@ static uint64_t event_limit(uint64_t t0) {
   return ev < t0 ? t0 : ev;
 }
 
+// Where the last window of the same signature (d, h) ended, as an offset
+// from its start: a sketch's timers make that much the same every time (the
+// next ping 60 ms after the last), so the search starts there.
+static uint64_t* predicted_offset(uint64_t d, uint64_t h, bool insert) {
+  FastForward& f = g.ff;
+  const uint64_t key = h ^ (d * 0x9e3779b97f4a7c15ull);
+  for (int i = 0; i < FastForward::kPred; i++)
+    if (f.pred_key[i] == key && f.pred_used[i]) return &f.pred_off[i];
+  if (!insert) return nullptr;
+  int i = f.pred_next;
+  f.pred_next = (f.pred_next + 1) % FastForward::kPred;
+  f.pred_key[i] = key;
+  f.pred_used[i] = true;
+  f.pred_off[i] = 0;
+  return &f.pred_off[i];
+}
+
+// The first pass in [0, n) of the window (pass i starts at t0 + i d) that is
+// not idle, n when all are. Passes are idle up to some index and not from
+// there (the monotone-window assumption above), so a search finds it: a
+// probe at the end first (a window idle to its end costs one probe), then,
+// with a prediction, probes around it with doubling steps to bracket the
+// answer; else (or then) bisection.
+static uint64_t first_busy(uint64_t t0, uint64_t n, uint64_t d, uint64_t h) {
+  auto idle_at = [&](int64_t i) { return probe(t0 + (uint64_t)i * d, d, h); };
+  if (idle_at((int64_t)n - 1)) return n;
+  int64_t good = -1, bad = (int64_t)n - 1;   // passes <= good: idle; >= bad: not
+  uint64_t* pred = predicted_offset(d, h, true);
+  if (*pred > 0) {
+    int64_t guess = (int64_t)(*pred / d);
+    if (guess > good && guess < bad) {
+      if (idle_at(guess)) {
+        good = guess;
+        for (int64_t step = 1; good + step < bad; step *= 2) {
+          if (idle_at(good + step)) good += step;
+          else { bad = good + step; break; }
+        }
+      } else {
+        bad = guess;
+        for (int64_t step = 1; bad - step > good; step *= 2) {
+          if (!idle_at(bad - step)) bad -= step;
+          else { good = bad - step; break; }
+        }
+      }
+    }
+  }
+  while (bad - good > 1) {
+    int64_t mid = good + (bad - good) / 2;
+    if (idle_at(mid)) good = mid;
+    else bad = mid;
+  }
+  *pred = (uint64_t)bad * d;
+  return (uint64_t)bad;
+}
+
 // After a verified idle pass of duration d and hash h: verify the window of
 // idle passes ahead (up to the next input, and as far as the kernel can use
 // it: max(horizon, peek_until)), remember it, and skip the part of it that
@@ -232,19 +287,7 @@ static void skip(uint64_t d, uint64_t h, uint64_t calls) {
   uint64_t n = (vlimit - t0) / d;   // passes [t0 + i d, t0 + (i+1) d] that end by vlimit
   if (n < 2) return;
   f.attempts++;
-  uint64_t idle;
-  if (probe(t0 + (n - 1) * d, d, h)) {
-    idle = n;
-  } else {
-    // first non-idle pass in [0, n - 1]: bisect (good: idle, bad: not)
-    int64_t good = -1, bad = (int64_t)n - 1;
-    while (bad - good > 1) {
-      int64_t mid = good + (bad - good) / 2;
-      if (probe(t0 + (uint64_t)mid * d, d, h)) good = mid;
-      else bad = mid;
-    }
-    idle = (uint64_t)(good + 1);
-  }
+  const uint64_t idle = first_busy(t0, n, d, h);
   f.win_valid = true;
   f.win_t0 = t0;
   f.win_d = d;

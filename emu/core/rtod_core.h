@@ -208,6 +208,11 @@ struct FastForward {
   // while suspended inside a blocking wait or a charge: the instant it ends
   // (the firmware does nothing observable before it but react to inputs)
   uint64_t blocked_until = 0;
+  // where windows of a signature ended last time (ff.cpp first_busy)
+  static const int kPred = 8;
+  uint64_t pred_key[kPred] = {}, pred_off[kPred] = {};
+  bool pred_used[kPred] = {};
+  int pred_next = 0;
   // counters (Board.stats())
   uint64_t skipped = 0, attempts = 0, probes = 0, probe_fails = 0, verified = 0, window_hits = 0;
 };
