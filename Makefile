@@ -5,7 +5,7 @@
 #   make firmware  real AVR build of the Romeo firmware + size check
 PY ?= python3
 STAMP := build/.setup-stamp
-NATIVE_SRC := $(shell find emu/core firmware -name '*.cpp' -o -name '*.h' -o -name '*.ino' 2>/dev/null) CMakeLists.txt pyproject.toml
+NATIVE_SRC := $(shell find emu/core emu/kernel firmware -name '*.cpp' -o -name '*.h' -o -name '*.ino' 2>/dev/null) CMakeLists.txt pyproject.toml
 
 .PHONY: setup demo test bench firmware clean
 setup: $(STAMP)
@@ -18,12 +18,15 @@ demo: setup
 
 SPINNAKER_PY := $(CURDIR)/build/spinnaker-venv/bin/python
 
-# the whole suite (lockstep emulator target), then the scenario tests again on
-# the emulated robot in real time over loopback (the bench wiring, no boards)
+# the whole suite (lockstep emulator target, two workers), then the scenario
+# tests again on the emulated robot in real time over loopback (the bench
+# wiring, no boards), and on the lockstep emulator with fast-forward off
+# (every quantum stepped, every loop() pass run: the same results)
 test: setup
 	@if [ -x $(SPINNAKER_PY) ]; then export RTOD_SPYNNAKER_PYTHON=$(SPINNAKER_PY); fi; \
-	$(PY) -m pytest
+	$(PY) -m pytest -n 2
 	$(PY) -m pytest hil_tests --rig-target emu-rt -m "not realtime"
+	$(PY) -m pytest hil_tests --rig-no-fast-forward -m "not realtime"
 
 bench: setup
 	$(PY) tools/bench/run_all.py

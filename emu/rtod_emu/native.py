@@ -261,7 +261,8 @@ def rebuild(image: str, tree: Path | None = None, changed: list[str] | None = No
     what = ", ".join((changed or [])[:4]) or "no module matched the sources"
     dt = time.perf_counter() - t0
     REBUILDS.append((image, list(changed or []), dt))
-    print(f"rtod: rebuilt firmware image {image} ({what}) in {dt:.1f} s", file=sys.stderr, flush=True)
+    kind = "native module" if image == "kernel" else "firmware image"
+    print(f"rtod: rebuilt {kind} {image} ({what}) in {dt:.1f} s", file=sys.stderr, flush=True)
     return so
 
 

@@ -118,7 +118,8 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
     native = sys.modules.get("rtod_emu.native")
     for image, changed, dt in getattr(native, "REBUILDS", []):
         what = ", ".join(changed[:4]) or "no module matched the sources"
-        terminalreporter.write_line(f"rtod rig: rebuilt firmware image {image} ({what}) in {dt:.1f} s")
+        kind = "native module" if image == "kernel" else "firmware image"
+        terminalreporter.write_line(f"rtod rig: rebuilt {kind} {image} ({what}) in {dt:.1f} s")
 
 
 def pytest_collection_modifyitems(config, items):

@@ -24,6 +24,35 @@ def test_demo_json_summary_and_output_folder(tmp_path, capsys):
     assert "$var wire 1" in (out / "pins.vcd").read_text()
 
 
+def test_demo_no_fast_forward_gives_the_same_run_and_says_so(tmp_path, capsys):
+    """--json keeps the summary keys and adds fast_forward and passes_skipped;
+    the run with fast-forward off is the same run, byte for byte."""
+    keys = None
+    runs = {}
+    for flag in ([], ["--no-fast-forward"]):
+        out = tmp_path / ("off" if flag else "on")
+        assert main(["demo", "--duration", "6", "--json", "--out", str(out)] + flag) == 0
+        s = json.loads(capsys.readouterr().out)
+        runs["off" if flag else "on"] = s
+        keys = keys or set(s)
+        assert set(s) == keys
+    on, off = runs["on"], runs["off"]
+    assert on["fast_forward"] is True and off["fast_forward"] is False
+    assert on["passes_skipped"] > 100_000 and off["passes_skipped"] == 0
+    for k in ("tof_messages", "injected_spikes", "output_spikes", "spike_pulses", "turns", "pings", "final_pose"):
+        assert on[k] == off[k], k
+    assert (tmp_path / "on" / "events.tsv").read_bytes() == (tmp_path / "off" / "events.tsv").read_bytes()
+
+
+def test_threshold_no_fast_forward_finds_the_same_bracket(capsys):
+    args = ["threshold", "--lo", "38", "--hi", "40", "--resolution", "0.5", "--duration", "2", "--json"]
+    assert main(args) == 0
+    a = json.loads(capsys.readouterr().out)
+    assert main(args + ["--no-fast-forward"]) == 0
+    b = json.loads(capsys.readouterr().out)
+    assert (a["fires_cm"], a["silent_cm"], a["tried"]) == (b["fires_cm"], b["silent_cm"], b["tried"])
+
+
 def test_demo_bad_scenario_is_a_clear_error(capsys):
     assert main(["demo", "--scenario", "no_such_scenario"]) == 2
     assert "not found" in capsys.readouterr().err
