@@ -215,7 +215,8 @@ class Scenario:
         if h["mode"] not in ("fixed", "float64"):
             raise ScenarioError(f"host.mode must be fixed or float64, got {h['mode']!r}")
         if h["network"] is not None and not isinstance(h["network"], str):
-            raise ScenarioError("host.network must be the path of a network TOML file")
+            raise ScenarioError("host.network must be the path of a network TOML file or of a PyNN network "
+                                "script (.py, with host.backend = \"pynn-rtod\")")
         if not isinstance(h["params"], dict):
             raise ScenarioError("host.params must be a table of IF_curr_exp parameters")
         if not isinstance(d["seed"], int) or isinstance(d["seed"], bool):
