@@ -269,16 +269,9 @@ static void rtod_init_module(py::module_& m) {
       },
       py::arg("pin"), py::arg("value"), "Value analogRead(pin) returns from now on.");
 
-  m.def("pending_outputs", [] {
-    // one cheap call per step for the scheduler: which take_* would return something
-    int mask = g.pin_events.empty() ? 0 : 1;
-    for (int port = 0; port < kNumUarts; port++)
-      if (!g.uarts[port].tx_log.empty()) mask |= 2 << port;
-#if defined(RTOD_BOARD_HUZZAH32)
-    if (!g.wifi.tx_log.empty()) mask |= 0x100;
-#endif
-    return mask;
-  }, "Bit 0: pin events; bit 1+port: UART TX bytes on that port; bit 8: UDP datagrams sent.");
+  // one cheap call per step for the scheduler: which take_* would return something
+  m.def("pending_outputs", &api_pending_outputs,
+        "Bit 0: pin events; bit 1+port: UART TX bytes on that port; bit 8: UDP datagrams sent.");
 
   m.def(
       "uart_baud",

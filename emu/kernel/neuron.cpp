@@ -51,6 +51,14 @@ py::tuple fixed_run(py::tuple consts, py::tuple state, py::list ring, int64_t n,
     gs.reserve((size_t)n);
   }
   int64_t hit = -1;
+  // a spike: reset, refractory, the current's decay of the tick (returns true)
+  auto fire = [&](int64_t i) {
+    V = v_reset;
+    rt = T_ref;
+    I = shr((__int128)I * dec, 32);
+    hit = i;
+    return true;
+  };
   for (int64_t i = 0; i < n; i++) {
     int64_t k = t & mask;
     int64_t x = rg[(size_t)k];
@@ -75,13 +83,7 @@ py::tuple fixed_run(py::tuple consts, py::tuple state, py::list ring, int64_t n,
         int64_t alpha = wrap32(shr((__int128)inp * R, 15) + v_rest);
         V = wrap32(alpha - shr((__int128)eTC * wrap32(alpha - V), 15));
       }
-      if (V >= v_th) {
-        V = v_reset;
-        rt = T_ref;
-        I = shr((__int128)I * dec, 32);
-        hit = i;
-        break;
-      }
+      if (V >= v_th && fire(i)) break;
       if (I == 0) {
         if (V == V0) {
           Vq = V;
@@ -93,13 +95,7 @@ py::tuple fixed_run(py::tuple consts, py::tuple state, py::list ring, int64_t n,
       continue;
     }
     rt -= 1;
-    if (V >= v_th) {
-      V = v_reset;
-      rt = T_ref;
-      I = shr((__int128)I * dec, 32);
-      hit = i;
-      break;
-    }
+    if (V >= v_th && fire(i)) break;
     I = shr((__int128)I * dec, 32);
   }
   for (size_t i = 0; i < rg.size(); i++) ring[i] = rg[i];

@@ -742,19 +742,6 @@ void bind_world(py::module_& m) {
           },
           "x"_a, "y"_a, "radius"_a);
 
-  py::class_<WorldMotorPins>(m, "WorldMotorPins")
-      .def(py::init([](int ld, int lp, int rd, int rp, int lf, int rf) {
-             return WorldMotorPins{ld, lp, rd, rp, lf, rf};
-           }),
-           "left_dir"_a = 4, "left_pwm"_a = 5, "right_dir"_a = 7, "right_pwm"_a = 6, "left_forward_level"_a = 1,
-           "right_forward_level"_a = 1)
-      .def_readwrite("left_dir", &WorldMotorPins::left_dir)
-      .def_readwrite("left_pwm", &WorldMotorPins::left_pwm)
-      .def_readwrite("right_dir", &WorldMotorPins::right_dir)
-      .def_readwrite("right_pwm", &WorldMotorPins::right_pwm)
-      .def_readwrite("left_forward_level", &WorldMotorPins::left_forward_level)
-      .def_readwrite("right_forward_level", &WorldMotorPins::right_forward_level);
-
   py::class_<DiffDrive>(m, "DiffDrive")
       .def(py::init([](const Arena* arena, std::tuple<double, double, double> pose, double wheel_base_m,
                        double max_wheel_speed_mps, double radius_m, double sensor_offset_m,

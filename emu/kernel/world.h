@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "kernel.h"
+#include "motors.h"
 
 namespace rtod {
 namespace kernel {
@@ -123,17 +124,8 @@ class Arena {
 };
 
 // ------------------------------------------------------------------- robot
-// Romeo BLE wiring (M1 = left wheel, M2 = right). A wheel turns forward when
-// its direction pin is at *_forward_level. (Same fields as motors.h's
-// MotorPins; to be unified.)
-struct WorldMotorPins {
-  int left_dir = 4;
-  int left_pwm = 5;
-  int right_dir = 7;
-  int right_pwm = 6;
-  int left_forward_level = 1;
-  int right_forward_level = 1;
-};
+// The robot's motor wiring: motors.h's MotorPins (one definition).
+using WorldMotorPins = MotorPins;
 
 struct Pose {
   double x, y, heading;

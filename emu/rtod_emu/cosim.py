@@ -227,15 +227,9 @@ class LockstepRig:
         b = pc()
         sent = self.robot.step(t1, to_robot)
         c = pc()
-        for t, src, dst, payload in sent:
-            self.net.send(t, src, dst, payload)
-        self._merge_trace(host_recs, self.robot.take_trace())
-        if self.sample_path:
-            self.path_xy.extend(self.robot.take_path())
         self.timing["host"] += b - a
         self.timing["robot"] += c - b
-        self.timing["network"] += pc() - c
-        self.t_ns = t1
+        self._finish_move(sent, host_recs, t1, c)
 
     def step(self) -> None:
         """One quantum (to the next quantum boundary)."""
@@ -331,14 +325,19 @@ class LockstepRig:
         self._host_bulk(t1, stop_on_send=False)
         host_recs = self._host_cursor.pull(self.host) if self.trace.enabled else []
         c = pc()
+        self.timing["robot"] += b - a
+        self.timing["host"] += c - b
+        self._finish_move(sent, host_recs, t1, c)
+
+    def _finish_move(self, sent: list, host_recs: list, t1: int, since: float) -> None:
+        """After a move to t1: the robot's datagrams into the network, the
+        trace records merged, the path sampled."""
         for t, src, dst, payload in sent:
             self.net.send(t, src, dst, payload)
         self._merge_trace(host_recs, self.robot.take_trace())
         if self.sample_path:
             self.path_xy.extend(self.robot.take_path())
-        self.timing["robot"] += b - a
-        self.timing["host"] += c - b
-        self.timing["network"] += pc() - c
+        self.timing["network"] += time.perf_counter() - since
         self.t_ns = t1
 
     def run(self, duration_s: float | None = None, progress: Callable[[float, float], None] | None = None) -> dict:

@@ -270,7 +270,7 @@ def _pins(r: random.Random):
         d = dict(left_dir=r.choice([4, 3]), left_pwm=r.choice([5, 3]), right_dir=r.choice([7, 8]),
                  right_pwm=r.choice([6, 8]), left_forward_level=r.choice([1, 0, 2]),
                  right_forward_level=r.choice([1, 0]))
-    return W.MotorPins(**d), K.WorldMotorPins(**d)
+    return W.MotorPins(**d), K.MotorPins(**d)
 
 
 class Pair:

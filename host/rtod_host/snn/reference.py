@@ -46,6 +46,22 @@ def _ring_buffer(delay_ticks: int, zero):
     return [zero] * size, size - 1
 
 
+def _run_native(accel, consts, state, ring, n, record, times, vs, gs, spikes):
+    """n idle ticks in one call of the native tick loop (`set_accelerator`),
+    recorded as the Python loop records them. Returns the new state
+    (t, V, I, rt, Vq) and run_idle's result: None, or (tick index, [0]) for
+    the tick that spiked (the last one run)."""
+    t0 = state[0]
+    t, V, I, rt, Vq, hit, v_rec, g_rec = accel(consts, state, ring, n, record)
+    if record:
+        times.extend(range(t0, t))
+        vs.extend(v_rec)
+        gs.extend(g_rec)
+        if hit >= 0:
+            spikes.append(t - 1)
+    return (t, V, I, rt, Vq), (None if hit < 0 else (hit, [0]))
+
+
 class ReferenceBackend:
     """base.Backend for one output neuron fed by one live injector."""
 
@@ -168,17 +184,9 @@ class ReferenceBackend:
             nonlocal t, V, I, rt, Vq
             accel = self._accel
             if accel is not None and n > 1:
-                t0 = t
-                t, V, I, rt, Vq, hit, v_rec, g_rec = accel(consts, (t, V, I, rt, Vq), ring, n, record)
-                if record:
-                    times.extend(range(t0, t))
-                    vs.extend(v_rec)
-                    gs.extend(g_rec)
-                if hit < 0:
-                    return None
-                if record:
-                    spikes.append(t - 1)
-                return (hit, [0])
+                (t, V, I, rt, Vq), hit = _run_native(accel, consts, (t, V, I, rt, Vq), ring, n, record,
+                                                     times, vs, gs, spikes)
+                return hit
             i = 0
             while i < n:
                 if I == 0 and V == Vq and rt <= 0 and not any(ring):
@@ -279,17 +287,9 @@ class ReferenceBackend:
             nonlocal t, V, I, rt
             accel = self._accel
             if accel is not None and n > 1:
-                t0 = t
-                t, V, I, rt, _vq, hit, v_rec, g_rec = accel(consts, (t, V, I, rt, None), ring, n, record)
-                if record:
-                    times.extend(range(t0, t))
-                    vs.extend(v_rec)
-                    gs.extend(g_rec)
-                if hit < 0:
-                    return None
-                if record:
-                    spikes.append(t - 1)
-                return (hit, [0])
+                (t, V, I, rt, _vq), hit = _run_native(accel, consts, (t, V, I, rt, None), ring, n, record,
+                                                      times, vs, gs, spikes)
+                return hit
             for i in range(n):
                 if step():
                     return (i, [0])
