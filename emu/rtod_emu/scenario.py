@@ -140,7 +140,8 @@ class Scenario:
                 raise ScenarioError(f"synth.{k} must be an integer ToF in us, 0..65535, got {sy[k]!r}")
         num("synth.at_s", sy["at_s"], lo=0.0)
         if not (isinstance(d["telemetry"], int) and 0 <= d["telemetry"] <= 0xFF):
-            raise ScenarioError(f"telemetry must be a mask 0..255 (0x01 spikes, 0x02 motor, 0x04 sent), "
+            raise ScenarioError(f"telemetry must be a mask 0..255 (0x01 spikes, 0x02 motor, 0x04 sent, "
+                                f"0x08 raw echoes), "
                                 f"got {d['telemetry']!r}")
         r = d["robot"]
         for k in ("x", "y", "heading_deg", "sensor_offset_m"):

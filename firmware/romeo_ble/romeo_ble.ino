@@ -7,8 +7,8 @@
 //  - spike line on INT0 (RISING): the ISR stamps each edge into a ring; the
 //    loop drains it into the drive state machine (forward / turn right);
 //  - test build (-DRTOD_TEST_BUILD=1): CMD_SYNTH / CMD_TELEMETRY handled,
-//    TLM_SPIKE / TLM_MOTOR / TLM_SENT sent when enabled. A production build
-//    counts and ignores CMD frames.
+//    TLM_SPIKE / TLM_MOTOR / TLM_SENT / TLM_RAW sent when enabled. A
+//    production build counts and ignores CMD frames.
 // Serial writes never block: a frame that does not fit in the TX buffer is
 // dropped and counted.
 #include <Arduino.h>
@@ -37,6 +37,9 @@ static void serviceRanging();
 static void sendTof(uint16_t tof);
 static void serviceStatus();
 static void sendIdent();
+#if RTOD_TEST_BUILD
+static void sendRaw(uint32_t trigUs, uint32_t doneUs, uint32_t echo);
+#endif
 
 // ------------------------------------------------------------------- state
 static MaxHits filter(MAX_HITS, MAX_ERROR_US);
@@ -59,6 +62,7 @@ static uint32_t lastStatusMs = 0;
 static Synth synth;
 static uint8_t tlmMask = 0;           // CMD_TELEMETRY bits; off after boot
 static uint32_t cmdBad = 0;           // CMD frames with a bad payload
+static uint16_t pingCount = 0;        // pings since boot (TLM_RAW's index; wraps)
 #endif
 
 // --------------------------------------------------------------------- ISR
@@ -184,7 +188,8 @@ static void handleFrame(const rtod::Message& m) {
       break;
     case rtod::MSG_CMD_TELEMETRY:
       if (m.len == rtod::LEN_CMD_TELEMETRY) {
-        tlmMask = (uint8_t)(m.payload[0] & (rtod::TLM_BIT_SPIKES | rtod::TLM_BIT_MOTOR | rtod::TLM_BIT_SENT));
+        tlmMask = (uint8_t)(m.payload[0] & (rtod::TLM_BIT_SPIKES | rtod::TLM_BIT_MOTOR | rtod::TLM_BIT_SENT |
+                                            rtod::TLM_BIT_RAW));
       } else {
         cmdBad++;
       }
@@ -218,14 +223,42 @@ static void serviceUart() {
 }
 
 // ----------------------------------------------------------------- ranging
+#if RTOD_TEST_BUILD
+// TLM_RAW: what this ping's echo looked like to the firmware, before the
+// clamp and the filter (the accepted ToF alone loses the rejected readings):
+// a replay of a bench run drives its ECHO pin from these (docs/replay.md).
+// The delay is the time from the TRIG fall to the echo's rise as the
+// firmware sees it: both micros() readings in 4 us steps, plus the time of
+// the calls between them.
+static void sendRaw(uint32_t trigUs, uint32_t doneUs, uint32_t echo) {
+  uint8_t p[rtod::LEN_TLM_RAW];
+  uint32_t delayUs = echo ? (uint32_t)(doneUs - trigUs) - echo : 0;
+  rtod::put_u16(p, pingCount);
+  rtod::put_u16(p + 2, (uint16_t)(echo > 0xFFFFUL ? 0xFFFFUL : echo));
+  rtod::put_u16(p + 4, (uint16_t)(delayUs > 0xFFFFUL ? 0xFFFFUL : delayUs));
+  rtod::put_u32(p + 6, trigUs);
+  sendFrame(rtod::MSG_TLM_RAW, p, rtod::LEN_TLM_RAW);
+}
+#endif
+
 static uint16_t ping() {
   digitalWrite(PIN_TRIG, LOW);
   delayMicroseconds(TRIG_LOW_US);
   digitalWrite(PIN_TRIG, HIGH);
   delayMicroseconds(TRIG_HIGH_US);
   digitalWrite(PIN_TRIG, LOW);
+#if RTOD_TEST_BUILD
+  // only when asked for: with TLM_RAW off the ping's timing is the
+  // production build's (no extra micros() calls)
+  bool raw = (tlmMask & rtod::TLM_BIT_RAW) != 0;
+  uint32_t trigUs = raw ? micros() : 0;
+#endif
   // Blocks at most PULSEIN_TIMEOUT_US; 0 (no echo / too far) reads as far.
   uint32_t echo = pulseIn(PIN_ECHO, HIGH, PULSEIN_TIMEOUT_US);
+#if RTOD_TEST_BUILD
+  if (raw) sendRaw(trigUs, micros(), echo);
+  pingCount++;
+#endif
   return clamp_echo(echo, TOF_MAX_US);
 }
 

@@ -57,7 +57,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--synth-ramp", metavar="A,B,STEP",
                    help="test-build robot: send CMD_SYNTH triangle ramp A->B->A, STEP us per ping, at start")
     p.add_argument("--telemetry", metavar="MASK", type=_mask,
-                   help="test-build robot: send CMD_TELEMETRY MASK at start (0x01 spikes, 0x02 motor, 0x04 sent)")
+                   help="test-build robot: send CMD_TELEMETRY MASK at start (0x01 spikes, 0x02 motor, 0x04 sent, 0x08 raw echoes)")
     p.add_argument("--json", action="store_true", help="print the final summary as JSON (status lines go to stderr)")
 
 

@@ -38,7 +38,7 @@ MALFORMED_REASONS = ("short", "magic", "version", "too_long", "crc", "unknown_ty
 # what a robot (its bridge) sends; a host -> robot type coming back is dropped
 FROM_ROBOT = frozenset({MsgType.TOF, MsgType.BRIDGE_STATUS, MsgType.ROMEO_STATUS, MsgType.TLM_SPIKE,
                         MsgType.TLM_MOTOR, MsgType.TLM_SENT, MsgType.TLM_HELLO, MsgType.BRIDGE_IDENT,
-                        MsgType.TLM_IDENT})
+                        MsgType.TLM_IDENT, MsgType.TLM_RAW})
 SEQ_DROP_REASONS = ("duplicate", "stale")
 
 

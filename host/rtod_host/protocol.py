@@ -32,6 +32,7 @@ class MsgType(enum.IntEnum):
     TLM_SENT = 0x22
     TLM_HELLO = 0x23
     TLM_IDENT = 0x24
+    TLM_RAW = 0x25
 
 
 class SynthMode(enum.IntEnum):
@@ -50,6 +51,7 @@ class MotorState(enum.IntEnum):
 TLM_SPIKES = 0x01
 TLM_MOTOR_BIT = 0x02
 TLM_SENT_BIT = 0x04
+TLM_RAW_BIT = 0x08      # TLM_RAW: every ping's raw echo (what a bench recording replays)
 
 # struct formats of each payload (little-endian)
 PAYLOAD_FORMATS: dict[MsgType, str] = {
@@ -66,6 +68,7 @@ PAYLOAD_FORMATS: dict[MsgType, str] = {
     MsgType.BRIDGE_IDENT: "<BBI",
     MsgType.CMD_HELLO: "<",
     MsgType.TLM_IDENT: "<BBI",
+    MsgType.TLM_RAW: "<HHHI",
 }
 
 # identity messages: their firmware id is who a board is, not what it did,

@@ -40,7 +40,7 @@ from rtod_host.protocol import MsgType, SynthMode
 
 NS_PER_MS = 1_000_000
 ROMEO_TYPES = frozenset({MsgType.TOF, MsgType.ROMEO_STATUS, MsgType.TLM_SPIKE, MsgType.TLM_MOTOR,
-                         MsgType.TLM_SENT, MsgType.TLM_HELLO, MsgType.TLM_IDENT})
+                         MsgType.TLM_SENT, MsgType.TLM_HELLO, MsgType.TLM_IDENT, MsgType.TLM_RAW})
 IDENT_WAIT_S = 4.0
 
 

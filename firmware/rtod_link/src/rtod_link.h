@@ -54,7 +54,8 @@ enum MsgType {
   MSG_TLM_MOTOR = 0x21,      // u8 state, u32 millis                      (test builds)
   MSG_TLM_SENT = 0x22,       // u16 tof_us, u32 millis                    (test builds)
   MSG_TLM_HELLO = 0x23,      // u8 build, u8 proto version                (once at boot)
-  MSG_TLM_IDENT = 0x24       // u8 build, u8 proto version, u32 firmware id (answer to CMD_HELLO)
+  MSG_TLM_IDENT = 0x24,      // u8 build, u8 proto version, u32 firmware id (answer to CMD_HELLO)
+  MSG_TLM_RAW = 0x25         // u16 ping, u16 echo_us, u16 delay_us, u32 micros (test builds)
 };
 
 // Payload sizes of the known types.
@@ -71,6 +72,7 @@ static const uint8_t LEN_TLM_HELLO = 2;
 static const uint8_t LEN_BRIDGE_IDENT = 6;
 static const uint8_t LEN_CMD_HELLO = 0;
 static const uint8_t LEN_TLM_IDENT = 6;
+static const uint8_t LEN_TLM_RAW = 10;
 
 // CMD_* types occupy 0x10..0x1F: the bridge re-frames any of them.
 inline bool is_cmd_type(uint8_t t) { return (t & 0xF0) == 0x10; }
@@ -82,6 +84,7 @@ enum MotorState { MOTOR_FORWARD = 0, MOTOR_TURN_RIGHT = 1, MOTOR_STOPPED = 2 };
 static const uint8_t TLM_BIT_SPIKES = 0x01;
 static const uint8_t TLM_BIT_MOTOR = 0x02;
 static const uint8_t TLM_BIT_SENT = 0x04;
+static const uint8_t TLM_BIT_RAW = 0x08;   // TLM_RAW: the raw echo of every ping (replay recordings)
 
 // TLM_HELLO build byte
 static const uint8_t BUILD_PRODUCTION = 0;
