@@ -146,6 +146,12 @@ rtod_board_module(_huzzah32 firmware/huzzah32 HUZZAH32)
 rtod_board_module(_huzzah32_sta firmware/huzzah32 HUZZAH32 RTOD_WIFI_MODE=1)
 rtod_board_module(_core_probe emu/tests/sketches/core_probe ROMEO)
 rtod_board_module(_core_probe32 emu/tests/sketches/core_probe HUZZAH32)
+# A firmware variant from any sketch folder, in a build folder of its own
+# (rtod_emu.native.build_variant: e.g. a changed copy of firmware/romeo_ble
+# replayed against a recording): -DRTOD_VARIANT="NAME;SKETCH_DIR;BOARD;DEFINES..."
+if(RTOD_VARIANT)
+  rtod_board_module(${RTOD_VARIANT})
+endif()
 
 # The co-simulation kernel (emu/kernel): the robot side of the lockstep
 # emulator in C++ (parts, nets, trace), an exact port of the Python models.

@@ -15,6 +15,7 @@ import itertools
 import os
 import shutil
 import tempfile
+from pathlib import Path
 from typing import Any, Iterable, NamedTuple
 
 from . import native
@@ -100,12 +101,22 @@ class Datagram(NamedTuple):
 _counter = itertools.count()
 
 
-def load_module(image: str):
+def load_module(image: str, module_file: str | os.PathLike | None = None):
     """Load a fresh private copy of the image's native module, after checking
-    that it was built from the current sources (rtod_emu.native)."""
-    if image not in IMAGES:
-        raise ValueError(f"unknown image {image!r}; known: {', '.join(IMAGES)}")
-    origin, manifest = native.locate(image)
+    that it was built from the current sources (rtod_emu.native); or, with
+    `module_file`, of that built module (a firmware variant built from
+    another sketch folder: rtod_emu.native.build_variant), under the image
+    name its manifest gives."""
+    if module_file is not None:
+        origin = Path(module_file)
+        manifest = native.read_manifest(origin)
+        if not origin.is_file() or manifest is None:
+            raise NativeModuleMissing(f"{origin}: not a native board module with a manifest beside it")
+        image = manifest["image"]
+    else:
+        if image not in IMAGES:
+            raise ValueError(f"unknown image {image!r}; known: {', '.join(IMAGES)}")
+        origin, manifest = native.locate(image)
     fullname = f"rtod_emu._{image}"
     suffix = next((s for s in importlib.machinery.EXTENSION_SUFFIXES if str(origin).endswith(s)), ".so")
     fd, tmp = tempfile.mkstemp(prefix=f"rtod_{image}_{os.getpid()}_{next(_counter)}_", suffix=suffix)
@@ -130,10 +141,11 @@ def load_module(image: str):
 class Board:
     """One emulated board running one firmware image in virtual time (ns)."""
 
-    def __init__(self, image: str, *, name: str | None = None, costs: dict | None = None):
-        self.image = image
-        self.name = name or image
-        self._m = load_module(image)
+    def __init__(self, image: str, *, name: str | None = None, costs: dict | None = None,
+                 module_file: str | os.PathLike | None = None):
+        self._m = load_module(image, module_file)
+        self.image = self._m.IMAGE if module_file is not None else image
+        self.name = name or self.image
         self.board = self._m.BOARD  # "ROMEO" or "HUZZAH32"
         self.firmware_id = int(getattr(self._m, "FIRMWARE_ID", 0))   # what the firmware reports
         self.num_pins = self._m.NUM_PINS

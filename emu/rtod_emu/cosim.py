@@ -87,7 +87,7 @@ class LockstepRig:
 
     def __init__(self, scn: Scenario, trace: bool = True, backend=None, sample_path: bool = False,
                  console_sink: Callable[[bytes], None] | None = None, fast_forward: bool | None = None,
-                 declaration: "_robot.Declaration | None" = None):
+                 declaration: "_robot.Declaration | None" = None, commands: list | None = None):
         from rtod_host.link import RobotLink
         from rtod_host.runtime import HostStack, LockstepRunner
 
@@ -128,12 +128,19 @@ class LockstepRig:
         self._quiet = getattr(backend, "quiet", None)   # the reference backend's; others: None
         self.runner = LockstepRunner(self.host)
         self.t_ns = 0
-        self._commands = scn.start_commands()   # (host tick, link method, args)
+        # (host tick, RobotLink method, args): what the host sends besides its
+        # spikes (default: the scenario's start commands; a closed-loop replay
+        # gives the recorded run's)
+        self._commands = sorted(scn.start_commands() if commands is None else list(commands), key=lambda c: c[0])
         self._host_cursor = HostCursor()
         self.wall_s = 0.0
         self.sample_path = sample_path
         self.path_xy: list[tuple[float, float]] = []
         self.timing = {"host": 0.0, "robot": 0.0, "network": 0.0}
+        # optional hook([(t_ns, (ip, port), payload), ...]): every datagram
+        # handed to the robot, at its arrival instant (a replay recording,
+        # tools/rtod_tools/replay)
+        self.on_robot_datagrams: Callable[[list], None] | None = None
 
     @property
     def quanta_stepped(self) -> int:
@@ -171,6 +178,8 @@ class LockstepRig:
                 if not robot_ok:
                     raise RuntimeError(f"datagram for the robot at {d.t_ns} ns inside a window taken for idle")
                 to_robot.append((d.t_ns, tuple(d.src), d.payload))
+        if to_robot and self.on_robot_datagrams is not None:
+            self.on_robot_datagrams(to_robot)
         return to_robot
 
     def _host_bulk(self, t_end_ns: int, stop_on_send: bool = True) -> int | None:
@@ -380,7 +389,7 @@ class LockstepRig:
         rs = h.get("romeo_status")
         if rs:  # the Romeo's own counters, from its last ROMEO_STATUS frame
             drops["romeo"] = {"tx_dropped": rs[0], "rx_bad": rs[1], "cmd_ignored": rs[2], "stamps_lost": rs[3]}
-        pose = self.robot.robot.pose
+        world = self.robot.world   # None for a robot without an arena (a replay)
         return {
             "scenario": self.scn.name,
             "seed": self.scn.seed,
@@ -397,9 +406,9 @@ class LockstepRig:
             "output_spikes": h["output_spikes"],
             "spike_pulses": rc["spike_line"]["pulses"],
             "turns": self.robot.motors.turns,
-            "collisions": len(self.robot.robot.collisions),
+            "collisions": len(world.collisions) if world is not None else 0,
             "pings": rc["sensor"]["pings"],
-            "final_pose": [round(v, 4) for v in tuple(pose)[:3]],
+            "final_pose": [round(v, 4) for v in tuple(world.pose)[:3]] if world is not None else None,
             "drops": drops,
             "time_breakdown_s": {k: round(v, 3) for k, v in self.timing.items()},
         }

@@ -21,6 +21,7 @@ no test, so the rig never loads one blindly:
 """
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import functools
 import importlib.machinery
@@ -35,7 +36,7 @@ from pathlib import Path
 from typing import Any
 
 __all__ = ["NativeModuleMissing", "StaleFirmware", "FirmwareBuildError", "source_tree", "locate",
-           "rebuild", "tree_identity", "build_id_module", "REBUILD_HINT"]
+           "rebuild", "build_variant", "tree_identity", "build_id_module", "REBUILD_HINT"]
 
 REBUILD_HINT = "make setup   (or: pip install --no-build-isolation -e .)"
 # (image, changed files, seconds) of every rebuild in this process: the
@@ -232,6 +233,43 @@ def _run(cmd: list[str], cwd: Path) -> None:
         raise FirmwareBuildError(f"`{' '.join(cmd)}` failed ({r.returncode}):\n{tail}")
 
 
+@contextlib.contextmanager
+def _build_lock(bdir: Path):
+    """Builds into one folder are serialised across processes."""
+    bdir.mkdir(parents=True, exist_ok=True)
+    with open(bdir / ".rtod-build.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
+
+
+def _cached(bdir: Path, var: str) -> str | None:
+    try:
+        for line in (bdir / "CMakeCache.txt").read_text().splitlines():
+            if line.startswith(f"{var}:"):
+                return line.split("=", 1)[1]
+    except OSError:
+        pass
+    return None
+
+
+def _configure(tree: Path, bdir: Path, variant: str | None = None) -> None:
+    """Configure the build folder once; with `variant` (CMakeLists.txt
+    RTOD_VARIANT), again when the variant changes."""
+    if (bdir / "CMakeCache.txt").is_file():
+        if variant is not None and _cached(bdir, "RTOD_VARIANT") != variant:
+            _run(["cmake", "-B", str(bdir), f"-DRTOD_VARIANT={variant}"], tree)
+        return
+    import pybind11
+
+    cmd = ["cmake", "-S", str(tree), "-B", str(bdir), "-DCMAKE_BUILD_TYPE=Release",
+           f"-Dpybind11_DIR={pybind11.get_cmake_dir()}", f"-DPython_EXECUTABLE={sys.executable}"]
+    if variant is not None:
+        cmd.append(f"-DRTOD_VARIANT={variant}")
+    if shutil.which("ninja"):
+        cmd += ["-G", "Ninja"]
+    _run(cmd, tree)
+
+
 def rebuild(image: str, tree: Path | None = None, changed: list[str] | None = None) -> Path:
     """Build `image` into <tree>/build/native (configuring it once); returns
     the module file. Serialised across processes by a lock file."""
@@ -242,18 +280,9 @@ def rebuild(image: str, tree: Path | None = None, changed: list[str] | None = No
     if problem:
         raise StaleFirmware(image, changed or [], f"cannot rebuild here: {problem}")
     bdir = native_build_dir(tree)
-    bdir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    with open(bdir / ".rtod-build.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if not (bdir / "CMakeCache.txt").is_file():
-            import pybind11
-
-            cmd = ["cmake", "-S", str(tree), "-B", str(bdir), "-DCMAKE_BUILD_TYPE=Release",
-                   f"-Dpybind11_DIR={pybind11.get_cmake_dir()}", f"-DPython_EXECUTABLE={sys.executable}"]
-            if shutil.which("ninja"):
-                cmd += ["-G", "Ninja"]
-            _run(cmd, tree)
+    with _build_lock(bdir):
+        _configure(tree, bdir)
         _run(["cmake", "--build", str(bdir), "--target", f"_{image}"], tree)
     so = _so_in(bdir, image)
     if so is None:
@@ -263,6 +292,46 @@ def rebuild(image: str, tree: Path | None = None, changed: list[str] | None = No
     REBUILDS.append((image, list(changed or []), dt))
     kind = "native module" if image == "kernel" else "firmware image"
     print(f"rtod: rebuilt {kind} {image} ({what}) in {dt:.1f} s", file=sys.stderr, flush=True)
+    return so
+
+
+def build_variant(sketch_dir: str | os.PathLike, like: str, tree: Path | None = None) -> Path:
+    """Build the sketch in `sketch_dir` (a folder named after its .ino, e.g. a
+    changed copy of firmware/romeo_ble) as a native module with the board
+    and defines of image `like` (romeo_ble_test: ROMEO, RTOD_TEST_BUILD=1),
+    into the tree's native build folder (CMakeLists.txt RTOD_VARIANT: the
+    board's core is compiled once for the images and the variants; an
+    unchanged variant costs a no-op build). Returns the module file;
+    `Board(..., module_file=...)` loads it. Its image name is
+    `<like>_v<8 hex digits of the folder's path>`."""
+    import hashlib
+
+    tree = tree or source_tree()
+    if tree is None:
+        raise NativeModuleMissing("no source tree to build a variant with (set RTOD_REPO to a checkout)")
+    sketch = Path(sketch_dir).expanduser().resolve()
+    if not (sketch / f"{sketch.name}.ino").is_file():
+        raise FirmwareBuildError(f"{sketch}: not a sketch folder (no {sketch.name}.ino in it)")
+    _, definition = locate(like)
+    if not definition:
+        raise FirmwareBuildError(f"image {like!r} has no manifest to take its board and defines from")
+    problem = _tool_problem()
+    if problem:
+        raise FirmwareBuildError(f"cannot build the variant {sketch}: {problem}")
+    key = hashlib.sha256(f"{sketch}\0{like}".encode()).hexdigest()[:8]
+    name = f"_{like}_v{key}"
+    bdir = native_build_dir(tree)   # shares the core's objects with the tree's own images
+    spec = ";".join([name, str(sketch), definition["board"], *definition.get("defines", [])])
+    t0 = time.perf_counter()
+    with _build_lock(bdir):
+        _configure(tree, bdir, variant=spec)
+        _run(["cmake", "--build", str(bdir), "--target", name], tree)
+    so = _so_in(bdir, name[1:])
+    if so is None:
+        raise FirmwareBuildError(f"the build of the variant {sketch} finished but left no module in {bdir}")
+    dt = time.perf_counter() - t0
+    if dt > 1.0:
+        print(f"rtod: built firmware variant {sketch} (like {like}) in {dt:.1f} s", file=sys.stderr, flush=True)
     return so
 
 

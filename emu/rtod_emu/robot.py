@@ -160,7 +160,7 @@ class EmulatedRobot:
         self.declaration = d = declaration or declare(scn)
         self.boards: dict[str, Board] = {}
         for bd in d.boards:
-            b = Board(bd["image"], name=bd["name"])
+            b = Board(bd["image"], name=bd["name"], module_file=bd.get("module_file"))
             if not fast_forward:
                 b.set_config(fast_forward=0)
             self.boards[bd["name"]] = b
@@ -302,6 +302,12 @@ class EmulatedRobot:
         return self._parts["world"]
 
     @property
+    def world(self):
+        """The arena world's robot, or None when the declaration has no world
+        (a replay: the recorded echoes are the sensor)."""
+        return self._parts.get("world")
+
+    @property
     def arena(self):
         return self.kernel.arena("world")
 
@@ -336,7 +342,9 @@ class EmulatedRobot:
         out = {
             "uart_romeo_to_huzzah32": dict(_counters(self.uart_up), rx_overflows=hz_u["rx_overflows"]),
             "uart_huzzah32_to_romeo": dict(_counters(self.uart_down), rx_overflows=ro_u["rx_overflows"]),
-            "spike_line": _counters(self.spike_line),
+            # a declaration without the spike line (a replay that drives the Romeo's pin from a recording)
+            "spike_line": _counters(self.spike_line) if "spike_line" in self._parts else {"pulses": None,
+                                                                                          "lost_short": None},
             # a declaration without the C++ HC-SR04 (e.g. a Python model in its place) has no pings counter
             "sensor": _counters(sensor) if sensor is not None else {"pings": None},
             "romeo_core": self.romeo.stats(),

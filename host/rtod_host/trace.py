@@ -60,10 +60,14 @@ class Trace:
     def write_tsv(self, path: str | Path) -> Path:
         p = Path(path)
         with p.open("w") as f:
-            f.write("t_ns\tkind\tdata\n")
-            for t, k, d in self.sorted():
-                f.write(f"{t}\t{Kind(k).name}\t{d.hex()}\n")
+            f.write(self.tsv_text())
         return p
+
+    def tsv_text(self) -> str:
+        """The canonical events.tsv as text."""
+        lines = ["t_ns\tkind\tdata\n"]
+        lines += [f"{t}\t{Kind(k).name}\t{d.hex()}\n" for t, k, d in self.sorted()]
+        return "".join(lines)
 
     def write_can(self, path: str | Path) -> Path:
         """python-can log; the format follows the suffix (.asc or .blf).
@@ -113,17 +117,23 @@ def _asc_writer(path: Path, started: _dt.datetime):
 
 
 def read_tsv(path: str | Path) -> list[tuple[int, int, bytes]]:
-    out = []
     with Path(path).open() as f:
-        header = f.readline().rstrip("\n").split("\t")
-        if header != ["t_ns", "kind", "data"]:
-            raise ValueError(f"{path}: not an events.tsv file (header {header!r})")
-        for n, line in enumerate(f, 2):
-            try:
-                t, k, d = line.rstrip("\n").split("\t")
-                out.append((int(t), int(Kind[k]), bytes.fromhex(d)))
-            except (ValueError, KeyError) as e:
-                raise ValueError(f"{path}:{n}: bad record {line.strip()!r} ({e})") from None
+        return parse_tsv(f, str(path))
+
+
+def parse_tsv(lines, where: str = "events.tsv") -> list[tuple[int, int, bytes]]:
+    """Records of an events.tsv given as lines (a file, or text.splitlines())."""
+    it = iter(lines)
+    header = next(it, "").rstrip("\n").split("\t")
+    if header != ["t_ns", "kind", "data"]:
+        raise ValueError(f"{where}: not an events.tsv file (header {header!r})")
+    out = []
+    for n, line in enumerate(it, 2):
+        try:
+            t, k, d = line.rstrip("\n").split("\t")
+            out.append((int(t), int(Kind[k]), bytes.fromhex(d)))
+        except (ValueError, KeyError) as e:
+            raise ValueError(f"{where}:{n}: bad record {line.strip()!r} ({e})") from None
     return out
 
 

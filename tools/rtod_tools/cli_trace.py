@@ -71,7 +71,8 @@ def describe(kind: int, data: bytes) -> str:
         return data.hex()
     try:
         if k in (Kind.UART_UP, Kind.UART_DOWN):
-            return f"{MsgType(data[0]).name} seq {data[1]} payload {data[2:].hex()}"
+            extra = f" tof {struct.unpack_from('<H', data, 2)[0]} us" if data[0] == MsgType.TOF else ""
+            return f"{MsgType(data[0]).name} seq {data[1]} payload {data[2:].hex()}{extra}"
         if k in (Kind.UDP_UP, Kind.UDP_DOWN, Kind.HOST_RX):
             name = MsgType(data[0]).name if data[0] in MsgType._value2member_map_ else f"0x{data[0]:02x}"
             extra = f" tof {struct.unpack_from('<H', data, 3)[0]} us" if data[0] == MsgType.TOF else ""
