@@ -18,6 +18,7 @@ SUBCOMMAND_MODULES = [
     "rtod_tools.threshold",
     "rtod_tools.cli_emu",
     "rtod_tools.cli_trace",
+    "rtod_tools.replay.cli",
     "rtod_tools.sweep",
     "rtod_tools.cli_console",
 ]

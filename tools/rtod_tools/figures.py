@@ -86,3 +86,35 @@ def run_figure(trace, path: str | Path, title: str = "", duration_s: float | Non
     fig.savefig(p, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return p
+
+
+def divergence_figure(recorded, replayed, kinds: list[int], at_ns: int, path: str | Path, span_ns: int = 300_000_000,
+                      title: str = "", marks: tuple = ()) -> Path:
+    """Both timelines around one instant (a replay's first divergence): one
+    row per event kind, the recorded run's events above the replayed run's,
+    `at_ns` a vertical line and `marks` [(t_ns, kind, side)] the events that
+    differ, circled (side 0: recorded, 1: replayed)."""
+    lo, hi = at_ns - span_ns, at_ns + span_ns
+    rows = [k for k in kinds]
+    fig, ax = plt.subplots(figsize=(11, 0.55 * len(rows) + 1.6))
+    for y, k in enumerate(reversed(rows)):
+        for recs, dy, color, label in ((recorded, 0.18, "C0", "recorded"), (replayed, -0.18, "C3", "replayed")):
+            xs = [(t - at_ns) / 1e6 for t, kk, _ in recs if kk == k and lo <= t <= hi]
+            ax.eventplot([xs], lineoffsets=y + dy, linelengths=0.3, colors=color,
+                         label=label if y == 0 else None)
+    names = [Kind(k).name if k in Kind._value2member_map_ else f"0x{k:03x}" for k in reversed(rows)]
+    ax.set_yticks(range(len(rows)), names)
+    ax.axvline(0.0, color="k", lw=0.8, ls="--")
+    for t, k, side in marks:
+        if k in rows and lo <= t <= hi:
+            y = len(rows) - 1 - rows.index(k) + (0.18 if side == 0 else -0.18)
+            ax.plot([(t - at_ns) / 1e6], [y], "o", mfc="none", mec="k", ms=11)
+    ax.set_xlim(-span_ns / 1e6, span_ns / 1e6)
+    ax.set_ylim(-0.6, len(rows) - 0.4)
+    ax.set_xlabel(f"ms from {at_ns / 1e9:.6f} s")
+    ax.legend(loc="upper right", fontsize=8, ncol=2)
+    ax.set_title(title, fontsize=10)
+    p = Path(path)
+    fig.savefig(p, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return p

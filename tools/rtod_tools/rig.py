@@ -18,6 +18,10 @@ Ground truth that only an emulator has (pins, traces, the arena) is under
 `emu_only`. The scenario's start commands (its `telemetry` mask and `synth`
 profile) are sent by the host on every target, at the scenario's `synth.at_s`.
 
+`replay(recording)` (module function, and a method of every rig) replays a
+recording into firmware builds on the emulator and diffs the behaviour
+(rtod_tools.replay, docs/replay.md).
+
 `attach_logs(dir)` writes, for one test: `huzzah32_console.log` (console
 lines), `romeo_frames.log` (every message from the Romeo, decoded) and
 `host_datagrams.log` (every datagram the host sent or received, decoded, or
@@ -261,6 +265,12 @@ class Rig:
             step = self._wait_step_s()
             self.run_for(step)
             waited += step
+
+    # ---- replay regression (always on the emulator, whatever the target)
+    def replay(self, recording, **kw):
+        """`replay(recording, ...)` (below): a recording replayed into this
+        tree's firmware builds and compared with itself."""
+        return replay(recording, **kw)
 
     # ---- logs
     def attach_logs(self, folder: str | Path) -> RigLogs:
@@ -556,6 +566,22 @@ class EmuRtRig(BenchRig):
             self.emu_summary = {"stdout": out[-2000:], "stderr": err[-2000:]}
         self._tmp.cleanup()
         return self.emu_summary
+
+
+def replay(recording, against=None, **kw):
+    """Replay a recording (a .rtodrec path or a rtod_tools.replay.Recording)
+    into firmware builds on the emulator and compare the behaviour with
+    `against` (default: the recording itself); keywords as
+    rtod_tools.replay.replay_and_diff (romeo_image= an image, a sketch
+    folder or a module; loop="open"|"closed"; tolerance_us=; kinds=). In a
+    regression test:
+
+        result = rig.replay("hil_tests/recordings/e3_appear.rtodrec")
+        assert result.ok, result.report()
+    """
+    from .replay import replay_and_diff
+
+    return replay_and_diff(recording, against, **kw)
 
 
 def expected_firmware_ids(romeo_image: str) -> dict:

@@ -1,0 +1,27 @@
+"""The golden recordings (hil_tests/recordings, README there) replayed into
+this tree's firmware: the behaviour must be the recorded one. After an
+intended change of the firmware's behaviour, re-make them with a reason
+(`python -m rtod_tools.replay.golden --update --reason "..."`)."""
+from __future__ import annotations
+
+import pytest
+
+from rtod_tools import rig
+from rtod_tools.replay.golden import GOLDEN, path_of
+
+pytestmark = pytest.mark.emu_only   # replays run on the emulator whatever the target
+
+
+@pytest.mark.parametrize("name", list(GOLDEN))
+def test_golden_recording_replays_into_this_firmware_unchanged(name, rig_fast_forward):
+    result = rig.replay(path_of(name), fast_forward=rig_fast_forward)
+    assert result.ok, f"{name}: {result.report()}"
+    assert result.run.summary["echo_replay"]["unrecorded"] <= 1   # at most the ping the run ended on
+
+
+@pytest.mark.parametrize("name", [n for n, spec in GOLDEN.items() if spec["target"] == "emu"])
+def test_golden_recording_closed_loop_is_the_recorded_run(name, rig_fast_forward):
+    """With the host live (the network re-run), an emulator recording's whole
+    run comes back, the host's records included."""
+    result = rig.replay(path_of(name), loop="closed", fast_forward=rig_fast_forward)
+    assert result.ok, f"{name}: {result.report()}"

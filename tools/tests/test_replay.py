@@ -1,0 +1,221 @@
+"""Replay regression (tools/rtod_tools/replay, docs/replay.md): record a run,
+replay it into a firmware build, diff the behaviour."""
+from __future__ import annotations
+
+import json
+import shutil
+import struct
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from rtod_emu.scenario import Scenario
+from rtod_host.trace import Kind
+from rtod_tools.cli import main
+from rtod_tools.replay import Ping, Recording, RecordingError, record_emu, replay, replay_and_diff
+from rtod_tools.replay.diff import diff
+from rtod_tools.replay.parts import ECHO_DELAY_NS, NO_ECHO_NS, EchoReplay
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def e4_recording(tmp_path_factory):
+    """E4 (120 s, the arena) recorded on the emulator."""
+    p = tmp_path_factory.mktemp("rec") / "e4.rtodrec"
+    assert main(["record", "--target", "emu", "--scenario", "e4_arena", "--out", str(p)]) == 0
+    return p
+
+
+@pytest.fixture(scope="module")
+def max_hits_3(tmp_path_factory):
+    """A scratch copy of the Romeo sketch with MAX_HITS 4 -> 3 (firmware/ is never edited)."""
+    d = tmp_path_factory.mktemp("fw") / "romeo_ble"
+    shutil.copytree(REPO / "firmware" / "romeo_ble", d)
+    cfg = d / "config.h"
+    text = cfg.read_text()
+    assert "static const uint8_t MAX_HITS = 4;" in text
+    cfg.write_text(text.replace("static const uint8_t MAX_HITS = 4;", "static const uint8_t MAX_HITS = 3;"))
+    return d
+
+
+# ------------------------------------------------------------ what it must show
+def test_e4_recorded_and_replayed_into_the_same_build_is_identical(e4_recording, tmp_path, capsys):
+    rc = main(["replay", str(e4_recording), "--against", str(e4_recording), "--out", str(tmp_path / "r"),
+               "--json"])
+    s = json.loads(capsys.readouterr().out)
+    assert rc == 0, s["comparison"]["first_divergence_text"]
+    c = s["comparison"]
+    assert c["verdict"] == "match" and c["differences"] == 0 and c["tolerance_us"] == 0
+    assert c["kinds"]["UART_UP"]["a"]["count"] > 400 and c["kinds"]["SENSOR"]["a"]["count"] == 2000
+    assert s["echo_replay"]["pings"] == 2000 and s["echo_replay"]["trig_moved"] == 0
+    assert (tmp_path / "r" / "events.tsv").is_file() and (tmp_path / "r" / "report.txt").is_file()
+    assert not (tmp_path / "r" / "divergence.png").exists()   # nothing diverged
+
+
+def test_closed_loop_replay_of_the_same_build_is_identical_host_included(e4_recording):
+    r = replay_and_diff(e4_recording, loop="closed")
+    assert r.ok, r.report()
+    assert "HOST_SPIKE" in r.diff.compared and r.diff.kinds["HOST_SPIKE"]["a"]["count"] > 0
+
+
+def test_max_hits_3_build_diverges_first_at_an_early_tof_frame(e4_recording, max_hits_3, tmp_path, capsys):
+    rc = main(["replay", str(e4_recording), "--romeo-image", str(max_hits_3), "--against", str(e4_recording),
+               "--out", str(tmp_path / "r"), "--json"])
+    s = json.loads(capsys.readouterr().out)
+    assert rc == 1
+    first = s["comparison"]["first_divergence"]
+    assert first["kind"] == "UART_UP" and first["what"] == "time"
+    assert bytes.fromhex(first["a"][1])[0] == 0x01 == bytes.fromhex(first["b"][1])[0]   # a TOF frame
+    assert first["dt_ns"] < 0                                                         # sent earlier
+    assert "TOF" in s["comparison"]["first_divergence_text"] and "earlier" in s["comparison"]["first_divergence_text"]
+    assert s["boards"]["romeo"]["module_file"] and s["boards"]["romeo"]["image"].startswith("romeo_ble_v")
+    png = tmp_path / "r" / "divergence.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "first divergence: UART_UP #1" in (tmp_path / "r" / "report.txt").read_text()
+
+
+def test_pytest_helper_rig_replay(e4_recording, max_hits_3):
+    from rtod_tools import rig
+
+    assert rig.replay(str(e4_recording)).ok
+    bad = rig.replay(str(e4_recording), romeo_image=str(max_hits_3))
+    assert not bad.ok and "earlier" in bad.report()
+
+
+@pytest.mark.realtime
+def test_a_bench_path_recording_against_rtod_emu_replays_with_exit_0(tmp_path, capsys):
+    """`rtod record --target emu-rt`: the bench code (BenchRig: host, console,
+    TLM_RAW) against `rtod emu` over loopback, then replayed."""
+    p = tmp_path / "bench.rtodrec"
+    assert main(["record", "--target", "emu-rt", "--scenario", "e3_appear", "--firmware", "romeo_ble_test",
+                 "--duration", "6", "--out", str(p)]) == 0
+    capsys.readouterr()
+    rec = Recording.load(p)
+    assert rec.target == "emu-rt" and rec.meta["view"] == "bench" and rec.meta["spike_line"] == "recorded"
+    assert rec.meta["counters"]["pings_missing"] == 0 and len(rec.pings) > 80
+    assert rec.board("romeo")["firmware_id"] != "00000000"
+    rc = main(["replay", str(p), "--against", str(p), "--json"])
+    s = json.loads(capsys.readouterr().out)
+    assert rc == 0, s["comparison"]["first_divergence_text"]
+    assert s["comparison"]["kinds"]["UART_UP"]["a"]["count"] > 10   # TOF frames, from TLM_SENT
+    assert s["comparison"]["kinds"]["SENSOR"]["a"]["count"] > 80
+
+
+def test_romeo_core_simavr_is_a_clear_error(e4_recording, capsys):
+    assert main(["replay", str(e4_recording), "--romeo-core", "simavr"]) == 2
+    assert "needs the simavr tier (issue 9)" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------ the recording file
+def test_recording_saves_and_loads_the_same(tmp_path):
+    rec = record_emu(Scenario.load("e3_appear").with_overrides(duration_s=2.0))
+    p = rec.save(tmp_path / "a.rtodrec")
+    back = Recording.load(p)
+    assert back.pings == rec.pings and back.udp_in == rec.udp_in and back.host_tx == rec.host_tx
+    assert back.wifi == rec.wifi and back.spikes == rec.spikes
+    assert sorted(back.events) == sorted(rec.events)
+    assert back.meta["boards"]["romeo"]["firmware_id"] == f"{rec.meta['boards']['romeo']['firmware_id']}"
+    # deterministic: the same recording writes the same bytes
+    assert back.save(tmp_path / "b.rtodrec").read_bytes() == p.read_bytes()
+    with zipfile.ZipFile(p) as z:
+        assert z.read("events.tsv").decode().startswith("t_ns\tkind\tdata\n")
+
+
+def test_bad_recordings_are_clear_errors(tmp_path, capsys):
+    junk = tmp_path / "junk.rtodrec"
+    junk.write_bytes(b"not a zip")
+    with pytest.raises(RecordingError, match="not a zip archive"):
+        Recording.load(junk)
+    empty = tmp_path / "empty.rtodrec"
+    with zipfile.ZipFile(empty, "w") as z:
+        z.writestr("recording.json", "{}")
+    with pytest.raises(RecordingError, match="no stimulus.json"):
+        Recording.load(empty)
+    rec = record_emu(Scenario.load("e3_appear").with_overrides(duration_s=1.0))
+    p = tmp_path / "v.rtodrec"
+    rec.save(p)
+    with zipfile.ZipFile(p) as z:
+        members = {n: z.read(n) for n in z.namelist()}
+    meta = json.loads(members["recording.json"])
+    meta["version"] = 99
+    with zipfile.ZipFile(p, "w") as z:
+        for n, data in members.items():
+            z.writestr(n, json.dumps(meta) if n == "recording.json" else data)
+    with pytest.raises(RecordingError, match="version 99"):
+        Recording.load(p)
+    assert main(["replay", str(junk)]) == 2
+    assert "not a zip archive" in capsys.readouterr().err
+    with pytest.raises(RecordingError, match="ends in .rtodrec"):
+        rec.save(tmp_path / "x.zip")
+    assert main(["replay", str(p.with_name("missing.rtodrec"))]) == 2
+    assert "no recording" in capsys.readouterr().err
+
+
+def test_a_bad_image_is_a_clear_error(e4_recording, tmp_path, capsys):
+    assert main(["replay", str(e4_recording), "--romeo-image", "no_such_image"]) == 2
+    assert "not an image" in capsys.readouterr().err
+    (tmp_path / "notasketch").mkdir()
+    assert main(["replay", str(e4_recording), "--romeo-image", str(tmp_path / "notasketch")]) == 2
+    assert "not a sketch folder" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------ the echo part
+def _trig(part, t_fall, high_ns=10_000):
+    part.on_pin("romeo", 8, t_fall - high_ns, 1)
+    part.on_pin("romeo", 8, t_fall, 0)
+    return part.take_drives()
+
+
+def test_echo_replay_per_ping_index_with_the_sensor_rules():
+    pings = [Ping(0, 1_000_000, 460_000, 1_455_943), Ping(1, 61_000_000, 460_000, NO_ECHO_NS)]
+    p = EchoReplay(pings, echo_pin=9)
+    assert _trig(p, 1_000_000) == [("romeo", 9, 1_460_000, 1), ("romeo", 9, 2_915_943, 0)]
+    assert _trig(p, 1_500_000) == []                        # while the echo is high: busy
+    assert p.counters["ignored_busy"] == 1
+    assert _trig(p, 30_000_000, high_ns=5_000) == []        # shorter than 10 us
+    assert p.counters["ignored_short_trigger"] == 1
+    # the firmware pings 2 us later than recorded: relative to this trigger, counted as moved
+    assert _trig(p, 61_002_000) == [("romeo", 9, 61_462_000, 1), ("romeo", 9, 61_462_000 + NO_ECHO_NS, 0)]
+    assert p.counters["trig_moved"] == 1 and p.counters["max_trig_offset_ns"] == 2_000
+    # beyond the recording: no echo, counted
+    assert _trig(p, 121_000_000) == [("romeo", 9, 121_000_000 + ECHO_DELAY_NS, 1),
+                                     ("romeo", 9, 121_000_000 + ECHO_DELAY_NS + NO_ECHO_NS, 0)]
+    assert p.counters["unrecorded"] == 1 and p.counters["pings"] == 3
+    # SENSOR records as the HC-SR04 traces them: width us, no-echo flag, at the fall
+    assert p.records[0] == (2_915_943, int(Kind.SENSOR), struct.pack("<IB", 1455, 0))
+    assert p.records[1][2] == struct.pack("<IB", 38000, 1)
+
+
+def test_echo_replay_within_the_tolerance_keeps_the_recorded_instant():
+    p = EchoReplay([Ping(0, 1_000_000, 457_000, 1_000_500)], echo_pin=9, trig_tolerance_ns=400_000)
+    assert _trig(p, 1_003_000) == [("romeo", 9, 1_457_000, 1), ("romeo", 9, 2_457_500, 0)]
+    assert p.counters["trig_moved"] == 0 and p.counters["max_trig_offset_ns"] == 3_000
+
+
+def test_the_replay_really_comes_from_the_recording(e4_recording):
+    """Changing the recorded echoes changes the replay (the recording is the sensor)."""
+    rec = Recording.load(e4_recording)
+    rec.pings = [q._replace(width_ns=q.width_ns + 200_000) if 100 <= q.index < 110 else q for q in rec.pings]
+    r = replay_and_diff(rec)
+    assert not r.ok and r.diff.first["kind"] in ("SENSOR", "UART_UP")
+    run = replay(rec)
+    widths = [struct.unpack_from("<I", d)[0] for t, k, d in run.trace.records if k == Kind.SENSOR]
+    assert len(widths) == 2000
+
+
+# ------------------------------------------------------------ the report
+def test_diff_words_the_first_divergence():
+    tof = lambda v, seq=1: bytes([0x01, seq]) + struct.pack("<H", v)   # noqa: E731
+    a = [(100_000_000, int(Kind.UART_UP), tof(5883)), (200_000_000, int(Kind.UART_UP), tof(1000, 2))]
+    assert diff(a, list(a)).ok
+    d = diff(a, [(40_000_000, int(Kind.UART_UP), tof(5883)), a[1]])
+    assert not d.ok and "60.000 ms earlier" in d.describe_first() and "TOF seq 1" in d.describe_first()
+    d = diff(a, [a[0], (200_000_000, int(Kind.UART_UP), tof(999, 2))])
+    assert d.first["what"] == "payload" and "tof 1000 us" in d.describe_first() and "tof 999 us" in d.describe_first()
+    d = diff(a, a[:1])
+    assert "only in the recorded run" in d.describe_first()
+    assert diff(a, [(100_000_500, int(Kind.UART_UP), tof(5883)), a[1]], tolerance_ns=1_000).ok
+    assert diff(a, [a[0]], from_ns=0, until_ns=150_000_000).ok
+    assert "DIFFER" in diff(a, a[:1]).report()
