@@ -53,6 +53,7 @@ class DistanceSource {
 void bind_rng(pybind11::module_& m);
 void bind_channels(pybind11::module_& m);
 void bind_hcsr04(pybind11::module_& m);
+void bind_echo_replay(pybind11::module_& m);
 void bind_motors(pybind11::module_& m);
 void bind_world(pybind11::module_& m);
 void bind_robot(pybind11::module_& m);

@@ -8,6 +8,7 @@ PYBIND11_MODULE(_kernel, m) {
   rtod::kernel::bind_rng(m);
   rtod::kernel::bind_channels(m);
   rtod::kernel::bind_hcsr04(m);
+  rtod::kernel::bind_echo_replay(m);
   rtod::kernel::bind_motors(m);
   rtod::kernel::bind_world(m);
   rtod::kernel::bind_robot(m);

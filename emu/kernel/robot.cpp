@@ -108,6 +108,7 @@ struct Robot::SensorPart {
   std::vector<Edge> batch;
   bool have_rise = false;
   int64_t rise = 0;
+  std::unique_ptr<EchoReplay> replay;   // set: recorded echoes answer the triggers, not `model`
   SensorPart(const std::string& n, double temp, double noise, double delay, double max_range, uint64_t seed)
       : name(n), model(&none_, temp, noise, delay, 38000000, 0.02, max_range, 10.0, seed, n) {}
   NoSource none_;
@@ -226,7 +227,10 @@ HcSr04& Robot::add_sensor(const std::string& name, double temperature_c, double 
 
 static Robot::SensorPart& find_sensor(std::vector<std::unique_ptr<Robot::SensorPart>>& v, const std::string& n) {
   for (auto& s : v)
-    if (s->name == n) return *s;
+    if (s->name == n) {
+      if (s->replay) throw std::invalid_argument("sensor '" + n + "' replays recorded echoes: it has no distance source");
+      return *s;
+    }
   throw std::invalid_argument("no sensor named '" + n + "'");
 }
 
@@ -259,6 +263,14 @@ void Robot::set_sensor_source(const std::string& sensor, DistanceSource* source,
   s.own_source.reset();
   s.source_owner = std::move(owner);
   s.model.set_source(source);
+}
+
+EchoReplay& Robot::add_echo_replay(const std::string& name, std::vector<RecordedPing> pings,
+                                   int64_t trig_tolerance_ns) {
+  auto part = std::make_unique<SensorPart>(name, 20.0, 0.0, 460.0, 4.0, 0);
+  part->replay = std::make_unique<EchoReplay>(std::move(pings), trig_tolerance_ns, name);
+  sensors_.push_back(std::move(part));
+  return *sensors_.back()->replay;
 }
 
 void Robot::add_py_part(const std::string& name, std::shared_ptr<PyPart> part,
@@ -581,9 +593,13 @@ void Robot::route_pins(Board& b, const RtodPinEvent* ev, size_t n) {
     edge_buf_.clear();
     {
       ProfTimer pt(prof(prof_sensor_));
-      s.model.on_trig_edges(s.batch.data(), s.batch.size(), edge_buf_);
+      if (s.replay)
+        s.replay->on_trig_edges(s.batch.data(), s.batch.size(), edge_buf_);
+      else
+        s.model.on_trig_edges(s.batch.data(), s.batch.size(), edge_buf_);
     }
     s.batch.clear();
+    const int64_t no_echo_ns = s.replay ? s.replay->no_echo_ns() : s.model.no_echo_ns();
     for (const Edge& e : edge_buf_) {
       sb.api->drive_pin(s.echo_pin, e.t, e.level);
       vcd_edge(s.vcd_echo, e.t, e.level);
@@ -594,7 +610,7 @@ void Robot::route_pins(Board& b, const RtodPinEvent* ev, size_t n) {
         int64_t width = e.t - s.rise;
         uint8_t rec[5];
         put_u32(rec, (uint64_t)(width / 1000));
-        rec[4] = width >= s.model.no_echo_ns() ? 1 : 0;
+        rec[4] = width >= no_echo_ns ? 1 : 0;
         trace(e.t, TK_SENSOR, rec, 5);
         s.have_rise = false;
       }
@@ -909,7 +925,12 @@ Arena* Robot::arena(const std::string& n) {
 }
 HcSr04* Robot::sensor(const std::string& n) {
   for (auto& s : sensors_)
-    if (s->name == n) return &s->model;
+    if (s->name == n && !s->replay) return &s->model;
+  return nullptr;
+}
+EchoReplay* Robot::echo_replay(const std::string& n) {
+  for (auto& s : sensors_)
+    if (s->name == n && s->replay) return s->replay.get();
   return nullptr;
 }
 
@@ -1026,6 +1047,20 @@ void bind_robot(py::module_& m) {
              auto src = std::make_shared<PyCallableSource>(fn);
              r.set_sensor_source(sensor, src.get(), src);
            })
+      .def(
+          "add_echo_replay",
+          [](Robot& r, const std::string& name,
+             const std::vector<std::tuple<int64_t, int64_t, int64_t, int64_t>>& pings,
+             int64_t trig_tolerance_ns) -> EchoReplay& {
+            std::vector<RecordedPing> v;
+            v.reserve(pings.size());
+            for (const auto& [i, t, d, w] : pings) v.push_back(RecordedPing{i, t, d, w});
+            return r.add_echo_replay(name, std::move(v), trig_tolerance_ns);
+          },
+          py::arg("name"), py::arg("pings"), py::arg("trig_tolerance_ns") = 0,
+          py::return_value_policy::reference_internal,
+          "A sensor answering each accepted trigger with the recorded echo of that ping index "
+          "[(index, trig_fall_ns, delay_ns, width_ns)] (echo_replay.h); nets and trace as an HC-SR04's.")
       .def("add_py_part",
            [](Robot& r, const std::string& name, py::object part, const std::vector<std::string>& listen) {
              r.add_py_part(name, std::make_shared<PyObjectPart>(part, &r, name), listen);
@@ -1097,7 +1132,8 @@ void bind_robot(py::module_& m) {
       .def("motors", &Robot::motors, py::return_value_policy::reference_internal)
       .def("world", &Robot::world, py::return_value_policy::reference_internal)
       .def("arena", &Robot::arena, py::return_value_policy::reference_internal)
-      .def("sensor", &Robot::sensor, py::return_value_policy::reference_internal);
+      .def("sensor", &Robot::sensor, py::return_value_policy::reference_internal)
+      .def("echo_replay", &Robot::echo_replay, py::return_value_policy::reference_internal);
 }
 
 }  // namespace kernel

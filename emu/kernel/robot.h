@@ -3,8 +3,9 @@
 //
 // A robot is a declaration (built from a scenario by emu/rtod_emu/robot.py):
 //   boards  the firmware boards, in the order they run within a quantum;
-//   parts   spike lines, UART channels, HC-SR04 sensors, motor trackers,
-//           arena worlds, Python parts (a user's model);
+//   parts   spike lines, UART channels, HC-SR04 sensors (or recorded
+//           echoes in their place), motor trackers, arena worlds, Python
+//           parts (a user's model);
 //   nets    "src.port" -> "dst.port": what a board's pin, UART or UDP
 //           output feeds, and which board input a part's output drives.
 // The kernel knows part *types*, never the robot's wiring: a second sensor,
@@ -33,6 +34,7 @@
 
 #include "board_api.h"
 #include "channels.h"
+#include "echo_replay.h"
 #include "hcsr04.h"
 #include "kernel.h"
 #include "motors.h"
@@ -123,6 +125,9 @@ class Robot {
   void set_sensor_source_steps(const std::string& sensor, std::vector<StepsProfileSource::Point> points);
   void set_sensor_source_none(const std::string& sensor);
   void set_sensor_source(const std::string& sensor, DistanceSource* source, std::shared_ptr<void> owner);
+  // a sensor whose echoes are recorded ones (echo_replay.h): ports as an
+  // HC-SR04's (trig, echo), the same SENSOR trace records
+  EchoReplay& add_echo_replay(const std::string& name, std::vector<RecordedPing> pings, int64_t trig_tolerance_ns);
   void add_py_part(const std::string& name, std::shared_ptr<PyPart> part, const std::vector<std::string>& listen);
   void connect(const std::string& src, const std::string& dst);
   void add_vcd(const std::string& signal, const std::string& tap);
@@ -160,6 +165,7 @@ class Robot {
   DiffDrive* world(const std::string& name);
   Arena* arena(const std::string& name);
   HcSr04* sensor(const std::string& name);
+  EchoReplay* echo_replay(const std::string& name);
 
   struct Board;
   struct SpikeLinePart;

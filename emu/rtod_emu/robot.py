@@ -215,6 +215,9 @@ class EmulatedRobot:
                 k.set_sensor_source_python(name, src["fn"])
             else:
                 k.set_sensor_source_none(name)
+        elif typ == "echo_replay":   # recorded echoes in the sensor's place (tools/rtod_tools/replay)
+            obj = _built(scn, "echo_replay", k.add_echo_replay, name, [tuple(map(int, q)) for q in p["pings"]],
+                         int(p.get("trig_tolerance_ns", 0)))
         elif typ == "python":
             obj = p["model"]
             k.add_py_part(name, obj, list(p.get("listen", [])))

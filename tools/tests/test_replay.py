@@ -3,6 +3,7 @@ replay it into a firmware build, diff the behaviour."""
 from __future__ import annotations
 
 import json
+import random
 import shutil
 import struct
 import zipfile
@@ -10,12 +11,15 @@ from pathlib import Path
 
 import pytest
 
+from rtod_emu.native import load_rig_module
 from rtod_emu.scenario import Scenario
 from rtod_host.trace import Kind
 from rtod_tools.cli import main
 from rtod_tools.replay import Ping, Recording, RecordingError, record_emu, replay, replay_and_diff
 from rtod_tools.replay.diff import diff
-from rtod_tools.replay.parts import ECHO_DELAY_NS, NO_ECHO_NS, EchoReplay
+from rtod_tools.replay.parts import ECHO_DELAY_NS, MIN_TRIGGER_NS, NO_ECHO_NS, EchoReplay
+
+K = load_rig_module("kernel")
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -162,15 +166,40 @@ def test_a_bad_image_is_a_clear_error(e4_recording, tmp_path, capsys):
 
 
 # ------------------------------------------------------------ the echo part
+class KernelEcho:
+    """The kernel's part (emu/kernel/echo_replay.h) behind the Python part's
+    interface, so one test checks both."""
+
+    def __init__(self, pings, echo_pin=9, trig_tolerance_ns=0):
+        self.k = K.EchoReplay([(p.index, p.trig_fall_ns, p.delay_ns, p.width_ns) for p in pings], trig_tolerance_ns)
+        self.echo_pin = echo_pin
+        self._drives = []
+
+    def on_pin(self, board, pin, t_ns, level):
+        self._drives += [("romeo", self.echo_pin, t, v) for t, v in self.k.on_trig_edges([(t_ns, level)])]
+
+    def take_drives(self):
+        out, self._drives = self._drives, []
+        return out
+
+    @property
+    def counters(self):
+        return self.k.counters
+
+
+ECHO_PARTS = {"python": EchoReplay, "kernel": KernelEcho}
+
+
 def _trig(part, t_fall, high_ns=10_000):
     part.on_pin("romeo", 8, t_fall - high_ns, 1)
     part.on_pin("romeo", 8, t_fall, 0)
     return part.take_drives()
 
 
-def test_echo_replay_per_ping_index_with_the_sensor_rules():
+@pytest.mark.parametrize("impl", ECHO_PARTS)
+def test_echo_replay_per_ping_index_with_the_sensor_rules(impl):
     pings = [Ping(0, 1_000_000, 460_000, 1_455_943), Ping(1, 61_000_000, 460_000, NO_ECHO_NS)]
-    p = EchoReplay(pings, echo_pin=9)
+    p = ECHO_PARTS[impl](pings, echo_pin=9)
     assert _trig(p, 1_000_000) == [("romeo", 9, 1_460_000, 1), ("romeo", 9, 2_915_943, 0)]
     assert _trig(p, 1_500_000) == []                        # while the echo is high: busy
     assert p.counters["ignored_busy"] == 1
@@ -183,15 +212,76 @@ def test_echo_replay_per_ping_index_with_the_sensor_rules():
     assert _trig(p, 121_000_000) == [("romeo", 9, 121_000_000 + ECHO_DELAY_NS, 1),
                                      ("romeo", 9, 121_000_000 + ECHO_DELAY_NS + NO_ECHO_NS, 0)]
     assert p.counters["unrecorded"] == 1 and p.counters["pings"] == 3
-    # SENSOR records as the HC-SR04 traces them: width us, no-echo flag, at the fall
-    assert p.records[0] == (2_915_943, int(Kind.SENSOR), struct.pack("<IB", 1455, 0))
-    assert p.records[1][2] == struct.pack("<IB", 38000, 1)
+    if impl == "python":   # SENSOR records as the HC-SR04 traces them: width us, no-echo flag, at the fall
+        assert p.records[0] == (2_915_943, int(Kind.SENSOR), struct.pack("<IB", 1455, 0))
+        assert p.records[1][2] == struct.pack("<IB", 38000, 1)
 
 
-def test_echo_replay_within_the_tolerance_keeps_the_recorded_instant():
-    p = EchoReplay([Ping(0, 1_000_000, 457_000, 1_000_500)], echo_pin=9, trig_tolerance_ns=400_000)
+@pytest.mark.parametrize("impl", ECHO_PARTS)
+def test_echo_replay_within_the_tolerance_keeps_the_recorded_instant(impl):
+    p = ECHO_PARTS[impl]([Ping(0, 1_000_000, 457_000, 1_000_500)], echo_pin=9, trig_tolerance_ns=400_000)
     assert _trig(p, 1_003_000) == [("romeo", 9, 1_457_000, 1), ("romeo", 9, 2_457_500, 0)]
     assert p.counters["trig_moved"] == 0 and p.counters["max_trig_offset_ns"] == 3_000
+
+
+def test_kernel_echo_part_constants_are_the_references():
+    assert (K.EchoReplay.NO_ECHO_NS, K.EchoReplay.ECHO_DELAY_NS, K.EchoReplay.MIN_TRIGGER_NS) == \
+        (NO_ECHO_NS, ECHO_DELAY_NS, MIN_TRIGGER_NS)
+
+
+@pytest.mark.parametrize("case", range(30))
+def test_kernel_echo_part_differential(case):
+    """The kernel's part against the reference on random recordings and TRIG
+    edge streams: the same echoes and counters, call by call."""
+    r = random.Random(7100 + case)
+    tol = r.choice([0, 0, 2_000, 400_000])
+    pings, t = [], r.randint(0, 10**6)
+    for i in range(r.randint(0, 40)):
+        t += r.choice([60_000_000, 60_000_000, r.randint(0, 80_000_000)])
+        if r.random() < 0.85:   # a bench recording can lose pings
+            pings.append(Ping(i, t + r.choice([0, 1, -1, 1_500, -3_000, 500_000]), r.choice([457_000, 460_000, 0]),
+                              r.choice([NO_ECHO_NS, 1, r.randint(100_000, 23_000_000)])))
+    r.shuffle(pings)
+    py, kp = EchoReplay(pings, echo_pin=9, trig_tolerance_ns=tol), KernelEcho(pings, 9, tol)
+    # the k-th TRIG fall near ping k's recorded one (on the tolerance's edges
+    # too) or anywhere, with short and busy triggers between
+    by_index = {p.index: p.trig_fall_ns for p in pings}
+    edges, t = [], 0
+    for k in range(60):
+        if k in by_index and r.random() < 0.7:
+            t = max(t + 20_000, by_index[k] + r.choice([0, tol, tol + 1, -tol, -tol - 1, 1, -1]))
+        else:
+            t += r.choice([1, 9_999, 10_000, 10_001, r.randint(0, 30_000), r.randint(0, 70_000_000)])
+        high = r.choice([10_000, 10_000, 10_000, 9_999, 1, 20_000])
+        if t - high > (edges[-1][0] if edges else -1):
+            edges += [(t - high, 1), (t, 0)]
+        if r.random() < 0.1:   # a repeated level is no edge
+            edges.append((t + 1, 0))
+            t += 1
+    for call, (t, level) in enumerate(edges):
+        for p in (py, kp):
+            p.on_pin("romeo", 8, t, level)
+        what = f"case {case} call {call}"
+        assert py.take_drives() == kp.take_drives(), what
+        assert py.counters == kp.counters, what
+
+
+def test_kernel_echo_part_rejects_bad_pings():
+    with pytest.raises(ValueError, match="recorded twice"):
+        K.EchoReplay([(0, 1, 2, 3), (0, 4, 5, 6)])
+    with pytest.raises(ValueError, match="width > 0"):
+        K.EchoReplay([(0, 1, 2, 0)])
+    with pytest.raises(ValueError, match="index must be >= 0"):
+        K.EchoReplay([(-1, 1, 2, 3)])
+
+
+def test_replay_with_the_reference_echo_part_is_the_same(e4_recording):
+    """The whole replay with the Python reference part in the kernel's place:
+    the same trace, record for record."""
+    rec = Recording.load(e4_recording)
+    a, b = replay(rec), replay(rec, echo_part="python")
+    assert sorted(a.trace.records) == sorted(b.trace.records)
+    assert a.summary["echo_replay"] == b.summary["echo_replay"]
 
 
 def test_the_replay_really_comes_from_the_recording(e4_recording):

@@ -2,9 +2,10 @@
 
 The robot of the recording's scenario (emu/rtod_emu/robot.py `declare`:
 both boards, the UART channels, the spike line, the motor tracker) with its
-sensor and arena taken out: `EchoReplay` drives the Romeo's ECHO pin from
-the recorded pings (the recorded echoes are the sensor; no arena, no sensor
-model). Then either
+sensor and arena taken out: the kernel's echo-replay part (emu/kernel/
+echo_replay.h, the C++ port of parts.py `EchoReplay`) drives the Romeo's
+ECHO pin from the recorded pings (the recorded echoes are the sensor; no
+arena, no sensor model). Then either
 
 * **open loop**: the HUZZAH32 receives the recorded datagrams at their
   recorded instants, whatever the robot sends: the replay answers "what does
@@ -71,10 +72,15 @@ def resolve_image(spec: str | None, recorded: str, board: str) -> tuple[str, Pat
                       f"built module")
 
 
+ECHO_PARTS = ("kernel", "python")
+
+
 def declare_replay(rec: Recording, scn, romeo: tuple[str, Path | None], huzzah: tuple[str, Path | None],
-                   spike_line: str = "live", trig_tolerance_ns: int = 0):
+                   spike_line: str = "live", trig_tolerance_ns: int = 0, echo_part: str = "kernel"):
     """The recording's robot with the recorded echoes as its sensor (module
-    docstring). Returns (declaration, echo part)."""
+    docstring): the kernel's part, or with echo_part="python" the reference
+    (parts.py EchoReplay, as a Python part: the same echoes, slower; for
+    the differential tests and the benchmark)."""
     from rtod_emu import firmware_config
     from rtod_emu.robot import declare
 
@@ -90,8 +96,15 @@ def declare_replay(rec: Recording, scn, romeo: tuple[str, Path | None], huzzah: 
     gone = {"world", "sensor"} | ({"spike_line"} if spike_line == "recorded" else set())
     d.parts = [p for p in d.parts if p["name"] not in gone]
     d.nets = [(a, b) for a, b in d.nets if a.split(".")[0] not in gone and b.split(".")[0] not in gone]
-    part = EchoReplay(rec.pings, board="romeo", echo_pin=echo, trig_tolerance_ns=trig_tolerance_ns)
-    d.parts.append({"name": "echo_replay", "type": "python", "model": part, "listen": [f"romeo.pin{trig}"]})
+    if echo_part == "kernel":
+        d.parts.append({"name": "echo_replay", "type": "echo_replay", "trig_tolerance_ns": trig_tolerance_ns,
+                        "pings": [(p.index, p.trig_fall_ns, p.delay_ns, p.width_ns) for p in rec.pings]})
+        d.nets += [(f"romeo.pin{trig}", "echo_replay.trig"), ("echo_replay.echo", f"romeo.pin{echo}")]
+    elif echo_part == "python":
+        part = EchoReplay(rec.pings, board="romeo", echo_pin=echo, trig_tolerance_ns=trig_tolerance_ns)
+        d.parts.append({"name": "echo_replay", "type": "python", "model": part, "listen": [f"romeo.pin{trig}"]})
+    else:
+        raise ReplayError(f"echo part must be one of {', '.join(ECHO_PARTS)}, not {echo_part!r}")
     d.vcd = {k: v for k, v in d.vcd.items() if v.split(".")[0] not in gone}
     if spike_line == "recorded":
         edges = [e for t, w in rec.spikes for e in ((t, 1), (t + w, 0))]
@@ -100,7 +113,7 @@ def declare_replay(rec: Recording, scn, romeo: tuple[str, Path | None], huzzah: 
     elif spike_line != "live":
         raise ReplayError(f"spike line must be live or recorded, not {spike_line!r}")
     d.events = [(float(t), "wifi_up" if up else "wifi_down", "huzzah32") for t, up in rec.wifi]
-    return d, part
+    return d
 
 
 def commands_of(host_tx) -> list[tuple[int, str, tuple]]:
@@ -140,7 +153,7 @@ def _pulses(edges) -> list[tuple[int, int, bytes]]:
 
 def replay(rec: Recording, romeo_image: str | None = None, huzzah_image: str | None = None,
            romeo_core: str = "native", loop: str = "open", spike_line: str | None = None,
-           fast_forward: bool = True, trig_tolerance_ns: int | None = None) -> ReplayRun:
+           fast_forward: bool = True, trig_tolerance_ns: int | None = None, echo_part: str = "kernel") -> ReplayRun:
     """Replay `rec` into the given builds (default: this tree's builds of
     the recorded images); see the module docstring."""
     if romeo_core not in ROMEO_CORES:
@@ -160,7 +173,7 @@ def replay(rec: Recording, romeo_image: str | None = None, huzzah_image: str | N
     scn = rec.scenario()
     romeo = resolve_image(romeo_image, rec.board("romeo").get("image", scn.firmware), "romeo")
     huzzah = resolve_image(huzzah_image, rec.board("huzzah32").get("image", "huzzah32"), "huzzah32")
-    d, part = declare_replay(rec, scn, romeo, huzzah, spike_line, trig_tolerance_ns)
+    d = declare_replay(rec, scn, romeo, huzzah, spike_line, trig_tolerance_ns, echo_part)
     c0, w0 = time.process_time(), time.perf_counter()
     if loop == "open":
         robot, trace = _open_loop(rec, scn, d, fast_forward)
@@ -168,7 +181,11 @@ def replay(rec: Recording, romeo_image: str | None = None, huzzah_image: str | N
     else:
         robot, trace, extra = _closed_loop(rec, scn, d, fast_forward)
     cpu, wall = time.process_time() - c0, time.perf_counter() - w0
-    trace.records.extend(part.records)
+    if echo_part == "kernel":   # it traces its SENSOR records itself, as the HC-SR04 does
+        part = robot.kernel.echo_replay("echo_replay")
+    else:
+        part = d.part("echo_replay")["model"]
+        trace.records.extend(part.records)
     pin_log = dict(robot.pin_log)
     if spike_line == "recorded":
         trace.records.extend(_pulses(pin_log.get("spike_out", [])))
