@@ -26,23 +26,28 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+def scenario_from_args(args: argparse.Namespace, **over):
+    """The scenario `args.scenario` with the common options applied
+    (--duration, --seed, --no-fast-forward) and `over`; ScenarioError when
+    it cannot be loaded or overridden."""
+    from rtod_emu.scenario import Scenario
+
+    scn = Scenario.load(args.scenario)
+    if args.duration is not None:
+        over["duration_s"] = args.duration
+    if args.seed is not None:
+        over["seed"] = args.seed
+    if not args.fast_forward:
+        over["fast_forward"] = False
+    return scn.with_overrides(**over) if over else scn
+
+
 def run(args: argparse.Namespace) -> int:
     from rtod_emu.cosim import LockstepRig
-    from rtod_emu.scenario import Scenario, ScenarioError
+    from rtod_emu.scenario import ScenarioError
 
     try:
-        scn = Scenario.load(args.scenario)
-        over = {}
-        if args.duration is not None:
-            over["duration_s"] = args.duration
-        if args.seed is not None:
-            over["seed"] = args.seed
-        if args.mode:
-            over["host"] = {"mode": args.mode}
-        if not args.fast_forward:
-            over["fast_forward"] = False
-        if over:
-            scn = scn.with_overrides(**over)
+        scn = scenario_from_args(args, **({"host": {"mode": args.mode}} if args.mode else {}))
         rig = LockstepRig(scn, trace=True, sample_path=True)
     except ScenarioError as e:
         print(f"rtod demo: {e}", file=sys.stderr)

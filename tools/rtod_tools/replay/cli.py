@@ -1,21 +1,13 @@
 """`rtod record` and `rtod replay` (docs/replay.md)."""
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 
+from ..cli_emu import _addr, _bind_addr
+
 TARGETS = ("emu", "emu-rt", "bench")
-
-
-def _addr(s: str) -> tuple[str, int]:
-    from rtod_host.config import ConfigError, parse_addr
-
-    try:
-        return parse_addr(s, "address", allow_zero_port=True)
-    except ConfigError as e:
-        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def register(sub) -> None:
@@ -35,7 +27,7 @@ def register(sub) -> None:
     r.add_argument("--no-fast-forward", dest="fast_forward", action="store_false",
                    help="emu: step every quantum and run every loop() pass")
     r.add_argument("--robot", type=_addr, default=("192.168.4.1", 8888), help="bench: the robot's address")
-    r.add_argument("--bind", type=_addr, default=("0.0.0.0", 8889), help="bench: where the host listens")
+    r.add_argument("--bind", type=_bind_addr, default=("0.0.0.0", 8889), help="bench: where the host listens")
     r.add_argument("--console", help="bench: the HUZZAH32's USB console port (for its WiFi link events)")
     r.add_argument("--note", default="", help="a line saying why the recording was made")
     r.add_argument("--out", required=True, help="the recording to write (NAME.rtodrec)")
@@ -76,8 +68,9 @@ def register(sub) -> None:
 
 # ------------------------------------------------------------------ record
 def record(args) -> int:
-    from rtod_emu.scenario import Scenario, ScenarioError
+    from rtod_emu.scenario import ScenarioError
 
+    from ..demo import scenario_from_args
     from .recording import SUFFIX, RecordingError
 
     out = Path(args.out)
@@ -85,18 +78,7 @@ def record(args) -> int:
         print(f"rtod record: --out must end in {SUFFIX}, got {out}", file=sys.stderr)
         return 2
     try:
-        scn = Scenario.load(args.scenario)
-        over = {}
-        if args.duration is not None:
-            over["duration_s"] = args.duration
-        if args.seed is not None:
-            over["seed"] = args.seed
-        if args.firmware:
-            over["firmware"] = args.firmware
-        if not args.fast_forward:
-            over["fast_forward"] = False
-        if over:
-            scn = scn.with_overrides(**over)
+        scn = scenario_from_args(args, **({"firmware": args.firmware} if args.firmware else {}))
     except ScenarioError as e:
         print(f"rtod record: {e}", file=sys.stderr)
         return 2
