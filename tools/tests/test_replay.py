@@ -107,6 +107,27 @@ def test_a_bench_path_recording_against_rtod_emu_replays_with_exit_0(tmp_path, c
     assert s["comparison"]["kinds"]["SENSOR"]["a"]["count"] > 80
 
 
+def test_bench_comparison_starts_at_a_quiet_instant():
+    """The comparison of a bench recording starts where no event can cross
+    the boundary; with a tolerance wider than half the gaps between the
+    host's messages (a loaded machine), at the widest gap when that still
+    exceeds the timing error, else a clear error."""
+    from rtod_tools.replay.bench import BenchRecordError, _quiet_instant
+
+    udp = [(t, int(Kind.UDP_UP), b"") for t in range(196_000_000, 6_000_000_000, 240_000_000)]
+    udp[3] = (udp[3][0] + 40_000_000, udp[3][1], b"")   # one gap of 280 ms
+    udp += [(t, int(Kind.UDP_UP), b"") for t in (35_000_000, 37_000_000, 42_000_000)]   # the replies to HELLO
+    pings = [(t, int(Kind.SENSOR), b"") for t in range(60_000_000, 6_000_000_000, 60_000_000)]
+    ev = sorted(udp + pings)
+    c, margin = _quiet_instant(ev, 60_000_000, 20e6, 20e6)   # 20 ms: the first instant that clears it
+    assert 60_000_000 - 15_000_000 <= c and margin > 20e6
+    assert all(abs(t - c) > 20e6 for t, k, _ in udp) and all(abs(t - c) > 3e6 for t, k, _ in pings)
+    c, margin = _quiet_instant(ev, 60_000_000, 145e6, 95e6)  # wider than 280/2 ms: the widest gap's middle
+    assert udp[2][0] < c < udp[3][0] and 135e6 < margin <= 140e6
+    with pytest.raises(BenchRecordError, match="no quiet instant"):
+        _quiet_instant(ev, 60_000_000, 200e6, 150e6)
+
+
 def test_romeo_core_simavr_is_a_clear_error(e4_recording, capsys):
     assert main(["replay", str(e4_recording), "--romeo-core", "simavr"]) == 2
     assert "needs the simavr tier (issue 9)" in capsys.readouterr().err

@@ -39,6 +39,7 @@ sensor at the start (the shipped profiles begin with "none").
 """
 from __future__ import annotations
 
+import bisect
 import struct
 import time
 
@@ -118,7 +119,7 @@ def project(records, view: str = VIEW) -> list[tuple[int, int, bytes]]:
 # ------------------------------------------------------------------ assembly
 def assemble(scn, *, host_tx, host_rx, tlm, console, idents, duration_ticks: int, target: str,
              name: str, note: str = "", host_ns=None, extra_meta: dict | None = None,
-             tolerance_us: float = TOLERANCE_US) -> Recording:
+             tolerance_us: float = TOLERANCE_US, error_us: float | None = None) -> Recording:
     """A recording from what a bench run heard (see the module docstring).
     host_tx [(tick, datagram)], host_rx: the host's HOST_RX trace records
     (tick ms), tlm [(tick, type name, values)], console lines, idents:
@@ -183,7 +184,8 @@ def assemble(scn, *, host_tx, host_rx, tlm, console, idents, duration_ticks: int
         events.append((p.trig_fall_ns + p.delay_ns + p.width_ns, int(Kind.SENSOR), struct.pack("<I", r)))
     events += [(t, int(Kind.SPIKE_PULSE), b"") for t, _ in spikes]
     events.sort(key=lambda r: r[0])
-    from_ns = _quiet_instant(events, pings[0].trig_fall_ns, tolerance_us * 1000)
+    from_ns, margin_ns = _quiet_instant(events, pings[0].trig_fall_ns, tolerance_us * 1000,
+                                        (tolerance_us if error_us is None else error_us) * 1000)
     until_ns = end_ns - 2 * int(tolerance_us * 1000) - 100_000_000
     from rtod_emu.cosim import MAX_QUANTUM_NS
 
@@ -195,7 +197,7 @@ def assemble(scn, *, host_tx, host_rx, tlm, console, idents, duration_ticks: int
                    "huzzah32": {"image": "huzzah32", "firmware_id": f"{idents.get('huzzah32', 0):08x}"}},
         "spike_line": "recorded", "trig_tolerance_ns": TRIG_TOLERANCE_NS, "view": VIEW,
         "compare": {"kinds": list(VIEW_KINDS), "tolerance_us": tolerance_us, "from_ns": from_ns,
-                    "until_ns": until_ns},
+                    "from_margin_us": margin_ns / 1000, "until_ns": until_ns},
         "clock": {"offset_ns": int(offset), "what": "host tick ns - Romeo ns, from the quickest TLM_RAW"},
         "counters": {"pings": len(pings), "pings_missing": missing, "first_ping": idx[0], "spikes": len(spikes),
                      "spikes_lost": lost, "spikes_moved_out_of_echoes": moved, "host_tx": len(host_tx)},
@@ -205,20 +207,37 @@ def assemble(scn, *, host_tx, host_rx, tlm, console, idents, duration_ticks: int
                      events=events, console=list(console))
 
 
-def _quiet_instant(events, first_trig_ns: int, tolerance_ns: float) -> int:
-    """Where the comparison starts: from shortly before the first recorded
-    ping on, the first instant with no host-timed event (UDP_UP) within the
-    tolerance and no Romeo-timed one within 3 ms, so that no event can fall
-    on the other side of the boundary in the replay."""
+def _quiet_instant(events, first_trig_ns: int, tolerance_ns: float, error_ns: float) -> tuple[int, int]:
+    """Where the comparison starts, and its margin: from shortly before the
+    first recorded ping on, the first instant with no host-timed event
+    (UDP_UP) within the tolerance and no Romeo-timed one within 3 ms, so
+    that no event can fall on the other side of the boundary in the replay.
+    When the tolerance is wider than half the gaps between the host-timed
+    events (a loaded machine widens an emu-rt recording's), the instant
+    farthest from them, if that is farther than `error_ns` (the timing
+    error the tolerance covers, without its margin)."""
     udp = sorted(t for t, k, _ in events if k == Kind.UDP_UP)
     other = sorted(t for t, k, _ in events if k != Kind.UDP_UP)
+
+    def nearest(ts, c):   # distance from c to the nearest of the sorted ts
+        i = bisect.bisect_left(ts, c)
+        return min((abs(ts[j] - c) for j in (i - 1, i) if 0 <= j < len(ts)), default=float("inf"))
+
     step = 250_000
     c = first_trig_ns - 15_000_000
+    best = (-1, 0)
     while c < first_trig_ns + 5_000_000_000:
-        if all(abs(t - c) > tolerance_ns for t in udp) and all(abs(t - c) > 3_000_000 for t in other):
-            return max(0, c)
+        if nearest(other, c) > 3_000_000:
+            margin = nearest(udp, c)
+            if margin > tolerance_ns:
+                return max(0, c), int(min(margin, 1 << 62))
+            best = max(best, (margin, c))
         c += step
-    raise BenchRecordError("no quiet instant to start the comparison from in the first 5 s of telemetry")
+    if best[0] > error_ns:
+        return max(0, best[1]), int(best[0])
+    raise BenchRecordError(f"no quiet instant to start the comparison from in the first 5 s of telemetry (the "
+                           f"widest gap between the host's messages leaves {best[0] / 1e6:.1f} ms either side, "
+                           f"the timing error is up to {error_ns / 1e6:.1f} ms): record on a quieter machine")
 
 
 def _wifi_events(console) -> list[tuple[float, bool]]:
@@ -313,6 +332,7 @@ def record_emu_rt(scn, duration_s: float | None = None, name: str | None = None,
     behind = float(emu.get("max_behind_ms") or 0.0)
     cap["extra_meta"]["emu_rt"] = {k: emu.get(k) for k in ("behind_quanta", "max_behind_ms", "udp_in", "udp_out")}
     return assemble(scn, target="emu-rt", name=name or scn.name, note=note, tolerance_us=_tolerance_us(behind),
+                    error_us=1000.0 * (behind + 5.0),
                     **cap)
 
 
