@@ -7,8 +7,8 @@ kernel's (emu/kernel/echo_replay.h) place. Prints figures; asserts nothing.
     python3 tools/bench/bench_replay.py [--quick] [--repeat N] [--json]
 
 x real time is simulated seconds per second of this process's CPU time,
-best of --repeat runs (on a shared machine CPU time moves less than wall
-time).
+best of --repeat runs, the configurations taken in turn (on a shared
+machine CPU time moves less than wall time).
 """
 from __future__ import annotations
 
@@ -29,10 +29,22 @@ def cpu(fn):
     return time.process_time() - c0, time.perf_counter() - w0, out
 
 
-def best(fn, repeat: int) -> dict:
-    runs = [cpu(fn) for _ in range(repeat)]
-    c, w, out = min(runs, key=lambda r: r[0])
-    return {"cpu_s": c, "wall_s": w, "cpu_s_all": [round(r[0], 4) for r in runs], "out": out}
+def best_of(configs: dict, repeat: int) -> dict:
+    """Each configuration `repeat` times, round-robin (so that a change of
+    the machine's load hits them all alike); the best CPU time of each.
+    A configuration given as (fn, n) runs n times only."""
+    runs: dict = {k: [] for k in configs}
+    for r in range(repeat):
+        for name, fn in configs.items():
+            fn, n = fn if isinstance(fn, tuple) else (fn, repeat)
+            if r < n:
+                c, w, _out = cpu(fn)
+                runs[name].append((c, w))
+    out = {}
+    for name, rs in runs.items():
+        c, w = min(rs)
+        out[name] = {"cpu_s": c, "wall_s": w, "cpu_s_all": [round(x[0], 4) for x in rs]}
+    return out
 
 
 def main(argv=None) -> int:
@@ -52,20 +64,18 @@ def main(argv=None) -> int:
     sim = scn.duration_s
     rec = record_emu(scn)
     ok = replay_and_diff(rec).ok and replay_and_diff(rec, loop="closed").ok
-    rows = {
-        "lockstep run (rtod demo)": best(lambda: LockstepRig(scn, trace=True).run(), repeat),
-        "record (lockstep + capture)": best(lambda: record_emu(scn), repeat),
-        "replay, open loop": best(lambda: replay(rec), repeat),
-        "replay, closed loop": best(lambda: replay(rec, loop="closed"), repeat),
-        "replay, open loop, Python echo part": best(lambda: replay(rec, echo_part="python"), repeat),
-        "replay, closed loop, Python echo part": best(lambda: replay(rec, loop="closed", echo_part="python"),
-                                                      repeat),
-        "replay, open loop, fast-forward off": best(lambda: replay(rec, fast_forward=False), 1),
-    }
+    rows = best_of({
+        "lockstep run (rtod demo)": lambda: LockstepRig(scn, trace=True).run(),
+        "record (lockstep + capture)": lambda: record_emu(scn),
+        "replay, open loop": lambda: replay(rec),
+        "replay, closed loop": lambda: replay(rec, loop="closed"),
+        "replay, open loop, Python echo part": lambda: replay(rec, echo_part="python"),
+        "replay, closed loop, Python echo part": lambda: replay(rec, loop="closed", echo_part="python"),
+        "replay, open loop, fast-forward off": (lambda: replay(rec, fast_forward=False), 1),
+    }, repeat)
     if a.json:
         print(json.dumps({"machine": machine(), "sim_s": sim, "repeat": repeat, "identical": ok,
-                          "rows": {k: {kk: vv for kk, vv in v.items() if kk != "out"} for k, v in rows.items()}},
-                         indent=2))
+                          "rows": rows}, indent=2))
         return 0
     print(f"bench_replay: E4 ({sim:g} s) recorded, replayed into the same build (best CPU time of {repeat})")
     print(f"machine: {machine_line()}")
