@@ -30,6 +30,13 @@ EchoReplay::EchoReplay(std::vector<RecordedPing> pings, int64_t trig_tolerance_n
   }
 }
 
+std::vector<RecordedPing> recorded_pings(const std::vector<PingTuple>& pings) {
+  std::vector<RecordedPing> v;
+  v.reserve(pings.size());
+  for (const auto& [i, t, d, w] : pings) v.push_back(RecordedPing{i, t, d, w});
+  return v;
+}
+
 void EchoReplay::on_trig_edges(const Edge* edges, size_t n, std::vector<Edge>& out) {
   EchoReplayCounters& c = counters_;
   for (size_t i = 0; i < n; i++) {
@@ -86,12 +93,8 @@ void bind_echo_replay(pyb::module_& m) {
   cls.attr("ECHO_DELAY_NS") = EchoReplay::kEchoDelayNs;
   cls.attr("MIN_TRIGGER_NS") = EchoReplay::kMinTriggerNs;
   cls
-      .def(pyb::init([](const std::vector<std::tuple<int64_t, int64_t, int64_t, int64_t>>& pings, int64_t tol,
-                        const std::string& name) {
-             std::vector<RecordedPing> v;
-             v.reserve(pings.size());
-             for (const auto& [i, t, d, w] : pings) v.push_back(RecordedPing{i, t, d, w});
-             return std::make_unique<EchoReplay>(std::move(v), tol, name);
+      .def(pyb::init([](const std::vector<PingTuple>& pings, int64_t tol, const std::string& name) {
+             return std::make_unique<EchoReplay>(recorded_pings(pings), tol, name);
            }),
            pyb::arg("pings"), pyb::arg("trig_tolerance_ns") = 0, pyb::arg("name") = "echo_replay")
       .def(

@@ -14,6 +14,7 @@
 #include <stdint.h>
 
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "kernel.h"
@@ -27,6 +28,10 @@ struct RecordedPing {
   int64_t delay_ns;      // TRIG fall -> ECHO rise
   int64_t width_ns;      // ECHO high
 };
+
+// the bindings' form of a recording's pings: (index, trig_fall_ns, delay_ns, width_ns)
+using PingTuple = std::tuple<int64_t, int64_t, int64_t, int64_t>;
+std::vector<RecordedPing> recorded_pings(const std::vector<PingTuple>& pings);
 
 struct EchoReplayCounters {
   int64_t pings = 0;                 // accepted triggers

@@ -1049,13 +1049,9 @@ void bind_robot(py::module_& m) {
            })
       .def(
           "add_echo_replay",
-          [](Robot& r, const std::string& name,
-             const std::vector<std::tuple<int64_t, int64_t, int64_t, int64_t>>& pings,
+          [](Robot& r, const std::string& name, const std::vector<PingTuple>& pings,
              int64_t trig_tolerance_ns) -> EchoReplay& {
-            std::vector<RecordedPing> v;
-            v.reserve(pings.size());
-            for (const auto& [i, t, d, w] : pings) v.push_back(RecordedPing{i, t, d, w});
-            return r.add_echo_replay(name, std::move(v), trig_tolerance_ns);
+            return r.add_echo_replay(name, recorded_pings(pings), trig_tolerance_ns);
           },
           py::arg("name"), py::arg("pings"), py::arg("trig_tolerance_ns") = 0,
           py::return_value_policy::reference_internal,

@@ -216,7 +216,7 @@ class EmulatedRobot:
             else:
                 k.set_sensor_source_none(name)
         elif typ == "echo_replay":   # recorded echoes in the sensor's place (tools/rtod_tools/replay)
-            obj = _built(scn, "echo_replay", k.add_echo_replay, name, [tuple(map(int, q)) for q in p["pings"]],
+            obj = _built(scn, "echo_replay", k.add_echo_replay, name, list(p["pings"]),
                          int(p.get("trig_tolerance_ns", 0)))
         elif typ == "python":
             obj = p["model"]

@@ -176,6 +176,10 @@ def test_bad_recordings_are_clear_errors(tmp_path, capsys):
         rec.save(tmp_path / "x.zip")
     assert main(["replay", str(p.with_name("missing.rtodrec"))]) == 2
     assert "no recording" in capsys.readouterr().err
+    rec.pings.append(rec.pings[-1])   # a ping recorded twice: the echo part refuses it
+    rec.save(p)
+    assert main(["replay", str(p)]) == 2
+    assert "recorded twice" in capsys.readouterr().err
 
 
 def test_a_bad_image_is_a_clear_error(e4_recording, tmp_path, capsys):
