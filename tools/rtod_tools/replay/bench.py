@@ -1,4 +1,4 @@
-"""Recordings made through the bench code (docs/replay.md, "Bench recordings").
+"""Recordings made through the bench code (docs/replay.md, "What is recorded").
 
 On the bench nothing sees the firmware's inputs directly; the recording is
 put together from what the bench code hears (rtod_tools.rig.BenchRig: the
