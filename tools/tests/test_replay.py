@@ -107,7 +107,7 @@ def test_a_bench_path_recording_against_rtod_emu_replays_with_exit_0(tmp_path, c
     assert s["comparison"]["kinds"]["SENSOR"]["a"]["count"] > 80
 
 
-def test_bench_comparison_starts_at_a_quiet_instant():
+def test_bench_comparison_starts_and_ends_at_quiet_instants():
     """The comparison of a bench recording starts where no event can cross
     the boundary; with a tolerance wider than half the gaps between the
     host's messages (a loaded machine), at the widest gap when that still
@@ -119,13 +119,21 @@ def test_bench_comparison_starts_at_a_quiet_instant():
     udp += [(t, int(Kind.UDP_UP), b"") for t in (35_000_000, 37_000_000, 42_000_000)]   # the replies to HELLO
     pings = [(t, int(Kind.SENSOR), b"") for t in range(60_000_000, 6_000_000_000, 60_000_000)]
     ev = sorted(udp + pings)
-    c, margin = _quiet_instant(ev, 60_000_000, 20e6, 20e6)   # 20 ms: the first instant that clears it
-    assert 60_000_000 - 15_000_000 <= c and margin > 20e6
+    start = 60_000_000 - 15_000_000
+    c, margin = _quiet_instant(ev, start, tolerance_ns=20e6, error_ns=20e6)   # 20 ms: the first instant that clears it
+    assert start <= c and margin > 20e6
     assert all(abs(t - c) > 20e6 for t, k, _ in udp) and all(abs(t - c) > 3e6 for t, k, _ in pings)
-    c, margin = _quiet_instant(ev, 60_000_000, 145e6, 95e6)  # wider than 280/2 ms: the widest gap's middle
+    c, margin = _quiet_instant(ev, start, tolerance_ns=145e6, error_ns=95e6)  # wider than 280/2 ms: the widest gap's middle
     assert udp[2][0] < c < udp[3][0] and 135e6 < margin <= 140e6
-    with pytest.raises(BenchRecordError, match="no quiet instant"):
-        _quiet_instant(ev, 60_000_000, 200e6, 150e6)
+    with pytest.raises(BenchRecordError, match="no quiet instant to start"):
+        _quiet_instant(ev, start, tolerance_ns=200e6, error_ns=150e6)
+    # the end: searched backwards from a cut that falls 1 ms after a datagram
+    cut = udp[20][0] + 1_000_000
+    e, margin = _quiet_instant(ev, cut, tolerance_ns=20e6, error_ns=20e6, direction=-1, limit_ns=c)
+    assert c < e < cut and margin > 20e6
+    assert all(abs(t - e) > 20e6 for t, k, _ in udp) and all(abs(t - e) > 3e6 for t, k, _ in pings)
+    with pytest.raises(BenchRecordError, match="no quiet instant to end"):
+        _quiet_instant(ev, cut, tolerance_ns=200e6, error_ns=150e6, direction=-1, limit_ns=c)
 
 
 def test_romeo_core_simavr_is_a_clear_error(e4_recording, capsys):

@@ -184,9 +184,14 @@ def assemble(scn, *, host_tx, host_rx, tlm, console, idents, duration_ticks: int
         events.append((p.trig_fall_ns + p.delay_ns + p.width_ns, int(Kind.SENSOR), struct.pack("<I", r)))
     events += [(t, int(Kind.SPIKE_PULSE), b"") for t, _ in spikes]
     events.sort(key=lambda r: r[0])
-    from_ns, margin_ns = _quiet_instant(events, pings[0].trig_fall_ns, tolerance_us * 1000,
-                                        (tolerance_us if error_us is None else error_us) * 1000)
-    until_ns = end_ns - 2 * int(tolerance_us * 1000) - 100_000_000
+    err_ns = (tolerance_us if error_us is None else error_us) * 1000
+    from_ns, margin_ns = _quiet_instant(events, pings[0].trig_fall_ns - 15_000_000, tolerance_ns=tolerance_us * 1000,
+                                        error_ns=err_ns)
+    # the end is a quiet instant too, searched backwards from well inside
+    # the run: an event near a plain cut could fall on either side of it
+    until_ns, _ = _quiet_instant(events, end_ns - 2 * int(tolerance_us * 1000) - 100_000_000,
+                                 tolerance_ns=tolerance_us * 1000, error_ns=err_ns, direction=-1,
+                                 limit_ns=from_ns)
     from rtod_emu.cosim import MAX_QUANTUM_NS
 
     meta = {
@@ -207,15 +212,18 @@ def assemble(scn, *, host_tx, host_rx, tlm, console, idents, duration_ticks: int
                      events=events, console=list(console))
 
 
-def _quiet_instant(events, first_trig_ns: int, tolerance_ns: float, error_ns: float) -> tuple[int, int]:
-    """Where the comparison starts, and its margin: from shortly before the
-    first recorded ping on, the first instant with no host-timed event
+def _quiet_instant(events, start_ns: int, *, tolerance_ns: float, error_ns: float, direction: int = 1,
+                   limit_ns: int | None = None, span_ns: int = 5_000_000_000) -> tuple[int, int]:
+    """Where the comparison starts (direction +1, searched forwards from
+    start_ns, shortly before the first recorded ping) or ends (-1, searched
+    backwards), and its margin: the first instant with no host-timed event
     (UDP_UP) within the tolerance and no Romeo-timed one within 3 ms, so
     that no event can fall on the other side of the boundary in the replay.
     When the tolerance is wider than half the gaps between the host-timed
     events (a loaded machine widens an emu-rt recording's), the instant
     farthest from them, if that is farther than `error_ns` (the timing
-    error the tolerance covers, without its margin)."""
+    error the tolerance covers, without its margin). The search covers
+    span_ns and never passes limit_ns."""
     udp = sorted(t for t, k, _ in events if k == Kind.UDP_UP)
     other = sorted(t for t, k, _ in events if k != Kind.UDP_UP)
 
@@ -223,10 +231,12 @@ def _quiet_instant(events, first_trig_ns: int, tolerance_ns: float, error_ns: fl
         i = bisect.bisect_left(ts, c)
         return min((abs(ts[j] - c) for j in (i - 1, i) if 0 <= j < len(ts)), default=float("inf"))
 
-    step = 250_000
-    c = first_trig_ns - 15_000_000
+    step = 250_000 * (1 if direction > 0 else -1)
+    c, stop = start_ns, start_ns + direction * span_ns
+    if limit_ns is not None:
+        stop = min(stop, limit_ns) if direction > 0 else max(stop, limit_ns)
     best = (-1, 0)
-    while c < first_trig_ns + 5_000_000_000:
+    while (c < stop) if direction > 0 else (c > stop):
         if nearest(other, c) > 3_000_000:
             margin = nearest(udp, c)
             if margin > tolerance_ns:
@@ -235,9 +245,11 @@ def _quiet_instant(events, first_trig_ns: int, tolerance_ns: float, error_ns: fl
         c += step
     if best[0] > error_ns:
         return max(0, best[1]), int(best[0])
-    raise BenchRecordError(f"no quiet instant to start the comparison from in the first 5 s of telemetry (the "
-                           f"widest gap between the host's messages leaves {best[0] / 1e6:.1f} ms either side, "
-                           f"the timing error is up to {error_ns / 1e6:.1f} ms): record on a quieter machine")
+    where = "start" if direction > 0 else "end"
+    raise BenchRecordError(f"no quiet instant to {where} the comparison at within {span_ns / 1e9:.0f} s of "
+                           f"telemetry (the widest gap between the host's messages leaves {best[0] / 1e6:.1f} ms "
+                           f"either side, the timing error is up to {error_ns / 1e6:.1f} ms): record on a quieter "
+                           f"machine")
 
 
 def _wifi_events(console) -> list[tuple[float, bool]]:
