@@ -10,8 +10,10 @@ Two hashes per firmware image, both SHA-256 over (name, content hash) pairs:
   rig's core). Its first 32 bits are compiled in as RTOD_FIRMWARE_ID and
   reported by the boards (TLM_IDENT, BRIDGE_IDENT: docs/protocol.md).
 * the **module hash** of a native build adds the rig's Arduino core
-  (emu/core) and the build description (CMakeLists.txt): a native module
-  whose module hash differs from the source tree's is stale.
+  (emu/core), the installed AVR Arduino core whose portable sources it
+  compiles (arduino-core-avr, `arduino_avr_dir()`) and the build
+  description (CMakeLists.txt, firmware/sketch_prep.py): a native module whose module hash differs
+  from the source tree's is stale.
 
 File keys are relative to their root ("sketch/config.h", "rtod_link/...",
 "core/...") so the ids do not depend on where the checkout lives.
@@ -35,7 +37,16 @@ SKETCH_SUFFIXES = (".ino", ".h", ".hpp", ".c", ".cpp")
 SOURCE_SUFFIXES = (".h", ".hpp", ".c", ".cpp", ".inc")
 LINK_ROOT = "firmware/rtod_link/src"
 CORE_ROOT = "emu/core"
-BUILD_DESCRIPTION = "CMakeLists.txt"
+# the build description: CMake and the IDE-style sketch preprocessing
+BUILD_DESCRIPTION = ("CMakeLists.txt", "firmware/sketch_prep.py")
+# Debian's arduino-core-avr; RTOD_ARDUINO_AVR points the build at another copy
+ARDUINO_AVR_DEFAULT = "/usr/share/arduino/hardware/arduino/avr"
+
+
+def arduino_avr_dir() -> Path:
+    """The installed AVR Arduino core (cores/arduino, libraries/) the native
+    builds compile their portable layer from."""
+    return Path(os.environ.get("RTOD_ARDUINO_AVR") or ARDUINO_AVR_DEFAULT)
 
 
 def _sha(data: bytes) -> str:
@@ -60,9 +71,16 @@ def file_hashes(tree: Path, sketch_dir: str, native: bool) -> dict[str, str]:
     if native:
         for p in _files(tree / CORE_ROOT, SOURCE_SUFFIXES, True):
             out[f"core/{p.relative_to(tree / CORE_ROOT).as_posix()}"] = _sha(p.read_bytes())
-        cm = tree / BUILD_DESCRIPTION
-        if cm.is_file():
-            out[BUILD_DESCRIPTION] = _sha(cm.read_bytes())
+        avr = arduino_avr_dir()
+        roots = [(avr / "cores" / "arduino", False)]
+        roots += [(d / "src", True) for d in sorted((avr / "libraries").glob("*"))]
+        for root, rec in roots:
+            for p in _files(root, SOURCE_SUFFIXES, rec):
+                out[f"arduino-avr/{p.relative_to(avr).as_posix()}"] = _sha(p.read_bytes())
+        for name in BUILD_DESCRIPTION:
+            cm = tree / name
+            if cm.is_file():
+                out[name] = _sha(cm.read_bytes())
     return out
 
 
@@ -139,6 +157,11 @@ def entry_text(m: dict, module: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    if argv is None:
+        argv = sys.argv[1:]
+    if argv == ["--arduino-avr-dir"]:
+        print(arduino_avr_dir())
+        return 0
     ap = argparse.ArgumentParser(description="Write an image's rtod_build_id.h and manifest (rig build step).")
     ap.add_argument("--tree", required=True, help="source tree root")
     ap.add_argument("--image", required=True)

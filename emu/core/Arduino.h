@@ -20,6 +20,8 @@
 #error "rtod core: define RTOD_BOARD_ROMEO or RTOD_BOARD_HUZZAH32"
 #endif
 
+#include "avr_libc.h"
+#include "binary.h"     // B00000000..B11111111: the AVR core's own header
 #include "pgmspace.h"
 
 #define HIGH 0x1
@@ -177,7 +179,6 @@ void interrupts(void);
 void noInterrupts(void);
 void attachInterrupt(uint8_t interruptNum, void (*userFunc)(void), int mode);
 void detachInterrupt(uint8_t interruptNum);
-long map(long x, long in_min, long in_max, long out_min, long out_max);
 
 #if defined(RTOD_BOARD_ROMEO)
 int analogRead(uint8_t pin);
@@ -193,10 +194,6 @@ void delayMicroseconds(uint32_t us);
 unsigned long pulseIn(uint8_t pin, uint8_t state, unsigned long timeout = 1000000UL);
 unsigned long pulseInLong(uint8_t pin, uint8_t state, unsigned long timeout = 1000000UL);
 #endif
-
-// F(): flash strings are plain const char* natively.
-class __FlashStringHelper;
-#define F(string_literal) (string_literal)
 
 #ifdef __cplusplus
 #if defined(RTOD_BOARD_ROMEO)
@@ -226,9 +223,22 @@ using std::min;
 #define _max(a, b) ((a) > (b) ? (a) : (b))
 #endif
 
+// The AVR core's portable layer (its own sources, compiled from the
+// installed arduino-core-avr: README "The AVR core's portable sources"):
+// String and F(), character classes, WMath's random/map/makeWord.
+#include "WCharacter.h"
+#include "WString.h"
+long random(long howbig);
+long random(long howsmall, long howbig);
+void randomSeed(unsigned long seed);
+long map(long x, long in_min, long in_max, long out_min, long out_max);
+unsigned int makeWord(unsigned int w);
+unsigned int makeWord(unsigned char h, unsigned char l);
+#define word(...) makeWord(__VA_ARGS__)
+
 #include "HardwareSerial.h"
 #if defined(RTOD_BOARD_HUZZAH32)
-#include "IPAddress.h"
+#include "IPAddress.h"   // arduino-esp32's Arduino.h has it; the AVR one does not
 #endif
 #endif  // __cplusplus
 

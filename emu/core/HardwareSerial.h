@@ -12,7 +12,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "Stream.h"
+#include "PrintCost.h"
 
 #if defined(RTOD_BOARD_ROMEO)
 // AVR UCSRnC layouts
@@ -54,7 +54,7 @@
 #define SERIAL_8O2 0x800003f
 #endif
 
-class HardwareSerial : public Stream {
+class HardwareSerial : public rtod::PrintCost<Stream> {
  public:
   explicit HardwareSerial(int uart_nr);
 

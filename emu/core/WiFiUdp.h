@@ -14,13 +14,13 @@
 #include <vector>
 
 #include "IPAddress.h"
-#include "Stream.h"
+#include "PrintCost.h"
 
 namespace rtod {
 struct UdpSock;
 }
 
-class WiFiUDP : public Stream {
+class WiFiUDP : public rtod::PrintCost<Stream> {
  public:
   WiFiUDP();
   ~WiFiUDP();

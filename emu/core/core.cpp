@@ -12,6 +12,13 @@
 #include "Arduino.h"
 #include "rtod_core.h"
 
+// the sketch's serialEvent handlers, if it defines them (weak: fiber_main)
+void serialEvent() __attribute__((weak, visibility("hidden")));
+#if defined(RTOD_BOARD_HUZZAH32)
+void serialEvent1() __attribute__((weak, visibility("hidden")));
+void serialEvent2() __attribute__((weak, visibility("hidden")));
+#endif
+
 namespace rtod {
 
 // Constructed before the sketch's globals (whose constructors may touch it).
@@ -66,12 +73,25 @@ void fiber_exclusions(std::vector<std::pair<const void*, size_t>>& out) {
   out.push_back({&fiber_stack, sizeof(fiber_stack)});
 }
 
+// serialEvent(): a sketch may define it; the core's main loop calls it after
+// each loop() while its port has bytes waiting, as the AVR core's main()
+// (serialEventRun) and arduino-esp32's loopTask do. Weak, so a sketch
+// without one costs nothing here.
+static void serial_event_run() {
+  if (serialEvent && Serial.available()) serialEvent();
+#if defined(RTOD_BOARD_HUZZAH32)
+  if (serialEvent1 && Serial1.available()) serialEvent1();
+  if (serialEvent2 && Serial2.available()) serialEvent2();
+#endif
+}
+
 static void fiber_main() {
   try {
     setup();
     for (;;) {
       ff_pass_begin();
       loop();
+      serial_event_run();
       g.st.loops++;
       charge(C_loop);
       ff_pass_end();
@@ -653,8 +673,4 @@ void detachInterrupt(uint8_t num) {
     }
   }
   charge(C_attach_interrupt);
-}
-
-long map(long x, long in_min, long in_max, long out_min, long out_max) {
-  return (x - in_min) * (out_max - out_min) / (in_max - in_min) + out_min;
 }

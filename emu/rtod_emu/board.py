@@ -103,8 +103,11 @@ _counter = itertools.count()
 def load_module(image: str):
     """Load a fresh private copy of the image's native module, after checking
     that it was built from the current sources (rtod_emu.native)."""
-    if image not in IMAGES:
-        raise ValueError(f"unknown image {image!r}; known: {', '.join(IMAGES)}")
+    from .sketch import is_sketch_image
+
+    if image not in IMAGES and not is_sketch_image(image):
+        raise ValueError(f"unknown image {image!r}; known: {', '.join(IMAGES)} "
+                         "(or a sketch folder's image: rtod_emu.sketch)")
     origin, manifest = native.locate(image)
     fullname = f"rtod_emu._{image}"
     suffix = next((s for s in importlib.machinery.EXTENSION_SUFFIXES if str(origin).endswith(s)), ".so")

@@ -15,6 +15,8 @@ bool IPAddress::fromString(const char* address) {
   return ok;
 }
 
+String IPAddress::toString() const { return String(rtod::ip_to_string(addr_.dword).c_str()); }
+
 bool IPAddress::operator==(const uint8_t* addr) const { return memcmp(addr, addr_.bytes, 4) == 0; }
 
 size_t IPAddress::printTo(Print& p) const {

@@ -1,10 +1,12 @@
-// IPAddress.h - IPv4 address (Arduino API, arduino-esp32 compatible subset).
+// IPAddress.h - IPv4 address (Arduino API, arduino-esp32 compatible subset;
+// HUZZAH32 only: the ROMEO build uses the AVR core's own IPAddress).
 #ifndef IPAddress_h
 #define IPAddress_h
 
 #include <stdint.h>
 
 #include "Printable.h"
+#include "WString.h"
 
 class Print;
 
@@ -24,6 +26,8 @@ class IPAddress : public Printable {
   virtual ~IPAddress() {}
 
   bool fromString(const char* address);
+  bool fromString(const String& address) { return fromString(address.c_str()); }
+  String toString() const;
 
   // in lwIP order: first octet in the lowest byte
   operator uint32_t() const { return addr_.dword; }

@@ -1,0 +1,141 @@
+"""Any Arduino sketch folder as a native board image (`rtod sketch build/run`).
+
+A sketch folder (``<dir>/<dir name>.ino`` plus other ``.ino``/``.h``/``.cpp``
+files, as the Arduino IDE opens it) becomes the image
+``sketch_<board>_<12 hex of its absolute path>``, built by the same CMake
+function as the rig's own images (`rtod_board_module`, CMakeLists.txt) into
+the rig's build folder and checked by the same stale-firmware guard
+(`rtod_emu.native`: a module is used only while its module hash matches the
+sources, else it is rebuilt). The folders known to the build are listed in
+``<tree>/build/native/rtod_sketches.cmake``, which CMakeLists.txt includes;
+this module adds a folder there the first time it is built.
+
+`run_sketch` runs an image in virtual time and reports what it did:
+``serial_out`` (the text of port 0), ``pin_events``, ``firmware_error``,
+``sim_time_s`` and ``wall_time_s``.
+"""
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import re
+import time
+from pathlib import Path
+from typing import Any
+
+from . import native
+
+__all__ = ["BOARDS", "SketchError", "sketch_image", "is_sketch_image", "build_sketch", "run_sketch"]
+
+#: board option -> the core's board (rtod_board_module BOARD)
+BOARDS = {"romeo": "ROMEO", "huzzah32": "HUZZAH32"}
+_IMAGE = re.compile(r"^sketch_(romeo|huzzah32)_[0-9a-f]{12}$")
+LIST_NAME = "rtod_sketches.cmake"
+
+
+class SketchError(ValueError):
+    """The folder is not a sketch the rig can build (the message says why)."""
+
+
+def sketch_folder(path: str | Path) -> Path:
+    d = Path(path).expanduser().resolve()
+    if d.is_file() and d.suffix == ".ino":
+        d = d.parent
+    if not d.is_dir():
+        raise SketchError(f"{path}: no such sketch folder")
+    main = d / f"{d.name}.ino"
+    if not main.is_file():
+        raise SketchError(f"{d}: a sketch folder holds {d.name}.ino (the Arduino IDE's rule)")
+    if '"' in str(d) or "\\" in str(d):
+        raise SketchError(f"{d}: the path must not contain quotes or backslashes")
+    return d
+
+
+def sketch_image(path: str | Path, board: str) -> str:
+    """The image name of a sketch folder built for a board ('romeo', 'huzzah32')."""
+    if board not in BOARDS:
+        raise SketchError(f"unknown board {board!r}; one of {', '.join(BOARDS)}")
+    d = sketch_folder(path)
+    return f"sketch_{board}_{hashlib.sha256(str(d).encode()).hexdigest()[:12]}"
+
+
+def is_sketch_image(image: str) -> bool:
+    return bool(_IMAGE.match(image))
+
+
+def _register(tree: Path, image: str, folder: Path, board: str) -> None:
+    """Add the folder to the build's sketch list (once)."""
+    bdir = native.native_build_dir(tree)
+    bdir.mkdir(parents=True, exist_ok=True)
+    line = f'rtod_board_module(_{image} "{folder}" {BOARDS[board]})\n'
+    lst = bdir / LIST_NAME
+    with open(bdir / ".rtod-build.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        old = lst.read_text() if lst.is_file() else ""
+        if line not in old:
+            lst.write_text(old + line)
+
+
+def build_sketch(path: str | Path, board: str = "romeo") -> dict[str, Any]:
+    """Build (or find up to date) the native image of a sketch folder.
+
+    Returns image, module path, firmware id, whether it was rebuilt and the
+    seconds it took. Raises SketchError, or native.FirmwareBuildError with the
+    compiler's output."""
+    folder = sketch_folder(path)
+    image = sketch_image(folder, board)
+    tree = native.source_tree()
+    if tree is None:
+        raise SketchError("building a sketch needs the rig's source tree (set RTOD_REPO to a checkout)")
+    _register(tree, image, folder, board)
+    n0 = len(native.REBUILDS)
+    t0 = time.perf_counter()
+    so, manifest = native.locate(image)
+    return {"image": image, "sketch": str(folder), "board": board, "module": str(so),
+            "firmware_id": f"{(manifest or {}).get('firmware_id32', 0):08x}",
+            "rebuilt": len(native.REBUILDS) > n0, "build_s": round(time.perf_counter() - t0, 3)}
+
+
+def _wait_for_begin(b, port: int, until_ns: int, step_ns: int = 1_000_000) -> bool:
+    while b.uart_baud(port) == 0 and b.now_ns < until_ns:
+        b.run_until(min(b.now_ns + step_ns, until_ns))
+    return b.uart_baud(port) != 0
+
+
+def run_sketch(path: str | Path, board: str = "romeo", seconds: float = 10.0, serial_in: bytes = b"",
+               max_pin_events: int = 10_000, fast_forward: bool = True) -> dict[str, Any]:
+    """Build if needed, then run the sketch for `seconds` of virtual time.
+
+    `serial_in` is sent to port 0 once the sketch has called Serial.begin(),
+    one byte after the other at its baud. A firmware crash stops the run and
+    is reported in ``firmware_error``, not raised."""
+    from .board import Board
+
+    built = build_sketch(path, board)
+    b = Board(built["image"])
+    if not fast_forward:
+        b.set_config({"fast_forward": 0})
+    end = int(round(seconds * 1e9))
+    error = None
+    events: list[list[int]] = []
+    n_events = 0
+    t0 = time.perf_counter()
+    try:
+        if serial_in:
+            if _wait_for_begin(b, 0, end):
+                baud = b.uart_baud(0)
+                byte_ns = (10 * 1_000_000_000 + baud // 2) // baud
+                b.uart_inject_bytes(0, b.now_ns + byte_ns, serial_in, byte_ns)
+        while b.now_ns < end:
+            b.run_until(min(end, b.now_ns + 100_000_000))
+            for e in b.take_pin_events():
+                n_events += 1
+                if len(events) < max_pin_events:
+                    events.append([e.t_ns, e.pin, e.kind, e.value])
+    except RuntimeError as e:
+        error = str(e)
+    wall = time.perf_counter() - t0
+    out = b.uart_take_tx_bytes(0)
+    return {**built, "serial_out": out.decode("utf-8", errors="replace"), "serial_out_bytes": len(out),
+            "pin_events": events, "pin_events_total": n_events, "firmware_error": error,
+            "sim_time_s": b.now_ns / 1e9, "wall_time_s": round(wall, 4), "stats": b.stats()}
