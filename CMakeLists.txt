@@ -65,6 +65,9 @@ list(TRANSFORM RTOD_AVR_PORTABLE_ROMEO PREPEND "${RTOD_AVR_CORE}/")
 # include guard (the same Arduino_h) keeps the AVR one out
 set_source_files_properties(${RTOD_AVR_PORTABLE} ${RTOD_AVR_PORTABLE_ROMEO} PROPERTIES
   COMPILE_OPTIONS "-include;${RTOD_CORE_DIR}/Arduino.h")
+# map() is the rig's (emu/core/avr_libc.cpp): WMath's divides by a zero input
+# range, which traps on the host (SIGFPE ends the process) but not on the AVR
+set_source_files_properties("${RTOD_AVR_CORE}/WMath.cpp" PROPERTIES COMPILE_DEFINITIONS "map=rtod_wmath_map_unused")
 file(GLOB_RECURSE RTOD_LINK_SOURCES CONFIGURE_DEPENDS "${RTOD_LINK_DIR}/*.cpp" "${RTOD_LINK_DIR}/*.c")
 file(GLOB_RECURSE RTOD_LINK_FILES CONFIGURE_DEPENDS "${RTOD_LINK_DIR}/*.h" "${RTOD_LINK_DIR}/*.cpp"
      "${RTOD_LINK_DIR}/*.c")

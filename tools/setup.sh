@@ -13,6 +13,7 @@ command -v avr-gcc >/dev/null || need_apt+=(gcc-avr binutils-avr avr-libc)
 command -v simavr >/dev/null || need_apt+=(simavr)
 # simavr's library + headers for the native-vs-simavr benchmark
 [ -f /usr/include/simavr/sim_avr.h ] || need_apt+=(libsimavr-dev libelf-dev pkg-config)
+command -v arduino-ctags >/dev/null || need_apt+=(arduino-ctags)   # the IDE's sketch preprocessing
 command -v cmake >/dev/null || need_apt+=(cmake)
 command -v g++ >/dev/null || need_apt+=(g++)
 if [ ${#need_apt[@]} -gt 0 ]; then
@@ -28,6 +29,21 @@ if [ ${#need_apt[@]} -gt 0 ]; then
     $SUDO apt-get update -qq
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${need_apt[@]}" >/dev/null
   fi
+fi
+
+# The Arduino IDE's examples (Debian's `arduino` package; the IDE needs Java,
+# so the package is only unpacked) for the examples test and sweep
+# (tools/rtod_tools/arduino_examples.py)
+EX=build/arduino-examples
+if [ ! -d "$EX/usr/share/doc/arduino/examples" ] && [ ! -d /usr/share/doc/arduino/examples ] &&
+   command -v apt-get >/dev/null && command -v dpkg-deb >/dev/null; then
+  echo "setup: unpacking the Arduino IDE's examples into $EX" >&2
+  tmp=$(mktemp -d)
+  if ! { (cd "$tmp" && apt-get download -qq arduino >/dev/null 2>&1) && mkdir -p "$EX" &&
+         dpkg-deb -x "$tmp"/arduino_*.deb "$EX"; }; then
+    echo "setup: could not download Debian's arduino package; the IDE examples test will be skipped" >&2
+  fi
+  rm -rf "$tmp"
 fi
 
 # The build tools go into this environment (not only pip's isolated build):

@@ -34,7 +34,11 @@ static char* put_signed(long long v, char* s, int radix, int bits) {
 extern "C" {
 
 char* itoa(int value, char* s, int radix) {
-  return put_signed(value, s, radix, value >= INT16_MIN ? 16 : 32);
+#if defined(RTOD_BOARD_ROMEO)
+  return put_signed(value, s, radix, value >= INT16_MIN ? 16 : 32);   // AVR int: 16 bits
+#else
+  return put_signed(value, s, radix, 32);
+#endif
 }
 
 char* ltoa(long value, char* s, int radix) {
@@ -52,3 +56,14 @@ char* dtostrf(double val, signed char width, unsigned char prec, char* s) {
 }
 
 }  // extern "C"
+
+// Arduino's map() with the AVR's integer division: the chip's long division
+// by zero (avr-gcc's __divmodsi4) gives -1 for a dividend >= 0 and 1 for a
+// negative one instead of trapping, so a zero input range (in_min == in_max,
+// e.g. an uncalibrated sensor) keeps the sketch running, as on the board.
+long map(long x, long in_min, long in_max, long out_min, long out_max) {
+  long num = (x - in_min) * (out_max - out_min);
+  long den = in_max - in_min;
+  if (den == 0) return (num >= 0 ? -1L : 1L) + out_min;
+  return num / den + out_min;
+}

@@ -5,8 +5,9 @@
 // Contract, as on the chips: digits above 9 are lower case ('a'..'z'),
 // radix 2..36 (another radix gives an empty string), a minus sign only in
 // radix 10; in other radixes a negative value is written as its two's
-// complement pattern at the target's width: 16 bits for itoa (AVR int; a
-// native int outside -32768..-1 has no AVR counterpart and keeps 32 bits),
+// complement pattern at the target's width: 16 bits for itoa on the ROMEO
+// (AVR int; a native int outside -32768..-1 has no AVR counterpart and
+// keeps 32 bits), 32 on the HUZZAH32,
 // 32 bits for ltoa (AVR and ESP32 long; 64 bits only for a native long
 // outside the 32-bit range). dtostrf(val, width, prec, s) is
 // printf("%*.*f") of the value rounded to float first, since an AVR double

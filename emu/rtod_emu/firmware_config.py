@@ -46,6 +46,16 @@ def constants(sketch: str) -> dict[str, int]:
         "reinstall with `make setup`")
 
 
+def constants_of_folder(folder: str | Path, like: str = "romeo_ble") -> dict[str, int]:
+    """The constants of a sketch folder's own config.h (a user's variant of
+    one of the rig's sketches), over those of the sketch it is `like`."""
+    path = Path(folder) / "config.h"
+    base = dict(constants(like))
+    if path.is_file():
+        base.update({name: int(val, 0) for name, val in _CONST.findall(path.read_text())})
+    return base
+
+
 def get(sketch: str, name: str) -> int:
     c = constants(sketch)
     try:

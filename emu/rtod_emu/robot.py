@@ -26,7 +26,7 @@ from typing import Any, Callable
 
 from . import firmware_config
 from .board import Board
-from .scenario import Scenario, ScenarioError
+from .scenario import FIRMWARE_IMAGES, Scenario, ScenarioError
 
 NS_PER_MS = 1_000_000
 ROBOT_ADDR = ("192.168.4.1", 8888)   # HUZZAH32 in AP mode (firmware/huzzah32/config.h)
@@ -72,7 +72,14 @@ class Declaration:
 
 def declare(scn: Scenario) -> Declaration:
     """The robot of a scenario as data (see the module docstring)."""
-    fw = firmware_config.constants("romeo_ble")
+    if scn.firmware in FIRMWARE_IMAGES:
+        fw = firmware_config.constants("romeo_ble")
+        romeo_image = scn.firmware
+    else:   # a sketch folder (scenario.py): its own config.h, built on demand
+        from .sketch import build_sketch
+
+        fw = firmware_config.constants_of_folder(scn.firmware)
+        romeo_image = build_sketch(scn.firmware, "romeo")["image"]
     hz = firmware_config.constants("huzzah32")
     s_uart_up, s_uart_down, s_sensor, _ = _seeds(scn.seed, 4)
     u = scn.links["uart"]
@@ -90,7 +97,7 @@ def declare(scn: Scenario) -> Declaration:
     d = Declaration()
     d.boards = [
         {"name": "huzzah32", "image": "huzzah32", "ip": ROBOT_ADDR[0], "udp_port": ROBOT_ADDR[1]},
-        {"name": "romeo", "image": scn.firmware, "ip": "0.0.0.0", "udp_port": 0},
+        {"name": "romeo", "image": romeo_image, "ip": "0.0.0.0", "udp_port": 0},
     ]
     d.parts = [
         {"name": "spike_line", "type": "spike_line", "min_pulse_ns": int(scn.links["spike_line"]["min_pulse_ns"])},

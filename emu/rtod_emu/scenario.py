@@ -129,7 +129,17 @@ class Scenario:
         num = _num
         num("duration_s", d["duration_s"], lo=0.0, lo_open=True)
         if d["firmware"] not in FIRMWARE_IMAGES:
-            raise ScenarioError(f"firmware must be one of {FIRMWARE_IMAGES}, got {d['firmware']!r}")
+            # a sketch folder: a user's variant of the Romeo sketch (rtod_emu.sketch)
+            from .sketch import SketchError, sketch_folder
+
+            p = Path(d["firmware"]).expanduser()
+            if not p.is_absolute() and self.source != "<dict>":
+                p = Path(self.source).parent / p
+            try:
+                d["firmware"] = str(sketch_folder(p))
+            except SketchError as e:
+                raise ScenarioError(f"firmware must be one of {FIRMWARE_IMAGES} or a sketch folder, "
+                                    f"got {d['firmware']!r}: {e}") from None
         sy = d["synth"]
         if sy["mode"] not in SYNTH_MODES:
             raise ScenarioError(f"synth.mode must be one of {sorted(SYNTH_MODES)}, got {sy['mode']!r}")

@@ -31,6 +31,7 @@ __all__ = ["BOARDS", "SketchError", "sketch_image", "is_sketch_image", "build_sk
 BOARDS = {"romeo": "ROMEO", "huzzah32": "HUZZAH32"}
 _IMAGE = re.compile(r"^sketch_(romeo|huzzah32)_[0-9a-f]{12}$")
 LIST_NAME = "rtod_sketches.cmake"
+_ENTRY = re.compile(r'^rtod_board_module\(_sketch_\w+ "([^"]+)" \w+\)$')
 
 
 class SketchError(ValueError):
@@ -71,9 +72,13 @@ def _register(tree: Path, image: str, folder: Path, board: str) -> None:
     lst = bdir / LIST_NAME
     with open(bdir / ".rtod-build.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        old = lst.read_text() if lst.is_file() else ""
-        if line not in old:
-            lst.write_text(old + line)
+        old = lst.read_text().splitlines(keepends=True) if lst.is_file() else []
+        # folders deleted since (a test's temporary sketch) leave the list
+        keep = [x for x in old if (m := _ENTRY.match(x)) and Path(m.group(1)).is_dir()]
+        if line not in keep:
+            keep.append(line)
+        if keep != old:
+            lst.write_text("".join(keep))
 
 
 def build_sketch(path: str | Path, board: str = "romeo") -> dict[str, Any]:

@@ -1,0 +1,126 @@
+"""The Arduino examples as a conformance sweep of the native core.
+
+Where the examples are:
+
+* the IDE's examples (01.Basics ... 10.StarterKit_BasicKit) ship in Debian's
+  `arduino` package (/usr/share/doc/arduino/examples); the IDE itself needs
+  a Java runtime, so tools/setup.sh only unpacks that package
+  (`apt-get download arduino` + `dpkg-deb -x`) into build/arduino-examples;
+  `RTOD_ARDUINO_EXAMPLES` points at another copy;
+* the AVR libraries' examples (EEPROM, Wire, SPI, SoftwareSerial) ship with
+  arduino-core-avr, which the rig needs anyway.
+
+`python -m rtod_tools.arduino_examples [--all | NAME ...] [--board romeo]
+[--seconds 10] [--json]` builds each with `rtod sketch build` and runs it
+for the given virtual seconds; it prints one line per example (ok, build
+error with the first compiler error, or firmware error) and the counts.
+emu/tests/test_arduino_examples.py runs `REPRESENTATIVE` in `make test`.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+#: one or two per group of the issue (Basics, Digital, Analog, Communication,
+#: Control, Sensors, Strings, StarterKit); the libraries (EEPROM, Wire, SPI,
+#: SoftwareSerial) are not supported yet (emu/core/README.md)
+REPRESENTATIVE = (
+    "01.Basics/Blink",
+    "01.Basics/AnalogReadSerial",
+    "02.Digital/BlinkWithoutDelay",
+    "02.Digital/StateChangeDetection",
+    "03.Analog/AnalogInOutSerial",
+    "04.Communication/ASCIITable",
+    "04.Communication/SerialEvent",
+    "05.Control/switchCase2",
+    "06.Sensors/Ping",
+    "08.Strings/StringAdditionOperator",
+    "08.Strings/CharacterAnalysis",
+    "10.StarterKit_BasicKit/p04_ColorMixingLamp",
+)
+
+
+def _tree() -> Path:
+    from rtod_emu import native
+
+    return native.source_tree() or Path.cwd()
+
+
+def ide_examples_dir() -> Path | None:
+    env = os.environ.get("RTOD_ARDUINO_EXAMPLES")
+    cands = [Path(env)] if env else []
+    cands += [Path("/usr/share/doc/arduino/examples"),
+              _tree() / "build" / "arduino-examples" / "usr" / "share" / "doc" / "arduino" / "examples"]
+    return next((c for c in cands if c.is_dir()), None)
+
+
+def all_examples() -> dict[str, Path]:
+    """name ('01.Basics/Blink', 'EEPROM/eeprom_read') -> sketch folder."""
+    from rtod_emu.native import build_id_module
+
+    out: dict[str, Path] = {}
+    ide = ide_examples_dir()
+    if ide is not None:
+        for ino in sorted(ide.glob("*/*/*.ino")):
+            if ino.stem == ino.parent.name:
+                out[f"{ino.parent.parent.name}/{ino.stem}"] = ino.parent
+    libs = build_id_module().arduino_avr_dir() / "libraries"
+    for ino in sorted(libs.glob("*/examples/**/*.ino")):
+        if ino.stem == ino.parent.name:
+            out[f"{ino.relative_to(libs).parts[0]}/{ino.stem}"] = ino.parent
+    return out
+
+
+def check_example(folder: Path, board: str = "romeo", seconds: float = 10.0) -> dict:
+    """Build and run one example: status ok | build_error | firmware_error."""
+    from rtod_emu.native import FirmwareBuildError
+    from rtod_emu.sketch import run_sketch
+
+    t0 = time.perf_counter()
+    try:
+        r = run_sketch(folder, board, seconds)
+    except FirmwareBuildError as e:
+        first = next((ln.strip() for ln in str(e).splitlines() if "error:" in ln), str(e).splitlines()[-1])
+        return {"status": "build_error", "detail": first, "wall_s": round(time.perf_counter() - t0, 2)}
+    status = "firmware_error" if r["firmware_error"] else "ok"
+    return {"status": status, "detail": r["firmware_error"] or f"{r['serial_out_bytes']} serial bytes, "
+            f"{r['pin_events_total']} pin events", "wall_s": round(time.perf_counter() - t0, 2)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m rtod_tools.arduino_examples",
+                                 description="Build and run Arduino examples on the native core.")
+    ap.add_argument("names", nargs="*", help="examples, e.g. 01.Basics/Blink (default: the representative set)")
+    ap.add_argument("--all", action="store_true", help="every example found")
+    ap.add_argument("--board", choices=("romeo", "huzzah32"), default="romeo")
+    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args(argv)
+    found = all_examples()
+    names = sorted(found) if a.all else (a.names or list(REPRESENTATIVE))
+    missing = [n for n in names if n not in found]
+    if missing:
+        print(f"not found: {', '.join(missing)} (IDE examples: {ide_examples_dir() or 'not unpacked'})",
+              file=sys.stderr)
+        return 2
+    results = {}
+    for n in names:
+        results[n] = r = check_example(found[n], a.board, a.seconds)
+        if not a.json:
+            print(f"{r['status']:15s} {r['wall_s']:6.1f} s  {n}: {r['detail']}", flush=True)
+    counts = {s: sum(1 for r in results.values() if r["status"] == s) for s in ("ok", "build_error",
+                                                                              "firmware_error")}
+    if a.json:
+        print(json.dumps({"board": a.board, "seconds": a.seconds, "counts": counts, "results": results}, indent=1))
+    else:
+        print(f"{counts['ok']} ok, {counts['build_error']} build errors, {counts['firmware_error']} firmware errors "
+              f"of {len(results)}")
+    return 0 if counts["ok"] == len(results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
