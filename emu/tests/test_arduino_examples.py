@@ -15,5 +15,5 @@ FOUND = all_examples()
 def test_example_builds_and_runs_ten_seconds(name):
     if name not in FOUND:
         pytest.skip(f"the IDE examples are not unpacked (tools/setup.sh): {ide_examples_dir()}")
-    r = check_example(FOUND[name], "romeo", 10.0)
+    r = check_example(FOUND[name], "romeo", 10.0, timeout_s=120.0)
     assert r["status"] == "ok", r["detail"]

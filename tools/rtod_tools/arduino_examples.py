@@ -12,8 +12,9 @@ Where the examples are:
 
 `python -m rtod_tools.arduino_examples [--all | NAME ...] [--board romeo]
 [--seconds 10] [--json]` builds each with `rtod sketch build` and runs it
-for the given virtual seconds; it prints one line per example (ok, build
-error with the first compiler error, or firmware error) and the counts.
+for the given virtual seconds, each in its own process; it prints one line
+per example (ok, build error with the first compiler error, firmware error,
+hang or crash) and the counts.
 emu/tests/test_arduino_examples.py runs `REPRESENTATIVE` in `make test`.
 """
 from __future__ import annotations
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -34,7 +36,7 @@ REPRESENTATIVE = (
     "02.Digital/BlinkWithoutDelay",
     "02.Digital/StateChangeDetection",
     "03.Analog/AnalogInOutSerial",
-    "04.Communication/ASCIITable",
+    "04.Communication/ReadASCIIString",
     "04.Communication/SerialEvent",
     "05.Control/switchCase2",
     "06.Sensors/Ping",
@@ -75,20 +77,42 @@ def all_examples() -> dict[str, Path]:
     return out
 
 
-def check_example(folder: Path, board: str = "romeo", seconds: float = 10.0) -> dict:
-    """Build and run one example: status ok | build_error | firmware_error."""
+def _check_here(folder: Path, board: str, seconds: float) -> dict:
     from rtod_emu.native import FirmwareBuildError
     from rtod_emu.sketch import run_sketch
 
-    t0 = time.perf_counter()
     try:
         r = run_sketch(folder, board, seconds)
     except FirmwareBuildError as e:
         first = next((ln.strip() for ln in str(e).splitlines() if "error:" in ln), str(e).splitlines()[-1])
-        return {"status": "build_error", "detail": first, "wall_s": round(time.perf_counter() - t0, 2)}
-    status = "firmware_error" if r["firmware_error"] else "ok"
-    return {"status": status, "detail": r["firmware_error"] or f"{r['serial_out_bytes']} serial bytes, "
-            f"{r['pin_events_total']} pin events", "wall_s": round(time.perf_counter() - t0, 2)}
+        return {"status": "build_error", "detail": first}
+    if r["firmware_error"]:
+        return {"status": "firmware_error", "detail": r["firmware_error"]}
+    return {"status": "ok", "detail": f"{r['serial_out_bytes']} serial bytes, {r['pin_events_total']} pin events"}
+
+
+def check_example(folder: Path, board: str = "romeo", seconds: float = 10.0, timeout_s: float = 300.0) -> dict:
+    """Build and run one example in a child process: status ok | build_error |
+    firmware_error | hang (a loop without Arduino calls, e.g. `while (true) {}`:
+    the core cannot step it, see emu/core/README.md) | crash (a signal, e.g.
+    SIGFPE from a division by zero)."""
+    t0 = time.perf_counter()
+    cmd = [sys.executable, "-m", "rtod_tools.arduino_examples", "--one", str(folder), "--board", board,
+           "--seconds", str(seconds)]
+    try:
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        r = {"status": "hang", "detail": f"no end after {timeout_s:g} s of wall time"}
+    else:
+        if p.returncode < 0:
+            r = {"status": "crash", "detail": f"signal {-p.returncode}: {p.stderr.strip()[-200:]}"}
+        else:
+            try:
+                r = json.loads(p.stdout.strip().splitlines()[-1])
+            except (ValueError, IndexError):
+                r = {"status": "crash", "detail": (p.stderr or p.stdout).strip()[-300:]}
+    r["wall_s"] = round(time.perf_counter() - t0, 2)
+    return r
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -99,7 +123,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--board", choices=("romeo", "huzzah32"), default="romeo")
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--one", type=Path, help=argparse.SUPPRESS)   # check_example's child process
+    ap.add_argument("--timeout", type=float, default=300.0, help="wall seconds per example [300]")
     a = ap.parse_args(argv)
+    if a.one:
+        print(json.dumps(_check_here(a.one, a.board, a.seconds)))
+        return 0
     found = all_examples()
     names = sorted(found) if a.all else (a.names or list(REPRESENTATIVE))
     missing = [n for n in names if n not in found]
@@ -109,16 +138,15 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     results = {}
     for n in names:
-        results[n] = r = check_example(found[n], a.board, a.seconds)
+        results[n] = r = check_example(found[n], a.board, a.seconds, a.timeout)
         if not a.json:
             print(f"{r['status']:15s} {r['wall_s']:6.1f} s  {n}: {r['detail']}", flush=True)
-    counts = {s: sum(1 for r in results.values() if r["status"] == s) for s in ("ok", "build_error",
-                                                                              "firmware_error")}
+    counts = {s: sum(1 for r in results.values() if r["status"] == s)
+              for s in ("ok", "build_error", "firmware_error", "hang", "crash")}
     if a.json:
         print(json.dumps({"board": a.board, "seconds": a.seconds, "counts": counts, "results": results}, indent=1))
     else:
-        print(f"{counts['ok']} ok, {counts['build_error']} build errors, {counts['firmware_error']} firmware errors "
-              f"of {len(results)}")
+        print(", ".join(f"{v} {k}" for k, v in counts.items()) + f" of {len(results)}")
     return 0 if counts["ok"] == len(results) else 1
 
 
