@@ -83,6 +83,26 @@ foreach(sym IN LISTS RTOD_WRAPPED)
   list(APPEND RTOD_LINK_OPTIONS "-Wl,--wrap=${sym}")
 endforeach()
 
+# The Arduino libraries (emu/core/libraries/README.md), ROMEO: the AVR core's
+# own EEPROM (header only) and Wire (Wire.cpp on the rig's TWI driver), the
+# rig's Servo and SPI. A static library, so an image links only what its
+# sketch uses (the shipped sketches use none: their images are unchanged).
+set(RTOD_AVR_LIBS "${RTOD_ARDUINO_AVR}/libraries")
+file(GLOB RTOD_LIB_SOURCES CONFIGURE_DEPENDS "${RTOD_CORE_DIR}/libraries/*/*.cpp")
+file(GLOB RTOD_LIB_DIRS LIST_DIRECTORIES true "${RTOD_CORE_DIR}/libraries/*")
+list(FILTER RTOD_LIB_DIRS EXCLUDE REGEX "README")
+set(RTOD_AVR_LIB_DIRS "${RTOD_AVR_LIBS}/EEPROM/src" "${RTOD_AVR_LIBS}/Wire/src")
+set_source_files_properties("${RTOD_AVR_LIBS}/Wire/src/Wire.cpp" PROPERTIES
+  COMPILE_OPTIONS "-include;${RTOD_CORE_DIR}/Arduino.h")
+add_library(rtod_libs_ROMEO STATIC ${RTOD_LIB_SOURCES} "${RTOD_AVR_LIBS}/Wire/src/Wire.cpp")
+target_include_directories(rtod_libs_ROMEO PRIVATE "${RTOD_CORE_DIR}" ${RTOD_LIB_DIRS})
+target_compile_definitions(rtod_libs_ROMEO PRIVATE RTOD_NATIVE=1 ARDUINO=10819 RTOD_BOARD_ROMEO=1 ARDUINO_ARCH_AVR=1
+                           ARDUINO_AVR_UNO=1)
+target_compile_options(rtod_libs_ROMEO PRIVATE ${RTOD_CXX_OPTIONS} "SHELL:-idirafter ${RTOD_AVR_CORE}"
+                       "SHELL:-idirafter ${RTOD_AVR_LIBS}/EEPROM/src" "SHELL:-idirafter ${RTOD_AVR_LIBS}/Wire/src")
+target_link_libraries(rtod_libs_ROMEO PRIVATE pybind11::headers)
+set_target_properties(rtod_libs_ROMEO PROPERTIES CXX_VISIBILITY_PRESET hidden C_VISIBILITY_PRESET hidden)
+
 # rtod_core_<BOARD>: the core (and the pybind11 glue) compiled once per board
 function(rtod_board_core BOARD)
   if(BOARD STREQUAL "ROMEO")
@@ -95,7 +115,7 @@ function(rtod_board_core BOARD)
   # the AVR core's folder after the system headers (-idirafter): it has a
   # file named `new` that must not shadow the C++ library's <new>
   if(BOARD STREQUAL "ROMEO")
-    set(incs "${RTOD_CORE_DIR}")
+    set(incs "${RTOD_CORE_DIR}" ${RTOD_LIB_DIRS})
     set(srcs ${RTOD_CORE_SOURCES} ${RTOD_AVR_PORTABLE} ${RTOD_AVR_PORTABLE_ROMEO})
   else()
     set(incs "${RTOD_CORE_DIR}" "${RTOD_CORE_DIR}/esp32")
@@ -159,6 +179,11 @@ function(rtod_board_module NAME SKETCH_DIR BOARD)
   # concatenated main-first after Arduino.h, prototypes added):
   # firmware/sketch_prep.py, with the board's preprocessor flags
   set(prep_args --out "${wrapper}" --cxx "${CMAKE_CXX_COMPILER}" --idirafter "${RTOD_AVR_CORE}")
+  if(BOARD STREQUAL "ROMEO")
+    foreach(d IN LISTS RTOD_AVR_LIB_DIRS)
+      list(APPEND prep_args --idirafter "${d}")
+    endforeach()
+  endif()
   foreach(d RTOD_NATIVE=1 ARDUINO=10819 ${RTOD_BOARD_DEFS_${BOARD}} ${ARGN})
     list(APPEND prep_args --define "${d}")
   endforeach()
@@ -180,6 +205,12 @@ function(rtod_board_module NAME SKETCH_DIR BOARD)
   target_include_directories(${NAME} PRIVATE "${gen}" ${RTOD_BOARD_INCS_${BOARD}} "${RTOD_LINK_DIR}" "${sketch_dir}")
   target_compile_definitions(${NAME} PRIVATE RTOD_NATIVE=1 ARDUINO=10819 ${RTOD_BOARD_DEFS_${BOARD}} ${ARGN})
   target_compile_options(${NAME} PRIVATE ${RTOD_CXX_OPTIONS} "SHELL:-idirafter ${RTOD_AVR_CORE}")
+  if(BOARD STREQUAL "ROMEO")
+    foreach(d IN LISTS RTOD_AVR_LIB_DIRS)
+      target_compile_options(${NAME} PRIVATE "SHELL:-idirafter ${d}")
+    endforeach()
+    target_link_libraries(${NAME} PRIVATE rtod_libs_ROMEO)
+  endif()
   target_link_options(${NAME} PRIVATE ${RTOD_LINK_OPTIONS})
   set_target_properties(${NAME} PROPERTIES CXX_VISIBILITY_PRESET hidden C_VISIBILITY_PRESET hidden)
   # the manifest goes beside the module only once the module is linked

@@ -236,6 +236,10 @@ unsigned int makeWord(unsigned int w);
 unsigned int makeWord(unsigned char h, unsigned char l);
 #define word(...) makeWord(__VA_ARGS__)
 
+// tone.cpp: one square wave at a time, recorded as pin events of kind 3
+void tone(uint8_t pin, unsigned int frequency, unsigned long duration = 0);
+void noTone(uint8_t pin);
+
 #include "HardwareSerial.h"
 #if defined(RTOD_BOARD_HUZZAH32)
 #include "IPAddress.h"   // arduino-esp32's Arduino.h has it; the AVR one does not

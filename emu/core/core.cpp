@@ -10,6 +10,7 @@
 #include <cstring>
 
 #include "Arduino.h"
+#include "library_state.h"
 #include "rtod_core.h"
 
 // the sketch's serialEvent handlers, if it defines them (weak: fiber_main)
@@ -71,6 +72,7 @@ void fiber_exclusions(std::vector<std::pair<const void*, size_t>>& out) {
   out.push_back({&main_ctx, sizeof(main_ctx)});
   out.push_back({&fiber_ctx, sizeof(fiber_ctx)});
   out.push_back({&fiber_stack, sizeof(fiber_stack)});
+  out.push_back({&lib, sizeof(lib)});   // the libraries' models (library_state.h)
 }
 
 // serialEvent(): a sketch may define it; the core's main loop calls it after
@@ -273,6 +275,7 @@ void apply_next_event() {
     case EV_EDGE: apply_edge(e.a, e.b); break;
     case EV_UART: apply_uart(e.a, (uint8_t)e.b); break;
     case EV_UDP: apply_udp(std::move(e.dg)); break;
+    case EV_CALL: e.fn(e.a, e.b); break;
     default: break;
   }
 }

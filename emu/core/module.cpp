@@ -214,7 +214,10 @@ PyObject* rtod_module_create(const RtodImageInfo* info) {
   return nullptr;
 }
 
+void rtod_library_api(py::module_& m);   // library_api.cpp
+
 static void rtod_init_module(py::module_& m) {
+  rtod_library_api(m);
   const RtodImageInfo& im = *g_image;
   m.doc() = std::string("One native board of the spiking-rtod rig (firmware image ") + im.image + ").";
   m.attr("IMAGE") = im.image;

@@ -157,11 +157,12 @@ struct Wifi {
   uint16_t next_ephemeral = 49152;
 };
 
-enum EvType { EV_EDGE = 0, EV_UART = 1, EV_UDP = 2 };
+enum EvType { EV_EDGE = 0, EV_UART = 1, EV_UDP = 2, EV_CALL = 3 };
 struct Event {
   int type = 0;
-  int a = 0, b = 0;         // EDGE: pin, level; UART: port, byte
+  int a = 0, b = 0;         // EDGE: pin, level; UART: port, byte; CALL: fn's arguments
   Datagram dg;              // UDP
+  void (*fn)(int, int) = nullptr;   // CALL: a board timer (library_state.h schedule_call)
 };
 
 struct Stats {
