@@ -87,17 +87,35 @@ static void serial_event_run() {
 #endif
 }
 
+static bool has_serial_event() {
+#if defined(RTOD_BOARD_HUZZAH32)
+  return serialEvent || serialEvent1 || serialEvent2;
+#else
+  return serialEvent;
+#endif
+}
+
+// The main loop, instantiated without the serialEvent check for a sketch
+// that has none: its passes cost what they did before serialEvent existed.
+template <bool kSerialEvents>
+[[noreturn]] static void main_loop() {
+  for (;;) {
+    ff_pass_begin();
+    loop();
+    if (kSerialEvents) serial_event_run();
+    g.st.loops++;
+    charge(C_loop);
+    ff_pass_end();
+  }
+}
+
 static void fiber_main() {
   try {
     setup();
-    for (;;) {
-      ff_pass_begin();
-      loop();
-      serial_event_run();
-      g.st.loops++;
-      charge(C_loop);
-      ff_pass_end();
-    }
+    if (has_serial_event())
+      main_loop<true>();
+    else
+      main_loop<false>();
   } catch (const std::exception& e) {
     g.crash_msg = e.what();
   } catch (...) {
