@@ -246,6 +246,7 @@ static void apply_edge(int pin, int level) {
   p.last_edge_isr_ns = b.isr_ns_total;
   if (p.mode == RM_OUTPUT) return;   // an output pin does not see the external driver
   (void)old;
+  if (lib.edge_hook) lib.edge_hook(pin, p.ext);   // SoftwareSerial's receiver (library_state.h)
   Irq& q = b.irqs[pin];
   if (!q.fn) return;
   bool rising = p.ext == 1;

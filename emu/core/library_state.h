@@ -70,6 +70,9 @@ struct LibState {
   I2cBus i2c;
   SpiBus spi;
   ToneState tone;
+  // an edge applied to an input pin (core.cpp apply_edge): the listening
+  // SoftwareSerial's decoder, null when none listens
+  void (*edge_hook)(int pin, int level) = nullptr;
 };
 
 extern LibState lib;

@@ -239,6 +239,35 @@ class Board:
         return self._m.wifi_info()
 
     # -- core -------------------------------------------------------------
+    # -- the libraries' board-side models (ROMEO; emu/core/libraries/README.md)
+    def eeprom_get(self) -> bytes:
+        """The EEPROM cells (1024 bytes, erased cells 0xFF)."""
+        return self._m.eeprom_get()
+
+    def eeprom_set(self, data: bytes) -> None:
+        """Set the EEPROM cells (shorter data: the rest erased)."""
+        self._m.eeprom_set(bytes(data))
+
+    def i2c_attach(self, addr: int, regs: bytes) -> None:
+        """A register-map I2C device at ``addr`` with these initial registers."""
+        self._m.i2c_attach(int(addr), bytes(regs))
+
+    def i2c_regs(self, addr: int) -> bytes:
+        return self._m.i2c_regs(int(addr))
+
+    def i2c_set_regs(self, addr: int, offset: int, data: bytes) -> None:
+        self._m.i2c_set_regs(int(addr), int(offset), bytes(data))
+
+    def i2c_info(self) -> dict[str, Any]:
+        return self._m.i2c_info()
+
+    def spi_queue_miso(self, data: bytes) -> None:
+        """The SPI device's next answers (none queued: MISO = MOSI)."""
+        self._m.spi_queue_miso(bytes(data))
+
+    def spi_take_mosi(self) -> bytes:
+        return self._m.spi_take_mosi()
+
     def stats(self) -> dict[str, Any]:
         return self._m.stats()
 

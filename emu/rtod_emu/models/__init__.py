@@ -3,7 +3,7 @@
 Each model takes and returns timestamped data and never touches a board; the
 scheduler glues them to the boards.  See docs/emulator-models.md.
 """
-from .uart import UartChannel, UartCounters
+from .uart import UartChannel, UartCounters, frame_edges, pin_frames
 from .spike_line import SpikeLine, SpikeLineCounters
 from .udp_net import UdpNetwork, Delivery, LinkCounters
 from .udp_real import LoopbackUdpPort, UdpBindError, DEFAULT_PEERS
@@ -14,7 +14,7 @@ from .world import (Arena, Box, RayHit, Pose, Collision, MotorPins, DiffDrive,
                     SonarArenaSource)
 
 __all__ = [
-    "UartChannel", "UartCounters",
+    "UartChannel", "UartCounters", "frame_edges", "pin_frames",
     "SpikeLine", "SpikeLineCounters",
     "UdpNetwork", "Delivery", "LinkCounters",
     "LoopbackUdpPort", "UdpBindError", "DEFAULT_PEERS",

@@ -17,6 +17,11 @@ channel adds what the wire does:
   counted.
 
 One ``UartChannel`` per direction (e.g. ``romeo->huzzah`` and ``huzzah->romeo``).
+
+A bit-timed UART on plain pins (the ROMEO's SoftwareSerial,
+emu/core/libraries/SoftwareSerial) meets the channel through two codecs:
+``frame_edges`` turns timed bytes into the RX pin's edges (``Board.drive_pin``)
+and ``pin_frames`` turns the TX pin's level events back into timed bytes.
 """
 from __future__ import annotations
 
@@ -28,7 +33,7 @@ from typing import Callable, Iterable
 
 from ._util import check_nonneg, check_prob
 
-__all__ = ["UartChannel", "UartCounters"]
+__all__ = ["UartChannel", "UartCounters", "frame_edges", "pin_frames"]
 
 _NS = 1_000_000_000
 
@@ -206,3 +211,68 @@ class UartChannel:
             del self._frames[:keep]
             del self._starts[:keep]
         return out
+
+
+def _bit_ns(baud: int) -> int:
+    if baud <= 0:
+        raise ValueError(f"baud must be > 0, got {baud}")
+    return (_NS + baud // 2) // baud
+
+
+def frame_edges(items: Iterable[tuple[int, int]], baud: int, inverse: bool = False) -> list[tuple[int, int]]:
+    """8N1 frames as line edges: ``items`` = ``[(t_ns, byte), ...]`` in time
+    order, ``t_ns`` = end of the stop bit (as ``UartChannel.carry`` gives
+    them); returns ``[(t_ns, level), ...]``, only the level changes, the line
+    idle (HIGH, or LOW with ``inverse``) between frames."""
+    bit = _bit_ns(baud)
+    inv = 1 if inverse else 0
+    out: list[tuple[int, int]] = []
+    line = 1
+    last_end = -1
+    for t, b in items:
+        start = int(t) - 10 * bit
+        if start < last_end:
+            raise ValueError(f"frame_edges: the frame ending at {t} ns overlaps the one before")
+        last_end = int(t)
+        bits = (0,) + tuple((int(b) >> i) & 1 for i in range(8)) + (1,)
+        for k, v in enumerate(bits):
+            if v != line:
+                out.append((start + k * bit, v ^ inv))
+                line = v
+    return out
+
+
+def pin_frames(events: Iterable[tuple[int, int]], baud: int, inverse: bool = False,
+               initial: int | None = None) -> list[tuple[int, int, bool]]:
+    """Decode a line's level changes ``[(t_ns, level), ...]`` (a TX pin's
+    pin events of kind 0) as an 8N1 receiver at ``baud``: a start bit on each
+    idle->active edge, data bits sampled mid-cell, the stop bit checked.
+    Returns ``[(t_ns, byte, framing_error), ...]`` with ``t_ns`` = end of the
+    stop bit; a frame whose stop-bit sample lies past the last event is left
+    out (not complete yet). ``initial``: the line's level before the first
+    event (default idle)."""
+    bit = _bit_ns(baud)
+    inv = 1 if inverse else 0
+    ev = [(int(t), (int(v) ^ inv) & 1) for t, v in events]
+    times = [t for t, _ in ev]
+    line0 = 1 if initial is None else (int(initial) ^ inv) & 1
+
+    def level(t: float) -> int:
+        i = bisect.bisect_right(times, t) - 1
+        return ev[i][1] if i >= 0 else line0
+
+    out: list[tuple[int, int, bool]] = []
+    busy_until = -math.inf
+    prev = line0
+    for t, v in ev:
+        if prev == 1 and v == 0 and t >= busy_until:
+            if times and t + 9.5 * bit > times[-1] and level(t + 9.5 * bit) == 0:
+                break   # the stop bit is not known yet
+            byte = 0
+            for i in range(8):
+                byte |= level(t + (i + 1.5) * bit) << i
+            stop_ok = level(t + 9.5 * bit) == 1
+            out.append((t + 10 * bit, byte, not stop_ok))
+            busy_until = t + 9.5 * bit
+        prev = v
+    return out
