@@ -39,7 +39,10 @@ if [ ! -d "$EX/usr/share/doc/arduino/examples" ] && [ ! -d /usr/share/doc/arduin
    command -v apt-get >/dev/null && command -v dpkg-deb >/dev/null; then
   echo "setup: unpacking the Arduino IDE's examples into $EX" >&2
   tmp=$(mktemp -d)
-  if ! { (cd "$tmp" && apt-get download -qq arduino >/dev/null 2>&1) && mkdir -p "$EX" &&
+  # apt's package lists may be missing on a fresh machine: refresh once (as root)
+  dl() { (cd "$tmp" && apt-get download -qq arduino >/dev/null 2>&1); }
+  dl || { [ "$(id -u)" = 0 ] && apt-get update -qq >/dev/null 2>&1 && dl; } || true
+  if ! { ls "$tmp"/arduino_*.deb >/dev/null 2>&1 && mkdir -p "$EX" &&
          dpkg-deb -x "$tmp"/arduino_*.deb "$EX"; }; then
     echo "setup: could not download Debian's arduino package; the IDE examples test will be skipped" >&2
   fi

@@ -6,14 +6,27 @@ from __future__ import annotations
 
 import pytest
 
-from rtod_tools.arduino_examples import REPRESENTATIVE, all_examples, check_example, ide_examples_dir
+from rtod_tools.arduino_examples import LIBRARY_GROUPS, REPRESENTATIVE, all_examples, check_example, ide_examples_dir
 
 FOUND = all_examples()
+
+
+def test_every_group_is_represented():
+    groups = {n.split("/")[0] for n in REPRESENTATIVE}
+    for g in ("01.Basics", "02.Digital", "03.Analog", "04.Communication", "05.Control", "06.Sensors",
+              "08.Strings", "10.StarterKit_BasicKit", *LIBRARY_GROUPS):
+        assert g in groups, g
 
 
 @pytest.mark.parametrize("name", REPRESENTATIVE)
 def test_example_builds_and_runs_ten_seconds(name):
     if name not in FOUND:
-        pytest.skip(f"the IDE examples are not unpacked (tools/setup.sh): {ide_examples_dir()}")
+        # the libraries' examples ship with arduino-core-avr, which the build
+        # needs: missing is an error; the IDE's are unpacked by tools/setup.sh
+        # from Debian's `arduino` package, which a machine may not reach
+        assert name.split("/")[0] not in LIBRARY_GROUPS, f"{name}: not in the installed arduino-core-avr"
+        assert ide_examples_dir() is None, f"{name}: not among the IDE examples at {ide_examples_dir()}"
+        pytest.skip("the IDE examples are not unpacked: Debian's `arduino` package could not be "
+                    "downloaded by tools/setup.sh (or set RTOD_ARDUINO_EXAMPLES)")
     r = check_example(FOUND[name], "romeo", 10.0, timeout_s=120.0)
     assert r["status"] == "ok", r["detail"]

@@ -28,8 +28,8 @@ import time
 from pathlib import Path
 
 #: one or two per group of the issue (Basics, Digital, Analog, Communication,
-#: Control, Sensors, Strings, StarterKit); the libraries (EEPROM, Wire, SPI,
-#: SoftwareSerial) are not supported yet (emu/core/README.md)
+#: Control, Sensors, Strings, StarterKit) and one per library (EEPROM, Wire,
+#: SPI, SoftwareSerial; emu/core/libraries)
 REPRESENTATIVE = (
     "01.Basics/Blink",
     "01.Basics/AnalogReadSerial",
@@ -40,10 +40,17 @@ REPRESENTATIVE = (
     "04.Communication/SerialEvent",
     "05.Control/switchCase2",
     "06.Sensors/Ping",
-    "08.Strings/StringAdditionOperator",
+    "08.Strings/StringLength",
     "08.Strings/CharacterAnalysis",
     "10.StarterKit_BasicKit/p04_ColorMixingLamp",
+    "EEPROM/eeprom_put",
+    "Wire/i2c_scanner",
+    "SPI/DigitalPotControl",
+    "SoftwareSerial/SoftwareSerialExample",
 )
+#: the groups whose examples ship with the AVR core (arduino-core-avr, which
+#: the native build needs anyway); the others come from the IDE's examples
+LIBRARY_GROUPS = ("EEPROM", "Wire", "SPI", "SoftwareSerial")
 
 
 def _tree() -> Path:
