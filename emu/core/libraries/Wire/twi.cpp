@@ -24,6 +24,17 @@ static void bus_time(unsigned bytes) {
   charge_ns(bits * 1'000'000'000ull / (lib.i2c.clock_hz ? lib.i2c.clock_hz : 1));
 }
 
+// One master transaction on the bus: its time (the address byte only when
+// nobody ACKs it), counted; the addressed device, or null (a NACK, counted).
+static I2cDevice* transaction(uint8_t address, unsigned bytes) {
+  mutate();
+  lib.i2c.transactions++;
+  I2cDevice* d = lib.i2c.find(address);
+  bus_time(d ? bytes : 0);
+  if (!d) lib.i2c.nacks++;
+  return d;
+}
+
 extern "C" {
 
 void twi_init(void) {}
@@ -40,14 +51,8 @@ void twi_setFrequency(uint32_t frequency) {
 uint8_t twi_readFrom(uint8_t address, uint8_t* data, uint8_t length, uint8_t sendStop) {
   (void)sendStop;
   if (length > kBufferLength) return 0;
-  mutate();
-  lib.i2c.transactions++;
-  I2cDevice* d = lib.i2c.find(address);
-  bus_time(d ? length : 0);
-  if (!d) {
-    lib.i2c.nacks++;
-    return 0;
-  }
+  I2cDevice* d = transaction(address, length);
+  if (!d) return 0;
   for (uint8_t i = 0; i < length; i++) {
     data[i] = d->regs[d->ptr];
     d->ptr = (d->ptr + 1) % d->regs.size();
@@ -60,14 +65,8 @@ uint8_t twi_writeTo(uint8_t address, uint8_t* data, uint8_t length, uint8_t wait
   (void)wait;
   (void)sendStop;
   if (length > kBufferLength) return 1;
-  mutate();
-  lib.i2c.transactions++;
-  I2cDevice* d = lib.i2c.find(address);
-  bus_time(d ? length : 0);
-  if (!d) {
-    lib.i2c.nacks++;
-    return 2;
-  }
+  I2cDevice* d = transaction(address, length);
+  if (!d) return 2;
   if (length > 0) {
     d->ptr = data[0] % d->regs.size();
     for (uint8_t i = 1; i < length; i++) {
