@@ -35,8 +35,39 @@ set(RTOD_SRC "${CMAKE_CURRENT_SOURCE_DIR}")
 set(RTOD_CORE_DIR "${RTOD_SRC}/emu/core")
 set(RTOD_LINK_DIR "${RTOD_SRC}/firmware/rtod_link/src")
 set(RTOD_BUILD_ID "${RTOD_SRC}/firmware/build_id.py")
+set(RTOD_SKETCH_PREP "${RTOD_SRC}/firmware/sketch_prep.py")
 file(GLOB RTOD_CORE_SOURCES CONFIGURE_DEPENDS "${RTOD_CORE_DIR}/*.cpp")
+file(GLOB RTOD_CORE_ESP32_SOURCES CONFIGURE_DEPENDS "${RTOD_CORE_DIR}/esp32/*.cpp")
 file(GLOB_RECURSE RTOD_CORE_FILES CONFIGURE_DEPENDS "${RTOD_CORE_DIR}/*.h" "${RTOD_CORE_DIR}/*.cpp")
+
+# The AVR core's portable sources, compiled from the installed arduino-core-avr
+# (never copied into the tree; emu/core/README.md "The AVR core's portable
+# sources"). firmware/build_id.py is the one place that knows where it is
+# (and hashes its files into every native image's identity).
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" "${RTOD_BUILD_ID}" --arduino-avr-dir
+  OUTPUT_VARIABLE RTOD_ARDUINO_AVR
+  OUTPUT_STRIP_TRAILING_WHITESPACE
+  RESULT_VARIABLE _rtod_avr_rc)
+set(RTOD_AVR_CORE "${RTOD_ARDUINO_AVR}/cores/arduino")
+if(NOT _rtod_avr_rc EQUAL 0 OR NOT EXISTS "${RTOD_AVR_CORE}/WString.cpp")
+  message(FATAL_ERROR "rtod: the AVR Arduino core is not installed at '${RTOD_ARDUINO_AVR}' "
+          "(apt-get install arduino-core-avr, or set RTOD_ARDUINO_AVR)")
+endif()
+file(GLOB RTOD_AVR_FILES CONFIGURE_DEPENDS "${RTOD_AVR_CORE}/*.h" "${RTOD_AVR_CORE}/*.cpp")
+# used as they are on both boards; IPAddress is the AVR one on the ROMEO only
+# (the HUZZAH32 has arduino-esp32's API: emu/core/esp32)
+set(RTOD_AVR_PORTABLE WString.cpp Print.cpp Stream.cpp WMath.cpp)
+set(RTOD_AVR_PORTABLE_ROMEO IPAddress.cpp)
+list(TRANSFORM RTOD_AVR_PORTABLE PREPEND "${RTOD_AVR_CORE}/")
+list(TRANSFORM RTOD_AVR_PORTABLE_ROMEO PREPEND "${RTOD_AVR_CORE}/")
+# they include the AVR "Arduino.h" beside them: the rig's comes first and its
+# include guard (the same Arduino_h) keeps the AVR one out
+set_source_files_properties(${RTOD_AVR_PORTABLE} ${RTOD_AVR_PORTABLE_ROMEO} PROPERTIES
+  COMPILE_OPTIONS "-include;${RTOD_CORE_DIR}/Arduino.h")
+# map() is the rig's (emu/core/avr_libc.cpp): WMath's divides by a zero input
+# range, which traps on the host (SIGFPE ends the process) but not on the AVR
+set_source_files_properties("${RTOD_AVR_CORE}/WMath.cpp" PROPERTIES COMPILE_DEFINITIONS "map=rtod_wmath_map_unused")
 file(GLOB_RECURSE RTOD_LINK_SOURCES CONFIGURE_DEPENDS "${RTOD_LINK_DIR}/*.cpp" "${RTOD_LINK_DIR}/*.c")
 file(GLOB_RECURSE RTOD_LINK_FILES CONFIGURE_DEPENDS "${RTOD_LINK_DIR}/*.h" "${RTOD_LINK_DIR}/*.cpp"
      "${RTOD_LINK_DIR}/*.c")
@@ -52,6 +83,26 @@ foreach(sym IN LISTS RTOD_WRAPPED)
   list(APPEND RTOD_LINK_OPTIONS "-Wl,--wrap=${sym}")
 endforeach()
 
+# The Arduino libraries (emu/core/libraries/README.md), ROMEO: the AVR core's
+# own EEPROM (header only) and Wire (Wire.cpp on the rig's TWI driver), the
+# rig's Servo and SPI. A static library, so an image links only what its
+# sketch uses (the shipped sketches use none: their images are unchanged).
+set(RTOD_AVR_LIBS "${RTOD_ARDUINO_AVR}/libraries")
+file(GLOB RTOD_LIB_SOURCES CONFIGURE_DEPENDS "${RTOD_CORE_DIR}/libraries/*/*.cpp")
+file(GLOB RTOD_LIB_DIRS LIST_DIRECTORIES true "${RTOD_CORE_DIR}/libraries/*")
+list(FILTER RTOD_LIB_DIRS EXCLUDE REGEX "README")
+set(RTOD_AVR_LIB_DIRS "${RTOD_AVR_LIBS}/EEPROM/src" "${RTOD_AVR_LIBS}/Wire/src")
+set_source_files_properties("${RTOD_AVR_LIBS}/Wire/src/Wire.cpp" PROPERTIES
+  COMPILE_OPTIONS "-include;${RTOD_CORE_DIR}/Arduino.h")
+add_library(rtod_libs_ROMEO STATIC ${RTOD_LIB_SOURCES} "${RTOD_AVR_LIBS}/Wire/src/Wire.cpp")
+target_include_directories(rtod_libs_ROMEO PRIVATE "${RTOD_CORE_DIR}" ${RTOD_LIB_DIRS})
+target_compile_definitions(rtod_libs_ROMEO PRIVATE RTOD_NATIVE=1 ARDUINO=10819 RTOD_BOARD_ROMEO=1 ARDUINO_ARCH_AVR=1
+                           ARDUINO_AVR_UNO=1)
+target_compile_options(rtod_libs_ROMEO PRIVATE ${RTOD_CXX_OPTIONS} "SHELL:-idirafter ${RTOD_AVR_CORE}"
+                       "SHELL:-idirafter ${RTOD_AVR_LIBS}/EEPROM/src" "SHELL:-idirafter ${RTOD_AVR_LIBS}/Wire/src")
+target_link_libraries(rtod_libs_ROMEO PRIVATE pybind11::headers)
+set_target_properties(rtod_libs_ROMEO PROPERTIES CXX_VISIBILITY_PRESET hidden C_VISIBILITY_PRESET hidden)
+
 # rtod_core_<BOARD>: the core (and the pybind11 glue) compiled once per board
 function(rtod_board_core BOARD)
   if(BOARD STREQUAL "ROMEO")
@@ -61,9 +112,20 @@ function(rtod_board_core BOARD)
   else()
     message(FATAL_ERROR "rtod_board_core: unknown board '${BOARD}'")
   endif()
+  # the AVR core's folder after the system headers (-idirafter): it has a
+  # file named `new` that must not shadow the C++ library's <new>
+  if(BOARD STREQUAL "ROMEO")
+    set(incs "${RTOD_CORE_DIR}" ${RTOD_LIB_DIRS})
+    set(srcs ${RTOD_CORE_SOURCES} ${RTOD_AVR_PORTABLE} ${RTOD_AVR_PORTABLE_ROMEO})
+  else()
+    set(incs "${RTOD_CORE_DIR}" "${RTOD_CORE_DIR}/esp32")
+    set(srcs ${RTOD_CORE_SOURCES} ${RTOD_CORE_ESP32_SOURCES} ${RTOD_AVR_PORTABLE})
+  endif()
   set(RTOD_BOARD_DEFS_${BOARD} ${defs} PARENT_SCOPE)
-  add_library(rtod_core_${BOARD} OBJECT ${RTOD_CORE_SOURCES})
-  target_include_directories(rtod_core_${BOARD} PRIVATE "${RTOD_CORE_DIR}")
+  set(RTOD_BOARD_INCS_${BOARD} ${incs} PARENT_SCOPE)
+  add_library(rtod_core_${BOARD} OBJECT ${srcs})
+  target_include_directories(rtod_core_${BOARD} PRIVATE ${incs})
+  target_compile_options(rtod_core_${BOARD} PRIVATE "SHELL:-idirafter ${RTOD_AVR_CORE}")
   target_link_libraries(rtod_core_${BOARD} PRIVATE pybind11::module)
   target_compile_definitions(rtod_core_${BOARD} PRIVATE RTOD_NATIVE=1 ARDUINO=10819 ${defs})
   target_compile_options(rtod_core_${BOARD} PRIVATE ${RTOD_CXX_OPTIONS})
@@ -75,9 +137,9 @@ rtod_board_core(HUZZAH32)
 
 # rtod_board_module(NAME SKETCH_DIR BOARD [DEFINES...])
 #   BOARD: ROMEO or HUZZAH32. Builds rtod_emu.NAME (image = NAME without its
-#   leading underscore) from SKETCH_DIR/*.ino (compiled as C++ with Arduino.h
-#   included first, .ino files concatenated main-first as the Arduino
-#   builder does), SKETCH_DIR/*.cpp|*.c, rtod_link/src and the board's core.
+#   leading underscore) from SKETCH_DIR/*.ino (preprocessed as the Arduino
+#   IDE does: firmware/sketch_prep.py), SKETCH_DIR/*.cpp|*.c, rtod_link/src
+#   and the board's core.
 function(rtod_board_module NAME SKETCH_DIR BOARD)
   get_filename_component(sketch_dir "${SKETCH_DIR}" ABSOLUTE BASE_DIR "${RTOD_SRC}")
   get_filename_component(sketch_name "${sketch_dir}" NAME)
@@ -93,14 +155,7 @@ function(rtod_board_module NAME SKETCH_DIR BOARD)
   list(SORT inos)
   set(ino_list "${main_ino}" ${inos})
   set(gen "${CMAKE_CURRENT_BINARY_DIR}/${NAME}")
-  # Generated <sketch>.ino.cpp, as arduino-cli does: Arduino.h first, then the
-  # .ino files (diagnostics keep pointing at the .ino lines).
   set(wrapper "${gen}/${sketch_name}.ino.cpp")
-  set(content "// generated by CMakeLists.txt: do not edit\n#include <Arduino.h>\n")
-  foreach(ino IN LISTS ino_list)
-    string(APPEND content "#include \"${ino}\"\n")
-  endforeach()
-  file(GENERATE OUTPUT "${wrapper}" CONTENT "${content}")
   file(GLOB sketch_sources CONFIGURE_DEPENDS "${sketch_dir}/*.cpp" "${sketch_dir}/*.c")
   file(GLOB sketch_files CONFIGURE_DEPENDS "${sketch_dir}/*.ino" "${sketch_dir}/*.h" "${sketch_dir}/*.hpp"
        "${sketch_dir}/*.cpp" "${sketch_dir}/*.c")
@@ -115,8 +170,31 @@ function(rtod_board_module NAME SKETCH_DIR BOARD)
     COMMAND "${Python_EXECUTABLE}" "${RTOD_BUILD_ID}" ${id_args} --module "${NAME}"
             --header "${gen}/rtod_build_id.h" --entry "${gen}/image_entry.cpp"
             --manifest "${gen}/${NAME}.manifest.json"
-    DEPENDS ${sketch_files} ${RTOD_LINK_FILES} ${RTOD_CORE_FILES} "${RTOD_SRC}/CMakeLists.txt" "${RTOD_BUILD_ID}"
+    DEPENDS ${sketch_files} ${RTOD_LINK_FILES} ${RTOD_CORE_FILES} ${RTOD_AVR_FILES} "${RTOD_SRC}/CMakeLists.txt"
+            "${RTOD_BUILD_ID}" "${RTOD_SKETCH_PREP}"
     COMMENT "rtod: identity of ${image}"
+    VERBATIM)
+
+  # Generated <sketch>.ino.cpp as the Arduino IDE makes it (.ino files
+  # concatenated main-first after Arduino.h, prototypes added):
+  # firmware/sketch_prep.py, with the board's preprocessor flags
+  set(prep_args --out "${wrapper}" --cxx "${CMAKE_CXX_COMPILER}" --idirafter "${RTOD_AVR_CORE}")
+  if(BOARD STREQUAL "ROMEO")
+    foreach(d IN LISTS RTOD_AVR_LIB_DIRS)
+      list(APPEND prep_args --idirafter "${d}")
+    endforeach()
+  endif()
+  foreach(d RTOD_NATIVE=1 ARDUINO=10819 ${RTOD_BOARD_DEFS_${BOARD}} ${ARGN})
+    list(APPEND prep_args --define "${d}")
+  endforeach()
+  foreach(i "${gen}" ${RTOD_BOARD_INCS_${BOARD}} "${RTOD_LINK_DIR}" "${sketch_dir}")
+    list(APPEND prep_args --include "${i}")
+  endforeach()
+  add_custom_command(
+    OUTPUT "${wrapper}"
+    COMMAND "${Python_EXECUTABLE}" "${RTOD_SKETCH_PREP}" ${prep_args} ${ino_list}
+    DEPENDS ${sketch_files} ${RTOD_LINK_FILES} ${RTOD_CORE_FILES} "${RTOD_SKETCH_PREP}" "${gen}/rtod_build_id.h"
+    COMMENT "rtod: preprocessing ${sketch_name}.ino (${NAME})"
     VERBATIM)
 
   # NO_EXTRAS: no LTO (it tripled the link time for no measurable speed-up:
@@ -124,9 +202,15 @@ function(rtod_board_module NAME SKETCH_DIR BOARD)
   pybind11_add_module(${NAME} MODULE NO_EXTRAS
     "${gen}/image_entry.cpp" "${wrapper}" ${sketch_sources} ${RTOD_LINK_SOURCES}
     $<TARGET_OBJECTS:rtod_core_${BOARD}>)
-  target_include_directories(${NAME} PRIVATE "${gen}" "${RTOD_CORE_DIR}" "${RTOD_LINK_DIR}" "${sketch_dir}")
+  target_include_directories(${NAME} PRIVATE "${gen}" ${RTOD_BOARD_INCS_${BOARD}} "${RTOD_LINK_DIR}" "${sketch_dir}")
   target_compile_definitions(${NAME} PRIVATE RTOD_NATIVE=1 ARDUINO=10819 ${RTOD_BOARD_DEFS_${BOARD}} ${ARGN})
-  target_compile_options(${NAME} PRIVATE ${RTOD_CXX_OPTIONS})
+  target_compile_options(${NAME} PRIVATE ${RTOD_CXX_OPTIONS} "SHELL:-idirafter ${RTOD_AVR_CORE}")
+  if(BOARD STREQUAL "ROMEO")
+    foreach(d IN LISTS RTOD_AVR_LIB_DIRS)
+      target_compile_options(${NAME} PRIVATE "SHELL:-idirafter ${d}")
+    endforeach()
+    target_link_libraries(${NAME} PRIVATE rtod_libs_ROMEO)
+  endif()
   target_link_options(${NAME} PRIVATE ${RTOD_LINK_OPTIONS})
   set_target_properties(${NAME} PROPERTIES CXX_VISIBILITY_PRESET hidden C_VISIBILITY_PRESET hidden)
   # the manifest goes beside the module only once the module is linked
@@ -152,6 +236,16 @@ rtod_board_module(_core_probe32 emu/tests/sketches/core_probe HUZZAH32)
 if(RTOD_VARIANT)
   rtod_board_module(${RTOD_VARIANT})
 endif()
+
+# Any sketch folder (rtod sketch build, rtod_emu.sketch): the folders the
+# rig was asked to build, listed in the build folder (one
+# rtod_board_module line each). Created empty, so that CMake watches it and
+# reconfigures when a folder is added.
+set(RTOD_SKETCH_LIST "${CMAKE_CURRENT_BINARY_DIR}/rtod_sketches.cmake")
+if(NOT EXISTS "${RTOD_SKETCH_LIST}")
+  file(WRITE "${RTOD_SKETCH_LIST}" "")
+endif()
+include("${RTOD_SKETCH_LIST}")
 
 # The co-simulation kernel (emu/kernel): the robot side of the lockstep
 # emulator in C++ (parts, nets, trace), an exact port of the Python models.

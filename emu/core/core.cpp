@@ -10,7 +10,15 @@
 #include <cstring>
 
 #include "Arduino.h"
+#include "library_state.h"
 #include "rtod_core.h"
+
+// the sketch's serialEvent handlers, if it defines them (weak: fiber_main)
+void serialEvent() __attribute__((weak, visibility("hidden")));
+#if defined(RTOD_BOARD_HUZZAH32)
+void serialEvent1() __attribute__((weak, visibility("hidden")));
+void serialEvent2() __attribute__((weak, visibility("hidden")));
+#endif
 
 namespace rtod {
 
@@ -64,18 +72,50 @@ void fiber_exclusions(std::vector<std::pair<const void*, size_t>>& out) {
   out.push_back({&main_ctx, sizeof(main_ctx)});
   out.push_back({&fiber_ctx, sizeof(fiber_ctx)});
   out.push_back({&fiber_stack, sizeof(fiber_stack)});
+  out.push_back({&lib, sizeof(lib)});   // the libraries' models (library_state.h)
+}
+
+// serialEvent(): a sketch may define it; the core's main loop calls it after
+// each loop() while its port has bytes waiting, as the AVR core's main()
+// (serialEventRun) and arduino-esp32's loopTask do. Weak, so a sketch
+// without one costs nothing here.
+static void serial_event_run() {
+  if (serialEvent && Serial.available()) serialEvent();
+#if defined(RTOD_BOARD_HUZZAH32)
+  if (serialEvent1 && Serial1.available()) serialEvent1();
+  if (serialEvent2 && Serial2.available()) serialEvent2();
+#endif
+}
+
+static bool has_serial_event() {
+#if defined(RTOD_BOARD_HUZZAH32)
+  return serialEvent || serialEvent1 || serialEvent2;
+#else
+  return serialEvent;
+#endif
+}
+
+// The main loop, instantiated without the serialEvent check for a sketch
+// that has none: its passes cost what they did before serialEvent existed.
+template <bool kSerialEvents>
+[[noreturn]] static void main_loop() {
+  for (;;) {
+    ff_pass_begin();
+    loop();
+    if (kSerialEvents) serial_event_run();
+    g.st.loops++;
+    charge(C_loop);
+    ff_pass_end();
+  }
 }
 
 static void fiber_main() {
   try {
     setup();
-    for (;;) {
-      ff_pass_begin();
-      loop();
-      g.st.loops++;
-      charge(C_loop);
-      ff_pass_end();
-    }
+    if (has_serial_event())
+      main_loop<true>();
+    else
+      main_loop<false>();
   } catch (const std::exception& e) {
     g.crash_msg = e.what();
   } catch (...) {
@@ -206,6 +246,7 @@ static void apply_edge(int pin, int level) {
   p.last_edge_isr_ns = b.isr_ns_total;
   if (p.mode == RM_OUTPUT) return;   // an output pin does not see the external driver
   (void)old;
+  if (lib.edge_hook) lib.edge_hook(pin, p.ext);   // SoftwareSerial's receiver (library_state.h)
   Irq& q = b.irqs[pin];
   if (!q.fn) return;
   bool rising = p.ext == 1;
@@ -253,6 +294,7 @@ void apply_next_event() {
     case EV_EDGE: apply_edge(e.a, e.b); break;
     case EV_UART: apply_uart(e.a, (uint8_t)e.b); break;
     case EV_UDP: apply_udp(std::move(e.dg)); break;
+    case EV_CALL: e.fn(e.a, e.b); break;
     default: break;
   }
 }
@@ -653,8 +695,4 @@ void detachInterrupt(uint8_t num) {
     }
   }
   charge(C_attach_interrupt);
-}
-
-long map(long x, long in_min, long in_max, long out_min, long out_max) {
-  return (x - in_min) * (out_max - out_min) / (in_max - in_min) + out_min;
 }

@@ -21,6 +21,7 @@ SUBCOMMAND_MODULES = [
     "rtod_tools.replay.cli",
     "rtod_tools.sweep",
     "rtod_tools.cli_console",
+    "rtod_tools.cli_sketch",
 ]
 
 
