@@ -230,17 +230,11 @@ rtod_board_module(_huzzah32 firmware/huzzah32 HUZZAH32)
 rtod_board_module(_huzzah32_sta firmware/huzzah32 HUZZAH32 RTOD_WIFI_MODE=1)
 rtod_board_module(_core_probe emu/tests/sketches/core_probe ROMEO)
 rtod_board_module(_core_probe32 emu/tests/sketches/core_probe HUZZAH32)
-# A firmware variant from any sketch folder, in a build folder of its own
-# (rtod_emu.native.build_variant: e.g. a changed copy of firmware/romeo_ble
-# replayed against a recording): -DRTOD_VARIANT="NAME;SKETCH_DIR;BOARD;DEFINES..."
-if(RTOD_VARIANT)
-  rtod_board_module(${RTOD_VARIANT})
-endif()
-
-# Any sketch folder (rtod sketch build, rtod_emu.sketch): the folders the
-# rig was asked to build, listed in the build folder (one
-# rtod_board_module line each). Created empty, so that CMake watches it and
-# reconfigures when a folder is added.
+# Any sketch folder (rtod sketch build, rtod_emu.sketch; a firmware variant
+# replayed against a recording, rtod_emu.native.build_variant): the folders
+# the rig was asked to build, listed in the build folder (one
+# rtod_board_module line each, rtod_emu.native.register_sketch). Created
+# empty, so that CMake watches it and reconfigures when a folder is added.
 set(RTOD_SKETCH_LIST "${CMAKE_CURRENT_BINARY_DIR}/rtod_sketches.cmake")
 if(NOT EXISTS "${RTOD_SKETCH_LIST}")
   file(WRITE "${RTOD_SKETCH_LIST}" "")

@@ -28,6 +28,7 @@ import importlib.machinery
 import importlib.util
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -36,7 +37,7 @@ from pathlib import Path
 from typing import Any
 
 __all__ = ["NativeModuleMissing", "StaleFirmware", "FirmwareBuildError", "source_tree", "locate",
-           "rebuild", "build_variant", "tree_identity", "build_id_module", "REBUILD_HINT"]
+           "rebuild", "build_variant", "register_sketch", "tree_identity", "build_id_module", "REBUILD_HINT"]
 
 REBUILD_HINT = "make setup   (or: pip install --no-build-isolation -e .)"
 # (image, changed files, seconds) of every rebuild in this process: the
@@ -252,19 +253,15 @@ def _cached(bdir: Path, var: str) -> str | None:
     return None
 
 
-def _configure(tree: Path, bdir: Path, variant: str | None = None) -> None:
-    """Configure the build folder once; with `variant` (CMakeLists.txt
-    RTOD_VARIANT), again when the variant changes."""
+def _configure(tree: Path, bdir: Path) -> None:
+    """Configure the build folder once (later changes to the sketch list
+    reconfigure by themselves: CMake watches it)."""
     if (bdir / "CMakeCache.txt").is_file():
-        if variant is not None and _cached(bdir, "RTOD_VARIANT") != variant:
-            _run(["cmake", "-B", str(bdir), f"-DRTOD_VARIANT={variant}"], tree)
         return
     import pybind11
 
     cmd = ["cmake", "-S", str(tree), "-B", str(bdir), "-DCMAKE_BUILD_TYPE=Release",
            f"-Dpybind11_DIR={pybind11.get_cmake_dir()}", f"-DPython_EXECUTABLE={sys.executable}"]
-    if variant is not None:
-        cmd.append(f"-DRTOD_VARIANT={variant}")
     if shutil.which("ninja"):
         cmd += ["-G", "Ninja"]
     _run(cmd, tree)
@@ -295,12 +292,37 @@ def rebuild(image: str, tree: Path | None = None, changed: list[str] | None = No
     return so
 
 
+#: the build folder's list of extra sketch folders (CMakeLists.txt
+#: RTOD_SKETCH_LIST): one rtod_board_module line per module
+SKETCH_LIST = "rtod_sketches.cmake"
+_LIST_ENTRY = re.compile(r'^rtod_board_module\((_\w+) "([^"]+)" \w+(?: [^)]*)?\)$')
+
+
+def register_sketch(bdir: Path, name: str, folder: Path, board: str, defines: list[str] | tuple = ()) -> None:
+    """Add a module built from any sketch folder to the build folder's list
+    (once): target `name`, the core of `board`, the -D `defines`. Entries
+    whose folder is gone (a test's temporary sketch) leave the list. The
+    caller holds _build_lock(bdir)."""
+    if '"' in str(folder) or any(c in " ()\"" for d in defines for c in d):
+        raise FirmwareBuildError(f"{folder}: a sketch path or define with quotes, spaces or brackets cannot be listed")
+    bdir.mkdir(parents=True, exist_ok=True)
+    line = f'rtod_board_module({name} "{folder}" {board}{"".join(" " + d for d in defines)})\n'
+    lst = bdir / SKETCH_LIST
+    old = lst.read_text().splitlines(keepends=True) if lst.is_file() else []
+    keep = [x for x in old if (m := _LIST_ENTRY.match(x.rstrip("\n"))) and Path(m.group(2)).is_dir()]
+    if line not in keep:
+        keep.append(line)
+    if keep != old:
+        lst.write_text("".join(keep))
+
+
 def build_variant(sketch_dir: str | os.PathLike, like: str, tree: Path | None = None) -> Path:
     """Build the sketch in `sketch_dir` (a folder named after its .ino, e.g. a
     changed copy of firmware/romeo_ble) as a native module with the board
     and defines of image `like` (romeo_ble_test: ROMEO, RTOD_TEST_BUILD=1),
-    into the tree's native build folder (CMakeLists.txt RTOD_VARIANT: the
-    board's core is compiled once for the images and the variants; an
+    into the tree's native build folder (listed like any sketch folder,
+    register_sketch: the board's core is compiled once for the images, the
+    sketches and the variants; an
     unchanged variant costs a no-op build). Returns the module file;
     `Board(..., module_file=...)` loads it. Its image name is
     `<like>_v<8 hex digits of the folder's path>`."""
@@ -321,10 +343,10 @@ def build_variant(sketch_dir: str | os.PathLike, like: str, tree: Path | None = 
     key = hashlib.sha256(f"{sketch}\0{like}".encode()).hexdigest()[:8]
     name = f"_{like}_v{key}"
     bdir = native_build_dir(tree)   # shares the core's objects with the tree's own images
-    spec = ";".join([name, str(sketch), definition["board"], *definition.get("defines", [])])
     t0 = time.perf_counter()
     with _build_lock(bdir):
-        _configure(tree, bdir, variant=spec)
+        register_sketch(bdir, name, sketch, definition["board"], definition.get("defines", []))
+        _configure(tree, bdir)
         _run(["cmake", "--build", str(bdir), "--target", name], tree)
     so = _so_in(bdir, name[1:])
     if so is None:

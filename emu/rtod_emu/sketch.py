@@ -16,7 +16,6 @@ this module adds a folder there the first time it is built.
 """
 from __future__ import annotations
 
-import fcntl
 import hashlib
 import re
 import time
@@ -30,8 +29,6 @@ __all__ = ["BOARDS", "SketchError", "sketch_image", "is_sketch_image", "build_sk
 #: board option -> the core's board (rtod_board_module BOARD)
 BOARDS = {"romeo": "ROMEO", "huzzah32": "HUZZAH32"}
 _IMAGE = re.compile(r"^sketch_(romeo|huzzah32)_[0-9a-f]{12}$")
-LIST_NAME = "rtod_sketches.cmake"
-_ENTRY = re.compile(r'^rtod_board_module\(_sketch_\w+ "([^"]+)" \w+\)$')
 
 
 class SketchError(ValueError):
@@ -67,18 +64,8 @@ def is_sketch_image(image: str) -> bool:
 def _register(tree: Path, image: str, folder: Path, board: str) -> None:
     """Add the folder to the build's sketch list (once)."""
     bdir = native.native_build_dir(tree)
-    bdir.mkdir(parents=True, exist_ok=True)
-    line = f'rtod_board_module(_{image} "{folder}" {BOARDS[board]})\n'
-    lst = bdir / LIST_NAME
-    with open(bdir / ".rtod-build.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        old = lst.read_text().splitlines(keepends=True) if lst.is_file() else []
-        # folders deleted since (a test's temporary sketch) leave the list
-        keep = [x for x in old if (m := _ENTRY.match(x)) and Path(m.group(1)).is_dir()]
-        if line not in keep:
-            keep.append(line)
-        if keep != old:
-            lst.write_text("".join(keep))
+    with native._build_lock(bdir):
+        native.register_sketch(bdir, f"_{image}", folder, BOARDS[board])
 
 
 def build_sketch(path: str | Path, board: str = "romeo") -> dict[str, Any]:
