@@ -174,6 +174,43 @@ add_custom_command(TARGET _kernel POST_BUILD
 install(TARGETS _kernel LIBRARY DESTINATION rtod_emu)
 install(FILES "${kgen}/_kernel.manifest.json" DESTINATION rtod_emu)
 
+# The real-binary tier (emu/simavr): the Romeo's AVR ELF on libsimavr
+# (Debian simavr + libsimavr-dev + libelf-dev) behind the board interface,
+# one module copy per board like the firmware images. Skipped, with a
+# message, on a machine without libsimavr; it carries a manifest like the
+# kernel (rtod_emu.native rebuilds it when stale).
+find_package(PkgConfig QUIET)
+if(PkgConfig_FOUND)
+  pkg_check_modules(SIMAVR IMPORTED_TARGET simavr)
+endif()
+if(SIMAVR_FOUND)
+  set(RTOD_SIMAVR_DIR "${RTOD_SRC}/emu/simavr")
+  file(GLOB RTOD_SIMAVR_SOURCES CONFIGURE_DEPENDS "${RTOD_SIMAVR_DIR}/*.cpp")
+  file(GLOB RTOD_SIMAVR_FILES CONFIGURE_DEPENDS "${RTOD_SIMAVR_DIR}/*.cpp" "${RTOD_SIMAVR_DIR}/*.h")
+  set(sgen "${CMAKE_CURRENT_BINARY_DIR}/_simavr")
+  add_custom_command(
+    OUTPUT "${sgen}/rtod_build_id.h" "${sgen}/_simavr.manifest.json"
+    COMMAND "${Python_EXECUTABLE}" "${RTOD_BUILD_ID}" --tree "${RTOD_SRC}" --image simavr --sketch emu/simavr
+            --board SIMAVR --header "${sgen}/rtod_build_id.h" --manifest "${sgen}/_simavr.manifest.json"
+    DEPENDS ${RTOD_SIMAVR_FILES} ${RTOD_LINK_FILES} ${RTOD_CORE_FILES} "${RTOD_SRC}/CMakeLists.txt" "${RTOD_BUILD_ID}"
+    COMMENT "rtod: identity of the simavr board"
+    VERBATIM)
+  pybind11_add_module(_simavr MODULE NO_EXTRAS ${RTOD_SIMAVR_SOURCES} "${sgen}/rtod_build_id.h")
+  target_include_directories(_simavr PRIVATE "${sgen}" "${RTOD_SIMAVR_DIR}" "${RTOD_CORE_DIR}")
+  target_link_libraries(_simavr PRIVATE PkgConfig::SIMAVR elf)
+  target_compile_options(_simavr PRIVATE -O2 -Wall -Wextra)
+  set_target_properties(_simavr PROPERTIES CXX_VISIBILITY_PRESET hidden C_VISIBILITY_PRESET hidden)
+  add_custom_command(TARGET _simavr POST_BUILD
+    COMMAND "${CMAKE_COMMAND}" -E copy_if_different "${sgen}/_simavr.manifest.json"
+            "$<TARGET_FILE_DIR:_simavr>/_simavr.manifest.json"
+    VERBATIM)
+  install(TARGETS _simavr LIBRARY DESTINATION rtod_emu)
+  install(FILES "${sgen}/_simavr.manifest.json" DESTINATION rtod_emu)
+  message(STATUS "rtod: _simavr: libsimavr ${SIMAVR_VERSION}")
+else()
+  message(STATUS "rtod: _simavr: libsimavr not found (apt-get install libsimavr-dev libelf-dev pkg-config) - skipped")
+endif()
+
 # The emulator reads pins and constants from the sketches' config.h
 # (rtod_emu.firmware_config); a non-editable install has no checkout beside
 # it, so the headers go next to the native modules.

@@ -105,6 +105,12 @@ def load_module(image: str):
     that it was built from the current sources (rtod_emu.native)."""
     if image not in IMAGES:
         raise ValueError(f"unknown image {image!r}; known: {', '.join(IMAGES)}")
+    return _load_copy(image)
+
+
+def _load_copy(image: str):
+    """A private copy of module rtod_emu._<image> (a firmware image, or the
+    simavr board), checked fresh against the tree first."""
     origin, manifest = native.locate(image)
     fullname = f"rtod_emu._{image}"
     suffix = next((s for s in importlib.machinery.EXTENSION_SUFFIXES if str(origin).endswith(s)), ".so")
@@ -128,21 +134,39 @@ def load_module(image: str):
 
 
 class Board:
-    """One emulated board running one firmware image in virtual time (ns)."""
+    """One emulated board running one firmware image in virtual time (ns).
 
-    def __init__(self, image: str, *, name: str | None = None, costs: dict | None = None):
+    core="native" (default): the image compiled with the rig's Arduino core;
+    core="simavr": a Romeo image's AVR ELF (the file that gets flashed) on
+    libsimavr (rtod_emu.simavr, emu/simavr), with the same methods. The
+    simavr board has no call costs (it runs instructions), no fast-forward
+    and no WiFi."""
+
+    def __init__(self, image: str, *, name: str | None = None, costs: dict | None = None, core: str = "native"):
+        from . import simavr
+
         self.image = image
         self.name = name or image
-        self._m = load_module(image)
+        if core not in simavr.CORES:
+            raise ValueError(f"unknown core {core!r}; cores: {', '.join(simavr.CORES)}")
+        self.core = core
+        self.elf = None
+        if core == "simavr":
+            self.elf, self._elf_manifest = simavr.ensure_elf(image)
+            self._m = _load_copy("simavr")
+            self._m.load(str(self.elf), image)
+            self.firmware_id = int(self._elf_manifest.get("firmware_id32", 0))
+        else:
+            self._m = load_module(image)
+            self.firmware_id = int(getattr(self._m, "FIRMWARE_ID", 0))   # what the firmware reports
         self.board = self._m.BOARD  # "ROMEO" or "HUZZAH32"
-        self.firmware_id = int(getattr(self._m, "FIRMWARE_ID", 0))   # what the firmware reports
         self.num_pins = self._m.NUM_PINS
         self.num_uarts = self._m.NUM_UARTS
         if costs:
             self.set_costs(costs)
 
     def __repr__(self) -> str:
-        return f"<Board {self.name!r} image={self.image} {self.board} t={self.now_ns} ns>"
+        return f"<Board {self.name!r} image={self.image} {self.board} core={self.core} t={self.now_ns} ns>"
 
     @property
     def module(self):
@@ -154,6 +178,8 @@ class Board:
         """What this module was built from (firmware/build_id.py)."""
         import json
 
+        if self.core == "simavr":
+            return dict(self._elf_manifest)
         return json.loads(getattr(self._m, "MANIFEST", "{}") or "{}")
 
     # -- time -------------------------------------------------------------

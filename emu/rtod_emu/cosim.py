@@ -385,6 +385,7 @@ class LockstepRig:
             "scenario": self.scn.name,
             "seed": self.scn.seed,
             "firmware": self.scn.firmware,
+            "romeo_core": self.scn.romeo_core,
             "sim_time_s": self.t_ns / 1e9,
             "wall_time_s": round(self.wall_s, 3),
             "speed_x_realtime": round(self.t_ns / 1e9 / self.wall_s, 1) if self.wall_s > 0 else None,

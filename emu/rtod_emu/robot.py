@@ -90,7 +90,7 @@ def declare(scn: Scenario) -> Declaration:
     d = Declaration()
     d.boards = [
         {"name": "huzzah32", "image": "huzzah32", "ip": ROBOT_ADDR[0], "udp_port": ROBOT_ADDR[1]},
-        {"name": "romeo", "image": scn.firmware, "ip": "0.0.0.0", "udp_port": 0},
+        {"name": "romeo", "image": scn.firmware, "core": scn.romeo_core, "ip": "0.0.0.0", "udp_port": 0},
     ]
     d.parts = [
         {"name": "spike_line", "type": "spike_line", "min_pulse_ns": int(scn.links["spike_line"]["min_pulse_ns"])},
@@ -160,7 +160,7 @@ class EmulatedRobot:
         self.declaration = d = declaration or declare(scn)
         self.boards: dict[str, Board] = {}
         for bd in d.boards:
-            b = Board(bd["image"], name=bd["name"])
+            b = Board(bd["image"], name=bd["name"], core=bd.get("core", "native"))
             if not fast_forward:
                 b.set_config(fast_forward=0)
             self.boards[bd["name"]] = b

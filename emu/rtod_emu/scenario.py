@@ -19,6 +19,7 @@ from typing import Any
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 
 FIRMWARE_IMAGES = ("romeo_ble", "romeo_ble_test")
+ROMEO_CORES = ("native", "simavr")   # where the Romeo runs: the rig's core, or its AVR ELF (rtod_emu.simavr)
 SYNTH_MODES = {"sensor": 0, "fixed": 1, "triangle": 2, "ramp": 3}
 
 
@@ -33,6 +34,8 @@ DEFAULTS: dict[str, Any] = {
     "duration_s": 10.0,
     "seed": 1,
     "firmware": "romeo_ble",
+    # where the Romeo's firmware runs: the rig's native core, or its AVR ELF on simavr (rtod_emu.simavr)
+    "romeo_core": "native",
     "robot": {"x": 0.0, "y": 0.0, "heading_deg": 0.0,
               "wheel_base_m": 0.15, "max_wheel_speed_mps": 0.15, "radius_m": 0.09,
               "sensor_offset_m": 0.10},
@@ -130,6 +133,8 @@ class Scenario:
         num("duration_s", d["duration_s"], lo=0.0, lo_open=True)
         if d["firmware"] not in FIRMWARE_IMAGES:
             raise ScenarioError(f"firmware must be one of {FIRMWARE_IMAGES}, got {d['firmware']!r}")
+        if d["romeo_core"] not in ROMEO_CORES:
+            raise ScenarioError(f"romeo_core must be one of {ROMEO_CORES}, got {d['romeo_core']!r}")
         sy = d["synth"]
         if sy["mode"] not in SYNTH_MODES:
             raise ScenarioError(f"synth.mode must be one of {sorted(SYNTH_MODES)}, got {sy['mode']!r}")

@@ -30,6 +30,8 @@ def _positive(s: str) -> float:
 
 
 def register(sub) -> None:
+    from .demo import add_romeo_core
+
     p = sub.add_parser("emu", help="run the emulated robot in real time as a UDP peer on loopback",
                        description="Both firmwares and the world paced to the wall clock; the HUZZAH32's "
                                    "WiFiUDP is a real socket, so `rtod host` in another process drives it. "
@@ -45,6 +47,7 @@ def register(sub) -> None:
     p.add_argument("--no-consoles", action="store_true", help="do not open pseudo-terminals")
     p.add_argument("--no-fast-forward", dest="fast_forward", action="store_false",
                    help="run every loop() pass of both firmwares (no idle-pass skipping)")
+    add_romeo_core(p)
     p.add_argument("--status-every", type=float, default=5.0, help="status line period [s; 0: none]")
     p.add_argument("--json", action="store_true", help="print the final summary as JSON")
     p.add_argument("--ready-file", metavar="FILE",
@@ -64,6 +67,8 @@ def _write_ready(path: str, info: dict) -> None:
 def run(args: argparse.Namespace) -> int:
     from rtod_emu.models import UdpBindError
     from rtod_emu.realtime import RealtimeRobot
+
+    from .demo import run_errors
     from rtod_emu.scenario import Scenario, ScenarioError
 
     try:
@@ -72,6 +77,8 @@ def run(args: argparse.Namespace) -> int:
             scn = scn.with_overrides(firmware=args.firmware)
         if not args.fast_forward:
             scn = scn.with_overrides(fast_forward=False)
+        if args.romeo_core:
+            scn = scn.with_overrides(romeo_core=args.romeo_core)
     except ScenarioError as e:
         print(f"rtod emu: {e}", file=sys.stderr)
         return 2
@@ -83,6 +90,9 @@ def run(args: argparse.Namespace) -> int:
     except (UdpBindError, ScenarioError) as e:
         print(f"rtod emu: {e}", file=sys.stderr)
         return 2
+    except run_errors() as e:
+        print(f"rtod emu: {e}", file=sys.stderr)
+        return 1
     try:
         bound = rt.port.address
         print(f"rtod emu: {scn.name} ({scn.firmware} + huzzah32), UDP {bound[0]}:{bound[1]}, "
@@ -106,8 +116,12 @@ def run(args: argparse.Namespace) -> int:
                   f"`behind` in the status counts such quanta)", file=sys.stderr, flush=True)
 
         rt.on_slip = slipped
-        summary = rt.run(args.duration, status=None if (args.json or args.status_every == 0) else status,
-                         status_every_s=args.status_every or 5.0)
+        try:
+            summary = rt.run(args.duration, status=None if (args.json or args.status_every == 0) else status,
+                             status_every_s=args.status_every or 5.0)
+        except RuntimeError as e:   # the firmware crashed
+            print(f"rtod emu: {e}", file=sys.stderr)
+            return 1
     finally:
         rt.close()
     if args.json:

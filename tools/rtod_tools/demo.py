@@ -23,7 +23,24 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
     p.add_argument("--no-fast-forward", dest="fast_forward", action="store_false",
                    help="step every quantum and run every loop() pass (no idle-pass skipping, no run to the next event; same trace, slower)")
+    add_romeo_core(p)
     p.set_defaults(func=run)
+
+
+def add_romeo_core(p) -> None:
+    """--romeo-core: where the Romeo's firmware runs (scenario key romeo_core)."""
+    from rtod_emu.scenario import ROMEO_CORES
+
+    p.add_argument("--romeo-core", choices=ROMEO_CORES,
+                   help="the Romeo on the rig's native core or its AVR ELF on simavr (real instruction timing, "
+                        "~5x real time at best; default: the scenario's romeo_core, native)")
+
+
+# what a Romeo on simavr can fail with (stale ELF that cannot be rebuilt, a crash of the ELF)
+def run_errors():
+    from rtod_emu.native import FirmwareBuildError, NativeModuleMissing, StaleFirmware
+
+    return (StaleFirmware, FirmwareBuildError, NativeModuleMissing, RuntimeError)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -41,12 +58,17 @@ def run(args: argparse.Namespace) -> int:
             over["host"] = {"mode": args.mode}
         if not args.fast_forward:
             over["fast_forward"] = False
+        if args.romeo_core:
+            over["romeo_core"] = args.romeo_core
         if over:
             scn = scn.with_overrides(**over)
         rig = LockstepRig(scn, trace=True, sample_path=True)
     except ScenarioError as e:
         print(f"rtod demo: {e}", file=sys.stderr)
         return 2
+    except run_errors() as e:
+        print(f"rtod demo: {e}", file=sys.stderr)
+        return 1
     out = None
     if args.out:
         out = Path(args.out)
@@ -65,6 +87,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"rtod demo: interrupted at {rig.t_ns / 1e9:.1f} s of simulated time; nothing written",
               file=sys.stderr)
         return 130
+    except RuntimeError as e:   # the firmware crashed (a native C++ exception, or the ELF on simavr)
+        prog.close()
+        print(f"rtod demo: {e}", file=sys.stderr)
+        return 1
     prog.close()
     if out is not None:
         files = write_outputs(rig, out, args.trace_format)
@@ -100,7 +126,7 @@ def write_outputs(rig, out: Path, trace_format: str = "asc") -> dict:
 
 
 def print_summary(s: dict) -> None:
-    print(f"scenario {s['scenario']} (seed {s['seed']}, firmware {s['firmware']})")
+    print(f"scenario {s['scenario']} (seed {s['seed']}, firmware {s['firmware']} on {s['romeo_core']})")
     print(f"  sim time      {s['sim_time_s']:.1f} s   wall time {s['wall_time_s']:.2f} s "
           f"({s['speed_x_realtime']}x real time, quantum {s['quantum_ms']:g} ms)")
     print(f"  fast-forward  {'on' if s['fast_forward'] else 'off'}: {s['passes_skipped']} idle loop() passes "

@@ -12,6 +12,7 @@ import argparse
 import json
 import sys
 
+from .demo import add_romeo_core, run_errors
 from .progress import Progress
 
 US_PER_CM = 58.83
@@ -33,6 +34,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true")
     p.add_argument("--no-fast-forward", dest="fast_forward", action="store_false",
                    help="step every quantum and run every loop() pass (no idle-pass skipping, no run to the next event; same trace, slower)")
+    add_romeo_core(p)
     p.set_defaults(func=run)
 
 
@@ -57,6 +59,8 @@ def run(args: argparse.Namespace) -> int:
             scn = scn.with_overrides(host={"mode": args.mode})
         if not args.fast_forward:
             scn = scn.with_overrides(fast_forward=False)
+        if args.romeo_core:
+            scn = scn.with_overrides(romeo_core=args.romeo_core)
         if scn.firmware != "romeo_ble_test":
             raise ScenarioError("the threshold search needs the test build (synthetic ToF)")
     except ScenarioError as e:
@@ -78,6 +82,9 @@ def run(args: argparse.Namespace) -> int:
     except ScenarioError as e:
         print(f"rtod threshold: {e}", file=sys.stderr)
         return 2
+    except run_errors() as e:
+        print(f"rtod threshold: {e}", file=sys.stderr)
+        return 1
     first = (f, info)
     for end, want in ((lo, True), (hi, False)):
         f, info = first if end == lo else fires_at(scn, end)
@@ -97,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             hi = mid
     prog(steps, steps)
-    result = {"fires_cm": lo, "silent_cm": hi, "fires_tof_us": int(round(lo * US_PER_CM)),
+    result = {"fires_cm": lo, "silent_cm": hi, "romeo_core": scn.romeo_core, "fires_tof_us": int(round(lo * US_PER_CM)),
               "silent_tof_us": int(round(hi * US_PER_CM)), "us_per_cm": US_PER_CM,
               "run_per_distance_s": scn.duration_s, "tried": tried}
     if args.json:
