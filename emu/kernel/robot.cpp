@@ -679,8 +679,14 @@ void Robot::after_run(Board& b, std::vector<OutDatagram>& out) {
         u.ch.carry(bytes_buf_.data(), bytes_buf_.size(), (int64_t)b.api->uart_baud(port),
                    (int64_t)dst.api->uart_baud(u.dst_port), now, rx);
         if (!rx.empty()) {
+          // a board earlier in the order runs each quantum before these
+          // bytes are made: a byte due by the quantum's end reaches it then
+          // (its late clamp). When a run ends inside the quantum, the same:
+          // a run in pieces equals one run
+          const bool ran_first = u.dst < me && quantum_end_ < grid_end_;
           std::vector<RtodTxByte> inj(rx.size());
-          for (size_t i = 0; i < rx.size(); i++) inj[i] = RtodTxByte{rx[i].t, rx[i].b};
+          for (size_t i = 0; i < rx.size(); i++)
+            inj[i] = RtodTxByte{ran_first && rx[i].t < grid_end_ ? grid_end_ : rx[i].t, rx[i].b};
           dst.api->uart_inject(u.dst_port, inj.data(), inj.size());
         }
         if (trace_on_) {
@@ -793,6 +799,7 @@ void Robot::step(int64_t t1, const std::vector<InDatagram>& in, std::vector<OutD
   if (!finished_) finish();
   steps_++;
   quantum_end_ = t1;
+  grid_end_ = std::max(t1, (t_ / quantum_ns_ + 1) * quantum_ns_);
   while (next_event_ < events_.size() && events_[next_event_].t_s * 1e9 < (double)t1) {
     const Event& ev = events_[next_event_++];
     boards_[ev.board]->api->wifi_set_link(ev.up ? 1 : 0);

@@ -202,6 +202,7 @@ class Robot {
   int64_t quantum_ns_, world_step_ns_, path_every_ns_;
   int64_t t_ = 0;
   int64_t quantum_end_ = 0;
+  int64_t grid_end_ = 0;   // end of the quantum grid cell the step is in (>= quantum_end_)
   int64_t steps_ = 0;
   bool trace_on_ = true, console_on_ = false, uart_sink_on_ = false, finished_ = false;
   bool profile_on_ = false;
