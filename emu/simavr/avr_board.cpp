@@ -93,12 +93,31 @@ void port_cb(avr_irq_t*, uint32_t value, void* p) {
 // register's own handler has run)
 void pwm_write_cb(avr_irq_t*, uint32_t, void* p) { static_cast<AvrBoard*>(p)->on_pwm_reg(); }
 void udr_write_cb(avr_irq_t*, uint32_t v, void* p) { static_cast<AvrBoard*>(p)->on_udr_written((uint8_t)v); }
+// (UCSR0B's IO-memory IRQ also fires on reads: on_ucsrb_written is idempotent)
 void ucsrb_write_cb(avr_irq_t*, uint32_t, void* p) { static_cast<AvrBoard*>(p)->on_ucsrb_written(); }
 avr_cycle_count_t tx_shift_cb(avr_t*, avr_cycle_count_t when, void* p) {
   return static_cast<AvrBoard*>(p)->on_tx_shift_end(when);
 }
 avr_cycle_count_t rx_level_cb(avr_t*, avr_cycle_count_t when, void* p) {
   return static_cast<AvrBoard*>(p)->on_rx_level(when);
+}
+// simavr 1.6 charges no cycles for taking an interrupt; the datasheet
+// (ATmega328P 6.7.1, "Interrupt Response Time") says four: the PC pushed and
+// the I flag cleared, before the vector's jump. Added here on entry (the
+// table's RUNNING IRQ: the vector number when one starts, before simavr
+// counts it as running; the outer one, or 0, at RETI).
+void isr_entry_cb(avr_irq_t*, uint32_t value, void* p) {
+  avr_t* a = static_cast<avr_t*>(p);
+  (void)value;
+  LogSink* s = static_cast<LogSink*>(a->custom.data);
+  if (!s || s->magic != LogSink::kMagic) return;
+  if ((int)a->interrupts.running_ptr >= s->isr_depth) {   // entry (RETI has already popped the running one)
+    a->cycle += 4;
+    s->isr_entries++;
+    s->isr_depth = a->interrupts.running_ptr + 1;
+  } else {
+    s->isr_depth = a->interrupts.running_ptr;
+  }
 }
 avr_cycle_count_t wake_cb(avr_t*, avr_cycle_count_t, void*) { return 0; }   // only ends a SLEEP early
 void no_sleep(avr_t*, avr_cycle_count_t) {}   // simavr's default usleep()s to pace the wall clock
@@ -199,7 +218,9 @@ AvrBoard::AvrBoard(const std::string& elf, const std::string& image) : image_(im
   for (uint16_t a : {A_TCCR0A, A_OCR0A, A_OCR0B, A_TCCR1A, A_OCR1AL, A_OCR1AH, A_OCR1BL, A_OCR1BH, A_TCCR2A,
                      A_OCR2A, A_OCR2B})
     on_write(a, pwm_write_cb);
-  on_write(A_UDR0, udr_write_cb);
+  // a byte written to UDR0 (simavr raises UART_IRQ_OUTPUT only for writes with TXEN0 set)
+  avr_irq_register_notify(avr_io_getirq(avr_, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), udr_write_cb, this);
+  avr_irq_register_notify(avr_->interrupts.irq + AVR_INT_IRQ_RUNNING, isr_entry_cb, avr_);
   on_write(A_UCSR0B, ucsrb_write_cb);
 }
 
@@ -255,6 +276,8 @@ int AvrBoard::run_until(int64_t t) {
     wake_at(stop);
     while (avr_->cycle < stop) {
       avr_->run(avr_);
+      if (!probe_.empty() && probe_[(avr_->pc >> 1) & 0x3FFF]) pc_hits_.push_back({avr_->cycle, avr_->pc});
+      if (tx_fixup_) tx_fixup();
       if (redrive_) redrive();
       if (log_.errors || avr_->state != cpu_Running || avr_->pc == 0) {
         if (avr_->state != cpu_Sleeping || log_.errors) {
@@ -283,6 +306,18 @@ void AvrBoard::redrive() {
       avr_raise_irq(pin_irq_[pin], (uint32_t)ext_level_[pin]);
   }
   driving_ = false;
+}
+
+void AvrBoard::set_pc_probes(const std::vector<uint32_t>& addrs) {
+  probe_.assign(addrs.empty() ? 0 : 0x4000, 0);   // 32 KiB of flash = 16 Ki words
+  for (uint32_t a : addrs)
+    if ((a >> 1) < 0x4000) probe_[a >> 1] = 1;
+}
+
+std::vector<std::pair<uint64_t, uint32_t>> AvrBoard::take_pc_hits() {
+  std::vector<std::pair<uint64_t, uint32_t>> out;
+  out.swap(pc_hits_);
+  return out;
 }
 
 int64_t AvrBoard::next_event() const { return inputs_.empty() ? INT64_MAX : inputs_.begin()->first.first; }
@@ -507,21 +542,13 @@ uint32_t AvrBoard::uart_baud() const {
   return (kFrequency + cpb / 2) / cpb;
 }
 
-// After simavr's own UDR0 handler: the datasheet's transmitter in place of
-// simavr's (whose TX pump is found here on the first write and kept off).
+// A byte written to UDR0 (inside simavr's UDR0 handler, which then counts
+// it and starts its TX pump: both undone after the instruction, tx_fixup()).
+// The datasheet's transmitter instead.
 void AvrBoard::on_udr_written(uint8_t v) {
   avr_t* a = avr_;
   avr_uart_t* u = uart_;
-  if (!pump_fn_) {
-    for (avr_cycle_timer_slot_t* s = a->cycle_timers.timer; s; s = s->next)
-      if (s->param == u && (void*)s->timer != (void*)rx_level_cb) pump_fn_ = (void*)s->timer;
-  }
-  if (pump_fn_) avr_cycle_timer_cancel(a, (avr_cycle_timer_t)pump_fn_, u);
-  u->tx_cnt = 0;
-  if (!(a->data[A_UCSR0B] & (1 << TXEN0))) {
-    tx_dropped_++;
-    return;
-  }
+  tx_fixup_ = true;
   const uint64_t now = a->cycle, len = byte_cycles();
   if (udr_full_) {   // written while UDRE was clear: the datasheet leaves it undefined; the byte is lost
     tx_overruns_++;
@@ -531,17 +558,33 @@ void AvrBoard::on_udr_written(uint8_t v) {
   if (shift_end_ <= now) {   // idle transmitter: into the shift register at once, UDR empty again
     start = now;
     shift_end_ = now + len;
-    avr_raise_interrupt(a, &u->udrc);
+    udre_now_ = true;        // set once simavr's handler (which clears UDRE) has returned
   } else {                   // waits in UDR until the stop bit of the byte being shifted
     start = shift_end_;
     shift_end_ += len;
     udr_full_ = true;
   }
+  (void)u;
   tx_log_.push_back(RtodTxByte{t_of(start + len), v});
   tx_bytes_++;
   if (!tx_timer_) {
     tx_timer_ = true;
     avr_cycle_timer_register(a, (udr_full_ ? start : shift_end_) - now, tx_shift_cb, this);
+  }
+}
+
+void AvrBoard::tx_fixup() {
+  tx_fixup_ = false;
+  avr_t* a = avr_;
+  avr_uart_t* u = uart_;
+  if (!pump_fn_)
+    for (avr_cycle_timer_slot_t* s = a->cycle_timers.timer; s; s = s->next)
+      if (s->param == u) pump_fn_ = (void*)s->timer;
+  if (pump_fn_) avr_cycle_timer_cancel(a, (avr_cycle_timer_t)pump_fn_, u);
+  u->tx_cnt = 0;
+  if (udre_now_) {
+    udre_now_ = false;
+    avr_raise_interrupt(a, &u->udrc);
   }
 }
 
@@ -593,7 +636,6 @@ std::map<std::string, int64_t> AvrBoard::uart_info() const {
   d["rx_bytes"] = (int64_t)rx_bytes_;
   d["rx_dropped_closed"] = (int64_t)rx_dropped_closed_;
   d["tx_bytes"] = (int64_t)tx_bytes_;
-  d["tx_dropped"] = (int64_t)tx_dropped_;
   d["tx_overruns"] = (int64_t)tx_overruns_;
   return d;
 }
@@ -609,6 +651,7 @@ std::map<std::string, int64_t> AvrBoard::stats() const {
   d["events_pending"] = (int64_t)inputs_.size();
   d["crashed"] = crash_.empty() ? 0 : 1;
   d["simavr_warnings"] = log_.warnings;
+  d["isr_calls"] = log_.isr_entries;
   d["interrupts_enabled"] = avr_->sreg[S_I] ? 1 : 0;
   // the native boards' fast-forward counters, for uniform summaries: none here
   d["fast_forward"] = 0;

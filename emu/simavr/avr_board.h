@@ -64,6 +64,8 @@ struct LogSink {
   uint32_t magic = kMagic;
   int errors = 0;        // LOG_ERROR messages (each one stops the part)
   int warnings = 0;
+  int isr_depth = 0;     // interrupts running (for the entry cycles, avr_board.cpp)
+  int64_t isr_entries = 0;
   char first_error[240] = {0};
   char last_warning[240] = {0};
 };
@@ -93,6 +95,10 @@ class AvrBoard {
   uint32_t uart_baud() const;
   size_t uart_take_tx(int64_t until, RtodTxByte* out, size_t cap);
   void uart_inject(const RtodTxByte* bytes, size_t n);
+
+  // ---- PC probes (calibration: when the CPU reaches given code addresses)
+  void set_pc_probes(const std::vector<uint32_t>& byte_addrs);
+  std::vector<std::pair<uint64_t, uint32_t>> take_pc_hits();   // (cycle, byte address)
 
   // ---- observation
   struct PinState {
@@ -127,6 +133,7 @@ class AvrBoard {
   void log_event(int pin, int kind, int value);
   void output_levels(int port);
   void redrive();
+  void tx_fixup();
   uint32_t byte_cycles() const;      // one UART frame at the configured baud and format
   uint32_t cycles_per_bit() const;
   void wake_at(uint64_t cycle);      // a cycle timer so a sleeping CPU stops there
@@ -157,14 +164,17 @@ class AvrBoard {
   // UART0 transmitter (datasheet model) and receiver
   uint64_t shift_end_ = 0;           // cycle at which the byte in the shift register has left
   bool udr_full_ = false;
+  bool tx_fixup_ = false, udre_now_ = false;
   void* pump_fn_ = nullptr;          // simavr's TX pump, found on the first write, kept off
   std::vector<RtodTxByte> tx_log_;
   bool tx_timer_ = false;
   bool rx_timer_ = false;
   uint64_t wake_cycle_ = 0;
+  std::vector<uint8_t> probe_;        // per flash word: 1 = record when the PC gets there
+  std::vector<std::pair<uint64_t, uint32_t>> pc_hits_;
   // counters
   uint64_t steps_ = 0, watch_stops_ = 0, late_edges_ = 0, late_uart_ = 0;
-  uint64_t tx_bytes_ = 0, tx_dropped_ = 0, tx_overruns_ = 0;
+  uint64_t tx_bytes_ = 0, tx_overruns_ = 0;
   uint64_t rx_bytes_ = 0, rx_overflows_ = 0, rx_dropped_closed_ = 0;
   uint64_t inputs_applied_ = 0;
 };

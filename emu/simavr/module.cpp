@@ -149,6 +149,10 @@ void init_module(py::module_& m) {
     d["fast_forward"] = false;
     return d;
   });
+  m.def("set_pc_probes", [](const std::vector<uint32_t>& addrs) { board().set_pc_probes(addrs); },
+        py::arg("byte_addresses"),
+        "Record the cycle whenever the PC reaches one of these flash byte addresses (calibration; [] = off).");
+  m.def("take_pc_hits", [] { return board().take_pc_hits(); }, "[(cycle, byte address)] since the last call.");
   m.def("get_costs", [] { return py::dict(); }, "Empty: the simavr tier runs the instructions, it has no costs.");
   m.def("set_costs", [](py::dict costs) {
     if (py::len(costs)) throw std::runtime_error("the simavr tier has no call costs: it runs the AVR's instructions");
