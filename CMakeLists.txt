@@ -47,6 +47,10 @@ set(RTOD_CXX_OPTIONS -O2 -Wall -Wextra -fvisibility=hidden -fvisibility-inlines-
 # fast-forward must see them); symbols bound at load (-z now), so the
 # module's writable memory holds only program state.
 set(RTOD_WRAPPED malloc calloc realloc free rand srand random srandom _Znwm _Znam _ZdlPv _ZdaPv _ZdlPvm _ZdaPvm)
+# The link library's frame encoder and decoder and the Romeo's Drive::spike:
+# the ROMEO timing model charges their AVR time (emu/core/timing.cpp).
+list(APPEND RTOD_WRAPPED _ZN4rtod12encode_frameEhhPKhhPhm _ZN4rtod12FrameDecoder4pollEPNS_7MessageE
+     _ZN5Drive5spikeEj)
 set(RTOD_LINK_OPTIONS -Wl,-z,now)
 foreach(sym IN LISTS RTOD_WRAPPED)
   list(APPEND RTOD_LINK_OPTIONS "-Wl,--wrap=${sym}")
@@ -63,7 +67,7 @@ function(rtod_board_core BOARD)
   endif()
   set(RTOD_BOARD_DEFS_${BOARD} ${defs} PARENT_SCOPE)
   add_library(rtod_core_${BOARD} OBJECT ${RTOD_CORE_SOURCES})
-  target_include_directories(rtod_core_${BOARD} PRIVATE "${RTOD_CORE_DIR}")
+  target_include_directories(rtod_core_${BOARD} PRIVATE "${RTOD_CORE_DIR}" "${RTOD_LINK_DIR}")
   target_link_libraries(rtod_core_${BOARD} PRIVATE pybind11::module)
   target_compile_definitions(rtod_core_${BOARD} PRIVATE RTOD_NATIVE=1 ARDUINO=10819 ${defs})
   target_compile_options(rtod_core_${BOARD} PRIVATE ${RTOD_CXX_OPTIONS})

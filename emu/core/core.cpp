@@ -68,6 +68,8 @@ void fiber_exclusions(std::vector<std::pair<const void*, size_t>>& out) {
 
 static void fiber_main() {
   try {
+    bg_start();
+    if (g.costs[C_boot]) charge(C_boot);   // the C runtime and init() before setup() (ROMEO)
     setup();
     for (;;) {
       ff_pass_begin();
@@ -122,12 +124,12 @@ void charge_slow(uint64_t remaining) {
   Board& b = g;
   for (;;) {
     uint64_t target = b.now + remaining;
-    uint64_t te = b.next_event_t;
+    uint64_t te = b.next_wake_t;
     if (te <= target && te <= b.horizon) {
       uint64_t t = te > b.now ? te : b.now;
       remaining = target - t;
       b.now = t;
-      apply_next_event();   // an ISR may run here: it extends this charge
+      wake();   // an input (its ISR) or a background ISR: it extends this charge
       continue;
     }
     if (b.horizon < target) {
@@ -145,6 +147,7 @@ void charge_slow(uint64_t remaining) {
 
 static void update_next_event() {
   g.next_event_t = g.events.empty() ? kNever : g.events.begin()->first.first;
+  update_wake();
 }
 
 void push_event(uint64_t t, Event&& e) {
@@ -171,6 +174,7 @@ static void run_isr(int pin) {
   mutate();
   b.st.isr_calls++;
   b.in_isr = true;
+  b.isr_t0 = b.now;
   uint64_t t0 = b.now;
   charge(C_isr_entry);
   q.fn();
@@ -192,6 +196,7 @@ void service_irqs() {
       }
     }
   }
+  if (b.bg.on && b.npending == 0) bg_service();   // then the core's own ISRs (timing.cpp)
 }
 
 static void apply_edge(int pin, int level) {
@@ -203,7 +208,7 @@ static void apply_edge(int pin, int level) {
   p.ext = (uint8_t)(level ? 1 : 0);
   if (p.ext == old_in) return;
   p.last_edge_t = b.now;
-  p.last_edge_isr_ns = b.isr_ns_total;
+  p.last_edge_isr_ns = isr_ns_now();
   if (p.mode == RM_OUTPUT) return;   // an output pin does not see the external driver
   (void)old;
   Irq& q = b.irqs[pin];
@@ -234,10 +239,11 @@ static void apply_uart(int port, uint8_t byte) {
   }
   if (u.rx.size() >= u.rx_cap) {
     u.rx_overflows++;
-    return;
+  } else {
+    u.rx.push_back(byte);
+    u.rx_bytes++;
   }
-  u.rx.push_back(byte);
-  u.rx_bytes++;
+  bg_rx();   // the AVR core's RX complete ISR takes the byte (or drops it: ring full)
 }
 
 void apply_udp(Datagram&& d);   // WiFi.cpp
@@ -349,6 +355,9 @@ size_t uart_write(int port, uint8_t c) {
   }
   uint64_t start = u.line_free > b.now ? u.line_free : b.now;
   uint64_t end = start + u.byte_ns;
+  // a byte behind one that still waits for the line sits in the AVR core's
+  // TX ring: its UDRE ISR moves it into UDR0 when the one before it starts
+  if (!u.tx_start.empty()) bg_udre_at(u.tx_start.back());
   u.line_free = end;
   if (start > b.now) u.tx_start.push_back(start);
   u.tx_log.push_back(TxByte{end, c});
@@ -453,8 +462,16 @@ static void set_level(uint8_t pin, uint8_t level) {
 }
 
 void digitalWrite(uint8_t pin, uint8_t val) {
+  const uint64_t lead = g.costs[C_digital_write_lead];   // the AVR writes the port this far into the call
+  if (lead == 0) {
+    if (valid_pin(pin)) set_level(pin, val ? 1 : 0);
+    charge(C_digital_write);
+    return;
+  }
+  charge_ns(lead);
   if (valid_pin(pin)) set_level(pin, val ? 1 : 0);
-  charge(C_digital_write);
+  const uint64_t c = g.costs[C_digital_write];
+  charge_ns(c > lead ? c - lead : 0);
 }
 
 int digitalRead(uint8_t pin) {
@@ -515,9 +532,8 @@ unsigned long millis(void) {
   uint64_t t = g.now;
 #if defined(RTOD_BOARD_ROMEO)
   // timer0 overflows every 1024 us; the AVR core adds 1 ms per overflow and
-  // an extra 1 ms each time the 24 us remainders reach 1000 us
-  uint64_t ovf = t / 1024000ull;
-  uint64_t ms = (ovf * 1024ull) / 1000ull;
+  // an extra 1 ms each time the 24 us remainders reach 1000 us (timing.cpp)
+  uint64_t ms = avr_millis(t);
 #else
   uint64_t ms = t / 1000000ull;
 #endif
@@ -528,7 +544,7 @@ unsigned long millis(void) {
 unsigned long micros(void) {
   uint64_t t = g.now;
 #if defined(RTOD_BOARD_ROMEO)
-  uint64_t us = (t / 4000ull) * 4ull;   // timer0 tick: 4 us at 16 MHz / 64
+  uint64_t us = avr_micros(t);   // timer0 tick: 4 us at 16 MHz / 64, from timer0's start
 #else
   uint64_t us = t / 1000ull;
 #endif
@@ -567,15 +583,20 @@ static unsigned long pulse_in(uint8_t pin, uint8_t state, unsigned long timeout,
   uint64_t deadline = start + (uint64_t)(uint32_t)timeout * 1000ull;
   int want = state ? 1 : 0;
   auto level_is = [pin](int v) { return [pin, v] { return pin_level(pin) == v; }; };
-  if (!wait_until(deadline, level_is(!want))) return 0;   // a pulse in progress ends
-  if (!wait_until(deadline, level_is(want))) return 0;    // the pulse starts
+  auto done = [](unsigned long us) {
+    if (g.costs[C_pulse_in_exit]) charge(C_pulse_in_exit);   // the AVR's loop exit and return (ROMEO)
+    return us;
+  };
+  if (!wait_until(deadline, level_is(!want))) return done(0);   // a pulse in progress ends
+  if (!wait_until(deadline, level_is(want))) return done(0);    // the pulse starts
   uint64_t t0 = b.pins[pin].last_edge_t, i0 = b.pins[pin].last_edge_isr_ns;
-  if (!wait_until(deadline, level_is(!want))) return 0;   // ... and ends
+  if (!wait_until(deadline, level_is(!want))) return done(0);   // ... and ends
   uint64_t t1 = b.pins[pin].last_edge_t, i1 = b.pins[pin].last_edge_isr_ns;
   uint64_t w = t1 - t0;
-  // AVR pulseIn counts loop iterations: time spent in ISRs is not counted
-  if (avr_loop) w -= (i1 - i0);
-  return (unsigned long)(w / 1000ull);
+  // AVR pulseIn counts loop iterations: time spent in ISRs is not counted,
+  // and it returns one microsecond more than it counted (loops * 16 + 16 cycles)
+  if (avr_loop) w = w - (i1 - i0) + g.costs[C_pulse_in_offset];
+  return done((unsigned long)(w / 1000ull));
 }
 
 unsigned long pulseIn(uint8_t pin, uint8_t state, unsigned long timeout) {

@@ -161,16 +161,33 @@ static void memory_restore() {
 
 // ------------------------------------------------------------------ probes
 // Run the pass that starts at `start` speculatively; true when it is idle
-// with the reference signature (ends at start + d, same call hash). State is
-// as before the call either way.
+// with the reference signature (d ns of CPU time, same call hash; it ends
+// where the time map puts it, background ISRs included). State is as before
+// the call either way.
 static bool probe(uint64_t start, uint64_t d, uint64_t h) {
   Board& b = g;
   FastForward& f = b.ff;
   const uint64_t now0 = b.now, hash0 = f.hash, mut0 = f.mut, api0 = b.st.api_calls, loops0 = b.st.loops;
   const bool irq0 = b.irq_enabled;
-  const uint64_t horizon0 = b.horizon;
+  const uint64_t horizon0 = b.horizon, isr0 = b.isr_ns_total, isr_t00 = b.isr_t0;
+  // the background ISRs' state (scalars: a pass that writes to the UART is
+  // not idle and aborts at its first write, so the UDRE list never grows here)
+  const BgIsrs& bg = b.bg;
+  const uint64_t bg_t0_next = bg.t0_next, bg_t0_taken = bg.t0_taken, bg_ns = bg.ns_total;
+  const uint64_t bg_n0 = bg.t0_isrs, bg_nrx = bg.rx_isrs, bg_ntx = bg.udre_isrs;
+  const size_t bg_head = bg.udre_head;
+  const int bg_p0 = bg.pend_t0, bg_prx = bg.pend_rx, bg_ptx = bg.pend_udre;
+  BgCursor c = bg_cursor_at(start);
+  BgCursor cend = c;
+  const uint64_t end = bg_advance(cend, start, d, nullptr);
+  if (b.bg.on) {   // the background ISRs as they stand at that pass boundary
+    b.bg.t0_taken += (c.t0_next - b.bg.t0_next) / 1024000ull;
+    b.bg.t0_next = c.t0_next;
+    b.bg.udre_head = c.udre_i;
+  }
   b.now = start;
-  if (b.horizon < start + d) b.horizon = start + d;   // a probe may lie beyond the horizon: it is not committed
+  update_wake();
+  if (b.horizon < end) b.horizon = end;   // a probe may lie beyond the horizon: it is not committed
   f.hash = kHashSeed;
   f.probing = true;
   f.abort_pending = false;
@@ -189,24 +206,43 @@ static bool probe(uint64_t start, uint64_t d, uint64_t h) {
   f.probing = false;
   if (f.abort_pending) ok = false;
   f.abort_pending = false;
-  if (ok) ok = b.now == start + d && f.hash == h && b.irq_enabled == irq0 && !b.in_isr && f.mut == mut0 && memory_equal();
+  if (ok)
+    ok = b.now == end && f.hash == h && b.irq_enabled == irq0 && !b.in_isr && f.mut == mut0 &&
+         !b.bg.pend_t0 && !b.bg.pend_rx && !b.bg.pend_udre && memory_equal();
   if (!ok) memory_restore();
   b.horizon = horizon0;
   b.now = now0;
+  b.isr_ns_total = isr0;
+  b.isr_t0 = isr_t00;
+  b.bg.t0_next = bg_t0_next;
+  b.bg.t0_taken = bg_t0_taken;
+  b.bg.udre_head = bg_head;
+  b.bg.pend_t0 = bg_p0;
+  b.bg.pend_rx = bg_prx;
+  b.bg.pend_udre = bg_ptx;
+  b.bg.ns_total = bg_ns;
+  b.bg.t0_isrs = bg_n0;
+  b.bg.rx_isrs = bg_nrx;
+  b.bg.udre_isrs = bg_ntx;
   f.hash = hash0;
   f.mut = mut0;
   b.irq_enabled = irq0;
   b.in_isr = false;
   b.st.api_calls = api0;
   b.st.loops = loops0;
+  update_wake();
   f.probes++;
   if (!ok) f.probe_fails++;
   return ok;
 }
 
-// Skip n passes of duration d from now (their effects are none).
+// Skip n passes of CPU time d from now (their effects are none; the
+// background ISRs in between are taken, timing.cpp).
 static void commit(uint64_t n, uint64_t d, uint64_t calls) {
-  g.now += n * d;
+  BgCursor c = bg_cursor();
+  uint64_t bg_ns = 0;
+  const uint64_t to = bg_advance(c, g.now, n * d, &bg_ns);
+  bg_commit(to, c, bg_ns);
   g.st.api_calls += n * calls;
   g.ff.skipped += n;
 }
@@ -235,14 +271,19 @@ static uint64_t* predicted_offset(uint64_t d, uint64_t h, bool insert) {
   return &f.pred_off[i];
 }
 
-// The first pass in [0, n) of the window (pass i starts at t0 + i d) that is
-// not idle, n when all are. Passes are idle up to some index and not from
+// The first pass in [0, n) of the window (pass i starts where i d of CPU
+// time from t0 end, bg_advance) that is not idle, n when all are. Passes are idle up to some index and not from
 // there (the monotone-window assumption above), so a search finds it: a
 // probe at the end first (a window idle to its end costs one probe), then,
 // with a prediction, probes around it with doubling steps to bracket the
 // answer; else (or then) bisection.
+static uint64_t pass_start(uint64_t t0, uint64_t i, uint64_t d) {
+  BgCursor c = bg_cursor();
+  return bg_advance(c, t0, i * d, nullptr);
+}
+
 static uint64_t first_busy(uint64_t t0, uint64_t n, uint64_t d, uint64_t h) {
-  auto idle_at = [&](int64_t i) { return probe(t0 + (uint64_t)i * d, d, h); };
+  auto idle_at = [&](int64_t i) { return probe(pass_start(t0, (uint64_t)i, d), d, h); };
   if (idle_at((int64_t)n - 1)) return n;
   int64_t good = -1, bad = (int64_t)n - 1;   // passes <= good: idle; >= bad: not
   uint64_t* pred = predicted_offset(d, h, true);
@@ -284,7 +325,8 @@ static void skip(uint64_t d, uint64_t h, uint64_t calls) {
   if (d == 0) return;
   uint64_t vlimit = std::min(event_limit(t0), std::max(b.horizon, f.peek_until));
   if (vlimit <= t0) return;
-  uint64_t n = (vlimit - t0) / d;   // passes [t0 + i d, t0 + (i+1) d] that end by vlimit
+  const BgCursor c0 = bg_cursor();
+  uint64_t n = bg_passes_by(c0, t0, d, vlimit);   // passes that end by vlimit
   if (n < 2) return;
   f.attempts++;
   const uint64_t idle = first_busy(t0, n, d, h);
@@ -292,11 +334,12 @@ static void skip(uint64_t d, uint64_t h, uint64_t calls) {
   f.win_t0 = t0;
   f.win_d = d;
   f.win_h = h;
-  f.win_end = t0 + idle * d;
+  f.win_end = pass_start(t0, idle, d);
   f.win_mut = f.mut;
   f.win_epoch = f.epoch;
+  f.win_bg0 = b.bg.ns_total;
   uint64_t climit = std::min(f.win_end, std::min(event_limit(t0), b.horizon));
-  if (climit > t0) commit((climit - t0) / d, d, calls);
+  if (climit > t0) commit(bg_passes_by(c0, t0, d, climit), d, calls);
 }
 
 // A clean pass just ended at now inside a remembered window: skip on in it.
@@ -306,9 +349,11 @@ static bool skip_in_window(uint64_t dur, uint64_t h, uint64_t calls) {
   if (!f.win_valid || f.mut != f.win_mut || f.epoch != f.win_epoch || dur != f.win_d || h != f.win_h)
     return false;
   const uint64_t t0 = b.now;
-  if (t0 < f.win_t0 || (t0 - f.win_t0) % f.win_d != 0 || t0 >= f.win_end) return false;
+  if (t0 < f.win_t0 || t0 >= f.win_end) return false;
+  const uint64_t cpu = (t0 - f.win_t0) - (b.bg.ns_total - f.win_bg0);   // CPU time since the window's start
+  if (cpu % f.win_d != 0) return false;
   uint64_t climit = std::min(f.win_end, std::min(event_limit(t0), b.horizon));
-  if (climit > t0) commit((climit - t0) / f.win_d, f.win_d, calls);
+  if (climit > t0) commit(bg_passes_by(bg_cursor(), t0, f.win_d, climit), f.win_d, calls);
   f.window_hits++;
   return true;
 }
@@ -332,6 +377,7 @@ void ff_pass_begin() {
   f.p_mut = f.mut;
   f.p_epoch = f.epoch;
   f.p_api = b.st.api_calls;
+  f.p_bg = b.bg.ns_total;
   f.p_irq = b.irq_enabled;
   f.hash = kHashSeed;
   f.p_snap = false;
@@ -349,8 +395,9 @@ void ff_pass_end() {
   Board& b = g;
   FastForward& f = b.ff;
   if (!f.enabled) return;
-  const uint64_t dur = b.now - f.p_start, h = f.hash, calls = b.st.api_calls - f.p_api;
-  const bool clean = f.mut == f.p_mut && f.epoch == f.p_epoch && b.irq_enabled == f.p_irq && !b.in_isr;
+  const uint64_t dur = (b.now - f.p_start) - (b.bg.ns_total - f.p_bg), h = f.hash, calls = b.st.api_calls - f.p_api;
+  const bool clean = f.mut == f.p_mut && f.epoch == f.p_epoch && b.irq_enabled == f.p_irq && !b.in_isr &&
+                     !b.bg.pend_t0 && !b.bg.pend_rx && !b.bg.pend_udre;
   if (!clean) {
     f.prev_clean = false;
     f.win_valid = false;

@@ -216,6 +216,7 @@ PyObject* rtod_module_create(const RtodImageInfo* info) {
 
 static void rtod_init_module(py::module_& m) {
   const RtodImageInfo& im = *g_image;
+  apply_image_costs(im.image);   // the timing model's per-image calibration (timing.cpp)
   m.doc() = std::string("One native board of the spiking-rtod rig (firmware image ") + im.image + ").";
   m.attr("IMAGE") = im.image;
   m.attr("FIRMWARE_ID") = im.firmware_id32;      // what the firmware reports (TLM_IDENT / BRIDGE_IDENT)
@@ -482,6 +483,11 @@ static void rtod_init_module(py::module_& m) {
     d["ff_probe_fails"] = g.ff.probe_fails;
     d["ff_memory_bytes"] = g.ff.snap.size();
     d["ff_window_hits"] = g.ff.window_hits;
+    // the ROMEO timing model's background ISRs (timing.cpp)
+    d["timer0_isrs"] = g.bg.t0_isrs;
+    d["uart_rx_isrs"] = g.bg.rx_isrs;
+    d["uart_tx_isrs"] = g.bg.udre_isrs;
+    d["bg_isr_ns"] = g.bg.ns_total;
     return d;
   });
 

@@ -41,32 +41,48 @@ struct FirmwareError : std::runtime_error {
 };
 
 // ------------------------------------------------------------------ costs
-// X(name, ROMEO default ns, HUZZAH32 default ns)
+// X(name, ROMEO default ns, HUZZAH32 default ns). ROMEO: the AVR ELF's cycles
+// at 16 MHz under simavr (tools/bench/avr_profile.py; 1 cycle = 62.5 ns,
+// a CALL's 4 cycles included), calibrated against it by `rtod conformance`;
+// where each number comes from: emu/core/README.md and docs/fidelity.md.
+// The rows after `print` are the ROMEO timing model (timing.cpp); they are 0
+// on the HUZZAH32, whose timing they do not change.
 #define RTOD_COSTS(X)              \
-  X(digital_write, 4000, 400)      \
+  X(digital_write, 3563, 400)      \
+  X(digital_write_lead, 2875, 0)   \
   X(digital_read, 4000, 400)       \
-  X(pin_mode, 4000, 1000)          \
-  X(analog_write, 6000, 2000)      \
+  X(pin_mode, 4125, 1000)          \
+  X(analog_write, 7250, 2000)      \
   X(analog_read, 112000, 20000)    \
-  X(millis, 1000, 100)             \
-  X(micros, 2000, 200)             \
+  X(millis, 1188, 100)             \
+  X(micros, 2938, 200)             \
   X(delay, 1000, 200)              \
-  X(delay_us, 500, 100)            \
-  X(pulse_in, 4000, 1000)          \
+  X(delay_us, 625, 100)            \
+  X(pulse_in, 3750, 1000)          \
   X(attach_interrupt, 4000, 5000)  \
-  X(irq_toggle, 125, 50)           \
-  X(isr_entry, 3000, 2000)         \
-  X(loop, 2000, 200)               \
+  X(irq_toggle, 63, 50)            \
+  X(isr_entry, 12313, 2000)        \
+  X(loop, 13000, 200)              \
   X(yield, 1000, 200)              \
-  X(serial_begin, 10000, 10000)    \
-  X(serial_available, 1000, 300)   \
-  X(serial_read, 1000, 300)        \
-  X(serial_write, 3000, 300)       \
-  X(serial_misc, 1000, 300)        \
+  X(serial_begin, 7500, 10000)     \
+  X(serial_available, 1313, 300)   \
+  X(serial_read, 1938, 300)        \
+  X(serial_write, 6938, 300)       \
+  X(serial_misc, 1438, 300)        \
   X(print, 2000, 200)              \
   X(wifi_call, 0, 5000)            \
   X(udp_call, 0, 5000)             \
-  X(udp_io, 0, 300)
+  X(udp_io, 0, 300)                \
+  X(boot, 174000, 0)               \
+  X(timer0_start, 170625, 0)       \
+  X(timer0_isr, 6250, 0)           \
+  X(uart_rx_isr, 4938, 0)          \
+  X(uart_tx_isr, 7875, 0)          \
+  X(pulse_in_exit, 6125, 0)        \
+  X(pulse_in_offset, 1000, 0)      \
+  X(link_frame, 15000, 0)          \
+  X(link_crc_byte, 6938, 0)          \
+  X(sketch_spike, 5313, 0)
 
 enum CostId {
 #define RTOD_X(n, a, e) C_##n,
@@ -187,8 +203,8 @@ struct FastForward {
   uint64_t mut = 0;              // observable changes so far
   uint64_t epoch = 0;            // changes of inputs made from Python (drive_analog, set_costs, ...)
   uint64_t hash = 0;             // running hash of the call sequence (costs charged)
-  // the pass in progress
-  uint64_t p_start = 0, p_mut = 0, p_epoch = 0, p_hash = 0, p_api = 0;
+  // the pass in progress (p_bg: background ISR time at its start: passes are compared in CPU time)
+  uint64_t p_start = 0, p_mut = 0, p_epoch = 0, p_hash = 0, p_api = 0, p_bg = 0;
   bool p_irq = true, p_snap = false;
   // the previous clean pass (candidate signature)
   bool prev_clean = false, want_snap = false;
@@ -201,7 +217,7 @@ struct FastForward {
   // ends by win_end is idle (given no input before it); passes after a
   // skip continue in it without new probes while nothing changed
   bool win_valid = false;
-  uint64_t win_t0 = 0, win_d = 0, win_h = 0, win_end = 0, win_mut = 0, win_epoch = 0;
+  uint64_t win_t0 = 0, win_d = 0, win_h = 0, win_end = 0, win_mut = 0, win_epoch = 0, win_bg0 = 0;
   // how far beyond the horizon a window may be verified (the kernel sets it
   // to what it can use: the end of the run); 0: up to the horizon only
   uint64_t peek_until = 0;
@@ -221,15 +237,36 @@ struct FastForward {
 // input (the end of its verified idle window), or its current time.
 uint64_t ff_idle_until();
 
+// Background ISRs of the ROMEO timing model (timing.cpp): interrupt handlers
+// of the AVR core that run no sketch code but take CPU time from it: timer0
+// overflow every 1.024 ms (millis/micros), USART RX complete (one per byte
+// received), USART data register empty (one per byte the core's TX ring
+// moves into UDR0). Each runs at its instant when interrupts are enabled and
+// no ISR runs, else as soon as they are (then in vector order).
+struct BgIsrs {
+  bool on = false;                 // ROMEO: timer0 and the UART ISRs are modelled
+  uint64_t t0_start = 0;           // timer0 counts from here (init() in the AVR core's main)
+  uint64_t t0_next = kNever;       // next timer0 overflow not yet taken
+  uint64_t t0_taken = 0;           // overflows taken (millis() counts them, as timer0_millis)
+  std::vector<uint64_t> udre;      // UDRE ISR instants, ascending; those before udre_head are done
+  size_t udre_head = 0;
+  int pend_t0 = 0, pend_rx = 0, pend_udre = 0;   // deferred: interrupts masked or inside an ISR
+  uint64_t ns_total = 0;           // CPU time they took
+  uint64_t t0_isrs = 0, rx_isrs = 0, udre_isrs = 0;
+};
+
 struct Board {
   uint64_t now = 0;
   uint64_t horizon = 0;
   uint64_t next_event_t = kNever;
+  uint64_t next_wake_t = kNever;   // min(next input event, next background ISR): the charge fast path
   uint64_t costs[C_COUNT];
   bool irq_enabled = true;
   bool in_isr = false;
   int npending = 0;
-  uint64_t isr_ns_total = 0;
+  uint64_t isr_ns_total = 0;       // time in ISRs, finished ones (pulseIn's AVR loop does not count it)
+  uint64_t isr_t0 = 0;             // start of the ISR in progress (in_isr)
+  BgIsrs bg;
   Pin pins[kNumPins];
   Irq irqs[kNumPins];
   Uart uarts[kNumUarts];
@@ -253,6 +290,13 @@ extern Board g;
 // ------------------------------------------------------------ time & fiber
 void charge_slow(uint64_t remaining);
 void apply_next_event();
+void update_wake();   // next_wake_t after next_event_t or the background ISRs changed
+void bg_due();        // run (or defer) the background ISRs due at now (timing.cpp)
+// the clock reached next_wake_t: the input event due, else the background ISRs due
+inline void wake() {
+  if (g.next_event_t <= g.now) apply_next_event();
+  else bg_due();
+}
 void suspend();
 // fast-forward hooks around each loop() pass (ff.cpp)
 void ff_pass_begin();
@@ -276,7 +320,7 @@ inline void charge_ns(uint64_t c) {
   b.st.api_calls++;
   b.ff.hash = (b.ff.hash ^ c) * 0x100000001b3ull;
   uint64_t target = b.now + c;
-  if (target < b.next_event_t && target <= b.horizon) {
+  if (target < b.next_wake_t && target <= b.horizon) {
     b.now = target;
     return;
   }
@@ -293,10 +337,10 @@ bool wait_until(uint64_t deadline, P pred) {
   for (;;) {
     if (pred()) return true;
     if (b.now >= deadline) return false;
-    uint64_t te = b.next_event_t;
+    uint64_t te = b.next_wake_t;
     if (te <= deadline && te <= b.horizon) {
       if (te > b.now) b.now = te;
-      apply_next_event();
+      wake();
       continue;
     }
     if (b.horizon < deadline) {
@@ -309,6 +353,28 @@ bool wait_until(uint64_t deadline, P pred) {
     b.now = deadline;
   }
 }
+
+// ------------------------------------------------- ROMEO timing model (timing.cpp)
+void bg_start();                  // at power-on: timer0's schedule (ROMEO)
+void bg_service();                // run deferred ones, interrupts permitting
+void bg_udre_at(uint64_t t);      // the core's TX ring will move a byte into UDR0 at t
+void bg_rx();                     // a byte arrived: the RX complete ISR, now
+uint64_t isr_ns_now();            // isr_ns_total including the ISR in progress
+uint64_t avr_millis(uint64_t t);  // millis()/micros() of the ROMEO (timer0 from t0_start)
+uint64_t avr_micros(uint64_t t);
+// The fast-forward's time map: the CPU time of firmware passes (background
+// ISR time excluded) and where it ends in virtual time.
+struct BgCursor {
+  uint64_t t0_next;
+  size_t udre_i;
+};
+BgCursor bg_cursor();                                      // the state now
+BgCursor bg_cursor_at(uint64_t t);                         // at a pass boundary t >= now
+uint64_t bg_advance(BgCursor& c, uint64_t t, uint64_t cpu, uint64_t* bg_ns);   // end of cpu ns from t
+uint64_t bg_passes_by(const BgCursor& c, uint64_t t, uint64_t d, uint64_t limit);   // passes of d ending by limit
+void bg_commit(uint64_t t_to, const BgCursor& c, uint64_t bg_ns);   // move there (ff commit)
+// An image's own calibration on top of its board's defaults (timing.cpp)
+void apply_image_costs(const char* image);
 
 // ------------------------------------------------------------------ pins
 int pin_level(int pin);   // what digitalRead sees

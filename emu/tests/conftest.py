@@ -48,14 +48,38 @@ class Romeo:
     SPIKE_RING_SIZE = 8
 
 
+_T0_START: list[int] = []
+
+
+def timer0_start_ns() -> int:
+    """When timer0 starts counting on a Romeo (init() in the AVR core's main,
+    after the C runtime: the core's `timer0_start` cost, emu/core/timing.cpp)."""
+    if not _T0_START:
+        _T0_START.append(int(_board("romeo_ble").get_costs()["timer0_start"]))
+    return _T0_START[0]
+
+
 def avr_millis(t_ns: int) -> int:
-    """millis() of the AVR core at t_ns (timer0 overflow every 1024 us)."""
-    return (t_ns // 1_024_000) * 1024 // 1000
+    """millis() of the AVR core at t_ns (timer0 overflow every 1024 us from
+    its start; the overflow ISR adds 1 ms, and 1 more per 1000 us of the
+    24 us remainders)."""
+    d = t_ns - timer0_start_ns()
+    return 0 if d < 0 else (d // 1_024_000) * 1024 // 1000
 
 
 def avr_micros(t_ns: int) -> int:
-    """micros() of the AVR core at t_ns (4 us timer0 tick)."""
-    return (t_ns // 4000) * 4
+    """micros() of the AVR core at t_ns (4 us timer0 tick from its start)."""
+    d = t_ns - timer0_start_ns()
+    return 0 if d < 0 else (d // 4000) * 4
+
+
+# the AVR's pulseIn counts loop iterations, so time in interrupt handlers
+# during a pulse is not counted (the timer0 overflow every 1.024 ms, the UART
+# ISRs), and it reads 1 us more than it counted (emu/core/timing.cpp). Tests
+# of the firmware's logic on readings (maxHits, TOF_MAX) take these costs so
+# that a reading is the echo width to the microsecond; the calibrated
+# readings are tested on their own and against the ELF (rtod conformance).
+EXACT_PULSE_COSTS = {"timer0_isr": 0, "uart_rx_isr": 0, "uart_tx_isr": 0, "pulse_in_offset": 0}
 
 
 NO_ECHO = None  # ECHO never rises
@@ -243,6 +267,8 @@ class FW:
     NO_ECHO, STUCK, STUCK_NS = NO_ECHO, STUCK, STUCK_NS
     avr_millis = staticmethod(avr_millis)
     avr_micros = staticmethod(avr_micros)
+    timer0_start_ns = staticmethod(timer0_start_ns)
+    EXACT_PULSE_COSTS = EXACT_PULSE_COSTS
     inject_bytes = staticmethod(inject_bytes)
     levels = staticmethod(levels)
     pulses = staticmethod(pulses)
@@ -257,8 +283,12 @@ class FW:
         return _board(image)
 
     @staticmethod
-    def romeo(image: str = "romeo_ble", boot_ms: int = 0) -> Board:
+    def romeo(image: str = "romeo_ble", boot_ms: int = 0, exact_pulse: bool = False) -> Board:
+        """A Romeo board; exact_pulse: pulseIn reads the echo width exactly
+        (EXACT_PULSE_COSTS)."""
         b = _board(image)
+        if exact_pulse:
+            b.set_costs(EXACT_PULSE_COSTS)
         if boot_ms:
             b.run_until(boot_ms * MS)
         return b

@@ -31,8 +31,15 @@ def text(b, port=0):
 
 
 # --------------------------------------------------------------- clock / delay
-def test_blink_default_costs_exact_timestamps(probe):
-    b = probe(M_BLINK, quiet=False)
+# round costs and the ROMEO timing model's background ISRs and boot time off
+# (timing.cpp; tested on their own and by `rtod conformance`), so that the
+# timestamps below are plain sums
+BLINK_COSTS = {"digital_write": 4_000, "digital_write_lead": 0, "pin_mode": 4_000, "loop": 2_000, "boot": 0,
+               "timer0_start": 0, "timer0_isr": 0, "uart_rx_isr": 0, "uart_tx_isr": 0}
+
+
+def test_blink_given_costs_exact_timestamps(probe):
+    b = probe(M_BLINK, quiet=False, **BLINK_COSTS)
     c = b.get_costs()
     assert c["analog_read"] == 112_000 and c["digital_write"] == 4_000 and c["loop"] == 2_000
     assert b.now_ns == 0

@@ -336,7 +336,7 @@ def test_flood_of_garbage_never_stalls_the_bridge(fw, spacing_us):
 # --------------------------------------------------------- Romeo <-> HUZZAH32
 def test_romeo_and_huzzah32_wired_tof_to_datagram_and_spike_to_turn(fw):
     R, H = fw.Romeo, fw.Huzzah
-    romeo = fw.romeo("romeo_ble")
+    romeo = fw.romeo("romeo_ble", exact_pulse=True)   # readings = echo widths (conftest.EXACT_PULSE_COSTS)
     h = fw.board("huzzah32")
     h.wifi_set_link(True)
     sonar = fw.Sonar(romeo, [1500, 1520, 1480, 1510] + [2500] * 4, after=fw.NO_ECHO)

@@ -34,9 +34,10 @@ def tofs(rx):
     return [(t, m.fields()[0]) for t, m in rx.take() if m.type == 0x01]
 
 
-def run_script(fw, readings, image="romeo_ble", after=None, extra_ms=100):
-    """Boot a Romeo with a scripted sensor, run through all readings."""
-    b = fw.romeo(image)
+def run_script(fw, readings, image="romeo_ble", after=None, extra_ms=100, exact_pulse=True):
+    """Boot a Romeo with a scripted sensor, run through all readings
+    (exact_pulse: the readings are the echo widths, conftest.EXACT_PULSE_COSTS)."""
+    b = fw.romeo(image, exact_pulse=exact_pulse)
     s = fw.Sonar(b, readings, after=after)
     rx = fw.UartRx(b, fw.Romeo.PORT)
     s.run_until(len(readings) * 60 * MS + extra_ms * MS)
@@ -64,11 +65,12 @@ def enable_telemetry(fw, b, sonar, t_ns, mask, seq=0):
 
 def first_ms_at_least(fw, target_ms, t_from):
     """First instant >= t_from at which the AVR millis() reads >= target_ms."""
-    # millis changes only at timer0 overflows (multiples of 1.024 ms)
-    k = t_from // 1_024_000
-    while fw.avr_millis(k * 1_024_000) < target_ms:
+    # millis changes only at timer0 overflows (every 1.024 ms from timer0's start)
+    s = fw.timer0_start_ns()
+    k = max(0, t_from - s) // 1_024_000
+    while fw.avr_millis(s + k * 1_024_000) < target_ms:
         k += 1
-    return max(t_from, k * 1_024_000)
+    return max(t_from, s + k * 1_024_000)
 
 
 # --------------------------------------------------------------------- boot
@@ -276,7 +278,7 @@ def test_spike_during_pulsein_counted_and_restarts_timeout(fw):
     assert len(tlm_spikes) == 2
     assert [n for _, _, n in tlm_spikes] == [1, 2]   # the ISR's running count
     for (ms, us, _n), t in zip(tlm_spikes, spikes):
-        assert t <= us * US <= t + b.get_costs()["isr_entry"] + 2 * MICROS_TICK
+        assert fw.avr_micros(t) <= us <= fw.avr_micros(t + b.get_costs()["isr_entry"]) + 2 * MICROS_TICK // US
         assert ms == fw.avr_millis(t + b.get_costs()["isr_entry"])
     # turn at the first, forward 500 ms after the one inside pulseIn
     assert [st for st, _ in motor] == [1, 0]
@@ -285,11 +287,15 @@ def test_spike_during_pulsein_counted_and_restarts_timeout(fw):
     m1, m2, _ = motor_levels(fw, b)
     t_fwd = m2[-1][0]
     assert 500 * MS - MILLIS_SLACK <= t_fwd - t_in <= 500 * MS + MILLIS_SLACK + LONGEST_PASS
-    # the reading with the spike inside: AVR pulseIn does not count the ISR's
-    # time, so it reads 3000 us minus the ISR duration; the filter still
-    # takes it as consistent
+    # AVR pulseIn does not count time in ISRs: every 3 ms echo loses the
+    # timer0 overflows inside it (2 or 3), +1 us (pulseIn's count), and the
+    # one with the spike inside also that ISR's time; the filter still takes
+    # it as consistent
+    c = b.get_costs()
+    t0_loss = [(3000 * US + US - k * c["timer0_isr"]) // US for k in (3, 2)]
     vals = [f[0] for _, ty, f in msgs if ty == 0x01]
-    assert vals and all(2990 <= v <= 3000 for v in vals)
+    assert vals and all(v in range(t0_loss[0], t0_loss[1] + 1) for v in vals[1:]), vals
+    assert t0_loss[0] - 40 <= vals[0] < t0_loss[0], vals   # the spike's ISR (~30 us) on top
 
 
 def test_spike_burst_1ms_apart_all_reported(fw):
@@ -358,7 +364,7 @@ def test_spike_burst_1ms_apart_in_pulsein_all_reported(fw):
 
 # --------------------------------------------------------------- test build
 def _synth(fw, image, mode, a, b_, step, run_ms=1500, readings=None):
-    b = fw.romeo(image)
+    b = fw.romeo(image, exact_pulse=True)
     s = fw.Sonar(b, readings or [], after=2500 if readings is None else fw.NO_ECHO)
     rx = fw.UartRx(b, 0)
     s.run_until(50 * MS)
@@ -423,7 +429,7 @@ def test_synth_triangle_values(fw):
 
 
 def test_synth_mode0_returns_to_sensor(fw):
-    b = fw.romeo("romeo_ble_test")
+    b = fw.romeo("romeo_ble_test", exact_pulse=True)
     s = fw.Sonar(b, [], after=2500)
     rx = fw.UartRx(b, 0)
     s.run_until(50 * MS)

@@ -130,8 +130,9 @@ def test_a_python_sensor_model_replaces_the_cpp_part_through_the_nets(fast_forwa
     assert 30 <= part.pings <= 34                    # one ping per 60 ms
     tofs = rig.host.tof_us
     assert len(tofs) == part.pings // 4              # maxHits: one ToF per 4 consistent readings
-    # pulseIn on the AVR core measures in 4 us steps (+ its loop), within 12 us
-    assert all(abs(t - 1177) <= 12 for t in tofs), sorted(set(tofs))
+    # AVR pulseIn does not count time in ISRs (timer0, the UART's, the spike
+    # line's INT0 while the host fires): a reading is short by up to ~40 us
+    assert all(1177 - 45 <= t <= 1177 + 1 for t in tofs), sorted(set(tofs))
     assert s["output_spikes"] > 10 and s["spike_pulses"] > 10 and s["turns"] >= 1
 
 
