@@ -21,12 +21,15 @@ SPINNAKER_PY := $(CURDIR)/build/spinnaker-venv/bin/python
 # the whole suite (lockstep emulator target, two workers), then the scenario
 # tests again on the emulated robot in real time over loopback (the bench
 # wiring, no boards), and on the lockstep emulator with fast-forward off
-# (every quantum stepped, every loop() pass run: the same results)
+# (every quantum stepped, every loop() pass run: the same results); then a
+# subset with the Romeo's AVR ELF on simavr in the loop (~12 s)
+SIMAVR_SUBSET := e3_object_appearing or near_distance_fires or turn_timeout_500ms or wifi_stalls_across or boards_say_who
 test: setup
 	@if [ -x $(SPINNAKER_PY) ]; then export RTOD_SPYNNAKER_PYTHON=$(SPINNAKER_PY); fi; \
 	$(PY) -m pytest -n 2
 	$(PY) -m pytest hil_tests --rig-target emu-rt -m "not realtime"
 	$(PY) -m pytest hil_tests --rig-no-fast-forward -m "not realtime"
+	$(PY) -m pytest hil_tests --romeo-core simavr -m "not realtime" -k "$(SIMAVR_SUBSET)"
 
 bench: setup
 	$(PY) tools/bench/run_all.py

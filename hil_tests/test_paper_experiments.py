@@ -22,12 +22,10 @@ MS = 1_000_000
 
 
 @pytest.fixture
-def run(rig_fast_forward):
+def run(rig_fast_forward, rig_scenario_overrides):
     """run(name, **overrides) -> (scenario, finished LockstepRig)."""
     def _run(name: str, **over):
-        scn = Scenario.load(name)
-        if over:
-            scn = scn.with_overrides(**over)
+        scn = Scenario.load(name).with_overrides(**{**over, **rig_scenario_overrides})
         rig = LockstepRig(scn, trace=True, fast_forward=rig_fast_forward)
         rig.run()
         return scn, rig

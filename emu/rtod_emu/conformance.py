@@ -134,14 +134,18 @@ class Log:
     pc_hits: list = field(default_factory=list)       # simavr with pc_probes: (cycle, byte address)
 
 
-def run_core(image: str, core: str, stim: Stimulus, pc_probes: list[int] | None = None) -> Log:
+def run_core(image: str, core: str, stim: Stimulus, pc_probes: list[int] | None = None,
+             costs: dict | None = None) -> Log:
     """One board of `core` through the stimulus (simavr: with PC probes at
-    these flash byte addresses, their hits in log.pc_hits)."""
+    these flash byte addresses, their hits in log.pc_hits; native: `costs`
+    over the calibrated ones, e.g. to see what a cost moves)."""
     from .board import Board
 
     c = firmware_config.constants("romeo_ble")
     trig, echo_pin, spike_pin = c["PIN_TRIG"], c["PIN_ECHO"], c["PIN_SPIKE"]
-    b = Board(image, name=f"conformance-{core}", core=core)
+    if costs and core != "native":
+        raise ValueError("costs are for the native core (the simavr tier runs instructions)")
+    b = Board(image, name=f"conformance-{core}", core=core, costs=costs)
     if pc_probes:
         b.module.set_pc_probes(list(pc_probes))
     log = Log(core=core, image=image)

@@ -16,6 +16,7 @@ SUBCOMMAND_MODULES = [
     "rtod_tools.flash",
     "rtod_tools.demo",
     "rtod_tools.threshold",
+    "rtod_tools.conformance",
     "rtod_tools.cli_emu",
     "rtod_tools.cli_trace",
     "rtod_tools.sweep",

@@ -65,6 +65,10 @@ def pytest_addoption(parser):
     g.addoption("--rig-no-fast-forward", "--no-fast-forward", dest="rig_fast_forward", action="store_false",
                 default=True, help="emu and emu-rt: run every loop() pass and step every quantum (the "
                                    "emulator's fast-forward off; traces must not change)")
+    g.addoption("--rig-romeo-core", "--romeo-core", dest="rig_romeo_core", default=None,
+                choices=("native", "simavr"),
+                help="emu and emu-rt: where the Romeo's firmware runs (scenario key romeo_core): the rig's "
+                     "native core, or its AVR ELF on simavr (real instruction timing; ~5x slower)")
     parser.addini("rig_scenario", "scenario of the `rig` fixture", default="e1_threshold")
 
 
@@ -93,6 +97,9 @@ class RigOptions:
                                     "robot's console itself)")
         self.scenario = config.getini("rig_scenario")
         self.fast_forward = bool(config.getoption("rig_fast_forward"))
+        self.romeo_core = config.getoption("rig_romeo_core")
+        if self.romeo_core and self.target == "bench":
+            raise pytest.UsageError("--rig-romeo-core is for the emulator targets (the bench runs the real Romeo)")
         self.preflight_done = False
 
 
@@ -109,7 +116,9 @@ def pytest_report_header(config):
         return None
     where = f", robot {o.robot[0]}:{o.robot[1]}" if o.target == "bench" else ""
     ff = "" if o.target == "bench" else f", fast-forward {'on' if o.fast_forward else 'off'}"
-    return f"rtod rig: target {o.target}{where}, confirm firmware {'on' if o.confirm_firmware else 'off'}{ff}"
+    core = f", Romeo on {o.romeo_core}" if o.romeo_core else ""
+    return (f"rtod rig: target {o.target}{where}, confirm firmware {'on' if o.confirm_firmware else 'off'}"
+            f"{ff}{core}")
 
 
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
@@ -146,6 +155,24 @@ def rig_fast_forward(pytestconfig) -> bool:
     """False under --rig-no-fast-forward: emulator runs made by hand (not
     through make_rig) pass it on, e.g. LockstepRig(scn, fast_forward=...)."""
     return pytestconfig._rtod_rig.fast_forward
+
+
+@pytest.fixture(scope="session")
+def rig_scenario_overrides(pytestconfig) -> dict:
+    """What the command line asks of every emulated scenario (--rig-romeo-core,
+    --rig-no-fast-forward), for runs made by hand (not through make_rig):
+    scn.with_overrides(**rig_scenario_overrides)."""
+    return _cli_overrides(pytestconfig._rtod_rig)
+
+
+def _cli_overrides(opts: "RigOptions") -> dict:
+    over = {}
+    if opts.target != "bench":
+        if not opts.fast_forward:
+            over["fast_forward"] = False
+        if opts.romeo_core:
+            over["romeo_core"] = opts.romeo_core
+    return over
 
 
 def _preflight(opts: RigOptions) -> None:
@@ -187,8 +214,8 @@ def make_rig(request):
             scn = Scenario.load(name)
             if over:
                 scn = scn.with_overrides(**over)
-            if not opts.fast_forward and opts.target != "bench":
-                scn = scn.with_overrides(fast_forward=False)
+            if _cli_overrides(opts):
+                scn = scn.with_overrides(**_cli_overrides(opts))
         except ScenarioError as e:
             raise rigmod.RigError(f"make_rig({name!r}): {e}") from None
         if opts.target == "emu":
