@@ -192,66 +192,87 @@ BgCursor bg_cursor_at(uint64_t t) {
   return c;
 }
 
+// Timer0 overflow ISRs due at or before `upto`, taken as bg_advance does
+// (each at its instant when it comes after the work so far, else right
+// after it; one is taken when its instant is at most cur + rem). Closed
+// form over the periodic ones, so that a window of minutes costs a few
+// operations: after an ISR that ran at its instant, the next ones are
+// period apart and each needs (period - cost) of work before it.
+static void take_t0(uint64_t& cur, uint64_t& rem, uint64_t& next, uint64_t upto, uint64_t cost, uint64_t& taken) {
+  while (next <= upto && next <= cur + rem) {
+    const bool on_time = next >= cur;
+    if (next > cur) {
+      rem -= next - cur;
+      cur = next;
+    }
+    cur += cost;
+    taken += cost;
+    next += kT0Period;
+    if (!on_time || cost >= kT0Period) continue;
+    // cur = the last instant + cost; the following ISRs each need (period - cost) of rem
+    const uint64_t gap = kT0Period - cost;
+    uint64_t k = rem / gap;
+    const uint64_t by_upto = upto >= next ? (upto - next) / kT0Period + 1 : 0;
+    if (by_upto < k) k = by_upto;
+    if (k == 0) continue;
+    cur += k * kT0Period;
+    rem -= k * gap;
+    taken += k * cost;
+    next += k * kT0Period;
+  }
+}
+
 // The instant at which `cpu` ns of firmware work starting at t (a pass
 // boundary: every ISR instant <= t has been taken) end: each background ISR
-// due by then runs at its instant, or right after the one before it.
+// due by then runs at its instant, or right after the one before it (timer0
+// first when two are due at one instant: vector order).
 uint64_t bg_advance(BgCursor& c, uint64_t t, uint64_t cpu, uint64_t* bg_ns) {
   const BgIsrs& bg = g.bg;
   uint64_t cur = t, rem = cpu, taken = 0;
   if (bg.on) {
     const uint64_t c_t0 = g.costs[C_timer0_isr], c_tx = g.costs[C_uart_tx_isr];
     for (;;) {
-      const uint64_t s1 = c.udre_i < bg.udre.size() ? bg.udre[c.udre_i] : kNever;
-      const bool t0 = c.t0_next <= s1;
-      const uint64_t s = t0 ? c.t0_next : s1;
-      if (s == kNever || s > cur + rem) break;
-      if (s > cur) {
-        rem -= s - cur;
-        cur = s;
+      const uint64_t u = c.udre_i < bg.udre.size() ? bg.udre[c.udre_i] : kNever;
+      take_t0(cur, rem, c.t0_next, u, c_t0, taken);   // the timer0 ISRs before the next UDRE one
+      if (u == kNever || u > cur + rem) break;
+      if (u > cur) {
+        rem -= u - cur;
+        cur = u;
       }
-      const uint64_t cost = t0 ? c_t0 : c_tx;
-      cur += cost;
-      taken += cost;
-      if (t0) c.t0_next += kT0Period;
-      else c.udre_i++;
+      cur += c_tx;
+      taken += c_tx;
+      c.udre_i++;
     }
   }
   if (bg_ns) *bg_ns += taken;
   return cur + rem;
 }
 
-// How many passes of CPU time d, one after the other from t, end by limit.
+// How many passes of CPU time d, one after the other from t, end by limit
+// (the most n with bg_advance(n d) <= limit; a pass that ends exactly on
+// an ISR instant runs that ISR too).
 uint64_t bg_passes_by(const BgCursor& c0, uint64_t t, uint64_t d, uint64_t limit) {
   if (d == 0 || limit <= t) return 0;
-  const BgIsrs& bg = g.bg;
-  // the CPU time there is before limit (an ISR running at limit counts as taken)
-  uint64_t cpu = 0, cur = t;
-  if (bg.on) {
+  if (!g.bg.on) return (limit - t) / d;
+  auto isr_time = [&](uint64_t cpu) {
     BgCursor c = c0;
-    const uint64_t c_t0 = g.costs[C_timer0_isr], c_tx = g.costs[C_uart_tx_isr];
-    for (;;) {
-      const uint64_t s1 = c.udre_i < bg.udre.size() ? bg.udre[c.udre_i] : kNever;
-      const bool t0 = c.t0_next <= s1;
-      const uint64_t s = t0 ? c.t0_next : s1;
-      if (s == kNever || s > limit) break;
-      if (s > cur) {
-        cpu += s - cur;
-        cur = s;
-      }
-      cur += t0 ? c_t0 : c_tx;
-      if (t0) c.t0_next += kT0Period;
-      else c.udre_i++;
-      if (cur >= limit) break;
-    }
+    uint64_t ns = 0;
+    bg_advance(c, t, cpu, &ns);
+    return ns;
+  };
+  // the most CPU time that ends by limit, cpu + isr_time(cpu) <= limit - t:
+  // a fixpoint iteration (the ISRs take < 1 % of the time, so it settles in
+  // a few steps), then the overshoot of the last step taken back
+  const uint64_t span = limit - t;
+  uint64_t cpu = span;
+  for (int i = 0; i < 64; i++) {
+    const uint64_t isr = isr_time(cpu), next = isr < span ? span - isr : 0;
+    if (next == cpu) break;
+    cpu = next;
   }
-  if (limit > cur) cpu += limit - cur;
+  for (uint64_t isr = isr_time(cpu); cpu + isr > span; isr = isr_time(cpu)) cpu = isr < span ? span - isr : 0;
   uint64_t n = cpu / d;
-  // a pass that ends exactly on an ISR instant runs that ISR too
-  while (n > 0) {
-    BgCursor c = c0;
-    if (bg_advance(c, t, n * d, nullptr) <= limit) break;
-    n--;
-  }
+  while ((n + 1) * d + isr_time((n + 1) * d) <= span) n++;
   return n;
 }
 
