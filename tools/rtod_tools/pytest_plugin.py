@@ -68,7 +68,7 @@ def pytest_addoption(parser):
     g.addoption("--rig-romeo-core", "--romeo-core", dest="rig_romeo_core", default=None,
                 choices=("native", "simavr"),
                 help="emu and emu-rt: where the Romeo's firmware runs (scenario key romeo_core): the rig's "
-                     "native core, or its AVR ELF on simavr (real instruction timing; ~5x slower)")
+                     "native core, or its AVR ELF on simavr (real instruction timing; ~1-2x real time in the loop)")
     parser.addini("rig_scenario", "scenario of the `rig` fixture", default="e1_threshold")
 
 
