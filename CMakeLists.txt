@@ -159,24 +159,36 @@ rtod_board_module(_core_probe32 emu/tests/sketches/core_probe HUZZAH32)
 set(RTOD_KERNEL_DIR "${RTOD_SRC}/emu/kernel")
 file(GLOB RTOD_KERNEL_SOURCES CONFIGURE_DEPENDS "${RTOD_KERNEL_DIR}/*.cpp")
 file(GLOB RTOD_KERNEL_FILES CONFIGURE_DEPENDS "${RTOD_KERNEL_DIR}/*.cpp" "${RTOD_KERNEL_DIR}/*.h")
+# A native module that is not a firmware image (the kernel, the simavr
+# board): its identity header and manifest from the files it is built from
+# (firmware/build_id.py), the manifest copied beside the module and installed.
+function(rtod_identity NAME SKETCH BOARD)
+  set(gen "${CMAKE_CURRENT_BINARY_DIR}/_${NAME}")
+  add_custom_command(
+    OUTPUT "${gen}/rtod_build_id.h" "${gen}/_${NAME}.manifest.json"
+    COMMAND "${Python_EXECUTABLE}" "${RTOD_BUILD_ID}" --tree "${RTOD_SRC}" --image ${NAME} --sketch ${SKETCH}
+            --board ${BOARD} --header "${gen}/rtod_build_id.h" --manifest "${gen}/_${NAME}.manifest.json"
+    DEPENDS ${ARGN} ${RTOD_LINK_FILES} ${RTOD_CORE_FILES} "${RTOD_SRC}/CMakeLists.txt" "${RTOD_BUILD_ID}"
+    COMMENT "rtod: identity of ${NAME}"
+    VERBATIM)
+endfunction()
+function(rtod_identity_install NAME)
+  set(gen "${CMAKE_CURRENT_BINARY_DIR}/_${NAME}")
+  add_custom_command(TARGET _${NAME} POST_BUILD
+    COMMAND "${CMAKE_COMMAND}" -E copy_if_different "${gen}/_${NAME}.manifest.json"
+            "$<TARGET_FILE_DIR:_${NAME}>/_${NAME}.manifest.json"
+    VERBATIM)
+  install(TARGETS _${NAME} LIBRARY DESTINATION rtod_emu)
+  install(FILES "${gen}/_${NAME}.manifest.json" DESTINATION rtod_emu)
+endfunction()
+
 set(kgen "${CMAKE_CURRENT_BINARY_DIR}/_kernel")
-add_custom_command(
-  OUTPUT "${kgen}/rtod_build_id.h" "${kgen}/_kernel.manifest.json"
-  COMMAND "${Python_EXECUTABLE}" "${RTOD_BUILD_ID}" --tree "${RTOD_SRC}" --image kernel --sketch emu/kernel
-          --board KERNEL --header "${kgen}/rtod_build_id.h" --manifest "${kgen}/_kernel.manifest.json"
-  DEPENDS ${RTOD_KERNEL_FILES} ${RTOD_LINK_FILES} ${RTOD_CORE_FILES} "${RTOD_SRC}/CMakeLists.txt" "${RTOD_BUILD_ID}"
-  COMMENT "rtod: identity of the kernel"
-  VERBATIM)
+rtod_identity(kernel emu/kernel KERNEL ${RTOD_KERNEL_FILES})
 pybind11_add_module(_kernel MODULE NO_EXTRAS ${RTOD_KERNEL_SOURCES} ${RTOD_LINK_SOURCES}
   "${kgen}/rtod_build_id.h")
 target_include_directories(_kernel PRIVATE "${kgen}" "${RTOD_KERNEL_DIR}" "${RTOD_LINK_DIR}" "${RTOD_CORE_DIR}")
 target_compile_options(_kernel PRIVATE -O2 -Wall -Wextra -ffp-contract=off -fno-fast-math)
-add_custom_command(TARGET _kernel POST_BUILD
-  COMMAND "${CMAKE_COMMAND}" -E copy_if_different "${kgen}/_kernel.manifest.json"
-          "$<TARGET_FILE_DIR:_kernel>/_kernel.manifest.json"
-  VERBATIM)
-install(TARGETS _kernel LIBRARY DESTINATION rtod_emu)
-install(FILES "${kgen}/_kernel.manifest.json" DESTINATION rtod_emu)
+rtod_identity_install(kernel)
 
 # The real-binary tier (emu/simavr): the Romeo's AVR ELF on libsimavr
 # (Debian simavr + libsimavr-dev + libelf-dev) behind the board interface,
@@ -192,24 +204,13 @@ if(SIMAVR_FOUND)
   file(GLOB RTOD_SIMAVR_SOURCES CONFIGURE_DEPENDS "${RTOD_SIMAVR_DIR}/*.cpp")
   file(GLOB RTOD_SIMAVR_FILES CONFIGURE_DEPENDS "${RTOD_SIMAVR_DIR}/*.cpp" "${RTOD_SIMAVR_DIR}/*.h")
   set(sgen "${CMAKE_CURRENT_BINARY_DIR}/_simavr")
-  add_custom_command(
-    OUTPUT "${sgen}/rtod_build_id.h" "${sgen}/_simavr.manifest.json"
-    COMMAND "${Python_EXECUTABLE}" "${RTOD_BUILD_ID}" --tree "${RTOD_SRC}" --image simavr --sketch emu/simavr
-            --board SIMAVR --header "${sgen}/rtod_build_id.h" --manifest "${sgen}/_simavr.manifest.json"
-    DEPENDS ${RTOD_SIMAVR_FILES} ${RTOD_LINK_FILES} ${RTOD_CORE_FILES} "${RTOD_SRC}/CMakeLists.txt" "${RTOD_BUILD_ID}"
-    COMMENT "rtod: identity of the simavr board"
-    VERBATIM)
+  rtod_identity(simavr emu/simavr SIMAVR ${RTOD_SIMAVR_FILES})
   pybind11_add_module(_simavr MODULE NO_EXTRAS ${RTOD_SIMAVR_SOURCES} "${sgen}/rtod_build_id.h")
   target_include_directories(_simavr PRIVATE "${sgen}" "${RTOD_SIMAVR_DIR}" "${RTOD_CORE_DIR}")
   target_link_libraries(_simavr PRIVATE PkgConfig::SIMAVR elf)
   target_compile_options(_simavr PRIVATE -O2 -Wall -Wextra)
   set_target_properties(_simavr PROPERTIES CXX_VISIBILITY_PRESET hidden C_VISIBILITY_PRESET hidden)
-  add_custom_command(TARGET _simavr POST_BUILD
-    COMMAND "${CMAKE_COMMAND}" -E copy_if_different "${sgen}/_simavr.manifest.json"
-            "$<TARGET_FILE_DIR:_simavr>/_simavr.manifest.json"
-    VERBATIM)
-  install(TARGETS _simavr LIBRARY DESTINATION rtod_emu)
-  install(FILES "${sgen}/_simavr.manifest.json" DESTINATION rtod_emu)
+  rtod_identity_install(simavr)
   message(STATUS "rtod: _simavr: libsimavr ${SIMAVR_VERSION}")
 else()
   message(STATUS "rtod: _simavr: libsimavr not found (apt-get install libsimavr-dev libelf-dev pkg-config) - skipped")
