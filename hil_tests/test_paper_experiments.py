@@ -97,8 +97,10 @@ def test_e2_abrupt_jumps_rate_falls_with_distance_silent_above_threshold_and_res
     assert sorted(rate) == [10.0, 15.0, 25.0]
     r10, r15, r25 = (statistics.mean(rate[c]) for c in (10.0, 15.0, 25.0))
     assert r10 > r15 > r25 > 0
-    # the same distance gives the same rate whatever came before the jump
-    assert rate[10.0][0] == pytest.approx(rate[10.0][1], rel=0.02)
+    # the same distance gives the same rate whatever came before the jump;
+    # the ToF read at 10 cm varies by the ISR time pulseIn does not count
+    # (572..589 us, as on the AVR: docs/fidelity.md), so within 5 %
+    assert rate[10.0][0] == pytest.approx(rate[10.0][1], rel=0.05)
 
 
 def _motor(rig):
