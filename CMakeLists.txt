@@ -78,6 +78,10 @@ set(RTOD_CXX_OPTIONS -O2 -Wall -Wextra -fvisibility=hidden -fvisibility-inlines-
 # fast-forward must see them); symbols bound at load (-z now), so the
 # module's writable memory holds only program state.
 set(RTOD_WRAPPED malloc calloc realloc free rand srand random srandom _Znwm _Znam _ZdlPv _ZdaPv _ZdlPvm _ZdaPvm)
+# The link library's frame encoder and decoder and the Romeo's Drive::spike:
+# the ROMEO timing model charges their AVR time (emu/core/timing.cpp).
+list(APPEND RTOD_WRAPPED _ZN4rtod12encode_frameEhhPKhhPhm _ZN4rtod12FrameDecoder4pollEPNS_7MessageE
+     _ZN5Drive5spikeEj)
 set(RTOD_LINK_OPTIONS -Wl,-z,now)
 foreach(sym IN LISTS RTOD_WRAPPED)
   list(APPEND RTOD_LINK_OPTIONS "-Wl,--wrap=${sym}")
@@ -115,10 +119,10 @@ function(rtod_board_core BOARD)
   # the AVR core's folder after the system headers (-idirafter): it has a
   # file named `new` that must not shadow the C++ library's <new>
   if(BOARD STREQUAL "ROMEO")
-    set(incs "${RTOD_CORE_DIR}" ${RTOD_LIB_DIRS})
+    set(incs "${RTOD_CORE_DIR}" "${RTOD_LINK_DIR}" ${RTOD_LIB_DIRS})
     set(srcs ${RTOD_CORE_SOURCES} ${RTOD_AVR_PORTABLE} ${RTOD_AVR_PORTABLE_ROMEO})
   else()
-    set(incs "${RTOD_CORE_DIR}" "${RTOD_CORE_DIR}/esp32")
+    set(incs "${RTOD_CORE_DIR}" "${RTOD_LINK_DIR}" "${RTOD_CORE_DIR}/esp32")
     set(srcs ${RTOD_CORE_SOURCES} ${RTOD_CORE_ESP32_SOURCES} ${RTOD_AVR_PORTABLE})
   endif()
   set(RTOD_BOARD_DEFS_${BOARD} ${defs} PARENT_SCOPE)
@@ -249,24 +253,62 @@ include("${RTOD_SKETCH_LIST}")
 set(RTOD_KERNEL_DIR "${RTOD_SRC}/emu/kernel")
 file(GLOB RTOD_KERNEL_SOURCES CONFIGURE_DEPENDS "${RTOD_KERNEL_DIR}/*.cpp")
 file(GLOB RTOD_KERNEL_FILES CONFIGURE_DEPENDS "${RTOD_KERNEL_DIR}/*.cpp" "${RTOD_KERNEL_DIR}/*.h")
+# A native module that is not a firmware image (the kernel, the simavr
+# board): its identity header and manifest from the files it is built from
+# (firmware/build_id.py), the manifest copied beside the module and installed.
+function(rtod_identity NAME SKETCH BOARD)
+  set(gen "${CMAKE_CURRENT_BINARY_DIR}/_${NAME}")
+  add_custom_command(
+    OUTPUT "${gen}/rtod_build_id.h" "${gen}/_${NAME}.manifest.json"
+    COMMAND "${Python_EXECUTABLE}" "${RTOD_BUILD_ID}" --tree "${RTOD_SRC}" --image ${NAME} --sketch ${SKETCH}
+            --board ${BOARD} --header "${gen}/rtod_build_id.h" --manifest "${gen}/_${NAME}.manifest.json"
+    DEPENDS ${ARGN} ${RTOD_LINK_FILES} ${RTOD_CORE_FILES} "${RTOD_SRC}/CMakeLists.txt" "${RTOD_BUILD_ID}"
+    COMMENT "rtod: identity of ${NAME}"
+    VERBATIM)
+endfunction()
+function(rtod_identity_install NAME)
+  set(gen "${CMAKE_CURRENT_BINARY_DIR}/_${NAME}")
+  add_custom_command(TARGET _${NAME} POST_BUILD
+    COMMAND "${CMAKE_COMMAND}" -E copy_if_different "${gen}/_${NAME}.manifest.json"
+            "$<TARGET_FILE_DIR:_${NAME}>/_${NAME}.manifest.json"
+    VERBATIM)
+  install(TARGETS _${NAME} LIBRARY DESTINATION rtod_emu)
+  install(FILES "${gen}/_${NAME}.manifest.json" DESTINATION rtod_emu)
+endfunction()
+
 set(kgen "${CMAKE_CURRENT_BINARY_DIR}/_kernel")
-add_custom_command(
-  OUTPUT "${kgen}/rtod_build_id.h" "${kgen}/_kernel.manifest.json"
-  COMMAND "${Python_EXECUTABLE}" "${RTOD_BUILD_ID}" --tree "${RTOD_SRC}" --image kernel --sketch emu/kernel
-          --board KERNEL --header "${kgen}/rtod_build_id.h" --manifest "${kgen}/_kernel.manifest.json"
-  DEPENDS ${RTOD_KERNEL_FILES} ${RTOD_LINK_FILES} ${RTOD_CORE_FILES} "${RTOD_SRC}/CMakeLists.txt" "${RTOD_BUILD_ID}"
-  COMMENT "rtod: identity of the kernel"
-  VERBATIM)
+rtod_identity(kernel emu/kernel KERNEL ${RTOD_KERNEL_FILES})
 pybind11_add_module(_kernel MODULE NO_EXTRAS ${RTOD_KERNEL_SOURCES} ${RTOD_LINK_SOURCES}
   "${kgen}/rtod_build_id.h")
 target_include_directories(_kernel PRIVATE "${kgen}" "${RTOD_KERNEL_DIR}" "${RTOD_LINK_DIR}" "${RTOD_CORE_DIR}")
 target_compile_options(_kernel PRIVATE -O2 -Wall -Wextra -ffp-contract=off -fno-fast-math)
-add_custom_command(TARGET _kernel POST_BUILD
-  COMMAND "${CMAKE_COMMAND}" -E copy_if_different "${kgen}/_kernel.manifest.json"
-          "$<TARGET_FILE_DIR:_kernel>/_kernel.manifest.json"
-  VERBATIM)
-install(TARGETS _kernel LIBRARY DESTINATION rtod_emu)
-install(FILES "${kgen}/_kernel.manifest.json" DESTINATION rtod_emu)
+rtod_identity_install(kernel)
+
+# The real-binary tier (emu/simavr): the Romeo's AVR ELF on libsimavr
+# (Debian simavr + libsimavr-dev + libelf-dev) behind the board interface,
+# one module copy per board like the firmware images. Skipped, with a
+# message, on a machine without libsimavr; it carries a manifest like the
+# kernel (rtod_emu.native rebuilds it when stale).
+find_package(PkgConfig QUIET)
+if(PkgConfig_FOUND)
+  pkg_check_modules(SIMAVR IMPORTED_TARGET simavr)
+endif()
+if(SIMAVR_FOUND)
+  set(RTOD_SIMAVR_DIR "${RTOD_SRC}/emu/simavr")
+  file(GLOB RTOD_SIMAVR_SOURCES CONFIGURE_DEPENDS "${RTOD_SIMAVR_DIR}/*.cpp")
+  file(GLOB RTOD_SIMAVR_FILES CONFIGURE_DEPENDS "${RTOD_SIMAVR_DIR}/*.cpp" "${RTOD_SIMAVR_DIR}/*.h")
+  set(sgen "${CMAKE_CURRENT_BINARY_DIR}/_simavr")
+  rtod_identity(simavr emu/simavr SIMAVR ${RTOD_SIMAVR_FILES})
+  pybind11_add_module(_simavr MODULE NO_EXTRAS ${RTOD_SIMAVR_SOURCES} "${sgen}/rtod_build_id.h")
+  target_include_directories(_simavr PRIVATE "${sgen}" "${RTOD_SIMAVR_DIR}" "${RTOD_CORE_DIR}")
+  target_link_libraries(_simavr PRIVATE PkgConfig::SIMAVR elf)
+  target_compile_options(_simavr PRIVATE -O2 -Wall -Wextra)
+  set_target_properties(_simavr PROPERTIES CXX_VISIBILITY_PRESET hidden C_VISIBILITY_PRESET hidden)
+  rtod_identity_install(simavr)
+  message(STATUS "rtod: _simavr: libsimavr ${SIMAVR_VERSION}")
+else()
+  message(STATUS "rtod: _simavr: libsimavr not found (apt-get install libsimavr-dev libelf-dev pkg-config) - skipped")
+endif()
 
 # The emulator reads pins and constants from the sketches' config.h
 # (rtod_emu.firmware_config); a non-editable install has no checkout beside

@@ -22,12 +22,10 @@ MS = 1_000_000
 
 
 @pytest.fixture
-def run(rig_fast_forward):
+def run(rig_fast_forward, rig_scenario_overrides):
     """run(name, **overrides) -> (scenario, finished LockstepRig)."""
     def _run(name: str, **over):
-        scn = Scenario.load(name)
-        if over:
-            scn = scn.with_overrides(**over)
+        scn = Scenario.load(name).with_overrides(**{**over, **rig_scenario_overrides})
         rig = LockstepRig(scn, trace=True, fast_forward=rig_fast_forward)
         rig.run()
         return scn, rig
@@ -99,8 +97,10 @@ def test_e2_abrupt_jumps_rate_falls_with_distance_silent_above_threshold_and_res
     assert sorted(rate) == [10.0, 15.0, 25.0]
     r10, r15, r25 = (statistics.mean(rate[c]) for c in (10.0, 15.0, 25.0))
     assert r10 > r15 > r25 > 0
-    # the same distance gives the same rate whatever came before the jump
-    assert rate[10.0][0] == pytest.approx(rate[10.0][1], rel=0.02)
+    # the same distance gives the same rate whatever came before the jump;
+    # the ToF read at 10 cm varies by the ISR time pulseIn does not count
+    # (572..589 us, as on the AVR: docs/fidelity.md), so within 5 %
+    assert rate[10.0][0] == pytest.approx(rate[10.0][1], rel=0.05)
 
 
 def _motor(rig):

@@ -114,11 +114,18 @@ def load_module(image: str, module_file: str | os.PathLike | None = None):
         manifest = native.read_manifest(origin)
         if not origin.is_file() or manifest is None:
             raise NativeModuleMissing(f"{origin}: not a native board module with a manifest beside it")
-        image = manifest["image"]
-    else:
-        if image not in IMAGES and not is_sketch_image(image):
-            raise ValueError(f"unknown image {image!r}; known: {', '.join(IMAGES)} "
-                             "(or a sketch folder's image: rtod_emu.sketch)")
+        return _load_copy(manifest["image"], origin, manifest)
+    if image not in IMAGES and not is_sketch_image(image):
+        raise ValueError(f"unknown image {image!r}; known: {', '.join(IMAGES)} "
+                         "(or a sketch folder's image: rtod_emu.sketch)")
+    return _load_copy(image)
+
+
+def _load_copy(image: str, origin: Path | None = None, manifest: dict | None = None):
+    """A private copy of module rtod_emu._<image> (a firmware image, or the
+    simavr board), checked fresh against the tree first (or the given
+    module file and its manifest)."""
+    if origin is None:
         origin, manifest = native.locate(image)
     fullname = f"rtod_emu._{image}"
     suffix = next((s for s in importlib.machinery.EXTENSION_SUFFIXES if str(origin).endswith(s)), ".so")
@@ -142,22 +149,43 @@ def load_module(image: str, module_file: str | os.PathLike | None = None):
 
 
 class Board:
-    """One emulated board running one firmware image in virtual time (ns)."""
+    """One emulated board running one firmware image in virtual time (ns).
 
-    def __init__(self, image: str, *, name: str | None = None, costs: dict | None = None,
+    core="native" (default): the image compiled with the rig's Arduino core;
+    core="simavr": a Romeo image's AVR ELF (the file that gets flashed) on
+    libsimavr (rtod_emu.simavr, emu/simavr), with the same methods. The
+    simavr board has no call costs (it runs instructions), no fast-forward
+    and no WiFi."""
+
+    def __init__(self, image: str, *, name: str | None = None, costs: dict | None = None, core: str = "native",
                  module_file: str | os.PathLike | None = None):
-        self._m = load_module(image, module_file)
-        self.image = self._m.IMAGE if module_file is not None else image
+        from . import simavr
+
+        if core not in simavr.CORES:
+            raise ValueError(f"unknown core {core!r}; cores: {', '.join(simavr.CORES)}")
+        self.core = core
+        self.elf = None
+        if core == "simavr":
+            if module_file is not None:
+                raise ValueError("module_file is a native build; the simavr core runs an image's AVR ELF")
+            self.image = image
+            self.elf, self._elf_manifest = simavr.ensure_elf(image)
+            self._m = _load_copy("simavr")
+            self._m.load(str(self.elf), image)
+            self.firmware_id = int(self._elf_manifest.get("firmware_id32", 0))
+        else:
+            self._m = load_module(image, module_file)
+            self.image = self._m.IMAGE if module_file is not None else image
+            self.firmware_id = int(getattr(self._m, "FIRMWARE_ID", 0))   # what the firmware reports
         self.name = name or self.image
         self.board = self._m.BOARD  # "ROMEO" or "HUZZAH32"
-        self.firmware_id = int(getattr(self._m, "FIRMWARE_ID", 0))   # what the firmware reports
         self.num_pins = self._m.NUM_PINS
         self.num_uarts = self._m.NUM_UARTS
         if costs:
             self.set_costs(costs)
 
     def __repr__(self) -> str:
-        return f"<Board {self.name!r} image={self.image} {self.board} t={self.now_ns} ns>"
+        return f"<Board {self.name!r} image={self.image} {self.board} core={self.core} t={self.now_ns} ns>"
 
     @property
     def module(self):
@@ -169,6 +197,8 @@ class Board:
         """What this module was built from (firmware/build_id.py)."""
         import json
 
+        if self.core == "simavr":
+            return dict(self._elf_manifest)
         return json.loads(getattr(self._m, "MANIFEST", "{}") or "{}")
 
     # -- time -------------------------------------------------------------

@@ -23,12 +23,13 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
     p.add_argument("--no-fast-forward", dest="fast_forward", action="store_false",
                    help="step every quantum and run every loop() pass (no idle-pass skipping, no run to the next event; same trace, slower)")
+    add_romeo_core(p)
     p.set_defaults(func=run)
 
 
 def scenario_from_args(args: argparse.Namespace, **over):
     """The scenario `args.scenario` with the common options applied
-    (--duration, --seed, --no-fast-forward) and `over`; ScenarioError when
+    (--duration, --seed, --no-fast-forward, --romeo-core) and `over`; ScenarioError when
     it cannot be loaded or overridden."""
     from rtod_emu.scenario import Scenario
 
@@ -39,7 +40,23 @@ def scenario_from_args(args: argparse.Namespace, **over):
         over["seed"] = args.seed
     if not args.fast_forward:
         over["fast_forward"] = False
+    if getattr(args, "romeo_core", None):
+        over["romeo_core"] = args.romeo_core
     return scn.with_overrides(**over) if over else scn
+def add_romeo_core(p) -> None:
+    """--romeo-core: where the Romeo's firmware runs (scenario key romeo_core)."""
+    from rtod_emu.scenario import ROMEO_CORES
+
+    p.add_argument("--romeo-core", choices=ROMEO_CORES,
+                   help="the Romeo on the rig's native core or its AVR ELF on simavr (real instruction timing, "
+                        "about 1-2x real time; default: the scenario's romeo_core, native)")
+
+
+# what a Romeo on simavr can fail with (stale ELF that cannot be rebuilt, a crash of the ELF)
+def run_errors():
+    from rtod_emu.native import FirmwareBuildError, NativeModuleMissing, StaleFirmware
+
+    return (StaleFirmware, FirmwareBuildError, NativeModuleMissing, RuntimeError)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -52,6 +69,9 @@ def run(args: argparse.Namespace) -> int:
     except ScenarioError as e:
         print(f"rtod demo: {e}", file=sys.stderr)
         return 2
+    except run_errors() as e:
+        print(f"rtod demo: {e}", file=sys.stderr)
+        return 1
     out = None
     if args.out:
         out = Path(args.out)
@@ -70,6 +90,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"rtod demo: interrupted at {rig.t_ns / 1e9:.1f} s of simulated time; nothing written",
               file=sys.stderr)
         return 130
+    except RuntimeError as e:   # the firmware crashed (a native C++ exception, or the ELF on simavr)
+        prog.close()
+        print(f"rtod demo: {e}", file=sys.stderr)
+        return 1
     prog.close()
     if out is not None:
         files = write_outputs(rig, out, args.trace_format)
@@ -105,7 +129,7 @@ def write_outputs(rig, out: Path, trace_format: str = "asc") -> dict:
 
 
 def print_summary(s: dict) -> None:
-    print(f"scenario {s['scenario']} (seed {s['seed']}, firmware {s['firmware']})")
+    print(f"scenario {s['scenario']} (seed {s['seed']}, firmware {s['firmware']} on {s['romeo_core']})")
     print(f"  sim time      {s['sim_time_s']:.1f} s   wall time {s['wall_time_s']:.2f} s "
           f"({s['speed_x_realtime']}x real time, quantum {s['quantum_ms']:g} ms)")
     print(f"  fast-forward  {'on' if s['fast_forward'] else 'off'}: {s['passes_skipped']} idle loop() passes "
