@@ -144,6 +144,10 @@ rtod_board_module(_romeo_ble_test firmware/romeo_ble ROMEO RTOD_TEST_BUILD=1)
 rtod_board_module(_huzzah32 firmware/huzzah32 HUZZAH32)
 # station mode, as a secrets.h with RTOD_WIFI_MODE RTOD_WIFI_STA would build it
 rtod_board_module(_huzzah32_sta firmware/huzzah32 HUZZAH32 RTOD_WIFI_MODE=1)
+# authenticated datagrams, as a secrets.h with RTOD_LINK_KEY would build it;
+# the key is the rig's test key (not a secret: tests and `link.authenticated`
+# scenarios give the host the same one, read from the image's manifest)
+rtod_board_module(_huzzah32_auth firmware/huzzah32 HUZZAH32 "RTOD_LINK_KEY=\"rtod-rig-test-key-not-secret\"")
 rtod_board_module(_core_probe emu/tests/sketches/core_probe ROMEO)
 rtod_board_module(_core_probe32 emu/tests/sketches/core_probe HUZZAH32)
 

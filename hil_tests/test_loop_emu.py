@@ -45,10 +45,19 @@ def test_spike_delivery_latency_and_no_loss_on_nominal_links(make_rig):
     assert emu.summary()["drops"]["spike_line_lost_short"] == 0
 
 
+def resend_synth(rig, tof_us):
+    """Commands have no acknowledgement (a lossy link may eat the start
+    command): send it again after the first second, as `rtod host` does
+    once it hears the robot."""
+    rig.run_for(1.0)
+    rig.synth_fixed(tof_us)
+
+
 def test_udp_loss_and_jitter_are_counted_and_the_robot_still_turns(make_rig):
     rig = make_rig("e1_threshold", duration_s=20.0, synth={"a": 1177},
                    links={"udp": {"latency_ms": 5.0, "jitter_ms": 3.0, "loss": 0.2}})
-    rig.run_for(20.0)
+    resend_synth(rig, 1177)
+    rig.run_for(19.0)
     s = rig.emu.summary()
     lost = sum(c["lost"] for c in s["drops"]["udp"].values())
     assert lost > 0
@@ -66,7 +75,7 @@ def test_udp_duplicates_and_reordering_are_dropped_by_both_ends(make_rig):
     s = rig.emu.summary()
     host = s["drops"]["host_link"]
     assert host["duplicate"] > 0                       # robot -> host duplicates dropped by the host
-    assert s["drops"]["bridge"]["udp_bad"] > 0         # host -> robot duplicates/stale dropped by the bridge
+    assert s["drops"]["bridge"]["udp_rejected"] > 0    # host -> robot duplicates/stale dropped by the bridge
     # every output spike still made exactly one pulse: duplicates never double a spike
     assert s["spike_pulses"] <= s["output_spikes"]
     assert s["spike_pulses"] >= 0.9 * s["output_spikes"]
@@ -74,7 +83,8 @@ def test_udp_duplicates_and_reordering_are_dropped_by_both_ends(make_rig):
 
 def test_uart_bit_flips_are_caught_by_the_crc_and_the_loop_keeps_working(make_rig):
     rig = make_rig("e1_threshold", duration_s=20.0, synth={"a": 1177}, links={"uart": {"flip": 0.02}})
-    rig.run_for(20.0)
+    resend_synth(rig, 1177)
+    rig.run_for(19.0)
     s = rig.emu.summary()
     assert s["drops"]["uart_romeo_to_huzzah32"]["flipped"] > 0
     assert s["drops"]["bridge"]["uart_bad"] > 0        # the bridge's decoder rejected the corrupted frames
@@ -116,7 +126,11 @@ def test_e4_arena_detects_walls_and_turns_without_colliding(make_rig):
     assert s["turns"] >= 5
     # both boards' own counters (ROMEO_STATUS, BRIDGE_STATUS): nothing dropped
     assert set(s["drops"]["romeo"].values()) == {0}
-    assert set(s["drops"]["bridge"].values()) == {0}
+    # not_sent: the Romeo's boot TLM_HELLO, which comes before the host's
+    # session is open (nobody to send it to yet)
+    assert {k: v for k, v in s["drops"]["bridge"].items() if k != "not_sent"} == dict.fromkeys(
+        (k for k in s["drops"]["bridge"] if k != "not_sent"), 0)
+    assert s["drops"]["bridge"]["not_sent"] <= 1
     assert s["output_spikes"] > 0
     # the robot went places: its path covers a good part of the pen
     assert s["pings"] > 1500

@@ -88,12 +88,13 @@ def test_boards_say_who_they_are_on_the_link_and_the_console(make_rig):
     console), the Romeo TLM_IDENT; the ids are this tree's builds."""
     import pytest
 
+    from rtod_host import protocol
     from rtod_tools.rig import check_firmware
 
     rig = make_rig("e1_threshold", synth={"mode": "sensor"})
     rig.wait_ready()
     got = rig.identify()
-    assert got["romeo"]["build"] == "test" and got["romeo"]["proto"] == 1
+    assert got["romeo"]["build"] == "test" and got["romeo"]["proto"] == protocol.VERSION
     assert got["huzzah32"]["wifi_mode"] == "ap"
     ids = check_firmware(rig, "romeo_ble_test", got)
     assert int(ids["huzzah32"], 16) == got["huzzah32"]["firmware_id"]

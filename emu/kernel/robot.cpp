@@ -480,7 +480,7 @@ void Robot::trace(int64_t t, int32_t kind, const uint8_t* data, size_t len) {
 
 void Robot::trace_datagram(int64_t t, int32_t kind, const uint8_t* data, size_t len) {
   if (!trace_on_) return;
-  rtod::Message m;
+  rtod::Datagram m;
   uint8_t rec[8];
   if (rtod::decode_datagram(data, len, &m) == rtod::DGRAM_OK) {
     rec[0] = m.type;
@@ -818,21 +818,29 @@ void Robot::step(int64_t t1, const std::vector<InDatagram>& in, std::vector<OutD
   t_ = t1;
 }
 
-int64_t Robot::run_quanta(int64_t t_end, std::vector<OutDatagram>& out) {
+int64_t Robot::run_quanta(int64_t t_end, const std::vector<InDatagram>& in, size_t* used,
+                          std::vector<OutDatagram>& out) {
   if (!finished_) finish();
-  const std::vector<InDatagram> none;
+  size_t k = 0;
+  std::vector<InDatagram> now;
   while (t_ < t_end) {
     // as the scheduler does quantum by quantum: over an idle stretch in one
-    // move, then the quantum in which something happens
-    const int64_t act = next_activity();
+    // move (up to the quantum of the next arrival), then the quantum in
+    // which something happens, with the datagrams that arrive in it
+    int64_t act = next_activity();
+    if (k < in.size()) act = std::min(act, std::max(in[k].t, t_));
     const int64_t J = std::min(std::max(t_, (act / quantum_ns_) * quantum_ns_), t_end);
     if (J > t_) advance_idle(J);
     if (t_ >= t_end) break;
-    step(std::min((t_ / quantum_ns_ + 1) * quantum_ns_, t_end), none, out);
+    const int64_t q1 = std::min((t_ / quantum_ns_ + 1) * quantum_ns_, t_end);
+    now.clear();
+    while (k < in.size() && in[k].t <= q1 - 1) now.push_back(in[k++]);
+    step(q1, now, out);
     // a datagram, console or UART-sink bytes go to the caller now (its
     // instant matters to the network and the sinks' readers)
     if (!out.empty() || !console_.empty() || !uart_sink_.empty()) break;
   }
+  if (used) *used = k;
   return t_;
 }
 
@@ -923,6 +931,19 @@ uint32_t ip_of(const std::string& s) {
       v[2] > 255 || v[3] > 255)
     throw std::invalid_argument("bad IPv4 address '" + s + "'");
   return v[0] | (v[1] << 8) | (v[2] << 16) | (v[3] << 24);   // the boards' IPAddress layout
+}
+
+// [(t_ns, (ip, port), payload)] from Python
+std::vector<InDatagram> in_datagrams(const py::list& udp_in) {
+  std::vector<InDatagram> in;
+  in.reserve(udp_in.size());
+  for (auto item : udp_in) {
+    auto t = item.cast<py::tuple>();
+    auto src = t[1].cast<py::tuple>();
+    in.push_back(InDatagram{t[0].cast<int64_t>(), ip_of(src[0].cast<std::string>()), src[1].cast<uint16_t>(),
+                            t[2].cast<std::string>()});
+  }
+  return in;
 }
 
 std::string ip_str(uint32_t ip) {
@@ -1045,13 +1066,7 @@ void bind_robot(py::module_& m) {
       .def(
           "step",
           [](Robot& r, int64_t t1, py::list udp_in) {
-            std::vector<InDatagram> in;
-            for (auto item : udp_in) {
-              auto t = item.cast<py::tuple>();   // (t_ns, (ip, port), payload)
-              auto src = t[1].cast<py::tuple>();
-              in.push_back(InDatagram{t[0].cast<int64_t>(), ip_of(src[0].cast<std::string>()),
-                                      src[1].cast<uint16_t>(), t[2].cast<std::string>()});
-            }
+            std::vector<InDatagram> in = in_datagrams(udp_in);
             std::vector<OutDatagram> out;
             r.step(t1, in, out);
             py::list res;
@@ -1065,18 +1080,22 @@ void bind_robot(py::module_& m) {
           "returns its datagrams [(t_ns, src, dst, payload)].")
       .def(
           "run_quanta",
-          [](Robot& r, int64_t t_end) {
+          [](Robot& r, int64_t t_end, py::list udp_in) {
+            std::vector<InDatagram> in = in_datagrams(udp_in);
             std::vector<OutDatagram> out;
-            r.run_quanta(t_end, out);
+            size_t used = 0;
+            r.run_quanta(t_end, in, &used, out);
             py::list res;
             for (const auto& d : out)
               res.append(py::make_tuple(d.t, py::make_tuple(ip_str(d.src_ip), d.src_port),
                                         py::make_tuple(ip_str(d.dst_ip), d.dst_port), py::bytes(d.payload)));
-            return res;
+            return py::make_tuple(res, used);
           },
-          py::arg("t_end_ns"),
-          "Quanta up to t_end_ns with no datagram arriving (the caller knows), idle stretches in one move; "
-          "stops after the first quantum that sends a datagram or console/sink bytes. Returns those datagrams.")
+          py::arg("t_end_ns"), py::arg("udp_in"),
+          "Quanta up to t_end_ns, idle stretches in one move; udp_in [(t_ns, (ip, port), payload)]: every "
+          "datagram arriving before t_end_ns, in arrival order, each delivered in its quantum as step() would; "
+          "stops after the first quantum that sends a datagram or console/sink bytes. Returns (those "
+          "datagrams, how many of udp_in were delivered).")
       .def("next_activity", &Robot::next_activity)
       .def("advance_idle", &Robot::advance_idle)
       .def_property_readonly("t_ns", &Robot::t_ns)

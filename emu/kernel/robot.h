@@ -138,10 +138,13 @@ class Robot {
 
   // ---- running
   void step(int64_t t1, const std::vector<InDatagram>& in, std::vector<OutDatagram>& out);
-  // quanta up to t_end (no datagram arrives before it: the caller knows),
-  // idle stretches in one move; stops after the first quantum in which a
-  // datagram or console/sink bytes leave. Returns the time reached.
-  int64_t run_quanta(int64_t t_end, std::vector<OutDatagram>& out);
+  // quanta up to t_end, idle stretches in one move; `in` are the datagrams
+  // that arrive before t_end (in arrival order: the caller knows them all),
+  // each handed to the networked board in the quantum it arrives in, as
+  // step() would be given it; stops after the first quantum in which a
+  // datagram or console/sink bytes leave. Returns the time reached; *used:
+  // how many of `in` were delivered (the rest arrive after it).
+  int64_t run_quanta(int64_t t_end, const std::vector<InDatagram>& in, size_t* used, std::vector<OutDatagram>& out);
   int64_t next_activity() const;
   void advance_idle(int64_t t_to);
   int64_t t_ns() const { return t_; }

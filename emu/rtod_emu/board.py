@@ -47,7 +47,8 @@ __all__ = [
 ]
 
 #: Firmware images that can be loaded (module ``rtod_emu._<image>``).
-IMAGES = ("romeo_ble", "romeo_ble_test", "huzzah32", "huzzah32_sta", "core_probe", "core_probe32")
+IMAGES = ("romeo_ble", "romeo_ble_test", "huzzah32", "huzzah32_sta", "huzzah32_auth", "core_probe",
+          "core_probe32")
 
 BUILD_COMMAND = native.REBUILD_HINT
 
@@ -155,6 +156,16 @@ class Board:
         import json
 
         return json.loads(getattr(self._m, "MANIFEST", "{}") or "{}")
+
+    @property
+    def link_key(self) -> bytes | None:
+        """The datagram key this image was built with (its RTOD_LINK_KEY
+        define, as a secrets.h would set it), or None."""
+        for d in self.manifest.get("defines", []):
+            name, _, value = d.partition("=")
+            if name == "RTOD_LINK_KEY" and len(value) >= 2 and value[0] == value[-1] == '"':
+                return value[1:-1].encode() or None
+        return None
 
     # -- time -------------------------------------------------------------
     @property

@@ -27,6 +27,7 @@ every quantum and runs every loop() pass.
 """
 from __future__ import annotations
 
+import random
 import time
 from typing import Callable
 
@@ -106,7 +107,10 @@ class LockstepRig:
                                    fast_forward=self.fast_forward, sample_path=sample_path,
                                    declaration=declaration)
         self.transport = LockstepTransport(self.net)
-        link = RobotLink(self.transport, robot=ROBOT_ADDR)
+        # session nonces from the scenario's seed: a run is reproducible
+        nonces = random.Random(scn.seed + 104729)
+        link = RobotLink(self.transport, robot=ROBOT_ADDR, key=self.robot.huzzah.link_key,
+                         session_nonce=lambda: nonces.getrandbits(64))
         h = scn.host
         if backend is None:
             from rtod_host.snn import load_network, make_backend
@@ -149,8 +153,7 @@ class LockstepRig:
         self.transport.now_ns = T * NS_PER_MS
 
     def _tx_count(self) -> int:
-        link = self.host.link
-        return link.tx_spikes + link.tx_commands
+        return self.host.link.tx_datagrams
 
     def _host_tick(self) -> None:
         """One host tick (the next one), with the commands due then."""
@@ -181,6 +184,7 @@ class LockstepRig:
         T_end = t_end_ns // NS_PER_MS
         tx0 = self._tx_count()
         inj = host.injector
+        link = host.link
         while host.t_ms < T_end:
             T = host.t_ms
             k = T_end
@@ -189,7 +193,7 @@ class LockstepRig:
             a = self.transport.next_arrival_ns()
             if a is not None:
                 k = min(k, -(-a // NS_PER_MS))   # the first tick that sees it
-            k = min(k, inj.next_spike_ms())
+            k = min(k, inj.next_spike_ms(), link.next_due_ms())
             if k > T:
                 host.run_idle(k - T)
             else:
@@ -288,7 +292,7 @@ class LockstepRig:
         quiet = self._quiet
         if quiet is None or not quiet():
             return None
-        k = host.injector.next_spike_ms()
+        k = min(host.injector.next_spike_ms(), host.link.next_due_ms())   # its heartbeats
         if self._commands:
             k = min(k, self._commands[0][0])
         for a in (self.transport.next_arrival_ns(), self.net.next_arrival_to(HOST_ADDR)):
@@ -297,9 +301,9 @@ class LockstepRig:
         return max(k, host.t_ms)
 
     def _robot_run_bound(self, end: int) -> int:
-        """How far the robot may run on its own from t: before the quantum
-        of the next datagram that reaches it, and before anything the host
-        can send once it stops being quiet could arrive."""
+        """How far the robot may run on its own from t: before anything the
+        host can send once it stops being quiet could arrive (what the host
+        sent already is in flight: the robot run takes it along)."""
         t, Q = self.t_ns, self.quantum_ns
         if not self.fast_forward or t % Q:
             return t
@@ -307,21 +311,22 @@ class LockstepRig:
         if quiet is None:
             return t
         bound = min(quiet * NS_PER_MS + self.net.min_latency_ns, end)
-        arr = self.net.next_arrival_to(ROBOT_ADDR)
-        if arr is not None:
-            bound = min(bound, arr)
         return max(t, (bound // Q) * Q)
 
     def _robot_run(self, R: int) -> None:
-        """The robot over the quanta up to R in one kernel call (it stops
-        after the first quantum that sends), then the host's ticks to the
-        same instant: exactly the quantum-by-quantum result, because the
-        host sends nothing the robot could see before R and nothing the
-        robot sent can reach the host before the robot's stop."""
+        """The robot over the quanta up to R in one kernel call, with the
+        datagrams in flight to it delivered in their quanta (it stops after
+        the first quantum that sends), then the host's ticks to the same
+        instant: exactly the quantum-by-quantum result, because the host
+        sends nothing the robot could see before R and nothing the robot
+        sent can reach the host before the robot's stop."""
         pc = time.perf_counter
         a = pc()
         t0 = self.t_ns
-        sent = self.robot.run_quanta(R)
+        inbound = self.net.take_to(ROBOT_ADDR, R - 1)
+        sent, used = self.robot.run_quanta(R, [(e[2].t_ns, tuple(e[2].src), e[2].payload) for e in inbound])
+        if used < len(inbound):
+            self.net.put_back(inbound[used:])   # they arrive after the robot's stop
         t1 = self.robot.t_ns
         # the sinks hear the last quantum's bytes at its start, as when stepped one by one
         self.t_ns = max(t0, t1 - self.quantum_ns)
@@ -376,10 +381,10 @@ class LockstepRig:
         }
         bs = h.get("bridge_status")
         if bs:  # the HUZZAH32's own counters, from its last BRIDGE_STATUS datagram
-            drops["bridge"] = {"uart_bad": bs[0], "udp_bad": bs[1], "udp_foreign": bs[2]}
+            drops["bridge"] = {k: v for k, v in bs.items() if k != "spikes_out"}
         rs = h.get("romeo_status")
         if rs:  # the Romeo's own counters, from its last ROMEO_STATUS frame
-            drops["romeo"] = {"tx_dropped": rs[0], "rx_bad": rs[1], "cmd_ignored": rs[2], "stamps_lost": rs[3]}
+            drops["romeo"] = {k: v for k, v in rs.items() if k != "failsafe_stops"}
         pose = self.robot.robot.pose
         return {
             "scenario": self.scn.name,
@@ -398,6 +403,10 @@ class LockstepRig:
             "spike_pulses": rc["spike_line"]["pulses"],
             "turns": self.robot.motors.turns,
             "collisions": len(self.robot.robot.collisions),
+            # the Romeo's count (ROMEO_STATUS, as the host last heard it) and
+            # the motor stops the emulator saw (ground truth)
+            "failsafe_stops": (rs or {}).get("failsafe_stops", 0),
+            "motor_stops": sum(1 for c in self.robot.motors.changes if c[1] == "stopped"),
             "pings": rc["sensor"]["pings"],
             "final_pose": [round(v, 4) for v in tuple(pose)[:3]],
             "drops": drops,

@@ -89,7 +89,7 @@ def declare(scn: Scenario) -> Declaration:
         source = {"type": "none"}
     d = Declaration()
     d.boards = [
-        {"name": "huzzah32", "image": "huzzah32", "ip": ROBOT_ADDR[0], "udp_port": ROBOT_ADDR[1]},
+        {"name": "huzzah32", "image": scn.bridge_image(), "ip": ROBOT_ADDR[0], "udp_port": ROBOT_ADDR[1]},
         {"name": "romeo", "image": scn.firmware, "ip": "0.0.0.0", "udp_port": 0},
     ]
     d.parts = [
@@ -233,14 +233,17 @@ class EmulatedRobot:
         self.t_ns = int(t1)
         return out
 
-    def run_quanta(self, t_end: int) -> list[tuple[int, tuple, tuple, bytes]]:
-        """Quanta up to t_end with no datagram arriving (the caller knows),
-        idle stretches in one move; stops after the first quantum that sends
-        a datagram or console/sink bytes (the caller hands those to the sinks
-        with flush_sinks() at the instant it chooses). Returns the datagrams."""
-        out = self.kernel.run_quanta(int(t_end))
+    def run_quanta(self, t_end: int, udp_in=()) -> tuple[list[tuple[int, tuple, tuple, bytes]], int]:
+        """Quanta up to t_end, idle stretches in one move; `udp_in`: every
+        datagram [(t_ns, (src_ip, src_port), payload)] that arrives at the
+        HUZZAH32 before t_end (the caller knows them), in arrival order, each
+        delivered in its quantum as step() would. Stops after the first
+        quantum that sends a datagram or console/sink bytes (the caller hands
+        those to the sinks with flush_sinks() at the instant it chooses).
+        Returns (the datagrams sent, how many of udp_in were delivered)."""
+        out, used = self.kernel.run_quanta(int(t_end), list(udp_in))
         self.t_ns = self.kernel.t_ns
-        return out
+        return out, used
 
     @property
     def quanta_stepped(self) -> int:

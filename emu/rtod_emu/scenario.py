@@ -58,6 +58,9 @@ DEFAULTS: dict[str, Any] = {
         "spike_line": {"min_pulse_ns": 125},
     },
     "host": {"backend": "reference", "mode": "fixed", "network": None, "params": {}},
+    # authenticated datagrams: the bridge image built with the rig's test key
+    # (huzzah32_auth) and the host given the same key (docs/protocol.md)
+    "link": {"authenticated": False},
     # optional script of injected events: [[t_s, "wifi_down"|"wifi_up"], ...]
     "events": [],
     # skip idle loop() passes and idle quanta (exact; false: step and run everything)
@@ -255,6 +258,10 @@ class Scenario:
             return udp_wifi_kwargs(self.data["links"]["udp"], base)
         except ValueError as e:
             raise ScenarioError(f"links.udp.{e}") from None
+
+    def bridge_image(self) -> str:
+        """The HUZZAH32 firmware image of this scenario."""
+        return "huzzah32_auth" if self.data["link"]["authenticated"] else "huzzah32"
 
     def profile_points(self) -> list[tuple[float, float | None]]:
         pts = []

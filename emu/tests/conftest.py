@@ -141,6 +141,21 @@ def inject_bytes(board: Board, port: int, t0_ns: int, data: bytes, byte_ns: int 
     return t0_ns + (len(data) - 1) * byte_ns
 
 
+HEARTBEAT_NS = 100_000_000   # the host's CMD_HEARTBEAT period (protocol.HEARTBEAT_MS)
+
+
+def inject_heartbeats(board: Board, port: int, t0_ns: int, t1_ns: int, seq0: int = 0) -> int:
+    """CMD_HEARTBEAT frames every 100 ms from t0_ns up to t1_ns, as the
+    bridge forwards the host's heartbeats (the Romeo's fail-safe stops the
+    motors after HOST_SILENCE_STOP_MS without one). Returns the next SEQ."""
+    from rtod_host import protocol as P
+    seq = seq0
+    for t in range(t0_ns, t1_ns, HEARTBEAT_NS):
+        inject_bytes(board, port, t, P.encode_frame(P.MsgType.CMD_HEARTBEAT, seq & 0xFF))
+        seq += 1
+    return seq
+
+
 def levels(events, pin: int) -> list[tuple[int, int]]:
     return [(e.t_ns, e.value) for e in events if e.pin == pin and e.kind == KIND_LEVEL]
 
@@ -202,21 +217,55 @@ class Console:
         return [f for tag, f in self.lines if tag == "STATUS"]
 
 
-def host_dgram(msg_type: int, seq: int, *values, payload: bytes | None = None) -> bytes:
+# The host session the firmware tests open with the bridge (huzzah()): its
+# nonce, and the host SEQ the tests' datagram number 0 maps to (the two
+# SESSION_OPENs of the handshake were SEQ 0 and 1).
+SESSION = 0x5E55_1017_0000_0001
+HOST_SEQ0 = 2
+
+
+def host_dgram(msg_type: int, seq: int, *values, payload: bytes | None = None, session: int = SESSION,
+               key: bytes | None = None) -> bytes:
+    """A host datagram of the tests' session: `seq` counts from the first
+    datagram after the handshake (0 = host SEQ HOST_SEQ0)."""
     if payload is None:
         payload = P.pack_payload(msg_type, *values) if values else b""
-    return P.encode_datagram(msg_type, seq, payload)
+    return P.encode_datagram(msg_type, seq + HOST_SEQ0, payload, session, key)
 
 
 def spike_dgram(seq: int, t_ms: int = 0, neuron: int = 0) -> bytes:
     return host_dgram(P.MsgType.SPIKE, seq, t_ms, neuron)
 
 
-def huzzah(boot_ms: int = 5) -> Board:
-    """A HUZZAH32 with its WiFi link up, run `boot_ms` so setup() is done."""
-    b = _board("huzzah32")
+def open_session(b: Board, t_ns: int, session: int = SESSION, key: bytes | None = None) -> int:
+    """The host's side of the handshake (docs/protocol.md, "Sessions") at
+    t_ns: SESSION_OPEN(0) -> the bridge's challenge -> SESSION_OPEN(challenge)
+    -> ACCEPTED (the bridge's SEQ 0). Takes the bridge's answers out of its
+    UDP output; returns the time reached."""
+    b.udp_inject(t_ns, Huzzah.HOST_IP, Huzzah.HOST_PORT, Huzzah.LISTEN,
+                 P.encode_datagram(P.MsgType.SESSION_OPEN, 0, P.pack_payload(P.MsgType.SESSION_OPEN, 0), session, key))
+    b.run_until(t_ns + MS)
+    (ch,) = [P.decode_datagram(d.payload, key) for d in b.udp_take_tx()]
+    state, challenge, echo = ch.fields()
+    assert (ch.type, ch.session, state, echo) == (P.MsgType.SESSION_STATE, session, P.SessionState.CHALLENGE, 0)
+    b.udp_inject(t_ns + MS, Huzzah.HOST_IP, Huzzah.HOST_PORT, Huzzah.LISTEN,
+                 P.encode_datagram(P.MsgType.SESSION_OPEN, 1, P.pack_payload(P.MsgType.SESSION_OPEN, challenge),
+                                   session, key))
+    b.run_until(t_ns + 2 * MS)
+    (ok,) = [P.decode_datagram(d.payload, key) for d in b.udp_take_tx()]
+    assert (ok.type, ok.seq, ok.fields()[0]) == (P.MsgType.SESSION_STATE, 0, P.SessionState.ACCEPTED)
+    return t_ns + 2 * MS
+
+
+def huzzah(boot_ms: int = 5, session: bool = True, image: str = "huzzah32", key: bytes | None = None) -> Board:
+    """A HUZZAH32 with its WiFi link up, run `boot_ms` so setup() is done,
+    then (session=True) with the tests' host session open (SESSION): its
+    datagrams to the host start at SEQ 1."""
+    b = _board(image)
     b.wifi_set_link(True)
     b.run_until(boot_ms * MS)
+    if session:
+        open_session(b, boot_ms * MS, key=key)
     return b
 
 
@@ -244,11 +293,14 @@ class FW:
     avr_millis = staticmethod(avr_millis)
     avr_micros = staticmethod(avr_micros)
     inject_bytes = staticmethod(inject_bytes)
+    inject_heartbeats = staticmethod(inject_heartbeats)
     levels = staticmethod(levels)
     pulses = staticmethod(pulses)
     host_dgram = staticmethod(host_dgram)
     spike_dgram = staticmethod(spike_dgram)
     huzzah = staticmethod(huzzah)
+    open_session = staticmethod(open_session)
+    SESSION, HOST_SEQ0 = SESSION, HOST_SEQ0
     from_host = staticmethod(from_host)
     datagrams = staticmethod(datagrams)
 

@@ -39,13 +39,14 @@ def spike_pulses(fw, b):
 
 
 def status_at_5s(fw, b, con):
-    """Run past the first 5 s status: (STATUS line fields, BRIDGE_STATUS fields)."""
+    """Run past the first 5 s status: (STATUS line fields, BRIDGE_STATUS
+    fields by name: protocol.BRIDGE_STATUS_FIELDS)."""
     b.run_until(5_000 * MS + 100 * MS)  # the ~600 B STATUS line takes ~55 ms at 115200
     st = con.status()
     assert len(st) == 1 and st[0]["t"] == "5000"
     bs = [m for _, m, _ in fw.datagrams(b) if m.type == fw.P.MsgType.BRIDGE_STATUS]
     assert len(bs) == 1
-    return st[0], bs[0].fields()
+    return st[0], dict(zip(fw.P.BRIDGE_STATUS_FIELDS, bs[0].fields()))
 
 
 # --------------------------------------------------------------------- boot
@@ -54,8 +55,9 @@ def test_boot_lines_and_wifi(fw):
     con = fw.Console(b)
     b.run_until(20 * MS)
     lines = con.poll()
-    assert lines[0] == ("BOOT", {"t": "0", "fw": "huzzah32", "proto": "1", "mode": "ap", "ssid": "robot_control",
-                                 "ip": "192.168.4.1", "host": "192.168.4.2:8889", "listen": "8888", "open_ap": "1"})
+    assert lines[0] == ("BOOT", {"t": "0", "fw": "huzzah32", "proto": "2", "mode": "ap", "ssid": "robot_control",
+                                 "ip": "192.168.4.1", "host": "192.168.4.2:8889", "listen": "8888", "open_ap": "1",
+                                 "auth": "0"})
     assert lines[1] == ("EVENT", {"t": "0", "ev": "wifi_up", "ip": "192.168.4.1"})
     assert b.uart_info(2)["baud"] == 38400 and b.uart_info(2)["byte_ns"] == fw.LINK_BYTE_NS
     assert b.uart_info(0)["baud"] == 115200
@@ -75,7 +77,7 @@ def test_frames_in_datagrams_out(fw):
     assert len(out) == 5
     for k, (t, m, d) in enumerate(out):
         assert (d.src_port, d.dst_ip, d.dst_port) == (8888, "192.168.4.2", 8889)
-        assert m.type == 0x01 and m.seq == k and m.fields() == (1000 + k,)
+        assert m.type == 0x01 and m.seq == k + 1 and m.fields() == (1000 + k,)   # 0: the session's ACCEPTED
         assert ends[k] < t <= ends[k] + FORWARD
 
 
@@ -94,16 +96,16 @@ def test_garbage_between_frames_skipped_and_counted(fw):
     fw.inject_bytes(b, 2, 20 * MS, stream)
     b.run_until(100 * MS)
     out = fw.datagrams(b)
-    assert [(m.seq, m.fields()) for _, m, _ in out] == [(0, (1111,)), (1, (2222,)), (2, (3333,))]
+    assert [(m.seq, m.fields()) for _, m, _ in out] == [(1, (1111,)), (2, (2222,)), (3, (3333,))]
     assert [e["total"] for e in con.events("uart_bad_header")] == ["1"]
     assert [e["total"] for e in con.events("uart_bad_crc")] == ["1"]
-    st, (uart_bad, udp_bad, foreign, spikes_out) = status_at_5s(fw, b, con)
+    st, bs = status_at_5s(fw, b, con)
     assert int(st["uart_frames"]) == 3
     assert int(st["uart_skipped"]) == ref.skipped == 3 + 2 + 2 + 10
     assert int(st["uart_bad_header"]) == ref.bad_header == 1
     assert int(st["uart_bad_crc"]) == ref.bad_crc == 1
     assert int(st["uart_truncated"]) == 0 and int(st["uart_seq_lost"]) == 0
-    assert (uart_bad, udp_bad, foreign, spikes_out) == (2, 0, 0, 0)
+    assert (bs["uart_bad"], bs["uart_lost"], bs["udp_bad"], bs["udp_foreign"], bs["spikes_out"]) == (2, 0, 0, 0, 0)
 
 
 def test_frame_split_by_pause_dropped_as_truncated(fw):
@@ -119,14 +121,14 @@ def test_frame_split_by_pause_dropped_as_truncated(fw):
     e2 = fw.inject_bytes(b, 2, t5 + 5 * MS, f2[5:])   # 5 ms pause: still one frame
     b.run_until(100 * MS)
     out = fw.datagrams(b)
-    assert [(m.seq, m.fields()) for _, m, _ in out] == [(0, (2000,))]
+    assert [(m.seq, m.fields()) for _, m, _ in out] == [(1, (2000,))]
     assert e2 < out[0][0] <= e2 + FORWARD
     ev = con.events("uart_truncated")
     assert len(ev) == 1 and ev[0]["total"] == "1"
     # abandoned at the first pass once millis() - last byte's millis() >= 10
     assert int(ev[0]["t"]) == t4 // MS + 10
-    st, (uart_bad, _, _, _) = status_at_5s(fw, b, con)
-    assert int(st["uart_truncated"]) == 1 and uart_bad == 1
+    st, bs = status_at_5s(fw, b, con)
+    assert int(st["uart_truncated"]) == 1 and bs["uart_bad"] == 1
     assert int(st["uart_skipped"]) == len(f1) - 4  # the tail read as garbage
 
 
@@ -139,6 +141,8 @@ def test_romeo_seq_gap_counted(fw):
     assert len(fw.datagrams(b)) == 3
     ev = con.events("uart_seq_gap")
     assert [(e["lost"], e["total"]) for e in ev] == [("2", "2")]
+    _, bs = status_at_5s(fw, b, con)
+    assert bs["uart_lost"] == 2   # reported to the host too
 
 
 # ------------------------------------------------------- datagrams -> pulses
@@ -196,20 +200,22 @@ def test_rejected_datagrams_no_pulse_and_counted(fw):
     bad_crc[-1] ^= 0xFF
     bad_magic = b"XT" + fw.spike_dgram(98)[2:]
     bad_version = bytearray(fw.spike_dgram(97))
-    bad_version[2] = 2
+    bad_version[2] = 7
     sends = [
         # (datagram, src ip, src port, expected pulse?)
-        (good, "192.168.4.2", 8889, True),             # seq 10: first, accepted
+        (good, "192.168.4.2", 8889, True),             # seq 10: new (after the handshake's)
         (fw.spike_dgram(11), "192.168.4.3", 8889, False),  # foreign IP
         (fw.spike_dgram(11), "192.168.4.2", 5000, False),  # foreign port
         (bytes(bad_crc), "192.168.4.2", 8889, False),
         (bad_magic, "192.168.4.2", 8889, False),
         (bytes(bad_version), "192.168.4.2", 8889, False),
-        (fw.spike_dgram(11)[:6], "192.168.4.2", 8889, False),   # truncated below 8 B: short
+        (fw.spike_dgram(11)[:6], "192.168.4.2", 8889, False),   # truncated below 19 B: short
         (fw.spike_dgram(11)[:-1], "192.168.4.2", 8889, False),  # truncated by one byte: crc
         (fw.spike_dgram(10), "192.168.4.2", 8889, False),  # duplicate seq
         (fw.spike_dgram(11), "192.168.4.2", 8889, True),   # new
-        (fw.spike_dgram(5), "192.168.4.2", 8889, False),   # stale (6 behind)
+        (fw.spike_dgram(5), "192.168.4.2", 8889, True),    # reordered (6 behind, not seen): accepted
+        (fw.spike_dgram(5), "192.168.4.2", 8889, False),   # ... once: then a duplicate
+        (fw.spike_dgram(-2), "192.168.4.2", 8889, False),  # stale: before the session's first
         (fw.host_dgram(P.MsgType.TOF, 12, 1000), "192.168.4.2", 8889, False),  # bad type
         (fw.host_dgram(P.MsgType.SPIKE, 13, payload=b"\x01\x02"), "192.168.4.2", 8889, False),  # bad length
         (fw.spike_dgram(14), "192.168.4.2", 8889, True),   # new again (12, 13 were accepted seqs)
@@ -223,21 +229,27 @@ def test_rejected_datagrams_no_pulse_and_counted(fw):
         t += 2 * MS
     b.run_until(t + 100 * MS)  # let the console lines drain at 115200
     p = spike_pulses(fw, b)
-    assert len(p) == len(expect_pulses) == 3
+    assert len(p) == len(expect_pulses) == 4
     for (rise, _), ts in zip(p, expect_pulses):
         assert ts < rise <= ts + PASS
     foreign = con.events("udp_foreign")
     assert [(e["ip"], e["port"]) for e in foreign] == [("192.168.4.3", "8889"), ("192.168.4.2", "5000")]
     assert [e["reason"] for e in con.events("udp_malformed")] == ["crc", "magic", "version", "short", "crc"]
-    assert [e["seq"] for e in con.events("udp_duplicate")] == ["10"]
-    assert [e["seq"] for e in con.events("udp_stale")] == ["5"]
+    H0 = fw.HOST_SEQ0   # console lines show the datagrams' own SEQ
+    assert [e["seq"] for e in con.events("udp_duplicate")] == [str(10 + H0), str(5 + H0)]
+    assert [e["seq"] for e in con.events("udp_reordered")] == [str(5 + H0)]
+    assert [e["seq"] for e in con.events("udp_stale")] == ["0"]
     assert [(e["type"], e["len"]) for e in con.events("udp_bad_type")] == [("1", "2"), ("2", "2")]
-    st, (uart_bad, udp_bad, udp_foreign, spikes_out) = status_at_5s(fw, b, con)
-    assert int(st["udp_rx"]) == len(sends)
+    st, bs = status_at_5s(fw, b, con)
+    assert int(st["udp_rx"]) == len(sends) + 2   # + the handshake's two SESSION_OPENs
     assert int(st["udp_foreign"]) == 2 and int(st["udp_malformed"]) == 5
-    assert int(st["udp_duplicate"]) == 1 and int(st["udp_stale"]) == 1 and int(st["udp_bad_type"]) == 2
-    assert int(st["spikes_in"]) == 3 and int(st["spikes_out"]) == 3
-    assert (uart_bad, udp_bad, udp_foreign, spikes_out) == (0, 5 + 1 + 1 + 2, 2, 3)
+    assert int(st["udp_duplicate"]) == 2 and int(st["udp_stale"]) == 1 and int(st["udp_bad_type"]) == 2
+    assert int(st["udp_reordered"]) == 1
+    assert int(st["spikes_in"]) == 4 and int(st["spikes_out"]) == 4
+    # udp_bad: malformed + bad type; udp_rejected: duplicate + stale; udp_lost:
+    # host SEQ 2..11 skipped (10), one of them (7) filled in later
+    assert (bs["uart_bad"], bs["udp_bad"], bs["udp_rejected"], bs["udp_foreign"], bs["spikes_out"]) == (0, 7, 3, 2, 4)
+    assert bs["udp_lost"] == 9
 
 
 # ------------------------------------------------------ CMD datagrams -> UART
@@ -252,10 +264,13 @@ def test_cmd_datagrams_become_uart_frames(fw):
     times = []
     for k, (ty, pl) in enumerate(cmds):
         times.append(20 * MS + k * 10 * MS)
-        fw.from_host(b, times[-1], P.encode_datagram(ty, 500 + k, pl))
+        fw.from_host(b, times[-1], fw.host_dgram(ty, 500 + k, payload=pl))
     b.run_until(60 * MS)
     frames = rx.take()
-    assert [(m.type, m.seq, m.payload) for _, m in frames] == [(ty, k, pl) for k, (ty, pl) in enumerate(cmds)]
+    # first the bridge's boot frame (its UART SEQ starts again: the Romeo counts gaps from there)
+    assert [(m.type, m.seq, m.payload) for _, m in frames[:1]] == [(P.MsgType.BRIDGE_HELLO, 0, bytes([P.VERSION]))]
+    frames = frames[1:]
+    assert [(m.type, m.seq, m.payload) for _, m in frames] == [(ty, k + 1, pl) for k, (ty, pl) in enumerate(cmds)]
     for (t_end, m), t in zip(frames, times):
         n = 4 + len(m.payload) + 2
         # written right away: the last stop bit ends n byte-times after arrival
@@ -272,7 +287,7 @@ def test_link_down_drops_then_resumes(fw):
     b.take_pin_events()
     fw.inject_bytes(b, 2, 20 * MS, tof_frame(fw, 1, 1001))
     b.run_until(40 * MS)
-    assert [m.seq for _, m, _ in fw.datagrams(b)] == [0]
+    assert [m.seq for _, m, _ in fw.datagrams(b)] == [1]
     b.wifi_set_link(False)
     for k in range(3):
         fw.inject_bytes(b, 2, 50 * MS + k * 5 * MS, tof_frame(fw, 2 + k, 2000 + k))
@@ -289,12 +304,14 @@ def test_link_down_drops_then_resumes(fw):
     b.run_until(130 * MS)
     out = fw.datagrams(b)
     # the bridge SEQ advanced for the 3 failed sends: the host sees the gap
-    assert [(m.seq, m.fields()) for _, m, _ in out] == [(4, (3000,))]
+    assert [(m.seq, m.fields()) for _, m, _ in out] == [(5, (3000,))]
     p = spike_pulses(fw, b)
     assert len(p) == 1 and 120 * MS < p[0][0] <= 120 * MS + PASS
-    st, (_, _, _, spikes_out) = status_at_5s(fw, b, con)
-    # udp_tx counts frames and status datagrams: 2 TOFs + this BRIDGE_STATUS
-    assert int(st["udp_tx_fail"]) == 3 and int(st["udp_tx"]) == 3 and spikes_out == 1
+    st, bs = status_at_5s(fw, b, con)
+    # udp_tx counts every datagram sent: the handshake's challenge and
+    # ACCEPTED, 2 TOFs and this BRIDGE_STATUS
+    assert int(st["udp_tx_fail"]) == 3 and int(st["udp_tx"]) == 5 and bs["spikes_out"] == 1
+    assert bs["not_sent"] == 3
 
 
 @pytest.mark.parametrize("spacing_us", [20, 0], ids=["20us_apart", "all_at_once"])
@@ -321,13 +338,13 @@ def test_flood_of_garbage_never_stalls_the_bridge(fw, spacing_us):
     out = [(m.type, m.fields()) for _, m, _ in fw.datagrams(b)]
     assert out == [(1, (4321,))]  # the uplink kept going during the flood
     w = b.wifi_info()
-    st, (_, udp_bad, foreign, spikes_out) = status_at_5s(fw, b, con)
+    st, bs = status_at_5s(fw, b, con)
     handled = int(st["udp_malformed"]) + int(st["udp_foreign"])
     # every datagram either reached the firmware and was counted, or was
     # dropped by the (modelled) lwIP queue before it
     assert handled + w["udp_rx_overflows"] == 1000
-    assert int(st["udp_rx"]) == handled + 1
-    assert spikes_out == 1
+    assert int(st["udp_rx"]) == handled + 1 + 2   # + the handshake
+    assert bs["spikes_out"] == 1
     if spacing_us:
         assert w["udp_rx_overflows"] == 0 and handled == 1000  # the bridge kept up
         assert int(st["console_skipped"]) > 0  # lines skipped, printing never blocked
@@ -344,11 +361,19 @@ def test_romeo_and_huzzah32_wired_tof_to_datagram_and_spike_to_turn(fw):
     romeo_tx = []
     spike_t = 600 * MS
     fw.from_host(h, spike_t, fw.spike_dgram(1))
+    P = fw.P
+    # the host opens its session at 1 ms (as open_session, in the loop's steps)
+    fw.from_host(h, 1 * MS, P.encode_datagram(P.MsgType.SESSION_OPEN, 0, P.pack_payload(P.MsgType.SESSION_OPEN, 0),
+                                              fw.SESSION))
     step = 1 * MS
     t = 0
     wired_pulses = []
     while t < 1300 * MS:
         t += step
+        if t == 3 * MS:
+            (ch,) = fw.datagrams(h)
+            fw.from_host(h, t, P.encode_datagram(P.MsgType.SESSION_OPEN, 1, P.pack_payload(
+                P.MsgType.SESSION_OPEN, ch[1].fields()[1]), fw.SESSION))
         sonar.run_until(t)
         tx = romeo.uart_take_tx(R.PORT)
         romeo_tx.extend(tx)
@@ -362,9 +387,11 @@ def test_romeo_and_huzzah32_wired_tof_to_datagram_and_spike_to_turn(fw):
     assert h.stats()["late_uart"] == 0
     out = fw.datagrams(h)
     msgs = [(m.type, m.seq, m.fields()) for _, m, _ in out]
-    assert msgs[0] == (0x23, 0, (0, 1))   # TLM_HELLO from the production Romeo
+    # the session's ACCEPTED, then the TOFs (the Romeo's boot TLM_HELLO came
+    # before any host session: not forwarded, counted in not_sent)
+    assert msgs[0][:2] == (P.MsgType.SESSION_STATE, 0) and msgs[0][2][0] == P.SessionState.ACCEPTED
     assert msgs[1:3] == [(0x01, 1, (1500,)), (0x01, 2, (2500,))]
-    assert [(e["build"], e["proto"]) for e in con.events("romeo_hello")] == [("0", "1")]
+    assert [(e["build"], e["proto"]) for e in con.events("romeo_hello")] == [("0", str(P.VERSION))]
     # a datagram goes out right after the frame's last byte reaches the bridge
     tof_ends = [t for t, _ in romeo_tx][8 + 7::8]
     assert out[1][0] - tof_ends[0] <= FORWARD and out[1][0] > tof_ends[0]

@@ -31,7 +31,7 @@ def tof_datagrams(b: Board) -> list[tuple[str, int, int]]:
     return out
 
 
-def test_station_mode_joins_loses_and_rejoins_the_network():
+def test_station_mode_joins_loses_and_rejoins_the_network(fw):
     b = Board("huzzah32_sta")
     b.run_until(3 * S)                          # no network yet
     boot = console(b)
@@ -47,6 +47,10 @@ def test_station_mode_joins_loses_and_rejoins_the_network():
     m = re.search(r"EVENT t=(\d+) ev=wifi_up ip=192\.168\.1\.50", console(b))
     assert m and 0 <= int(m.group(1)) * MS - t_up <= 1000 * MS
     send_tof(b, b.now_ns, 1, 1177)
+    b.run_until(b.now_ns + 50 * MS)
+    assert tof_datagrams(b) == []               # no host session yet: not forwarded (counted)
+    fw.open_session(b, b.now_ns)            # the host's handshake (docs/protocol.md, "Sessions")
+    send_tof(b, b.now_ns, 2, 1177)
     b.run_until(b.now_ns + 50 * MS)
     assert tof_datagrams(b) == [("192.168.4.2", 8889, 1177)]
 
@@ -66,6 +70,6 @@ def test_station_mode_joins_loses_and_rejoins_the_network():
     b.wifi_set_link(True, ip="192.168.1.50")
     b.run_until(b.now_ns + 1100 * MS)
     assert "ev=wifi_up" in console(b)
-    send_tof(b, b.now_ns, 2, 2294)
+    send_tof(b, b.now_ns, 3, 2294)
     b.run_until(b.now_ns + 50 * MS)
     assert tof_datagrams(b) == [("192.168.4.2", 8889, 2294)]

@@ -81,7 +81,7 @@ def test_hello_and_boot_state(fw, image, build):
     info = b.uart_info(0)
     assert info["baud"] == 38400 and info["byte_ns"] == fw.LINK_BYTE_NS
     msgs = rx.take()
-    assert [(m.type, m.seq, m.fields()) for _, m in msgs] == [(0x23, 0, (build, 1))]
+    assert [(m.type, m.seq, m.fields()) for _, m in msgs] == [(0x23, 0, (build, fw.P.VERSION))]
     # starts forward: both directions HIGH, PWM 150
     R = fw.Romeo
     assert b.pin_state(R.M1_DIR).out_level == 1 and b.pin_state(R.M2_DIR).out_level == 1
@@ -209,6 +209,7 @@ def test_turn_right_on_first_spike_then_forward_500ms_after(fw):
     R = fw.Romeo
     b = fw.romeo()
     s = fw.Sonar(b, [], after=fw.NO_ECHO)  # no echo: every ping blocks the full 8 ms
+    fw.inject_heartbeats(b, 0, 50 * MS, 1200 * MS)   # a host is there: no fail-safe stop
     s.run_until(100 * MS)
     b.take_pin_events()
     t1 = 130 * MS  # between two pings (pulseIn of the 120 ms ping ended at ~128.1 ms)
@@ -232,6 +233,7 @@ def test_timeout_restarts_at_every_spike(fw):
     R = fw.Romeo
     b = fw.romeo()
     s = fw.Sonar(b, [], after=fw.NO_ECHO)
+    fw.inject_heartbeats(b, 0, 50 * MS, 2000 * MS)
     s.run_until(100 * MS)
     b.take_pin_events()
     spikes = [130 * MS, 430 * MS, 730 * MS, 1030 * MS]  # 300 ms apart, < 500 ms
@@ -262,6 +264,7 @@ def test_spike_during_pulsein_counted_and_restarts_timeout(fw):
     rx = fw.UartRx(b, 0)
     s.run_until(5 * MS)
     enable_telemetry(fw, b, s, 10 * MS, 0x01 | 0x02)
+    fw.inject_heartbeats(b, 0, 50 * MS, 1500 * MS, seq0=1)
     t0 = 100 * MS
     spikes.append(t0)
     b.drive_pulse(R.SPIKE, t0, 50 * US)
@@ -472,8 +475,39 @@ def test_romeo_status_every_5s_reports_its_own_drops(fw):
     st = _status_frames(rx)
     assert len(st) == 2                              # at ~5 s and ~10 s
     assert 5000 * MS <= st[0][0] <= 5000 * MS + 20 * MS
-    tx_dropped, rx_bad, cmd_ignored, stamps_lost = st[-1][1]
+    tx_dropped, rx_bad, cmd_ignored, stamps_lost, rx_lost, failsafe_stops = st[-1][1]
     assert (tx_dropped, rx_bad, cmd_ignored, stamps_lost) == (0, 2, 1, 0)
+    # no heartbeat ever: stopped once by the fail-safe, at 1 s
+    assert failsafe_stops == 1 and rx_lost == 0
+
+
+def test_failsafe_stops_without_heartbeats_and_resumes_on_the_next(fw):
+    """The host's heartbeats stop at 1 s: both motors stop HOST_SILENCE_STOP_MS
+    (1000 ms) after the last one, whatever the state; the next heartbeat
+    starts the robot forward again; each stop is counted (ROMEO_STATUS);
+    gaps in the bridge's frame SEQ are counted as rx_lost."""
+    R = fw.Romeo
+    b = fw.romeo("romeo_ble")    # a production build: the fail-safe is in every build
+    s = fw.Sonar(b, [], after=2500)
+    rx = fw.UartRx(b, 0)
+    seq = fw.inject_heartbeats(b, 0, 50 * MS, 1000 * MS)   # last at 950 ms
+    s.run_until(500 * MS)
+    b.take_pin_events()
+    seq += 5                                                 # 5 frames lost on the way
+    fw.inject_heartbeats(b, 0, 3000 * MS, 3300 * MS, seq0=seq)
+    s.run_until(5_100 * MS)
+    ev = b.take_pin_events()
+    pwm1 = [(e.t_ns, e.value) for e in ev if e.pin == R.M1_PWM and e.kind == 1]   # analogWrite duty
+    pwm2 = [(e.t_ns, e.value) for e in ev if e.pin == R.M2_PWM and e.kind == 1]
+    stops = [t for t, v in pwm1 if v == 0]
+    assert len(stops) == 2 and len([t for t, v in pwm2 if v == 0]) == 2
+    for stop, last_hb in zip(stops, (950 * MS, 3200 * MS)):
+        last_hb += 5 * fw.LINK_BYTE_NS   # its last byte
+        assert last_hb + 1000 * MS - MILLIS_SLACK <= stop <= last_hb + 1000 * MS + MILLIS_SLACK + LONGEST_PASS
+    starts = [t for t, v in pwm1 if v != 0]
+    assert len(starts) == 1 and 3000 * MS < starts[0] <= 3000 * MS + 6 * fw.LINK_BYTE_NS + LONGEST_PASS
+    st = _status_frames(rx)
+    assert st and st[-1][1][5] == 2 and st[-1][1][4] == 5   # failsafe_stops, rx_lost
 
 
 def test_romeo_status_counts_spike_stamps_lost_to_a_full_ring(fw):

@@ -3,16 +3,21 @@
 #include <string.h>
 
 Bridge::Bridge(const BridgeConfig& cfg, BridgeIO& io)
-    : cfg_(cfg), io_(io), last_rx_ms_(0), udp_seq_(0), uart_seq_(0), have_romeo_seq_(false),
-      romeo_seq_(0), tx_failing_(false), pending_(0), phase_(PH_IDLE), phase_t_us_(0) {
+    : cfg_(cfg), io_(io), last_rx_ms_(0), have_session_(false), session_(0), challenge_(0),
+      challenged_once_(false), last_challenge_ms_(0), udp_seq_(0), uart_seq_(0), tx_failing_(false),
+      pending_(0), phase_(PH_IDLE), phase_t_us_(0) {
   memset(&c_, 0, sizeof(c_));
 }
 
-bool Bridge::send_datagram(uint8_t type, const uint8_t* payload, uint8_t len) {
+void Bridge::boot() {
+  uint8_t p[rtod::LEN_BRIDGE_HELLO] = {rtod::PROTO_VERSION};
+  write_frame(rtod::MSG_BRIDGE_HELLO, p, sizeof(p));
+}
+
+bool Bridge::send_raw(uint8_t type, uint64_t session, uint32_t seq, const uint8_t* payload, uint8_t len) {
   uint8_t buf[rtod::DGRAM_MAX];
-  size_t n = rtod::encode_datagram(type, udp_seq_, payload, len, buf, sizeof(buf));
+  size_t n = rtod::encode_datagram(type, session, seq, payload, len, &cfg_.key, buf, sizeof(buf));
   if (n == 0) return false;
-  udp_seq_++;   // advanced even on a failed send: the host sees the gap as loss
   if (io_.udp_send(buf, n)) {
     c_.udp_tx++;
     tx_failing_ = false;
@@ -24,6 +29,12 @@ bool Bridge::send_datagram(uint8_t type, const uint8_t* payload, uint8_t len) {
   if (!tx_failing_) io_.event(EV_UDP_TX_FAIL, type, c_.udp_tx_fail);
   tx_failing_ = true;
   return false;
+}
+
+bool Bridge::send_datagram(uint8_t type, const uint8_t* payload, uint8_t len) {
+  if (!have_session_) return false;   // nobody to send it to yet
+  // the SEQ advances even on a failed send: the host sees the gap as loss
+  return send_raw(type, session_, udp_seq_++, payload, len);
 }
 
 // ------------------------------------------------------------- UART -> UDP
@@ -42,22 +53,14 @@ void Bridge::sync_decoder_counters() {
 
 void Bridge::on_uart_frame(const rtod::Message& m) {
   c_.uart_frames++;
-  uint8_t seq = (uint8_t)m.seq;
-  if (m.type == rtod::MSG_TLM_HELLO) {
-    // The Romeo (re)booted: its SEQ starts again.
-    have_romeo_seq_ = true;
-    romeo_seq_ = seq;
-    io_.event(EV_ROMEO_HELLO, m.len > 0 ? m.payload[0] : 0, m.len > 1 ? m.payload[1] : 0);
-  } else if (!have_romeo_seq_) {
-    have_romeo_seq_ = true;
-    romeo_seq_ = seq;
-  } else {
-    uint8_t d = (uint8_t)(seq - romeo_seq_);
-    romeo_seq_ = seq;
-    if (d > 1) {
-      c_.uart_seq_lost += (uint32_t)(d - 1);
-      io_.event(EV_UART_SEQ_GAP, (uint32_t)(d - 1), c_.uart_seq_lost);
-    }
+  bool hello = m.type == rtod::MSG_TLM_HELLO;   // the Romeo (re)booted: its SEQ starts again
+  uint8_t gap = romeo_seq_.check((uint8_t)m.seq, hello);
+  c_.uart_seq_lost = romeo_seq_.lost;
+  if (hello) io_.event(EV_ROMEO_HELLO, m.len > 0 ? m.payload[0] : 0, m.len > 1 ? m.payload[1] : 0);
+  if (gap) io_.event(EV_UART_SEQ_GAP, gap, c_.uart_seq_lost);
+  if (!have_session_) {
+    c_.no_session++;   // no host session open yet: nobody to forward it to
+    return;
   }
   send_datagram(m.type, m.payload, m.len);
 }
@@ -83,6 +86,78 @@ void Bridge::uart_check_timeout(uint32_t now_ms) {
 
 // ------------------------------------------------------------- UDP -> robot
 
+bool Bridge::authentic(const uint8_t* data, size_t len, const rtod::Datagram& d) {
+  bool tagged = (d.flags & rtod::FLAG_AUTH) != 0;
+  if (cfg_.key.len == 0) {
+    if (!tagged) return true;
+    c_.udp_tagged++;   // the host has a key and this bridge has none: it cannot check it
+    io_.event(EV_UDP_AUTH, 2, c_.udp_tagged);
+    return false;
+  }
+  if (!tagged) {
+    c_.udp_unauth++;
+    io_.event(EV_UDP_AUTH, 0, c_.udp_unauth);
+    return false;
+  }
+  if (!rtod::datagram_tag_ok(data, len, cfg_.key)) {
+    c_.udp_bad_tag++;
+    io_.event(EV_UDP_AUTH, 1, c_.udp_bad_tag);
+    return false;
+  }
+  return true;
+}
+
+void Bridge::send_session_state(uint8_t state, uint64_t session, uint32_t seq_echo, bool tracked) {
+  uint8_t p[rtod::LEN_SESSION_STATE];
+  p[0] = state;
+  rtod::put_u64(p + 1, state == rtod::SESSION_CHALLENGE ? challenge_ : 0);
+  rtod::put_u32(p + 9, seq_echo);
+  if (tracked) {
+    send_datagram(rtod::MSG_SESSION_STATE, p, sizeof(p));
+  } else {
+    // a challenge is outside any session's sequence: SEQ 0, the asker's session
+    send_raw(rtod::MSG_SESSION_STATE, session, 0, p, sizeof(p));
+  }
+}
+
+void Bridge::open_session(const rtod::Datagram& d) {
+  have_session_ = true;
+  session_ = d.session;
+  host_seq_.reset();
+  host_seq_.check(d.seq);
+  udp_seq_ = 0;
+  challenge_ = 0;   // used up: a new one is drawn for the next challenge
+  c_.sessions++;
+  io_.event(EV_SESSION_OPEN, (uint32_t)(d.session & 0xFFFFFFFFu), c_.sessions);
+  send_session_state(rtod::SESSION_ACCEPTED, session_, d.seq, true);
+}
+
+void Bridge::outside_session(const rtod::Datagram& d, uint32_t now_ms) {
+  if (d.type == rtod::MSG_SESSION_OPEN && d.len == rtod::LEN_SESSION_OPEN && challenge_ != 0 &&
+      rtod::get_u64(d.payload) == challenge_ && d.session != 0) {
+    open_session(d);
+    return;
+  }
+  if (d.type == rtod::MSG_SESSION_OPEN) {
+    // challenge 0: "I know none yet" (a host starting); any other: an old one
+    // (replayed, or from before this bridge renewed it)
+    if (d.len != rtod::LEN_SESSION_OPEN || rtod::get_u64(d.payload) != 0) {
+      c_.session_rejected++;
+      io_.event(EV_SESSION_REJECTED, (uint32_t)(d.session & 0xFFFFFFFFu), c_.session_rejected);
+    }
+  } else {
+    c_.udp_old_session++;
+    io_.event(EV_UDP_OLD_SESSION, (uint32_t)(d.session & 0xFFFFFFFFu), c_.udp_old_session);
+  }
+  // tell the host how to open a session here, at most once per interval
+  if (challenged_once_ && (uint32_t)(now_ms - last_challenge_ms_) < cfg_.challenge_interval_ms) return;
+  challenged_once_ = true;
+  last_challenge_ms_ = now_ms;
+  while (challenge_ == 0) challenge_ = io_.random64();
+  c_.challenges++;
+  send_session_state(rtod::SESSION_CHALLENGE, d.session, d.seq, false);
+}
+
 void Bridge::udp_rx(const uint8_t src_ip[4], uint16_t src_port, const uint8_t* data, size_t len,
                     uint32_t now_us) {
   c_.udp_rx++;
@@ -93,37 +168,56 @@ void Bridge::udp_rx(const uint8_t src_ip[4], uint16_t src_port, const uint8_t* d
     io_.event(EV_UDP_FOREIGN, ip, src_port);
     return;
   }
-  rtod::Message m;
-  rtod::DgramStatus st = rtod::decode_datagram(data, len, &m);
+  rtod::Datagram d;
+  rtod::DgramStatus st = rtod::decode_datagram(data, len, &d);
   if (st != rtod::DGRAM_OK) {
     c_.udp_malformed++;
     io_.event(EV_UDP_MALFORMED, (uint32_t)st, (uint32_t)len);
     return;
   }
+  if (!authentic(data, len, d)) return;
+  if (!have_session_ || d.session != session_) {
+    outside_session(d, now_us / 1000u);
+    return;
+  }
   uint32_t lost_before = host_seq_.lost;
-  rtod::SeqVerdict v = host_seq_.check(m.seq);
+  rtod::SeqVerdict v = host_seq_.check(d.seq);
+  c_.udp_lost = host_seq_.lost;
   switch (v) {
     case rtod::SEQ_DUPLICATE:
       c_.udp_duplicate++;
-      io_.event(EV_UDP_DUPLICATE, m.seq, 0);
+      io_.event(EV_UDP_DUPLICATE, d.seq, 0);
       return;
     case rtod::SEQ_STALE:
       c_.udp_stale++;
-      io_.event(EV_UDP_STALE, m.seq, 0);
+      io_.event(EV_UDP_STALE, d.seq, 0);
       return;
-    case rtod::SEQ_RESYNC:
-      c_.udp_resync++;
-      io_.event(EV_UDP_RESYNC, m.seq, 0);
+    case rtod::SEQ_REORDERED:
+      c_.udp_reordered++;
+      io_.event(EV_UDP_REORDERED, d.seq, 0);
       break;
     case rtod::SEQ_NEW:
-      if (host_seq_.lost != lost_before) {
-        c_.udp_lost = host_seq_.lost;
-        io_.event(EV_UDP_LOST, host_seq_.lost - lost_before, m.seq);
-      }
+      if (host_seq_.lost > lost_before) io_.event(EV_UDP_LOST, host_seq_.lost - lost_before, d.seq);
       break;
   }
+  dispatch(d, now_us);
+}
 
-  if (m.type == rtod::MSG_SPIKE && m.len == rtod::LEN_SPIKE) {
+void Bridge::write_frame(uint8_t type, const uint8_t* payload, uint8_t len) {
+  uint8_t buf[rtod::FRAME_MAX];
+  size_t n = rtod::encode_frame(type, uart_seq_, payload, len, buf, sizeof(buf));
+  if (n == 0) return;   // cannot happen: payloads here are <= 16 bytes
+  if (io_.uart_room() < n) {
+    c_.uart_tx_full++;
+    io_.event(EV_UART_TX_FULL, type, c_.uart_tx_full);
+    return;
+  }
+  io_.uart_write(buf, n);
+  uart_seq_++;
+}
+
+void Bridge::dispatch(const rtod::Datagram& d, uint32_t now_us) {
+  if (d.type == rtod::MSG_SPIKE && d.len == rtod::LEN_SPIKE) {
     c_.spikes_in++;
     if (pending_ < cfg_.pulse_queue_max) {
       pending_++;
@@ -134,23 +228,21 @@ void Bridge::udp_rx(const uint8_t src_ip[4], uint16_t src_port, const uint8_t* d
     pulses(now_us);   // start it right away if the line is free
     return;
   }
-  if (rtod::is_cmd_type(m.type)) {
-    if (m.type == rtod::MSG_CMD_HELLO) send_ident();   // then forwarded: the Romeo answers too
-    uint8_t buf[rtod::FRAME_MAX];
-    size_t n = rtod::encode_frame(m.type, uart_seq_, m.payload, m.len, buf, sizeof(buf));
-    if (n == 0) return;   // cannot happen: a decoded payload is <= 16 bytes
-    if (io_.uart_room() < n) {
-      c_.uart_tx_full++;
-      io_.event(EV_UART_TX_FULL, m.type, c_.uart_tx_full);
-      return;
-    }
-    io_.uart_write(buf, n);
-    uart_seq_++;
-    c_.cmd_forwarded++;
+  if (d.type == rtod::MSG_SESSION_OPEN && d.len == rtod::LEN_SESSION_OPEN) {
+    // a retry of the open session's SESSION_OPEN (the ACCEPTED was lost): say so again
+    send_session_state(rtod::SESSION_ACCEPTED, session_, d.seq, true);
+    return;
+  }
+  if (rtod::is_cmd_type(d.type)) {
+    if (d.type == rtod::MSG_CMD_HEARTBEAT) c_.heartbeats++;
+    if (d.type == rtod::MSG_CMD_HELLO) send_ident();   // then forwarded: the Romeo answers too
+    uint32_t full = c_.uart_tx_full;
+    write_frame(d.type, d.payload, d.len);
+    if (c_.uart_tx_full == full) c_.cmd_forwarded++;
     return;
   }
   c_.udp_bad_type++;
-  io_.event(EV_UDP_BAD_TYPE, m.type, m.len);
+  io_.event(EV_UDP_BAD_TYPE, d.type, d.len);
 }
 
 // --------------------------------------------------------- pulse generator
@@ -182,8 +274,14 @@ uint16_t Bridge::status_uart_bad() const {
 }
 
 uint16_t Bridge::status_udp_bad() const {
-  return (uint16_t)(c_.udp_malformed + c_.udp_duplicate + c_.udp_stale + c_.udp_bad_type);
+  return (uint16_t)(c_.udp_malformed + c_.udp_bad_type + c_.udp_unauth + c_.udp_bad_tag + c_.udp_tagged);
 }
+
+uint16_t Bridge::status_udp_rejected() const {
+  return (uint16_t)(c_.udp_duplicate + c_.udp_stale + c_.udp_old_session + c_.session_rejected);
+}
+
+uint16_t Bridge::status_not_sent() const { return (uint16_t)(c_.udp_tx_fail + c_.no_session); }
 
 bool Bridge::send_ident() {
   uint8_t p[rtod::LEN_BRIDGE_IDENT];
@@ -199,9 +297,13 @@ bool Bridge::send_ident() {
 bool Bridge::send_status() {
   uint8_t p[rtod::LEN_BRIDGE_STATUS];
   rtod::put_u16(p + 0, status_uart_bad());
-  rtod::put_u16(p + 2, status_udp_bad());
-  rtod::put_u16(p + 4, (uint16_t)c_.udp_foreign);
-  rtod::put_u16(p + 6, (uint16_t)c_.spikes_out);
+  rtod::put_u16(p + 2, (uint16_t)c_.uart_seq_lost);
+  rtod::put_u16(p + 4, status_udp_bad());
+  rtod::put_u16(p + 6, (uint16_t)c_.udp_lost);
+  rtod::put_u16(p + 8, status_udp_rejected());
+  rtod::put_u16(p + 10, (uint16_t)c_.udp_foreign);
+  rtod::put_u16(p + 12, (uint16_t)c_.spikes_out);
+  rtod::put_u16(p + 14, status_not_sent());
   bool ok = send_datagram(rtod::MSG_BRIDGE_STATUS, p, sizeof(p));
   if (ok) c_.status_sent++;
   return ok;

@@ -36,6 +36,19 @@
 #ifndef RTOD_AP_IP
 #define RTOD_AP_IP 192, 168, 4, 1
 #endif
+// Datagram authentication key (docs/protocol.md, "Authentication"): the same
+// string as the host's [link] key_file. "" = datagrams are not authenticated.
+#ifndef RTOD_LINK_KEY
+#define RTOD_LINK_KEY ""
+#endif
+
+// Say loudly when the link is open: anyone who can reach the access point
+// (or the network, in station mode) can then drive the robot.
+#if !defined(RTOD_NATIVE) || defined(RTOD_WARN_OPEN_LINK)
+#if !RTOD_HAVE_SECRETS
+#warning "rtod huzzah32: no secrets.h - OPEN access point and UNAUTHENTICATED link (copy secrets.h.template to secrets.h)"
+#endif
+#endif
 
 // ---- link UART to the Romeo BLE (Serial2)
 static const uint8_t PIN_LINK_RX = 16;             // from the Romeo's TX (through a 5 V -> 3.3 V divider)
@@ -54,7 +67,8 @@ static const uint16_t SPIKE_QUEUE_MAX = 1024;      // pending pulses kept at mos
 static const uint16_t UDP_LISTEN_PORT = 8888;      // the bridge listens here
 static const uint16_t UDP_HOST_PORT = 8889;        // the host's port (destination and accepted source)
 static const uint8_t UDP_RX_BUDGET = 4;            // datagrams handled per loop() pass
-static const uint8_t UDP_RX_BUF = 32;              // > 24 B: a longer datagram reads as too_long
+static const uint8_t UDP_RX_BUF = 64;              // > 43 B (DGRAM_MAX): a longer datagram reads as too_long
+static const uint32_t CHALLENGE_INTERVAL_MS = 50;  // at most one session challenge this often (rig choice)
 
 // ---- WiFi supervision
 static const uint32_t WIFI_CHECK_MS = 1000;        // status check period

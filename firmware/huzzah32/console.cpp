@@ -33,11 +33,12 @@ void LineQueue::consume(size_t n) {
 }
 
 static const char* const kEventNames[EV_COUNT] = {
-    "uart_bad_header", "uart_bad_crc", "uart_truncated", "uart_seq_gap", "romeo_hello",
-    "udp_foreign",     "udp_malformed", "udp_duplicate", "udp_stale",   "udp_resync",
-    "udp_lost",        "udp_bad_type", "uart_tx_full",  "udp_tx_fail", "pulse_queue_full",
-    "ident",
+    "uart_bad_header", "uart_bad_crc",    "uart_truncated", "uart_seq_gap",     "romeo_hello",
+    "udp_foreign",     "udp_malformed",   "udp_duplicate",  "udp_stale",        "udp_reordered",
+    "udp_lost",        "udp_bad_type",    "uart_tx_full",   "udp_tx_fail",      "pulse_queue_full",
+    "ident",           "udp_auth",        "udp_old_session", "session_open",    "session_rejected",
 };
+static const char* const kAuthReasons[3] = {"unauthenticated", "bad_tag", "no_key"};
 
 const char* event_name(BridgeEvent ev) {
   return (ev >= 0 && ev < EV_COUNT) ? kEventNames[ev] : "unknown";
@@ -78,8 +79,16 @@ size_t format_event_line(char* out, size_t n, uint32_t now_ms, BridgeEvent ev, u
       break;
     case EV_UDP_DUPLICATE:
     case EV_UDP_STALE:
-    case EV_UDP_RESYNC:
+    case EV_UDP_REORDERED:
       r = snprintf(out, n, "EVENT t=%lu ev=%s seq=%lu", t, name, ua);
+      break;
+    case EV_UDP_AUTH:
+      r = snprintf(out, n, "EVENT t=%lu ev=%s reason=%s total=%lu", t, name, kAuthReasons[ua < 3 ? ua : 0], ub);
+      break;
+    case EV_UDP_OLD_SESSION:
+    case EV_SESSION_OPEN:
+    case EV_SESSION_REJECTED:
+      r = snprintf(out, n, "EVENT t=%lu ev=%s session=%08lx total=%lu", t, name, ua, ub);
       break;
     case EV_UDP_LOST:
       r = snprintf(out, n, "EVENT t=%lu ev=%s lost=%lu seq=%lu", t, name, ua, ub);
@@ -116,13 +125,13 @@ size_t format_wifi_retry_line(char* out, size_t n, uint32_t now_ms, uint32_t att
 
 size_t format_boot_line(char* out, size_t n, uint32_t now_ms, bool ap_mode, const char* ssid,
                         const uint8_t ip[4], const uint8_t host_ip[4], uint16_t host_port,
-                        uint16_t listen_port, bool open_ap) {
+                        uint16_t listen_port, bool open_ap, bool auth) {
   int r = snprintf(out, n,
                    "BOOT t=%lu fw=huzzah32 proto=%u mode=%s ssid=%s ip=%u.%u.%u.%u host=%u.%u.%u.%u:%u "
-                   "listen=%u open_ap=%u",
+                   "listen=%u open_ap=%u auth=%u",
                    (unsigned long)now_ms, (unsigned)rtod::PROTO_VERSION, ap_mode ? "ap" : "sta", ssid, ip[0],
                    ip[1], ip[2], ip[3], host_ip[0], host_ip[1], host_ip[2], host_ip[3], (unsigned)host_port,
-                   (unsigned)listen_port, open_ap ? 1u : 0u);
+                   (unsigned)listen_port, open_ap ? 1u : 0u, auth ? 1u : 0u);
   return fix_len(r, n);
 }
 
@@ -132,15 +141,19 @@ size_t format_status_line(char* out, size_t n, uint32_t now_ms, const Bridge& br
   int r = snprintf(
       out, n,
       "STATUS t=%lu wifi=%s ip=%u.%u.%u.%u uart_frames=%lu uart_bad_header=%lu uart_bad_crc=%lu "
-      "uart_truncated=%lu uart_skipped=%lu uart_seq_lost=%lu udp_tx=%lu udp_tx_fail=%lu udp_rx=%lu "
-      "udp_foreign=%lu udp_malformed=%lu udp_duplicate=%lu udp_stale=%lu udp_resync=%lu udp_lost=%lu "
-      "udp_bad_type=%lu spikes_in=%lu spikes_out=%lu pulses_pending=%lu pulse_queue_full=%lu "
-      "cmd_forwarded=%lu uart_tx_full=%lu status_sent=%lu console_skipped=%lu",
+      "uart_truncated=%lu uart_skipped=%lu uart_seq_lost=%lu udp_tx=%lu udp_tx_fail=%lu no_session=%lu "
+      "udp_rx=%lu udp_foreign=%lu udp_malformed=%lu udp_unauth=%lu udp_bad_tag=%lu udp_tagged=%lu "
+      "udp_old_session=%lu udp_duplicate=%lu udp_stale=%lu udp_reordered=%lu udp_lost=%lu udp_bad_type=%lu "
+      "sessions=%lu session_rejected=%lu challenges=%lu spikes_in=%lu spikes_out=%lu pulses_pending=%lu "
+      "pulse_queue_full=%lu heartbeats=%lu cmd_forwarded=%lu uart_tx_full=%lu status_sent=%lu "
+      "console_skipped=%lu",
       U(now_ms), li.wifi_up ? "up" : "down", li.ip[0], li.ip[1], li.ip[2], li.ip[3], U(c.uart_frames),
       U(c.uart_bad_header), U(c.uart_bad_crc), U(c.uart_truncated), U(c.uart_skipped), U(c.uart_seq_lost),
-      U(c.udp_tx), U(c.udp_tx_fail), U(c.udp_rx), U(c.udp_foreign), U(c.udp_malformed), U(c.udp_duplicate),
-      U(c.udp_stale), U(c.udp_resync), U(c.udp_lost), U(c.udp_bad_type), U(c.spikes_in), U(c.spikes_out),
-      U(br.pulses_pending()), U(c.pulse_queue_full), U(c.cmd_forwarded), U(c.uart_tx_full), U(c.status_sent),
+      U(c.udp_tx), U(c.udp_tx_fail), U(c.no_session), U(c.udp_rx), U(c.udp_foreign), U(c.udp_malformed),
+      U(c.udp_unauth), U(c.udp_bad_tag), U(c.udp_tagged), U(c.udp_old_session), U(c.udp_duplicate),
+      U(c.udp_stale), U(c.udp_reordered), U(c.udp_lost), U(c.udp_bad_type), U(c.sessions),
+      U(c.session_rejected), U(c.challenges), U(c.spikes_in), U(c.spikes_out), U(br.pulses_pending()),
+      U(c.pulse_queue_full), U(c.heartbeats), U(c.cmd_forwarded), U(c.uart_tx_full), U(c.status_sent),
       U(li.console_skipped));
 #undef U
   return fix_len(r, n);

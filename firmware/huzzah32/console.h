@@ -11,7 +11,7 @@
 
 #include "bridge.h"
 
-static const size_t CONSOLE_LINE_MAX = 768;
+static const size_t CONSOLE_LINE_MAX = 1024;
 
 class LineQueue {
  public:
@@ -47,7 +47,7 @@ size_t format_wifi_line(char* out, size_t n, uint32_t now_ms, bool up, const uin
 size_t format_wifi_retry_line(char* out, size_t n, uint32_t now_ms, uint32_t attempt, bool full_begin);
 size_t format_boot_line(char* out, size_t n, uint32_t now_ms, bool ap_mode, const char* ssid,
                         const uint8_t ip[4], const uint8_t host_ip[4], uint16_t host_port,
-                        uint16_t listen_port, bool open_ap);
+                        uint16_t listen_port, bool open_ap, bool auth);
 const char* event_name(BridgeEvent ev);
 
 #endif

@@ -13,6 +13,7 @@
 #include <Arduino.h>
 #include <WiFi.h>
 #include <WiFiUdp.h>
+#include <esp_random.h>
 #include <rtod_link.h>
 
 #include "bridge.h"
@@ -37,6 +38,7 @@ static const uint8_t kHostIp[4] = {RTOD_HOST_IP};
 static const uint8_t kApIp[4] = {RTOD_AP_IP};
 static const bool kApMode = (RTOD_WIFI_MODE == RTOD_WIFI_AP);
 static const bool kOpenAp = (sizeof(RTOD_WIFI_PASS) <= 1);
+static const char kLinkKey[] = RTOD_LINK_KEY;
 
 static WiFiUDP udp;
 static char consoleStore[CONSOLE_QUEUE_BYTES];
@@ -65,6 +67,7 @@ class SketchIO : public BridgeIO {
   }
   void uart_write(const uint8_t* data, size_t len) override { Serial2.write(data, len); }
   void spike_pin(bool high) override { digitalWrite(PIN_SPIKE, high ? HIGH : LOW); }
+  uint64_t random64() override { return ((uint64_t)esp_random() << 32) | esp_random(); }
   void event(BridgeEvent ev, uint32_t a, uint32_t b) override {
     consoleLine(lineBuf, format_event_line(lineBuf, sizeof(lineBuf), millis(), ev, a, b));
   }
@@ -82,6 +85,9 @@ static BridgeConfig makeConfig() {
   c.pulse_queue_max = SPIKE_QUEUE_MAX;
   c.firmware_id = rtod::FIRMWARE_ID;
   c.wifi_mode = kApMode ? 0 : 1;
+  c.challenge_interval_ms = CHALLENGE_INTERVAL_MS;
+  c.key.data = (const uint8_t*)kLinkKey;
+  c.key.len = sizeof(kLinkKey) - 1;
   return c;
 }
 
@@ -169,6 +175,8 @@ static void serviceUart() {
 static void serviceUdp() {
   for (uint8_t i = 0; i < UDP_RX_BUDGET; i++) {
     int size = udp.parsePacket();
+    // 0: nothing waiting -- or an empty datagram, which WiFiUDP cannot tell
+    // apart (docs/protocol.md, "What the bridge cannot count")
     if (size <= 0) return;
     uint8_t buf[UDP_RX_BUF];
     int n = udp.read(buf, sizeof(buf));   // a longer datagram is cut to 32 B: decodes as too_long
@@ -202,6 +210,7 @@ void setup() {
   bool started = wifiStart();
   if (kApMode) apStarted = started;
   udp.begin(UDP_LISTEN_PORT);
+  bridge.boot();   // BRIDGE_HELLO: the Romeo restarts its count of our frame SEQ
   lastWifiActionMs = now;
   lastStatusMs = now;
   lastWifiCheckMs = now - WIFI_CHECK_MS;   // first WiFi check on the first loop()
@@ -209,7 +218,8 @@ void setup() {
   uint8_t ip[4];
   currentIp(ip);
   consoleLine(lineBuf, format_boot_line(lineBuf, sizeof(lineBuf), now, kApMode, RTOD_WIFI_SSID, ip, kHostIp,
-                                        UDP_HOST_PORT, UDP_LISTEN_PORT, kApMode && kOpenAp));
+                                        UDP_HOST_PORT, UDP_LISTEN_PORT, kApMode && kOpenAp,
+                                        bridge.authenticated()));
 }
 
 void loop() {

@@ -40,6 +40,11 @@ static const uint16_t MAX_ERROR_US = 120;
 
 // ---- drive
 static const uint32_t TURN_TIMEOUT_MS = 500;      // forward again 500 ms after the LAST spike
+// Fail-safe: both motors stop when no host heartbeat (CMD_HEARTBEAT, sent
+// every 100 ms) has arrived for this long; the next one restarts them. Rig
+// choice: 10 heartbeats, well above the UDP/UART latency and the 800 ms
+// WiFi stalls of a station in power save (docs/emulator-models.md 3a).
+static const uint32_t HOST_SILENCE_STOP_MS = 1000;
 static const uint8_t FORWARD_PWM = 150;
 static const uint8_t TURN_PWM = 150;
 

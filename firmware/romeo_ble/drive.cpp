@@ -1,10 +1,17 @@
 #include "drive.h"
 
-Drive::Drive(uint32_t turn_timeout_ms)
-    : timeout_ms_(turn_timeout_ms), state_(DRIVE_FORWARD), last_spike_ms_(0), spikes_(0) {}
+Drive::Drive(uint32_t turn_timeout_ms, uint32_t silence_ms)
+    : timeout_ms_(turn_timeout_ms),
+      silence_ms_(silence_ms),
+      state_(DRIVE_FORWARD),
+      last_spike_ms_(0),
+      last_heard_ms_(0),
+      spikes_(0),
+      stops_(0) {}
 
 bool Drive::spike(uint32_t t_ms) {
   spikes_++;
+  if (state_ == DRIVE_STOPPED) return false;
   if (state_ == DRIVE_FORWARD) {
     last_spike_ms_ = t_ms;
     state_ = DRIVE_TURN_RIGHT;
@@ -12,12 +19,17 @@ bool Drive::spike(uint32_t t_ms) {
   }
   // Turning: restart the timeout, but never move it back in time (a stamp
   // handled late, e.g. after a ring overflow was already accounted for).
-  if (state_ == DRIVE_TURN_RIGHT && (int32_t)(t_ms - last_spike_ms_) < 0) return false;
+  if ((int32_t)(t_ms - last_spike_ms_) < 0) return false;
   last_spike_ms_ = t_ms;
   return false;
 }
 
 bool Drive::update(uint32_t now_ms) {
+  if (state_ != DRIVE_STOPPED && (uint32_t)(now_ms - last_heard_ms_) >= silence_ms_) {
+    state_ = DRIVE_STOPPED;
+    stops_++;
+    return true;
+  }
   if (state_ == DRIVE_TURN_RIGHT && (uint32_t)(now_ms - last_spike_ms_) >= timeout_ms_) {
     state_ = DRIVE_FORWARD;
     return true;
@@ -25,10 +37,11 @@ bool Drive::update(uint32_t now_ms) {
   return false;
 }
 
-void Drive::stop() { state_ = DRIVE_STOPPED; }
-
-void Drive::start() {
-  if (state_ == DRIVE_STOPPED) state_ = DRIVE_FORWARD;
+bool Drive::host_heard(uint32_t now_ms) {
+  last_heard_ms_ = now_ms;
+  if (state_ != DRIVE_STOPPED) return false;
+  state_ = DRIVE_FORWARD;
+  return true;
 }
 
 MotorOutputs drive_outputs(DriveState s, uint8_t forward_pwm, uint8_t turn_pwm) {

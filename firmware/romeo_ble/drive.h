@@ -1,8 +1,16 @@
 // Drive state machine: forward while no spikes arrive; a spike turns the
 // robot right (M1 forward, M2 backward); forward again once TURN_TIMEOUT_MS
 // have passed since the LAST spike (every spike restarts the timeout).
-// Times are the spike ISR's millis() stamps; all comparisons use uint32_t
-// wrap-safe subtraction. Plain C++, no Arduino dependency.
+//
+// Fail-safe: the host sends a heartbeat every 100 ms (the bridge forwards
+// each as a CMD_HEARTBEAT frame); when none has been heard for
+// `silence_ms` (HOST_SILENCE_STOP_MS) the motors stop, whatever the state,
+// and the next heartbeat starts the robot forward again. The silence clock
+// starts at power-on, so a Romeo that never hears a host stops after
+// silence_ms too. Stops are counted (failsafe_stops, in ROMEO_STATUS).
+//
+// Times are millis() values (the spike ISR's stamps); all comparisons use
+// uint32_t wrap-safe subtraction. Plain C++, no Arduino dependency.
 #ifndef ROMEO_DRIVE_H
 #define ROMEO_DRIVE_H
 
@@ -19,22 +27,29 @@ struct MotorOutputs {
 
 class Drive {
  public:
-  explicit Drive(uint32_t turn_timeout_ms);
+  Drive(uint32_t turn_timeout_ms, uint32_t silence_ms);
   // A spike whose edge happened at t_ms. Returns true if the state changed.
+  // While stopped by the fail-safe a spike changes nothing.
   bool spike(uint32_t t_ms);
-  // Time passes; returns true if the state changed (turn timed out).
+  // Time passes; returns true if the state changed (turn timed out, or the
+  // host fell silent).
   bool update(uint32_t now_ms);
-  void stop();                       // motors off until start()
-  void start();                      // forward (from stopped)
+  // A heartbeat from the host at now_ms; returns true if it restarted the
+  // motors (they were stopped by the fail-safe).
+  bool host_heard(uint32_t now_ms);
   DriveState state() const { return state_; }
   uint32_t last_spike_ms() const { return last_spike_ms_; }
   uint32_t spikes() const { return spikes_; }
+  uint32_t failsafe_stops() const { return stops_; }
 
  private:
   uint32_t timeout_ms_;
+  uint32_t silence_ms_;
   DriveState state_;
   uint32_t last_spike_ms_;
+  uint32_t last_heard_ms_;
   uint32_t spikes_;
+  uint32_t stops_;
 };
 
 // Pin levels for a state: forward = both directions HIGH at forward_pwm;

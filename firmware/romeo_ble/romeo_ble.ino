@@ -1,11 +1,13 @@
 // Romeo BLE firmware of the spiking obstacle-detection robot.
 //
-// Wiring only: the logic lives in maxhits.*, drive.*, synth.*, spike_ring.h
-// and the rtod_link library; every pin and constant is in config.h.
+// Wiring only: the logic lives in maxhits.*, drive.*, synth.*, spike_ring.h,
+// link_rx.h and the rtod_link library; every pin and constant is in config.h.
 //  - ranging: one HC-SR04 ping at most every PING_PERIOD_MS, maxHits filter,
 //    each accepted ToF -> one TOF frame on Serial (the link to the HUZZAH32);
 //  - spike line on INT0 (RISING): the ISR stamps each edge into a ring; the
 //    loop drains it into the drive state machine (forward / turn right);
+//  - fail-safe (all builds): the host's heartbeats arrive as CMD_HEARTBEAT
+//    frames; none for HOST_SILENCE_STOP_MS stops both motors until the next;
 //  - test build (-DRTOD_TEST_BUILD=1): CMD_SYNTH / CMD_TELEMETRY handled,
 //    TLM_SPIKE / TLM_MOTOR / TLM_SENT sent when enabled. A production build
 //    counts and ignores CMD frames.
@@ -16,6 +18,7 @@
 
 #include "config.h"
 #include "drive.h"
+#include "link_rx.h"
 #include "maxhits.h"
 #include "spike_ring.h"
 #if RTOD_TEST_BUILD
@@ -40,19 +43,17 @@ static void sendIdent();
 
 // ------------------------------------------------------------------- state
 static MaxHits filter(MAX_HITS, MAX_ERROR_US);
-static Drive drive(TURN_TIMEOUT_MS);
+static Drive drive(TURN_TIMEOUT_MS, HOST_SILENCE_STOP_MS);
 static SpikeRing<SPIKE_RING_SIZE> spikeRing;
-static rtod::FrameDecoder rx;
+static LinkRx rx(UART_INTERBYTE_TIMEOUT_MS);
 
 static uint8_t txSeq = 0;             // UART SEQ, advanced only when a frame is sent
 static uint32_t txFrames = 0;
 static uint32_t txDropped = 0;        // frames dropped: TX buffer full
-static uint32_t rxTruncated = 0;      // partial frames abandoned (inter-byte timeout)
 static uint32_t cmdIgnored = 0;       // CMD frames a production build ignores / unknown frames
 static uint32_t spikesSeen = 0;          // ISR count already given to the drive
 static uint32_t lastPingUs = 0;
 static bool pinged = false;
-static uint32_t lastRxMs = 0;
 static uint32_t lastStatusMs = 0;
 
 #if RTOD_TEST_BUILD
@@ -169,10 +170,15 @@ static void sendIdent() {
 }
 
 static void handleFrame(const rtod::Message& m) {
+  if (m.type == rtod::MSG_CMD_HEARTBEAT) {   // the fail-safe, every build
+    if (drive.host_heard(millis())) motorChanged();
+    return;
+  }
   if (m.type == rtod::MSG_CMD_HELLO) {   // identification, not a test command: every build answers
     sendIdent();
     return;
   }
+  if (m.type == rtod::MSG_BRIDGE_HELLO) return;   // the bridge booted (LinkRx restarts its sequence)
 #if RTOD_TEST_BUILD
   switch (m.type) {
     case rtod::MSG_CMD_SYNTH:
@@ -206,15 +212,11 @@ static void serviceUart() {
   while (Serial.available() > 0) {
     int c = Serial.read();
     if (c < 0) break;
-    lastRxMs = millis();
-    rx.push((uint8_t)c);
+    rx.push((uint8_t)c, millis());
     rtod::Message m;
     while (rx.poll(&m)) handleFrame(m);
   }
-  if (rx.pending() && (uint32_t)(millis() - lastRxMs) >= UART_INTERBYTE_TIMEOUT_MS) {
-    rx.reset();
-    rxTruncated++;
-  }
+  rx.check_timeout(millis());
 }
 
 // ----------------------------------------------------------------- ranging
@@ -265,9 +267,11 @@ static void serviceStatus() {
 #endif
   uint8_t p[rtod::LEN_ROMEO_STATUS];
   rtod::put_u16(p, (uint16_t)txDropped);
-  rtod::put_u16(p + 2, (uint16_t)(rx.bad_header + rx.bad_crc + rxTruncated));
+  rtod::put_u16(p + 2, (uint16_t)rx.bad());
   rtod::put_u16(p + 4, (uint16_t)ignored);
   rtod::put_u16(p + 6, (uint16_t)lost);
+  rtod::put_u16(p + 8, (uint16_t)rx.lost());
+  rtod::put_u16(p + 10, (uint16_t)drive.failsafe_stops());
   sendFrame(rtod::MSG_ROMEO_STATUS, p, rtod::LEN_ROMEO_STATUS);
 }
 

@@ -14,7 +14,7 @@ FW = Path(__file__).resolve().parents[1]
 NATIVE = FW / "tests" / "native"
 CXX = os.environ.get("CXX", "g++")
 
-LINK_SRC = [FW / "rtod_link/src/rtod_link.cpp"]
+LINK_SRC = [FW / "rtod_link/src/rtod_link.cpp", FW / "rtod_link/src/rtod_auth.cpp"]
 UNIT_SRC = LINK_SRC + [
     FW / "romeo_ble/maxhits.cpp",
     FW / "romeo_ble/drive.cpp",

@@ -36,20 +36,48 @@ def test_encode_frames(link_driver):
 
 
 def test_encode_datagrams(link_driver):
-    res = run(link_driver, [f"dgram {v['type']} {v['seq']} {h(v['payload'])}" for v in VECTORS["datagrams"]])
+    res = run(link_driver, [f"dgram {v['type']} {v['seq']} {v['session']} {h(v['payload'])} {h(v['key'])}"
+                            for v in VECTORS["datagrams"]])
     assert [r["out"] for r in res] == [v["datagram"] for v in VECTORS["datagrams"]]
 
 
 def test_decode_datagrams(link_driver):
-    res = run(link_driver, [f"decode {v['datagram']}" for v in VECTORS["datagrams"]])
+    res = run(link_driver, [f"decode {v['datagram']} {h(v['key'])}" for v in VECTORS["datagrams"]])
     for v, r in zip(VECTORS["datagrams"], res):
         assert r["status"] == "ok"
-        assert r["msg"] == {"type": v["type"], "seq": v["seq"], "payload": v["payload"]}
+        assert r["tag"] == ("ok" if v["key"] else "unchecked")
+        assert r["msg"] == {"type": v["type"], "seq": v["seq"], "session": v["session"], "tagged": bool(v["key"]),
+                            "payload": v["payload"]}
 
 
 def test_bad_datagrams(link_driver):
     res = run(link_driver, [f"decode {h(v['datagram'])}" for v in VECTORS["bad_datagrams"]])
     assert [r["status"] for r in res] == [v["reason"] for v in VECTORS["bad_datagrams"]]
+
+
+def test_auth_datagrams(link_driver):
+    res = run(link_driver, [f"decode {v['datagram']} {v['key']}" for v in VECTORS["auth_datagrams"]])
+    for v, r in zip(VECTORS["auth_datagrams"], res):
+        assert (r["status"] == "ok" and r["tag"] == "ok") == v["ok"], v["name"]
+
+
+def test_hmac_sha256_rfc4231(link_driver):
+    """The own SHA-256/HMAC (rtod_auth.cpp, the native builds' stand-in for
+    mbedTLS) against RFC 4231's published outputs."""
+    res = run(link_driver, [f"hmac {v['key']} {v['data']}" for v in VECTORS["hmac_sha256"]])
+    for v, r in zip(VECTORS["hmac_sha256"], res):
+        assert r["mac"].startswith(v["mac"])
+
+
+def test_hmac_sha256_any_length_matches_python(link_driver):
+    import hashlib
+    import hmac
+    rng = random.Random(4231)
+    cases = [(bytes(rng.randrange(256) for _ in range(rng.choice([0, 1, 63, 64, 65, 200]))),
+              bytes(rng.randrange(256) for _ in range(n))) for n in (0, 1, 55, 56, 63, 64, 65, 119, 120, 1000)]
+    res = run(link_driver, [f"hmac {h(k.hex())} {h(d.hex())}" for k, d in cases])
+    for (k, d), r in zip(cases, res):
+        assert r["mac"] == hmac.new(k, d, hashlib.sha256).hexdigest()
 
 
 def test_decode_frames_byte_by_byte(link_driver):
@@ -111,18 +139,17 @@ def test_random_streams_match_python_decoder(link_driver):
 
 
 SEQ_CASES = [
-    ([5], ["new"], dict(accepted=1, duplicates=0, stale=0, resyncs=0, lost=0)),
+    ([5], ["new"], dict(accepted=1, duplicates=0, stale=0, reordered=0, lost=0)),
     ([5, 5], ["new", "duplicate"], dict(accepted=1, duplicates=1)),
     ([5, 6, 9], ["new", "new", "new"], dict(accepted=3, lost=2)),
-    ([100, 99, 36, 35], ["new", "stale", "stale", "resync"], dict(stale=2, resyncs=1, accepted=2)),
-    ([65535, 0, 1], ["new", "new", "new"], dict(lost=0, accepted=3)),
-    ([0, 32767], ["new", "new"], dict(lost=32766)),
-    ([0, 32768], ["new", "resync"], dict(resyncs=1)),
-    ([10, 65482], ["new", "stale"], dict(stale=1)),   # 64 behind across the wrap
-    ([10, 65481], ["new", "resync"], dict(resyncs=1)),  # 65 behind
+    ([5, 9, 7, 7], ["new", "new", "reordered", "duplicate"], dict(accepted=3, lost=2, reordered=1, duplicates=1)),
+    ([100, 99, 36, 35], ["new", "stale", "stale", "stale"], dict(stale=3, accepted=1)),   # before the first
+    ([0, 100, 37, 36], ["new", "new", "reordered", "stale"], dict(reordered=1, stale=1, lost=98)),   # window 64
+    ([4294967295, 0, 1], ["new", "new", "new"], dict(lost=0, accepted=3)),
+    ([0, 2147483647], ["new", "new"], dict(lost=2147483646)),
+    ([0, 2147483648], ["new", "stale"], dict(stale=1)),
+    ([10, 4294967290], ["new", "stale"], dict(stale=1)),   # behind the first across the wrap
 ]
-
-
 @pytest.mark.parametrize("seqs,verdicts,counts", SEQ_CASES)
 def test_seq_tracker(link_driver, seqs, verdicts, counts):
     (r,) = run(link_driver, ["seq " + " ".join(map(str, seqs))])
@@ -132,5 +159,5 @@ def test_seq_tracker(link_driver, seqs, verdicts, counts):
     protocol = _python_protocol()
     tr = protocol.SeqTracker()
     assert [tr.check(s).value for s in seqs] == verdicts
-    for k in ("accepted", "duplicates", "stale", "resyncs", "lost"):
+    for k in ("accepted", "duplicates", "stale", "reordered", "lost"):
         assert r[k] == getattr(tr, k), k

@@ -27,11 +27,15 @@ def test_sketch_compiles_against_api_subset(sketch, defs):
     cxx = shutil.which("g++")
     if cxx is None:
         pytest.skip("g++ not found")
-    cmd = [cxx, "-std=gnu++11", "-Wall", "-Wextra", "-Werror", "-fsyntax-only", *defs, f"-I{STUBS}",
-           f"-I{FW / 'rtod_link/src'}", f"-I{FW / sketch}"]
+    # -Wno-error=cpp: the bridge's "link is OPEN" #warning (no secrets.h) is
+    # meant to be seen, not to fail the build; checked below
+    cmd = [cxx, "-std=gnu++11", "-Wall", "-Wextra", "-Werror", "-Wno-error=cpp", "-fsyntax-only", *defs,
+           f"-I{STUBS}", f"-I{FW / 'rtod_link/src'}", f"-I{FW / sketch}"]
     ino = FW / sketch / f"{sketch}.ino"
     r = subprocess.run([*cmd, "-x", "c++", "-include", "Arduino.h", str(ino)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+    if sketch == "huzzah32" and not (FW / sketch / "secrets.h").exists():
+        assert "OPEN access point and UNAUTHENTICATED link" in r.stderr
     for cpp in sorted((FW / sketch).glob("*.cpp")):
         r = subprocess.run([*cmd, str(cpp)], capture_output=True, text=True)
         assert r.returncode == 0, f"{cpp.name}: {r.stderr}"

@@ -58,6 +58,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="test-build robot: send CMD_SYNTH triangle ramp A->B->A, STEP us per ping, at start")
     p.add_argument("--telemetry", metavar="MASK", type=_mask,
                    help="test-build robot: send CMD_TELEMETRY MASK at start (0x01 spikes, 0x02 motor, 0x04 sent)")
+    p.add_argument("--key-file", metavar="FILE",
+                   help="datagram authentication key (the bridge's RTOD_LINK_KEY) [none: unauthenticated]")
     p.add_argument("--json", action="store_true", help="print the final summary as JSON (status lines go to stderr)")
 
 
@@ -68,7 +70,7 @@ def make_config(args) -> HostConfig:
         args.config,
         robot=args.robot, bind=args.bind, backend=args.backend, mode=args.mode, network=args.network,
         duration_s=args.duration, out_dir=args.out, status_every_s=args.status_every,
-        accept_any_port=args.accept_any_port)
+        accept_any_port=args.accept_any_port, key_file=args.key_file)
 
 
 def build_backend(cfg: HostConfig):
@@ -120,7 +122,9 @@ def status_line(stack: HostStack, runner: RealtimeRunner | None, wall_s: float) 
     last = f"{stack.last_tof}us" if stack.last_tof is not None else "-"
     s = (f"[{wall_s:7.1f}s] tick={stack.t_ms} tof_rx={len(stack.tof_t)} last_tof={last} "
          f"inj={len(stack.inj_t)} out={len(stack.out_t)} drops={c['dropped']} "
-         f"(foreign {c['foreign']}, malformed {m}, dup {c['duplicate']}, stale {c['stale']}) lost={c['lost']}")
+         f"(foreign {c['foreign']}, malformed {m}, auth {sum(c['auth'].values())}, dup {c['duplicate']}, "
+        f"stale {c['stale']}, old session {c['old_session']}) lost={c['lost']} reordered={c['reordered']} "
+        f"session={'open' if c['session_open'] else 'opening'}")
     if runner is not None:
         ls = runner.lateness_so_far()
         if ls["lateness_p50_us"] is not None:
@@ -139,8 +143,11 @@ def final_text(result: dict) -> str:
         f"output spikes {st['output_spikes']}",
         f"  link: rx {c['rx_datagrams']}, accepted {c['accepted']}, dropped {c['dropped']} "
         f"(foreign {c['foreign']}, duplicate {c['duplicate']}, stale {c['stale']}, malformed "
-        + (", ".join(f"{k} {v}" for k, v in c["malformed"].items() if v) or "0") + f"), resync {c['resync']}, "
-        f"lost {c['lost']}, tx spikes {c['tx_spikes']}",
+        + (", ".join(f"{k} {v}" for k, v in c["malformed"].items() if v) or "0") + ", auth "
+        + (", ".join(f"{k} {v}" for k, v in c["auth"].items() if v) or "0")
+        + f", old session {c['old_session']}), reordered {c['reordered']}, lost {c['lost']}, "
+        f"tx spikes {c['tx_spikes']} (not sent, no session: {c['spikes_no_session']}), "
+        f"sessions opened {c['sessions_opened']}",
         f"  tick lateness p50 {run['lateness_p50_us']} us, p99 {run['lateness_p99_us']} us, "
         f"max {run['lateness_max_us']} us, late ticks {run['late_ticks']}",
     ]
@@ -158,6 +165,7 @@ def run(args, backend_factory=None) -> int:
         synth = parse_synth(args)
         if args.telemetry is not None and not 0 <= args.telemetry <= 0xFF:
             raise ConfigError(f"--telemetry: mask {args.telemetry} is not a u8")
+        key = cfg.link_key()
         backend = (backend_factory or build_backend)(cfg)
     except (ConfigError, HostError) as e:
         print(f"rtod host: error: {e}", file=err)
@@ -169,8 +177,12 @@ def run(args, backend_factory=None) -> int:
         print(f"rtod host: error: cannot bind UDP {cfg.bind_ip}:{cfg.bind_port}: {e.strerror or e}", file=err)
         return 2
 
-    link = RobotLink(transport, cfg.robot, accept_any_port=cfg.accept_any_port)
-    stack = HostStack(link, backend, max_datagrams_per_tick=cfg.max_datagrams_per_tick)
+    if key is None:
+        print("rtod host: warning: no link key (link.key_file / --key-file): datagrams are NOT authenticated; "
+              "anyone who can reach the robot's network can send it spikes and commands", file=err, flush=True)
+    link = RobotLink(transport, cfg.robot, accept_any_port=cfg.accept_any_port, key=key)
+    stack = HostStack(link, backend, max_datagrams_per_tick=cfg.max_datagrams_per_tick,
+                      rx_budget_us=cfg.rx_budget_us)
     runner = RealtimeRunner(stack, spin_ns=cfg.spin_us * 1000)
     status_out = err if args.json else sys.stdout
     local = transport.local_addr

@@ -18,6 +18,10 @@ DEFAULT_TOML = Path(__file__).with_name("default_host.toml")
 BACKEND_MODES = ("fixed", "float64")
 
 
+# length of the link key (the bridge's RTOD_LINK_KEY string, secrets.h.template)
+KEY_MIN, KEY_MAX = 16, 64
+
+
 class ConfigError(ValueError):
     pass
 
@@ -39,6 +43,8 @@ class HostConfig:
     status_every_s: float = 5.0
     spin_us: int = 0
     max_datagrams_per_tick: int = 1000
+    key_file: str = ""
+    rx_budget_us: int = 2000
 
     @property
     def robot(self) -> tuple[str, int]:
@@ -56,7 +62,23 @@ class HostConfig:
             "network": {"file": self.network_file, "overrides": dict(self.network_overrides)},
             "run": {"duration_s": self.duration_s, "out_dir": self.out_dir, "status_every_s": self.status_every_s,
                     "spin_us": self.spin_us, "max_datagrams_per_tick": self.max_datagrams_per_tick},
+            "link": {"key_file": self.key_file, "rx_budget_us": self.rx_budget_us},
         }
+
+    def link_key(self) -> bytes | None:
+        """The datagram key from key_file (its text, without surrounding
+        whitespace), or None when no key file is set. ConfigError when the
+        file cannot be read or the key is not 16..64 bytes."""
+        if not self.key_file:
+            return None
+        try:
+            key = Path(self.key_file).read_bytes().strip()
+        except OSError as e:
+            raise ConfigError(f"link.key_file: cannot read {self.key_file}: {e.strerror or e}") from None
+        if not KEY_MIN <= len(key) <= KEY_MAX:
+            raise ConfigError(f"link.key_file: {self.key_file} holds a key of {len(key)} bytes; expected "
+                              f"{KEY_MIN}..{KEY_MAX} (the bridge's RTOD_LINK_KEY string)")
+        return key
 
 
 # (section, key) -> (HostConfig field, checker)
@@ -140,6 +162,7 @@ SCHEMA: dict[str, dict[str, tuple[str, Any]]] = {
     "run": {"duration_s": ("duration_s", _nonneg_float), "out_dir": ("out_dir", _str),
             "status_every_s": ("status_every_s", _nonneg_float), "spin_us": ("spin_us", _nonneg_int),
             "max_datagrams_per_tick": ("max_datagrams_per_tick", _pos_int)},
+    "link": {"key_file": ("key_file", _str), "rx_budget_us": ("rx_budget_us", _pos_int)},
 }
 
 
@@ -177,6 +200,8 @@ def load_file(path: str | Path, base: HostConfig | None = None) -> HostConfig:
         # a relative network file is relative to the config file that names it
         if "network" in data and "file" in data["network"]:
             cfg = replace(cfg, network_file=str((p.parent / cfg.network_file)))
+    if cfg.key_file and not Path(cfg.key_file).is_absolute() and "key_file" in data.get("link", {}):
+        cfg = replace(cfg, key_file=str(p.parent / cfg.key_file))   # relative to the config file too
     return cfg
 
 
@@ -195,7 +220,8 @@ def parse_addr(text: str, what: str, allow_zero_port: bool = False) -> tuple[str
 def apply_overrides(cfg: HostConfig, *, robot: str | None = None, bind: str | None = None,
                     backend: str | None = None, mode: str | None = None, network: str | None = None,
                     duration_s: float | None = None, out_dir: str | None = None,
-                    status_every_s: float | None = None, accept_any_port: bool | None = None) -> HostConfig:
+                    status_every_s: float | None = None, accept_any_port: bool | None = None,
+                    key_file: str | None = None) -> HostConfig:
     ch: dict[str, Any] = {}
     if robot is not None:
         ch["robot_ip"], ch["robot_port"] = parse_addr(robot, "--robot")
@@ -215,6 +241,8 @@ def apply_overrides(cfg: HostConfig, *, robot: str | None = None, bind: str | No
         ch["status_every_s"] = _nonneg_float(status_every_s, "--status-every")
     if accept_any_port is not None:
         ch["accept_any_port"] = bool(accept_any_port)
+    if key_file is not None:
+        ch["key_file"] = _str(key_file, "--key-file")
     return replace(cfg, **ch)
 
 

@@ -3,43 +3,58 @@
 - `Transport`: what the link needs from a datagram socket. `UdpTransport` is
   the real one; `MemoryTransport` is an in-process queue pair (unit tests;
   the emulator may supply its own object with the same four methods).
-- `RobotLink`: accepts datagrams only from the configured robot address,
-  decodes them with `rtod_host.protocol`, applies the sequence rules per
-  peer, counts every drop by reason, and sends SPIKE / CMD_* datagrams with
-  its own u16 sequence counter. It never raises on bad input.
+- `RobotLink`: the host's end of a session with the robot's bridge
+  (docs/protocol.md, "Sessions"): it opens a session (a random 64-bit
+  nonce) with the bridge's challenge, sends a CMD_HEARTBEAT every 100 ms
+  (the Romeo's fail-safe), tags every datagram when a key is configured,
+  accepts datagrams only from the configured robot address and the open
+  session, applies the sequence rules, counts every drop by reason, and
+  sends SPIKE / CMD_* datagrams with its own u32 sequence counter. It never
+  raises on bad input.
 
 Order of checks on a received datagram (first failing check counts):
 source address (`foreign`) -> datagram codec (`short`, `magic`, `version`,
-`too_long`, `crc`) -> sequence (`duplicate`, `stale`; `resync` and `lost`
-are counted but the datagram is accepted) -> payload (`unknown_type`,
-`bad_length`). The sequence check runs before the payload check because a
-datagram with a good CRC carries a real sequence number from the peer even
-when this host does not understand its payload.
+`flags`, `too_long`, `crc`) -> authentication (`unauthenticated`,
+`bad_tag`, `tagged`) -> session (a challenge for this session is acted on;
+any other datagram of another session is `old_session`) -> sequence
+(`duplicate`, `stale`; `reordered` and `lost` are counted but the datagram
+is accepted) -> payload (`unknown_type`, `bad_length`, `wrong_direction`).
+The sequence check runs before the payload check because an authentic
+datagram carries a real sequence number from the peer even when this host
+does not understand its payload.
 """
 from __future__ import annotations
 
 import collections
 import errno
+import secrets
 import select
 import socket
+import time
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Callable, Protocol, runtime_checkable
 
 from . import protocol
-from .protocol import MsgType, ProtocolError, SeqTracker, SeqVerdict
+from .protocol import ACCEPTED_VERDICTS, MsgType, ProtocolError, SeqTracker, SeqVerdict, SessionState
 
 Addr = tuple[str, int]
 
 DEFAULT_ROBOT: Addr = ("192.168.4.1", 8888)
 DEFAULT_BIND: Addr = ("0.0.0.0", 8889)
 
-MALFORMED_REASONS = ("short", "magic", "version", "too_long", "crc", "unknown_type", "bad_length",
+MALFORMED_REASONS = ("short", "magic", "version", "flags", "too_long", "crc", "unknown_type", "bad_length",
                      "wrong_direction")
+# key configured and no tag / a tag that does not verify; a tag with no key here
+AUTH_REASONS = ("unauthenticated", "bad_tag", "tagged")
 # what a robot (its bridge) sends; a host -> robot type coming back is dropped
 FROM_ROBOT = frozenset({MsgType.TOF, MsgType.BRIDGE_STATUS, MsgType.ROMEO_STATUS, MsgType.TLM_SPIKE,
                         MsgType.TLM_MOTOR, MsgType.TLM_SENT, MsgType.TLM_HELLO, MsgType.BRIDGE_IDENT,
-                        MsgType.TLM_IDENT})
+                        MsgType.TLM_IDENT, MsgType.SESSION_STATE})
 SEQ_DROP_REASONS = ("duplicate", "stale")
+# commands waiting for the session to open (sent when it opens); more: dropped, counted
+COMMAND_QUEUE_MAX = 16
+# a session's u32 sequence is renewed (a new session) before it could wrap
+SESSION_SEQ_LIMIT = 0x7FFFFFFF
 
 
 # ------------------------------------------------------------------ transports
@@ -169,22 +184,51 @@ class Received:
         return self.values[0]
 
 
-class RobotLink:
-    """UDP endpoint of the host for one robot."""
+def new_session_nonce() -> int:
+    """A random, non-zero 64-bit session nonce (the OS's CSPRNG)."""
+    while True:
+        n = secrets.randbits(64)
+        if n:
+            return n
 
-    def __init__(self, transport: Transport, robot: Addr = DEFAULT_ROBOT, accept_any_port: bool = False):
+
+class RobotLink:
+    """UDP endpoint of the host for one robot (see the module docstring).
+
+    `key`: the link's shared key (bytes; None or empty: datagrams are not
+    authenticated). `session_nonce`: where session nonces come from (default
+    the OS's CSPRNG; the lockstep emulator passes a seeded one so that a run
+    is reproducible). `heartbeat_ms`: the CMD_HEARTBEAT period in host ticks.
+    """
+
+    def __init__(self, transport: Transport, robot: Addr = DEFAULT_ROBOT, accept_any_port: bool = False,
+                 key: bytes | None = None, session_nonce: Callable[[], int] | None = None,
+                 heartbeat_ms: int = protocol.HEARTBEAT_MS):
         self.transport = transport
         self.robot: Addr = (robot[0], int(robot[1]))
         self.accept_any_port = bool(accept_any_port)
-        self.trackers: dict[Addr, SeqTracker] = {}
-        self.tx_seq = 0
+        self.key = bytes(key) if key else None
+        self._nonce = session_nonce or new_session_nonce
+        self.heartbeat_ms = int(heartbeat_ms)
+        if self.heartbeat_ms < 1:
+            raise ValueError(f"heartbeat_ms must be >= 1, got {heartbeat_ms}")
         self.malformed = {r: 0 for r in MALFORMED_REASONS}
+        self.auth = {r: 0 for r in AUTH_REASONS}
         self.rx_datagrams = 0
         self.foreign = 0
+        self.old_session = 0
         self.accepted = 0
         self.by_type: dict[str, int] = {}
+        self.tx_datagrams = 0
         self.tx_spikes = 0
         self.tx_commands = 0
+        self.tx_heartbeats = 0
+        self.tx_session_opens = 0
+        self.spikes_no_session = 0     # spikes not sent: no session open
+        self.commands_dropped = 0      # commands not sent: queue full while no session was open
+        self.challenges = 0            # bridge challenges acted on
+        self.stale_challenges = 0      # challenges for this session that were not fresh (replayed)
+        self.sessions_opened = 0
         self.last_bridge_status: tuple | None = None
         self.last_romeo_status: tuple | None = None
         self.last_hello: tuple | None = None
@@ -193,6 +237,88 @@ class RobotLink:
         # optional tap(direction "rx"|"tx", datagram, peer, verdict): every
         # datagram and what became of it (the rig's per-test logs)
         self.tap = None
+        self.poll_cut = 0   # polls that stopped on their time budget (datagrams may have been left waiting)
+        # per-session sequence trackers, summed in counters()
+        self._done = SeqTracker()
+        self._queue: collections.deque[tuple[MsgType, tuple]] = collections.deque()
+        self._next_due = 0   # the first service() call sends the first SESSION_OPEN
+        self._start_session(challenge=0, send=False)
+
+    # ---- session
+    @property
+    def session(self) -> int:
+        """The current session nonce (open or being opened)."""
+        return self._session
+
+    @property
+    def session_open(self) -> bool:
+        return self._open
+
+    def _start_session(self, challenge: int, send: bool = True) -> None:
+        """A new session: fresh nonce and counters; SESSION_OPEN sent now
+        (with the bridge's challenge once one is known)."""
+        if hasattr(self, "tracker"):
+            self._fold(self.tracker)
+        n = 0
+        while not n:
+            n = int(self._nonce()) & 0xFFFFFFFFFFFFFFFF
+        self._session = n
+        self._open = False
+        self.tx_seq = 0
+        self.tracker = SeqTracker()
+        self._challenge = challenge
+        self._challenge_echo = -1      # highest seq of ours a challenge has echoed (replays are older)
+        if send:
+            self._send_open()
+
+    def _fold(self, t: SeqTracker) -> None:
+        d = self._done
+        for k in ("accepted", "duplicates", "stale", "reordered", "lost"):
+            setattr(d, k, getattr(d, k) + getattr(t, k))
+
+    def _send_open(self) -> None:
+        self._send(MsgType.SESSION_OPEN, self._challenge)
+        self.tx_session_opens += 1
+
+    def _on_challenge(self, challenge: int, echo: int) -> bool:
+        """A SESSION_STATE challenge for this session: fresh (it echoes a
+        datagram of ours newer than any challenge before) -> open (or reopen:
+        the bridge lost our session, e.g. it rebooted) with it."""
+        if not self._challenge_echo < echo < self.tx_seq:
+            self.stale_challenges += 1
+            return False
+        self.challenges += 1
+        if self._open:
+            self._start_session(challenge)   # a new session: the bridge's counters restarted
+        else:
+            self._challenge, self._challenge_echo = challenge, echo
+            self._send_open()
+        return True
+
+    def _opened(self) -> None:
+        self._open = True
+        self.sessions_opened += 1
+        while self._queue:
+            t, values = self._queue.popleft()
+            self._send(t, *values)
+
+    # ---- time: heartbeats and SESSION_OPEN retries
+    def next_due_ms(self) -> int:
+        """The next host tick at which the link sends on its own (a
+        heartbeat, or a SESSION_OPEN retry while the session is not open)."""
+        return self._next_due
+
+    def service(self, t_ms: int) -> None:
+        """Call at the start of host tick t_ms (before polling): sends what
+        is due (every heartbeat_ms ticks, on a fixed grid)."""
+        if t_ms < self._next_due:
+            return
+        if self._open:
+            self._send(MsgType.CMD_HEARTBEAT)
+            self.tx_heartbeats += 1
+        else:
+            self._send_open()
+        self._next_due = (t_ms // self.heartbeat_ms + 1) * self.heartbeat_ms
 
     # ---- receive
     def _from_robot(self, src: Addr) -> bool:
@@ -202,7 +328,7 @@ class RobotLink:
 
     def handle(self, data: bytes, src: Addr) -> Received | None:
         """Process one datagram; returns the accepted message or None (dropped,
-        counted)."""
+        counted, or a session message handled here)."""
         r, verdict = self._handle(data, src)
         if self.tap is not None:
             self.tap("rx", data, src, verdict)
@@ -219,20 +345,30 @@ class RobotLink:
             self.foreign += 1
             return None, "foreign"
         try:
-            msg = protocol.decode_datagram(bytes(data))
+            msg = protocol.decode_datagram(bytes(data), self.key)
         except ProtocolError as e:
-            reason = e.reason if e.reason in self.malformed else "short"
-            self.malformed[reason] += 1
-            return None, reason
+            if e.reason in self.auth:
+                self.auth[e.reason] += 1
+            else:
+                self.malformed[e.reason if e.reason in self.malformed else "short"] += 1
+            return None, e.reason
         except Exception:  # noqa: BLE001 - never raise on bad input
             self.malformed["short"] += 1
             return None, "short"
-        tracker = self.trackers.get(src)
-        if tracker is None:
-            tracker = self.trackers[src] = SeqTracker()
-        verdict = tracker.check(msg.seq)
-        if verdict in (SeqVerdict.DUPLICATE, SeqVerdict.STALE):
+        if msg.tagged and not self.key:
+            self.auth["tagged"] += 1     # the robot has a key, this host has none
+            return None, "tagged"
+        if msg.session != self._session:
+            self.old_session += 1
+            return None, "old_session"
+        if msg.type == MsgType.SESSION_STATE and len(msg.payload) == 13 and msg.payload[0] == SessionState.CHALLENGE:
+            _, challenge, echo = protocol.unpack_payload(msg.type, msg.payload)
+            return None, "challenge" if self._on_challenge(challenge, echo) else "stale_challenge"
+        verdict = self.tracker.check(msg.seq)
+        if verdict not in ACCEPTED_VERDICTS:
             return None, verdict.name.lower()
+        if not self._open:
+            self._opened()   # only the bridge answers in our session: it is open there
         try:
             values = protocol.unpack_payload(msg.type, msg.payload)
         except ProtocolError as e:
@@ -244,6 +380,8 @@ class RobotLink:
             return None, "wrong_direction"
         self.accepted += 1
         self.by_type[mtype.name] = self.by_type.get(mtype.name, 0) + 1
+        if mtype == MsgType.SESSION_STATE:
+            return None, "session"
         if mtype == MsgType.BRIDGE_STATUS:
             self.last_bridge_status = values
         elif mtype == MsgType.ROMEO_STATUS:
@@ -254,33 +392,58 @@ class RobotLink:
             self.bridge_ident = values
         elif mtype == MsgType.TLM_IDENT:
             self.romeo_ident = values
-        return Received(mtype, msg.seq, values, src), "accepted" if verdict != SeqVerdict.RESYNC else "accepted (resync)"
+        return Received(mtype, msg.seq, values, src), verdict.value if verdict != SeqVerdict.NEW else "accepted"
 
-    def poll(self, max_datagrams: int | None = None) -> list[Received]:
-        """Drain the transport (at most `max_datagrams`); accepted messages in
-        arrival order."""
+    def poll(self, max_datagrams: int | None = None, budget_ns: int | None = None,
+             clock: Callable[[], int] = time.perf_counter_ns) -> list[Received]:
+        """Drain the transport: at most `max_datagrams`, and stopping once
+        `budget_ns` of `clock` time has gone (checked every 16 datagrams), so
+        a flood cannot hold a tick; the rest waits in the socket. Accepted
+        messages in arrival order."""
         out: list[Received] = []
         n = 0
+        deadline = None if budget_ns is None else clock() + budget_ns
+        recv = self.transport.recv_nowait
         while max_datagrams is None or n < max_datagrams:
-            item = self.transport.recv_nowait()
+            item = recv()
             if item is None:
                 break
             n += 1
             r = self.handle(item[0], item[1])
             if r is not None:
                 out.append(r)
+            if deadline is not None and not n & 15 and clock() >= deadline:
+                self.poll_cut += 1
+                break
         return out
 
     # ---- send
     def _send(self, msg_type: MsgType, *values) -> None:
         payload = protocol.pack_payload(msg_type, *values)
-        data = protocol.encode_datagram(msg_type, self.tx_seq, payload)
+        data = protocol.encode_datagram(msg_type, self.tx_seq, payload, self._session, self.key)
         self.transport.send(data, self.robot)
         if self.tap is not None:
             self.tap("tx", data, self.robot, "sent")
-        self.tx_seq = (self.tx_seq + 1) & 0xFFFF
+        self.tx_seq += 1
+        self.tx_datagrams += 1
+        if self.tx_seq >= SESSION_SEQ_LIMIT:
+            self._start_session(self._challenge)   # never let a session's sequence wrap
+
+    def _command(self, msg_type: MsgType, *values) -> None:
+        """A command now, or when the session opens (queued until then)."""
+        if self._open:
+            self._send(msg_type, *values)
+        elif len(self._queue) < COMMAND_QUEUE_MAX:
+            self._queue.append((msg_type, values))
+        else:
+            self.commands_dropped += 1
+            return
+        self.tx_commands += 1
 
     def send_spike(self, t_ms: int, neuron: int = 0) -> None:
+        if not self._open:
+            self.spikes_no_session += 1   # the bridge would drop it: no session of ours there yet
+            return
         self._send(MsgType.SPIKE, int(t_ms) & 0xFFFFFFFF, int(neuron) & 0xFF)
         self.tx_spikes += 1
 
@@ -290,8 +453,7 @@ class RobotLink:
         for name, v in (("a", a), ("b", b), ("step", step)):
             if not 0 <= int(v) <= 0xFFFF:
                 raise ValueError(f"CMD_SYNTH {name}={v} out of u16 range")
-        self._send(MsgType.CMD_SYNTH, int(protocol.SynthMode(mode)), int(a), int(b), int(step))
-        self.tx_commands += 1
+        self._command(MsgType.CMD_SYNTH, int(protocol.SynthMode(mode)), int(a), int(b), int(step))
 
     def send_synth_fixed(self, tof_us: int) -> None:
         self.send_synth(protocol.SynthMode.FIXED, tof_us, 0, 0)
@@ -308,33 +470,47 @@ class RobotLink:
     def send_hello(self) -> None:
         """CMD_HELLO: the bridge answers BRIDGE_IDENT, the Romeo TLM_IDENT
         (every build): who is there, running which firmware."""
-        self._send(MsgType.CMD_HELLO)
-        self.tx_commands += 1
+        self._command(MsgType.CMD_HELLO)
 
     def send_telemetry(self, mask: int) -> None:
         """CMD_TELEMETRY mask (protocol.TLM_* bits; test builds only)."""
         if not 0 <= int(mask) <= 0xFF:
             raise ValueError(f"telemetry mask {mask} out of u8 range")
-        self._send(MsgType.CMD_TELEMETRY, int(mask))
-        self.tx_commands += 1
+        self._command(MsgType.CMD_TELEMETRY, int(mask))
 
     # ---- counters
     def counters(self) -> dict:
-        dup = sum(t.duplicates for t in self.trackers.values())
-        stale = sum(t.stale for t in self.trackers.values())
+        t = SeqTracker()
+        for tr in (self._done, self.tracker):
+            for k in ("accepted", "duplicates", "stale", "reordered", "lost"):
+                setattr(t, k, getattr(t, k) + getattr(tr, k))
+        auth = sum(self.auth.values())
         c = {
             "rx_datagrams": self.rx_datagrams,
             "accepted": self.accepted,
             "foreign": self.foreign,
-            "duplicate": dup,
-            "stale": stale,
-            "resync": sum(t.resyncs for t in self.trackers.values()),
-            "lost": sum(t.lost for t in self.trackers.values()),
+            "duplicate": t.duplicates,
+            "stale": t.stale,
+            "reordered": t.reordered,
+            "lost": t.lost,
+            "old_session": self.old_session,
+            "stale_challenge": self.stale_challenges,
+            "auth": dict(self.auth),
             "malformed": dict(self.malformed),
-            "dropped": self.foreign + dup + stale + sum(self.malformed.values()),
+            "dropped": (self.foreign + t.duplicates + t.stale + sum(self.malformed.values()) + auth
+                        + self.old_session + self.stale_challenges),
             "by_type": dict(self.by_type),
+            "session_open": self._open,
+            "sessions_opened": self.sessions_opened,
+            "challenges": self.challenges,
+            "tx_datagrams": self.tx_datagrams,
             "tx_spikes": self.tx_spikes,
             "tx_commands": self.tx_commands,
+            "tx_heartbeats": self.tx_heartbeats,
+            "tx_session_opens": self.tx_session_opens,
+            "spikes_no_session": self.spikes_no_session,
+            "commands_dropped": self.commands_dropped,
+            "poll_cut": self.poll_cut,
         }
         for name in ("send_errors", "recv_errors"):
             v = getattr(self.transport, name, None)

@@ -7,15 +7,22 @@ from __future__ import annotations
 
 import binascii
 import enum
+import hashlib
+import hmac
 import struct
 from dataclasses import dataclass, field
 
 FRAME_START = 0xA5
 MAX_PAYLOAD = 16
 MAGIC = b"RT"
-VERSION = 1
+VERSION = 2
 TOF_MAX_US = 5883
-STALE_WINDOW = 64
+DGRAM_HEADER = 17    # magic(2), version, type, flags, session(8), seq(4)
+DGRAM_OVERHEAD = 19  # header + CRC
+TAG_LEN = 8          # truncated HMAC-SHA256 when FLAG_AUTH is set
+FLAG_AUTH = 0x01
+SEQ_WINDOW = 64      # receive window of the u32 datagram sequence
+HEARTBEAT_MS = 100   # the host's CMD_HEARTBEAT period (rig choice; the Romeo stops after HOST_SILENCE_STOP_MS)
 
 
 class MsgType(enum.IntEnum):
@@ -27,11 +34,20 @@ class MsgType(enum.IntEnum):
     CMD_SYNTH = 0x10
     CMD_TELEMETRY = 0x11
     CMD_HELLO = 0x12
+    CMD_HEARTBEAT = 0x18
     TLM_SPIKE = 0x20
     TLM_MOTOR = 0x21
     TLM_SENT = 0x22
     TLM_HELLO = 0x23
     TLM_IDENT = 0x24
+    SESSION_OPEN = 0x30
+    SESSION_STATE = 0x31
+    BRIDGE_HELLO = 0x32
+
+
+class SessionState(enum.IntEnum):
+    CHALLENGE = 0   # the datagram's session is not open at the bridge: open it with this challenge
+    ACCEPTED = 1    # the datagram's session is open
 
 
 class SynthMode(enum.IntEnum):
@@ -55,8 +71,10 @@ TLM_SENT_BIT = 0x04
 PAYLOAD_FORMATS: dict[MsgType, str] = {
     MsgType.TOF: "<H",
     MsgType.SPIKE: "<IB",
-    MsgType.BRIDGE_STATUS: "<HHHH",
-    MsgType.ROMEO_STATUS: "<HHHH",
+    # uart_bad, uart_lost, udp_bad, udp_lost, udp_rejected, udp_foreign, spikes_out, not_sent
+    MsgType.BRIDGE_STATUS: "<HHHHHHHH",
+    # tx_dropped, rx_bad, cmd_ignored, stamps_lost, rx_lost, failsafe_stops
+    MsgType.ROMEO_STATUS: "<HHHHHH",
     MsgType.CMD_SYNTH: "<BHHH",
     MsgType.CMD_TELEMETRY: "<B",
     MsgType.TLM_SPIKE: "<IIH",
@@ -65,8 +83,17 @@ PAYLOAD_FORMATS: dict[MsgType, str] = {
     MsgType.TLM_HELLO: "<BB",
     MsgType.BRIDGE_IDENT: "<BBI",
     MsgType.CMD_HELLO: "<",
+    MsgType.CMD_HEARTBEAT: "<",
     MsgType.TLM_IDENT: "<BBI",
+    MsgType.SESSION_OPEN: "<Q",
+    MsgType.SESSION_STATE: "<BQI",
+    MsgType.BRIDGE_HELLO: "<B",
 }
+
+# the fields of the status messages, by name (summaries, `rtod demo`)
+BRIDGE_STATUS_FIELDS = ("uart_bad", "uart_lost", "udp_bad", "udp_lost", "udp_rejected", "udp_foreign",
+                        "spikes_out", "not_sent")
+ROMEO_STATUS_FIELDS = ("tx_dropped", "rx_bad", "cmd_ignored", "stamps_lost", "rx_lost", "failsafe_stops")
 
 # identity messages: their firmware id is who a board is, not what it did,
 # so trace records keep only the fields before it (trace_payload)
@@ -181,69 +208,126 @@ class FrameDecoder:
 
 # -------------------------------------------------------------- UDP datagrams
 
-def encode_datagram(msg_type: int, seq: int, payload: bytes = b"") -> bytes:
+@dataclass(frozen=True)
+class Datagram:
+    """One decoded datagram (docs/protocol.md, "UDP datagram")."""
+
+    type: int
+    seq: int
+    payload: bytes = b""
+    session: int = 0
+    tagged: bool = False
+
+    def fields(self) -> tuple:
+        return unpack_payload(self.type, self.payload)
+
+
+def datagram_tag(key: bytes, body: bytes) -> bytes:
+    """The 8-byte tag of a datagram's header and payload under `key`."""
+    return hmac.new(key, body, hashlib.sha256).digest()[:TAG_LEN]
+
+
+def encode_datagram(msg_type: int, seq: int, payload: bytes = b"", session: int = 0,
+                    key: bytes | None = None) -> bytes:
+    """One datagram: tagged (FLAG_AUTH + truncated HMAC-SHA256) when `key`
+    is a non-empty key."""
     if len(payload) > MAX_PAYLOAD:
         raise ValueError(f"payload of {len(payload)} bytes exceeds {MAX_PAYLOAD}")
-    head = MAGIC + bytes([VERSION, msg_type & 0xFF]) + struct.pack("<H", seq & 0xFFFF)
-    crc = crc16(head + payload)
-    return head + payload + struct.pack("<H", crc)
+    flags = FLAG_AUTH if key else 0
+    body = (MAGIC + bytes([VERSION, msg_type & 0xFF, flags])
+            + struct.pack("<QI", session & 0xFFFFFFFFFFFFFFFF, seq & 0xFFFFFFFF) + payload)
+    if key:
+        body += datagram_tag(key, body)
+    return body + struct.pack("<H", crc16(body))
 
 
-def decode_datagram(data: bytes) -> Message:
-    """Decode one datagram or raise ProtocolError (reason: short, magic,
-    version, crc, too_long)."""
-    if len(data) < 8:
-        raise ProtocolError("short", f"{len(data)} bytes")
+def decode_datagram(data: bytes, key: bytes | None = None) -> Datagram:
+    """Decode one datagram or raise ProtocolError: short, magic, version,
+    flags, too_long, crc (structure, checked in the C++ order), then with a
+    `key`: unauthenticated (no tag) or bad_tag. Without a key a tag is not
+    checked (`tagged` says it is there)."""
+    n = len(data)
+    if n < DGRAM_OVERHEAD:
+        raise ProtocolError("short", f"{n} bytes")
     if data[:2] != MAGIC:
-        raise ProtocolError("magic", data[:2].hex())
+        raise ProtocolError("magic", bytes(data[:2]).hex())
     if data[2] != VERSION:
         raise ProtocolError("version", str(data[2]))
-    if len(data) > 8 + MAX_PAYLOAD:
-        raise ProtocolError("too_long", f"{len(data)} bytes")
-    (crc,) = struct.unpack_from("<H", data, len(data) - 2)
+    flags = data[4]
+    if flags & ~FLAG_AUTH & 0xFF:
+        raise ProtocolError("flags", f"0x{flags:02x}")
+    tagged = bool(flags & FLAG_AUTH)
+    lo = DGRAM_OVERHEAD + (TAG_LEN if tagged else 0)
+    if n < lo:
+        raise ProtocolError("short", f"{n} bytes")
+    if n > lo + MAX_PAYLOAD:
+        raise ProtocolError("too_long", f"{n} bytes")
+    (crc,) = struct.unpack_from("<H", data, n - 2)
     if crc16(data[:-2]) != crc:
         raise ProtocolError("crc")
-    (seq,) = struct.unpack_from("<H", data, 4)
-    return Message(data[3], seq, bytes(data[6:-2]))
+    end = n - 2 - (TAG_LEN if tagged else 0)
+    if key:
+        if not tagged:
+            raise ProtocolError("unauthenticated")
+        if not hmac.compare_digest(datagram_tag(key, bytes(data[:end])), bytes(data[end:n - 2])):
+            raise ProtocolError("bad_tag")
+    session, seq = struct.unpack_from("<QI", data, 5)
+    return Datagram(data[3], seq, bytes(data[DGRAM_HEADER:end]), session, tagged)
 
 
 class SeqVerdict(enum.Enum):
     NEW = "new"
     DUPLICATE = "duplicate"
     STALE = "stale"
-    RESYNC = "resync"
+    REORDERED = "reordered"
+
+
+ACCEPTED_VERDICTS = (SeqVerdict.NEW, SeqVerdict.REORDERED)
 
 
 @dataclass
 class SeqTracker:
-    """Receiver-side sequence check of one peer (docs/protocol.md)."""
+    """Receiver-side check of one peer's u32 datagram sequence within one
+    session (docs/protocol.md, "Sequence rules"; rtod_link's SeqTracker):
+    new, reordered (late but unseen, within 64: accepted, one fewer lost),
+    duplicate (seen), stale (further behind, or before the first)."""
 
     last: int | None = None
+    first: int = 0
+    window: int = 0       # bit i: seq last - i accepted
     accepted: int = 0
     duplicates: int = 0
     stale: int = 0
-    resyncs: int = 0
+    reordered: int = 0
     lost: int = 0
 
     def check(self, seq: int) -> SeqVerdict:
-        seq &= 0xFFFF
+        seq &= 0xFFFFFFFF
         if self.last is None:
-            self.last = seq
+            self.first = self.last = seq
+            self.window = 1
             self.accepted += 1
             return SeqVerdict.NEW
-        d = (seq - self.last) & 0xFFFF
+        d = (seq - self.last) & 0xFFFFFFFF
         if d == 0:
             self.duplicates += 1
             return SeqVerdict.DUPLICATE
-        if d < 0x8000:
+        if d < 0x80000000:
             self.lost += d - 1
+            self.window = 1 if d >= SEQ_WINDOW else ((self.window << d) | 1) & 0xFFFFFFFFFFFFFFFF
             self.last = seq
             self.accepted += 1
             return SeqVerdict.NEW
-        if 0x10000 - d <= STALE_WINDOW:
-            self.stale += 1
-            return SeqVerdict.STALE
-        self.resyncs += 1
-        self.last = seq
-        self.accepted += 1
-        return SeqVerdict.RESYNC
+        back = (self.last - seq) & 0xFFFFFFFF
+        if back < SEQ_WINDOW and ((seq - self.first) & 0xFFFFFFFF) < 0x80000000:
+            bit = 1 << back
+            if self.window & bit:
+                self.duplicates += 1
+                return SeqVerdict.DUPLICATE
+            self.window |= bit
+            self.lost -= 1
+            self.reordered += 1
+            self.accepted += 1
+            return SeqVerdict.REORDERED
+        self.stale += 1
+        return SeqVerdict.STALE

@@ -4,8 +4,12 @@ Tick semantics (one host tick T = 1 ms of SNN time; T counts from the
 stack's start, 0, 1, 2 ...). Tick T is taken to happen at instant
 `T ms` after the start of the run. During tick T the stack:
 
-1. drains the link: every datagram waiting in the transport now is
-   processed; each accepted TOF sets the injector's ToF (so a ToF that
+0. the link sends what is due at T (a CMD_HEARTBEAT every 100 ticks, or a
+   SESSION_OPEN retry while its session is not open: RobotLink.service);
+1. drains the link: the datagrams waiting in the transport now are
+   processed (at most `max_datagrams_per_tick`, and no longer than
+   `rx_budget_us`: a flood cannot stall the ticks, the rest waits in the
+   socket); each accepted TOF sets the injector's ToF (so a ToF that
    arrived before tick T is used by tick T) and is recorded as (T, tof);
 2. `injector.tick(T)`: if it fires, `backend.inject()` (recorded as T); the
    spike acts on the neuron at T + delay (1 ms), see snn/base.py;
@@ -34,7 +38,7 @@ import numpy as np
 
 from .encoder import Injector
 from .link import RobotLink
-from .protocol import MsgType
+from .protocol import BRIDGE_STATUS_FIELDS, ROMEO_STATUS_FIELDS, MsgType
 
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -61,12 +65,15 @@ class HostStack:
     """Link + injector + backend + the run's timelines."""
 
     def __init__(self, link: RobotLink, backend, injector: Injector | None = None,
-                 max_datagrams_per_tick: int = 1000, send_spikes: bool = True):
+                 max_datagrams_per_tick: int = 1000, send_spikes: bool = True, rx_budget_us: int | None = None):
         self.link = link
         self.backend = backend
         self.t_ms = 0  # next tick to run
         self.injector = injector if injector is not None else Injector(start_ms=self.t_ms)
         self.max_datagrams_per_tick = max_datagrams_per_tick
+        # receive work per tick, wall time (None: count only; the lockstep
+        # emulator, whose results must not depend on the machine's speed)
+        self.rx_budget_ns = None if rx_budget_us is None else int(rx_budget_us) * 1000
         self.send_spikes = send_spikes
         # timelines (ticks are host ticks, int ms)
         self.tof_t = array("q")
@@ -88,7 +95,8 @@ class HostStack:
         T = self.t_ms
         if self.clock is not None:
             self.clock(T)
-        for m in self.link.poll(self.max_datagrams_per_tick):
+        self.link.service(T)
+        for m in self.link.poll(self.max_datagrams_per_tick, self.rx_budget_ns):
             if m.type == MsgType.TOF:
                 tof = m.values[0]
                 self.injector.set_tof(tof)
@@ -117,12 +125,14 @@ class HostStack:
         """Run up to n ticks in which nothing arrives and the injector does
         not fire (the caller knows: nothing in the transport, n ticks before
         injector.next_spike_ms()), as n calls of tick() would, but in one
-        backend call where the backend has `run_idle`. Stops after the first
-        tick with output spikes (sent as tick() sends them). Returns the
-        number of ticks run."""
+        backend call where the backend has `run_idle`. Never runs into the
+        link's next send (link.next_due_ms(): the caller stops there and
+        runs that tick with tick()). Stops after the first tick with output
+        spikes (sent as tick() sends them). Returns the number of ticks run."""
+        T0 = self.t_ms
+        n = min(n, self.link.next_due_ms() - T0)
         if n <= 0:
             return 0
-        T0 = self.t_ms
         fn = getattr(self.backend, "run_idle", None)
         if fn is None:
             for i in range(n):
@@ -158,8 +168,10 @@ class HostStack:
             "isi_ticks": self.injector.isi_ticks,
             "backend": getattr(self.backend, "name", type(self.backend).__name__),
             "robot": f"{self.link.robot[0]}:{self.link.robot[1]}",
-            "bridge_status": list(self.link.last_bridge_status) if self.link.last_bridge_status else None,
-            "romeo_status": list(self.link.last_romeo_status) if self.link.last_romeo_status else None,
+            "bridge_status": _named(BRIDGE_STATUS_FIELDS, self.link.last_bridge_status),
+            "romeo_status": _named(ROMEO_STATUS_FIELDS, self.link.last_romeo_status),
+            "session": {"open": self.link.session_open, "nonce": f"{self.link.session:016x}",
+                        "authenticated": self.link.key is not None},
             "hello": list(self.link.last_hello) if self.link.last_hello else None,
             "link": c,
         }
@@ -207,6 +219,10 @@ class HostStack:
             self.backend.close()
         finally:
             self.link.close()
+
+
+def _named(names: tuple, values: tuple | None) -> dict | None:
+    return dict(zip(names, values)) if values else None
 
 
 def _json_default(o):

@@ -10,6 +10,7 @@ import pytest
 
 from rtod_host import cli_host, config, protocol
 from rtod_host.config import ConfigError, HostConfig
+from rtod_host.peer import BridgePeer
 from rtod_host.protocol import MsgType, encode_datagram, pack_payload
 from rtod_host.snn.base import Recording
 
@@ -53,10 +54,12 @@ def free_port(ip="127.0.0.1"):
 
 
 class SynthRobot:
-    """A test-build robot on loopback: waits for CMD_SYNTH, then sends the
-    fixed ToF every 20 ms; collects SPIKE datagrams."""
+    """A test-build robot on loopback: opens the host's session (as the
+    bridge: BridgePeer), waits for CMD_SYNTH, then sends the fixed ToF every
+    20 ms; collects SPIKE datagrams."""
 
-    def __init__(self):
+    def __init__(self, key=None):
+        self.bridge = BridgePeer(key=key)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.005)
@@ -66,7 +69,7 @@ class SynthRobot:
         self.thread = threading.Thread(target=self.run, daemon=True)
 
     def run(self):
-        host, tof, seq, next_send = None, None, 0, 0.0
+        host, tof, next_send = None, None, 0.0
         deadline = time.monotonic() + 10
         quiet_until = None
         while time.monotonic() < deadline:
@@ -75,14 +78,17 @@ class SynthRobot:
                 if time.monotonic() >= quiet_until:
                     break
             if host and not self.stop.is_set() and tof is not None and time.monotonic() >= next_send:
-                self.sock.sendto(encode_datagram(MsgType.TOF, seq, pack_payload(MsgType.TOF, tof)), host)
-                seq += 1
+                self.sock.sendto(self.bridge.encode(MsgType.TOF, pack_payload(MsgType.TOF, tof)), host)
                 next_send = time.monotonic() + 0.02
             try:
                 data, src = self.sock.recvfrom(64)
             except (socket.timeout, BlockingIOError):
                 continue
-            m = protocol.decode_datagram(data)
+            m, replies = self.bridge.receive(data)
+            for r in replies:
+                self.sock.sendto(r, src)
+            if m is None:
+                continue
             if m.type == MsgType.CMD_SYNTH:
                 host = src
                 self.commands.append(m.fields())
@@ -134,6 +140,7 @@ def test_host_runs_against_peer_json(kind, tmp_path, capsys):
     assert robot.commands[0][0] == protocol.SynthMode.FIXED and robot.commands[1] == (1,)
     assert len(robot.spikes) == st["output_spikes"]  # loopback: all of them arrived
     assert "tick=" in cap.err  # status lines go to stderr with --json
+    assert "datagrams are NOT authenticated" in cap.err   # no key file: the warning
     s = json.loads((out / "summary.json").read_text())
     assert s["output_spikes"] == st["output_spikes"]
     z = np.load(out / "timelines.npz")

@@ -1,23 +1,39 @@
-"""RobotLink: source filter, codec errors, sequence drops, counters, sending."""
+"""RobotLink: source filter, codec errors, sessions, sequence drops,
+counters, sending, heartbeats."""
 import json
 import random
 from pathlib import Path
 
 from rtod_host import protocol
 from rtod_host.link import MALFORMED_REASONS, MemoryTransport, Received, RobotLink, UdpTransport
+from rtod_host.peer import BridgePeer
 from rtod_host.protocol import MsgType, encode_datagram, pack_payload
 
 ROBOT = ("192.168.4.1", 8888)
 VECTORS = json.loads((Path(__file__).resolve().parents[2] / "firmware/rtod_link/test_vectors.json").read_text())
 
 
-def tof(seq, us):
-    return encode_datagram(MsgType.TOF, seq, pack_payload(MsgType.TOF, us))
-
-
-def make(**kw):
+def make(key=None, **kw):
+    """A link with its session open against a BridgePeer (the handshake of
+    docs/protocol.md "Sessions"): (transport, link, peer)."""
     tr = MemoryTransport()
-    return tr, RobotLink(tr, ROBOT, **kw)
+    link = RobotLink(tr, ROBOT, key=key, session_nonce=iter(range(1, 1000)).__next__, **kw)
+    peer = BridgePeer(key=key)
+    link.service(0)
+    peer.serve(tr, link)
+    assert link.session_open and peer.session == link.session
+    return tr, link, peer
+
+
+def tof(peer, us, seq=None):
+    """A TOF datagram of the peer's session (its next SEQ, or `seq`)."""
+    if seq is None:
+        return peer.encode(MsgType.TOF, pack_payload(MsgType.TOF, us))
+    return encode_datagram(MsgType.TOF, seq, pack_payload(MsgType.TOF, us), peer.session, peer.key)
+
+
+# after make(): the challenge and the ACCEPTED were received, the ACCEPTED accepted
+OPEN_RX, OPEN_ACCEPTED = 2, 1
 
 
 def zero_malformed(**nonzero):
@@ -27,38 +43,90 @@ def zero_malformed(**nonzero):
 
 
 def test_accepts_tof_from_robot():
-    tr, link = make()
-    tr.deliver(tof(0, 2294), ROBOT)
-    tr.deliver(tof(1, 60), ROBOT)
+    tr, link, peer = make()
+    tr.deliver(tof(peer, 2294), ROBOT)
+    tr.deliver(tof(peer, 60), ROBOT)
     got = link.poll()
-    assert got == [Received(MsgType.TOF, 0, (2294,), ROBOT), Received(MsgType.TOF, 1, (60,), ROBOT)]
+    assert got == [Received(MsgType.TOF, 1, (2294,), ROBOT), Received(MsgType.TOF, 2, (60,), ROBOT)]
     assert got[0].tof_us == 2294
     c = link.counters()
-    assert (c["rx_datagrams"], c["accepted"], c["dropped"], c["lost"]) == (2, 2, 0, 0)
-    assert c["by_type"] == {"TOF": 2}
+    assert (c["rx_datagrams"], c["accepted"], c["dropped"], c["lost"]) == (OPEN_RX + 2, OPEN_ACCEPTED + 2, 0, 0)
+    assert c["by_type"] == {"TOF": 2, "SESSION_STATE": 1}
+
+
+def test_session_handshake():
+    tr = MemoryTransport()
+    link = RobotLink(tr, ROBOT, session_nonce=lambda: 0x1122334455667788)
+    assert not link.session_open
+    link.send_spike(5)                     # no session yet: not sent, counted
+    link.send_telemetry(1)                 # queued until the session opens
+    assert tr.sent == []
+    link.service(0)
+    (open0, _), = tr.take_sent()
+    d = protocol.decode_datagram(open0)
+    assert (d.type, d.session, d.seq, d.fields()) == (MsgType.SESSION_OPEN, 0x1122334455667788, 0, (0,))
+    peer = BridgePeer()
+    _, (challenge,) = peer.receive(open0)
+    tr.deliver(challenge, ROBOT)
+    assert link.poll() == []
+    (open1, _), = tr.take_sent()
+    d1 = protocol.decode_datagram(open1)
+    assert d1.type == MsgType.SESSION_OPEN and d1.fields()[0] != 0 and d1.seq == 1
+    _, (accepted,) = peer.receive(open1)
+    tr.deliver(accepted, ROBOT)
+    link.poll()
+    assert link.session_open
+    (cmd, _), = tr.take_sent()              # the queued command goes out now
+    assert protocol.decode_datagram(cmd).type == MsgType.CMD_TELEMETRY
+    c = link.counters()
+    assert c["spikes_no_session"] == 1 and c["tx_commands"] == 1 and c["sessions_opened"] == 1
+    # a replay of the challenge (it echoes a datagram of ours older than the last one acted on)
+    tr.deliver(challenge, ROBOT)
+    link.poll()
+    assert link.counters()["stale_challenge"] == 1 and link.session_open
+
+
+def test_heartbeats_on_a_grid():
+    tr, link, peer = make()
+    tr.take_sent()
+    for t in range(1, 350):
+        link.service(t)
+    sent = [protocol.decode_datagram(d) for d, _ in tr.take_sent()]
+    assert [m.type for m in sent] == [MsgType.CMD_HEARTBEAT] * 3
+    assert link.counters()["tx_heartbeats"] == 3 and link.next_due_ms() == 400
+
+
+def test_other_session_dropped():
+    tr, link, peer = make()
+    old = BridgePeer()
+    old.session = link.session ^ 1
+    tr.deliver(old.encode(MsgType.TOF, pack_payload(MsgType.TOF, 100)), ROBOT)
+    tr.deliver(tof(peer, 200), ROBOT)
+    assert [m.tof_us for m in link.poll()] == [200]
+    assert link.counters()["old_session"] == 1
 
 
 def test_foreign_sources_dropped():
-    tr, link = make()
-    tr.deliver(tof(0, 100), ("192.168.4.3", 8888))  # other ip
-    tr.deliver(tof(1, 100), ("192.168.4.1", 9999))  # right ip, other port
-    tr.deliver(tof(2, 100), ROBOT)
-    assert [m.seq for m in link.poll()] == [2]
+    tr, link, peer = make()
+    tr.deliver(tof(peer, 100), ("192.168.4.3", 8888))  # other ip
+    tr.deliver(tof(peer, 100), ("192.168.4.1", 9999))  # right ip, other port
+    tr.deliver(tof(peer, 100), ROBOT)
+    assert [m.seq for m in link.poll()] == [3]
     c = link.counters()
-    assert c["foreign"] == 2 and c["accepted"] == 1 and c["dropped"] == 2
+    assert c["foreign"] == 2 and c["accepted"] == OPEN_ACCEPTED + 1 and c["dropped"] == 2
 
 
 def test_accept_any_port():
-    tr, link = make(accept_any_port=True)
-    tr.deliver(tof(0, 100), ("192.168.4.1", 9999))
-    tr.deliver(tof(0, 100), ("192.168.4.1", 8888))  # separate tracker per peer: not a duplicate
-    tr.deliver(tof(1, 100), ("10.0.0.1", 8888))
+    tr, link, peer = make(accept_any_port=True)
+    tr.deliver(tof(peer, 100), ("192.168.4.1", 9999))
+    tr.deliver(tof(peer, 100), ("192.168.4.1", 8888))
+    tr.deliver(tof(peer, 100), ("10.0.0.1", 8888))
     assert len(link.poll()) == 2
     assert link.counters()["foreign"] == 1
 
 
 def test_malformed_by_reason_from_vectors():
-    tr, link = make()
+    tr, link, peer = make()
     for v in VECTORS["bad_datagrams"]:
         tr.deliver(bytes.fromhex(v["datagram"]), ROBOT)
     assert link.poll() == []
@@ -67,69 +135,71 @@ def test_malformed_by_reason_from_vectors():
         want[v["reason"]] = want.get(v["reason"], 0) + 1
     c = link.counters()
     assert c["malformed"] == zero_malformed(**want)
-    assert c["dropped"] == len(VECTORS["bad_datagrams"]) and c["accepted"] == 0
+    assert c["dropped"] == len(VECTORS["bad_datagrams"]) and c["accepted"] == OPEN_ACCEPTED
 
 
 def test_unknown_type_and_bad_length():
-    tr, link = make()
-    tr.deliver(encode_datagram(0x7F, 0, b""), ROBOT)  # valid datagram, unknown type
-    tr.deliver(encode_datagram(MsgType.TOF, 1, b"\x01\x02\x03"), ROBOT)  # TOF with 3 bytes
-    tr.deliver(tof(2, 500), ROBOT)
+    tr, link, peer = make()
+    tr.deliver(peer.encode(0x7F, b""), ROBOT)  # valid datagram, unknown type
+    tr.deliver(peer.encode(MsgType.TOF, b"\x01\x02\x03"), ROBOT)  # TOF with 3 bytes
+    tr.deliver(tof(peer, 500), ROBOT)
     assert [m.tof_us for m in link.poll()] == [500]
     c = link.counters()
     assert c["malformed"] == zero_malformed(unknown_type=1, bad_length=1)
     assert c["lost"] == 0  # their sequence numbers were consumed
 
 
-def test_duplicate_stale_resync_lost():
-    tr, link = make()
-    for s in (100, 100, 101, 105, 103, 105 - 64, 105 - 65, 41):
-        tr.deliver(tof(s, s), ROBOT)
+def test_duplicate_reordered_stale_lost():
+    tr, link, peer = make()   # the peer's ACCEPTED was seq 0
+    for s in (100, 100, 101, 105, 103, 105 - 63, 105 - 64, 102, 106, 103):
+        tr.deliver(tof(peer, s, seq=s), ROBOT)
     got = [m.seq for m in link.poll()]
-    # 100 new; 100 dup; 101 new; 105 new (3 lost); 103 stale; 41 stale (64 behind);
-    # 40 resync (65 behind: accepted); 41 new
-    assert got == [100, 101, 105, 40, 41]
+    # 100 new (99 lost); 100 dup; 101 new; 105 new (3 lost); 103 reordered (one fewer lost);
+    # 42 reordered (63 behind, in the window); 41 stale (64 behind); 102 reordered;
+    # 106 new; 103 again: duplicate
+    assert got == [100, 101, 105, 103, 42, 102, 106]
     c = link.counters()
-    assert (c["duplicate"], c["stale"], c["resync"], c["lost"]) == (1, 2, 1, 3)
-    assert c["accepted"] == 5 and c["dropped"] == 3 and c["rx_datagrams"] == 8
+    assert (c["duplicate"], c["stale"], c["reordered"], c["lost"]) == (2, 1, 3, 99 + 3 - 3)
+    assert c["accepted"] == OPEN_ACCEPTED + 7 and c["dropped"] == 3
 
 
-def test_replayed_datagram_dropped():
-    tr, link = make()
-    dgs = [tof(s, 1000 + s) for s in range(10)]
+def test_replayed_datagrams_of_any_age_dropped():
+    tr, link, peer = make()
+    dgs = [tof(peer, 1000 + s) for s in range(200)]
     for d in dgs:
         tr.deliver(d, ROBOT)
+    assert len(link.poll()) == 200
     for d in dgs:  # an attacker / a looping network replays them all
         tr.deliver(d, ROBOT)
-    assert len(link.poll()) == 10
+    assert link.poll() == []
     c = link.counters()
-    assert c["duplicate"] == 1 and c["stale"] == 9 and c["accepted"] == 10
+    assert c["duplicate"] + c["stale"] == 200 and c["accepted"] == OPEN_ACCEPTED + 200 and c["lost"] == 0
 
 
 def test_garbage_burst_then_valid_traffic():
     rng = random.Random(1)
-    tr, link = make()
+    tr, link, peer = make()
     n_foreign = 0
     for i in range(10000):
         kind = i % 4
         if kind == 0:
             data = bytes(rng.randrange(256) for _ in range(rng.randrange(0, 40)))
         elif kind == 1:  # right header, bad crc
-            data = bytearray(tof(i & 0xFFFF, 100))
+            data = bytearray(tof(peer, 100, seq=i))
             data[-1] ^= 0xFF
             data = bytes(data)
         elif kind == 2:  # wrong version
-            data = b"RT\x07" + bytes(rng.randrange(256) for _ in range(8))
+            data = b"RT\x07" + bytes(rng.randrange(256) for _ in range(20))
         else:  # valid datagram from a foreign host
-            data = tof(i & 0xFFFF, 100)
+            data = tof(peer, 100, seq=i)
             n_foreign += 1
         tr.deliver(data, ROBOT if kind != 3 else ("192.168.4.66", 8888))
     for s in range(5):
-        tr.deliver(tof(s, 3000 + s), ROBOT)
+        tr.deliver(tof(peer, 3000 + s), ROBOT)
     got = link.poll()
     assert [m.tof_us for m in got] == [3000, 3001, 3002, 3003, 3004]
     c = link.counters()
-    assert c["rx_datagrams"] == 10005 and c["accepted"] == 5
+    assert c["rx_datagrams"] == OPEN_RX + 10005 and c["accepted"] == OPEN_ACCEPTED + 5
     assert c["foreign"] == n_foreign == 2500
     assert c["malformed"]["crc"] >= 2500 and c["malformed"]["version"] >= 2500
     assert sum(c["malformed"].values()) == 7500
@@ -137,31 +207,43 @@ def test_garbage_burst_then_valid_traffic():
 
 
 def test_poll_limit_keeps_the_rest():
-    tr, link = make()
+    tr, link, peer = make()
     for s in range(5):
-        tr.deliver(tof(s, s), ROBOT)
+        tr.deliver(tof(peer, s), ROBOT)
     assert len(link.poll(max_datagrams=2)) == 2
     assert len(link.poll()) == 3
 
 
+def test_poll_time_budget_keeps_the_rest():
+    tr, link, peer = make()
+    for s in range(100):
+        tr.deliver(tof(peer, s), ROBOT)
+    clock = iter(range(0, 10**9, 10)).__next__   # 10 ns per reading
+    got = link.poll(budget_ns=15, clock=clock)
+    assert len(got) == 32 and link.poll_cut == 1   # clock read at the start and every 16 datagrams
+    assert len(link.poll()) == 68
+
+
 def test_junk_inputs_never_raise():
-    tr, link = make()
+    tr, link, peer = make()
     for data, src in [(None, ROBOT), ("text", ROBOT), (b"RT", None), (b"", ("x",)), (12, ROBOT)]:
         assert link.handle(data, src) is None
-    assert link.counters()["rx_datagrams"] == 5
+    assert link.counters()["rx_datagrams"] == OPEN_RX + 5
 
 
 def test_bridge_status_and_hello_kept():
-    tr, link = make()
-    tr.deliver(encode_datagram(MsgType.TLM_HELLO, 0, pack_payload(MsgType.TLM_HELLO, 1, 1)), ROBOT)
-    tr.deliver(encode_datagram(MsgType.BRIDGE_STATUS, 1, pack_payload(MsgType.BRIDGE_STATUS, 1, 2, 3, 4)), ROBOT)
+    tr, link, peer = make()
+    tr.deliver(peer.encode(MsgType.TLM_HELLO, pack_payload(MsgType.TLM_HELLO, 1, 2)), ROBOT)
+    st = tuple(range(1, 9))
+    tr.deliver(peer.encode(MsgType.BRIDGE_STATUS, pack_payload(MsgType.BRIDGE_STATUS, *st)), ROBOT)
     got = link.poll()
     assert [m.type for m in got] == [MsgType.TLM_HELLO, MsgType.BRIDGE_STATUS]
-    assert link.last_hello == (1, 1) and link.last_bridge_status == (1, 2, 3, 4)
+    assert link.last_hello == (1, 2) and link.last_bridge_status == st
 
 
 def test_send_spike_and_commands():
-    tr, link = make()
+    tr, link, peer = make()
+    seq0 = link.tx_seq
     link.send_spike(123456, 0)
     link.send_synth_fixed(1495)
     link.send_synth_triangle(60, 3000, 30)
@@ -169,27 +251,38 @@ def test_send_spike_and_commands():
     sent = tr.take_sent()
     assert all(addr == ROBOT for _, addr in sent)
     msgs = [protocol.decode_datagram(d) for d, _ in sent]
-    assert [m.seq for m in msgs] == [0, 1, 2, 3]
+    assert [m.seq for m in msgs] == [seq0, seq0 + 1, seq0 + 2, seq0 + 3]
+    assert {m.session for m in msgs} == {link.session}
     assert [(m.type, m.fields()) for m in msgs] == [
         (MsgType.SPIKE, (123456, 0)),
         (MsgType.CMD_SYNTH, (1, 1495, 0, 0)),
         (MsgType.CMD_SYNTH, (2, 60, 3000, 30)),
         (MsgType.CMD_TELEMETRY, (7,)),
     ]
-    # the vector for SPIKE seq 255 t=123456 is what the link would send at seq 255
-    link.tx_seq = 255
-    link.send_spike(123456, 0)
-    assert tr.take_sent()[0][0].hex() == "52540102ff0040e2010000c3a0"
+    assert [peer.receive(d)[0] is not None for d, _ in sent] == [True] * 4
     c = link.counters()
-    assert c["tx_spikes"] == 2 and c["tx_commands"] == 3
+    assert c["tx_spikes"] == 1 and c["tx_commands"] == 3
 
 
-def test_tx_seq_wraps():
-    tr, link = make()
-    link.tx_seq = 0xFFFF
+def test_vector_datagram_is_what_the_link_sends():
+    v = next(v for v in VECTORS["datagrams"] if v["type"] == MsgType.SPIKE and not v["key"])
+    tr = MemoryTransport()
+    link = RobotLink(tr, ROBOT, session_nonce=lambda: int(v["session"], 16))
+    link._opened()
+    link.tx_seq = v["seq"]
+    link.send_spike(*protocol.unpack_payload(MsgType.SPIKE, bytes.fromhex(v["payload"])))
+    assert tr.take_sent()[0][0].hex() == v["datagram"]
+
+
+def test_a_session_is_renewed_before_its_seq_wraps():
+    from rtod_host import link as link_mod
+    tr, link, peer = make()
+    s0 = link.session
+    link.tx_seq = link_mod.SESSION_SEQ_LIMIT - 1
     link.send_spike(1)
-    link.send_spike(2)
-    assert [protocol.decode_datagram(d).seq for d, _ in tr.take_sent()] == [0xFFFF, 0]
+    assert link.session != s0 and not link.session_open and link.tx_seq == 1   # SESSION_OPEN went out
+    d = protocol.decode_datagram(tr.take_sent()[-1][0])
+    assert d.type == MsgType.SESSION_OPEN and d.session == link.session
 
 
 def test_udp_transport_loopback():
@@ -212,15 +305,12 @@ def test_udp_transport_loopback():
 def test_host_to_robot_types_coming_from_the_robot_are_dropped():
     """SPIKE and CMD_* only ever go host -> robot: one arriving from the
     robot (a loop, a replay, a confused peer) is dropped and counted."""
-    from rtod_host.protocol import MsgType, encode_datagram, pack_payload
-
-    t = MemoryTransport()
-    link = RobotLink(t, robot=("192.168.4.1", 8888))
-    t.deliver(encode_datagram(MsgType.SPIKE, 0, pack_payload(MsgType.SPIKE, 5, 0)), ("192.168.4.1", 8888))
-    t.deliver(encode_datagram(MsgType.CMD_TELEMETRY, 1, b"\x01"), ("192.168.4.1", 8888))
-    t.deliver(encode_datagram(MsgType.TOF, 2, pack_payload(MsgType.TOF, 1000)), ("192.168.4.1", 8888))
+    tr, link, peer = make()
+    tr.deliver(peer.encode(MsgType.SPIKE, pack_payload(MsgType.SPIKE, 5, 0)), ROBOT)
+    tr.deliver(peer.encode(MsgType.CMD_TELEMETRY, b"\x01"), ROBOT)
+    tr.deliver(tof(peer, 1000), ROBOT)
     got = link.poll()
     assert [m.type for m in got] == [MsgType.TOF]
     c = link.counters()
     assert c["malformed"] == zero_malformed(wrong_direction=2)
-    assert c["accepted"] == 1 and c["dropped"] == 2
+    assert c["accepted"] == OPEN_ACCEPTED + 1 and c["dropped"] == 2

@@ -1,11 +1,15 @@
 """The codec against the shared test vectors, and the sequence rules."""
+import hashlib
+import hmac
 import json
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rtod_host import protocol
-from rtod_host.protocol import (FrameDecoder, Message, MsgType, ProtocolError, SeqTracker, SeqVerdict,
+from rtod_host.protocol import (Datagram, FrameDecoder, Message, MsgType, ProtocolError, SeqTracker, SeqVerdict,
                                 crc16, decode_datagram, encode_datagram, encode_frame)
 
 VECTORS = json.loads((Path(__file__).resolve().parents[2] / "firmware/rtod_link/test_vectors.json").read_text())
@@ -29,11 +33,16 @@ def test_frames(v):
     assert (d.frames, d.bad_header, d.bad_crc, d.skipped) == (1, 0, 0, 0)
 
 
-@pytest.mark.parametrize("v", VECTORS["datagrams"], ids=lambda v: f"t{v['type']}s{v['seq']}")
+@pytest.mark.parametrize("v", VECTORS["datagrams"],
+                         ids=lambda v: f"t{v['type']}s{v['seq']}{'k' if v['key'] else ''}")
 def test_datagrams(v):
     dg = bytes.fromhex(v["datagram"])
-    assert encode_datagram(v["type"], v["seq"], bytes.fromhex(v["payload"])) == dg
-    assert decode_datagram(dg) == Message(v["type"], v["seq"], bytes.fromhex(v["payload"]))
+    key = bytes.fromhex(v["key"]) or None
+    session = int(v["session"], 16)
+    assert encode_datagram(v["type"], v["seq"], bytes.fromhex(v["payload"]), session, key) == dg
+    want = Datagram(v["type"], v["seq"], bytes.fromhex(v["payload"]), session, key is not None)
+    assert decode_datagram(dg, key) == want
+    assert decode_datagram(dg) == want   # without a key: the tag is not checked
 
 
 @pytest.mark.parametrize("v", VECTORS["bad_datagrams"], ids=lambda v: v["reason"])
@@ -41,6 +50,24 @@ def test_bad_datagrams(v):
     with pytest.raises(ProtocolError) as e:
         decode_datagram(bytes.fromhex(v["datagram"]))
     assert e.value.reason == v["reason"]
+
+
+@pytest.mark.parametrize("v", VECTORS["auth_datagrams"], ids=lambda v: v["name"])
+def test_auth_datagrams(v):
+    key, dg = bytes.fromhex(v["key"]), bytes.fromhex(v["datagram"])
+    if v["ok"]:
+        assert decode_datagram(dg, key).tagged
+    else:
+        with pytest.raises(ProtocolError) as e:
+            decode_datagram(dg, key)
+        assert e.value.reason in ("bad_tag", "unauthenticated")
+
+
+@pytest.mark.parametrize("v", VECTORS["hmac_sha256"], ids=lambda v: f"rfc4231-{len(v['key'])//2}-{len(v['data'])//2}")
+def test_hmac_rfc4231(v):
+    mac = hmac.new(bytes.fromhex(v["key"]), bytes.fromhex(v["data"]), hashlib.sha256).hexdigest()
+    assert mac.startswith(v["mac"])
+    assert protocol.datagram_tag(bytes.fromhex(v["key"]), bytes.fromhex(v["data"])).hex() == v["mac"][:16]
 
 
 def _check_stream(d, msgs, v):
@@ -74,13 +101,15 @@ def test_payload_formats_roundtrip_and_errors():
     with pytest.raises(ProtocolError) as e:
         protocol.unpack_payload(0x7F, b"")
     assert e.value.reason == "unknown_type"
-    for n in range(0, 8):  # every length below the minimum is "short"
+    full = encode_datagram(MsgType.TOF, 0, b"")
+    for n in range(0, len(full)):  # every length below the minimum is "short"
         with pytest.raises(ProtocolError) as e:
-            decode_datagram(b"RT\x01\x01\x00\x00\x00"[:n])
+            decode_datagram(full[:n])
         assert e.value.reason == "short"
 
 
 # ------------------------------------------------------------ sequence rules
+# (the C++ tracker is checked against the same cases: firmware/tests/test_rtod_link.py)
 
 def test_seq_first_accepted_then_new_and_duplicate():
     t = SeqTracker()
@@ -90,57 +119,139 @@ def test_seq_first_accepted_then_new_and_duplicate():
     assert (t.accepted, t.duplicates, t.lost) == (2, 1, 0)
 
 
-def test_seq_gap_counts_lost():
+def test_seq_gap_counts_lost_and_a_late_one_fills_it():
     t = SeqTracker()
     t.check(10)
     assert t.check(14) is SeqVerdict.NEW
     assert t.lost == 3 and t.last == 14
+    assert t.check(12) is SeqVerdict.REORDERED     # late, unseen: accepted, no longer lost
+    assert t.check(12) is SeqVerdict.DUPLICATE     # and only once
+    assert (t.lost, t.reordered, t.accepted, t.last) == (2, 1, 3, 14)
+
+
+def test_seq_replay_at_any_age_is_rejected():
+    t = SeqTracker()
+    for s in range(0, 300):
+        assert t.check(s) is SeqVerdict.NEW
+    for s in (299, 250, 236):          # within the window: seen
+        assert t.check(s) is SeqVerdict.DUPLICATE
+    for s in (235, 100, 0):            # further behind: stale
+        assert t.check(s) is SeqVerdict.STALE
+    assert t.check(300) is SeqVerdict.NEW
+    assert (t.duplicates, t.stale, t.lost) == (3, 3, 0)
+
+
+def test_seq_before_the_first_is_stale_not_a_filled_gap():
+    t = SeqTracker()
+    t.check(100)
+    assert t.check(99) is SeqVerdict.STALE
+    assert t.lost == 0
 
 
 def test_seq_wraparound():
     t = SeqTracker()
-    t.check(65534)
-    assert t.check(65535) is SeqVerdict.NEW
+    t.check(0xFFFFFFFE)
+    assert t.check(0xFFFFFFFF) is SeqVerdict.NEW
     assert t.check(0) is SeqVerdict.NEW
     assert t.check(2) is SeqVerdict.NEW
     assert (t.lost, t.last, t.stale) == (1, 2, 0)
-    assert t.check(65535) is SeqVerdict.STALE  # 3 behind across the wrap
+    assert t.check(1) is SeqVerdict.REORDERED       # 1 behind across the wrap
+    assert t.check(0xFFFFFFFF) is SeqVerdict.DUPLICATE
 
 
-def test_seq_largest_forward_jump_is_new():
+def test_seq_largest_forward_jump_is_new_half_range_is_stale():
     t = SeqTracker()
     t.check(0)
-    assert t.check(32767) is SeqVerdict.NEW  # d = 32767 < 32768
-    assert t.lost == 32766
-
-
-def test_seq_stale_window_edge():
+    assert t.check(0x7FFFFFFF) is SeqVerdict.NEW
+    assert t.lost == 0x7FFFFFFE
     t = SeqTracker()
-    t.check(1000)
-    assert t.check(1000 - 64) is SeqVerdict.STALE  # 64 behind: stale, dropped
-    assert t.last == 1000
-    assert t.check(1000 - 65) is SeqVerdict.RESYNC  # 65 behind: peer restarted
-    assert t.last == 935
-    assert (t.stale, t.resyncs, t.accepted) == (1, 1, 2)
+    t.check(0)
+    assert t.check(0x80000000) is SeqVerdict.STALE   # not ahead: behind by 2^31
 
 
-def test_seq_stale_edge_across_wrap():
+def test_seq_window_edge():
     t = SeqTracker()
-    t.check(10)
-    assert t.check((10 - 64) & 0xFFFF) is SeqVerdict.STALE
-    assert t.check((10 - 65) & 0xFFFF) is SeqVerdict.RESYNC
-
-
-def test_seq_resync_on_restart_to_zero():
-    t = SeqTracker()
-    for s in range(1000, 1010):
+    for s in range(0, 101):
         t.check(s)
-    assert t.check(0) is SeqVerdict.RESYNC  # robot rebooted
-    assert t.check(1) is SeqVerdict.NEW
-    assert (t.resyncs, t.lost, t.accepted) == (1, 0, 12)
-
-
-def test_seq_half_range_is_resync():
+    assert t.check(100 - 63) is SeqVerdict.DUPLICATE   # the oldest the window remembers
+    assert t.check(100 - 64) is SeqVerdict.STALE
     t = SeqTracker()
     t.check(0)
-    assert t.check(32768) is SeqVerdict.RESYNC  # d = 32768: not new; far behind
+    t.check(200)                                        # a jump larger than the window
+    assert t.check(137) is SeqVerdict.REORDERED and t.lost == 198
+    assert t.check(136) is SeqVerdict.STALE
+
+
+# ------------------------------------------------------ property tests
+
+@settings(max_examples=300, deadline=None)
+@given(t=st.integers(0, 255), seq=st.integers(0, 0xFFFFFFFF), session=st.integers(0, 2**64 - 1),
+       payload=st.binary(max_size=16), key=st.one_of(st.none(), st.binary(min_size=1, max_size=80)))
+def test_datagram_roundtrip(t, seq, session, payload, key):
+    dg = encode_datagram(t, seq, payload, session, key)
+    assert len(dg) == protocol.DGRAM_OVERHEAD + len(payload) + (protocol.TAG_LEN if key else 0)
+    assert decode_datagram(dg, key) == Datagram(t, seq, payload, session, bool(key))
+
+
+@settings(max_examples=500, deadline=None)
+@given(data=st.binary(max_size=64), key=st.one_of(st.none(), st.just(b"a-key-of-sixteen")))
+def test_decode_datagram_never_raises_anything_but_protocol_error(data, key):
+    try:
+        d = decode_datagram(data, key)
+    except ProtocolError as e:
+        assert e.reason in ("short", "magic", "version", "flags", "too_long", "crc", "unauthenticated", "bad_tag")
+    else:
+        assert len(d.payload) <= protocol.MAX_PAYLOAD
+
+
+@settings(max_examples=300, deadline=None)
+@given(dg=st.builds(lambda t, s, p, ses: encode_datagram(t, s, p, ses, b"k" * 16),
+                    st.integers(0, 255), st.integers(0, 0xFFFFFFFF), st.binary(max_size=16),
+                    st.integers(0, 2**64 - 1)),
+       pos=st.integers(0, 42), bit=st.integers(0, 7))
+def test_any_flipped_bit_of_a_tagged_datagram_is_refused(dg, pos, bit):
+    """A single-bit change anywhere fails the CRC, or (CRC recomputed, as a
+    forger would) the tag: a keyed receiver never accepts it."""
+    pos %= len(dg)
+    b = bytearray(dg)
+    b[pos] ^= 1 << bit
+    for cand in (bytes(b), bytes(b[:-2]) + crc16(bytes(b[:-2])).to_bytes(2, "little")):
+        if cand == dg:
+            continue
+        try:
+            decode_datagram(cand, b"k" * 16)
+        except ProtocolError:
+            continue
+        raise AssertionError(f"accepted a modified datagram (byte {pos}, bit {bit})")
+
+
+@settings(max_examples=300, deadline=None)
+@given(chunks=st.lists(st.binary(max_size=30), max_size=12))
+def test_frame_decoder_split_anywhere_gives_the_same_result(chunks):
+    whole = FrameDecoder()
+    a = whole.feed(b"".join(chunks))
+    split = FrameDecoder()
+    b = [m for c in chunks for m in split.feed(c)]
+    assert a == b
+    assert (whole.frames, whole.bad_header, whole.bad_crc, whole.skipped) == (
+        split.frames, split.bad_header, split.bad_crc, split.skipped)
+    # every byte is in a frame, skipped, rescanned after a bad header/CRC, or still buffered
+    assert whole.frames * 6 <= len(b"".join(chunks))
+
+
+@settings(max_examples=300, deadline=None)
+@given(seqs=st.lists(st.integers(0, 400), max_size=200))
+def test_seq_tracker_accounting(seqs):
+    """Whatever the arrival order: every datagram is new, reordered,
+    duplicate or stale; accepted seqs are distinct; lost counts exactly the
+    unaccepted seqs between the first and the last accepted one."""
+    t = SeqTracker()
+    got = []
+    for s in seqs:
+        v = t.check(s)
+        if v in protocol.ACCEPTED_VERDICTS:
+            got.append(s)
+    assert t.accepted + t.duplicates + t.stale == len(seqs)
+    assert len(set(got)) == len(got) == t.accepted
+    if got:
+        assert t.lost == (t.last - t.first + 1) - len(got)

@@ -10,6 +10,7 @@ import pytest
 
 from rtod_host import protocol
 from rtod_host.link import MemoryTransport, RobotLink, UdpTransport
+from rtod_host.peer import BridgePeer
 from rtod_host.protocol import MsgType, encode_datagram, pack_payload
 from rtod_host.runtime import HostStack, LockstepRunner, RealtimeRunner
 from rtod_host.snn.base import Recording
@@ -67,18 +68,38 @@ def reference_backend():
         pytest.skip(f"reference backend not available yet: {e}")
 
 
-def tof(seq, us):
-    return encode_datagram(MsgType.TOF, seq, pack_payload(MsgType.TOF, us))
+def tof(tr, seq, us):
+    """A TOF datagram of the session open on `tr` (open_link): its bridge
+    SEQ is seq + 1 (the bridge's SESSION_STATE ACCEPTED was 0)."""
+    return dgram(tr, MsgType.TOF, seq, pack_payload(MsgType.TOF, us))
+
+
+def dgram(tr, msg_type, seq, payload):
+    return encode_datagram(msg_type, seq + 1, payload, tr.peer.session)
 
 
 def sent_spikes(tr):
-    return [protocol.decode_datagram(d).fields() for d, _ in tr.take_sent()]
+    """The SPIKE datagrams the host sent (heartbeats left out)."""
+    msgs = [protocol.decode_datagram(d) for d, _ in tr.take_sent()]
+    return [m.fields() for m in msgs if m.type == MsgType.SPIKE]
+
+
+def open_link(**kw):
+    """A link on a MemoryTransport with its session open (BridgePeer as
+    the bridge; `tr.peer`): what the host has before a run's tick 0."""
+    tr = MemoryTransport()
+    link = RobotLink(tr, ROBOT, session_nonce=iter(range(1, 100)).__next__, **kw)
+    tr.peer = BridgePeer()
+    link.service(0)
+    tr.peer.serve(tr, link)
+    assert link.session_open
+    return tr, link
 
 
 def lockstep(fire_every=3):
-    tr = MemoryTransport()
+    tr, link = open_link()
     be = FakeBackend(fire_every)
-    stack = HostStack(RobotLink(tr, ROBOT), be)
+    stack = HostStack(link, be)
     return tr, be, stack, LockstepRunner(stack)
 
 
@@ -86,7 +107,7 @@ def lockstep(fire_every=3):
 
 def test_lockstep_tof_in_spikes_out():
     tr, be, stack, run = lockstep()
-    tr.deliver(tof(0, 0), ROBOT)  # ISI 1 ms, processed by tick 0
+    tr.deliver(tof(tr, 0, 0), ROBOT)  # ISI 1 ms, processed by tick 0
     out = run.advance_to(10)
     # injections at 1..9 (last = start tick 0); they arrive at 2..9 within
     # ticks < 10; every 3rd arrival fires: ticks 4 and 7
@@ -99,10 +120,12 @@ def test_lockstep_tof_in_spikes_out():
 
 def test_lockstep_spike_datagrams_seq_and_address():
     tr, be, stack, run = lockstep(fire_every=1)
-    tr.deliver(tof(0, 0), ROBOT)
+    tr.deliver(tof(tr, 0, 0), ROBOT)
     run.advance_to(6)
     msgs = [(protocol.decode_datagram(d), a) for d, a in tr.take_sent()]
-    assert [(m.seq, m.fields()) for m, _ in msgs] == [(0, (2, 0)), (1, (3, 0)), (2, (4, 0)), (3, (5, 0))]
+    s0 = msgs[0][0].seq
+    assert [(m.seq, m.fields()) for m, _ in msgs] == [(s0, (2, 0)), (s0 + 1, (3, 0)), (s0 + 2, (4, 0)),
+                                                       (s0 + 3, (5, 0))]
     assert all(a == ROBOT for _, a in msgs)
 
 
@@ -116,12 +139,12 @@ def test_lockstep_no_measurement_means_isi_1001():
 def test_lockstep_tof_takes_effect_at_the_tick_it_is_processed():
     tr, be, stack, run = lockstep()
     run.advance_to(100)
-    tr.deliver(tof(0, 2294), ROBOT)  # arrives between tick 99 and tick 100
+    tr.deliver(tof(tr, 0, 2294), ROBOT)  # arrives between tick 99 and tick 100
     run.advance_to(101)
     assert list(stack.tof_t) == [100]
     run.advance_to(400)
     assert list(stack.inj_t) == [154, 308]  # last = start 0; ISI 154 ticks
-    tr.deliver(tof(1, 0), ROBOT)
+    tr.deliver(tof(tr, 1, 0), ROBOT)
     run.advance_to(403)
     assert list(stack.inj_t) == [154, 308, 400, 401, 402]
     assert list(stack.tof_t) == [100, 400] and list(stack.tof_us) == [2294, 0]
@@ -129,10 +152,10 @@ def test_lockstep_tof_takes_effect_at_the_tick_it_is_processed():
 
 def test_lockstep_drops_are_counted_and_ignored():
     tr, be, stack, run = lockstep()
-    tr.deliver(tof(5, 0), ("10.0.0.9", 8888))  # foreign
+    tr.deliver(tof(tr, 5, 0), ("10.0.0.9", 8888))  # foreign
     tr.deliver(b"junk", ROBOT)
-    tr.deliver(tof(5, 2294), ROBOT)
-    tr.deliver(tof(5, 0), ROBOT)  # duplicate seq: must not change the ToF
+    tr.deliver(tof(tr, 5, 2294), ROBOT)
+    tr.deliver(tof(tr, 5, 0), ROBOT)  # duplicate seq: must not change the ToF
     run.advance_to(1)
     assert stack.injector.tof_us == 2294
     c = stack.summary()["link"]
@@ -141,12 +164,13 @@ def test_lockstep_drops_are_counted_and_ignored():
 
 def test_lockstep_records_telemetry_and_status():
     tr, be, stack, run = lockstep()
-    tr.deliver(encode_datagram(MsgType.TLM_MOTOR, 0, pack_payload(MsgType.TLM_MOTOR, 1, 1234)), ROBOT)
+    tr.deliver(dgram(tr, MsgType.TLM_MOTOR, 0, pack_payload(MsgType.TLM_MOTOR, 1, 1234)), ROBOT)
     run.advance_to(5)
-    tr.deliver(encode_datagram(MsgType.BRIDGE_STATUS, 1, pack_payload(MsgType.BRIDGE_STATUS, 0, 1, 2, 3)), ROBOT)
+    st = tuple(range(8))
+    tr.deliver(dgram(tr, MsgType.BRIDGE_STATUS, 1, pack_payload(MsgType.BRIDGE_STATUS, *st)), ROBOT)
     run.advance_to(6)
-    assert stack.tlm == [(0, "TLM_MOTOR", (1, 1234)), (5, "BRIDGE_STATUS", (0, 1, 2, 3))]
-    assert stack.summary()["bridge_status"] == [0, 1, 2, 3]
+    assert stack.tlm == [(0, "TLM_MOTOR", (1, 1234)), (5, "BRIDGE_STATUS", st)]
+    assert stack.summary()["bridge_status"] == dict(zip(protocol.BRIDGE_STATUS_FIELDS, st))
 
 
 def test_lockstep_advance_is_idempotent_and_run_ticks():
@@ -158,11 +182,11 @@ def test_lockstep_advance_is_idempotent_and_run_ticks():
 
 
 def test_lockstep_flood_is_bounded_per_tick():
-    tr = MemoryTransport()
-    stack = HostStack(RobotLink(tr, ROBOT), FakeBackend(), max_datagrams_per_tick=100)
+    tr, link = open_link()
+    stack = HostStack(link, FakeBackend(), max_datagrams_per_tick=100)
     for i in range(250):
         tr.deliver(b"x" * 10, ROBOT)
-    tr.deliver(tof(0, 0), ROBOT)
+    tr.deliver(tof(tr, 0, 0), ROBOT)
     run = LockstepRunner(stack)
     run.advance_to(2)
     assert list(stack.tof_t) == []
@@ -172,7 +196,7 @@ def test_lockstep_flood_is_bounded_per_tick():
 
 def test_save(tmp_path):
     tr, be, stack, run = lockstep()
-    tr.deliver(tof(0, 0), ROBOT)
+    tr.deliver(tof(tr, 0, 0), ROBOT)
     run.advance_to(20)
     paths = stack.save(tmp_path / "rec", extra={"note": "x"})
     import json
@@ -189,12 +213,12 @@ def test_save(tmp_path):
 
 def test_lockstep_reference_backend():
     be = reference_backend()
-    tr = MemoryTransport()
-    stack = HostStack(RobotLink(tr, ROBOT), be)
+    tr, link = open_link()
+    stack = HostStack(link, be)
     run = LockstepRunner(stack)
     run.advance_to(2000)
     assert len(stack.out_t) == 0  # ToF 5883 (no measurement) never makes the output fire
-    tr.deliver(tof(0, 60), ROBOT)
+    tr.deliver(tof(tr, 0, 60), ROBOT)
     run.advance_to(2300)
     assert len(stack.out_t) > 0 and all(t >= 2000 for t in stack.out_t)
     assert [f[0] for f in sent_spikes(tr)] == list(stack.out_t)
@@ -252,8 +276,9 @@ def test_realtime_sigint_stops_cleanly():
 
 
 class RobotPeer:
-    """Plays the robot on loopback: binds 127.0.0.2 (or 127.0.0.1), sends
-    TOF datagrams to the host, collects the SPIKE datagrams that come back."""
+    """Plays the robot on loopback: binds 127.0.0.2 (or 127.0.0.1), opens
+    the host's session as the bridge would (BridgePeer), then sends TOF
+    datagrams to the host and collects the SPIKE datagrams that come back."""
 
     def __init__(self, tof_us=0, every_s=0.01, want_spikes=5, timeout_s=5.0):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -267,22 +292,26 @@ class RobotPeer:
         self.spikes = []  # (seq, t_ms, neuron)
         self.sent = 0
         self.done = threading.Event()
+        self.bridge = BridgePeer()
 
     def run(self, host_addr, stop_event):
         deadline = time.monotonic() + self.timeout_s
         next_send = 0.0
         try:
             while time.monotonic() < deadline and len(self.spikes) < self.want:
-                if time.monotonic() >= next_send:
-                    self.sock.sendto(tof(self.sent, self.tof_us), host_addr)
+                if self.bridge.session is not None and time.monotonic() >= next_send:
+                    self.sock.sendto(self.bridge.encode(MsgType.TOF, pack_payload(MsgType.TOF, self.tof_us)),
+                                     host_addr)
                     self.sent += 1
                     next_send = time.monotonic() + self.every_s
                 try:
                     data, _ = self.sock.recvfrom(64)
                 except (socket.timeout, BlockingIOError):
                     continue
-                m = protocol.decode_datagram(data)
-                if m.type == MsgType.SPIKE:
+                m, replies = self.bridge.receive(data)
+                for r in replies:
+                    self.sock.sendto(r, host_addr)
+                if m is not None and m.type == MsgType.SPIKE:
                     self.spikes.append((m.seq,) + m.fields())
         finally:
             stop_event.set()
@@ -310,7 +339,7 @@ def test_realtime_udp_loopback_tof_in_spikes_out(kind):
         peer.close()
     assert len(peer.spikes) >= 5, (peer.spikes, stack.summary())
     seqs = [s[0] for s in peer.spikes]
-    assert seqs == list(range(len(seqs)))  # loopback: in order, none lost
+    assert seqs == sorted(seqs) and peer.bridge.tracker.lost == 0  # loopback: in order, none lost
     ts = [s[1] for s in peer.spikes]
     assert ts == sorted(ts) and ts == list(stack.out_t)[:len(ts)]
     assert all(s[2] == 0 for s in peer.spikes)

@@ -127,7 +127,10 @@ def test_host_rx_records_carry_the_robot_sequence_numbers(run_dir):
 
     emu = read(run_dir / "events.tsv")
     host = read(run_dir / "host" / "host_events.tsv")
-    up = sorted(struct.unpack_from("<H", d, 1)[0] for _, k, d in emu if k == Kind.UDP_UP)
+    from rtod_host.protocol import MsgType
+    # the session's SESSION_STATE datagrams are the link's own, never HOST_RX
+    up = sorted(struct.unpack_from("<H", d, 1)[0] for _, k, d in emu
+                if k == Kind.UDP_UP and d[0] != MsgType.SESSION_STATE)
     rx = sorted(struct.unpack_from("<H", d, 1)[0] for _, k, d in host if k == Kind.HOST_RX)
     assert rx and rx == up[:len(rx)]
     assert len(set(rx)) == len(rx)

@@ -94,7 +94,8 @@ def test_rtod_emu_runs_in_real_time_with_consoles(capsys):
     s = json.loads(capsys.readouterr().out)
     assert s["sim_time_s"] == pytest.approx(1.5)
     assert s["pings"] >= 20
-    assert s["udp_out"] >= 1          # TOF datagrams went out to the (absent) host
+    # no host, so no session: the bridge sends nothing (it counts what it could not send)
+    assert s["udp_out"] == 0
     assert all(p.startswith("/dev/") for p in s["consoles"].values())
 
 

@@ -234,6 +234,29 @@ class UdpNetwork:
             out.append(d)
         return out
 
+    def take_to(self, dst: Endpoint, t_ns: int) -> list[tuple]:
+        """The datagrams to `dst` arriving at or before `t_ns`, taken out of
+        flight in arrival order (as deliver_until orders them), as opaque
+        entries: `Delivery` is entry[2]. What the taker does not deliver goes
+        back with put_back(entries)."""
+        dst = tuple(dst)
+        q = self._queue
+        mine = sorted(e for e in q if e[0] <= t_ns and tuple(e[2].dst) == dst)
+        if mine:
+            keep = set(id(e) for e in mine)
+            self._queue = [e for e in q if id(e) not in keep]
+            heapq.heapify(self._queue)
+            for e in mine:
+                self.counters(e[2].src, e[2].dst).delivered += 1
+        return mine
+
+    def put_back(self, entries: list[tuple]) -> None:
+        """Entries from take_to that were not delivered, in flight again as
+        they were (arrival and send order kept)."""
+        for e in entries:
+            self.counters(e[2].src, e[2].dst).delivered -= 1
+            heapq.heappush(self._queue, e)
+
     # ------------------------------------------------------------ internals
     def _stall_end(self, t_ns: int) -> int | None:
         """End of the stall covering `t_ns`, or None."""

@@ -1,6 +1,8 @@
 // rtod_link: see rtod_link.h and docs/protocol.md.
 #include "rtod_link.h"
 
+#include "rtod_auth.h"
+
 #include <string.h>
 
 namespace rtod {
@@ -103,35 +105,54 @@ bool FrameDecoder::poll(Message* out) {
 
 // -------------------------------------------------------------- UDP datagram
 
-size_t encode_datagram(uint8_t type, uint16_t seq, const uint8_t* payload, uint8_t len,
-                       uint8_t* out, size_t out_size) {
+size_t encode_datagram(uint8_t type, uint64_t session, uint32_t seq, const uint8_t* payload, uint8_t len,
+                       const LinkKey* key, uint8_t* out, size_t out_size) {
   if (len > MAX_PAYLOAD) return 0;
-  size_t total = (size_t)DGRAM_OVERHEAD + len;
+  bool tagged = key != 0 && key->len > 0;
+  size_t body = (size_t)DGRAM_HEADER + len;
+  size_t total = body + (tagged ? TAG_LEN : 0) + 2;
   if (out == 0 || out_size < total) return 0;
   out[0] = MAGIC0;
   out[1] = MAGIC1;
   out[2] = PROTO_VERSION;
   out[3] = type;
-  put_u16(out + 4, seq);
-  if (len) memcpy(out + 6, payload, len);
-  put_u16(out + 6 + len, crc16(out, (size_t)6 + len));
+  out[4] = tagged ? FLAG_AUTH : 0;
+  put_u64(out + 5, session);
+  put_u32(out + 13, seq);
+  if (len) memcpy(out + DGRAM_HEADER, payload, len);
+  if (tagged) hmac_tag(key->data, key->len, out, body, out + body);
+  put_u16(out + total - 2, crc16(out, total - 2));
   return total;
 }
 
-DgramStatus decode_datagram(const uint8_t* data, size_t len, Message* out) {
+DgramStatus decode_datagram(const uint8_t* data, size_t len, Datagram* out) {
   if (data == 0 || len < DGRAM_OVERHEAD) return DGRAM_SHORT;
   if (data[0] != MAGIC0 || data[1] != MAGIC1) return DGRAM_MAGIC;
   if (data[2] != PROTO_VERSION) return DGRAM_VERSION;
-  if (len > DGRAM_MAX) return DGRAM_TOO_LONG;
+  uint8_t flags = data[4];
+  if (flags & (uint8_t)~FLAG_AUTH) return DGRAM_FLAGS;
+  size_t min = (size_t)DGRAM_OVERHEAD + ((flags & FLAG_AUTH) ? TAG_LEN : 0);
+  if (len < min) return DGRAM_SHORT;
+  if (len > min + MAX_PAYLOAD) return DGRAM_TOO_LONG;
   if (crc16(data, len - 2) != get_u16(data + len - 2)) return DGRAM_CRC;
   if (out) {
-    uint8_t n = (uint8_t)(len - DGRAM_OVERHEAD);
+    uint8_t n = (uint8_t)(len - min);
     out->type = data[3];
-    out->seq = get_u16(data + 4);
+    out->flags = flags;
+    out->session = get_u64(data + 5);
+    out->seq = get_u32(data + 13);
     out->len = n;
-    if (n) memcpy(out->payload, data + 6, n);
+    if (n) memcpy(out->payload, data + DGRAM_HEADER, n);
   }
   return DGRAM_OK;
+}
+
+bool datagram_tag_ok(const uint8_t* data, size_t len, const LinkKey& key) {
+  if (key.len == 0 || len < (size_t)DGRAM_OVERHEAD + TAG_LEN) return false;
+  size_t body = len - 2 - TAG_LEN;
+  uint8_t want[TAG_LEN];
+  hmac_tag(key.data, key.len, data, body, want);
+  return tags_equal(want, data + body);
 }
 
 const char* dgram_status_name(DgramStatus s) {
@@ -142,6 +163,7 @@ const char* dgram_status_name(DgramStatus s) {
     case DGRAM_VERSION: return "version";
     case DGRAM_TOO_LONG: return "too_long";
     case DGRAM_CRC: return "crc";
+    case DGRAM_FLAGS: return "flags";
   }
   return "?";
 }
@@ -149,39 +171,51 @@ const char* dgram_status_name(DgramStatus s) {
 // ------------------------------------------------------------ sequence check
 
 SeqTracker::SeqTracker()
-    : has_last(false), last(0), accepted(0), duplicates(0), stale(0), resyncs(0), lost(0) {}
+    : has_last(false), first(0), last(0), window(0), accepted(0), duplicates(0), stale(0), reordered(0),
+      lost(0) {}
 
 void SeqTracker::reset() {
   has_last = false;
-  last = 0;
+  first = last = 0;
+  window = 0;
 }
 
-SeqVerdict SeqTracker::check(uint16_t seq) {
+SeqVerdict SeqTracker::check(uint32_t seq) {
   if (!has_last) {
     has_last = true;
-    last = seq;
+    first = last = seq;
+    window = 1;
     accepted++;
     return SEQ_NEW;
   }
-  uint16_t d = (uint16_t)(seq - last);
+  uint32_t d = seq - last;
   if (d == 0) {
     duplicates++;
     return SEQ_DUPLICATE;
   }
-  if (d < 0x8000u) {
-    lost += (uint32_t)(d - 1u);
+  if (d < 0x80000000UL) {
+    lost += d - 1;
+    window = d >= SEQ_WINDOW ? 1 : ((window << d) | 1);
     last = seq;
     accepted++;
     return SEQ_NEW;
   }
-  if ((uint32_t)(0x10000UL - d) <= STALE_WINDOW) {
-    stale++;
-    return SEQ_STALE;
+  uint32_t back = last - seq;
+  // behind the first datagram of the session: never counted as lost
+  if (back < SEQ_WINDOW && (uint32_t)(seq - first) < 0x80000000UL) {
+    uint64_t bit = (uint64_t)1 << back;
+    if (window & bit) {
+      duplicates++;
+      return SEQ_DUPLICATE;
+    }
+    window |= bit;
+    lost--;
+    reordered++;
+    accepted++;
+    return SEQ_REORDERED;
   }
-  resyncs++;
-  last = seq;
-  accepted++;
-  return SEQ_RESYNC;
+  stale++;
+  return SEQ_STALE;
 }
 
 }  // namespace rtod

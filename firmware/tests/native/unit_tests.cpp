@@ -1,4 +1,4 @@
-// Native unit tests of the firmware's plain-C++ units: MaxHits, Drive,
+// Native unit tests of the firmware's plain-C++ units: MaxHits, Drive (with the fail-safe),
 // Synth, SpikeRing (romeo_ble/), Bridge and console (huzzah32/), plus
 // FrameDecoder edge cases. Each TEST(name) is one pytest case
 // (firmware/tests/test_units.py runs `unit_tests NAME`).
@@ -16,6 +16,7 @@
 #include "../../huzzah32/bridge.h"
 #include "../../huzzah32/console.h"
 #include "../../romeo_ble/drive.h"
+#include "../../romeo_ble/link_rx.h"
 #include "../../romeo_ble/maxhits.h"
 #include "../../romeo_ble/spike_ring.h"
 #include "../../romeo_ble/synth.h"
@@ -174,8 +175,10 @@ TEST(maxhits_reset_clears_count) {
 
 // =================================================================== Drive
 
+static const uint32_t NEVER_SILENT = 0xFFFFFFFFUL;   // fail-safe out of the way of these tests
+
 TEST(drive_starts_forward_and_turns_on_spike) {
-  Drive d(500);
+  Drive d(500, NEVER_SILENT);
   CHECK_EQ(d.state(), DRIVE_FORWARD);
   CHECK(!d.update(100000));
   CHECK(d.spike(1000));
@@ -196,7 +199,7 @@ TEST(drive_starts_forward_and_turns_on_spike) {
 }
 
 TEST(drive_forward_exactly_at_last_plus_timeout) {
-  Drive d(500);
+  Drive d(500, NEVER_SILENT);
   d.spike(1000);
   CHECK(!d.update(1000));
   CHECK(!d.update(1499));
@@ -207,7 +210,7 @@ TEST(drive_forward_exactly_at_last_plus_timeout) {
 }
 
 TEST(drive_timeout_restarts_at_every_spike) {
-  Drive d(500);
+  Drive d(500, NEVER_SILENT);
   CHECK(d.spike(1000));
   CHECK(!d.spike(1400));   // still turning: no state change, timeout restarted
   CHECK(!d.update(1500));
@@ -223,13 +226,13 @@ TEST(drive_timeout_restarts_at_every_spike) {
 }
 
 TEST(drive_spike_stamp_used_not_handling_time) {
-  Drive d(500);
+  Drive d(500, NEVER_SILENT);
   d.spike(1000);   // edge at 1000, handled later (e.g. after a 10 ms pulseIn)
   CHECK(d.update(1500));
 }
 
 TEST(drive_older_stamp_does_not_move_timeout_back) {
-  Drive d(500);
+  Drive d(500, NEVER_SILENT);
   d.spike(1000);
   d.spike(1300);
   d.spike(1200);   // handled late, older than the newest
@@ -239,8 +242,9 @@ TEST(drive_older_stamp_does_not_move_timeout_back) {
 }
 
 TEST(drive_millis_wraparound) {
-  Drive d(500);
+  Drive d(500, NEVER_SILENT);
   uint32_t t = 0xFFFFFF00UL;   // 256 ms before millis() wraps
+  d.host_heard(t);
   CHECK(d.spike(t));
   CHECK(!d.update(0xFFFFFFFFUL));
   CHECK(!d.update(243));   // t + 499 after the wrap
@@ -248,21 +252,52 @@ TEST(drive_millis_wraparound) {
   CHECK(d.update(244));    // t + 500
   CHECK_EQ(d.state(), DRIVE_FORWARD);
   // a spike just before the wrap restarting a timeout across it
-  Drive e(500);
+  Drive e(500, NEVER_SILENT);
+  e.host_heard(0xFFFFFE00UL);
   e.spike(0xFFFFFE00UL);
   e.spike(0xFFFFFFF0UL);
   CHECK(!e.update(0x000001E3UL));   // 0xFFFFFFF0 + 499
   CHECK(e.update(0x000001E4UL));    // 0xFFFFFFF0 + 500
 }
 
-TEST(drive_stop_and_start) {
-  Drive d(500);
-  d.stop();
-  CHECK_EQ(d.state(), DRIVE_STOPPED);
-  CHECK(!d.spike(10));
-  CHECK_EQ(d.state(), DRIVE_STOPPED);
-  d.start();
+TEST(drive_failsafe_stops_after_silence_and_resumes_on_heartbeat) {
+  Drive d(500, 1000);   // silence counts from power-on (t = 0)
+  CHECK(!d.update(999));
   CHECK_EQ(d.state(), DRIVE_FORWARD);
+  CHECK(d.update(1000));
+  CHECK_EQ(d.state(), DRIVE_STOPPED);
+  CHECK_EQ(d.failsafe_stops(), 1u);
+  CHECK(!d.update(5000));            // stays stopped, counted once
+  CHECK(!d.spike(5001));             // spikes do not move a stopped robot
+  CHECK_EQ(d.state(), DRIVE_STOPPED);
+  CHECK(d.host_heard(6000));         // the next heartbeat: forward again
+  CHECK_EQ(d.state(), DRIVE_FORWARD);
+  CHECK(!d.host_heard(6100));        // heartbeats while driving change nothing
+  CHECK(!d.update(7099));
+  CHECK(d.update(7100));             // 1000 ms after the last heartbeat
+  CHECK_EQ(d.failsafe_stops(), 2u);
+}
+
+TEST(drive_failsafe_overrides_a_turn_and_heartbeats_keep_it_off) {
+  Drive d(500, 1000);
+  for (uint32_t t = 0; t <= 3000; t += 100) {
+    d.host_heard(t);
+    CHECK(!d.update(t + 50) || d.state() != DRIVE_STOPPED);
+  }
+  CHECK_EQ(d.failsafe_stops(), 0u);
+  CHECK(d.spike(3000));
+  CHECK_EQ(d.state(), DRIVE_TURN_RIGHT);
+  CHECK(d.update(4000));             // the host went silent mid-turn
+  CHECK_EQ(d.state(), DRIVE_STOPPED);
+  CHECK(d.host_heard(4200));
+  CHECK_EQ(d.state(), DRIVE_FORWARD);   // resumes forward, not the old turn
+}
+
+TEST(drive_failsafe_millis_wraparound) {
+  Drive d(500, 1000);
+  d.host_heard(0xFFFFFE00UL);
+  CHECK(!d.update(0x000001E7UL));    // 999 ms later, across the wrap
+  CHECK(d.update(0x000001E8UL));     // 1000 ms later
 }
 
 // =================================================================== Synth
@@ -415,16 +450,22 @@ TEST(frame_decoder_several_frames_from_one_byte) {
 
 TEST(encode_rejects_long_payload_and_small_buffer) {
   uint8_t p[17] = {0};
-  uint8_t out[32];
+  uint8_t out[64];
+  const uint8_t kb[] = "0123456789abcdef";
+  rtod::LinkKey key = {kb, 16};
   CHECK_EQ(rtod::encode_frame(1, 0, p, 17, out, sizeof out), 0u);
-  CHECK_EQ(rtod::encode_datagram(1, 0, p, 17, out, sizeof out), 0u);
+  CHECK_EQ(rtod::encode_datagram(1, 7, 0, p, 17, nullptr, out, sizeof out), 0u);
   CHECK_EQ(rtod::encode_frame(1, 0, p, 16, out, 21), 0u);
   CHECK_EQ(rtod::encode_frame(1, 0, p, 16, out, 22), 22u);
-  CHECK_EQ(rtod::encode_datagram(1, 0, p, 16, out, 23), 0u);
-  CHECK_EQ(rtod::encode_datagram(1, 0, p, 16, out, 24), 24u);
-  rtod::Message m;
-  CHECK_EQ(rtod::decode_datagram(out, 24, &m), rtod::DGRAM_OK);
+  CHECK_EQ(rtod::encode_datagram(1, 7, 0, p, 16, nullptr, out, 34), 0u);
+  CHECK_EQ(rtod::encode_datagram(1, 7, 0, p, 16, nullptr, out, 35), 35u);
+  rtod::Datagram m;
+  CHECK_EQ(rtod::decode_datagram(out, 35, &m), rtod::DGRAM_OK);
   CHECK_EQ(m.len, 16);
+  CHECK_EQ(rtod::encode_datagram(1, 7, 0, p, 16, &key, out, 42), 0u);
+  CHECK_EQ(rtod::encode_datagram(1, 7, 0, p, 16, &key, out, 43), 43u);   // DGRAM_MAX
+  CHECK_EQ(rtod::decode_datagram(out, 43, &m), rtod::DGRAM_OK);
+  CHECK(rtod::datagram_tag_ok(out, 43, key));
   CHECK_EQ(rtod::decode_datagram(nullptr, 0, &m), rtod::DGRAM_SHORT);
 }
 
@@ -441,6 +482,51 @@ TEST(le_helpers) {
   CHECK(rtod::is_cmd_type(0x11));
   CHECK(!rtod::is_cmd_type(0x02));
   CHECK(!rtod::is_cmd_type(0x20));
+}
+
+// =========================================================== LinkRx, FrameSeq
+
+TEST(frame_seq_gaps_and_restart) {
+  rtod::FrameSeq q;
+  CHECK_EQ(q.check(10, false), 0);
+  CHECK_EQ(q.check(11, false), 0);
+  CHECK_EQ(q.check(14, false), 2);
+  CHECK_EQ(q.check(1, false), 242);    // 14 -> 1 across the wrap: 242 missing
+  CHECK_EQ(q.check(0, true), 0);       // the sender booted: no gap
+  CHECK_EQ(q.check(1, false), 0);
+  CHECK_EQ(q.lost, 244u);
+}
+
+TEST(link_rx_frames_gaps_timeout_and_bridge_hello) {
+  LinkRx rx(10);
+  uint8_t f[rtod::FRAME_MAX];
+  rtod::Message m;
+  int got = 0;
+  const uint8_t seqs[] = {0, 1, 4};
+  for (uint8_t s : seqs) {
+    size_t n = rtod::encode_frame(rtod::MSG_CMD_HEARTBEAT, s, nullptr, 0, f, sizeof f);
+    for (size_t i = 0; i < n; i++) {
+      rx.push(f[i], 100);
+      while (rx.poll(&m)) got++;
+    }
+  }
+  CHECK_EQ(got, 3);
+  CHECK_EQ(rx.lost(), 2u);
+  uint8_t p = rtod::PROTO_VERSION;
+  size_t n = rtod::encode_frame(rtod::MSG_BRIDGE_HELLO, 0, &p, 1, f, sizeof f);   // bridge rebooted: SEQ 0
+  for (size_t i = 0; i < n; i++) {
+    rx.push(f[i], 200);
+    while (rx.poll(&m)) got++;
+  }
+  CHECK_EQ(rx.lost(), 2u);
+  n = rtod::encode_frame(rtod::MSG_CMD_HEARTBEAT, 1, nullptr, 0, f, sizeof f);
+  for (size_t i = 0; i < 3; i++) rx.push(f[i], 300);   // a frame cut short
+  rx.check_timeout(309);
+  CHECK_EQ(rx.truncated, 0u);
+  rx.check_timeout(310);
+  CHECK_EQ(rx.truncated, 1u);
+  CHECK_EQ(rx.bad(), 1u);
+  CHECK_EQ(rx.frames(), 4u);
 }
 
 // ================================================================== Bridge
@@ -469,6 +555,8 @@ struct FakeIO : BridgeIO {
     room -= n;
   }
   void spike_pin(bool high) override { edges.push_back(Edge{now_us, high}); }
+  uint64_t rng = 0x123456789ULL;
+  uint64_t random64() override { return rng = rng * 6364136223846793005ULL + 1442695040888963407ULL; }
   void event(BridgeEvent ev, uint32_t, uint32_t) override { events.push_back(event_name(ev)); }
   int count_event(const char* name) const {
     int n = 0;
@@ -479,8 +567,10 @@ struct FakeIO : BridgeIO {
 
 static const uint8_t HOST_IP[4] = {192, 168, 4, 2};
 static const uint8_t OTHER_IP[4] = {192, 168, 4, 3};
+static const uint64_t S1 = 0x1111222233334444ULL;   // the test host's session
+static const uint8_t KEY[] = "a-test-link-key-16+";
 
-static BridgeConfig test_config() {
+static BridgeConfig test_config(bool keyed = false) {
   BridgeConfig c;
   std::memcpy(c.host_ip, HOST_IP, 4);
   c.host_port = 8889;
@@ -490,18 +580,28 @@ static BridgeConfig test_config() {
   c.pulse_queue_max = 16;
   c.firmware_id = 0x12345678;
   c.wifi_mode = 0;
+  c.challenge_interval_ms = 50;
+  c.key.data = KEY;
+  c.key.len = keyed ? sizeof(KEY) - 1 : 0;
   return c;
 }
 
-static std::vector<uint8_t> dgram(uint8_t type, uint16_t seq, const std::vector<uint8_t>& p) {
+static std::vector<uint8_t> dgram(uint8_t type, uint32_t seq, const std::vector<uint8_t>& p, uint64_t session = S1,
+                                  bool keyed = false) {
   uint8_t out[rtod::DGRAM_MAX];
-  size_t n = rtod::encode_datagram(type, seq, p.data(), (uint8_t)p.size(), out, sizeof out);
+  rtod::LinkKey k = {KEY, keyed ? sizeof(KEY) - 1 : 0};
+  size_t n = rtod::encode_datagram(type, session, seq, p.data(), (uint8_t)p.size(), &k, out, sizeof out);
   return std::vector<uint8_t>(out, out + n);
 }
 static std::vector<uint8_t> frame(uint8_t type, uint8_t seq, const std::vector<uint8_t>& p) {
   uint8_t out[rtod::FRAME_MAX];
   size_t n = rtod::encode_frame(type, seq, p.data(), (uint8_t)p.size(), out, sizeof out);
   return std::vector<uint8_t>(out, out + n);
+}
+static std::vector<uint8_t> u64le(uint64_t v) {
+  std::vector<uint8_t> p(8);
+  rtod::put_u64(p.data(), v);
+  return p;
 }
 static const std::vector<uint8_t> SPIKE_P = {0x40, 0xe2, 0x01, 0x00, 0x00};
 
@@ -517,32 +617,74 @@ static void at(Bridge& b, FakeIO& io, uint32_t t_us) {
 static void uart_feed(Bridge& b, const std::vector<uint8_t>& bytes, uint32_t t_ms) {
   for (uint8_t x : bytes) b.uart_rx(x, t_ms);
 }
+static rtod::Datagram decoded(const std::vector<uint8_t>& d) {
+  rtod::Datagram m;
+  std::memset(&m, 0, sizeof m);
+  CHECK_EQ(rtod::decode_datagram(d.data(), d.size(), &m), rtod::DGRAM_OK);
+  return m;
+}
 
-TEST(bridge_uart_frames_become_datagrams) {
+// The host's handshake (docs/protocol.md, "Sessions"): SESSION_OPEN with no
+// challenge (seq first_seq), the bridge's challenge, SESSION_OPEN with it
+// (first_seq + 1): returns the challenge used. Clears what the bridge sent.
+static uint64_t open_session(Bridge& b, FakeIO& io, uint64_t session, uint32_t first_seq = 0, bool keyed = false,
+                             uint32_t t_us = 0) {
+  size_t sent0 = io.sent.size();
+  rx(b, io, dgram(rtod::MSG_SESSION_OPEN, first_seq, u64le(0), session, keyed), t_us);
+  CHECK_EQ(io.sent.size(), sent0 + 1);
+  rtod::Datagram ch = decoded(io.sent.back());
+  CHECK_EQ(ch.type, rtod::MSG_SESSION_STATE);
+  CHECK_EQ(ch.payload[0], rtod::SESSION_CHALLENGE);
+  CHECK(ch.session == session);                        // addressed to the asker's session
+  CHECK_EQ(rtod::get_u32(ch.payload + 9), first_seq);  // echoes the datagram that asked
+  uint64_t challenge = rtod::get_u64(ch.payload + 1);
+  CHECK(challenge != 0);
+  rx(b, io, dgram(rtod::MSG_SESSION_OPEN, first_seq + 1, u64le(challenge), session, keyed), t_us);
+  CHECK(b.session_open());
+  CHECK(b.session() == session);
+  rtod::Datagram ok = decoded(io.sent.back());
+  CHECK_EQ(ok.payload[0], rtod::SESSION_ACCEPTED);
+  CHECK_EQ(ok.seq, 0u);                                // the bridge's counter restarts per session
+  io.sent.clear();
+  return challenge;
+}
+
+TEST(bridge_uart_frames_become_datagrams_once_a_session_is_open) {
   FakeIO io;
   Bridge b(test_config(), io);
-  uart_feed(b, frame(rtod::MSG_TLM_HELLO, 0, {1, 1}), 0);
+  uart_feed(b, frame(rtod::MSG_TLM_HELLO, 0, {1, 2}), 0);   // before any session: nobody to send to
+  CHECK(io.sent.empty());
+  CHECK_EQ(b.counters().no_session, 1u);
+  open_session(b, io, S1);
   uart_feed(b, frame(rtod::MSG_TOF, 1, {0xfb, 0x16}), 5);
   uart_feed(b, frame(rtod::MSG_TLM_SPIKE, 2, {0xe8, 3, 0, 0, 0x44, 0x42, 0x0f, 0}), 6);
-  CHECK_EQ(io.sent.size(), 3u);
-  rtod::Message m;
-  CHECK_EQ(rtod::decode_datagram(io.sent[1].data(), io.sent[1].size(), &m), rtod::DGRAM_OK);
+  CHECK_EQ(io.sent.size(), 2u);
+  rtod::Datagram m = decoded(io.sent[0]);
   CHECK_EQ(m.type, rtod::MSG_TOF);
-  CHECK_EQ(m.seq, 1);   // the bridge's own u16 sequence
+  CHECK_EQ(m.seq, 1u);   // the bridge's own u32 sequence (0 was SESSION_STATE accepted)
+  CHECK(m.session == S1);
   CHECK_EQ(m.len, 2);
   CHECK_EQ(m.payload[0], 0xfb);
-  CHECK(io.sent[1] == dgram(rtod::MSG_TOF, 1, {0xfb, 0x16}));
-  CHECK(io.sent[2] == dgram(rtod::MSG_TLM_SPIKE, 2, {0xe8, 3, 0, 0, 0x44, 0x42, 0x0f, 0}));
+  CHECK(io.sent[0] == dgram(rtod::MSG_TOF, 1, {0xfb, 0x16}));
+  CHECK(io.sent[1] == dgram(rtod::MSG_TLM_SPIKE, 2, {0xe8, 3, 0, 0, 0x44, 0x42, 0x0f, 0}));
   CHECK_EQ(b.counters().uart_frames, 3u);
-  CHECK_EQ(b.counters().udp_tx, 3u);
   CHECK_EQ(io.count_event("romeo_hello"), 1);
+  CHECK_EQ(io.count_event("session_open"), 1);
   CHECK(io.uart.empty());
   CHECK(io.edges.empty());
+}
+
+TEST(bridge_boot_frame_to_the_romeo) {
+  FakeIO io;
+  Bridge b(test_config(), io);
+  b.boot();
+  CHECK(io.uart == frame(rtod::MSG_BRIDGE_HELLO, 0, {rtod::PROTO_VERSION}));
 }
 
 TEST(bridge_uart_garbage_and_bad_crc_counted) {
   FakeIO io;
   Bridge b(test_config(), io);
+  open_session(b, io, S1);
   std::vector<uint8_t> bad = frame(rtod::MSG_TOF, 1, {0xe8, 0x03});
   bad[4] ^= 0x10;   // corrupt the payload
   std::vector<uint8_t> s = {0x00, 0xff, 0xA5, 0x40};   // garbage, a bad header
@@ -561,6 +703,7 @@ TEST(bridge_uart_garbage_and_bad_crc_counted) {
 TEST(bridge_uart_interbyte_timeout_truncates) {
   FakeIO io;
   Bridge b(test_config(), io);
+  open_session(b, io, S1);
   std::vector<uint8_t> f = frame(rtod::MSG_TOF, 1, {0xe8, 0x03});
   uart_feed(b, std::vector<uint8_t>(f.begin(), f.begin() + 4), 100);
   b.uart_check_timeout(109);
@@ -583,6 +726,7 @@ TEST(bridge_uart_interbyte_timeout_truncates) {
 TEST(bridge_uart_seq_gap_counted) {
   FakeIO io;
   Bridge b(test_config(), io);
+  open_session(b, io, S1);
   uart_feed(b, frame(rtod::MSG_TOF, 1, {1, 0}), 0);
   uart_feed(b, frame(rtod::MSG_TOF, 2, {1, 0}), 0);
   uart_feed(b, frame(rtod::MSG_TOF, 5, {1, 0}), 0);
@@ -591,12 +735,15 @@ TEST(bridge_uart_seq_gap_counted) {
   uart_feed(b, frame(rtod::MSG_TOF, 1, {1, 0}), 0);
   CHECK_EQ(b.counters().uart_seq_lost, 2u);
   CHECK_EQ(io.sent.size(), 5u);
+  CHECK(b.send_status());
+  CHECK_EQ(rtod::get_u16(decoded(io.sent.back()).payload + 2), 2);   // uart_lost reaches the host
 }
 
 TEST(bridge_spike_becomes_one_pulse) {
   FakeIO io;
   Bridge b(test_config(), io);
-  rx(b, io, dgram(rtod::MSG_SPIKE, 0, SPIKE_P), 1000);
+  open_session(b, io, S1);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 2, SPIKE_P), 1000);
   CHECK_EQ(io.edges.size(), 1u);   // started at once
   CHECK_EQ(io.edges[0].t, 1000u);
   CHECK(io.edges[0].level);
@@ -614,20 +761,17 @@ TEST(bridge_spike_becomes_one_pulse) {
 TEST(bridge_close_spikes_are_queued_not_lost) {
   FakeIO io;
   Bridge b(test_config(), io);
-  rx(b, io, dgram(rtod::MSG_SPIKE, 0, SPIKE_P), 1000);
-  rx(b, io, dgram(rtod::MSG_SPIKE, 1, SPIKE_P), 1010);   // during the first pulse
-  rx(b, io, dgram(rtod::MSG_SPIKE, 2, SPIKE_P), 1010);   // same instant
+  open_session(b, io, S1);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 2, SPIKE_P), 1000);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 3, SPIKE_P), 1010);   // during the first pulse
+  rx(b, io, dgram(rtod::MSG_SPIKE, 4, SPIKE_P), 1010);   // same instant
   CHECK_EQ(b.pulses_pending(), 2);
   for (uint32_t t = 1010; t <= 1400; t += 1) at(b, io, t);
   CHECK_EQ(b.counters().spikes_out, 3u);
   CHECK_EQ(b.pulses_pending(), 0);
   CHECK_EQ(io.edges.size(), 6u);
   // widths and low gaps: a micros() difference of 51, so >= 50 us of real time
-  CHECK_EQ(io.edges[1].t - io.edges[0].t, 51u);
-  CHECK_EQ(io.edges[2].t - io.edges[1].t, 51u);
-  CHECK_EQ(io.edges[3].t - io.edges[2].t, 51u);
-  CHECK_EQ(io.edges[4].t - io.edges[3].t, 51u);
-  CHECK_EQ(io.edges[5].t - io.edges[4].t, 51u);
+  for (size_t i = 1; i < io.edges.size(); i++) CHECK_EQ(io.edges[i].t - io.edges[i - 1].t, 51u);
   for (size_t i = 0; i < io.edges.size(); i++) CHECK_EQ(io.edges[i].level, i % 2 == 0);
 }
 
@@ -636,8 +780,9 @@ TEST(bridge_pulse_width_configurable_and_wrap_safe) {
   BridgeConfig c = test_config();
   c.pulse_width_us = 200;
   Bridge b(c, io);
+  open_session(b, io, S1);
   uint32_t t0 = 0xFFFFFFF0UL;
-  rx(b, io, dgram(rtod::MSG_SPIKE, 0, SPIKE_P), t0);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 2, SPIKE_P), t0);
   at(b, io, t0 + 200);   // wraps
   CHECK_EQ(io.edges.size(), 1u);
   at(b, io, t0 + 201);
@@ -648,7 +793,8 @@ TEST(bridge_pulse_width_configurable_and_wrap_safe) {
 TEST(bridge_pulse_queue_limit_counted) {
   FakeIO io;
   Bridge b(test_config(), io);   // queue max 16
-  for (uint16_t s = 0; s < 20; s++) rx(b, io, dgram(rtod::MSG_SPIKE, s, SPIKE_P), 1000);
+  open_session(b, io, S1);
+  for (uint32_t s = 2; s < 22; s++) rx(b, io, dgram(rtod::MSG_SPIKE, s, SPIKE_P), 1000);
   CHECK_EQ(b.counters().spikes_in, 20u);
   CHECK_EQ(b.pulses_pending(), 16);   // one is already on the line
   CHECK_EQ(b.counters().pulse_queue_full, 3u);
@@ -658,15 +804,17 @@ TEST(bridge_pulse_queue_limit_counted) {
 TEST(bridge_foreign_sources_dropped) {
   FakeIO io;
   Bridge b(test_config(), io);
-  rx(b, io, dgram(rtod::MSG_SPIKE, 0, SPIKE_P), 1000, OTHER_IP, 8889);
-  rx(b, io, dgram(rtod::MSG_SPIKE, 1, SPIKE_P), 1000, HOST_IP, 9999);
-  rx(b, io, dgram(rtod::MSG_CMD_TELEMETRY, 2, {7}), 1000, OTHER_IP, 8889);
+  open_session(b, io, S1);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 2, SPIKE_P), 1000, OTHER_IP, 8889);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 3, SPIKE_P), 1000, HOST_IP, 9999);
+  rx(b, io, dgram(rtod::MSG_SESSION_OPEN, 0, u64le(0), 0x77), 1000, OTHER_IP, 8889);
   CHECK(io.edges.empty());
   CHECK(io.uart.empty());
+  CHECK(io.sent.empty());   // no challenge for strangers
   CHECK_EQ(b.counters().udp_foreign, 3u);
   CHECK_EQ(io.count_event("udp_foreign"), 3);
   // the foreign datagrams did not touch the host's sequence state
-  rx(b, io, dgram(rtod::MSG_SPIKE, 0, SPIKE_P), 2000);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 2, SPIKE_P), 2000);
   CHECK_EQ(b.counters().spikes_out, 1u);
   CHECK_EQ(b.counters().udp_duplicate, 0u);
 }
@@ -674,65 +822,197 @@ TEST(bridge_foreign_sources_dropped) {
 TEST(bridge_malformed_dropped) {
   FakeIO io;
   Bridge b(test_config(), io);
-  std::vector<uint8_t> d = dgram(rtod::MSG_SPIKE, 0, SPIKE_P);
+  open_session(b, io, S1);
+  std::vector<uint8_t> d = dgram(rtod::MSG_SPIKE, 2, SPIKE_P);
   std::vector<uint8_t> crc = d;
   crc.back() ^= 1;
   rx(b, io, crc, 0);
   rx(b, io, std::vector<uint8_t>(d.begin(), d.begin() + 5), 0);   // short
   std::vector<uint8_t> ver = d;
-  ver[2] = 2;
+  ver[2] = 1;   // the previous protocol version
   rx(b, io, ver, 0);
   std::vector<uint8_t> mag = d;
   mag[0] = 'X';
   rx(b, io, mag, 0);
-  std::vector<uint8_t> lng(32, 0);
+  std::vector<uint8_t> lng(64, 0);
   lng[0] = 'R';
   lng[1] = 'T';
-  lng[2] = 1;
+  lng[2] = rtod::PROTO_VERSION;
   rx(b, io, lng, 0);
   rx(b, io, std::vector<uint8_t>(), 0);
   CHECK_EQ(b.counters().udp_malformed, 6u);
   CHECK(io.edges.empty());
   CHECK_EQ(b.status_udp_bad(), 6);
-  rx(b, io, d, 0);   // the sequence check still sees seq 0 as first
+  rx(b, io, d, 0);   // the sequence state was not touched
   CHECK_EQ(b.counters().spikes_out, 1u);
 }
 
-TEST(bridge_duplicate_and_stale_dropped) {
+TEST(bridge_duplicate_reordered_and_stale) {
   FakeIO io;
   Bridge b(test_config(), io);
+  open_session(b, io, S1, 98);   // handshake at 98, 99
   rx(b, io, dgram(rtod::MSG_SPIKE, 100, SPIKE_P), 0);
   rx(b, io, dgram(rtod::MSG_SPIKE, 100, SPIKE_P), 0);   // duplicate
-  rx(b, io, dgram(rtod::MSG_SPIKE, 103, SPIKE_P), 0);   // 2 lost
-  rx(b, io, dgram(rtod::MSG_SPIKE, 101, SPIKE_P), 0);   // stale (reordered)
-  rx(b, io, dgram(rtod::MSG_SPIKE, 40, SPIKE_P), 0);    // 63 behind: stale
-  rx(b, io, dgram(rtod::MSG_SPIKE, 39, SPIKE_P), 0);    // 64 behind: stale
-  CHECK_EQ(b.counters().udp_duplicate, 1u);
-  CHECK_EQ(b.counters().udp_stale, 3u);
-  CHECK_EQ(b.counters().udp_lost, 2u);
-  CHECK_EQ(b.counters().spikes_in, 2u);
-  rx(b, io, dgram(rtod::MSG_SPIKE, 38, SPIKE_P), 0);    // 65 behind: host restarted, resync
-  CHECK_EQ(b.counters().udp_resync, 1u);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 103, SPIKE_P), 0);   // 2 lost...
+  rx(b, io, dgram(rtod::MSG_SPIKE, 101, SPIKE_P), 0);   // ...one of them only late: reordered, accepted
+  rx(b, io, dgram(rtod::MSG_SPIKE, 101, SPIKE_P), 0);   // and only once
+  rx(b, io, dgram(rtod::MSG_SPIKE, 40, SPIKE_P), 0);    // before the session's first: stale
+  CHECK_EQ(b.counters().udp_duplicate, 2u);
+  CHECK_EQ(b.counters().udp_reordered, 1u);
+  CHECK_EQ(b.counters().udp_stale, 1u);
+  CHECK_EQ(b.counters().udp_lost, 1u);
   CHECK_EQ(b.counters().spikes_in, 3u);
-  rx(b, io, dgram(rtod::MSG_SPIKE, 39, SPIKE_P), 0);
-  CHECK_EQ(b.counters().spikes_in, 4u);
-  CHECK_EQ(io.count_event("udp_duplicate"), 1);
-  CHECK_EQ(io.count_event("udp_stale"), 3);
+  for (uint32_t s = 104; s < 300; s++) rx(b, io, dgram(rtod::MSG_CMD_HEARTBEAT, s, {}), 0);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 103, SPIKE_P), 0);   // replayed, far behind: stale
+  CHECK_EQ(b.counters().udp_stale, 2u);
+  CHECK_EQ(b.counters().spikes_in, 3u);
+  CHECK_EQ(io.count_event("udp_duplicate"), 2);
+  CHECK_EQ(io.count_event("udp_reordered"), 1);
   CHECK_EQ(io.count_event("udp_lost"), 1);
-  CHECK_EQ(io.count_event("udp_resync"), 1);
-  CHECK_EQ(b.status_udp_bad(), 4);
-  // sequence wrap 65535 -> 0 is "new"
+  CHECK_EQ(b.status_udp_rejected(), 4);
+  // the u32 sequence wraps within a session
   FakeIO io2;
   Bridge c(test_config(), io2);
-  rx(c, io2, dgram(rtod::MSG_SPIKE, 65535, SPIKE_P), 0);
+  open_session(c, io2, S1, 0xFFFFFFFDUL);
+  rx(c, io2, dgram(rtod::MSG_SPIKE, 0xFFFFFFFFUL, SPIKE_P), 0);
   rx(c, io2, dgram(rtod::MSG_SPIKE, 0, SPIKE_P), 0);
   CHECK_EQ(c.counters().spikes_in, 2u);
   CHECK_EQ(c.counters().udp_lost, 0u);
 }
 
+TEST(bridge_host_restart_new_session_first_spike_delivered) {
+  // D1: a restarted host's counter starts at 0 again; its new session
+  // restarts the bridge's tracking, so its very first spike is delivered
+  FakeIO io;
+  Bridge b(test_config(), io);
+  open_session(b, io, S1, 0);
+  for (uint32_t s = 2; s < 500; s++) rx(b, io, dgram(rtod::MSG_CMD_HEARTBEAT, s, {}), 0);
+  io.uart.clear();
+  io.room = 1u << 20;
+  const uint64_t S2 = 0x5555666677778888ULL;
+  rx(b, io, dgram(rtod::MSG_SPIKE, 0, SPIKE_P, S2), 1000);   // a new host's spike before its session: no
+  CHECK_EQ(b.counters().spikes_in, 0u);
+  CHECK_EQ(b.counters().udp_old_session, 1u);
+  io.sent.clear();
+  open_session(b, io, S2, 1, false, 100000);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 3, SPIKE_P, S2), 100000);
+  CHECK_EQ(b.counters().spikes_in, 1u);
+  CHECK_EQ(b.counters().spikes_out, 1u);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 600, SPIKE_P, S1), 100100);   // the old host's, still in flight
+  CHECK_EQ(b.counters().udp_old_session, 2u);
+  CHECK_EQ(b.counters().spikes_in, 1u);
+  CHECK_EQ(b.counters().sessions, 2u);
+}
+
+TEST(bridge_session_open_needs_the_current_challenge) {
+  FakeIO io;
+  Bridge b(test_config(), io);
+  uint64_t c1 = open_session(b, io, S1);
+  const uint64_t S2 = 0x9999ULL;
+  // a replayed (or guessed) SESSION_OPEN with the used challenge does not open S2
+  rx(b, io, dgram(rtod::MSG_SESSION_OPEN, 1, u64le(c1), S2), 100000);
+  CHECK(b.session() == S1);
+  CHECK_EQ(b.counters().session_rejected, 1u);
+  CHECK_EQ(io.sent.size(), 1u);   // a challenge for S2 instead: a fresh one
+  uint64_t c2 = rtod::get_u64(decoded(io.sent[0]).payload + 1);
+  CHECK(c2 != c1);
+  // challenges are rate-limited: 50 ms
+  rx(b, io, dgram(rtod::MSG_SESSION_OPEN, 2, u64le(0), S2), 120000);
+  CHECK_EQ(io.sent.size(), 1u);
+  rx(b, io, dgram(rtod::MSG_SESSION_OPEN, 3, u64le(0), S2), 150000);
+  CHECK_EQ(io.sent.size(), 2u);
+  CHECK(rtod::get_u64(decoded(io.sent[1]).payload + 1) == c2);   // the same one until used
+  // the open session keeps working meanwhile
+  rx(b, io, dgram(rtod::MSG_SPIKE, 2, SPIKE_P), 160000);
+  CHECK_EQ(b.counters().spikes_in, 1u);
+  // a retry of the open session's SESSION_OPEN is re-acknowledged, not reopened
+  io.sent.clear();
+  rx(b, io, dgram(rtod::MSG_SESSION_OPEN, 3, u64le(c1), S1), 170000);
+  CHECK_EQ(decoded(io.sent[0]).payload[0], rtod::SESSION_ACCEPTED);
+  CHECK_EQ(b.counters().sessions, 1u);
+}
+
+TEST(bridge_keyed_rejects_forged_unauthenticated_replayed_and_old_session) {
+  FakeIO io;
+  Bridge b(test_config(true), io);
+  CHECK(b.authenticated());
+  // unauthenticated: even the handshake is refused
+  rx(b, io, dgram(rtod::MSG_SESSION_OPEN, 0, u64le(0), S1, false), 0);
+  CHECK(io.sent.empty());
+  CHECK_EQ(b.counters().udp_unauth, 1u);
+  open_session(b, io, S1, 1, true);
+  // the bridge's own datagrams are tagged
+  uart_feed(b, frame(rtod::MSG_TOF, 1, {1, 2}), 0);
+  rtod::LinkKey k = {KEY, sizeof(KEY) - 1};
+  CHECK(rtod::datagram_tag_ok(io.sent.back().data(), io.sent.back().size(), k));
+  std::vector<uint8_t> good = dgram(rtod::MSG_SPIKE, 3, SPIKE_P, S1, true);
+  rx(b, io, good, 1000);
+  CHECK_EQ(b.counters().spikes_in, 1u);
+  // forged: the tag of a changed payload, and a datagram without the key's tag
+  std::vector<uint8_t> forged = dgram(rtod::MSG_SPIKE, 4, SPIKE_P, S1, true);
+  forged[rtod::DGRAM_HEADER] ^= 1;
+  uint16_t crc = rtod::crc16(forged.data(), forged.size() - 2);
+  rtod::put_u16(forged.data() + forged.size() - 2, crc);   // a forger recomputes the CRC
+  rx(b, io, forged, 2000);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 5, SPIKE_P, S1, false), 2000);
+  // replayed: the good one again, now and much later
+  rx(b, io, good, 3000);
+  for (uint32_t s = 6; s < 200; s++) rx(b, io, dgram(rtod::MSG_CMD_HEARTBEAT, s, {}, S1, true), 3000);
+  rx(b, io, good, 4000);
+  // an old session's datagram (authentic, but not this session)
+  rx(b, io, dgram(rtod::MSG_SPIKE, 500, SPIKE_P, 0x4242, true), 5000);
+  CHECK_EQ(b.counters().spikes_in, 1u);
+  CHECK_EQ(b.counters().udp_bad_tag, 1u);
+  CHECK_EQ(b.counters().udp_unauth, 2u);
+  CHECK_EQ(b.counters().udp_duplicate, 1u);
+  CHECK_EQ(b.counters().udp_stale, 1u);
+  CHECK_EQ(b.counters().udp_old_session, 1u);
+  CHECK_EQ(io.edges.size(), 1u);   // one pulse started: only the good spike
+  CHECK_EQ(b.counters().spikes_out, 1u);
+}
+
+TEST(bridge_unkeyed_refuses_tagged) {
+  FakeIO io;
+  Bridge b(test_config(false), io);
+  rx(b, io, dgram(rtod::MSG_SESSION_OPEN, 0, u64le(0), S1, true), 0);
+  CHECK(io.sent.empty());
+  CHECK_EQ(b.counters().udp_tagged, 1u);
+}
+
+TEST(bridge_heartbeat_forwarded_to_the_romeo) {
+  FakeIO io;
+  Bridge b(test_config(), io);
+  open_session(b, io, S1);
+  rx(b, io, dgram(rtod::MSG_CMD_HEARTBEAT, 2, {}), 0);
+  rx(b, io, dgram(rtod::MSG_CMD_HEARTBEAT, 3, {}), 100000);
+  std::vector<uint8_t> want = frame(rtod::MSG_CMD_HEARTBEAT, 0, {});
+  std::vector<uint8_t> w2 = frame(rtod::MSG_CMD_HEARTBEAT, 1, {});
+  want.insert(want.end(), w2.begin(), w2.end());
+  CHECK(io.uart == want);
+  CHECK_EQ(b.counters().heartbeats, 2u);
+  CHECK_EQ(b.counters().cmd_forwarded, 2u);
+}
+
+TEST(bridge_rebooted_bridge_challenges_the_hosts_heartbeats) {
+  // the bridge lost the session (it rebooted): the host's heartbeats get a
+  // challenge back, rate-limited, echoing the heartbeat's seq
+  FakeIO io;
+  Bridge b(test_config(), io);
+  rx(b, io, dgram(rtod::MSG_CMD_HEARTBEAT, 700, {}), 0);
+  rx(b, io, dgram(rtod::MSG_CMD_HEARTBEAT, 701, {}), 10000);
+  CHECK_EQ(io.sent.size(), 1u);
+  rtod::Datagram ch = decoded(io.sent[0]);
+  CHECK_EQ(ch.payload[0], rtod::SESSION_CHALLENGE);
+  CHECK_EQ(rtod::get_u32(ch.payload + 9), 700u);
+  CHECK(ch.session == S1);
+  CHECK_EQ(b.counters().udp_old_session, 2u);
+  CHECK(io.uart.empty());
+}
+
 TEST(bridge_cmd_reframed_to_uart) {
   FakeIO io;
   Bridge b(test_config(), io);
+  open_session(b, io, S1);
   std::vector<uint8_t> p = {0x01, 0xbe, 0x05, 0x00, 0x00, 0x00, 0x00};
   rx(b, io, dgram(rtod::MSG_CMD_SYNTH, 3, p), 0);
   rx(b, io, dgram(rtod::MSG_CMD_TELEMETRY, 4, {0x07}), 0);
@@ -749,12 +1029,14 @@ TEST(bridge_cmd_dropped_when_uart_tx_full) {
   FakeIO io;
   io.room = 12;   // a CMD_SYNTH frame is 13 bytes
   Bridge b(test_config(), io);
+  open_session(b, io, S1);
   std::vector<uint8_t> p = {0x01, 0xbe, 0x05, 0x00, 0x00, 0x00, 0x00};
-  rx(b, io, dgram(rtod::MSG_CMD_SYNTH, 0, p), 0);
+  rx(b, io, dgram(rtod::MSG_CMD_SYNTH, 2, p), 0);
   CHECK(io.uart.empty());
   CHECK_EQ(b.counters().uart_tx_full, 1u);
+  CHECK_EQ(b.counters().cmd_forwarded, 0u);
   CHECK_EQ(io.count_event("uart_tx_full"), 1);
-  rx(b, io, dgram(rtod::MSG_CMD_TELEMETRY, 1, {0x01}), 0);   // 7 bytes: fits
+  rx(b, io, dgram(rtod::MSG_CMD_TELEMETRY, 3, {0x01}), 0);   // 7 bytes: fits
   CHECK_EQ(io.uart.size(), 7u);
   CHECK(io.uart == frame(rtod::MSG_CMD_TELEMETRY, 0, {0x01}));   // SEQ not consumed by the drop
 }
@@ -762,9 +1044,10 @@ TEST(bridge_cmd_dropped_when_uart_tx_full) {
 TEST(bridge_unexpected_type_or_length_dropped) {
   FakeIO io;
   Bridge b(test_config(), io);
-  rx(b, io, dgram(rtod::MSG_TOF, 0, {1, 2}), 0);           // host must not send TOF
-  rx(b, io, dgram(rtod::MSG_SPIKE, 1, {1, 2, 3}), 0);      // SPIKE with a wrong payload
-  rx(b, io, dgram(rtod::MSG_TLM_HELLO, 2, {1, 1}), 0);
+  open_session(b, io, S1);
+  rx(b, io, dgram(rtod::MSG_TOF, 2, {1, 2}), 0);           // host must not send TOF
+  rx(b, io, dgram(rtod::MSG_SPIKE, 3, {1, 2, 3}), 0);      // SPIKE with a wrong payload
+  rx(b, io, dgram(rtod::MSG_TLM_HELLO, 4, {1, 1}), 0);
   CHECK_EQ(b.counters().udp_bad_type, 3u);
   CHECK(io.edges.empty());
   CHECK(io.uart.empty());
@@ -775,41 +1058,50 @@ TEST(bridge_unexpected_type_or_length_dropped) {
 TEST(bridge_status_datagram) {
   FakeIO io;
   Bridge b(test_config(), io);
+  open_session(b, io, S1);
   std::vector<uint8_t> bad = frame(rtod::MSG_TOF, 1, {0xe8, 0x03});
   bad[5] ^= 1;
   uart_feed(b, bad, 0);
-  rx(b, io, dgram(rtod::MSG_SPIKE, 0, SPIKE_P), 0, OTHER_IP, 8889);
-  rx(b, io, dgram(rtod::MSG_SPIKE, 0, SPIKE_P), 0);
-  rx(b, io, dgram(rtod::MSG_SPIKE, 0, SPIKE_P), 0);   // duplicate
+  uart_feed(b, frame(rtod::MSG_TOF, 1, {1, 0}), 0);
+  uart_feed(b, frame(rtod::MSG_TOF, 4, {1, 0}), 0);                 // 2 frames lost
+  rx(b, io, dgram(rtod::MSG_SPIKE, 2, SPIKE_P), 0, OTHER_IP, 8889);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 2, SPIKE_P), 0);
+  rx(b, io, dgram(rtod::MSG_SPIKE, 2, SPIKE_P), 0);                 // duplicate
+  rx(b, io, dgram(rtod::MSG_SPIKE, 5, SPIKE_P), 0);                 // 2 lost
+  rx(b, io, dgram(rtod::MSG_TOF, 6, {1, 2}), 0);                    // bad type
+  io.sent.clear();
   CHECK(b.send_status());
   CHECK_EQ(io.sent.size(), 1u);
-  rtod::Message m;
-  CHECK_EQ(rtod::decode_datagram(io.sent[0].data(), io.sent[0].size(), &m), rtod::DGRAM_OK);
+  rtod::Datagram m = decoded(io.sent[0]);
   CHECK_EQ(m.type, rtod::MSG_BRIDGE_STATUS);
-  CHECK_EQ(m.len, 8);
-  CHECK_EQ(rtod::get_u16(m.payload + 0), 1);   // uart_bad
-  CHECK_EQ(rtod::get_u16(m.payload + 2), 1);   // udp_bad
-  CHECK_EQ(rtod::get_u16(m.payload + 4), 1);   // udp_foreign
-  CHECK_EQ(rtod::get_u16(m.payload + 6), 1);   // spikes_out
+  CHECK_EQ(m.len, rtod::LEN_BRIDGE_STATUS);
+  CHECK_EQ(rtod::get_u16(m.payload + 0), 1);    // uart_bad
+  CHECK_EQ(rtod::get_u16(m.payload + 2), 2);    // uart_lost
+  CHECK_EQ(rtod::get_u16(m.payload + 4), 1);    // udp_bad
+  CHECK_EQ(rtod::get_u16(m.payload + 6), 2);    // udp_lost
+  CHECK_EQ(rtod::get_u16(m.payload + 8), 1);    // udp_rejected
+  CHECK_EQ(rtod::get_u16(m.payload + 10), 1);   // udp_foreign
+  CHECK_EQ(rtod::get_u16(m.payload + 12), 1);   // spikes_out (the second one waits for the line)
+  CHECK_EQ(rtod::get_u16(m.payload + 14), 0);   // not_sent
   CHECK_EQ(b.counters().status_sent, 1u);
 }
 
 TEST(bridge_udp_send_failure_counted_once_per_run) {
   FakeIO io;
-  io.udp_ok = false;
   Bridge b(test_config(), io);
+  open_session(b, io, S1);
+  io.udp_ok = false;
   for (uint8_t s = 0; s < 3; s++) uart_feed(b, frame(rtod::MSG_TOF, s, {1, 0}), 0);
   CHECK_EQ(b.counters().udp_tx_fail, 3u);
   CHECK_EQ(io.count_event("udp_tx_fail"), 1);
   io.udp_ok = true;
   uart_feed(b, frame(rtod::MSG_TOF, 3, {1, 0}), 0);
   CHECK_EQ(io.sent.size(), 1u);
-  rtod::Message m;
-  rtod::decode_datagram(io.sent[0].data(), io.sent[0].size(), &m);
-  CHECK_EQ(m.seq, 3);   // failed sends still used their sequence numbers
+  CHECK_EQ(decoded(io.sent[0]).seq, 4u);   // failed sends still used their sequence numbers
   io.udp_ok = false;
   uart_feed(b, frame(rtod::MSG_TOF, 4, {1, 0}), 0);
   CHECK_EQ(io.count_event("udp_tx_fail"), 2);
+  CHECK_EQ(b.status_not_sent(), 4);
 }
 
 // ================================================================= console
@@ -862,7 +1154,8 @@ static void console_samples() {
   char buf[CONSOLE_LINE_MAX];
   const uint8_t ip[4] = {192, 168, 4, 1};
   const uint8_t host[4] = {192, 168, 4, 2};
-  std::printf("%.*s\n", (int)format_boot_line(buf, sizeof buf, 0, true, "robot_control", ip, host, 8889, 8888, true), buf);
+  std::printf("%.*s\n",
+              (int)format_boot_line(buf, sizeof buf, 0, true, "robot_control", ip, host, 8889, 8888, true, false), buf);
   for (int ev = 0; ev < EV_COUNT; ev++)
     std::printf("%.*s\n", (int)format_event_line(buf, sizeof buf, 100 + ev, (BridgeEvent)ev, 3, 4), buf);
   std::printf("%.*s\n", (int)format_wifi_line(buf, sizeof buf, 200, true, ip), buf);

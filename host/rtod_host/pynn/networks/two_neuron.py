@@ -66,6 +66,7 @@ def feed_injector(connection):
     t0 = time.monotonic()
     while not stopped.is_set():
         now_ms = int((time.monotonic() - t0) * 1000.0)
+        robot.service(now_ms)   # the link's session and its heartbeats (the robot's fail-safe)
         for m in robot.poll():
             if not heard and synth_tof is not None:
                 robot.send_synth_fixed(synth_tof)  # UDP has no acknowledgement: once more
