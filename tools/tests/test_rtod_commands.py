@@ -203,3 +203,78 @@ def test_firmware_check_names_the_mismatch_and_the_flash_command():
         assert "the huzzah32 runs" not in str(e.value)          # the bridge does match
     finally:
         r.close()
+
+
+# a host as its own process: opens its session with the robot, sends N
+# spikes, says so, then keeps the session alive (heartbeats) until killed
+_HOST_SCRIPT = """
+import sys, time
+from rtod_host.link import RobotLink, UdpTransport
+bind, robot, n = ("127.0.0.1", int(sys.argv[1])), ("127.0.0.1", int(sys.argv[2])), int(sys.argv[3])
+link = RobotLink(UdpTransport(bind), robot)
+t0, sent = time.monotonic(), 0
+while True:
+    t_ms = int((time.monotonic() - t0) * 1000)
+    link.service(t_ms)
+    link.poll()
+    if link.session_open and sent < n:
+        link.send_spike(t_ms)
+        sent += 1
+        if sent == n:
+            print("sent", sent, flush=True)
+    time.sleep(0.001)
+"""
+
+
+@pytest.mark.realtime
+def test_a_killed_and_restarted_host_gets_its_first_spike_to_the_spike_line(tmp_path):
+    """D1: a restarted host starts its datagram counter again. With sessions
+    the bridge takes the new host's session and its first spike makes a
+    pulse on the spike line (the emulator counts the pulses)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from rtod_host.link import RobotLink, UdpTransport
+    from rtod_tools.rig import free_udp_port
+
+    host_port = free_udp_port("127.0.0.1")
+    p, info = _start_emu(tmp_path, "--host", f"127.0.0.1:{host_port}")
+    robot_port = info["robot"][1]
+    try:
+        h1 = subprocess.Popen([sys.executable, "-c", _HOST_SCRIPT, str(host_port), str(robot_port), "3"],
+                              stdout=subprocess.PIPE, text=True)
+        try:
+            assert h1.stdout.readline().split() == ["sent", "3"]
+            time.sleep(0.3)
+        finally:
+            h1.send_signal(signal.SIGKILL)     # no goodbye: the bridge still has its session
+            h1.wait(10)
+        link = RobotLink(UdpTransport(("127.0.0.1", host_port)), ("127.0.0.1", robot_port))
+        t0 = time.monotonic()
+        first = None
+        try:
+            while time.monotonic() - t0 < 10:
+                t_ms = int((time.monotonic() - t0) * 1000)
+                link.service(t_ms)
+                link.poll()
+                if link.session_open and first is None:
+                    first = t_ms
+                    link.send_spike(t_ms)      # the new host's first spike
+                if first is not None and t_ms > first + 300:
+                    break
+                time.sleep(0.001)
+            c = link.counters()
+        finally:
+            link.close()
+        assert first is not None, "the restarted host never got a session"
+        assert c["tx_spikes"] == 1 and c["sessions_opened"] == 1
+        p.send_signal(signal.SIGTERM)
+        out, err = p.communicate(timeout=20)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 0, err
+    s = json.loads(out)
+    assert s["spike_pulses"] == 3 + 1
