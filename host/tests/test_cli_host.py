@@ -290,3 +290,35 @@ def test_a_signal_stops_cleanly_and_writes(tmp_path, signame, why):
     assert p.returncode == 0, err
     assert f"stopped by {why}" in out
     assert (tmp_path / "o" / "summary.json").exists() and (tmp_path / "o" / "timelines.npz").exists()
+
+
+def test_host_with_a_key_file_talks_to_a_keyed_robot_and_does_not_warn(tmp_path, capsys):
+    key = b"rtod-rig-test-key-not-secret"
+    kf = tmp_path / "link.key"
+    kf.write_bytes(key + b"\n")
+    robot = SynthRobot(key=key)
+    robot.thread.start()
+    try:
+        rc = cli_host.main(["--duration", "0.6", "--robot", f"127.0.0.1:{robot.addr[1]}",
+                            "--bind", f"127.0.0.1:{free_port()}", "--json", "--synth-tof", "0",
+                            "--key-file", str(kf), "--status-every", "0"],
+                           backend_factory=lambda cfg: FakeBackend())
+    finally:
+        robot.close()
+    cap = capsys.readouterr()
+    assert rc == 0, cap.err
+    assert "NOT authenticated" not in cap.err
+    st = json.loads(cap.out)["stack"]
+    assert st["session"]["authenticated"] and st["session"]["open"]
+    assert st["tof_received"] >= 1 and st["link"]["auth"] == {"unauthenticated": 0, "bad_tag": 0, "tagged": 0}
+    assert robot.bridge.counters["auth"] == 0 and robot.spikes
+
+
+def test_a_bad_key_file_exits_2(tmp_path, capsys):
+    kf = tmp_path / "short.key"
+    kf.write_text("too-short")
+    assert cli_host.main(["--key-file", str(kf), "--duration", "0.1"], backend_factory=lambda cfg: FakeBackend()) == 2
+    assert "16..64" in capsys.readouterr().err
+    assert cli_host.main(["--key-file", str(tmp_path / "none"), "--duration", "0.1"],
+                         backend_factory=lambda cfg: FakeBackend()) == 2
+    assert "cannot read" in capsys.readouterr().err

@@ -314,3 +314,45 @@ def test_host_to_robot_types_coming_from_the_robot_are_dropped():
     c = link.counters()
     assert c["malformed"] == zero_malformed(wrong_direction=2)
     assert c["accepted"] == OPEN_ACCEPTED + 1 and c["dropped"] == 2
+
+
+KEY = b"rtod-rig-test-key-not-secret"
+
+
+def test_with_a_key_forged_replayed_and_old_session_datagrams_are_all_rejected_and_counted():
+    tr, link, peer = make(key=KEY)
+    legit = [tof(peer, 1000 + k) for k in range(50)]
+    for d in legit:
+        tr.deliver(d, ROBOT)
+    assert len(link.poll()) == 50
+    forged = []
+    rng = random.Random(3)
+    for k in range(50):
+        d = bytearray(tof(peer, 9, seq=1000 + k))
+        d[protocol.DGRAM_HEADER + 2 + rng.randrange(protocol.TAG_LEN)] ^= 1 << rng.randrange(8)
+        body = bytes(d[:-2])
+        forged.append(body + protocol.crc16(body).to_bytes(2, "little"))      # a bad tag, a good CRC
+    forged += [encode_datagram(MsgType.TOF, 2000 + k, pack_payload(MsgType.TOF, 9), peer.session, b"x" * 20)
+               for k in range(50)]                                             # another key
+    forged += [encode_datagram(MsgType.TOF, 3000 + k, pack_payload(MsgType.TOF, 9), peer.session)
+               for k in range(50)]                                             # untagged
+    old = BridgePeer(key=KEY)
+    old.session = link.session ^ 0xFF                                          # an old session, a valid tag
+    forged += [old.encode(MsgType.TOF, pack_payload(MsgType.TOF, 9)) for _ in range(50)]
+    for d in forged + legit + legit[::-1]:                                     # replays: recent and old
+        tr.deliver(d, ROBOT)
+    assert link.poll() == []
+    c = link.counters()
+    assert c["auth"] == {"unauthenticated": 50, "bad_tag": 100, "tagged": 0}
+    assert c["old_session"] == 50 and c["duplicate"] + c["stale"] == 100
+    assert c["accepted"] == OPEN_ACCEPTED + 50 and c["dropped"] == 300
+    # and everything the host sends is tagged with the key
+    link.send_spike(5)
+    (d, _), = tr.take_sent()
+    assert protocol.decode_datagram(d, KEY).tagged
+
+
+def test_without_a_key_a_tagged_datagram_is_refused_and_counted():
+    tr, link, peer = make()
+    tr.deliver(encode_datagram(MsgType.TOF, 5, pack_payload(MsgType.TOF, 9), peer.session, KEY), ROBOT)
+    assert link.poll() == [] and link.counters()["auth"]["tagged"] == 1
