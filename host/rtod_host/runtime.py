@@ -195,24 +195,34 @@ class HostStack:
                     d[f"rec_{name}"] = np.asarray(v)
         return d
 
-    def save(self, out_dir: str | os.PathLike, extra: dict | None = None) -> dict[str, str]:
-        """Write summary.json and timelines.npz into out_dir; returns the paths."""
+    def save(self, out_dir: str | os.PathLike, extra: dict | None = None,
+             writer: "OutputWriter | None" = None) -> dict[str, str]:
+        """Write timelines.npz, the host trace (host_events.tsv,
+        host_trace.asc) and summary.json into out_dir, each complete or not
+        at all (rtod_host.atomic; `writer` records which are done); returns
+        the paths."""
+        from .atomic import OutputWriter
+        from .trace import from_host
+
+        w = writer if writer is not None else OutputWriter()
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         summary = self.summary()
         if extra:
             summary.update(extra)
         summary["telemetry"] = [[t, name, list(v)] for t, name, v in self.tlm]
-        p_json = out / "summary.json"
-        p_npz = out / "timelines.npz"
-        p_json.write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
-        np.savez_compressed(p_npz, **self.timelines())
-        from .trace import from_host
-
+        paths = {"timelines": out / "timelines.npz", "events": out / "host_events.tsv",
+                 "trace": out / "host_trace.asc", "summary": out / "summary.json"}
+        with w.file("host_timelines", paths["timelines"]) as tmp:
+            np.savez_compressed(tmp, **self.timelines())
         tr = from_host(self)
-        p_tsv = tr.write_tsv(out / "host_events.tsv")
-        p_asc = tr.write_can(out / "host_trace.asc")
-        return {"summary": str(p_json), "timelines": str(p_npz), "events": str(p_tsv), "trace": str(p_asc)}
+        with w.file("host_events", paths["events"]) as tmp:
+            tr.write_tsv(tmp)
+        with w.file("host_trace", paths["trace"]) as tmp:
+            tr.write_can(tmp)
+        with w.file("host_summary", paths["summary"]) as tmp:
+            tmp.write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
+        return {k: str(v) for k, v in paths.items()}
 
     def close(self) -> None:
         try:

@@ -67,7 +67,17 @@ def run(args: argparse.Namespace) -> int:
         return 130
     prog.close()
     if out is not None:
-        files = write_outputs(rig, out, args.trace_format)
+        from rtod_host.atomic import OutputWriter
+
+        w = OutputWriter()
+        try:
+            files = write_outputs(rig, out, args.trace_format, w)
+        except (KeyboardInterrupt, OSError) as e:
+            what = "interrupted" if isinstance(e, KeyboardInterrupt) else f"error: {e.strerror or e}"
+            done = ", ".join(Path(p).relative_to(out).as_posix() for p in w.done.values()) or "none"
+            print(f"rtod demo: {what} while writing {w.current or out}: not written (no partial file); "
+                  f"complete: {done}", file=sys.stderr)
+            return 130 if isinstance(e, KeyboardInterrupt) else 2
         summary["files"] = files
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -76,26 +86,35 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def write_outputs(rig, out: Path, trace_format: str = "asc") -> dict:
+def write_outputs(rig, out: Path, trace_format: str = "asc", writer=None) -> dict:
+    """Every output file of a run, each written to a temporary name and
+    renamed (rtod_host.atomic): an interrupt or an error leaves complete
+    files or none; `writer` (an OutputWriter) says which are done."""
+    from rtod_host.atomic import OutputWriter
     from rtod_host.trace import write_vcd
 
     from .figures import run_figure
 
-    files = {
-        "events": str(rig.trace.write_tsv(out / "events.tsv")),
-        "trace": str(rig.trace.write_can(out / f"trace.{trace_format}")),
-        "pins": str(write_vcd(out / "pins.vcd", rig.robot.pin_log)),
-    }
-    files["figure"] = str(run_figure(rig.trace, out / "run.png", title=f"{rig.scn.name}: {rig.scn.description}",
-                                     duration_s=rig.t_ns / 1e9, arena=rig.robot.arena if rig.robot.arena.boxes else None,
-                                     path_xy=rig.path_xy))
-    summary_path = out / "summary.json"
+    w = writer if writer is not None else OutputWriter()
+    files = {"events": str(out / "events.tsv"), "trace": str(out / f"trace.{trace_format}"),
+             "pins": str(out / "pins.vcd"), "figure": str(out / "run.png")}
+    with w.file("events", files["events"]) as tmp:
+        rig.trace.write_tsv(tmp)
+    with w.file("trace", files["trace"]) as tmp:
+        rig.trace.write_can(tmp)
+    with w.file("pins", files["pins"]) as tmp:
+        write_vcd(tmp, rig.robot.pin_log)
+    with w.file("figure", files["figure"]) as tmp:
+        run_figure(rig.trace, tmp, title=f"{rig.scn.name}: {rig.scn.description}", duration_s=rig.t_ns / 1e9,
+                   arena=rig.robot.arena if rig.robot.arena.boxes else None, path_xy=rig.path_xy)
+    for k, v in rig.host.save(out / "host", writer=w).items():
+        files[f"host_{k}"] = v
+    # last: a summary.json means the run's files are all there
+    files["summary"] = str(out / "summary.json")
     s = rig.summary()
     s["files"] = files
-    summary_path.write_text(json.dumps(s, indent=2) + "\n")
-    files["summary"] = str(summary_path)
-    for k, v in rig.host.save(out / "host").items():
-        files[f"host_{k}"] = v
+    with w.file("summary", files["summary"]) as tmp:
+        tmp.write_text(json.dumps(s, indent=2) + "\n")
     return files
 
 
