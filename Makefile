@@ -3,11 +3,12 @@
 #   make test      set up, then run the whole test suite (what CI runs)
 #   make bench     set up, then run the benchmarks (prints figures)
 #   make firmware  real AVR build of the Romeo firmware + size check
+#   make fuzz      libFuzzer harnesses of the firmware, FUZZ_SECONDS each (20)
 PY ?= python3
 STAMP := build/.setup-stamp
 NATIVE_SRC := $(shell find emu/core emu/kernel firmware -name '*.cpp' -o -name '*.h' -o -name '*.ino' 2>/dev/null) CMakeLists.txt pyproject.toml
 
-.PHONY: setup demo test bench firmware clean
+.PHONY: setup demo test bench firmware fuzz clean
 setup: $(STAMP)
 $(STAMP): $(NATIVE_SRC) tools/setup.sh
 	PY=$(PY) tools/setup.sh
@@ -33,6 +34,10 @@ bench: setup
 
 firmware:
 	$(MAKE) -C firmware
+
+FUZZ_SECONDS ?= 20
+fuzz:
+	FUZZ_SECONDS=$(FUZZ_SECONDS) tools/fuzz.sh
 
 clean:
 	rm -rf build out firmware/build

@@ -125,6 +125,7 @@ void Bridge::open_session(const rtod::Datagram& d) {
   session_ = d.session;
   host_seq_.reset();
   host_seq_.check(d.seq);
+  c_.udp_accepted++;
   udp_seq_ = 0;
   challenge_ = 0;   // used up: a new one is drawn for the next challenge
   c_.sessions++;
@@ -144,6 +145,8 @@ void Bridge::outside_session(const rtod::Datagram& d, uint32_t now_ms) {
     if (d.len != rtod::LEN_SESSION_OPEN || rtod::get_u64(d.payload) != 0) {
       c_.session_rejected++;
       io_.event(EV_SESSION_REJECTED, (uint32_t)(d.session & 0xFFFFFFFFu), c_.session_rejected);
+    } else {
+      c_.udp_unopened++;
     }
   } else {
     c_.udp_old_session++;
@@ -200,6 +203,7 @@ void Bridge::udp_rx(const uint8_t src_ip[4], uint16_t src_port, const uint8_t* d
       if (host_seq_.lost > lost_before) io_.event(EV_UDP_LOST, host_seq_.lost - lost_before, d.seq);
       break;
   }
+  c_.udp_accepted++;
   dispatch(d, now_us);
 }
 

@@ -110,6 +110,8 @@ struct BridgeCounters {
   uint32_t udp_reordered;    // late but new: accepted
   uint32_t udp_lost;         // gaps in the host's u32 SEQ not filled (yet)
   uint32_t udp_bad_type;     // valid datagram of an unexpected type or payload length
+  uint32_t udp_accepted;     // passed the sequence check in the open session (or opened it)
+  uint32_t udp_unopened;     // SESSION_OPEN with challenge 0 and no session: a request for a challenge
   uint32_t sessions;         // sessions opened
   uint32_t session_rejected; // SESSION_OPEN without the current challenge (old or replayed)
   uint32_t challenges;       // SESSION_STATE challenges sent
