@@ -48,6 +48,7 @@ import numpy as np  # noqa: E402
 
 from rtod_host import protocol  # noqa: E402
 from rtod_host.link import RobotLink, UdpTransport  # noqa: E402
+from rtod_host.peer import BridgePeer  # noqa: E402
 from rtod_host.protocol import MsgType  # noqa: E402
 from rtod_host.runtime import HostStack, RealtimeRunner  # noqa: E402
 from rtod_host.snn.base import Recording  # noqa: E402
@@ -104,8 +105,29 @@ def make_backend(kind: str):
     return BenchFakeBackend(), "fake"
 
 
-def _tof(seq, us):
-    return protocol.encode_datagram(MsgType.TOF, seq, protocol.pack_payload(MsgType.TOF, us))
+def _tof(peer, us):
+    return peer.encode(MsgType.TOF, protocol.pack_payload(MsgType.TOF, us))
+
+
+def _serve(s, peer, host_addr, data):
+    """One datagram from the host through the bridge's session rules
+    (BridgePeer): answers sent; returns the accepted datagram or None."""
+    m, replies = peer.receive(data)
+    for r in replies:
+        s.sendto(r, host_addr)
+    return m
+
+
+def _open_session(s, peer, host_addr, timeout_s=10.0):
+    """Wait for the host's session (it opens one at its tick 0)."""
+    end = time.monotonic() + timeout_s
+    while peer.session is None and time.monotonic() < end:
+        s.settimeout(0.05)
+        try:
+            data, _ = s.recvfrom(64)
+        except (socket.timeout, BlockingIOError):
+            continue
+        _serve(s, peer, host_addr, data)
 
 
 # ------------------------------------------------------------------ peer processes
@@ -117,16 +139,20 @@ def peer_stream(bind_ip, host_addr, seconds, ready, results):
     s.settimeout(0.01)
     ready.put(s.getsockname())
     values = [60, 1000, 2294, 5883]
+    peer = BridgePeer()
+    _open_session(s, peer, host_addr)
+    s.settimeout(0.01)
     seq, spikes, nxt = 0, 0, time.monotonic()
     end = time.monotonic() + seconds + 1.0
     while time.monotonic() < end:
         if time.monotonic() >= nxt:
-            s.sendto(_tof(seq, values[(seq // 4) % len(values)]), host_addr)
+            s.sendto(_tof(peer, values[(seq // 4) % len(values)]), host_addr)
             seq += 1
             nxt += 0.24
         try:
             data, _ = s.recvfrom(64)
-            spikes += 1
+            m = _serve(s, peer, host_addr, data)
+            spikes += m is not None and m.type == MsgType.SPIKE
         except (socket.timeout, BlockingIOError):
             pass
     results.put({"tof_sent": seq, "spikes_received": spikes})
@@ -136,7 +162,7 @@ def peer_latency(bind_ip, host_addr, trials, ready, results):
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind((bind_ip, 0))
     ready.put(s.getsockname())
-    seq = 0
+    peer = BridgePeer()
     lat_ns, spike_t = [], []
     rng = random.Random(12345)
 
@@ -147,14 +173,14 @@ def peer_latency(bind_ip, host_addr, trials, ready, results):
                 return
             s.settimeout(left)
             try:
-                s.recvfrom(64)
+                data, _ = s.recvfrom(64)
             except (socket.timeout, BlockingIOError):
                 return
+            _serve(s, peer, host_addr, data)   # heartbeats, session
 
-    time.sleep(0.2)
+    _open_session(s, peer, host_addr)
     for _ in range(trials):
-        s.sendto(_tof(seq, 5883), host_addr)
-        seq += 1
+        s.sendto(_tof(peer, 5883), host_addr)
         # rest 0.6 s plus a random 0..1 ms, so the ToF's arrival is not
         # phase-locked to the host's tick boundaries
         # (socket timeouts have 1 ms granularity: the jitter is a spin-wait)
@@ -163,8 +189,7 @@ def peer_latency(bind_ip, host_addr, trials, ready, results):
         while time.perf_counter() < until:
             pass
         t0 = time.perf_counter_ns()
-        s.sendto(_tof(seq, 60), host_addr)
-        seq += 1
+        s.sendto(_tof(peer, 60), host_addr)
         deadline = time.monotonic() + 0.5
         got = None
         while time.monotonic() < deadline:
@@ -174,13 +199,13 @@ def peer_latency(bind_ip, host_addr, trials, ready, results):
             except (socket.timeout, BlockingIOError):
                 break
             t1 = time.perf_counter_ns()
-            m = protocol.decode_datagram(data)
-            if m.type == MsgType.SPIKE:
+            m = _serve(s, peer, host_addr, data)
+            if m is not None and m.type == MsgType.SPIKE:
                 got = (t1 - t0, m.fields()[0], t0, t1)
                 break
         lat_ns.append(got[0] if got else None)
         spike_t.append(got[1:] if got else None)
-    s.sendto(_tof(seq, 5883), host_addr)
+    s.sendto(_tof(peer, 5883), host_addr)
     results.put({"lat_ns": lat_ns, "spike_t": spike_t})
 
 
