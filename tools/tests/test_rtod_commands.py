@@ -124,22 +124,31 @@ def _start_emu(tmp_path, *extra):
     return p, json.loads(ready.read_text())
 
 
-@pytest.mark.realtime
-def test_rtod_emu_sigterm_ends_like_ctrl_c_with_its_summary(tmp_path):
+def _stop_emu(p) -> dict:
+    """SIGTERM to a `rtod emu` from _start_emu: it must end like Ctrl-C, rc 0
+    and its JSON summary (killed if it does not)."""
     import signal
-    import time
 
-    p, info = _start_emu(tmp_path)
     try:
-        assert info["robot"][0] == "127.0.0.1" and info["robot"][1] > 0   # port 0: a free one, told back
-        time.sleep(0.5)
         p.send_signal(signal.SIGTERM)
         out, err = p.communicate(timeout=20)
     finally:
         if p.poll() is None:
             p.kill()
     assert p.returncode == 0, err
-    s = json.loads(out)
+    return json.loads(out)
+
+
+@pytest.mark.realtime
+def test_rtod_emu_sigterm_ends_like_ctrl_c_with_its_summary(tmp_path):
+    import time
+
+    p, info = _start_emu(tmp_path)
+    try:
+        assert info["robot"][0] == "127.0.0.1" and info["robot"][1] > 0   # port 0: a free one, told back
+        time.sleep(0.5)
+    finally:
+        s = _stop_emu(p)
     assert 0.3 < s["sim_time_s"] < 60
 
 
@@ -270,11 +279,6 @@ def test_a_killed_and_restarted_host_gets_its_first_spike_to_the_spike_line(tmp_
             link.close()
         assert first is not None, "the restarted host never got a session"
         assert c["tx_spikes"] == 1 and c["sessions_opened"] == 1
-        p.send_signal(signal.SIGTERM)
-        out, err = p.communicate(timeout=20)
     finally:
-        if p.poll() is None:
-            p.kill()
-    assert p.returncode == 0, err
-    s = json.loads(out)
+        s = _stop_emu(p)
     assert s["spike_pulses"] == 3 + 1
