@@ -27,6 +27,13 @@ class ScenarioError(ValueError):
 
 
 # Every key a scenario may hold, with its default. Nested tables are dicts.
+# Upper bounds of values that would otherwise blow up time or memory (rig
+# choices, far above any experiment: a week of virtual time, 1024 rays per
+# ping (the default is 7), 10 s of network latency).
+MAX_DURATION_S = 7 * 86400.0
+MAX_RAYS = 1024
+MAX_LATENCY_MS = 10_000.0
+
 DEFAULTS: dict[str, Any] = {
     "name": "unnamed",
     "description": "",
@@ -130,7 +137,7 @@ class Scenario:
         d = self.data
         _check_types(DEFAULTS, d, "")
         num = _num
-        num("duration_s", d["duration_s"], lo=0.0, lo_open=True)
+        num("duration_s", d["duration_s"], lo=0.0, lo_open=True, hi=MAX_DURATION_S)
         if d["firmware"] not in FIRMWARE_IMAGES:
             raise ScenarioError(f"firmware must be one of {FIRMWARE_IMAGES}, got {d['firmware']!r}")
         sy = d["synth"]
@@ -184,8 +191,8 @@ class Scenario:
             num(f"sensor.{k}", sn[k], lo=lo)
         num("sensor.temperature_c", sn["temperature_c"], lo=-60.0, hi=80.0)
         num("sensor.max_range_m", sn["max_range_m"], lo=0.02, lo_open=True)
-        if not (isinstance(sn["rays"], int) and not isinstance(sn["rays"], bool) and sn["rays"] >= 1):
-            raise ScenarioError(f"sensor.rays must be an integer >= 1, got {sn['rays']!r}")
+        if not (isinstance(sn["rays"], int) and not isinstance(sn["rays"], bool) and 1 <= sn["rays"] <= MAX_RAYS):
+            raise ScenarioError(f"sensor.rays must be an integer 1..{MAX_RAYS}, got {sn['rays']!r}")
         for i, pt in enumerate(sn["profile"]):
             if not (isinstance(pt, list) and len(pt) == 2):
                 raise ScenarioError(f"sensor.profile[{i}] must be [t_s, cm or \"none\"], got {pt!r}")
@@ -196,7 +203,7 @@ class Scenario:
             raise ScenarioError("sensor.source = \"profile\" needs a sensor.profile list")
         udp = d["links"]["udp"]
         for k in ("latency_ms", "jitter_ms"):
-            num(f"links.udp.{k}", udp[k], lo=0.0)
+            num(f"links.udp.{k}", udp[k], lo=0.0, hi=MAX_LATENCY_MS)
         if udp["jitter_ms"] > udp["latency_ms"]:
             raise ScenarioError("links.udp needs latency_ms >= jitter_ms (for delays spread wider than "
                                 "the latency, add a tail: links.udp.tail = \"lognormal\" or \"pareto\")")

@@ -61,3 +61,22 @@ def test_unreadable_files(tmp_path):
         Scenario.load(bad)
     with pytest.raises(ScenarioError, match="not found"):
         Scenario.load("no_such_scenario")
+
+
+@pytest.mark.parametrize("over,msg", [
+    ({"duration_s": 1e308}, "duration_s must be <="),
+    ({"sensor": {"rays": 100_000_000}}, "sensor.rays must be an integer 1..1024"),
+    ({"links": {"udp": {"latency_ms": 1e12, "jitter_ms": 0.0}}}, "links.udp.latency_ms must be <="),
+])
+def test_values_that_would_blow_up_time_or_memory_are_clear_errors(over, msg):
+    from rtod_emu.scenario import Scenario, ScenarioError
+
+    with pytest.raises(ScenarioError, match=msg.replace(".", r"\.")):
+        Scenario.load("e4_arena").with_overrides(**over)
+
+
+def test_rtod_demo_duration_out_of_range_exits_2(capsys):
+    from rtod_tools.cli import main
+
+    assert main(["demo", "--duration", "1e308"]) == 2
+    assert "duration_s must be <=" in capsys.readouterr().err
