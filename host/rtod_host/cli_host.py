@@ -73,6 +73,21 @@ def make_config(args) -> HostConfig:
         accept_any_port=args.accept_any_port, key_file=args.key_file)
 
 
+def check_out_dir(path: str) -> None:
+    """--out must be writable before the run starts (not found out after it)."""
+    import os
+    from pathlib import Path
+
+    p = Path(path)
+    probe = p / f".rtod-write-test-{os.getpid()}"
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        probe.touch()
+        probe.unlink()
+    except OSError as e:
+        raise ConfigError(f"--out {path}: cannot write there: {e.strerror or e}") from None
+
+
 def build_backend(cfg: HostConfig):
     """The configured backend from rtod_host.snn; HostError when it or its
     dependencies are missing or the network file is bad."""
@@ -166,6 +181,8 @@ def run(args, backend_factory=None) -> int:
         if args.telemetry is not None and not 0 <= args.telemetry <= 0xFF:
             raise ConfigError(f"--telemetry: mask {args.telemetry} is not a u8")
         key = cfg.link_key()
+        if cfg.out_dir:
+            check_out_dir(cfg.out_dir)
         backend = (backend_factory or build_backend)(cfg)
     except (ConfigError, HostError) as e:
         print(f"rtod host: error: {e}", file=err)

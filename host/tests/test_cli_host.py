@@ -322,3 +322,10 @@ def test_a_bad_key_file_exits_2(tmp_path, capsys):
     assert cli_host.main(["--key-file", str(tmp_path / "none"), "--duration", "0.1"],
                          backend_factory=lambda cfg: FakeBackend()) == 2
     assert "cannot read" in capsys.readouterr().err
+
+
+def test_an_unwritable_out_dir_is_an_error_before_the_run(capsys):
+    assert cli_host.main(["--out", "/proc/rtod-no-such-dir/x", "--duration", "10"],
+                         backend_factory=lambda cfg: FakeBackend()) == 2
+    err = capsys.readouterr().err
+    assert "--out /proc/rtod-no-such-dir/x: cannot write there" in err and "listening" not in err

@@ -157,16 +157,20 @@ def show_vcd(args) -> int:
 
 
 def convert(args) -> int:
+    from rtod_host.atomic import atomic_path
     from rtod_host.trace import Trace
 
     try:
         recs = _load(args.src)
         tr = Trace(records=list(recs))
         dst = Path(args.dst)
-        if dst.suffix == ".tsv":
-            tr.write_tsv(dst)
-        else:
-            tr.write_can(dst)
+        # complete or not at all: an error half-way (a record the format
+        # cannot hold) leaves no header-only or partial file
+        with atomic_path(dst) as tmp:
+            if dst.suffix == ".tsv":
+                tr.write_tsv(tmp)
+            else:
+                tr.write_can(tmp)
     except (OSError, ValueError) as e:
         print(f"rtod trace: {e}", file=sys.stderr)
         return 2

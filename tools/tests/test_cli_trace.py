@@ -134,3 +134,15 @@ def test_host_rx_records_carry_the_robot_sequence_numbers(run_dir):
     rx = sorted(struct.unpack_from("<H", d, 1)[0] for _, k, d in host if k == Kind.HOST_RX)
     assert rx and rx == up[:len(rx)]
     assert len(set(rx)) == len(rx)
+
+
+def test_convert_error_half_way_leaves_no_file(tmp_path, capsys):
+    """A record BLF cannot hold (t_ns = 1e27) fails the conversion: rc 2, a
+    message, and no header-only or partial output file."""
+    fmt = "blf"
+    src = tmp_path / "big.tsv"
+    src.write_text("t_ns\tkind\tdata\n5\tWIFI\t01\n1000000000000000000000000000\tWIFI\t01\n")
+    dst = tmp_path / f"out.{fmt}"
+    rc = main(["trace", "convert", str(src), str(dst)])
+    assert rc == 2 and "rtod trace:" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["big.tsv"]
