@@ -100,11 +100,13 @@ def test_every_loss_is_counted_exactly(name):
     # lost = the host's datagrams between the first and the last accepted that never arrived intact
     never = set(range(want.first, want.last + 1)) - set(seqs)
     assert want.lost == len(never)
-    assert st["udp_rx"] == (st["udp_malformed"] + st["udp_duplicate"] + st["udp_stale"] + want.accepted
-                            + len(pre))
-    # what the bridge accepted in the session: the opening SESSION_OPEN, the heartbeats, SESSION_OPEN retries,
-    # the start commands
-    assert want.accepted == len(set(seqs))
+    # every datagram it received under exactly one outcome (its own counters)
+    assert st["udp_rx"] == sum(st[k] for k in (
+        "udp_foreign", "udp_malformed", "udp_unauth", "udp_bad_tag", "udp_tagged", "udp_old_session",
+        "session_rejected", "udp_unopened", "udp_duplicate", "udp_stale", "udp_accepted"))
+    # accepted: the opening SESSION_OPEN, the heartbeats, SESSION_OPEN retries, the start commands
+    assert st["udp_accepted"] == want.accepted == len(set(seqs))
+    assert st["udp_unopened"] == len(pre)
 
     # ---- uplink bridge -> host
     sent_up = [(t, d) for t, k, d in recs if k == Kind.UDP_UP]

@@ -143,15 +143,17 @@ size_t format_status_line(char* out, size_t n, uint32_t now_ms, const Bridge& br
       "STATUS t=%lu wifi=%s ip=%u.%u.%u.%u uart_frames=%lu uart_bad_header=%lu uart_bad_crc=%lu "
       "uart_truncated=%lu uart_skipped=%lu uart_seq_lost=%lu udp_tx=%lu udp_tx_fail=%lu no_session=%lu "
       "udp_rx=%lu udp_foreign=%lu udp_malformed=%lu udp_unauth=%lu udp_bad_tag=%lu udp_tagged=%lu "
-      "udp_old_session=%lu udp_duplicate=%lu udp_stale=%lu udp_reordered=%lu udp_lost=%lu udp_bad_type=%lu "
+      "udp_old_session=%lu udp_unopened=%lu udp_duplicate=%lu udp_stale=%lu udp_reordered=%lu udp_lost=%lu "
+      "udp_accepted=%lu udp_bad_type=%lu "
       "sessions=%lu session_rejected=%lu challenges=%lu spikes_in=%lu spikes_out=%lu pulses_pending=%lu "
       "pulse_queue_full=%lu heartbeats=%lu cmd_forwarded=%lu uart_tx_full=%lu status_sent=%lu "
       "console_skipped=%lu",
       U(now_ms), li.wifi_up ? "up" : "down", li.ip[0], li.ip[1], li.ip[2], li.ip[3], U(c.uart_frames),
       U(c.uart_bad_header), U(c.uart_bad_crc), U(c.uart_truncated), U(c.uart_skipped), U(c.uart_seq_lost),
       U(c.udp_tx), U(c.udp_tx_fail), U(c.no_session), U(c.udp_rx), U(c.udp_foreign), U(c.udp_malformed),
-      U(c.udp_unauth), U(c.udp_bad_tag), U(c.udp_tagged), U(c.udp_old_session), U(c.udp_duplicate),
-      U(c.udp_stale), U(c.udp_reordered), U(c.udp_lost), U(c.udp_bad_type), U(c.sessions),
+      U(c.udp_unauth), U(c.udp_bad_tag), U(c.udp_tagged), U(c.udp_old_session), U(c.udp_unopened),
+      U(c.udp_duplicate), U(c.udp_stale), U(c.udp_reordered), U(c.udp_lost), U(c.udp_accepted), U(c.udp_bad_type),
+      U(c.sessions),
       U(c.session_rejected), U(c.challenges), U(c.spikes_in), U(c.spikes_out), U(br.pulses_pending()),
       U(c.pulse_queue_full), U(c.heartbeats), U(c.cmd_forwarded), U(c.uart_tx_full), U(c.status_sent),
       U(li.console_skipped));
