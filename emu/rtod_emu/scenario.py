@@ -29,10 +29,10 @@ class ScenarioError(ValueError):
 # Every key a scenario may hold, with its default. Nested tables are dicts.
 # Upper bounds of values that would otherwise blow up time or memory (rig
 # choices, far above any experiment: a week of virtual time, 1024 rays per
-# ping (the default is 7), 10 s of network latency).
+# ping, the default being 7). An absurd latency needs none: the run still
+# ends at its duration (test_kernel_robot).
 MAX_DURATION_S = 7 * 86400.0
 MAX_RAYS = 1024
-MAX_LATENCY_MS = 10_000.0
 
 DEFAULTS: dict[str, Any] = {
     "name": "unnamed",
@@ -203,7 +203,7 @@ class Scenario:
             raise ScenarioError("sensor.source = \"profile\" needs a sensor.profile list")
         udp = d["links"]["udp"]
         for k in ("latency_ms", "jitter_ms"):
-            num(f"links.udp.{k}", udp[k], lo=0.0, hi=MAX_LATENCY_MS)
+            num(f"links.udp.{k}", udp[k], lo=0.0)
         if udp["jitter_ms"] > udp["latency_ms"]:
             raise ScenarioError("links.udp needs latency_ms >= jitter_ms (for delays spread wider than "
                                 "the latency, add a tail: links.udp.tail = \"lognormal\" or \"pareto\")")

@@ -66,7 +66,6 @@ def test_unreadable_files(tmp_path):
 @pytest.mark.parametrize("over,msg", [
     ({"duration_s": 1e308}, "duration_s must be <="),
     ({"sensor": {"rays": 100_000_000}}, "sensor.rays must be an integer 1..1024"),
-    ({"links": {"udp": {"latency_ms": 1e12, "jitter_ms": 0.0}}}, "links.udp.latency_ms must be <="),
 ])
 def test_values_that_would_blow_up_time_or_memory_are_clear_errors(over, msg):
     from rtod_emu.scenario import Scenario, ScenarioError
