@@ -44,7 +44,7 @@ class HostConfig:
     spin_us: int = 0
     max_datagrams_per_tick: int = 1000
     key_file: str = ""
-    rx_budget_us: int = 2000
+    rx_budget_us: int = 300
 
     @property
     def robot(self) -> tuple[str, int]:

@@ -11,6 +11,10 @@ peer in a separate process sends one ToF every 240 ms (the robot's rate:
 spikes. Lateness of a tick = the wall clock when the tick starts minus when
 it was due (start + T ms).
 
+Part 3, floods: the peer adds a flood of junk datagrams from a foreign port
+for 4 s; tick lateness with the receive work per tick bounded by count only
+and by count and wall time (rx_budget_us).
+
 Part 2, ToF -> spike latency (definition). Each trial starts from rest: the
 peer sends ToF 5883 us and waits 0.6 s (no output, the neuron decays back to
 rest, the injector does not fire: its ISI is 1.001 s; plus a random 0..1 ms
@@ -209,11 +213,46 @@ def peer_latency(bind_ip, host_addr, trials, ready, results):
     results.put({"lat_ns": lat_ns, "spike_t": spike_t})
 
 
+def peer_flood(bind_ip, host_addr, seconds, ready, results):
+    """Part 3: the robot's traffic (session, a ToF every 240 ms) plus a
+    flood of 16-byte junk datagrams from a foreign port, as fast as this
+    process can send them, for `seconds`."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind((bind_ip, 0))
+    ready.put(s.getsockname())
+    peer = BridgePeer()
+    _open_session(s, peer, host_addr)
+    f = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    f.bind((bind_ip, 0))
+    f.setblocking(False)
+    s.setblocking(False)
+    junk = bytes(range(16))
+    flood = 0
+    nxt = time.monotonic()
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        for _ in range(64):
+            try:
+                f.sendto(junk, host_addr)
+                flood += 1
+            except (BlockingIOError, OSError):
+                break
+        if time.monotonic() >= nxt:
+            s.sendto(_tof(peer, 2294), host_addr)
+            nxt += 0.24
+        try:
+            data, _ = s.recvfrom(64)
+            _serve(s, peer, host_addr, data)
+        except (BlockingIOError, OSError):
+            pass
+    results.put({"flood_sent": flood})
+
+
 def _pct(a, q):
     return float(np.percentile(np.asarray(a, dtype=float), q))
 
 
-def run_part(kind, target, args_extra, duration_s, spin_ns):
+def run_part(kind, target, args_extra, duration_s, spin_ns, rx_budget_us=None):
     ctx = mp.get_context("spawn")
     host_tr = UdpTransport(("127.0.0.1", 0))
     ready, results = ctx.Queue(), ctx.Queue()
@@ -228,7 +267,7 @@ def run_part(kind, target, args_extra, duration_s, spin_ns):
     proc.start()
     peer_addr = tuple(ready.get(timeout=30))
     backend, used = make_backend(kind)
-    stack = HostStack(RobotLink(host_tr, peer_addr), backend)
+    stack = HostStack(RobotLink(host_tr, peer_addr), backend, rx_budget_us=rx_budget_us)
     runner = RealtimeRunner(stack, spin_ns=spin_ns)
     stats = runner.run(duration_s=duration_s)
     try:
@@ -246,7 +285,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seconds", type=float, help="part 1 duration [60; quick 5]")
     ap.add_argument("--trials", type=int, help="part 2 trials [60; quick 8]")
     ap.add_argument("--spin-us", type=int, default=0, help="RealtimeRunner busy-wait margin [0]")
-    ap.add_argument("--only", choices=["lateness", "latency"], help="run one part only")
+    ap.add_argument("--only", choices=["lateness", "latency", "flood"], help="run one part only")
     ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     a = ap.parse_args(argv)
     seconds = a.seconds or (5.0 if a.quick else 60.0)
@@ -259,6 +298,8 @@ def main(argv=None) -> int:
         part1(a, seconds, out)
     if a.only in (None, "latency"):
         part2(a, trials, out)
+    if a.only in (None, "flood"):
+        part3(a, min(seconds, 4.0), out)
     if a.json:
         Path(a.json).write_text(json.dumps(out, indent=2, default=str) + "\n")
     return 0
@@ -273,6 +314,26 @@ def part1(a, seconds, out):
     print(f"    traffic: {len(stack.tof_t)} ToF in, {len(stack.inj_t)} injected, {len(stack.out_t)} spikes out, "
           f"{peer['spikes_received']} received by the peer")
     out["lateness"] = dict(st.as_dict(), backend=used, seconds=seconds)
+
+
+def part3(a, seconds, out):
+    """Tick lateness under a loopback flood, receive work bounded by count
+    only (max_datagrams_per_tick 1000) and by count and time (rx_budget_us,
+    rtod host's default 300)."""
+    out["flood"] = {}
+    for budget in (None, 300):
+        stack, runner, st, peer, used = run_part(a.backend, peer_flood, (seconds,), seconds, a.spin_us * 1000,
+                                                 rx_budget_us=budget)
+        c = stack.link.counters()
+        what = "count only" if budget is None else f"count + {budget} us per tick"
+        print(f"\n[3] flood: {peer['flood_sent']} junk datagrams in {seconds:.0f} s from a foreign port, "
+              f"receive bounded by {what}, backend {used}")
+        print(f"    tick lateness p50 {st.lateness_p50_us} us   p99 {st.lateness_p99_us} us   "
+              f"max {st.lateness_max_us} us   late ticks {st.late_ticks} of {st.ticks}")
+        print(f"    host: {c['rx_datagrams']} received ({c['foreign']} foreign), {len(stack.tof_t)} ToF, "
+              f"polls cut by the time budget {c['poll_cut']}")
+        out["flood"][what] = dict(st.as_dict(), flood_sent=peer["flood_sent"], rx=c["rx_datagrams"],
+                                  foreign=c["foreign"], poll_cut=c["poll_cut"])
 
 
 def part2(a, trials, out):
