@@ -516,3 +516,18 @@ def test_romeo_status_counts_spike_stamps_lost_to_a_full_ring(fw):
     s.run_until(5_100 * MS)
     st = _status_frames(rx)
     assert st and st[-1][1][3] == 8                  # 16 edges, 8 stamps fitted the ring
+
+
+def test_a_rebooted_bridge_restarts_the_frame_sequence_without_a_false_loss(fw):
+    """BRIDGE_HELLO (the bridge booted) restarts the Romeo's tracking of the
+    bridge's frame SEQ: its SEQ 0 again after 10 frames is not 245 lost."""
+    b = fw.romeo("romeo_ble")
+    s = fw.Sonar(b, [], after=2500)
+    rx = fw.UartRx(b, 0)
+    fw.inject_heartbeats(b, 0, 50 * MS, 1050 * MS)                       # SEQ 0..9
+    hello = fw.P.encode_frame(fw.P.MsgType.BRIDGE_HELLO, 0, bytes([fw.P.VERSION]))
+    fw.inject_bytes(b, 0, 1100 * MS, hello)                              # the bridge rebooted: SEQ 0
+    fw.inject_heartbeats(b, 0, 1150 * MS, 5100 * MS, seq0=1)
+    s.run_until(5_100 * MS)
+    st = _status_frames(rx)
+    assert st and st[-1][1][4] == 0 and st[-1][1][5] == 0               # rx_lost 0, no fail-safe stop

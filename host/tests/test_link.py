@@ -356,3 +356,19 @@ def test_without_a_key_a_tagged_datagram_is_refused_and_counted():
     tr, link, peer = make()
     tr.deliver(encode_datagram(MsgType.TOF, 5, pack_payload(MsgType.TOF, 9), peer.session, KEY), ROBOT)
     assert link.poll() == [] and link.counters()["auth"]["tagged"] == 1
+
+
+def test_a_rebooted_bridge_gets_a_new_session_from_the_next_heartbeat():
+    """The bridge lost our session (it rebooted): our next datagram is of a
+    session it does not know, it answers with a challenge, and the link
+    opens a new session at once (its sequence starts again)."""
+    tr, link, peer = make()
+    s0 = link.session
+    rebooted = BridgePeer(seed=99)
+    link.service(100)                       # a heartbeat the rebooted bridge cannot place
+    rebooted.serve(tr, link)
+    assert link.session_open and link.session != s0 and rebooted.session == link.session
+    assert rebooted.counters["old_session"] == 1 and link.counters()["sessions_opened"] == 2
+    link.send_spike(7)
+    rebooted.serve(tr, link)
+    assert [d.type for d in rebooted.received] == [MsgType.SPIKE]
