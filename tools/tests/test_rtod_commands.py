@@ -282,3 +282,19 @@ def test_a_killed_and_restarted_host_gets_its_first_spike_to_the_spike_line(tmp_
     finally:
         s = _stop_emu(p)
     assert s["spike_pulses"] == 3 + 1
+
+
+def test_demo_e4_wifi_loss_stops_on_the_fail_safe_and_drives_on(tmp_path, capsys):
+    """E4 with the WiFi down from 5 s to 20 s: no collision, the Romeo's
+    fail-safe stops the motors within 1.1 s of the loss (no heartbeat for
+    HOST_SILENCE_STOP_MS) and they run again once the link is back."""
+    from rtod_host.trace import Kind, read
+
+    assert main(["demo", "--scenario", "e4_wifi_loss", "--json", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    s = json.loads(out[out.index("{"):])
+    assert s["collisions"] == 0 and s["failsafe_stops"] >= 1 and s["motor_stops"] == s["failsafe_stops"]
+    motor = [(t, d[0]) for t, k, d in read(tmp_path / "events.tsv") if k == Kind.MOTOR]
+    stops = [t for t, state in motor if state == 2]
+    assert stops and 5.0e9 < stops[0] <= 6.1e9
+    assert [t for t, state in motor if state != 2 and t > stops[0]][0] >= 20.0e9   # drives on after the link is back
