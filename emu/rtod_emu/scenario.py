@@ -28,6 +28,13 @@ class ScenarioError(ValueError):
 
 
 # Every key a scenario may hold, with its default. Nested tables are dicts.
+# Upper bounds of values that would otherwise blow up time or memory (rig
+# choices, far above any experiment: a week of virtual time, 1024 rays per
+# ping, the default being 7). An absurd latency needs none: the run still
+# ends at its duration (test_kernel_robot).
+MAX_DURATION_S = 7 * 86400.0
+MAX_RAYS = 1024
+
 DEFAULTS: dict[str, Any] = {
     "name": "unnamed",
     "description": "",
@@ -61,6 +68,9 @@ DEFAULTS: dict[str, Any] = {
         "spike_line": {"min_pulse_ns": 125},
     },
     "host": {"backend": "reference", "mode": "fixed", "network": None, "params": {}},
+    # authenticated datagrams: the bridge image built with the rig's test key
+    # (huzzah32_auth) and the host given the same key (docs/protocol.md)
+    "link": {"authenticated": False},
     # optional script of injected events: [[t_s, "wifi_down"|"wifi_up"], ...]
     "events": [],
     # skip idle loop() passes and idle quanta (exact; false: step and run everything)
@@ -130,7 +140,7 @@ class Scenario:
         d = self.data
         _check_types(DEFAULTS, d, "")
         num = _num
-        num("duration_s", d["duration_s"], lo=0.0, lo_open=True)
+        num("duration_s", d["duration_s"], lo=0.0, lo_open=True, hi=MAX_DURATION_S)
         if d["firmware"] not in FIRMWARE_IMAGES:
             # a sketch folder: a user's variant of the Romeo sketch (rtod_emu.sketch)
             from .sketch import SketchError, sketch_folder
@@ -200,8 +210,8 @@ class Scenario:
             num(f"sensor.{k}", sn[k], lo=lo)
         num("sensor.temperature_c", sn["temperature_c"], lo=-60.0, hi=80.0)
         num("sensor.max_range_m", sn["max_range_m"], lo=0.02, lo_open=True)
-        if not (isinstance(sn["rays"], int) and not isinstance(sn["rays"], bool) and sn["rays"] >= 1):
-            raise ScenarioError(f"sensor.rays must be an integer >= 1, got {sn['rays']!r}")
+        if not (isinstance(sn["rays"], int) and not isinstance(sn["rays"], bool) and 1 <= sn["rays"] <= MAX_RAYS):
+            raise ScenarioError(f"sensor.rays must be an integer 1..{MAX_RAYS}, got {sn['rays']!r}")
         for i, pt in enumerate(sn["profile"]):
             if not (isinstance(pt, list) and len(pt) == 2):
                 raise ScenarioError(f"sensor.profile[{i}] must be [t_s, cm or \"none\"], got {pt!r}")
@@ -275,6 +285,10 @@ class Scenario:
             return udp_wifi_kwargs(self.data["links"]["udp"], base)
         except ValueError as e:
             raise ScenarioError(f"links.udp.{e}") from None
+
+    def bridge_image(self) -> str:
+        """The HUZZAH32 firmware image of this scenario."""
+        return "huzzah32_auth" if self.data["link"]["authenticated"] else "huzzah32"
 
     def profile_points(self) -> list[tuple[float, float | None]]:
         pts = []

@@ -10,6 +10,7 @@ import pytest
 
 from rtod_host import cli_host, config, protocol
 from rtod_host.config import ConfigError, HostConfig
+from rtod_host.peer import BridgePeer
 from rtod_host.protocol import MsgType, encode_datagram, pack_payload
 from rtod_host.snn.base import Recording
 
@@ -53,10 +54,12 @@ def free_port(ip="127.0.0.1"):
 
 
 class SynthRobot:
-    """A test-build robot on loopback: waits for CMD_SYNTH, then sends the
-    fixed ToF every 20 ms; collects SPIKE datagrams."""
+    """A test-build robot on loopback: opens the host's session (as the
+    bridge: BridgePeer), waits for CMD_SYNTH, then sends the fixed ToF every
+    20 ms; collects SPIKE datagrams."""
 
-    def __init__(self):
+    def __init__(self, key=None):
+        self.bridge = BridgePeer(key=key)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.005)
@@ -66,7 +69,7 @@ class SynthRobot:
         self.thread = threading.Thread(target=self.run, daemon=True)
 
     def run(self):
-        host, tof, seq, next_send = None, None, 0, 0.0
+        host, tof, next_send = None, None, 0.0
         deadline = time.monotonic() + 10
         quiet_until = None
         while time.monotonic() < deadline:
@@ -75,14 +78,17 @@ class SynthRobot:
                 if time.monotonic() >= quiet_until:
                     break
             if host and not self.stop.is_set() and tof is not None and time.monotonic() >= next_send:
-                self.sock.sendto(encode_datagram(MsgType.TOF, seq, pack_payload(MsgType.TOF, tof)), host)
-                seq += 1
+                self.sock.sendto(self.bridge.encode(MsgType.TOF, pack_payload(MsgType.TOF, tof)), host)
                 next_send = time.monotonic() + 0.02
             try:
                 data, src = self.sock.recvfrom(64)
             except (socket.timeout, BlockingIOError):
                 continue
-            m = protocol.decode_datagram(data)
+            m, replies = self.bridge.receive(data)
+            for r in replies:
+                self.sock.sendto(r, src)
+            if m is None:
+                continue
             if m.type == MsgType.CMD_SYNTH:
                 host = src
                 self.commands.append(m.fields())
@@ -134,6 +140,7 @@ def test_host_runs_against_peer_json(kind, tmp_path, capsys):
     assert robot.commands[0][0] == protocol.SynthMode.FIXED and robot.commands[1] == (1,)
     assert len(robot.spikes) == st["output_spikes"]  # loopback: all of them arrived
     assert "tick=" in cap.err  # status lines go to stderr with --json
+    assert "datagrams are NOT authenticated" in cap.err   # no key file: the warning
     s = json.loads((out / "summary.json").read_text())
     assert s["output_spikes"] == st["output_spikes"]
     z = np.load(out / "timelines.npz")
@@ -283,3 +290,42 @@ def test_a_signal_stops_cleanly_and_writes(tmp_path, signame, why):
     assert p.returncode == 0, err
     assert f"stopped by {why}" in out
     assert (tmp_path / "o" / "summary.json").exists() and (tmp_path / "o" / "timelines.npz").exists()
+
+
+def test_host_with_a_key_file_talks_to_a_keyed_robot_and_does_not_warn(tmp_path, capsys):
+    key = b"rtod-rig-test-key-not-secret"
+    kf = tmp_path / "link.key"
+    kf.write_bytes(key + b"\n")
+    robot = SynthRobot(key=key)
+    robot.thread.start()
+    try:
+        rc = cli_host.main(["--duration", "0.6", "--robot", f"127.0.0.1:{robot.addr[1]}",
+                            "--bind", f"127.0.0.1:{free_port()}", "--json", "--synth-tof", "0",
+                            "--key-file", str(kf), "--status-every", "0"],
+                           backend_factory=lambda cfg: FakeBackend())
+    finally:
+        robot.close()
+    cap = capsys.readouterr()
+    assert rc == 0, cap.err
+    assert "NOT authenticated" not in cap.err
+    st = json.loads(cap.out)["stack"]
+    assert st["session"]["authenticated"] and st["session"]["open"]
+    assert st["tof_received"] >= 1 and st["link"]["auth"] == {"unauthenticated": 0, "bad_tag": 0, "tagged": 0}
+    assert robot.bridge.counters["auth"] == 0 and robot.spikes
+
+
+def test_a_bad_key_file_exits_2(tmp_path, capsys):
+    kf = tmp_path / "short.key"
+    kf.write_text("too-short")
+    assert cli_host.main(["--key-file", str(kf), "--duration", "0.1"], backend_factory=lambda cfg: FakeBackend()) == 2
+    assert "16..64" in capsys.readouterr().err
+    assert cli_host.main(["--key-file", str(tmp_path / "none"), "--duration", "0.1"],
+                         backend_factory=lambda cfg: FakeBackend()) == 2
+    assert "cannot read" in capsys.readouterr().err
+
+
+def test_an_unwritable_out_dir_is_an_error_before_the_run(capsys):
+    assert cli_host.main(["--out", "/proc/rtod-no-such-dir/x", "--duration", "10"],
+                         backend_factory=lambda cfg: FakeBackend()) == 2
+    err = capsys.readouterr().err
+    assert "--out /proc/rtod-no-such-dir/x: cannot write there" in err and "listening" not in err

@@ -94,7 +94,8 @@ def test_rtod_emu_runs_in_real_time_with_consoles(capsys):
     s = json.loads(capsys.readouterr().out)
     assert s["sim_time_s"] == pytest.approx(1.5)
     assert s["pings"] >= 20
-    assert s["udp_out"] >= 1          # TOF datagrams went out to the (absent) host
+    # no host, so no session: the bridge sends nothing (it counts what it could not send)
+    assert s["udp_out"] == 0
     assert all(p.startswith("/dev/") for p in s["consoles"].values())
 
 
@@ -123,22 +124,31 @@ def _start_emu(tmp_path, *extra):
     return p, json.loads(ready.read_text())
 
 
-@pytest.mark.realtime
-def test_rtod_emu_sigterm_ends_like_ctrl_c_with_its_summary(tmp_path):
+def _stop_emu(p) -> dict:
+    """SIGTERM to a `rtod emu` from _start_emu: it must end like Ctrl-C, rc 0
+    and its JSON summary (killed if it does not)."""
     import signal
-    import time
 
-    p, info = _start_emu(tmp_path)
     try:
-        assert info["robot"][0] == "127.0.0.1" and info["robot"][1] > 0   # port 0: a free one, told back
-        time.sleep(0.5)
         p.send_signal(signal.SIGTERM)
         out, err = p.communicate(timeout=20)
     finally:
         if p.poll() is None:
             p.kill()
     assert p.returncode == 0, err
-    s = json.loads(out)
+    return json.loads(out)
+
+
+@pytest.mark.realtime
+def test_rtod_emu_sigterm_ends_like_ctrl_c_with_its_summary(tmp_path):
+    import time
+
+    p, info = _start_emu(tmp_path)
+    try:
+        assert info["robot"][0] == "127.0.0.1" and info["robot"][1] > 0   # port 0: a free one, told back
+        time.sleep(0.5)
+    finally:
+        s = _stop_emu(p)
     assert 0.3 < s["sim_time_s"] < 60
 
 
@@ -202,3 +212,89 @@ def test_firmware_check_names_the_mismatch_and_the_flash_command():
         assert "the huzzah32 runs" not in str(e.value)          # the bridge does match
     finally:
         r.close()
+
+
+# a host as its own process: opens its session with the robot, sends N
+# spikes, says so, then keeps the session alive (heartbeats) until killed
+_HOST_SCRIPT = """
+import sys, time
+from rtod_host.link import RobotLink, UdpTransport
+bind, robot, n = ("127.0.0.1", int(sys.argv[1])), ("127.0.0.1", int(sys.argv[2])), int(sys.argv[3])
+link = RobotLink(UdpTransport(bind), robot)
+t0, sent = time.monotonic(), 0
+while True:
+    t_ms = int((time.monotonic() - t0) * 1000)
+    link.service(t_ms)
+    link.poll()
+    if link.session_open and sent < n:
+        link.send_spike(t_ms)
+        sent += 1
+        if sent == n:
+            print("sent", sent, flush=True)
+    time.sleep(0.001)
+"""
+
+
+@pytest.mark.realtime
+def test_a_killed_and_restarted_host_gets_its_first_spike_to_the_spike_line(tmp_path):
+    """D1: a restarted host starts its datagram counter again. With sessions
+    the bridge takes the new host's session and its first spike makes a
+    pulse on the spike line (the emulator counts the pulses)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from rtod_host.link import RobotLink, UdpTransport
+    from rtod_tools.rig import free_udp_port
+
+    host_port = free_udp_port("127.0.0.1")
+    p, info = _start_emu(tmp_path, "--host", f"127.0.0.1:{host_port}")
+    robot_port = info["robot"][1]
+    try:
+        h1 = subprocess.Popen([sys.executable, "-c", _HOST_SCRIPT, str(host_port), str(robot_port), "3"],
+                              stdout=subprocess.PIPE, text=True)
+        try:
+            assert h1.stdout.readline().split() == ["sent", "3"]
+            time.sleep(0.3)
+        finally:
+            h1.send_signal(signal.SIGKILL)     # no goodbye: the bridge still has its session
+            h1.wait(10)
+        link = RobotLink(UdpTransport(("127.0.0.1", host_port)), ("127.0.0.1", robot_port))
+        t0 = time.monotonic()
+        first = None
+        try:
+            while time.monotonic() - t0 < 10:
+                t_ms = int((time.monotonic() - t0) * 1000)
+                link.service(t_ms)
+                link.poll()
+                if link.session_open and first is None:
+                    first = t_ms
+                    link.send_spike(t_ms)      # the new host's first spike
+                if first is not None and t_ms > first + 300:
+                    break
+                time.sleep(0.001)
+            c = link.counters()
+        finally:
+            link.close()
+        assert first is not None, "the restarted host never got a session"
+        assert c["tx_spikes"] == 1 and c["sessions_opened"] == 1
+    finally:
+        s = _stop_emu(p)
+    assert s["spike_pulses"] == 3 + 1
+
+
+def test_demo_e4_wifi_loss_stops_on_the_fail_safe_and_drives_on(tmp_path, capsys):
+    """E4 with the WiFi down from 5 s to 20 s: no collision, the Romeo's
+    fail-safe stops the motors within 1.1 s of the loss (no heartbeat for
+    HOST_SILENCE_STOP_MS) and they run again once the link is back."""
+    from rtod_host.trace import Kind, read
+
+    assert main(["demo", "--scenario", "e4_wifi_loss", "--json", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    s = json.loads(out[out.index("{"):])
+    assert s["collisions"] == 0 and s["failsafe_stops"] >= 1 and s["motor_stops"] == s["failsafe_stops"]
+    motor = [(t, d[0]) for t, k, d in read(tmp_path / "events.tsv") if k == Kind.MOTOR]
+    stops = [t for t, state in motor if state == 2]
+    assert stops and 5.0e9 < stops[0] <= 6.1e9
+    assert [t for t, state in motor if state != 2 and t > stops[0]][0] >= 20.0e9   # drives on after the link is back
