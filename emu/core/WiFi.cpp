@@ -67,7 +67,7 @@ void wifi_set_link(bool up, const std::string& ip, int status) {
   }
 }
 
-void apply_udp(Datagram&& d) {
+void apply_udp(UdpDatagram&& d) {
   Wifi& w = W();
   if (!net_up()) {
     w.udp_rx_link_down++;
@@ -330,7 +330,7 @@ int WiFiUDP::endPacket() {
     return 0;
   }
   if (!sock_->bound && !sock_->port) sock_->port = w.next_ephemeral++;
-  Datagram d;
+  UdpDatagram d;
   d.t = g.now;
   d.ip = tx_ip_;
   d.sport = sock_->port;
@@ -366,7 +366,7 @@ int WiFiUDP::parsePacket() {
   rx_valid_ = false;
   if (!sock_->bound || sock_->q.empty()) return 0;
   mutate();   // a datagram is taken from the socket's queue
-  Datagram d = std::move(sock_->q.front());
+  UdpDatagram d = std::move(sock_->q.front());
   sock_->q.pop_front();
   rx_.swap(d.data);
   rx_valid_ = true;
@@ -422,7 +422,7 @@ uint16_t WiFiUDP::remotePort() {
 #else   // ROMEO: no WiFi
 
 namespace rtod {
-void apply_udp(Datagram&&) {}
+void apply_udp(UdpDatagram&&) {}
 }  // namespace rtod
 
 #endif

@@ -287,7 +287,7 @@ static void apply_uart(int port, uint8_t byte) {
   bg_rx();   // the AVR core's RX complete ISR takes the byte (or drops it: ring full)
 }
 
-void apply_udp(Datagram&& d);   // WiFi.cpp
+void apply_udp(UdpDatagram&& d);   // WiFi.cpp
 
 void apply_next_event() {
   Board& b = g;

@@ -120,7 +120,7 @@ int api_udp_take_one(int64_t* t, uint16_t* sport, uint32_t* ip, uint16_t* dport,
 #if defined(RTOD_BOARD_HUZZAH32)
   auto& log = g.wifi.tx_log;
   if (log.empty()) return 0;
-  const Datagram& d = log.front();
+  const UdpDatagram& d = log.front();
   *t = (int64_t)d.t;
   *sport = d.sport;
   *ip = d.ip;
@@ -388,7 +388,7 @@ static void rtod_init_module(py::module_& m) {
   m.def("udp_take_tx", [] {
     no_wifi();
     py::list out;
-    for (const Datagram& d : g.wifi.tx_log)
+    for (const UdpDatagram& d : g.wifi.tx_log)
       out.append(py::make_tuple(d.t, (int)d.sport, ip_to_string(d.ip), (int)d.dport,
                                 py::bytes((const char*)d.data.data(), d.data.size())));
     g.wifi.tx_log.clear();

@@ -141,7 +141,7 @@ struct Uart {
   uint64_t tx_bytes = 0, tx_dropped = 0, tx_blocked = 0, tx_blocked_ns = 0;
 };
 
-struct Datagram {
+struct UdpDatagram {   // one UDP datagram in the emulated WiFi stack (rtod::Datagram is the link codec's)
   uint64_t t = 0;
   uint32_t ip = 0;          // src ip (rx) / dst ip (tx), IPAddress layout
   uint16_t sport = 0, dport = 0;
@@ -151,7 +151,7 @@ struct Datagram {
 struct UdpSock {
   uint16_t port = 0;
   bool bound = false;
-  std::deque<Datagram> q;
+  std::deque<UdpDatagram> q;
 };
 
 struct Wifi {
@@ -169,7 +169,7 @@ struct Wifi {
            udp_rx_overflows = 0;
   size_t udp_rx_queue = 6;  // datagrams queued per socket (ESP-IDF CONFIG_LWIP_UDP_RECVMBOX_SIZE)
   std::vector<UdpSock*> socks;
-  std::vector<Datagram> tx_log;
+  std::vector<UdpDatagram> tx_log;
   uint16_t next_ephemeral = 49152;
 };
 
@@ -177,7 +177,7 @@ enum EvType { EV_EDGE = 0, EV_UART = 1, EV_UDP = 2, EV_CALL = 3 };
 struct Event {
   int type = 0;
   int a = 0, b = 0;         // EDGE: pin, level; UART: port, byte; CALL: fn's arguments
-  Datagram dg;              // UDP
+  UdpDatagram dg;              // UDP
   void (*fn)(int, int) = nullptr;   // CALL: a board timer (library_state.h schedule_call)
 };
 
