@@ -16,7 +16,9 @@ pytestmark = pytest.mark.emu_only   # replays run on the emulator whatever the t
 def test_golden_recording_replays_into_this_firmware_unchanged(name, rig_fast_forward):
     result = rig.replay(path_of(name), fast_forward=rig_fast_forward)
     assert result.ok, f"{name}: {result.report()}"
-    assert result.run.summary["echo_replay"]["unrecorded"] <= 1   # at most the ping the run ended on
+    # at most the ping the run ended on; on the bench path also the one
+    # whose TLM_RAW was still on its way when the host stopped listening
+    assert result.run.summary["echo_replay"]["unrecorded"] <= (1 if GOLDEN[name]["target"] == "emu" else 2)
 
 
 @pytest.mark.parametrize("name", [n for n, spec in GOLDEN.items() if spec["target"] == "emu"])

@@ -327,9 +327,12 @@ class LockstepRig:
         a = pc()
         t0 = self.t_ns
         inbound = self.net.take_to(ROBOT_ADDR, R - 1)
-        sent, used = self.robot.run_quanta(R, [(e[2].t_ns, tuple(e[2].src), e[2].payload) for e in inbound])
+        to_robot = [(e[2].t_ns, tuple(e[2].src), e[2].payload) for e in inbound]
+        sent, used = self.robot.run_quanta(R, to_robot)
         if used < len(inbound):
             self.net.put_back(inbound[used:])   # they arrive after the robot's stop
+        if used and self.on_robot_datagrams is not None:
+            self.on_robot_datagrams(to_robot[:used])   # as _deliver reports its own
         t1 = self.robot.t_ns
         # the sinks hear the last quantum's bytes at its start, as when stepped one by one
         self.t_ns = max(t0, t1 - self.quantum_ns)

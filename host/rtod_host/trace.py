@@ -319,11 +319,13 @@ def read_vcd(path: str | Path) -> dict[str, list[tuple[int, int]]]:
 
 
 def differences(a: list[tuple[int, int, bytes]], b: list[tuple[int, int, bytes]], tolerance_ns: int = 0,
-                kinds: list[int] | None = None) -> list[dict]:
+                kinds: list[int] | None = None, same_payload=None) -> list[dict]:
     """Where two traces disagree, earliest first: per kind the n-th events
-    are paired; a pair differs when its payloads differ or its times are
+    are paired; a pair differs when its payloads differ (or, with
+    same_payload(kind, pa, pb), when that says they do) or its times are
     more than `tolerance_ns` apart, and an event without a partner differs.
     [] when the traces match."""
+    same = same_payload or (lambda k, pa, pb: pa == pb)
     def by_kind(recs):
         d: dict[int, list[tuple[int, bytes]]] = {}
         for t, k, data in recs:
@@ -343,9 +345,10 @@ def differences(a: list[tuple[int, int, bytes]], b: list[tuple[int, int, bytes]]
             y = eb[i] if i < len(eb) else None
             if x is not None and y is not None:
                 dt = y[0] - x[0]
-                if x[1] == y[1] and abs(dt) <= tolerance_ns:
+                eq = same(k, x[1], y[1])
+                if eq and abs(dt) <= tolerance_ns:
                     continue
-                what = "payload" if x[1] != y[1] else "time"
+                what = "payload" if not eq else "time"
             else:
                 what = "only in a" if y is None else "only in b"
             out.append({"t_ns": min(r[0] for r in (x, y) if r is not None), "kind": name, "index": i,

@@ -280,7 +280,14 @@ class Rig:
         link = self._stack().link
         logs = self.logs
         host = self._stack()
-        link.tap = lambda direction, data, peer, verdict: logs.datagram(host.t_ms, direction, peer, data, verdict)
+        prev = link.tap   # a tap given to the rig keeps hearing
+
+        def tap(direction, data, peer, verdict):
+            logs.datagram(host.t_ms, direction, peer, data, verdict)
+            if prev is not None:
+                prev(direction, data, peer, verdict)
+
+        link.tap = tap
         return logs
 
     def close(self):
@@ -359,7 +366,7 @@ class RealtimeHostRig(Rig):
     UDP to a robot at `robot` (emulated or real)."""
 
     def __init__(self, robot: tuple[str, int], bind: tuple[str, int], backend: str = "reference",
-                 mode: str = "fixed", scheduled=(), transport=None):
+                 mode: str = "fixed", scheduled=(), transport=None, tap=None):
         from rtod_host.link import RobotLink
         from rtod_host.runtime import HostStack, RealtimeRunner
         from rtod_host.snn import load_network, make_backend
@@ -369,6 +376,9 @@ class RealtimeHostRig(Rig):
         self.stack = HostStack(RobotLink(self.transport, robot=robot),
                                make_backend(backend, load_network(None), mode=mode))
         self.stack.on_message = self._on_message
+        if tap is not None:   # tap(stack, direction, data, peer, verdict): every datagram, from the first
+            stack = self.stack
+            stack.link.tap = lambda d, data, peer, verdict: tap(stack, d, data, peer, verdict)
         self._q = _QueuedStack(self.stack, scheduled)
         self.runner = RealtimeRunner(self._q)
         self._stop = threading.Event()

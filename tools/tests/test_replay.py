@@ -342,3 +342,16 @@ def test_diff_words_the_first_divergence():
     assert diff(a, [(100_000_500, int(Kind.UART_UP), tof(5883)), a[1]], tolerance_ns=1_000).ok
     assert diff(a, [a[0]], from_ns=0, until_ns=150_000_000).ok
     assert "DIFFER" in diff(a, a[:1]).report()
+
+
+def test_bench_tof_values_match_within_their_tolerance_only():
+    """A bench recording's ToF values compare within tof_tolerance_us
+    (the ISR time pulseIn does not count); other payloads byte for byte."""
+    from rtod_tools.replay.diff import tof_within
+
+    same = tof_within(64)
+    tof = lambda v, rest=b"": bytes([0x01]) + v.to_bytes(2, "little") + rest   # noqa: E731
+    assert same(0, tof(1450), tof(1439)) and same(0, tof(1450), tof(1514))
+    assert not same(0, tof(1450), tof(1515)) and not same(0, tof(1450, b"\x01"), tof(1440, b"\x02"))
+    assert not same(0, bytes([0x05, 0xaa, 0x05]), bytes([0x05, 0x9f, 0x05]))   # not a TOF: exact
+    assert not tof_within(0)(0, tof(1450), tof(1449))                           # emulator recordings: exact

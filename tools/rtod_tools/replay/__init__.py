@@ -66,7 +66,8 @@ def compare_settings(rec: Recording, loop: str = "open", kinds=None, tolerance_u
     return {"kinds": list(kinds),
             "tolerance_ns": int(round(1000 * (c.get("tolerance_us", 0.0) if tolerance_us is None else tolerance_us))),
             "from_ns": int(c.get("from_ns", 0) if from_ns is None else from_ns),
-            "until_ns": None if until is None else int(until)}
+            "until_ns": None if until is None else int(until),
+            "tof_tolerance_us": int(c.get("tof_tolerance_us", 0))}
 
 
 def replay_and_diff(recording: Recording | str | Path, against: Recording | str | Path | None = None,
@@ -84,5 +85,6 @@ def replay_and_diff(recording: Recording | str | Path, against: Recording | str 
         from .bench import project
 
         replayed = project(replayed, view)
-    d = diff(ref.events, replayed, cs["tolerance_ns"], cs["kinds"], cs["from_ns"], cs["until_ns"])
+    d = diff(ref.events, replayed, cs["tolerance_ns"], cs["kinds"], cs["from_ns"], cs["until_ns"],
+             tof_tolerance_us=cs["tof_tolerance_us"])
     return ReplayResult(run=run, diff=d, against=ref, replayed=replayed)

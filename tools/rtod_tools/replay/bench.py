@@ -13,7 +13,7 @@ HUZZAH32's console), with the Romeo's clock as the recording's clock:
   minus SPIKE_LAG_NS, 50 us wide. A pulse whose edge falls inside a recorded
   echo is moved to just after it: that reading already lacks the ISR's time
   (the AVR's pulseIn does not count it), and a second ISR would shorten it
-  again;
+  again (not inside a no-echo pulse: that ping reads 0 either way);
 * datagrams into the HUZZAH32: what the host sent, at its tick mapped to the
   Romeo's clock. The mapping (`clock.offset_ns`) is the smallest delay from
   a TLM_RAW frame leaving the Romeo (its ping plus the frame's time on the
@@ -67,6 +67,14 @@ FRAME_BYTE_NS = 260_417      # one byte at 38400 baud 8N1 (10 bits)
 TOF_FRAME_NS = 8 * FRAME_BYTE_NS
 RAW_FRAME_NS = 16 * FRAME_BYTE_NS
 TOLERANCE_US = 20_000.0      # bench timing: host ticks, the network, real-time pacing
+# A bench recording knows each ping's reading, not its echo: pulseIn does not
+# count the time ISRs run during the pulse (docs/fidelity.md: timer0 6.25 us
+# per 1.024 ms, UART RX 4.94 us per byte, UDRE 7.88 us per byte sent), and
+# the replay's ISRs fall on other instants than the recorded run's (a
+# heartbeat frame arriving during one echo and not the other: 11 bytes).
+# So the replayed readings of a bench recording match within the ISR time
+# one echo can hold, not to the microsecond.
+TOF_TOLERANCE_US = 64
 # a replayed trigger this close to the recorded one gets the echo at the
 # recorded instant: less than the module's delay (so the echo still follows
 # the trigger), more than the drift of a replayed ping schedule rebuilt from
@@ -147,7 +155,8 @@ def assemble(scn, *, host_tx, host_rx, tlm, console, idents, duration_ticks: int
             delay, width = ECHO_DELAY_NS, NO_ECHO_NS
             frame_start = trig + 8_000_000   # pulseIn's timeout (firmware/romeo_ble/config.h)
         pings.append(Ping(i, trig, delay, width))
-        windows.append((trig + delay, trig + delay + width))
+        if reading:   # a no-echo ping reads 0 whatever ISRs run during its 38 ms pulse
+            windows.append((trig + delay, trig + delay + width))
         o = host_ns(T) - (frame_start + RAW_FRAME_NS)
         offset = o if offset is None else min(offset, o)
     missing = (idx[-1] - idx[0] + 1) - len(set(idx))
@@ -201,7 +210,8 @@ def assemble(scn, *, host_tx, host_rx, tlm, console, idents, duration_ticks: int
         "boards": {"romeo": {"image": scn.firmware, "firmware_id": f"{idents.get('romeo', 0):08x}"},
                    "huzzah32": {"image": "huzzah32", "firmware_id": f"{idents.get('huzzah32', 0):08x}"}},
         "spike_line": "recorded", "trig_tolerance_ns": TRIG_TOLERANCE_NS, "view": VIEW,
-        "compare": {"kinds": list(VIEW_KINDS), "tolerance_us": tolerance_us, "from_ns": from_ns,
+        "compare": {"kinds": list(VIEW_KINDS), "tolerance_us": tolerance_us, "tof_tolerance_us": TOF_TOLERANCE_US,
+                    "from_ns": from_ns,
                     "from_margin_us": margin_ns / 1000, "until_ns": until_ns},
         "clock": {"offset_ns": int(offset), "what": "host tick ns - Romeo ns, from the quickest TLM_RAW"},
         "counters": {"pings": len(pings), "pings_missing": missing, "first_ping": idx[0], "spikes": len(spikes),
@@ -270,22 +280,26 @@ def _wifi_events(console) -> list[tuple[float, bool]]:
 
 
 # ------------------------------------------------------------------ recorders
-def _capture(rig, duration_s: float) -> dict:
-    """Run a bench rig for `duration_s` (wall time, from its start) with the
-    host's datagrams tapped; what assemble() needs, with the host's clock."""
+class _HostTx:
+    """The host's datagrams as sent, (tick, bytes), from its first one:
+    the rig's tap (RealtimeHostRig(tap=...)), installed before the host
+    starts (its first heartbeat is what makes the bridge draw a challenge)."""
+
+    def __init__(self):
+        self.sent: list[tuple[int, bytes]] = []
+
+    def __call__(self, stack, direction, data, peer, verdict):
+        if direction == "tx":
+            self.sent.append((stack.t_ms, bytes(data)))
+
+
+def _capture(rig, host_tx: _HostTx, duration_s: float) -> dict:
+    """Run a bench rig for `duration_s` (wall time, from its start), its
+    host's datagrams tapped by host_tx; what assemble() needs, with the
+    host's clock."""
     from rtod_host.trace import Kind as K, from_host
 
     stack = rig.stack
-    host_tx: list[tuple[int, bytes]] = []
-    prev = stack.link.tap
-
-    def tap(direction, data, peer, verdict):
-        if direction == "tx":
-            host_tx.append((stack.t_ms, bytes(data)))
-        if prev is not None:
-            prev(direction, data, peer, verdict)
-
-    stack.link.tap = tap
     t0 = time.monotonic()
     got = rig.identify()
     if "romeo" not in got or "huzzah32" not in got:
@@ -303,7 +317,7 @@ def _capture(rig, duration_s: float) -> dict:
         return T * 1_000_000 if t is None else t - runner.start_ns
 
     lat = runner.lateness_so_far()
-    return {"host_tx": host_tx, "host_rx": [r for r in from_host(stack).records if r[1] == K.HOST_RX],
+    return {"host_tx": list(host_tx.sent), "host_rx": [r for r in from_host(stack).records if r[1] == K.HOST_RX],
             "tlm": list(stack.tlm), "console": list(rig.console_lines),
             "idents": {b: got[b]["firmware_id"] for b in ("romeo", "huzzah32")}, "duration_ticks": stack.t_ms,
             "host_ns": host_ns,
@@ -334,9 +348,10 @@ def record_emu_rt(scn, duration_s: float | None = None, name: str | None = None,
 
     scn = bench_scenario(scn)
     dur = scn.duration_s if duration_s is None else float(duration_s)
-    rig = EmuRtRig(scn, duration_s=dur + 30)
+    tx = _HostTx()
+    rig = EmuRtRig(scn, duration_s=dur + 30, tap=tx)
     try:
-        cap = _capture(rig, dur)
+        cap = _capture(rig, tx, dur)
     finally:
         emu = rig.close()
     # how far the emulated robot fell behind the wall clock: an error of the
@@ -356,9 +371,10 @@ def record_bench(scn, robot=("192.168.4.1", 8888), bind=("0.0.0.0", 8889), conso
 
     scn = bench_scenario(scn)
     dur = scn.duration_s if duration_s is None else float(duration_s)
-    rig = BenchRig(robot, bind, console_port=console, scheduled=scn.start_commands())
+    tx = _HostTx()
+    rig = BenchRig(robot, bind, console_port=console, scheduled=scn.start_commands(), tap=tx)
     try:
-        cap = _capture(rig, dur)
+        cap = _capture(rig, tx, dur)
     finally:
         rig.close()
     return assemble(scn, target="bench", name=name or scn.name, note=note, tolerance_us=TOLERANCE_US, **cap)

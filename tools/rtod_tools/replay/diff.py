@@ -122,13 +122,29 @@ def _span(recs, from_ns: int, until_ns: int | None):
     return [r for r in recs if from_ns <= r[0] < hi]
 
 
+def tof_within(tof_tolerance_us: int):
+    """same_payload for trace.differences: TOF frames and datagrams (type
+    0x01, u16 tof_us next) equal when their ToF values are within the
+    tolerance and the rest is equal; everything else byte for byte."""
+    def same(k, pa: bytes, pb: bytes) -> bool:
+        if pa == pb:
+            return True
+        if (tof_tolerance_us and len(pa) >= 3 and len(pa) == len(pb) and pa[0] == pb[0] == 0x01
+                and pa[3:] == pb[3:]):
+            return abs(int.from_bytes(pa[1:3], "little") - int.from_bytes(pb[1:3], "little")) <= tof_tolerance_us
+        return False
+    return same
+
+
 def diff(recorded, replayed, tolerance_ns: int = 0, kinds=OPEN_LOOP_KINDS, from_ns: int = 0,
-         until_ns: int | None = None, labels: tuple[str, str] = ("recorded", "replayed")) -> DiffResult:
+         until_ns: int | None = None, labels: tuple[str, str] = ("recorded", "replayed"),
+         tof_tolerance_us: int = 0) -> DiffResult:
     """Compare two traces [(t_ns, kind, data)] on `kinds` (names) in
-    [from_ns, until_ns), with trace.differences."""
+    [from_ns, until_ns), with trace.differences; ToF values within
+    tof_tolerance_us count as equal (a bench recording's, tof_within)."""
     ids = kind_ids(kinds)
     a, b = _span(recorded, from_ns, until_ns), _span(replayed, from_ns, until_ns)
-    diffs = differences(a, b, int(tolerance_ns), ids)
+    diffs = differences(a, b, int(tolerance_ns), ids, same_payload=tof_within(int(tof_tolerance_us)))
     by_kind: dict[str, int] = {}
     for d in diffs:
         by_kind[d["kind"]] = by_kind.get(d["kind"], 0) + 1
