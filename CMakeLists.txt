@@ -179,3 +179,11 @@ install(FILES "${kgen}/_kernel.manifest.json" DESTINATION rtod_emu)
 # it, so the headers go next to the native modules.
 install(FILES firmware/romeo_ble/config.h DESTINATION rtod_emu/fwconfig RENAME romeo_ble.h)
 install(FILES firmware/huzzah32/config.h DESTINATION rtod_emu/fwconfig RENAME huzzah32.h)
+
+# Coverage build (gcov): rtod_emu.native configures build/coverage with
+# RTOD_COVERAGE=ON when the rig runs with RTOD_COVERAGE=1 (`make coverage`);
+# the normal build never has it. tools/rtod_tools/coverage/README.md
+option(RTOD_COVERAGE "gcov instrumentation of every native module (build/coverage)" OFF)
+if(RTOD_COVERAGE)
+  include("${RTOD_SRC}/tools/rtod_tools/coverage/coverage.cmake")
+endif()

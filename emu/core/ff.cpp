@@ -45,6 +45,12 @@ namespace rtod {
 
 void fiber_exclusions(std::vector<std::pair<const void*, size_t>>& out);   // core.cpp
 
+// gcov's counters in a coverage build (tools/rtod_tools/coverage/counters.ld);
+// undefined (null) in a normal build. They change in every pass and are no
+// state of the sketch.
+extern "C" __attribute__((weak, visibility("hidden"))) char __rtod_gcov_counters_start[];
+extern "C" __attribute__((weak, visibility("hidden"))) char __rtod_gcov_counters_end[];
+
 static const uint64_t kHashSeed = 0xcbf29ce484222325ull;
 
 // A probe stops at its first mutate() with a jump back to the probe driver,
@@ -117,6 +123,8 @@ static void compute_regions() {
   std::vector<std::pair<const void*, size_t>> ex;
   fiber_exclusions(ex);
   ex.push_back({&probe_jmp, sizeof(probe_jmp)});
+  if (__rtod_gcov_counters_start && __rtod_gcov_counters_end > __rtod_gcov_counters_start)
+    ex.push_back({__rtod_gcov_counters_start, (size_t)(__rtod_gcov_counters_end - __rtod_gcov_counters_start)});
   for (const auto& e : ex) cut.push_back({(uintptr_t)e.first, (uintptr_t)e.first + e.second});
   subtract(v, cut);
   size_t total = 0;

@@ -18,6 +18,10 @@ no test, so the rig never loads one blindly:
   files that changed. `RTOD_STALE_FIRMWARE=error` refuses instead, as does a
   machine without the build tools: `StaleFirmware` names the changed files
   and the command that rebuilds.
+* `RTOD_COVERAGE=1` selects the coverage build instead: gcov-instrumented
+  modules in `<tree>/build/coverage` (the only candidate then, built and
+  rebuilt there like build/native; tools/rtod_tools/coverage). Normal runs
+  never load it.
 """
 from __future__ import annotations
 
@@ -136,12 +140,22 @@ def _installed(image: str) -> Path | None:
     return None
 
 
+def coverage_mode() -> bool:
+    """True when the rig runs the gcov-instrumented build (RTOD_COVERAGE=1)."""
+    return os.environ.get("RTOD_COVERAGE", "") not in ("", "0")
+
+
 def native_build_dir(tree: Path) -> Path:
-    return tree / "build" / "native"
+    return tree / "build" / ("coverage" if coverage_mode() else "native")
 
 
 def _candidates(image: str, tree: Path | None) -> list[Path]:
     out: list[Path] = []
+    if coverage_mode():   # instrumented modules only: never fall back to a normal one
+        if tree is None:
+            raise NativeModuleMissing("RTOD_COVERAGE=1 needs a source tree (set RTOD_REPO to a checkout)")
+        p = _so_in(native_build_dir(tree), image)
+        return [p] if p else []
     if tree is not None:
         p = _so_in(native_build_dir(tree), image)
         if p:
@@ -250,7 +264,8 @@ def rebuild(image: str, tree: Path | None = None, changed: list[str] | None = No
             import pybind11
 
             cmd = ["cmake", "-S", str(tree), "-B", str(bdir), "-DCMAKE_BUILD_TYPE=Release",
-                   f"-Dpybind11_DIR={pybind11.get_cmake_dir()}", f"-DPython_EXECUTABLE={sys.executable}"]
+                   f"-Dpybind11_DIR={pybind11.get_cmake_dir()}", f"-DPython_EXECUTABLE={sys.executable}",
+                   f"-DRTOD_COVERAGE={'ON' if coverage_mode() else 'OFF'}"]
             if shutil.which("ninja"):
                 cmd += ["-G", "Ninja"]
             _run(cmd, tree)
@@ -261,7 +276,7 @@ def rebuild(image: str, tree: Path | None = None, changed: list[str] | None = No
     what = ", ".join((changed or [])[:4]) or "no module matched the sources"
     dt = time.perf_counter() - t0
     REBUILDS.append((image, list(changed or []), dt))
-    kind = "native module" if image == "kernel" else "firmware image"
+    kind = ("native module" if image == "kernel" else "firmware image") + (" (coverage)" if coverage_mode() else "")
     print(f"rtod: rebuilt {kind} {image} ({what}) in {dt:.1f} s", file=sys.stderr, flush=True)
     return so
 
