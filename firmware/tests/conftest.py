@@ -1,5 +1,10 @@
 """Shared fixtures of the firmware tests: build the native C++ test programs
 once per session with the host's g++ (ASan/UBSan when the compiler has them).
+
+The units under test come from the rig's source tree (`$RTOD_REPO` if set,
+as for the native modules, e.g. a mutant's copy: rtod coverage mutate).
+With RTOD_COVERAGE=1 the programs are built with gcov instrumentation into
+`<tree>/build/coverage/fw_tests/<worker>` (kept for the coverage report).
 """
 from __future__ import annotations
 
@@ -10,7 +15,9 @@ from pathlib import Path
 
 import pytest
 
-FW = Path(__file__).resolve().parents[1]
+FW = (Path(os.environ["RTOD_REPO"]).resolve() if os.environ.get("RTOD_REPO")
+      else Path(__file__).resolve().parents[1].parent) / "firmware"
+COVERAGE = os.environ.get("RTOD_COVERAGE", "") not in ("", "0")
 NATIVE = FW / "tests" / "native"
 CXX = os.environ.get("CXX", "g++")
 
@@ -40,10 +47,15 @@ def native_build(tmp_path_factory):
         pytest.skip(f"{CXX} not found: native firmware tests need a C++11 compiler")
     out = tmp_path_factory.mktemp("fw_native")
     san = _sanitizer_flags(out)
+    cov: list[str] = []
+    if COVERAGE:
+        out = FW.parent / "build" / "coverage" / "fw_tests" / os.environ.get("PYTEST_XDIST_WORKER", "main")
+        out.mkdir(parents=True, exist_ok=True)
+        cov = ["--coverage", "-O0"]
 
     def build(name: str, sources: list[Path]) -> Path:
         exe = out / name
-        cmd = [CXX, "-std=c++11", "-O1", "-g", *WARN, *san, *INCLUDES, *map(str, sources), "-o", str(exe)]
+        cmd = [CXX, "-std=c++11", "-O1", "-g", *WARN, *san, *cov, *INCLUDES, *map(str, sources), "-o", str(exe)]
         r = subprocess.run(cmd, capture_output=True, text=True)
         assert r.returncode == 0, f"build of {name} failed:\n{' '.join(cmd)}\n{r.stderr}"
         return exe

@@ -20,6 +20,7 @@ SUBCOMMAND_MODULES = [
     "rtod_tools.cli_trace",
     "rtod_tools.sweep",
     "rtod_tools.cli_console",
+    "rtod_tools.coverage.cli",
 ]
 
 
