@@ -3,11 +3,13 @@
 #   make test      set up, then run the whole test suite (what CI runs)
 #   make bench     set up, then run the benchmarks (prints figures)
 #   make firmware  real AVR build of the Romeo firmware + size check
+#   make coverage  the suite on the gcov build: reports + test map -> out/coverage
+#   make mutate    mutation score of the firmware units -> out/mutate (after make coverage)
 PY ?= python3
 STAMP := build/.setup-stamp
 NATIVE_SRC := $(shell find emu/core emu/kernel firmware -name '*.cpp' -o -name '*.h' -o -name '*.ino' 2>/dev/null) CMakeLists.txt pyproject.toml
 
-.PHONY: setup demo test bench firmware clean
+.PHONY: setup demo test bench firmware coverage mutate clean
 setup: $(STAMP)
 $(STAMP): $(NATIVE_SRC) tools/setup.sh
 	PY=$(PY) tools/setup.sh
@@ -27,6 +29,14 @@ test: setup
 	$(PY) -m pytest -n 2
 	$(PY) -m pytest hil_tests --rig-target emu-rt -m "not realtime"
 	$(PY) -m pytest hil_tests --rig-no-fast-forward -m "not realtime"
+
+# firmware coverage (tools/rtod_tools/coverage/README.md): the whole suite
+# on the gcov build (build/coverage), then the mutation campaign, niced
+coverage: setup
+	$(PY) -m rtod_tools.cli coverage run
+
+mutate: setup
+	nice -n 10 $(PY) -m rtod_tools.cli coverage mutate
 
 bench: setup
 	$(PY) tools/bench/run_all.py

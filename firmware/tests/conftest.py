@@ -52,6 +52,7 @@ def native_build(tmp_path_factory):
         out = FW.parent / "build" / "coverage" / "fw_tests" / os.environ.get("PYTEST_XDIST_WORKER", "main")
         out.mkdir(parents=True, exist_ok=True)
         cov = ["--coverage", "-O0"]
+        san = []   # the sanitizers' checks would be branches of their own: the counts merge with the modules'
 
     def build(name: str, sources: list[Path]) -> Path:
         exe = out / name

@@ -172,6 +172,37 @@ TEST(maxhits_reset_clears_count) {
   CHECK_EQ(feed(f, {1000}).size(), 1u);
 }
 
+TEST(maxhits_fresh_filter_counts_small_readings_from_zero) {
+  MaxHits f(4, 120);
+  CHECK_EQ(f.hits(), 0);
+  CHECK_EQ(f.first(), 0);
+  // readings close to the sensor (< max_error): the first one is the
+  // reference, not a comparison against an initial 0
+  std::vector<uint16_t> s = feed(f, {100, 100, 100});
+  CHECK(s.empty());
+  s = feed(f, {100});
+  CHECK_EQ(s.size(), 1u);
+  CHECK_EQ(s[0], 100);
+}
+
+TEST(maxhits_zero_max_hits_sends_every_reading) {
+  MaxHits f(0, 120);   // 0 is taken as 1: every reading is its own group
+  std::vector<uint16_t> s = feed(f, {1000, 1000, 3000});
+  CHECK_EQ(s.size(), 3u);
+  CHECK_EQ(s[1], 1000);
+  CHECK_EQ(s[2], 3000);
+  CHECK_EQ(f.hits(), 0);
+}
+
+TEST(maxhits_send_without_out_pointer) {
+  MaxHits f(4, 120);
+  CHECK(!f.push(1000, nullptr));
+  CHECK(!f.push(1000, nullptr));
+  CHECK(!f.push(1000, nullptr));
+  CHECK(f.push(1000, nullptr));   // still a send; nothing written
+  CHECK_EQ(f.hits(), 0);
+}
+
 // =================================================================== Drive
 
 TEST(drive_starts_forward_and_turns_on_spike) {
@@ -263,6 +294,52 @@ TEST(drive_stop_and_start) {
   CHECK_EQ(d.state(), DRIVE_STOPPED);
   d.start();
   CHECK_EQ(d.state(), DRIVE_FORWARD);
+}
+
+TEST(drive_fresh_state_and_counters) {
+  Drive d(500);
+  CHECK_EQ(d.state(), DRIVE_FORWARD);
+  CHECK_EQ(d.spikes(), 0u);
+  CHECK_EQ(d.last_spike_ms(), 0u);
+  d.start();   // start() only leaves STOPPED
+  CHECK_EQ(d.state(), DRIVE_FORWARD);
+  CHECK(d.spike(700));
+  CHECK_EQ(d.spikes(), 1u);
+  CHECK_EQ(d.last_spike_ms(), 700u);
+  d.start();
+  CHECK_EQ(d.state(), DRIVE_TURN_RIGHT);
+}
+
+TEST(drive_late_stamp_while_turning_reports_no_change) {
+  Drive d(500);
+  CHECK(d.spike(1000));
+  CHECK(!d.spike(1300));
+  CHECK(!d.spike(1200));   // older than the newest: ignored, no state change
+  CHECK(!d.spike(1300));   // the same stamp again: nothing changes
+  CHECK_EQ(d.last_spike_ms(), 1300u);
+  CHECK_EQ(d.spikes(), 4u);
+  CHECK_EQ(d.state(), DRIVE_TURN_RIGHT);
+}
+
+TEST(drive_stopped_spikes_are_counted_and_stamped) {
+  Drive d(500);
+  d.stop();
+  CHECK(!d.spike(50));
+  CHECK(!d.update(10000));   // no timeout runs while stopped
+  CHECK_EQ(d.state(), DRIVE_STOPPED);
+  CHECK_EQ(d.spikes(), 1u);
+  CHECK_EQ(d.last_spike_ms(), 50u);
+}
+
+TEST(drive_outputs_every_state_exactly) {
+  // forward: both directions HIGH; right turn: M1 forward, M2 backward;
+  // stopped: PWM 0 with the directions left forward (no H-bridge toggling)
+  MotorOutputs o = drive_outputs(DRIVE_FORWARD, 150, 120);
+  CHECK_EQ(o.m1_dir, 1); CHECK_EQ(o.m2_dir, 1); CHECK_EQ(o.m1_pwm, 150); CHECK_EQ(o.m2_pwm, 150);
+  o = drive_outputs(DRIVE_TURN_RIGHT, 150, 120);
+  CHECK_EQ(o.m1_dir, 1); CHECK_EQ(o.m2_dir, 0); CHECK_EQ(o.m1_pwm, 120); CHECK_EQ(o.m2_pwm, 120);
+  o = drive_outputs(DRIVE_STOPPED, 150, 120);
+  CHECK_EQ(o.m1_dir, 1); CHECK_EQ(o.m2_dir, 1); CHECK_EQ(o.m1_pwm, 0); CHECK_EQ(o.m2_pwm, 0);
 }
 
 // =================================================================== Synth

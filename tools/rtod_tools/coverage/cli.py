@@ -131,7 +131,7 @@ def load_map(out: Path) -> dict:
     return json.loads(f.read_text())
 
 
-def tests_for(m: dict, what: str) -> tuple[list[str], list[int]]:
+def who_ran(m: dict, what: str) -> tuple[list[str], list[int]]:
     """(what matched, test indices) for `file:line`, `file` or a function name."""
     files = m["lines"]
     if ":" in what and what.rsplit(":", 1)[1].isdigit():
@@ -155,7 +155,7 @@ def tests_for(m: dict, what: str) -> tuple[list[str], list[int]]:
 def cmd_tests_for(args) -> int:
     _, _, out = _dirs(args)
     m = load_map(out)
-    matched, idx = tests_for(m, args.what)
+    matched, idx = who_ran(m, args.what)
     if not matched:
         print(f"nothing in the map matches {args.what!r} (a function such as MaxHits::push, "
               "a file such as romeo_ble/maxhits.cpp, or file:line)", file=sys.stderr)
@@ -178,10 +178,10 @@ def cmd_demo(args) -> int:
         extra = extra[1:]
     build(t)
     _fresh(data)
-    from .pytest_plugin import test_key
+    from .pytest_plugin import nodeid_key
 
     name = "rtod demo " + " ".join(extra)
-    key = test_key(name)
+    key = nodeid_key(name)
     (data / "tests").mkdir(parents=True, exist_ok=True)
     cmd = [sys.executable, "-m", "rtod_tools.cli", "demo", *extra]
     t0 = time.perf_counter()

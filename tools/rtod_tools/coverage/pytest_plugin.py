@@ -31,7 +31,7 @@ from . import runtime
 _state: dict = {}
 
 
-def test_key(nodeid: str) -> str:
+def nodeid_key(nodeid: str) -> str:
     return hashlib.sha1(nodeid.encode()).hexdigest()[:16]
 
 
@@ -76,7 +76,7 @@ def pytest_runtest_protocol(item, nextitem):
         yield
         return
     runtime.flush(_state["outside"])          # what ran between tests is nobody's
-    key = test_key(item.nodeid)
+    key = nodeid_key(item.nodeid)
     where = str(_state["data"] / "tests" / key)
     runtime.set_prefix(where)
     t0 = time.perf_counter()

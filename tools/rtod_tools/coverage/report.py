@@ -12,8 +12,8 @@ Output, in the report folder:
   rtod_link; not firmware/tests) and of `emu/core` + `emu/kernel`:
   `index.html` (per-line detail), `summary.txt`, `cobertura.xml`,
   `summary.json`, and `units.txt` (lines and branches per unit);
-- `map.json`: for every source line and function of firmware/ and emu/,
-  the tests that ran it (what `rtod coverage tests-for` answers and
+- `map.json`: for every source line and function of firmware/ and
+  emu/core (not the kernel, not the pybind11 glue), the tests that ran it (what `rtod coverage tests-for` answers and
   `rtod coverage mutate` picks its tests from).
 
 gcov itself reads the counts (the `.gcno` graph is needed to turn arc
@@ -30,8 +30,12 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-# what the map and the reports look at (relative to the tree)
-MAP_ROOTS = ("firmware/", "emu/core/", "emu/kernel/")
+# what the map looks at (relative to the tree), and the objects it skips:
+# the kernel's and the pybind11 glue's counts are mostly template code of
+# pybind11 and the standard library (50 MB of gcov JSON per test); the
+# reports cover them, the map does not
+MAP_ROOTS = ("firmware/", "emu/core/")
+MAP_SKIP_OBJECTS = ("/_kernel.dir/", "/module.cpp.gcda")
 REPORTS = {
     "firmware": {"filter": ["firmware/"], "exclude": ["firmware/tests/"]},
     "emu": {"filter": ["emu/core/", "emu/kernel/"], "exclude": []},
@@ -85,7 +89,7 @@ def executed(prefix_dir: Path, tree: Path, code: dict[str, set[int]] | None = No
              ) -> tuple[dict[str, set[int]], dict[str, dict[str, list[int]]]]:
     """What one folder's counts ran: {file: {lines}}, {file: {function: [start, end]}};
     `code`, if given, collects every instrumented line, run or not."""
-    files = link_notes(prefix_dir)
+    files = [f for f in link_notes(prefix_dir) if not any(k in str(f) for k in MAP_SKIP_OBJECTS)]
     lines: dict[str, set[int]] = {}
     funcs: dict[str, dict[str, list[int]]] = {}
     for i in range(0, len(files), 40):
@@ -149,31 +153,43 @@ def build_map(data: Path, tree: Path, jobs: int = 2) -> dict:
     }
 
 
-def merge_total(data: Path, out: Path) -> Path:
-    """Every test's and outside folder's counts added up into out (gcov-tool)."""
+def _merge_pair(a: Path, b: Path, out: Path) -> Path:
+    r = subprocess.run(["gcov-tool", "merge", "-o", str(out), str(a), str(b)], capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"gcov-tool merge {a} {b} failed: {r.stderr[-2000:]}")
+    return out
+
+
+def merge_total(data: Path, out: Path, jobs: int = 2) -> Path:
+    """Every test's and outside folder's counts added up into out
+    (gcov-tool merge, pairwise, `jobs` merges at a time)."""
+    from concurrent.futures import ThreadPoolExecutor
+
     dirs = [d for d in sorted((data / "tests").iterdir()) if d.is_dir()] if (data / "tests").is_dir() else []
     if (data / "outside").is_dir():
         dirs += [d for d in sorted((data / "outside").iterdir()) if d.is_dir()]
     dirs = [d for d in dirs if gcda_files(d)]
-    if out.exists():
-        shutil.rmtree(out)
-    if not dirs:
+    work = out.with_name(out.name + ".work")
+    for p in (out, work):
+        if p.exists():
+            shutil.rmtree(p)
+    work.mkdir(parents=True)
+    level = 0
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as ex:
+        while len(dirs) > 1:
+            pairs = [(dirs[i], dirs[i + 1], work / f"{level}-{i // 2}") for i in range(0, len(dirs) - 1, 2)]
+            merged = list(ex.map(lambda p: _merge_pair(*p), pairs))
+            if len(dirs) % 2:
+                merged.append(dirs[-1])
+            for d in dirs:   # intermediate results of the level before
+                if work in d.parents:
+                    shutil.rmtree(d)
+            dirs, level = merged, level + 1
+    if dirs:
+        shutil.copytree(dirs[0], out, ignore=shutil.ignore_patterns("*.gcno"))
+    else:
         out.mkdir(parents=True)
-        return out
-    acc = out.with_name(out.name + ".a")
-    if acc.exists():
-        shutil.rmtree(acc)
-    shutil.copytree(dirs[0], acc, ignore=shutil.ignore_patterns("*.gcno"))
-    for d in dirs[1:]:
-        nxt = out.with_name(out.name + ".b")
-        if nxt.exists():
-            shutil.rmtree(nxt)
-        r = subprocess.run(["gcov-tool", "merge", "-o", str(nxt), str(acc), str(d)], capture_output=True, text=True)
-        if r.returncode != 0:
-            raise RuntimeError(f"gcov-tool merge {d} failed: {r.stderr[-2000:]}")
-        shutil.rmtree(acc)
-        nxt.rename(acc)
-    acc.rename(out)
+    shutil.rmtree(work)
     link_notes(out)
     return out
 
@@ -246,7 +262,7 @@ def units_table(summary: dict) -> str:
 
 def report(data: Path, tree: Path, out: Path, jobs: int = 2, with_map: bool = True) -> dict[str, Path]:
     out.mkdir(parents=True, exist_ok=True)
-    total = merge_total(data, out / "total")
+    total = merge_total(data, out / "total", jobs)
     made = gcovr_reports(total, tree, out, jobs)
     if with_map:
         m = build_map(data, tree, jobs)

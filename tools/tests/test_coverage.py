@@ -1,0 +1,172 @@
+"""rtod coverage: the gcov build, per-test counts, the map and the mutants
+(tools/rtod_tools/coverage)."""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from rtod_tools.coverage import mutate, report
+from rtod_tools.coverage.cli import who_ran
+
+REPO = Path(__file__).resolve().parents[2]
+
+# ------------------------------------------------------------------ mutants
+SRC = """#include <stdint.h>   // a < b here is not code
+/* if (a < b) neither */
+static const char* s = "x < y";
+template <uint8_t N> class Ring { uint8_t a_[N]; };
+static Ring<8> ring;
+bool f(uint16_t m, uint16_t* out) {
+  uint16_t diff = (m >= 3) ? (uint16_t)(m - 3) : 0;
+  if (diff <= 120 && out) *out = diff;
+  count++;
+  return true;
+}
+"""
+
+
+def _ops(muts):
+    return {(m.line, m.op, m.old, m.new) for m in muts}
+
+
+def test_mutants_skip_comments_strings_preprocessor_and_templates():
+    muts = mutate.mutants_of("x.cpp", SRC)
+    # nothing in the comment, string, #include or template brackets (a
+    # template's numeric argument is a constant like any other)
+    assert all(m.line >= 6 or (m.op == "const" and m.old == "8") for m in muts), [m for m in muts if m.line < 6]
+    ops = _ops(muts)
+    assert (7, "ror", ">=", ">") in ops and (7, "ror", ">=", "<") in ops
+    assert (7, "aor", "-", "+") in ops
+    assert (7, "const", "3", "4") in ops and (7, "const", "3", "2") in ops
+    assert (8, "ror", "<=", "<") in ops and (8, "lcr", "&&", "||") in ops
+    assert (8, "neg", "diff <= 120 && out", "!(diff <= 120 && out)") in ops
+    assert (8, "sdl", "*out = diff;", ";") in ops      # the statement an if controls
+    assert (9, "sdl", "count++;", ";") in ops and (9, "aor", "++", "--") in ops
+    assert (10, "bool", "true", "false") in ops
+    # declarations and returns are never deleted
+    assert not any(m.op == "sdl" and m.old.startswith(("uint16_t", "return")) for m in muts)
+
+
+def test_mutant_applies_and_its_id_survives_a_line_shift():
+    muts = mutate.mutants_of("x.cpp", SRC)
+    m = next(m for m in muts if m.op == "ror" and m.old == "<=")
+    out = m.apply(SRC)
+    assert "if (diff < 120 && out)" in out and out.count("\n") == SRC.count("\n")
+    assert "-  if (diff <= 120" in m.diff(SRC) and "+  if (diff < 120" in m.diff(SRC)
+    shifted = mutate.mutants_of("x.cpp", "// one more line\n" + SRC)
+    assert {x.id for x in shifted} == {x.id for x in muts}
+    assert len({x.id for x in muts}) == len(muts)
+
+
+def test_mutants_only_on_instrumented_lines():
+    assert {m.line for m in mutate.mutants_of("x.cpp", SRC, code_lines={8})} == {8}
+
+
+def test_every_unit_has_mutants_and_equivalents_name_real_mutants():
+    ids = set()
+    for unit, files in mutate.UNITS.items():
+        muts = [m for f in files for m in mutate.mutants_of(f, (REPO / f).read_text())]
+        assert muts, unit
+        ids.update(m.id for m in muts)
+    eq = mutate.load_equivalents()
+    assert eq and set(eq) <= ids, set(eq) - ids   # a stale entry (source changed) is an error
+    assert all(len(why) > 20 for why in eq.values())
+
+
+# ------------------------------------------------------------------ map queries
+def test_tests_for_function_file_and_line():
+    m = {"tests": [{"nodeid": "a"}, {"nodeid": "b"}],
+         "lines": {"firmware/romeo_ble/maxhits.cpp": {"12": [0], "13": [0, 1]}},
+         "functions": {"firmware/romeo_ble/maxhits.cpp": {
+             "MaxHits::push(unsigned short, unsigned short*)": {"lines": [11, 30], "tests": [1]}}}}
+    assert who_ran(m, "MaxHits::push")[1] == [1]
+    assert who_ran(m, "push")[1] == [1]
+    assert who_ran(m, "romeo_ble/maxhits.cpp:12")[1] == [0]
+    assert who_ran(m, "maxhits.cpp")[1] == [0, 1]
+    assert who_ran(m, "Drive::update") == ([], [])
+
+
+def test_units_group_sources_and_headers():
+    assert report.unit_of("firmware/romeo_ble/maxhits.h") == "romeo_ble/maxhits"
+    assert report.unit_of("firmware/rtod_link/src/rtod_link.cpp") == "rtod_link"
+    assert report.unit_of("firmware/huzzah32/huzzah32.ino") == "huzzah32/huzzah32.ino"
+    s = {"files": [{"filename": "firmware/romeo_ble/maxhits.cpp", "line_covered": 9, "line_total": 10,
+                    "branch_covered": 3, "branch_total": 4, "function_covered": 1, "function_total": 1},
+                   {"filename": "firmware/romeo_ble/maxhits.h", "line_covered": 1, "line_total": 1,
+                    "branch_covered": 0, "branch_total": 0, "function_covered": 1, "function_total": 1}],
+         "line_covered": 10, "line_total": 11, "branch_covered": 3, "branch_total": 4}
+    u = report.unit_figures(s)["romeo_ble/maxhits"]
+    assert (u["line_covered"], u["line_total"], u["branch_covered"]) == (10, 11, 3)
+    assert "romeo_ble/maxhits" in report.units_table(s)
+
+
+# ------------------------------------------------------------------ the gcov build
+GCOV = shutil.which("gcov") and shutil.which("gcov-tool")
+
+BOARDS = r"""
+import json, os, sys
+from rtod_emu.board import Board
+from rtod_tools.coverage import runtime
+n, flush_to = int(sys.argv[1]), sys.argv[2]
+boards = [Board("romeo_ble") for _ in range(n)]
+for b in boards:
+    b.run_until(1_500_000_000)
+if flush_to != "-":
+    print(json.dumps({"flushed": runtime.flush(flush_to)}))
+    boards[0].run_until(3_000_000_000)      # more after the flush: goes to GCOV_PREFIX at exit
+s = boards[0].stats()
+print(json.dumps({"skipped": s["passes_skipped"], "run": s["passes_run"]}))
+"""
+
+
+def _boards(n: int, prefix: Path, flush_to: str = "-", coverage: bool = True) -> list[dict]:
+    env = dict(os.environ, GCOV_PREFIX=str(prefix), PYTHONDONTWRITEBYTECODE="1")
+    if coverage:
+        env["RTOD_COVERAGE"] = "1"
+    else:
+        env.pop("RTOD_COVERAGE", None)
+    r = subprocess.run([sys.executable, "-c", BOARDS, str(n), flush_to], env=env, capture_output=True, text=True,
+                       timeout=900, cwd=REPO)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return [json.loads(x) for x in r.stdout.splitlines() if x.startswith("{")]
+
+
+def _push_count(prefix: Path) -> int:
+    """Times MaxHits::push ran, from the counts under a GCOV_PREFIX folder."""
+    gcda = [g for g in report.gcda_files(prefix) if g.name == "maxhits.cpp.gcda" and "_romeo_ble.dir" in str(g)]
+    assert len(gcda) == 1, gcda
+    report.link_notes(prefix)
+    r = subprocess.run(["gcov", "--json-format", "--stdout", str(gcda[0])], capture_output=True, text=True,
+                       cwd=prefix, check=True)
+    for f in json.loads(r.stdout.splitlines()[0])["files"]:
+        for fn in f["functions"]:
+            if fn["demangled_name"].startswith("MaxHits::push"):
+                return fn["execution_count"]
+    raise AssertionError("MaxHits::push not in the counts")
+
+
+@pytest.mark.skipif(not GCOV, reason="gcov / gcov-tool not installed")
+def test_coverage_build_counts_every_board_copy_and_flushes_per_prefix(tmp_path):
+    one = _boards(1, tmp_path / "one")[0]
+    c1 = _push_count(tmp_path / "one")
+    assert c1 > 10
+    # two private copies in one process: both land in the same .gcda (merged at exit)
+    _boards(2, tmp_path / "two")
+    assert _push_count(tmp_path / "two") == 2 * c1
+    # two processes writing the same files add up too
+    _boards(1, tmp_path / "two")
+    assert _push_count(tmp_path / "two") == 3 * c1
+    # a flush writes what ran so far under its prefix and zeroes it
+    out = _boards(2, tmp_path / "rest", flush_to=str(tmp_path / "first"))
+    assert out[0]["flushed"] == 2
+    assert _push_count(tmp_path / "first") == 2 * c1
+    assert 0 < _push_count(tmp_path / "rest") < 2 * c1
+    # the counters are no state of the sketch: idle passes are still skipped
+    normal = _boards(1, tmp_path / "normal", coverage=False)[0]
+    assert one == normal and one["skipped"] > 100 * one["run"]
