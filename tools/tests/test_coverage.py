@@ -170,3 +170,28 @@ def test_coverage_build_counts_every_board_copy_and_flushes_per_prefix(tmp_path)
     # the counters are no state of the sketch: idle passes are still skipped
     normal = _boards(1, tmp_path / "normal", coverage=False)[0]
     assert one == normal and one["skipped"] > 100 * one["run"]
+
+
+TINY = "int f(int x) { return x > 2 ? x : 0; }\nint main(void) { int s = 0; for (int i = 0; i < 7; i++) s += f(i); return s == 0; }\n"
+
+
+@pytest.mark.skipif(not GCOV, reason="gcov / gcov-tool not installed")
+@pytest.mark.parametrize("n", [1, 2, 5, 6, 7])
+def test_merge_total_adds_every_folder_once(tmp_path, n):
+    """Pairwise merging over levels with an odd folder out at some level
+    (6 -> 3 -> 2 -> 1 carries an intermediate up): every run counted once."""
+    (tmp_path / "t.c").write_text(TINY)
+    subprocess.run(["gcc", "--coverage", "-O0", "-o", "t", "t.c"], cwd=tmp_path, check=True)
+    data = tmp_path / "data"
+    for i in range(n):
+        subprocess.run([str(tmp_path / "t")], env=dict(os.environ, GCOV_PREFIX=str(data / "tests" / f"k{i}")),
+                       check=False)
+    total = report.merge_total(data, tmp_path / "out" / "total", jobs=2)
+    gcda = report.gcda_files(total)
+    assert len(gcda) == 1
+    r = subprocess.run(["gcov", "--json-format", "--stdout", str(gcda[0])], capture_output=True, text=True,
+                       cwd=tmp_path, check=True)
+    counts = {fn["name"]: fn["execution_count"] for fl in json.loads(r.stdout.splitlines()[0])["files"]
+              for fn in fl["functions"]}
+    assert counts == {"f": 7 * n, "main": n}
+    assert not (tmp_path / "out" / "total.work").exists()

@@ -179,10 +179,10 @@ def merge_total(data: Path, out: Path, jobs: int = 2) -> Path:
         while len(dirs) > 1:
             pairs = [(dirs[i], dirs[i + 1], work / f"{level}-{i // 2}") for i in range(0, len(dirs) - 1, 2)]
             merged = list(ex.map(lambda p: _merge_pair(*p), pairs))
-            if len(dirs) % 2:
+            if len(dirs) % 2:          # an odd one out goes up a level as it is
                 merged.append(dirs[-1])
-            for d in dirs:   # intermediate results of the level before
-                if work in d.parents:
+            for d in dirs:   # intermediate results of the level before (not the one carried up)
+                if work in d.parents and d not in merged:
                     shutil.rmtree(d)
             dirs, level = merged, level + 1
     if dirs:
