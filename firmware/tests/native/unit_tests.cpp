@@ -400,6 +400,30 @@ TEST(synth_command_payload) {
   CHECK(!s.active());
 }
 
+TEST(synth_degenerate_settings) {
+  Synth s;
+  s.set(3, 60, 900, 0);   // ramp with no step: the first reading is a, then b for good
+  std::vector<uint16_t> want = {60, 900, 900, 900};
+  CHECK(take(s, (int)want.size()) == want);
+  Synth t;
+  t.set(2, 500, 800, 0);   // triangle with no step: a for good
+  want = {500, 500, 500};
+  CHECK(take(t, (int)want.size()) == want);
+  Synth u;
+  u.set(2, 700, 700, 50);   // triangle with a == b: a for good
+  want = {700, 700, 700};
+  CHECK(take(u, (int)want.size()) == want);
+  Synth r;
+  r.set(3, 250, 250, 10);   // ramp already at its end: holds
+  want = {250, 250, 250};
+  CHECK(take(r, (int)want.size()) == want);
+  Synth off;
+  off.set(0, 1234, 0, 0);   // mode 0 (the sensor) still reports the value set, unchanged
+  want = {1234, 1234};
+  CHECK(take(off, (int)want.size()) == want);
+  CHECK(!off.active());
+}
+
 // =============================================================== SpikeRing
 
 TEST(spike_ring_order_and_overflow) {
