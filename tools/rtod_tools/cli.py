@@ -23,6 +23,7 @@ SUBCOMMAND_MODULES = [
     "rtod_tools.sweep",
     "rtod_tools.cli_console",
     "rtod_tools.cli_sketch",
+    "rtod_tools.coverage.cli",
 ]
 
 
