@@ -45,7 +45,7 @@ bool Drive::host_heard(uint32_t now_ms) {
 }
 
 MotorOutputs drive_outputs(DriveState s, uint8_t forward_pwm, uint8_t turn_pwm) {
-  MotorOutputs o;
+  MotorOutputs o = {0, 0, 0, 0};   // every field set below; zero, not stack garbage, if a case forgot one
   switch (s) {
     case DRIVE_FORWARD:
       o.m1_dir = 1; o.m2_dir = 1; o.m1_pwm = forward_pwm; o.m2_pwm = forward_pwm;
