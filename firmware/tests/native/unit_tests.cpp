@@ -332,21 +332,22 @@ TEST(drive_failsafe_millis_wraparound) {
 }
 
 TEST(drive_fresh_state_and_counters) {
-  Drive d(500);
+  Drive d(500, NEVER_SILENT);
   CHECK_EQ(d.state(), DRIVE_FORWARD);
   CHECK_EQ(d.spikes(), 0u);
   CHECK_EQ(d.last_spike_ms(), 0u);
-  d.start();   // start() only leaves STOPPED
+  CHECK_EQ(d.failsafe_stops(), 0u);
+  CHECK(!d.host_heard(100));   // a heartbeat only restarts a stopped drive
   CHECK_EQ(d.state(), DRIVE_FORWARD);
   CHECK(d.spike(700));
   CHECK_EQ(d.spikes(), 1u);
   CHECK_EQ(d.last_spike_ms(), 700u);
-  d.start();
+  CHECK(!d.host_heard(800));
   CHECK_EQ(d.state(), DRIVE_TURN_RIGHT);
 }
 
 TEST(drive_late_stamp_while_turning_reports_no_change) {
-  Drive d(500);
+  Drive d(500, NEVER_SILENT);
   CHECK(d.spike(1000));
   CHECK(!d.spike(1300));
   CHECK(!d.spike(1200));   // older than the newest: ignored, no state change
@@ -356,14 +357,16 @@ TEST(drive_late_stamp_while_turning_reports_no_change) {
   CHECK_EQ(d.state(), DRIVE_TURN_RIGHT);
 }
 
-TEST(drive_stopped_spikes_are_counted_and_stamped) {
-  Drive d(500);
-  d.stop();
-  CHECK(!d.spike(50));
-  CHECK(!d.update(10000));   // no timeout runs while stopped
+TEST(drive_stopped_spikes_are_counted_not_stamped) {
+  Drive d(500, 1000);
+  CHECK(d.update(1000));      // silent since power-on: the fail-safe stops
+  CHECK_EQ(d.failsafe_stops(), 1u);
+  CHECK(!d.spike(1050));      // counted, but a stopped drive does not turn
+  CHECK(!d.update(10000));    // no timeout and no second stop while stopped
   CHECK_EQ(d.state(), DRIVE_STOPPED);
   CHECK_EQ(d.spikes(), 1u);
-  CHECK_EQ(d.last_spike_ms(), 50u);
+  CHECK_EQ(d.last_spike_ms(), 0u);
+  CHECK_EQ(d.failsafe_stops(), 1u);
 }
 
 TEST(drive_outputs_every_state_exactly) {
