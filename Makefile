@@ -5,12 +5,13 @@
 #   make firmware  real AVR build of the Romeo firmware + size check
 #   make fuzz      libFuzzer harnesses of the firmware, FUZZ_SECONDS each (20)
 #   make coverage  the suite on the gcov build: reports + test map -> out/coverage
+#   make coverage-ci  the firmware unit tests only on the gcov build (what CI prints)
 #   make mutate    mutation score of the firmware units -> out/mutate (after make coverage)
 PY ?= python3
 STAMP := build/.setup-stamp
 NATIVE_SRC := $(shell find emu/core emu/kernel firmware -name '*.cpp' -o -name '*.h' -o -name '*.ino' 2>/dev/null) CMakeLists.txt pyproject.toml
 
-.PHONY: setup demo test bench firmware fuzz coverage mutate clean
+.PHONY: setup demo test bench firmware fuzz coverage coverage-ci mutate clean
 setup: $(STAMP)
 $(STAMP): $(NATIVE_SRC) tools/setup.sh
 	PY=$(PY) tools/setup.sh
@@ -38,6 +39,11 @@ test: setup
 # on the gcov build (build/coverage), then the mutation campaign, niced
 coverage: setup
 	$(PY) -m rtod_tools.cli coverage run
+
+# the short run CI prints: the firmware units' own unit tests on the gcov build
+# (no board modules built), their line / branch figures per unit
+coverage-ci: setup
+	$(PY) -m rtod_tools.cli coverage run --no-build --no-map --out out/coverage-ci --data build/coverage-data-ci -- -q -n 2 firmware/tests
 
 mutate: setup
 	nice -n 10 $(PY) -m rtod_tools.cli coverage mutate

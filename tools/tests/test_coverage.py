@@ -183,8 +183,9 @@ def test_merge_total_adds_every_folder_once(tmp_path, n):
     (tmp_path / "t.c").write_text(TINY)
     subprocess.run(["gcc", "--coverage", "-O0", "-o", "t", "t.c"], cwd=tmp_path, check=True)
     data = tmp_path / "data"
+    base = {k: v for k, v in os.environ.items() if not k.startswith("GCOV_")}   # a coverage run sets its own
     for i in range(n):
-        subprocess.run([str(tmp_path / "t")], env=dict(os.environ, GCOV_PREFIX=str(data / "tests" / f"k{i}")),
+        subprocess.run([str(tmp_path / "t")], env=dict(base, GCOV_PREFIX=str(data / "tests" / f"k{i}")),
                        check=False)
     total = report.merge_total(data, tmp_path / "out" / "total", jobs=2)
     gcda = report.gcda_files(total)

@@ -76,7 +76,7 @@ def cmd_build(args) -> int:
 
 def cmd_run(args) -> int:
     t, data, out = _dirs(args)
-    dt_build = build(t)
+    dt_build = 0.0 if args.no_build else build(t)
     _fresh(data)
     extra = list(args.pytest_args or [])
     if extra and extra[0] == "--":
@@ -214,6 +214,9 @@ def add_arguments(sub) -> None:
     q = cs.add_parser("run", help="the suite on the gcov build, then the reports (make coverage)")
     common(q)
     q.add_argument("--no-map", action="store_true", help="skip the per-test map (reports only)")
+    q.add_argument("--no-build", action="store_true",
+                   help="do not build the gcov board modules first (for tests that build their own, e.g. "
+                        "firmware/tests' unit tests: the short CI run)")
     q.add_argument("pytest_args", nargs=argparse.REMAINDER,
                    help=f"pytest arguments after -- (default: {' '.join(DEFAULT_PYTEST)})")
     q.set_defaults(func=cmd_run)

@@ -153,8 +153,15 @@ def build_map(data: Path, tree: Path, jobs: int = 2) -> dict:
     }
 
 
+def _tool_env() -> dict:
+    """The environment for gcov-tool: without GCOV_PREFIX & co., which its
+    libgcov writer would honour (a report made inside a coverage run)."""
+    return {k: v for k, v in os.environ.items() if not k.startswith("GCOV_")}
+
+
 def _merge_pair(a: Path, b: Path, out: Path) -> Path:
-    r = subprocess.run(["gcov-tool", "merge", "-o", str(out), str(a), str(b)], capture_output=True, text=True)
+    r = subprocess.run(["gcov-tool", "merge", "-o", str(out), str(a), str(b)], capture_output=True, text=True,
+                       env=_tool_env())
     if r.returncode != 0:
         raise RuntimeError(f"gcov-tool merge {a} {b} failed: {r.stderr[-2000:]}")
     return out
@@ -202,6 +209,9 @@ def gcovr_reports(total: Path, tree: Path, out: Path, jobs: int = 2) -> dict[str
         d.mkdir(parents=True, exist_ok=True)
         cmd = [sys.executable, "-m", "gcovr", "--root", str(tree), "-j", str(jobs),
                "--exclude-throw-branches", "--exclude-unreachable-branches",
+               # counts of temporary source copies (a test's scratch tree, since
+               # deleted) are outside every report's filter: not an error
+               "--gcov-ignore-errors=source_not_found", "--gcov-ignore-errors=no_working_dir_found",
                "--merge-mode-functions", "merge-use-line-min",
                "--html-details", str(d / "index.html"), "--html-title", f"spiking-rtod-rig: {name} coverage",
                "--txt", str(d / "summary.txt"), "--txt-summary",
