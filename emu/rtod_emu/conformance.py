@@ -98,12 +98,10 @@ def stimulus(image: str, quick: bool = False) -> Stimulus:
     for i in range(trains):
         s.spike_trains.append((spike_t0 + i * TRAIN_EVERY_NS + i * 173_000 + 7_000, 1 + i % 4))
     t = spike_t0 + trains * TRAIN_EVERY_NS + 100 * NS_PER_MS
-    seq = 0
+    wanted = []   # (at, type, values): sequence numbers are given in time order below
 
     def frame(at, mtype, *values, label=""):
-        nonlocal seq
-        s.uart.append((at, encode_frame(mtype, seq, pack_payload(mtype, *values)), label or MsgType(mtype).name))
-        seq += 1
+        wanted.append((at, mtype, values, label or MsgType(mtype).name))
 
     frame(t, MsgType.CMD_HELLO)
     frame(t + 300 * NS_PER_MS, MsgType.CMD_TELEMETRY, 0x07)
@@ -114,6 +112,18 @@ def stimulus(image: str, quick: bool = False) -> Stimulus:
     frame(t + 700 * NS_PER_MS, MsgType.CMD_SYNTH, 0, 0, 0, 0)   # back to the sensor
     frame(t + 900 * NS_PER_MS, MsgType.CMD_HELLO)
     s.end_ns = t + 1500 * NS_PER_MS
+    # the host's heartbeat every 100 ms, as the bridge forwards it (protocol
+    # v2): without it the Romeo's fail-safe stops the motors after
+    # HOST_SILENCE_STOP_MS and no spike turns. Off the 100 ms grid by 37 ms,
+    # and none within 5 ms of another frame (no two frames on the wire at once)
+    others = [w[0] for w in wanted]
+    hb = 37 * NS_PER_MS
+    while hb < s.end_ns:
+        if all(abs(hb - o) > 5 * NS_PER_MS for o in others):
+            frame(hb, MsgType.CMD_HEARTBEAT, label="CMD_HEARTBEAT")
+        hb += 100 * NS_PER_MS
+    for seq, (at, mtype, values, label) in enumerate(sorted(wanted, key=lambda w: w[0])):
+        s.uart.append((at, encode_frame(mtype, seq, pack_payload(mtype, *values)), label))
     return s
 
 

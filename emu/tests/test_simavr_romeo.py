@@ -2,10 +2,10 @@
 conformance of the native core against it (rtod_emu.conformance,
 docs/fidelity.md).
 
-Kept cheap for CI (about 15 s on 2 cores): the conformance test runs the
-quick stimulus (8 ToF values, 4 spike trains, the UART commands: 12.7 s of
-virtual time, ~6 s on simavr) once per module; `rtod conformance` runs the
-full one (26.5 s virtual).
+The conformance tests run the full stimulus, as `rtod conformance` does
+(26.5 s virtual, about 6 s for both cores), once per module: the quick one's
+4 spike trains give too few samples for stable medians of the spike -> turn
+and timeout latencies (a sample moves by a loop() pass).
 """
 from __future__ import annotations
 
@@ -45,15 +45,15 @@ def test_tolerances_are_the_issues_figures():
 
 
 @pytest.fixture(scope="module")
-def quick_logs():
-    stim = conformance.stimulus("romeo_ble", quick=True)
+def conformance_logs():
+    stim = conformance.stimulus("romeo_ble")
     avr = conformance.run_core("romeo_ble", "simavr", stim)
     nat = conformance.run_core("romeo_ble", "native", stim)
     return stim, nat, avr
 
 
-def test_production_build_conforms_to_its_elf(quick_logs):
-    stim, nat, avr = quick_logs
+def test_production_build_conforms_to_its_elf(conformance_logs):
+    stim, nat, avr = conformance_logs
     rep = conformance.compare(nat, avr, stim)
     assert rep["frames_equal"], rep["first_mismatch"]
     assert rep["frames_native"] == rep["frames_avr"] > 50
@@ -68,10 +68,10 @@ def test_production_build_conforms_to_its_elf(quick_logs):
     assert {"TOF", "TLM_IDENT", "TLM_HELLO"} <= set(rep["frame_types"])
 
 
-def test_an_uncalibrated_native_core_fails_the_tolerances(quick_logs):
+def test_an_uncalibrated_native_core_fails_the_tolerances(conformance_logs):
     """The round defaults the core had before calibration (no background
     ISRs, no timer0 phase, 3 us ISR entry) against the same AVR log."""
-    stim, _, avr = quick_logs
+    stim, _, avr = conformance_logs
     before = {"timer0_isr": 0, "uart_rx_isr": 0, "uart_tx_isr": 0, "timer0_start": 0, "boot": 0,
               "pulse_in_offset": 0, "pulse_in_exit": 0, "isr_entry": 3000, "loop": 2000, "digital_write": 4000,
               "digital_write_lead": 0, "link_frame": 0, "link_crc_byte": 0, "sketch_spike": 0}
