@@ -196,3 +196,92 @@ def test_merge_total_adds_every_folder_once(tmp_path, n):
               for fn in fl["functions"]}
     assert counts == {"f": 7 * n, "main": n}
     assert not (tmp_path / "out" / "total.work").exists()
+
+
+# ------------------------------------------------------- gcov's branch tags
+from rtod_tools.coverage import gcov_tags  # noqa: E402
+
+_TEXT = """        -:    0:Source:s.cpp
+        2:    3:  if (x > 0) {
+branch  0 taken 1 (fallthrough)
+branch  1 taken 1
+    #####:    4:    g(x);
+call    0 never executed
+branch  1 never executed
+branch  2 never executed
+"""
+_JSON = {3: [{"count": 1, "fallthrough": True, "throw": False}, {"count": 1, "fallthrough": False, "throw": False}],
+         4: [{"count": 0, "fallthrough": True, "throw": False}, {"count": 0, "fallthrough": False, "throw": True}]}
+
+
+def test_gcov_tags_fills_in_the_tags_of_branches_that_never_ran():
+    assert gcov_tags.needs_tags(_TEXT)
+    fixed, added = gcov_tags.add_tags(_TEXT, _JSON, "s.cpp")
+    assert added == 2
+    assert "branch  1 never executed (fallthrough)\nbranch  2 never executed (throw)\n" in fixed
+    assert fixed.replace("executed (fallthrough)", "executed").replace("executed (throw)", "executed") == _TEXT
+    assert not gcov_tags.needs_tags(fixed)
+    assert gcov_tags.add_tags(fixed, _JSON, "s.cpp") == (fixed, 0)   # idempotent
+
+
+@pytest.mark.parametrize("bad", [
+    {**_JSON, 3: [dict(_JSON[3][0], count=2), _JSON[3][1]]},                 # another count
+    {**_JSON, 3: [dict(_JSON[3][0], fallthrough=False), _JSON[3][1]]},       # another tag
+    {**_JSON, 4: _JSON[4][:1]},                                               # fewer branches
+    {**_JSON, 4: _JSON[4] + [_JSON[4][1]]},                                   # more branches
+])
+def test_gcov_tags_refuses_when_text_and_json_disagree(bad):
+    with pytest.raises(gcov_tags.TagMismatch):
+        gcov_tags.add_tags(_TEXT, bad, "s.cpp")
+
+
+# like the bridge's calls: a local whose address escapes is cleaned up on the
+# exception path too, so the call gets an exception edge (a "throw" branch)
+SHARED = """void g(const int*);   // defined elsewhere: it may throw
+int f(int x) {
+  int buf[2] = {x, x};
+  if (x > 0) {
+    g(buf);
+    return 1;
+  }
+  return 0;
+}
+"""
+
+
+def _gcovr_branches(tmp_path, wrapper: bool) -> tuple[int, int]:
+    cmd = [sys.executable, "-m", "gcovr", "--root", str(tmp_path), "--filter", str(tmp_path / "shared.cpp"),
+           "--exclude-throw-branches", "--json-summary", str(tmp_path / f"s{int(wrapper)}.json")]
+    if wrapper:
+        cmd += ["--gcov-executable", f"{sys.executable} -m rtod_tools.coverage.gcov_tags"]
+    subprocess.run(cmd + [str(tmp_path / "a"), str(tmp_path / "b")], cwd=tmp_path, check=True,
+                   capture_output=True)
+    f = json.loads((tmp_path / f"s{int(wrapper)}.json").read_text())["files"][0]
+    return f["branch_covered"], f["branch_total"]
+
+
+@pytest.mark.skipif(not GCOV or shutil.which("g++") is None, reason="g++ / gcov not installed")
+def test_a_call_one_image_never_ran_adds_no_branch(tmp_path):
+    """One source in two images (like bridge.cpp in huzzah32 and huzzah32_auth):
+    image b never runs the call. Its exception edge is a throw branch in both,
+    so the merged report has the if's 2 branches and the call's fallthrough."""
+    pytest.importorskip("gcovr")
+    (tmp_path / "shared.cpp").write_text(SHARED)
+    (tmp_path / "g.cpp").write_text("void g(const int*) {}\n")
+    for img, calls in (("a", "f(1) + f(0)"), ("b", "f(0)")):
+        (tmp_path / img).mkdir()
+        (tmp_path / f"main_{img}.cpp").write_text(f"int f(int);\nint main() {{ return {calls} > 1; }}\n")
+        for src in ("shared.cpp", "g.cpp", f"main_{img}.cpp"):
+            subprocess.run(["g++", "--coverage", "-O0", "-c", str(tmp_path / src), "-o",
+                            str(tmp_path / img / (src[:-4] + ".o"))], cwd=tmp_path, check=True)
+        subprocess.run(["g++", "--coverage", "-o", str(tmp_path / img / "t"), *map(str, (tmp_path / img).glob("*.o"))],
+                       check=True)
+        base = {k: v for k, v in os.environ.items() if not k.startswith("GCOV_")}
+        subprocess.run([str(tmp_path / img / "t")], env=base, check=True)
+    assert _gcovr_branches(tmp_path, wrapper=True) == (3, 3)
+    # GCC 12's gcov does not tag the edge where the call never ran: without
+    # the tags gcovr keeps it as a fourth branch nobody takes
+    if gcov_tags.needs_tags(subprocess.run(
+            ["gcov", "-b", "-c", "-a", "--stdout", "-o", str(tmp_path / "b"), str(tmp_path / "b" / "shared.gcda")],
+            cwd=tmp_path, capture_output=True, text=True).stdout):
+        assert _gcovr_branches(tmp_path, wrapper=False) == (3, 4)

@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cstring>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <rtod_link.h>
@@ -644,6 +645,7 @@ struct FakeIO : BridgeIO {
   std::vector<uint8_t> uart;
   std::vector<Edge> edges;
   std::vector<std::string> events;
+  std::vector<std::pair<uint32_t, uint32_t> > args;   // each event's a, b
   size_t room = 128;
   bool udp_ok = true;
   uint32_t now_us = 0;
@@ -661,7 +663,10 @@ struct FakeIO : BridgeIO {
   void spike_pin(bool high) override { edges.push_back(Edge{now_us, high}); }
   uint64_t rng = 0x123456789ULL;
   uint64_t random64() override { return rng = rng * 6364136223846793005ULL + 1442695040888963407ULL; }
-  void event(BridgeEvent ev, uint32_t, uint32_t) override { events.push_back(event_name(ev)); }
+  void event(BridgeEvent ev, uint32_t a, uint32_t b) override {
+    events.push_back(event_name(ev));
+    args.push_back(std::make_pair(a, b));
+  }
   int count_event(const char* name) const {
     int n = 0;
     for (const std::string& e : events) n += (e == name);
@@ -783,6 +788,21 @@ TEST(bridge_boot_frame_to_the_romeo) {
   Bridge b(test_config(), io);
   b.boot();
   CHECK(io.uart == frame(rtod::MSG_BRIDGE_HELLO, 0, {rtod::PROTO_VERSION}));
+}
+
+TEST(bridge_romeo_hello_reported_whatever_its_length) {
+  // build and protocol version from the payload, 0 for the bytes it lacks
+  FakeIO io;
+  Bridge b(test_config(), io);
+  uart_feed(b, frame(rtod::MSG_TLM_HELLO, 0, {}), 0);
+  uart_feed(b, frame(rtod::MSG_TLM_HELLO, 0, {7}), 0);
+  uart_feed(b, frame(rtod::MSG_TLM_HELLO, 0, {7, 2}), 0);
+  CHECK_EQ(io.count_event("romeo_hello"), 3);
+  CHECK_EQ(io.events.size(), 3u);   // a hello restarts the SEQ: no gap
+  CHECK(io.args[0] == std::make_pair(0u, 0u));
+  CHECK(io.args[1] == std::make_pair(7u, 0u));
+  CHECK(io.args[2] == std::make_pair(7u, 2u));
+  CHECK_EQ(b.counters().no_session, 3u);
 }
 
 TEST(bridge_uart_garbage_and_bad_crc_counted) {
@@ -1036,6 +1056,36 @@ TEST(bridge_session_open_needs_the_current_challenge) {
   CHECK_EQ(b.counters().sessions, 1u);
 }
 
+TEST(bridge_session_open_with_session_0_or_the_wrong_length_opens_nothing) {
+  FakeIO io;
+  Bridge b(test_config(), io);
+  rx(b, io, dgram(rtod::MSG_SESSION_OPEN, 0, u64le(0), S1), 0);   // "no challenge yet"
+  CHECK_EQ(b.counters().udp_unopened, 1u);
+  uint64_t ch = rtod::get_u64(decoded(io.sent.at(0)).payload + 1);
+  // the current challenge, but session id 0 ("no session"): not opened
+  rx(b, io, dgram(rtod::MSG_SESSION_OPEN, 1, u64le(ch), 0), 1000);
+  CHECK(!b.session_open());
+  CHECK(b.session() == 0u);
+  CHECK_EQ(b.counters().session_rejected, 1u);
+  // 4 bytes instead of 8: rejected whatever they hold
+  rx(b, io, dgram(rtod::MSG_SESSION_OPEN, 2, {0, 0, 0, 0}, S1), 2000);
+  CHECK(!b.session_open());
+  CHECK_EQ(b.counters().session_rejected, 2u);
+  CHECK_EQ(io.count_event("session_rejected"), 2);
+  CHECK_EQ(b.counters().udp_unopened, 1u);
+  // the challenge was not used up by them
+  rx(b, io, dgram(rtod::MSG_SESSION_OPEN, 3, u64le(ch), S1), 3000);
+  CHECK(b.session_open());
+  // inside the session a short SESSION_OPEN is no retry to re-acknowledge: a bad datagram
+  io.sent.clear();
+  rx(b, io, dgram(rtod::MSG_SESSION_OPEN, 4, {0, 0, 0, 0}, S1), 4000);
+  CHECK(io.sent.empty());
+  CHECK_EQ(b.counters().udp_bad_type, 1u);
+  CHECK_EQ(io.count_event("udp_bad_type"), 1);
+  CHECK_EQ(b.counters().sessions, 1u);
+  CHECK(b.session() == S1);
+}
+
 TEST(bridge_keyed_rejects_forged_unauthenticated_replayed_and_old_session) {
   FakeIO io;
   Bridge b(test_config(true), io);
@@ -1206,6 +1256,26 @@ TEST(bridge_udp_send_failure_counted_once_per_run) {
   uart_feed(b, frame(rtod::MSG_TOF, 4, {1, 0}), 0);
   CHECK_EQ(io.count_event("udp_tx_fail"), 2);
   CHECK_EQ(b.status_not_sent(), 4);
+}
+
+TEST(bridge_hello_forwarded_and_logged_when_its_ident_cannot_be_sent) {
+  FakeIO io;
+  Bridge b(test_config(), io);
+  open_session(b, io, S1);
+  rx(b, io, dgram(rtod::MSG_CMD_HELLO, 2, {}), 0);
+  CHECK_EQ(io.sent.size(), 1u);
+  CHECK_EQ(decoded(io.sent[0]).type, rtod::MSG_BRIDGE_IDENT);
+  CHECK_EQ(b.counters().ident_sent, 1u);
+  io.udp_ok = false;
+  rx(b, io, dgram(rtod::MSG_CMD_HELLO, 3, {}), 1000);
+  CHECK_EQ(b.counters().ident_sent, 1u);   // not sent: not counted
+  CHECK_EQ(b.counters().udp_tx_fail, 1u);
+  CHECK_EQ(io.count_event("ident"), 2);    // the console still says who it is
+  std::vector<uint8_t> want = frame(rtod::MSG_CMD_HELLO, 0, {});   // the Romeo is asked both times
+  std::vector<uint8_t> w2 = frame(rtod::MSG_CMD_HELLO, 1, {});
+  want.insert(want.end(), w2.begin(), w2.end());
+  CHECK(io.uart == want);
+  CHECK_EQ(b.counters().cmd_forwarded, 2u);
 }
 
 // ================================================================= console

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
 import shutil
 import subprocess
 import sys
@@ -209,6 +210,10 @@ def gcovr_reports(total: Path, tree: Path, out: Path, jobs: int = 2) -> dict[str
         d.mkdir(parents=True, exist_ok=True)
         cmd = [sys.executable, "-m", "gcovr", "--root", str(tree), "-j", str(jobs),
                "--exclude-throw-branches", "--exclude-unreachable-branches",
+               # gcov as gcovr's reader, with GCC 12's missing tags on branches
+               # that never ran put back (gcov_tags.py): else the exception
+               # edge of a call one image never ran stays in as a branch
+               "--gcov-executable", f"{shlex.quote(sys.executable)} -m rtod_tools.coverage.gcov_tags",
                # counts of temporary source copies (a test's scratch tree, since
                # deleted) are outside every report's filter: not an error
                "--gcov-ignore-errors=source_not_found", "--gcov-ignore-errors=no_working_dir_found",
