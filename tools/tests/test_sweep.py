@@ -153,7 +153,8 @@ def test_a_worker_that_dies_mid_point_is_retried_and_counted(tmp_path, monkeypat
     once, always = rows[(15.0, 0.0, 1)], rows[(45.0, 0.0, 2)]
     assert once["error"] is None and once["retries"] == 1 and once["sim_time_s"] == pytest.approx(0.5)
     assert always["error"].startswith("KilledWorker") and always["retries"] == 2
-    assert all(r["error"] is None for k, r in rows.items() if k != (45.0, 0.0, 2))
+    bad = {k: r["error"] for k, r in rows.items() if k != (45.0, 0.0, 2) and r["error"] is not None}
+    assert not bad, bad
     # a run that was next in line on a dying worker is rescheduled (and counted) too
     assert res.failed == 1 and res.retried >= 2 and res.reschedules == sum(r["retries"] for r in rows.values())
     assert all(r["retries"] <= 1 for k, r in rows.items() if k != (45.0, 0.0, 2))

@@ -317,14 +317,15 @@ def run_sweep(spec: SweepSpec, out: str | Path, workers: int | None = None, sche
                         deaths = {}
                     for f in batch:
                         task = by_key[f.key]
-                        if f.status == "finished":
+                        # result(), not status: a finished run whose result lived on a
+                        # worker that died since is "lost" and computed again (result()
+                        # waits for that); its row is no error
+                        try:
                             row = f.result()
-                        else:
+                        except KeyboardInterrupt:
+                            raise
+                        except BaseException as e:  # noqa: BLE001 - KilledWorker, or cancelled: the scheduler went away
                             row = empty_row(task)
-                            try:
-                                e = f.exception()
-                            except BaseException as ce:  # noqa: BLE001 - cancelled: the scheduler went away
-                                e = ce
                             row["error"] = f"{type(e).__name__}: {e}"
                         row["retries"] = int(deaths.get(f.key, 0))
                         res.reschedules += row["retries"]
