@@ -78,6 +78,8 @@ set(RTOD_CXX_OPTIONS -O2 -Wall -Wextra -fvisibility=hidden -fvisibility-inlines-
 # fast-forward must see them); symbols bound at load (-z now), so the
 # module's writable memory holds only program state.
 set(RTOD_WRAPPED malloc calloc realloc free rand srand random srandom _Znwm _Znam _ZdlPv _ZdaPv _ZdlPvm _ZdaPvm)
+# abort() and a failed assert() end the board, not the process (guard.cpp)
+list(APPEND RTOD_WRAPPED abort __assert_fail)
 # The link library's frame encoder and decoder and the Romeo's Drive::spike:
 # the ROMEO timing model charges their AVR time (emu/core/timing.cpp).
 list(APPEND RTOD_WRAPPED _ZN4rtod12encode_frameEhhPKhhPhm _ZN4rtod12FrameDecoder4pollEPNS_7MessageE

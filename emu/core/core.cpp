@@ -67,6 +67,16 @@ void suspend() {
   g.st.resumes++;
 }
 
+// leave the fiber for good (a fault, a hang, abort(): guard.cpp), back
+// into run_until as if the fiber had switched back
+[[noreturn]] void fiber_escape() {
+  g.ff.in_fiber = false;
+  setcontext(&main_ctx);
+  __builtin_unreachable();
+}
+const void* fiber_guard_begin() { return fiber_stack; }
+size_t fiber_guard_size() { return kGuard; }
+
 // what the fast-forward's memory comparison must not look at (ff.cpp)
 void fiber_exclusions(std::vector<std::pair<const void*, size_t>>& out) {
   out.push_back({&main_ctx, sizeof(main_ctx)});
@@ -130,7 +140,8 @@ static void fiber_main() {
 static std::string crash_text() {
   char buf[64];
   snprintf(buf, sizeof(buf), "%.6f", (double)g.now / 1e9);
-  return std::string("firmware crashed at t=") + buf + " s (virtual): " + g.crash_msg;
+  return std::string("firmware image ") + image_name() + " (" + kBoardName + ", native core) crashed at t=" + buf +
+         " s (virtual): " + g.crash_msg;
 }
 
 int run_until(uint64_t t) {
@@ -152,9 +163,11 @@ int run_until(uint64_t t) {
   }
   g.horizon = t;
   g.watch_hit = false;
+  guard_enter();
   g.ff.in_fiber = true;
   swapcontext(&main_ctx, &fiber_ctx);
   g.ff.in_fiber = false;
+  if (guard_take_fault(g.crash_msg)) g.crashed = true;
   if (g.crashed) throw std::runtime_error(crash_text());
   return g.watch_hit ? 1 : 0;
 }

@@ -188,6 +188,9 @@ static void no_wifi() {
 // multi-phase init without that cache.
 static const RtodImageInfo* g_image = nullptr;
 static void rtod_init_module(py::module_& m);
+namespace rtod {
+const char* image_name() { return g_image ? g_image->image : "?"; }
+}  // namespace rtod
 
 static int rtod_exec(PyObject* pm) {
   try {

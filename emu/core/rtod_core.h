@@ -305,6 +305,15 @@ void ff_pass_end();
 
 [[noreturn]] void probe_abort();
 
+// ------------------------------------------------- containment (guard.cpp)
+void guard_enter();                            // run_until, before it switches into the fiber
+bool guard_take_fault(std::string& msg);       // after: the fault that ended the fiber, if any
+[[noreturn]] void guard_crash(const char* msg);   // end the fiber now with this message (abort(), assert())
+[[noreturn]] void fiber_escape();              // core.cpp
+const void* fiber_guard_begin();               // the fiber stack's guard page(s)
+size_t fiber_guard_size();
+const char* image_name();                      // module.cpp: the firmware image of this module
+
 // Something observable is about to change (an output, an input consumed,
 // core or heap state): the pass is not idle; a fast-forward probe stops
 // here, before the change happens.

@@ -19,6 +19,7 @@
 //    generator with its own seed (both start at 1).
 #include <stddef.h>
 #include <stdint.h>
+#include <stdio.h>
 #include <stdlib.h>
 
 #include <new>
@@ -97,4 +98,30 @@ void __wrap__ZdlPv(void* p) { if (p) touched(); __real__ZdlPv(p); }
 void __wrap__ZdaPv(void* p) { if (p) touched(); __real__ZdaPv(p); }
 void __wrap__ZdlPvm(void* p, size_t n) { if (p) touched(); __real__ZdlPvm(p, n); }
 void __wrap__ZdaPvm(void* p, size_t n) { if (p) touched(); __real__ZdaPvm(p, n); }
+}
+
+// ------------------------------------------------ abort() and assert()
+// The firmware's own abort() and failed assert() end the board with a
+// message (guard.cpp), as a C++ exception from the firmware does; called
+// from Python glue (outside the fiber) they are libc's. In a probe they are
+// a change like any other (the pass then runs for real at its instant).
+extern "C" {
+[[noreturn]] void __real_abort(void);
+[[noreturn]] void __real___assert_fail(const char* expr, const char* file, unsigned int line, const char* fn);
+
+[[noreturn]] void __wrap_abort(void) {
+  touched();
+  if (g.ff.in_fiber) rtod::guard_crash("abort() called by the firmware");
+  __real_abort();
+}
+
+[[noreturn]] void __wrap___assert_fail(const char* expr, const char* file, unsigned int line, const char* fn) {
+  touched();
+  if (g.ff.in_fiber) {
+    char msg[200];
+    snprintf(msg, sizeof msg, "assertion failed: %s (%s:%u, %s)", expr, file, line, fn);
+    rtod::guard_crash(msg);
+  }
+  __real___assert_fail(expr, file, line, fn);
+}
 }

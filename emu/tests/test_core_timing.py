@@ -218,8 +218,9 @@ def test_nointerrupts_defers_and_merges_edges(probe):
 def test_firmware_error_in_isr_raises_python_exception(probe):
     b = probe(M_ISR_CRASH)
     b.drive_pin(IRQ, 1 * MS, 1)
-    with pytest.raises(RuntimeError, match=r"delay\(\) called inside an ISR"):
+    with pytest.raises(RuntimeError, match=r"^firmware image core_probe \(ROMEO, native core\) crashed at "
+                       r"t=0\.001\d+ s \(virtual\): .*delay\(\) called inside an ISR"):
         b.run_until(2 * MS)
-    with pytest.raises(RuntimeError, match="firmware crashed"):
+    with pytest.raises(RuntimeError, match="crashed at t=0.001"):   # and it stays crashed
         b.run_until(3 * MS)
     assert b.stats()["crashed"] is True

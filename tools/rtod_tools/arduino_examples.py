@@ -100,9 +100,10 @@ def _check_here(folder: Path, board: str, seconds: float) -> dict:
 
 def check_example(folder: Path, board: str = "romeo", seconds: float = 10.0, timeout_s: float = 300.0) -> dict:
     """Build and run one example in a child process: status ok | build_error |
-    firmware_error | hang (a loop without Arduino calls, e.g. `while (true) {}`:
-    the core cannot step it, see emu/core/README.md) | crash (a signal, e.g.
-    SIGFPE from a division by zero)."""
+    firmware_error (a C++ exception, a fault such as SIGFPE from a division by
+    zero, or a loop without Arduino calls such as `while (true) {}`, which the
+    core's watchdog ends: emu/core/guard.cpp) | hang (no end after timeout_s
+    anyway) | crash (the child died of a signal all the same)."""
     t0 = time.perf_counter()
     cmd = [sys.executable, "-m", "rtod_tools.arduino_examples", "--one", str(folder), "--board", board,
            "--seconds", str(seconds)]
