@@ -31,10 +31,11 @@
 //   A fault inside a probe is handled the same way.
 //
 // Cost on the hot path: run_until compares its thread pointer and the
-// watchdog's state (callgrind: +0.x % of the modules' instructions on E4,
-// docs/benchmarks.md); the watchdog reads the board's fields without locks
-// (a torn read can only delay a verdict by one sample). Nothing here runs inside loop() passes, and
-// its state is outside the memory the fast-forward compares.
+// watchdog's state (callgrind on E4: +0.24 % of the native modules'
+// instructions with the fast-forward, +0.03 % without; docs/benchmarks.md);
+// the watchdog reads the board's fields without locks (a torn read can only
+// delay a verdict by one sample). Nothing here runs inside loop() passes,
+// and its state is on the heap, outside the memory the fast-forward compares.
 //
 // Limits: a fault inside malloc or another lock-holding libc call of the
 // firmware's can leave that lock held (the process may then deadlock later);

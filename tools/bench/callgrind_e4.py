@@ -1,0 +1,98 @@
+#!/usr/bin/env python3
+"""Instruction counts of the native modules on E4 (callgrind), for changes
+to the core or the kernel whose cost a noisy machine cannot time.
+
+One E4 run, `LockstepRig(Scenario.load("e4_arena").with_overrides(
+duration_s=D), trace=True, fast_forward=FF).run()`, under valgrind's
+callgrind; the count is that of the native modules (the board copies and
+the kernel), and the figure is D = 20 minus D = 2 (ff on) or D = 8 minus
+D = 2 (ff off), so start-up cancels. PYTHONHASHSEED=0. The counts are
+exact: they do not move with the machine's load.
+
+    python tools/bench/callgrind_e4.py                     # this tree
+    python tools/bench/callgrind_e4.py --tree /tmp/base    # and another checkout, side by side
+
+A tree's modules are the ones `rtod_emu.native` finds for it (RTOD_REPO):
+build them there first (`RTOD_REPO=/tmp/base python -m rtod_emu.native`).
+Needs valgrind. Takes a few minutes per tree.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+RUN = ("from rtod_emu.cosim import LockstepRig\nfrom rtod_emu.scenario import Scenario\n"
+       "LockstepRig(Scenario.load('e4_arena').with_overrides(duration_s={d}), trace=True, "
+       "fast_forward={ff}).run()\n")
+CONFIGS = {True: (20, 2), False: (8, 2)}   # ff -> (long, short) durations
+OBJECT = re.compile(r"\[(.*)\]\s*$")
+
+
+def module_instructions(out: Path) -> int:
+    """Ir of the functions in the rig's native modules (the board copies
+    /tmp/rtod_<image>_*.so and the kernel _kernel*.so)."""
+    r = subprocess.run(["callgrind_annotate", "--inclusive=no", "--threshold=100", str(out)],
+                       capture_output=True, text=True, check=True)
+    total = 0
+    for ln in r.stdout.splitlines():
+        m = OBJECT.search(ln)
+        if not m:
+            continue
+        name = os.path.basename(m.group(1))
+        if name.startswith("rtod_") or name.startswith("_kernel"):
+            head = ln.strip().split()[0].replace(",", "")
+            if head.isdigit():
+                total += int(head)
+    return total
+
+
+def run_one(tree: Path | None, ff: bool, d: float, work: Path) -> int:
+    out = work / f"cg.{'on' if ff else 'off'}.{d:g}.out"
+    env = {**os.environ, "PYTHONHASHSEED": "0"}
+    if tree is not None:
+        env["RTOD_REPO"] = str(tree)
+    py = os.path.realpath(sys.executable)   # not a shim script: valgrind must see the interpreter
+    subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", py, "-c",
+                    RUN.format(d=d, ff=ff)], env=env, check=True, capture_output=True)
+    return module_instructions(out)
+
+
+def measure(tree: Path | None) -> dict[bool, int]:
+    with tempfile.TemporaryDirectory(prefix="rtod_cg_") as w:
+        res = {}
+        for ff, (long_d, short_d) in CONFIGS.items():
+            a = run_one(tree, ff, long_d, Path(w))
+            b = run_one(tree, ff, short_d, Path(w))
+            res[ff] = a - b
+            print(f"  {'ff on ' if ff else 'ff off'}: {a - b:>13,} instructions "
+                  f"({long_d - short_d} simulated s)", flush=True)
+        return res
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--tree", type=Path, help="another checkout to measure first (the base)")
+    args = ap.parse_args(argv)
+    if shutil.which("valgrind") is None or shutil.which("callgrind_annotate") is None:
+        print("callgrind_e4: needs valgrind (apt-get install valgrind)", file=sys.stderr)
+        return 2
+    base = None
+    if args.tree:
+        print(f"base: {args.tree}")
+        base = measure(args.tree.resolve())
+    print("this tree:")
+    this = measure(None)
+    if base:
+        for ff in CONFIGS:
+            print(f"change {'ff on ' if ff else 'ff off'}: {100.0 * (this[ff] - base[ff]) / base[ff]:+.2f} %")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
