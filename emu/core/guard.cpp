@@ -214,8 +214,14 @@ void start_watchdog() {
   pthread_attr_destroy(&a);
 }
 
+// a child of fork() has no watchdog thread: its first run_until starts one
+void after_fork_in_child() {
+  if (G_ && G_->wd_state.load() == WD_RUNNING) G_->wd_state.store(WD_STOPPED);
+}
+
 void install() {
   G_->installed = true;
+  pthread_atfork(nullptr, nullptr, after_fork_in_child);
   const char* h = getenv("RTOD_FIRMWARE_HANG_S");
   if (h && *h) {
     char* end = nullptr;

@@ -90,3 +90,28 @@ def test_a_fault_outside_any_board_still_kills_the_process(image):
     assert r.stdout == "ran\n"
     assert r.returncode == -11, (r.returncode, r.stderr[-2000:])
     assert "Fatal Python error: Segmentation fault" in r.stderr
+
+
+def test_a_forked_child_gets_its_own_watchdog(image):
+    """The watchdog thread does not survive fork(): the child's first
+    run_until starts one, so a hang there is still found."""
+    code = f"""
+import os, sys
+os.environ["RTOD_FIRMWARE_HANG_S"] = "0.4"
+from rtod_emu.board import Board
+b = Board({image!r})
+b.drive_pin(4, 0, 1)              # mode 4: spins from 1 s
+b.run_until(500_000_000)          # the watchdog runs
+pid = os.fork()
+if pid == 0:
+    try:
+        b.run_until(3_000_000_000)
+    except RuntimeError as e:
+        os._exit(0 if "hang: no Arduino call" in str(e) else 3)
+    os._exit(4)
+_, st = os.waitpid(pid, 0)
+sys.exit(os.waitstatus_to_exitcode(st))
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                       env={**os.environ, "RTOD_STALE_FIRMWARE": "error"})
+    assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
