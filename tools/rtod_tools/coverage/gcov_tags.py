@@ -137,8 +137,8 @@ def main(argv: list[str] | None = None) -> int:
     if r.returncode != 0:
         return r.returncode
     written = [Path(m.group(1)) for ln in r.stdout.splitlines() if (m := _CREATING.match(ln.strip()))]
-    todo = [(p, t) for p in written if p.suffix == ".gcov" and p.exists() and needs_tags(t := p.read_text(errors="replace"))]
-    if not todo:
+    untagged = [(p, t) for p in written if p.suffix == ".gcov" and p.exists() and needs_tags(t := p.read_text(errors="replace"))]
+    if not untagged:
         return 0
     files, objdir = _data_args(argv)
     j = subprocess.run([gcov, "--json-format", "--stdout", "--branch-probabilities", *objdir, *files],
@@ -150,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     for doc in j.stdout.splitlines():
         if doc.strip():
             branches.update(json_lines(json.loads(doc)))
-    for path, text in todo:
+    for path, text in untagged:
         src = next((m.group(1) for ln in text.splitlines()[:3] if (m := _SOURCE_HEADER.match(ln))), None)
         if src is None or src not in branches:
             sys.stderr.write(f"rtod gcov_tags: {path}: source {src!r} not in gcov's JSON\n")
