@@ -28,12 +28,17 @@ SPINNAKER_PY := $(CURDIR)/build/spinnaker-venv/bin/python
 # (every quantum stepped, every loop() pass run: the same results); then a
 # subset with the Romeo's AVR ELF on simavr in the loop (~12 s)
 SIMAVR_SUBSET := e3_object_appearing or near_distance_fires or turn_timeout_500ms or wifi_stalls_across or boards_say_who
+# what a failing run leaves (docs/ci.md): JUnit XML per stage and, for each
+# failing rig test, its evidence under out/ci/<stage>/<test id>/
+CI_OUT := out/ci
+ci_args = --junitxml=$(CI_OUT)/junit-$(1).xml --rig-artifacts=$(CI_OUT)/$(1)
 test: setup
+	@rm -rf $(CI_OUT); mkdir -p $(CI_OUT)
 	@if [ -x $(SPINNAKER_PY) ]; then export RTOD_SPYNNAKER_PYTHON=$(SPINNAKER_PY); fi; \
-	$(PY) -m pytest -n 2
-	$(PY) -m pytest hil_tests --rig-target emu-rt -m "not realtime"
-	$(PY) -m pytest hil_tests --rig-no-fast-forward -m "not realtime"
-	$(PY) -m pytest hil_tests --romeo-core simavr -m "not realtime" -k "$(SIMAVR_SUBSET)"
+	$(PY) -m pytest -n 2 $(call ci_args,emu)
+	$(PY) -m pytest hil_tests --rig-target emu-rt -m "not realtime" -rs $(call ci_args,emu-rt)
+	$(PY) -m pytest hil_tests --rig-no-fast-forward -m "not realtime" $(call ci_args,no-ff)
+	$(PY) -m pytest hil_tests --romeo-core simavr -m "not realtime" -k "$(SIMAVR_SUBSET)" $(call ci_args,simavr)
 
 # firmware coverage (tools/rtod_tools/coverage/README.md): the whole suite
 # on the gcov build (build/coverage), then the mutation campaign, niced

@@ -7,7 +7,6 @@ import pytest
 
 from rtod_host.trace import Kind
 
-pytestmark = pytest.mark.emu_only
 NS = 1_000_000
 
 
@@ -19,6 +18,7 @@ def _host_spikes(trace):
     return [t for t, _ in trace.of(Kind.HOST_SPIKE)]
 
 
+@pytest.mark.emu_only(reason="reads the spike-line pulse instants from the emulator's event trace")
 def test_spike_delivery_latency_and_no_loss_on_nominal_links(make_rig):
     """host output spike -> UDP -> bridge -> spike line -> Romeo pin: every
     spike arrives, each within the budget the link settings imply."""
@@ -53,6 +53,7 @@ def resend_synth(rig, tof_us):
     rig.synth_fixed(tof_us)
 
 
+@pytest.mark.emu_only(reason="reads the emulator's own link counters (the injected losses)")
 def test_udp_loss_and_jitter_are_counted_and_the_robot_still_turns(make_rig):
     rig = make_rig("e1_threshold", duration_s=20.0, synth={"a": 1177},
                    links={"udp": {"latency_ms": 5.0, "jitter_ms": 3.0, "loss": 0.2}})
@@ -68,6 +69,7 @@ def test_udp_loss_and_jitter_are_counted_and_the_robot_still_turns(make_rig):
     assert s["drops"]["host_link"]["lost"] > 0
 
 
+@pytest.mark.emu_only(reason="reads the emulator's own link counters (the injected duplicates)")
 def test_udp_duplicates_and_reordering_are_dropped_by_both_ends(make_rig):
     rig = make_rig("e1_threshold", duration_s=20.0, synth={"a": 1177},
                    links={"udp": {"latency_ms": 4.0, "jitter_ms": 2.0, "duplicate": 0.2, "reorder": 0.1}})
@@ -81,6 +83,7 @@ def test_udp_duplicates_and_reordering_are_dropped_by_both_ends(make_rig):
     assert s["spike_pulses"] >= 0.9 * s["output_spikes"]
 
 
+@pytest.mark.emu_only(reason="reads the emulator's own UART counters (the injected bit flips)")
 def test_uart_bit_flips_are_caught_by_the_crc_and_the_loop_keeps_working(make_rig):
     rig = make_rig("e1_threshold", duration_s=20.0, synth={"a": 1177}, links={"uart": {"flip": 0.02}})
     resend_synth(rig, 1177)
@@ -93,6 +96,7 @@ def test_uart_bit_flips_are_caught_by_the_crc_and_the_loop_keeps_working(make_ri
     assert s["output_spikes"] > 50 and s["turns"] >= 1
 
 
+@pytest.mark.emu_only(reason="asserts instants of the scenario's own clock")
 def test_e3_object_appearing_at_25cm_reaction_is_quick_and_bounded(make_rig):
     rig = make_rig("e3_appear")
     rig.run_for(rig.emu.scn.duration_s)
@@ -118,6 +122,7 @@ def test_e3_object_appearing_at_25cm_reaction_is_quick_and_bounded(make_rig):
     assert not [t for t in out_ms if 7800 <= t]
 
 
+@pytest.mark.emu_only(reason="collisions are the arena model's ground truth (and 120 s of real time)")
 def test_e4_arena_detects_walls_and_turns_without_colliding(make_rig):
     rig = make_rig("e4_arena")
     s = rig.emu.run()
@@ -136,6 +141,7 @@ def test_e4_arena_detects_walls_and_turns_without_colliding(make_rig):
     assert s["pings"] > 1500
 
 
+@pytest.mark.emu_only(reason="compares event traces of virtual-time runs (determinism)")
 def test_same_seed_same_trace_different_seed_different_trace(make_rig):
     a = make_rig("e4_arena", duration_s=15.0)
     b = make_rig("e4_arena", duration_s=15.0)
@@ -147,6 +153,7 @@ def test_same_seed_same_trace_different_seed_different_trace(make_rig):
     assert a.emu.trace.records != c.emu.trace.records
 
 
+@pytest.mark.emu_only(reason="writes and reads back the emulator's event trace")
 def test_trace_files_roundtrip(make_rig, tmp_path):
     from rtod_host.trace import read_can
 

@@ -17,7 +17,7 @@ from rtod_emu.scenario import Scenario
 from rtod_host.encoder import isi_ticks
 from rtod_host.trace import Kind
 
-pytestmark = pytest.mark.emu_only
+pytestmark = pytest.mark.emu_only(reason="runs LockstepRig itself and reads its event trace (virtual time)")
 MS = 1_000_000
 
 

@@ -9,12 +9,13 @@ import pytest
 from rtod_tools import rig
 from rtod_tools.replay.golden import GOLDEN, path_of
 
-pytestmark = pytest.mark.emu_only   # replays run on the emulator whatever the target
+pytestmark = pytest.mark.emu_only(reason="a replay runs on the lockstep emulator whatever the target")
 
 
 @pytest.mark.parametrize("name", list(GOLDEN))
-def test_golden_recording_replays_into_this_firmware_unchanged(name, rig_fast_forward):
+def test_golden_recording_replays_into_this_firmware_unchanged(name, rig_fast_forward, rig_evidence_dir):
     result = rig.replay(path_of(name), fast_forward=rig_fast_forward)
+    _keep_divergence(result, rig_evidence_dir)
     assert result.ok, f"{name}: {result.report()}"
     # at most the ping the run ended on; on the bench path also the one
     # whose TLM_RAW was still on its way when the host stopped listening
@@ -22,8 +23,19 @@ def test_golden_recording_replays_into_this_firmware_unchanged(name, rig_fast_fo
 
 
 @pytest.mark.parametrize("name", [n for n, spec in GOLDEN.items() if spec["target"] == "emu"])
-def test_golden_recording_closed_loop_is_the_recorded_run(name, rig_fast_forward):
+def test_golden_recording_closed_loop_is_the_recorded_run(name, rig_fast_forward, rig_evidence_dir):
     """With the host live (the network re-run), an emulator recording's whole
     run comes back, the host's records included."""
     result = rig.replay(path_of(name), loop="closed", fast_forward=rig_fast_forward)
+    _keep_divergence(result, rig_evidence_dir)
     assert result.ok, f"{name}: {result.report()}"
+
+
+def _keep_divergence(result, evidence_dir) -> None:
+    """A divergent replay leaves its report and figure as CI evidence (--rig-artifacts)."""
+    if result.ok:
+        return
+    d = evidence_dir()
+    if d is not None:
+        (d / "report.txt").write_text(result.report() + "\n")
+        result.figure(d / "divergence.png")

@@ -397,6 +397,7 @@ class LockstepRig:
         if rs:  # the Romeo's own counters, from its last ROMEO_STATUS frame
             drops["romeo"] = {k: v for k, v in rs.items() if k != "failsafe_stops"}
         world = self.robot.world   # None for a robot without an arena (a replay)
+        losses, bookkeeping = self._losses(rc, net, h["link"], rs)
         return {
             "scenario": self.scn.name,
             "seed": self.scn.seed,
@@ -421,9 +422,63 @@ class LockstepRig:
             "motor_stops": sum(1 for c in self.robot.motors.changes if c[1] == "stopped"),
             "pings": rc["sensor"]["pings"],
             "final_pose": [round(v, 4) for v in tuple(world.pose)[:3]] if world is not None else None,
+            # data that should have arrived and did not, per link (the link
+            # models' ground truth; docs/emulator.md "Losses and bookkeeping")
+            "losses_total": sum(losses.values()),
+            "losses": losses,
+            # counted, but nothing was lost: sessions, frames before a receiver existed
+            "bookkeeping": bookkeeping,
             "drops": drops,
             "time_breakdown_s": {k: round(v, 3) for k, v in self.timing.items()},
         }
+
+
+    def _losses(self, rc: dict, net: dict, link: dict, romeo_status: dict | None) -> tuple[dict, dict]:
+        """Losses per link (units: bytes on the UARTs, pulses on the spike
+        line, datagrams on UDP, frames in the Romeo's send queue) and the
+        bookkeeping counters that are not losses. Each loss is counted once,
+        where it happens: a datagram the network model drops or corrupts,
+        one the HUZZAH32 could not send or receive while its WiFi was down
+        or its receive queue full, a UART byte dropped, flipped, cut by a
+        framing error or overflowing the receive buffer, a spike-line pulse
+        too short for the Romeo. The receivers' own detections (sequence
+        gaps, CRC failures) are the same losses seen again and stay in
+        `drops`."""
+        def uart(c: dict) -> int:
+            return sum(int(c.get(k) or 0) for k in ("dropped", "flipped", "framing_errors", "baud_mismatch",
+                                                     "rx_overflows"))
+
+        up = f"{ROBOT_ADDR[0]}:{ROBOT_ADDR[1]}->{HOST_ADDR[0]}:{HOST_ADDR[1]}"
+        down = f"{HOST_ADDR[0]}:{HOST_ADDR[1]}->{ROBOT_ADDR[0]}:{ROBOT_ADDR[1]}"
+
+        def udp(key: str) -> int:
+            c = net.get(key, {})
+            return int(c.get("lost", 0)) + int(c.get("corrupted", 0))
+
+        wifi = self.robot.huzzah.wifi_info()
+        losses = {
+            "uart_romeo_to_huzzah32": uart(rc["uart_romeo_to_huzzah32"]),
+            "uart_huzzah32_to_romeo": uart(rc["uart_huzzah32_to_romeo"]),
+            "spike_line": int(rc["spike_line"].get("lost_short") or 0),
+            "udp_robot_to_host": udp(up) + int(wifi.get("udp_tx_dropped", 0)),
+            "udp_host_to_robot": udp(down) + int(wifi.get("udp_rx_link_down", 0))
+                                 + int(wifi.get("udp_rx_overflows", 0)),
+            "romeo_tx_queue": int((romeo_status or {}).get("tx_dropped", 0)),
+        }
+        bookkeeping = {
+            # bytes sent before the other side had opened its UART (the boot hello)
+            "uart_lost_no_receiver": int(rc["uart_romeo_to_huzzah32"].get("lost_no_receiver", 0))
+                                     + int(rc["uart_huzzah32_to_romeo"].get("lost_no_receiver", 0)),
+            # datagrams that reached the HUZZAH32 before its firmware had bound the port
+            "udp_rx_no_socket": int(wifi.get("udp_rx_no_socket", 0)),
+            "udp_duplicated": sum(int(c.get("duplicated", 0)) for c in net.values()),
+            "udp_reordered": sum(int(c.get("reordered", 0)) for c in net.values()),
+            "sessions_opened": int(link.get("sessions_opened", 0)),
+            "challenges": int(link.get("challenges", 0)),
+            # spikes and commands the host held back: no session open yet
+            "host_spikes_no_session": int(link.get("spikes_no_session", 0)),
+        }
+        return losses, bookkeeping
 
 
 _ = _robot   # robot.py is the declaration; importing it here keeps one place for the constants

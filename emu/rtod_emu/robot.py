@@ -177,6 +177,7 @@ class EmulatedRobot:
                                   PATH_EVERY_NS if sample_path else 0)
         self._parts: dict[str, Any] = {}
         self._py_parts: list = []
+        self._sonars: dict[str, tuple] = {}      # sensor -> (kernel module, its world source declaration)
         for p in d.parts:
             self._add_part(K, scn, k, p)
         for src, dst in d.nets:
@@ -215,6 +216,7 @@ class EmulatedRobot:
             if src["type"] == "world":
                 _built(scn, "sensor", k.set_sensor_source_world, name, src["world"], float(src["cone_half_deg"]),
                        int(src["rays"]), float(src["max_incidence_deg"]), float(src["max_range_m"]))
+                self._sonars[name] = (K, src)
             elif src["type"] == "steps":
                 _built(scn, "sensor.profile", k.set_sensor_source_steps, name,
                        [(float(t), None if cm is None else float(cm)) for t, cm in src["points"]])
@@ -323,6 +325,23 @@ class EmulatedRobot:
     @property
     def arena(self):
         return self.kernel.arena("world")
+
+    def sonar_echo_at(self, t_ns: int, sensor: str = "sensor"):
+        """What an arena sensor sees at virtual time `t_ns` (within the
+        robot's 1 s of pose history): the kernel's own ray cast, the one the
+        run's HC-SR04 uses, from the sensor's pose then, with the sensor's
+        declared cone, rays and limits. An Echo (distance_m, incidence_deg)
+        or None (nothing in the cone). ScenarioError for a sensor whose
+        distance source is not the arena."""
+        if sensor not in self._sonars:
+            raise ScenarioError(f"sensor {sensor!r} does not look into an arena (its source is not the world)")
+        K, src = self._sonars[sensor]
+        sonar = K.SonarArenaSource(self.kernel.arena(src["world"]), self._parts[src["world"]],
+                                   cone_half_deg=float(src["cone_half_deg"]), rays=int(src["rays"]),
+                                   max_incidence_deg=float(src["max_incidence_deg"]),
+                                   max_range_m=float(src["max_range_m"]))
+        x, y, h = self._parts[src["world"]].sensor_at(int(t_ns))
+        return sonar.echo_from(x, y, h)
 
     @property
     def spike_line(self):

@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 
 def _addr(s: str, allow_zero_port: bool = False) -> tuple[str, int]:
@@ -50,6 +51,9 @@ def register(sub) -> None:
     add_romeo_core(p)
     p.add_argument("--status-every", type=float, default=5.0, help="status line period [s; 0: none]")
     p.add_argument("--json", action="store_true", help="print the final summary as JSON")
+    p.add_argument("--out", metavar="DIR",
+                   help="on exit, write the run's events.tsv, trace.asc, pins.vcd, run.png and summary.json "
+                        "into DIR (the event trace is recorded only with --out)")
     p.add_argument("--ready-file", metavar="FILE",
                    help="once running, write a JSON object here: the robot's address and the console ptys")
     p.set_defaults(func=run)
@@ -62,6 +66,27 @@ def _write_ready(path: str, info: dict) -> None:
     with open(tmp, "w") as f:
         json.dump(info, f)
     os.replace(tmp, path)   # readers never see half a file
+
+
+def _write_outputs(rt, scn, out: Path) -> dict | None:
+    """The real-time run's files (as `rtod demo --out` writes them, without
+    the host's: that is another process); None after an error, said."""
+    from rtod_host.atomic import OutputWriter
+
+    from .demo import write_robot_files
+
+    w = OutputWriter()
+    try:
+        files = write_robot_files(rt.trace, rt.robot, out, title=f"{scn.name} (real time): {scn.description}",
+                                  duration_s=rt.t_ns / 1e9, writer=w)
+        files["summary"] = str(out / "summary.json")
+        with w.file("summary", files["summary"]) as tmp:
+            tmp.write_text(json.dumps({**rt.summary(), "files": files}, indent=2) + "\n")
+    except OSError as e:
+        print(f"rtod emu: error while writing {w.current or out}: {e.strerror or e} (no partial file)",
+              file=sys.stderr)
+        return None
+    return files
 
 
 def run(args: argparse.Namespace) -> int:
@@ -85,8 +110,16 @@ def run(args: argparse.Namespace) -> int:
     if args.status_every < 0:
         print("rtod emu: --status-every must be >= 0", file=sys.stderr)
         return 2
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        try:   # before the run: a bad --out must not cost a run
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            print(f"rtod emu: cannot write to --out {out}: {e.strerror or e}", file=sys.stderr)
+            return 2
     try:
-        rt = RealtimeRobot(scn, bind=args.bind, host_real=args.host, consoles=not args.no_consoles)
+        rt = RealtimeRobot(scn, bind=args.bind, host_real=args.host, consoles=not args.no_consoles,
+                           trace=out is not None)
     except (UdpBindError, ScenarioError) as e:
         print(f"rtod emu: {e}", file=sys.stderr)
         return 2
@@ -124,6 +157,11 @@ def run(args: argparse.Namespace) -> int:
             return 1
     finally:
         rt.close()
+    if out is not None:
+        files = _write_outputs(rt, scn, out)
+        if files is None:
+            return 1
+        summary["files"] = files
     if args.json:
         print(json.dumps(summary, indent=2))
     else:

@@ -17,6 +17,9 @@ def register(sub) -> None:
     p.add_argument("--scenario", default="e4_arena", help="shipped scenario name or TOML path (default e4_arena)")
     p.add_argument("--duration", type=float, help="override the scenario's duration [s]")
     p.add_argument("--seed", type=int, help="override the scenario's seed")
+    p.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one scenario key (dotted, as in a sweep grid; the value in TOML syntax), "
+                        "e.g. --set links.udp.loss=0.2; repeatable")
     p.add_argument("--mode", choices=("fixed", "float64"), help="reference backend arithmetic")
     p.add_argument("--out", help="output folder: events.tsv, trace.asc, pins.vcd, summary.json, run.png")
     p.add_argument("--trace-format", default="asc", choices=("asc", "blf"), help="python-can log format")
@@ -34,6 +37,8 @@ def scenario_from_args(args: argparse.Namespace, **over):
     from rtod_emu.scenario import Scenario
 
     scn = Scenario.load(args.scenario)
+    if getattr(args, "settings", None):
+        scn = scn.with_overrides(**parse_settings(scn, args.settings))
     if args.duration is not None:
         over["duration_s"] = args.duration
     if args.seed is not None:
@@ -43,6 +48,32 @@ def scenario_from_args(args: argparse.Namespace, **over):
     if getattr(args, "romeo_core", None):
         over["romeo_core"] = args.romeo_core
     return scn.with_overrides(**over) if over else scn
+def parse_settings(scn, settings: list[str]) -> dict:
+    """`--set KEY=VALUE` items as nested overrides of `scn`: the value is
+    read as TOML (0.2, true, "text", [1, 2]), else taken as a string;
+    ScenarioError names an item without '=' or a key the scenario lacks."""
+    import tomllib
+
+    from rtod_emu.scenario import ScenarioError
+
+    from .sweep.spec import overrides_for
+
+    values = {}
+    for item in settings:
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ScenarioError(f"--set {item!r}: expected KEY=VALUE, e.g. links.udp.loss=0.2")
+        try:
+            values[key] = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            values[key] = raw
+    try:
+        return overrides_for(scn.data, values)
+    except (KeyError, IndexError, ValueError, TypeError) as e:
+        raise ScenarioError(f"--set: the scenario has no key {e} (one of --set {', '.join(settings)})") from None
+
+
 def add_romeo_core(p) -> None:
     """--romeo-core: where the Romeo's firmware runs (scenario key romeo_core)."""
     from rtod_emu.scenario import ROMEO_CORES
@@ -120,22 +151,10 @@ def write_outputs(rig, out: Path, trace_format: str = "asc", writer=None) -> dic
     renamed (rtod_host.atomic): an interrupt or an error leaves complete
     files or none; `writer` (an OutputWriter) says which are done."""
     from rtod_host.atomic import OutputWriter
-    from rtod_host.trace import write_vcd
-
-    from .figures import run_figure
 
     w = writer if writer is not None else OutputWriter()
-    files = {"events": str(out / "events.tsv"), "trace": str(out / f"trace.{trace_format}"),
-             "pins": str(out / "pins.vcd"), "figure": str(out / "run.png")}
-    with w.file("events", files["events"]) as tmp:
-        rig.trace.write_tsv(tmp)
-    with w.file("trace", files["trace"]) as tmp:
-        rig.trace.write_can(tmp)
-    with w.file("pins", files["pins"]) as tmp:
-        write_vcd(tmp, rig.robot.pin_log)
-    with w.file("figure", files["figure"]) as tmp:
-        run_figure(rig.trace, tmp, title=f"{rig.scn.name}: {rig.scn.description}", duration_s=rig.t_ns / 1e9,
-                   arena=rig.robot.arena if rig.robot.arena.boxes else None, path_xy=rig.path_xy)
+    files = write_robot_files(rig.trace, rig.robot, out, title=f"{rig.scn.name}: {rig.scn.description}",
+                              duration_s=rig.t_ns / 1e9, path_xy=rig.path_xy, trace_format=trace_format, writer=w)
     for k, v in rig.host.save(out / "host", writer=w).items():
         files[f"host_{k}"] = v
     # last: a summary.json means the run's files are all there
@@ -144,6 +163,32 @@ def write_outputs(rig, out: Path, trace_format: str = "asc", writer=None) -> dic
     s["files"] = files
     with w.file("summary", files["summary"]) as tmp:
         tmp.write_text(json.dumps(s, indent=2) + "\n")
+    return files
+
+
+def write_robot_files(trace, robot, out: Path, title: str, duration_s: float, path_xy=(),
+                      trace_format: str = "asc", writer=None) -> dict:
+    """The emulated robot's files of a run (lockstep or real time):
+    events.tsv, trace.<asc|blf>, pins.vcd and run.png, each atomically;
+    `robot` is the EmulatedRobot (its pin log and arena)."""
+    from rtod_host.atomic import OutputWriter
+    from rtod_host.trace import write_vcd
+
+    from .figures import run_figure
+
+    w = writer if writer is not None else OutputWriter()
+    files = {"events": str(out / "events.tsv"), "trace": str(out / f"trace.{trace_format}"),
+             "pins": str(out / "pins.vcd"), "figure": str(out / "run.png")}
+    with w.file("events", files["events"]) as tmp:
+        trace.write_tsv(tmp)
+    with w.file("trace", files["trace"]) as tmp:
+        trace.write_can(tmp)
+    with w.file("pins", files["pins"]) as tmp:
+        write_vcd(tmp, robot.pin_log)
+    world = robot.world
+    with w.file("figure", files["figure"]) as tmp:
+        run_figure(trace, tmp, title=title, duration_s=duration_s,
+                   arena=robot.arena if world is not None and robot.arena.boxes else None, path_xy=list(path_xy))
     return files
 
 
@@ -157,31 +202,11 @@ def print_summary(s: dict) -> None:
     print(f"  spikes        injected {s['injected_spikes']}, output {s['output_spikes']}, "
           f"spike-line pulses {s['spike_pulses']}")
     print(f"  robot         turns {s['turns']}, collisions {s['collisions']}, final pose {s['final_pose']}")
-    print("  drops (every link; zero is good)")
-    for name, counts in drop_lines(s["drops"]):
-        print(f"    {name:34s} {counts}")
+    print(f"  losses        {s['losses_total']} (data that should have arrived and did not)")
+    for name, n in s["losses"].items():
+        if n:
+            print(f"    {name:34s} {n}")
+    kept = ", ".join(f"{k} {v}" for k, v in s["bookkeeping"].items() if v)
+    print(f"  bookkeeping   {kept or 'none'} (not losses)")
     if "files" in s:
         print("  wrote " + ", ".join(s["files"].values()))
-
-
-def _flat(prefix: str, v, out: list) -> None:
-    if isinstance(v, dict):
-        for k, vv in v.items():
-            _flat(f"{prefix}.{k}" if prefix else k, vv, out)
-    else:
-        out.append((prefix, v))
-
-
-def drop_lines(drops: dict) -> list[tuple[str, str]]:
-    """One line per link: its total and the non-zero reasons."""
-    lines = []
-    for link, v in drops.items():
-        flat: list = []
-        _flat("", v, flat)
-        flat = [(k, n) for k, n in flat if isinstance(n, int) and k not in ("delivered", "rx_datagrams",
-                                                                               "dropped") and
-                not k.startswith("by_type") and not k.startswith("tx_")]
-        total = sum(n for _, n in flat)
-        detail = ", ".join(f"{k} {n}" for k, n in flat if n)
-        lines.append((link, f"{total}" + (f" ({detail})" if detail else "")))
-    return lines

@@ -19,10 +19,14 @@ Options (all prefixed, validated at start-up):
   --rig-console PORT              bench: the HUZZAH32's USB console
   --rig-logdir DIR                per-test logs: DIR/<test>/huzzah32_console.log,
                                   romeo_frames.log, host_datagrams.log
+  --rig-artifacts DIR             on a failing test, each rig's evidence under
+                                  DIR/<test id>/ (events.tsv, pins.vcd, run.png,
+                                  console and frame logs; rtod_tools.evidence)
   --rig-confirm-firmware / --rig-no-confirm-firmware
                                   check that the boards run the firmware of
                                   this tree (default: on for bench and emu-rt)
-Fixtures: `make_rig(scenario, **overrides)`, `rig` (the scenario of the
+Fixtures: `make_rig(scenario, **overrides)`, `rig_evidence_dir` (the
+failing test's --rig-artifacts folder, or None), `rig` (the scenario of the
 test's `rig_scenario` marker, else the ini value `rig_scenario`,
 e1_threshold), `rig_target`. Marker: `emu_only` (skipped on other targets).
 Every rig test records JUnit properties: rig_target, romeo_image and the
@@ -58,6 +62,9 @@ def pytest_addoption(parser):
                 help="bench: the HUZZAH32's USB console serial port (e.g. /dev/ttyUSB0)")
     g.addoption("--rig-logdir", default=None, metavar="DIR",
                 help="write per-test logs (HUZZAH32 console, Romeo frames, host datagrams) under DIR")
+    g.addoption("--rig-artifacts", default=None, metavar="DIR",
+                help="when a test fails, write each rig's evidence (events.tsv, pins.vcd, run.png, console and "
+                     "frame logs, host files) under DIR/<test id>/")
     g.addoption("--rig-confirm-firmware", dest="rig_confirm_firmware", action="store_true", default=None,
                 help="check the boards run this tree's firmware before testing (default on bench and emu-rt)")
     g.addoption("--rig-no-confirm-firmware", dest="rig_confirm_firmware", action="store_false",
@@ -90,6 +97,8 @@ class RigOptions:
                 self.logdir.mkdir(parents=True, exist_ok=True)
             except OSError as e:
                 raise pytest.UsageError(f"--rig-logdir {logdir}: {e.strerror or e}") from None
+        artifacts = config.getoption("--rig-artifacts")
+        self.artifacts = Path(artifacts).resolve() if artifacts else None
         confirm = config.getoption("rig_confirm_firmware")
         self.confirm_firmware = (self.target in ("bench", "emu-rt")) if confirm is None else bool(confirm)
         if self.console and self.target != "bench":
@@ -104,8 +113,8 @@ class RigOptions:
 
 
 def pytest_configure(config):
-    config.addinivalue_line("markers", "emu_only: needs the lockstep emulator's ground truth "
-                                       "(skipped on --rig-target emu-rt and bench)")
+    config.addinivalue_line("markers", "emu_only(reason): needs the lockstep emulator's ground truth or "
+                                       "virtual time (skipped on --rig-target emu-rt and bench, with the reason)")
     config.addinivalue_line("markers", "rig_scenario(name): the scenario of the `rig` fixture")
     config._rtod_rig = RigOptions(config)
 
@@ -124,6 +133,13 @@ def pytest_report_header(config):
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
     import sys
 
+    o = getattr(config, "_rtod_rig", None)
+    if o is not None and o.target != "emu":
+        st = terminalreporter.stats
+        ran = sum(len([r for r in st.get(k, []) if getattr(r, "when", "call") == "call"])
+                  for k in ("passed", "failed", "xfailed", "xpassed"))
+        terminalreporter.write_line(f"rtod rig: target {o.target}: {ran} tests ran, "
+                                    f"{len(st.get('skipped', []))} skipped (each with its reason: -rs)")
     native = sys.modules.get("rtod_emu.native")
     for image, changed, dt in getattr(native, "REBUILDS", []):
         what = ", ".join(changed[:4]) or "no module matched the sources"
@@ -135,10 +151,23 @@ def pytest_collection_modifyitems(config, items):
     target = config._rtod_rig.target
     if target == "emu":
         return
-    skip = pytest.mark.skip(reason=f"emu_only test (target is {target})")
     for item in items:
-        if "emu_only" in item.keywords:
-            item.add_marker(skip)
+        m = item.get_closest_marker("emu_only")
+        if m is not None:
+            why = m.kwargs.get("reason") or (m.args[0] if m.args else "needs the lockstep emulator")
+            item.add_marker(pytest.mark.skip(reason=f"emu_only on target {target}: {why}"))
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    # each phase's report on the item, for the fixtures' teardown (evidence of a failure)
+    outcome = yield
+    rep = outcome.get_result()
+    setattr(item, f"_rtod_rep_{rep.when}", rep)
+
+
+def _failed(node) -> bool:
+    return any(getattr(getattr(node, f"_rtod_rep_{w}", None), "failed", False) for w in ("setup", "call"))
 
 
 def _test_folder(nodeid: str) -> str:
@@ -250,8 +279,34 @@ def make_rig(request):
         return r
 
     yield factory
-    for r in made:
-        r.close()
+    folder = _evidence_folder(request)
+    for i, r in enumerate(made):
+        if folder is not None and _failed(request.node):
+            from .evidence import close_with_evidence
+
+            close_with_evidence(r, folder / (f"rig{i + 1}" if len(made) > 1 else ""))
+        else:
+            r.close()
+
+
+def _evidence_folder(request) -> Path | None:
+    base = request.config._rtod_rig.artifacts
+    return None if base is None else base / _test_folder(request.node.nodeid)
+
+
+@pytest.fixture
+def rig_evidence_dir(request):
+    """A callable: the folder for this test's evidence under --rig-artifacts
+    (created), or None without the option. For evidence a test makes
+    itself, e.g. a replay's divergence figure:
+    `d = rig_evidence_dir(); d and result.figure(d / "divergence.png")`."""
+    def folder() -> Path | None:
+        d = _evidence_folder(request)
+        if d is not None:
+            d.mkdir(parents=True, exist_ok=True)
+        return d
+
+    return folder
 
 
 @pytest.fixture

@@ -32,6 +32,7 @@ from __future__ import annotations
 import json
 import queue
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -530,6 +531,11 @@ class EmuRtRig(BenchRig):
                "--duration", str(dur), "--json", "--ready-file", str(ready)]
         if not consoles:
             cmd.append("--no-consoles")
+        # the emulator's own files of the run (events.tsv, pins.vcd, run.png),
+        # copied to `keep_emu_out` at close when a caller asks (test evidence)
+        self.emu_out = Path(self._tmp.name) / "emu-out"
+        self.keep_emu_out: Path | None = None
+        cmd += ["--out", str(self.emu_out)]
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
             info = self._wait_ready_file(ready)
@@ -574,6 +580,9 @@ class EmuRtRig(BenchRig):
             self.emu_summary = json.loads(out) if out.strip() else {}
         except json.JSONDecodeError:
             self.emu_summary = {"stdout": out[-2000:], "stderr": err[-2000:]}
+        self.emu_stderr = err
+        if self.keep_emu_out is not None and self.emu_out.is_dir():
+            shutil.copytree(self.emu_out, self.keep_emu_out, dirs_exist_ok=True)
         self._tmp.cleanup()
         return self.emu_summary
 

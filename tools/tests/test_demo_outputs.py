@@ -17,6 +17,16 @@ FILES = ["events.tsv", "trace.asc", "pins.vcd", "run.png", "host/timelines.npz",
          "host/host_trace.asc", "host/summary.json", "summary.json"]
 
 
+@pytest.fixture(autouse=True)
+def sigint_raises_keyboardinterrupt():
+    """These tests send themselves SIGINT and rely on Python's handler, which
+    a process started with SIGINT ignored (a background job, nohup, some CI
+    runners) does not have: install it for the test."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     out = tmp_path_factory.mktemp("ref")

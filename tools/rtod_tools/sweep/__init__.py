@@ -55,6 +55,10 @@ def register(sub) -> None:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, help="LocalCluster worker processes (default: the machine's cores)")
     g.add_argument("--scheduler", help="an existing Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--duration", type=float, metavar="S",
+                   help="run each point for S seconds instead of the spec's duration (a quick check)")
+    p.add_argument("--sample", type=int, metavar="N",
+                   help="run only N of the spec's runs, spread evenly over the grid and seeds (a quick check)")
     p.add_argument("--retry-failed", action="store_true", help="re-run the points whose row has an error")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
     p.add_argument("--metric", help="plot: the metric (a result column)")
@@ -85,6 +89,8 @@ def run(args: argparse.Namespace) -> int:
         return _err("--workers must be >= 1")
     try:
         spec = load_spec(resolve_spec(args.spec))
+        if args.duration is not None or args.sample is not None:
+            spec = spec.reduced(duration_s=args.duration, sample=args.sample)
         res = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler, progress=not args.json,
                         retry_failed=args.retry_failed)
     except (SpecError, SweepError) as e:
@@ -113,7 +119,7 @@ def _plot(args: argparse.Namespace) -> int:
 
     if not args.dir:
         return _err("plot needs the sweep's folder: rtod sweep plot DIR")
-    if args.out or args.workers or args.scheduler or args.retry_failed:
+    if args.out or args.workers or args.scheduler or args.retry_failed or args.duration or args.sample:
         return _err("plot takes the folder only (and --metric/--x/--y/--agg)")
     try:
         made = plot_sweep(args.dir, metric=args.metric, x=args.x, y=args.y, agg=args.agg)

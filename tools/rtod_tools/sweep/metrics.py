@@ -102,15 +102,10 @@ class DetectionWatch:
         self.rig = rig
         self.cm: float | None = None
         self.done = False
-        self._sonar = None
+        self._sonar = False
         self._profile = None
         if scn.sensor["source"] == "arena" and scn.synth["mode"] == "sensor":
-            from rtod_emu.models import SonarArenaSource
-
-            sn = scn.sensor
-            self._sonar = SonarArenaSource(rig.robot.arena, rig.robot.robot, cone_half_deg=sn["cone_half_deg"],
-                                           rays=sn["rays"], max_incidence_deg=sn["max_incidence_deg"],
-                                           max_range_m=sn["max_range_m"])
+            self._sonar = True          # the run's own ray cast (EmulatedRobot.sonar_echo_at)
         elif scn.sensor["source"] == "profile" and scn.synth["mode"] == "sensor":
             from rtod_emu.models import profiles
 
@@ -122,9 +117,8 @@ class DetectionWatch:
             return
         self.done = True
         t_ms = int(host.out_t[0])
-        if self._sonar is not None:
-            x, y, h = self.rig.robot.robot.sensor_at(t_ms * 1_000_000)
-            echo = self._sonar.echo_from(x, y, h)
+        if self._sonar:
+            echo = self.rig.robot.sonar_echo_at(t_ms * 1_000_000)
             self.cm = None if echo is None else round(echo.distance_m * 100.0, 2)
         elif self._profile is not None:
             cm = self._profile(t_ms / 1000.0)

@@ -231,11 +231,15 @@ class _Cluster:
             else:
                 n = workers or os.cpu_count() or 1
                 # no dashboard; the scheduler's small HTTP server on a free
-                # loopback port (not 8787: two sweeps at once would clash)
+                # loopback port (not 8787: two sweeps at once would clash).
+                # Logs: a run's own failure is its row's error and a worker's
+                # death is counted and retried by the runner; what the
+                # workers would log besides is shutdown noise (a heartbeat
+                # racing the scheduler's close), printed as a traceback
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                             host="127.0.0.1", dashboard_address=None,
                                             scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                                            silence_logs=logging.ERROR)
+                                            silence_logs=logging.CRITICAL)
                 self.client = Client(self.cluster)
                 self.address = self.cluster.scheduler_address
         except BaseException:

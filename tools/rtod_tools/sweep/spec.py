@@ -87,6 +87,7 @@ class SweepSpec:
     labels: dict[str, str] = field(default_factory=dict)
     plots: list[dict] = field(default_factory=list)
     text: str = ""
+    sample: int | None = None       # run only this many runs, spread evenly over the grid (`reduced`)
 
     @property
     def keys(self) -> list[str]:
@@ -106,7 +107,28 @@ class SweepSpec:
             for seed in self.seeds:
                 pid = _digest({"base": base_id, "values": values, "seed": seed})
                 out.append(Point(values, seed, pid, over))
+        if self.sample is not None and self.sample < len(out):
+            n = self.sample
+            picks = sorted({round(i * (len(out) - 1) / (n - 1)) for i in range(n)}) if n > 1 else [0]
+            out = [out[i] for i in picks]
         return out
+
+    def reduced(self, duration_s: float | None = None, sample: int | None = None) -> "SweepSpec":
+        """The same sweep, shorter (`duration_s` per run) and/or smaller
+        (`sample` runs spread evenly over the grid and seeds): the quick check
+        of a spec that CI runs (rtod sweep --duration/--sample)."""
+        import dataclasses
+
+        spec = self
+        if duration_s is not None:
+            if not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s) and duration_s > 0):
+                raise SpecError(f"--duration must be a number > 0, got {duration_s!r}")
+            spec = dataclasses.replace(spec, base={**spec.base, "duration_s": float(duration_s)})
+        if sample is not None:
+            if not (isinstance(sample, int) and sample >= 1):
+                raise SpecError(f"--sample must be a whole number >= 1, got {sample!r}")
+            spec = dataclasses.replace(spec, sample=sample)
+        return spec
 
 
 def _digest(obj) -> str:
