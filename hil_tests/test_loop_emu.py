@@ -83,17 +83,24 @@ def test_udp_duplicates_and_reordering_are_dropped_by_both_ends(make_rig):
     assert s["spike_pulses"] >= 0.9 * s["output_spikes"]
 
 
-@pytest.mark.emu_only(reason="reads the emulator's own UART counters (the injected bit flips)")
-def test_uart_bit_flips_are_caught_by_the_crc_and_the_loop_keeps_working(make_rig):
+def test_uart_bit_flips_are_caught_by_the_crc_and_the_loop_keeps_working(make_rig, rig_target):
+    """On both emulator targets (the UART is emulated in `rtod emu` too);
+    asserted through what the host hears: the bridge's own counters, the
+    ToF values, the output spikes and the Romeo's motor telemetry."""
+    if rig_target == "bench":
+        pytest.skip("injects bit flips on the emulated Romeo -> HUZZAH32 wire")
     rig = make_rig("e1_threshold", duration_s=20.0, synth={"a": 1177}, links={"uart": {"flip": 0.02}})
     resend_synth(rig, 1177)
+    rig.telemetry(0x02)                                # motor changes
     rig.run_for(19.0)
-    s = rig.emu.summary()
-    assert s["drops"]["uart_romeo_to_huzzah32"]["flipped"] > 0
-    assert s["drops"]["bridge"]["uart_bad"] > 0        # the bridge's decoder rejected the corrupted frames
+    st = rig.robot_status()
+    assert st["bridge"]["uart_bad"] > 0                # the bridge's decoder rejected the corrupted frames
     tofs = [v for _, v in rig.tof_received()]
     assert set(tofs) <= {1177, 5883}                   # no corrupted value got through
-    assert s["output_spikes"] > 50 and s["turns"] >= 1
+    assert len(rig.output_spikes_ms()) > 50
+    assert any(v[0] == 1 for _, _, v in rig.telemetry_records("TLM_MOTOR")), "the robot turned"
+    if rig.emu is not None:                            # the fault model's own count
+        assert rig.emu.summary()["drops"]["uart_romeo_to_huzzah32"]["flipped"] > 0
 
 
 @pytest.mark.emu_only(reason="asserts instants of the scenario's own clock")

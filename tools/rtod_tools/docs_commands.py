@@ -37,7 +37,7 @@ REPO = Path(__file__).resolve().parents[2]
 COMMANDS = ("rtod", "make", "python", "python3", "pytest", "$EDITOR", "cd", "git", "mkdir", "cp", "dask",
             "avrdude", "rm", "lint-imports")
 SHELL_FENCES = ("", "sh", "bash", "shell", "console")
-MARKER = re.compile(r"<!--\s*ci:\s*(.*?)\s*-->")
+MARKER = re.compile(r"^ {0,3}<!--\s*ci:\s*(.*?)\s*-->")   # (indented 4+: an example inside a block)
 BLOCK_TIMEOUT_S = 600
 
 
@@ -135,7 +135,7 @@ def blocks_of_markdown(path: Path, rel: str) -> list[Block]:
     i = 0
     while i < len(lines):
         ln = lines[i]
-        m = MARKER.search(ln)
+        m = MARKER.match(ln)
         if m:
             marker = (m.group(1), i + 1)
             i += 1
@@ -153,7 +153,7 @@ def blocks_of_markdown(path: Path, rel: str) -> list[Block]:
             if lang not in SHELL_FENCES:
                 body = None
             start += 1
-        elif re.match(r"^( {4,})\S", ln) and (i == 0 or not lines[i - 1].strip() or MARKER.search(lines[i - 1])):
+        elif re.match(r"^( {4,})\S", ln) and (i == 0 or not lines[i - 1].strip() or MARKER.match(lines[i - 1])):
             ind = len(ln) - len(ln.lstrip())
             j = i
             while j < len(lines) and (lines[j].startswith(" " * ind) or not lines[j].strip()):

@@ -169,6 +169,13 @@ class Rig:
     def host_counters(self) -> dict:
         return self._stack().link.counters()
 
+    def robot_status(self) -> dict:
+        """The robot's own counters as the host last heard them:
+        {"bridge": BRIDGE_STATUS fields, "romeo": ROMEO_STATUS fields}
+        (each None until its first status message; docs/protocol.md)."""
+        s = self._stack().summary()
+        return {"bridge": s.get("bridge_status"), "romeo": s.get("romeo_status")}
+
     @property
     def host_ms(self) -> int:
         return self._stack().t_ms

@@ -58,3 +58,14 @@ def test_a_failing_real_time_test_leaves_the_emulators_files(tmp_path):
               "host/host_events.tsv"):
         assert f in names, names
     assert _junit_failures(tmp_path / "out/ci/junit.xml") == ["test_fails_on_purpose"]
+
+
+def test_the_workflow_template_runs_the_readme_test_command_and_keeps_the_evidence():
+    yaml = pytest.importorskip("yaml")
+    root = Path(__file__).resolve().parents[2]
+    wf = yaml.safe_load((root / ".github/workflows/ci.yml").read_text())
+    steps = wf["jobs"]["test"]["steps"]
+    assert any(s.get("run") == "make test" for s in steps)            # the README's test command
+    keep = [s for s in steps if "upload-artifact" in s.get("uses", "")]
+    assert keep and keep[0]["with"]["path"] == "out/ci" and keep[0]["if"] == "always()"
+    assert "make test" in (root / "README.md").read_text()
