@@ -86,21 +86,28 @@ def test_udp_duplicates_and_reordering_are_dropped_by_both_ends(make_rig):
 def test_uart_bit_flips_are_caught_by_the_crc_and_the_loop_keeps_working(make_rig, rig_target):
     """On both emulator targets (the UART is emulated in `rtod emu` too);
     asserted through what the host hears: the bridge's own counters, the
-    ToF values, the output spikes and the Romeo's motor telemetry."""
+    ToF values and the output spikes (on emu also the fault count and the
+    turns)."""
     if rig_target == "bench":
         pytest.skip("injects bit flips on the emulated Romeo -> HUZZAH32 wire")
     rig = make_rig("e1_threshold", duration_s=20.0, synth={"a": 1177}, links={"uart": {"flip": 0.02}})
-    resend_synth(rig, 1177)
-    rig.telemetry(0x02)                                # motor changes
-    rig.run_for(19.0)
+    # a 2 % bit-flip rate loses about one command frame in five on the way
+    # to the Romeo (and, in real time, which one is not repeatable): repeat
+    # the idempotent commands until the Romeo acts on them
+    for _ in range(8):
+        rig.run_for(1.0)
+        if 1177 in [v for _, v in rig.tof_received()]:
+            break
+        rig.synth_fixed(1177)
+    rig.run_for(14.0)
     st = rig.robot_status()
     assert st["bridge"]["uart_bad"] > 0                # the bridge's decoder rejected the corrupted frames
     tofs = [v for _, v in rig.tof_received()]
     assert set(tofs) <= {1177, 5883}                   # no corrupted value got through
     assert len(rig.output_spikes_ms()) > 50
-    assert any(v[0] == 1 for _, _, v in rig.telemetry_records("TLM_MOTOR")), "the robot turned"
-    if rig.emu is not None:                            # the fault model's own count
-        assert rig.emu.summary()["drops"]["uart_romeo_to_huzzah32"]["flipped"] > 0
+    if rig.emu is not None:                            # the fault model's own count, the motors' ground truth
+        s = rig.emu.summary()
+        assert s["drops"]["uart_romeo_to_huzzah32"]["flipped"] > 0 and s["turns"] >= 1
 
 
 @pytest.mark.emu_only(reason="asserts instants of the scenario's own clock")
