@@ -5,7 +5,7 @@
 Bridge::Bridge(const BridgeConfig& cfg, BridgeIO& io)
     : cfg_(cfg), io_(io), last_rx_ms_(0), have_session_(false), session_(0), challenge_(0),
       challenged_once_(false), last_challenge_ms_(0), udp_seq_(0), uart_seq_(0), tx_failing_(false),
-      pending_(0), phase_(PH_IDLE), phase_t_us_(0) {
+      pending_(0), phase_(PH_IDLE), phase_t_us_(0), reset_(RESET_NONE), resets_(0) {
   memset(&c_, 0, sizeof(c_));
 }
 
@@ -63,6 +63,35 @@ void Bridge::on_uart_frame(const rtod::Message& m) {
     return;
   }
   send_datagram(m.type, m.payload, m.len);
+  if (reset_ == RESET_ASKED && hello) {
+    reset_ = RESET_HELLO_SEEN;
+  } else if (reset_ == RESET_HELLO_SEEN && m.type == rtod::MSG_ROMEO_STATUS) {
+    finish_reset();   // the Romeo's fresh state reached the host: now ours
+  }
+}
+
+void Bridge::finish_reset() {
+  // as after a boot, for everything the host can see: no session, counters
+  // and sequences from zero, no spike pending, the line low
+  uint32_t closed = (uint32_t)(session_ & 0xFFFFFFFFu);
+  reset_ = RESET_NONE;
+  resets_++;
+  have_session_ = false;
+  session_ = 0;
+  challenge_ = 0;
+  challenged_once_ = false;
+  host_seq_.reset();
+  udp_seq_ = 0;
+  uart_seq_ = 0;
+  tx_failing_ = false;
+  pending_ = 0;
+  if (phase_ == PH_HIGH) io_.spike_pin(false);
+  phase_ = PH_IDLE;
+  dec_ = rtod::FrameDecoder();   // between frames (the Romeo's status just ended); its counters too
+  romeo_seq_ = rtod::FrameSeq();
+  memset(&c_, 0, sizeof(c_));
+  io_.event(EV_RESET, closed, resets_);
+  boot();
 }
 
 void Bridge::uart_rx(uint8_t b, uint32_t now_ms) {
@@ -240,6 +269,7 @@ void Bridge::dispatch(const rtod::Datagram& d, uint32_t now_us) {
   if (rtod::is_cmd_type(d.type)) {
     if (d.type == rtod::MSG_CMD_HEARTBEAT) c_.heartbeats++;
     if (d.type == rtod::MSG_CMD_HELLO) send_ident();   // then forwarded: the Romeo answers too
+    if (d.type == rtod::MSG_CMD_RESET && d.len == rtod::LEN_CMD_RESET) reset_ = RESET_ASKED;
     uint32_t full = c_.uart_tx_full;
     write_frame(d.type, d.payload, d.len);
     if (c_.uart_tx_full == full) c_.cmd_forwarded++;

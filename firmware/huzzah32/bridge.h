@@ -23,6 +23,11 @@
 //    the Romeo (bridge's own u8 SEQ; dropped and counted if the UART TX
 //    buffer lacks room); a CMD_HELLO is also answered with a BRIDGE_IDENT
 //    datagram before it is forwarded;
+//  - CMD_RESET (docs/protocol.md, "Reset"): forwarded like any CMD_*; once
+//    the Romeo's answer (TLM_HELLO, then ROMEO_STATUS) has been forwarded in
+//    the session that asked, the bridge closes that session and starts its
+//    counters, sequences and spike queue from zero (BRIDGE_HELLO to the
+//    Romeo), as after a boot;
 //  - foreign source, malformed, duplicate, stale, unexpected type/length:
 //    dropped and counted; a partial UART frame idle for uart_timeout_ms is
 //    abandoned and counted as truncated. Gaps in the Romeo's frame SEQ and
@@ -56,6 +61,7 @@ enum BridgeEvent {
   EV_UDP_OLD_SESSION,      // a: low 32 bits of the datagram's session, b: total (no session open: b counts too)
   EV_SESSION_OPEN,         // a: low 32 bits of the new session, b: sessions opened
   EV_SESSION_REJECTED,     // a: low 32 bits of the session, b: total (SESSION_OPEN without the current challenge)
+  EV_RESET,                // a: low 32 bits of the session it closed, b: resets since boot (CMD_RESET done)
   EV_COUNT
 };
 
@@ -125,6 +131,9 @@ struct BridgeCounters {
   uint32_t ident_sent;       // BRIDGE_IDENT answers to CMD_HELLO
 };
 
+// CMD_RESET progress: the Romeo's answer is forwarded before the session closes
+enum ResetPhase { RESET_NONE = 0, RESET_ASKED, RESET_HELLO_SEEN };
+
 class Bridge {
  public:
   Bridge(const BridgeConfig& cfg, BridgeIO& io);
@@ -148,6 +157,7 @@ class Bridge {
   bool send_ident();
 
   const BridgeCounters& counters() const { return c_; }
+  uint32_t resets() const { return resets_; }
   uint16_t pulses_pending() const { return pending_; }
   bool pulse_active() const { return phase_ != PH_IDLE; }
   bool session_open() const { return have_session_; }
@@ -173,6 +183,7 @@ class Bridge {
   void send_session_state(uint8_t state, uint64_t session, uint32_t seq_echo, bool tracked);
   void dispatch(const rtod::Datagram& d, uint32_t now_us);
   void write_frame(uint8_t type, const uint8_t* payload, uint8_t len);
+  void finish_reset();
 
   BridgeConfig cfg_;
   BridgeIO& io_;
@@ -192,6 +203,8 @@ class Bridge {
   uint16_t pending_;
   Phase phase_;
   uint32_t phase_t_us_;
+  ResetPhase reset_;
+  uint32_t resets_;   // not a counter of the link: survives the reset it counts
 };
 
 #endif

@@ -37,6 +37,7 @@ static const char* const kEventNames[EV_COUNT] = {
     "udp_foreign",     "udp_malformed",   "udp_duplicate",  "udp_stale",        "udp_reordered",
     "udp_lost",        "udp_bad_type",    "uart_tx_full",   "udp_tx_fail",      "pulse_queue_full",
     "ident",           "udp_auth",        "udp_old_session", "session_open",    "session_rejected",
+    "reset",
 };
 static const char* const kAuthReasons[3] = {"unauthenticated", "bad_tag", "no_key"};
 
@@ -86,6 +87,7 @@ size_t format_event_line(char* out, size_t n, uint32_t now_ms, BridgeEvent ev, u
       r = snprintf(out, n, "EVENT t=%lu ev=%s reason=%s total=%lu", t, name, kAuthReasons[ua < 3 ? ua : 0], ub);
       break;
     case EV_UDP_OLD_SESSION:
+    case EV_RESET:
     case EV_SESSION_OPEN:
     case EV_SESSION_REJECTED:
       r = snprintf(out, n, "EVENT t=%lu ev=%s session=%08lx total=%lu", t, name, ua, ub);

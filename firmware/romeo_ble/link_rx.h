@@ -35,6 +35,13 @@ class LinkRx {
       truncated++;
     }
   }
+  // CMD_RESET: counters from zero, the bridge's sequence restarts (the
+  // decoder is between frames: the reset command was the last one).
+  void restart() {
+    dec_ = rtod::FrameDecoder();
+    seq_ = rtod::FrameSeq();
+    truncated = 0;
+  }
   uint32_t frames() const { return dec_.frames; }
   // bad header + bad CRC + truncated (decoder events)
   uint32_t bad() const { return dec_.bad_header + dec_.bad_crc + truncated; }

@@ -8,6 +8,8 @@
 //    loop drains it into the drive state machine (forward / turn right);
 //  - fail-safe (all builds): the host's heartbeats arrive as CMD_HEARTBEAT
 //    frames; none for HOST_SILENCE_STOP_MS stops both motors until the next;
+//  - CMD_RESET (all builds): back to the boot state without a reboot (the
+//    rig's known state before a test): TLM_HELLO and a ROMEO_STATUS of zeros;
 //  - test build (-DRTOD_TEST_BUILD=1): CMD_SYNTH / CMD_TELEMETRY handled,
 //    TLM_SPIKE / TLM_MOTOR / TLM_SENT / TLM_RAW sent when enabled. A
 //    production build counts and ignores CMD frames.
@@ -39,7 +41,10 @@ static uint16_t ping();
 static void serviceRanging();
 static void sendTof(uint16_t tof);
 static void serviceStatus();
+static void sendStatus();
 static void sendIdent();
+static void sendHello();
+static void restart();
 #if RTOD_TEST_BUILD
 static void sendRaw(uint32_t trigUs, uint32_t doneUs, uint32_t echo);
 #endif
@@ -58,6 +63,7 @@ static uint32_t spikesSeen = 0;          // ISR count already given to the drive
 static uint32_t lastPingUs = 0;
 static bool pinged = false;
 static uint32_t lastStatusMs = 0;
+static bool resetAsked = false;       // CMD_RESET seen: restart() at the end of this loop pass
 
 #if RTOD_TEST_BUILD
 static Synth synth;
@@ -183,6 +189,10 @@ static void handleFrame(const rtod::Message& m) {
     return;
   }
   if (m.type == rtod::MSG_BRIDGE_HELLO) return;   // the bridge booted (LinkRx restarts its sequence)
+  if (m.type == rtod::MSG_CMD_RESET) {   // every build: the rig's known state before a test
+    resetAsked = true;
+    return;
+  }
 #if RTOD_TEST_BUILD
   switch (m.type) {
     case rtod::MSG_CMD_SYNTH:
@@ -287,10 +297,7 @@ static void serviceRanging() {
 // ------------------------------------------------------------------ status
 // The Romeo's own drop counters, so that none of its losses is silent: a
 // ROMEO_STATUS frame every STATUS_PERIOD_MS (running totals, u16, wrap).
-static void serviceStatus() {
-  uint32_t now = millis();
-  if ((uint32_t)(now - lastStatusMs) < STATUS_PERIOD_MS) return;
-  lastStatusMs = now;
+static void sendStatus() {
   noInterrupts();
   uint32_t lost = spikeRing.overflow();
   interrupts();
@@ -306,6 +313,53 @@ static void serviceStatus() {
   rtod::put_u16(p + 8, (uint16_t)rx.lost());
   rtod::put_u16(p + 10, (uint16_t)drive.failsafe_stops());
   sendFrame(rtod::MSG_ROMEO_STATUS, p, rtod::LEN_ROMEO_STATUS);
+}
+
+static void serviceStatus() {
+  uint32_t now = millis();
+  if ((uint32_t)(now - lastStatusMs) < STATUS_PERIOD_MS) return;
+  lastStatusMs = now;
+  sendStatus();
+}
+
+// ------------------------------------------------------------------- reset
+static void sendHello() {
+  uint8_t hello[rtod::LEN_TLM_HELLO];
+  hello[0] = RTOD_TEST_BUILD ? rtod::BUILD_TEST : rtod::BUILD_PRODUCTION;
+  hello[1] = rtod::PROTO_VERSION;
+  sendFrame(rtod::MSG_TLM_HELLO, hello, rtod::LEN_TLM_HELLO);
+}
+
+// CMD_RESET: every piece of state the link can observe back to its boot
+// value (no watchdog reboot: the same path on the chip, simavr and the
+// native core), then the boot hello and a status of zeros, so the rig can
+// tell that the state is fresh. The reset came from the host: it was heard.
+static void restart() {
+  resetAsked = false;
+  filter.reset();
+  drive = Drive(TURN_TIMEOUT_MS, HOST_SILENCE_STOP_MS);
+  drive.host_heard(millis());
+  applyMotors(drive.state());
+  noInterrupts();
+  spikeRing.clear();
+  interrupts();
+  rx.restart();
+  txSeq = 0;
+  txFrames = 0;
+  txDropped = 0;
+  cmdIgnored = 0;
+  spikesSeen = 0;
+  pinged = false;
+  lastPingUs = 0;
+#if RTOD_TEST_BUILD
+  synth = Synth();
+  tlmMask = 0;
+  cmdBad = 0;
+  pingCount = 0;
+#endif
+  sendHello();
+  sendStatus();
+  lastStatusMs = millis();
 }
 
 // ------------------------------------------------------------ setup / loop
@@ -325,10 +379,7 @@ void setup() {
   pinMode(PIN_SPIKE, INPUT);
   attachInterrupt(digitalPinToInterrupt(PIN_SPIKE), onSpike, RISING);
 
-  uint8_t hello[rtod::LEN_TLM_HELLO];
-  hello[0] = RTOD_TEST_BUILD ? rtod::BUILD_TEST : rtod::BUILD_PRODUCTION;
-  hello[1] = rtod::PROTO_VERSION;
-  sendFrame(rtod::MSG_TLM_HELLO, hello, rtod::LEN_TLM_HELLO);
+  sendHello();
 }
 
 void loop() {
@@ -337,4 +388,5 @@ void loop() {
   serviceRanging();   // may block up to PULSEIN_TIMEOUT_US; spikes are stamped by the ISR meanwhile
   serviceSpikes();    // react to spikes that arrived during the ping right away
   serviceStatus();
+  if (resetAsked) restart();
 }

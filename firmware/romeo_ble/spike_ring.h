@@ -41,6 +41,14 @@ class SpikeRing {
     fill_--;
     return true;
   }
+  // Back to the boot state (CMD_RESET; interrupts disabled by the caller).
+  void clear() {
+    head_ = 0;
+    fill_ = 0;
+    count_ = 0;
+    last_ms_ = 0;
+    overflow_ = 0;
+  }
   uint8_t pending() const { return fill_; }
   uint32_t count() const { return count_; }
   uint32_t last_ms() const { return last_ms_; }   // newest edge, even if its stamp overflowed

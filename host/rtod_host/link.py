@@ -473,6 +473,13 @@ class RobotLink:
         (every build): who is there, running which firmware."""
         self._command(MsgType.CMD_HELLO)
 
+    def send_reset(self) -> None:
+        """CMD_RESET (every build): the Romeo goes back to its boot state
+        (answers TLM_HELLO and a ROMEO_STATUS of zeros), then the bridge
+        closes this session and starts its counters from zero; the link
+        opens a new session on the bridge's challenge (docs/protocol.md)."""
+        self._command(MsgType.CMD_RESET)
+
     def send_telemetry(self, mask: int) -> None:
         """CMD_TELEMETRY mask (protocol.TLM_* bits; test builds only)."""
         if not 0 <= int(mask) <= 0xFF:

@@ -34,6 +34,7 @@ class MsgType(enum.IntEnum):
     CMD_SYNTH = 0x10
     CMD_TELEMETRY = 0x11
     CMD_HELLO = 0x12
+    CMD_RESET = 0x13
     CMD_HEARTBEAT = 0x18
     TLM_SPIKE = 0x20
     TLM_MOTOR = 0x21
@@ -86,6 +87,7 @@ PAYLOAD_FORMATS: dict[MsgType, str] = {
     MsgType.BRIDGE_IDENT: "<BBI",
     MsgType.CMD_HELLO: "<",
     MsgType.CMD_HEARTBEAT: "<",
+    MsgType.CMD_RESET: "<",
     MsgType.TLM_IDENT: "<BBI",
     MsgType.TLM_RAW: "<HHHI",
     MsgType.SESSION_OPEN: "<Q",

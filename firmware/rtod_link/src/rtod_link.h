@@ -54,6 +54,7 @@ enum MsgType {
   MSG_CMD_SYNTH = 0x10,      // u8 mode, u16 a, u16 b, u16 step          (test builds)
   MSG_CMD_TELEMETRY = 0x11,  // u8 mask                                   (test builds)
   MSG_CMD_HELLO = 0x12,      // (empty): who are you? -> BRIDGE_IDENT + TLM_IDENT (all builds)
+  MSG_CMD_RESET = 0x13,      // (empty): back to the boot state; the bridge then closes the session (all builds)
   MSG_CMD_HEARTBEAT = 0x18,  // (empty): the host is alive (every 100 ms); the Romeo's fail-safe
   MSG_TLM_SPIKE = 0x20,      // u32 millis, u32 micros, u16 spike count   (test builds)
   MSG_TLM_MOTOR = 0x21,      // u8 state, u32 millis                      (test builds)
@@ -80,6 +81,7 @@ static const uint8_t LEN_TLM_HELLO = 2;
 static const uint8_t LEN_BRIDGE_IDENT = 6;
 static const uint8_t LEN_CMD_HELLO = 0;
 static const uint8_t LEN_CMD_HEARTBEAT = 0;
+static const uint8_t LEN_CMD_RESET = 0;
 static const uint8_t LEN_TLM_IDENT = 6;
 static const uint8_t LEN_TLM_RAW = 10;
 static const uint8_t LEN_SESSION_OPEN = 8;
