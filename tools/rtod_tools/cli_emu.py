@@ -52,6 +52,9 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the final summary as JSON")
     p.add_argument("--ready-file", metavar="FILE",
                    help="once running, write a JSON object here: the robot's address and the console ptys")
+    p.add_argument("--flash-socket", metavar="PATH",
+                   help="accept `rtod flash romeo --image IMAGE --emu PATH` here: the robot powers on again "
+                        "with that image (a bench file's flash command against the emulator)")
     p.set_defaults(func=run)
 
 
@@ -86,8 +89,9 @@ def run(args: argparse.Namespace) -> int:
         print("rtod emu: --status-every must be >= 0", file=sys.stderr)
         return 2
     try:
-        rt = RealtimeRobot(scn, bind=args.bind, host_real=args.host, consoles=not args.no_consoles)
-    except (UdpBindError, ScenarioError) as e:
+        rt = RealtimeRobot(scn, bind=args.bind, host_real=args.host, consoles=not args.no_consoles,
+                           flash_socket=args.flash_socket)
+    except (UdpBindError, ScenarioError, ValueError) as e:
         print(f"rtod emu: {e}", file=sys.stderr)
         return 2
     except run_errors() as e:
@@ -99,11 +103,16 @@ def run(args: argparse.Namespace) -> int:
               f"host expected at {args.host[0]}:{args.host[1]}", file=sys.stderr)
         for name, path in rt.summary()["consoles"].items():
             print(f"rtod emu: {name} serial port {path}", file=sys.stderr)
+        if rt.flash_path:
+            print(f"rtod emu: flash socket {rt.flash_path} (rtod flash romeo --image IMAGE --emu "
+                  f"{rt.flash_path})", file=sys.stderr)
         sys.stderr.flush()
-        if args.ready_file:
-            _write_ready(args.ready_file, {"robot": list(rt.port.address), "host": list(args.host),
-                                           "consoles": rt.summary()["consoles"], "scenario": scn.name,
-                                           "firmware": scn.firmware})
+        def ready(t0_ns):
+            if args.ready_file:   # written once paced: t0 is the robot's power-on (time.perf_counter_ns)
+                _write_ready(args.ready_file, {"robot": list(rt.port.address), "host": list(args.host),
+                                               "consoles": rt.summary()["consoles"], "scenario": scn.name,
+                                               "firmware": scn.firmware, "flash_socket": rt.flash_path,
+                                               "t0_monotonic_ns": t0_ns})
 
         def status(s):
             print(f"[{s['sim_time_s']:8.1f} s] udp in {s['udp_in']} out {s['udp_out']} "
@@ -118,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
         rt.on_slip = slipped
         try:
             summary = rt.run(args.duration, status=None if (args.json or args.status_every == 0) else status,
-                             status_every_s=args.status_every or 5.0)
+                             status_every_s=args.status_every or 5.0, on_start=ready)
         except RuntimeError as e:   # the firmware crashed
             print(f"rtod emu: {e}", file=sys.stderr)
             return 1

@@ -2,6 +2,7 @@
 
     rtod flash romeo    [--port P] [--image romeo_ble|romeo_ble_test] [--dry-run]
     rtod flash huzzah32 [--port P] [--dry-run]
+    rtod flash romeo --image IMAGE --emu SOCKET    (the emulated robot of `rtod emu --flash-socket SOCKET`)
 
 The Romeo BLE image is built with `make -C firmware` (avr-gcc) and flashed
 with avrdude through the board's bootloader. The HUZZAH32 sketch is compiled
@@ -159,9 +160,11 @@ def avr_firmware_id(repo: Path, image: str) -> int:
 
 
 def flash_romeo(args: argparse.Namespace) -> int:
+    image = args.image
+    if image not in ROMEO_IMAGES:
+        raise FlashError(f"--image must be one of {', '.join(ROMEO_IMAGES)} for a real Romeo, got {image!r}")
     repo = find_repo()
     fw = repo / "firmware"
-    image = args.image
     port = pick_port("Romeo BLE", ROMEO_USB_IDS, args.port, args.dry_run)
     need_tool("make", "install make, gcc-avr, avr-libc and arduino-core-avr", args.dry_run)
     avrdude = need_tool("avrdude", "apt-get install avrdude", args.dry_run)
@@ -197,8 +200,43 @@ def flash_huzzah32(args: argparse.Namespace) -> int:
     return run([cli, "upload", "-p", port, "--fqbn", HUZZAH32_FQBN, str(fw / "huzzah32")], args.dry_run)
 
 
+EMU_FLASH_WAIT_S = 10.0   # building a sketch folder's native module can take seconds
+
+
+def flash_emulator(board: str, image: str, sock_path: str) -> int:
+    """`--emu SOCKET`: ask a running `rtod emu --flash-socket SOCKET` to
+    power its robot on again with `image` on the board."""
+    import json
+    import socket
+    import tempfile
+
+    if os.sep in image or image.startswith("."):
+        image = str(Path(image).resolve())   # a sketch folder, as the emulator sees it
+    with tempfile.TemporaryDirectory(prefix="rtod-flash-") as tmp:
+        me = os.path.join(tmp, "answer")
+        with socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM) as s:
+            s.bind(me)
+            s.settimeout(EMU_FLASH_WAIT_S)
+            try:
+                s.sendto(json.dumps({"board": board, "image": image}).encode(), sock_path)
+                answer = json.loads(s.recv(4096))
+            except (FileNotFoundError, ConnectionRefusedError):
+                raise FlashError(f"no rtod emu listens on {sock_path} (start it with --flash-socket)") from None
+            except socket.timeout:
+                raise FlashError(f"rtod emu at {sock_path} did not answer within {EMU_FLASH_WAIT_S:g} s") from None
+            except OSError as e:
+                raise FlashError(f"{sock_path}: {e.strerror or e}") from None
+    if not answer.get("ok"):
+        raise FlashError(f"rtod emu refused: {answer.get('error')}")
+    print(f"{board}: flashed {answer['image']} into the emulated robot at {sock_path}, firmware id "
+          f"{answer['firmware_id']} (it reports it in {'TLM' if board == 'romeo' else 'BRIDGE'}_IDENT)")
+    return 0
+
+
 def _main(args: argparse.Namespace) -> int:
     try:
+        if getattr(args, "emu", None):
+            return flash_emulator(args.board, getattr(args, "image", None) or "romeo_ble", args.emu)
         if args.board == "romeo":
             return flash_romeo(args)
         return flash_huzzah32(args)
@@ -213,9 +251,11 @@ def register(subparsers) -> None:
     boards = p.add_subparsers(dest="board", metavar="BOARD", required=True)
     r = boards.add_parser("romeo", help="Romeo BLE (ATmega328P) with avrdude")
     r.add_argument("--port", help="serial port (default: found by USB VID:PID)")
-    r.add_argument("--image", choices=ROMEO_IMAGES, default="romeo_ble",
-                   help="production (romeo_ble, default) or test build (romeo_ble_test)")
+    r.add_argument("--image", default="romeo_ble",
+                   help="production (romeo_ble, default) or test build (romeo_ble_test); with --emu also a "
+                        "sketch folder")
     r.add_argument("--dry-run", action="store_true", help="print the commands, run nothing")
+    r.add_argument("--emu", metavar="SOCKET", help="flash the emulated robot of `rtod emu --flash-socket SOCKET`")
     h = boards.add_parser("huzzah32", help="Adafruit HUZZAH32 (ESP32) with arduino-cli")
     h.add_argument("--port", help="serial port (default: the CP2104 found by USB VID:PID)")
     h.add_argument("--dry-run", action="store_true", help="print the commands, run nothing")

@@ -28,9 +28,12 @@ e1_threshold), `rig_target`. Marker: `emu_only` (skipped on other targets).
 Every rig test records JUnit properties: rig_target, romeo_image and the
 firmware ids.
 
-On bench the first rig test runs a preflight (console port opens, both
-boards answer CMD_HELLO within a few seconds); when it fails the whole run
-stops with one message instead of timing out test by test.
+On bench the first rig test brings the bench to --rig-initial-state (the
+boards answer CMD_HELLO and run the firmware under test); when that fails
+the whole run stops with one message instead of failing test by test.
+Every bench rig then starts from a reset robot (rtod_tools.bench: the bench
+file --rig-env, strategies, reset, flashing; docs/plugin.md lists every
+option, fixture, marker and rig method).
 """
 from __future__ import annotations
 
@@ -43,6 +46,8 @@ TARGETS = ("emu", "emu-rt", "bench")
 # scenario keys the real world can honour: what the host sends at start,
 # the image the robot must run and how long to run
 BENCH_KEYS = frozenset({"firmware", "duration_s", "synth", "telemetry", "name", "description"})
+# the bench file, strategies, shards: options and fixtures of their own module
+pytest_plugins = ["rtod_tools.bench.pytest_bench"]
 
 
 def pytest_addoption(parser):
@@ -50,10 +55,10 @@ def pytest_addoption(parser):
     g.addoption("--rig-target", default="emu", choices=TARGETS,
                 help="where rig tests run: emu (lockstep emulator, default), emu-rt (emulated robot in real "
                      "time over loopback UDP), bench (the real boards)")
-    g.addoption("--rig-robot", default="192.168.4.1:8888", metavar="IP:PORT",
-                help="bench: the robot's (HUZZAH32's) UDP address [192.168.4.1:8888]")
-    g.addoption("--rig-bind", default="0.0.0.0:8889", metavar="IP:PORT",
-                help="bench: the host's UDP listen address [0.0.0.0:8889]")
+    g.addoption("--rig-robot", default=None, metavar="IP:PORT",
+                help="bench: the robot's (HUZZAH32's) UDP address [the bench file's, else 192.168.4.1:8888]")
+    g.addoption("--rig-bind", default=None, metavar="IP:PORT",
+                help="bench: the host's UDP listen address [the bench file's, else 0.0.0.0:8889]")
     g.addoption("--rig-console", default=None, metavar="PORT",
                 help="bench: the HUZZAH32's USB console serial port (e.g. /dev/ttyUSB0)")
     g.addoption("--rig-logdir", default=None, metavar="DIR",
@@ -74,15 +79,11 @@ def pytest_addoption(parser):
 
 class RigOptions:
     def __init__(self, config):
-        from rtod_host.config import ConfigError, parse_addr
+        from rtod_tools.bench import pytest_bench
 
         self.target = config.getoption("--rig-target")
-        try:
-            self.robot = parse_addr(config.getoption("--rig-robot"), "--rig-robot")
-            self.bind = parse_addr(config.getoption("--rig-bind"), "--rig-bind", allow_zero_port=True)
-        except ConfigError as e:
-            raise pytest.UsageError(str(e)) from None
-        self.console = config.getoption("--rig-console")
+        # robot, bind, console (the bench file, the flags over it), env, strategy
+        pytest_bench.configure_options(self, config)
         logdir = config.getoption("--rig-logdir")
         self.logdir = Path(logdir).resolve() if logdir else None
         if self.logdir is not None:
@@ -92,7 +93,7 @@ class RigOptions:
                 raise pytest.UsageError(f"--rig-logdir {logdir}: {e.strerror or e}") from None
         confirm = config.getoption("rig_confirm_firmware")
         self.confirm_firmware = (self.target in ("bench", "emu-rt")) if confirm is None else bool(confirm)
-        if self.console and self.target != "bench":
+        if config.getoption("--rig-console") and self.target != "bench":
             raise pytest.UsageError("--rig-console is for --rig-target bench (emu-rt opens the emulated "
                                     "robot's console itself)")
         self.scenario = config.getini("rig_scenario")
@@ -100,7 +101,6 @@ class RigOptions:
         self.romeo_core = config.getoption("rig_romeo_core")
         if self.romeo_core and self.target == "bench":
             raise pytest.UsageError("--rig-romeo-core is for the emulator targets (the bench runs the real Romeo)")
-        self.preflight_done = False
 
 
 def pytest_configure(config):
@@ -175,28 +175,6 @@ def _cli_overrides(opts: "RigOptions") -> dict:
     return over
 
 
-def _preflight(opts: RigOptions) -> None:
-    """Once per session on bench: one clear message, not a timeout per test."""
-    from rtod_tools import rig as rigmod
-
-    opts.preflight_done = True
-    try:
-        r = rigmod.BenchRig(opts.robot, opts.bind, console_port=opts.console)
-    except rigmod.RigError as e:
-        pytest.exit(f"rtod rig preflight: {e}", returncode=pytest.ExitCode.TESTS_FAILED)
-    try:
-        got = r.identify()
-    finally:
-        r.close()
-    if not got:
-        pytest.exit(f"rtod rig preflight: no answer from the robot at {opts.robot[0]}:{opts.robot[1]} within "
-                    f"{rigmod.IDENT_WAIT_S:g} s (listening on {opts.bind[0]}:{opts.bind[1]}; is this PC on the "
-                    f"robot's WiFi and the bridge powered?)", returncode=pytest.ExitCode.TESTS_FAILED)
-    if "romeo" not in got:
-        pytest.exit("rtod rig preflight: the HUZZAH32 answered but the Romeo did not (UART wiring, or the "
-                    "Romeo is not running the rig's firmware)", returncode=pytest.ExitCode.TESTS_FAILED)
-
-
 @pytest.fixture
 def make_rig(request):
     """make_rig(scenario, **overrides) -> a Rig on the selected target.
@@ -205,13 +183,18 @@ def make_rig(request):
     and what the host sends at start (other overrides are refused)."""
     from rtod_emu.scenario import Scenario, ScenarioError
     from rtod_tools import rig as rigmod
+    from rtod_tools.bench import pytest_bench
 
     opts: RigOptions = request.config._rtod_rig
     made = []
+    test_file = Path(str(request.node.fspath)) if getattr(request.node, "fspath", None) else None
 
     def factory(name: str, **over):
         try:
-            scn = Scenario.load(name)
+            scn = Scenario.load(pytest_bench.scenario_path(name, test_file))
+            image = opts.env.images.get("romeo")
+            if image and opts.target != "bench" and "firmware" not in over:
+                over = {**over, "firmware": image}
             if over:
                 scn = scn.with_overrides(**over)
             if _cli_overrides(opts):
@@ -228,10 +211,7 @@ def make_rig(request):
                 raise rigmod.RigError(f"make_rig({name!r}): the bench cannot honour overrides of "
                                       f"{', '.join(refused)} (the real world has no scenario file); "
                                       f"mark the test emu_only or drop them")
-            if not opts.preflight_done:
-                _preflight(opts)
-            r = rigmod.BenchRig(opts.robot, opts.bind, console_port=opts.console,
-                                scheduled=scn.start_commands())
+            r = pytest_bench.bench_rig(opts, scn)
         made.append(r)
         if opts.logdir is not None:
             r.attach_logs(opts.logdir / _test_folder(request.node.nodeid) / (f"rig{len(made)}"
@@ -239,7 +219,9 @@ def make_rig(request):
         props = request.node.user_properties
         props.append(("rig_target", opts.target))
         props.append(("romeo_image", scn.firmware))
-        if opts.confirm_firmware:
+        if opts.target == "bench":   # checked once by the strategy (rtod_tools.bench.strategy)
+            ids = dict(pytest_bench.strategy(opts).ids)
+        elif opts.confirm_firmware:
             ids = rigmod.check_firmware(r, scn.firmware, r.identify())
         elif r.emu is not None:   # lockstep: the boards are this tree's modules (rtod_emu.native)
             ids = {"romeo": f"{r.emu.robot.romeo.firmware_id:08x}", "huzzah32": f"{r.emu.robot.huzzah.firmware_id:08x}"}

@@ -7,12 +7,17 @@ What a test may use on every target:
   `synth_ramp`, `synth_off`, `telemetry(mask)`; `hello()` asks both boards
   who they are (`identity()`);
 - `run_for(seconds)`: let the rig run (virtual time on `emu`, wall time
-  elsewhere); `expect_console(pattern, timeout_s)` waits for a HUZZAH32
-  console line, `expect_frame(type, timeout_s)` for a message from the robot
-  (both in virtual time on `emu`);
+  elsewhere); `expect_console(pattern | [patterns], timeout_s, exact=,
+  not_matching=)` waits for a HUZZAH32 console line, `expect_frame(type |
+  [types], timeout_s, where=, not_matching=)` for a message from the robot
+  (both in virtual time on `emu`); both return the match (docs/plugin.md);
 - what the host saw: `tof_received()`, `injected_ms()`, `output_spikes_ms()`,
   `telemetry_records(name)` (TLM_SPIKE / TLM_MOTOR / TLM_SENT with the
   Romeo's own millis/micros), `host_counters()`, `console_lines`.
+  Times are host ticks (ms) from one origin on every target: t = 0 is the
+  Romeo's start (power-on on emu and emu-rt, the reset before the test on
+  bench: its TLM_HELLO), `origin_ms` host ticks after the host's own start;
+  what arrived before it is not shown.
 Ground truth that only an emulator has (pins, traces, the arena) is under
 `rig.emu` (None on other targets); tests that need it mark themselves
 `emu_only`. The scenario's start commands (its `telemetry` mask and `synth`
@@ -53,7 +58,43 @@ class RigError(RuntimeError):
 
 
 class RigTimeout(RigError, AssertionError):
-    """An expect_* that did not see what it waited for."""
+    """An expect_* that did not see what it waited for (or saw what it
+    must not)."""
+
+
+class Expected:
+    """What an expect_* returned: `index` (which of the patterns matched,
+    0 for a single one), `pattern`, `value` (the console line or the
+    Received message), `match` (the re.Match of a console line, None for
+    a frame or an exact match), `t_ms` (host tick, from the rig's origin).
+    Indexing and .group() go to the re.Match, as before."""
+
+    def __init__(self, index: int, pattern, value, match, t_ms: int | None):
+        self.index, self.pattern, self.value, self.match, self.t_ms = index, pattern, value, match, t_ms
+
+    def group(self, *a):
+        return self.match.group(*a) if self.match is not None else self.value
+
+    def groups(self, *a):
+        return self.match.groups(*a) if self.match is not None else ()
+
+    def __getitem__(self, k):
+        return self.group(k)
+
+    @property
+    def values(self):   # a frame's payload fields
+        return self.value.values
+
+    @property
+    def type(self):
+        return self.value.type
+
+    def __repr__(self) -> str:
+        return f"Expected(index={self.index}, pattern={self.pattern!r}, value={self.value!r}, t_ms={self.t_ms})"
+
+
+def _patterns(p) -> list:
+    return list(p) if isinstance(p, (list, tuple)) else [p]
 
 
 def _msg_type(t) -> MsgType:
@@ -110,9 +151,12 @@ class Rig:
     COMMAND_SPACING_S = 0.01
     _last_command_s: float | None = None
     logs: RigLogs | None = None
+    # host tick of t = 0 (the module docstring); observations are shown from it
+    origin_ms: int = 0
 
     def __init__(self):
         self.console_lines: list[str] = []
+        self._console_t: list[int | None] = []   # host tick of each line (None: not known)
         self._console_cursor = 0
         self._messages: list[tuple[int, object]] = []   # (host tick, Received) from the robot
         self._frame_cursor = 0
@@ -153,24 +197,34 @@ class Rig:
         raise NotImplementedError
 
     def tof_received(self) -> list[tuple[int, int]]:
+        """[(t_ms, tof_us)]: every ToF the host accepted, t from the origin."""
         h = self._stack()
-        return list(zip(h.tof_t, h.tof_us))
+        o = self.origin_ms
+        return [(t - o, v) for t, v in zip(list(h.tof_t), list(h.tof_us)) if t >= o]
 
     def injected_ms(self) -> list[int]:
-        return list(self._stack().inj_t)
+        """Host ticks (ms from the origin) of the input spikes injected."""
+        o = self.origin_ms
+        return [t - o for t in list(self._stack().inj_t) if t >= o]
 
     def output_spikes_ms(self) -> list[int]:
-        return list(self._stack().out_t)
+        """Host ticks (ms from the origin) of the network's output spikes."""
+        o = self.origin_ms
+        return [t - o for t in list(self._stack().out_t) if t >= o]
 
     def telemetry_records(self, name: str | None = None) -> list[tuple[int, str, tuple]]:
-        return [r for r in list(self._stack().tlm) if name is None or r[1] == name]
+        """[(t_ms, type name, values)] of the telemetry, status and hello
+        messages, t from the origin; `name` keeps one type."""
+        o = self.origin_ms
+        return [(t - o, n, v) for t, n, v in list(self._stack().tlm) if t >= o and (name is None or n == name)]
 
     def host_counters(self) -> dict:
         return self._stack().link.counters()
 
     @property
     def host_ms(self) -> int:
-        return self._stack().t_ms
+        """The host's current tick, ms from the origin."""
+        return self._stack().t_ms - self.origin_ms
 
     def identity(self) -> dict:
         """What the boards said about themselves (after `hello()`):
@@ -220,6 +274,11 @@ class Rig:
             self.logs.frame(T, m)
 
     def _on_console_line(self, t_s: float, line: str) -> None:
+        try:
+            t = self._stack().t_ms
+        except (RigError, AttributeError):   # before the stack exists (an emulator being built)
+            t = None
+        self._console_t.append(t)
         self.console_lines.append(line)
         if self.logs is not None:
             self.logs.console(t_s, line)
@@ -227,44 +286,86 @@ class Rig:
     def _wait_step_s(self) -> float:
         return 0.01
 
-    def expect_frame(self, msg_type, timeout_s: float = 5.0):
-        """The next message of `msg_type` (name, number or MsgType) the host
-        accepts from the robot after the previous expect_frame; its
-        Received (type, seq, values). Raises RigTimeout after timeout_s of
-        rig time."""
-        want = _msg_type(msg_type)
+    def _expect(self, what: str, source, cursor_attr: str, pats: list, test, not_matching, timeout_s: float,
+                describe):
+        """The common wait of expect_console / expect_frame: the first new
+        item that `test(pattern, item)` accepts for one of `pats` ->
+        Expected; an item accepted by `not_matching` first raises."""
+        bad = [] if not_matching is None else _patterns(not_matching)
         waited = 0.0
         while True:
-            while self._frame_cursor < len(self._messages):
-                _, m = self._messages[self._frame_cursor]
-                self._frame_cursor += 1
-                if m.type == want:
-                    return m
+            items = source()
+            while getattr(self, cursor_attr) < len(items):
+                i = getattr(self, cursor_attr)
+                t_ms, item = items[i]
+                setattr(self, cursor_attr, i + 1)
+                for b in bad:
+                    hit = test(b, item)
+                    if hit is not False:
+                        raise RigTimeout(f"{what}: got {describe(item)}, which matches not_matching={b!r} "
+                                         f"({self.target}, t={t_ms} ms)")
+                for k, p in enumerate(pats):
+                    hit = test(p, item)
+                    if hit is not False:
+                        return Expected(k, p, item, hit, t_ms)
             if waited >= timeout_s:
-                raise RigTimeout(f"no {want.name} from the robot within {timeout_s} s ({self.target})")
+                return None
             step = self._wait_step_s()
             self.run_for(step)
             waited += step
 
-    def expect_console(self, pattern: str, timeout_s: float = 5.0) -> re.Match:
+    def expect_frame(self, msg_type, timeout_s: float = 5.0, where=None, not_matching=None) -> Expected:
+        """The next message the host accepts from the robot (after the
+        previous expect_frame) whose type is `msg_type` (a name, number or
+        MsgType, or a list of them: `.index` says which matched) and, with
+        `where(values) -> bool`, whose payload fields pass it. A message of a
+        type in `not_matching` seen first raises RigTimeout. Returns an
+        Expected (`.values`, `.type`, `.t_ms`); raises RigTimeout after
+        timeout_s of rig time (virtual on emu, wall elsewhere)."""
+        pats = [_msg_type(t) for t in _patterns(msg_type)]
+        bad = None if not_matching is None else [_msg_type(t) for t in _patterns(not_matching)]
+
+        def test(want, m):
+            return None if m.type == want and (where is None or want not in pats or where(m.values)) else False
+
+        def source():
+            o = self.origin_ms
+            return [(T - o, m) for T, m in self._messages]
+
+        got = self._expect("expect_frame", source, "_frame_cursor", pats, test, bad, timeout_s,
+                           lambda m: f"{m.type.name} {tuple(m.values)}")
+        if got is None:
+            names = "/".join(p.name for p in pats)
+            raise RigTimeout(f"no {names} from the robot within {timeout_s} s ({self.target})")
+        return got
+
+    def expect_console(self, pattern, timeout_s: float = 5.0, exact: bool = False, not_matching=None) -> Expected:
         """The first HUZZAH32 console line after the previous expect_console
-        that matches `pattern` (a regex, searched); raises RigTimeout."""
-        rx = re.compile(pattern)
-        waited = 0.0
-        while True:
-            while self._console_cursor < len(self.console_lines):
-                line = self.console_lines[self._console_cursor]
-                self._console_cursor += 1
-                mt = rx.search(line)
-                if mt:
-                    return mt
-            if waited >= timeout_s:
-                tail = " | ".join(self.console_lines[-3:])
-                raise RigTimeout(f"no console line matching {pattern!r} within {timeout_s} s ({self.target}); "
-                                 f"last lines: {tail or '(none)'}")
-            step = self._wait_step_s()
-            self.run_for(step)
-            waited += step
+        that matches `pattern` (a regex, searched; with exact=True a string
+        the whole line must equal), or one of a list of them (`.index` says
+        which). A line matching `not_matching` (a pattern or list, same
+        rules) seen first raises RigTimeout. Returns an Expected (`[1]`,
+        `.group()` as re.Match; `.value` the line; `.t_ms`); raises
+        RigTimeout after timeout_s of rig time."""
+        pats = _patterns(pattern)
+
+        def test(p, line):
+            if exact:
+                return None if line == p else False
+            m = re.search(p, line)
+            return m if m else False
+
+        def source():
+            o = self.origin_ms
+            return [(None if t is None else t - o, line) for t, line in zip(self._console_t, self.console_lines)]
+
+        got = self._expect("expect_console", source, "_console_cursor", pats, test, not_matching, timeout_s, repr)
+        if got is None:
+            tail = " | ".join(self.console_lines[-3:])
+            shown = pattern if len(pats) > 1 else pats[0]
+            raise RigTimeout(f"no console line {'equal to' if exact else 'matching'} {shown!r} within {timeout_s} s "
+                             f"({self.target}); last lines: {tail or '(none)'}")
+        return got
 
     # ---- replay regression (always on the emulator, whatever the target)
     def replay(self, recording, **kw):
@@ -337,11 +438,12 @@ class _QueuedStack:
     runner's thread at the start of a tick (no shared-socket races), and
     scheduled commands at their tick."""
 
-    def __init__(self, stack, scheduled=()):
+    def __init__(self, stack, scheduled=(), hold: bool = False):
         self._stack = stack
         self.commands: queue.Queue = queue.Queue()
         self.scheduled = sorted(scheduled, key=lambda c: c[0])
         self.t0: int | None = None
+        self.hold = hold   # scheduled commands wait (a reset first); start_schedule() sets t0
 
     def tick(self):
         while True:
@@ -350,6 +452,8 @@ class _QueuedStack:
             except queue.Empty:
                 break
             fn()
+        if self.hold:
+            return self._stack.tick()
         if self.t0 is None:
             self.t0 = self._stack.t_ms
         while self.scheduled and self.scheduled[0][0] <= self._stack.t_ms - self.t0:
@@ -366,7 +470,7 @@ class RealtimeHostRig(Rig):
     UDP to a robot at `robot` (emulated or real)."""
 
     def __init__(self, robot: tuple[str, int], bind: tuple[str, int], backend: str = "reference",
-                 mode: str = "fixed", scheduled=(), transport=None, tap=None):
+                 mode: str = "fixed", scheduled=(), transport=None, tap=None, hold_schedule: bool = False):
         from rtod_host.link import RobotLink
         from rtod_host.runtime import HostStack, RealtimeRunner
         from rtod_host.snn import load_network, make_backend
@@ -379,7 +483,7 @@ class RealtimeHostRig(Rig):
         if tap is not None:   # tap(stack, direction, data, peer, verdict): every datagram, from the first
             stack = self.stack
             stack.link.tap = lambda d, data, peer, verdict: tap(stack, d, data, peer, verdict)
-        self._q = _QueuedStack(self.stack, scheduled)
+        self._q = _QueuedStack(self.stack, scheduled, hold=hold_schedule)
         self.runner = RealtimeRunner(self._q)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="rtod-host", daemon=True)
@@ -401,6 +505,17 @@ class RealtimeHostRig(Rig):
     def _command(self, method: str, *args) -> None:
         link = self.stack.link
         self._q.commands.put(lambda: getattr(link, method)(*args))
+
+    def start_schedule(self, origin_ms: int) -> None:
+        """Set the time origin (a host tick) and let the scenario's start
+        commands go, at their times from it (after a reset)."""
+        self.origin_ms = int(origin_ms)
+
+        def go():
+            self._q.t0 = int(origin_ms)
+            self._q.hold = False
+
+        self._q.commands.put(go)
 
     def run_for(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -482,14 +597,14 @@ class BenchRig(RealtimeHostRig):
     target = "bench"
 
     def __init__(self, robot=("192.168.4.1", 8888), bind=("0.0.0.0", 8889), console_port: str | None = None,
-                 scheduled=(), transport=None, **kw):
+                 scheduled=(), transport=None, console_baud: int = 115200, **kw):
         self.console = None
         self._reader = None
         if console_port:
             import serial  # pyserial
 
             try:
-                self.console = serial.Serial(console_port, 115200, timeout=0.1)
+                self.console = serial.Serial(console_port, console_baud, timeout=0.1)
             except (serial.SerialException, OSError) as e:
                 raise RigError(f"cannot open the HUZZAH32 console {console_port}: {e}") from None
         self.robot_addr = tuple(robot)
@@ -539,6 +654,18 @@ class EmuRtRig(BenchRig):
         console = info.get("consoles", {}).get("huzzah32") if consoles else None
         super().__init__(tuple(info["robot"]), host, console_port=console,
                          scheduled=scenario.start_commands(), transport=transport, **kw)
+        self._set_origin(info.get("t0_monotonic_ns"))
+
+    def _set_origin(self, robot_t0_ns: int | None) -> None:
+        """t = 0 at the emulated robot's power-on, as on emu: its instant
+        (CLOCK_MONOTONIC, shared by the processes) in host ticks."""
+        if robot_t0_ns is None:
+            return
+        end = time.monotonic() + 5.0
+        while self.runner.start_ns is None and time.monotonic() < end and self._thread.is_alive():
+            time.sleep(0.001)
+        if self.runner.start_ns is not None:
+            self.origin_ms = self.runner.start_tick + round((int(robot_t0_ns) - self.runner.start_ns) / 1e6)
 
     def _wait_ready_file(self, ready: Path, timeout_s: float = 30.0) -> dict:
         end = time.monotonic() + timeout_s
