@@ -55,6 +55,8 @@ echo "setup: pip install build tools (scikit-build-core, pybind11, ninja)" >&2
 $PY -m pip install -q --disable-pip-version-check "scikit-build-core>=0.10" "pybind11>=2.12" "ninja>=1.11"
 echo "setup: pip install -e .[$EXTRAS] (builds the native board modules)" >&2
 $PY -m pip install -q --disable-pip-version-check --no-build-isolation -e ".[$EXTRAS]"
+# the editable finder module must not make pytest warn in every suite (rtod_tools/dev_install.py)
+$PY -m rtod_tools.dev_install
 
 # sPyNNaker (optional extra, ~400 MB with its dependencies) in its own venv
 # that sees the system site-packages, so its pins cannot disturb the rig's

@@ -131,6 +131,17 @@ def parse_synth(args) -> tuple[int, int, int, int] | None:
     return None
 
 
+# a host with no session this long says so (rig choice: 20 SESSION_OPEN retries)
+ALONE_WARN_MS = 2000
+CHECK_S = 0.5   # how often the run checks it (and whether a status line is due)
+
+
+def alone_message(link) -> str:
+    r = link.robot
+    return (f"no answer from the robot at {r[0]}:{r[1]} (no session: is the robot on, this PC on its network, "
+            f"--robot and --bind right?)")
+
+
 def status_line(stack: HostStack, runner: RealtimeRunner | None, wall_s: float) -> str:
     c = stack.link.counters()
     m = sum(c["malformed"].values())
@@ -140,6 +151,10 @@ def status_line(stack: HostStack, runner: RealtimeRunner | None, wall_s: float) 
          f"(foreign {c['foreign']}, malformed {m}, auth {sum(c['auth'].values())}, dup {c['duplicate']}, "
         f"stale {c['stale']}, old session {c['old_session']}) lost={c['lost']} reordered={c['reordered']} "
         f"session={'open' if c['session_open'] else 'opening'}")
+    if not c["session_open"] and c["sessions_opened"] == 0 and stack.t_ms >= ALONE_WARN_MS:
+        s += f" (no answer from the robot at {stack.link.robot[0]}:{stack.link.robot[1]})"
+    elif stack.link.peer_silent_ms() >= ALONE_WARN_MS:
+        s += f" (robot silent {stack.link.peer_silent_ms() / 1e3:.1f} s)"
     if runner is not None:
         ls = runner.lateness_so_far()
         if ls["lateness_p50_us"] is not None:
@@ -161,7 +176,8 @@ def final_text(result: dict) -> str:
         + (", ".join(f"{k} {v}" for k, v in c["malformed"].items() if v) or "0") + ", auth "
         + (", ".join(f"{k} {v}" for k, v in c["auth"].items() if v) or "0")
         + f", old session {c['old_session']}), reordered {c['reordered']}, lost {c['lost']}, "
-        f"tx spikes {c['tx_spikes']} (not sent, no session: {c['spikes_no_session']}), "
+        f"tx spikes {c['tx_spikes']} (not sent, no session: {c['spikes_no_session']}; sent, robot silent: "
+        f"{c['tx_no_peer']}), "
         f"sessions opened {c['sessions_opened']}",
         f"  tick lateness p50 {run['lateness_p50_us']} us, p99 {run['lateness_p99_us']} us, "
         f"max {run['lateness_max_us']} us, late ticks {run['late_ticks']}",
@@ -223,13 +239,21 @@ def run(args, backend_factory=None) -> int:
         stack.on_message = on_first_message
 
     t_start = time.monotonic()
+    next_status = [cfg.status_every_s or None]
+    warned = [False]
 
     def status(st, rn):
-        print(status_line(st, rn, time.monotonic() - t_start), file=status_out, flush=True)
+        # called every CHECK_S: the warning when alone, the status line at its own period
+        wall = time.monotonic() - t_start
+        if not warned[0] and st.link.sessions_opened == 0 and st.t_ms >= ALONE_WARN_MS:
+            warned[0] = True
+            print(f"rtod host: warning: {alone_message(st.link)}", file=err, flush=True)
+        if next_status[0] is not None and wall >= next_status[0]:
+            next_status[0] += cfg.status_every_s
+            print(status_line(st, rn, wall), file=status_out, flush=True)
 
     try:
-        stats = runner.run(duration_s=cfg.duration_s or None, status=status,
-                           status_every_s=cfg.status_every_s or None)
+        stats = runner.run(duration_s=cfg.duration_s or None, status=status, status_every_s=CHECK_S)
         result = {
             "run": stats.as_dict(),
             "stack": stack.summary(),
@@ -249,6 +273,9 @@ def run(args, backend_factory=None) -> int:
         print(json.dumps(result, indent=2, default=str))
     else:
         print(final_text(result))
+    if link.sessions_opened == 0:
+        print(f"rtod host: error: {alone_message(link)} during the whole run", file=err, flush=True)
+        return 1
     return 0
 
 

@@ -54,6 +54,9 @@ FROM_ROBOT = frozenset({MsgType.TOF, MsgType.BRIDGE_STATUS, MsgType.ROMEO_STATUS
 SEQ_DROP_REASONS = ("duplicate", "stale")
 # commands waiting for the session to open (sent when it opens); more: dropped, counted
 COMMAND_QUEUE_MAX = 16
+# a robot unheard this long is not there for the spikes sent to it (counted
+# tx_no_peer, not tx_spikes); rig choice: the Romeo's own HOST_SILENCE_STOP_MS
+PEER_SILENCE_MS = 1000
 # a session's u32 sequence is renewed (a new session) before it could wrap
 SESSION_SEQ_LIMIT = 0x7FFFFFFF
 
@@ -226,6 +229,9 @@ class RobotLink:
         self.tx_heartbeats = 0
         self.tx_session_opens = 0
         self.spikes_no_session = 0     # spikes not sent: no session open
+        self.tx_no_peer = 0            # spikes sent while the robot had been silent for PEER_SILENCE_MS (not in tx_spikes)
+        self._now_ms = 0               # the host tick of the last service() call
+        self._heard_ms: int | None = None   # the tick at which the robot was last heard (an accepted datagram)
         self.commands_dropped = 0      # commands not sent: queue full while no session was open
         self.challenges = 0            # bridge challenges acted on
         self.stale_challenges = 0      # challenges for this session that were not fresh (replayed)
@@ -312,6 +318,7 @@ class RobotLink:
     def service(self, t_ms: int) -> None:
         """Call at the start of host tick t_ms (before polling): sends what
         is due (every heartbeat_ms ticks, on a fixed grid)."""
+        self._now_ms = t_ms
         if t_ms < self._next_due:
             return
         if self._open:
@@ -380,6 +387,7 @@ class RobotLink:
             self.malformed["wrong_direction"] += 1
             return None, "wrong_direction"
         self.accepted += 1
+        self._heard_ms = self._now_ms
         self.by_type[mtype.name] = self.by_type.get(mtype.name, 0) + 1
         if mtype == MsgType.SESSION_STATE:
             return None, "session"
@@ -446,7 +454,14 @@ class RobotLink:
             self.spikes_no_session += 1   # the bridge would drop it: no session of ours there yet
             return
         self._send(MsgType.SPIKE, int(t_ms) & 0xFFFFFFFF, int(neuron) & 0xFF)
-        self.tx_spikes += 1
+        if self.peer_silent_ms() >= PEER_SILENCE_MS:
+            self.tx_no_peer += 1   # sent into a session nobody answers in: the robot may be gone
+        else:
+            self.tx_spikes += 1
+
+    def peer_silent_ms(self) -> int:
+        """Host ticks since the robot was last heard (since the start if never)."""
+        return self._now_ms - (self._heard_ms if self._heard_ms is not None else 0)
 
     def send_synth(self, mode: int, a: int = 0, b: int = 0, step: int = 0) -> None:
         """CMD_SYNTH (test builds of the Romeo only; a production build
@@ -517,6 +532,7 @@ class RobotLink:
             "tx_heartbeats": self.tx_heartbeats,
             "tx_session_opens": self.tx_session_opens,
             "spikes_no_session": self.spikes_no_session,
+            "tx_no_peer": self.tx_no_peer,
             "commands_dropped": self.commands_dropped,
             "poll_cut": self.poll_cut,
         }

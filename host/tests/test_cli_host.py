@@ -151,8 +151,9 @@ def test_host_text_summary(capsys):
     rc = cli_host.main(["--duration", "0.05", "--robot", "127.0.0.1:9", "--bind", "127.0.0.1:0",
                         "--status-every", "0"], backend_factory=lambda cfg: FakeBackend())
     cap = capsys.readouterr()
-    assert rc == 0
+    assert rc == 1   # nobody at 127.0.0.1:9: never a session
     assert "host: 50 ticks" in cap.out and "tick lateness" in cap.out
+    assert "error: no answer from the robot at 127.0.0.1:9" in cap.err
 
 
 def test_register_with_subparsers():
@@ -287,7 +288,8 @@ def test_a_signal_stops_cleanly_and_writes(tmp_path, signame, why):
     finally:
         if p.poll() is None:
             p.kill()
-    assert p.returncode == 0, err
+    assert p.returncode == 1, err   # stopped cleanly, but no robot ever answered (127.0.0.1:9)
+    assert "no answer from the robot at 127.0.0.1:9" in err
     assert f"stopped by {why}" in out
     assert (tmp_path / "o" / "summary.json").exists() and (tmp_path / "o" / "timelines.npz").exists()
 
@@ -329,3 +331,18 @@ def test_an_unwritable_out_dir_is_an_error_before_the_run(capsys):
                          backend_factory=lambda cfg: FakeBackend()) == 2
     err = capsys.readouterr().err
     assert "--out /proc/rtod-no-such-dir/x: cannot write there" in err and "listening" not in err
+
+
+def test_a_host_alone_warns_says_so_and_exits_1_naming_the_robot(capsys):
+    """Nobody at the robot's address: a warning once ALONE_WARN_MS have
+    passed without a session, the status line says so, exit 1 at the end."""
+    rc = cli_host.main(["--duration", "2.6", "--robot", "127.0.0.9:8888", "--bind", "127.0.0.1:0",
+                        "--status-every", "2.5"], backend_factory=lambda cfg: FakeBackend())
+    cap = capsys.readouterr()
+    assert rc == 1
+    warn = "rtod host: warning: no answer from the robot at 127.0.0.9:8888"
+    assert cap.err.count(warn) == 1
+    assert "error: no answer from the robot at 127.0.0.9:8888" in cap.err
+    status = [ln for ln in cap.out.splitlines() if ln.startswith("[")]
+    assert status and "(no answer from the robot at 127.0.0.9:8888)" in status[-1]
+

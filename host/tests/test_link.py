@@ -372,3 +372,24 @@ def test_a_rebooted_bridge_gets_a_new_session_from_the_next_heartbeat():
     link.send_spike(7)
     rebooted.serve(tr, link)
     assert [d.type for d in rebooted.received] == [MsgType.SPIKE]
+
+
+def test_spikes_into_a_session_the_robot_left_are_counted_apart():
+    """Heard at tick 0, then silent: a spike sent PEER_SILENCE_MS later goes
+    out but counts tx_no_peer, not tx_spikes; hearing the robot again
+    makes the next one an ordinary tx_spike."""
+    from rtod_host.link import PEER_SILENCE_MS
+
+    tr, link, peer = make()
+    link.handle(tof(peer, 1000), ROBOT)
+    link.service(10)
+    link.send_spike(10)
+    link.service(PEER_SILENCE_MS)
+    link.send_spike(PEER_SILENCE_MS)
+    assert (link.counters()["tx_spikes"], link.counters()["tx_no_peer"]) == (1, 1)
+    assert link.peer_silent_ms() == PEER_SILENCE_MS
+    link.handle(tof(peer, 1000), ROBOT)
+    link.service(PEER_SILENCE_MS + 1)
+    link.send_spike(PEER_SILENCE_MS + 1)
+    assert (link.counters()["tx_spikes"], link.counters()["tx_no_peer"]) == (2, 1)
+    assert [protocol.decode_datagram(d).type for d, _ in tr.take_sent()].count(MsgType.SPIKE) == 3

@@ -146,7 +146,7 @@ def strategy(opts):
 
 
 def _stop(msg: str):
-    pytest.exit(f"rtod rig: {msg}", returncode=pytest.ExitCode.TESTS_FAILED)
+    pytest.exit(f"rtod rig{'' if msg.startswith('preflight') else ':'} {msg}", returncode=pytest.ExitCode.TESTS_FAILED)
 
 
 def bench_rig(opts, scn):
@@ -161,10 +161,13 @@ def bench_rig(opts, scn):
     try:
         if st.state == "unknown":
             st.transition(opts.initial_state)
+    except (StrategyError, rigmod.RigError) as e:
+        _stop(f"preflight: {e}")
+    try:
         if not opts.env.images.get("romeo"):
             st.ensure_image("romeo", scn.firmware)
     except (StrategyError, rigmod.RigError) as e:
-        _stop(str(e))
+        _stop(f"{e}")
     r = rigmod.BenchRig(opts.robot, opts.bind, console_port=opts.console, console_baud=opts.console_baud,
                         scheduled=scn.start_commands(), hold_schedule=True)
     try:
