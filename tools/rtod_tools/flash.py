@@ -181,6 +181,8 @@ def flash_romeo(args: argparse.Namespace) -> int:
 
 
 def flash_huzzah32(args: argparse.Namespace) -> int:
+    if getattr(args, "image", "huzzah32") != "huzzah32":
+        raise FlashError(f"--image: the HUZZAH32's sketch is huzzah32 (firmware/huzzah32), got {args.image!r}")
     repo = find_repo()
     fw = repo / "firmware"
     port = pick_port("HUZZAH32", HUZZAH32_USB_IDS, args.port, args.dry_run)
@@ -258,5 +260,7 @@ def register(subparsers) -> None:
     r.add_argument("--emu", metavar="SOCKET", help="flash the emulated robot of `rtod emu --flash-socket SOCKET`")
     h = boards.add_parser("huzzah32", help="Adafruit HUZZAH32 (ESP32) with arduino-cli")
     h.add_argument("--port", help="serial port (default: the CP2104 found by USB VID:PID)")
+    h.add_argument("--image", default="huzzah32", help="the bridge image (huzzah32: the sketch in firmware/huzzah32)")
     h.add_argument("--dry-run", action="store_true", help="print the commands, run nothing")
+    h.add_argument("--emu", metavar="SOCKET", help="the emulated robot of `rtod emu --flash-socket SOCKET`")
     p.set_defaults(func=_main)

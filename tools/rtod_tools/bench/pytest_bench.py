@@ -44,6 +44,13 @@ def pytest_configure(config):
                                        f"({', '.join(STATES)}; bench only, through rig_strategy)")
 
 
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    opts = getattr(config, "_rtod_rig", None)
+    st = getattr(opts, "strategy", None)
+    for cmd in getattr(st, "flashed", []):
+        terminalreporter.write_line(f"rtod rig: flashed because the firmware under test differed: $ {cmd}")
+
+
 def _shard(value: str | None) -> tuple[int, int] | None:
     if value is None:
         return None
