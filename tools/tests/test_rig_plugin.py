@@ -115,3 +115,30 @@ def test_emu_rt_logs_identity_and_junit_properties(tmp_path):
     assert props["rig_target"] == "emu-rt"
     assert props["romeo_image"] == "romeo_ble_test"
     assert len(props["romeo_firmware_id"]) == 8 and len(props["huzzah32_firmware_id"]) == 8
+
+
+def test_a_relative_scenario_path_outside_the_repo_passes_from_any_folder(tmp_path):
+    """An outside repository with its own scenario file beside its test:
+    make_rig("box.toml") finds it from any working directory, with no
+    PytestAssertRewriteWarning in the output; a missing file lists the
+    paths tried."""
+    tests = tmp_path / "robot_repo" / "tests"
+    tests.mkdir(parents=True)
+    (tests / "box.toml").write_text('name = "box"\nduration_s = 2.0\nseed = 1\nfirmware = "romeo_ble"\n'
+                                    '[sensor]\nsource = "profile"\nprofile = [[0.0, 20.0]]\n')
+    (tests / "test_box.py").write_text(
+        "def test_box_is_seen(make_rig):\n"
+        "    rig = make_rig('box.toml')\n"
+        "    rig.wait_ready()\n"
+        "    assert 1100 <= rig.tof_received()[0][1] <= 1250   # 20 cm\n")
+    for cwd in (tests, tmp_path, Path("/")):
+        r = pytest_run(["-q", str(tests)], cwd=cwd)
+        assert r.returncode == 0, (cwd, r.stdout[-2000:], r.stderr[-1000:])
+        assert "1 passed" in r.stdout
+        assert "PytestAssertRewriteWarning" not in r.stdout + r.stderr
+    (tests / "test_box.py").write_text(
+        "def test_missing(make_rig):\n    make_rig('scenarios/none.toml')\n")
+    r = pytest_run(["-q", str(tests)], cwd=tmp_path)
+    assert r.returncode == 1
+    assert (f"scenario file 'scenarios/none.toml' not found; tried: {tests / 'scenarios' / 'none.toml'}, "
+            f"{tmp_path / 'scenarios' / 'none.toml'}") in r.stdout
