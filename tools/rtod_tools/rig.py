@@ -192,6 +192,22 @@ class Rig:
         TLM_IDENT)."""
         self._send_command("send_hello")
 
+    def reset(self, timeout_s: float = 3.0) -> int:
+        """CMD_RESET now (docs/protocol.md, "Reset"): both boards back to
+        their boot state, checked (a fresh TLM_HELLO, a ROMEO_STATUS of
+        zeros, a new session); t = 0 moves to the hello. Returns the new
+        origin (host tick). Raises RigError when the state is not fresh."""
+        from .bench.reset import ResetError, link_reset
+
+        try:
+            t = link_reset(self, timeout_s)
+        except ResetError as e:
+            raise RigError(f"reset: {e}") from None
+        self.origin_ms = t
+        self._frame_cursor = len(self._messages)
+        self._console_cursor = len(self.console_lines)
+        return t
+
     # ---- observation (host side)
     def _stack(self):
         raise NotImplementedError

@@ -105,7 +105,8 @@ def test_the_link_reset_brings_both_boards_back_to_their_boot_state():
     """Lockstep emulator: after a synthetic ramp with telemetry on, CMD_RESET
     gives a fresh TLM_HELLO, a ROMEO_STATUS of zeros, a new session; then the
     Romeo reads its sensor again (5883: nothing in front) and sends no
-    telemetry, and the bridge's next BRIDGE_STATUS starts from zero."""
+    telemetry, and the bridge's next BRIDGE_STATUS starts from zero. A
+    Romeo that does not answer is one clear error."""
     from rtod_emu.scenario import Scenario
     from rtod_tools.rig import EmuRig
 
@@ -115,10 +116,10 @@ def test_the_link_reset_brings_both_boards_back_to_their_boot_state():
     r.synth_triangle(60, 3000, 20)
     r.run_for(3.0)
     assert r.telemetry_records("TLM_SPIKE") and r.host_counters()["sessions_opened"] == 1
-    t_hello = link_reset(r)
+    t_hello = r.reset()
+    assert r.origin_ms == t_hello and r.host_ms >= 0
     assert r.host_counters()["sessions_opened"] == 2
     assert any(line.startswith("EVENT") and "ev=reset" in line for line in r.console_lines)
-    r.origin_ms = t_hello
     r.run_for(6.0)
     assert {v for _, v in r.tof_received()} == {5883}
     assert [n for _, n, _ in r.telemetry_records() if n.startswith("TLM_") and n != "TLM_HELLO"] == []
@@ -126,6 +127,17 @@ def test_the_link_reset_brings_both_boards_back_to_their_boot_state():
     assert st[0] == (0, 0, 0, 0, 0, 0)
     b = r._stack().link.last_bridge_status   # uart_bad, uart_lost, udp_bad, udp_lost, udp_rejected, ...
     assert b is not None and b[:4] == (0, 0, 0, 0) and b[4] <= 2   # the old session's heartbeats only
+
+
+def test_a_reset_nobody_answers_is_one_clear_error():
+    from rtod_emu.scenario import Scenario
+    from rtod_tools.rig import EmuRig
+
+    r = EmuRig(Scenario.load("e1_threshold").with_overrides(synth={"mode": "sensor"}))
+    r.wait_ready()
+    r._stack().link.robot = ("192.168.4.99", 8888)   # the robot's datagrams are now foreign: it cannot be heard
+    with pytest.raises(ResetError, match="no TLM_HELLO from the Romeo within 0.5 s of CMD_RESET"):
+        link_reset(r, timeout_s=0.5)
 
 
 class FakeSerial:

@@ -91,3 +91,27 @@ def test_the_first_tof_of_one_scene_agrees_on_emu_and_emu_rt():
     print(f"first ToF: emu {t_emu} ms ({v_emu} us), emu-rt {t_rt} ms ({v_rt} us)")
     assert v_emu == v_rt
     assert abs(t_emu - t_rt) <= 5
+
+
+def test_docs_plugin_md_lists_every_option_fixture_marker_and_rig_method(pytestconfig):
+    """docs/plugin.md is the reference: nothing the plugin offers is missing."""
+    import inspect
+    from pathlib import Path
+
+    from rtod_tools import rig as rigmod
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "plugin.md").read_text()
+    group = pytestconfig._parser.getgroup("rtod-rig")
+    options = [name for opt in group.options for name in opt.names() if name.startswith("--")]
+    assert len(options) >= 15
+    missing = [o for o in options if f"`{o}`" not in doc]
+    fixtures = ["make_rig", "rig", "rig_target", "rig_fast_forward", "rig_scenario_overrides", "rig_strategy"]
+    fm = pytestconfig._getini("markers") if hasattr(pytestconfig, "_getini") else pytestconfig.getini("markers")
+    markers = [m.split(":")[0].split("(")[0] for m in fm if m.startswith(("emu_only", "rig_"))]
+    assert {"emu_only", "rig_scenario", "rig_state"} <= set(markers)
+    methods = [n for n, v in inspect.getmembers(rigmod.Rig) if not n.startswith("_")
+               and (callable(v) or isinstance(v, property))]
+    missing += [f for f in fixtures if f"`{f}`" not in doc and f"`{f}(" not in doc]
+    missing += [m for m in markers if f"`{m}`" not in doc and f"`{m}(" not in doc]
+    missing += [m for m in methods + ["origin_ms", "console_lines"] if f"`{m}`" not in doc and f"`{m}(" not in doc]
+    assert not missing, f"docs/plugin.md does not list: {missing}"
