@@ -273,3 +273,21 @@ def test_shards_split_a_suite_deterministically(tmp_path):
     assert all(got)
     bad = pytest_run(["-q", "--rig-shard", "4/3", str(tmp_path)], tmp_path)
     assert bad.returncode == pytest.ExitCode.USAGE_ERROR and "--rig-shard must be K/N" in bad.stderr
+
+
+@pytest.mark.avr
+def test_the_avr_elf_on_simavr_honours_the_reset_too():
+    """The image that gets flashed (the Romeo's AVR ELF, on simavr): the
+    same fresh hello and zero status, and the sensor again after it."""
+    from rtod_emu.scenario import Scenario
+    from rtod_tools.rig import EmuRig
+
+    r = EmuRig(Scenario.load("e1_threshold").with_overrides(synth={"mode": "sensor"}, romeo_core="simavr"))
+    r.wait_ready()
+    r.synth_fixed(1177)
+    r.run_for(1.0)
+    r.reset()
+    r.run_for(0.5)
+    hello = [(t, v) for t, n, v in r.telemetry_records() if n in ("TLM_HELLO", "ROMEO_STATUS")]
+    assert [v for _, v in hello[:2]] == [(1, 2), (0, 0, 0, 0, 0, 0)] and hello[0][0] == 0
+    assert r.tof_received() and {v for _, v in r.tof_received()} == {5883}
