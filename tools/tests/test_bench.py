@@ -291,3 +291,14 @@ def test_the_avr_elf_on_simavr_honours_the_reset_too():
     hello = [(t, v) for t, n, v in r.telemetry_records() if n in ("TLM_HELLO", "ROMEO_STATUS")]
     assert [v for _, v in hello[:2]] == [(1, 2), (0, 0, 0, 0, 0, 0)] and hello[0][0] == 0
     assert r.tof_received() and {v for _, v in r.tof_received()} == {5883}
+
+
+def test_rig_options_override_the_bench_file(tmp_path):
+    env = tmp_path / "bench.toml"
+    env.write_text('[robot]\naddress = "10.0.0.1:7000"\nbind = "10.0.0.2:7001"\n[images]\nromeo = "romeo_ble"\n')
+    r = pytest_run(["--collect-only", "--rig-target", "bench", "--rig-env", str(env),
+                    "--rig-robot", "127.0.0.9:8888", "--rig-romeo-image", "romeo_ble_test",
+                    str(tmp_path)], tmp_path)
+    head = r.stdout + r.stderr
+    assert "robot 127.0.0.9:8888" in head, head
+    assert f"rtod rig bench: {env}, reset link, power none, initial state flashed, images romeo=romeo_ble_test" in head

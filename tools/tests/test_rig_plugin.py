@@ -142,3 +142,18 @@ def test_a_relative_scenario_path_outside_the_repo_passes_from_any_folder(tmp_pa
     assert r.returncode == 1
     assert (f"scenario file 'scenarios/none.toml' not found; tried: {tests / 'scenarios' / 'none.toml'}, "
             f"{tmp_path / 'scenarios' / 'none.toml'}") in r.stdout
+
+
+def test_the_romeo_image_under_test_comes_from_the_command_line(outside):
+    """--rig-romeo-image replaces every scenario's `firmware` on the emulator."""
+    (outside / "test_outside.py").write_text(
+        "def test_image(make_rig):\n"
+        "    rig = make_rig('e3_appear', duration_s=2.0)\n"
+        "    rig.wait_ready()\n"
+        "    assert rig.identify()['romeo']['build'] == 'test'\n")
+    r = pytest_run(["-q", str(outside)], cwd=outside)
+    assert r.returncode == 1   # e3_appear runs the production image
+    r = pytest_run(["-q", "--rig-romeo-image", "romeo_ble_test", str(outside)], cwd=outside)
+    assert r.returncode == 0, r.stdout[-2000:]
+    r = pytest_run(["-q", "--rig-romeo-image", "x.elf", str(outside)], cwd=outside)
+    assert r.returncode == 4 and "a file to flash is for --rig-target bench" in r.stderr

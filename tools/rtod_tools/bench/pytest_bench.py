@@ -44,6 +44,16 @@ def pytest_configure(config):
                                        f"({', '.join(STATES)}; bench only, through rig_strategy)")
 
 
+def pytest_report_header(config):
+    o = getattr(config, "_rtod_rig", None)
+    if o is None or o.target != "bench":
+        return None
+    env = o.env
+    imgs = ", ".join(f"{b}={i}" for b, i in sorted(env.images.items())) or "the scenarios'"
+    return (f"rtod rig bench: {env.source}, reset {env.reset}, power {env.power}, initial state "
+            f"{o.initial_state}, images {imgs}, flash if mismatch {'on' if o.flash_if_mismatch else 'off'}")
+
+
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
     opts = getattr(config, "_rtod_rig", None)
     st = getattr(opts, "strategy", None)
