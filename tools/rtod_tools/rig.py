@@ -290,10 +290,9 @@ class Rig:
             self.logs.frame(T, m)
 
     def _on_console_line(self, t_s: float, line: str) -> None:
-        try:
-            t = self._stack().t_ms
-        except (RigError, AttributeError):   # before the stack exists (an emulator being built)
-            t = None
+        # the host's tick now (read without _stack(): this may be the console reader's thread)
+        host = getattr(self, "stack", None) or getattr(self.emu, "host", None)
+        t = host.t_ms if host is not None else None
         self._console_t.append(t)
         self.console_lines.append(line)
         if self.logs is not None:

@@ -19,7 +19,6 @@ Every failure is a StrategyError with one message for the user.
 """
 from __future__ import annotations
 
-import shlex
 import subprocess
 import sys
 import time
