@@ -115,3 +115,45 @@ def test_emu_rt_logs_identity_and_junit_properties(tmp_path):
     assert props["rig_target"] == "emu-rt"
     assert props["romeo_image"] == "romeo_ble_test"
     assert len(props["romeo_firmware_id"]) == 8 and len(props["huzzah32_firmware_id"]) == 8
+
+
+def test_a_relative_scenario_path_outside_the_repo_passes_from_any_folder(tmp_path):
+    """An outside repository with its own scenario file beside its test:
+    make_rig("box.toml") finds it from any working directory, with no
+    PytestAssertRewriteWarning in the output; a missing file lists the
+    paths tried."""
+    tests = tmp_path / "robot_repo" / "tests"
+    tests.mkdir(parents=True)
+    (tests / "box.toml").write_text('name = "box"\nduration_s = 2.0\nseed = 1\nfirmware = "romeo_ble"\n'
+                                    '[sensor]\nsource = "profile"\nprofile = [[0.0, 20.0]]\n')
+    (tests / "test_box.py").write_text(
+        "def test_box_is_seen(make_rig):\n"
+        "    rig = make_rig('box.toml')\n"
+        "    rig.wait_ready()\n"
+        "    assert 1100 <= rig.tof_received()[0][1] <= 1250   # 20 cm\n")
+    for cwd in (tests, tmp_path, Path("/")):
+        r = pytest_run(["-q", str(tests)], cwd=cwd)
+        assert r.returncode == 0, (cwd, r.stdout[-2000:], r.stderr[-1000:])
+        assert "1 passed" in r.stdout
+        assert "PytestAssertRewriteWarning" not in r.stdout + r.stderr
+    (tests / "test_box.py").write_text(
+        "def test_missing(make_rig):\n    make_rig('scenarios/none.toml')\n")
+    r = pytest_run(["-q", str(tests)], cwd=tmp_path)
+    assert r.returncode == 1
+    assert (f"scenario file 'scenarios/none.toml' not found; tried: {tests / 'scenarios' / 'none.toml'}, "
+            f"{tmp_path / 'scenarios' / 'none.toml'}") in r.stdout
+
+
+def test_the_romeo_image_under_test_comes_from_the_command_line(outside):
+    """--rig-romeo-image replaces every scenario's `firmware` on the emulator."""
+    (outside / "test_outside.py").write_text(
+        "def test_image(make_rig):\n"
+        "    rig = make_rig('e3_appear', duration_s=2.0)\n"
+        "    rig.wait_ready()\n"
+        "    assert rig.identify()['romeo']['build'] == 'test'\n")
+    r = pytest_run(["-q", str(outside)], cwd=outside)
+    assert r.returncode == 1   # e3_appear runs the production image
+    r = pytest_run(["-q", "--rig-romeo-image", "romeo_ble_test", str(outside)], cwd=outside)
+    assert r.returncode == 0, r.stdout[-2000:]
+    r = pytest_run(["-q", "--rig-romeo-image", "x.elf", str(outside)], cwd=outside)
+    assert r.returncode == 4 and "a file to flash is for --rig-target bench" in r.stderr
