@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import pytest
 
+from rtod_emu.scenario import Scenario
 from rtod_host.trace import Kind
 
 NS = 1_000_000
@@ -110,10 +111,13 @@ def test_uart_bit_flips_are_caught_by_the_crc_and_the_loop_keeps_working(make_ri
         assert s["drops"]["uart_romeo_to_huzzah32"]["flipped"] > 0 and s["turns"] >= 1
 
 
-@pytest.mark.emu_only(reason="asserts instants of the scenario's own clock")
-def test_e3_object_appearing_at_25cm_reaction_is_quick_and_bounded(make_rig):
+def test_e3_object_appearing_at_25cm_reaction_is_quick_and_bounded(make_rig, rig_target):
+    """On both emulator targets: the rig's times count from the robot's
+    start on every target, so the profile's instants hold on emu-rt too."""
+    if rig_target == "bench":
+        pytest.skip("the object is the emulator's distance profile")
     rig = make_rig("e3_appear")
-    rig.run_for(rig.emu.scn.duration_s)
+    rig.run_for(Scenario.load("e3_appear").duration_s)
     out_ms = rig.output_spikes_ms()
     appear = [(1000, 3000), (5000, 7000)]
     for t_on, t_off in appear:
