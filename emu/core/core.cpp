@@ -220,6 +220,15 @@ int pin_level(int pin) {
 
 void log_pin(int pin, int kind, int value) { g.pin_events.push_back(PinEvent{g.now, pin, kind, value}); }   // after mutate()
 
+// The sketch's observation hook (firmware/romeo_ble/observe.h): charges no
+// time. A fast-forward probe stops here (mutate), so a probe never records;
+// the hook sits in passes that change the sketch's state anyway (a ping, a
+// maxHits push), so no pass becomes non-idle because of it.
+extern "C" void rtod_observe(uint8_t point, uint32_t a, uint32_t b, uint32_t c) {
+  mutate();
+  g.observations.push_back(Observation{g.now, point, a, b, c});
+}
+
 static void run_isr(int pin) {
   Board& b = g;
   Irq& q = b.irqs[pin];

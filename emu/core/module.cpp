@@ -295,6 +295,13 @@ static void rtod_init_module(py::module_& m) {
     return out;
   });
 
+  m.def("take_observations", [] {
+    py::list out;
+    for (const Observation& o : g.observations) out.append(py::make_tuple(o.t, o.point, o.a, o.b, o.c));
+    g.observations.clear();
+    return out;
+  }, "[(t_ns, point, a, b, c)] of the sketch's observation hook (firmware/romeo_ble/observe.h) since the last call.");
+
   m.def(
       "pin_state",
       [](int pin) {

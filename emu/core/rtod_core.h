@@ -120,6 +120,13 @@ struct PinEvent {
   int pin, kind, value;
 };
 
+// A firmware decision's inputs, reported by the sketch's observation hook
+// (firmware/romeo_ble/observe.h, rtod_observe below; nothing on the AVR).
+struct Observation {
+  uint64_t t;
+  uint32_t point, a, b, c;
+};
+
 struct TxByte {
   uint64_t t;   // end of stop bit
   uint8_t b;
@@ -275,6 +282,7 @@ struct Board {
   std::map<std::pair<uint64_t, uint64_t>, Event> events;
   uint64_t event_seq = 0;
   std::vector<PinEvent> pin_events;
+  std::vector<Observation> observations;   // take_observations()
   Stats st;
   FastForward ff;
   // rand()/random() of this board's libc (wrap.cpp): per board, so two

@@ -173,6 +173,9 @@ class Board:
             self.elf, self._elf_manifest = simavr.ensure_elf(image)
             self._m = _load_copy("simavr")
             self._m.load(str(self.elf), image)
+            push = simavr.symbol_address(self.elf, simavr.MAXHITS_PUSH)
+            if push is not None:   # the decision-margin probe (take_observations)
+                self._m.set_obs_probes([push])
             self.firmware_id = int(self._elf_manifest.get("firmware_id32", 0))
         else:
             self._m = load_module(image, module_file)
@@ -257,6 +260,22 @@ class Board:
 
     def take_pin_events(self) -> list[PinEvent]:
         return [PinEvent(*e) for e in self._m.take_pin_events()]
+
+    def take_observations(self) -> list[tuple[int, int, int, int, int]]:
+        """(t_ns, point, a, b, c) of the firmware's decision inputs since the
+        last call (rtod_emu.decisions): native, from the sketch's observation
+        hook (firmware/romeo_ble/observe.h); simavr, from the probe at
+        MaxHits::push's entry (m in r22:r23, this in r24:r25: hits_ at
+        this+3, first_ at this+4), the same three values."""
+        from .decisions import OBS_MAXHITS
+
+        if self.core == "simavr":
+            out = []
+            for cycle, _, regs, mem in self._m.take_obs_hits():
+                out.append((cycle * 125 // 2, OBS_MAXHITS, regs[4] | regs[5] << 8, mem[4] | mem[5] << 8, mem[3]))
+            return out
+        take = getattr(self._m, "take_observations", None)   # a module built before the hook: none
+        return [tuple(o) for o in take()] if take is not None else []
 
     def pin_state(self, pin: int) -> PinState:
         return PinState(*self._m.pin_state(pin))

@@ -56,6 +56,9 @@ TOLERANCES = {
 }
 TOF_TOLERANCE_US = 8          # a TOF payload may differ by this much and still be "the same frame"
 STAMP_TOLERANCE = {"ms": 1, "us": 20}   # telemetry time stamps (millis(), micros())
+# two frames further apart than this are not the same ping's / command's:
+# the streams have parted (the built-in stimulus drifts < 3 ms over 26 s)
+FRAME_ALIGN_NS = 10 * NS_PER_MS
 
 ECHO_DELAY_NS = 460 * NS_PER_US       # rtod_emu.models.hcsr04 default
 NO_ECHO_NS = 38 * NS_PER_MS            # HC-SR04: ECHO high ~38 ms without an echo
@@ -74,17 +77,109 @@ WINDOW_PAD_NS = 200 * NS_PER_US        # a ping's window: TRIG rise .. echo end 
 @dataclass
 class Stimulus:
     tof_schedule: tuple = TOF_SCHEDULE
-    spike_trains: list = field(default_factory=list)     # [(t_first_ns, n)]
+    spike_trains: list = field(default_factory=list)     # [(t_first_ns, n)]: n pulses SPIKE_GAP_NS apart
     uart: list = field(default_factory=list)             # [(t_first_byte_end_ns, frame bytes, label)]
     end_ns: int = 0
+    echo_widths: list | None = None                      # outside stimulus: ping k's echo width (ns), 0 = none
+    spike_list: list | None = None                       # outside stimulus: spike rising edges (ns)
+    source: str = "built-in"
 
     def echo_for(self, k: int) -> tuple[int, int] | None:
         """(delay, width) of ping k's echo; None: no echo (ECHO high 38 ms)."""
+        if self.echo_widths is not None:
+            if k < len(self.echo_widths):
+                w = self.echo_widths[k]
+                return None if w == 0 else (ECHO_DELAY_NS, w)
+            return SHORT_ECHO
         g = k // PINGS_PER_VALUE
         if g < len(self.tof_schedule):
             v = self.tof_schedule[g]
             return None if v is None else (ECHO_DELAY_NS, v * NS_PER_US)
         return SHORT_ECHO
+
+    def trains(self) -> list[list[int]]:
+        """The spike pulses' rising edges, grouped in trains: the pulses of one
+        turn (each closer than the turn timeout to the one before)."""
+        if self.spike_list is None:
+            return [[t0 + i * SPIKE_GAP_NS for i in range(n)] for t0, n in sorted(self.spike_trains)]
+        gap = firmware_config.get("romeo_ble", "TURN_TIMEOUT_MS") * NS_PER_MS
+        out: list[list[int]] = []
+        for t in sorted(self.spike_list):
+            if out and t - out[-1][-1] < gap:
+                out[-1].append(t)
+            else:
+                out.append([t])
+        return out
+
+    def ranging_end_ns(self) -> int:
+        """Before the first spike: the ranging phase (ToF compared)."""
+        return min((tr[0] for tr in self.trains()), default=self.end_ns)
+
+
+def read_stimulus_file(path: str, what: str, max_us: int) -> list[int]:
+    """One value in us per line ('#' comments and blank lines skipped), as
+    ns; ValueError (one line, naming the file and line) for anything else."""
+    from pathlib import Path
+
+    try:
+        text = Path(path).read_text()
+    except (OSError, UnicodeDecodeError) as e:
+        raise ValueError(f"{what} {path}: cannot read it ({getattr(e, 'strerror', None) or e})") from None
+    out = []
+    for n, line in enumerate(text.splitlines(), 1):
+        v = line.split("#", 1)[0].strip()
+        if not v:
+            continue
+        try:
+            x = float(v)
+        except ValueError:
+            raise ValueError(f"{what} {path}:{n}: {v!r} is not a number of microseconds") from None
+        if not (0 <= x <= max_us):
+            raise ValueError(f"{what} {path}:{n}: {v} us is outside 0..{max_us} us")
+        out.append(int(round(x * NS_PER_US)))
+    if not out:
+        raise ValueError(f"{what} {path}: no values (one number of microseconds per line)")
+    return out
+
+
+def file_stimulus(echo_file: str | None, spike_file: str | None) -> Stimulus:
+    """An outside stimulus: echo widths per ping (us, 0 = no echo; pings past
+    the list get short echoes) and spike-line rise times (us, 50 us pulses),
+    with the host's heartbeats every 100 ms as in the built-in stimulus. It
+    ends 1 s after the last echo or spike."""
+    ping_ns = firmware_config.get("romeo_ble", "PING_PERIOD_MS") * NS_PER_MS
+    s = Stimulus(source="files")
+    if echo_file:
+        s.echo_widths = read_stimulus_file(echo_file, "--echo-file", NO_ECHO_NS // NS_PER_US)
+    if spike_file:
+        spikes = sorted(read_stimulus_file(spike_file, "--spike-file", 3600 * 1_000_000))
+        for a, b in zip(spikes, spikes[1:]):
+            if b - a < 2 * SPIKE_WIDTH_NS:
+                raise ValueError(f"--spike-file {spike_file}: rises at {a / 1e3:g} and {b / 1e3:g} us are closer "
+                                 f"than two pulse widths ({2 * SPIKE_WIDTH_NS / 1e3:g} us)")
+        s.spike_list = spikes
+    last = max(len(s.echo_widths or []) * ping_ns, max(s.spike_list or [0]))
+    s.end_ns = last + 1000 * NS_PER_MS
+    _heartbeats(s, [])
+    return s
+
+
+def _heartbeats(s: Stimulus, wanted: list) -> None:
+    """The host's heartbeat every 100 ms, as the bridge forwards it (protocol
+    v2): without it the Romeo's fail-safe stops the motors after
+    HOST_SILENCE_STOP_MS and no spike turns. Off the 100 ms grid by 37 ms,
+    and none within 5 ms of another frame (no two frames on the wire at
+    once); then every frame of `wanted` and the heartbeats into s.uart with
+    sequence numbers in time order."""
+    others = [w[0] for w in wanted]
+    hb = 37 * NS_PER_MS
+    wanted = list(wanted)
+    while hb < s.end_ns:
+        if all(abs(hb - o) > 5 * NS_PER_MS for o in others):
+            wanted.append((hb, MsgType.CMD_HEARTBEAT, (), "CMD_HEARTBEAT"))
+        hb += 100 * NS_PER_MS
+    for seq, (at, mtype, values, label) in enumerate(sorted(wanted, key=lambda w: w[0])):
+        s.uart.append((at, encode_frame(mtype, seq, pack_payload(mtype, *values)), label))
 
 
 def stimulus(image: str, quick: bool = False) -> Stimulus:
@@ -112,18 +207,7 @@ def stimulus(image: str, quick: bool = False) -> Stimulus:
     frame(t + 700 * NS_PER_MS, MsgType.CMD_SYNTH, 0, 0, 0, 0)   # back to the sensor
     frame(t + 900 * NS_PER_MS, MsgType.CMD_HELLO)
     s.end_ns = t + 1500 * NS_PER_MS
-    # the host's heartbeat every 100 ms, as the bridge forwards it (protocol
-    # v2): without it the Romeo's fail-safe stops the motors after
-    # HOST_SILENCE_STOP_MS and no spike turns. Off the 100 ms grid by 37 ms,
-    # and none within 5 ms of another frame (no two frames on the wire at once)
-    others = [w[0] for w in wanted]
-    hb = 37 * NS_PER_MS
-    while hb < s.end_ns:
-        if all(abs(hb - o) > 5 * NS_PER_MS for o in others):
-            frame(hb, MsgType.CMD_HEARTBEAT, label="CMD_HEARTBEAT")
-        hb += 100 * NS_PER_MS
-    for seq, (at, mtype, values, label) in enumerate(sorted(wanted, key=lambda w: w[0])):
-        s.uart.append((at, encode_frame(mtype, seq, pack_payload(mtype, *values)), label))
+    _heartbeats(s, wanted)
     return s
 
 
@@ -142,6 +226,7 @@ class Log:
     uart_in: list = field(default_factory=list)       # (t_last_byte_end_ns, label)
     stats: dict = field(default_factory=dict)
     pc_hits: list = field(default_factory=list)       # simavr with pc_probes: (cycle, byte address)
+    observations: list = field(default_factory=list)  # the firmware's decision inputs (Board.take_observations)
 
 
 def run_core(image: str, core: str, stim: Stimulus, pc_probes: list[int] | None = None,
@@ -159,9 +244,8 @@ def run_core(image: str, core: str, stim: Stimulus, pc_probes: list[int] | None 
     if pc_probes:
         b.module.set_pc_probes(list(pc_probes))
     log = Log(core=core, image=image)
-    for t0, n in stim.spike_trains:
-        for i in range(n):
-            t = t0 + i * SPIKE_GAP_NS
+    for train in stim.trains():
+        for t in train:
             b.drive_pulse(spike_pin, t, SPIKE_WIDTH_NS)
             log.spikes.append(t)
     b.set_watch(trig, True)
@@ -175,7 +259,10 @@ def run_core(image: str, core: str, stim: Stimulus, pc_probes: list[int] | None 
             byte_ns = round(10 * 1e9 / 38400)   # the HUZZAH32's side (its Serial2 at the link baud)
             b.uart_inject_bytes(0, at, data, byte_ns)
             log.uart_in.append((at + (len(data) - 1) * byte_ns, label))
-        target = min(stim.end_ns, b.now_ns + 50 * NS_PER_MS)
+        # until Serial.begin() the board runs in 1 ms steps, so that no frame
+        # is injected after its instant
+        step = 50 * NS_PER_MS if (b.uart_baud(0) or not pending_uart) else NS_PER_MS
+        target = min(stim.end_ns, b.now_ns + step)
         while b.now_ns < target:
             stopped = b.run_until(target)
             for e in b.take_pin_events():
@@ -202,6 +289,7 @@ def run_core(image: str, core: str, stim: Stimulus, pc_probes: list[int] | None 
             if not stopped:
                 break
         log.tx += [(x.t_ns, x.byte) for x in b.uart_take_tx(0)]
+        log.observations += b.take_observations()
         if pc_probes:
             log.pc_hits += b.module.take_pc_hits()
     log.byte_ns = int(b.uart_info(0)["byte_ns"])
@@ -305,15 +393,30 @@ def compare(nat: Log, avr: Log, stim: Stimulus) -> dict:
     mismatch = ""
     if len(fn) != len(fa):
         mismatch = f"{len(fn)} frames native vs {len(fa)} on the AVR"
+    div = None          # the first divergence: (frame index, instant, what)
+    i_align = None      # the first frame whose pair is no longer the same ping's / command's
     for i, (a, b) in enumerate(zip(fn, fa)):
         ok, why = _same_frame(a, b)
+        dt = b.t_first_end - a.t_first_end
+        apart = abs(dt) > FRAME_ALIGN_NS
         if not ok and not mismatch:
             mismatch = f"frame {i}: {why}"
-    pairs = list(zip(fn, fa))
+        if (not ok or apart) and div is None:
+            div = (i, min(a.t_first_end, b.t_first_end),
+                   why if not ok else f"frame {i} ({MsgType(a.type).name}) {dt / NS_PER_MS:+.3f} ms apart")
+        if i_align is None and (apart or a.type != b.type or a.seq != b.seq):
+            i_align = i
+    if div is None and len(fn) != len(fa):
+        i = min(len(fn), len(fa))
+        extra = (fn if len(fn) > len(fa) else fa)[i]
+        div = (i, extra.t_first_end, mismatch)
+        i_align = i
+    # measured over the frames both streams still pair up (before they part)
+    pairs = list(zip(fn, fa))[:i_align]
 
     # ToF read: the ranging phase's frames with a value under TOF_MAX in both
     # (the later phases' short echoes only pace the loop)
-    t_ranging = min((t for t, _ in stim.spike_trains), default=stim.end_ns)
+    t_ranging = stim.ranging_end_ns()
     tof_d = [b.values()[0] - a.values()[0] for a, b in pairs
              if a.type == MsgType.TOF and b.type == a.type and a.t_first_end < t_ranging
              and a.values()[0] < tof_max and b.values()[0] < tof_max]
@@ -337,13 +440,13 @@ def compare(nat: Log, avr: Log, stim: Stimulus) -> dict:
     wn, wa = _ping_windows(nat), _ping_windows(avr)
     turn, timeout = [], []
     excl_turn = excl_timeout = 0
-    trains = sorted(stim.spike_trains)
+    trains = stim.trains()
     dn, da = _level_changes(nat, m2), _level_changes(avr, m2)
 
     def after(changes, t, level):
         return next((tt for tt, v in changes if tt >= t and v == level), None)
-    for t0, n in trains:
-        last = t0 + (n - 1) * SPIKE_GAP_NS
+    for train in trains:
+        t0, last = train[0], train[-1]
         ln, la_ = after(dn, t0, 0), after(da, t0, 0)
         if ln is not None and la_ is not None:
             if _inside(t0, wn) or _inside(t0, wa):
@@ -427,16 +530,43 @@ def compare(nat: Log, avr: Log, stim: Stimulus) -> dict:
         v = r.get(key)
         checks[key] = v is not None and abs(v) <= tol
     checks["frames_equal"] = r["frames_equal"]
+    r.update(explain(nat, avr, div))
+    # a divergence that a marginal decision explains is no failure: both
+    # tiers were right within their tolerance (docs/fidelity.md)
+    checks["frames_equal"] = r["frames_equal"] or (r["unexplained"] == 0)
     r["checks"] = checks
     r["pass"] = all(checks.values())
     return r
 
 
-def run(image: str = "romeo_ble", quick: bool = False) -> dict:
-    """Both cores through the stimulus; the report (see compare)."""
+def explain(nat: Log, avr: Log, div: tuple | None) -> dict:
+    """The tiers' decision margins (rtod_emu.decisions) and, when their
+    frame streams part, what parted them: the earliest decision up to the
+    divergence whose outcome differs between the tiers; `explained_by` it
+    when both tiers' margins were within the tier tolerance, else the
+    divergence is `unexplained`."""
+    from . import decisions
+
+    dn, da = decisions.from_log(nat), decisions.from_log(avr)
+    out = {"decisions_native": decisions.summary(dn), "decisions_avr": decisions.summary(da),
+           "first_divergence": None, "explained_by": None, "unexplained": 0}
+    if div is None:
+        return out
+    i, t, what = div
+    cause = decisions.first_difference(dn, da, before_ns=t)
+    out["first_divergence"] = {"frame": i, "t_s": round(t / 1e9, 6), "what": what, "decision": cause}
+    if cause is not None and cause["marginal"]:
+        out["explained_by"] = cause
+    else:
+        out["unexplained"] = 1
+    return out
+
+
+def run(image: str = "romeo_ble", quick: bool = False, stim: Stimulus | None = None) -> dict:
+    """Both cores through the stimulus (default: the built-in one); the report (see compare)."""
     import time
 
-    stim = stimulus(image, quick=quick)
+    stim = stim or stimulus(image, quick=quick)
     t0 = time.perf_counter()
     nat = run_core(image, "native", stim)
     t1 = time.perf_counter()
@@ -446,4 +576,128 @@ def run(image: str = "romeo_ble", quick: bool = False) -> dict:
     rep["sim_s"] = stim.end_ns / 1e9
     rep["wall_s"] = {"native": round(t1 - t0, 3), "simavr": round(t2 - t1, 3)}
     rep["elf"] = str(avr.stats.get("elf", "")) or None
+    rep["stimulus"] = stim.source
+    return rep
+
+
+def run_files(image: str, echo_file: str | None, spike_file: str | None) -> dict:
+    """Both cores through an outside stimulus (file_stimulus); the report as run()."""
+    return run(image, stim=file_stimulus(echo_file, spike_file))
+
+
+# ------------------------------------------------------------ closed loop
+# Two tiers' closed-loop traces agree when each kind's events pair up in
+# order with the same payload (ToF values within TOF_TOLERANCE_US, host
+# ticks within the time tolerance) and times within SCENARIO_QUANTA lockstep
+# quanta: a few microseconds between the tiers can move an event across a
+# quantum boundary (the host sees the robot's datagrams at quantum ends) and
+# a host tick, so the comparison allows that quantisation, not more.
+SCENARIO_QUANTA = 2
+SPIKE_WIDTH_TOLERANCE_NS = 5 * NS_PER_US   # a spike-line pulse's width: the bridge's loop pass (native on both)
+
+
+def _trace_payload_same(tol_ms: int):
+    import struct
+
+    from rtod_host.trace import Kind
+
+    def same(kind: int, a: bytes, b: bytes) -> bool:
+        if a == b:
+            return True
+        if len(a) != len(b):
+            return False
+        if kind in (Kind.HOST_INJECT, Kind.HOST_SPIKE):   # tick (u32) [, neuron]
+            return a[4:] == b[4:] and abs(struct.unpack_from("<I", a)[0] - struct.unpack_from("<I", b)[0]) <= tol_ms
+        if kind == Kind.SPIKE_PULSE:   # width (ns): the HUZZAH32's loop pass, at whatever phase the spike met it
+            return abs(struct.unpack_from("<I", a)[0] - struct.unpack_from("<I", b)[0]) <= SPIKE_WIDTH_TOLERANCE_NS
+        if kind in (Kind.UART_UP, Kind.UART_DOWN) and a[0] == b[0] == MsgType.TOF and a[1] == b[1]:
+            return abs(struct.unpack_from("<H", a, 2)[0] - struct.unpack_from("<H", b, 2)[0]) <= TOF_TOLERANCE_US
+        base, mtype = kind >> 8, kind & 0xFF   # datagrams: (kind, type), payload without seq (_by_message)
+        if base in (Kind.UDP_UP, Kind.HOST_RX) and mtype == MsgType.TOF:
+            return abs(struct.unpack_from("<H", a, 1)[0] - struct.unpack_from("<H", b, 1)[0]) <= TOF_TOLERANCE_US
+        if base == Kind.UDP_DOWN and mtype == MsgType.SPIKE:   # the host's tick (u32), neuron
+            return a[5:] == b[5:] and abs(struct.unpack_from("<I", a, 1)[0] - struct.unpack_from("<I", b, 1)[0]) <= tol_ms
+        return False
+    return same
+
+
+def _by_message(records: list) -> list:
+    """Datagram records split per message type, their shared sequence number
+    left out: a spike datagram a tick earlier on one tier swaps its
+    sequence number with the heartbeat next to it, which is timing, not a
+    different message."""
+    from rtod_host.trace import Kind
+
+    out = []
+    for t, k, d in records:
+        if k in (Kind.UDP_UP, Kind.UDP_DOWN, Kind.HOST_RX) and d:
+            out.append((t, (k << 8) | d[0], bytes(d[:1]) + bytes(d[3:])))
+        else:
+            out.append((t, k, d))
+    return out
+
+
+def _kind_name(k: int) -> str:
+    from rtod_host.trace import Kind
+
+    if k > 0xFFF:
+        name = MsgType(k & 0xFF).name if (k & 0xFF) in MsgType._value2member_map_ else f"0x{k & 0xFF:02x}"
+        return f"{Kind(k >> 8).name}/{name}"
+    return Kind(k).name if k in Kind._value2member_map_ else f"0x{k:03x}"
+
+
+def run_scenario(name: str, duration_s: float | None = None) -> dict:
+    """A closed-loop scenario with the Romeo native, then on simavr (the
+    same scenario, seed and host), their event traces compared (module
+    constants above) and the first divergence explained by the decision
+    margins (rtod_emu.decisions), as compare() does for the stimulus."""
+    import time
+
+    from rtod_host.trace import Kind, differences
+
+    from . import decisions
+    from .cosim import LockstepRig
+    from .scenario import Scenario
+
+    base = Scenario.load(name)
+    if duration_s is not None:
+        base = base.with_overrides(duration_s=duration_s)
+    runs = {}
+    for core in ("native", "simavr"):
+        rig = LockstepRig(base.with_overrides(romeo_core=core), trace=True)
+        t0 = time.perf_counter()
+        rig.run()
+        runs[core] = (rig, time.perf_counter() - t0)
+    (rn, wn), (ra, wa) = runs["native"], runs["simavr"]
+    recs = {c: _by_message([r for r in runs[c][0].trace.records if r[1] != Kind.DECISION]) for c in runs}
+    tol_ns = SCENARIO_QUANTA * rn.quantum_ns
+    diffs = differences(recs["native"], recs["simavr"], tolerance_ns=tol_ns,
+                        same_payload=_trace_payload_same(tol_ns // NS_PER_MS))
+    dn, da = rn.decisions(), ra.decisions()
+    rep = {"scenario": name, "image": base.firmware, "sim_s": rn.t_ns / 1e9,
+           "wall_s": {"native": round(wn, 3), "simavr": round(wa, 3)},
+           "events_native": len(recs["native"]), "events_avr": len(recs["simavr"]),
+           "time_tolerance_ms": tol_ns / NS_PER_MS, "differences": len(diffs),
+           "decisions_native": decisions.summary(dn), "decisions_avr": decisions.summary(da),
+           "first_divergence": None, "explained_by": None, "unexplained": 0}
+    # how far apart the events that do pair up are, per kind
+    offsets = {}
+    for k in sorted({k for _, k, _ in recs["native"]}):
+        ta = sorted(t for t, kk, _ in recs["native"] if kk == k)
+        tb = sorted(t for t, kk, _ in recs["simavr"] if kk == k)
+        if ta and tb:
+            offsets[_kind_name(k)] = round(max(abs(x - y) for x, y in zip(ta, tb)) / NS_PER_MS, 3)
+    rep["max_offset_ms"] = offsets
+    if diffs:
+        d = diffs[0]
+        cause = decisions.first_difference(dn, da, before_ns=d["t_ns"])
+        kind = next((_kind_name(k) for k in {r[1] for r in recs["native"] + recs["simavr"]}
+                     if _kind_name(k) == d["kind"] or f"0x{k:03x}" == d["kind"]), d["kind"])
+        rep["first_divergence"] = {"t_s": round(d["t_ns"] / 1e9, 6), "kind": kind, "index": d["index"],
+                                   "what": d["what"], "native": d["a"], "avr": d["b"], "decision": cause}
+        if cause is not None and cause["marginal"]:
+            rep["explained_by"] = cause
+        else:
+            rep["unexplained"] = 1
+    rep["pass"] = rep["unexplained"] == 0
     return rep

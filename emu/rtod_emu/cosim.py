@@ -37,7 +37,7 @@ from .models.motors import MOTOR_CODES, MOTOR_SETTLE_NS, MotorTracker  # noqa: F
 from .robot import (HOST_ADDR, HUZZAH_CONSOLE_PORT, HUZZAH_LINK_PORT, NS_PER_MS, ROBOT_ADDR,  # noqa: F401
                     ROMEO_LINK_PORT, EmulatedRobot, _built, _seeds)
 from .scenario import SYNTH_MODES, Scenario, ScenarioError
-from rtod_host.trace import HostCursor, Trace
+from rtod_host.trace import HostCursor, Kind, Trace
 
 # The quantum bounds the scheme's one approximation (the Romeo's UART bytes
 # reach the HUZZAH32 up to a quantum late); running to the next event, a
@@ -137,6 +137,7 @@ class LockstepRig:
         # gives the recorded run's)
         self._commands = sorted(scn.start_commands() if commands is None else list(commands), key=lambda c: c[0])
         self._host_cursor = HostCursor()
+        self._romeo_obs: list = []   # the Romeo firmware's decision inputs (Board.take_observations)
         self.wall_s = 0.0
         self.sample_path = sample_path
         self.path_xy: list[tuple[float, float]] = []
@@ -376,6 +377,31 @@ class LockstepRig:
         self.wall_s += time.perf_counter() - w0
         return self.summary()
 
+    # ------------------------------------------------------------ decisions
+    def decisions(self) -> list:
+        """The Romeo's decisions so far with their margins (rtod_emu.decisions):
+        maxHits from the firmware's own readings, the time decisions from
+        the trace (none when it is off)."""
+        from . import decisions as dec
+
+        self._romeo_obs += self.robot.romeo.take_observations()
+        recs = [r for r in self.trace.records if r[1] != Kind.DECISION]
+        return dec.from_trace(recs, self._romeo_obs, int(self.scn.sensor["echo_delay_us"] * 1000))
+
+    def _trace_decisions(self) -> None:
+        """DECISION records of the decisions within TRACE_MARGIN_US of their
+        threshold, at their instants (recomputed over the whole run, so a run
+        in pieces gives the records of one run)."""
+        from . import decisions as dec
+
+        if not self.trace.enabled:
+            return
+        ds = self.decisions()
+        self.trace.records = [r for r in self.trace.records if r[1] != Kind.DECISION]
+        for d in ds:
+            if d.margin_us <= dec.TRACE_MARGIN_US:
+                self.trace.add(d.t_ns, Kind.DECISION, d.trace_data())
+
     # ------------------------------------------------------------ reporting
     def summary(self) -> dict:
         h = self.host.summary()
@@ -423,7 +449,15 @@ class LockstepRig:
             "final_pose": [round(v, 4) for v in tuple(world.pose)[:3]] if world is not None else None,
             "drops": drops,
             "time_breakdown_s": {k: round(v, 3) for k, v in self.timing.items()},
+            **self._decision_summary(),
         }
+
+    def _decision_summary(self) -> dict:
+        from . import decisions as dec
+
+        d = dec.summary(self.decisions())
+        return {"min_decision_margin_us": d.pop("min_decision_margin_us"), "min_decision": d.pop("min_decision"),
+                "decisions": d}
 
 
 _ = _robot   # robot.py is the declaration; importing it here keeps one place for the constants

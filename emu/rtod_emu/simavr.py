@@ -29,13 +29,15 @@ from pathlib import Path
 from .scenario import ROMEO_CORES
 from .native import FirmwareBuildError, NativeModuleMissing, StaleFirmware, build_id_module, source_tree
 
-__all__ = ["AVR_IMAGES", "CORES", "elf_path", "check_elf", "ensure_elf", "REBUILDS"]
+__all__ = ["AVR_IMAGES", "CORES", "elf_path", "check_elf", "ensure_elf", "symbol_address", "REBUILDS"]
 
 #: Images with an AVR build (firmware/Makefile) -> their defines.
 AVR_IMAGES: dict[str, list[str]] = {"romeo_ble": [], "romeo_ble_test": ["RTOD_TEST_BUILD=1"]}
 SKETCH = "firmware/romeo_ble"
 #: Where a Romeo can run: the rig's native core, or its ELF on simavr.
 CORES = ROMEO_CORES
+#: The function whose entry the decision-margin probe reads (rtod_emu.decisions).
+MAXHITS_PUSH = "_ZN7MaxHits4pushEjPj"
 # (image, why, seconds) of every ELF rebuilt in this process
 REBUILDS: list[tuple[str, str, float]] = []
 
@@ -126,3 +128,23 @@ def ensure_elf(image: str) -> tuple[Path, dict]:
             REBUILDS.append((image, why, dt))
             print(f"rtod: rebuilt AVR image {image} ({why}) in {dt:.1f} s", file=sys.stderr, flush=True)
     return elf_path(image, tree), m
+
+
+_SYMBOLS: dict[tuple[str, float], dict[str, int]] = {}
+
+
+def symbol_address(elf: Path, name: str) -> int | None:
+    """The flash byte address of a function symbol of the ELF (avr-nm), or
+    None (no such symbol, e.g. inlined; or no avr-nm)."""
+    key = (str(elf), Path(elf).stat().st_mtime)
+    if key not in _SYMBOLS:
+        nm = shutil.which("avr-nm")
+        syms: dict[str, int] = {}
+        if nm is not None:
+            r = subprocess.run([nm, str(elf)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+            for line in r.stdout.splitlines():
+                parts = line.split()
+                if len(parts) == 3 and parts[1] in "tT":
+                    syms[parts[2]] = int(parts[0], 16)
+        _SYMBOLS[key] = syms
+    return _SYMBOLS[key].get(name)

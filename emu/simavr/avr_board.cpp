@@ -196,6 +196,14 @@ AvrBoard::AvrBoard(const std::string& elf, const std::string& image) : image_(im
     if (io->kind && strcmp(io->kind, "uart") == 0 && reinterpret_cast<avr_uart_t*>(io)->name == '0')
       uart_ = reinterpret_cast<avr_uart_t*>(io);
   if (!uart_) throw std::runtime_error("simavr's atmega328p has no UART0");
+  // the datasheet's reset values (19.10): transmitter and receiver off,
+  // UBRR0 = 0. simavr 1.6 leaves UCSR0B with TXEN0/RXEN0 set, so before the
+  // firmware's Serial.begin() the part read as a 1 MBd UART: a sender at
+  // 38400 then reached it through the link's baud-mismatch model as ~18
+  // garbage characters a byte (an RX interrupt storm of ~1.4 ms at boot).
+  avr_->data[A_UCSR0B] = 0;
+  avr_->data[A_UBRR0L] = 0;
+  avr_->data[A_UBRR0H] = 0;
 
   for (int pin = 0; pin < kNumPins; pin++) {
     int port, bit;
@@ -277,6 +285,7 @@ int AvrBoard::run_until(int64_t t) {
     while (avr_->cycle < stop) {
       avr_->run(avr_);
       if (!probe_.empty() && probe_[(avr_->pc >> 1) & 0x3FFF]) pc_hits_.push_back({avr_->cycle, avr_->pc});
+      if (!obs_probe_.empty() && obs_probe_[(avr_->pc >> 1) & 0x3FFF]) obs_hit();
       if (tx_fixup_) tx_fixup();
       if (redrive_) redrive();
       if (log_.errors || avr_->state != cpu_Running || avr_->pc == 0) {
@@ -317,6 +326,27 @@ void AvrBoard::set_pc_probes(const std::vector<uint32_t>& addrs) {
 std::vector<std::pair<uint64_t, uint32_t>> AvrBoard::take_pc_hits() {
   std::vector<std::pair<uint64_t, uint32_t>> out;
   out.swap(pc_hits_);
+  return out;
+}
+
+void AvrBoard::set_obs_probes(const std::vector<uint32_t>& addrs) {
+  obs_probe_.assign(addrs.empty() ? 0 : 0x4000, 0);
+  for (uint32_t a : addrs)
+    if ((a >> 1) < 0x4000) obs_probe_[a >> 1] = 1;
+}
+
+void AvrBoard::obs_hit() {
+  ObsHit h{avr_->cycle, avr_->pc, {}, {}};
+  for (int i = 0; i < 8; i++) h.regs[i] = avr_->data[18 + i];
+  uint32_t ptr = (uint32_t)avr_->data[24] | ((uint32_t)avr_->data[25] << 8);
+  for (uint32_t i = 0; i < 8; i++)
+    if (ptr + i >= 0x100 && ptr + i <= avr_->ramend) h.mem[i] = avr_->data[ptr + i];
+  obs_hits_.push_back(h);
+}
+
+std::vector<AvrBoard::ObsHit> AvrBoard::take_obs_hits() {
+  std::vector<ObsHit> out;
+  out.swap(obs_hits_);
   return out;
 }
 

@@ -99,6 +99,17 @@ class AvrBoard {
   // ---- PC probes (calibration: when the CPU reaches given code addresses)
   void set_pc_probes(const std::vector<uint32_t>& byte_addrs);
   std::vector<std::pair<uint64_t, uint32_t>> take_pc_hits();   // (cycle, byte address)
+  // ---- observation probes (decision margins, rtod_emu.decisions): at these
+  // function entries, the argument registers r18..r25 and the 8 bytes of
+  // SRAM that r24:r25 (the first argument, e.g. `this`) points at
+  struct ObsHit {
+    uint64_t cycle;
+    uint32_t addr;
+    uint8_t regs[8];   // r18..r25
+    uint8_t mem[8];    // SRAM[r24:r25 ..+8] (0 outside the RAM)
+  };
+  void set_obs_probes(const std::vector<uint32_t>& byte_addrs);
+  std::vector<ObsHit> take_obs_hits();
 
   // ---- observation
   struct PinState {
@@ -172,6 +183,9 @@ class AvrBoard {
   uint64_t wake_cycle_ = 0;
   std::vector<uint8_t> probe_;        // per flash word: 1 = record when the PC gets there
   std::vector<std::pair<uint64_t, uint32_t>> pc_hits_;
+  std::vector<uint8_t> obs_probe_;    // per flash word: 1 = record an ObsHit there
+  std::vector<ObsHit> obs_hits_;
+  void obs_hit();
   // counters
   uint64_t steps_ = 0, watch_stops_ = 0, late_edges_ = 0, late_uart_ = 0;
   uint64_t tx_bytes_ = 0, tx_overruns_ = 0;

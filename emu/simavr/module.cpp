@@ -153,6 +153,16 @@ void init_module(py::module_& m) {
         py::arg("byte_addresses"),
         "Record the cycle whenever the PC reaches one of these flash byte addresses (calibration; [] = off).");
   m.def("take_pc_hits", [] { return board().take_pc_hits(); }, "[(cycle, byte address)] since the last call.");
+  m.def("set_obs_probes", [](const std::vector<uint32_t>& addrs) { board().set_obs_probes(addrs); },
+        py::arg("byte_addresses"),
+        "At these function entries record the argument registers r18..r25 and 8 bytes of SRAM at r24:r25 "
+        "(decision margins, rtod_emu.decisions; [] = off).");
+  m.def("take_obs_hits", [] {
+    py::list out;
+    for (const AvrBoard::ObsHit& h : board().take_obs_hits())
+      out.append(py::make_tuple(h.cycle, h.addr, py::bytes((const char*)h.regs, 8), py::bytes((const char*)h.mem, 8)));
+    return out;
+  }, "[(cycle, byte address, r18..r25, SRAM[r24:r25..+8])] since the last call.");
   m.def("get_costs", [] { return py::dict(); }, "Empty: the simavr tier runs the instructions, it has no costs.");
   m.def("set_costs", [](py::dict costs) {
     if (py::len(costs)) throw std::runtime_error("the simavr tier has no call costs: it runs the AVR's instructions");

@@ -16,6 +16,13 @@ class MaxHits {
   // mutually consistent readings (each within max_error of `first`) were
   // seen; the count then starts again from zero. An outlier restarts the
   // count from the outlier (first = m, hits = 1) without sending.
+  // Kept out of line on the AVR (noinline, noclone: the plain call ABI,
+  // this in r24:r25, m in r22:r23) so that the rig's simavr tier can read
+  // each push's inputs at its entry (docs/fidelity.md "Decision margins");
+  // the call costs 8 cycles a ping.
+#if defined(__AVR__)
+  __attribute__((noinline, noclone))
+#endif
   bool push(uint16_t m, uint16_t* out);
   void reset() { hits_ = 0; }
   uint8_t hits() const { return hits_; }

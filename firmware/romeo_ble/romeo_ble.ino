@@ -20,6 +20,7 @@
 #include "drive.h"
 #include "link_rx.h"
 #include "maxhits.h"
+#include "observe.h"
 #include "spike_ring.h"
 #if RTOD_TEST_BUILD
 #include "synth.h"
@@ -281,6 +282,7 @@ static void serviceRanging() {
   tof = ping();
 #endif
   uint16_t accepted;
+  RTOD_OBSERVE(RTOD_OBS_MAXHITS, tof, filter.first(), filter.hits());   // nothing on the AVR
   if (filter.push(tof, &accepted)) sendTof(accepted);
 }
 

@@ -35,6 +35,7 @@ class Kind(enum.IntEnum):
     HOST_RX = 0x153       # message accepted by the host: type, seq(2), payload[:5]
     COLLISION = 0x161     # x mm (s16), y mm (s16), box index (u16)
     WIFI = 0x171          # link up (1) / down (0)
+    DECISION = 0x181      # a Romeo decision near its threshold: kind, outcome, margin ns (u32) (rtod_emu.decisions)
 
 
 @dataclass

@@ -92,6 +92,11 @@ def describe(kind: int, data: bytes) -> str:
             return f"at ({x / 1000:.3f}, {y / 1000:.3f}) m, box {i}"
         if k == Kind.WIFI:
             return "link up" if data[0] else "link down"
+        if k == Kind.DECISION:
+            from rtod_emu.decisions import KINDS
+
+            return (f"{KINDS[data[0] - 1]} {'true' if data[1] else 'false'}, margin "
+                    f"{struct.unpack_from('<I', data, 2)[0] / 1000:.3f} us")
     except (struct.error, IndexError, ValueError):
         pass
     return data.hex()
