@@ -83,6 +83,11 @@ class LockstepTransport:
         self._inbox.clear()
 
 
+# called with every new LockstepRig (e.g. `pytest --romeo-core both` collects
+# the decisions of the rigs a test made: rtod_tools.tier_pair)
+RIG_OBSERVERS: list[Callable[["LockstepRig"], None]] = []
+
+
 class LockstepRig:
     """Robot + network + host stack, all on the scheduler's virtual clock."""
 
@@ -139,6 +144,8 @@ class LockstepRig:
         self._host_cursor = HostCursor()
         self._romeo_obs: list = []   # the Romeo firmware's decision inputs (Board.take_observations)
         self.wall_s = 0.0
+        for observe in RIG_OBSERVERS:
+            observe(self)
         self.sample_path = sample_path
         self.path_xy: list[tuple[float, float]] = []
         self.timing = {"host": 0.0, "robot": 0.0, "network": 0.0}

@@ -66,9 +66,10 @@ def pytest_addoption(parser):
                 default=True, help="emu and emu-rt: run every loop() pass and step every quantum (the "
                                    "emulator's fast-forward off; traces must not change)")
     g.addoption("--rig-romeo-core", "--romeo-core", dest="rig_romeo_core", default=None,
-                choices=("native", "simavr"),
+                choices=("native", "simavr", "both"),
                 help="emu and emu-rt: where the Romeo's firmware runs (scenario key romeo_core): the rig's "
-                     "native core, or its AVR ELF on simavr (real instruction timing; ~1-2x real time in the loop)")
+                     "native core, or its AVR ELF on simavr (real instruction timing; ~1-2x real time in the loop); "
+                     "both: each test on native then on simavr, verdicts compared (rtod_tools.tier_pair)")
     parser.addini("rig_scenario", "scenario of the `rig` fixture", default="e1_threshold")
 
 
@@ -108,6 +109,10 @@ def pytest_configure(config):
                                        "(skipped on --rig-target emu-rt and bench)")
     config.addinivalue_line("markers", "rig_scenario(name): the scenario of the `rig` fixture")
     config._rtod_rig = RigOptions(config)
+    if config._rtod_rig.romeo_core == "both":
+        from . import tier_pair
+
+        tier_pair.install(config)
 
 
 def pytest_report_header(config):
@@ -157,7 +162,7 @@ def rig_fast_forward(pytestconfig) -> bool:
     return pytestconfig._rtod_rig.fast_forward
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture
 def rig_scenario_overrides(pytestconfig) -> dict:
     """What the command line asks of every emulated scenario (--rig-romeo-core,
     --rig-no-fast-forward), for runs made by hand (not through make_rig):
