@@ -382,6 +382,7 @@ class LockstepRig:
         if progress is not None:
             progress(self.t_ns / 1e9, end / 1e9)
         self.wall_s += time.perf_counter() - w0
+        self._trace_decisions()
         return self.summary()
 
     # ------------------------------------------------------------ decisions
