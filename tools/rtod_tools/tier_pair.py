@@ -31,11 +31,13 @@ def install(config) -> None:
 
 
 def _marginal(rigs: list) -> list:
+    """(the rig's Romeo core, Decision) of every marginal decision of these rigs
+    (a rig made by hand, e.g. a replay, may run native in both runs)."""
     from rtod_emu.decisions import tolerance_us
 
     out = []
     for rig in rigs:
-        out += [d for d in rig.decisions() if d.margin_us <= tolerance_us(d.kind)]
+        out += [(rig.scn.romeo_core, d) for d in rig.decisions() if d.margin_us <= tolerance_us(d.kind)]
     return out
 
 
@@ -76,7 +78,7 @@ class TierPair:
                 cosim.RIG_OBSERVERS.remove(rigs.append)
                 opts.romeo_core = CORES[0]
             marginal = _marginal(rigs)
-            self.met += [(item.nodeid, core, d) for d in marginal]
+            self.met += [(item.nodeid, c, d) for c, d in marginal]
             runs[core] = (reports, _verdict(reports), marginal)
         self._report(item, runs)
         item.ihook.pytest_runtest_logfinish(nodeid=item.nodeid, location=item.location)
@@ -89,7 +91,7 @@ class TierPair:
         (rn, vn, mn), (ra, va, ma) = runs["native"], runs["simavr"]
         reports = [copy.copy(r) for r in rn]
         if vn != va and "failed" in (vn, va):
-            marginal = mn + ma
+            marginal = [d for _, d in mn + ma]
             failing, passing = (rn, ra) if vn == "failed" else (ra, rn)
             if marginal:
                 d = min(marginal, key=lambda d: d.margin_us)
