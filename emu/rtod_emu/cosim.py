@@ -392,7 +392,9 @@ class LockstepRig:
         the trace (none when it is off)."""
         from . import decisions as dec
 
-        self._romeo_obs += self.robot.romeo.take_observations()
+        romeo = self.robot.boards.get("romeo")   # a declaration may have none
+        if romeo is not None:
+            self._romeo_obs += romeo.take_observations()
         recs = [r for r in self.trace.records if r[1] != Kind.DECISION]
         return dec.from_trace(recs, self._romeo_obs, int(self.scn.sensor["echo_delay_us"] * 1000))
 

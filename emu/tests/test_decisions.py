@@ -145,6 +145,8 @@ def test_bad_stimulus_files_exit_2_with_one_line(tmp_path, content, why):
     assert len(r.stderr.strip().splitlines()) == 1 and why in r.stderr and "Traceback" not in r.stderr
     r = _cli("--spike-file", str(tmp_path / "missing.txt"))
     assert r.returncode == 2 and "cannot read it" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    r = _cli("--scenario", "e3_appear", "--echo-file", str(f))
+    assert r.returncode == 2 and "closed loop" in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
 @pytest.mark.parametrize("scenario", ["e1_threshold", "e3_appear"])

@@ -23,8 +23,8 @@ def register(sub) -> None:
                                    "AVR ELF under simavr, align the two event logs and report the differences "
                                    "(UART frames, ToF read, echo end -> first byte, spike -> turn, the 500 ms "
                                    "timeout, ping period) against the tolerances of docs/fidelity.md.")
-    p.add_argument("--image", choices=("romeo_ble", "romeo_ble_test"), default="romeo_ble",
-                   help="Romeo image (default: the production build)")
+    p.add_argument("--image", choices=("romeo_ble", "romeo_ble_test"), default=None,
+                   help="Romeo image (default: the production build; --scenario: the scenario's)")
     p.add_argument("--quick", action="store_true", help="a shorter stimulus (fewer ToF values and spike trains)")
     p.add_argument("--echo-file", metavar="FILE",
                    help="outside stimulus: one echo width per ping in us per line (0 = no echo)")
@@ -52,17 +52,18 @@ def run(args: argparse.Namespace) -> int:
     from .demo import run_errors
 
     files = args.echo_file or args.spike_file
-    if args.scenario and (files or args.quick):
-        print("rtod conformance: --scenario runs a closed loop; --echo-file/--spike-file/--quick are for the "
-              "open-loop stimulus", file=sys.stderr)
+    if args.scenario and (files or args.quick or args.image):
+        print("rtod conformance: --scenario runs a closed loop with the scenario's image; --image/--echo-file/"
+              "--spike-file/--quick are for the open-loop stimulus", file=sys.stderr)
         return 2
+    image = args.image or "romeo_ble"
     try:
         if args.scenario:
             rep = conformance.run_scenario(args.scenario)
         elif files:
-            rep = conformance.run_files(args.image, args.echo_file, args.spike_file)
+            rep = conformance.run_files(image, args.echo_file, args.spike_file)
         else:
-            rep = conformance.run(args.image, quick=args.quick)
+            rep = conformance.run(image, quick=args.quick)
     except (ValueError, ScenarioError) as e:
         print(f"rtod conformance: {e}", file=sys.stderr)
         return 2

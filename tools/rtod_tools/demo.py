@@ -157,6 +157,10 @@ def print_summary(s: dict) -> None:
     print(f"  spikes        injected {s['injected_spikes']}, output {s['output_spikes']}, "
           f"spike-line pulses {s['spike_pulses']}")
     print(f"  robot         turns {s['turns']}, collisions {s['collisions']}, final pose {s['final_pose']}")
+    low = s.get("min_decision")
+    if low is not None:   # rtod_emu.decisions: how close the Romeo's decisions came to flipping
+        print(f"  decisions     smallest margin {low['margin_us']:g} us ({low['kind']} #{low['index']} at "
+              f"{low['t_s']:.3f} s), {len(s['decisions']['marginal'])} within the tier tolerance")
     print("  drops (every link; zero is good)")
     for name, counts in drop_lines(s["drops"]):
         print(f"    {name:34s} {counts}")

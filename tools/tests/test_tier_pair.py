@@ -4,11 +4,15 @@ explains it. The inner sessions run fake rigs (no boards): what is tested is
 the verdict logic and the report."""
 from __future__ import annotations
 
+import re
+
 import pytest
 
 pytest_plugins = ["pytester"]
 
 INNER = '''
+import re
+
 import pytest
 from rtod_emu import cosim
 from rtod_emu.decisions import Decision
@@ -57,7 +61,7 @@ def test_verdicts_compared_and_explained(pytester):
     pytester.makepyfile(test_inner=INNER)
     r = pytester.runpytest("--romeo-core", "both", "-p", "no:cacheprovider", "-W", "default")
     r.assert_outcomes(passed=2, failed=2)
-    assert "PytestWarning: rtod rig: verdicts differ" in r.stdout.str()
+    assert re.search(r"PytestWarning: ?rtod rig: verdicts differ \(native passed, simavr failed\)", r.stdout.str())
     out = r.stdout.str()
     assert "test_fails_on_simavr_with_a_marginal_decision: verdicts differ (native passed, simavr failed), " \
            "explained by a marginal decision: maxhits #7 at 0.005000 s, margin 3.000 us" in out
