@@ -11,8 +11,6 @@ import pytest
 pytest_plugins = ["pytester"]
 
 INNER = '''
-import re
-
 import pytest
 from rtod_emu import cosim
 from rtod_emu.decisions import Decision
