@@ -19,7 +19,7 @@ class MaxHits {
   // Kept out of line on the AVR (noinline, noclone: the plain call ABI,
   // this in r24:r25, m in r22:r23) so that the rig's simavr tier can read
   // each push's inputs at its entry (docs/fidelity.md "Decision margins");
-  // the call costs 8 cycles a ping.
+  // the call and return cost about 8 cycles a ping.
 #if defined(__AVR__)
   __attribute__((noinline, noclone))
 #endif
