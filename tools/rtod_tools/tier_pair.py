@@ -22,6 +22,7 @@ import copy
 import pytest
 
 CORES = ("native", "simavr")
+PROPERTY = "rtod_tier_pair"   # the teardown report's attribute with the pair's marginal decisions
 
 
 def install(config) -> None:
@@ -53,7 +54,11 @@ def _verdict(reports: list) -> str:
 class TierPair:
     def __init__(self, config):
         self.config = config
-        self.met: list[tuple[str, str, object]] = []       # (nodeid, core, Decision)
+        # collected from the reports (their attribute PROPERTY, which
+        # pytest's report serialisation carries), so that the session's end
+        # lists them under pytest-xdist too (the workers' reports reach the
+        # controller, their terminal summaries do not)
+        self.met: list[tuple[str, str, dict]] = []         # (nodeid, core, Decision.as_dict())
         self.explained: list[tuple[str, str]] = []          # (nodeid, why)
 
     @pytest.hookimpl(tryfirst=True)
@@ -78,7 +83,6 @@ class TierPair:
                 cosim.RIG_OBSERVERS.remove(rigs.append)
                 opts.romeo_core = CORES[0]
             marginal = _marginal(rigs)
-            self.met += [(item.nodeid, c, d) for c, d in marginal]
             runs[core] = (reports, _verdict(reports), marginal)
         self._report(item, runs)
         item.ihook.pytest_runtest_logfinish(nodeid=item.nodeid, location=item.location)
@@ -90,6 +94,7 @@ class TierPair:
         decision explains the difference, the passing run's."""
         (rn, vn, mn), (ra, va, ma) = runs["native"], runs["simavr"]
         reports = [copy.copy(r) for r in rn]
+        explained = None
         if vn != va and "failed" in (vn, va):
             marginal = [d for _, d in mn + ma]
             failing, passing = (rn, ra) if vn == "failed" else (ra, rn)
@@ -98,7 +103,7 @@ class TierPair:
                 why = (f"verdicts differ (native {vn}, simavr {va}), explained by a marginal decision: "
                        f"{d.kind} #{d.index} at {d.t_ns / 1e9:.6f} s, margin {d.margin_us:.3f} us "
                        f"({len(marginal)} marginal decision(s) met)")
-                self.explained.append((item.nodeid, why))
+                explained = why
                 item.warn(pytest.PytestWarning(f"rtod rig: {why}"))
                 reports = [copy.copy(r) for r in passing]
             else:
@@ -112,8 +117,18 @@ class TierPair:
             for r in reports:
                 if r.failed:
                     r.sections = list(r.sections) + [("tier verdicts", "failed on native and on simavr")]
+        met = [(c, d.as_dict()) for c, d in mn + ma]
         for r in reports:
+            if r.when == "teardown":
+                setattr(r, PROPERTY, {"met": met, "explained": explained})
             item.ihook.pytest_runtest_logreport(report=r)
+
+    def pytest_runtest_logreport(self, report):
+        value = getattr(report, PROPERTY, None)
+        if value is not None:
+            self.met += [(report.nodeid, c, d) for c, d in value["met"]]
+            if value["explained"]:
+                self.explained.append((report.nodeid, value["explained"]))
 
     def pytest_terminal_summary(self, terminalreporter):
         tr = terminalreporter
@@ -125,5 +140,5 @@ class TierPair:
             return
         tr.write_line(f"{len(self.met)} marginal decision(s) met (margin <= the tier tolerance):")
         for nodeid, core, d in self.met:
-            tr.write_line(f"  {nodeid} [{core}] {d.kind} #{d.index} at {d.t_ns / 1e9:.6f} s: "
-                          f"{'true' if d.outcome else 'false'}, margin {d.margin_us:.3f} us")
+            tr.write_line(f"  {nodeid} [{core}] {d['kind']} #{d['index']} at {d['t_s']:.6f} s: "
+                          f"{'true' if d['outcome'] else 'false'}, margin {d['margin_us']:.3f} us")
