@@ -235,10 +235,9 @@ def test_cond_exp_uses_the_conductance_input():
 @pytest.mark.parametrize("bad, match", [
     (lambda: sim.Population(1, sim.IF_curr_exp(tau_m=-1.0)), "tau_m must be > 0"),
     (lambda: sim.Population(1, sim.IF_curr_exp(v_thresh=70000.0)), "s16.15"),
-    (lambda: sim.Population(1, sim.IF_curr_alpha()), "IF_curr_alpha is not implemented"),
-    (lambda: sim.Population(1, sim.DCSource()), "DCSource is not implemented"),
+    (lambda: sim.Population(1, sim.IF_cond_alpha()), "IF_cond_alpha is not implemented"),
+    (lambda: sim.Population(1, sim.HH_cond_exp()), "HH_cond_exp is not implemented"),
     (lambda: sim.Population(2, sim.SpikeSourceArray(spike_times=[[3.0, 1.0], [1.0]])), "increasing order"),
-    (lambda: sim.Population(1, sim.IF_curr_exp(), additional_parameters={"bogus": 1}), "bogus"),
 ])
 def test_bad_input_is_a_clear_error(bad, match):
     sim.setup(timestep=1.0)

@@ -43,7 +43,9 @@ from pyNN.space import Space  # noqa: F401
 from pyNN.standardmodels import StandardCellType
 
 from . import external_devices  # noqa: F401
+from . import extra_models  # noqa: F401
 from . import simulator
+from . import utilities  # noqa: F401
 from .engine import MODES, EngineError  # noqa: F401
 from .populations import Assembly, Population, PopulationView  # noqa: F401
 from .projections import Projection  # noqa: F401
@@ -51,7 +53,16 @@ from .simulator import ConfigurationError, state  # noqa: F401
 from .standardmodels import *  # noqa: F401,F403
 from .standardmodels import StaticSynapse
 
-name = simulator.name
+
+
+def name() -> str:
+    """The simulator's name (a function, as in sPyNNaker: `sim.name()`)."""
+    return simulator.name
+
+
+def SpiNNakerProjection(*args, **kwargs):  # noqa: N802
+    """sPyNNaker's alias of Projection."""
+    return Projection(*args, **kwargs)
 
 
 def setup(timestep=None, min_delay="auto", max_delay=None, database_socket_addresses=None,
@@ -158,11 +169,54 @@ def record_gsyn(source, filename):
 
 
 def set_number_of_neurons_per_core(neuron_type, max_permitted):
-    """sPyNNaker's core-splitting hint; accepted and ignored (no cores here)."""
+    """sPyNNaker's core-splitting hint; accepted and ignored (no cores here).
+    As on sPyNNaker, the neuron type must be a class, not a string."""
+    if isinstance(neuron_type, str):
+        raise TypeError("set_number_of_neurons_per_core expects the neuron type as a class, not a str "
+                        "(as sPyNNaker 7 does)")
+
+
+def set_number_of_synapse_cores(neuron_type, n_synapse_cores):
+    """sPyNNaker's synapse-core hint; accepted and ignored (no cores here)."""
+
+
+def set_allow_delay_extensions(neuron_type, allow_delay_extensions):
+    """sPyNNaker's delay-extension switch; accepted and ignored (any delay
+    works here, as it does on a board with delay extensions)."""
+
+
+def NativeRNG(seed_value):  # noqa: N802
+    """sPyNNaker's on-board RNG stub (it is not implemented there either)."""
+    raise NotImplementedError("NativeRNG is not implemented by rtod_host.pynn (nor by sPyNNaker 7.4.1); "
+                              "use NumpyRNG")
+
+
+class ReplicaMachine:
+    """What get_machine() returns: the replica has no SpiNNaker machine. Its
+    size attributes say so (0 chips); any other attribute of sPyNNaker's
+    Machine raises NotImplementedError naming it."""
+
+    n_chips = 0
+    width = 0
+    height = 0
+    total_cores = 0
+    chips = ()
+    ethernet_connected_chips = ()
+
+    def __getattr__(self, attr):
+        raise NotImplementedError(f"get_machine().{attr}: rtod_host.pynn runs without a SpiNNaker machine")
+
+    def __repr__(self):
+        return "ReplicaMachine(no SpiNNaker machine: rtod_host.pynn computes on the host)"
+
+
+def get_machine():
+    """sPyNNaker's get_machine(): here a ReplicaMachine (0 chips)."""
+    return ReplicaMachine()
 
 
 def list_standard_models():
-    """The StandardCellType classes this backend implements."""
+    """The names of the StandardCellType classes this backend implements."""
     from .standardmodels import IMPLEMENTED_CELLS
 
     return [n for n in IMPLEMENTED_CELLS if isinstance(globals().get(n), type)

@@ -25,11 +25,13 @@ beyond 16 ticks with delay-extension cores; the arithmetic is the same).
 """
 from __future__ import annotations
 
+import math
 from typing import Callable
 
 import numpy as np
 
 from ..snn import fixed as fx
+from . import plasticity as _P
 
 MODES = ("fixed", "float64")
 EXC, INH = 0, 1
@@ -41,7 +43,16 @@ RING_MAX = 0xFFFF  # a ring-buffer slot saturates at 16 bits
 FAST_V = 1 << 29  # see NeuronGroup.set_parameters: the no-wrap fast path
 CURR_KEYS = ("tau_m", "cm", "tau_syn_E", "tau_syn_I", "tau_refrac", "v_rest", "v_reset", "v_thresh", "i_offset")
 COND_KEYS = CURR_KEYS + ("e_rev_E", "e_rev_I")
-TIME_KEYS = ("tau_m", "cm", "tau_syn_E", "tau_syn_I", "tau_refrac")
+LIF_KEYS = ("tau_m", "cm", "tau_refrac", "v_rest", "v_reset", "v_thresh", "i_offset")
+IZK_KEYS = ("a", "b", "c", "d", "i_offset")
+# Izhikevich constants of neuron_model_izh_impl.h as s16.15
+IZK_MAGIC = 0.040008544921875  # "0.04", one ulp larger, as sPyNNaker has it
+IZK_MAGIC_RAW = 1311
+IZK_140_RAW = 140 << 15
+IZK_5_RAW = 5 << 15
+IZK_TQ_OFFSET_RAW = 60621  # REAL_CONST(1.85) rounded to nearest (assumed; docs/snn.md)
+IZK_THRESHOLD_MV = 30.0  # sPyNNaker's Izhikevich: static threshold 30 mV
+IZK_THRESHOLD_RAW = 30 << 15
 
 
 class EngineError(ValueError):
@@ -86,12 +97,16 @@ def check_cell_parameters(params: dict, n: int, label: str, dt: float, keys) -> 
         if (np.abs(col) >= 65536.0).any():
             raise EngineError(f"population {label!r}: {k} does not fit the chip's s16.15 format (|x| < 65536)")
     for k in ("cm", "tau_m", "tau_syn_E", "tau_syn_I"):
+        if k not in keys:
+            continue
         col = _column(params, k, n)
         if (col <= 0).any():
             raise EngineError(f"population {label!r}: {k} must be > 0, got {col[col <= 0][0]}")
         if k.startswith("tau_syn") and (col >= 32768 * dt).any():
             raise EngineError(f"population {label!r}: {k} = {col.max()} ms is too long for the time step "
                               f"{dt} ms on the chip (need < {32768 * dt})")
+    if "tau_refrac" not in keys:
+        return
     col = _column(params, "tau_refrac", n)
     if (col < 0).any():
         raise EngineError(f"population {label!r}: tau_refrac must be >= 0, got {col.min()}")
@@ -268,6 +283,13 @@ class PoissonGroup(Group):
         self.stop = self.start + np.rint(np.minimum(dur, 1e15) / self.dt).astype(np.int64)
         self.uniform_window = bool((self.start == self.start[0]).all() and (self.stop == self.stop[0]).all())
 
+    def set_rates(self, pairs) -> None:
+        """Live rate control: new rates (Hz) for some neurons from this tick on."""
+        lam = np.array(self.lam, dtype=np.float64, copy=True)
+        for i, r in pairs:
+            lam[int(i)] = float(r) * self.dt / 1000.0
+        self.lam = lam
+
     def emit(self, tick: int):
         if self.uniform_window:
             if not (self.start[0] <= tick < self.stop[0]):
@@ -295,61 +317,86 @@ class InjectorGroup(Group):
 # --------------------------------------------------------------------------- neurons
 
 class NeuronGroup(Group):
-    """IF_curr_exp (model "curr") or IF_cond_exp (model "cond")."""
+    """One population of neurons of one sPyNNaker build:
+
+    - `model` (input type): "curr" (current) or "cond" (conductance: the
+      synaptic state holds g x 1024, g = state >> 10 is used);
+    - `neuron`: "lif" (IF_*) or "izk" (Izhikevich, sPyNNaker's RK2 midpoint);
+    - `syn` (synapse shaping): "exp", "alpha" or "delta".
+
+    IF_curr_exp is ("curr", "lif", "exp"); the other builds are listed in
+    rtod_host.pynn.standardmodels and docs/snn.md."""
 
     is_neuron = True
 
-    def __init__(self, n: int, label: str, model: str, mode: str, dt: float):
+    def __init__(self, n: int, label: str, model: str, mode: str, dt: float, neuron: str = "lif",
+                 syn: str = "exp"):
         super().__init__(n, label)
         if mode not in MODES:
             raise EngineError(f"unknown arithmetic mode {mode!r}; choose from {', '.join(MODES)}")
+        if model not in ("curr", "cond") or neuron not in ("lif", "izk") or syn not in ("exp", "alpha", "delta"):
+            raise EngineError(f"unknown neuron build {model!r}/{neuron!r}/{syn!r}")
         self.model = model
+        self.neuron = neuron
+        self.syn = syn
         self.mode = mode
         self.dt = dt
         self.fixed = mode == "fixed"
         self.shift = [0, 0]  # ring-buffer left shifts (fixed mode)
         dtype = np.int64 if self.fixed else np.float64
+        self.dtype = dtype
         self.rings = np.zeros((2, 2, n), dtype=dtype)
         self.mask = 1
         self.V = np.zeros(n, dtype=dtype)
-        self.Ie = np.zeros(n, dtype=dtype)
+        self.U = np.zeros(n, dtype=dtype)  # Izhikevich recovery variable
+        self.Ie = np.zeros(n, dtype=dtype)  # exp: synaptic state; delta: this tick's input
         self.Ii = np.zeros(n, dtype=dtype)
+        # alpha synapses: per receptor the linear buffer, the exponential buffer and the last input
+        self.lin = [np.zeros(n, dtype=dtype), np.zeros(n, dtype=dtype)]
+        self.ex = [np.zeros(n, dtype=dtype), np.zeros(n, dtype=dtype)]
+        self.q = [np.zeros(n, dtype=dtype), np.zeros(n, dtype=dtype)]
         self.rt = np.zeros(n, dtype=np.int64)
+        self.h = None  # Izhikevich: this tick's integration step (raw accum or ms)
+        self.sources: list = []  # current sources injected into this group: (source, local indices)
         self.probe: Callable | None = None  # called with (tick, V, gsyn_exc) of neuron 0
-        for var in ("v", "gsyn_exc", "gsyn_inh"):
+        self.fast_input = -1
+        for var in ("v", "gsyn_exc", "gsyn_inh") + (("u",) if neuron == "izk" else ()):
             self.signals[var] = SignalLog()
+
+    @property
+    def keys(self) -> tuple:
+        base = IZK_KEYS if self.neuron == "izk" else LIF_KEYS
+        syn = () if self.syn == "delta" else ("tau_syn_E", "tau_syn_I")
+        return base + syn + (("e_rev_E", "e_rev_I") if self.model == "cond" else ())
 
     # ---- parameters and state
     def set_parameters(self, params: dict) -> None:
         n, label = self.n, self.label
-        keys = COND_KEYS if self.model == "cond" else CURR_KEYS
+        keys = self.keys
         check_cell_parameters(params, n, label, self.dt, keys)
-        times = np.stack([_column(params, k, n) for k in TIME_KEYS], axis=1)
-        uniq, inv = np.unique(times, axis=0, return_inverse=True)
-        inv = inv.reshape(-1)
-        rows = []
-        for row in uniq:
-            cell = dict(zip(TIME_KEYS, (float(x) for x in row)))
-            if self.fixed:
-                cell.update(v_rest=0.0, v_reset=0.0, v_thresh=0.0, i_offset=0.0)
-                c = fx.chip_constants(cell, 0.0, self.dt, 1)
-                rows.append((c.R_raw, c.exp_TC_raw, c.decay_exc_raw, c.init_exc_raw, c.decay_inh_raw,
-                             c.init_inh_raw, c.T_refract))
-            else:
-                ce = fx.ideal_constants(cell, 0.0, self.dt)
-                ci = fx.ideal_constants(dict(cell, tau_syn_E=cell["tau_syn_I"]), 0.0, self.dt)
-                rows.append((ce.R, ce.exp_TC, ce.decay, ce.init, ci.decay, ci.init, ce.T_refract))
-        table = np.asarray(rows, dtype=np.int64 if self.fixed else np.float64)[inv]
-        cols = [_scalar_or_array(table[:, j]) for j in range(7)]
-        self.R, self.eTC, self.dec_e, self.init_e, self.dec_i, self.init_i = cols[:6]
-        self.T_ref = _scalar_or_array(table[:, 6].astype(np.int64))
-        other = ("v_rest", "v_reset", "v_thresh", "i_offset") + (("e_rev_E", "e_rev_I") if self.model == "cond" else ())
+        if self.neuron == "lif":
+            self._lif_constants(params)
+            other = ("v_rest", "v_reset", "v_thresh", "i_offset")
+        else:
+            other = ("a", "b", "c", "d", "i_offset")
+            self.refractory_possible = False
+            self.R = 0
+        self._syn_constants(params)
+        if self.model == "cond":
+            other = other + ("e_rev_E", "e_rev_I")
         for k in other:
             col = _column(params, k, n)
             val = _encode_column(col, k, label) if self.fixed else np.array(col, dtype=np.float64)
             setattr(self, "_" + k, _scalar_or_array(val))
-        self.refractory_possible = bool(np.any(np.asarray(self.T_ref) > 0))
-        if self.fixed:
+        if self.neuron == "izk":
+            self._v_thresh = IZK_THRESHOLD_RAW if self.fixed else IZK_THRESHOLD_MV
+            self.reset_h = fx.encode(self.dt) if self.fixed else self.dt
+            # after a spike the next step (only) is 1.85 x longer: sPyNNaker's threshold correction
+            self.spiked_h = fx.mul_kk(self.reset_h, IZK_TQ_OFFSET_RAW) if self.fixed else self.dt * 1.85
+            if self.h is None:
+                self.h = np.full(n, self.reset_h, dtype=self.dtype)
+        self.fast_input = -1
+        if self.fixed and self.neuron == "lif":
             # |input| <= fast_input and |V| < 2**29 keep every intermediate of the
             # update inside int32 (|alpha| <= 2**29, |alpha - V| < 2**30,
             # exp_TC <= 1.0): then no add/sub can wrap and update() may skip the
@@ -358,14 +405,68 @@ class NeuronGroup(Group):
             vr = int(np.max(np.abs(np.asarray(self._v_rest))))
             self.fast_input = ((FAST_V - vr) << 15) // max(r, 1) if vr < FAST_V else -1
 
-    def set_state(self, v=None, isyn_exc=None, isyn_inh=None, idx=None) -> None:
+    def _lif_constants(self, params: dict) -> None:
+        n = self.n
+        keys = ("tau_m", "cm", "tau_refrac")
+        times = np.stack([_column(params, k, n) for k in keys], axis=1)
+        uniq, inv = np.unique(times, axis=0, return_inverse=True)
+        rows = []
+        for row in uniq:
+            cell = dict(zip(keys, (float(x) for x in row)), tau_syn_E=1.0, tau_syn_I=1.0)
+            if self.fixed:
+                cell.update(v_rest=0.0, v_reset=0.0, v_thresh=0.0, i_offset=0.0)
+                c = fx.chip_constants(cell, 0.0, self.dt, 1)
+                rows.append((c.R_raw, c.exp_TC_raw, c.T_refract))
+            else:
+                c = fx.ideal_constants(cell, 0.0, self.dt)
+                rows.append((c.R, c.exp_TC, c.T_refract))
+        table = np.asarray(rows, dtype=np.int64 if self.fixed else np.float64)[inv.reshape(-1)]
+        self.R = _scalar_or_array(table[:, 0])
+        self.eTC = _scalar_or_array(table[:, 1])
+        self.T_ref = _scalar_or_array(table[:, 2].astype(np.int64))
+        self.refractory_possible = bool(np.any(np.asarray(self.T_ref) > 0))
+
+    def _syn_constants(self, params: dict) -> None:
+        """Per receptor: exp (decay, init), alpha (decay, dt / tau^2); delta:
+        the input scale 1 / dt."""
+        n, dt = self.n, self.dt
+        self.dec = [0, 0]
+        self.init = [0, 0]
+        if self.syn == "delta":
+            self.delta_scale = fx.kdivk(fx.ACCUM_ONE, fx.encode(dt)) if self.fixed else 1.0 / dt
+            return
+        for r, key in ((EXC, "tau_syn_E"), (INH, "tau_syn_I")):
+            col = _column(params, key, n)
+            uniq, inv = np.unique(col, return_inverse=True)
+            dec, init = [], []
+            for tau in uniq:
+                if self.fixed:
+                    if self.syn == "exp":
+                        d, i = fx.synapse_decay_init(fx.encode(float(tau)), fx.encode(dt))
+                    else:
+                        d, i = alpha_decay_init(fx.encode(float(tau)), fx.encode(dt))
+                else:
+                    d = math.exp(-dt / tau)
+                    i = (tau / dt) * (1.0 - d) if self.syn == "exp" else dt / (tau * tau)
+                dec.append(d)
+                init.append(i)
+            dt_ = np.int64 if self.fixed else np.float64
+            self.dec[r] = _scalar_or_array(np.asarray(dec, dtype=dt_)[inv.reshape(-1)])
+            self.init[r] = _scalar_or_array(np.asarray(init, dtype=dt_)[inv.reshape(-1)])
+        # names kept for the IF_curr_exp code paths and tests
+        self.dec_e, self.dec_i = self.dec
+        self.init_e, self.init_i = self.init
+
+    def set_state(self, v=None, isyn_exc=None, isyn_inh=None, u=None, idx=None) -> None:
         """Set state variables (PyNN units: mV, nA or uS) for all neurons or `idx`."""
         sel = slice(None) if idx is None else idx
         # the chip holds a conductance x 1024 (COND_WEIGHT_SCALE); float64 holds it as is
         scale = COND_WEIGHT_SCALE if (self.model == "cond" and self.fixed) else 1.0
-        for name, arr, value, k in (("v", self.V, v, 1.0), ("isyn_exc", self.Ie, isyn_exc, scale),
-                                    ("isyn_inh", self.Ii, isyn_inh, scale)):
-            if value is None:
+        syn_e = self.Ie if self.syn != "alpha" else None
+        syn_i = self.Ii if self.syn != "alpha" else None
+        for name, arr, value, k in (("v", self.V, v, 1.0), ("u", self.U, u, 1.0), ("isyn_exc", syn_e, isyn_exc, scale),
+                                    ("isyn_inh", syn_i, isyn_inh, scale)):
+            if value is None or arr is None:
                 continue
             vals = np.broadcast_to(np.asarray(value, dtype=np.float64), arr[sel].shape) * k
             if self.fixed:
@@ -378,6 +479,14 @@ class NeuronGroup(Group):
         self.rt[:] = 0
         self.Ie[:] = 0
         self.Ii[:] = 0
+        for r in (EXC, INH):
+            self.lin[r][:] = 0
+            self.ex[r][:] = 0
+            self.q[r][:] = 0
+        if self.neuron == "izk" and self.h is not None:
+            self.h[:] = self.reset_h
+        for src, _idx in self.sources:
+            src.reset()
 
     def set_ring_length(self, length: int, now_tick: int) -> None:
         """(Re)size the ring buffers, keeping input already scheduled."""
@@ -391,18 +500,87 @@ class NeuronGroup(Group):
         self.rings = new
         self.mask = length - 1
 
-    # ---- one tick
-    def peek_inputs(self, tick: int):
-        """Synaptic state after tick `tick`'s input, without consuming it."""
-        k = tick & self.mask
+    # ---- synaptic input
+    def _ring_input(self, x: np.ndarray, r: int):
+        """A ring slot as the accum input the chip adds (kbits(slot << shift))."""
         if self.fixed:
-            sh = self.shift
-            ie = fx.wrap32(self.Ie + fx.mul_ku(np.minimum(self.rings[EXC, k], RING_MAX) << sh[EXC], self.init_e))
-            ii = fx.wrap32(self.Ii + fx.mul_ku(np.minimum(self.rings[INH, k], RING_MAX) << sh[INH], self.init_i))
+            return np.minimum(x, RING_MAX) << self.shift[r]
+        return x
+
+    def _add_input(self, r: int, x: np.ndarray) -> None:
+        inp = self._ring_input(x, r)
+        f = self.fixed
+        if self.syn == "exp":
+            name = "Ie" if r == EXC else "Ii"
+            cur = getattr(self, name)
+            setattr(self, name, fx.wrap32(cur + fx.mul_ku(inp, self.init[r])) if f else cur + inp * self.init[r])
+        elif self.syn == "delta":
+            name = "Ie" if r == EXC else "Ii"
+            cur = getattr(self, name)
+            setattr(self, name, fx.wrap32(cur + inp) if f else cur + inp)
         else:
-            ie = self.Ie + self.rings[EXC, k] * self.init_e
-            ii = self.Ii + self.rings[INH, k] * self.init_i
-        return ie, ii
+            # sPyNNaker's alpha synapse: only a positive input counts; it
+            # becomes the buffer's q, the exponential buffer restarts at
+            # decayed + 1, and the linear buffer is rescaled by 1 - 1/exp_buff
+            m = inp > 0
+            if not m.any():
+                return
+            lin, ex, q, d, k = self.lin[r], self.ex[r], self.q[r], self.dec[r], self.init[r]
+            q[m] = inp[m]
+            if f:
+                ex_new = fx.wrap32(fx.mul_ku(ex, d) + fx.ACCUM_ONE)
+                tmp = fx.ACCUM_ONE - _kdivk_array(fx.ACCUM_ONE, ex_new)
+                lin_new = fx.mul_kk(fx.wrap32(lin + fx.mul_kk(inp, k)), tmp)
+            else:
+                ex_new = ex * d + 1.0
+                tmp = 1.0 - 1.0 / ex_new
+                lin_new = (lin + inp * k) * tmp
+            ex[m] = ex_new[m] if np.ndim(ex_new) else ex_new
+            lin[m] = lin_new[m] if np.ndim(lin_new) else lin_new
+
+    def syn_values(self):
+        """The synaptic values (exc, inh) the neuron sees this tick, as the
+        chip holds them (before the conductance >> 10)."""
+        if self.syn != "alpha":
+            return self.Ie, self.Ii
+        if self.fixed:
+            return fx.mul_kk(self.lin[EXC], self.ex[EXC]), fx.mul_kk(self.lin[INH], self.ex[INH])
+        return self.lin[EXC] * self.ex[EXC], self.lin[INH] * self.ex[INH]
+
+    def _shape(self) -> None:
+        f = self.fixed
+        if self.syn == "exp":
+            if f:
+                self.Ie = fx.mul_ku(self.Ie, self.dec[EXC])
+                self.Ii = fx.mul_ku(self.Ii, self.dec[INH]) if self.Ii.any() else self.Ii
+            else:
+                self.Ie = self.Ie * self.dec[EXC]
+                self.Ii = self.Ii * self.dec[INH]
+        elif self.syn == "delta":
+            self.Ie = np.zeros_like(self.Ie)
+            self.Ii = np.zeros_like(self.Ii)
+        else:
+            for r in (EXC, INH):
+                if f:
+                    self.lin[r] = fx.wrap32(self.lin[r] + fx.mul_kk(self.q[r], self.init[r]))
+                    self.ex[r] = fx.mul_ku(self.ex[r], self.dec[r])
+                else:
+                    self.lin[r] = self.lin[r] + self.q[r] * self.init[r]
+                    self.ex[r] = self.ex[r] * self.dec[r]
+
+    def peek_inputs(self, tick: int):
+        """Synaptic values after tick `tick`'s input, without consuming it."""
+        k = tick & self.mask
+        saved = (self.Ie, self.Ii, [a.copy() for a in self.lin], [a.copy() for a in self.ex],
+                 [a.copy() for a in self.q])
+        for r in (EXC, INH):
+            x = self.rings[r, k]
+            if x.any():
+                self._add_input(r, x)
+        out = self.syn_values()
+        out = (np.array(out[0], copy=True), np.array(out[1], copy=True))
+        self.Ie, self.Ii, self.lin, self.ex, self.q = saved
+        return out
 
     def gsyn(self, ie, ii):
         """The values recorded as gsyn_exc / gsyn_inh, in PyNN units (floats)."""
@@ -419,6 +597,8 @@ class NeuronGroup(Group):
         sig = self.signals
         if sig["v"].wants(tick):
             sig["v"].add(tick, self.v_float(V))
+        if self.neuron == "izk" and sig["u"].wants(tick):
+            sig["u"].add(tick, self.v_float(self.U))
         ge = sig["gsyn_exc"].wants(tick)
         gi = sig["gsyn_inh"].wants(tick)
         if ge or gi:
@@ -428,81 +608,161 @@ class NeuronGroup(Group):
             if gi:
                 sig["gsyn_inh"].add(tick, i)
 
+    def _source_offset(self, tick: int):
+        """Sum of the injected current sources at this tick (raw accum or nA)."""
+        total = None
+        for src, idx in self.sources:
+            val = src.value(tick, self.fixed, len(idx))
+            if val is None:
+                continue
+            if total is None:
+                total = np.zeros(self.n, dtype=self.dtype)
+            total[idx] += val
+        if total is not None and self.fixed:
+            total = fx.wrap32(total)
+        return total
+
+    # ---- one tick
     def update(self, tick: int) -> np.ndarray:
         k = tick & self.mask
         rings = self.rings
-        if self.fixed:
-            for r, name in ((EXC, "Ie"), (INH, "Ii")):
-                x = rings[r, k]
-                if x.any():
-                    init = self.init_e if r == EXC else self.init_i
-                    inc = fx.mul_ku(np.minimum(x, RING_MAX) << self.shift[r], init)
-                    setattr(self, name, fx.wrap32(getattr(self, name) + inc))
-                    x[:] = 0
-        else:
-            for r, name in ((EXC, "Ie"), (INH, "Ii")):
-                x = rings[r, k]
-                if x.any():
-                    init = self.init_e if r == EXC else self.init_i
-                    setattr(self, name, getattr(self, name) + x * init)
-                    x[:] = 0
-        V, Ie, Ii = self.V, self.Ie, self.Ii
-        self.sample(tick, V, Ie, Ii)
+        for r in (EXC, INH):
+            x = rings[r, k]
+            if x.any():
+                self._add_input(r, x)
+                x[:] = 0
+        V = self.V
+        se, si = self.syn_values()
+        self.sample(tick, V, se, si)
         if self.probe is not None:
-            e, _ = self.gsyn(Ie[:1], Ii[:1])
+            e, _ = self.gsyn(se[:1], si[:1])
             self.probe(tick, float(self.v_float(V[:1])[0]), float(e[0]))
-        if self.fixed:
-            newV = None
-            if self.model == "cond":
-                exc = fx.mul_kk(Ie >> COND_SHIFT, fx.sub(self._e_rev_E, V))
-                inh = fx.wrap32(-fx.mul_kk(Ii >> COND_SHIFT, fx.sub(self._e_rev_I, V)))
-                inp = fx.add(fx.sub(exc, inh), self._i_offset)
+        cs = self._source_offset(tick) if self.sources else None
+        f = self.fixed
+        # input type: current, current x 1/dt (delta), or conductance
+        if self.model == "cond":
+            if f:
+                exc = fx.mul_kk(se >> COND_SHIFT, fx.sub(self._e_rev_E, V))
+                # the chip negates the conductance before the (flooring) multiply:
+                # floor((-g_i) (E_i - V)), not -floor(g_i (E_i - V)) (disassembled, issue 24)
+                inh = fx.mul_kk(-(si >> COND_SHIFT), fx.sub(self._e_rev_I, V))
             else:
-                inp = Ie - Ii + self._i_offset  # exact in int64; wrapped below unless inside the fast box
-                lim = self.fast_input
-                if inp.max() <= lim and inp.min() >= -lim and V.max() < FAST_V and V.min() > -FAST_V:
-                    alpha = ((inp * self.R) >> 15) + self._v_rest
-                    newV = alpha - ((self.eTC * (alpha - V)) >> 15)
-                else:
-                    inp = fx.wrap32(inp)
-            if newV is None:
+                exc = se * (self._e_rev_E - V)
+                inh = -(si * (self._e_rev_I - V))
+        elif self.syn == "delta":
+            exc = fx.mul_kk(se, self.delta_scale) if f else se * self.delta_scale
+            inh = fx.mul_kk(si, self.delta_scale) if f else si * self.delta_scale
+        else:
+            exc, inh = se, si
+        if self.neuron == "izk":
+            newV = self._izk_update(exc, inh, cs)
+        else:
+            newV = self._lif_update(V, exc, inh, cs)
+        fired = np.flatnonzero(newV >= self._v_thresh)
+        if self.neuron == "izk":
+            self.h = np.full(self.n, self.reset_h, dtype=self.dtype)
+        if fired.size:
+            if self.neuron == "izk":
+                c = self._c
+                newV[fired] = c if np.isscalar(c) else c[fired]
+                d = self._d
+                self.U[fired] = (fx.wrap32(self.U[fired] + (d if np.isscalar(d) else d[fired])) if f
+                                 else self.U[fired] + (d if np.isscalar(d) else d[fired]))
+                self.h[fired] = self.spiked_h
+            else:
+                vr = self._v_reset
+                newV[fired] = vr if np.isscalar(vr) else vr[fired]
+                if self.refractory_possible:
+                    tr = self.T_ref
+                    self.rt[fired] = tr if np.isscalar(tr) else tr[fired]
+        self.V = newV
+        self._shape()
+        return fired
+
+    def _lif_update(self, V, exc, inh, cs):
+        f = self.fixed
+        newV = None
+        if f:
+            inp = exc - inh + self._i_offset  # exact in int64; wrapped below unless inside the fast box
+            if self.model == "cond":
+                inp = fx.wrap32(fx.wrap32(exc - inh) + self._i_offset)
+            if cs is not None:
+                inp = fx.wrap32(fx.wrap32(inp) + cs)
+            lim = self.fast_input
+            if inp.max() <= lim and inp.min() >= -lim and V.max() < FAST_V and V.min() > -FAST_V:
+                alpha = ((inp * self.R) >> 15) + self._v_rest
+                newV = alpha - ((self.eTC * (alpha - V)) >> 15)
+            else:
+                inp = fx.wrap32(inp)
                 alpha = fx.add(fx.mul_kk(inp, self.R), self._v_rest)
                 newV = fx.sub(alpha, fx.mul_kk(self.eTC, fx.sub(alpha, V)))
         else:
-            if self.model == "cond":
-                exc = Ie * (self._e_rev_E - V)
-                inh = -(Ii * (self._e_rev_I - V))
-                inp = (exc - inh) + self._i_offset
-            else:
-                inp = (Ie - Ii) + self._i_offset
+            inp = (exc - inh) + self._i_offset
+            if cs is not None:
+                inp = inp + cs
             alpha = inp * self.R + self._v_rest
             newV = alpha - self.eTC * (alpha - V)
         if self.refractory_possible:
             active = self.rt <= 0
             newV = np.where(active, newV, V)
             self.rt = np.where(active, self.rt, self.rt - 1)
-        fired = np.flatnonzero(newV >= self._v_thresh)
-        if fired.size:
-            vr = self._v_reset
-            newV[fired] = vr if np.isscalar(vr) else vr[fired]
-            if self.refractory_possible:
-                tr = self.T_ref
-                self.rt[fired] = tr if np.isscalar(tr) else tr[fired]
-        self.V = newV
+        return newV
+
+    def _izk_update(self, exc, inh, cs):
+        """sPyNNaker's Izhikevich step (rk2 midpoint, neuron_model_izh_impl.h):
+        input = exc - inh + i_offset (+ current sources), h = this tick's step."""
+        V, U, h = self.V, self.U, self.h
+        a, b = self._a, self._b
         if self.fixed:
-            self.Ie = fx.mul_ku(Ie, self.dec_e)
-            self.Ii = fx.mul_ku(Ii, self.dec_i) if Ii.any() else Ii
+            m, add, sub = fx.mul_kk, fx.add, fx.sub
+            inp = add(sub(exc, inh), self._i_offset)
+            if cs is not None:
+                inp = add(inp, cs)
+            pre = sub(add(IZK_140_RAW, inp), U)
+            alpha = add(pre, m(add(IZK_5_RAW, m(IZK_MAGIC_RAW, V)), V))
+            eta = add(V, m(h, alpha) >> 1)
+            beta = m(m(h, sub(m(b, V), U)), a) >> 1
+            newV = add(V, m(h, add(sub(pre, beta), m(add(IZK_5_RAW, m(IZK_MAGIC_RAW, eta)), eta))))
+            self.U = add(U, m(m(a, h), add(sub(-U, beta), m(b, eta))))
         else:
-            self.Ie = Ie * self.dec_e
-            self.Ii = Ii * self.dec_i
-        return fired
+            inp = exc - inh + self._i_offset
+            if cs is not None:
+                inp = inp + cs
+            pre = 140.0 + inp - U
+            alpha = pre + (5.0 + IZK_MAGIC * V) * V
+            eta = V + 0.5 * (h * alpha)
+            beta = 0.5 * (h * (b * V - U) * a)
+            newV = V + h * (pre - beta + (5.0 + IZK_MAGIC * eta) * eta)
+            self.U = U + a * h * (-U - beta + b * eta)
+        return np.array(newV, dtype=self.dtype, copy=True)
 
     def current(self, tick: int) -> dict:
         """State at the start of tick `tick` as PyNN recording values (the
         final sample of a recording)."""
         ie, ii = self.peek_inputs(tick)
         e, i = self.gsyn(ie, ii)
-        return {"v": self.v_float(self.V), "gsyn_exc": e, "gsyn_inh": i}
+        out = {"v": self.v_float(self.V), "gsyn_exc": e, "gsyn_inh": i}
+        if self.neuron == "izk":
+            out["u"] = self.v_float(self.U)
+        return out
+
+
+def _kdivk_array(a: int, b: np.ndarray) -> np.ndarray:
+    """kdivk(a, b) elementwise (b > 0): floor((a << 15) / b)."""
+    b = np.asarray(b, dtype=np.int64)
+    safe = np.where(b == 0, 1, b)
+    return fx.wrap32(np.where(b == 0, fx.INT32_MAX, (int(a) << 15) // safe))
+
+
+def alpha_decay_init(tau_raw: int, dt_raw: int) -> tuple[int, int]:
+    """sPyNNaker's alpha synapse constants (synapse_types_alpha_impl.h):
+    decay = expulr(-kdivk(dt, tau)), dt_divided_by_tau_sqr = kdivk(dt, tau x tau)
+    (kept through a u0.32 variable, which for values < 1 is exact)."""
+    decay = fx.expulr(-fx.kdivk(dt_raw, tau_raw))
+    tt = fx.mul_kk(tau_raw, tau_raw)
+    if tt <= 0:
+        raise EngineError("tau_syn of an alpha synapse is too small for s16.15 (tau^2 = 0)")
+    return decay, fx.kdivk(dt_raw, tt)
 
 
 # --------------------------------------------------------------------------- synapses
@@ -586,6 +846,87 @@ def _scatter_add(target: np.ndarray, idx: np.ndarray, w, size: int) -> None:
         np.add.at(target, idx, w)
 
 
+class PlasticBlock(SynapseBlock):
+    """The synapses of one STDP projection into one neuron group's receptor
+    (rtod_host.pynn.plasticity): weights change at each presynaptic spike,
+    before they are added to the ring buffer. `rows` maps the block's
+    synapses (in block order) back to the projection's connections."""
+
+    def __init__(self, pre, post, receptor, pre_idx, post_idx, weights, delays, rule, rows):
+        super().__init__(pre, post, receptor, pre_idx, post_idx, weights, delays)
+        order = np.argsort(np.asarray(pre_idx, dtype=np.int64), kind="stable")
+        self.rows = np.asarray(rows)[order]
+        self.rule = rule
+        self.const_weight = None
+        self.weight = np.asarray(self.weight, dtype=np.int64)
+        self.initial_weight = self.weight.copy()
+        self._target_list = self.target.tolist()
+        self._delay_list = self.delay.tolist()
+        self.reset()
+
+    def reset(self) -> None:
+        self.weight = self.initial_weight.copy()
+        self.pre_time = [0] * self.pre.n
+        self.pre_trace = [0] * self.pre.n
+        self.post_times = [[] for _ in range(self.post.n)]
+        self.post_traces = [[] for _ in range(self.post.n)]
+
+    def post_spike(self, idx: np.ndarray, tick: int) -> None:
+        """Post neurons `idx` spiked at `tick`: extend their histories with
+        the new post trace (decayed previous + 1.0)."""
+        rule = self.rule
+        for p in np.unique(idx).tolist():
+            times, traces = self.post_times[p], self.post_traces[p]
+            last_t, last_tr = (times[-1], traces[-1]) if times else (0, 0)
+            tr = _P.mul16(last_tr, rule.decay_minus(tick - last_t)) + _P.STDP_ONE
+            times.append(tick)
+            traces.append(_int16(tr))
+
+    def deliver(self, idx: np.ndarray, tick: int) -> None:
+        rule = self.rule
+        post = self.post
+        ring = post.rings[self.receptor]
+        mask = post.mask
+        shift = rule.shift
+        ip = self.indptr
+        w = self.weight
+        tgt, dly = self._target_list, self._delay_list
+        for i in idx.tolist():
+            last_t, last_tr = self.pre_time[i], self.pre_trace[i]
+            new_tr = _int16(_P.mul16(last_tr, rule.decay_plus(tick - last_t)) + _P.STDP_ONE)
+            self.pre_time[i], self.pre_trace[i] = tick, new_tr
+            for j in range(ip[i], ip[i + 1]):
+                p, d = tgt[j], dly[j]
+                acc = int(w[j]) << shift
+                times, traces = self.post_times[p], self.post_traces[p]
+                begin = max(last_t - d, 0)
+                end = max(tick - d, 0)
+                prev = None
+                for k in range(len(times)):
+                    tp = times[k]
+                    if tp <= begin:
+                        prev = k
+                        continue
+                    if tp > end:
+                        break
+                    dt_pre = tp + d - last_t
+                    if dt_pre > 0:
+                        acc = rule.potentiate(acc, _P.mul16(last_tr, rule.decay_plus(dt_pre)))
+                    prev = k
+                if prev is not None:
+                    dt_post = tick - (times[prev] + d)
+                    if dt_post > 0:
+                        acc = rule.depress(acc, _P.mul16(traces[prev], rule.decay_minus(dt_post)))
+                new_w = min(max(acc >> shift, 0), RING_MAX)
+                w[j] = new_w
+                ring[(tick + d) & mask, p] += new_w
+
+
+def _int16(x: int) -> int:
+    return ((int(x) + 0x8000) & 0xFFFF) - 0x8000
+
+
+
 # --------------------------------------------------------------------------- engine
 
 class Engine:
@@ -599,11 +940,16 @@ class Engine:
         self.tick = 0
         self.groups: list[Group] = []
         self.blocks: list[SynapseBlock] = []
+        self.plastic_by_post: dict[int, list] = {}
 
     def set_blocks(self, blocks: list[SynapseBlock]) -> None:
         for g in self.groups:
             g.out_blocks = []
         self.blocks = blocks
+        self.plastic_by_post: dict[int, list] = {}
+        for b in blocks:
+            if isinstance(b, PlasticBlock):
+                self.plastic_by_post.setdefault(id(b.post), []).append(b)
         longest: dict[int, int] = {}
         for b in blocks:
             b.pre.out_blocks.append(b)
@@ -634,8 +980,12 @@ class Engine:
             idx = g.update(t) if g.is_neuron else g.emit(t)
             if idx is not None and idx.size:
                 out.append((g, idx))
+        pbp = self.plastic_by_post
         for g, idx in out:
             g.log_spikes(t, idx)
+            if pbp and id(g) in pbp:
+                for b in pbp[id(g)]:
+                    b.post_spike(idx, t)
             if g.out_blocks:
                 self.propagate(g, idx, t)
         self.tick = t + 1
@@ -643,6 +993,9 @@ class Engine:
 
     def reset(self) -> None:
         self.tick = 0
+        for b in self.blocks:
+            if isinstance(b, PlasticBlock):
+                b.reset()
         for g in self.groups:
             g.reset()
             if g.is_neuron:

@@ -110,13 +110,19 @@ def add_database_socket_address(database_notify_host, database_notify_port_num, 
     _port_used(database_notify_port_num)
 
 
-def add_poisson_live_rate_control(*args, **kwargs):
-    raise NotImplementedError("live Poisson rate control is not implemented by rtod_host.pynn")
+def add_poisson_live_rate_control(poisson_population, control_label_extension="control",
+                                  receive_port=None, database_notify_host=None, database_notify_port_num=None,
+                                  database_ack_port_num=None) -> None:
+    """Let a SpynnakerPoissonControlConnection change the rates of this
+    SpikeSourcePoisson population while it runs."""
+    from .populations import Population
+    from .standardmodels import SpikeSourcePoisson
 
-
-class SpynnakerPoissonControlConnection:
-    def __init__(self, *args, **kwargs):
-        raise NotImplementedError("SpynnakerPoissonControlConnection is not implemented by rtod_host.pynn")
+    if not isinstance(poisson_population, Population) or not isinstance(poisson_population.celltype,
+                                                                        SpikeSourcePoisson):
+        raise TypeError("add_poisson_live_rate_control needs an rtod_host.pynn SpikeSourcePoisson Population")
+    _port_used(database_notify_port_num)
+    state.poisson_controls[poisson_population.label] = poisson_population
 
 
 class SpynnakerLiveSpikesConnection:
@@ -292,6 +298,43 @@ class SpynnakerLiveSpikesConnection:
                     cb(label, i, None)
                 else:
                     dispatcher.call(cb, label, i, None)
+
+
+class SpynnakerPoissonControlConnection(SpynnakerLiveSpikesConnection):
+    """Live rate control of SpikeSourcePoisson populations (sPyNNaker's
+    class, same signature): set_rate / set_rates queue new rates that take
+    effect at the next tick; start/resume and pause/stop callbacks as for
+    live spikes, with the Poisson population's label."""
+
+    def __init__(self, poisson_labels=None, local_port=NOTIFY_PORT, local_host=None,
+                 control_label_extension="_control"):
+        super().__init__(receive_labels=None, send_labels=list(poisson_labels or []), local_host=local_host,
+                         local_port=local_port)
+        self._control_label_extension = control_label_extension
+
+    def add_poisson_label(self, label: str) -> None:
+        self.add_send_label(label)
+
+    def set_rate(self, label: str, neuron_id: int, rate: float) -> None:
+        self.set_rates(label, [(neuron_id, rate)])
+
+    def set_rates(self, label: str, neuron_id_rates) -> None:
+        if self._closed:
+            raise ConfigurationError("set_rates on a closed connection")
+        if label not in (self._send_labels or []):
+            raise ConfigurationError(f"set_rates: {label!r} is not one of this connection's Poisson labels")
+        state.send_rates(label, [(int(i), float(r)) for i, r in neuron_id_rates])
+
+    def send_spikes(self, label, neuron_ids, send_full_keys=False):
+        raise ConfigurationError("a SpynnakerPoissonControlConnection sends rates (set_rates), not spikes")
+
+    def _label_problems(self, st) -> list:
+        out = []
+        for label in self._send_labels or []:
+            if label not in st.poisson_controls:
+                out.append(f"Poisson control label {label!r}: no SpikeSourcePoisson population with that label "
+                           f"is under add_poisson_live_rate_control")
+        return out
 
 
 __all__ = ["SpikeInjector", "activate_live_output_for", "activate_live_output_to", "SpynnakerLiveSpikesConnection",

@@ -3,16 +3,38 @@ subclasses). A Population keeps its parameters as arrays (PyNN names and
 units) and owns one engine group; views and assemblies address it."""
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from pyNN import common, errors
-from pyNN.parameters import LazyArray, ParameterSpace, simplify
+from pyNN.parameters import LazyArray, ParameterSpace, Sequence, simplify
 
 from . import engine as E
 from . import simulator
 from .recording import Recorder
-from .standardmodels import IF_cond_exp, IF_curr_exp, SpikeInjector, SpikeSourceArray, SpikeSourcePoisson
+from .standardmodels import NEURON_TYPES, SpikeInjector, SpikeSourceArray, SpikeSourcePoisson
 
+# additional_parameters the replica uses; sPyNNaker's others (splitter,
+# n_steps_per_timestep, drop_late_spikes, ...) are accepted and ignored; any
+# other name is warned about and ignored, as sPyNNaker 7.4.1 does
 ADDITIONAL_PARAMETERS = ("seed", "spikes_per_second", "ring_buffer_sigma", "max_rate")
+SPYNNAKER_ADDITIONAL = ("splitter", "n_steps_per_timestep", "drop_late_spikes", "incoming_spike_buffer_size",
+                        "n_synapse_cores", "allow_delay_extensions", "neurons_per_core", "max_expected_summed_weight",
+                        "virtual_key", "reserve_reverse_ip_tag", "receive_port", "receive_sdp_port", "receive_tag",
+                        "receive_rate", "board_address", "notify", "max_atoms_per_core", "rate_update_port")
+
+
+def _keys_of(ct) -> tuple:
+    model, neuron, syn = ct.engine_build
+    base = E.IZK_KEYS if neuron == "izk" else E.LIF_KEYS
+    return base + (() if syn == "delta" else ("tau_syn_E", "tau_syn_I")) + (
+        ("e_rev_E", "e_rev_I") if model == "cond" else ())
+
+
+def _times_of(seq) -> np.ndarray:
+    """One neuron's spike times (a Sequence, list, array or number) as a 1-d array."""
+    v = getattr(seq, "value", seq)
+    return np.asarray(v, dtype=np.float64).reshape(-1)
 
 
 class Assembly(common.Assembly):
@@ -76,16 +98,27 @@ class Population(common.Population):
                  additional_parameters=None, **additional_kwargs):
         extra = dict(additional_parameters or {})
         extra.update(additional_kwargs)
-        unknown = sorted(set(extra) - set(ADDITIONAL_PARAMETERS))
+        unknown = sorted(set(extra) - set(ADDITIONAL_PARAMETERS) - set(SPYNNAKER_ADDITIONAL))
         if unknown:
-            raise ValueError(f"unknown additional parameter(s) {unknown} for a Population; "
-                             f"rtod_host.pynn knows {', '.join(ADDITIONAL_PARAMETERS)}")
-        self._additional = extra
+            warnings.warn(f"Population {label!r}: additional parameter(s) {unknown} are not known and are ignored "
+                          f"(as on sPyNNaker); rtod_host.pynn uses {', '.join(ADDITIONAL_PARAMETERS)}", stacklevel=2)
+        self._additional = {k: v for k, v in extra.items() if k in ADDITIONAL_PARAMETERS}
         self._group = None
         self._initial = {}
         self._forced_shifts = {}  # receptor -> ring-buffer shift, set by the host stack's --param weight_shift
-        super().__init__(size, cellclass, cellparams=cellparams, structure=structure,
-                         initial_values=initial_values, label=label)
+        if isinstance(cellclass, type) and cellparams is None:
+            cellparams = {}
+        st = simulator.state
+        counter = st.id_counter
+        try:
+            super().__init__(size, cellclass, cellparams=cellparams, structure=structure,
+                             initial_values=initial_values, label=label)
+        except BaseException:
+            # no half-built population: a failed Population leaves the network as it was
+            if self in st.populations:
+                st.unregister_population(self)
+            st.id_counter = counter
+            raise
 
     def set_max_atoms_per_core(self, max_atoms_per_core) -> None:
         """sPyNNaker's core-splitting hint; accepted and ignored (no cores here)."""
@@ -93,11 +126,11 @@ class Population(common.Population):
     # ---------------------------------------------------------------- cells
     def _create_cells(self):
         ct = self.celltype
-        if not isinstance(ct, (IF_curr_exp, IF_cond_exp, SpikeSourceArray, SpikeSourcePoisson, SpikeInjector)):
+        if not isinstance(ct, NEURON_TYPES + (SpikeSourceArray, SpikeSourcePoisson, SpikeInjector)):
             raise NotImplementedError(
                 f"cell type {type(ct).__module__}.{type(ct).__name__} is not supported by rtod_host.pynn; "
-                f"use rtod_host.pynn's IF_curr_exp, IF_cond_exp, SpikeSourceArray, SpikeSourcePoisson or "
-                f"external_devices.SpikeInjector")
+                f"use rtod_host.pynn's {', '.join(t.__name__ for t in NEURON_TYPES)}, SpikeSourceArray, "
+                f"SpikeSourcePoisson or external_devices.SpikeInjector")
         st = simulator.state
         if self.size < 1:
             raise ValueError(f"population {self.label!r}: size must be >= 1, got {self.size}")
@@ -118,17 +151,26 @@ class Population(common.Population):
     def _check_and_store(self, new: dict, register: bool = True) -> None:
         params = dict(self._parameters)
         for name, value in new.items():
+            if isinstance(value, Sequence) or (isinstance(value, np.ndarray) and value.dtype == object
+                                               and value.ndim == 0):
+                # one Sequence for the whole population (PyNN evaluates a
+                # population of one to a bare Sequence): one per neuron
+                seq = value.item() if isinstance(value, np.ndarray) else value
+                arr = np.empty(self.size, dtype=object)
+                for i in range(self.size):
+                    arr[i] = seq
+                params[name] = arr
+                continue
             arr = np.asarray(value)
             if arr.dtype != object:
                 arr = np.array(np.broadcast_to(arr, (self.size,)), dtype=np.float64)
             params[name] = arr
         ct = self.celltype
-        if isinstance(ct, (IF_curr_exp, IF_cond_exp)):
-            keys = E.COND_KEYS if isinstance(ct, IF_cond_exp) else E.CURR_KEYS
-            E.check_cell_parameters(params, self.size, self.label, simulator.state.dt, keys)
+        if isinstance(ct, NEURON_TYPES):
+            E.check_cell_parameters(params, self.size, self.label, simulator.state.dt, _keys_of(ct))
         elif isinstance(ct, SpikeSourceArray):
             for i, seq in enumerate(params["spike_times"]):
-                times = np.asarray(getattr(seq, "value", seq), dtype=np.float64).reshape(-1)
+                times = _times_of(seq)
                 if times.size and (np.diff(times) < 0).any():
                     raise errors.InvalidParameterValueError(
                         f"population {self.label!r}: spike_times of neuron {i} are not in increasing order")
@@ -139,8 +181,9 @@ class Population(common.Population):
     def _make_group(self, engine):
         ct = self.celltype
         n, label = self.size, self.label
-        if isinstance(ct, (IF_curr_exp, IF_cond_exp)):
-            return E.NeuronGroup(n, label, ct.engine_model, engine.mode, engine.dt)
+        if isinstance(ct, NEURON_TYPES):
+            model, neuron, syn = ct.engine_build
+            return E.NeuronGroup(n, label, model, engine.mode, engine.dt, neuron=neuron, syn=syn)
         if isinstance(ct, SpikeSourceArray):
             return E.SpikeArrayGroup(n, label, engine.dt)
         if isinstance(ct, SpikeSourcePoisson):
@@ -156,6 +199,9 @@ class Population(common.Population):
             g.set_spike_times(self._parameters["spike_times"], now_tick)
         elif isinstance(g, (E.NeuronGroup, E.PoissonGroup)):
             g.set_parameters(self._parameters)
+        if isinstance(g, E.NeuronGroup):
+            g.sources = [(src, np.asarray(src._injected[self], dtype=np.int64))
+                         for src in simulator.state.current_sources if self in src._injected]
 
     # ---------------------------------------------------------------- initial values
     def _store_initial(self, variable, initial_values, idx=None) -> None:

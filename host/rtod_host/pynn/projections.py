@@ -16,6 +16,7 @@ from pyNN.space import Space
 from . import engine as E
 from . import shifts as S
 from . import simulator
+from .plasticity import PairRule, STDPMechanism
 from .standardmodels import StaticSynapse
 
 RECEPTOR_INDEX = {"excitatory": E.EXC, "inhibitory": E.INH}
@@ -37,6 +38,7 @@ class Connection(common.Connection):
         return int(self._prj._post[self._i])
 
     def _get(self, name):
+        self._prj._sync_weights()
         return float(self._prj._values[name][self._i])
 
     def _set(self, name, value):
@@ -56,10 +58,10 @@ class Projection(common.Projection):
 
     def __init__(self, presynaptic_population, postsynaptic_population, connector, synapse_type=None,
                  source=None, receptor_type=None, space=Space(), label=None):
-        if synapse_type is not None and not isinstance(synapse_type, StaticSynapse):
+        if synapse_type is not None and not isinstance(synapse_type, (StaticSynapse, STDPMechanism)):
             raise NotImplementedError(
                 f"synapse type {type(synapse_type).__name__} is not implemented by rtod_host.pynn; "
-                f"use rtod_host.pynn's StaticSynapse")
+                f"use rtod_host.pynn's StaticSynapse or STDPMechanism")
         if source is not None:
             raise NotImplementedError("rtod_host.pynn: a Projection's `source` (multicompartment cells) is not supported")
         common.Projection.__init__(self, presynaptic_population, postsynaptic_population, connector,
@@ -72,6 +74,7 @@ class Projection(common.Projection):
                     raise errors.ConnectionError(f"projection {self.label!r}: {side}synaptic population {p.label!r} "
                                                  f"is not an rtod_host.pynn population")
         self._chunks: list[tuple] = []
+        self._plastic_blocks: list = []  # engine PlasticBlocks of an STDP projection (weights read back)
         if isinstance(connector, connectors.OneToOneConnector):
             self._one_to_one()
         else:
@@ -126,7 +129,8 @@ class Projection(common.Projection):
 
     def _assign(self, name, idx, values):
         if name not in self._values:
-            raise NotImplementedError(f"rtod_host.pynn: static synapses have no attribute {name!r}")
+            raise NotImplementedError(f"rtod_host.pynn: synapses can set weight and delay, not {name!r}")
+        self._sync_weights()
         v = np.array(self._values[name], copy=True)
         v[idx] = values
         if name == "weight":
@@ -135,6 +139,23 @@ class Projection(common.Projection):
             v = self._round_delays(v)
         self._values[name] = v
         simulator.state.structure_changed()
+
+    @property
+    def plastic(self) -> bool:
+        return isinstance(self.synapse_type, STDPMechanism)
+
+    def _sync_weights(self) -> None:
+        """Copy learnt weights from the engine into the projection's values
+        (in PyNN units: the 16-bit weight x its resolution, sign kept)."""
+        if not self._plastic_blocks:
+            return
+        w = np.array(self._values["weight"], copy=True)
+        sign = -1.0 if (w < 0).any() else 1.0
+        for block in self._plastic_blocks:
+            g = block.post
+            scale = E.COND_WEIGHT_SCALE if g.model == "cond" else 1.0
+            w[block.rows] = sign * block.weight.astype(np.float64) / float(1 << (15 - g.shift[block.receptor])) / scale
+        self._values["weight"] = w
 
     # ---------------------------------------------------------------- PyNN API
     def __len__(self):
@@ -155,6 +176,9 @@ class Projection(common.Projection):
     def _set_attributes(self, parameter_space):
         parameter_space.evaluate(simplify=True)
         for name, value in parameter_space.items():
+            if name not in self._values:
+                raise NotImplementedError(f"rtod_host.pynn: Projection.set({name}=...) is not implemented "
+                                          f"(weight and delay are)")
             arr = np.asarray(value, dtype=np.float64)
             vals = arr if arr.ndim == 0 else arr[self._pre, self._post]
             self._assign(name, slice(None), np.broadcast_to(vals, self._pre.shape))
@@ -163,6 +187,7 @@ class Projection(common.Projection):
         raise NotImplementedError("rtod_host.pynn: static synapses have no state variables")
 
     def _get_attributes_as_list(self, names):
+        self._sync_weights()
         cols = []
         for name in names:
             if name == "presynaptic_index":
@@ -172,17 +197,18 @@ class Projection(common.Projection):
             elif name in self._values:
                 cols.append(self._values[name])
             else:
-                raise ValueError(f"static synapses have no attribute {name!r} (weight, delay)")
+                raise ValueError(f"synapses have no attribute {name!r} (weight, delay)")
         return [tuple(float(c[i]) if not n.endswith("index") else int(c[i]) for c, n in zip(cols, names))
                 for i in range(len(self))]
 
     def _get_attributes_as_arrays(self, names, multiple_synapses="sum"):
+        self._sync_weights()
         ops = {"sum": np.add, "min": np.minimum, "max": np.maximum}
         out = []
         for name in names:
             name = name[:-1] if name.endswith("s") and name[:-1] in self._values else name
             if name not in self._values:
-                raise ValueError(f"static synapses have no attribute {name!r} (weight, delay)")
+                raise ValueError(f"synapses have no attribute {name!r} (weight, delay)")
             a = np.full((self.pre.size, self.post.size), np.nan)
             vals = self._values[name]
             if multiple_synapses in ("first", "last"):
@@ -240,18 +266,25 @@ def build_blocks(st) -> list:
             for post_pop, (sel_b, post_local) in post_parts.items():
                 rows = sel_a[sel_b]
                 pieces.append((prj, pre_pop, post_pop, r, pre_local[sel_b], post_local,
-                               prj._values["weight"][rows], prj._values["delay"][rows]))
+                               prj._values["weight"][rows], prj._values["delay"][rows], rows))
     # ring-buffer shifts per (post population, receptor), from whole projections
     stats: dict = {}
-    for prj, pre_pop, post_pop, r, _pl, post_local, _w, _d in pieces:
+    for prj, pre_pop, post_pop, r, _pl, post_local, _w, _d, _rows in pieces:
         key = (post_pop, r)
         seen = stats.setdefault(key, {})
         if id(prj) in seen:
             continue
         wv = prj.synapse_type.parameter_space["weight"].base_value
         dv = prj.synapse_type.parameter_space["delay"].base_value
-        seen[id(prj)] = S.projection_stats(prj._connector, wv, dv, prj.pre.size, prj.post.size, prj._post,
-                                           prj._values["weight"], prj._values["delay"])
+        ps = S.projection_stats(prj._connector, wv, dv, prj.pre.size, prj.post.size, prj._post,
+                                prj._values["weight"], prj._values["delay"])
+        if prj.plastic:
+            # a plastic weight can grow to the rule's w_max (sPyNNaker's
+            # synapse dynamics report max(w_max, the initial weights))
+            wm = max(ps.w_max, abs(prj.synapse_type.w_max))
+            ps = S.ProjectionStats(n_conns=ps.n_conns, w_mean=max(ps.w_mean, wm), w_var=ps.w_var, w_max=wm,
+                                   d_var=ps.d_var)
+        seen[id(prj)] = ps
     for pop in st.populations:
         g = pop._group
         if not g.is_neuron:
@@ -268,7 +301,10 @@ def build_blocks(st) -> list:
                     f"to {bound / scale:g}, beyond what the chip's 16-bit weights with a shift <= {S.MAX_SHIFT} hold")
             g.shift[r] = sh
     blocks: dict = {}
-    for prj, pre_pop, post_pop, r, pre_local, post_local, w, d in pieces:
+    plastic = []
+    for prj in st.projections:
+        prj._plastic_blocks = []
+    for prj, pre_pop, post_pop, r, pre_local, post_local, w, d, rows in pieces:
         g = post_pop._group
         ticks = E.ticks_of_delay(d, dt)
         if ticks.size and ticks.min() < 1:
@@ -286,6 +322,15 @@ def build_blocks(st) -> list:
             wv = units
         else:
             wv = aw
+        if prj.plastic:
+            if mode != "fixed":
+                raise NotImplementedError("rtod_host.pynn: STDP runs in fixed mode only (setup(mode='fixed'))")
+            scale = E.COND_WEIGHT_SCALE if g.model == "cond" else 1.0
+            rule = PairRule(prj.synapse_type, dt, scale, g.shift[r])
+            b = E.PlasticBlock(pre_pop._group, g, r, pre_local, post_local, wv, ticks, rule, rows)
+            prj._plastic_blocks.append(b)
+            plastic.append(b)
+            continue
         key = (id(pre_pop), id(post_pop), r)
         blocks.setdefault(key, [pre_pop._group, g, r, [], [], [], []])
         b = blocks[key]
@@ -297,7 +342,7 @@ def build_blocks(st) -> list:
     for pre_g, post_g, r, a, b, w, d in blocks.values():
         out.append(E.SynapseBlock(pre_g, post_g, r, np.concatenate(a), np.concatenate(b), np.concatenate(w),
                                   np.concatenate(d)))
-    return out
+    return out + plastic
 
 
 __all__ = ["Projection", "Connection", "build_blocks"]

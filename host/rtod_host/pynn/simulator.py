@@ -75,12 +75,15 @@ class State(common.control.BaseState):
         self.recorders = set()
         self.write_on_end = []
         self.live_outputs = []  # populations activated for live output, in order
+        self.current_sources = []  # electrodes.* made since setup()
+        self.poisson_controls = {}  # label -> population under live rate control
         self.id_counter = 0
         self.engine = None
         self._param_dirty = set()
         self._init_dirty = {}  # population -> initial values set since the last build
         self._structure_dirty = True
         self.inbox = collections.deque()
+        self.rate_inbox = collections.deque()
         self.stop_requested = threading.Event()
         self.runner = None
         self.bound_connections = []
@@ -112,6 +115,17 @@ class State(common.control.BaseState):
         self._init_dirty[pop] = None  # all of them
         if self.engine is not None:
             self._add_group(pop)
+
+    def unregister_population(self, pop) -> None:
+        """Undo register_population (a Population whose construction failed)."""
+        self.populations.remove(pop)
+        self._param_dirty.discard(pop)
+        self._init_dirty.pop(pop, None)
+        for rec in list(self.recorders):
+            if rec.population is pop:
+                self.recorders.discard(rec)
+        if self.engine is not None and pop._group in self.engine.groups:
+            self.engine.groups.remove(pop._group)
 
     def register_projection(self, prj) -> None:
         self.projections.append(prj)
@@ -173,6 +187,8 @@ class State(common.control.BaseState):
         self._init_dirty.clear()
         if self._structure_dirty:
             from .projections import build_blocks
+            for prj in self.projections:
+                prj._sync_weights()
             eng.set_blocks(build_blocks(self))
             self._structure_dirty = False
         return eng
@@ -217,6 +233,9 @@ class State(common.control.BaseState):
         if self.inbox:
             stamp = max(eng.tick - 1, 0) if late else eng.tick
             self._drain_inbox(stamp)
+        while self.rate_inbox:
+            label, pairs = self.rate_inbox.popleft()
+            self.poisson_controls[label]._group.set_rates(pairs)
         out = eng.step()
         if self.live_outputs and out:
             self._dispatch(out, eng.tick - 1)
@@ -291,6 +310,25 @@ class State(common.control.BaseState):
         if bad.size:
             raise ValueError(f"neuron id {int(bad[0])} is outside population {label!r} (size {pop.size})")
         self.inbox.append((label, ids))
+
+    def send_rates(self, label: str, pairs) -> None:
+        """Queue live Poisson rate changes (thread-safe), applied at the next tick."""
+        pop = self.poisson_controls.get(label)
+        if pop is None:
+            raise ConfigurationError(f"population {label!r} is not under add_poisson_live_rate_control")
+        for i, r in pairs:
+            if not 0 <= i < pop.size:
+                raise ValueError(f"neuron id {i} is outside population {label!r} (size {pop.size})")
+            if not (r >= 0 and np.isfinite(r)):
+                raise ValueError(f"rate {r} for neuron {i} of {label!r} must be finite and >= 0")
+        if self.engine is None or pop._group is None:
+            # before the first run: a change of the population's parameter
+            rates = np.array(np.broadcast_to(pop._parameters["rate"], (pop.size,)), dtype=np.float64)
+            for i, r in pairs:
+                rates[i] = r
+            pop._check_and_store({"rate": rates})
+            return
+        self.rate_inbox.append((label, list(pairs)))
 
     def _dispatch(self, out, tick: int) -> None:
         by_group = {id(g): idx for g, idx in out}

@@ -19,26 +19,93 @@ from pyNN.standardmodels import StandardCellType, build_translations, cells, syn
 
 from .simulator import state
 
-IMPLEMENTED_CELLS = ("IF_curr_exp", "IF_cond_exp", "SpikeSourceArray", "SpikeSourcePoisson", "SpikeInjector")
-IMPLEMENTED_SYNAPSES = ("StaticSynapse",)
+IMPLEMENTED_CELLS = ("IF_curr_exp", "IF_cond_exp", "IF_curr_alpha", "IF_curr_delta", "Izhikevich", "IZK_cond_exp",
+                     "SpikeSourceArray", "SpikeSourcePoisson", "SpikeInjector")
+IMPLEMENTED_SYNAPSES = ("StaticSynapse", "STDPMechanism", "SpikePairRule", "AdditiveWeightDependence",
+                        "MultiplicativeWeightDependence")
+IMPLEMENTED_ELECTRODES = ("DCSource", "ACSource", "StepCurrentSource", "NoisyCurrentSource")
 
 
 def _identity(*names):
     return build_translations(*[(n, n) for n in names])
 
 
-class IF_curr_exp(cells.IF_curr_exp):
+class _NeuronType:
+    """Mixin: the engine build of a neuron cell type, (input type, neuron
+    model, synapse shaping) as in engine.NeuronGroup."""
+
+    engine_build = ("curr", "lif", "exp")
+
+    @property
+    def engine_model(self) -> str:
+        return self.engine_build[0]
+
+
+class IF_curr_exp(_NeuronType, cells.IF_curr_exp):
     __doc__ = cells.IF_curr_exp.__doc__
     translations = _identity(*cells.IF_curr_exp.default_parameters)
     recordable = ["spikes", "v", "gsyn_exc", "gsyn_inh"]
     units = dict(cells.IF_curr_exp.units, gsyn_exc="nA", gsyn_inh="nA")
-    engine_model = "curr"
+    engine_build = ("curr", "lif", "exp")
 
 
-class IF_cond_exp(cells.IF_cond_exp):
+class IF_cond_exp(_NeuronType, cells.IF_cond_exp):
     __doc__ = cells.IF_cond_exp.__doc__
     translations = _identity(*cells.IF_cond_exp.default_parameters)
-    engine_model = "cond"
+    engine_build = ("cond", "lif", "exp")
+
+
+class IF_curr_alpha(_NeuronType, cells.IF_curr_alpha):
+    __doc__ = cells.IF_curr_alpha.__doc__ + """
+    rtod_host.pynn: sPyNNaker's alpha synapse (synapse_types_alpha_impl.h):
+    gsyn_* records its response lin x exp (nA); initial isyn_* are not used."""
+    translations = _identity(*cells.IF_curr_alpha.default_parameters)
+    recordable = ["spikes", "v", "gsyn_exc", "gsyn_inh"]
+    units = dict(cells.IF_curr_alpha.units, gsyn_exc="nA", gsyn_inh="nA")
+    engine_build = ("curr", "lif", "alpha")
+
+
+class IF_curr_delta(_NeuronType, cells.IF_curr_delta):
+    __doc__ = cells.IF_curr_delta.__doc__ + """
+    rtod_host.pynn: sPyNNaker's delta synapse: the tick's input, scaled by
+    1/dt, is the current of that tick's update (gsyn_* records the input)."""
+    translations = _identity(*cells.IF_curr_delta.default_parameters)
+    recordable = ["spikes", "v", "gsyn_exc", "gsyn_inh"]
+    units = dict(cells.IF_curr_delta.units, gsyn_exc="nA", gsyn_inh="nA")
+    engine_build = ("curr", "lif", "delta")
+
+
+_IZK_SYN = {"tau_syn_E": 5.0, "tau_syn_I": 5.0}
+
+
+class Izhikevich(_NeuronType, cells.Izhikevich):
+    __doc__ = cells.Izhikevich.__doc__ + """
+    rtod_host.pynn: sPyNNaker's IZK_curr_exp (exponential current synapses,
+    tau_syn_E / tau_syn_I, default 5 ms; threshold 30 mV; its RK2 midpoint
+    step with the 1.85 x step after a spike)."""
+    default_parameters = dict(cells.Izhikevich.default_parameters, **_IZK_SYN)
+    default_initial_values = dict(cells.Izhikevich.default_initial_values, isyn_exc=0.0, isyn_inh=0.0)
+    translations = _identity(*default_parameters)
+    recordable = ["spikes", "v", "u", "gsyn_exc", "gsyn_inh"]
+    units = dict(cells.Izhikevich.units, tau_syn_E="ms", tau_syn_I="ms", isyn_exc="nA", isyn_inh="nA",
+                 gsyn_exc="nA", gsyn_inh="nA")
+    engine_build = ("curr", "izk", "exp")
+
+
+class IZK_cond_exp(_NeuronType, cells.Izhikevich):
+    """sPyNNaker's Izhikevich neuron with exponential conductance synapses
+    (extra_models.Izhikevich_cond, binary IZK_cond_exp)."""
+    default_parameters = dict(cells.Izhikevich.default_parameters, e_rev_E=0.0, e_rev_I=-70.0, **_IZK_SYN)
+    default_initial_values = dict(cells.Izhikevich.default_initial_values, isyn_exc=0.0, isyn_inh=0.0)
+    translations = _identity(*default_parameters)
+    recordable = ["spikes", "v", "u", "gsyn_exc", "gsyn_inh"]
+    conductance_based = True
+    units = dict(cells.Izhikevich.units, tau_syn_E="ms", tau_syn_I="ms", e_rev_E="mV", e_rev_I="mV",
+                 isyn_exc="uS", isyn_inh="uS", gsyn_exc="uS", gsyn_inh="uS")
+    engine_build = ("cond", "izk", "exp")
+
+
+NEURON_TYPES = (IF_curr_exp, IF_cond_exp, IF_curr_alpha, IF_curr_delta, Izhikevich, IZK_cond_exp)
 
 
 class SpikeSourceArray(cells.SpikeSourceArray):
@@ -117,14 +184,13 @@ def _unsupported(base, kind: str):
     return type(base.__name__, (base,), {"__init__": __init__, "__doc__": base.__doc__})
 
 
-_NOT_CELLS = ("IF_curr_alpha", "IF_cond_alpha", "IF_curr_delta", "IF_cond_exp_gsfa_grr", "IF_facets_hardware1",
-              "HH_cond_exp", "EIF_cond_alpha_isfa_ista", "EIF_cond_exp_isfa_ista", "Izhikevich", "GIF_cond_exp",
+_NOT_CELLS = ("IF_cond_alpha", "IF_cond_exp_gsfa_grr", "IF_facets_hardware1",
+              "HH_cond_exp", "EIF_cond_alpha_isfa_ista", "EIF_cond_exp_isfa_ista", "GIF_cond_exp",
               "SpikeSourceGamma", "SpikeSourceInhGamma", "SpikeSourcePoissonRefractory", "PointNeuron")
-_NOT_SYNAPSES = ("TsodyksMarkramSynapse", "STDPMechanism", "ElectricalSynapse", "SimpleStochasticSynapse",
-                 "StochasticTsodyksMarkramSynapse", "MultiQuantalSynapse", "AdditiveWeightDependence",
-                 "MultiplicativeWeightDependence", "AdditivePotentiationMultiplicativeDepression",
-                 "GutigWeightDependence", "SpikePairRule", "Vogels2011Rule")
-_NOT_ELECTRODES = ("DCSource", "StepCurrentSource", "ACSource", "NoisyCurrentSource")
+_NOT_SYNAPSES = ("TsodyksMarkramSynapse", "ElectricalSynapse", "SimpleStochasticSynapse",
+                 "StochasticTsodyksMarkramSynapse", "MultiQuantalSynapse", "AdditivePotentiationMultiplicativeDepression",
+                 "GutigWeightDependence", "Vogels2011Rule")
+_NOT_ELECTRODES = ()
 _NOT_COMPONENTS = ("AdExp", "LIF")  # components of PyNN's composed PointNeuron models
 _NOT_RECEPTORS = ("CurrExpPostSynapticResponse", "CondExpPostSynapticResponse", "CondAlphaPostSynapticResponse",
                   "CondBetaPostSynapticResponse")
@@ -147,4 +213,11 @@ for _n in _NOT_RECEPTORS:
 
 NOT_IMPLEMENTED = _NOT_CELLS + _NOT_SYNAPSES + _NOT_ELECTRODES + _NOT_COMPONENTS + _NOT_RECEPTORS
 
-__all__ = list(IMPLEMENTED_CELLS) + list(IMPLEMENTED_SYNAPSES) + list(NOT_IMPLEMENTED)
+from .plasticity import (AdditiveWeightDependence, MultiplicativeWeightDependence, SpikePairRule,  # noqa: E402
+                         STDPMechanism)
+from .electrodes import ACSource, DCSource, NoisyCurrentSource, StepCurrentSource  # noqa: E402
+
+STDPMechanism.parameter_checks = {"weight": _check_weights}
+
+__all__ = (list(IMPLEMENTED_CELLS) + list(IMPLEMENTED_SYNAPSES) + list(IMPLEMENTED_ELECTRODES)
+           + list(NOT_IMPLEMENTED))
