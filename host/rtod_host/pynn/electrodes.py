@@ -9,11 +9,13 @@ writes their parameters):
   recorded v from tick t + 1;
 - DC: amplitude while start <= t < stop;
 - AC: while start <= t < stop, offset + amplitude * sin((t - start) * f + phase)
-  with t - start in *time steps* and f in rad/ms (frequency * 2 pi / 1000),
-  phase in rad, as the chip has it (so at dt != 1 ms the chip's sine runs at
-  frequency x dt / 1 ms; replicated). The chip's fixed-point sin (sink) is
-  replaced by round-half-even(sin(x) * 2^15) of the accum argument: an
-  assumption, docs/snn.md;
+  with f in rad/ms (frequency * 2 pi / 1000, sPyNNaker's ACSource) and phase
+  in rad; t - start is taken in ms (ticks x dt). The C source read
+  (current_source_ac.h) multiplies the tick count, which agrees at dt = 1 ms
+  and would run the sine dt times too slowly otherwise; that could not be
+  checked against the 7.4.1 binary, so the documented frequency is used
+  (docs/snn.md). The chip's fixed-point sin (sink) is replaced by
+  round-half-even(sin(x) * 2^15) of the accum argument (assumed);
 - Step: at most one step per tick: when t >= times[k], the amplitude becomes
   amplitudes[k] and k advances;
 - Noisy: mean + stdev * N(0, 1) per neuron and tick while start <= t < stop
@@ -28,7 +30,7 @@ import math
 import numpy as np
 from pyNN import common, errors
 from pyNN.parameters import ParameterSpace, Sequence
-from pyNN.standardmodels import electrodes
+from pyNN.standardmodels import build_translations, electrodes
 
 from ..snn import fixed as fx
 from .simulator import state
@@ -110,6 +112,10 @@ class _RigCurrentSource:
         vals = {k: (Sequence(v) if isinstance(v, np.ndarray) else v) for k, v in self._p.items()}
         return ParameterSpace(vals, self.get_schema(), shape=(1,))
 
+    def get_parameters(self):
+        """All parameters as plain values (numbers; arrays for times / amplitudes)."""
+        return {k: (np.array(v, copy=True) if isinstance(v, np.ndarray) else v) for k, v in self._p.items()}
+
     def inject_into(self, cells):
         for pop, idx in _targets(cells).items():
             if not pop.celltype.injectable or not hasattr(pop.celltype, "engine_build"):
@@ -148,6 +154,7 @@ class _RigCurrentSource:
 
 class DCSource(_RigCurrentSource, electrodes.DCSource):
     __doc__ = electrodes.DCSource.__doc__
+    translations = build_translations(*[(n, n) for n in electrodes.DCSource.default_parameters])
 
     def _compile(self):
         p = self._p
@@ -163,6 +170,7 @@ class DCSource(_RigCurrentSource, electrodes.DCSource):
 
 class ACSource(_RigCurrentSource, electrodes.ACSource):
     __doc__ = electrodes.ACSource.__doc__
+    translations = build_translations(*[(n, n) for n in electrodes.ACSource.default_parameters])
 
     def _compile(self):
         p = self._p
@@ -177,14 +185,15 @@ class ACSource(_RigCurrentSource, electrodes.ACSource):
         if not (start <= tick < stop):
             return None
         if fixed:
-            arg = fx.add(fx.mul_kk((tick - start) << 15, freq), phase)
+            arg = fx.add(fx.mul_kk(fx.encode((tick - start) * state.dt), freq), phase)
             s = fx.encode(math.sin(arg / fx.ACCUM_ONE))
             return fx.add(off, fx.mul_kk(amp, s))
-        return foff + famp * math.sin((tick - start) * ffreq + fphase)
+        return foff + famp * math.sin((tick - start) * state.dt * ffreq + fphase)
 
 
 class StepCurrentSource(_RigCurrentSource, electrodes.StepCurrentSource):
     __doc__ = electrodes.StepCurrentSource.__doc__
+    translations = build_translations(*[(n, n) for n in electrodes.StepCurrentSource.default_parameters])
 
     def _compile(self):
         p = self._p
@@ -193,6 +202,8 @@ class StepCurrentSource(_RigCurrentSource, electrodes.StepCurrentSource):
         if times.size != amps.size:
             raise errors.InvalidParameterValueError(
                 f"StepCurrentSource: {times.size} times but {amps.size} amplitudes")
+        if times.size and (times < 0).any():
+            raise errors.InvalidParameterValueError("StepCurrentSource: times must be >= 0")
         if times.size and (np.diff(times) < 0).any():
             raise errors.InvalidParameterValueError("StepCurrentSource: times must be in increasing order")
         object.__setattr__(self, "_c", ([_steps(t) for t in times], [fx.encode(a) for a in amps],
@@ -225,6 +236,7 @@ class StepCurrentSource(_RigCurrentSource, electrodes.StepCurrentSource):
 
 class NoisyCurrentSource(_RigCurrentSource, electrodes.NoisyCurrentSource):
     __doc__ = electrodes.NoisyCurrentSource.__doc__
+    translations = build_translations(*[(n, n) for n in electrodes.NoisyCurrentSource.default_parameters])
 
     def _compile(self):
         p = self._p

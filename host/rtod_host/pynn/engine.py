@@ -55,6 +55,14 @@ IZK_THRESHOLD_MV = 30.0  # sPyNNaker's Izhikevich: static threshold 30 mV
 IZK_THRESHOLD_RAW = 30 << 15
 
 
+POISSON_BLOCK = 4096  # Poisson counts drawn ahead per population (elements)
+SMALL_N = 16  # neuron groups up to this size take the scalar tick path (NeuronGroup._update_small)
+_ZERO_IDX = np.zeros(1, dtype=np.int64)
+_ZERO_IDX.flags.writeable = False
+_NO_SPIKES = np.zeros(0, dtype=np.int64)
+_NO_SPIKES.flags.writeable = False
+
+
 class EngineError(ValueError):
     """A network the replica cannot run (bad parameter, delay, weight...)."""
 
@@ -269,6 +277,35 @@ class PoissonGroup(Group):
         self.lam = np.zeros(n)
         self.start = np.zeros(n, dtype=np.int64)
         self.stop = np.zeros(n, dtype=np.int64)
+        self.uniform_window = True
+        self._window = (0, 0)
+        self._block = None  # counts drawn ahead (rows of n), see _draw
+        self._pos = 0
+
+    # The counts are drawn POISSON_BLOCK at a time: numpy draws an array
+    # element by element from the same stream, so a (rows, n) block is the
+    # same numbers as `rows` draws of n (tested); before the rates change the
+    # generator is put back where drawing tick by tick would have left it.
+    def _draw(self):
+        blk = self._block
+        if blk is None or self._pos >= len(blk):
+            rows = max(1, POISSON_BLOCK // self.n)
+            self._block_state = self.rng.bit_generator.state
+            counts = self.rng.poisson(self.lam, size=(rows, self.n))
+            blk = self._block = counts.reshape(-1).tolist() if self.n == 1 else counts
+            self._pos = 0
+        row = blk[self._pos]
+        self._pos += 1
+        return row
+
+    def _discard_block(self) -> None:
+        blk = self._block
+        if blk is not None and self._pos < len(blk):
+            self.rng.bit_generator.state = self._block_state
+            if self._pos:
+                self.rng.poisson(self.lam, size=(self._pos, self.n))
+        self._block = None
+        self._pos = 0
 
     def set_parameters(self, params: dict) -> None:
         n = self.n
@@ -278,13 +315,16 @@ class PoissonGroup(Group):
         for name, col in (("rate", rate), ("start", start), ("duration", dur)):
             if not np.isfinite(col).all() or (col < 0).any():
                 raise EngineError(f"population {self.label!r}: {name} must be finite and >= 0")
+        self._discard_block()
         self.lam = rate * self.dt / 1000.0
         self.start = np.rint(start / self.dt).astype(np.int64)
         self.stop = self.start + np.rint(np.minimum(dur, 1e15) / self.dt).astype(np.int64)
         self.uniform_window = bool((self.start == self.start[0]).all() and (self.stop == self.stop[0]).all())
+        self._window = (int(self.start[0]), int(self.stop[0]))
 
     def set_rates(self, pairs) -> None:
         """Live rate control: new rates (Hz) for some neurons from this tick on."""
+        self._discard_block()
         lam = np.array(self.lam, dtype=np.float64, copy=True)
         for i, r in pairs:
             lam[int(i)] = float(r) * self.dt / 1000.0
@@ -292,12 +332,17 @@ class PoissonGroup(Group):
 
     def emit(self, tick: int):
         if self.uniform_window:
-            if not (self.start[0] <= tick < self.stop[0]):
+            w0, w1 = self._window
+            if not (w0 <= tick < w1):
                 return None
-            counts = self.rng.poisson(self.lam)
+            counts = self._draw()
+            if self.n == 1:
+                if not counts:
+                    return None
+                return _ZERO_IDX if counts == 1 else np.zeros(counts, dtype=np.int64)
         else:
             active = (self.start <= tick) & (tick < self.stop)
-            counts = np.where(active, self.rng.poisson(self.lam), 0)
+            counts = np.where(active, self._draw(), 0)
         idx = np.flatnonzero(counts)
         if idx.size == 0:
             return None
@@ -307,6 +352,8 @@ class PoissonGroup(Group):
     def reset(self) -> None:
         super().reset()
         self.rng = np.random.Generator(np.random.PCG64(self.seed))
+        self._block = None
+        self._pos = 0
 
 
 class InjectorGroup(Group):
@@ -360,6 +407,7 @@ class NeuronGroup(Group):
         self.sources: list = []  # current sources injected into this group: (source, local indices)
         self.probe: Callable | None = None  # called with (tick, V, gsyn_exc) of neuron 0
         self.fast_input = -1
+        self.small = False
         for var in ("v", "gsyn_exc", "gsyn_inh") + (("u",) if neuron == "izk" else ()):
             self.signals[var] = SignalLog()
 
@@ -404,6 +452,7 @@ class NeuronGroup(Group):
             r = int(np.max(np.abs(np.asarray(self.R))))
             vr = int(np.max(np.abs(np.asarray(self._v_rest))))
             self.fast_input = ((FAST_V - vr) << 15) // max(r, 1) if vr < FAST_V else -1
+        self._prepare_small()
 
     def _lif_constants(self, params: dict) -> None:
         n = self.n
@@ -622,8 +671,110 @@ class NeuronGroup(Group):
             total = fx.wrap32(total)
         return total
 
+    # ---- the scalar tick path (small groups)
+    def _prepare_small(self) -> None:
+        """Per-neuron constants as Python numbers for _update_small: a tick of
+        a few neurons costs far less in plain Python than in numpy calls
+        (numpy's per-call overhead dominates below ~16 neurons). The same
+        operations in the same order, so the results are bit for bit those
+        of the array path (a test runs both)."""
+        self.small = (self.n <= SMALL_N and self.neuron == "lif" and self.syn == "exp")
+        self._logs = tuple(self.signals.values())
+        if not self.small:
+            return
+        n = self.n
+
+        def col(x, dtype=None):
+            a = np.broadcast_to(np.asarray(x), (n,))
+            return a.tolist()
+
+        cond = self.model == "cond"
+        self._sp = list(zip(col(self.R), col(self.eTC), col(self.T_ref), col(self._v_rest), col(self._v_reset),
+                            col(self._v_thresh), col(self._i_offset), col(self.init[EXC]), col(self.init[INH]),
+                            col(self.dec[EXC]), col(self.dec[INH]),
+                            col(self._e_rev_E if cond else 0), col(self._e_rev_I if cond else 0)))
+
+    def _update_small(self, tick: int) -> np.ndarray:
+        k = tick & self.mask
+        rings = self.rings
+        V, Ie, Ii, rt = self.V, self.Ie, self.Ii, self.rt
+        for s in self._logs:
+            if s.idx.size and tick % s.step == 0:
+                ie, ii = self.peek_inputs(tick)
+                self.sample(tick, V, ie, ii)
+                break
+        fixed = self.fixed
+        cond = self.model == "cond"
+        lim = self.fast_input
+        fired = None
+        slot_e, slot_i = rings[EXC, k], rings[INH, k]
+        w32 = fx.wrap32
+        mkk = fx.mul_kk
+        for i, (R, eTC, T_ref, v_rest, v_reset, v_thresh, i_off, init_e, init_i, dec_e, dec_i, E_e,
+                E_i) in enumerate(self._sp):
+            x_e, x_i = slot_e[i], slot_i[i]
+            ie, ii, v = Ie[i].item(), Ii[i].item(), V[i].item()
+            if fixed:
+                if x_e:
+                    x_e = x_e.item()
+                    slot_e[i] = 0
+                    ie = w32(ie + (((x_e if x_e < RING_MAX else RING_MAX) << self.shift[EXC]) * init_e >> 32))
+                if x_i:
+                    x_i = x_i.item()
+                    slot_i[i] = 0
+                    ii = w32(ii + (((x_i if x_i < RING_MAX else RING_MAX) << self.shift[INH]) * init_i >> 32))
+                if rt[i] <= 0:
+                    if cond:
+                        exc, inh = conductance_input(ie, ii, v, E_e, E_i)
+                        inp = w32(w32(exc - inh) + i_off)
+                    else:
+                        inp = ie - ii + i_off
+                    if -lim <= inp <= lim and -FAST_V < v < FAST_V:
+                        # inside the box of set_parameters nothing can wrap
+                        alpha = ((inp * R) >> 15) + v_rest
+                        nv = alpha - ((eTC * (alpha - v)) >> 15)
+                    else:
+                        inp = w32(inp)
+                        alpha = w32(mkk(inp, R) + v_rest)
+                        nv = w32(alpha - mkk(eTC, w32(alpha - v)))
+                else:
+                    nv = v
+                    rt[i] -= 1
+                if ie or x_e:
+                    Ie[i] = (ie * dec_e) >> 32
+                if ii or x_i:
+                    Ii[i] = (ii * dec_i) >> 32
+            else:
+                if x_e:
+                    slot_e[i] = 0
+                    ie = ie + x_e.item() * init_e
+                if x_i:
+                    slot_i[i] = 0
+                    ii = ii + x_i.item() * init_i
+                if rt[i] <= 0:
+                    if cond:
+                        inp = (ie * (E_e - v) - (-(ii * (E_i - v)))) + i_off
+                    else:
+                        inp = (ie - ii) + i_off
+                    alpha = inp * R + v_rest
+                    nv = alpha - eTC * (alpha - v)
+                else:
+                    nv = v
+                    rt[i] -= 1
+                Ie[i] = ie * dec_e
+                Ii[i] = ii * dec_i
+            if nv >= v_thresh:
+                nv = v_reset
+                if T_ref > 0:
+                    rt[i] = T_ref
+                fired = [i] if fired is None else fired + [i]
+            V[i] = nv
+        return _NO_SPIKES if fired is None else np.asarray(fired, dtype=np.int64)
+
     # ---- one tick
     def update(self, tick: int) -> np.ndarray:
+        if self.small and not self.sources and self.probe is None:
+            return self._update_small(tick)
         k = tick & self.mask
         rings = self.rings
         for r in (EXC, INH):
@@ -642,10 +793,7 @@ class NeuronGroup(Group):
         # input type: current, current x 1/dt (delta), or conductance
         if self.model == "cond":
             if f:
-                exc = fx.mul_kk(se >> COND_SHIFT, fx.sub(self._e_rev_E, V))
-                # the chip negates the conductance before the (flooring) multiply:
-                # floor((-g_i) (E_i - V)), not -floor(g_i (E_i - V)) (disassembled, issue 24)
-                inh = fx.mul_kk(-(si >> COND_SHIFT), fx.sub(self._e_rev_I, V))
+                exc, inh = conductance_input(se, si, V, self._e_rev_E, self._e_rev_I)
             else:
                 exc = se * (self._e_rev_E - V)
                 inh = -(si * (self._e_rev_I - V))
@@ -745,6 +893,18 @@ class NeuronGroup(Group):
         if self.neuron == "izk":
             out["u"] = self.v_float(self.U)
         return out
+
+
+def conductance_input(g_exc, g_inh, V, e_rev_E, e_rev_I):
+    """sPyNNaker's conductance input type in s16.15 (numbers or arrays): the
+    synaptic states hold g x 1024, so g = state >> 10; excitatory
+    g_e (E_e - V); inhibitory (-g_i) (E_i - V) - the chip negates the
+    conductance *before* the flooring multiply (disassembled 7.4.1
+    IF_cond_exp.aplx, issue 24), which differs from -(g_i (E_i - V)) by one
+    LSB in most cases. The neuron then takes exc - inh."""
+    exc = fx.mul_kk(g_exc >> COND_SHIFT, fx.sub(e_rev_E, V))
+    inh = fx.mul_kk(-(g_inh >> COND_SHIFT), fx.sub(e_rev_I, V))
+    return exc, inh
 
 
 def _kdivk_array(a: int, b: np.ndarray) -> np.ndarray:

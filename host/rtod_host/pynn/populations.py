@@ -113,6 +113,9 @@ class Population(common.Population):
         try:
             super().__init__(size, cellclass, cellparams=cellparams, structure=structure,
                              initial_values=initial_values, label=label)
+            ctor_init = getattr(self.celltype, "initial_from_constructor", None)
+            if ctor_init:
+                self.initialize(**{k: v for k, v in ctor_init.items() if k not in (initial_values or {})})
         except BaseException:
             # no half-built population: a failed Population leaves the network as it was
             if self in st.populations:

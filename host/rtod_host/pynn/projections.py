@@ -186,6 +186,21 @@ class Projection(common.Projection):
     def _set_initial_value_array(self, variable, initial_value):
         raise NotImplementedError("rtod_host.pynn: static synapses have no state variables")
 
+    def _attribute(self, name) -> np.ndarray:
+        """One value per connection: weight, delay, or (STDP) a rule parameter."""
+        if name in self._values:
+            return self._values[name]
+        st = self.synapse_type
+        if self.plastic and name in st.get_parameter_names():
+            for comp in (st.timing_dependence, st.weight_dependence):
+                if name in comp.get_parameter_names():
+                    v = float(comp.parameter_space[name].base_value)
+                    return np.full(len(self), v)
+            if name == "dendritic_delay_fraction":
+                return np.full(len(self), float(st.dendritic_delay_fraction))
+        raise ValueError(f"synapses of projection {self.label!r} have no attribute {name!r} "
+                         f"({', '.join(['weight', 'delay'] + ([] if not self.plastic else st.get_parameter_names()[2:]))})")
+
     def _get_attributes_as_list(self, names):
         self._sync_weights()
         cols = []
@@ -194,10 +209,8 @@ class Projection(common.Projection):
                 cols.append(self._pre)
             elif name == "postsynaptic_index":
                 cols.append(self._post)
-            elif name in self._values:
-                cols.append(self._values[name])
             else:
-                raise ValueError(f"synapses have no attribute {name!r} (weight, delay)")
+                cols.append(self._attribute(name))
         return [tuple(float(c[i]) if not n.endswith("index") else int(c[i]) for c, n in zip(cols, names))
                 for i in range(len(self))]
 
@@ -207,10 +220,8 @@ class Projection(common.Projection):
         out = []
         for name in names:
             name = name[:-1] if name.endswith("s") and name[:-1] in self._values else name
-            if name not in self._values:
-                raise ValueError(f"synapses have no attribute {name!r} (weight, delay)")
+            vals = self._attribute(name)
             a = np.full((self.pre.size, self.post.size), np.nan)
-            vals = self._values[name]
             if multiple_synapses in ("first", "last"):
                 order = np.arange(len(self))
                 if multiple_synapses == "first":

@@ -20,6 +20,13 @@ from .engine import tick_times
 class Recorder(recording.Recorder):
     _simulator = simulator
 
+    def record(self, variables, ids, sampling_interval=None, locations=None):
+        # record("all"): every recordable variable, as sPyNNaker takes it
+        # (PyNN 0.13 would iterate the letters of "all")
+        if isinstance(variables, str) and variables == "all":
+            variables = list(self.population.celltype.recordable)
+        return super().record(variables, ids, sampling_interval, locations)
+
     def _group(self):
         st = simulator.state
         if st.engine is None:

@@ -220,9 +220,10 @@ class State(common.control.BaseState):
                 self._run_realtime(n)
             else:
                 self._dispatcher = None
+                stop = self.stop_requested
                 for _ in range(n):
                     self.tick_once(late=True)
-                    if self.stop_requested.is_set():
+                    if stop._flag:  # Event.is_set() without its call (a tick of a small network is a few us)
                         break
         finally:
             self._notify_stop()

@@ -36,6 +36,14 @@ class _NeuronType:
 
     engine_build = ("curr", "lif", "exp")
 
+    def __init__(self, **parameters):
+        # sPyNNaker's cell types take initial values (v, u, isyn_exc, ...) as
+        # constructor arguments too; the Population applies them
+        init = {k: parameters.pop(k) for k in list(parameters)
+                if k in self.default_initial_values and k not in self.default_parameters}
+        super().__init__(**parameters)
+        self.initial_from_constructor = init
+
     @property
     def engine_model(self) -> str:
         return self.engine_build[0]
