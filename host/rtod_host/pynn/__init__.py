@@ -215,6 +215,15 @@ def get_machine():
     return ReplicaMachine()
 
 
+from .unsupported import install as _install  # noqa: E402
+
+# sPyNNaker-only features the replica does not have (NotImplementedError naming them)
+_install(globals(), ("StructuralMechanismStatic", "StructuralMechanismSTDP", "LastNeuronSelection", "RandomSelection",
+                     "DistanceDependentFormation", "RandomByWeightElimination"), "", "structural plasticity")
+_install(globals(), ("Convolution", "ConvolutionConnector", "PoolDense", "PoolDenseConnector"), "",
+         "sPyNNaker's local-only (convolution) synapses")
+
+
 def list_standard_models():
     """The names of the StandardCellType classes this backend implements."""
     from .standardmodels import IMPLEMENTED_CELLS

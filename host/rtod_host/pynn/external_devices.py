@@ -337,7 +337,22 @@ class SpynnakerPoissonControlConnection(SpynnakerLiveSpikesConnection):
         return out
 
 
-__all__ = ["SpikeInjector", "activate_live_output_for", "activate_live_output_to", "SpynnakerLiveSpikesConnection",
+from .unsupported import install  # noqa: E402
+
+# sPyNNaker's hardware devices and protocols: there is no board here
+_DEVICES = ("EIEIOType", "ExternalFPGARetinaDevice", "MunichRetinaDevice", "MunichMotorDevice", "ArbitraryFPGADevice",
+            "PushBotRetinaViewer", "ExternalDeviceLifControl", "SPIFRetinaDevice", "ICUBRetinaDevice",
+            "SPIFOutputDevice", "SPIFInputDevice", "MunichIoSpiNNakerLinkProtocol", "PushBotLaser", "PushBotLED",
+            "PushBotMotor", "PushBotSpeaker", "PushBotRetinaResolution", "PushBotLifEthernet",
+            "PushBotEthernetLaserDevice", "PushBotEthernetLEDDevice", "PushBotEthernetMotorDevice",
+            "PushBotEthernetSpeakerDevice", "PushBotEthernetRetinaDevice", "PushBotLifSpinnakerLink",
+            "PushBotSpiNNakerLinkLaserDevice", "PushBotSpiNNakerLinkLEDDevice", "PushBotSpiNNakerLinkMotorDevice",
+            "PushBotSpiNNakerLinkSpeakerDevice", "PushBotSpiNNakerLinkRetinaDevice", "SPIFLiveSpikesConnection",
+            "EthernetSensorPopulation", "EthernetControlPopulation")
+install(globals(), _DEVICES, "external_devices", "SpiNNaker board devices need a board")
+
+
+__all__ = list(_DEVICES) + ["SpikeInjector", "activate_live_output_for", "activate_live_output_to", "SpynnakerLiveSpikesConnection",
            "SpynnakerPoissonControlConnection", "request_stop", "run_forever", "run_sync", "continue_simulation",
            "register_database_notification_request", "add_database_socket_address",
            "add_poisson_live_rate_control"]

@@ -15,15 +15,8 @@ _NOT = ("IFCurrExpCa2Adaptive", "IFCondExpStoc", "IF_curr_dual_exp", "IF_curr_ex
         "OneToOneOffsetConnector", "WeightChangeable", "WeightChanger")
 
 
-def _missing(name: str):
-    def __init__(self, *args, **kwargs):
-        raise NotImplementedError(f"extra_models.{name} is not implemented by rtod_host.pynn (the sPyNNaker "
-                                  f"replica); implemented extra models: IFCurDelta, Izhikevich_cond (docs/snn.md)")
+from .unsupported import install  # noqa: E402
 
-    return type(name, (), {"__init__": __init__, "__doc__": f"sPyNNaker's {name}: not implemented here."})
-
-
-for _n in _NOT:
-    globals()[_n] = _missing(_n)
+install(globals(), _NOT, "extra_models", "implemented extra models: IFCurDelta, Izhikevich_cond")
 
 __all__ = ["IFCurDelta", "Izhikevich_cond"] + list(_NOT)

@@ -126,6 +126,31 @@ class Population(common.Population):
     def set_max_atoms_per_core(self, max_atoms_per_core) -> None:
         """sPyNNaker's core-splitting hint; accepted and ignored (no cores here)."""
 
+    def get_max_atoms_per_core(self):
+        """sPyNNaker's core-splitting hint: every population is one 'core' here."""
+        return self.size
+
+    def add_placement_constraint(self, x, y, p=None) -> None:
+        """sPyNNaker's placement constraint; accepted and ignored (no chips here)."""
+
+    def spinnaker_get_data(self, variable, as_matrix=False, view_indexes=None):
+        """sPyNNaker's numpy form of get_data: spikes as rows (id, time),
+        a signal as rows (id, time, value), or with as_matrix a (time x
+        neuron) matrix (utilities.neo_convertor)."""
+        from .utilities import neo_convertor
+
+        if isinstance(variable, (list, tuple)):
+            if len(variable) != 1:
+                raise ValueError("spinnaker_get_data takes one variable")
+            variable = variable[0]
+        pop = self if view_indexes is None else self[list(view_indexes)]
+        block = pop.get_data(variable)
+        if variable == "spikes":
+            return neo_convertor.convert_spikes(block)
+        if as_matrix:
+            return np.asarray(block.segments[0].filter(name=variable)[0].magnitude)
+        return neo_convertor.convert_data(block, variable)
+
     # ---------------------------------------------------------------- cells
     def _create_cells(self):
         ct = self.celltype
