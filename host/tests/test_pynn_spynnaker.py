@@ -351,3 +351,62 @@ def test_ac_and_noisy_sources_run():
     v = _v(p)
     assert (v[:6] == -65.0).all() and (v[7:, 0] != -65.0).any() and (v[7:, 1] != -65.0).any()
     sim.end()
+
+
+SPYNNAKER_SCRIPT = '''
+import numpy
+import pyNN.spiNNaker as p
+from pyNN.random import NumpyRNG, RandomDistribution
+from spynnaker.pyNN.utilities import neo_convertor
+
+p.setup(timestep=1.0, min_delay=1.0, max_delay=144.0, time_scale_factor=1)
+p.set_number_of_neurons_per_core(p.IF_curr_exp, 64)
+rng = NumpyRNG(seed=42)
+stim = p.Population(20, p.SpikeSourcePoisson(rate=30.0), label="stim", additional_parameters={"seed": 3})
+exc = p.Population(40, p.IF_curr_exp, {"tau_refrac": 2.0}, label="exc")
+inh = p.Population(10, p.IF_cond_exp(), label="inh")
+izk = p.Population(5, p.Izhikevich(a=0.02, b=0.2, c=-65.0, d=6.0, i_offset=0.0), label="izk")
+alpha = p.Population(3, p.IF_curr_alpha(tau_syn_E=2.0), label="alpha")
+exc.initialize(v=RandomDistribution("uniform", low=-65.0, high=-55.0, rng=rng))
+p.Projection(stim, exc, p.FixedProbabilityConnector(0.3, rng=rng),
+             p.StaticSynapse(weight=RandomDistribution("normal_clipped", mu=1.5, sigma=0.2, low=0.0, high=3.0, rng=rng),
+                             delay=RandomDistribution("uniform", low=1.0, high=5.0, rng=rng)))
+p.Projection(exc, inh, p.FixedNumberPreConnector(5, rng=rng), p.StaticSynapse(weight=0.05, delay=2.0))
+p.Projection(inh, exc, p.AllToAllConnector(), p.StaticSynapse(weight=0.3, delay=1.0), receptor_type="inhibitory")
+p.Projection(stim, alpha, p.FromListConnector([(0, 0, 2.0, 1.0), (1, 1, 2.0, 3.0)]))
+stdp = p.STDPMechanism(
+    timing_dependence=p.SpikePairRule(tau_plus=20.0, tau_minus=20.0, A_plus=0.01, A_minus=0.012),
+    weight_dependence=p.MultiplicativeWeightDependence(w_min=0.0, w_max=10.0), weight=6.0, delay=1.0)
+plastic = p.Projection(exc, izk, p.FixedProbabilityConnector(0.5, rng=rng), stdp, receptor_type="excitatory")
+exc[0:5].inject(p.DCSource(amplitude=0.5, start=50.0, stop=150.0))
+exc.record(["spikes", "v"])
+inh.record("spikes")
+izk.record("all")
+alpha.record(["v", "gsyn_exc"], indexes=[0, 1])
+p.run(200)
+w_before = plastic.get("weight", format="array")
+p.run(200)
+w_after = plastic.get("weight", format="array")
+data = exc.get_data()
+spikes = neo_convertor.convert_spikes(data)
+RESULT = dict(name=p.name(), exc=neo_convertor.count_spikes(data), inh=inh.get_spike_counts(),
+              izk=sum(len(s) for s in izk.get_data("spikes").segments[0].spiketrains),
+              v=exc.spinnaker_get_data("v").shape, changed=int(numpy.nansum(w_before != w_after)),
+              spikes=spikes.shape, t=p.get_current_time())
+p.end()
+'''
+
+
+def test_a_spynnaker_style_script_runs_with_its_import_lines_changed(tmp_path):
+    import runpy
+
+    text = SPYNNAKER_SCRIPT.replace("import pyNN.spiNNaker as p", "import rtod_host.pynn as p").replace(
+        "from spynnaker.pyNN.utilities import neo_convertor", "from rtod_host.pynn.utilities import neo_convertor")
+    assert text.count("rtod_host") == 2
+    f = tmp_path / "script.py"
+    f.write_text(text)
+    r = runpy.run_path(str(f))["RESULT"]
+    assert r["name"] == "rtod_host.pynn" and r["t"] == 400.0
+    assert r["exc"] > 100 and sum(r["inh"].values()) > 0 and r["izk"] > 0
+    assert r["v"] == (40 * 401, 3) and r["spikes"] == (r["exc"], 2)
+    assert r["changed"] > 0  # the plastic weights learnt between the two runs

@@ -352,7 +352,8 @@ _DEVICES = ("EIEIOType", "ExternalFPGARetinaDevice", "MunichRetinaDevice", "Muni
 install(globals(), _DEVICES, "external_devices", "SpiNNaker board devices need a board")
 
 
-__all__ = list(_DEVICES) + ["SpikeInjector", "activate_live_output_for", "activate_live_output_to", "SpynnakerLiveSpikesConnection",
+__all__ = list(_DEVICES) + [
+           "SpikeInjector", "activate_live_output_for", "activate_live_output_to", "SpynnakerLiveSpikesConnection",
            "SpynnakerPoissonControlConnection", "request_stop", "run_forever", "run_sync", "continue_simulation",
            "register_database_notification_request", "add_database_socket_address",
            "add_poisson_live_rate_control"]

@@ -8,6 +8,7 @@ import warnings
 import numpy as np
 from pyNN import common, errors
 from pyNN.parameters import LazyArray, ParameterSpace, Sequence, simplify
+from pyNN.standardmodels import StandardCellType
 
 from . import engine as E
 from . import simulator
@@ -106,8 +107,11 @@ class Population(common.Population):
         self._group = None
         self._initial = {}
         self._forced_shifts = {}  # receptor -> ring-buffer shift, set by the host stack's --param weight_shift
-        if isinstance(cellclass, type) and cellparams is None:
-            cellparams = {}
+        if not isinstance(cellclass, (type, StandardCellType)) and callable(cellclass):
+            # sPyNNaker's factories (external_devices.SpikeInjector) given like a class
+            cellclass, cellparams = cellclass(**(cellparams or {})), None
+        elif cellparams is None and isinstance(cellclass, type):
+            cellparams = {}  # a class without parameters: its defaults, as sPyNNaker builds it
         st = simulator.state
         counter = st.id_counter
         try:
@@ -125,6 +129,12 @@ class Population(common.Population):
 
     def set_max_atoms_per_core(self, max_atoms_per_core) -> None:
         """sPyNNaker's core-splitting hint; accepted and ignored (no cores here)."""
+
+    def record(self, variables, to_file=None, sampling_interval=None, locations=None, indexes=None):
+        """PyNN's record(), plus sPyNNaker's `indexes` (record only those neurons)."""
+        if indexes is not None:
+            return self[list(indexes)].record(variables, to_file, sampling_interval, locations)
+        return super().record(variables, to_file, sampling_interval, locations)
 
     def get_max_atoms_per_core(self):
         """sPyNNaker's core-splitting hint: every population is one 'core' here."""

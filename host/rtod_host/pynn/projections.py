@@ -198,8 +198,8 @@ class Projection(common.Projection):
                     return np.full(len(self), v)
             if name == "dendritic_delay_fraction":
                 return np.full(len(self), float(st.dendritic_delay_fraction))
-        raise ValueError(f"synapses of projection {self.label!r} have no attribute {name!r} "
-                         f"({', '.join(['weight', 'delay'] + ([] if not self.plastic else st.get_parameter_names()[2:]))})")
+        known = ["weight", "delay"] + (st.get_parameter_names()[2:] if self.plastic else [])
+        raise ValueError(f"synapses of projection {self.label!r} have no attribute {name!r} ({', '.join(known)})")
 
     def _get_attributes_as_list(self, names):
         self._sync_weights()

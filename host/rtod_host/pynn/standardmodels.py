@@ -196,7 +196,8 @@ _NOT_CELLS = ("IF_cond_alpha", "IF_cond_exp_gsfa_grr", "IF_facets_hardware1",
               "HH_cond_exp", "EIF_cond_alpha_isfa_ista", "EIF_cond_exp_isfa_ista", "GIF_cond_exp",
               "SpikeSourceGamma", "SpikeSourceInhGamma", "SpikeSourcePoissonRefractory", "PointNeuron")
 _NOT_SYNAPSES = ("TsodyksMarkramSynapse", "ElectricalSynapse", "SimpleStochasticSynapse",
-                 "StochasticTsodyksMarkramSynapse", "MultiQuantalSynapse", "AdditivePotentiationMultiplicativeDepression",
+                 "StochasticTsodyksMarkramSynapse", "MultiQuantalSynapse",
+                 "AdditivePotentiationMultiplicativeDepression",
                  "GutigWeightDependence", "Vogels2011Rule")
 _NOT_ELECTRODES = ()
 _NOT_COMPONENTS = ("AdExp", "LIF")  # components of PyNN's composed PointNeuron models
