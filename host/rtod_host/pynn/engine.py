@@ -50,7 +50,10 @@ IZK_MAGIC = 0.040008544921875  # "0.04", one ulp larger, as sPyNNaker has it
 IZK_MAGIC_RAW = 1311
 IZK_140_RAW = 140 << 15
 IZK_5_RAW = 5 << 15
-IZK_TQ_OFFSET_RAW = 60621  # REAL_CONST(1.85) rounded to nearest (assumed; docs/snn.md)
+# REAL_CONST(1.85): 60620 (truncated), the word found in the literal pools of
+# IZK_curr_exp.aplx and IZK_cond_exp.aplx (and in no non-Izhikevich binary), next
+# to 1311 (IZK_MAGIC_RAW); 60621 (rounded) is in none of them
+IZK_TQ_OFFSET_RAW = 60620
 IZK_THRESHOLD_MV = 30.0  # sPyNNaker's Izhikevich: static threshold 30 mV
 IZK_THRESHOLD_RAW = 30 << 15
 
