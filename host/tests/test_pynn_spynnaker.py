@@ -410,3 +410,18 @@ def test_a_spynnaker_style_script_runs_with_its_import_lines_changed(tmp_path):
     assert r["exc"] > 100 and sum(r["inh"].values()) > 0 and r["izk"] > 0
     assert r["v"] == (40 * 401, 3) and r["spikes"] == (r["exc"], 2)
     assert r["changed"] > 0  # the plastic weights learnt between the two runs
+
+
+def test_izhikevich_starts_from_its_initial_u():
+    # v = -70, u = -14 (PyNN's defaults) is the resting point of a = 0.02, b = 0.2
+    sim.setup(timestep=1.0)
+    z = sim.Population(2, sim.Izhikevich())
+    z[1:2].initialize(u=-10.0)
+    z.record(["v", "u"])
+    sim.run(50.0)
+    v = _v(z)
+    u = z.get_data("u").segments[0].filter(name="u")[0].magnitude
+    assert u[0].tolist() == [-14.0, -10.0]
+    assert np.abs(v[:, 0] + 70.0).max() < 0.5  # stays at rest
+    assert v[1:, 1].min() < -75.0  # a larger u pulls v down
+    sim.end()

@@ -167,7 +167,7 @@ class State(common.control.BaseState):
                 iv = {k: v for k, v in iv.items() if k in only}
             ie = iv.get("isyn_exc", iv.get("gsyn_exc"))
             ii = iv.get("isyn_inh", iv.get("gsyn_inh"))
-            g.set_state(v=iv.get("v"), isyn_exc=ie, isyn_inh=ii)
+            g.set_state(v=iv.get("v"), isyn_exc=ie, isyn_inh=ii, u=iv.get("u"))
 
     def build(self):
         """Bring the engine up to date with the network (called before each
