@@ -59,6 +59,21 @@ def _native_of(pop, names):
     return names
 
 
+class _ViewInitialValues(dict):
+    """initialize() on a view stores through _set_initial_value_array; what
+    PyNN then writes here is dropped, reads come from the grandparent."""
+
+    def __init__(self, view):
+        super().__init__()
+        gp = view.grandparent
+        idx = view._gp_indices()
+        for k, v in gp._initial.items():
+            dict.__setitem__(self, k, np.asarray(v)[idx])
+
+    def __setitem__(self, key, value):
+        pass
+
+
 class PopulationView(common.PopulationView):
     _assembly_class = Assembly
     _simulator = simulator
@@ -87,6 +102,12 @@ class PopulationView(common.PopulationView):
     def _set_initial_value_array(self, variable, initial_values):
         gp = self.grandparent
         gp._store_initial(variable, initial_values, self._gp_indices())
+
+    @property
+    def initial_values(self):
+        """The view's initial values, from the grandparent's (PyNN 0.13's
+        PopulationView has none, so view.initialize() failed)."""
+        return _ViewInitialValues(self)
 
 
 class Population(common.Population):
