@@ -423,5 +423,5 @@ def test_izhikevich_starts_from_its_initial_u():
     u = z.get_data("u").segments[0].filter(name="u")[0].magnitude
     assert u[0].tolist() == [-14.0, -10.0]
     assert np.abs(v[:, 0] + 70.0).max() < 0.5  # stays at rest
-    assert v[1:, 1].min() < -74.0  # a larger u pulls v down (it would not move from u = 0 the same way)
+    assert v[1:, 1].min() < -74.0  # a larger u pulls v down
     sim.end()

@@ -10,12 +10,18 @@
     sim.external_devices.activate_live_output_for(out)
     ...
 
-Built on pyNN.common like PyNN's own backends. Cell types IF_curr_exp,
-IF_cond_exp, SpikeSourceArray, SpikeSourcePoisson, SpikeInjector; every
-PyNN connector; StaticSynapse (excitatory / inhibitory); record spikes, v,
-gsyn_exc, gsyn_inh; get_data() as neo Blocks. The arithmetic is the
-reference backend's (rtod_host.snn.fixed), with sPyNNaker's ring-buffer
-weight scaling (shifts.py) and integer-tick delays of any length.
+Built on pyNN.common like PyNN's own backends. sPyNNaker 7.4.1's models
+in its fixed-point arithmetic: IF_curr_exp, IF_cond_exp, IF_curr_alpha,
+IF_curr_delta, Izhikevich, IZK_cond_exp (extra_models.Izhikevich_cond),
+SpikeSourceArray, SpikeSourcePoisson (live rate control), SpikeInjector;
+DCSource, ACSource, StepCurrentSource, NoisyCurrentSource; every PyNN
+connector; StaticSynapse and STDPMechanism (SpikePairRule with Additive /
+MultiplicativeWeightDependence); record spikes, v, u, gsyn_exc, gsyn_inh;
+get_data() as neo Blocks; sPyNNaker's own calls (name(), get_machine(),
+set_number_of_neurons_per_core, ..., utilities.neo_convertor). The
+arithmetic is the reference backend's (rtod_host.snn.fixed), with
+sPyNNaker's ring-buffer weight scaling (shifts.py) and integer-tick delays
+of any length.
 
 setup() takes sPyNNaker's arguments plus:
   mode="fixed" | "float64"  arithmetic (default fixed);

@@ -18,6 +18,11 @@ Order inside tick t for every neuron:
   4. V >= v_thresh -> spike stamped t, V = v_reset, refract = T_refract;
   5. I *= decay (each receptor).
 
+Other builds (NeuronGroup: alpha / delta synapses, Izhikevich, current
+sources) and STDP (PlasticBlock) follow the same order; docs/snn.md
+("sPyNNaker 7.4.1's models") has their formulas. Groups of up to SMALL_N
+LIF neurons take a scalar path with the same operations (_update_small).
+
 A spike emitted at tick t over a synapse of d ticks is added to ring slot
 t + d of the target's receptor. Rings are a power of two > the largest
 incoming delay long, so any integer delay works (sPyNNaker reaches delays
