@@ -155,11 +155,14 @@ def test_small_network_path_is_bit_identical_to_the_array_path(mode, celltype, m
         sim.Projection(cells, cells, sim.FixedProbabilityConnector(0.3, rng=rng),
                        sim.StaticSynapse(weight=w / 2, delay=2.0), receptor_type="inhibitory")
         cells.record(["spikes", "v", "gsyn_exc", "gsyn_inh"])
-        sim.run(300.0)
+        sim.run(1.0)
+        probed = []  # the host stack's probe of neuron 0 (hosted.py)
+        cells._group.probe = lambda *a: probed.append(a)
+        sim.run(299.0)
         assert cells._group.small == small
         seg = cells.get_data().segments[0]
         out = ([st.magnitude.tolist() for st in seg.spiketrains],
-               [s.magnitude.tolist() for s in seg.analogsignals])
+               [s.magnitude.tolist() for s in seg.analogsignals], probed)
         sim.end()
         return out
 

@@ -718,6 +718,7 @@ class NeuronGroup(Group):
         slot_e, slot_i = rings[EXC, k], rings[INH, k]
         w32 = fx.wrap32
         mkk = fx.mul_kk
+        probe = self.probe
         for i, (R, eTC, T_ref, v_rest, v_reset, v_thresh, i_off, init_e, init_i, dec_e, dec_i, E_e,
                 E_i) in enumerate(self._sp):
             x_e, x_i = slot_e[i], slot_i[i]
@@ -731,6 +732,8 @@ class NeuronGroup(Group):
                     x_i = x_i.item()
                     slot_i[i] = 0
                     ii = w32(ii + (((x_i if x_i < RING_MAX else RING_MAX) << self.shift[INH]) * init_i >> 32))
+                if probe is not None and i == 0:
+                    probe(tick, v / fx.ACCUM_ONE, ((ie >> COND_SHIFT) if cond else ie) / fx.ACCUM_ONE)
                 if rt[i] <= 0:
                     if cond:
                         exc, inh = conductance_input(ie, ii, v, E_e, E_i)
@@ -759,6 +762,8 @@ class NeuronGroup(Group):
                 if x_i:
                     slot_i[i] = 0
                     ii = ii + x_i.item() * init_i
+                if probe is not None and i == 0:
+                    probe(tick, float(v), float(ie))
                 if rt[i] <= 0:
                     if cond:
                         inp = (ie * (E_e - v) - (-(ii * (E_i - v)))) + i_off
@@ -781,7 +786,7 @@ class NeuronGroup(Group):
 
     # ---- one tick
     def update(self, tick: int) -> np.ndarray:
-        if self.small and not self.sources and self.probe is None:
+        if self.small and not self.sources:
             return self._update_small(tick)
         k = tick & self.mask
         rings = self.rings
