@@ -10,11 +10,10 @@ writes their parameters):
 - DC: amplitude while start <= t < stop;
 - AC: while start <= t < stop, offset + amplitude * sin((t - start) * f + phase)
   with f in rad/ms (frequency * 2 pi / 1000, sPyNNaker's ACSource) and phase
-  in rad; t - start is taken in ms (ticks x dt). The C source read
+  in rad; t - start is taken in ms (ticks x dt). sPyNNaker's C
   (current_source_ac.h) multiplies the tick count, which agrees at dt = 1 ms
-  and would run the sine dt times too slowly otherwise; that could not be
-  checked against the 7.4.1 binary, so the documented frequency is used
-  (docs/snn.md). The chip's fixed-point sin (sink) is replaced by
+  and runs the sine dt times too slowly otherwise: a deliberate departure,
+  so that the source has the frequency the script asks for (docs/snn.md). The chip's fixed-point sin (sink) is replaced by
   round-half-even(sin(x) * 2^15) of the accum argument (assumed);
 - Step: at most one step per tick: when t >= times[k], the amplitude becomes
   amplitudes[k] and k advances;
