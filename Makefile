@@ -26,7 +26,8 @@ SPINNAKER_PY := $(CURDIR)/build/spinnaker-venv/bin/python
 # tests again on the emulated robot in real time over loopback (the bench
 # wiring, no boards), and on the lockstep emulator with fast-forward off
 # (every quantum stepped, every loop() pass run: the same results); then a
-# subset with the Romeo's AVR ELF on simavr in the loop (~12 s)
+# subset on both Romeo tiers, native and its AVR ELF on simavr, whose
+# verdicts must agree or be explained by a marginal decision (~20 s)
 SIMAVR_SUBSET := e3_object_appearing or near_distance_fires or turn_timeout_500ms or wifi_stalls_across or boards_say_who
 # what a failing run leaves (docs/ci.md): JUnit XML per stage and, for each
 # failing rig test, its evidence under out/ci/<stage>/<test id>/
@@ -38,7 +39,7 @@ test: setup
 	$(PY) -m pytest -n 2 $(call ci_args,emu)
 	$(PY) -m pytest hil_tests --rig-target emu-rt -m "not realtime" -rs $(call ci_args,emu-rt)
 	$(PY) -m pytest hil_tests --rig-no-fast-forward -m "not realtime" $(call ci_args,no-ff)
-	$(PY) -m pytest hil_tests --romeo-core simavr -m "not realtime" -k "$(SIMAVR_SUBSET)" $(call ci_args,simavr)
+	$(PY) -m pytest hil_tests --romeo-core both -m "not realtime" -k "$(SIMAVR_SUBSET)" $(call ci_args,both)
 
 # firmware coverage (tools/rtod_tools/coverage/README.md): the whole suite
 # on the gcov build (build/coverage), then the mutation campaign, niced
