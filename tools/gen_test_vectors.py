@@ -44,8 +44,8 @@ def build() -> dict:
                    {"data": "a5", "crc": crc16(b"\xa5")}],
          "hmac_sha256": [{"key": k, "data": d, "mac": m} for k, d, m in RFC4231],
          "frames": [], "datagrams": [], "bad_datagrams": [], "streams": []}
-    cases = [(MsgType.TOF, 0, pack_payload(MsgType.TOF, 5883)),
-             (MsgType.TOF, 7, pack_payload(MsgType.TOF, 60)),
+    cases = [(MsgType.TOF, 0, pack_payload(MsgType.TOF, 5883, 0)),
+             (MsgType.TOF, 7, pack_payload(MsgType.TOF, 60, 0xFFFF)),
              (MsgType.SPIKE, 255, pack_payload(MsgType.SPIKE, 123456, 0)),
              (MsgType.CMD_SYNTH, 3, pack_payload(MsgType.CMD_SYNTH, 1, 1470, 0, 0)),
              (MsgType.TLM_SPIKE, 9, pack_payload(MsgType.TLM_SPIKE, 1000, 1000004, 17)),
@@ -53,7 +53,7 @@ def build() -> dict:
              (MsgType.ROMEO_STATUS, 200, pack_payload(MsgType.ROMEO_STATUS, 1, 2, 3, 65535, 4, 5)),
              (MsgType.CMD_TELEMETRY, 1, b"\x07"), (0x7F, 42, b""),
              (MsgType.CMD_HELLO, 3, pack_payload(MsgType.CMD_HELLO)),
-             (MsgType.CMD_HEARTBEAT, 4, pack_payload(MsgType.CMD_HEARTBEAT)),
+             (MsgType.CMD_HEARTBEAT, 4, pack_payload(MsgType.CMD_HEARTBEAT, 0x1234, 1)),
              (MsgType.TLM_IDENT, 4, pack_payload(MsgType.TLM_IDENT, 1, 2, 0x14E12BFD)),
              (MsgType.BRIDGE_IDENT, 5, pack_payload(MsgType.BRIDGE_IDENT, 2, 0, 0x85F22484)),
              (MsgType.BRIDGE_STATUS, 6, pack_payload(MsgType.BRIDGE_STATUS, 1, 2, 3, 4, 5, 6, 7, 8)),
@@ -91,8 +91,8 @@ def build() -> dict:
         {"name": "other key", "key": b"another-key-0123".hex(), "datagram": tagged.hex(), "ok": False},
         {"name": "untagged", "key": KEY.hex(), "datagram": good.hex(), "ok": False},
     ]
-    f1 = encode_frame(MsgType.TOF, 1, pack_payload(MsgType.TOF, 1000))
-    f2 = encode_frame(MsgType.TOF, 2, pack_payload(MsgType.TOF, 2000))
+    f1 = encode_frame(MsgType.TOF, 1, pack_payload(MsgType.TOF, 1000, 1))
+    f2 = encode_frame(MsgType.TOF, 2, pack_payload(MsgType.TOF, 2000, 2))
     corrupt = bytearray(f1)
     corrupt[4] ^= 0x10
     streams = [("garbage then frame", b"\x00\xff\x12" + f1),

@@ -105,6 +105,10 @@ void UartChannel::apply_faults(int64_t t, uint8_t b, bool framing_error, std::ve
   double r_drop = rng_.random();
   double r_flip = rng_.random();
   int bit = static_cast<int>(rng_.randbelow(8));  // randrange(8)
+  if (cut_) {
+    c.cut++;
+    return;
+  }
   if (r_drop < drop_prob_) {
     c.dropped++;
     return;
@@ -336,7 +340,8 @@ pyb::list bytes_to_py(const std::vector<TimedByte>& v) {
 pyb::dict uart_counters(const UartCounters& c) {
   return bindutil::named_ints({{"bytes", c.bytes}, {"delivered", c.delivered}, {"dropped", c.dropped},
                                {"flipped", c.flipped}, {"framing_errors", c.framing_errors},
-                               {"baud_mismatch", c.baud_mismatch}, {"lost_no_receiver", c.lost_no_receiver}});
+                               {"baud_mismatch", c.baud_mismatch}, {"lost_no_receiver", c.lost_no_receiver},
+                               {"cut", c.cut}});
 }
 
 pyb::dict spike_counters(const SpikeLineCounters& c) {

@@ -37,6 +37,7 @@ struct UartCounters {
   int64_t framing_errors = 0;    // characters whose stop bit sampled LOW (baud mismatch)
   int64_t baud_mismatch = 0;     // bytes sent while the two bauds disagreed
   int64_t lost_no_receiver = 0;  // bytes sent while the receiver had no baud (no begin)
+  int64_t cut = 0;               // lost while the wire was cut (scenario events uart_cut / uart_restore)
 };
 
 class UartChannel {
@@ -65,6 +66,10 @@ class UartChannel {
   double drop_prob() const { return drop_prob_; }
   double flip_prob() const { return flip_prob_; }
   double baud_tolerance() const { return baud_tolerance_; }
+  // A cut wire: every character is lost (after the fault draws, so the
+  // random streams stay aligned with an uncut run) until restored.
+  void set_cut(bool cut) { cut_ = cut; }
+  bool is_cut() const { return cut_; }
   // mismatched-baud waveform frames not yet fully sampled by the receiver
   size_t frames_pending() const { return frames_.size() - head_; }
 
@@ -90,6 +95,7 @@ class UartChannel {
   double drop_prob_;
   double flip_prob_;
   double baud_tolerance_;
+  bool cut_ = false;
   PyRandom rng_;
   UartCounters counters_;
   // frames_[head_:] and starts_[head_:] are the model's _frames / _starts

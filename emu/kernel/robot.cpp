@@ -297,6 +297,14 @@ void Robot::add_event(double t_s, bool up, const std::string& board_name) {
   events_.push_back({t_s, up, idx});
 }
 
+void Robot::add_uart_event(double t_s, bool up, const std::string& uart, int link_id) {
+  int idx = -1;
+  for (size_t i = 0; i < uarts_.size(); i++)
+    if (uarts_[i]->name == uart) idx = (int)i;
+  if (idx < 0) throw std::invalid_argument("event for unknown UART part '" + uart + "'");
+  events_.push_back({t_s, up, -1, idx, link_id});
+}
+
 void Robot::set_peek(int64_t t) {
   for (auto& b : boards_) b->api->set_peek(t);
 }
@@ -818,6 +826,12 @@ void Robot::step(int64_t t1, const std::vector<InDatagram>& in, std::vector<OutD
   grid_end_ = std::max(t1, (t_ / quantum_ns_ + 1) * quantum_ns_);
   while (next_event_ < events_.size() && events_[next_event_].t_s * 1e9 < (double)t1) {
     const Event& ev = events_[next_event_++];
+    if (ev.board < 0) {
+      uarts_[ev.uart]->ch.set_cut(!ev.up);
+      uint8_t rec[2] = {(uint8_t)ev.link_id, (uint8_t)(ev.up ? 1 : 0)};
+      trace((int64_t)(ev.t_s * 1e9), TK_LINK, rec, 2);
+      continue;
+    }
     boards_[ev.board]->api->wifi_set_link(ev.up ? 1 : 0);
     uint8_t b = ev.up ? 1 : 0;
     trace((int64_t)(ev.t_s * 1e9), TK_WIFI, &b, 1);
@@ -1096,6 +1110,7 @@ void bind_robot(py::module_& m) {
       .def("connect", &Robot::connect)
       .def("add_vcd", &Robot::add_vcd)
       .def("add_event", &Robot::add_event)
+      .def("add_uart_event", &Robot::add_uart_event)
       .def("set_trace", &Robot::set_trace)
       .def("set_console", &Robot::set_console)
       .def("set_uart_sink", &Robot::set_uart_sink)

@@ -62,6 +62,7 @@ enum TraceKind : int32_t {   // host/rtod_host/trace.py Kind
   TK_SENSOR = 0x141,
   TK_COLLISION = 0x161,
   TK_WIFI = 0x171,
+  TK_LINK = 0x172,   // one direction of a link cut / restored: link id, up (trace.py LINK_IDS)
 };
 
 struct InDatagram {
@@ -132,6 +133,9 @@ class Robot {
   void connect(const std::string& src, const std::string& dst);
   void add_vcd(const std::string& signal, const std::string& tap);
   void add_event(double t_s, bool up, const std::string& board);
+  // A UART part's wire cut (up = false) or restored at t_s; traced as
+  // TK_LINK with link_id.
+  void add_uart_event(double t_s, bool up, const std::string& uart, int link_id);
   void set_trace(bool on) { trace_on_ = on; }
   void set_console(bool on) { console_on_ = on; }
   void set_uart_sink(bool on) { uart_sink_on_ = on; }
@@ -204,7 +208,9 @@ class Robot {
   struct Event {
     double t_s;
     bool up;
-    int board;
+    int board;          // wifi: the board; -1: a UART part's wire
+    int uart = -1;
+    int link_id = 0;
   };
   std::vector<Event> events_;
   size_t next_event_ = 0;

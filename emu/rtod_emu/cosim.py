@@ -37,7 +37,13 @@ from .models.motors import MOTOR_CODES, MOTOR_SETTLE_NS, MotorTracker  # noqa: F
 from .robot import (HOST_ADDR, HUZZAH_CONSOLE_PORT, HUZZAH_LINK_PORT, NS_PER_MS, ROBOT_ADDR,  # noqa: F401
                     ROMEO_LINK_PORT, EmulatedRobot, _built, _seeds)
 from .scenario import SYNTH_MODES, Scenario, ScenarioError
-from rtod_host.trace import HostCursor, Trace
+from rtod_host.trace import HostCursor, Kind, Trace
+
+_NEVER = 2 ** 63 - 1   # a cut with no end
+
+
+def _ns(t_s: float) -> int:
+    return _NEVER if t_s == float("inf") else int(round(t_s * 1e9))
 
 # The quantum bounds the scheme's one approximation (the Romeo's UART bytes
 # reach the HUZZAH32 up to a quantum late); running to the next event, a
@@ -97,15 +103,30 @@ class LockstepRig:
         self.trace = Trace(enabled=trace)
         u = scn.links["udp"]
         (s_net,) = _seeds(scn.seed + 7919, 1)
+        # one-way faults: a direction's own loss, and the windows in which it is cut
+        loss_to = {ep: u[k] for ep, k in ((HOST_ADDR, "up_loss"), (ROBOT_ADDR, "down_loss")) if u[k] is not None}
+        cuts_to, link_recs = {}, []
+        for ep, link, lid in ((HOST_ADDR, "uplink", _robot.LINK_ID_UPLINK),
+                              (ROBOT_ADDR, "downlink", _robot.LINK_ID_DOWNLINK)):
+            ws = scn.link_windows(link)
+            if ws:
+                cuts_to[ep] = [(_ns(t0), _ns(t1)) for t0, t1 in ws]
+                for t0, t1 in cuts_to[ep]:
+                    link_recs.append((t0, lid, 0))
+                    if t1 < _NEVER:
+                        link_recs.append((t1, lid, 1))
         self.net = _built(scn, "links.udp", UdpNetwork, latency_ns=int(u["latency_ms"] * NS_PER_MS),
                           jitter_ns=int(u["jitter_ms"] * NS_PER_MS), loss=u["loss"], duplicate=u["duplicate"],
-                          reorder=u["reorder"], corrupt=u["corrupt"], seed=s_net, **scn.wifi_kwargs())
+                          reorder=u["reorder"], corrupt=u["corrupt"], seed=s_net, loss_to=loss_to,
+                          cuts_to=cuts_to, **scn.wifi_kwargs())
         min_lat = self.net.min_latency_ns
         # quantum: whole host ticks, no longer than the fastest datagram
         self.quantum_ns = max(NS_PER_MS, min(MAX_QUANTUM_NS, (min_lat // NS_PER_MS) * NS_PER_MS))
         self.robot = EmulatedRobot(scn, self.trace, console_sink=console_sink, quantum_ns=self.quantum_ns,
                                    fast_forward=self.fast_forward, sample_path=sample_path,
                                    declaration=declaration)
+        for t0, lid, up in sorted(link_recs):
+            self.trace.add(t0, Kind.LINK, bytes([lid, up]))
         self.transport = LockstepTransport(self.net)
         # session nonces from the scenario's seed: a run is reproducible
         nonces = random.Random(scn.seed + 104729)

@@ -26,9 +26,11 @@ from typing import Any, Callable
 
 from . import firmware_config
 from .board import Board
-from .scenario import FIRMWARE_IMAGES, Scenario, ScenarioError
+from .scenario import EVENTS, FIRMWARE_IMAGES, Scenario, ScenarioError
 
 NS_PER_MS = 1_000_000
+# Kind.LINK ids (rtod_host.trace.LINK_IDS)
+LINK_ID_UPLINK, LINK_ID_DOWNLINK, LINK_ID_UART_UP = 1, 2, 3
 ROBOT_ADDR = ("192.168.4.1", 8888)   # HUZZAH32 in AP mode (firmware/huzzah32/config.h)
 HOST_ADDR = ("192.168.4.2", 8889)    # the PC
 HUZZAH_LINK_PORT = 2                 # Serial2
@@ -61,7 +63,9 @@ class Declaration:
     parts: list[dict] = field(default_factory=list)
     nets: list[tuple[str, str]] = field(default_factory=list)
     vcd: dict[str, str] = field(default_factory=dict)
-    events: list[tuple[float, str, str]] = field(default_factory=list)   # (t_s, wifi_up|wifi_down, board)
+    # (t_s, event, target): wifi_up|wifi_down of a board, uart_cut|uart_restore of a UART part (the
+    # UDP direction events are the network's: cosim.py)
+    events: list[tuple[float, str, str]] = field(default_factory=list)
 
     def part(self, name: str) -> dict:
         for p in self.parts:
@@ -128,7 +132,13 @@ def declare(scn: Scenario) -> Declaration:
     ]
     d.vcd = {"trig": f"romeo.pin{trig}", "echo": "sensor.echo", "spike_line": "spike_line.out",
              "m1_dir": f"romeo.pin{m1d}", "m2_dir": f"romeo.pin{m2d}"}
-    d.events = [(0.0, "wifi_up", "huzzah32")] + [(float(t), ev, "huzzah32") for t, ev in scn.events]
+    d.events = [(0.0, "wifi_up", "huzzah32")]
+    for t, ev in scn.events:
+        link = EVENTS[ev][0]
+        if link == "wifi":
+            d.events.append((float(t), ev, "huzzah32"))
+        elif link == "uart_up":
+            d.events.append((float(t), ev, "uart_up"))
     return d
 
 
@@ -183,8 +193,12 @@ class EmulatedRobot:
             k.connect(src, dst)
         for sig, tap in d.vcd.items():
             k.add_vcd(sig, tap)
-        for t, ev, board in d.events:
-            k.add_event(float(t), ev == "wifi_up", board)
+        for t, ev, target in d.events:
+            link, up = EVENTS[ev]
+            if link == "wifi":
+                k.add_event(float(t), up, target)
+            else:   # a UART part's wire: traced as Kind.LINK with its id
+                k.add_uart_event(float(t), up, target, LINK_ID_UART_UP)
         k.set_trace(bool(self.trace.enabled))
         k.set_console(console_sink is not None)
         k.set_uart_sink(romeo_uart_sink is not None)

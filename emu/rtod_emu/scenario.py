@@ -27,6 +27,16 @@ class ScenarioError(ValueError):
     pass
 
 
+# Scripted link faults (events = [[t_s, name], ...]): the name -> (link, up).
+# wifi: the HUZZAH32's radio (both directions); uplink / downlink: one
+# direction of the UDP link only (robot -> host / host -> robot, in the
+# lockstep network); uart_up: the Romeo -> HUZZAH32 wire.
+EVENTS = {"wifi_down": ("wifi", False), "wifi_up": ("wifi", True),
+          "uplink_down": ("uplink", False), "uplink_up": ("uplink", True),
+          "downlink_down": ("downlink", False), "downlink_up": ("downlink", True),
+          "uart_cut": ("uart_up", False), "uart_restore": ("uart_up", True)}
+
+
 # Every key a scenario may hold, with its default. Nested tables are dicts.
 # Upper bounds of values that would otherwise blow up time or memory (rig
 # choices, far above any experiment: a week of virtual time, 1024 rays per
@@ -59,6 +69,8 @@ DEFAULTS: dict[str, Any] = {
     "links": {
         "udp": {"latency_ms": 3.0, "jitter_ms": 1.0, "loss": 0.0, "duplicate": 0.0,
                 "reorder": 0.0, "corrupt": 0.0,
+                # one direction's loss instead of `loss` (absent: `loss`): robot -> host, host -> robot
+                "up_loss": None, "down_loss": None,
                 # realistic WiFi (models/wifi.py, docs/emulator-models.md 3a), all off by default:
                 # heavy-tailed extra delay, Gilbert-Elliott bursts, scheduled stalls, replayed delays
                 "tail": "none", "tail_ms": 0.0, "tail_shape": 1.0, "tail_prob": 1.0, "tail_max_ms": 1000.0,
@@ -71,7 +83,7 @@ DEFAULTS: dict[str, Any] = {
     # authenticated datagrams: the bridge image built with the rig's test key
     # (huzzah32_auth) and the host given the same key (docs/protocol.md)
     "link": {"authenticated": False},
-    # optional script of injected events: [[t_s, "wifi_down"|"wifi_up"], ...]
+    # optional script of injected events: [[t_s, EVENT], ...], EVENT one of EVENTS
     "events": [],
     # skip idle loop() passes and idle quanta (exact; false: step and run everything)
     "fast_forward": True,
@@ -228,6 +240,9 @@ class Scenario:
                                 "the latency, add a tail: links.udp.tail = \"lognormal\" or \"pareto\")")
         for k in ("loss", "duplicate", "reorder", "corrupt", "tail_prob", "burst_loss"):
             num(f"links.udp.{k}", udp[k], lo=0.0, hi=1.0)
+        for k in ("up_loss", "down_loss"):
+            if udp[k] is not None:
+                num(f"links.udp.{k}", udp[k], lo=0.0, hi=1.0)
         for k in ("tail_ms", "tail_shape", "tail_max_ms", "burst_good_ms", "burst_bad_ms"):
             num(f"links.udp.{k}", udp[k], lo=0.0)
         self.wifi_kwargs()          # the WiFi effects' own checks (and the delay CSV is readable)
@@ -237,9 +252,10 @@ class Scenario:
         if not (isinstance(mp, int) and not isinstance(mp, bool) and mp >= 0):
             raise ScenarioError(f"links.spike_line.min_pulse_ns must be an integer >= 0, got {mp!r}")
         for i, ev in enumerate(d["events"]):
-            if not (isinstance(ev, list) and len(ev) == 2 and ev[1] in ("wifi_down", "wifi_up")):
-                raise ScenarioError(f"events[{i}] must be [t_s, \"wifi_down\"|\"wifi_up\"], got {ev!r}")
-            num(f"events[{i}] time", ev[0], lo=0.0)
+            if not (isinstance(ev, list) and len(ev) == 2 and isinstance(ev[1], str) and ev[1] in EVENTS):
+                raise ScenarioError(f"events[{i}] must be [t_s, EVENT] with EVENT one of {', '.join(EVENTS)}, "
+                                    f"got {ev!r}")
+            num(f"events[{i}] time", ev[0], lo=0.0, hi=MAX_DURATION_S)
         h = d["host"]
         if h["mode"] not in ("fixed", "float64"):
             raise ScenarioError(f"host.mode must be fixed or float64, got {h['mode']!r}")
@@ -285,6 +301,23 @@ class Scenario:
             return udp_wifi_kwargs(self.data["links"]["udp"], base)
         except ValueError as e:
             raise ScenarioError(f"links.udp.{e}") from None
+
+    def link_windows(self, link: str) -> list[tuple[float, float]]:
+        """The [t0, t1) windows (s) in which `link` (EVENTS) is down, from
+        the events script; an open one runs to infinity."""
+        out, down = [], None
+        for t, name in sorted(self.data["events"], key=lambda e: e[0]):
+            lk, up = EVENTS[name]
+            if lk != link:
+                continue
+            if not up and down is None:
+                down = float(t)
+            elif up and down is not None:
+                out.append((down, float(t)))
+                down = None
+        if down is not None:
+            out.append((down, math.inf))
+        return out
 
     def bridge_image(self) -> str:
         """The HUZZAH32 firmware image of this scenario."""

@@ -114,7 +114,13 @@ class Sonar:
 
     def run_until(self, t_ns: int) -> None:
         b = self.b
-        while b.run_until(t_ns):
+        while True:
+            hb = getattr(b, "_heartbeats", None)   # inject_heartbeats: each sent when due, with a fresh ack
+            stop = t_ns if hb is None else min(t_ns, hb.pump(b.now_ns))
+            if not b.run_until(stop):
+                if stop >= t_ns:
+                    break
+                continue
             now = b.now_ns
             if b.pin_state(Romeo.TRIG).out_level:
                 self.rises.append(now)
@@ -148,13 +154,20 @@ class UartRx:
     def __init__(self, board: Board, port: int):
         self.b = board
         self.port = port
-        self.dec = P.FrameDecoder()
+        # every reader of one board's port sees every frame (the heartbeat
+        # pump reads the ToFs too): one decoder per port, a queue per reader
+        hubs = board.__dict__.setdefault("_tx_hubs", {})
+        self.hub = hubs.setdefault(port, {"dec": P.FrameDecoder(), "readers": [], "log": []})
+        self.queue: list = list(self.hub["log"])   # what was read before this reader came
+        self.hub["readers"].append(self.queue)
 
     def take(self) -> list[tuple[int, P.Message]]:
-        out = []
         for t, byte in self.b.uart_take_tx(self.port):
-            for m in self.dec.feed(bytes([byte])):
-                out.append((t, m))
+            for m in self.hub["dec"].feed(bytes([byte])):
+                self.hub["log"].append((t, m))
+                for q in self.hub["readers"]:
+                    q.append((t, m))
+        out, self.queue[:] = list(self.queue), []
         return out
 
 
@@ -168,15 +181,48 @@ def inject_bytes(board: Board, port: int, t0_ns: int, data: bytes, byte_ns: int 
 HEARTBEAT_NS = 100_000_000   # the host's CMD_HEARTBEAT period (protocol.HEARTBEAT_MS)
 
 
+class _Heartbeats:
+    """The host's heartbeats as the bridge forwards them, each acknowledging
+    the newest ToF the Romeo had sent before it (a host on a perfect link):
+    injected when due by Sonar.run_until (pump), so the ack is fresh."""
+
+    def __init__(self, board: Board, port: int):
+        self.b = board
+        self.port = port
+        self.due: list[tuple[int, int]] = []   # (t_ns, seq)
+        self.rx = UartRx(board, 0)
+        self.ack: int | None = None
+
+    def pump(self, now_ns: int) -> int:
+        """Inject the heartbeats due before now + 1 ms; the instant to stop
+        at for the next one."""
+        for t, m in self.rx.take():
+            if m.type == P.MsgType.TOF:
+                self.ack = m.fields()[1]
+        while self.due and self.due[0][0] <= now_ns + 1_000_000:
+            t, seq = self.due.pop(0)
+            ack = self.ack
+            payload = P.pack_payload(P.MsgType.CMD_HEARTBEAT, 0 if ack is None else ack,
+                                     0 if ack is None else P.HEARTBEAT_ACK_VALID)
+            inject_bytes(self.b, self.port, max(t, now_ns + LINK_BYTE_NS),
+                         P.encode_frame(P.MsgType.CMD_HEARTBEAT, seq & 0xFF, payload))
+        return self.due[0][0] - 1_000_000 if self.due else 2 ** 62
+
+
 def inject_heartbeats(board: Board, port: int, t0_ns: int, t1_ns: int, seq0: int = 0) -> int:
     """CMD_HEARTBEAT frames every 100 ms from t0_ns up to t1_ns, as the
     bridge forwards the host's heartbeats (the Romeo's fail-safe stops the
-    motors after HOST_SILENCE_STOP_MS without one). Returns the next SEQ."""
-    from rtod_host import protocol as P
+    motors after HOST_SILENCE_STOP_MS without one, or when its ToFs go
+    unacknowledged that long): each acknowledges the newest ToF sent before
+    it, injected when due by Sonar.run_until. Returns the next SEQ."""
+    hb = board.__dict__.get("_heartbeats")
+    if hb is None:
+        hb = board._heartbeats = _Heartbeats(board, port)
     seq = seq0
     for t in range(t0_ns, t1_ns, HEARTBEAT_NS):
-        inject_bytes(board, port, t, P.encode_frame(P.MsgType.CMD_HEARTBEAT, seq & 0xFF))
+        hb.due.append((t, seq))
         seq += 1
+    hb.due.sort()
     return seq
 
 

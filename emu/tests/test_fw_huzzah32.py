@@ -31,7 +31,7 @@ FORWARD = 100 * US
 # ------------------------------------------------------------------ helpers
 def tof_frame(fw, seq, tof):
     P = fw.P
-    return P.encode_frame(P.MsgType.TOF, seq, P.pack_payload(P.MsgType.TOF, tof))
+    return P.encode_frame(P.MsgType.TOF, seq, P.pack_payload(P.MsgType.TOF, tof, 0))
 
 
 def spike_pulses(fw, b):
@@ -55,7 +55,7 @@ def test_boot_lines_and_wifi(fw):
     con = fw.Console(b)
     b.run_until(20 * MS)
     lines = con.poll()
-    assert lines[0] == ("BOOT", {"t": "0", "fw": "huzzah32", "proto": "2", "mode": "ap", "ssid": "robot_control",
+    assert lines[0] == ("BOOT", {"t": "0", "fw": "huzzah32", "proto": str(fw.P.VERSION), "mode": "ap", "ssid": "robot_control",
                                  "ip": "192.168.4.1", "host": "192.168.4.2:8889", "listen": "8888", "open_ap": "1",
                                  "auth": "0"})
     assert lines[1] == ("EVENT", {"t": "0", "ev": "wifi_up", "ip": "192.168.4.1"})
@@ -77,7 +77,7 @@ def test_frames_in_datagrams_out(fw):
     assert len(out) == 5
     for k, (t, m, d) in enumerate(out):
         assert (d.src_port, d.dst_ip, d.dst_port) == (8888, "192.168.4.2", 8889)
-        assert m.type == 0x01 and m.seq == k + 1 and m.fields() == (1000 + k,)   # 0: the session's ACCEPTED
+        assert m.type == 0x01 and m.seq == k + 1 and m.fields() == (1000 + k, 0)   # 0: the session's ACCEPTED
         assert ends[k] < t <= ends[k] + FORWARD
 
 
@@ -92,11 +92,11 @@ def test_garbage_between_frames_skipped_and_counted(fw):
               + b"\x55" * 10 + fc)
     ref = P.FrameDecoder()
     ref_msgs = ref.feed(stream)
-    assert [m.fields() for m in ref_msgs] == [(1111,), (2222,), (3333,)]
+    assert [m.fields() for m in ref_msgs] == [(1111, 0), (2222, 0), (3333, 0)]
     fw.inject_bytes(b, 2, 20 * MS, stream)
     b.run_until(100 * MS)
     out = fw.datagrams(b)
-    assert [(m.seq, m.fields()) for _, m, _ in out] == [(1, (1111,)), (2, (2222,)), (3, (3333,))]
+    assert [(m.seq, m.fields()) for _, m, _ in out] == [(1, (1111, 0)), (2, (2222, 0)), (3, (3333, 0))]
     assert [e["total"] for e in con.events("uart_bad_header")] == ["1"]
     assert [e["total"] for e in con.events("uart_bad_crc")] == ["1"]
     st, bs = status_at_5s(fw, b, con)
@@ -121,7 +121,7 @@ def test_frame_split_by_pause_dropped_as_truncated(fw):
     e2 = fw.inject_bytes(b, 2, t5 + 5 * MS, f2[5:])   # 5 ms pause: still one frame
     b.run_until(100 * MS)
     out = fw.datagrams(b)
-    assert [(m.seq, m.fields()) for _, m, _ in out] == [(1, (2000,))]
+    assert [(m.seq, m.fields()) for _, m, _ in out] == [(1, (2000, 0))]
     assert e2 < out[0][0] <= e2 + FORWARD
     ev = con.events("uart_truncated")
     assert len(ev) == 1 and ev[0]["total"] == "1"
@@ -216,7 +216,7 @@ def test_rejected_datagrams_no_pulse_and_counted(fw):
         (fw.spike_dgram(5), "192.168.4.2", 8889, True),    # reordered (6 behind, not seen): accepted
         (fw.spike_dgram(5), "192.168.4.2", 8889, False),   # ... once: then a duplicate
         (fw.spike_dgram(-2), "192.168.4.2", 8889, False),  # stale: before the session's first
-        (fw.host_dgram(P.MsgType.TOF, 12, 1000), "192.168.4.2", 8889, False),  # bad type
+        (fw.host_dgram(P.MsgType.TOF, 12, payload=b"\xe8\x03"), "192.168.4.2", 8889, False),  # bad type
         (fw.host_dgram(P.MsgType.SPIKE, 13, payload=b"\x01\x02"), "192.168.4.2", 8889, False),  # bad length
         (fw.spike_dgram(14), "192.168.4.2", 8889, True),   # new again (12, 13 were accepted seqs)
     ]
@@ -264,7 +264,7 @@ def test_cmd_datagrams_become_uart_frames(fw):
     times = []
     for k, (ty, pl) in enumerate(cmds):
         times.append(20 * MS + k * 10 * MS)
-        fw.from_host(b, times[-1], fw.host_dgram(ty, 500 + k, payload=pl))
+        fw.from_host(b, times[-1], fw.host_dgram(ty, 2 + k, payload=pl))
     b.run_until(60 * MS)
     frames = rx.take()
     # first the bridge's boot frame (its UART SEQ starts again: the Romeo counts gaps from there)
@@ -304,7 +304,7 @@ def test_link_down_drops_then_resumes(fw):
     b.run_until(130 * MS)
     out = fw.datagrams(b)
     # the bridge SEQ advanced for the 3 failed sends: the host sees the gap
-    assert [(m.seq, m.fields()) for _, m, _ in out] == [(5, (3000,))]
+    assert [(m.seq, m.fields()) for _, m, _ in out] == [(5, (3000, 0))]
     p = spike_pulses(fw, b)
     assert len(p) == 1 and 120 * MS < p[0][0] <= 120 * MS + PASS
     st, bs = status_at_5s(fw, b, con)
@@ -336,7 +336,7 @@ def test_flood_of_garbage_never_stalls_the_bridge(fw, spacing_us):
     assert len(p) == 1
     assert t_end + 100 * US < p[0][0] <= t_end + 100 * US + FORWARD
     out = [(m.type, m.fields()) for _, m, _ in fw.datagrams(b)]
-    assert out == [(1, (4321,))]  # the uplink kept going during the flood
+    assert out == [(1, (4321, 0))]  # the uplink kept going during the flood
     w = b.wifi_info()
     st, bs = status_at_5s(fw, b, con)
     handled = int(st["udp_malformed"]) + int(st["udp_foreign"])
@@ -390,10 +390,10 @@ def test_romeo_and_huzzah32_wired_tof_to_datagram_and_spike_to_turn(fw):
     # the session's ACCEPTED, then the TOFs (the Romeo's boot TLM_HELLO came
     # before any host session: not forwarded, counted in not_sent)
     assert msgs[0][:2] == (P.MsgType.SESSION_STATE, 0) and msgs[0][2][0] == P.SessionState.ACCEPTED
-    assert msgs[1:3] == [(0x01, 1, (1500,)), (0x01, 2, (2500,))]
+    assert msgs[1:3] == [(0x01, 1, (1500, 0)), (0x01, 2, (2500, 1))]
     assert [(e["build"], e["proto"]) for e in con.events("romeo_hello")] == [("0", str(P.VERSION))]
     # a datagram goes out right after the frame's last byte reaches the bridge
-    tof_ends = [t for t, _ in romeo_tx][8 + 7::8]
+    tof_ends = [t for t, _ in romeo_tx][8 + 9::10]
     assert out[1][0] - tof_ends[0] <= FORWARD and out[1][0] > tof_ends[0]
     # the spike datagram came back as a pulse that turned the Romeo right
     m2 = fw.levels(romeo.take_pin_events(), R.M2_DIR)

@@ -84,7 +84,7 @@ def test_forged_replayed_and_old_session_datagrams_are_all_rejected_and_counted(
 def test_everything_the_bridge_sends_is_tagged(fw):
     P = fw.P
     b, key, con = _setup(fw)
-    fw.inject_bytes(b, 2, 20 * MS, P.encode_frame(P.MsgType.TOF, 1, P.pack_payload(P.MsgType.TOF, 1000)))
+    fw.inject_bytes(b, 2, 20 * MS, P.encode_frame(P.MsgType.TOF, 1, P.pack_payload(P.MsgType.TOF, 1000, 0)))
     b.run_until(40 * MS)
     out = b.udp_take_tx()
     assert out

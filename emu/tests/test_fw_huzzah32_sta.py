@@ -18,7 +18,7 @@ def console(b: Board) -> str:
 
 
 def send_tof(b: Board, t: int, seq: int, tof: int) -> None:
-    frame = P.encode_frame(P.MsgType.TOF, seq, P.pack_payload(P.MsgType.TOF, tof))
+    frame = P.encode_frame(P.MsgType.TOF, seq, P.pack_payload(P.MsgType.TOF, tof, 0))
     b.uart_inject(2, [(t + i * BYTE_NS, x) for i, x in enumerate(frame)])
 
 

@@ -100,13 +100,13 @@ def test_consistent_readings_one_tof_per_four_with_first_value(fw):
     sent = [(t, m.fields()[0]) for t, m in msgs if m.type == 0x01]
     assert [v for _, v in sent] == [1000, 2000, 3000]
     # each frame follows the 4th reading of its group: its last stop bit ends
-    # 8 bytes (2.083 ms) after the firmware starts writing, right after the
+    # 10 bytes (2.6 ms) after the firmware starts writing, right after the
     # echo's falling edge
     for k, (t, _) in enumerate(sent):
         echo_fall = s.echoes[4 * k + 3][1]
-        first_byte_start = t - 8 * fw.LINK_BYTE_NS
+        first_byte_start = t - 10 * fw.LINK_BYTE_NS
         assert echo_fall < first_byte_start <= echo_fall + LOOP_PASS
-    assert b.uart_info(0)["tx_bytes"] == 4 * 8  # 8-byte frames, nothing else
+    assert b.uart_info(0)["tx_bytes"] == 8 + 3 * 10  # HELLO, then 10-byte ToF frames, nothing else
 
 
 def test_single_outlier_restarts_count_from_the_outlier(fw):
@@ -508,10 +508,13 @@ def test_failsafe_stops_without_heartbeats_and_resumes_on_the_next(fw):
     stops = [t for t, v in pwm1 if v == 0]
     assert len(stops) == 2 and len([t for t, v in pwm2 if v == 0]) == 2
     for stop, last_hb in zip(stops, (950 * MS, 3200 * MS)):
-        last_hb += 5 * fw.LINK_BYTE_NS   # its last byte
-        assert last_hb + 1000 * MS - MILLIS_SLACK <= stop <= last_hb + 1000 * MS + MILLIS_SLACK + LONGEST_PASS
+        last_hb += 8 * fw.LINK_BYTE_NS   # its last byte
+        # the silence, or sooner the uplink lag: the last ToF it acknowledged
+        # was sent up to one ToF period (4 pings) before it
+        early = 4 * 60 * MS
+        assert last_hb + 1000 * MS - early - MILLIS_SLACK <= stop <= last_hb + 1000 * MS + MILLIS_SLACK + LONGEST_PASS
     starts = [t for t, v in pwm1 if v != 0]
-    assert len(starts) == 1 and 3000 * MS < starts[0] <= 3000 * MS + 6 * fw.LINK_BYTE_NS + LONGEST_PASS
+    assert len(starts) == 1 and 3000 * MS < starts[0] <= 3000 * MS + 9 * fw.LINK_BYTE_NS + LONGEST_PASS
     st = _status_frames(rx)
     assert st and st[-1][1][5] == 2 and st[-1][1][4] == 5   # failsafe_stops, rx_lost
 

@@ -4,7 +4,7 @@
 
 Bridge::Bridge(const BridgeConfig& cfg, BridgeIO& io)
     : cfg_(cfg), io_(io), last_rx_ms_(0), have_session_(false), session_(0), challenge_(0),
-      challenged_once_(false), last_challenge_ms_(0), udp_seq_(0), uart_seq_(0), tx_failing_(false),
+      challenged_once_(false), last_challenge_ms_(0), last_accept_ms_(0), udp_seq_(0), uart_seq_(0), tx_failing_(false),
       pending_(0), phase_(PH_IDLE), phase_t_us_(0) {
   memset(&c_, 0, sizeof(c_));
 }
@@ -120,8 +120,9 @@ void Bridge::send_session_state(uint8_t state, uint64_t session, uint32_t seq_ec
   }
 }
 
-void Bridge::open_session(const rtod::Datagram& d) {
+void Bridge::open_session(const rtod::Datagram& d, uint32_t now_ms) {
   have_session_ = true;
+  last_accept_ms_ = now_ms;
   session_ = d.session;
   host_seq_.reset();
   host_seq_.check(d.seq);
@@ -136,7 +137,7 @@ void Bridge::open_session(const rtod::Datagram& d) {
 void Bridge::outside_session(const rtod::Datagram& d, uint32_t now_ms) {
   if (d.type == rtod::MSG_SESSION_OPEN && d.len == rtod::LEN_SESSION_OPEN && challenge_ != 0 &&
       rtod::get_u64(d.payload) == challenge_ && d.session != 0) {
-    open_session(d);
+    open_session(d, now_ms);
     return;
   }
   if (d.type == rtod::MSG_SESSION_OPEN) {
@@ -152,13 +153,30 @@ void Bridge::outside_session(const rtod::Datagram& d, uint32_t now_ms) {
     c_.udp_old_session++;
     io_.event(EV_UDP_OLD_SESSION, (uint32_t)(d.session & 0xFFFFFFFFu), c_.udp_old_session);
   }
+  send_challenge(d, now_ms);
+}
+
+bool Bridge::send_challenge(const rtod::Datagram& d, uint32_t now_ms) {
   // tell the host how to open a session here, at most once per interval
-  if (challenged_once_ && (uint32_t)(now_ms - last_challenge_ms_) < cfg_.challenge_interval_ms) return;
+  if (challenged_once_ && (uint32_t)(now_ms - last_challenge_ms_) < cfg_.challenge_interval_ms) return false;
   challenged_once_ = true;
   last_challenge_ms_ = now_ms;
   while (challenge_ == 0) challenge_ = io_.random64();
   c_.challenges++;
   send_session_state(rtod::SESSION_CHALLENGE, d.session, d.seq, false);
+  return true;
+}
+
+void Bridge::maybe_resync(const rtod::Datagram& d, uint32_t now_ms) {
+  // Everything of the open session too far ahead for a while (a gap the
+  // window cannot span, e.g. after a long WiFi outage): the host
+  // gets a challenge for it and opens a new session. A single spoofed
+  // datagram cannot do this while the genuine host's datagrams are accepted.
+  if ((uint32_t)(now_ms - last_accept_ms_) < rtod::SEQ_RESYNC_MS) return;
+  if (send_challenge(d, now_ms)) {
+    c_.resyncs++;
+    io_.event(EV_SESSION_RESYNC, (uint32_t)(d.session & 0xFFFFFFFFu), c_.resyncs);
+  }
 }
 
 void Bridge::udp_rx(const uint8_t src_ip[4], uint16_t src_port, const uint8_t* data, size_t len,
@@ -195,6 +213,11 @@ void Bridge::udp_rx(const uint8_t src_ip[4], uint16_t src_port, const uint8_t* d
       c_.udp_stale++;
       io_.event(EV_UDP_STALE, d.seq, 0);
       return;
+    case rtod::SEQ_FAR:
+      c_.udp_far++;
+      io_.event(EV_UDP_FAR, d.seq, c_.udp_far);
+      maybe_resync(d, now_us / 1000u);
+      return;
     case rtod::SEQ_REORDERED:
       c_.udp_reordered++;
       io_.event(EV_UDP_REORDERED, d.seq, 0);
@@ -204,6 +227,7 @@ void Bridge::udp_rx(const uint8_t src_ip[4], uint16_t src_port, const uint8_t* d
       break;
   }
   c_.udp_accepted++;
+  last_accept_ms_ = now_us / 1000u;
   dispatch(d, now_us);
 }
 
@@ -282,7 +306,7 @@ uint16_t Bridge::status_udp_bad() const {
 }
 
 uint16_t Bridge::status_udp_rejected() const {
-  return (uint16_t)(c_.udp_duplicate + c_.udp_stale + c_.udp_old_session + c_.session_rejected);
+  return (uint16_t)(c_.udp_duplicate + c_.udp_stale + c_.udp_far + c_.udp_old_session + c_.session_rejected);
 }
 
 uint16_t Bridge::status_not_sent() const { return (uint16_t)(c_.udp_tx_fail + c_.no_session); }

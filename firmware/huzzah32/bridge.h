@@ -23,8 +23,12 @@
 //    the Romeo (bridge's own u8 SEQ; dropped and counted if the UART TX
 //    buffer lacks room); a CMD_HELLO is also answered with a BRIDGE_IDENT
 //    datagram before it is forwarded;
-//  - foreign source, malformed, duplicate, stale, unexpected type/length:
-//    dropped and counted; a partial UART frame idle for uart_timeout_ms is
+//  - foreign source, malformed, duplicate, stale, too far ahead (a jump
+//    beyond SEQ_JUMP_MAX never moves the window), unexpected type/length:
+//    dropped and counted; when the open session has accepted nothing for
+//    SEQ_RESYNC_MS while its datagrams keep arriving stale or too far
+//    ahead, the bridge answers one with a challenge and the host opens a
+//    new session (resynchronisation); a partial UART frame idle for uart_timeout_ms is
 //    abandoned and counted as truncated. Gaps in the Romeo's frame SEQ and
 //    in the host's datagram SEQ are counted (lost; reordered ones filled in).
 #ifndef HUZZAH_BRIDGE_H
@@ -56,6 +60,8 @@ enum BridgeEvent {
   EV_UDP_OLD_SESSION,      // a: low 32 bits of the datagram's session, b: total (no session open: b counts too)
   EV_SESSION_OPEN,         // a: low 32 bits of the new session, b: sessions opened
   EV_SESSION_REJECTED,     // a: low 32 bits of the session, b: total (SESSION_OPEN without the current challenge)
+  EV_UDP_FAR,              // a: seq, b: total (a forward jump beyond SEQ_JUMP_MAX: rejected, the window stays)
+  EV_SESSION_RESYNC,       // a: low 32 bits of the session, b: total (nothing accepted for SEQ_RESYNC_MS: challenge)
   EV_COUNT
 };
 
@@ -107,6 +113,8 @@ struct BridgeCounters {
   uint32_t udp_old_session;  // valid datagram of a session that is not open here
   uint32_t udp_duplicate;    // seen already (duplicated or replayed)
   uint32_t udp_stale;        // too far behind (late or replayed)
+  uint32_t udp_far;          // too far ahead (beyond SEQ_JUMP_MAX: a spoof, or a gap the window cannot span)
+  uint32_t resyncs;          // challenges sent in the open session: nothing accepted for SEQ_RESYNC_MS
   uint32_t udp_reordered;    // late but new: accepted
   uint32_t udp_lost;         // gaps in the host's u32 SEQ not filled (yet)
   uint32_t udp_bad_type;     // valid datagram of an unexpected type or payload length
@@ -169,9 +177,11 @@ class Bridge {
   void sync_decoder_counters();
   bool authentic(const uint8_t* data, size_t len, const rtod::Datagram& d);
   void outside_session(const rtod::Datagram& d, uint32_t now_ms);
-  void open_session(const rtod::Datagram& d);
+  void open_session(const rtod::Datagram& d, uint32_t now_ms);
+  bool send_challenge(const rtod::Datagram& d, uint32_t now_ms);
   void send_session_state(uint8_t state, uint64_t session, uint32_t seq_echo, bool tracked);
   void dispatch(const rtod::Datagram& d, uint32_t now_us);
+  void maybe_resync(const rtod::Datagram& d, uint32_t now_ms);
   void write_frame(uint8_t type, const uint8_t* payload, uint8_t len);
 
   BridgeConfig cfg_;
@@ -186,6 +196,7 @@ class Bridge {
   uint64_t challenge_;
   bool challenged_once_;
   uint32_t last_challenge_ms_;
+  uint32_t last_accept_ms_;   // the open session's last accepted datagram
   uint32_t udp_seq_;
   uint8_t uart_seq_;
   bool tx_failing_;

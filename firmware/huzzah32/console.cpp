@@ -37,6 +37,7 @@ static const char* const kEventNames[EV_COUNT] = {
     "udp_foreign",     "udp_malformed",   "udp_duplicate",  "udp_stale",        "udp_reordered",
     "udp_lost",        "udp_bad_type",    "uart_tx_full",   "udp_tx_fail",      "pulse_queue_full",
     "ident",           "udp_auth",        "udp_old_session", "session_open",    "session_rejected",
+    "udp_far",         "session_resync",
 };
 static const char* const kAuthReasons[3] = {"unauthenticated", "bad_tag", "no_key"};
 
@@ -85,7 +86,11 @@ size_t format_event_line(char* out, size_t n, uint32_t now_ms, BridgeEvent ev, u
     case EV_UDP_AUTH:
       r = snprintf(out, n, "EVENT t=%lu ev=%s reason=%s total=%lu", t, name, kAuthReasons[ua < 3 ? ua : 0], ub);
       break;
+    case EV_UDP_FAR:
+      r = snprintf(out, n, "EVENT t=%lu ev=%s seq=%lu total=%lu", t, name, ua, ub);
+      break;
     case EV_UDP_OLD_SESSION:
+    case EV_SESSION_RESYNC:
     case EV_SESSION_OPEN:
     case EV_SESSION_REJECTED:
       r = snprintf(out, n, "EVENT t=%lu ev=%s session=%08lx total=%lu", t, name, ua, ub);
@@ -143,8 +148,8 @@ size_t format_status_line(char* out, size_t n, uint32_t now_ms, const Bridge& br
       "STATUS t=%lu wifi=%s ip=%u.%u.%u.%u uart_frames=%lu uart_bad_header=%lu uart_bad_crc=%lu "
       "uart_truncated=%lu uart_skipped=%lu uart_seq_lost=%lu udp_tx=%lu udp_tx_fail=%lu no_session=%lu "
       "udp_rx=%lu udp_foreign=%lu udp_malformed=%lu udp_unauth=%lu udp_bad_tag=%lu udp_tagged=%lu "
-      "udp_old_session=%lu udp_unopened=%lu udp_duplicate=%lu udp_stale=%lu udp_reordered=%lu udp_lost=%lu "
-      "udp_accepted=%lu udp_bad_type=%lu "
+      "udp_old_session=%lu udp_unopened=%lu udp_duplicate=%lu udp_stale=%lu udp_far=%lu udp_reordered=%lu udp_lost=%lu "
+      "udp_accepted=%lu udp_bad_type=%lu resyncs=%lu "
       "sessions=%lu session_rejected=%lu challenges=%lu spikes_in=%lu spikes_out=%lu pulses_pending=%lu "
       "pulse_queue_full=%lu heartbeats=%lu cmd_forwarded=%lu uart_tx_full=%lu status_sent=%lu "
       "console_skipped=%lu",
@@ -152,7 +157,8 @@ size_t format_status_line(char* out, size_t n, uint32_t now_ms, const Bridge& br
       U(c.uart_bad_header), U(c.uart_bad_crc), U(c.uart_truncated), U(c.uart_skipped), U(c.uart_seq_lost),
       U(c.udp_tx), U(c.udp_tx_fail), U(c.no_session), U(c.udp_rx), U(c.udp_foreign), U(c.udp_malformed),
       U(c.udp_unauth), U(c.udp_bad_tag), U(c.udp_tagged), U(c.udp_old_session), U(c.udp_unopened),
-      U(c.udp_duplicate), U(c.udp_stale), U(c.udp_reordered), U(c.udp_lost), U(c.udp_accepted), U(c.udp_bad_type),
+      U(c.udp_duplicate), U(c.udp_stale), U(c.udp_far), U(c.udp_reordered), U(c.udp_lost), U(c.udp_accepted),
+      U(c.udp_bad_type), U(c.resyncs),
       U(c.sessions),
       U(c.session_rejected), U(c.challenges), U(c.spikes_in), U(c.spikes_out), U(br.pulses_pending()),
       U(c.pulse_queue_full), U(c.heartbeats), U(c.cmd_forwarded), U(c.uart_tx_full), U(c.status_sent),

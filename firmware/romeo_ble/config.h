@@ -45,6 +45,17 @@ static const uint32_t TURN_TIMEOUT_MS = 500;      // forward again 500 ms after 
 // choice: 10 heartbeats, well above the UDP/UART latency and the 800 ms
 // WiFi stalls of a station in power save (docs/emulator-models.md 3a).
 static const uint32_t HOST_SILENCE_STOP_MS = 1000;
+// The same limit for the uplink: the motors stop when a ToF has waited
+// UPLINK_ACK_GRACE_MS for the host's acknowledgement (in its heartbeats) and
+// the newest ToF the host did acknowledge was sent HOST_SILENCE_STOP_MS ago
+// (uplink_ack.h). The grace is 3 heartbeat periods: an acknowledgement
+// normally takes one plus the link's latency. The ring of send times must
+// span the limit: (ring - 1) pings, at least PING_PERIOD_MS apart; 32 x 4
+// bytes of RAM.
+static const uint32_t UPLINK_ACK_GRACE_MS = 300;
+static const uint8_t UPLINK_ACK_RING = 32;
+static_assert((uint32_t)(UPLINK_ACK_RING - 1) * PING_PERIOD_MS > HOST_SILENCE_STOP_MS,
+              "UPLINK_ACK_RING must span HOST_SILENCE_STOP_MS of pings");
 static const uint8_t FORWARD_PWM = 150;
 static const uint8_t TURN_PWM = 150;
 

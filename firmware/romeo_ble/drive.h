@@ -2,12 +2,17 @@
 // robot right (M1 forward, M2 backward); forward again once TURN_TIMEOUT_MS
 // have passed since the LAST spike (every spike restarts the timeout).
 //
-// Fail-safe: the host sends a heartbeat every 100 ms (the bridge forwards
-// each as a CMD_HEARTBEAT frame); when none has been heard for
-// `silence_ms` (HOST_SILENCE_STOP_MS) the motors stop, whatever the state,
-// and the next heartbeat starts the robot forward again. The silence clock
-// starts at power-on, so a Romeo that never hears a host stops after
-// silence_ms too. Stops are counted (failsafe_stops, in ROMEO_STATUS).
+// Fail-safe, both directions of the link: the host sends a heartbeat every
+// 100 ms (the bridge forwards each as a CMD_HEARTBEAT frame) that
+// acknowledges the newest ToF it received (uplink_ack.h gives the lag of the
+// oldest ToF not acknowledged). When no heartbeat has been heard for
+// `silence_ms` (HOST_SILENCE_STOP_MS), or the uplink lag reaches it (the
+// host is alive but does not hear the robot: one-way WiFi loss, a cut
+// Romeo -> HUZZAH32 wire), the motors stop, whatever the state; the next
+// heartbeat with the lag below it starts the robot forward again. The
+// silence clock starts at power-on, so a Romeo that never hears a host
+// stops after silence_ms too. Stops are counted (failsafe_stops, in
+// ROMEO_STATUS).
 //
 // Times are millis() values (the spike ISR's stamps); all comparisons use
 // uint32_t wrap-safe subtraction. Plain C++, no Arduino dependency.
@@ -31,12 +36,13 @@ class Drive {
   // A spike whose edge happened at t_ms. Returns true if the state changed.
   // While stopped by the fail-safe a spike changes nothing.
   bool spike(uint32_t t_ms);
-  // Time passes; returns true if the state changed (turn timed out, or the
-  // host fell silent).
-  bool update(uint32_t now_ms);
-  // A heartbeat from the host at now_ms; returns true if it restarted the
-  // motors (they were stopped by the fail-safe).
-  bool host_heard(uint32_t now_ms);
+  // Time passes; returns true if the state changed (turn timed out, the
+  // host fell silent, or the uplink lag reached silence_ms).
+  bool update(uint32_t now_ms, uint32_t uplink_lag_ms = 0);
+  // A heartbeat from the host at now_ms (its acknowledgement already given
+  // to the lag); returns true if it restarted the motors (they were stopped
+  // by the fail-safe and the uplink lag is below silence_ms).
+  bool host_heard(uint32_t now_ms, uint32_t uplink_lag_ms = 0);
   DriveState state() const { return state_; }
   uint32_t last_spike_ms() const { return last_spike_ms_; }
   uint32_t spikes() const { return spikes_; }

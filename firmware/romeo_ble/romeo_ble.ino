@@ -7,7 +7,9 @@
 //  - spike line on INT0 (RISING): the ISR stamps each edge into a ring; the
 //    loop drains it into the drive state machine (forward / turn right);
 //  - fail-safe (all builds): the host's heartbeats arrive as CMD_HEARTBEAT
-//    frames; none for HOST_SILENCE_STOP_MS stops both motors until the next;
+//    frames, each acknowledging the newest ToF the host received; none for
+//    HOST_SILENCE_STOP_MS, or a ToF unacknowledged that long, stops both
+//    motors until a heartbeat finds the uplink fresh again;
 //  - test build (-DRTOD_TEST_BUILD=1): CMD_SYNTH / CMD_TELEMETRY handled,
 //    TLM_SPIKE / TLM_MOTOR / TLM_SENT / TLM_RAW sent when enabled. A
 //    production build counts and ignores CMD frames.
@@ -21,6 +23,7 @@
 #include "link_rx.h"
 #include "maxhits.h"
 #include "spike_ring.h"
+#include "uplink_ack.h"
 #if RTOD_TEST_BUILD
 #include "synth.h"
 #endif
@@ -49,6 +52,7 @@ static MaxHits filter(MAX_HITS, MAX_ERROR_US);
 static Drive drive(TURN_TIMEOUT_MS, HOST_SILENCE_STOP_MS);
 static SpikeRing<SPIKE_RING_SIZE> spikeRing;
 static LinkRx rx(UART_INTERBYTE_TIMEOUT_MS);
+static UplinkAck<UPLINK_ACK_RING> uplink(UPLINK_ACK_GRACE_MS);   // send times of the ToFs the host has not acknowledged yet
 
 static uint8_t txSeq = 0;             // UART SEQ, advanced only when a frame is sent
 static uint32_t txFrames = 0;
@@ -90,9 +94,11 @@ static bool sendFrame(uint8_t type, const uint8_t* payload, uint8_t len) {
 }
 
 static void sendTof(uint16_t tof) {
-  uint8_t p[rtod::LEN_TLM_SENT];
+  uint8_t p[rtod::LEN_TLM_SENT > rtod::LEN_TOF ? rtod::LEN_TLM_SENT : rtod::LEN_TOF];
   rtod::put_u16(p, tof);
+  rtod::put_u16(p + 2, uplink.next_seq());
   bool sent = sendFrame(rtod::MSG_TOF, p, rtod::LEN_TOF);
+  if (sent) uplink.sent(millis());   // only a ToF on the wire waits for its acknowledgement
 #if RTOD_TEST_BUILD
   if (sent && (tlmMask & rtod::TLM_BIT_SENT)) {
     rtod::put_u32(p + 2, millis());
@@ -160,7 +166,8 @@ static void serviceSpikes() {
     }
 #endif
   }
-  if (drive.update(millis())) motorChanged();
+  uint32_t now = millis();
+  if (drive.update(now, uplink.lag_ms(now))) motorChanged();
 }
 
 // ----------------------------------------------------------------- link in
@@ -175,7 +182,13 @@ static void sendIdent() {
 
 static void handleFrame(const rtod::Message& m) {
   if (m.type == rtod::MSG_CMD_HEARTBEAT) {   // the fail-safe, every build
-    if (drive.host_heard(millis())) motorChanged();
+    if (m.len != rtod::LEN_CMD_HEARTBEAT) {   // not this protocol's heartbeat: no sign of life
+      cmdIgnored++;
+      return;
+    }
+    if (m.payload[2] & rtod::HEARTBEAT_ACK_VALID) uplink.acked(rtod::get_u16(m.payload));
+    uint32_t now = millis();
+    if (drive.host_heard(now, uplink.lag_ms(now))) motorChanged();
     return;
   }
   if (m.type == rtod::MSG_CMD_HELLO) {   // identification, not a test command: every build answers

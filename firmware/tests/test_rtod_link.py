@@ -144,9 +144,13 @@ SEQ_CASES = [
     ([5, 6, 9], ["new", "new", "new"], dict(accepted=3, lost=2)),
     ([5, 9, 7, 7], ["new", "new", "reordered", "duplicate"], dict(accepted=3, lost=2, reordered=1, duplicates=1)),
     ([100, 99, 36, 35], ["new", "stale", "stale", "stale"], dict(stale=3, accepted=1)),   # before the first
-    ([0, 100, 37, 36], ["new", "new", "reordered", "stale"], dict(reordered=1, stale=1, lost=98)),   # window 64
+    ([0, 64, 1, 0], ["new", "new", "reordered", "stale"], dict(reordered=1, stale=1, lost=62)),   # window 64
     ([4294967295, 0, 1], ["new", "new", "new"], dict(lost=0, accepted=3)),
-    ([0, 2147483647], ["new", "new"], dict(lost=2147483646)),
+    # a jump beyond SEQ_JUMP_MAX (64) is `far`: dropped, counted, the window stays
+    ([0, 65, 1], ["new", "far", "new"], dict(far=1, lost=0, accepted=2)),
+    ([0, 2147483647], ["new", "far"], dict(far=1, lost=0)),
+    # one spoofed datagram 2^31 - 16 ahead locks nobody out: the genuine peer's next ones are new
+    ([7, 7 + 2**31 - 16, 8, 9, 10], ["new", "far", "new", "new", "new"], dict(far=1, lost=0, accepted=4)),
     ([0, 2147483648], ["new", "stale"], dict(stale=1)),
     ([10, 4294967290], ["new", "stale"], dict(stale=1)),   # behind the first across the wrap
 ]
@@ -159,5 +163,5 @@ def test_seq_tracker(link_driver, seqs, verdicts, counts):
     protocol = _python_protocol()
     tr = protocol.SeqTracker()
     assert [tr.check(s).value for s in seqs] == verdicts
-    for k in ("accepted", "duplicates", "stale", "reordered", "lost"):
+    for k in ("accepted", "duplicates", "stale", "reordered", "far", "lost"):
         assert r[k] == getattr(tr, k), k

@@ -12,13 +12,20 @@
   sends SPIKE / CMD_* datagrams with its own u32 sequence counter. It never
   raises on bad input.
 
-Order of checks on a received datagram (first failing check counts):
-source address (`foreign`) -> datagram codec (`short`, `magic`, `version`,
-`flags`, `too_long`, `crc`) -> authentication (`unauthenticated`,
-`bad_tag`, `tagged`) -> session (a challenge for this session is acted on;
-any other datagram of another session is `old_session`) -> sequence
-(`duplicate`, `stale`; `reordered` and `lost` are counted but the datagram
-is accepted) -> payload (`unknown_type`, `bad_length`, `wrong_direction`).
+Order of checks on a received datagram (first failing check counts), the
+cheap ones first so that a flood, even from the robot's own address, costs
+little per datagram: source address (`foreign`) -> header bytes (`short`,
+`magic`, `version`, `flags`, `too_long`) -> session id (`old_session`: a
+datagram of another session, read before any checksum) -> `crc` ->
+authentication (`unauthenticated`, `bad_tag`, `tagged`) -> a challenge for
+this session is acted on -> sequence (`duplicate`, `stale`, `far`: more than
+SEQ_JUMP_MAX ahead, the window stays; `reordered` and `lost` are counted
+but the datagram is accepted) -> payload (`unknown_type`, `bad_length`,
+`wrong_direction`). A session whose datagrams have all been far ahead for
+SEQ_RESYNC_MS (a gap the window cannot span) is renewed (`resyncs`).
+
+Every heartbeat acknowledges the tof_seq of the newest ToF accepted (the
+Romeo's end-to-end liveness of the link up, docs/protocol.md).
 The sequence check runs before the payload check because an authentic
 datagram carries a real sequence number from the peer even when this host
 does not understand its payload.
@@ -51,9 +58,12 @@ FROM_ROBOT = frozenset({MsgType.TOF, MsgType.BRIDGE_STATUS, MsgType.ROMEO_STATUS
                         MsgType.TLM_MOTOR, MsgType.TLM_SENT, MsgType.TLM_HELLO, MsgType.BRIDGE_IDENT,
                         MsgType.TLM_IDENT, MsgType.TLM_RAW,
                         MsgType.SESSION_STATE})
-SEQ_DROP_REASONS = ("duplicate", "stale")
+SEQ_DROP_REASONS = ("duplicate", "stale", "far")
 # commands waiting for the session to open (sent when it opens); more: dropped, counted
 COMMAND_QUEUE_MAX = 16
+# poll() reads the clock every this many datagrams (a clock read costs about
+# as much as rejecting a cheap datagram)
+POLL_CHECK_EVERY = 4
 # a session's u32 sequence is renewed (a new session) before it could wrap
 SESSION_SEQ_LIMIT = 0x7FFFFFFF
 
@@ -230,6 +240,10 @@ class RobotLink:
         self.challenges = 0            # bridge challenges acted on
         self.stale_challenges = 0      # challenges for this session that were not fresh (replayed)
         self.sessions_opened = 0
+        self.resyncs = 0               # sessions renewed: everything stale or far for SEQ_RESYNC_MS
+        self.tof_ack: int | None = None   # tof_seq of the newest ToF accepted (sent in every heartbeat)
+        self._now_ms = 0               # the tick of the last service() call
+        self._last_accept_ms = 0       # ... when this session last accepted a datagram
         self.last_bridge_status: tuple | None = None
         self.last_romeo_status: tuple | None = None
         self.last_hello: tuple | None = None
@@ -264,7 +278,9 @@ class RobotLink:
         while not n:
             n = int(self._nonce()) & 0xFFFFFFFFFFFFFFFF
         self._session = n
+        self._session_bytes = n.to_bytes(8, "little")   # compared with the raw header: no decoding
         self._open = False
+        self._last_accept_ms = getattr(self, "_now_ms", 0)
         self.tx_seq = 0
         self.tracker = SeqTracker()
         self._challenge = challenge
@@ -274,7 +290,7 @@ class RobotLink:
 
     def _fold(self, t: SeqTracker) -> None:
         d = self._done
-        for k in ("accepted", "duplicates", "stale", "reordered", "lost"):
+        for k in ("accepted", "duplicates", "stale", "reordered", "far", "lost"):
             setattr(d, k, getattr(d, k) + getattr(t, k))
 
     def _send_open(self) -> None:
@@ -312,10 +328,13 @@ class RobotLink:
     def service(self, t_ms: int) -> None:
         """Call at the start of host tick t_ms (before polling): sends what
         is due (every heartbeat_ms ticks, on a fixed grid)."""
+        self._now_ms = t_ms
         if t_ms < self._next_due:
             return
         if self._open:
-            self._send(MsgType.CMD_HEARTBEAT)
+            ack = self.tof_ack
+            self._send(MsgType.CMD_HEARTBEAT, 0 if ack is None else ack & 0xFFFF,
+                       0 if ack is None else protocol.HEARTBEAT_ACK_VALID)
             self.tx_heartbeats += 1
         else:
             self._send_open()
@@ -338,13 +357,26 @@ class RobotLink:
     def _handle(self, data: bytes, src: Addr) -> tuple[Received | None, str]:
         self.rx_datagrams += 1
         try:
-            src = (str(src[0]), int(src[1]))
+            ip, port = src[0], src[1]
         except Exception:  # noqa: BLE001 - a transport handing us junk must not crash us
             self.foreign += 1
             return None, "foreign"
-        if not self._from_robot(src):
+        if ip != self.robot[0] or not (self.accept_any_port or port == self.robot[1]):
             self.foreign += 1
             return None, "foreign"
+        # cheap checks on the raw bytes first (no copy, no CRC, no HMAC): a
+        # flood from the robot's address costs little per datagram
+        try:
+            n = len(data)
+            reason = self._header_reason(data, n)
+        except Exception:  # noqa: BLE001 - never raise on bad input
+            reason = "short"
+        if reason is not None:
+            self.malformed[reason] += 1
+            return None, reason
+        if data[5:13] != self._session_bytes:
+            self.old_session += 1
+            return None, "old_session"
         try:
             msg = protocol.decode_datagram(bytes(data), self.key)
         except ProtocolError as e:
@@ -359,15 +391,15 @@ class RobotLink:
         if msg.tagged and not self.key:
             self.auth["tagged"] += 1     # the robot has a key, this host has none
             return None, "tagged"
-        if msg.session != self._session:
-            self.old_session += 1
-            return None, "old_session"
         if msg.type == MsgType.SESSION_STATE and len(msg.payload) == 13 and msg.payload[0] == SessionState.CHALLENGE:
             _, challenge, echo = protocol.unpack_payload(msg.type, msg.payload)
             return None, "challenge" if self._on_challenge(challenge, echo) else "stale_challenge"
         verdict = self.tracker.check(msg.seq)
         if verdict not in ACCEPTED_VERDICTS:
+            if verdict == SeqVerdict.FAR:
+                self._maybe_resync()
             return None, verdict.name.lower()
+        self._last_accept_ms = self._now_ms
         if not self._open:
             self._opened()   # only the bridge answers in our session: it is open there
         try:
@@ -383,7 +415,10 @@ class RobotLink:
         self.by_type[mtype.name] = self.by_type.get(mtype.name, 0) + 1
         if mtype == MsgType.SESSION_STATE:
             return None, "session"
-        if mtype == MsgType.BRIDGE_STATUS:
+        if mtype == MsgType.TOF:
+            if verdict == SeqVerdict.NEW:
+                self.tof_ack = values[1]   # the newest ToF heard: the next heartbeat acknowledges it
+        elif mtype == MsgType.BRIDGE_STATUS:
             self.last_bridge_status = values
         elif mtype == MsgType.ROMEO_STATUS:
             self.last_romeo_status = values
@@ -395,12 +430,42 @@ class RobotLink:
             self.romeo_ident = values
         return Received(mtype, msg.seq, values, src), verdict.value if verdict != SeqVerdict.NEW else "accepted"
 
+    @staticmethod
+    def _header_reason(data, n: int) -> str | None:
+        """The structural checks of protocol.decode_datagram that need no
+        checksum, on the raw bytes, in its order; None when they pass."""
+        if n < protocol.DGRAM_OVERHEAD:
+            return "short"
+        if data[0] != 0x52 or data[1] != 0x54:
+            return "magic"
+        if data[2] != protocol.VERSION:
+            return "version"
+        flags = data[4]
+        if flags & ~protocol.FLAG_AUTH & 0xFF:
+            return "flags"
+        lo = protocol.DGRAM_OVERHEAD + (protocol.TAG_LEN if flags & protocol.FLAG_AUTH else 0)
+        if n < lo:
+            return "short"
+        if n > lo + protocol.MAX_PAYLOAD:
+            return "too_long"
+        return None
+
+    def _maybe_resync(self) -> None:
+        """Everything of this session far ahead for SEQ_RESYNC_MS (a gap
+        the window cannot span): a new session. One spoofed datagram cannot
+        do it while the robot's genuine datagrams are being accepted."""
+        if self._now_ms - self._last_accept_ms < protocol.SEQ_RESYNC_MS:
+            return
+        self.resyncs += 1
+        self._start_session(challenge=0)
+
     def poll(self, max_datagrams: int | None = None, budget_ns: int | None = None,
              clock: Callable[[], int] = time.perf_counter_ns) -> list[Received]:
         """Drain the transport: at most `max_datagrams`, and stopping once
-        `budget_ns` of `clock` time has gone (checked every 16 datagrams), so
-        a flood cannot hold a tick; the rest waits in the socket. Accepted
-        messages in arrival order."""
+        `budget_ns` of `clock` time has gone (checked every POLL_CHECK_EVERY
+        datagrams; a budget of 0 still takes that many), so a flood cannot
+        hold a tick; the rest waits in the socket. Accepted messages in
+        arrival order."""
         out: list[Received] = []
         n = 0
         deadline = None if budget_ns is None else clock() + budget_ns
@@ -413,7 +478,7 @@ class RobotLink:
             r = self.handle(item[0], item[1])
             if r is not None:
                 out.append(r)
-            if deadline is not None and not n & 15 and clock() >= deadline:
+            if deadline is not None and not n % POLL_CHECK_EVERY and clock() >= deadline:
                 self.poll_cut += 1
                 break
         return out
@@ -483,7 +548,7 @@ class RobotLink:
     def counters(self) -> dict:
         t = SeqTracker()
         for tr in (self._done, self.tracker):
-            for k in ("accepted", "duplicates", "stale", "reordered", "lost"):
+            for k in ("accepted", "duplicates", "stale", "reordered", "far", "lost"):
                 setattr(t, k, getattr(t, k) + getattr(tr, k))
         auth = sum(self.auth.values())
         c = {
@@ -492,17 +557,19 @@ class RobotLink:
             "foreign": self.foreign,
             "duplicate": t.duplicates,
             "stale": t.stale,
+            "far": t.far,
             "reordered": t.reordered,
             "lost": t.lost,
             "old_session": self.old_session,
             "stale_challenge": self.stale_challenges,
             "auth": dict(self.auth),
             "malformed": dict(self.malformed),
-            "dropped": (self.foreign + t.duplicates + t.stale + sum(self.malformed.values()) + auth
+            "dropped": (self.foreign + t.duplicates + t.stale + t.far + sum(self.malformed.values()) + auth
                         + self.old_session + self.stale_challenges),
             "by_type": dict(self.by_type),
             "session_open": self._open,
             "sessions_opened": self.sessions_opened,
+            "resyncs": self.resyncs,
             "challenges": self.challenges,
             "tx_datagrams": self.tx_datagrams,
             "tx_spikes": self.tx_spikes,

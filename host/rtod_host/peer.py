@@ -12,7 +12,7 @@ datagrams whose tag verifies are considered, and everything sent is tagged.
     peer = BridgePeer()
     for data in host_datagrams:
         accepted, replies = peer.receive(data)   # send the replies to the host
-    data = peer.encode(MsgType.TOF, pack_payload(MsgType.TOF, 2294))
+    data = peer.encode(MsgType.TOF, pack_payload(MsgType.TOF, 2294, 0))
 
 or, in process with a link on a MemoryTransport: `peer.serve(transport, link)`
 (e.g. after `link.service(0)`: the session opens).
@@ -36,7 +36,7 @@ class BridgePeer:
     received: list = field(default_factory=list)   # accepted datagrams, by serve()
     counters: dict = field(default_factory=lambda: {
         "malformed": 0, "auth": 0, "old_session": 0, "session_rejected": 0, "challenges": 0, "sessions": 0,
-        "duplicate": 0, "stale": 0})
+        "duplicate": 0, "stale": 0, "far": 0})
 
     def __post_init__(self):
         self._rng = random.Random(self.seed)

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import binascii
 import enum
-import hashlib
 import hmac
 import struct
 from dataclasses import dataclass, field
@@ -15,13 +14,16 @@ from dataclasses import dataclass, field
 FRAME_START = 0xA5
 MAX_PAYLOAD = 16
 MAGIC = b"RT"
-VERSION = 2
+VERSION = 3           # 3: TOF carries tof_seq, CMD_HEARTBEAT acknowledges it (2: no acknowledgement)
 TOF_MAX_US = 5883
 DGRAM_HEADER = 17    # magic(2), version, type, flags, session(8), seq(4)
 DGRAM_OVERHEAD = 19  # header + CRC
 TAG_LEN = 8          # truncated HMAC-SHA256 when FLAG_AUTH is set
 FLAG_AUTH = 0x01
 SEQ_WINDOW = 64      # receive window of the u32 datagram sequence
+SEQ_JUMP_MAX = SEQ_WINDOW   # largest accepted forward jump of a SEQ (further: `far`, the window stays)
+SEQ_RESYNC_MS = 300  # nothing accepted this long while far-ahead datagrams of the session arrive: new session
+HEARTBEAT_ACK_VALID = 0x01   # CMD_HEARTBEAT flags: tof_ack holds the tof_seq of a received ToF
 HEARTBEAT_MS = 100   # the host's CMD_HEARTBEAT period (rig choice; the Romeo stops after HOST_SILENCE_STOP_MS)
 
 
@@ -71,7 +73,7 @@ TLM_RAW_BIT = 0x08      # TLM_RAW: every ping's raw echo (what a bench recording
 
 # struct formats of each payload (little-endian)
 PAYLOAD_FORMATS: dict[MsgType, str] = {
-    MsgType.TOF: "<H",
+    MsgType.TOF: "<HH",          # tof_us, tof_seq (the Romeo's ToF counter, acknowledged by the heartbeat)
     MsgType.SPIKE: "<IB",
     # uart_bad, uart_lost, udp_bad, udp_lost, udp_rejected, udp_foreign, spikes_out, not_sent
     MsgType.BRIDGE_STATUS: "<HHHHHHHH",
@@ -85,7 +87,7 @@ PAYLOAD_FORMATS: dict[MsgType, str] = {
     MsgType.TLM_HELLO: "<BB",
     MsgType.BRIDGE_IDENT: "<BBI",
     MsgType.CMD_HELLO: "<",
-    MsgType.CMD_HEARTBEAT: "<",
+    MsgType.CMD_HEARTBEAT: "<HB",  # tof_ack, flags (HEARTBEAT_ACK_VALID)
     MsgType.TLM_IDENT: "<BBI",
     MsgType.TLM_RAW: "<HHHI",
     MsgType.SESSION_OPEN: "<Q",
@@ -227,7 +229,8 @@ class Datagram:
 
 def datagram_tag(key: bytes, body: bytes) -> bytes:
     """The 8-byte tag of a datagram's header and payload under `key`."""
-    return hmac.new(key, body, hashlib.sha256).digest()[:TAG_LEN]
+    # the one-shot C implementation: a few times faster than hmac.new (flood cost)
+    return hmac.digest(key, body, "sha256")[:TAG_LEN]
 
 
 def encode_datagram(msg_type: int, seq: int, payload: bytes = b"", session: int = 0,
@@ -283,6 +286,7 @@ class SeqVerdict(enum.Enum):
     DUPLICATE = "duplicate"
     STALE = "stale"
     REORDERED = "reordered"
+    FAR = "far"
 
 
 ACCEPTED_VERDICTS = (SeqVerdict.NEW, SeqVerdict.REORDERED)
@@ -292,8 +296,10 @@ ACCEPTED_VERDICTS = (SeqVerdict.NEW, SeqVerdict.REORDERED)
 class SeqTracker:
     """Receiver-side check of one peer's u32 datagram sequence within one
     session (docs/protocol.md, "Sequence rules"; rtod_link's SeqTracker):
-    new, reordered (late but unseen, within 64: accepted, one fewer lost),
-    duplicate (seen), stale (further behind, or before the first)."""
+    new (at most SEQ_JUMP_MAX ahead), far (further ahead: dropped, the
+    window stays), reordered (late but unseen, within 64: accepted, one
+    fewer lost), duplicate (seen), stale (further behind, or before the
+    first)."""
 
     last: int | None = None
     first: int = 0
@@ -302,6 +308,7 @@ class SeqTracker:
     duplicates: int = 0
     stale: int = 0
     reordered: int = 0
+    far: int = 0
     lost: int = 0
 
     def check(self, seq: int) -> SeqVerdict:
@@ -316,6 +323,9 @@ class SeqTracker:
             self.duplicates += 1
             return SeqVerdict.DUPLICATE
         if d < 0x80000000:
+            if d > SEQ_JUMP_MAX:      # beyond the bound: never moves the window
+                self.far += 1
+                return SeqVerdict.FAR
             self.lost += d - 1
             self.window = 1 if d >= SEQ_WINDOW else ((self.window << d) | 1) & 0xFFFFFFFFFFFFFFFF
             self.last = seq

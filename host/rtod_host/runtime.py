@@ -9,8 +9,11 @@ stack's start, 0, 1, 2 ...). Tick T is taken to happen at instant
 1. drains the link: the datagrams waiting in the transport now are
    processed (at most `max_datagrams_per_tick`, and no longer than
    `rx_budget_us`: a flood cannot stall the ticks, the rest waits in the
-   socket); each accepted TOF sets the injector's ToF (so a ToF that
-   arrived before tick T is used by tick T) and is recorded as (T, tof);
+   socket; the RealtimeRunner also cuts the budget to the time left before
+   the next tick is due, so a late tick catching up does almost no receive
+   work and the heartbeats stay on their grid); each accepted TOF sets the
+   injector's ToF (so a ToF that arrived before tick T is used by tick T)
+   and is recorded as (T, tof);
 2. `injector.tick(T)`: if it fires, `backend.inject()` (recorded as T); the
    spike acts on the neuron at T + delay (1 ms), see snn/base.py;
 3. `backend.step()` computes tick T; every output spike is sent at once as
@@ -91,12 +94,15 @@ class HostStack:
         self.clock: Callable[[int], None] | None = None
 
     # ---- one tick
-    def tick(self) -> list[int]:
+    def tick(self, rx_budget_ns: int | None = None) -> list[int]:
+        """One tick; `rx_budget_ns` overrides the receive budget for this
+        tick only (the RealtimeRunner's share of the time left)."""
         T = self.t_ms
         if self.clock is not None:
             self.clock(T)
         self.link.service(T)
-        for m in self.link.poll(self.max_datagrams_per_tick, self.rx_budget_ns):
+        budget = self.rx_budget_ns if rx_budget_ns is None else rx_budget_ns
+        for m in self.link.poll(self.max_datagrams_per_tick, budget):
             if m.type == MsgType.TOF:
                 tof = m.values[0]
                 self.injector.set_tof(tof)
@@ -315,9 +321,14 @@ class RealtimeRunner:
     main thread, so a tick is never cut in half) or KeyboardInterrupt.
     """
 
+    # what a tick needs besides receiving (injector, backend step, spikes out):
+    # kept free of receive work in the time left before the next tick is due
+    TICK_RESERVE_NS = 250_000
+
     def __init__(self, stack: HostStack, tick_ns: int = 1_000_000, spin_ns: int = 0,
-                 clock: Callable[[], int] = time.perf_counter_ns):
+                 clock: Callable[[], int] = time.perf_counter_ns, sleep: Callable[[float], None] = time.sleep):
         self.stack = stack
+        self.sleep = sleep
         self.tick_ns = int(tick_ns)
         self.spin_ns = int(spin_ns)
         self.clock = clock
@@ -370,12 +381,18 @@ class RealtimeRunner:
                 if wait > 0:
                     sleep_ns = wait - self.spin_ns
                     if sleep_ns > 0:
-                        time.sleep(sleep_ns / 1e9)
+                        self.sleep(sleep_ns / 1e9)
                     while clock() < due:
                         pass
                     continue  # re-check stop conditions after sleeping
                 lat.append(-wait)
-                stack.tick()
+                budget = stack.rx_budget_ns
+                if budget is not None:
+                    # all receive work, catch-up included, within the time left:
+                    # a late tick gets the minimum (a few datagrams) and the
+                    # schedule catches up, whatever arrives
+                    budget = max(0, min(budget, due + tick_ns - now - self.TICK_RESERVE_NS))
+                stack.tick(budget)
                 if next_status is not None and now >= next_status:
                     status(stack, self)
                     next_status += status_ns

@@ -35,6 +35,12 @@ class Kind(enum.IntEnum):
     HOST_RX = 0x153       # message accepted by the host: type, seq(2), payload[:5]
     COLLISION = 0x161     # x mm (s16), y mm (s16), box index (u16)
     WIFI = 0x171          # link up (1) / down (0)
+    LINK = 0x172          # one direction of a link cut (up 0) / restored (up 1): link id (LINK_IDS), up
+
+
+# Kind.LINK's link ids: the directions a scenario can cut (events uplink_down, ...)
+LINK_IDS = {1: "uplink (robot -> host UDP)", 2: "downlink (host -> robot UDP)",
+            3: "uart romeo -> huzzah32"}
 
 
 @dataclass

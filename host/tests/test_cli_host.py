@@ -78,7 +78,7 @@ class SynthRobot:
                 if time.monotonic() >= quiet_until:
                     break
             if host and not self.stop.is_set() and tof is not None and time.monotonic() >= next_send:
-                self.sock.sendto(self.bridge.encode(MsgType.TOF, pack_payload(MsgType.TOF, tof)), host)
+                self.sock.sendto(self.bridge.encode(MsgType.TOF, pack_payload(MsgType.TOF, tof, 0)), host)
                 next_send = time.monotonic() + 0.02
             try:
                 data, src = self.sock.recvfrom(64)

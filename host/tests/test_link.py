@@ -28,8 +28,8 @@ def make(key=None, **kw):
 def tof(peer, us, seq=None):
     """A TOF datagram of the peer's session (its next SEQ, or `seq`)."""
     if seq is None:
-        return peer.encode(MsgType.TOF, pack_payload(MsgType.TOF, us))
-    return encode_datagram(MsgType.TOF, seq, pack_payload(MsgType.TOF, us), peer.session, peer.key)
+        return peer.encode(MsgType.TOF, pack_payload(MsgType.TOF, us, 0))
+    return encode_datagram(MsgType.TOF, seq, pack_payload(MsgType.TOF, us, 0), peer.session, peer.key)
 
 
 # after make(): the challenge and the ACCEPTED were received, the ACCEPTED accepted
@@ -47,7 +47,7 @@ def test_accepts_tof_from_robot():
     tr.deliver(tof(peer, 2294), ROBOT)
     tr.deliver(tof(peer, 60), ROBOT)
     got = link.poll()
-    assert got == [Received(MsgType.TOF, 1, (2294,), ROBOT), Received(MsgType.TOF, 2, (60,), ROBOT)]
+    assert got == [Received(MsgType.TOF, 1, (2294, 0), ROBOT), Received(MsgType.TOF, 2, (60, 0), ROBOT)]
     assert got[0].tof_us == 2294
     c = link.counters()
     assert (c["rx_datagrams"], c["accepted"], c["dropped"], c["lost"]) == (OPEN_RX + 2, OPEN_ACCEPTED + 2, 0, 0)
@@ -100,7 +100,7 @@ def test_other_session_dropped():
     tr, link, peer = make()
     old = BridgePeer()
     old.session = link.session ^ 1
-    tr.deliver(old.encode(MsgType.TOF, pack_payload(MsgType.TOF, 100)), ROBOT)
+    tr.deliver(old.encode(MsgType.TOF, pack_payload(MsgType.TOF, 100, 0)), ROBOT)
     tr.deliver(tof(peer, 200), ROBOT)
     assert [m.tof_us for m in link.poll()] == [200]
     assert link.counters()["old_session"] == 1
@@ -134,7 +134,10 @@ def test_malformed_by_reason_from_vectors():
     for v in VECTORS["bad_datagrams"]:
         want[v["reason"]] = want.get(v["reason"], 0) + 1
     c = link.counters()
-    assert c["malformed"] == zero_malformed(**want)
+    # the header checks first; a datagram that passes them is of another
+    # session (the vectors' 0xABCDEF): dropped before its CRC is computed
+    crc = want.pop("crc")
+    assert c["malformed"] == zero_malformed(**want) and c["old_session"] == crc
     assert c["dropped"] == len(VECTORS["bad_datagrams"]) and c["accepted"] == OPEN_ACCEPTED
 
 
@@ -151,16 +154,16 @@ def test_unknown_type_and_bad_length():
 
 def test_duplicate_reordered_stale_lost():
     tr, link, peer = make()   # the peer's ACCEPTED was seq 0
-    for s in (100, 100, 101, 105, 103, 105 - 63, 105 - 64, 102, 106, 103):
+    for s in (60, 60, 61, 65, 63, 65 - 63, 65 - 64, 62, 66, 63, 66 + 65):
         tr.deliver(tof(peer, s, seq=s), ROBOT)
     got = [m.seq for m in link.poll()]
-    # 100 new (99 lost); 100 dup; 101 new; 105 new (3 lost); 103 reordered (one fewer lost);
-    # 42 reordered (63 behind, in the window); 41 stale (64 behind); 102 reordered;
-    # 106 new; 103 again: duplicate
-    assert got == [100, 101, 105, 103, 42, 102, 106]
+    # 60 new (59 lost); 60 dup; 61 new; 65 new (3 lost); 63 reordered (one fewer lost);
+    # 2 reordered (63 behind, in the window); 1 stale (64 behind); 62 reordered;
+    # 106 new; 63 again: duplicate; 131: 65 ahead, beyond SEQ_JUMP_MAX: far
+    assert got == [60, 61, 65, 63, 2, 62, 66]
     c = link.counters()
-    assert (c["duplicate"], c["stale"], c["reordered"], c["lost"]) == (2, 1, 3, 99 + 3 - 3)
-    assert c["accepted"] == OPEN_ACCEPTED + 7 and c["dropped"] == 3
+    assert (c["duplicate"], c["stale"], c["reordered"], c["far"], c["lost"]) == (2, 1, 3, 1, 59 + 3 - 3)
+    assert c["accepted"] == OPEN_ACCEPTED + 7 and c["dropped"] == 4
 
 
 def test_replayed_datagrams_of_any_age_dropped():
@@ -220,8 +223,8 @@ def test_poll_time_budget_keeps_the_rest():
         tr.deliver(tof(peer, s), ROBOT)
     clock = iter(range(0, 10**9, 10)).__next__   # 10 ns per reading
     got = link.poll(budget_ns=15, clock=clock)
-    assert len(got) == 32 and link.poll_cut == 1   # clock read at the start and every 16 datagrams
-    assert len(link.poll()) == 68
+    assert len(got) == 8 and link.poll_cut == 1   # clock read at the start and every 4 datagrams
+    assert len(link.poll()) == 92
 
 
 def test_junk_inputs_never_raise():
@@ -332,13 +335,13 @@ def test_with_a_key_forged_replayed_and_old_session_datagrams_are_all_rejected_a
         d[protocol.DGRAM_HEADER + 2 + rng.randrange(protocol.TAG_LEN)] ^= 1 << rng.randrange(8)
         body = bytes(d[:-2])
         forged.append(body + protocol.crc16(body).to_bytes(2, "little"))      # a bad tag, a good CRC
-    forged += [encode_datagram(MsgType.TOF, 2000 + k, pack_payload(MsgType.TOF, 9), peer.session, b"x" * 20)
+    forged += [encode_datagram(MsgType.TOF, 2000 + k, pack_payload(MsgType.TOF, 9, 0), peer.session, b"x" * 20)
                for k in range(50)]                                             # another key
-    forged += [encode_datagram(MsgType.TOF, 3000 + k, pack_payload(MsgType.TOF, 9), peer.session)
+    forged += [encode_datagram(MsgType.TOF, 3000 + k, pack_payload(MsgType.TOF, 9, 0), peer.session)
                for k in range(50)]                                             # untagged
     old = BridgePeer(key=KEY)
     old.session = link.session ^ 0xFF                                          # an old session, a valid tag
-    forged += [old.encode(MsgType.TOF, pack_payload(MsgType.TOF, 9)) for _ in range(50)]
+    forged += [old.encode(MsgType.TOF, pack_payload(MsgType.TOF, 9, 0)) for _ in range(50)]
     for d in forged + legit + legit[::-1]:                                     # replays: recent and old
         tr.deliver(d, ROBOT)
     assert link.poll() == []
@@ -354,7 +357,7 @@ def test_with_a_key_forged_replayed_and_old_session_datagrams_are_all_rejected_a
 
 def test_without_a_key_a_tagged_datagram_is_refused_and_counted():
     tr, link, peer = make()
-    tr.deliver(encode_datagram(MsgType.TOF, 5, pack_payload(MsgType.TOF, 9), peer.session, KEY), ROBOT)
+    tr.deliver(encode_datagram(MsgType.TOF, 5, pack_payload(MsgType.TOF, 9, 0), peer.session, KEY), ROBOT)
     assert link.poll() == [] and link.counters()["auth"]["tagged"] == 1
 
 

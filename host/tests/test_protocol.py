@@ -162,8 +162,11 @@ def test_seq_wraparound():
 def test_seq_largest_forward_jump_is_new_half_range_is_stale():
     t = SeqTracker()
     t.check(0)
-    assert t.check(0x7FFFFFFF) is SeqVerdict.NEW
-    assert t.lost == 0x7FFFFFFE
+    assert t.check(protocol.SEQ_JUMP_MAX) is SeqVerdict.NEW
+    assert t.lost == protocol.SEQ_JUMP_MAX - 1
+    assert t.check(2 * protocol.SEQ_JUMP_MAX + 1) is SeqVerdict.FAR   # beyond the bound: the window stays
+    assert (t.last, t.far, t.lost) == (protocol.SEQ_JUMP_MAX, 1, protocol.SEQ_JUMP_MAX - 1)
+    assert t.check(0x7FFFFFFF) is SeqVerdict.FAR
     t = SeqTracker()
     t.check(0)
     assert t.check(0x80000000) is SeqVerdict.STALE   # not ahead: behind by 2^31
@@ -177,9 +180,9 @@ def test_seq_window_edge():
     assert t.check(100 - 64) is SeqVerdict.STALE
     t = SeqTracker()
     t.check(0)
-    t.check(200)                                        # a jump larger than the window
-    assert t.check(137) is SeqVerdict.REORDERED and t.lost == 198
-    assert t.check(136) is SeqVerdict.STALE
+    t.check(64)                                         # the largest jump: the window shifted out
+    assert t.check(1) is SeqVerdict.REORDERED and t.lost == 62
+    assert t.check(0) is SeqVerdict.STALE
 
 
 # ------------------------------------------------------ property tests
@@ -251,7 +254,7 @@ def test_seq_tracker_accounting(seqs):
         v = t.check(s)
         if v in protocol.ACCEPTED_VERDICTS:
             got.append(s)
-    assert t.accepted + t.duplicates + t.stale == len(seqs)
+    assert t.accepted + t.duplicates + t.stale + t.far == len(seqs)
     assert len(set(got)) == len(got) == t.accepted
     if got:
         assert t.lost == (t.last - t.first + 1) - len(got)

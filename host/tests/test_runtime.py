@@ -71,7 +71,7 @@ def reference_backend():
 def tof(tr, seq, us):
     """A TOF datagram of the session open on `tr` (open_link): its bridge
     SEQ is seq + 1 (the bridge's SESSION_STATE ACCEPTED was 0)."""
-    return dgram(tr, MsgType.TOF, seq, pack_payload(MsgType.TOF, us))
+    return dgram(tr, MsgType.TOF, seq, pack_payload(MsgType.TOF, us, 0))
 
 
 def dgram(tr, msg_type, seq, payload):
@@ -300,7 +300,7 @@ class RobotPeer:
         try:
             while time.monotonic() < deadline and len(self.spikes) < self.want:
                 if self.bridge.session is not None and time.monotonic() >= next_send:
-                    self.sock.sendto(self.bridge.encode(MsgType.TOF, pack_payload(MsgType.TOF, self.tof_us)),
+                    self.sock.sendto(self.bridge.encode(MsgType.TOF, pack_payload(MsgType.TOF, self.tof_us, 0)),
                                      host_addr)
                     self.sent += 1
                     next_send = time.monotonic() + self.every_s

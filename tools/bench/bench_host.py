@@ -110,7 +110,7 @@ def make_backend(kind: str):
 
 
 def _tof(peer, us):
-    return peer.encode(MsgType.TOF, protocol.pack_payload(MsgType.TOF, us))
+    return peer.encode(MsgType.TOF, protocol.pack_payload(MsgType.TOF, us, 0))
 
 
 def _serve(s, peer, host_addr, data):

@@ -92,6 +92,9 @@ def describe(kind: int, data: bytes) -> str:
             return f"at ({x / 1000:.3f}, {y / 1000:.3f}) m, box {i}"
         if k == Kind.WIFI:
             return "link up" if data[0] else "link down"
+        if k == Kind.LINK:
+            from rtod_host.trace import LINK_IDS
+            return f"{LINK_IDS.get(data[0], f'link {data[0]}')} {'restored' if data[1] else 'cut'}"
     except (struct.error, IndexError, ValueError):
         pass
     return data.hex()

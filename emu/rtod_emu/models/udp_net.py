@@ -12,6 +12,13 @@ send instant); a "reordered" datagram gets an extra delay drawn uniformly in
 duplicate is a second copy with its own jitter draw.  Payloads are untouched
 unless ``corrupt`` > 0 (one byte XORed with a random non-zero value).
 
+One-way faults (keyword-only): ``loss_to`` overrides ``loss`` for the
+datagrams towards one endpoint (one direction: the scenario's
+links.udp.up_loss / down_loss), and ``cuts_to`` lists the [t0, t1) windows
+in which every datagram sent towards an endpoint is lost (the events
+uplink_down / uplink_up, downlink_down / downlink_up). Neither takes a draw
+of its own.
+
 Realistic WiFi effects (keyword-only, all off by default; ``wifi.py``):
 a heavy-tailed extra delay (``tail``), Gilbert-Elliott burst loss
 (``burst``), scheduled stalls (``stalls``, ``stall_mode``) and a replayed
@@ -55,6 +62,7 @@ class LinkCounters:
     # realistic WiFi effects (wifi.py); burst_lost and stall_lost are in `lost` too
     burst_lost: int = 0
     stall_lost: int = 0
+    cut_lost: int = 0         # sent while this direction was cut (cuts_to); in `lost` too
     stalled: int = 0          # held by a stall (hold mode), delivered after it
     tail_delayed: int = 0     # got a tail delay > 0
 
@@ -77,7 +85,8 @@ class UdpNetwork:
                  reorder_delay_ns: tuple[int, int] = (2_000_000, 5_000_000),
                  corrupt: float = 0.0, seed: int = 0, *, tail: TailDelay | None = None,
                  burst: BurstLoss | None = None, stalls=(), stall_mode: str = "hold",
-                 delay_trace: DelayTrace | None = None):
+                 delay_trace: DelayTrace | None = None, loss_to: dict | None = None,
+                 cuts_to: dict | None = None):
         self.latency_ns = check_nonneg("latency_ns", latency_ns, integer=True)
         self.jitter_ns = check_nonneg("jitter_ns", jitter_ns, integer=True)
         self.loss = check_prob("loss", loss)
@@ -124,6 +133,20 @@ class UdpNetwork:
         self._wifi = any(x is not None for x in (tail, burst, delay_trace)) or bool(self.stalls)
         self._wrng = random.Random(f"wifi:{seed}")
         self._n_sent = 0
+        self.loss_to = {_check_endpoint("loss_to", ep): check_prob(f"loss_to[{ep}]", p)
+                        for ep, p in (loss_to or {}).items()}
+        self.cuts_to: dict[Endpoint, list[tuple[int, int]]] = {}
+        for ep, windows in (cuts_to or {}).items():
+            ws = []
+            for w in windows:
+                try:
+                    t0, t1 = int(w[0]), int(w[1])
+                except (TypeError, ValueError, IndexError):
+                    raise ValueError(f"cuts_to[{ep}]: windows must be (t0_ns, t1_ns) pairs, got {w!r}") from None
+                if t1 < t0:
+                    raise ValueError(f"cuts_to[{ep}]: window ends before it starts: {w!r}")
+                ws.append((t0, t1))
+            self.cuts_to[_check_endpoint("cuts_to", ep)] = sorted(ws)
 
     # ------------------------------------------------------------------ API
     @property
@@ -169,7 +192,11 @@ class UdpNetwork:
             u_pick2, u_val2 = uniform_open(w), uniform_open(w)
             n = self._n_sent
             self._n_sent += 1
-        if r_loss < self.loss:
+        if any(t0 <= t_ns < t1 for t0, t1 in self.cuts_to.get(dst, ())):
+            c.lost += 1
+            c.cut_lost += 1
+            return
+        if r_loss < self.loss_to.get(dst, self.loss):
             c.lost += 1
             return
         stall_end = None

@@ -172,7 +172,7 @@ const char* dgram_status_name(DgramStatus s) {
 
 SeqTracker::SeqTracker()
     : has_last(false), first(0), last(0), window(0), accepted(0), duplicates(0), stale(0), reordered(0),
-      lost(0) {}
+      far(0), lost(0) {}
 
 void SeqTracker::reset() {
   has_last = false;
@@ -194,6 +194,10 @@ SeqVerdict SeqTracker::check(uint32_t seq) {
     return SEQ_DUPLICATE;
   }
   if (d < 0x80000000UL) {
+    if (d > SEQ_JUMP_MAX) {   // beyond the bound: never moves the window
+      far++;
+      return SEQ_FAR;
+    }
     lost += d - 1;
     window = d >= SEQ_WINDOW ? 1 : ((window << d) | 1);
     last = seq;

@@ -27,7 +27,8 @@
 namespace rtod {
 
 // ------------------------------------------------------------------ constants
-static const uint8_t PROTO_VERSION = 2;      // TLM_HELLO's proto version and the datagram VERSION
+static const uint8_t PROTO_VERSION = 3;      // TLM_HELLO's proto version and the datagram VERSION
+                                             // (3: TOF carries tof_seq, CMD_HEARTBEAT acknowledges it)
 static const uint8_t FRAME_START = 0xA5;
 static const uint8_t MAX_PAYLOAD = 16;
 static const uint8_t FRAME_OVERHEAD = 6;     // start, len, type, seq, crc(2)
@@ -41,11 +42,19 @@ static const uint8_t DGRAM_MAX = DGRAM_OVERHEAD + TAG_LEN + MAX_PAYLOAD;   // 43
 static const uint8_t FLAG_AUTH = 0x01;       // an 8-byte tag follows the payload
 static const uint16_t TOF_MAX_US = 5883;
 static const uint8_t SEQ_WINDOW = 64;        // receive window of the u32 datagram sequence
+// The largest forward jump of a datagram SEQ that is accepted: no further
+// than the window, so that no single datagram (a spoofed one, without a key)
+// can push the window past the genuine peer's next datagrams; a larger jump
+// is `far`: dropped, counted, the window stays (docs/protocol.md).
+static const uint32_t SEQ_JUMP_MAX = SEQ_WINDOW;
+// A receiver that has accepted nothing for this long while datagrams of the
+// open session keep arriving too far ahead resynchronises through a new session.
+static const uint32_t SEQ_RESYNC_MS = 300;
 static const uint32_t FIRMWARE_ID = (uint32_t)RTOD_FIRMWARE_ID;   // 0: built outside the rig
 
 // Message types (docs/protocol.md, "Message types").
 enum MsgType {
-  MSG_TOF = 0x01,            // u16 tof_us
+  MSG_TOF = 0x01,            // u16 tof_us, u16 tof_seq (the Romeo's ToF counter)
   MSG_SPIKE = 0x02,          // u32 t_ms, u8 neuron
   MSG_BRIDGE_STATUS = 0x03,  // u16 x 8: uart_bad, uart_lost, udp_bad, udp_lost, udp_rejected, udp_foreign,
                              //         spikes_out, not_sent
@@ -54,7 +63,8 @@ enum MsgType {
   MSG_CMD_SYNTH = 0x10,      // u8 mode, u16 a, u16 b, u16 step          (test builds)
   MSG_CMD_TELEMETRY = 0x11,  // u8 mask                                   (test builds)
   MSG_CMD_HELLO = 0x12,      // (empty): who are you? -> BRIDGE_IDENT + TLM_IDENT (all builds)
-  MSG_CMD_HEARTBEAT = 0x18,  // (empty): the host is alive (every 100 ms); the Romeo's fail-safe
+  MSG_CMD_HEARTBEAT = 0x18,  // u16 tof_ack, u8 flags: the host is alive (every 100 ms) and the newest ToF it
+                             // received (flags bit 0: tof_ack valid); the Romeo's fail-safe
   MSG_TLM_SPIKE = 0x20,      // u32 millis, u32 micros, u16 spike count   (test builds)
   MSG_TLM_MOTOR = 0x21,      // u8 state, u32 millis                      (test builds)
   MSG_TLM_SENT = 0x22,       // u16 tof_us, u32 millis                    (test builds)
@@ -67,7 +77,7 @@ enum MsgType {
 };
 
 // Payload sizes of the known types.
-static const uint8_t LEN_TOF = 2;
+static const uint8_t LEN_TOF = 4;
 static const uint8_t LEN_SPIKE = 5;
 static const uint8_t LEN_BRIDGE_STATUS = 16;
 static const uint8_t LEN_ROMEO_STATUS = 12;
@@ -79,7 +89,8 @@ static const uint8_t LEN_TLM_SENT = 6;
 static const uint8_t LEN_TLM_HELLO = 2;
 static const uint8_t LEN_BRIDGE_IDENT = 6;
 static const uint8_t LEN_CMD_HELLO = 0;
-static const uint8_t LEN_CMD_HEARTBEAT = 0;
+static const uint8_t LEN_CMD_HEARTBEAT = 3;
+static const uint8_t HEARTBEAT_ACK_VALID = 0x01;   // CMD_HEARTBEAT flags: tof_ack holds a received ToF's tof_seq
 static const uint8_t LEN_TLM_IDENT = 6;
 static const uint8_t LEN_TLM_RAW = 10;
 static const uint8_t LEN_SESSION_OPEN = 8;
@@ -257,11 +268,12 @@ bool datagram_tag_ok(const uint8_t* data, size_t len, const LinkKey& key);
 const char* dgram_status_name(DgramStatus s);
 
 // ------------------------------------------------------------ sequence check
-enum SeqVerdict { SEQ_NEW = 0, SEQ_DUPLICATE = 1, SEQ_STALE = 2, SEQ_REORDERED = 3 };
+enum SeqVerdict { SEQ_NEW = 0, SEQ_DUPLICATE = 1, SEQ_STALE = 2, SEQ_REORDERED = 3, SEQ_FAR = 4 };
 
 // Receiver-side check of one peer's u32 datagram sequence within one
 // session (docs/protocol.md, "Sequence rules"): d = (seq - last) mod 2^32;
-// first: new; d == 0: duplicate; 1 <= d < 2^31: new (d - 1 counted lost);
+// first: new; d == 0: duplicate; 1 <= d <= SEQ_JUMP_MAX: new (d - 1
+// counted lost); SEQ_JUMP_MAX < d < 2^31: far (dropped, the window stays);
 // behind by 1..63 and not yet seen: reordered (accepted; one fewer lost),
 // seen: duplicate; further behind, or before the first: stale. Every
 // replay of an accepted datagram is a duplicate or stale, at any age.
@@ -279,6 +291,7 @@ class SeqTracker {
   uint32_t duplicates;
   uint32_t stale;
   uint32_t reordered;
+  uint32_t far;           // forward jumps beyond SEQ_JUMP_MAX (rejected)
   uint32_t lost;          // gaps not (yet) filled by a reordered datagram
 };
 

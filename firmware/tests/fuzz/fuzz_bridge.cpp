@@ -61,7 +61,7 @@ void check(const Bridge& b, const BridgeConfig& cfg) {
   const BridgeCounters& c = b.counters();
   assert(c.udp_rx == c.udp_foreign + c.udp_malformed + c.udp_unauth + c.udp_bad_tag + c.udp_tagged +
                          c.udp_old_session + c.session_rejected + c.udp_unopened + c.udp_duplicate + c.udp_stale +
-                         c.udp_accepted);
+                         c.udp_far + c.udp_accepted);
   assert(c.spikes_in == c.spikes_out + b.pulses_pending() + c.pulse_queue_full);
   assert(b.pulses_pending() <= cfg.pulse_queue_max);
   assert(c.udp_lost == b.host_seq().lost);

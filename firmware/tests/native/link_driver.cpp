@@ -117,13 +117,13 @@ int main() {
       SeqTracker tr;
       unsigned long sq;
       std::string verdicts;
-      static const char* names[] = {"new", "duplicate", "stale", "reordered"};
+      static const char* names[] = {"new", "duplicate", "stale", "reordered", "far"};
       while (in >> sq) verdicts += std::string(verdicts.empty() ? "" : ", ") + "\"" + names[tr.check((uint32_t)sq)] + "\"";
       std::printf(
           "{\"verdicts\": [%s], \"accepted\": %u, \"duplicates\": %u, \"stale\": %u, \"reordered\": %u, "
-          "\"lost\": %u}\n",
+          "\"far\": %u, \"lost\": %u}\n",
           verdicts.c_str(), (unsigned)tr.accepted, (unsigned)tr.duplicates, (unsigned)tr.stale,
-          (unsigned)tr.reordered, (unsigned)tr.lost);
+          (unsigned)tr.reordered, (unsigned)tr.far, (unsigned)tr.lost);
     } else {
       std::printf("{\"error\": \"unknown command\"}\n");
     }
