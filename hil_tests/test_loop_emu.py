@@ -84,7 +84,8 @@ def test_udp_duplicates_and_reordering_are_dropped_by_both_ends(make_rig):
 def test_uart_bit_flips_are_caught_by_the_crc_and_the_loop_keeps_working(make_rig):
     rig = make_rig("e1_threshold", duration_s=20.0, synth={"a": 1177}, links={"uart": {"flip": 0.02}})
     resend_synth(rig, 1177)
-    rig.run_for(19.0)
+    resend_synth(rig, 1177)   # a 13-byte CMD_SYNTH frame is corrupted 23 % of the time at this flip rate
+    rig.run_for(18.0)
     s = rig.emu.summary()
     assert s["drops"]["uart_romeo_to_huzzah32"]["flipped"] > 0
     assert s["drops"]["bridge"]["uart_bad"] > 0        # the bridge's decoder rejected the corrupted frames

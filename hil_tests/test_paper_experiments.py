@@ -121,10 +121,19 @@ def test_wifi_stalls_across_the_500_ms_turn_timeout(run):
     # Romeo's millis() moves in 1.024 ms steps: +-5 ms) ...
     last = max(t for t in pulses if t < s2 + 5)
     fwd = [t / MS for t, st in motor if st == 0 and t / MS > first_turn]
-    assert len(fwd) == 1 and 495 <= fwd[0] - last <= 505 and fwd[0] < s2 + d2
-    # ... and turning again as soon as the held spikes arrive after the stall
+    assert 495 <= fwd[0] - last <= 505 and fwd[0] < s2 + d2
+    # ... then the uplink fail-safe (protocol 3): no ToF got through for
+    # HOST_SILENCE_STOP_MS counted from the last one the host acknowledged,
+    # up to a ToF period (240 ms) before the 800 ms stall: a short stop, the
+    # motors back with the first acknowledgement after it
+    stops = [t / MS for t, st in motor if st == 2]
+    assert len(stops) == 1 and s2 + d2 - 240 <= stops[0] < s2 + d2
+    # (the held ToFs reach the host at the stall's end, its next heartbeat
+    # on the 100 ms grid acknowledges them)
+    assert len(fwd) == 2 and s2 + d2 <= fwd[1] <= s2 + d2 + 120
+    # ... and turning again at the first spike once the motors run again
     again = [t / MS for t, st in motor if st == 1 and t / MS > fwd[0]]
-    assert again and s2 + d2 <= again[0] <= s2 + d2 + 10
+    assert again and fwd[1] <= again[0] <= fwd[1] + 30
     # held, not lost: the network lost nothing, and the spikes held by the long
     # stall arrive in one burst right after it
     assert sum(c["lost"] for c in rig.summary()["drops"]["udp"].values()) == 0

@@ -1,9 +1,12 @@
 // esp_random.h - ESP-IDF's random number source (HUZZAH32 only).
 //
-// On the chip it is the hardware RNG. Here it is a fixed-seed splitmix64
-// per board, so a run is reproducible (the same run draws the same
-// numbers; a bridge's session challenges are the same in every run);
-// every call is an observable change (never skipped as idle).
+// On the chip it is the hardware RNG (a true RNG only while the radio is
+// on: the bridge draws its session challenges after WiFi is up). Here it is
+// a splitmix64 per board, seeded per boot by the rig (set_config
+// random_seed: from the scenario's seed and the boot in lockstep runs, so a
+// run is reproducible; from the OS's entropy in real time unless a seed is
+// given), so two boots never share their challenges; every call is an
+// observable change (never skipped as idle).
 #pragma once
 
 #include <stdint.h>

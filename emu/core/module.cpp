@@ -523,6 +523,8 @@ static void rtod_init_module(py::module_& m) {
           } else if (kv.first == "fast_forward") {
             g.ff.enabled = kv.second != 0;
             g.ff.want_snap = g.ff.prev_clean = false;
+          } else if (kv.first == "random_seed") {
+            rtod::esp_random_seed((uint64_t)kv.second);
           } else {
             throw py::key_error("unknown config '" + kv.first + "'");
           }
@@ -530,5 +532,5 @@ static void rtod_init_module(py::module_& m) {
       },
       py::arg("config"),
       "Board settings: udp_rx_queue (datagrams queued per socket, default 6); fast_forward (1, default: "
-      "skip idle loop() passes, verified; 0: run every pass).");
+      "skip idle loop() passes, verified; 0: run every pass); random_seed (the ESP32's esp_random, per boot).");
 }

@@ -289,6 +289,7 @@ struct Board {
 extern Board g;
 
 // ------------------------------------------------------------ time & fiber
+void esp_random_seed(uint64_t seed);   // the HUZZAH32 esp_random stream (esp_random.cpp; no-op elsewhere)
 void charge_slow(uint64_t remaining);
 void apply_next_event();
 void update_wake();   // next_wake_t after next_event_t or the background ISRs changed

@@ -113,14 +113,15 @@ def stimulus(image: str, quick: bool = False) -> Stimulus:
     frame(t + 900 * NS_PER_MS, MsgType.CMD_HELLO)
     s.end_ns = t + 1500 * NS_PER_MS
     # the host's heartbeat every 100 ms, as the bridge forwards it (protocol
-    # v2): without it the Romeo's fail-safe stops the motors after
+    # v3): without it the Romeo's fail-safe stops the motors after
     # HOST_SILENCE_STOP_MS and no spike turns. Off the 100 ms grid by 37 ms,
-    # and none within 5 ms of another frame (no two frames on the wire at once)
+    # and none within 5 ms of another frame (no two frames on the wire at once).
+    # They acknowledge no ToF yet (flags 0): acknowledge() fills that in.
     others = [w[0] for w in wanted]
     hb = 37 * NS_PER_MS
     while hb < s.end_ns:
         if all(abs(hb - o) > 5 * NS_PER_MS for o in others):
-            frame(hb, MsgType.CMD_HEARTBEAT, label="CMD_HEARTBEAT")
+            frame(hb, MsgType.CMD_HEARTBEAT, 0, 0, label="CMD_HEARTBEAT")
         hb += 100 * NS_PER_MS
     for seq, (at, mtype, values, label) in enumerate(sorted(wanted, key=lambda w: w[0])):
         s.uart.append((at, encode_frame(mtype, seq, pack_payload(mtype, *values)), label))
@@ -432,11 +433,33 @@ def compare(nat: Log, avr: Log, stim: Stimulus) -> dict:
     return r
 
 
+def acknowledge(image: str, stim: Stimulus, margin_ns: int = 2 * NS_PER_MS) -> Stimulus:
+    """The stimulus with heartbeats that acknowledge the ToFs, as a host
+    would (protocol 3; without it the uplink fail-safe stops the motors and
+    no spike turns): one native pass finds when each ToF frame left, then
+    every heartbeat acknowledges the newest ToF that ended `margin_ns`
+    before it. Same frame lengths, so both cores get the same timing."""
+    from rtod_host import protocol as P
+
+    tofs = [(f.t_last_end, P.unpack_payload(f.type, f.payload)[1]) for f in frames(run_core(image, "native", stim).tx)
+            if f.type == MsgType.TOF and len(f.payload) == P.PAYLOAD_LEN_TOF]
+    uart = []
+    for at, data, label in stim.uart:
+        if label == "CMD_HEARTBEAT":
+            done = [seq for t, seq in tofs if t <= at - margin_ns]
+            payload = pack_payload(MsgType.CMD_HEARTBEAT, done[-1] if done else 0,
+                                   P.HEARTBEAT_ACK_VALID if done else 0)
+            data = encode_frame(MsgType.CMD_HEARTBEAT, data[3], payload)
+        uart.append((at, data, label))
+    stim.uart = uart
+    return stim
+
+
 def run(image: str = "romeo_ble", quick: bool = False) -> dict:
     """Both cores through the stimulus; the report (see compare)."""
     import time
 
-    stim = stimulus(image, quick=quick)
+    stim = acknowledge(image, stimulus(image, quick=quick))
     t0 = time.perf_counter()
     nat = run_core(image, "native", stim)
     t1 = time.perf_counter()

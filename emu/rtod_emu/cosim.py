@@ -54,6 +54,29 @@ __all__ = ["LockstepRig", "LockstepTransport", "EmulatedRobot", "MotorTracker", 
            "HOST_ADDR", "NS_PER_MS", "MAX_QUANTUM_NS"]
 
 
+ALLOW_SCRIPTS_ENV = "RTOD_ALLOW_NETWORK_SCRIPTS"
+
+
+def check_network_consent(scn: Scenario, allow: bool | None = None) -> None:
+    """A scenario is data, but host.network = "*.py" is a PyNN script that
+    the host executes: arbitrary code. It runs only with consent (allow,
+    default: RTOD_ALLOW_NETWORK_SCRIPTS=1; the command lines pass
+    --allow-network-scripts, or --network FILE.py, which names the script
+    itself); otherwise a ScenarioError naming the file and the flag, before
+    anything of the script runs (docs/host.md, "Security")."""
+    import os
+
+    net = scn.host.get("network")
+    if not (isinstance(net, str) and net.lower().endswith(".py")):
+        return
+    if allow is None:
+        allow = os.environ.get(ALLOW_SCRIPTS_ENV, "") == "1"
+    if not allow:
+        raise ScenarioError(f"scenario {scn.name!r} ({scn.source}): host.network = {net!r} is a Python script "
+                            f"and would run as code; run it with --allow-network-scripts (or "
+                            f"{ALLOW_SCRIPTS_ENV}=1), or name it yourself: --network {net}")
+
+
 class LockstepTransport:
     """rtod_host.link.Transport backed by the in-process UdpNetwork: the host
     sees a datagram once its tick time has reached the arrival instant."""
@@ -94,7 +117,8 @@ class LockstepRig:
 
     def __init__(self, scn: Scenario, trace: bool = True, backend=None, sample_path: bool = False,
                  console_sink: Callable[[bytes], None] | None = None, fast_forward: bool | None = None,
-                 declaration: "_robot.Declaration | None" = None, commands: list | None = None):
+                 declaration: "_robot.Declaration | None" = None, commands: list | None = None,
+                 allow_network_scripts: bool | None = None):
         from rtod_host.link import RobotLink
         from rtod_host.runtime import HostStack, LockstepRunner
 
@@ -135,6 +159,8 @@ class LockstepRig:
         h = scn.host
         if backend is None:
             from rtod_host.snn import load_network, make_backend
+
+            check_network_consent(scn, allow_network_scripts)
 
             try:
                 spec = load_network(h["network"], overrides=h["params"] or None)

@@ -10,6 +10,8 @@ that pyserial or any terminal can open.
 """
 from __future__ import annotations
 
+import secrets
+
 import errno
 import os
 import select
@@ -83,7 +85,8 @@ SLIP_WARN_NS = 30 * NS_PER_MS
 
 class RealtimeRobot:
     def __init__(self, scn: Scenario, bind=("127.0.0.2", 8888), host_real=("127.0.0.1", 8889),
-                 consoles: bool = True, trace: bool = False, quantum_ns: int = NS_PER_MS):
+                 consoles: bool = True, trace: bool = False, quantum_ns: int = NS_PER_MS,
+                 random_seed: int | None = None):
         self.scn = scn
         self.trace = Trace(enabled=trace)
         self.consoles = {}
@@ -94,7 +97,10 @@ class RealtimeRobot:
             scn, self.trace,
             console_sink=self.consoles["huzzah32"].write if consoles else None,
             romeo_uart_sink=self.consoles["romeo"].write if consoles else None, quantum_ns=quantum_ns,
-            fast_forward=bool(scn.fast_forward))
+            fast_forward=bool(scn.fast_forward),
+            # a real-time robot boots like the real one: its challenges from the
+            # OS's entropy, unless a seed is given (reproducible runs)
+            random_seed=random_seed if random_seed is not None else secrets.randbits(63))
         self.port = LoopbackUdpPort(bind=bind, peers={HOST_ADDR: tuple(host_real)})
         self.quantum_ns = quantum_ns
         self.t_ns = 0

@@ -48,6 +48,15 @@ def _seeds(seed: int, n: int) -> list[int]:
     return [r.getrandbits(32) for _ in range(n)]
 
 
+def boot_random_seed(seed: int, board: str, boot: int = 0) -> int:
+    """The esp_random seed of one boot of a board: from the run's seed, the
+    board and its boot count (a signed 64-bit value for set_config)."""
+    import hashlib
+
+    h = hashlib.sha256(f"esp_random:{seed}:{board}:{boot}".encode()).digest()
+    return int.from_bytes(h[:8], "little", signed=True)
+
+
 def _built(scn: Scenario, what: str, fn, *args, **kw):
     """Build one part from the scenario; a value the model rejects becomes a
     ScenarioError that names the scenario and the part."""
@@ -164,7 +173,8 @@ class EmulatedRobot:
 
     def __init__(self, scn: Scenario, trace=None, console_sink: Callable[[bytes], None] | None = None,
                  romeo_uart_sink: Callable[[bytes], None] | None = None, quantum_ns: int = 2 * NS_PER_MS,
-                 fast_forward: bool = True, declaration: Declaration | None = None, sample_path: bool = False):
+                 fast_forward: bool = True, declaration: Declaration | None = None, sample_path: bool = False,
+                 random_seed: int | None = None):
         from rtod_host.trace import Trace
 
         from .native import load_rig_module
@@ -180,6 +190,10 @@ class EmulatedRobot:
             b = Board(bd["image"], name=bd["name"], core=bd.get("core", "native"), module_file=bd.get("module_file"))
             if not fast_forward:
                 b.set_config(fast_forward=0)
+            # the ESP32's esp_random (the bridge's session challenges): a stream
+            # of its own per boot, never the same twice
+            b.set_config(random_seed=boot_random_seed(scn.seed if random_seed is None else random_seed,
+                                                      bd["name"], boot=0))
             self.boards[bd["name"]] = b
         self.fast_forward = fast_forward
         k = self.kernel = K.Robot([(bd["name"], self.boards[bd["name"]].module.api(), bd["ip"], bd["udp_port"])

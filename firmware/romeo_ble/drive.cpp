@@ -24,9 +24,8 @@ bool Drive::spike(uint32_t t_ms) {
   return false;
 }
 
-bool Drive::update(uint32_t now_ms, uint32_t uplink_lag_ms) {
-  if (state_ != DRIVE_STOPPED &&
-      ((uint32_t)(now_ms - last_heard_ms_) >= silence_ms_ || uplink_lag_ms >= silence_ms_)) {
+bool Drive::update(uint32_t now_ms, bool uplink_late) {
+  if (state_ != DRIVE_STOPPED && ((uint32_t)(now_ms - last_heard_ms_) >= silence_ms_ || uplink_late)) {
     state_ = DRIVE_STOPPED;
     stops_++;
     return true;
@@ -38,9 +37,9 @@ bool Drive::update(uint32_t now_ms, uint32_t uplink_lag_ms) {
   return false;
 }
 
-bool Drive::host_heard(uint32_t now_ms, uint32_t uplink_lag_ms) {
+bool Drive::host_heard(uint32_t now_ms, bool uplink_late) {
   last_heard_ms_ = now_ms;
-  if (state_ != DRIVE_STOPPED || uplink_lag_ms >= silence_ms_) return false;
+  if (state_ != DRIVE_STOPPED || uplink_late) return false;
   state_ = DRIVE_FORWARD;
   return true;
 }

@@ -4,12 +4,12 @@
 //
 // Fail-safe, both directions of the link: the host sends a heartbeat every
 // 100 ms (the bridge forwards each as a CMD_HEARTBEAT frame) that
-// acknowledges the newest ToF it received (uplink_ack.h gives the lag of the
-// oldest ToF not acknowledged). When no heartbeat has been heard for
-// `silence_ms` (HOST_SILENCE_STOP_MS), or the uplink lag reaches it (the
-// host is alive but does not hear the robot: one-way WiFi loss, a cut
-// Romeo -> HUZZAH32 wire), the motors stop, whatever the state; the next
-// heartbeat with the lag below it starts the robot forward again. The
+// acknowledges the newest ToF it received (uplink_ack.h says when the
+// uplink is late). When no heartbeat has been heard for `silence_ms`
+// (HOST_SILENCE_STOP_MS), or the uplink is late (the host is alive but does
+// not hear the robot: one-way WiFi loss, a cut Romeo -> HUZZAH32 wire), the
+// motors stop, whatever the state; the next heartbeat that finds the uplink
+// on time starts the robot forward again. The
 // silence clock starts at power-on, so a Romeo that never hears a host
 // stops after silence_ms too. Stops are counted (failsafe_stops, in
 // ROMEO_STATUS).
@@ -37,12 +37,12 @@ class Drive {
   // While stopped by the fail-safe a spike changes nothing.
   bool spike(uint32_t t_ms);
   // Time passes; returns true if the state changed (turn timed out, the
-  // host fell silent, or the uplink lag reached silence_ms).
-  bool update(uint32_t now_ms, uint32_t uplink_lag_ms = 0);
+  // host fell silent, or the uplink is late).
+  bool update(uint32_t now_ms, bool uplink_late = false);
   // A heartbeat from the host at now_ms (its acknowledgement already given
-  // to the lag); returns true if it restarted the motors (they were stopped
-  // by the fail-safe and the uplink lag is below silence_ms).
-  bool host_heard(uint32_t now_ms, uint32_t uplink_lag_ms = 0);
+  // to the uplink); returns true if it restarted the motors (they were
+  // stopped by the fail-safe and the uplink is not late).
+  bool host_heard(uint32_t now_ms, bool uplink_late = false);
   DriveState state() const { return state_; }
   uint32_t last_spike_ms() const { return last_spike_ms_; }
   uint32_t spikes() const { return spikes_; }

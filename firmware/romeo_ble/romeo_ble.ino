@@ -52,7 +52,7 @@ static MaxHits filter(MAX_HITS, MAX_ERROR_US);
 static Drive drive(TURN_TIMEOUT_MS, HOST_SILENCE_STOP_MS);
 static SpikeRing<SPIKE_RING_SIZE> spikeRing;
 static LinkRx rx(UART_INTERBYTE_TIMEOUT_MS);
-static UplinkAck<UPLINK_ACK_RING> uplink(UPLINK_ACK_GRACE_MS);   // send times of the ToFs the host has not acknowledged yet
+static UplinkAck<UPLINK_ACK_RING> uplink(UPLINK_ACK_GRACE_MS, HOST_SILENCE_STOP_MS);   // send times of the ToFs the host has not acknowledged yet
 
 static uint8_t txSeq = 0;             // UART SEQ, advanced only when a frame is sent
 static uint32_t txFrames = 0;
@@ -167,7 +167,7 @@ static void serviceSpikes() {
 #endif
   }
   uint32_t now = millis();
-  if (drive.update(now, uplink.lag_ms(now))) motorChanged();
+  if (drive.update(now, uplink.late(now))) motorChanged();
 }
 
 // ----------------------------------------------------------------- link in
@@ -188,7 +188,7 @@ static void handleFrame(const rtod::Message& m) {
     }
     if (m.payload[2] & rtod::HEARTBEAT_ACK_VALID) uplink.acked(rtod::get_u16(m.payload));
     uint32_t now = millis();
-    if (drive.host_heard(now, uplink.lag_ms(now))) motorChanged();
+    if (drive.host_heard(now, uplink.late(now))) motorChanged();
     return;
   }
   if (m.type == rtod::MSG_CMD_HELLO) {   // identification, not a test command: every build answers

@@ -23,6 +23,7 @@ FLAG_AUTH = 0x01
 SEQ_WINDOW = 64      # receive window of the u32 datagram sequence
 SEQ_JUMP_MAX = SEQ_WINDOW   # largest accepted forward jump of a SEQ (further: `far`, the window stays)
 SEQ_RESYNC_MS = 300  # nothing accepted this long while far-ahead datagrams of the session arrive: new session
+PAYLOAD_LEN_TOF = 4  # u16 tof_us, u16 tof_seq
 HEARTBEAT_ACK_VALID = 0x01   # CMD_HEARTBEAT flags: tof_ack holds the tof_seq of a received ToF
 HEARTBEAT_MS = 100   # the host's CMD_HEARTBEAT period (rig choice; the Romeo stops after HOST_SILENCE_STOP_MS)
 

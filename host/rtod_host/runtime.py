@@ -386,13 +386,14 @@ class RealtimeRunner:
                         pass
                     continue  # re-check stop conditions after sleeping
                 lat.append(-wait)
-                budget = stack.rx_budget_ns
-                if budget is not None:
+                budget = getattr(stack, "rx_budget_ns", None)
+                if budget is None:
+                    stack.tick()
+                else:
                     # all receive work, catch-up included, within the time left:
                     # a late tick gets the minimum (a few datagrams) and the
                     # schedule catches up, whatever arrives
-                    budget = max(0, min(budget, due + tick_ns - now - self.TICK_RESERVE_NS))
-                stack.tick(budget)
+                    stack.tick(max(0, min(budget, due + tick_ns - now - self.TICK_RESERVE_NS)))
                 if next_status is not None and now >= next_status:
                     status(stack, self)
                     next_status += status_ns

@@ -50,6 +50,9 @@ def register(sub) -> None:
     add_romeo_core(p)
     p.add_argument("--status-every", type=float, default=5.0, help="status line period [s; 0: none]")
     p.add_argument("--json", action="store_true", help="print the final summary as JSON")
+    p.add_argument("--random-seed", type=int, metavar="N",
+                   help="seed the HUZZAH32's esp_random (its session challenges) for a reproducible run "
+                        "[default: the OS's entropy, different at every start, as on the chip]")
     p.add_argument("--ready-file", metavar="FILE",
                    help="once running, write a JSON object here: the robot's address and the console ptys")
     p.set_defaults(func=run)
@@ -86,7 +89,8 @@ def run(args: argparse.Namespace) -> int:
         print("rtod emu: --status-every must be >= 0", file=sys.stderr)
         return 2
     try:
-        rt = RealtimeRobot(scn, bind=args.bind, host_real=args.host, consoles=not args.no_consoles)
+        rt = RealtimeRobot(scn, bind=args.bind, host_real=args.host, consoles=not args.no_consoles,
+                           random_seed=args.random_seed)
     except (UdpBindError, ScenarioError) as e:
         print(f"rtod emu: {e}", file=sys.stderr)
         return 2

@@ -24,6 +24,10 @@ def register(sub) -> None:
     p.add_argument("--no-fast-forward", dest="fast_forward", action="store_false",
                    help="step every quantum and run every loop() pass (no idle-pass skipping, no run to the next event; same trace, slower)")
     add_romeo_core(p)
+    p.add_argument("--network", metavar="FILE",
+                   help="the host's network (TOML, or a PyNN script .py: naming it here allows it to run)")
+    p.add_argument("--allow-network-scripts", action="store_true",
+                   help="let the scenario's host.network = \"*.py\" run (it is code; also RTOD_ALLOW_NETWORK_SCRIPTS=1)")
     p.set_defaults(func=run)
 
 
@@ -64,8 +68,12 @@ def run(args: argparse.Namespace) -> int:
     from rtod_emu.scenario import ScenarioError
 
     try:
-        scn = scenario_from_args(args, **({"host": {"mode": args.mode}} if args.mode else {}))
-        rig = LockstepRig(scn, trace=True, sample_path=True)
+        host = {"mode": args.mode} if args.mode else {}
+        if args.network:
+            host["network"] = str(Path(args.network).resolve())
+        scn = scenario_from_args(args, **({"host": host} if host else {}))
+        allow = True if (args.allow_network_scripts or args.network) else None
+        rig = LockstepRig(scn, trace=True, sample_path=True, allow_network_scripts=allow)
     except ScenarioError as e:
         print(f"rtod demo: {e}", file=sys.stderr)
         return 2

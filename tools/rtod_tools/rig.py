@@ -343,7 +343,7 @@ class _QueuedStack:
         self.scheduled = sorted(scheduled, key=lambda c: c[0])
         self.t0: int | None = None
 
-    def tick(self):
+    def tick(self, rx_budget_ns=None):
         while True:
             try:
                 fn = self.commands.get_nowait()
@@ -355,7 +355,7 @@ class _QueuedStack:
         while self.scheduled and self.scheduled[0][0] <= self._stack.t_ms - self.t0:
             _, method, args = self.scheduled.pop(0)
             getattr(self._stack.link, method)(*args)
-        return self._stack.tick()
+        return self._stack.tick(rx_budget_ns)
 
     def __getattr__(self, k):
         return getattr(self._stack, k)

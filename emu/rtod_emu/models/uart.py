@@ -47,6 +47,7 @@ class UartCounters:
     framing_errors: int = 0     # characters whose stop bit sampled LOW (baud mismatch)
     baud_mismatch: int = 0      # bytes sent while the two bauds disagreed
     lost_no_receiver: int = 0   # bytes sent while the receiver had no baud (no begin)
+    cut: int = 0                # lost while the wire was cut (the kernel's uart_cut events; never here)
 
 
 class UartChannel:

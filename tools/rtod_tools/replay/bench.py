@@ -112,6 +112,8 @@ def project(records, view: str = VIEW) -> list[tuple[int, int, bytes]]:
     for t, k, d in records:
         if k == Kind.UART_UP and d and d[0] == MsgType.TOF:
             out.append((t, k, bytes([d[0]]) + d[2:4]))
+        elif k == Kind.UDP_UP and d and d[0] == MsgType.TOF:
+            out.append((t, k, bytes([d[0]]) + d[3:5]))   # tof_us: the host's records keep no tof_seq
         elif k == Kind.UDP_UP and d and d[0] in PLAIN_TYPES:
             out.append((t, k, bytes([d[0]]) + d[3:]))
         elif k == Kind.MOTOR:
