@@ -329,3 +329,23 @@ option(RTOD_COVERAGE "gcov instrumentation of every native module (build/coverag
 if(RTOD_COVERAGE)
   include("${RTOD_SRC}/tools/rtod_tools/coverage/coverage.cmake")
 endif()
+
+# Sanitizer build (`make test-asan`): rtod_emu.native configures build/asan
+# with RTOD_SANITIZE=ON when the rig runs with RTOD_SANITIZE=1. Every native
+# module (both cores, the kernel) with AddressSanitizer and UBSan; a report
+# aborts (no recovery), so a run with reports cannot pass.
+option(RTOD_SANITIZE "AddressSanitizer + UBSan in every native module (build/asan)" OFF)
+if(RTOD_SANITIZE)
+  set(_rtod_san -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g)
+  get_property(_rtod_san_targets DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}" PROPERTY BUILDSYSTEM_TARGETS)
+  foreach(t IN LISTS _rtod_san_targets)
+    get_target_property(_type ${t} TYPE)
+    if(_type STREQUAL "OBJECT_LIBRARY" OR _type STREQUAL "STATIC_LIBRARY")
+      target_compile_options(${t} PRIVATE ${_rtod_san})
+    elseif(_type STREQUAL "MODULE_LIBRARY" OR _type STREQUAL "SHARED_LIBRARY")
+      target_compile_options(${t} PRIVATE ${_rtod_san})
+      target_link_options(${t} PRIVATE -fsanitize=address,undefined)
+    endif()
+  endforeach()
+  message(STATUS "rtod: sanitizer build (ASan + UBSan) of: ${_rtod_san_targets}")
+endif()

@@ -4,6 +4,7 @@
 #   make bench     set up, then run the benchmarks (prints figures)
 #   make firmware  real AVR build of the Romeo firmware + size check
 #   make fuzz      libFuzzer harnesses of the firmware, FUZZ_SECONDS each (20)
+#   make test-asan E1-E4 and the fault scenarios on the ASan+UBSan build of every native module
 #   make coverage  the suite on the gcov build: reports + test map -> out/coverage
 #   make coverage-ci  the firmware unit tests only on the gcov build (what CI prints)
 #   make mutate    mutation score of the firmware units -> out/mutate (after make coverage)
@@ -11,7 +12,7 @@ PY ?= python3
 STAMP := build/.setup-stamp
 NATIVE_SRC := $(shell find emu/core emu/kernel firmware -name '*.cpp' -o -name '*.h' -o -name '*.ino' 2>/dev/null) CMakeLists.txt pyproject.toml
 
-.PHONY: setup demo test bench firmware fuzz coverage coverage-ci mutate clean
+.PHONY: setup demo test test-asan bench firmware fuzz coverage coverage-ci mutate clean
 setup: $(STAMP)
 $(STAMP): $(NATIVE_SRC) tools/setup.sh
 	PY=$(PY) tools/setup.sh
@@ -57,6 +58,18 @@ firmware:
 FUZZ_SECONDS ?= 20
 fuzz:
 	FUZZ_SECONDS=$(FUZZ_SECONDS) tools/fuzz.sh
+
+# the closed loop on the sanitizer build (build/asan): both cores and the
+# kernel with -fsanitize=address,undefined, the ASan runtime preloaded into
+# Python (leak checks off: the interpreter's own); any report fails it
+ASAN_SECONDS ?= 12
+test-asan: setup
+	RTOD_SANITIZE=1 $(PY) -m rtod_emu.native >/dev/null
+	rm -rf build/asan-reports && mkdir -p build/asan-reports
+	RTOD_SANITIZE=1 LD_PRELOAD="$$(gcc -print-file-name=libasan.so)" \
+	  ASAN_OPTIONS=detect_leaks=0:halt_on_error=1:log_path=build/asan-reports/asan \
+	  UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1:log_path=build/asan-reports/ubsan \
+	  $(PY) -m rtod_tools.asan_run --seconds $(ASAN_SECONDS)
 
 clean:
 	rm -rf build out firmware/build

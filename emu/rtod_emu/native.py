@@ -147,15 +147,25 @@ def coverage_mode() -> bool:
     return os.environ.get("RTOD_COVERAGE", "") not in ("", "0")
 
 
+def sanitize_mode() -> bool:
+    """True when the rig runs the AddressSanitizer + UBSan build
+    (RTOD_SANITIZE=1, `make test-asan`: build/asan; the process needs the
+    ASan runtime preloaded)."""
+    return os.environ.get("RTOD_SANITIZE", "") not in ("", "0")
+
+
 def native_build_dir(tree: Path) -> Path:
+    if sanitize_mode():
+        return tree / "build" / "asan"
     return tree / "build" / ("coverage" if coverage_mode() else "native")
 
 
 def _candidates(image: str, tree: Path | None) -> list[Path]:
     out: list[Path] = []
-    if coverage_mode():   # instrumented modules only: never fall back to a normal one
+    if coverage_mode() or sanitize_mode():   # instrumented modules only: never fall back to a normal one
         if tree is None:
-            raise NativeModuleMissing("RTOD_COVERAGE=1 needs a source tree (set RTOD_REPO to a checkout)")
+            raise NativeModuleMissing("RTOD_COVERAGE=1 / RTOD_SANITIZE=1 need a source tree (set RTOD_REPO to a "
+                                      "checkout)")
         p = _so_in(native_build_dir(tree), image)
         return [p] if p else []
     if tree is not None:
@@ -276,7 +286,8 @@ def _configure(tree: Path, bdir: Path) -> None:
 
     cmd = ["cmake", "-S", str(tree), "-B", str(bdir), "-DCMAKE_BUILD_TYPE=Release",
            f"-Dpybind11_DIR={pybind11.get_cmake_dir()}", f"-DPython_EXECUTABLE={sys.executable}",
-           f"-DRTOD_COVERAGE={'ON' if coverage_mode() else 'OFF'}"]
+           f"-DRTOD_COVERAGE={'ON' if coverage_mode() else 'OFF'}",
+           f"-DRTOD_SANITIZE={'ON' if sanitize_mode() else 'OFF'}"]
     if shutil.which("ninja"):
         cmd += ["-G", "Ninja"]
     _run(cmd, tree)

@@ -44,6 +44,15 @@ EVENTS = {"wifi_down": ("wifi", False), "wifi_up": ("wifi", True),
 # ends at its duration (test_kernel_robot).
 MAX_DURATION_S = 7 * 86400.0
 MAX_RAYS = 1024
+# Physical bounds (issue 22: absurd values are clear errors, not a model
+# working on 1e300 m): a robot and its world within 1 km, wheels at most
+# 10 m/s, a robot's own dimensions between 1 cm and 10 m, delays within a
+# minute, seeds that fit the rig's 64-bit generators.
+MAX_POS_M = 1000.0
+MAX_SPEED_MPS = 10.0
+MIN_SIZE_M, MAX_SIZE_M = 0.01, 10.0
+MAX_DELAY_MS = 60_000.0
+MAX_SEED = 2 ** 63 - 1
 
 DEFAULTS: dict[str, Any] = {
     "name": "unnamed",
@@ -178,24 +187,26 @@ class Scenario:
         for k in ("a", "b", "step"):
             if not (isinstance(sy[k], int) and not isinstance(sy[k], bool) and 0 <= sy[k] <= 0xFFFF):
                 raise ScenarioError(f"synth.{k} must be an integer ToF in us, 0..65535, got {sy[k]!r}")
-        num("synth.at_s", sy["at_s"], lo=0.0)
+        num("synth.at_s", sy["at_s"], lo=0.0, hi=MAX_DURATION_S)
         if not (isinstance(d["telemetry"], int) and 0 <= d["telemetry"] <= 0xFF):
             raise ScenarioError(f"telemetry must be a mask 0..255 (0x01 spikes, 0x02 motor, 0x04 sent, "
                                 f"0x08 raw echoes), "
                                 f"got {d['telemetry']!r}")
         r = d["robot"]
-        for k in ("x", "y", "heading_deg", "sensor_offset_m"):
-            num(f"robot.{k}", r[k])
+        for k in ("x", "y"):
+            num(f"robot.{k}", r[k], lo=-MAX_POS_M, hi=MAX_POS_M)
+        num("robot.heading_deg", r["heading_deg"], lo=-36000.0, hi=36000.0)
+        num("robot.sensor_offset_m", r["sensor_offset_m"], lo=-MAX_SIZE_M, hi=MAX_SIZE_M)
         for k in ("wheel_base_m", "radius_m"):
-            num(f"robot.{k}", r[k], lo=0.0, lo_open=True)
-        num("robot.max_wheel_speed_mps", r["max_wheel_speed_mps"], lo=0.0)
+            num(f"robot.{k}", r[k], lo=MIN_SIZE_M, hi=MAX_SIZE_M)
+        num("robot.max_wheel_speed_mps", r["max_wheel_speed_mps"], lo=0.0, hi=MAX_SPEED_MPS)
         a = d["arena"]
         if a["walled"] is not None:
             if not isinstance(a["walled"], dict):
                 raise ScenarioError("arena.walled must be a table with width, height (and thickness)")
             _keys("arena.walled", a["walled"], required=("width", "height"), optional=("thickness",))
             for k, v in a["walled"].items():
-                num(f"arena.walled.{k}", v, lo=0.0, lo_open=True)
+                num(f"arena.walled.{k}", v, lo=0.0, lo_open=True, hi=MAX_POS_M)
             w = a["walled"]
             if not (0.0 < r["x"] < w["width"] and 0.0 < r["y"] < w["height"]):
                 raise ScenarioError(f"robot start ({r['x']}, {r['y']}) is outside the walled arena "
@@ -207,34 +218,35 @@ class Scenario:
             if not isinstance(b, dict):
                 raise ScenarioError(f"{where} must be a table (cx, cy, w, h, angle_deg, name)")
             _keys(where, b, required=("cx", "cy", "w", "h"), optional=("angle_deg", "name"))
-            for k in ("cx", "cy", "angle_deg"):
-                if k in b:
-                    num(f"{where}.{k}", b[k])
+            for k in ("cx", "cy"):
+                num(f"{where}.{k}", b[k], lo=-MAX_POS_M, hi=MAX_POS_M)
+            if "angle_deg" in b:
+                num(f"{where}.angle_deg", b["angle_deg"], lo=-36000.0, hi=36000.0)
             for k in ("w", "h"):
-                num(f"{where}.{k}", b[k], lo=0.0, lo_open=True)
+                num(f"{where}.{k}", b[k], lo=0.0, lo_open=True, hi=MAX_POS_M)
             if "name" in b and not isinstance(b["name"], str):
                 raise ScenarioError(f"{where}.name must be a string")
         sn = d["sensor"]
         if sn["source"] not in ("arena", "profile", "none"):
             raise ScenarioError(f"sensor.source must be arena, profile or none, got {sn['source']!r}")
-        for k, lo in (("noise_std_us", 0.0), ("echo_delay_us", 0.0), ("cone_half_deg", 0.0),
-                      ("max_incidence_deg", 0.0)):
-            num(f"sensor.{k}", sn[k], lo=lo)
+        for k, hi in (("noise_std_us", 1e6), ("echo_delay_us", 1e6), ("cone_half_deg", 90.0),
+                      ("max_incidence_deg", 90.0)):
+            num(f"sensor.{k}", sn[k], lo=0.0, hi=hi)
         num("sensor.temperature_c", sn["temperature_c"], lo=-60.0, hi=80.0)
-        num("sensor.max_range_m", sn["max_range_m"], lo=0.02, lo_open=True)
+        num("sensor.max_range_m", sn["max_range_m"], lo=0.02, lo_open=True, hi=MAX_POS_M)
         if not (isinstance(sn["rays"], int) and not isinstance(sn["rays"], bool) and 1 <= sn["rays"] <= MAX_RAYS):
             raise ScenarioError(f"sensor.rays must be an integer 1..{MAX_RAYS}, got {sn['rays']!r}")
         for i, pt in enumerate(sn["profile"]):
             if not (isinstance(pt, list) and len(pt) == 2):
                 raise ScenarioError(f"sensor.profile[{i}] must be [t_s, cm or \"none\"], got {pt!r}")
-            num(f"sensor.profile[{i}] time", pt[0], lo=0.0)
+            num(f"sensor.profile[{i}] time", pt[0], lo=0.0, hi=MAX_DURATION_S)
             if pt[1] not in ("none", None):
-                num(f"sensor.profile[{i}] distance (cm)", pt[1], lo=0.0)
+                num(f"sensor.profile[{i}] distance (cm)", pt[1], lo=0.0, hi=MAX_POS_M * 100)
         if sn["source"] == "profile" and not sn["profile"]:
             raise ScenarioError("sensor.source = \"profile\" needs a sensor.profile list")
         udp = d["links"]["udp"]
         for k in ("latency_ms", "jitter_ms"):
-            num(f"links.udp.{k}", udp[k], lo=0.0)
+            num(f"links.udp.{k}", udp[k], lo=0.0, hi=MAX_DELAY_MS)
         if udp["jitter_ms"] > udp["latency_ms"]:
             raise ScenarioError("links.udp needs latency_ms >= jitter_ms (for delays spread wider than "
                                 "the latency, add a tail: links.udp.tail = \"lognormal\" or \"pareto\")")
@@ -243,8 +255,11 @@ class Scenario:
         for k in ("up_loss", "down_loss"):
             if udp[k] is not None:
                 num(f"links.udp.{k}", udp[k], lo=0.0, hi=1.0)
-        for k in ("tail_ms", "tail_shape", "tail_max_ms", "burst_good_ms", "burst_bad_ms"):
-            num(f"links.udp.{k}", udp[k], lo=0.0)
+        for k in ("tail_ms", "tail_max_ms"):
+            num(f"links.udp.{k}", udp[k], lo=0.0, hi=MAX_DELAY_MS)
+        num("links.udp.tail_shape", udp["tail_shape"], lo=0.0, hi=1000.0)
+        for k in ("burst_good_ms", "burst_bad_ms"):
+            num(f"links.udp.{k}", udp[k], lo=0.0, hi=MAX_DURATION_S * 1000)
         self.wifi_kwargs()          # the WiFi effects' own checks (and the delay CSV is readable)
         for k in ("drop", "flip"):
             num(f"links.uart.{k}", d["links"]["uart"][k], lo=0.0, hi=1.0)
@@ -264,8 +279,8 @@ class Scenario:
                                 "script (.py, with host.backend = \"pynn-rtod\")")
         if not isinstance(h["params"], dict):
             raise ScenarioError("host.params must be a table of IF_curr_exp parameters")
-        if not isinstance(d["seed"], int) or isinstance(d["seed"], bool):
-            raise ScenarioError(f"seed must be an integer, got {d['seed']!r}")
+        if not isinstance(d["seed"], int) or isinstance(d["seed"], bool) or not 0 <= d["seed"] <= MAX_SEED:
+            raise ScenarioError(f"seed must be an integer 0..2^63-1, got {d['seed']!r}")
 
     def start_commands(self) -> list[tuple[int, str, tuple]]:
         """What the host sends when the scenario starts, on every target:

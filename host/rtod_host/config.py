@@ -121,6 +121,16 @@ def _nonneg_float(v, where):
     return float(v)
 
 
+MAX_DURATION_S = 366 * 86400.0   # a year of real time: anything longer is a typo (1e308 overflowed the runner)
+
+
+def _duration(v, where):
+    v = _nonneg_float(v, where)
+    if v > MAX_DURATION_S:
+        raise ConfigError(f"{where}: expected at most {MAX_DURATION_S:g} s (0: until Ctrl-C), got {v!r}")
+    return v
+
+
 def _nonneg_int(v, where):
     if isinstance(v, bool) or not isinstance(v, int) or v < 0:
         raise ConfigError(f"{where}: expected an integer >= 0, got {v!r}")
@@ -159,7 +169,7 @@ SCHEMA: dict[str, dict[str, tuple[str, Any]]] = {
     "bind": {"ip": ("bind_ip", _ip), "port": ("bind_port", _port(True))},
     "backend": {"name": ("backend", _backend_name), "mode": ("mode", _mode), "options": ("backend_options", _table)},
     "network": {"file": ("network_file", _str), "overrides": ("network_overrides", _table)},
-    "run": {"duration_s": ("duration_s", _nonneg_float), "out_dir": ("out_dir", _str),
+    "run": {"duration_s": ("duration_s", _duration), "out_dir": ("out_dir", _str),
             "status_every_s": ("status_every_s", _nonneg_float), "spin_us": ("spin_us", _nonneg_int),
             "max_datagrams_per_tick": ("max_datagrams_per_tick", _pos_int)},
     "link": {"key_file": ("key_file", _str), "rx_budget_us": ("rx_budget_us", _pos_int)},
@@ -234,7 +244,7 @@ def apply_overrides(cfg: HostConfig, *, robot: str | None = None, bind: str | No
     if network is not None:
         ch["network_file"] = _str(network, "--network")
     if duration_s is not None:
-        ch["duration_s"] = _nonneg_float(duration_s, "--duration")
+        ch["duration_s"] = _duration(duration_s, "--duration")
     if out_dir is not None:
         ch["out_dir"] = _str(out_dir, "--out")
     if status_every_s is not None:

@@ -137,9 +137,11 @@ def parse_tsv(lines, where: str = "events.tsv") -> list[tuple[int, int, bytes]]:
     for n, line in enumerate(it, 2):
         try:
             t, k, d = line.rstrip("\n").split("\t")
+            if len(t) > 20 or not -2 ** 63 <= int(t) < 2 ** 63:   # the rig's times are int64 ns
+                raise ValueError("time out of the int64 ns range")
             out.append((int(t), int(Kind[k]), bytes.fromhex(d)))
         except (ValueError, KeyError) as e:
-            raise ValueError(f"{where}:{n}: bad record {line.strip()!r} ({e})") from None
+            raise ValueError(f"{where}:{n}: bad record {line.strip()[:80]!r} ({e})") from None
     return out
 
 

@@ -73,7 +73,7 @@ def test_lockstep_scenario_trace_is_identical_to_the_reference_backend(tmp_path)
     out = {}
     for backend, net in (("reference", None), ("pynn-rtod", str(TWO))):
         scn = Scenario.load("e4_arena").with_overrides(duration_s=12.0, host={"backend": backend, "network": net})
-        rig = LockstepRig(scn, trace=True)
+        rig = LockstepRig(scn, trace=True, allow_network_scripts=True)   # the test names the script
         rig.run()
         out[backend] = (rig.trace.write_tsv(tmp_path / f"{backend}.tsv").read_bytes(), list(rig.host.out_t))
         rig.host.close()

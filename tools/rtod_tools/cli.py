@@ -37,8 +37,16 @@ def version() -> str:
         return "unknown (not installed)"
 
 
+class _Parser(argparse.ArgumentParser):
+    """A bad command line is one line on stderr (`rtod X: error: ...`, exit
+    2), as every other bad input; `rtod X --help` has the usage."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="rtod", description="spiking-rtod-rig: robot, emulator and host tools")
+    parser = _Parser(prog="rtod", description="spiking-rtod-rig: robot, emulator and host tools")
     parser.add_argument("--version", action="version", version=f"rtod (spiking-rtod-rig) {version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMAND_MODULES:
@@ -69,10 +77,33 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    terminated = _sigterm_as_interrupt()
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
-        return 130
+        return 143 if terminated else 130
+
+
+def _sigterm_as_interrupt() -> list:
+    """SIGTERM ends a command the way Ctrl-C does (KeyboardInterrupt), so
+    its cleanup runs: no temporary file left behind by demo, record, trace
+    convert, sweep. Commands with their own handlers (rtod emu, rtod host:
+    stop_on_signals) replace it while they run. Returns a list that holds
+    the signal once one came."""
+    import signal
+    import threading
+
+    got: list = []
+    if threading.current_thread() is not threading.main_thread():
+        return got
+    if signal.getsignal(signal.SIGTERM) not in (signal.SIG_DFL, None):
+        return got
+
+    def on_term(signum, _frame):
+        got.append(signum)
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, on_term)
+    return got
 
 
 if __name__ == "__main__":

@@ -2,6 +2,8 @@
 (rtod_emu.sketch)."""
 from __future__ import annotations
 
+from . import argtypes
+
 import json
 import sys
 
@@ -21,7 +23,7 @@ def register(sub) -> None:
     r = ssub.add_parser("run", help="build if needed, then run in virtual time and print the serial output")
     r.add_argument("dir", help="the sketch folder (or its main .ino)")
     r.add_argument("--board", choices=("romeo", "huzzah32"), default="romeo")
-    r.add_argument("--seconds", type=float, default=10.0, help="virtual seconds to run [10]")
+    r.add_argument("--seconds", type=argtypes.seconds, default=10.0, help="virtual seconds to run [10]")
     r.add_argument("--serial-in", default="", metavar="TEXT",
                    help="text sent to Serial once the sketch has begun it (\\n, \\r, \\t understood)")
     r.add_argument("--no-fast-forward", action="store_true", help="run every loop() pass")

@@ -2,6 +2,8 @@
 python-can log: .asc, .blf, ...)."""
 from __future__ import annotations
 
+from . import argtypes
+
 import json
 import struct
 import sys
@@ -30,7 +32,7 @@ def register(sub) -> None:
                                     "Exit 0: the traces match; 1: they differ; 2: a file could not be read.")
     m.add_argument("a")
     m.add_argument("b")
-    m.add_argument("--tolerance-us", type=float, default=0.0, metavar="T",
+    m.add_argument("--tolerance-us", type=argtypes.nonneg_us, default=0.0, metavar="T",
                    help="largest time offset of a matching pair, us [0: exact]")
     m.add_argument("--kind", "--kinds", dest="kind", action="append", nargs="+",
                    help="only these kinds (names, e.g. HOST_SPIKE UART_UP)")

@@ -44,13 +44,18 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     uint32_t s = rtod::get_u32(data + i);
     // small steps are the interesting ones: most numbers land near the last
     if (t.has_last && (data[i + 3] & 0x80) == 0) s = t.last + (uint32_t)(int32_t)(int8_t)data[i];
+    uint32_t last = t.last, window = (uint32_t)t.window;
+    bool had = t.has_last;
     rtod::SeqVerdict v = t.check(s);
     checks++;
+    // a jump beyond SEQ_JUMP_MAX never moves the window (no single datagram locks the peer out)
+    if (v == rtod::SEQ_FAR) assert(had && t.last == last && (uint32_t)t.window == window);
+    if (v == rtod::SEQ_NEW && had) assert((uint32_t)(s - last) <= rtod::SEQ_JUMP_MAX);
     if (rtod::SeqTracker::accepted_verdict(v)) accepted++;
     if (v == rtod::SEQ_REORDERED) reordered++;
     assert(!t.has_last || (t.window & 1));   // the last accepted is always in the window
   }
-  assert(t.accepted + t.duplicates + t.stale == checks);
+  assert(t.accepted + t.duplicates + t.stale + t.far == checks);
   assert(t.accepted == accepted && t.reordered == reordered);
   return 0;
 }

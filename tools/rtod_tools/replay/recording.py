@@ -46,6 +46,27 @@ SUFFIX = ".rtodrec"
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)   # fixed member dates: the same recording, the same bytes
 
 
+# a recording's members decompressed, together, at most (the golden ones are
+# under 1 MiB; a zip bomb must not take the machine's memory before its error)
+MAX_DECOMPRESSED_BYTES = 256 * 1024 * 1024
+
+
+def _read_capped(z: zipfile.ZipFile, name: str, budget: list[int], where: Path) -> bytes:
+    """Member `name`, read in chunks against the remaining budget (the zip's
+    declared sizes are not trusted)."""
+    out = bytearray()
+    with z.open(name) as f:
+        while True:
+            chunk = f.read(1 << 20)
+            if not chunk:
+                return bytes(out)
+            budget[0] -= len(chunk)
+            if budget[0] < 0:
+                raise RecordingError(f"{where}: not a recording: its members decompress to more than "
+                                     f"{MAX_DECOMPRESSED_BYTES >> 20} MiB")
+            out += chunk
+
+
 class RecordingError(ValueError):
     """A file that is not a readable recording (the message names it)."""
 
@@ -118,13 +139,17 @@ class Recording:
             members.append(("console.log", "\n".join(self.console) + "\n"))
         p.parent.mkdir(parents=True, exist_ok=True)
         tmp = p.with_name(p.name + ".tmp")
-        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=9) as z:
-            for name, text in members:
-                info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
-                info.compress_type = zipfile.ZIP_DEFLATED
-                info.external_attr = 0o644 << 16
-                z.writestr(info, text.encode())
-        tmp.replace(p)
+        try:
+            with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=9) as z:
+                for name, text in members:
+                    info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
+                    info.compress_type = zipfile.ZIP_DEFLATED
+                    info.external_attr = 0o644 << 16
+                    z.writestr(info, text.encode())
+            tmp.replace(p)
+        except BaseException:   # interrupted (SIGINT, SIGTERM: rtod_tools.cli) or failed: no .tmp left
+            tmp.unlink(missing_ok=True)
+            raise
         return p
 
     @classmethod
@@ -138,10 +163,12 @@ class Recording:
                 for need in ("recording.json", "stimulus.json", "events.tsv"):
                     if need not in names:
                         raise RecordingError(f"{p}: not a recording (no {need} in it)")
-                meta = json.loads(z.read("recording.json"))
-                stim = json.loads(z.read("stimulus.json"))
-                events_text = z.read("events.tsv").decode()
-                console = z.read("console.log").decode().splitlines() if "console.log" in names else []
+                budget = [MAX_DECOMPRESSED_BYTES]
+                meta = json.loads(_read_capped(z, "recording.json", budget, p))
+                stim = json.loads(_read_capped(z, "stimulus.json", budget, p))
+                events_text = _read_capped(z, "events.tsv", budget, p).decode()
+                console = (_read_capped(z, "console.log", budget, p).decode().splitlines()
+                           if "console.log" in names else [])
         except zipfile.BadZipFile:
             raise RecordingError(f"{p}: not a recording (not a zip archive)") from None
         except (ValueError, UnicodeDecodeError) as e:

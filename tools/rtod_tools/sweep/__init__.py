@@ -56,12 +56,32 @@ def register(sub) -> None:
     g.add_argument("--workers", type=int, help="LocalCluster worker processes (default: the machine's cores)")
     g.add_argument("--scheduler", help="an existing Dask scheduler, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--retry-failed", action="store_true", help="re-run the points whose row has an error")
+    p.add_argument("--max-runs", type=int, metavar="N",
+                   help="refuse a sweep of more than N runs, before any work [100000]")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
     p.add_argument("--metric", help="plot: the metric (a result column)")
     p.add_argument("--x", help="plot: swept key on the x axis")
     p.add_argument("--y", help="plot: second swept key (a heatmap)")
     p.add_argument("--agg", help="plot: mean, median, min, max or rate (fraction of runs > 0)")
     p.set_defaults(func=run)
+
+
+def _note_interrupts() -> list:
+    """SIGINT / SIGTERM raise KeyboardInterrupt as usual and are noted in
+    the list returned (main thread only)."""
+    import signal
+    import threading
+
+    got: list = []
+    if threading.current_thread() is not threading.main_thread():
+        return got
+
+    def on(signum, _frame):
+        got.append(signum)
+        raise KeyboardInterrupt
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, on)
+    return got
 
 
 def _err(msg: str) -> int:
@@ -83,13 +103,20 @@ def run(args: argparse.Namespace) -> int:
             return _err(f"--{flag} belongs to rtod sweep plot DIR")
     if args.workers is not None and args.workers < 1:
         return _err("--workers must be >= 1")
+    if args.max_runs is not None and args.max_runs < 1:
+        return _err("--max-runs must be >= 1")
+    interrupted = _note_interrupts()
     try:
         spec = load_spec(resolve_spec(args.spec))
         res = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler, progress=not args.json,
-                        retry_failed=args.retry_failed)
+                        retry_failed=args.retry_failed, max_runs=args.max_runs)
     except (SpecError, SweepError) as e:
         return _err(str(e))
-    except KeyboardInterrupt:
+    except BaseException:
+        # an interrupt can surface as another exception from Dask's start-up
+        # (AssertionError: Status.init): it is still an interrupt
+        if not interrupted:
+            raise
         print(f"rtod sweep: interrupted; finished points are in {args.out} (rerun to resume)", file=sys.stderr)
         return 130
     if args.json:

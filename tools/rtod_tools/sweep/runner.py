@@ -271,11 +271,13 @@ def prepare_out(out: Path) -> None:
 def run_sweep(spec: SweepSpec, out: str | Path, workers: int | None = None, scheduler: str | None = None,
               progress: bool = True, retry_failed: bool = False,
               point_fn: Callable[[dict], dict] = run_point,
-              connect_timeout_s: float = CONNECT_TIMEOUT_S) -> SweepResult:
+              connect_timeout_s: float = CONNECT_TIMEOUT_S, max_runs: int | None = None) -> SweepResult:
+    from .spec import DEFAULT_MAX_RUNS
+
+    points = spec.points(DEFAULT_MAX_RUNS if max_runs is None else max_runs)   # sized before any work
     out = Path(out)
     prepare_out(out)
     (out / "spec.toml").write_text(spec.text, encoding="utf-8")
-    points = spec.points()
     done = read_journal(out)
     todo = [p for p in points if p.point_id not in done or (retry_failed and done[p.point_id].get("error"))]
     ids = {p.point_id for p in points}

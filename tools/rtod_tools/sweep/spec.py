@@ -61,6 +61,11 @@ class SpecError(ValueError):
     pass
 
 
+# runs a sweep may have unless --max-runs says otherwise (a day of 1 s runs
+# on 2 workers is ~170 000)
+DEFAULT_MAX_RUNS = 100_000
+
+
 @dataclass
 class Point:
     """One run: the values of the grid/random keys, a seed, and its id."""
@@ -93,7 +98,19 @@ class SweepSpec:
         """Every swept key (grid first), one result column each."""
         return list(self.grid) + [k for k in self.random if k not in self.grid]
 
-    def points(self) -> list[Point]:
+    def n_runs(self) -> int:
+        """How many runs points() gives, computed without making them."""
+        n = math.prod(len(v) for v in self.grid.values()) if self.grid else 1
+        return n * (self.random_count if self.random else 1) * len(self.seeds)
+
+    def points(self, max_runs: int | None = DEFAULT_MAX_RUNS) -> list[Point]:
+        """Every run of the sweep; SpecError first when there would be more
+        than max_runs (sized before any work: a typo in a grid must not
+        take the machine's memory)."""
+        n = self.n_runs()
+        if max_runs is not None and n > max_runs:
+            raise SpecError(f"{self.path}: the sweep has {n} runs (grid x random x seeds), more than "
+                            f"--max-runs {max_runs}; raise --max-runs if you mean it")
         combos = [dict(zip(self.grid, vals)) for vals in itertools.product(*self.grid.values())] or [{}]
         if self.random:
             rng = random.Random(self.random_seed)

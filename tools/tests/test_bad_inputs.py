@@ -1,0 +1,122 @@
+"""Every bad input of issue 22's red-team list: exit 2, one line on stderr,
+no traceback, no file left behind; and SIGTERM / SIGINT to a command that
+writes files leaves no temporary file."""
+from __future__ import annotations
+
+import io
+import os
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _rtod(*args, cwd=None, timeout=120):
+    return subprocess.run([sys.executable, "-m", "rtod_tools.cli", *map(str, args)], capture_output=True,
+                          text=True, cwd=cwd, timeout=timeout)
+
+
+def _scenario(tmp: Path, name: str, body: str) -> Path:
+    p = tmp / f"{name}.toml"
+    p.write_text(f'name = "{name}"\nduration_s = 1.0\nfirmware = "romeo_ble"\n' + body)
+    return p
+
+
+def _bomb(tmp: Path) -> Path:
+    """A small .rtodrec whose events.tsv decompresses to 300 MiB."""
+    p = tmp / "bomb.rtodrec"
+    with zipfile.ZipFile(p, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=9) as z:
+        z.writestr("recording.json", '{"format": "rtodrec", "version": 1}')
+        z.writestr("stimulus.json", "{}")
+        with z.open("events.tsv", "w") as f:
+            block = b"\0" * (1 << 20)
+            for _ in range(300):
+                f.write(block)
+    return p
+
+
+def _big_sweep(tmp: Path) -> Path:
+    p = tmp / "huge.toml"
+    vals = ", ".join(str(i / 1000) for i in range(1000))
+    p.write_text(f'scenario = "e4_arena"\nseeds = [1]\nmetrics = ["collisions"]\nduration_s = 1.0\n[grid]\n'
+                 f'"links.udp.loss" = [{vals}]\n"links.udp.duplicate" = [{vals}]\n'
+                 f'"links.udp.reorder" = [{vals}]\n')
+    return p
+
+
+def cases(tmp: Path) -> list[tuple[str, list]]:
+    big = tmp / "big.tsv"
+    big.write_text("t_ns\tkind\tdata\n" + "1" * 400 + "\tMOTOR\t00\n")
+    for f in ("a.tsv", "b.tsv"):
+        (tmp / f).write_text("t_ns\tkind\tdata\n1\tMOTOR\t00\n")
+    sk = tmp / "blink"
+    sk.mkdir()
+    (sk / "blink.ino").write_text("void setup() {}\nvoid loop() {}\n")
+    bad = {
+        "box at 1e300 m": '[[arena.boxes]]\ncx = 1e300\ncy = 0.0\nw = 0.1\nh = 0.1\n',
+        "1e9 m/s": '[robot]\nmax_wheel_speed_mps = 1e9\n',
+        "1e-300 m wheel base": '[robot]\nwheel_base_m = 1e-300\n',
+        "1e12 ms latency": '[links.udp]\nlatency_ms = 1e12\njitter_ms = 0.0\n',
+        "seed 1e20": 'seed = 1e20\n',
+        "seed 2^64": 'seed = 18446744073709551616\n',
+        "arena 1e6 m": '[arena.walled]\nwidth = 1e6\nheight = 2.0\n',
+        "event at 1e300 s": 'events = [[1e300, "uplink_down"]]\n',
+        "unknown event": 'events = [[1.0, "explode"]]\n',
+        "up_loss 2": '[links.udp]\nup_loss = 2.0\n',
+    }
+    out = [(f"scenario: {k}", ["demo", "--scenario", _scenario(tmp, f"bad{i}", v)])
+           for i, (k, v) in enumerate(bad.items())]
+    out += [
+        ("rtod host --duration 1e308", ["host", "--duration", "1e308"]),
+        ("rtod host --duration -1", ["host", "--duration", "-1"]),
+        *[(f"sketch run --seconds {v}", ["sketch", "run", sk, "--seconds", v]) for v in ("nan", "inf", "1e308", "-1")],
+        ("trace show, a 400-digit time", ["trace", "show", big]),
+        ("trace compare --tolerance-us nan", ["trace", "compare", tmp / "a.tsv", tmp / "b.tsv", "--tolerance-us", "nan"]),
+        ("a recording that decompresses to 300 MiB", ["replay", _bomb(tmp), "--against", _bomb(tmp)]),
+        ("a sweep of 1e9 runs", ["sweep", _big_sweep(tmp), "--out", tmp / "sweep_out"]),
+        ("a scenario network script without consent",
+         ["demo", "--scenario", _scenario(tmp, "script", '[host]\nbackend = "pynn-rtod"\nnetwork = "x.py"\n')]),
+    ]
+    return out
+
+
+def test_every_bad_input_is_one_line_and_exit_2(tmp_path):
+    (tmp_path / "x.py").write_text("raise SystemExit('ran')\n")
+    for what, args in cases(tmp_path):
+        before = set(os.listdir(tmp_path))
+        t0 = time.monotonic()
+        r = _rtod(*args, cwd=tmp_path)
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2, (what, r.returncode, r.stderr[-2000:])
+        assert len(lines) == 1 and "Traceback" not in r.stderr, (what, r.stderr[-2000:])
+        assert time.monotonic() - t0 < 60, what           # sized and refused, not ground through
+        left = set(os.listdir(tmp_path)) - before - {"sweep_out"}
+        assert not left, (what, left)
+
+
+@pytest.mark.parametrize("cmd,sig,delay", [
+    (["demo", "--scenario", "e4_arena", "--out", "out"], signal.SIGTERM, 0.8),
+    (["demo", "--scenario", "e4_arena", "--out", "out"], signal.SIGINT, 0.8),
+    (["record", "--target", "emu", "--scenario", "e4_arena", "--out", "out/e4.rtodrec"], signal.SIGTERM, 0.8),
+    (["record", "--target", "emu", "--scenario", "e4_arena", "--out", "out/e4.rtodrec"], signal.SIGINT, 0.8),
+])
+def test_an_interrupted_command_leaves_no_temporary_file(tmp_path, cmd, sig, delay):
+    """Interrupted at several points of its run (and of its writing, for the
+    late ones): whatever it finished is complete, nothing else is there."""
+    for k in range(4):
+        d = tmp_path / f"run{k}"
+        d.mkdir()
+        p = subprocess.Popen([sys.executable, "-m", "rtod_tools.cli", *cmd], cwd=d, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+        time.sleep(delay + 0.35 * k)
+        p.send_signal(sig)
+        _, err = p.communicate(timeout=60)
+        assert "Traceback" not in err, err
+        left = [f for f in d.rglob("*") if ".partial" in f.name or f.name.endswith(".tmp")]
+        assert not left, (cmd, k, left, err)
