@@ -63,8 +63,10 @@ fuzz:
 # kernel with -fsanitize=address,undefined, the ASan runtime preloaded into
 # Python (leak checks off: the interpreter's own); any report fails it
 ASAN_SECONDS ?= 12
+# only what the scenarios load (the CI time: each image is a build of its core)
+ASAN_IMAGES := romeo_ble romeo_ble_test huzzah32 huzzah32_auth kernel
 test-asan: setup
-	RTOD_SANITIZE=1 $(PY) -m rtod_emu.native >/dev/null
+	RTOD_SANITIZE=1 $(PY) -m rtod_emu.native $(ASAN_IMAGES) >/dev/null
 	rm -rf build/asan-reports && mkdir -p build/asan-reports
 	RTOD_SANITIZE=1 LD_PRELOAD="$$(gcc -print-file-name=libasan.so)" \
 	  ASAN_OPTIONS=detect_leaks=0:halt_on_error=1:log_path=build/asan-reports/asan \

@@ -17,8 +17,15 @@ def test_golden_recording_replays_into_this_firmware_unchanged(name, rig_fast_fo
     result = rig.replay(path_of(name), fast_forward=rig_fast_forward)
     assert result.ok, f"{name}: {result.report()}"
     # at most the ping the run ended on; on the bench path also the one
-    # whose TLM_RAW was still on its way when the host stopped listening
-    assert result.run.summary["echo_replay"]["unrecorded"] <= (1 if GOLDEN[name]["target"] == "emu" else 2)
+    # whose TLM_RAW was still on its way when the host stopped listening,
+    # and the pings before the host's CMD_TELEMETRY reached the Romeo (a
+    # real-time recording's start: ping 0, and more on a loaded machine)
+    from rtod_tools.replay.recording import Recording
+
+    allowed = 1
+    if GOLDEN[name]["target"] != "emu":
+        allowed = 1 + Recording.load(path_of(name)).pings[0][0]
+    assert result.run.summary["echo_replay"]["unrecorded"] <= allowed
 
 
 @pytest.mark.parametrize("name", [n for n, spec in GOLDEN.items() if spec["target"] == "emu"])

@@ -118,7 +118,7 @@ class LockstepRig:
     def __init__(self, scn: Scenario, trace: bool = True, backend=None, sample_path: bool = False,
                  console_sink: Callable[[bytes], None] | None = None, fast_forward: bool | None = None,
                  declaration: "_robot.Declaration | None" = None, commands: list | None = None,
-                 allow_network_scripts: bool | None = None):
+                 allow_network_scripts: bool | None = None, random_seed: int | None = None):
         from rtod_host.link import RobotLink
         from rtod_host.runtime import HostStack, LockstepRunner
 
@@ -148,7 +148,7 @@ class LockstepRig:
         self.quantum_ns = max(NS_PER_MS, min(MAX_QUANTUM_NS, (min_lat // NS_PER_MS) * NS_PER_MS))
         self.robot = EmulatedRobot(scn, self.trace, console_sink=console_sink, quantum_ns=self.quantum_ns,
                                    fast_forward=self.fast_forward, sample_path=sample_path,
-                                   declaration=declaration)
+                                   declaration=declaration, random_seed=random_seed)
         for t0, lid, up in sorted(link_recs):
             self.trace.add(t0, Kind.LINK, bytes([lid, up]))
         self.transport = LockstepTransport(self.net)

@@ -191,9 +191,10 @@ class EmulatedRobot:
             if not fast_forward:
                 b.set_config(fast_forward=0)
             # the ESP32's esp_random (the bridge's session challenges): a stream
-            # of its own per boot, never the same twice
-            b.set_config(random_seed=boot_random_seed(scn.seed if random_seed is None else random_seed,
-                                                      bd["name"], boot=0))
+            # of its own per boot, never the same twice (a board on simavr has none)
+            if b.core == "native":
+                b.set_config(random_seed=boot_random_seed(scn.seed if random_seed is None else random_seed,
+                                                          bd["name"], boot=0))
             self.boards[bd["name"]] = b
         self.fast_forward = fast_forward
         k = self.kernel = K.Robot([(bd["name"], self.boards[bd["name"]].module.api(), bd["ip"], bd["udp_port"])

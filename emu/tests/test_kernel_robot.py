@@ -36,9 +36,16 @@ def test_a_run_stops_at_its_duration_even_when_datagrams_take_longer(fast_forwar
 
 
 def test_an_absurd_latency_ends_the_run_on_time():
-    """1e12 ms: the first datagram would arrive after 31 years of virtual
-    time; the run still ends at its duration (it used to step forever)."""
-    scn = Scenario.load("e3_appear").with_overrides(duration_s=0.3, links={"udp": {"latency_ms": 1e12,
+    """1e12 ms is refused now (physical bounds: at most 60 s); the longest
+    latency allowed, far beyond the run, still ends it at its duration (the
+    run used to step forever)."""
+    import pytest
+
+    from rtod_emu.scenario import ScenarioError
+
+    with pytest.raises(ScenarioError, match="latency_ms must be <= 60000"):
+        Scenario.load("e3_appear").with_overrides(links={"udp": {"latency_ms": 1e12, "jitter_ms": 0.0}})
+    scn = Scenario.load("e3_appear").with_overrides(duration_s=0.3, links={"udp": {"latency_ms": 60000.0,
                                                                                      "jitter_ms": 0.0}})
     rig = LockstepRig(scn, trace=False)
     s = rig.run()

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import collections
 import errno
+import hmac
 import secrets
 import select
 import socket
@@ -244,6 +245,9 @@ class RobotLink:
         self.tof_ack: int | None = None   # tof_seq of the newest ToF accepted (sent in every heartbeat)
         self._now_ms = 0               # the tick of the last service() call
         self._last_accept_ms = 0       # ... when this session last accepted a datagram
+        self._corrupt: set[int] = set()   # SEQs just ahead that arrived with a bad CRC (not lost)
+        self._excused: set[int] = set()
+        self.corrupt_in_gaps = 0       # gaps left by corrupted arrivals: counted as `crc`, not `lost`
         self.last_bridge_status: tuple | None = None
         self.last_romeo_status: tuple | None = None
         self.last_hello: tuple | None = None
@@ -283,6 +287,7 @@ class RobotLink:
         self._last_accept_ms = getattr(self, "_now_ms", 0)
         self.tx_seq = 0
         self.tracker = SeqTracker()
+        self._corrupt, self._excused = set(), set()
         self._challenge = challenge
         self._challenge_echo = -1      # highest seq of ours a challenge has echoed (replays are older)
         if send:
@@ -377,24 +382,38 @@ class RobotLink:
         if data[5:13] != self._session_bytes:
             self.old_session += 1
             return None, "old_session"
-        try:
-            msg = protocol.decode_datagram(bytes(data), self.key)
-        except ProtocolError as e:
-            if e.reason in self.auth:
-                self.auth[e.reason] += 1
-            else:
-                self.malformed[e.reason if e.reason in self.malformed else "short"] += 1
-            return None, e.reason
-        except Exception:  # noqa: BLE001 - never raise on bad input
-            self.malformed["short"] += 1
-            return None, "short"
-        if msg.tagged and not self.key:
+        # then the CRC and the tag, inline (no exception on the flood path)
+        data = bytes(data)
+        if protocol.crc16(data[:-2]) != int.from_bytes(data[-2:], "little"):
+            self.malformed["crc"] += 1
+            self._arrived_corrupt(int.from_bytes(data[13:17], "little"))
+            return None, "crc"
+        tagged = bool(data[4] & protocol.FLAG_AUTH)
+        end = n - 2 - (protocol.TAG_LEN if tagged else 0)
+        if self.key:
+            if not tagged:
+                self.auth["unauthenticated"] += 1
+                return None, "unauthenticated"
+            if not hmac.compare_digest(protocol.datagram_tag(self.key, data[:end]), data[end:n - 2]):
+                self.auth["bad_tag"] += 1
+                return None, "bad_tag"
+        elif tagged:
             self.auth["tagged"] += 1     # the robot has a key, this host has none
             return None, "tagged"
+        msg = protocol.Datagram(data[3], int.from_bytes(data[13:17], "little"), data[protocol.DGRAM_HEADER:end],
+                                self._session, tagged)
         if msg.type == MsgType.SESSION_STATE and len(msg.payload) == 13 and msg.payload[0] == SessionState.CHALLENGE:
             _, challenge, echo = protocol.unpack_payload(msg.type, msg.payload)
             return None, "challenge" if self._on_challenge(challenge, echo) else "stale_challenge"
+        prev = self.tracker.last
         verdict = self.tracker.check(msg.seq)
+        if verdict == SeqVerdict.NEW and prev is not None and self._corrupt:
+            self._excuse_gap(prev, msg.seq)
+        elif verdict == SeqVerdict.REORDERED and msg.seq in self._excused:
+            # a clean copy of a datagram that arrived corrupted (a duplicate):
+            # the tracker takes it off `lost`, which already had it off
+            self._excused.discard(msg.seq)
+            self.tracker.lost += 1
         if verdict not in ACCEPTED_VERDICTS:
             if verdict == SeqVerdict.FAR:
                 self._maybe_resync()
@@ -429,6 +448,32 @@ class RobotLink:
         elif mtype == MsgType.TLM_IDENT:
             self.romeo_ident = values
         return Received(mtype, msg.seq, values, src), verdict.value if verdict != SeqVerdict.NEW else "accepted"
+
+    def _arrived_corrupt(self, seq: int) -> None:
+        """A datagram of this session failed its CRC: it arrived, corrupted.
+        Its SEQ (unverified, from the raw header) is noted when just ahead of
+        the window, so the gap it leaves is not counted `lost` as well (a
+        corruption counts once, as `crc`)."""
+        last = self.tracker.last
+        if last is not None and 1 <= ((seq - last) & 0xFFFFFFFF) <= protocol.SEQ_JUMP_MAX:
+            self._corrupt.add(seq & 0xFFFFFFFF)
+            if len(self._corrupt) > 2 * protocol.SEQ_WINDOW:
+                self._corrupt.clear()
+
+    def _excuse_gap(self, prev: int, seq: int) -> None:
+        """A new datagram left a gap prev+1 .. seq-1: the corrupted arrivals in
+        it are not lost."""
+        d = (seq - prev) & 0xFFFFFFFF
+        for r in list(self._corrupt):
+            k = (r - prev) & 0xFFFFFFFF
+            if 1 <= k < d:
+                self.tracker.lost -= 1
+                self.corrupt_in_gaps += 1
+                self._excused.add(r)
+            if k < d or k >= 0x80000000:
+                self._corrupt.discard(r)   # filled or passed
+        if len(self._excused) > 2 * protocol.SEQ_WINDOW:
+            self._excused.clear()
 
     @staticmethod
     def _header_reason(data, n: int) -> str | None:
@@ -570,6 +615,7 @@ class RobotLink:
             "session_open": self._open,
             "sessions_opened": self.sessions_opened,
             "resyncs": self.resyncs,
+            "corrupt_in_gaps": self.corrupt_in_gaps,
             "challenges": self.challenges,
             "tx_datagrams": self.tx_datagrams,
             "tx_spikes": self.tx_spikes,

@@ -375,3 +375,28 @@ def test_a_rebooted_bridge_gets_a_new_session_from_the_next_heartbeat():
     link.send_spike(7)
     rebooted.serve(tr, link)
     assert [d.type for d in rebooted.received] == [MsgType.SPIKE]
+
+
+def test_a_corrupted_datagram_is_counted_once_as_crc_not_also_lost():
+    """Issue 22: a datagram that arrives with a bad CRC is `crc`; the gap it
+    leaves in the sequence is not `lost` too. A clean duplicate of it later
+    is a reordered arrival, and lost stays exact."""
+    tr, link, peer = make()
+    good = [tof(peer, 100 + k) for k in range(6)]
+    bad = bytearray(good[2])
+    bad[18] ^= 0x40                                   # a payload bit: the CRC fails, the header is intact
+    for d in good[:2] + [bytes(bad)] + good[3:5]:
+        tr.deliver(d, ROBOT)
+    link.poll()
+    c = link.counters()
+    assert c["malformed"]["crc"] == 1 and c["lost"] == 0 and c["corrupt_in_gaps"] == 1
+    tr.deliver(good[2], ROBOT)                        # its clean copy after all (a duplicated datagram)
+    tr.deliver(good[5], ROBOT)
+    link.poll()
+    c = link.counters()
+    assert c["reordered"] == 1 and c["lost"] == 0
+    # a datagram really lost still counts
+    peer.encode(MsgType.TOF, pack_payload(MsgType.TOF, 1, 0))   # never delivered
+    tr.deliver(tof(peer, 7), ROBOT)
+    link.poll()
+    assert link.counters()["lost"] == 1

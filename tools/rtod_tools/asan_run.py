@@ -11,6 +11,12 @@ every scenario's events fall inside it, shifted where needed). A sanitizer
 report aborts the process (halt_on_error, no UBSan recovery) and is written
 under build/asan-reports; the run prints how many scenarios ran and how many
 reports there are, and exits 1 if any.
+
+Fast-forward is off in these runs (every quantum stepped, every loop() pass
+run; the same trace by the oracle's test): its proof of an idle pass copies
+and compares the module's whole data and bss sections, redzones included,
+which ASan reports as a global-buffer-overflow by design of the check, not
+as a bug of the rig.
 """
 from __future__ import annotations
 
@@ -56,13 +62,18 @@ def main(argv=None) -> int:
     ran = 0
     for name, over in RUNS:
         scn = Scenario.load(name)
-        scn = scn.with_overrides(duration_s=min(scn.duration_s, a.seconds), **over)
+        scn = scn.with_overrides(duration_s=min(scn.duration_s, a.seconds), fast_forward=False, **over)
         rig = LockstepRig(scn, trace=True)
         s = rig.run()
         ran += 1
         print(f"asan: {name:<14} {scn.duration_s:5.1f} s  turns {s['turns']:>2}  collisions {s['collisions']}  "
               f"output spikes {s['output_spikes']:>4}  motor stops {s['motor_stops']}", flush=True)
-    n = len(list(reports.glob("*"))) if reports.is_dir() else 0
+    # a report is an error of either sanitizer; ASan's one-time warning that it
+    # does not fully support swapcontext (the boards' fibers) is not one
+    n = 0
+    for f in (reports.glob("*") if reports.is_dir() else ()):
+        text = f.read_text(errors="replace")
+        n += text.count("ERROR: AddressSanitizer") + text.count("runtime error:")
     print(f"test-asan: {ran} scenarios on the ASan+UBSan build in {time.perf_counter() - t0:.1f} s, "
           f"{n} sanitizer reports")
     return 1 if n else 0

@@ -68,17 +68,17 @@ def _leaf_parser(parser: argparse.ArgumentParser, argv: list[str]) -> argparse.A
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    argv = sys.argv[1:] if argv is None else list(argv)
-    args, extra = parser.parse_known_args(argv)
-    if extra:
-        # report an unknown flag against the subcommand it was given to
-        _leaf_parser(parser, argv).error(f"unrecognized arguments: {' '.join(extra)}")
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 2
     terminated = _sigterm_as_interrupt()
     try:
+        parser = build_parser()   # imports every subcommand: an interrupt may come here already
+        argv = sys.argv[1:] if argv is None else list(argv)
+        args, extra = parser.parse_known_args(argv)
+        if extra:
+            # report an unknown flag against the subcommand it was given to
+            _leaf_parser(parser, argv).error(f"unrecognized arguments: {' '.join(extra)}")
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return 2
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         return 143 if terminated else 130

@@ -513,7 +513,8 @@ class EmuRtRig(BenchRig):
     process: the bench code, wired to an emulated robot."""
     target = "emu-rt"
 
-    def __init__(self, scenario, duration_s: float | None = None, consoles: bool = True, **kw):
+    def __init__(self, scenario, duration_s: float | None = None, consoles: bool = True,
+                 random_seed: int | None = None, **kw):
         transport = listen(("127.0.0.1", 0))
         host = transport.local_addr
         self._tmp = tempfile.TemporaryDirectory(prefix="rtod-emurt-")
@@ -530,6 +531,8 @@ class EmuRtRig(BenchRig):
                "--duration", str(dur), "--json", "--ready-file", str(ready)]
         if not consoles:
             cmd.append("--no-consoles")
+        if random_seed is not None:   # its esp_random (session challenges) reproducible: a replay needs it
+            cmd += ["--random-seed", str(int(random_seed))]
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
             info = self._wait_ready_file(ready)

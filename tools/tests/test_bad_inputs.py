@@ -114,7 +114,12 @@ def test_an_interrupted_command_leaves_no_temporary_file(tmp_path, cmd, sig, del
         d.mkdir()
         p = subprocess.Popen([sys.executable, "-m", "rtod_tools.cli", *cmd], cwd=d, stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True)
-        time.sleep(delay + 0.35 * k)
+        # past the interpreter's own start-up (a signal there is Python's, not
+        # the command's): demo makes its --out folder before it runs
+        t0 = time.monotonic()
+        while not (d / "out").exists() and p.poll() is None and time.monotonic() - t0 < 5 + delay:
+            time.sleep(0.01)
+        time.sleep(0.35 * k)
         p.send_signal(sig)
         _, err = p.communicate(timeout=60)
         assert "Traceback" not in err, err

@@ -69,8 +69,12 @@ def test_tolerance_and_kinds(tmp_path, capsys):
     assert main(["trace", "compare", a, b, "--kinds", "SENSOR", "--tolerance-us", "0.7"]) == 0
     assert main(["trace", "compare", a, b, "--tolerance-us", "1"]) == 1           # MOTOR payload differs
     capsys.readouterr()
-    assert main(["trace", "compare", a, b, "--tolerance-us", "-1"]) == 2
-    assert "--tolerance-us must be >= 0" in capsys.readouterr().err
+    for bad in ("-1", "nan", "inf"):
+        with pytest.raises(SystemExit) as e:
+            main(["trace", "compare", a, b, "--tolerance-us", bad])
+        assert e.value.code == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--tolerance-us" in err[0]
 
 
 def test_headers_carry_the_runs_date(run_dir):

@@ -18,6 +18,7 @@
 #include "../../huzzah32/console.h"
 #include "../../romeo_ble/drive.h"
 #include "../../romeo_ble/link_rx.h"
+#include "../../romeo_ble/uplink_ack.h"
 #include "../../romeo_ble/maxhits.h"
 #include "../../romeo_ble/spike_ring.h"
 #include "../../romeo_ble/synth.h"
@@ -203,6 +204,66 @@ TEST(maxhits_send_without_out_pointer) {
   CHECK(!f.push(1000, nullptr));
   CHECK(f.push(1000, nullptr));   // still a send; nothing written
   CHECK_EQ(f.hits(), 0);
+}
+
+// =============================================================== UplinkAck
+
+TEST(uplink_on_time_while_acknowledged) {
+  UplinkAck<32> u(300, 1000);
+  CHECK(!u.late(0));
+  for (uint32_t t = 0; t < 10000; t += 240) {   // a ToF every 240 ms, acknowledged 100 ms later
+    uint16_t seq = u.next_seq();
+    u.sent(t);
+    CHECK(!u.late(t + 99));
+    u.acked(seq);
+    CHECK_EQ(u.pending(), 0);
+    CHECK(!u.late(t + 239));
+  }
+}
+
+TEST(uplink_late_one_limit_after_the_last_acknowledged_tof) {
+  UplinkAck<32> u(300, 1000);
+  u.sent(1000);
+  u.acked(0);                         // the ToF of 1000 got through
+  for (uint32_t t = 1240; t < 5000; t += 240) u.sent(t);   // none of these
+  CHECK(!u.late(1999));
+  CHECK(u.late(2000));                // 1000 ms after the last one the host heard
+  u.acked((uint16_t)(u.next_seq() - 1));   // the uplink is back: all acknowledged
+  CHECK(!u.late(5000));
+}
+
+TEST(uplink_grace_after_a_quiet_spell_and_ignores_acks_from_before_a_reset) {
+  UplinkAck<32> u(300, 1000);
+  u.sent(0);
+  u.acked(0);
+  u.sent(5000);                       // the first ToF for 5 s: not late before the host could answer
+  CHECK(!u.late(5299));
+  CHECK(u.late(5300));
+  u.acked(7);                         // ahead of anything sent (a host remembering an older boot): ignored
+  CHECK_EQ(u.pending(), 1);
+  u.acked(1);
+  CHECK_EQ(u.pending(), 0);
+}
+
+TEST(uplink_more_than_the_ring_waiting_is_late_and_a_fresh_ack_clears_it) {
+  UplinkAck<32> u(300, 1000);
+  for (uint32_t k = 0; k < 40; k++) u.sent(k * 60);
+  CHECK(u.late(40 * 60));
+  u.acked(39);
+  CHECK(!u.late(40 * 60));
+  CHECK_EQ(u.acks(), 1u);
+}
+
+TEST(drive_stops_when_the_uplink_is_late_and_restarts_when_it_is_not) {
+  Drive d(500, 1000);
+  d.host_heard(0);
+  CHECK(!d.update(100, false));
+  CHECK(d.update(200, true));                 // heartbeats fine, uplink late: stop
+  CHECK_EQ(d.state(), DRIVE_STOPPED);
+  CHECK(!d.host_heard(300, true));            // a heartbeat, uplink still late: stays stopped
+  CHECK(d.host_heard(400, false));            // fresh acknowledgement: forward again
+  CHECK_EQ(d.state(), DRIVE_FORWARD);
+  CHECK_EQ(d.failsafe_stops(), 1u);
 }
 
 // =================================================================== Drive
@@ -969,6 +1030,35 @@ TEST(bridge_malformed_dropped) {
   CHECK_EQ(b.status_udp_bad(), 6);
   rx(b, io, d, 0);   // the sequence state was not touched
   CHECK_EQ(b.counters().spikes_out, 1u);
+}
+
+TEST(bridge_one_spoofed_datagram_2_31_ahead_locks_nobody_out) {
+  FakeIO io;
+  Bridge b(test_config(), io);
+  open_session(b, io, S1, 98);   // handshake at 98, 99
+  rx(b, io, dgram(rtod::MSG_SPIKE, 99u + 0x80000000u - 16u, SPIKE_P), 0);   // spoofed, no key: far
+  rx(b, io, dgram(rtod::MSG_SPIKE, 99u + 0x80000000u, SPIKE_P), 0);        // 2^31 ahead: behind, stale
+  CHECK_EQ(b.counters().udp_far, 1u);
+  CHECK_EQ(b.counters().udp_stale, 1u);
+  for (uint32_t s = 100; s < 120; s++) rx(b, io, dgram(rtod::MSG_SPIKE, s, SPIKE_P), 1000 + 1000 * s);
+  CHECK_EQ(b.counters().spikes_in, 20u);   // 20/20 genuine spikes
+  CHECK_EQ(b.counters().udp_lost, 0u);
+  CHECK_EQ(b.counters().resyncs, 0u);      // the genuine host kept the session
+}
+
+TEST(bridge_resyncs_when_everything_is_far_for_a_while) {
+  FakeIO io;
+  Bridge b(test_config(), io);
+  open_session(b, io, S1, 98);
+  uint32_t challenges = b.counters().challenges;
+  // a long outage: the host's next datagrams are 500 ahead
+  rx(b, io, dgram(rtod::MSG_CMD_HEARTBEAT, 600, {0, 0, 0}), 100000);     // 100 ms after the last accepted
+  CHECK_EQ(b.counters().resyncs, 0u);
+  rx(b, io, dgram(rtod::MSG_CMD_HEARTBEAT, 601, {0, 0, 0}), 400000);     // 400 ms: a challenge to the host
+  CHECK_EQ(b.counters().resyncs, 1u);
+  CHECK_EQ(b.counters().challenges, challenges + 1);
+  CHECK_EQ(io.count_event("session_resync"), 1);
+  CHECK_EQ(b.counters().udp_far, 2u);
 }
 
 TEST(bridge_duplicate_reordered_and_stale) {

@@ -351,11 +351,17 @@ def record_emu_rt(scn, duration_s: float | None = None, name: str | None = None,
     scn = bench_scenario(scn)
     dur = scn.duration_s if duration_s is None else float(duration_s)
     tx = _HostTx()
-    rig = EmuRtRig(scn, duration_s=dur + 30, tap=tx)
+    # the emulated bridge's challenges from a seed the recording keeps, so
+    # that a replay's bridge issues the same ones (a real bridge's are random)
+    import secrets
+
+    seed = secrets.randbits(62)
+    rig = EmuRtRig(scn, duration_s=dur + 30, tap=tx, random_seed=seed)
     try:
         cap = _capture(rig, tx, dur)
     finally:
         emu = rig.close()
+    cap["extra_meta"]["huzzah_random_seed"] = seed
     # how far the emulated robot fell behind the wall clock: an error of the
     # recorded timing on top of the host's lateness
     behind = float(emu.get("max_behind_ms") or 0.0)

@@ -223,7 +223,8 @@ def _open_loop(rec: Recording, scn, d, fast_forward: bool):
     Q = rec.quantum_ns
     end = rec.duration_ns
     trace = Trace(enabled=True)
-    robot = EmulatedRobot(scn, trace, quantum_ns=Q, fast_forward=fast_forward, declaration=d)
+    robot = EmulatedRobot(scn, trace, quantum_ns=Q, fast_forward=fast_forward, declaration=d,
+                          random_seed=rec.meta.get("huzzah_random_seed"))
     if fast_forward:
         robot.set_peek(end)
     arrivals = sorted(((t, (ip, port), payload) for t, ip, port, payload in rec.udp_in if t < end),
@@ -251,7 +252,7 @@ def _closed_loop(rec: Recording, scn, d, fast_forward: bool):
     from rtod_emu.cosim import LockstepRig
 
     rig = LockstepRig(scn, trace=True, fast_forward=fast_forward, declaration=d,
-                      commands=commands_of(rec.host_tx))
+                      commands=commands_of(rec.host_tx), random_seed=rec.meta.get("huzzah_random_seed"))
     if rec.target == "emu" and rig.quantum_ns != rec.quantum_ns:
         raise ReplayError(f"the scenario's network gives a {rig.quantum_ns} ns quantum, the recording was made "
                           f"with {rec.quantum_ns} ns")
