@@ -73,8 +73,8 @@ struct FirmwareError : std::runtime_error {
   X(wifi_call, 0, 5000)            \
   X(udp_call, 0, 5000)             \
   X(udp_io, 0, 300)                \
-  X(boot, 174000, 0)               \
-  X(timer0_start, 170625, 0)       \
+  X(boot, 245061, 0)               \
+  X(timer0_start, 241686, 0)       \
   X(timer0_isr, 6250, 0)           \
   X(uart_rx_isr, 4938, 0)          \
   X(uart_tx_isr, 7875, 0)          \

@@ -117,7 +117,7 @@ def test_every_loss_is_counted_exactly(name):
     assert c["rx_datagrams"] == n_up.delivered == len(host_rx)
     assert c["rx_datagrams"] == (c["foreign"] + sum(c["malformed"].values()) + sum(c["auth"].values())
                                  + c["old_session"] + c["challenges"] + c["stale_challenge"] + c["accepted"]
-                                 + c["duplicate"] + c["stale"])
+                                 + c["duplicate"] + c["stale"] + c["far"])
     got = []
     for data, verdict in host_rx:
         try:
@@ -129,9 +129,14 @@ def test_every_loss_is_counted_exactly(name):
             continue
         got.append(dg.seq)
     host_want = _replay(got)
+    # a datagram that arrived with a bad CRC counts once, as `crc`: the gap it
+    # leaves is not `lost` too (issue 22); its SEQ read from the raw header
+    gaps = set(range(host_want.first, host_want.last + 1)) - set(got)
+    corrupt = {int.from_bytes(data[13:17], "little") for data, verdict in host_rx if verdict == "crc"}
+    assert c["corrupt_in_gaps"] == len(gaps & corrupt)
     assert (c["duplicate"], c["stale"], c["reordered"], c["lost"]) == (
-        host_want.duplicates, host_want.stale, host_want.reordered, host_want.lost)
-    assert c["lost"] == len(set(range(host_want.first, host_want.last + 1)) - set(got))
+        host_want.duplicates, host_want.stale, host_want.reordered, host_want.lost - len(gaps & corrupt))
+    assert c["lost"] == len(gaps - corrupt)
     if MATRIX[name].get("udp", {}).get("corrupt"):
         assert sum(c["malformed"].values()) > 0 and st["udp_malformed"] > 0   # the point really corrupted
     if MATRIX[name].get("udp", {}).get("duplicate"):

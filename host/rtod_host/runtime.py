@@ -78,6 +78,8 @@ class HostStack:
         # emulator, whose results must not depend on the machine's speed)
         self.rx_budget_ns = None if rx_budget_us is None else int(rx_budget_us) * 1000
         self.send_spikes = send_spikes
+        # the clock the receive budget is measured on (the runner's; a test's simulated one)
+        self.rx_clock: Callable[[], int] = time.perf_counter_ns
         # timelines (ticks are host ticks, int ms)
         self.tof_t = array("q")
         self.tof_us = array("l")
@@ -102,7 +104,7 @@ class HostStack:
             self.clock(T)
         self.link.service(T)
         budget = self.rx_budget_ns if rx_budget_ns is None else rx_budget_ns
-        for m in self.link.poll(self.max_datagrams_per_tick, budget):
+        for m in self.link.poll(self.max_datagrams_per_tick, budget, clock=self.rx_clock):
             if m.type == MsgType.TOF:
                 tof = m.values[0]
                 self.injector.set_tof(tof)

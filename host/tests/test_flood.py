@@ -114,7 +114,12 @@ def test_heartbeats_keep_their_grid_during_a_flood(kind, cost_us):
     assert link.session_open
     tr.flood = _flood(kind, link.session)
     tr.sent.clear()
-    stack = HostStack(link, SlowBackend(clock, 150_000), rx_budget_us=300)
+    # 700 us of a tick's own work (backend, spikes out, Python on a loaded
+    # machine): with a fixed 300 us receive budget a late tick (1.05 ms of
+    # work) never catches up, heartbeats drift by tens of ms (measured: 68 ms
+    # under forged tags); the budget cut to the time left keeps them on time
+    stack = HostStack(link, SlowBackend(clock, 700_000), rx_budget_us=300)
+    stack.rx_clock = clock
     runner = RealtimeRunner(stack, clock=clock, sleep=clock.sleep)
     start = clock.ns
     st = runner.run(duration_s=2.0)
@@ -136,6 +141,7 @@ def test_without_the_catch_up_bound_a_late_tick_would_take_a_full_budget():
     tr = FloodTransport(clock, [b"x" * 20], 10_000)
     link = RobotLink(tr, ROBOT)
     stack = HostStack(link, SlowBackend(clock, 0), rx_budget_us=300)
+    stack.rx_clock = clock
     budgets = []
     real_tick = stack.tick
     stack.tick = lambda b=None: (budgets.append(b), real_tick(b))[1]
