@@ -73,8 +73,8 @@ struct FirmwareError : std::runtime_error {
   X(wifi_call, 0, 5000)            \
   X(udp_call, 0, 5000)             \
   X(udp_io, 0, 300)                \
-  X(boot, 174000, 0)               \
-  X(timer0_start, 170625, 0)       \
+  X(boot, 245061, 0)               \
+  X(timer0_start, 241686, 0)       \
   X(timer0_isr, 6250, 0)           \
   X(uart_rx_isr, 4938, 0)          \
   X(uart_tx_isr, 7875, 0)          \
@@ -297,6 +297,7 @@ struct Board {
 extern Board g;
 
 // ------------------------------------------------------------ time & fiber
+void esp_random_seed(uint64_t seed);   // the HUZZAH32 esp_random stream (esp_random.cpp; no-op elsewhere)
 void charge_slow(uint64_t remaining);
 void apply_next_event();
 void update_wake();   // next_wake_t after next_event_t or the background ISRs changed

@@ -166,17 +166,18 @@ def file_stimulus(echo_file: str | None, spike_file: str | None) -> Stimulus:
 
 def _heartbeats(s: Stimulus, wanted: list) -> None:
     """The host's heartbeat every 100 ms, as the bridge forwards it (protocol
-    v2): without it the Romeo's fail-safe stops the motors after
+    v3): without it the Romeo's fail-safe stops the motors after
     HOST_SILENCE_STOP_MS and no spike turns. Off the 100 ms grid by 37 ms,
     and none within 5 ms of another frame (no two frames on the wire at
     once); then every frame of `wanted` and the heartbeats into s.uart with
-    sequence numbers in time order."""
+    sequence numbers in time order. They acknowledge no ToF yet (flags 0):
+    acknowledge() fills that in."""
     others = [w[0] for w in wanted]
     hb = 37 * NS_PER_MS
     wanted = list(wanted)
     while hb < s.end_ns:
         if all(abs(hb - o) > 5 * NS_PER_MS for o in others):
-            wanted.append((hb, MsgType.CMD_HEARTBEAT, (), "CMD_HEARTBEAT"))
+            wanted.append((hb, MsgType.CMD_HEARTBEAT, (0, 0), "CMD_HEARTBEAT"))
         hb += 100 * NS_PER_MS
     for seq, (at, mtype, values, label) in enumerate(sorted(wanted, key=lambda w: w[0])):
         s.uart.append((at, encode_frame(mtype, seq, pack_payload(mtype, *values)), label))
@@ -562,11 +563,34 @@ def explain(nat: Log, avr: Log, div: tuple | None) -> dict:
     return out
 
 
+def acknowledge(image: str, stim: Stimulus, margin_ns: int = 2 * NS_PER_MS) -> Stimulus:
+    """The stimulus with heartbeats that acknowledge the ToFs, as a host
+    would (protocol 3; without it the uplink fail-safe stops the motors and
+    no spike turns): one native pass finds when each ToF frame left, then
+    every heartbeat acknowledges the newest ToF that ended `margin_ns`
+    before it. Same frame lengths, so both cores get the same timing."""
+    from rtod_host import protocol as P
+
+    tofs = [(f.t_last_end, P.unpack_payload(f.type, f.payload)[1]) for f in frames(run_core(image, "native", stim).tx)
+            if f.type == MsgType.TOF and len(f.payload) == P.PAYLOAD_LEN_TOF]
+    uart = []
+    for at, data, label in stim.uart:
+        if label == "CMD_HEARTBEAT":
+            done = [seq for t, seq in tofs if t <= at - margin_ns]
+            payload = pack_payload(MsgType.CMD_HEARTBEAT, done[-1] if done else 0,
+                                   P.HEARTBEAT_ACK_VALID if done else 0)
+            data = encode_frame(MsgType.CMD_HEARTBEAT, data[3], payload)
+        uart.append((at, data, label))
+    stim.uart = uart
+    return stim
+
+
 def run(image: str = "romeo_ble", quick: bool = False, stim: Stimulus | None = None) -> dict:
     """Both cores through the stimulus (default: the built-in one); the report (see compare)."""
     import time
 
-    stim = stim or stimulus(image, quick=quick)
+    # the heartbeats acknowledge the ToFs as a host would (protocol 3)
+    stim = acknowledge(image, stim or stimulus(image, quick=quick))
     t0 = time.perf_counter()
     nat = run_core(image, "native", stim)
     t1 = time.perf_counter()

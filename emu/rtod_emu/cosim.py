@@ -39,6 +39,12 @@ from .robot import (HOST_ADDR, HUZZAH_CONSOLE_PORT, HUZZAH_LINK_PORT, NS_PER_MS,
 from .scenario import SYNTH_MODES, Scenario, ScenarioError
 from rtod_host.trace import HostCursor, Kind, Trace
 
+_NEVER = 2 ** 63 - 1   # a cut with no end
+
+
+def _ns(t_s: float) -> int:
+    return _NEVER if t_s == float("inf") else int(round(t_s * 1e9))
+
 # The quantum bounds the scheme's one approximation (the Romeo's UART bytes
 # reach the HUZZAH32 up to a quantum late); running to the next event, a
 # short quantum costs nothing (rig choice: 2 ms, the default network's).
@@ -46,6 +52,29 @@ MAX_QUANTUM_NS = 2 * NS_PER_MS
 
 __all__ = ["LockstepRig", "LockstepTransport", "EmulatedRobot", "MotorTracker", "MOTOR_CODES", "ROBOT_ADDR",
            "HOST_ADDR", "NS_PER_MS", "MAX_QUANTUM_NS"]
+
+
+ALLOW_SCRIPTS_ENV = "RTOD_ALLOW_NETWORK_SCRIPTS"
+
+
+def check_network_consent(scn: Scenario, allow: bool | None = None) -> None:
+    """A scenario is data, but host.network = "*.py" is a PyNN script that
+    the host executes: arbitrary code. It runs only with consent (allow,
+    default: RTOD_ALLOW_NETWORK_SCRIPTS=1; the command lines pass
+    --allow-network-scripts, or --network FILE.py, which names the script
+    itself); otherwise a ScenarioError naming the file and the flag, before
+    anything of the script runs (docs/host.md, "Security")."""
+    import os
+
+    net = scn.host.get("network")
+    if not (isinstance(net, str) and net.lower().endswith(".py")):
+        return
+    if allow is None:
+        allow = os.environ.get(ALLOW_SCRIPTS_ENV, "") == "1"
+    if not allow:
+        raise ScenarioError(f"scenario {scn.name!r} ({scn.source}): host.network = {net!r} is a Python script "
+                            f"and would run as code; run it with --allow-network-scripts (or "
+                            f"{ALLOW_SCRIPTS_ENV}=1), or name it yourself: --network {net}")
 
 
 class LockstepTransport:
@@ -93,7 +122,8 @@ class LockstepRig:
 
     def __init__(self, scn: Scenario, trace: bool = True, backend=None, sample_path: bool = False,
                  console_sink: Callable[[bytes], None] | None = None, fast_forward: bool | None = None,
-                 declaration: "_robot.Declaration | None" = None, commands: list | None = None):
+                 declaration: "_robot.Declaration | None" = None, commands: list | None = None,
+                 allow_network_scripts: bool | None = None, random_seed: int | None = None):
         from rtod_host.link import RobotLink
         from rtod_host.runtime import HostStack, LockstepRunner
 
@@ -102,15 +132,30 @@ class LockstepRig:
         self.trace = Trace(enabled=trace)
         u = scn.links["udp"]
         (s_net,) = _seeds(scn.seed + 7919, 1)
+        # one-way faults: a direction's own loss, and the windows in which it is cut
+        loss_to = {ep: u[k] for ep, k in ((HOST_ADDR, "up_loss"), (ROBOT_ADDR, "down_loss")) if u[k] is not None}
+        cuts_to, link_recs = {}, []
+        for ep, link, lid in ((HOST_ADDR, "uplink", _robot.LINK_ID_UPLINK),
+                              (ROBOT_ADDR, "downlink", _robot.LINK_ID_DOWNLINK)):
+            ws = scn.link_windows(link)
+            if ws:
+                cuts_to[ep] = [(_ns(t0), _ns(t1)) for t0, t1 in ws]
+                for t0, t1 in cuts_to[ep]:
+                    link_recs.append((t0, lid, 0))
+                    if t1 < _NEVER:
+                        link_recs.append((t1, lid, 1))
         self.net = _built(scn, "links.udp", UdpNetwork, latency_ns=int(u["latency_ms"] * NS_PER_MS),
                           jitter_ns=int(u["jitter_ms"] * NS_PER_MS), loss=u["loss"], duplicate=u["duplicate"],
-                          reorder=u["reorder"], corrupt=u["corrupt"], seed=s_net, **scn.wifi_kwargs())
+                          reorder=u["reorder"], corrupt=u["corrupt"], seed=s_net, loss_to=loss_to,
+                          cuts_to=cuts_to, **scn.wifi_kwargs())
         min_lat = self.net.min_latency_ns
         # quantum: whole host ticks, no longer than the fastest datagram
         self.quantum_ns = max(NS_PER_MS, min(MAX_QUANTUM_NS, (min_lat // NS_PER_MS) * NS_PER_MS))
         self.robot = EmulatedRobot(scn, self.trace, console_sink=console_sink, quantum_ns=self.quantum_ns,
                                    fast_forward=self.fast_forward, sample_path=sample_path,
-                                   declaration=declaration)
+                                   declaration=declaration, random_seed=random_seed)
+        for t0, lid, up in sorted(link_recs):
+            self.trace.add(t0, Kind.LINK, bytes([lid, up]))
         self.transport = LockstepTransport(self.net)
         # session nonces from the scenario's seed: a run is reproducible
         nonces = random.Random(scn.seed + 104729)
@@ -119,6 +164,8 @@ class LockstepRig:
         h = scn.host
         if backend is None:
             from rtod_host.snn import load_network, make_backend
+
+            check_network_consent(scn, allow_network_scripts)
 
             try:
                 spec = load_network(h["network"], overrides=h["params"] or None)

@@ -18,6 +18,8 @@ bridge reset; the wall clock, the UDP socket and the ptys carry on.
 """
 from __future__ import annotations
 
+import secrets
+
 import errno
 import json
 import os
@@ -94,7 +96,7 @@ SLIP_WARN_NS = 30 * NS_PER_MS
 class RealtimeRobot:
     def __init__(self, scn: Scenario, bind=("127.0.0.2", 8888), host_real=("127.0.0.1", 8889),
                  consoles: bool = True, trace: bool = False, quantum_ns: int = NS_PER_MS,
-                 flash_socket: str | None = None):
+                 flash_socket: str | None = None, random_seed: int | None = None):
         self.scn = scn
         self.trace = Trace(enabled=trace)
         self.consoles = {}
@@ -102,11 +104,12 @@ class RealtimeRobot:
             self.consoles = {"huzzah32": PtyPort("huzzah32 console").open(),
                              "romeo": PtyPort("romeo uart").open()}
         self.quantum_ns = quantum_ns
+        self.random_seed = random_seed
+        self.flashes = 0
         self.robot = self._build(scn)
         self.port = LoopbackUdpPort(bind=bind, peers={HOST_ADDR: tuple(host_real)})
         self.t_ns = 0
         self.t_boot_ns = 0          # wall-paced instant of the robot's last power-on (a flash)
-        self.flashes = 0
         self.flash_socket = None
         self.flash_path = None
         if flash_socket:
@@ -130,9 +133,13 @@ class RealtimeRobot:
 
     def _build(self, scn: Scenario) -> EmulatedRobot:
         con, uart = self.consoles.get("huzzah32"), self.consoles.get("romeo")
+        # a real-time robot boots like the real one: its challenges from the
+        # OS's entropy at every power-on, unless a seed is given (reproducible
+        # runs: the seed, plus one per flash)
+        seed = self.random_seed + self.flashes if self.random_seed is not None else secrets.randbits(63)
         return EmulatedRobot(scn, self.trace, console_sink=con.write if con else None,
                              romeo_uart_sink=uart.write if uart else None, quantum_ns=self.quantum_ns,
-                             fast_forward=bool(scn.fast_forward))
+                             fast_forward=bool(scn.fast_forward), random_seed=seed)
 
     def flash(self, board: str, image: str) -> dict:
         """The Romeo flashed with `image` (a shipped image or a sketch

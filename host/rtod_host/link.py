@@ -12,13 +12,20 @@
   sends SPIKE / CMD_* datagrams with its own u32 sequence counter. It never
   raises on bad input.
 
-Order of checks on a received datagram (first failing check counts):
-source address (`foreign`) -> datagram codec (`short`, `magic`, `version`,
-`flags`, `too_long`, `crc`) -> authentication (`unauthenticated`,
-`bad_tag`, `tagged`) -> session (a challenge for this session is acted on;
-any other datagram of another session is `old_session`) -> sequence
-(`duplicate`, `stale`; `reordered` and `lost` are counted but the datagram
-is accepted) -> payload (`unknown_type`, `bad_length`, `wrong_direction`).
+Order of checks on a received datagram (first failing check counts), the
+cheap ones first so that a flood, even from the robot's own address, costs
+little per datagram: source address (`foreign`) -> header bytes (`short`,
+`magic`, `version`, `flags`, `too_long`) -> session id (`old_session`: a
+datagram of another session, read before any checksum) -> `crc` ->
+authentication (`unauthenticated`, `bad_tag`, `tagged`) -> a challenge for
+this session is acted on -> sequence (`duplicate`, `stale`, `far`: more than
+SEQ_JUMP_MAX ahead, the window stays; `reordered` and `lost` are counted
+but the datagram is accepted) -> payload (`unknown_type`, `bad_length`,
+`wrong_direction`). A session whose datagrams have all been far ahead for
+SEQ_RESYNC_MS (a gap the window cannot span) is renewed (`resyncs`).
+
+Every heartbeat acknowledges the tof_seq of the newest ToF accepted (the
+Romeo's end-to-end liveness of the link up, docs/protocol.md).
 The sequence check runs before the payload check because an authentic
 datagram carries a real sequence number from the peer even when this host
 does not understand its payload.
@@ -27,6 +34,7 @@ from __future__ import annotations
 
 import collections
 import errno
+import hmac
 import secrets
 import select
 import socket
@@ -51,12 +59,16 @@ FROM_ROBOT = frozenset({MsgType.TOF, MsgType.BRIDGE_STATUS, MsgType.ROMEO_STATUS
                         MsgType.TLM_MOTOR, MsgType.TLM_SENT, MsgType.TLM_HELLO, MsgType.BRIDGE_IDENT,
                         MsgType.TLM_IDENT, MsgType.TLM_RAW,
                         MsgType.SESSION_STATE})
-SEQ_DROP_REASONS = ("duplicate", "stale")
+SEQ_DROP_REASONS = ("duplicate", "stale", "far")
 # commands waiting for the session to open (sent when it opens); more: dropped, counted
 COMMAND_QUEUE_MAX = 16
 # a robot unheard this long is not there for the spikes sent to it (counted
 # tx_no_peer, not tx_spikes); rig choice: the Romeo's own HOST_SILENCE_STOP_MS
 PEER_SILENCE_MS = 1000
+
+# poll() reads the clock every this many datagrams (a clock read costs about
+# as much as rejecting a cheap datagram)
+POLL_CHECK_EVERY = 4
 # a session's u32 sequence is renewed (a new session) before it could wrap
 SESSION_SEQ_LIMIT = 0x7FFFFFFF
 
@@ -236,6 +248,13 @@ class RobotLink:
         self.challenges = 0            # bridge challenges acted on
         self.stale_challenges = 0      # challenges for this session that were not fresh (replayed)
         self.sessions_opened = 0
+        self.resyncs = 0               # sessions renewed: everything stale or far for SEQ_RESYNC_MS
+        self.tof_ack: int | None = None   # tof_seq of the newest ToF accepted (sent in every heartbeat)
+        self._now_ms = 0               # the tick of the last service() call
+        self._last_accept_ms = 0       # ... when this session last accepted a datagram
+        self._corrupt: set[int] = set()   # SEQs just ahead that arrived with a bad CRC (not lost)
+        self._excused: set[int] = set()
+        self.corrupt_in_gaps = 0       # gaps left by corrupted arrivals: counted as `crc`, not `lost`
         self.last_bridge_status: tuple | None = None
         self.last_romeo_status: tuple | None = None
         self.last_hello: tuple | None = None
@@ -270,9 +289,12 @@ class RobotLink:
         while not n:
             n = int(self._nonce()) & 0xFFFFFFFFFFFFFFFF
         self._session = n
+        self._session_bytes = n.to_bytes(8, "little")   # compared with the raw header: no decoding
         self._open = False
+        self._last_accept_ms = getattr(self, "_now_ms", 0)
         self.tx_seq = 0
         self.tracker = SeqTracker()
+        self._corrupt, self._excused = set(), set()
         self._challenge = challenge
         self._challenge_echo = -1      # highest seq of ours a challenge has echoed (replays are older)
         if send:
@@ -280,7 +302,7 @@ class RobotLink:
 
     def _fold(self, t: SeqTracker) -> None:
         d = self._done
-        for k in ("accepted", "duplicates", "stale", "reordered", "lost"):
+        for k in ("accepted", "duplicates", "stale", "reordered", "far", "lost"):
             setattr(d, k, getattr(d, k) + getattr(t, k))
 
     def _send_open(self) -> None:
@@ -322,7 +344,9 @@ class RobotLink:
         if t_ms < self._next_due:
             return
         if self._open:
-            self._send(MsgType.CMD_HEARTBEAT)
+            ack = self.tof_ack
+            self._send(MsgType.CMD_HEARTBEAT, 0 if ack is None else ack & 0xFFFF,
+                       0 if ack is None else protocol.HEARTBEAT_ACK_VALID)
             self.tx_heartbeats += 1
         else:
             self._send_open()
@@ -345,36 +369,63 @@ class RobotLink:
     def _handle(self, data: bytes, src: Addr) -> tuple[Received | None, str]:
         self.rx_datagrams += 1
         try:
-            src = (str(src[0]), int(src[1]))
+            ip, port = src[0], src[1]
         except Exception:  # noqa: BLE001 - a transport handing us junk must not crash us
             self.foreign += 1
             return None, "foreign"
-        if not self._from_robot(src):
+        if ip != self.robot[0] or not (self.accept_any_port or port == self.robot[1]):
             self.foreign += 1
             return None, "foreign"
+        # cheap checks on the raw bytes first (no copy, no CRC, no HMAC): a
+        # flood from the robot's address costs little per datagram
         try:
-            msg = protocol.decode_datagram(bytes(data), self.key)
-        except ProtocolError as e:
-            if e.reason in self.auth:
-                self.auth[e.reason] += 1
-            else:
-                self.malformed[e.reason if e.reason in self.malformed else "short"] += 1
-            return None, e.reason
+            n = len(data)
+            reason = self._header_reason(data, n)
         except Exception:  # noqa: BLE001 - never raise on bad input
-            self.malformed["short"] += 1
-            return None, "short"
-        if msg.tagged and not self.key:
-            self.auth["tagged"] += 1     # the robot has a key, this host has none
-            return None, "tagged"
-        if msg.session != self._session:
+            reason = "short"
+        if reason is not None:
+            self.malformed[reason] += 1
+            return None, reason
+        if data[5:13] != self._session_bytes:
             self.old_session += 1
             return None, "old_session"
+        # then the CRC and the tag, inline (no exception on the flood path)
+        data = bytes(data)
+        if protocol.crc16(data[:-2]) != int.from_bytes(data[-2:], "little"):
+            self.malformed["crc"] += 1
+            self._arrived_corrupt(int.from_bytes(data[13:17], "little"))
+            return None, "crc"
+        tagged = bool(data[4] & protocol.FLAG_AUTH)
+        end = n - 2 - (protocol.TAG_LEN if tagged else 0)
+        if self.key:
+            if not tagged:
+                self.auth["unauthenticated"] += 1
+                return None, "unauthenticated"
+            if not hmac.compare_digest(protocol.datagram_tag(self.key, data[:end]), data[end:n - 2]):
+                self.auth["bad_tag"] += 1
+                return None, "bad_tag"
+        elif tagged:
+            self.auth["tagged"] += 1     # the robot has a key, this host has none
+            return None, "tagged"
+        msg = protocol.Datagram(data[3], int.from_bytes(data[13:17], "little"), data[protocol.DGRAM_HEADER:end],
+                                self._session, tagged)
         if msg.type == MsgType.SESSION_STATE and len(msg.payload) == 13 and msg.payload[0] == SessionState.CHALLENGE:
             _, challenge, echo = protocol.unpack_payload(msg.type, msg.payload)
             return None, "challenge" if self._on_challenge(challenge, echo) else "stale_challenge"
+        prev = self.tracker.last
         verdict = self.tracker.check(msg.seq)
+        if verdict == SeqVerdict.NEW and prev is not None and self._corrupt:
+            self._excuse_gap(prev, msg.seq)
+        elif verdict == SeqVerdict.REORDERED and msg.seq in self._excused:
+            # a clean copy of a datagram that arrived corrupted (a duplicate):
+            # the tracker takes it off `lost`, which already had it off
+            self._excused.discard(msg.seq)
+            self.tracker.lost += 1
         if verdict not in ACCEPTED_VERDICTS:
+            if verdict == SeqVerdict.FAR:
+                self._maybe_resync()
             return None, verdict.name.lower()
+        self._last_accept_ms = self._now_ms
         if not self._open:
             self._opened()   # only the bridge answers in our session: it is open there
         try:
@@ -391,7 +442,10 @@ class RobotLink:
         self.by_type[mtype.name] = self.by_type.get(mtype.name, 0) + 1
         if mtype == MsgType.SESSION_STATE:
             return None, "session"
-        if mtype == MsgType.BRIDGE_STATUS:
+        if mtype == MsgType.TOF:
+            if verdict == SeqVerdict.NEW:
+                self.tof_ack = values[1]   # the newest ToF heard: the next heartbeat acknowledges it
+        elif mtype == MsgType.BRIDGE_STATUS:
             self.last_bridge_status = values
         elif mtype == MsgType.ROMEO_STATUS:
             self.last_romeo_status = values
@@ -403,12 +457,68 @@ class RobotLink:
             self.romeo_ident = values
         return Received(mtype, msg.seq, values, src), verdict.value if verdict != SeqVerdict.NEW else "accepted"
 
+    def _arrived_corrupt(self, seq: int) -> None:
+        """A datagram of this session failed its CRC: it arrived, corrupted.
+        Its SEQ (unverified, from the raw header) is noted when just ahead of
+        the window, so the gap it leaves is not counted `lost` as well (a
+        corruption counts once, as `crc`)."""
+        last = self.tracker.last
+        if last is not None and 1 <= ((seq - last) & 0xFFFFFFFF) <= protocol.SEQ_JUMP_MAX:
+            self._corrupt.add(seq & 0xFFFFFFFF)
+            if len(self._corrupt) > 2 * protocol.SEQ_WINDOW:
+                self._corrupt.clear()
+
+    def _excuse_gap(self, prev: int, seq: int) -> None:
+        """A new datagram left a gap prev+1 .. seq-1: the corrupted arrivals in
+        it are not lost."""
+        d = (seq - prev) & 0xFFFFFFFF
+        for r in list(self._corrupt):
+            k = (r - prev) & 0xFFFFFFFF
+            if 1 <= k < d:
+                self.tracker.lost -= 1
+                self.corrupt_in_gaps += 1
+                self._excused.add(r)
+            if k < d or k >= 0x80000000:
+                self._corrupt.discard(r)   # filled or passed
+        if len(self._excused) > 2 * protocol.SEQ_WINDOW:
+            self._excused.clear()
+
+    @staticmethod
+    def _header_reason(data, n: int) -> str | None:
+        """The structural checks of protocol.decode_datagram that need no
+        checksum, on the raw bytes, in its order; None when they pass."""
+        if n < protocol.DGRAM_OVERHEAD:
+            return "short"
+        if data[0] != 0x52 or data[1] != 0x54:
+            return "magic"
+        if data[2] != protocol.VERSION:
+            return "version"
+        flags = data[4]
+        if flags & ~protocol.FLAG_AUTH & 0xFF:
+            return "flags"
+        lo = protocol.DGRAM_OVERHEAD + (protocol.TAG_LEN if flags & protocol.FLAG_AUTH else 0)
+        if n < lo:
+            return "short"
+        if n > lo + protocol.MAX_PAYLOAD:
+            return "too_long"
+        return None
+
+    def _maybe_resync(self) -> None:
+        """Everything of this session far ahead for SEQ_RESYNC_MS (a gap
+        the window cannot span): a new session. One spoofed datagram cannot
+        do it while the robot's genuine datagrams are being accepted."""
+        if self._now_ms - self._last_accept_ms < protocol.SEQ_RESYNC_MS:
+            return
+        self.resyncs += 1
+        self._start_session(challenge=0)
+
     def poll(self, max_datagrams: int | None = None, budget_ns: int | None = None,
              clock: Callable[[], int] = time.perf_counter_ns) -> list[Received]:
         """Drain the transport: at most `max_datagrams`, and stopping once
-        `budget_ns` of `clock` time has gone (checked every 16 datagrams), so
-        a flood cannot hold a tick; the rest waits in the socket. Accepted
-        messages in arrival order."""
+        `budget_ns` of `clock` time has gone (checked every POLL_CHECK_EVERY
+        datagrams; a budget of 0 still takes that many), so a flood cannot
+        hold a tick; the rest waits in the socket. Accepted messages in
+        arrival order."""
         out: list[Received] = []
         n = 0
         deadline = None if budget_ns is None else clock() + budget_ns
@@ -421,7 +531,7 @@ class RobotLink:
             r = self.handle(item[0], item[1])
             if r is not None:
                 out.append(r)
-            if deadline is not None and not n & 15 and clock() >= deadline:
+            if deadline is not None and not n % POLL_CHECK_EVERY and clock() >= deadline:
                 self.poll_cut += 1
                 break
         return out
@@ -505,7 +615,7 @@ class RobotLink:
     def counters(self) -> dict:
         t = SeqTracker()
         for tr in (self._done, self.tracker):
-            for k in ("accepted", "duplicates", "stale", "reordered", "lost"):
+            for k in ("accepted", "duplicates", "stale", "reordered", "far", "lost"):
                 setattr(t, k, getattr(t, k) + getattr(tr, k))
         auth = sum(self.auth.values())
         c = {
@@ -514,17 +624,20 @@ class RobotLink:
             "foreign": self.foreign,
             "duplicate": t.duplicates,
             "stale": t.stale,
+            "far": t.far,
             "reordered": t.reordered,
             "lost": t.lost,
             "old_session": self.old_session,
             "stale_challenge": self.stale_challenges,
             "auth": dict(self.auth),
             "malformed": dict(self.malformed),
-            "dropped": (self.foreign + t.duplicates + t.stale + sum(self.malformed.values()) + auth
+            "dropped": (self.foreign + t.duplicates + t.stale + t.far + sum(self.malformed.values()) + auth
                         + self.old_session + self.stale_challenges),
             "by_type": dict(self.by_type),
             "session_open": self._open,
             "sessions_opened": self.sessions_opened,
+            "resyncs": self.resyncs,
+            "corrupt_in_gaps": self.corrupt_in_gaps,
             "challenges": self.challenges,
             "tx_datagrams": self.tx_datagrams,
             "tx_spikes": self.tx_spikes,

@@ -35,7 +35,13 @@ class Kind(enum.IntEnum):
     HOST_RX = 0x153       # message accepted by the host: type, seq(2), payload[:5]
     COLLISION = 0x161     # x mm (s16), y mm (s16), box index (u16)
     WIFI = 0x171          # link up (1) / down (0)
+    LINK = 0x172          # one direction of a link cut (up 0) / restored (up 1): link id (LINK_IDS), up
     DECISION = 0x181      # a Romeo decision near its threshold: kind, outcome, margin ns (u32) (rtod_emu.decisions)
+
+
+# Kind.LINK's link ids: the directions a scenario can cut (events uplink_down, ...)
+LINK_IDS = {1: "uplink (robot -> host UDP)", 2: "downlink (host -> robot UDP)",
+            3: "uart romeo -> huzzah32"}
 
 
 @dataclass
@@ -132,9 +138,11 @@ def parse_tsv(lines, where: str = "events.tsv") -> list[tuple[int, int, bytes]]:
     for n, line in enumerate(it, 2):
         try:
             t, k, d = line.rstrip("\n").split("\t")
+            if len(t) > 20 or not -2 ** 63 <= int(t) < 2 ** 63:   # the rig's times are int64 ns
+                raise ValueError("time out of the int64 ns range")
             out.append((int(t), int(Kind[k]), bytes.fromhex(d)))
         except (ValueError, KeyError) as e:
-            raise ValueError(f"{where}:{n}: bad record {line.strip()!r} ({e})") from None
+            raise ValueError(f"{where}:{n}: bad record {line.strip()[:80]!r} ({e})") from None
     return out
 
 

@@ -54,6 +54,9 @@ def register(sub) -> None:
     p.add_argument("--out", metavar="DIR",
                    help="on exit, write the run's events.tsv, trace.asc, pins.vcd, run.png and summary.json "
                         "into DIR (the event trace is recorded only with --out)")
+    p.add_argument("--random-seed", type=int, metavar="N",
+                   help="seed the HUZZAH32's esp_random (its session challenges) for a reproducible run "
+                        "[default: the OS's entropy, different at every start, as on the chip]")
     p.add_argument("--ready-file", metavar="FILE",
                    help="once running, write a JSON object here: the robot's address and the console ptys")
     p.add_argument("--flash-socket", metavar="PATH",
@@ -122,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
             return 2
     try:
         rt = RealtimeRobot(scn, bind=args.bind, host_real=args.host, consoles=not args.no_consoles,
-                           trace=out is not None, flash_socket=args.flash_socket)
+                           trace=out is not None, flash_socket=args.flash_socket, random_seed=args.random_seed)
     except (UdpBindError, ScenarioError, ValueError) as e:
         print(f"rtod emu: {e}", file=sys.stderr)
         return 2

@@ -2,6 +2,8 @@
 python-can log: .asc, .blf, ...)."""
 from __future__ import annotations
 
+from . import argtypes
+
 import json
 import struct
 import sys
@@ -30,7 +32,7 @@ def register(sub) -> None:
                                     "Exit 0: the traces match; 1: they differ; 2: a file could not be read.")
     m.add_argument("a")
     m.add_argument("b")
-    m.add_argument("--tolerance-us", type=float, default=0.0, metavar="T",
+    m.add_argument("--tolerance-us", type=argtypes.nonneg_us, default=0.0, metavar="T",
                    help="largest time offset of a matching pair, us [0: exact]")
     m.add_argument("--kind", "--kinds", dest="kind", action="append", nargs="+",
                    help="only these kinds (names, e.g. HOST_SPIKE UART_UP)")
@@ -97,6 +99,9 @@ def describe(kind: int, data: bytes) -> str:
 
             return (f"{KINDS[data[0] - 1]} {'true' if data[1] else 'false'}, margin "
                     f"{struct.unpack_from('<I', data, 2)[0] / 1000:.3f} us")
+        if k == Kind.LINK:
+            from rtod_host.trace import LINK_IDS
+            return f"{LINK_IDS.get(data[0], f'link {data[0]}')} {'restored' if data[1] else 'cut'}"
     except (struct.error, IndexError, ValueError):
         pass
     return data.hex()

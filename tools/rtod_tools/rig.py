@@ -468,7 +468,7 @@ class _QueuedStack:
         self.t0: int | None = None
         self.hold = hold   # scheduled commands wait (a reset first); start_schedule() sets t0
 
-    def tick(self):
+    def tick(self, rx_budget_ns=None):
         while True:
             try:
                 fn = self.commands.get_nowait()
@@ -482,7 +482,7 @@ class _QueuedStack:
         while self.scheduled and self.scheduled[0][0] <= self._stack.t_ms - self.t0:
             _, method, args = self.scheduled.pop(0)
             getattr(self._stack.link, method)(*args)
-        return self._stack.tick()
+        return self._stack.tick(rx_budget_ns)
 
     def __getattr__(self, k):
         return getattr(self._stack, k)
@@ -651,7 +651,8 @@ class EmuRtRig(BenchRig):
     process: the bench code, wired to an emulated robot."""
     target = "emu-rt"
 
-    def __init__(self, scenario, duration_s: float | None = None, consoles: bool = True, **kw):
+    def __init__(self, scenario, duration_s: float | None = None, consoles: bool = True,
+                 random_seed: int | None = None, **kw):
         transport = listen(("127.0.0.1", 0))
         host = transport.local_addr
         self._tmp = tempfile.TemporaryDirectory(prefix="rtod-emurt-")
@@ -673,6 +674,8 @@ class EmuRtRig(BenchRig):
         self.emu_out = Path(self._tmp.name) / "emu-out"
         self.keep_emu_out: Path | None = None
         cmd += ["--out", str(self.emu_out)]
+        if random_seed is not None:   # its esp_random (session challenges) reproducible: a replay needs it
+            cmd += ["--random-seed", str(int(random_seed))]
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
             info = self._wait_ready_file(ready)
