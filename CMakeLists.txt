@@ -204,8 +204,15 @@ function(rtod_board_module NAME SKETCH_DIR BOARD)
     VERBATIM)
 
   # NO_EXTRAS: no LTO (it tripled the link time for no measurable speed-up:
-  # the hot path, rtod::charge_ns, is inline in rtod_core.h) and no strip
-  pybind11_add_module(${NAME} MODULE NO_EXTRAS
+  # the hot path, rtod::charge_ns, is inline in rtod_core.h) and no strip.
+  # A module of the sketch list (below) is built only when asked for by
+  # name and never installed: a whole-tree build (pip install, the coverage
+  # build) never compiles it, so its errors stay its own.
+  set(excl)
+  if(RTOD_MODULE_LISTED)
+    set(excl EXCLUDE_FROM_ALL)
+  endif()
+  pybind11_add_module(${NAME} MODULE ${excl} NO_EXTRAS
     "${gen}/image_entry.cpp" "${wrapper}" ${sketch_sources} ${RTOD_LINK_SOURCES}
     $<TARGET_OBJECTS:rtod_core_${BOARD}>)
   target_include_directories(${NAME} PRIVATE "${gen}" ${RTOD_BOARD_INCS_${BOARD}} "${RTOD_LINK_DIR}" "${sketch_dir}")
@@ -224,8 +231,10 @@ function(rtod_board_module NAME SKETCH_DIR BOARD)
     COMMAND "${CMAKE_COMMAND}" -E copy_if_different "${gen}/${NAME}.manifest.json"
             "$<TARGET_FILE_DIR:${NAME}>/${NAME}.manifest.json"
     VERBATIM)
-  install(TARGETS ${NAME} LIBRARY DESTINATION rtod_emu)
-  install(FILES "${gen}/${NAME}.manifest.json" DESTINATION rtod_emu)
+  if(NOT RTOD_MODULE_LISTED)
+    install(TARGETS ${NAME} LIBRARY DESTINATION rtod_emu)
+    install(FILES "${gen}/${NAME}.manifest.json" DESTINATION rtod_emu)
+  endif()
   message(STATUS "rtod: ${NAME}: ${BOARD} from ${sketch_dir}")
 endfunction()
 
@@ -243,13 +252,16 @@ rtod_board_module(_core_probe32 emu/tests/sketches/core_probe HUZZAH32)
 # Any sketch folder (rtod sketch build, rtod_emu.sketch; a firmware variant
 # replayed against a recording, rtod_emu.native.build_variant): the folders
 # the rig was asked to build, listed in the build folder (one
-# rtod_board_module line each, rtod_emu.native.register_sketch). Created
-# empty, so that CMake watches it and reconfigures when a folder is added.
+# rtod_board_module line each, rtod_emu.native.register_sketch), outside
+# `all` and the install (RTOD_MODULE_LISTED). Created empty, so that CMake
+# watches it and reconfigures when a folder is added.
 set(RTOD_SKETCH_LIST "${CMAKE_CURRENT_BINARY_DIR}/rtod_sketches.cmake")
 if(NOT EXISTS "${RTOD_SKETCH_LIST}")
   file(WRITE "${RTOD_SKETCH_LIST}" "")
 endif()
+set(RTOD_MODULE_LISTED ON)
 include("${RTOD_SKETCH_LIST}")
+unset(RTOD_MODULE_LISTED)
 
 # The co-simulation kernel (emu/kernel): the robot side of the lockstep
 # emulator in C++ (parts, nets, trace), an exact port of the Python models.

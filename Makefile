@@ -9,11 +9,12 @@
 #   make mutate    mutation score of the firmware units -> out/mutate (after make coverage)
 PY ?= python3
 STAMP := build/.setup-stamp
-NATIVE_SRC := $(shell find emu/core emu/kernel firmware -name '*.cpp' -o -name '*.h' -o -name '*.ino' 2>/dev/null) CMakeLists.txt pyproject.toml
 
 .PHONY: setup demo test bench firmware fuzz coverage coverage-ci mutate clean
 setup: $(STAMP)
-$(STAMP): $(NATIVE_SRC) tools/setup.sh
+# not the firmware or core sources: an edit there is rebuilt by the rig's
+# stale-module guard (rtod_emu.native) in build/native, which setup shares
+$(STAMP): CMakeLists.txt pyproject.toml tools/setup.sh
 	PY=$(PY) tools/setup.sh
 	@mkdir -p build && touch $@
 

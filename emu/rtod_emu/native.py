@@ -41,7 +41,8 @@ from pathlib import Path
 from typing import Any
 
 __all__ = ["NativeModuleMissing", "StaleFirmware", "FirmwareBuildError", "source_tree", "locate",
-           "rebuild", "build_variant", "register_sketch", "tree_identity", "build_id_module", "REBUILD_HINT"]
+           "rebuild", "build_variant", "register_sketch", "forget_sketch", "forget_sketches_under",
+           "tree_identity", "build_id_module", "REBUILD_HINT"]
 
 REBUILD_HINT = "make setup   (or: pip install --no-build-isolation -e .)"
 # (image, changed files, seconds) of every rebuild in this process: the
@@ -241,11 +242,20 @@ def _tool_problem() -> str | None:
     return None
 
 
-def _run(cmd: list[str], cwd: Path) -> None:
-    r = subprocess.run(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    if r.returncode != 0:
-        tail = "\n".join(r.stdout.splitlines()[-40:])
-        raise FirmwareBuildError(f"`{' '.join(cmd)}` failed ({r.returncode}):\n{tail}")
+def _run(cmd: list[str], cwd: Path, log: Path, label: str) -> None:
+    """Run a configure or build step: progress lines to stderr as it goes,
+    the full output in `log`; a failure raises FirmwareBuildError whose first
+    line is the first compiler error and whose second is the log's path."""
+    from . import build_log
+
+    rc, out = build_log.run(cmd, cwd, log, label)
+    if rc != 0:
+        raise FirmwareBuildError(build_log.failure_message(out, log, f"`{' '.join(cmd)}` ({rc})"))
+
+
+def build_log_path(bdir: Path, what: str) -> Path:
+    """Where the full output of the last build of `what` in `bdir` is kept."""
+    return bdir / "logs" / f"{what}.log"
 
 
 @contextlib.contextmanager
@@ -279,7 +289,7 @@ def _configure(tree: Path, bdir: Path) -> None:
            f"-DRTOD_COVERAGE={'ON' if coverage_mode() else 'OFF'}"]
     if shutil.which("ninja"):
         cmd += ["-G", "Ninja"]
-    _run(cmd, tree)
+    _run(cmd, tree, build_log_path(bdir, "configure"), f"configuring {bdir}")
 
 
 def rebuild(image: str, tree: Path | None = None, changed: list[str] | None = None) -> Path:
@@ -292,17 +302,25 @@ def rebuild(image: str, tree: Path | None = None, changed: list[str] | None = No
     if problem:
         raise StaleFirmware(image, changed or [], f"cannot rebuild here: {problem}")
     bdir = native_build_dir(tree)
+    kind = ("native module" if image == "kernel" else "firmware image") + (" (coverage)" if coverage_mode() else "")
+    what = ", ".join((changed or [])[:4]) or "no module matched the sources"
+    print(f"rtod: rebuilding {kind} {image} ({what}) ...", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     with _build_lock(bdir):
-        _configure(tree, bdir)
-        _run(["cmake", "--build", str(bdir), "--target", f"_{image}"], tree)
+        try:
+            _configure(tree, bdir)
+            _run(["cmake", "--build", str(bdir), "--target", f"_{image}"], tree, build_log_path(bdir, f"_{image}"),
+                 f"building {image}")
+        except FirmwareBuildError:
+            # a sketch that does not compile leaves the build's list: it can
+            # break no other build (register_sketch adds it again next time)
+            forget_sketch(bdir, f"_{image}")
+            raise
     so = _so_in(bdir, image)
     if so is None:
         raise FirmwareBuildError(f"the build of {image!r} finished but left no module in {bdir}")
-    what = ", ".join((changed or [])[:4]) or "no module matched the sources"
     dt = time.perf_counter() - t0
     REBUILDS.append((image, list(changed or []), dt))
-    kind = ("native module" if image == "kernel" else "firmware image") + (" (coverage)" if coverage_mode() else "")
     print(f"rtod: rebuilt {kind} {image} ({what}) in {dt:.1f} s", file=sys.stderr, flush=True)
     return so
 
@@ -313,22 +331,66 @@ SKETCH_LIST = "rtod_sketches.cmake"
 _LIST_ENTRY = re.compile(r'^rtod_board_module\((_\w+) "([^"]+)" \w+(?: [^)]*)?\)$')
 
 
+def _edit_list(bdir: Path, keep) -> None:
+    """Rewrite the build folder's sketch list with the entries `keep(name,
+    folder)` accepts; lines of an older format and entries whose folder is
+    gone always leave. Written only when it changes (CMake reconfigures when
+    it does). The caller holds _build_lock(bdir)."""
+    lst = bdir / SKETCH_LIST
+    if not lst.is_file():
+        return
+    old = lst.read_text().splitlines(keepends=True)
+    new = [x for x in old if (m := _LIST_ENTRY.match(x.rstrip("\n"))) and Path(m.group(2)).is_dir()
+           and keep(m.group(1), Path(m.group(2)))]
+    if new != old:
+        lst.write_text("".join(new))
+
+
 def register_sketch(bdir: Path, name: str, folder: Path, board: str, defines: list[str] | tuple = ()) -> None:
     """Add a module built from any sketch folder to the build folder's list
-    (once): target `name`, the core of `board`, the -D `defines`. Entries
-    whose folder is gone (a test's temporary sketch) leave the list. The
-    caller holds _build_lock(bdir)."""
+    (once): target `name`, the core of `board`, the -D `defines`. Listed
+    modules are built only when asked for by name (never by a whole-tree
+    build: CMakeLists.txt RTOD_MODULE_LISTED); one that fails to build
+    leaves the list again (rebuild), as do entries whose folder is gone (a
+    test's temporary sketch) and, at the end of a pytest session, those in
+    its temporary folders (forget_sketches_under). The caller holds
+    _build_lock(bdir)."""
     if '"' in str(folder) or any(c in " ()\"" for d in defines for c in d):
         raise FirmwareBuildError(f"{folder}: a sketch path or define with quotes, spaces or brackets cannot be listed")
     bdir.mkdir(parents=True, exist_ok=True)
     line = f'rtod_board_module({name} "{folder}" {board}{"".join(" " + d for d in defines)})\n'
     lst = bdir / SKETCH_LIST
-    old = lst.read_text().splitlines(keepends=True) if lst.is_file() else []
-    keep = [x for x in old if (m := _LIST_ENTRY.match(x.rstrip("\n"))) and Path(m.group(2)).is_dir()]
+    if not lst.is_file():
+        lst.write_text("")
+    _edit_list(bdir, lambda n, f: True)
+    keep = lst.read_text().splitlines(keepends=True)
     if line not in keep:
-        keep.append(line)
-    if keep != old:
-        lst.write_text("".join(keep))
+        lst.write_text("".join(keep + [line]))
+
+
+def forget_sketch(bdir: Path, name: str) -> None:
+    """Take module `name` off the build folder's sketch list (if listed).
+    The caller holds _build_lock(bdir)."""
+    _edit_list(bdir, lambda n, f: n != name)
+
+
+def forget_sketches_under(root: Path | str, tree: Path | None = None) -> int:
+    """Take every sketch whose folder lies under `root` (a test session's
+    temporary folder) off the sketch lists of the tree's build folders
+    (build/native and build/coverage). Returns how many left."""
+    tree = tree or source_tree()
+    if tree is None:
+        return 0
+    root = Path(root).resolve()
+    n = 0
+    for bdir in (tree / "build" / "native", tree / "build" / "coverage"):
+        if not (bdir / SKETCH_LIST).is_file():
+            continue
+        with _build_lock(bdir):
+            before = len((bdir / SKETCH_LIST).read_text().splitlines())
+            _edit_list(bdir, lambda _n, f: not f.resolve().is_relative_to(root))
+            n += before - len((bdir / SKETCH_LIST).read_text().splitlines())
+    return n
 
 
 def build_variant(sketch_dir: str | os.PathLike, like: str, tree: Path | None = None) -> Path:
@@ -361,8 +423,13 @@ def build_variant(sketch_dir: str | os.PathLike, like: str, tree: Path | None = 
     t0 = time.perf_counter()
     with _build_lock(bdir):
         register_sketch(bdir, name, sketch, definition["board"], definition.get("defines", []))
-        _configure(tree, bdir)
-        _run(["cmake", "--build", str(bdir), "--target", name], tree)
+        try:
+            _configure(tree, bdir)
+            _run(["cmake", "--build", str(bdir), "--target", name], tree, build_log_path(bdir, name),
+                 f"building variant {sketch.name} (like {like})")
+        except FirmwareBuildError:
+            forget_sketch(bdir, name)   # as rebuild: a broken variant breaks no other build
+            raise
     so = _so_in(bdir, name[1:])
     if so is None:
         raise FirmwareBuildError(f"the build of the variant {sketch} finished but left no module in {bdir}")

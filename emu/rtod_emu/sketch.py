@@ -8,7 +8,10 @@ the rig's build folder and checked by the same stale-firmware guard
 (`rtod_emu.native`: a module is used only while its module hash matches the
 sources, else it is rebuilt). The folders known to the build are listed in
 ``<tree>/build/native/rtod_sketches.cmake``, which CMakeLists.txt includes;
-this module adds a folder there the first time it is built.
+this module adds a folder there when it is built. A listed sketch is built
+only by name (never by a whole-tree build), and it leaves the list when its
+build fails, when its folder is gone, and at the end of a pytest session
+whose temporary folder holds it (rtod_emu.native.register_sketch).
 
 `run_sketch` runs an image in virtual time and reports what it did:
 ``serial_out`` (the text of port 0), ``pin_events``, ``firmware_error``,

@@ -4,10 +4,12 @@ emu/core/README.md), through the sketch folders in emu/tests/sketches built
 and run with rtod_emu.sketch (IDE preprocessing, serialEvent included)."""
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
 
+from rtod_emu import native
 from rtod_emu.sketch import build_sketch, run_sketch, sketch_image
 
 SKETCHES = Path(__file__).resolve().parent / "sketches"
@@ -125,5 +127,33 @@ def test_a_compile_error_names_the_ino_line(tmp_path):
     d = tmp_path / "broken"
     d.mkdir()
     (d / "broken.ino").write_text("void setup() {\n  undefined_call();\n}\nvoid loop() {}\n")
-    with pytest.raises(FirmwareBuildError, match=r"broken\.ino:2"):
+    with pytest.raises(FirmwareBuildError) as e:
         build_sketch(d, "romeo")
+    first, log = str(e.value).splitlines()[:2]
+    assert re.fullmatch(rf"{re.escape(str(d))}/broken\.ino:2:\d+: error: .undefined_call. was not declared in this "
+                        r"scope.*", first), first
+    assert log.startswith("full build log: ") and "ninja: build stopped" in Path(log.split(": ", 1)[1]).read_text()
+    # it left the build's sketch list: it cannot break a later build
+    listed = (native.native_build_dir(native.source_tree()) / native.SKETCH_LIST).read_text()
+    assert str(d) not in listed
+
+
+def test_a_sketch_with_a_compile_error_says_its_first_compiler_line_first(tmp_path, capsys):
+    """`rtod sketch build`: the compiler's first error is the first line of
+    the error, then the path of the full log (not 30 lines of ninja)."""
+    from rtod_tools.cli import main
+
+    d = tmp_path / "wifi_on_romeo"
+    d.mkdir()
+    (d / "wifi_on_romeo.ino").write_text("#include <WiFi.h>\nvoid setup() {}\nvoid loop() {}\n")
+    assert main(["sketch", "build", str(d), "--board", "romeo"]) == 1
+    err = capsys.readouterr().err.splitlines()
+    i = next(i for i, ln in enumerate(err) if ln.startswith("rtod sketch build: "))
+    wifi_h = native.source_tree() / "emu" / "core" / "WiFi.h"
+    line = next(n for n, x in enumerate(wifi_h.read_text().splitlines(), 1) if x.startswith("#error"))
+    assert err[i] == (f'rtod sketch build: {wifi_h}:{line}:2: error: #error "WiFi.h: only the HUZZAH32 (ESP32) '
+                      'board has WiFi"')
+    assert err[i + 1].startswith("full build log: ") and Path(err[i + 1].split(": ", 1)[1]).is_file()
+    assert len(err) == i + 2
+    # the same folder builds for the board that has WiFi
+    assert main(["sketch", "build", str(d), "--board", "huzzah32"]) == 0

@@ -91,8 +91,8 @@ def _check_here(folder: Path, board: str, seconds: float) -> dict:
     try:
         r = run_sketch(folder, board, seconds)
     except FirmwareBuildError as e:
-        first = next((ln.strip() for ln in str(e).splitlines() if "error:" in ln), str(e).splitlines()[-1])
-        return {"status": "build_error", "detail": first}
+        # the message's first line is the first compiler error (rtod_emu.build_log)
+        return {"status": "build_error", "detail": str(e).splitlines()[0]}
     if r["firmware_error"]:
         return {"status": "firmware_error", "detail": r["firmware_error"]}
     return {"status": "ok", "detail": f"{r['serial_out_bytes']} serial bytes, {r['pin_events_total']} pin events"}

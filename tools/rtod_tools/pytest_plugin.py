@@ -131,6 +131,22 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
         terminalreporter.write_line(f"rtod rig: rebuilt {kind} {image} ({what}) in {dt:.1f} s")
 
 
+def pytest_sessionfinish(session, exitstatus):
+    """Sketches the tests built in their temporary folders leave the tree's
+    build lists (rtod_emu.native.forget_sketches_under): pytest keeps those
+    folders, and a whole-tree build must never meet a test's sketch."""
+    factory = getattr(session.config, "_tmp_path_factory", None)
+    base = getattr(factory, "_basetemp", None)   # None: this session made no temporary folder
+    if base is None:
+        return
+    from rtod_emu import native   # also for sketches built by child processes
+
+    try:
+        native.forget_sketches_under(base)
+    except native.NativeModuleMissing:   # RTOD_REPO is not a tree: nothing of ours to tidy
+        pass
+
+
 def pytest_collection_modifyitems(config, items):
     target = config._rtod_rig.target
     if target == "emu":

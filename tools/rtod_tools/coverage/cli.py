@@ -48,10 +48,19 @@ def build(t: Path) -> float:
     os.environ["RTOD_COVERAGE"] = "1"
     from rtod_emu import native
 
-    native.rebuild("kernel", t, ["coverage build"])   # configures build/coverage once
-    r = subprocess.run(["cmake", "--build", str(native.native_build_dir(t))], capture_output=True, text=True)
-    if r.returncode != 0:
-        raise SystemExit(f"rtod coverage build failed:\n{r.stdout[-4000:]}{r.stderr[-2000:]}")
+    from rtod_emu import build_log
+
+    try:
+        native.rebuild("kernel", t, ["coverage build"])   # configures build/coverage once
+    except native.FirmwareBuildError as e:
+        raise SystemExit(f"rtod coverage build: {e}") from None
+    bdir = native.native_build_dir(t)
+    # every module of the tree (the listed sketches are not part of `all`)
+    log = native.build_log_path(bdir, "all")
+    with native._build_lock(bdir):
+        rc, out = build_log.run(["cmake", "--build", str(bdir)], t, log, "coverage build")
+    if rc != 0:
+        raise SystemExit(f"rtod coverage build: {build_log.failure_message(out, log)}")
     return time.perf_counter() - t0
 
 
