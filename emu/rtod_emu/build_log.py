@@ -88,13 +88,15 @@ def _short(what: str) -> str:
 
 class Progress:
     """Progress lines `rtod: <label>: [k/n] <step>, <t> s` to stderr for the
-    lines of a build's output fed to it, at most one every min_interval_s
-    (the last step always), and a "still building" line after 10 s without
-    one. Used as a context manager (the heartbeat runs inside it)."""
+    lines of a build's output fed to it: the first step, then at most one
+    every min_interval_s, the last step always, and a "still building" line
+    after 10 s without one. Used as a context manager (the heartbeat runs inside it)."""
 
-    def __init__(self, label: str, quiet: bool = False, min_interval_s: float = 1.0):
-        self.label, self.quiet, self.min_interval_s = label, quiet, min_interval_s
-        self.t0 = self.last = time.perf_counter()
+    def __init__(self, label: str, quiet: bool = False, min_interval_s: float = 1.0,
+                 heartbeat_s: float = _HEARTBEAT_S):
+        self.label, self.quiet, self.min_interval_s, self.heartbeat_s = label, quiet, min_interval_s, heartbeat_s
+        self.t0 = self.last = time.perf_counter()   # last: the last line printed
+        self.printed_any = False
         self.step = ""
         self._lock = threading.Lock()
         self._done = threading.Event()
@@ -102,6 +104,7 @@ class Progress:
     def say(self, text: str) -> None:
         with self._lock:
             self.last = time.perf_counter()
+            self.printed_any = True
             print(f"rtod: {self.label}: {text}, {self.last - self.t0:.1f} s", file=sys.stderr, flush=True)
 
     def feed(self, line: str) -> None:
@@ -110,12 +113,13 @@ class Progress:
             return
         self.step = _short(m["what"])
         last = m["n"] is not None and m["k"] == m["n"]
-        if not self.quiet and (last or time.perf_counter() - self.last >= self.min_interval_s):
+        due = not self.printed_any or time.perf_counter() - self.last >= self.min_interval_s
+        if not self.quiet and (last or due):
             self.say(f"[{m['k']}{'/' + m['n'] if m['n'] else '%'}] {self.step}")
 
     def _heartbeat(self) -> None:
-        while not self._done.wait(1.0):
-            if time.perf_counter() - self.last >= _HEARTBEAT_S:
+        while not self._done.wait(min(1.0, self.heartbeat_s / 4)):
+            if time.perf_counter() - self.last >= self.heartbeat_s:
                 self.say(f"still building (last done: {self.step or 'configure'})")
 
     def __enter__(self) -> "Progress":
@@ -128,7 +132,7 @@ class Progress:
 
 
 def run(cmd: list[str], cwd: Path | str, log: Path | str, label: str, env: dict | None = None,
-        quiet: bool = False) -> tuple[int, str]:
+        quiet: bool = False, heartbeat_s: float = _HEARTBEAT_S) -> tuple[int, str]:
     """Run a build command: its output (stdout and stderr) into `log`,
     progress lines to stderr as it goes (Progress, unless quiet). Returns
     (exit status, the whole output)."""
@@ -137,7 +141,7 @@ def run(cmd: list[str], cwd: Path | str, log: Path | str, label: str, env: dict 
     out: list[str] = []
     full_env = dict(os.environ if env is None else env)
     full_env.setdefault("NINJA_STATUS", "[%f/%t] ")   # finished/total: a line when a step ends
-    with open(log, "w") as f, Progress(label, quiet) as progress:
+    with open(log, "w") as f, Progress(label, quiet, heartbeat_s=heartbeat_s) as progress:
         f.write(f"$ {' '.join(cmd)}\n")
         p = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                              errors="replace", env=full_env)

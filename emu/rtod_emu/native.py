@@ -11,11 +11,14 @@ no test, so the rig never loads one blindly:
   JSON inside it): the hashes of every file it was built from
   (firmware/build_id.py). With a source tree, a module is used only when its
   module hash equals the tree's.
-* Candidates, in order: the rig's own build folder `<tree>/build/native`,
-  `$RTOD_NATIVE_DIR`, the installed package. None matching -> the image is
-  rebuilt into `<tree>/build/native` (CMake + Ninja, only that image; about
-  1 s after an edit, ~15 s the first time) and a one-line notice names the
-  files that changed. `RTOD_STALE_FIRMWARE=error` refuses instead, as does a
+* Candidates, in order: the rig's own build folder `<tree>/build/native`
+  (also setup's: pyproject.toml build-dir), `$RTOD_NATIVE_DIR`, the
+  installed package. None matching -> the image is rebuilt into
+  `<tree>/build/native` (CMake + Ninja, only that image, on the board cores
+  setup compiled there: a few seconds after an edit; docs/benchmarks.md),
+  with progress lines as it goes and a notice that names the files that
+  changed; a failed build's message starts with the first compiler error
+  (rtod_emu.build_log). `RTOD_STALE_FIRMWARE=error` refuses instead, as does a
   machine without the build tools: `StaleFirmware` names the changed files
   and the command that rebuilds.
 * `RTOD_COVERAGE=1` selects the coverage build instead: gcov-instrumented
