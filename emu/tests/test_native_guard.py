@@ -105,3 +105,112 @@ def test_max_hits_change_never_passes_against_the_old_module(tree):
     assert "2 failed" in out
     assert "rebuilt firmware image romeo_ble" in out or "is stale" in out
     assert (tree / "build" / "native").is_dir()
+
+
+# ------------------------------------------------------------------ build isolation
+def _sketch(folder: Path, body: str = "void setup() { Serial.begin(9600); }\nvoid loop() {}\n") -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / f"{folder.name}.ino").write_text(body)
+    return folder
+
+
+def _listed(bdir: Path) -> list[str]:
+    from rtod_emu import native
+
+    lst = bdir / native.SKETCH_LIST
+    return [m.group(1) for x in lst.read_text().splitlines() if (m := native._LIST_ENTRY.match(x))] \
+        if lst.is_file() else []
+
+
+def test_the_sketch_list_drops_gone_failed_and_temporary_sketches(tmp_path):
+    from rtod_emu import native
+
+    t = tmp_path / "tree"
+    bdir = t / "build" / "native"
+    a, b, c = (_sketch(tmp_path / "session" / n) for n in ("a", "b", "c"))
+    keep = _sketch(tmp_path / "kept" / "k")
+    bdir.mkdir(parents=True)
+    (bdir / native.SKETCH_LIST).write_text("rtod_board_module(_old garbage)\n")
+    for name, d in (("_a", a), ("_b", b), ("_k", keep)):
+        native.register_sketch(bdir, name, d, "ROMEO")
+    native.register_sketch(bdir, "_a", a, "ROMEO")               # once
+    assert _listed(bdir) == ["_a", "_b", "_k"]
+    assert "garbage" not in (bdir / native.SKETCH_LIST).read_text()
+    native.forget_sketch(bdir, "_b")                              # its build failed
+    assert _listed(bdir) == ["_a", "_k"]
+    shutil.rmtree(a)                                              # its folder is gone
+    native.register_sketch(bdir, "_c", c, "HUZZAH32", ["RTOD_X=1"])
+    assert _listed(bdir) == ["_k", "_c"]
+    assert 'rtod_board_module(_c "' + str(c) + '" HUZZAH32 RTOD_X=1)' in (bdir / native.SKETCH_LIST).read_text()
+    # the end of a test session: what lies under its temporary folder leaves
+    # (build/native and build/coverage alike)
+    cov = t / "build" / "coverage"
+    native.register_sketch(cov, "_c", c, "HUZZAH32")
+    assert native.forget_sketches_under(tmp_path / "session", tree=t) == 2
+    assert _listed(bdir) == ["_k"] and _listed(cov) == []
+
+
+def test_a_session_takes_its_temporary_sketches_off_the_list(tmp_path):
+    """The rig's pytest plugin, at the end of a session: a sketch a test built
+    in its tmp_path is no longer listed in the tree's build folder."""
+    t = copy_tree(tmp_path / "t")
+    bdir = t / "build" / "native"
+    test = t / "emu" / "tests" / "test_listed_once.py"
+    test.write_text(
+        "from rtod_emu import native\n"
+        "def test_register(tmp_path):\n"
+        "    d = tmp_path / 's'\n    d.mkdir()\n    (d / 's.ino').write_text('void setup(){}\\nvoid loop(){}\\n')\n"
+        f"    native.register_sketch(native.native_build_dir(native.source_tree()), '_s', d, 'ROMEO')\n"
+        f"    assert '_s' in (native.native_build_dir(native.source_tree()) / native.SKETCH_LIST).read_text()\n")
+    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(test)], cwd=t,
+                       env=_env(t), capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
+    assert _listed(bdir) == []
+
+
+BROKEN = "#include <WiFi.h>\nvoid setup() {}\nvoid loop() {}\n"
+
+
+def _rtod(tree: Path, *args: str, coverage: bool = False, timeout: float = 1800) -> subprocess.CompletedProcess:
+    env = _env(tree, RTOD_COVERAGE="1" if coverage else "0")
+    env.pop("RTOD_NATIVE_DIR")   # the copy builds its own modules (its core differs from the checkout's)
+    return subprocess.run([sys.executable, *args], cwd=tree, env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_a_sketch_that_does_not_compile_breaks_no_other_build(tmp_path):
+    """The issue's sequence, reduced, on a copy of the tree whose core has
+    changed (so every module is built there): a sketch that does not compile
+    is built, another listed sketch is broken after its build; then
+    `python -m rtod_emu.native` still builds every image, the coverage build
+    step builds every module, and board tests pass."""
+    t = copy_tree(tmp_path / "t")
+    core_h = t / "emu" / "core" / "rtod_core.h"
+    core_h.write_text(core_h.read_text() + "\n// a core edit: this copy's modules are its own\n")
+    listed = _sketch(tmp_path / "sk" / "listed")
+    broken = _sketch(tmp_path / "sk" / "broken", BROKEN)
+    for cov in (False, True):
+        bdir = t / "build" / ("coverage" if cov else "native")
+        r = _rtod(t, "-m", "rtod_tools.cli", "sketch", "build", str(listed), coverage=cov)
+        assert r.returncode == 0, r.stderr[-3000:]
+        # the first core build said what it was doing as it went
+        assert re.search(r"^rtod: building sketch_romeo_\w+: \[\d+/\d+\] rtod_core_ROMEO: ", r.stderr, re.M), r.stderr
+        r = _rtod(t, "-m", "rtod_tools.cli", "sketch", "build", str(broken), coverage=cov)
+        assert r.returncode == 1
+        err = r.stderr.splitlines()
+        first = next(x for x in err if x.startswith("rtod sketch build: "))
+        assert first.startswith(f"rtod sketch build: {t}/emu/core/WiFi.h:") and "only the HUZZAH32" in first
+        assert len(_listed(bdir)) == 1                       # the broken one left the list
+    (listed / "listed.ino").write_text(BROKEN)               # still listed twice, and does not compile now
+    r = _rtod(t, "-m", "rtod_emu.native")
+    assert r.returncode == 0, r.stderr[-3000:]
+    from rtod_emu.board import IMAGES
+
+    built = dict(x.split()[::2] for x in r.stdout.splitlines())
+    assert set(built) == {*IMAGES, "kernel"} and all(p.startswith(f"{t}/build/native/") for p in built.values())
+    r = _rtod(t, "-m", "rtod_tools.cli", "coverage", "build", coverage=True)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    r = _rtod(t, "-m", "pytest", "-q", "-p", "no:cacheprovider", "emu/tests/test_fw_romeo.py",
+              "emu/tests/test_fw_huzzah32.py", "-k", "test_consistent_readings_one_tof_per_four_with_first_value "
+              "or test_boot_lines_and_wifi")
+    assert r.returncode == 0 and " passed" in r.stdout, r.stdout[-3000:]
