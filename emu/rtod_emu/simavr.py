@@ -21,7 +21,6 @@ import fcntl
 import json
 import os
 import shutil
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -114,11 +113,13 @@ def ensure_elf(image: str) -> tuple[Path, dict]:
         fcntl.flock(lock, fcntl.LOCK_EX)
         m, why_now = check_elf(image, tree)   # another process may have built it meanwhile
         if why_now:
-            r = subprocess.run(["make", "-s", "-C", str(tree / "firmware"), image], stdout=subprocess.PIPE,
-                               stderr=subprocess.STDOUT, text=True)
-            if r.returncode != 0:
-                tail = "\n".join(r.stdout.splitlines()[-30:])
-                raise FirmwareBuildError(f"`{hint}` failed ({r.returncode}):\n{tail}")
+            from . import build_log
+
+            log = build / "logs" / f"{image}.log"
+            rc, out = build_log.run(["make", "-s", "-C", str(tree / "firmware"), image], tree, log,
+                                    f"building AVR image {image}")
+            if rc != 0:
+                raise FirmwareBuildError(build_log.failure_message(out, log, f"`{hint}` ({rc})"))
             m, why_now = check_elf(image, tree)
             if why_now:
                 raise FirmwareBuildError(f"`{hint}` finished but the ELF is still not current: {why_now}")
