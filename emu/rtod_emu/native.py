@@ -365,10 +365,15 @@ def register_sketch(bdir: Path, name: str, folder: Path, board: str, defines: li
     lst = bdir / SKETCH_LIST
     if not lst.is_file():
         lst.write_text("")
+    # one line per target: an entry of the same name with another board or
+    # defines would be a second target of that name (a configure error)
     _edit_list(bdir, lambda n, f: True)
-    keep = lst.read_text().splitlines(keepends=True)
+    old = lst.read_text().splitlines(keepends=True)
+    keep = [x for x in old if x == line or not x.startswith(f"rtod_board_module({name} ")]
     if line not in keep:
-        lst.write_text("".join(keep + [line]))
+        keep.append(line)
+    if keep != old:
+        lst.write_text("".join(keep))
 
 
 def forget_sketch(bdir: Path, name: str) -> None:

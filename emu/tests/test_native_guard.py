@@ -135,6 +135,9 @@ def test_the_sketch_list_drops_gone_failed_and_temporary_sketches(tmp_path):
         native.register_sketch(bdir, name, d, "ROMEO")
     native.register_sketch(bdir, "_a", a, "ROMEO")               # once
     assert _listed(bdir) == ["_a", "_b", "_k"]
+    native.register_sketch(bdir, "_k", keep, "ROMEO", ["RTOD_Y=2"])   # one line per target
+    assert _listed(bdir) == ["_a", "_b", "_k"] and "_k \"" + str(keep) + "\" ROMEO RTOD_Y=2)" in \
+        (bdir / native.SKETCH_LIST).read_text()
     assert "garbage" not in (bdir / native.SKETCH_LIST).read_text()
     native.forget_sketch(bdir, "_b")                              # its build failed
     assert _listed(bdir) == ["_a", "_k"]
