@@ -119,7 +119,9 @@ def main(argv=None) -> int:
             row("6. a new sketch after setup (ROMEO)", sketch_build(tree, sketch(sketches, "fourth", 50), "romeo"))
             cfg = tree / "firmware" / "romeo_ble" / "config.h"
             cfg.write_text(cfg.read_text() + "\n// an edit\n")
-            dt, _ = timed([sys.executable, "-m", "rtod_emu.native", "romeo_ble"], tree)
+            dt, r = timed([sys.executable, "-m", "rtod_emu.native", "romeo_ble"], tree)
+            if "rtod: rebuilt firmware image romeo_ble (sketch/config.h)" not in r.stderr:
+                raise SystemExit(f"bench_sketch_build: the edit was not rebuilt:\n{r.stderr[-2000:]}")
             row("7. stale-guard rebuild of romeo_ble after a config.h edit", {"wall_s": round(dt, 2)})
     finally:
         print(f"load average after: {loadavg()}")
