@@ -62,7 +62,7 @@ struct FirmwareError : std::runtime_error {
   X(attach_interrupt, 4000, 5000)  \
   X(irq_toggle, 63, 50)            \
   X(isr_entry, 12313, 2000)        \
-  X(loop, 17563, 200)              \
+  X(loop, 18125, 200)              \
   X(yield, 1000, 200)              \
   X(serial_begin, 7500, 10000)     \
   X(serial_available, 1313, 300)   \

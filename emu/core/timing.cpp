@@ -164,16 +164,16 @@ void bg_rx() {
 // Per image: what differs from the board's defaults. `loop` is the sketch's
 // own work in an idle pass (the AVR's idle pass minus the Arduino calls in
 // it, avr_profile): the test build's serviceSpikes() checks its telemetry
-// mask on every pass (an idle pass of 589 cycles against the production
-// build's 487, avr_profile after link protocol v2: the heartbeat / fail-safe
-// checks; 507 and 341 before).
+// mask on every pass. Idle passes (avr_profile --quick, most often): after
+// protocol 3, CMD_RESET and the maxHits probe 636 cycles (test build) and
+// 494 (production); 589 and 487 after protocol v2; 507 and 341 before.
 struct ImageCost {
   const char* image;
   CostId id;
   uint64_t ns;
 };
 static const ImageCost kImageCosts[] = {
-    {"romeo_ble_test", C_loop, 25938},   // 23375 + half of the 82 cycles protocol v2 added (see emu/core/README.md)
+    {"romeo_ble_test", C_loop, 28875},   // 25938 (after protocol v2) + the 47 cycles its idle pass grew by since
 };
 
 void apply_image_costs(const char* image) {
