@@ -5,7 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-python3}
-EXTRAS=${EXTRAS:-test,nest,dev,sweep,coverage}
+EXTRAS=${EXTRAS:-test,nest,dev,sweep,coverage,view}
 
 need_apt=()
 command -v avr-gcc >/dev/null || need_apt+=(gcc-avr binutils-avr avr-libc)

@@ -24,6 +24,7 @@ SUBCOMMAND_MODULES = [
     "rtod_tools.cli_console",
     "rtod_tools.cli_sketch",
     "rtod_tools.coverage.cli",
+    "rtod_tools.view.cli",
 ]
 
 

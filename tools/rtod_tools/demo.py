@@ -21,7 +21,8 @@ def register(sub) -> None:
                    help="override one scenario key (dotted, as in a sweep grid; the value in TOML syntax), "
                         "e.g. --set links.udp.loss=0.2; repeatable")
     p.add_argument("--mode", choices=("fixed", "float64"), help="reference backend arithmetic")
-    p.add_argument("--out", help="output folder: events.tsv, trace.asc, pins.vcd, summary.json, run.png")
+    p.add_argument("--out", help="output folder: events.tsv, trace.asc, pins.vcd, summary.json, run.png, run.rrd")
+    p.add_argument("--rrd", metavar="FILE", help="write the run as a Rerun recording (rtod view FILE opens it; docs/view.md)")
     p.add_argument("--trace-format", default="asc", choices=("asc", "blf"), help="python-can log format")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
     p.add_argument("--no-fast-forward", dest="fast_forward", action="store_false",
@@ -113,6 +114,12 @@ def run(args: argparse.Namespace) -> int:
         except OSError as e:
             print(f"rtod demo: cannot write to --out {out}: {e.strerror or e}", file=sys.stderr)
             return 2
+    from .view.cli import check_rrd_target
+
+    err = check_rrd_target(args.rrd)
+    if err:
+        print(f"rtod demo: {err}", file=sys.stderr)
+        return 2
     prog = Progress(f"{scn.name}", enabled=not args.json)
     try:
         summary = rig.run(progress=prog)
@@ -139,6 +146,11 @@ def run(args: argparse.Namespace) -> int:
                   f"complete: {done}", file=sys.stderr)
             return 130 if isinstance(e, KeyboardInterrupt) else 2
         summary["files"] = files
+    if args.rrd:
+        from .view.record import from_rig, write_rrd
+
+        write_rrd(from_rig(rig, summary), args.rrd)
+        summary.setdefault("files", {})["recording"] = args.rrd
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -157,6 +169,9 @@ def write_outputs(rig, out: Path, trace_format: str = "asc", writer=None) -> dic
                               duration_s=rig.t_ns / 1e9, path_xy=rig.path_xy, trace_format=trace_format, writer=w)
     for k, v in rig.host.save(out / "host", writer=w).items():
         files[f"host_{k}"] = v
+    from .view.record import write_run_rrd
+
+    files.update(write_run_rrd(rig, out, w))
     # last: a summary.json means the run's files are all there
     files["summary"] = str(out / "summary.json")
     s = rig.summary()

@@ -14,7 +14,7 @@ from rtod_tools.cli import main
 ARGS = ["demo", "--scenario", "e1_threshold", "--duration", "1", "--json"]
 # the order write_outputs writes them in (summary.json last)
 FILES = ["events.tsv", "trace.asc", "pins.vcd", "run.png", "host/timelines.npz", "host/host_events.tsv",
-         "host/host_trace.asc", "host/summary.json", "summary.json"]
+         "host/host_trace.asc", "host/summary.json", "run.rrd", "summary.json"]
 
 
 @pytest.fixture(autouse=True)

@@ -1,0 +1,124 @@
+"""Recordings of a run (tools/rtod_tools/view, docs/view.md): read back with
+rerun's dataframe API they hold what the run's summary says; a bad
+recording is one line and exit 2."""
+from __future__ import annotations
+
+import json
+import math
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rerun", reason="rerun-sdk (the view extra) is not installed")
+
+from rtod_tools.cli import main  # noqa: E402
+from rtod_tools.view import cli as view_cli  # noqa: E402
+from rtod_tools.view.read import column, load  # noqa: E402
+from rtod_tools.view.record import path_headings  # noqa: E402
+
+# long enough for the E4 robot to meet a wall and turn (its first turn is at ~7.5 s)
+DEMO = ["demo", "--duration", "20"]
+
+
+@pytest.fixture(scope="module")
+def demo_rrd(tmp_path_factory):
+    import contextlib
+    import io
+
+    out = tmp_path_factory.mktemp("rrd")
+    rrd = out / "x.rrd"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main([*DEMO, "--rrd", str(rrd), "--json"]) == 0
+    return rrd, json.loads(buf.getvalue())
+
+
+def test_demo_rrd_holds_the_runs_spikes_turns_and_final_pose(demo_rrd):
+    rrd, s = demo_rrd
+    assert rrd.is_file() and s["files"]["recording"] == str(rrd)
+    store = load(rrd)
+    t, v = column(store, "spikes/output", "Scalars:scalars")
+    assert s["output_spikes"] > 0 and len(t) == s["output_spikes"]      # one event per spike
+    t, v = column(store, "spikes/input", "Scalars:scalars")
+    assert len(t) == s["injected_spikes"]
+    t, states = column(store, "motors/state", "StateChange:state")
+    assert s["turns"] >= 1 and sum(1 for x in states if x == ["turn_right"]) == s["turns"]
+    t, pos = column(store, "world/robot", "Points2D:positions")
+    assert t[-1] == int(round(s["sim_time_s"] * 1e9))                  # the last pose is at the run's end
+    x, y = pos[-1][0]
+    fx, fy, fh = s["final_pose"]
+    assert math.hypot(x - fx, y - fy) < 1e-3
+    _, head = column(store, "world/robot/heading_rad", "Scalars:scalars")
+    assert abs(math.remainder(head[-1][0] - fh, 2 * math.pi)) < 1e-3
+    _, tof = column(store, "tof/sent_us", "Scalars:scalars")
+    assert len(tof) == s["tof_messages"]
+    _, echo = column(store, "tof/echo_us", "Scalars:scalars")
+    assert len(echo) == s["pings"]
+    for link, n in s["losses"].items():
+        _, v = column(store, f"links/{link}/losses", "Scalars:scalars")
+        assert v[-1] == [float(n)]
+
+
+def test_the_path_and_neuron_are_on_the_runs_timeline(demo_rrd):
+    rrd, s = demo_rrd
+    store = load(rrd)
+    t, v = column(store, "neuron/v", "Scalars:scalars")
+    assert len(t) == int(s["sim_time_s"] * 1000)                      # one value per host tick (ms)
+    assert np.all(np.diff(t) == 1_000_000)
+    t, _ = column(store, "world/robot", "Points2D:positions")
+    assert np.all(np.diff(t) == 20_000_000)                            # the path's 20 ms samples
+
+
+def test_headings_follow_the_direction_of_travel_and_bridge_a_turn_in_place():
+    # east 3 steps, turn in place (2 samples at the same point), then north
+    xy = np.array([[0, 0], [0.01, 0], [0.02, 0], [0.03, 0], [0.03, 0], [0.03, 0], [0.03, 0.01], [0.03, 0.02]])
+    h = path_headings(xy, start=0.0, end=math.pi / 2)
+    assert np.allclose(h[:4], 0.0) and np.allclose(h[6:], math.pi / 2)
+    assert 0.0 < h[4] < h[5] < math.pi / 2                             # interpolated through the turn
+
+
+def test_demo_out_writes_run_rrd_that_view_check_opens(tmp_path, capsys):
+    assert main(["demo", "--scenario", "e1_threshold", "--duration", "1", "--out", str(tmp_path), "--json"]) == 0
+    capsys.readouterr()
+    assert (tmp_path / "run.rrd").is_file()
+    assert main(["view", "--check", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "/tof/echo_us:Scalars:scalars:" in out
+
+
+@pytest.mark.parametrize("case", ["missing", "garbage", "empty", "cut_short", "folder_without_run_rrd"])
+def test_view_of_a_bad_recording_is_one_line_and_exit_2(demo_rrd, tmp_path, capsys, case):
+    rrd, _ = demo_rrd
+    p = tmp_path / "bad.rrd"
+    if case == "garbage":
+        p.write_text("not a recording\n")
+    elif case == "empty":
+        p.write_bytes(b"")
+    elif case == "cut_short":
+        p.write_bytes(rrd.read_bytes()[: rrd.stat().st_size // 2])
+    elif case == "folder_without_run_rrd":
+        p = tmp_path
+    rc = main(["view", str(p)])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert len(err.strip().splitlines()) == 1 and err.startswith("rtod view: "), err
+
+
+def test_demo_rrd_into_a_missing_folder_fails_before_the_run(tmp_path, capsys):
+    rc = main(["demo", "--rrd", str(tmp_path / "no" / "x.rrd"), "--json"])
+    err = capsys.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "no folder" in err
+
+
+def test_web_viewer_answers_on_loopback(demo_rrd):
+    rrd, _ = demo_rrd
+    proc, url = view_cli.serve_web(rrd)
+    try:
+        assert url.startswith("http://127.0.0.1:")
+        with urllib.request.urlopen(url, timeout=5) as r:
+            assert r.status == 200 and b"<html" in r.read(4096).lower()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
