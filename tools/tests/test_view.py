@@ -122,3 +122,22 @@ def test_web_viewer_answers_on_loopback(demo_rrd):
     finally:
         proc.terminate()
         proc.wait(timeout=10)
+
+
+def test_replay_rrd_marks_the_first_divergence_at_its_instant(tmp_path, capsys):
+    a, b = tmp_path / "a.rtodrec", tmp_path / "b.rtodrec"
+    for rec, seed in ((a, "4"), (b, "5")):   # two seeds: a divergent pair
+        assert main(["record", "--target", "emu", "--scenario", "e4_arena", "--duration", "3", "--seed", seed,
+                     "--out", str(rec), "--json"]) == 0
+    capsys.readouterr()
+    rrd = tmp_path / "d.rrd"
+    assert main(["replay", str(a), "--against", str(b), "--rrd", str(rrd), "--json"]) == 1
+    s = json.loads(capsys.readouterr().out)
+    first = s["comparison"]["first_divergence"]
+    t, text = column(load(rrd), "replay/divergence", "TextLog:text")
+    assert list(t) == [first["t_ns"]]                                  # one event, at the divergence
+    assert s["comparison"]["first_divergence_text"] in text[0][0]
+    side = lambda v: f"{v[0] / 1e9:.9f} s {v[1]}"   # noqa: E731
+    assert f"recorded: {side(first['a'])}" in text[0][0] and f"replayed: {side(first['b'])}" in text[0][0]
+    _, echo = column(load(rrd), "tof/echo_us", "Scalars:scalars")
+    assert len(echo) == s["echo_replay"]["pings"]

@@ -62,6 +62,8 @@ def register(sub) -> None:
                    help="step every quantum and run every loop() pass (same result, slower)")
     p.add_argument("--out", help="folder for events.tsv, summary.json, report.txt, pins.vcd, divergence.png")
     p.add_argument("--max-diffs", type=int, default=10, help="differences listed in the report [10]")
+    p.add_argument("--rrd", metavar="FILE", help="write the replayed run as a Rerun recording, its first "
+                                                 "divergence at replay/divergence (docs/view.md)")
     p.add_argument("--json", action="store_true", help="print the summary (and the comparison) as JSON")
     p.set_defaults(func=run_replay)
 
@@ -130,6 +132,10 @@ def run_replay(args) -> int:
         out = Path(args.out) if args.out else None
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
+        from ..view.cli import check_rrd_target
+
+        if check_rrd_target(args.rrd):
+            raise ValueError(check_rrd_target(args.rrd))
         kw = dict(romeo_image=args.romeo_image, huzzah_image=args.huzzah_image, romeo_core=args.romeo_core,
                   loop=args.loop, spike_line=args.spike_line, fast_forward=args.fast_forward)
         if ref is None:
@@ -154,6 +160,10 @@ def run_replay(args) -> int:
                 files["figure"] = str(fig)
         summary["files"] = files
         (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if args.rrd:
+        from ..view.record import from_replay, write_rrd
+
+        summary.setdefault("files", {})["recording"] = str(write_rrd(from_replay(run, result), args.rrd))
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -166,7 +176,7 @@ def run_replay(args) -> int:
               f"recorded instant")
         if result is not None:
             print(result.diff.report(args.max_diffs))
-        if out is not None:
+        if "files" in summary:
             print("  wrote " + ", ".join(summary["files"].values()))
     if result is None:
         return 0

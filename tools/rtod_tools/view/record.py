@@ -41,6 +41,7 @@ class RunData:
     decisions: list = field(default_factory=list)     # rtod_emu.decisions.Decision
     losses: dict = field(default_factory=dict)        # summary["losses"]
     console: dict = field(default_factory=dict)       # board name -> [(t_ns, text)]
+    divergence: dict | None = None                    # a replay's first divergence (replay.diff), its words in "text"
 
 
 def from_rig(rig, summary: dict | None = None, console: dict | None = None) -> RunData:
@@ -67,6 +68,18 @@ def from_rig(rig, summary: dict | None = None, console: dict | None = None) -> R
         host_timelines=rig.host.timelines(), telemetry=list(rig.host.tlm), decisions=decisions,
         losses=dict(s.get("losses", {})), console=dict(console or {}),
     )
+
+
+def from_replay(run, result=None) -> RunData:
+    """The RunData of a replay (replay.replayer.ReplayRun: the replayed
+    robot's trace, no arena) and, when it was compared (a ReplayResult),
+    its first divergence."""
+    d = None
+    if result is not None and result.diff.first is not None:
+        d = dict(result.diff.first, text=result.diff.describe_first(), labels=list(result.diff.labels))
+    s = run.summary
+    return RunData(name=str(s.get("scenario") or "replay"), end_ns=int(round(float(s.get("sim_time_s", 0)) * 1e9)),
+                   records=list(run.trace.records), divergence=d)
 
 
 # ------------------------------------------------------------------ helpers
@@ -260,6 +273,16 @@ def log_run(rec, run: RunData) -> None:
             _scalars(rec, f"links/{board}/{f}", [a for a, _ in pts], [b for _, b in pts])
     wifi = by_kind.get(Kind.WIFI, [])
     _scalars(rec, "links/wifi/up", [t_ for t_, _ in wifi], [float(d[0]) if d else 0.0 for _, d in wifi])
+
+    # a replay's first divergence: one event at its instant, the recorded and the replayed value
+    d = run.divergence
+    if d is not None:
+        a_lab, b_lab = d.get("labels", ("recorded", "replayed"))
+        side = lambda v: "-" if v is None else f"{v[0] / 1e9:.9f} s {v[1]}"   # noqa: E731
+        rec.set_time(TIMELINE, duration=np.timedelta64(int(d["t_ns"]), "ns"))
+        rec.log("replay/divergence", rr.TextLog(f"first divergence: {d['text']} | {a_lab}: {side(d['a'])} | "
+                                                f"{b_lab}: {side(d['b'])}", level="ERROR"))
+        rec.reset_time()
 
     # the boards' consoles
     for board, lines in run.console.items():
