@@ -141,3 +141,15 @@ def test_replay_rrd_marks_the_first_divergence_at_its_instant(tmp_path, capsys):
     assert f"recorded: {side(first['a'])}" in text[0][0] and f"replayed: {side(first['b'])}" in text[0][0]
     _, echo = column(load(rrd), "tof/echo_us", "Scalars:scalars")
     assert len(echo) == s["echo_replay"]["pings"]
+
+
+def test_record_rrd_writes_the_recorded_run(tmp_path, capsys):
+    rrd = tmp_path / "r.rrd"
+    assert main(["record", "--target", "emu", "--scenario", "e4_arena", "--duration", "2", "--out",
+                 str(tmp_path / "r.rtodrec"), "--rrd", str(rrd), "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["recording"] == str(rrd)
+    _, echo = column(load(rrd), "tof/echo_us", "Scalars:scalars")
+    assert len(echo) == s["pings"]
+    assert main(["record", "--target", "emu-rt", "--out", str(tmp_path / "x.rtodrec"), "--rrd", str(rrd)]) == 2
+    assert "--rrd is for --target emu" in capsys.readouterr().err

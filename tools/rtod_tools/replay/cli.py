@@ -32,6 +32,7 @@ def register(sub) -> None:
     r.add_argument("--note", default="", help="a line saying why the recording was made")
     r.add_argument("--out", required=True, help="the recording to write (NAME.rtodrec)")
     r.add_argument("--json", action="store_true", help="print the recording's summary as JSON")
+    r.add_argument("--rrd", metavar="FILE", help="--target emu: also write the run as a Rerun recording (docs/view.md)")
     r.set_defaults(func=record)
 
     p = sub.add_parser("replay", help="replay a recording into firmware builds and diff the behaviour",
@@ -79,6 +80,13 @@ def record(args) -> int:
     if out.suffix != SUFFIX:
         print(f"rtod record: --out must end in {SUFFIX}, got {out}", file=sys.stderr)
         return 2
+    from ..view.cli import check_rrd_target
+
+    err = check_rrd_target(args.rrd) or (f"--rrd is for --target emu, not {args.target}"
+                                         if args.rrd and args.target != "emu" else None)
+    if err:
+        print(f"rtod record: {err}", file=sys.stderr)
+        return 2
     try:
         scn = scenario_from_args(args, **({"firmware": args.firmware} if args.firmware else {}))
     except ScenarioError as e:
@@ -88,7 +96,13 @@ def record(args) -> int:
         if args.target == "emu":
             from .record import record_emu
 
-            rec = record_emu(scn, fast_forward=args.fast_forward, name=out.stem, note=args.note)
+            def rrd(rig):
+                from ..view.record import from_rig, write_rrd
+
+                write_rrd(from_rig(rig), args.rrd)
+
+            rec = record_emu(scn, fast_forward=args.fast_forward, name=out.stem, note=args.note,
+                             on_run=rrd if args.rrd else None)
         else:
             from ..rig import RigError
             from .bench import BenchRecordError, record_bench, record_emu_rt
@@ -108,7 +122,7 @@ def record(args) -> int:
         return 2
     s = rec.summary()
     if args.json:
-        print(json.dumps(dict(s, file=str(out)), indent=2))
+        print(json.dumps(dict(s, file=str(out), **({"recording": args.rrd} if args.rrd else {})), indent=2))
     else:
         print(f"{out}: {s['target']} recording of {s['scenario']}, {s['duration_s']:g} s: {s['pings']} pings, "
               f"{s['udp_in']} datagrams in, {s['wifi_events']} WiFi events, {s['spikes']} spike pulses, "

@@ -66,13 +66,15 @@ def made_by(argv: list[str] | None = None) -> str:
 
 
 def record_emu(scn, duration_s: float | None = None, fast_forward: bool = True, name: str | None = None,
-               note: str = "") -> Recording:
-    """Run `scn` on the lockstep emulator and record its stimulus and trace."""
+               note: str = "", on_run=None) -> Recording:
+    """Run `scn` on the lockstep emulator and record its stimulus and trace
+    (`on_run(rig)`: called after the run, its path sampled, e.g. for a Rerun
+    recording of it)."""
     from rtod_emu.cosim import LockstepRig
 
     from ..cli import version
 
-    rig = LockstepRig(scn, trace=True, fast_forward=fast_forward)
+    rig = LockstepRig(scn, trace=True, fast_forward=fast_forward, sample_path=on_run is not None)
     udp_in: list[tuple[int, str, int, bytes]] = []
     host_tx: list[tuple[int, bytes]] = []
     rig.on_robot_datagrams = lambda items: udp_in.extend((t, src[0], int(src[1]), bytes(p)) for t, src, p in items)
@@ -85,6 +87,8 @@ def record_emu(scn, duration_s: float | None = None, fast_forward: bool = True, 
     rig.host.link.tap = tap
     end_s = scn.duration_s if duration_s is None else float(duration_s)
     rig.run(end_s)
+    if on_run is not None:
+        on_run(rig)
     log = rig.robot.pin_log
     pings = pings_from_pins(log["trig"], log["echo"]) if "echo" in log else []
     meta = {
