@@ -61,6 +61,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--key-file", metavar="FILE",
                    help="datagram authentication key (the bridge's RTOD_LINK_KEY) [none: unauthenticated]")
     p.add_argument("--json", action="store_true", help="print the final summary as JSON (status lines go to stderr)")
+    from rtod_tools.view.live import add_arguments as add_view_arguments
+
+    add_view_arguments(p)   # --view [--web]: the live view (docs/view.md)
 
 
 # ---------------------------------------------------------------- pieces
@@ -217,6 +220,17 @@ def run(args, backend_factory=None) -> int:
     stack = HostStack(link, backend, max_datagrams_per_tick=cfg.max_datagrams_per_tick,
                       rx_budget_us=cfg.rx_budget_us)
     runner = RealtimeRunner(stack, spin_ns=cfg.spin_us * 1000)
+    from rtod_tools.view.live import ViewError, open_from_args
+
+    try:   # off the tick path: a thread reads the stack's timelines (rtod_tools/view/live.py)
+        live = open_from_args(args, "host", "rtod host") if hasattr(args, "view") else None
+    except ViewError as e:
+        stack.close()
+        print(f"rtod host: error: {e}", file=err)
+        return 2
+    if live is not None:
+        live.follow_host(stack)
+        live.start()
     status_out = err if args.json else sys.stdout
     local = transport.local_addr
     print(f"rtod host: listening on {local[0]}:{local[1]}, robot {cfg.robot_ip}:{cfg.robot_port}, "
@@ -269,6 +283,8 @@ def run(args, backend_factory=None) -> int:
                 return 2
     finally:
         stack.close()
+        if live is not None:
+            live.close()
     if args.json:
         print(json.dumps(result, indent=2, default=str))
     else:

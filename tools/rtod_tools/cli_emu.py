@@ -59,6 +59,9 @@ def register(sub) -> None:
     p.add_argument("--flash-socket", metavar="PATH",
                    help="accept `rtod flash romeo --image IMAGE --emu PATH` here: the robot powers on again "
                         "with that image (a bench file's flash command against the emulator)")
+    from .view.live import add_arguments
+
+    add_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -122,13 +125,24 @@ def run(args: argparse.Namespace) -> int:
             return 2
     try:
         rt = RealtimeRobot(scn, bind=args.bind, host_real=args.host, consoles=not args.no_consoles,
-                           trace=out is not None, flash_socket=args.flash_socket)
+                           trace=out is not None or args.view, flash_socket=args.flash_socket)
     except (UdpBindError, ScenarioError, ValueError) as e:
         print(f"rtod emu: {e}", file=sys.stderr)
         return 2
     except run_errors() as e:
         print(f"rtod emu: {e}", file=sys.stderr)
         return 1
+    from .view.live import ViewError, open_from_args
+
+    try:
+        live = open_from_args(args, scn.name, "rtod emu")
+    except ViewError as e:
+        rt.close()
+        print(f"rtod emu: {e}", file=sys.stderr)
+        return 2
+    if live is not None:
+        live.follow_trace(rt.trace, world=rt.robot.world, arena=rt.robot.arena if rt.robot.world else None)
+        live.start()
     try:
         bound = rt.port.address
         print(f"rtod emu: {scn.name} ({scn.firmware} + huzzah32), UDP {bound[0]}:{bound[1]}, "
@@ -165,6 +179,8 @@ def run(args: argparse.Namespace) -> int:
             return 1
     finally:
         rt.close()
+        if live is not None:
+            live.close()
     if out is not None:
         files = _write_outputs(rt, scn, out)
         if files is None:
