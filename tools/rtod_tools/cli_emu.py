@@ -116,6 +116,11 @@ def run(args: argparse.Namespace) -> int:
     if args.status_every < 0:
         print("rtod emu: --status-every must be >= 0", file=sys.stderr)
         return 2
+    from .view.live import check_args
+
+    if check_args(args):
+        print(f"rtod emu: {check_args(args)}", file=sys.stderr)
+        return 2
     out = Path(args.out) if args.out else None
     if out is not None:
         try:   # before the run: a bad --out must not cost a run

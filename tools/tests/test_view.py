@@ -153,3 +153,47 @@ def test_record_rrd_writes_the_recorded_run(tmp_path, capsys):
     assert len(echo) == s["pings"]
     assert main(["record", "--target", "emu-rt", "--out", str(tmp_path / "x.rtodrec"), "--rrd", str(rrd)]) == 2
     assert "--rrd is for --target emu" in capsys.readouterr().err
+
+
+@pytest.mark.realtime
+def test_emu_live_web_view_answers_while_the_host_runs_against_it(tmp_path):
+    """`rtod emu --view --web` with `rtod host` against it: the printed URL
+    answers on loopback during the run, and both runs end normally."""
+    import re
+    import subprocess
+    import sys
+    import time
+
+    from rtod_tools.rig import free_udp_port
+
+    robot = ("127.0.0.1", free_udp_port("127.0.0.1"))
+    host = ("127.0.0.1", free_udp_port("127.0.0.1"))
+    rtod = [sys.executable, "-m", "rtod_tools.cli"]
+    emu = subprocess.Popen([*rtod, "emu", "--no-consoles", "--view", "--web", "--duration", "8", "--json",
+                            "--bind", f"{robot[0]}:{robot[1]}", "--host", f"{host[0]}:{host[1]}"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = emu.stderr.readline()
+        m = re.search(r"live view at (http://127\.0\.0\.1:\d+/\S*)", line)
+        assert m, line
+        h = subprocess.Popen([*rtod, "host", "--robot", f"{robot[0]}:{robot[1]}", "--bind", f"{host[0]}:{host[1]}",
+                              "--duration", "4", "--status-every", "0", "--json"],
+                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        time.sleep(1.0)
+        assert h.poll() is None and emu.poll() is None            # both still running
+        with urllib.request.urlopen(m.group(1), timeout=5) as r:
+            assert r.status == 200
+        out, _ = h.communicate(timeout=60)
+        assert h.returncode == 0 and json.loads(out)["run"]["ticks"] == 4000
+        out, _ = emu.communicate(timeout=60)
+        assert emu.returncode == 0 and json.loads(out)["udp_in"] > 0
+    finally:
+        for p in (emu,):
+            if p.poll() is None:
+                p.terminate()
+                p.wait(timeout=10)
+
+
+def test_view_flags_are_checked(capsys):
+    assert main(["emu", "--web", "--duration", "1"]) == 2
+    assert "--web goes with --view" in capsys.readouterr().err

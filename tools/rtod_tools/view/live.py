@@ -193,15 +193,24 @@ def open_from_args(args, name: str, prog: str):
     the one line to print when it cannot be opened."""
     import sys
 
-    if getattr(args, "web", False) and not args.view:
-        raise ViewError("--web goes with --view")
+    err = check_args(args)
+    if err:
+        raise ViewError(err)
     if not args.view:
         return None
-    from .record import available
-
-    if not available():
-        raise ViewError("--view needs rerun-sdk (pip install -e '.[view]')")
     v = LiveView(name, web=args.web)
     if v.url:
         print(f"{prog}: live view at {v.url}", file=sys.stderr, flush=True)
     return v
+
+
+def check_args(args) -> str | None:
+    """Why --view/--web cannot be honoured (before a run starts), or None."""
+    if getattr(args, "web", False) and not getattr(args, "view", False):
+        return "--web goes with --view"
+    if getattr(args, "view", False):
+        from .record import available
+
+        if not available():
+            return "--view needs rerun-sdk (pip install -e '.[view]')"
+    return None
