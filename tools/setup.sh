@@ -16,6 +16,8 @@ command -v simavr >/dev/null || need_apt+=(simavr)
 command -v arduino-ctags >/dev/null || need_apt+=(arduino-ctags)   # the IDE's sketch preprocessing
 command -v cmake >/dev/null || need_apt+=(cmake)
 command -v g++ >/dev/null || need_apt+=(g++)
+# the web viewer's headless screenshot test (tools/tests/test_view.py, docs/view.md)
+command -v chromium >/dev/null || need_apt+=(chromium)
 if [ ${#need_apt[@]} -gt 0 ]; then
   SUDO=""
   if [ "$(id -u)" != 0 ]; then

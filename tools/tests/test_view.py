@@ -16,7 +16,7 @@ pytest.importorskip("rerun", reason="rerun-sdk (the view extra) is not installed
 from rtod_tools.cli import main  # noqa: E402
 from rtod_tools.view import cli as view_cli  # noqa: E402
 from rtod_tools.view.read import column, load  # noqa: E402
-from rtod_tools.view.record import path_headings  # noqa: E402
+from rtod_tools.view.record import ARENA_RGB, path_headings  # noqa: E402
 
 # long enough for the E4 robot to meet a wall and turn (its first turn is at ~7.5 s)
 DEMO = ["demo", "--duration", "20"]
@@ -197,3 +197,34 @@ def test_emu_live_web_view_answers_while_the_host_runs_against_it(tmp_path):
 def test_view_flags_are_checked(capsys):
     assert main(["emu", "--web", "--duration", "1"]) == 2
     assert "--web goes with --view" in capsys.readouterr().err
+
+
+def test_web_viewer_draws_the_recording_in_headless_chromium(demo_rrd, tmp_path):
+    """The web viewer served on loopback, Debian's chromium headless (no
+    GPU: WebGL on its software rasterizer) takes a screenshot once the
+    recording has streamed in; it is not blank (no colour covers 90 % of
+    it). Skipped, with why, where chromium is missing or cannot render it."""
+    from rtod_tools.view import browser
+
+    if browser.chromium() is None:
+        pytest.skip("chromium is not installed (tools/setup.sh installs Debian's chromium)")
+    rrd, _ = demo_rrd
+    proc, url = view_cli.serve_web(rrd)
+    png = tmp_path / "viewer.png"
+    try:
+        share = browser.screenshot(url, png, timeout_s=90)
+    except browser.BrowserError as e:
+        pytest.skip(f"the web viewer could not be rendered here: {e}")
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert share < browser.DRAWN_MAX_SHARE
+    from PIL import Image
+
+    im = Image.open(png)
+    assert im.size == (1400, 900)
+    assert len(im.convert("RGB").getcolors(maxcolors=1 << 20)) > 50   # drawn content, not one flat page
+    # the recording itself, not the viewer's welcome page: the arena's walls in their colour
+    px = np.asarray(im.convert("RGB"), dtype=np.int32)
+    assert (np.abs(px - np.array(ARENA_RGB)).sum(axis=2) < 30).sum() > 1000

@@ -114,7 +114,9 @@ def free_port() -> int:
 
 
 def web_url(web_port: int, grpc_port: int) -> str:
-    return f"http://127.0.0.1:{web_port}/?url=rerun%2Bhttp://127.0.0.1:{grpc_port}/proxy"
+    from urllib.parse import quote
+
+    return f"http://127.0.0.1:{web_port}/?url={quote(f'rerun+http://127.0.0.1:{grpc_port}/relay', safe='')}"
 
 
 def serve_web(rrd: Path, web_port: int = 0) -> tuple[subprocess.Popen, str]:

@@ -16,7 +16,7 @@ import urllib.parse
 
 import numpy as np
 
-from .record import TIMELINE, new_recording
+from .record import ARENA_RGB, TIMELINE, new_recording
 
 PERIOD_S = 0.1
 WALL = "wall_time"
@@ -61,9 +61,9 @@ class LiveView:
         import rerun as rr
 
         if arena is not None and arena.boxes:
-            self.rec.log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
             strips = [b.corners() + [b.corners()[0]] for b in arena.boxes]
-            self.rec.log("world/arena", rr.LineStrips2D(strips, labels=[b.name for b in arena.boxes]), static=True)
+            self.rec.log("world/arena", rr.LineStrips2D(strips, labels=[b.name for b in arena.boxes],
+                                                        colors=[ARENA_RGB] * len(strips), radii=0.01), static=True)
         self._sources.append(_TraceSource(trace, world))
 
     def follow_host(self, stack) -> None:

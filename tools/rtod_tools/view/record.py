@@ -19,6 +19,7 @@ TIMELINE = "rig_time"
 APPLICATION_ID = "rtod"
 RATE_WINDOW_NS = 1_000_000_000    # spike rates: spikes in the last second ...
 RATE_STEP_NS = 100_000_000        # ... every 100 ms
+ARENA_RGB = (122, 90, 42)         # walls and boxes (cardboard)
 MOVING_M = 0.0005                 # a path step longer than this is the robot driving (its heading)
 
 
@@ -151,12 +152,13 @@ def log_run(rec, run: RunData) -> None:
     for t, k, d in sorted(run.records, key=lambda r: r[0]):
         by_kind.setdefault(k, []).append((t, d))
 
-    # the arena draws y up: the 2-D view's y axis points down, so `world` is flipped
-    rec.log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+    # events (not signals) as points, not joined lines
+    for ent in ("spikes/input", "spikes/output", "spike_line/pulses", "maxhits/decisions", "failsafe/stops"):
+        rec.log(ent, rr.SeriesPoints(marker_sizes=3.0), static=True)
     if run.arena_boxes:
         strips = [b.corners() + [b.corners()[0]] for b in run.arena_boxes]
         rec.log("world/arena", rr.LineStrips2D(strips, labels=[b.name for b in run.arena_boxes],
-                                               colors=[(122, 90, 42)] * len(strips), radii=0.01), static=True)
+                                               colors=[ARENA_RGB] * len(strips), radii=0.01), static=True)
 
     # the robot: pose over time, heading, the path coloured by time
     if run.path_xy:
