@@ -166,7 +166,8 @@ def write_outputs(rig, out: Path, trace_format: str = "asc", writer=None) -> dic
 
     w = writer if writer is not None else OutputWriter()
     files = write_robot_files(rig.trace, rig.robot, out, title=f"{rig.scn.name}: {rig.scn.description}",
-                              duration_s=rig.t_ns / 1e9, path_xy=rig.path_xy, trace_format=trace_format, writer=w)
+                              duration_s=rig.t_ns / 1e9, path_xy=rig.path_xy, trace_format=trace_format, writer=w,
+                              tof_threshold_us=run_tof_threshold_us(rig))
     for k, v in rig.host.save(out / "host", writer=w).items():
         files[f"host_{k}"] = v
     from .view.record import write_run_rrd
@@ -181,8 +182,17 @@ def write_outputs(rig, out: Path, trace_format: str = "asc", writer=None) -> dic
     return files
 
 
+def run_tof_threshold_us(rig) -> float | None:
+    """The ToF threshold of the rig's host network (the reference backend's
+    spec; None for a backend without one)."""
+    from .figures import tof_threshold_us
+
+    spec = getattr(rig.host.backend, "spec", None)
+    return None if spec is None else tof_threshold_us(spec, mode=getattr(rig.host.backend, "mode", "fixed"))
+
+
 def write_robot_files(trace, robot, out: Path, title: str, duration_s: float, path_xy=(),
-                      trace_format: str = "asc", writer=None) -> dict:
+                      trace_format: str = "asc", writer=None, tof_threshold_us: float | None = None) -> dict:
     """The emulated robot's files of a run (lockstep or real time):
     events.tsv, trace.<asc|blf>, pins.vcd and run.png, each atomically;
     `robot` is the EmulatedRobot (its pin log and arena)."""
@@ -203,7 +213,8 @@ def write_robot_files(trace, robot, out: Path, title: str, duration_s: float, pa
     world = robot.world
     with w.file("figure", files["figure"]) as tmp:
         run_figure(trace, tmp, title=title, duration_s=duration_s,
-                   arena=robot.arena if world is not None and robot.arena.boxes else None, path_xy=list(path_xy))
+                   arena=robot.arena if world is not None and robot.arena.boxes else None, path_xy=list(path_xy),
+                   tof_threshold_us=tof_threshold_us)
     return files
 
 

@@ -15,10 +15,27 @@ from rtod_host.protocol import MsgType  # noqa: E402
 MOTOR_NAMES = {0: "forward", 1: "turn right", 2: "stopped", 3: "turn left", 4: "backward", 5: "other"}
 
 
+RASTER_MAX_SPIKES = 400   # more input spikes than this make a solid raster at the figure's width: a rate instead
+
+
+def tof_threshold_us(spec=None, mode: str = "fixed") -> float:
+    """The ToF below which the host network fires: the ToF whose injector
+    ISI (rtod_host.encoder) is the network's threshold ISI."""
+    from rtod_host.encoder import TOF_FULL_SCALE_US
+    from rtod_host.snn.windows import threshold_isi
+
+    isi_ms = threshold_isi(spec, mode=mode)
+    return TOF_FULL_SCALE_US * ((isi_ms - 1) / 1000.0) ** 0.5
+
+
 def run_figure(trace, path: str | Path, title: str = "", duration_s: float | None = None,
-               arena=None, path_xy=None) -> Path:
-    """ToF, input spikes, output spikes and motor state over time (+ the
-    robot's path in the arena when given)."""
+               arena=None, path_xy=None, tof_threshold_us: float | None = None) -> Path:
+    """ToF (with the network's threshold when given), input spikes (a rate
+    where a raster would be solid), output spikes and motor state over
+    time (+ the robot's path in the arena, coloured by time, when given)."""
+    from rtod_emu.robot import PATH_EVERY_NS
+
+    from .view.record import spike_rate
     s = 1e-9
     sensor = [(t * s, struct.unpack_from("<I", d)[0], d[4]) for t, d in trace.of(Kind.SENSOR)]
     tof_up = [(t * s, struct.unpack_from("<H", d, 3)[0]) for t, d in trace.of(Kind.UDP_UP)
@@ -46,11 +63,19 @@ def run_figure(trace, path: str | Path, title: str = "", duration_s: float | Non
     if tof_up:
         ax.step([p[0] for p in tof_up], [p[1] for p in tof_up], where="post", color="C0",
                 label="ToF sent (maxHits)")
+    if tof_threshold_us is not None:
+        ax.axhline(tof_threshold_us, color="C3", ls="--", lw=0.9,
+                   label=f"network threshold {tof_threshold_us:.0f} us (below: output spikes)")
     ax.set_ylabel("ToF [us]")
     ax.legend(loc="upper right", fontsize=8)
-    axes[1].eventplot([inj], colors="C1", lineoffsets=0, linelengths=0.8)
-    axes[1].set_yticks([])
-    axes[1].set_ylabel(f"input\n{len(inj)} spikes")
+    if len(inj) > RASTER_MAX_SPIKES:
+        g, r = spike_rate([int(t / s) for t in inj], int((duration_s or (inj[-1] + 1)) / s))
+        axes[1].plot(g * s, r, color="C1", lw=1)
+        axes[1].set_ylabel(f"input [Hz]\n{len(inj)} spikes")
+    else:
+        axes[1].eventplot([inj], colors="C1", lineoffsets=0, linelengths=0.8)
+        axes[1].set_yticks([])
+        axes[1].set_ylabel(f"input\n{len(inj)} spikes")
     axes[2].eventplot([out, pulses], colors=["C3", "C2"], lineoffsets=[0.5, -0.5], linelengths=0.8)
     axes[2].set_yticks([0.5, -0.5], ["host out", "spike line"])
     axes[2].set_ylabel(f"output\n{len(out)} spikes")
@@ -75,7 +100,14 @@ def run_figure(trace, path: str | Path, title: str = "", duration_s: float | Non
         for b in arena.boxes:
             cs = b.corners() + [b.corners()[0]]
             axmap.fill([c[0] for c in cs], [c[1] for c in cs], color="#c8a36a", ec="#7a5a2a")
-        axmap.plot([p[0] for p in path_xy], [p[1] for p in path_xy], color="C0", lw=1)
+        from matplotlib.collections import LineCollection
+
+        pts = [(p[0], p[1]) for p in path_xy]
+        times = [(k + 1) * PATH_EVERY_NS * s for k in range(len(pts))]   # the path's samples (view.record)
+        lc = LineCollection([pts[i:i + 2] for i in range(len(pts) - 1)], cmap="viridis", lw=1.5)
+        lc.set_array(times[1:])
+        axmap.add_collection(lc)
+        fig.colorbar(lc, ax=axmap, orientation="horizontal", fraction=0.05, pad=0.08, label="rig time [s]")
         axmap.plot(path_xy[0][0], path_xy[0][1], "go", ms=5, label="start")
         axmap.plot(path_xy[-1][0], path_xy[-1][1], "ks", ms=5, label="end")
         axmap.set_aspect("equal")

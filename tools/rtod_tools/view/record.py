@@ -131,7 +131,9 @@ def path_headings(xy: np.ndarray, start: float | None, end: float | None) -> np.
     return np.interp(np.arange(n), idx, np.unwrap(h[idx]))
 
 
-def _rate(t_ns: np.ndarray, end_ns: int) -> tuple[np.ndarray, np.ndarray]:
+def spike_rate(t_ns, end_ns: int) -> tuple[np.ndarray, np.ndarray]:
+    """Spikes per second over the last RATE_WINDOW_NS, every RATE_STEP_NS:
+    (instants ns, rates Hz)."""
     grid = np.arange(RATE_STEP_NS, max(end_ns, RATE_STEP_NS) + 1, RATE_STEP_NS, dtype=np.int64)
     t = np.sort(np.asarray(t_ns, dtype=np.int64))
     n = np.searchsorted(t, grid, side="right") - np.searchsorted(t, grid - RATE_WINDOW_NS, side="right")
@@ -230,7 +232,7 @@ def log_run(rec, run: RunData) -> None:
     _scalars(rec, "spikes/input", inj, np.zeros(len(inj)))
     _scalars(rec, "spikes/output", out_t, [float(d[4]) if len(d) > 4 else 0.0 for _, d in out])
     for name, ts in (("input", inj), ("output", out_t)):
-        g, r = _rate(ts, run.end_ns)
+        g, r = spike_rate(ts, run.end_ns)
         _scalars(rec, f"spikes/{name}_rate_hz", g, r)
     pulses = by_kind.get(Kind.SPIKE_PULSE, [])
     _scalars(rec, "spike_line/pulses", [t_ for t_, _ in pulses],
