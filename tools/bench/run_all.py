@@ -4,7 +4,7 @@
     python3 tools/bench/run_all.py [--quick]
 
 Runs, in this order, whichever of these exist: bench_snn.py, bench_host.py,
-bench_firmware.py, bench_emu.py, bench_replay.py, bench_pynn.py, bench_sweep.py -- each as its own subprocess with this
+bench_firmware.py, bench_emu.py, bench_replay.py, bench_pynn.py, bench_sweep.py, bench_live_view.py -- each as its own subprocess with this
 Python, `--quick` passed through when given. A benchmark that fails (non-zero
 exit, or cannot be started) is reported and the others still run; the exit
 status is 1 if any failed, else 0. A script that does not exist yet is listed
@@ -21,7 +21,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 ORDER = ("bench_snn.py", "bench_host.py", "bench_firmware.py", "bench_emu.py", "bench_replay.py",
-         "bench_pynn.py", "bench_sweep.py")
+         "bench_pynn.py", "bench_sweep.py", "bench_live_view.py")
 
 
 def main(argv=None) -> int:

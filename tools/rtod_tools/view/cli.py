@@ -160,6 +160,10 @@ def summary_lines(store) -> list[str]:
     return out
 
 
+def _interrupt(_signum, _frame):
+    raise KeyboardInterrupt
+
+
 def run(args: argparse.Namespace) -> int:
     try:
         rrd = resolve(args.path)
@@ -170,14 +174,19 @@ def run(args: argparse.Namespace) -> int:
                 print(line)
             return 0
         if args.web:
+            import signal
+
             proc, url = serve_web(rrd, args.web_port)
             print(f"rtod view: web viewer at {url} (Ctrl-C stops it)", flush=True)
-            try:
+            before = signal.signal(signal.SIGTERM, _interrupt)
+            try:   # SIGTERM as Ctrl-C: the viewer process goes with us
                 return proc.wait()
             except KeyboardInterrupt:
                 proc.terminate()
                 proc.wait(timeout=10)
                 return 0
+            finally:
+                signal.signal(signal.SIGTERM, before)
         if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
             raise BadRecording("no display for the viewer window (DISPLAY is not set): use --web")
         return subprocess.call([viewer_binary(), str(rrd)])
