@@ -97,7 +97,12 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         scn = scenario_from_args(args, **({"host": {"mode": args.mode}} if args.mode else {}))
-        rig = LockstepRig(scn, trace=True, sample_path=True)
+        from .view.record import ConsoleLog, available
+
+        console = ConsoleLog() if (args.rrd or args.out) and available() else None   # for the recording
+        rig = LockstepRig(scn, trace=True, sample_path=True, console_sink=console.feed if console else None)
+        if console is not None:
+            console.clock = lambda: rig.t_ns
     except ScenarioError as e:
         print(f"rtod demo: {e}", file=sys.stderr)
         return 2
@@ -138,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
 
         w = OutputWriter()
         try:
-            files = write_outputs(rig, out, args.trace_format, w)
+            files = write_outputs(rig, out, args.trace_format, w, console=console)
         except (KeyboardInterrupt, OSError) as e:
             what = "interrupted" if isinstance(e, KeyboardInterrupt) else f"error: {e.strerror or e}"
             done = ", ".join(Path(p).relative_to(out).as_posix() for p in w.done.values()) or "none"
@@ -149,7 +154,7 @@ def run(args: argparse.Namespace) -> int:
     if args.rrd:
         from .view.record import from_rig, write_rrd
 
-        write_rrd(from_rig(rig, summary), args.rrd)
+        write_rrd(from_rig(rig, summary, console=console), args.rrd)
         summary.setdefault("files", {})["recording"] = args.rrd
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -158,7 +163,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def write_outputs(rig, out: Path, trace_format: str = "asc", writer=None) -> dict:
+def write_outputs(rig, out: Path, trace_format: str = "asc", writer=None, console=None) -> dict:
     """Every output file of a run, each written to a temporary name and
     renamed (rtod_host.atomic): an interrupt or an error leaves complete
     files or none; `writer` (an OutputWriter) says which are done."""
@@ -172,7 +177,7 @@ def write_outputs(rig, out: Path, trace_format: str = "asc", writer=None) -> dic
         files[f"host_{k}"] = v
     from .view.record import write_run_rrd
 
-    files.update(write_run_rrd(rig, out, w))
+    files.update(write_run_rrd(rig, out, w, console))
     # last: a summary.json means the run's files are all there
     files["summary"] = str(out / "summary.json")
     s = rig.summary()

@@ -3,6 +3,7 @@ rerun's dataframe API they hold what the run's summary says; a bad
 recording is one line and exit 2."""
 from __future__ import annotations
 
+import io
 import json
 import math
 import urllib.request
@@ -56,6 +57,8 @@ def test_demo_rrd_holds_the_runs_spikes_turns_and_final_pose(demo_rrd):
     assert len(tof) == s["tof_messages"]
     _, echo = column(store, "tof/echo_us", "Scalars:scalars")
     assert len(echo) == s["pings"]
+    _, con = column(store, "console/huzzah32", "TextLog:text")
+    assert con[0][0].startswith("BOOT t=0 fw=huzzah32")                 # the HUZZAH32's console, line by line
     for link, n in s["losses"].items():
         _, v = column(store, f"links/{link}/losses", "Scalars:scalars")
         assert v[-1] == [float(n)]
@@ -211,8 +214,14 @@ def test_web_viewer_draws_the_recording_in_headless_chromium(demo_rrd, tmp_path)
     rrd, _ = demo_rrd
     proc, url = view_cli.serve_web(rrd)
     png = tmp_path / "viewer.png"
+    def shows_arena(data: bytes) -> bool:   # the recording itself, not the welcome page: the walls' colour
+        from PIL import Image
+
+        px = np.asarray(Image.open(io.BytesIO(data)).convert("RGB"), dtype=np.int32)
+        return int((np.abs(px - np.array(ARENA_RGB)).sum(axis=2) < 30).sum()) > 1000
+
     try:
-        share = browser.screenshot(url, png, timeout_s=90)
+        share = browser.screenshot(url, png, timeout_s=120, ready=shows_arena)
     except browser.BrowserError as e:
         pytest.skip(f"the web viewer could not be rendered here: {e}")
     finally:
@@ -225,6 +234,4 @@ def test_web_viewer_draws_the_recording_in_headless_chromium(demo_rrd, tmp_path)
     im = Image.open(png)
     assert im.size == (1400, 900)
     assert len(im.convert("RGB").getcolors(maxcolors=1 << 20)) > 50   # drawn content, not one flat page
-    # the recording itself, not the viewer's welcome page: the arena's walls in their colour
-    px = np.asarray(im.convert("RGB"), dtype=np.int32)
-    assert (np.abs(px - np.array(ARENA_RGB)).sum(axis=2) < 30).sum() > 1000
+    assert shows_arena(png.read_bytes()), "the viewer drew, but not the recording (its arena) within 120 s"

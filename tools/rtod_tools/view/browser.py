@@ -72,10 +72,12 @@ class _Pipe:
                 self.buf += chunk
 
 
-def screenshot(url: str, out: str | Path, timeout_s: float = 90, size=(1400, 900), settle_s: float = 15) -> float:
+def screenshot(url: str, out: str | Path, timeout_s: float = 90, size=(1400, 900), settle_s: float = 15,
+               ready=None) -> float:
     """Load `url` in headless chromium and write a PNG of it to `out` once
     drawn and at least `settle_s` after the load (the data streams in
-    after the first frame); returns the share of its most common colour. BrowserError when
+    after the first frame), or as soon as `ready(png_bytes)` holds when
+    given (then up to `timeout_s` for it); returns the share of its most common colour. BrowserError when
     there is no chromium or the page is still blank after `timeout_s`."""
     exe = chromium()
     if exe is None:
@@ -107,7 +109,9 @@ def screenshot(url: str, out: str | Path, timeout_s: float = 90, size=(1400, 900
                 time.sleep(2.0)
                 png = base64.b64decode(pipe.call("Page.captureScreenshot", {"format": "png"}, session)["data"])
                 share = dominant_share(png)
-                if (share <= DRAWN_MAX_SHARE and time.monotonic() > settle) or time.monotonic() > deadline:
+                drawn = share <= DRAWN_MAX_SHARE
+                done = (ready(png) if ready is not None else time.monotonic() > settle) if drawn else False
+                if done or time.monotonic() > deadline:
                     Path(out).write_bytes(png)
                     break
             if share > DRAWN_MAX_SHARE:

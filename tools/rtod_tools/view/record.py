@@ -45,7 +45,29 @@ class RunData:
     divergence: dict | None = None                    # a replay's first divergence (replay.diff), its words in "text"
 
 
-def from_rig(rig, summary: dict | None = None, console: dict | None = None) -> RunData:
+class ConsoleLog:
+    """A board's console as timestamped text lines, fed as a LockstepRig's
+    console_sink (the HUZZAH32's USB console). A line takes the rig time at
+    which the kernel handed over its last byte (`clock`: the rig's t_ns);
+    capturing it leaves the run's trace byte-identical."""
+
+    def __init__(self, board: str = "huzzah32", clock=lambda: 0):
+        self.board, self.clock = board, clock
+        self.lines: list[tuple[int, str]] = []
+        self._buf = b""
+
+    def feed(self, data: bytes) -> None:
+        self._buf += bytes(data)
+        *done, self._buf = self._buf.split(b"\n")
+        t = int(self.clock())
+        self.lines += [(t, ln.rstrip(b"\r").decode("utf-8", "replace")) for ln in done]
+
+    def as_dict(self) -> dict:
+        tail = [(int(self.clock()), self._buf.decode("utf-8", "replace"))] if self._buf.strip() else []
+        return {self.board: self.lines + tail}
+
+
+def from_rig(rig, summary: dict | None = None, console: "ConsoleLog | dict | None" = None) -> RunData:
     """The RunData of a LockstepRig after its run (`summary`: rig.summary(),
     computed when not given)."""
     from rtod_emu.robot import PATH_EVERY_NS
@@ -67,7 +89,8 @@ def from_rig(rig, summary: dict | None = None, console: dict | None = None) -> R
         final_pose=tuple(float(v) for v in tuple(world.pose)[:3]) if world is not None else None,
         sensor=dict(scn.data.get("sensor", {})), sensor_offset_m=float(r.get("sensor_offset_m", 0.0)),
         host_timelines=rig.host.timelines(), telemetry=list(rig.host.tlm), decisions=decisions,
-        losses=dict(s.get("losses", {})), console=dict(console or {}),
+        losses=dict(s.get("losses", {})),
+        console=console.as_dict() if isinstance(console, ConsoleLog) else dict(console or {}),
     )
 
 
@@ -348,7 +371,7 @@ def _save(run: RunData, path: Path) -> None:
     rec.disconnect()
 
 
-def write_run_rrd(rig, out: Path, writer) -> dict:
+def write_run_rrd(rig, out: Path, writer, console: ConsoleLog | None = None) -> dict:
     """An output folder's run.rrd (`writer`: the run's OutputWriter); none,
     with a note, where rerun-sdk is not installed."""
     import sys
@@ -358,5 +381,5 @@ def write_run_rrd(rig, out: Path, writer) -> dict:
         return {}
     path = out / "run.rrd"
     with writer.file("recording", path) as tmp:
-        _save(from_rig(rig), tmp)
+        _save(from_rig(rig, console=console), tmp)
     return {"recording": str(path)}
