@@ -235,3 +235,15 @@ def test_web_viewer_draws_the_recording_in_headless_chromium(demo_rrd, tmp_path)
     assert im.size == (1400, 900)
     assert len(im.convert("RGB").getcolors(maxcolors=1 << 20)) > 50   # drawn content, not one flat page
     assert shows_arena(png.read_bytes()), "the viewer drew, but not the recording (its arena) within 120 s"
+
+
+def test_without_rerun_the_demo_writes_its_other_files_and_says_so(tmp_path, capsys, monkeypatch):
+    from rtod_tools.view import record
+
+    monkeypatch.setattr(record, "available", lambda: False)
+    assert main(["demo", "--scenario", "e1_threshold", "--duration", "1", "--out", str(tmp_path), "--json"]) == 0
+    err = capsys.readouterr().err
+    assert "run.rrd not written: rerun-sdk is not installed" in err
+    assert (tmp_path / "summary.json").is_file() and not (tmp_path / "run.rrd").exists()
+    assert main(["demo", "--duration", "1", "--rrd", str(tmp_path / "x.rrd")]) == 2
+    assert "--rrd needs rerun-sdk" in capsys.readouterr().err
