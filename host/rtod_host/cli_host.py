@@ -194,6 +194,11 @@ def final_text(result: dict) -> str:
 
 def run(args, backend_factory=None) -> int:
     err = sys.stderr
+    from rtod_tools.view.live import check_args as check_view_args
+
+    if hasattr(args, "view") and check_view_args(args):   # before binding: --view/--web (docs/view.md)
+        print(f"rtod host: error: {check_view_args(args)}", file=err)
+        return 2
     try:
         cfg = make_config(args)
         synth = parse_synth(args)

@@ -197,9 +197,16 @@ def test_emu_live_web_view_answers_while_the_host_runs_against_it(tmp_path):
                 p.wait(timeout=10)
 
 
-def test_view_flags_are_checked(capsys):
+def test_view_flags_are_checked(capsys, monkeypatch):
     assert main(["emu", "--web", "--duration", "1"]) == 2
     assert "--web goes with --view" in capsys.readouterr().err
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["emu", "--view", "--duration", "1"]) == 2            # before the robot binds its socket
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "use --view --web" in err
+    assert main(["host", "--view", "--duration", "1", "--bind", "127.0.0.1:0"]) == 2
+    assert "use --view --web" in capsys.readouterr().err
 
 
 def test_web_viewer_draws_the_recording_in_headless_chromium(demo_rrd, tmp_path):

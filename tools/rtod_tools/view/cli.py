@@ -187,7 +187,9 @@ def run(args: argparse.Namespace) -> int:
                 return 0
             finally:
                 signal.signal(signal.SIGTERM, before)
-        if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        from .live import has_display
+
+        if not has_display():
             raise BadRecording("no display for the viewer window (DISPLAY is not set): use --web")
         return subprocess.call([viewer_binary(), str(rrd)])
     except BadRecording as e:

@@ -31,8 +31,6 @@ class LiveView:
     on 127.0.0.1: `url`) fed by a thread from a run's timelines."""
 
     def __init__(self, name: str, web: bool = False, web_port: int = 0):
-        import os
-
         import rerun as rr
 
         from .blueprint import blueprint
@@ -46,7 +44,7 @@ class LiveView:
             rr.serve_web_viewer(bind_ip="127.0.0.1", web_port=port, open_browser=False, connect_to=relay)
             self.url = f"http://127.0.0.1:{port}/?url={urllib.parse.quote(relay, safe=':/')}"
         else:
-            if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            if not has_display():
                 raise ViewError("no display for the viewer window (DISPLAY is not set): use --view --web")
             self.rec.spawn(default_blueprint=blueprint())
         self._sources: list = []
@@ -213,4 +211,13 @@ def check_args(args) -> str | None:
 
         if not available():
             return "--view needs rerun-sdk (pip install -e '.[view]')"
+        if not getattr(args, "web", False) and not has_display():
+            return "--view: no display for the viewer window (DISPLAY is not set): use --view --web"
     return None
+
+
+def has_display() -> bool:
+    import os
+    import sys
+
+    return not sys.platform.startswith("linux") or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
