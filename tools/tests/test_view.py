@@ -254,3 +254,25 @@ def test_without_rerun_the_demo_writes_its_other_files_and_says_so(tmp_path, cap
     assert (tmp_path / "summary.json").is_file() and not (tmp_path / "run.rrd").exists()
     assert main(["demo", "--duration", "1", "--rrd", str(tmp_path / "x.rrd")]) == 2
     assert "--rrd needs rerun-sdk" in capsys.readouterr().err
+
+
+def test_sweep_view_reruns_one_point_as_the_sweep_ran_it(tmp_path, capsys):
+    pytest.importorskip("dask.distributed", reason="the sweep extra is not installed")
+    import pyarrow.parquet as pq
+
+    out = tmp_path / "sw"
+    assert main(["sweep", "e3_quick", "--out", str(out), "--workers", "1", "--sample", "2", "--duration", "3",
+                 "--json"]) == 0
+    capsys.readouterr()
+    row = pq.read_table(out / "results.parquet").to_pylist()[0]
+    rrd = tmp_path / "p.rrd"
+    assert main(["sweep", "view", str(out), "--point", row["point_id"], "--rrd", str(rrd), "--check"]) == 0
+    assert f"turns {row['turns']}," in capsys.readouterr().out          # the same run as the sweep's row
+    store = load(rrd)
+    t, v = column(store, "spikes/output", "Scalars:scalars")
+    assert len(t) == row["output_spikes"]
+    _, states = column(store, "motors/state", "StateChange:state")
+    assert sum(1 for x in states if x == ["turn_right"]) == row["turns"]
+    assert main(["sweep", "view", str(out), "--point", "nope", "--check"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "no point 'nope'" in err

@@ -48,8 +48,9 @@ def register(sub) -> None:
                     "rtod sweep plot DIR: heatmaps/curves of a metric into DIR. Specs: docs/sweeps.md; "
                     f"shipped: {', '.join(shipped_specs()) or 'none'}.",
         usage="rtod sweep SPEC --out DIR [--workers N | --scheduler ADDRESS] [--json] [--retry-failed]\n"
-              "       rtod sweep plot DIR [--metric M] [--x KEY] [--y KEY] [--agg AGG] [--json]")
-    p.add_argument("spec", metavar="SPEC|plot", help="sweep spec (TOML path or shipped name), or `plot`")
+              "       rtod sweep plot DIR [--metric M] [--x KEY] [--y KEY] [--agg AGG] [--json]\n"
+              "       rtod sweep view DIR --point ID [--seed S] [--rrd FILE] [--web] [--check]")
+    p.add_argument("spec", metavar="SPEC|plot|view", help="sweep spec (TOML path or shipped name), `plot` or `view`")
     p.add_argument("dir", nargs="?", help=argparse.SUPPRESS)
     p.add_argument("--out", help="results folder (results.parquet, journal.jsonl, summary.json)")
     g = p.add_mutually_exclusive_group()
@@ -65,6 +66,12 @@ def register(sub) -> None:
     p.add_argument("--x", help="plot: swept key on the x axis")
     p.add_argument("--y", help="plot: second swept key (a heatmap)")
     p.add_argument("--agg", help="plot: mean, median, min, max or rate (fraction of runs > 0)")
+    # rtod sweep view DIR --point ID: one point again with recording on (tools/rtod_tools/view/sweep_point.py)
+    p.add_argument("--point", help="view: the point_id (a row of DIR/results.parquet)")
+    p.add_argument("--seed", type=int, help="view: run the point with this seed instead of its own")
+    p.add_argument("--rrd", help="view: where the recording goes [DIR/view/POINT-seedS.rrd]")
+    p.add_argument("--web", action="store_true", help="view: serve the web viewer on 127.0.0.1 (print its URL)")
+    p.add_argument("--check", action="store_true", help="view: write the recording, do not open it")
     p.set_defaults(func=run)
 
 
@@ -76,6 +83,12 @@ def _err(msg: str) -> int:
 def run(args: argparse.Namespace) -> int:
     if args.spec == "plot":
         return _plot(args)
+    if args.spec == "view":
+        from ..view.sweep_point import run as view_point
+
+        return view_point(args)
+    if args.point or args.seed is not None or args.rrd or args.web or args.check:
+        return _err("--point/--seed/--rrd/--web/--check belong to rtod sweep view DIR")
     from .runner import SweepError, run_sweep
 
     if args.dir is not None:
