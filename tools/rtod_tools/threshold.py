@@ -32,17 +32,25 @@ def register(sub) -> None:
     p.add_argument("--scenario", default="e1_threshold", help="template scenario (test build, synth fixed)")
     p.add_argument("--mode", choices=("fixed", "float64"), help="reference backend arithmetic")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--rrd", metavar="FILE", help="write the run at the threshold (the nearest distance that "
+                                                 "fires) as a Rerun recording (docs/view.md)")
     p.add_argument("--no-fast-forward", dest="fast_forward", action="store_false",
                    help="step every quantum and run every loop() pass (no idle-pass skipping, no run to the next event; same trace, slower)")
     add_romeo_core(p)
     p.set_defaults(func=run)
 
 
-def fires_at(scn, cm: float) -> tuple[bool, dict]:
+def rig_at(scn, cm: float, trace: bool = False):
+    """The closed loop with the test build's synthetic ToF of `cm`, not yet run."""
     from rtod_emu.cosim import LockstepRig
 
     tof = int(round(cm * US_PER_CM))
-    rig = LockstepRig(scn.with_overrides(synth={"mode": "fixed", "a": tof}), trace=False)
+    return LockstepRig(scn.with_overrides(synth={"mode": "fixed", "a": tof}), trace=trace)
+
+
+def fires_at(scn, cm: float) -> tuple[bool, dict]:
+    tof = int(round(cm * US_PER_CM))
+    rig = rig_at(scn, cm)
     s = rig.run()
     return s["output_spikes"] > 0, {"cm": cm, "tof_us": tof, "output_spikes": s["output_spikes"],
                                      "tof_messages": s["tof_messages"], "injected": s["injected_spikes"]}
@@ -71,6 +79,11 @@ def run(args: argparse.Namespace) -> int:
         return 2
     if args.duration is not None and args.duration <= 0:
         print("rtod threshold: --duration must be > 0", file=sys.stderr)
+        return 2
+    from .view.cli import check_rrd_target
+
+    if check_rrd_target(args.rrd):
+        print(f"rtod threshold: {check_rrd_target(args.rrd)}", file=sys.stderr)
         return 2
     lo, hi = args.lo, args.hi
     tried = []
@@ -107,6 +120,12 @@ def run(args: argparse.Namespace) -> int:
     result = {"fires_cm": lo, "silent_cm": hi, "romeo_core": scn.romeo_core, "fires_tof_us": int(round(lo * US_PER_CM)),
               "silent_tof_us": int(round(hi * US_PER_CM)), "us_per_cm": US_PER_CM,
               "run_per_distance_s": scn.duration_s, "tried": tried}
+    if args.rrd:   # the firing end of the bracket again, traced (the search runs without a trace)
+        from .view.record import from_rig, write_rrd
+
+        rig = rig_at(scn, lo, trace=True)
+        write_rrd(from_rig(rig, rig.run()), args.rrd)
+        result["recording"] = args.rrd
     if args.json:
         print(json.dumps(result, indent=2))
     else:

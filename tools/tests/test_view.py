@@ -276,3 +276,15 @@ def test_sweep_view_reruns_one_point_as_the_sweep_ran_it(tmp_path, capsys):
     assert main(["sweep", "view", str(out), "--point", "nope", "--check"]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "no point 'nope'" in err
+
+
+def test_threshold_rrd_records_the_run_at_the_threshold(tmp_path, capsys):
+    rrd = tmp_path / "t.rrd"
+    assert main(["threshold", "--resolution", "5", "--duration", "3", "--rrd", str(rrd), "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    (at,) = [t for t in r["tried"] if t["cm"] == r["fires_cm"]][:1]
+    t, _ = column(load(rrd), "spikes/output", "Scalars:scalars")
+    assert r["recording"] == str(rrd) and len(t) == at["output_spikes"] > 0
+    _, sent = column(load(rrd), "tof/sent_us", "Scalars:scalars")
+    vals = [v[0] for v in sent]
+    assert max(set(vals), key=vals.count) == float(r["fires_tof_us"])   # mostly the synthetic ToF of that distance
