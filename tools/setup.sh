@@ -5,7 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-python3}
-EXTRAS=${EXTRAS:-test,nest,dev,sweep,coverage}
+EXTRAS=${EXTRAS:-test,nest,dev,sweep,coverage,view}
 
 need_apt=()
 command -v avr-gcc >/dev/null || need_apt+=(gcc-avr binutils-avr avr-libc)
@@ -19,6 +19,8 @@ command -v g++ >/dev/null || need_apt+=(g++)
 # `make fuzz` (libFuzzer) needs clang and its runtime; `make test-asan` gcc's libasan (with g++)
 command -v clang++-14 >/dev/null || need_apt+=(clang-14)
 compgen -G "/usr/lib/llvm-14/lib/clang/*/lib/linux/libclang_rt.fuzzer-x86_64.a" >/dev/null || need_apt+=(libclang-rt-14-dev)
+# the web viewer's headless screenshot test (tools/tests/test_view.py, docs/view.md)
+command -v chromium >/dev/null || need_apt+=(chromium)
 if [ ${#need_apt[@]} -gt 0 ]; then
   SUDO=""
   if [ "$(id -u)" != 0 ]; then

@@ -21,7 +21,8 @@ def register(sub) -> None:
                    help="override one scenario key (dotted, as in a sweep grid; the value in TOML syntax), "
                         "e.g. --set links.udp.loss=0.2; repeatable")
     p.add_argument("--mode", choices=("fixed", "float64"), help="reference backend arithmetic")
-    p.add_argument("--out", help="output folder: events.tsv, trace.asc, pins.vcd, summary.json, run.png")
+    p.add_argument("--out", help="output folder: events.tsv, trace.asc, pins.vcd, summary.json, run.png, run.rrd")
+    p.add_argument("--rrd", metavar="FILE", help="write the run as a Rerun recording (rtod view FILE opens it; docs/view.md)")
     p.add_argument("--trace-format", default="asc", choices=("asc", "blf"), help="python-can log format")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
     p.add_argument("--no-fast-forward", dest="fast_forward", action="store_false",
@@ -104,7 +105,13 @@ def run(args: argparse.Namespace) -> int:
             host["network"] = str(Path(args.network).resolve())
         scn = scenario_from_args(args, **({"host": host} if host else {}))
         allow = True if (args.allow_network_scripts or args.network) else None
-        rig = LockstepRig(scn, trace=True, sample_path=True, allow_network_scripts=allow)
+        from .view.record import ConsoleLog, available
+
+        console = ConsoleLog() if (args.rrd or args.out) and available() else None   # for the recording
+        rig = LockstepRig(scn, trace=True, sample_path=True, allow_network_scripts=allow,
+                          console_sink=console.feed if console else None)
+        if console is not None:
+            console.clock = lambda: rig.t_ns
     except ScenarioError as e:
         print(f"rtod demo: {e}", file=sys.stderr)
         return 2
@@ -121,6 +128,12 @@ def run(args: argparse.Namespace) -> int:
         except OSError as e:
             print(f"rtod demo: cannot write to --out {out}: {e.strerror or e}", file=sys.stderr)
             return 2
+    from .view.cli import check_rrd_target
+
+    err = check_rrd_target(args.rrd)
+    if err:
+        print(f"rtod demo: {err}", file=sys.stderr)
+        return 2
     prog = Progress(f"{scn.name}", enabled=not args.json)
     try:
         summary = rig.run(progress=prog)
@@ -139,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
 
         w = OutputWriter()
         try:
-            files = write_outputs(rig, out, args.trace_format, w)
+            files = write_outputs(rig, out, args.trace_format, w, console=console)
         except (KeyboardInterrupt, OSError) as e:
             what = "interrupted" if isinstance(e, KeyboardInterrupt) else f"error: {e.strerror or e}"
             done = ", ".join(Path(p).relative_to(out).as_posix() for p in w.done.values()) or "none"
@@ -147,6 +160,11 @@ def run(args: argparse.Namespace) -> int:
                   f"complete: {done}", file=sys.stderr)
             return 130 if isinstance(e, KeyboardInterrupt) else 2
         summary["files"] = files
+    if args.rrd:
+        from .view.record import from_rig, write_rrd
+
+        write_rrd(from_rig(rig, summary, console=console), args.rrd)
+        summary.setdefault("files", {})["recording"] = args.rrd
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -154,7 +172,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def write_outputs(rig, out: Path, trace_format: str = "asc", writer=None) -> dict:
+def write_outputs(rig, out: Path, trace_format: str = "asc", writer=None, console=None) -> dict:
     """Every output file of a run, each written to a temporary name and
     renamed (rtod_host.atomic): an interrupt or an error leaves complete
     files or none; `writer` (an OutputWriter) says which are done."""
@@ -162,9 +180,13 @@ def write_outputs(rig, out: Path, trace_format: str = "asc", writer=None) -> dic
 
     w = writer if writer is not None else OutputWriter()
     files = write_robot_files(rig.trace, rig.robot, out, title=f"{rig.scn.name}: {rig.scn.description}",
-                              duration_s=rig.t_ns / 1e9, path_xy=rig.path_xy, trace_format=trace_format, writer=w)
+                              duration_s=rig.t_ns / 1e9, path_xy=rig.path_xy, trace_format=trace_format, writer=w,
+                              tof_threshold_us=run_tof_threshold_us(rig))
     for k, v in rig.host.save(out / "host", writer=w).items():
         files[f"host_{k}"] = v
+    from .view.record import write_run_rrd
+
+    files.update(write_run_rrd(rig, out, w, console))
     # last: a summary.json means the run's files are all there
     files["summary"] = str(out / "summary.json")
     s = rig.summary()
@@ -174,8 +196,17 @@ def write_outputs(rig, out: Path, trace_format: str = "asc", writer=None) -> dic
     return files
 
 
+def run_tof_threshold_us(rig) -> float | None:
+    """The ToF threshold of the rig's host network (the reference backend's
+    spec; None for a backend without one)."""
+    from .figures import tof_threshold_us
+
+    spec = getattr(rig.host.backend, "spec", None)
+    return None if spec is None else tof_threshold_us(spec, mode=getattr(rig.host.backend, "mode", "fixed"))
+
+
 def write_robot_files(trace, robot, out: Path, title: str, duration_s: float, path_xy=(),
-                      trace_format: str = "asc", writer=None) -> dict:
+                      trace_format: str = "asc", writer=None, tof_threshold_us: float | None = None) -> dict:
     """The emulated robot's files of a run (lockstep or real time):
     events.tsv, trace.<asc|blf>, pins.vcd and run.png, each atomically;
     `robot` is the EmulatedRobot (its pin log and arena)."""
@@ -196,7 +227,8 @@ def write_robot_files(trace, robot, out: Path, title: str, duration_s: float, pa
     world = robot.world
     with w.file("figure", files["figure"]) as tmp:
         run_figure(trace, tmp, title=title, duration_s=duration_s,
-                   arena=robot.arena if world is not None and robot.arena.boxes else None, path_xy=list(path_xy))
+                   arena=robot.arena if world is not None and robot.arena.boxes else None, path_xy=list(path_xy),
+                   tof_threshold_us=tof_threshold_us)
     return files
 
 

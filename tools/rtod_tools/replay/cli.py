@@ -32,6 +32,7 @@ def register(sub) -> None:
     r.add_argument("--note", default="", help="a line saying why the recording was made")
     r.add_argument("--out", required=True, help="the recording to write (NAME.rtodrec)")
     r.add_argument("--json", action="store_true", help="print the recording's summary as JSON")
+    r.add_argument("--rrd", metavar="FILE", help="--target emu: also write the run as a Rerun recording (docs/view.md)")
     r.set_defaults(func=record)
 
     p = sub.add_parser("replay", help="replay a recording into firmware builds and diff the behaviour",
@@ -62,6 +63,8 @@ def register(sub) -> None:
                    help="step every quantum and run every loop() pass (same result, slower)")
     p.add_argument("--out", help="folder for events.tsv, summary.json, report.txt, pins.vcd, divergence.png")
     p.add_argument("--max-diffs", type=int, default=10, help="differences listed in the report [10]")
+    p.add_argument("--rrd", metavar="FILE", help="write the replayed run as a Rerun recording, its first "
+                                                 "divergence at replay/divergence (docs/view.md)")
     p.add_argument("--json", action="store_true", help="print the summary (and the comparison) as JSON")
     p.set_defaults(func=run_replay)
 
@@ -77,6 +80,13 @@ def record(args) -> int:
     if out.suffix != SUFFIX:
         print(f"rtod record: --out must end in {SUFFIX}, got {out}", file=sys.stderr)
         return 2
+    from ..view.cli import check_rrd_target
+
+    err = check_rrd_target(args.rrd) or (f"--rrd is for --target emu, not {args.target}"
+                                         if args.rrd and args.target != "emu" else None)
+    if err:
+        print(f"rtod record: {err}", file=sys.stderr)
+        return 2
     try:
         scn = scenario_from_args(args, **({"firmware": args.firmware} if args.firmware else {}))
     except ScenarioError as e:
@@ -86,7 +96,13 @@ def record(args) -> int:
         if args.target == "emu":
             from .record import record_emu
 
-            rec = record_emu(scn, fast_forward=args.fast_forward, name=out.stem, note=args.note)
+            def rrd(rig):
+                from ..view.record import from_rig, write_rrd
+
+                write_rrd(from_rig(rig), args.rrd)
+
+            rec = record_emu(scn, fast_forward=args.fast_forward, name=out.stem, note=args.note,
+                             on_run=rrd if args.rrd else None)
         else:
             from ..rig import RigError
             from .bench import BenchRecordError, record_bench, record_emu_rt
@@ -106,7 +122,7 @@ def record(args) -> int:
         return 2
     s = rec.summary()
     if args.json:
-        print(json.dumps(dict(s, file=str(out)), indent=2))
+        print(json.dumps(dict(s, file=str(out), **({"recording": args.rrd} if args.rrd else {})), indent=2))
     else:
         print(f"{out}: {s['target']} recording of {s['scenario']}, {s['duration_s']:g} s: {s['pings']} pings, "
               f"{s['udp_in']} datagrams in, {s['wifi_events']} WiFi events, {s['spikes']} spike pulses, "
@@ -130,6 +146,10 @@ def run_replay(args) -> int:
         out = Path(args.out) if args.out else None
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
+        from ..view.cli import check_rrd_target
+
+        if check_rrd_target(args.rrd):
+            raise ValueError(check_rrd_target(args.rrd))
         kw = dict(romeo_image=args.romeo_image, huzzah_image=args.huzzah_image, romeo_core=args.romeo_core,
                   loop=args.loop, spike_line=args.spike_line, fast_forward=args.fast_forward)
         if ref is None:
@@ -154,6 +174,10 @@ def run_replay(args) -> int:
                 files["figure"] = str(fig)
         summary["files"] = files
         (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if args.rrd:
+        from ..view.record import from_replay, write_rrd
+
+        summary.setdefault("files", {})["recording"] = str(write_rrd(from_replay(run, result), args.rrd))
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -166,7 +190,7 @@ def run_replay(args) -> int:
               f"recorded instant")
         if result is not None:
             print(result.diff.report(args.max_diffs))
-        if out is not None:
+        if "files" in summary:
             print("  wrote " + ", ".join(summary["files"].values()))
     if result is None:
         return 0
