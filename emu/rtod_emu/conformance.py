@@ -171,7 +171,7 @@ def _heartbeats(s: Stimulus, wanted: list) -> None:
     and none within 5 ms of another frame (no two frames on the wire at
     once); then every frame of `wanted` and the heartbeats into s.uart with
     sequence numbers in time order. They acknowledge no ToF yet (flags 0):
-    acknowledge() fills that in."""
+    run_core fills that in as the run goes (ACK_MARGIN_NS)."""
     others = [w[0] for w in wanted]
     hb = 37 * NS_PER_MS
     wanted = list(wanted)
@@ -253,17 +253,27 @@ def run_core(image: str, core: str, stim: Stimulus, pc_probes: list[int] | None 
     pending_uart = sorted(stim.uart, key=lambda u: u[0])
     level, k = 0, 0
     busy_until = -1
+
+    def lead(frame) -> int:
+        # a heartbeat goes in ACK_MARGIN_NS ahead, once the ToFs it acknowledges are known
+        return ACK_MARGIN_NS if frame[2] == "CMD_HEARTBEAT" else 100 * NS_PER_MS
+
     while b.now_ns < stim.end_ns:
         # UART frames go in once the board's baud is known (bytes into a closed UART are dropped)
-        while pending_uart and b.uart_baud(0) and pending_uart[0][0] - 100 * NS_PER_MS <= b.now_ns:
+        while pending_uart and b.uart_baud(0) and pending_uart[0][0] - lead(pending_uart[0]) <= b.now_ns:
             at, data, label = pending_uart.pop(0)
+            if label == "CMD_HEARTBEAT":
+                log.tx += [(x.t_ns, x.byte) for x in b.uart_take_tx(0)]
+                data = _acknowledging(data, log.tx, at - ACK_MARGIN_NS)
             byte_ns = round(10 * 1e9 / 38400)   # the HUZZAH32's side (its Serial2 at the link baud)
             b.uart_inject_bytes(0, at, data, byte_ns)
             log.uart_in.append((at + (len(data) - 1) * byte_ns, label))
         # until Serial.begin() the board runs in 1 ms steps, so that no frame
-        # is injected after its instant
+        # is injected after its instant; never past a heartbeat's lead
         step = 50 * NS_PER_MS if (b.uart_baud(0) or not pending_uart) else NS_PER_MS
         target = min(stim.end_ns, b.now_ns + step)
+        if pending_uart and b.uart_baud(0):
+            target = max(b.now_ns + 1, min(target, pending_uart[0][0] - lead(pending_uart[0])))
         while b.now_ns < target:
             stopped = b.run_until(target)
             for e in b.take_pin_events():
@@ -563,34 +573,31 @@ def explain(nat: Log, avr: Log, div: tuple | None) -> dict:
     return out
 
 
-def acknowledge(image: str, stim: Stimulus, margin_ns: int = 2 * NS_PER_MS) -> Stimulus:
-    """The stimulus with heartbeats that acknowledge the ToFs, as a host
-    would (protocol 3; without it the uplink fail-safe stops the motors and
-    no spike turns): one native pass finds when each ToF frame left, then
-    every heartbeat acknowledges the newest ToF that ended `margin_ns`
-    before it. Same frame lengths, so both cores get the same timing."""
+# the host's heartbeats acknowledge the ToFs as a host in the loop would
+# (protocol 3; without it the uplink fail-safe stops the motors and no
+# spike turns): each heartbeat, put on the wire ACK_MARGIN_NS ahead of its
+# instant, acknowledges the newest ToF frame that board had finished by
+# then. Each tier gets its own acknowledgements, decided as its run goes
+# (two tiers part where their ToFs do; and a host's acknowledgements change
+# the loop's timing, so they cannot be worked out from another pass); the
+# frames keep their lengths and instants.
+ACK_MARGIN_NS = 2 * NS_PER_MS
+
+
+def _acknowledging(heartbeat: bytes, tx: list, upto_ns: int) -> bytes:
     from rtod_host import protocol as P
 
-    tofs = [(f.t_last_end, P.unpack_payload(f.type, f.payload)[1]) for f in frames(run_core(image, "native", stim).tx)
-            if f.type == MsgType.TOF and len(f.payload) == P.PAYLOAD_LEN_TOF]
-    uart = []
-    for at, data, label in stim.uart:
-        if label == "CMD_HEARTBEAT":
-            done = [seq for t, seq in tofs if t <= at - margin_ns]
-            payload = pack_payload(MsgType.CMD_HEARTBEAT, done[-1] if done else 0,
-                                   P.HEARTBEAT_ACK_VALID if done else 0)
-            data = encode_frame(MsgType.CMD_HEARTBEAT, data[3], payload)
-        uart.append((at, data, label))
-    stim.uart = uart
-    return stim
+    done = [P.unpack_payload(f.type, f.payload)[1] for f in frames(tx)
+            if f.type == MsgType.TOF and len(f.payload) == P.PAYLOAD_LEN_TOF and f.t_last_end <= upto_ns]
+    payload = pack_payload(MsgType.CMD_HEARTBEAT, done[-1] if done else 0, P.HEARTBEAT_ACK_VALID if done else 0)
+    return encode_frame(MsgType.CMD_HEARTBEAT, heartbeat[3], payload)
 
 
 def run(image: str = "romeo_ble", quick: bool = False, stim: Stimulus | None = None) -> dict:
     """Both cores through the stimulus (default: the built-in one); the report (see compare)."""
     import time
 
-    # the heartbeats acknowledge the ToFs as a host would (protocol 3)
-    stim = acknowledge(image, stim or stimulus(image, quick=quick))
+    stim = stim or stimulus(image, quick=quick)
     t0 = time.perf_counter()
     nat = run_core(image, "native", stim)
     t1 = time.perf_counter()

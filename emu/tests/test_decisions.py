@@ -129,10 +129,13 @@ def test_conformance_on_the_boundary_stimulus_explains_the_divergence_by_maxhits
     assert rep["unexplained"] == 0 and rep["checks"]["frames_equal"] is True
     # the divergence comes after the decision, within a ping or so
     assert 0 <= rep["first_divergence"]["t_s"] - cause["t_s"] < 0.2
-    # pass is false only for a tolerance: here the ping period's median (a sawtooth; mean ~0)
+    # pass is false only for a tolerance: here the ping period's median (a
+    # sawtooth; mean ~0) and, since the explained divergence puts the tiers'
+    # pings 180 ms apart, the spike -> turn latency (a spike meets one tier
+    # between pings and the other inside pulseIn)
     failed = {k for k, ok in rep["checks"].items() if not ok}
     assert rep["pass"] is (not failed) and r.returncode == (0 if rep["pass"] else 1)
-    assert failed <= {"ping_period_diff_us_median"}
+    assert failed <= {"ping_period_diff_us_median", "spike_to_turn_diff_us_median"}
 
 
 @pytest.mark.parametrize("content, why", [("1500\nabc\n", "'abc' is not a number"), ("# none\n", "no values"),

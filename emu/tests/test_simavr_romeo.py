@@ -46,7 +46,7 @@ def test_tolerances_are_the_issues_figures():
 
 @pytest.fixture(scope="module")
 def conformance_logs():
-    stim = conformance.acknowledge("romeo_ble", conformance.stimulus("romeo_ble"))
+    stim = conformance.stimulus("romeo_ble")
     avr = conformance.run_core("romeo_ble", "simavr", stim)
     nat = conformance.run_core("romeo_ble", "native", stim)
     return stim, nat, avr

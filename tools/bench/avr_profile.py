@@ -99,7 +99,7 @@ def main(argv=None) -> int:
 
     elf, _ = ensure_elf(a.image)
     fns, rets = functions(elf), returns(elf)
-    stim = conformance.acknowledge(a.image, conformance.stimulus(a.image, quick=a.quick))
+    stim = conformance.stimulus(a.image, quick=a.quick)
     log = conformance.run_core(a.image, "simavr", stim, pc_probes=list(fns) + rets)
     samples = profile(log.pc_hits, fns, rets)
     passes = idle_pass(log.pc_hits, fns)
