@@ -29,11 +29,10 @@ import sys as _sys
 from pathlib import Path as _Path
 
 _sys.path.insert(0, str(_Path(__file__).resolve().parent))
-from benchinfo import machine, machine_line  # noqa: E402  (tools/bench/benchinfo.py)
+from benchinfo import loopback_peer, machine, machine_line  # noqa: E402  (tools/bench/benchinfo.py)
 
 import argparse  # noqa: E402
 import json  # noqa: E402
-import multiprocessing as mp  # noqa: E402
 import random  # noqa: E402
 import socket  # noqa: E402
 import sys  # noqa: E402
@@ -123,19 +122,8 @@ def peer(bind_ip, host_addr, kind, seconds, ready, results):
 
 
 def run(kind: str, seconds: float, backend_kind: str) -> dict:
-    ctx = mp.get_context("spawn")
     tr = UdpTransport(("127.0.0.1", 0))
-    ready, results = ctx.Queue(), ctx.Queue()
-    peer_ip = "127.0.0.2"
-    try:
-        t = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        t.bind((peer_ip, 0))
-        t.close()
-    except OSError:
-        peer_ip = "127.0.0.1"
-    proc = ctx.Process(target=peer, args=(peer_ip, tr.local_addr, kind, seconds, ready, results), daemon=True)
-    proc.start()
-    addr = tuple(ready.get(timeout=30))
+    proc, addr, results = loopback_peer(peer, tr.local_addr, kind, seconds)
     backend = make_backend(backend_kind)
     stack = HostStack(RobotLink(tr, addr, key=KEY), backend, rx_budget_us=300)   # rtod host's defaults
     runner = RealtimeRunner(stack)

@@ -33,12 +33,11 @@ import sys as _sys
 from pathlib import Path as _Path
 
 _sys.path.insert(0, str(_Path(__file__).resolve().parent))
-from benchinfo import machine, machine_line  # noqa: E402  (tools/bench/benchinfo.py)
+from benchinfo import loopback_peer, machine, machine_line  # noqa: E402  (tools/bench/benchinfo.py)
 
 import argparse
 import collections
 import json
-import multiprocessing as mp
 import random
 import socket
 import sys
@@ -253,19 +252,8 @@ def _pct(a, q):
 
 
 def run_part(kind, target, args_extra, duration_s, spin_ns, rx_budget_us=None):
-    ctx = mp.get_context("spawn")
     host_tr = UdpTransport(("127.0.0.1", 0))
-    ready, results = ctx.Queue(), ctx.Queue()
-    peer_ip = "127.0.0.2"
-    try:
-        t = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        t.bind((peer_ip, 0))
-        t.close()
-    except OSError:
-        peer_ip = "127.0.0.1"
-    proc = ctx.Process(target=target, args=(peer_ip, host_tr.local_addr) + args_extra + (ready, results), daemon=True)
-    proc.start()
-    peer_addr = tuple(ready.get(timeout=30))
+    proc, peer_addr, results = loopback_peer(target, host_tr.local_addr, *args_extra)
     backend, used = make_backend(kind)
     stack = HostStack(RobotLink(host_tr, peer_addr), backend, rx_budget_us=rx_budget_us)
     runner = RealtimeRunner(stack, spin_ns=spin_ns)

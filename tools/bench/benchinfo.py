@@ -31,3 +31,25 @@ def machine_line() -> str:
     m = machine()
     extra = f", numpy {m['numpy']}" if "numpy" in m else ""
     return f"{m['platform']}; CPU {m['cpu']} x{m['cpus']}; Python {m['python']}{extra}"
+
+
+def loopback_peer(target, host_addr, *args):
+    """A peer process for a host benchmark: `target(peer_ip, host_addr, *args,
+    ready, results)` in a spawned process on 127.0.0.2 (127.0.0.1 where the
+    machine does not route it), which puts its bound address on `ready` and
+    its figures on `results`. Returns (process, its address, results)."""
+    import multiprocessing as mp
+    import socket
+
+    ctx = mp.get_context("spawn")
+    ready, results = ctx.Queue(), ctx.Queue()
+    peer_ip = "127.0.0.2"
+    try:
+        t = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        t.bind((peer_ip, 0))
+        t.close()
+    except OSError:
+        peer_ip = "127.0.0.1"
+    proc = ctx.Process(target=target, args=(peer_ip, host_addr, *args, ready, results), daemon=True)
+    proc.start()
+    return proc, tuple(ready.get(timeout=30)), results

@@ -8,6 +8,7 @@ import json
 
 import pytest
 
+from rtod_tools import emu_process
 from rtod_tools.cli import main
 
 
@@ -145,34 +146,13 @@ def _auth_scenario(tmp_path):
 
 
 def _emu(tmp_path, scn, host_port, tag):
-    import subprocess
-    import sys
-    import time
-
-    ready = tmp_path / f"ready-{tag}.json"
-    p = subprocess.Popen([sys.executable, "-m", "rtod_tools.cli", "emu", "--scenario", str(scn),
-                          "--bind", "127.0.0.1:0", "--host", f"127.0.0.1:{host_port}", "--duration", "60",
-                          "--json", "--no-consoles", "--ready-file", str(ready)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    for _ in range(1500):
-        if ready.is_file() or p.poll() is not None:
-            break
-        time.sleep(0.02)
-    assert ready.is_file(), p.stderr.read() if p.poll() is not None else "no ready file"
-    return p, tuple(json.loads(ready.read_text())["robot"])
+    p, info = emu_process.start(str(scn), tmp_path / f"ready-{tag}.json", "--no-consoles",
+                                host=f"127.0.0.1:{host_port}")
+    return p, tuple(info["robot"])
 
 
 def _stop(p) -> dict:
-    import signal
-
-    try:
-        p.send_signal(signal.SIGTERM)
-        out, err = p.communicate(timeout=20)
-    finally:
-        if p.poll() is None:
-            p.kill()
-    assert p.returncode == 0, err
-    return json.loads(out)
+    return emu_process.stop(p)
 
 
 @pytest.mark.realtime

@@ -5,6 +5,7 @@ import json
 
 import pytest
 
+from rtod_tools import emu_process
 from rtod_tools.cli import main
 
 
@@ -107,36 +108,13 @@ def test_version(capsys):
 
 
 def _start_emu(tmp_path, *extra):
-    import subprocess
-    import sys
-    import time
-
-    ready = tmp_path / "ready.json"
-    p = subprocess.Popen([sys.executable, "-m", "rtod_tools.cli", "emu", "--scenario", "e1_threshold",
-                          "--bind", "127.0.0.1:0", "--host", "127.0.0.1:9", "--duration", "60", "--json",
-                          "--ready-file", str(ready), *extra],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    for _ in range(1500):
-        if ready.is_file() or p.poll() is not None:
-            break
-        time.sleep(0.02)
-    assert ready.is_file(), p.stderr.read() if p.poll() is not None else "no ready file"
-    return p, json.loads(ready.read_text())
+    return emu_process.start("e1_threshold", tmp_path / "ready.json", *extra)
 
 
 def _stop_emu(p) -> dict:
     """SIGTERM to a `rtod emu` from _start_emu: it must end like Ctrl-C, rc 0
     and its JSON summary (killed if it does not)."""
-    import signal
-
-    try:
-        p.send_signal(signal.SIGTERM)
-        out, err = p.communicate(timeout=20)
-    finally:
-        if p.poll() is None:
-            p.kill()
-    assert p.returncode == 0, err
-    return json.loads(out)
+    return emu_process.stop(p)
 
 
 @pytest.mark.realtime
