@@ -23,6 +23,7 @@ import pytest
 
 MS, US = 1_000_000, 1_000
 LOOP_PASS = 100 * US
+IDLE_PASS = 50 * US      # the test build's idle loop() pass: 636 cycles = 39.75 us on the AVR (avr_profile), rounded up
 LONGEST_PASS = 8 * MS + 200 * US
 MILLIS_SLACK = 2_050 * US
 MICROS_TICK = 4 * US
@@ -317,7 +318,12 @@ def test_spike_burst_1ms_apart_all_reported(fw):
     tl = [m.fields() for _, m in rx.take() if m.type == 0x20]
     assert len(tl) == len(burst)
     assert [n for _, _, n in tl] == list(range(1, len(burst) + 1))
-    assert [us for _, us, _ in tl] == [fw.avr_micros(t + b.get_costs()["isr_entry"] + b.get_costs()["millis"]) for t in burst]
+    # the ISR stamps micros() after its entry and millis(); an edge that comes
+    # while timer0's overflow ISR runs waits for it (one micros() tick later)
+    c = b.get_costs()
+    for (_, us, _), t in zip(tl, burst):
+        stamp = t + c["isr_entry"] + c["millis"]
+        assert fw.avr_micros(stamp) <= us <= fw.avr_micros(stamp + c["timer0_isr"]), (us, t)
     m1, m2, _ = motor_levels(fw, b)
     assert 500 * MS - MILLIS_SLACK <= m2[-1][0] - burst[-1] <= 500 * MS + MILLIS_SLACK + LONGEST_PASS
 
@@ -387,9 +393,10 @@ def test_synth_fixed_sends_value_without_echo(fw):
     # no trigger pulse once synthetic: readings replace the sensor
     assert len(s.rises) == n_rises
     assert [v for _, v in sent] == [1234] * len(sent) and len(sent) >= 5
-    # same 60 ms ranging loop and maxHits: one TOF per 4 pings = 240 ms
+    # same 60 ms ranging loop and maxHits: one TOF per 4 pings = 240 ms; each
+    # ping starts at the first pass after its 60 ms, up to an idle pass late
     gaps = [y - x for (x, _), (y, _) in zip(sent, sent[1:])]
-    assert all(240 * MS - 4 * MICROS_TICK <= g <= 240 * MS + 4 * MICROS_TICK + LOOP_PASS for g in gaps)
+    assert all(240 * MS - 4 * MICROS_TICK <= g <= 240 * MS + 4 * MICROS_TICK + 4 * IDLE_PASS for g in gaps), gaps
 
 
 def _triangle(a, b, step, n):

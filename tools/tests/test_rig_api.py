@@ -59,7 +59,7 @@ def test_expect_console_exact_and_lists_on_known_lines():
 def test_expect_frame_types_payload_filter_and_not_matching(rig):
     rig.synth_fixed(1177)
     f = rig.expect_frame("TOF", timeout_s=2.0, where=lambda v: v[0] == 1177)
-    assert f.values == (1177,) and f.type.name == "TOF" and f.index == 0
+    assert f.values[0] == 1177 and len(f.values) == 2 and f.type.name == "TOF" and f.index == 0   # tof_us, tof_seq
     rig.hello()
     f = rig.expect_frame(["BRIDGE_IDENT", "TLM_IDENT"], timeout_s=1.0)
     assert f.index in (0, 1) and f.values[2] != 0
