@@ -23,7 +23,7 @@ static uint32_t frame_bits(uint32_t config) {
 HardwareSerial::HardwareSerial(int uart_nr) : port_(uart_nr) {}
 
 #if defined(RTOD_BOARD_ROMEO)
-HardwareSerial Serial(0);
+HardwareSerial Serial RTOD_CORE_OBJECT(0);
 
 void HardwareSerial::begin(unsigned long baud, uint8_t config) {
   uart_begin(port_, (uint32_t)baud, frame_bits(config));
@@ -40,9 +40,9 @@ size_t HardwareSerial::write(const uint8_t* buffer, size_t size) {
   return n;
 }
 #else
-HardwareSerial Serial(0);
-HardwareSerial Serial1(1);
-HardwareSerial Serial2(2);
+HardwareSerial Serial RTOD_CORE_OBJECT(0);
+HardwareSerial Serial1 RTOD_CORE_OBJECT(1);
+HardwareSerial Serial2 RTOD_CORE_OBJECT(2);
 
 void HardwareSerial::begin(unsigned long baud, uint32_t config, int8_t, int8_t, bool, unsigned long,
                            uint8_t) {

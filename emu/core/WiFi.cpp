@@ -91,7 +91,7 @@ void apply_udp(UdpDatagram&& d) {
 
 using namespace rtod;
 
-WiFiClass WiFi;
+WiFiClass WiFi RTOD_CORE_OBJECT;
 
 // ------------------------------------------------------------------ WiFi
 bool WiFiClass::mode(wifi_mode_t m) {

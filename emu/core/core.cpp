@@ -121,6 +121,7 @@ template <bool kSerialEvents>
 
 static void fiber_main() {
   try {
+    run_global_constructors();   // the C runtime's, before init() (ctors.cpp)
     bg_start();
     if (g.costs[C_boot]) charge(C_boot);   // the C runtime and init() before setup() (ROMEO)
     setup();

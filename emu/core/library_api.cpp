@@ -12,7 +12,7 @@ namespace py = pybind11;
 
 namespace rtod {
 
-LibState lib;
+LibState lib RTOD_CORE_OBJECT;
 
 EepromModel::EepromModel() { memset(mem, 0xFF, sizeof(mem)); }
 

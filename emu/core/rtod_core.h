@@ -33,6 +33,12 @@ constexpr const char* kBoardName = "HUZZAH32";
 
 constexpr uint64_t kNever = ~(uint64_t)0;
 
+// The core's own global objects (Serial, WiFi, SPI, the libraries' models)
+// are constructed when the module loads, right after the board `g` (101);
+// the firmware's global constructors run later, on the board at power-on
+// (ctors.cpp), and may use them.
+#define RTOD_CORE_OBJECT __attribute__((init_priority(102)))
+
 // Thrown by the core when the firmware does something the chip would not
 // survive (e.g. delay() inside an ISR). Caught at the top of the fiber and
 // turned into a Python RuntimeError by run_until().
@@ -313,6 +319,7 @@ bool guard_take_fault(std::string& msg);       // after: the fault that ended th
 const void* fiber_guard_begin();               // the fiber stack's guard page(s)
 size_t fiber_guard_size();
 const char* image_name();                      // module.cpp: the firmware image of this module
+void run_global_constructors();                // ctors.cpp: the firmware's, on the fiber at power-on
 
 // Something observable is about to change (an output, an input consumed,
 // core or heap state): the pass is not idle; a fast-forward probe stops

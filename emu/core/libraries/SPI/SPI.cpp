@@ -6,7 +6,7 @@
 
 using namespace rtod;
 
-SPIClass SPI;
+SPIClass SPI RTOD_CORE_OBJECT;
 
 namespace {
 constexpr uint64_t kCallNs = 1000;   // rig choice: the transfer call around the byte
