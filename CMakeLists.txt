@@ -165,11 +165,28 @@ function(rtod_board_module NAME SKETCH_DIR BOARD)
   file(GLOB sketch_sources CONFIGURE_DEPENDS "${sketch_dir}/*.cpp" "${sketch_dir}/*.c")
   file(GLOB sketch_files CONFIGURE_DEPENDS "${sketch_dir}/*.ino" "${sketch_dir}/*.h" "${sketch_dir}/*.hpp"
        "${sketch_dir}/*.cpp" "${sketch_dir}/*.c")
+  # the sketch's src/ folder and the libraries it includes, as arduino-cli
+  # finds them (rtod_emu.libraries writes this file for `rtod sketch`):
+  # RTOD_SKETCH_LIB_ROOTS (hashed into the identity), _INCS, _SOURCES
+  set(RTOD_SKETCH_LIB_ROOTS)
+  set(RTOD_SKETCH_LIB_INCS)
+  set(RTOD_SKETCH_LIB_SOURCES)
+  if(EXISTS "${CMAKE_CURRENT_BINARY_DIR}/${NAME}.libraries.cmake")
+    include("${CMAKE_CURRENT_BINARY_DIR}/${NAME}.libraries.cmake")
+  endif()
+  list(APPEND sketch_sources ${RTOD_SKETCH_LIB_SOURCES})
+  foreach(d "${sketch_dir}/src" ${RTOD_SKETCH_LIB_ROOTS})
+    file(GLOB_RECURSE lib_files CONFIGURE_DEPENDS "${d}/*.h" "${d}/*.hpp" "${d}/*.cpp" "${d}/*.c")
+    list(APPEND sketch_files ${lib_files})
+  endforeach()
 
   # identity: rtod_build_id.h, the module's entry point and its manifest
   set(id_args --tree "${RTOD_SRC}" --image "${image}" --sketch "${sketch_rel}" --board "${BOARD}")
   foreach(d IN LISTS ARGN)
     list(APPEND id_args --define "${d}")
+  endforeach()
+  foreach(d IN LISTS RTOD_SKETCH_LIB_ROOTS)
+    list(APPEND id_args --library "${d}")
   endforeach()
   add_custom_command(
     OUTPUT "${gen}/rtod_build_id.h" "${gen}/image_entry.cpp" "${gen}/${NAME}.manifest.json"
@@ -193,7 +210,7 @@ function(rtod_board_module NAME SKETCH_DIR BOARD)
   foreach(d RTOD_NATIVE=1 ARDUINO=10819 ${RTOD_BOARD_DEFS_${BOARD}} ${ARGN})
     list(APPEND prep_args --define "${d}")
   endforeach()
-  foreach(i "${gen}" ${RTOD_BOARD_INCS_${BOARD}} "${RTOD_LINK_DIR}" "${sketch_dir}")
+  foreach(i "${gen}" ${RTOD_BOARD_INCS_${BOARD}} "${RTOD_LINK_DIR}" "${sketch_dir}" ${RTOD_SKETCH_LIB_INCS})
     list(APPEND prep_args --include "${i}")
   endforeach()
   add_custom_command(
@@ -208,7 +225,8 @@ function(rtod_board_module NAME SKETCH_DIR BOARD)
   pybind11_add_module(${NAME} MODULE NO_EXTRAS
     "${gen}/image_entry.cpp" "${wrapper}" ${sketch_sources} ${RTOD_LINK_SOURCES}
     $<TARGET_OBJECTS:rtod_core_${BOARD}>)
-  target_include_directories(${NAME} PRIVATE "${gen}" ${RTOD_BOARD_INCS_${BOARD}} "${RTOD_LINK_DIR}" "${sketch_dir}")
+  target_include_directories(${NAME} PRIVATE "${gen}" ${RTOD_BOARD_INCS_${BOARD}} "${RTOD_LINK_DIR}" "${sketch_dir}"
+                             ${RTOD_SKETCH_LIB_INCS})
   target_compile_definitions(${NAME} PRIVATE RTOD_NATIVE=1 ARDUINO=10819 ${RTOD_BOARD_DEFS_${BOARD}} ${ARGN})
   target_compile_options(${NAME} PRIVATE ${RTOD_CXX_OPTIONS} "SHELL:-idirafter ${RTOD_AVR_CORE}")
   if(BOARD STREQUAL "ROMEO")

@@ -60,12 +60,18 @@ def _files(root: Path, suffixes: tuple[str, ...], recursive: bool) -> list[Path]
     return sorted(p for p in it if p.is_file() and p.suffix in suffixes and not p.name.startswith("."))
 
 
-def file_hashes(tree: Path, sketch_dir: str, native: bool) -> dict[str, str]:
-    """Content hash of every file that goes into an image, by key."""
+def file_hashes(tree: Path, sketch_dir: str, native: bool, libraries: list[str] | tuple = ()) -> dict[str, str]:
+    """Content hash of every file that goes into an image, by key. The
+    sketch's src/ folder (recursive, the IDE compiles it) and each library
+    folder the sketch uses (rtod_emu.libraries; keys sketch/lib/<folder>/...)
+    count as the sketch's own files."""
     tree = Path(tree)
     out: dict[str, str] = {}
-    for key, root, suffixes, rec in (("sketch", tree / sketch_dir, SKETCH_SUFFIXES, False),
-                                     ("rtod_link", tree / LINK_ROOT, SOURCE_SUFFIXES, True)):
+    roots = [("sketch", tree / sketch_dir, SKETCH_SUFFIXES, False),
+             ("sketch/src", tree / sketch_dir / "src", SKETCH_SUFFIXES, True),
+             ("rtod_link", tree / LINK_ROOT, SOURCE_SUFFIXES, True)]
+    roots += [(f"sketch/lib/{Path(d).name}", Path(d), SKETCH_SUFFIXES, True) for d in libraries]
+    for key, root, suffixes, rec in roots:
         for p in _files(root, suffixes, rec):
             out[f"{key}/{p.relative_to(root).as_posix()}"] = _sha(p.read_bytes())
     if native:
@@ -92,9 +98,9 @@ def _digest(tag: str, items: list[str]) -> str:
 
 
 def identity(tree: Path, image: str, sketch_dir: str, defines: list[str], board: str = "",
-             native: bool = True) -> dict:
+             native: bool = True, libraries: list[str] | tuple = ()) -> dict:
     """The manifest of one image built from `tree`: ids and per-file hashes."""
-    files = file_hashes(tree, sketch_dir, native)
+    files = file_hashes(tree, sketch_dir, native, libraries)
     defs = sorted(d for d in defines if d)
     fw_items = [image, *defs] + [f"{k}={v}" for k, v in sorted(files.items())
                                  if k.startswith(("sketch/", "rtod_link/"))]
@@ -109,6 +115,8 @@ def identity(tree: Path, image: str, sketch_dir: str, defines: list[str], board:
         "firmware_id32": int(firmware_id[:8], 16),
         "files": files,
     }
+    if libraries:
+        m["libraries"] = [str(d) for d in libraries]
     if native:
         core_items = [firmware_id, board] + [f"{k}={v}" for k, v in sorted(files.items())
                                              if not k.startswith(("sketch/", "rtod_link/"))]
@@ -168,6 +176,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sketch", required=True, help="sketch folder, relative to the tree")
     ap.add_argument("--board", default="")
     ap.add_argument("--define", action="append", default=[], help="an image define (NAME or NAME=VALUE)")
+    ap.add_argument("--library", action="append", default=[], help="a library folder the sketch uses (its files)")
     ap.add_argument("--avr", action="store_true", help="a chip build (no native core in the identity)")
     ap.add_argument("--header", help="write rtod_build_id.h here")
     ap.add_argument("--manifest", help="write the JSON manifest here")
@@ -175,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--module", help="the native module's import name (with --entry), e.g. _romeo_ble")
     ap.add_argument("--print", action="store_true", help="print the manifest")
     a = ap.parse_args(argv)
-    m = identity(Path(a.tree), a.image, a.sketch, a.define, a.board, native=not a.avr)
+    m = identity(Path(a.tree), a.image, a.sketch, a.define, a.board, native=not a.avr, libraries=a.library)
     if a.header:
         _write_if_changed(Path(a.header), header_text(m))
     if a.manifest:

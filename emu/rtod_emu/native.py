@@ -108,7 +108,7 @@ def tree_identity(image: str, definition: dict, tree: Path | None = None, native
     tree = tree or source_tree()
     bid = build_id_module(tree)
     return bid.identity(tree, image, definition["sketch_dir"], definition.get("defines", []),
-                        definition.get("board", ""), native=native)
+                        definition.get("board", ""), native=native, libraries=definition.get("libraries", ()))
 
 
 # ------------------------------------------------------------------ candidates

@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from . import native
+from . import libraries, native
 
 __all__ = ["BOARDS", "SketchError", "sketch_image", "is_sketch_image", "build_sketch", "run_sketch"]
 
@@ -61,31 +61,53 @@ def is_sketch_image(image: str) -> bool:
     return bool(_IMAGE.match(image))
 
 
-def _register(tree: Path, image: str, folder: Path, board: str) -> None:
-    """Add the folder to the build's sketch list (once)."""
+def _register(tree: Path, image: str, folder: Path, board: str, libs) -> bool:
+    """Add the folder to the build's sketch list (once) with its libraries
+    (rtod_emu.libraries); True when the libraries changed."""
     bdir = native.native_build_dir(tree)
     with native._build_lock(bdir):
+        changed = libraries.write_cmake(bdir, f"_{image}", libs, folder)
         native.register_sketch(bdir, f"_{image}", folder, BOARDS[board])
+    return changed
 
 
-def build_sketch(path: str | Path, board: str = "romeo") -> dict[str, Any]:
-    """Build (or find up to date) the native image of a sketch folder.
+def build_sketch(path: str | Path, board: str = "romeo", library_dirs: list[str | Path] | tuple = ()) -> dict[str, Any]:
+    """Build (or find up to date) the native image of a sketch folder, with
+    the libraries it includes (rtod_emu.libraries: `library_dirs` are the
+    --library folders).
 
-    Returns image, module path, firmware id, whether it was rebuilt and the
-    seconds it took. Raises SketchError, or native.FirmwareBuildError with the
-    compiler's output."""
+    Returns image, module path, firmware id, the libraries, whether it was
+    rebuilt and the seconds it took. Raises SketchError, or
+    native.FirmwareBuildError with the compiler's output (or the symbol a
+    module lacks: the build then fails and leaves no module)."""
     folder = sketch_folder(path)
     image = sketch_image(folder, board)
     tree = native.source_tree()
     if tree is None:
         raise SketchError("building a sketch needs the rig's source tree (set RTOD_REPO to a checkout)")
-    _register(tree, image, folder, board)
+    try:
+        libs = libraries.resolve(folder, board, library_dirs)
+        libs_changed = _register(tree, image, folder, board, libs)
+    except ValueError as e:
+        raise SketchError(str(e)) from None
     n0 = len(native.REBUILDS)
     t0 = time.perf_counter()
-    so, manifest = native.locate(image)
+    if libs_changed:   # the manifest's library list is the old one: its hash cannot tell
+        so = native.rebuild(image, tree, ["libraries"])
+        manifest = native.read_manifest(so)
+    else:
+        so, manifest = native.locate(image)
+    rebuilt = len(native.REBUILDS) > n0
+    if rebuilt:
+        missing = libraries.check_symbols(so)
+        if missing:
+            so.unlink(missing_ok=True)   # never "up to date" next time
+            raise native.FirmwareBuildError(f"{folder}: the image does not link: undefined symbol {missing} "
+                                            "(a function declared but defined nowhere, or a library source not found)")
     return {"image": image, "sketch": str(folder), "board": board, "module": str(so),
             "firmware_id": f"{(manifest or {}).get('firmware_id32', 0):08x}",
-            "rebuilt": len(native.REBUILDS) > n0, "build_s": round(time.perf_counter() - t0, 3)}
+            "libraries": [str(lib.root) for lib in libs.libraries],
+            "rebuilt": rebuilt, "build_s": round(time.perf_counter() - t0, 3)}
 
 
 def _wait_for_begin(b, port: int, until_ns: int, step_ns: int = 1_000_000) -> bool:
@@ -95,7 +117,8 @@ def _wait_for_begin(b, port: int, until_ns: int, step_ns: int = 1_000_000) -> bo
 
 
 def run_sketch(path: str | Path, board: str = "romeo", seconds: float = 10.0, serial_in: bytes = b"",
-               max_pin_events: int = 10_000, fast_forward: bool = True) -> dict[str, Any]:
+               max_pin_events: int = 10_000, fast_forward: bool = True,
+               library_dirs: list[str | Path] | tuple = ()) -> dict[str, Any]:
     """Build if needed, then run the sketch for `seconds` of virtual time.
 
     `serial_in` is sent to port 0 once the sketch has called Serial.begin(),
@@ -103,7 +126,7 @@ def run_sketch(path: str | Path, board: str = "romeo", seconds: float = 10.0, se
     is reported in ``firmware_error``, not raised."""
     from .board import Board
 
-    built = build_sketch(path, board)
+    built = build_sketch(path, board, library_dirs)
     b = Board(built["image"])
     if not fast_forward:
         b.set_config({"fast_forward": 0})

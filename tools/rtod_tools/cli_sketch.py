@@ -17,6 +17,7 @@ def register(sub) -> None:
     b.add_argument("dir", help="the sketch folder (or its main .ino)")
     b.add_argument("--board", choices=("romeo", "huzzah32"), default="romeo")
     b.add_argument("--json", action="store_true")
+    _library_option(b)
     b.set_defaults(func=build)
     r = ssub.add_parser("run", help="build if needed, then run in virtual time and print the serial output")
     r.add_argument("dir", help="the sketch folder (or its main .ino)")
@@ -27,8 +28,15 @@ def register(sub) -> None:
     r.add_argument("--no-fast-forward", action="store_true", help="run every loop() pass")
     r.add_argument("--json", action="store_true",
                    help="a JSON summary: serial_out, pin_events, firmware_error, sim_time_s, wall_time_s, ...")
+    _library_option(r)
     r.set_defaults(func=run)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
+
+
+def _library_option(p) -> None:
+    p.add_argument("--library", action="append", default=[], metavar="DIR",
+                   help="a library folder, or a folder of libraries (repeatable); also searched: the sketch's "
+                        "libraries/, RTOD_LIBRARIES, the sketchbook's libraries/ (RTOD_SKETCHBOOK, ~/Arduino)")
 
 
 def _errors():
@@ -42,7 +50,7 @@ def build(a) -> int:
     from rtod_emu.sketch import build_sketch
 
     try:
-        r = build_sketch(a.dir, a.board)
+        r = build_sketch(a.dir, a.board, a.library)
     except _errors() as e:
         print(f"rtod sketch build: {e}", file=sys.stderr)
         return 1
@@ -62,7 +70,8 @@ def run(a) -> int:
     from rtod_emu.sketch import run_sketch
 
     try:
-        r = run_sketch(a.dir, a.board, a.seconds, _unescape(a.serial_in), fast_forward=not a.no_fast_forward)
+        r = run_sketch(a.dir, a.board, a.seconds, _unescape(a.serial_in), fast_forward=not a.no_fast_forward,
+                       library_dirs=a.library)
     except _errors() as e:
         print(f"rtod sketch run: {e}", file=sys.stderr)
         return 1

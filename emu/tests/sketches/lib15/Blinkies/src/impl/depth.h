@@ -1,0 +1,3 @@
+#pragma once
+#include <stdint.h>
+uint8_t impl_depth();

@@ -1,0 +1,3 @@
+#pragma once
+#include <stdint.h>
+uint16_t wrap10(uint16_t v);
