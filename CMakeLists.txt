@@ -103,7 +103,7 @@ set_source_files_properties("${RTOD_AVR_LIBS}/Wire/src/Wire.cpp" PROPERTIES
 add_library(rtod_libs_ROMEO STATIC ${RTOD_LIB_SOURCES} "${RTOD_AVR_LIBS}/Wire/src/Wire.cpp")
 target_include_directories(rtod_libs_ROMEO PRIVATE "${RTOD_CORE_DIR}" ${RTOD_LIB_DIRS})
 target_compile_definitions(rtod_libs_ROMEO PRIVATE RTOD_NATIVE=1 ARDUINO=10819 RTOD_BOARD_ROMEO=1 ARDUINO_ARCH_AVR=1
-                           ARDUINO_AVR_UNO=1)
+                           ARDUINO_AVR_UNO=1 __AVR__=1 __AVR_ATmega328P__=1 __AVR_ARCH__=5 F_CPU=16000000L)
 target_compile_options(rtod_libs_ROMEO PRIVATE ${RTOD_CXX_OPTIONS} "SHELL:-idirafter ${RTOD_AVR_CORE}"
                        "SHELL:-idirafter ${RTOD_AVR_LIBS}/EEPROM/src" "SHELL:-idirafter ${RTOD_AVR_LIBS}/Wire/src")
 target_link_libraries(rtod_libs_ROMEO PRIVATE pybind11::headers)
@@ -112,9 +112,13 @@ set_target_properties(rtod_libs_ROMEO PROPERTIES CXX_VISIBILITY_PRESET hidden C_
 # rtod_core_<BOARD>: the core (and the pybind11 glue) compiled once per board
 function(rtod_board_core BOARD)
   if(BOARD STREQUAL "ROMEO")
-    set(defs RTOD_BOARD_ROMEO=1 ARDUINO_ARCH_AVR=1 ARDUINO_AVR_UNO=1)
+    # the macros avr-gcc -mmcu=atmega328p and the Uno's boards.txt define
+    set(defs RTOD_BOARD_ROMEO=1 ARDUINO_ARCH_AVR=1 ARDUINO_AVR_UNO=1 __AVR__=1 __AVR_ATmega328P__=1
+        __AVR_ARCH__=5 F_CPU=16000000L)
   elseif(BOARD STREQUAL "HUZZAH32")
-    set(defs RTOD_BOARD_HUZZAH32=1 ARDUINO_ARCH_ESP32=1 ESP32=1 ARDUINO_FEATHER_ESP32=1)
+    # arduino-esp32's for the Feather ESP32 (boards.txt featheresp32)
+    set(defs RTOD_BOARD_HUZZAH32=1 ARDUINO_ARCH_ESP32=1 ESP32=1 ARDUINO_FEATHER_ESP32=1 ESP_PLATFORM=1
+        CONFIG_IDF_TARGET_ESP32=1 F_CPU=240000000L)
   else()
     message(FATAL_ERROR "rtod_board_core: unknown board '${BOARD}'")
   endif()

@@ -246,4 +246,12 @@ void noTone(uint8_t pin);
 #endif
 #endif  // __cplusplus
 
+#if defined(RTOD_BOARD_ROMEO)
+// the MCU as code on the chip sees it: avr-libc's register names (avr/io.h,
+// modelled ones act on the board: avr_regs.cpp) and the variant's pin maps
+#include <avr/io.h>
+#include <avr/interrupt.h>
+#include "pins_arduino.h"
+#endif
+
 #endif  // Arduino_h

@@ -24,6 +24,7 @@ namespace rtod {
 
 // Constructed before the sketch's globals (whose constructors may touch it).
 Board g __attribute__((init_priority(101)));
+void (*vector_service)() = nullptr;
 
 static const uint64_t kDefaultCosts[C_COUNT] = {
 #if defined(RTOD_BOARD_ROMEO)
@@ -250,6 +251,7 @@ void service_irqs() {
       }
     }
   }
+  if (vector_service && b.irq_enabled && !b.in_isr) vector_service();   // timer1 (avr_regs.cpp)
   if (b.bg.on && b.npending == 0) bg_service();   // then the core's own ISRs (timing.cpp)
 }
 
@@ -615,6 +617,9 @@ static void delay_ns(uint64_t d, CostId c) {
 }
 
 #if defined(RTOD_BOARD_ROMEO)
+// util/delay.h's _delay_us/_delay_ms
+void rtod_delay_ns(uint64_t ns) { delay_ns(ns, C_delay_us); }
+
 void delay(unsigned long ms) {
 #else
 void delay(uint32_t ms) {

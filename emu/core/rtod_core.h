@@ -397,6 +397,8 @@ void apply_image_costs(const char* image);
 int pin_level(int pin);   // what digitalRead sees
 void log_pin(int pin, int kind, int value);
 void service_irqs();
+// pending interrupts of other sources than pins (avr_regs.cpp: timer1), run by service_irqs
+extern void (*vector_service)();
 
 // ------------------------------------------------------------------ uart
 void uart_configure(int port, size_t rx_size, size_t rx_cap, size_t tx_size, size_t tx_cap);
