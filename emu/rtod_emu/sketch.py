@@ -110,20 +110,17 @@ def build_sketch(path: str | Path, board: str = "romeo", library_dirs: list[str 
             "rebuilt": rebuilt, "build_s": round(time.perf_counter() - t0, 3)}
 
 
-def _wait_for_begin(b, port: int, until_ns: int, step_ns: int = 1_000_000) -> bool:
-    while b.uart_baud(port) == 0 and b.now_ns < until_ns:
-        b.run_until(min(b.now_ns + step_ns, until_ns))
-    return b.uart_baud(port) != 0
-
-
 def run_sketch(path: str | Path, board: str = "romeo", seconds: float = 10.0, serial_in: bytes = b"",
                max_pin_events: int = 10_000, fast_forward: bool = True,
-               library_dirs: list[str | Path] | tuple = ()) -> dict[str, Any]:
+               library_dirs: list[str | Path] | tuple = (), stimulus=None) -> dict[str, Any]:
     """Build if needed, then run the sketch for `seconds` of virtual time.
 
     `serial_in` is sent to port 0 once the sketch has called Serial.begin(),
-    one byte after the other at its baud. A firmware crash stops the run and
-    is reported in ``firmware_error``, not raised."""
+    one byte after the other at its baud; `stimulus` (rtod_emu.stimulus) is
+    what else the world does: pin levels and pulses, analog values, serial
+    bytes at given times, the WiFi link, I2C peers. A firmware crash stops
+    the run and is reported in ``firmware_error``, not raised."""
+    from . import stimulus as stim
     from .board import Board
 
     built = build_sketch(path, board, library_dirs)
@@ -134,15 +131,14 @@ def run_sketch(path: str | Path, board: str = "romeo", seconds: float = 10.0, se
     error = None
     events: list[list[int]] = []
     n_events = 0
+    st = stim.merge(stimulus or stim.Stimulus(), stim.Stimulus(serial=[(None, 0, serial_in)] if serial_in else []))
+    inputs = stim.Applier(b, st, board == "huzzah32")
     t0 = time.perf_counter()
     try:
-        if serial_in:
-            if _wait_for_begin(b, 0, end):
-                baud = b.uart_baud(0)
-                byte_ns = (10 * 1_000_000_000 + baud // 2) // baud
-                b.uart_inject_bytes(0, b.now_ns + byte_ns, serial_in, byte_ns)
         while b.now_ns < end:
-            b.run_until(min(end, b.now_ns + 100_000_000))
+            inputs.apply_due()
+            step = 1_000_000 if inputs.at_begin else 100_000_000   # bytes waiting for begin(): look every 1 ms
+            b.run_until(inputs.next_stop(min(end, b.now_ns + step)))
             for e in b.take_pin_events():
                 n_events += 1
                 if len(events) < max_pin_events:

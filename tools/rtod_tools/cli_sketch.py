@@ -29,6 +29,14 @@ def register(sub) -> None:
     r.add_argument("--json", action="store_true",
                    help="a JSON summary: serial_out, pin_events, firmware_error, sim_time_s, wall_time_s, ...")
     _library_option(r)
+    g = r.add_argument_group("stimulus (rtod_emu.stimulus; times in virtual seconds)")
+    g.add_argument("--stimulus", metavar="FILE.toml", help="pin levels/pulses, analog values, serial bytes, wifi, I2C peers")
+    g.add_argument("--pin", action="append", default=[], metavar="PIN=LEVEL@T", help="drive an input pin from T on")
+    g.add_argument("--pulse", action="append", default=[], metavar="PIN@T:WIDTH_US", help="one high pulse")
+    g.add_argument("--analog", action="append", default=[], metavar="PIN=VALUE[@T]", help="what analogRead gives")
+    g.add_argument("--serial-at", action="append", default=[], metavar="T:TEXT", help="bytes on Serial at T")
+    g.add_argument("--wifi", choices=("up", "down"), help="HUZZAH32: the access point's link at power-on")
+    g.add_argument("--i2c", action="append", default=[], metavar="FILE.toml", help="I2C peers ([[i2c]] register maps)")
     r.set_defaults(func=run)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
@@ -66,12 +74,26 @@ def _unescape(text: str) -> bytes:
     return text.replace("\\n", "\n").replace("\\r", "\r").replace("\\t", "\t").encode()
 
 
+def _stimulus(a):
+    from rtod_emu import stimulus
+
+    st = stimulus.from_options(a.pin, a.pulse, a.analog, a.serial_at, a.wifi, a.i2c, seconds=a.seconds)
+    if a.stimulus:
+        st = stimulus.merge(stimulus.load(a.stimulus, a.seconds), st)
+    return st
+
+
 def run(a) -> int:
     from rtod_emu.sketch import run_sketch
+    from rtod_emu.stimulus import StimulusError
 
     try:
+        st = _stimulus(a)
         r = run_sketch(a.dir, a.board, a.seconds, _unescape(a.serial_in), fast_forward=not a.no_fast_forward,
-                       library_dirs=a.library)
+                       library_dirs=a.library, stimulus=st)
+    except StimulusError as e:
+        print(f"rtod sketch run: {e}", file=sys.stderr)
+        return 2
     except _errors() as e:
         print(f"rtod sketch run: {e}", file=sys.stderr)
         return 1
