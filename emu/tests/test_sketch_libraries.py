@@ -58,3 +58,15 @@ def test_an_undefined_symbol_fails_the_build_naming_it():
         assert p.returncode == 1
         assert "undefined symbol calibrate_sensor(unsigned char) (_Z16calibrate_sensorh)" in p.stderr
         assert "Traceback" not in p.stderr
+
+
+def test_library_sweep_runs_a_library_example():
+    """tools: `python -m rtod_tools.library_sweep LIBS_DIR LIB/EXAMPLE`
+    (the measurement of third-party libraries, docs/third_party_libraries.md)."""
+    p = subprocess.run([sys.executable, "-m", "rtod_tools.library_sweep", str(SK / "lib15"), "Blinkies/PrintArch",
+                        "Blinkies/NoSuchExample", "--seconds", "1"], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 1, p.stderr   # one of two fails: the missing example
+    lines = p.stdout.splitlines()
+    assert lines[0].split()[:3] == ["Blinkies/PrintArch", "run", "ok"]
+    assert "no example folder NoSuchExample" in lines[1]
+    assert lines[-1] == "-- 1 of 2 build, 1 run 1 s with no firmware error (romeo)"
