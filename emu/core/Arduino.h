@@ -243,6 +243,8 @@ void noTone(uint8_t pin);
 #include "HardwareSerial.h"
 #if defined(RTOD_BOARD_HUZZAH32)
 #include "IPAddress.h"   // arduino-esp32's Arduino.h has it; the AVR one does not
+#include "esp32_api.h"   // LEDC, hardware timers, analogWrite resolution (esp32-hal-*.h)
+#include "freertos/FreeRTOS.h"
 #endif
 #endif  // __cplusplus
 

@@ -42,6 +42,21 @@ typedef enum {
   WL_DISCONNECTED = 6
 } wl_status_t;
 
+// the access point's security (arduino-esp32 / ESP-IDF wifi_auth_mode_t)
+typedef enum {
+  WIFI_AUTH_OPEN = 0,
+  WIFI_AUTH_WEP,
+  WIFI_AUTH_WPA_PSK,
+  WIFI_AUTH_WPA2_PSK,
+  WIFI_AUTH_WPA_WPA2_PSK,
+  WIFI_AUTH_WPA2_ENTERPRISE,
+  WIFI_AUTH_ENTERPRISE = WIFI_AUTH_WPA2_ENTERPRISE,
+  WIFI_AUTH_WPA3_PSK,
+  WIFI_AUTH_WPA2_WPA3_PSK,
+  WIFI_AUTH_WAPI_PSK,
+  WIFI_AUTH_MAX
+} wifi_auth_mode_t;
+
 class WiFiClass {
  public:
   // generic
@@ -69,6 +84,16 @@ class WiFiClass {
   wl_status_t status();
   uint8_t waitForConnectResult(unsigned long timeoutLength = 60000);
   IPAddress localIP();
+  wl_status_t begin(const String& ssid, const String& passphrase = String(), int32_t channel = 0,
+                    const uint8_t* bssid = nullptr, bool connect = true) {
+    return begin(ssid.c_str(), passphrase.length() ? passphrase.c_str() : nullptr, channel, bssid, connect);
+  }
+  // esp32_api.cpp: no radio model, fixed values (emu/core/README.md)
+  int8_t RSSI();
+  uint8_t* macAddress(uint8_t* mac);
+  String macAddress();
+  String softAPmacAddress();
+  String SSID();
 };
 
 extern WiFiClass WiFi;

@@ -247,20 +247,6 @@ void t1_schedule() {
   if (best != ~0ull) schedule_call(tick_time(best), t1_event, (int)t1.gen, 0);
 }
 
-void run_vector(void (*fn)()) {   // as core.cpp's run_isr
-  Board& b = g;
-  mutate();
-  b.st.isr_calls++;
-  b.in_isr = true;
-  b.isr_t0 = b.now;
-  uint64_t t0 = b.now;
-  charge(C_isr_entry);
-  fn();
-  b.isr_ns_total += b.now - t0;
-  b.in_isr = false;
-  b.irq_enabled = true;   // RETI
-}
-
 void t1_service() {
   while (g.irq_enabled && !g.in_isr) {
     int s = 0;
@@ -268,7 +254,7 @@ void t1_service() {
       if ((t1.tifr1 & kFlag[s]) && armed(s)) break;
     if (s == 4) break;
     t1.tifr1 &= (uint8_t)~kFlag[s];   // cleared as the vector is taken
-    run_vector(t1_vector(s));
+    run_handler(t1_vector(s));
   }
 }
 

@@ -238,6 +238,21 @@ static void run_isr(int pin) {
   b.irq_enabled = true;   // RETI
 }
 
+// an interrupt handler that is not a pin's (AVR vectors, ESP32 timers): as run_isr
+void run_handler(void (*fn)()) {
+  Board& b = g;
+  mutate();
+  b.st.isr_calls++;
+  b.in_isr = true;
+  b.isr_t0 = b.now;
+  uint64_t t0 = b.now;
+  charge(C_isr_entry);
+  fn();
+  b.isr_ns_total += b.now - t0;
+  b.in_isr = false;
+  b.irq_enabled = true;   // RETI
+}
+
 void service_irqs() {
   Board& b = g;
   while (b.npending > 0 && b.irq_enabled && !b.in_isr) {
@@ -541,6 +556,9 @@ int digitalRead(uint8_t pin) {
 void analogWrite(uint8_t pin, int val) {
   if (valid_pin(pin)) {
     Pin& p = g.pins[pin];
+#if defined(RTOD_BOARD_HUZZAH32)
+    val = rtod_esp32_pwm_duty(pin, val);   // analogWriteResolution (esp32_api.cpp)
+#endif
     if (val < 0) val = 0;
     if (val > 255) val = 255;
     mutate();   // conservative: analogWrite is not an idle call

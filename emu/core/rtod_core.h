@@ -399,6 +399,7 @@ void log_pin(int pin, int kind, int value);
 void service_irqs();
 // pending interrupts of other sources than pins (avr_regs.cpp: timer1), run by service_irqs
 extern void (*vector_service)();
+void run_handler(void (*fn)());   // run fn as an ISR now (isr_entry charged, interrupts masked)
 
 // ------------------------------------------------------------------ uart
 void uart_configure(int port, size_t rx_size, size_t rx_cap, size_t tx_size, size_t tx_cap);

@@ -1,0 +1,548 @@
+// esp32_api.cpp - arduino-esp32's LEDC, hardware timers, analogWrite
+// resolution, esp_timer and the WiFi extras on the HUZZAH32 board
+// (esp32_api.h, esp_timer.h, WiFi.h), in virtual time.
+//
+// LEDC and analogWrite: a duty is logged as the rig's PWM pin event (kind
+// 1), scaled to 0..255 from the channel's resolution, so the pin models read
+// it as any analogWrite. Timers (hardware timers' alarms, esp_timer
+// callbacks) are board timers (library_state.h schedule_call) run as ISRs at
+// their instant (run_handler: isr_entry charged), deferred while interrupts
+// are masked. No heap: fixed pools of 4 hardware timers (the ESP32 has 4)
+// and 16 esp_timers.
+#include <string.h>
+
+#include "Arduino.h"
+#include "WiFi.h"
+#include "esp32_api.h"
+#include "esp_timer.h"
+#include "library_state.h"
+#include "rtod_core.h"
+
+using namespace rtod;
+
+namespace {
+
+// ------------------------------------------------------------------ PWM
+const int kChannels = 16;
+struct Ledc {
+  uint32_t freq = 0;
+  uint8_t bits = 8;
+  int pin = -1;          // attached pin (2.x) or the 3.x pin
+  uint32_t duty = 0;
+  bool used = false;
+};
+Ledc ledc[kChannels];
+int8_t pin_channel[40];   // 3.x: channel of a pin attached with ledcAttach, -1 none (set on first use)
+bool pin_map_ready = false;
+uint8_t aw_bits[40];      // analogWrite resolution per pin (0 = the default 8)
+
+void map_ready() {
+  if (!pin_map_ready) {
+    memset(pin_channel, -1, sizeof(pin_channel));
+    pin_map_ready = true;
+  }
+}
+
+void pwm_event(int pin, uint32_t duty, uint8_t bits) {
+  if (pin < 0 || pin >= kNumPins) return;
+  uint32_t max = bits >= 32 ? 0xffffffffu : ((1u << bits) - 1);
+  uint32_t d = duty > max ? max : duty;
+  int v = max ? (int)(((uint64_t)d * 255 + max / 2) / max) : 0;
+  Pin& p = g.pins[pin];
+  mutate();
+  if (p.mode != RM_OUTPUT) {
+    p.mode = RM_OUTPUT;
+    log_pin(pin, K_MODE, RM_OUTPUT);
+  }
+  if (!p.pwm_on || p.pwm != (uint8_t)v) {
+    p.pwm_on = true;
+    p.pwm = (uint8_t)v;
+    log_pin(pin, K_PWM, v);
+  }
+}
+
+int channel_of(uint8_t x) {   // ledcWrite's argument: a 3.x pin, else a 2.x channel
+  map_ready();
+  if (x < 40 && pin_channel[x] >= 0) return pin_channel[x];
+  return x < kChannels ? x : -1;
+}
+
+// --------------------------------------------------------------- timers
+void deferred_service();
+bool pending_any = false;
+
+void run_or_defer(bool& pending, void (*fn)()) {
+  if (g.irq_enabled && !g.in_isr) {
+    run_handler(fn);
+  } else {
+    pending = true;
+    pending_any = true;
+    vector_service = deferred_service;
+  }
+}
+
+}  // namespace
+
+struct rtod_hw_timer {
+  bool used = false, running = false, alarm_on = false, autoreload = false;
+  uint64_t freq = 1000000;                 // counter ticks per second
+  uint64_t base_count = 0, base_t = 0;     // count at base_t (while running)
+  uint64_t alarm = 0, reloads_left = 0;    // 0: unlimited
+  bool limited = false;
+  void (*fn)() = nullptr;
+  void (*fn_arg)(void*) = nullptr;
+  void* arg = nullptr;
+  uint32_t gen = 0;
+  bool pending = false;
+};
+
+namespace {
+
+rtod_hw_timer hw[4];
+rtod_hw_timer* current_hw = nullptr;
+
+uint64_t count_now(const rtod_hw_timer& t) {
+  if (!t.running) return t.base_count;
+  return t.base_count + (uint64_t)((unsigned __int128)(g.now - t.base_t) * t.freq / 1000000000ull);
+}
+
+void rebase(rtod_hw_timer& t) {
+  t.base_count = count_now(t);
+  t.base_t = g.now;
+}
+
+void hw_event(int idx, int gen);
+
+void hw_schedule(rtod_hw_timer& t) {
+  t.gen++;
+  if (!t.running || !t.alarm_on || !(t.fn || t.fn_arg)) return;
+  uint64_t c = count_now(t);
+  if (t.alarm <= c) return;   // passed: an up counter does not meet it again (64 bits)
+  uint64_t dt = (uint64_t)(((unsigned __int128)(t.alarm - t.base_count) * 1000000000ull + t.freq - 1) / t.freq);
+  schedule_call(t.base_t + dt, hw_event, (int)(&t - hw), (int)t.gen);
+}
+
+void call_hw() {
+  rtod_hw_timer* t = current_hw;
+  if (t->fn) t->fn();
+  else if (t->fn_arg) t->fn_arg(t->arg);
+}
+
+void hw_fire(rtod_hw_timer& t) {
+  current_hw = &t;
+  run_or_defer(t.pending, call_hw);
+}
+
+void hw_event(int idx, int gen) {
+  rtod_hw_timer& t = hw[idx];
+  if ((uint32_t)gen != t.gen) return;
+  mutate();
+  if (t.autoreload) {   // the counter restarts from 0 at the alarm
+    t.base_count = 0;
+    t.base_t = g.now;
+    if (t.limited && t.reloads_left > 0 && --t.reloads_left == 0) t.alarm_on = false;
+  } else {
+    t.alarm_on = false;
+    rebase(t);
+  }
+  hw_schedule(t);
+  hw_fire(t);
+}
+
+// esp_timer
+struct EspTimer {
+  bool used = false, active = false, periodic = false;
+  esp_timer_cb_t cb = nullptr;
+  void* arg = nullptr;
+  uint64_t period_ns = 0, due = 0;
+  uint32_t gen = 0;
+  bool pending = false;
+};
+EspTimer et[16];
+EspTimer* current_et = nullptr;
+
+void call_et() { current_et->cb(current_et->arg); }
+
+void et_event(int idx, int gen) {
+  EspTimer& t = et[idx];
+  if ((uint32_t)gen != t.gen || !t.active) return;
+  mutate();
+  if (t.periodic) {
+    t.due += t.period_ns;
+    schedule_call(t.due, et_event, idx, (int)t.gen);
+  } else {
+    t.active = false;
+  }
+  current_et = &t;
+  run_or_defer(t.pending, call_et);
+}
+
+void deferred_service() {
+  if (!pending_any) return;
+  pending_any = false;
+  for (auto& t : hw)
+    if (t.pending && g.irq_enabled && !g.in_isr) {
+      t.pending = false;
+      current_hw = &t;
+      run_handler(call_hw);
+    }
+  for (auto& t : et)
+    if (t.pending && g.irq_enabled && !g.in_isr) {
+      t.pending = false;
+      current_et = &t;
+      run_handler(call_et);
+    }
+  for (auto& t : hw) pending_any |= t.pending;
+  for (auto& t : et) pending_any |= t.pending;
+}
+
+void charge_call() { charge(C_attach_interrupt); }   // a driver call: as attachInterrupt
+
+}  // namespace
+
+// ------------------------------------------------------------------ LEDC
+uint32_t ledcSetup(uint8_t channel, uint32_t freq, uint8_t bits) {
+  charge_call();
+  if (channel >= kChannels || bits == 0 || bits > 20 || freq == 0) return 0;
+  mutate();
+  ledc[channel].freq = freq;
+  ledc[channel].bits = bits;
+  ledc[channel].used = true;
+  return freq;
+}
+
+void ledcAttachPin(uint8_t pin, uint8_t channel) {
+  charge_call();
+  if (channel >= kChannels || pin >= kNumPins) return;
+  mutate();
+  ledc[channel].pin = pin;
+  pwm_event(pin, ledc[channel].duty, ledc[channel].bits);
+}
+
+void ledcDetachPin(uint8_t pin) {
+  charge_call();
+  for (auto& c : ledc)
+    if (c.pin == pin) {
+      mutate();
+      c.pin = -1;
+    }
+}
+
+bool ledcAttachChannel(uint8_t pin, uint32_t freq, uint8_t bits, uint8_t channel) {
+  map_ready();
+  if (pin >= kNumPins || !ledcSetup(channel, freq, bits)) return false;
+  ledcAttachPin(pin, channel);
+  pin_channel[pin] = (int8_t)channel;
+  return true;
+}
+
+bool ledcAttach(uint8_t pin, uint32_t freq, uint8_t bits) {
+  map_ready();
+  if (pin < 40 && pin_channel[pin] >= 0) return ledcAttachChannel(pin, freq, bits, (uint8_t)pin_channel[pin]);
+  for (int c = 0; c < kChannels; c++)   // the first free channel, as 3.x allocates them
+    if (!ledc[c].used) return ledcAttachChannel(pin, freq, bits, (uint8_t)c);
+  charge_call();
+  return false;
+}
+
+bool ledcDetach(uint8_t pin) {
+  map_ready();
+  if (pin >= 40 || pin_channel[pin] < 0) return false;
+  ledc[pin_channel[pin]] = Ledc();
+  pin_channel[pin] = -1;
+  ledcDetachPin(pin);
+  return true;
+}
+
+bool ledcWrite(uint8_t x, uint32_t duty) {
+  int c = channel_of(x);
+  charge(C_analog_write);
+  if (c < 0 || !ledc[c].used) return false;
+  mutate();
+  ledc[c].duty = duty;
+  if (ledc[c].pin >= 0) pwm_event(ledc[c].pin, duty, ledc[c].bits);
+  return true;
+}
+
+uint32_t ledcRead(uint8_t x) {
+  int c = channel_of(x);
+  return c >= 0 ? ledc[c].duty : 0;
+}
+
+uint32_t ledcReadFreq(uint8_t x) {
+  int c = channel_of(x);
+  return c >= 0 && ledc[c].duty ? ledc[c].freq : 0;
+}
+
+uint32_t ledcChangeFrequency(uint8_t x, uint32_t freq, uint8_t bits) {
+  int c = channel_of(x);
+  if (c < 0 || !ledc[c].used) return 0;
+  return ledcSetup((uint8_t)c, freq, bits);
+}
+
+uint32_t ledcWriteTone(uint8_t x, uint32_t freq) {
+  int c = channel_of(x);
+  if (c < 0 || !ledc[c].used) return 0;
+  if (freq == 0) {
+    ledcWrite(x, 0);
+    return 0;
+  }
+  ledcSetup((uint8_t)c, freq, 10);
+  ledcWrite(x, 0x1FF);   // 50 % at 10 bits, as arduino-esp32
+  return freq;
+}
+
+// ------------------------------------------------------- analogWrite
+void analogWriteResolution(uint8_t bits) {
+  if (bits < 1 || bits > 16) return;
+  mutate();
+  for (auto& b : aw_bits) b = bits;
+}
+
+bool analogWriteResolution(uint8_t pin, uint8_t bits) {
+  if (pin >= 40 || bits < 1 || bits > 16) return false;
+  mutate();
+  aw_bits[pin] = bits;
+  return true;
+}
+
+void analogWriteFrequency(uint32_t) {}   // the rig's PWM events carry the duty only
+bool analogWriteFrequency(uint8_t pin, uint32_t) { return pin < 40; }
+
+int rtod_esp32_pwm_duty(uint8_t pin, int value) {
+  uint8_t bits = pin < 40 && aw_bits[pin] ? aw_bits[pin] : 8;
+  if (bits == 8) return value;
+  uint32_t max = (1u << bits) - 1;
+  uint32_t v = value < 0 ? 0 : ((uint32_t)value > max ? max : (uint32_t)value);
+  return (int)(((uint64_t)v * 255 + max / 2) / max);
+}
+
+// ------------------------------------------------------ hardware timers
+static hw_timer_t* timer_alloc(uint64_t freq) {
+  charge_call();
+  for (auto& t : hw)
+    if (!t.used) {
+      mutate();
+      t = rtod_hw_timer();
+      t.used = true;
+      t.freq = freq ? freq : 1;
+      t.running = true;
+      t.base_t = g.now;
+      return &t;
+    }
+  return nullptr;
+}
+
+hw_timer_t* timerBegin(uint32_t frequency) { return frequency ? timer_alloc(frequency) : nullptr; }
+hw_timer_t* timerBegin(uint8_t num, uint16_t divider, bool countUp) {
+  if (num >= 4 || divider < 2 || !countUp) return nullptr;   // a down counter is not modelled
+  if (hw[num].used) return nullptr;
+  return timer_alloc(80000000ull / divider);   // APB clock 80 MHz
+}
+void timerEnd(hw_timer_t* t) {
+  if (!t) return;
+  mutate();
+  t->gen++;
+  *t = rtod_hw_timer();
+}
+void timerStart(hw_timer_t* t) {
+  if (!t || t->running) return;
+  mutate();
+  t->running = true;
+  t->base_t = g.now;
+  hw_schedule(*t);
+}
+void timerStop(hw_timer_t* t) {
+  if (!t || !t->running) return;
+  mutate();
+  rebase(*t);
+  t->running = false;
+  hw_schedule(*t);
+}
+void timerWrite(hw_timer_t* t, uint64_t v) {
+  if (!t) return;
+  mutate();
+  t->base_count = v;
+  t->base_t = g.now;
+  hw_schedule(*t);
+}
+void timerRestart(hw_timer_t* t) { timerWrite(t, 0); }
+uint64_t timerRead(hw_timer_t* t) {
+  charge(C_micros);
+  return t ? count_now(*t) : 0;
+}
+uint64_t timerReadMicros(hw_timer_t* t) { return t ? timerRead(t) * 1000000ull / t->freq : 0; }
+uint64_t timerReadMilis(hw_timer_t* t) { return t ? timerRead(t) * 1000ull / t->freq : 0; }
+double timerReadSeconds(hw_timer_t* t) { return t ? (double)timerRead(t) / (double)t->freq : 0.0; }
+uint32_t timerGetFrequency(hw_timer_t* t) { return t ? (uint32_t)t->freq : 0; }
+void timerAttachInterrupt(hw_timer_t* t, void (*fn)(void)) {
+  charge_call();
+  if (!t) return;
+  mutate();
+  t->fn = fn;
+  t->fn_arg = nullptr;
+  hw_schedule(*t);
+}
+void timerAttachInterrupt(hw_timer_t* t, void (*fn)(void), bool) { timerAttachInterrupt(t, fn); }
+void timerAttachInterruptArg(hw_timer_t* t, void (*fn)(void*), void* arg) {
+  charge_call();
+  if (!t) return;
+  mutate();
+  t->fn = nullptr;
+  t->fn_arg = fn;
+  t->arg = arg;
+  hw_schedule(*t);
+}
+void timerDetachInterrupt(hw_timer_t* t) {
+  if (!t) return;
+  mutate();
+  t->fn = nullptr;
+  t->fn_arg = nullptr;
+  hw_schedule(*t);
+}
+void timerAlarm(hw_timer_t* t, uint64_t alarm, bool autoreload, uint64_t reload_count) {
+  charge_call();
+  if (!t) return;
+  mutate();
+  t->alarm = alarm;
+  t->autoreload = autoreload;
+  t->limited = reload_count != 0;
+  t->reloads_left = reload_count;
+  t->alarm_on = true;
+  hw_schedule(*t);
+}
+void timerAlarmWrite(hw_timer_t* t, uint64_t alarm, bool autoreload) {
+  if (!t) return;
+  mutate();
+  t->alarm = alarm;
+  t->autoreload = autoreload;
+  t->limited = false;
+  hw_schedule(*t);
+}
+void timerAlarmEnable(hw_timer_t* t) {
+  if (!t) return;
+  mutate();
+  t->alarm_on = true;
+  hw_schedule(*t);
+}
+void timerAlarmDisable(hw_timer_t* t) {
+  if (!t) return;
+  mutate();
+  t->alarm_on = false;
+  hw_schedule(*t);
+}
+bool timerAlarmEnabled(hw_timer_t* t) { return t && t->alarm_on; }
+
+// ------------------------------------------------------------ esp_timer
+int64_t esp_timer_get_time(void) {
+  uint64_t t = g.now;
+  charge(C_micros);
+  return (int64_t)(t / 1000ull);
+}
+
+esp_err_t esp_timer_create(const esp_timer_create_args_t* args, esp_timer_handle_t* out) {
+  if (!args || !args->callback || !out) return ESP_ERR_INVALID_ARG;
+  for (int i = 0; i < 16; i++)
+    if (!et[i].used) {
+      mutate();
+      et[i] = EspTimer();
+      et[i].used = true;
+      et[i].cb = args->callback;
+      et[i].arg = args->arg;
+      *out = (esp_timer_handle_t)(uintptr_t)(i + 1);
+      return ESP_OK;
+    }
+  return ESP_ERR_NO_MEM;
+}
+
+static EspTimer* et_of(esp_timer_handle_t h) {
+  uintptr_t i = (uintptr_t)h;
+  return i >= 1 && i <= 16 && et[i - 1].used ? &et[i - 1] : nullptr;
+}
+
+static esp_err_t et_start(esp_timer_handle_t h, uint64_t us, bool periodic) {
+  EspTimer* t = et_of(h);
+  if (!t) return ESP_ERR_INVALID_ARG;
+  if (t->active) return ESP_ERR_INVALID_STATE;
+  if (periodic && us == 0) return ESP_ERR_INVALID_ARG;
+  mutate();
+  t->active = true;
+  t->periodic = periodic;
+  t->period_ns = us * 1000ull;
+  t->due = g.now + us * 1000ull;
+  t->gen++;
+  schedule_call(t->due, et_event, (int)(t - et), (int)t->gen);
+  charge_call();
+  return ESP_OK;
+}
+
+esp_err_t esp_timer_start_once(esp_timer_handle_t h, uint64_t us) { return et_start(h, us, false); }
+esp_err_t esp_timer_start_periodic(esp_timer_handle_t h, uint64_t us) { return et_start(h, us, true); }
+esp_err_t esp_timer_stop(esp_timer_handle_t h) {
+  EspTimer* t = et_of(h);
+  if (!t) return ESP_ERR_INVALID_ARG;
+  if (!t->active) return ESP_ERR_INVALID_STATE;
+  mutate();
+  t->active = false;
+  t->gen++;
+  return ESP_OK;
+}
+esp_err_t esp_timer_restart(esp_timer_handle_t h, uint64_t us) {
+  EspTimer* t = et_of(h);
+  if (!t || !t->active) return t ? ESP_ERR_INVALID_STATE : ESP_ERR_INVALID_ARG;
+  bool periodic = t->periodic;
+  esp_timer_stop(h);
+  return et_start(h, us, periodic);
+}
+esp_err_t esp_timer_delete(esp_timer_handle_t h) {
+  EspTimer* t = et_of(h);
+  if (!t) return ESP_ERR_INVALID_ARG;
+  if (t->active) return ESP_ERR_INVALID_STATE;
+  mutate();
+  *t = EspTimer();
+  return ESP_OK;
+}
+bool esp_timer_is_active(esp_timer_handle_t h) {
+  EspTimer* t = et_of(h);
+  return t && t->active;
+}
+
+// ------------------------------------------------------------ WiFi extras
+// The rig has no radio model: a connected station reports a fixed RSSI of
+// -55 dBm (0 when not connected, as arduino-esp32), and the board's MAC is
+// fixed (Espressif's OUI 24:0A:C4, station; the AP's is one more, as the
+// ESP32 derives it).
+static const uint8_t kMac[6] = {0x24, 0x0A, 0xC4, 0x00, 0x00, 0x01};
+
+int8_t WiFiClass::RSSI() {
+  charge(C_wifi_call);
+  return g.wifi.link && (g.wifi.mode & 1) ? -55 : 0;
+}
+
+uint8_t* WiFiClass::macAddress(uint8_t* mac) {
+  charge(C_wifi_call);
+  memcpy(mac, kMac, 6);
+  return mac;
+}
+
+static String mac_text(int add) {
+  char buf[18];
+  snprintf(buf, sizeof(buf), "%02X:%02X:%02X:%02X:%02X:%02X", kMac[0], kMac[1], kMac[2], kMac[3], kMac[4],
+           kMac[5] + add);
+  return String(buf);
+}
+
+String WiFiClass::macAddress() {
+  charge(C_wifi_call);
+  return mac_text(0);
+}
+
+String WiFiClass::softAPmacAddress() {
+  charge(C_wifi_call);
+  return mac_text(1);
+}
+
+String WiFiClass::SSID() {
+  charge(C_wifi_call);
+  return String(g.wifi.link ? g.wifi.sta_ssid.c_str() : "");
+}
