@@ -111,6 +111,8 @@ def prototypes(tags: list[dict]) -> list[dict]:
         sig = t.get("signature", "")
         if not ret or ret.startswith("template") or "template" in t["code"][:40]:
             continue
+        if "=" in sig:   # a default argument: arduino-builder adds no prototype (it would repeat the default)
+            continue
         key = (t["name"], sig)
         if key in seen:
             continue
@@ -141,7 +143,8 @@ def preprocess(inos: list[Path], cxx: str, cpp_args: list[str]) -> str:
         f.write(filtered)
         tmp = f.name
     try:
-        c = subprocess.run([ctags_program(), *CTAGS_ARGS, tmp], text=True, capture_output=True)
+        # errors=replace: arduino-ctags 5.8 can print stray bytes in a signature (a string default argument)
+        c = subprocess.run([ctags_program(), *CTAGS_ARGS, tmp], text=True, errors="replace", capture_output=True)
     finally:
         os.unlink(tmp)
     if c.returncode != 0:

@@ -178,6 +178,9 @@ void yield(void);
 void interrupts(void);
 void noInterrupts(void);
 void attachInterrupt(uint8_t interruptNum, void (*userFunc)(void), int mode);
+#if defined(RTOD_BOARD_HUZZAH32)
+void attachInterruptArg(uint8_t pin, void (*userFunc)(void*), void* arg, int mode);   // arduino-esp32
+#endif
 void detachInterrupt(uint8_t interruptNum);
 
 #if defined(RTOD_BOARD_ROMEO)
@@ -245,6 +248,7 @@ void noTone(uint8_t pin);
 #include "IPAddress.h"   // arduino-esp32's Arduino.h has it; the AVR one does not
 #include "esp32_api.h"   // LEDC, hardware timers, analogWrite resolution (esp32-hal-*.h)
 #include "freertos/FreeRTOS.h"
+#include "freertos/semphr.h"   // arduino-esp32's Arduino.h brings FreeRTOS in
 #endif
 #endif  // __cplusplus
 

@@ -232,7 +232,8 @@ static void run_isr(int pin) {
   b.isr_t0 = b.now;
   uint64_t t0 = b.now;
   charge(C_isr_entry);
-  q.fn();
+  if (q.fn_arg) q.fn_arg(q.arg);
+  else q.fn();
   b.isr_ns_total += b.now - t0;
   b.in_isr = false;
   b.irq_enabled = true;   // RETI
@@ -737,9 +738,22 @@ void attachInterrupt(uint8_t num, void (*fn)(void), int mode) {
     Irq& q = g.irqs[pin];
     q.fn = fn;
     q.mode = m;
+    q.fn_arg = nullptr;
   }
   charge(C_attach_interrupt);
 }
+
+#if defined(RTOD_BOARD_HUZZAH32)
+static void irq_with_arg() {}   // a non-null fn: the pin has a handler (fn_arg is called)
+
+void attachInterruptArg(uint8_t pin, void (*fn)(void*), void* arg, int mode) {
+  attachInterrupt(pin, irq_with_arg, mode);
+  if (irq_pin(pin) >= 0) {
+    g.irqs[pin].fn_arg = fn;
+    g.irqs[pin].arg = arg;
+  }
+}
+#endif
 
 void detachInterrupt(uint8_t num) {
   int pin = irq_pin(num);
@@ -747,6 +761,7 @@ void detachInterrupt(uint8_t num) {
     mutate();
     Irq& q = g.irqs[pin];
     q.fn = nullptr;
+    q.fn_arg = nullptr;
     if (q.pending) {
       q.pending = false;
       g.npending--;

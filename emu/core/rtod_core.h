@@ -119,6 +119,8 @@ struct Irq {
   void (*fn)() = nullptr;
   int mode = 0;             // RIG edge: 1 rising, 2 falling, 3 change
   bool pending = false;
+  void (*fn_arg)(void*) = nullptr;   // arduino-esp32 attachInterruptArg: called instead of fn, with arg
+  void* arg = nullptr;
 };
 
 struct PinEvent {

@@ -14,7 +14,9 @@
 #include "Arduino.h"
 #include "WiFi.h"
 #include "esp32_api.h"
+#include "esp_mac.h"
 #include "esp_timer.h"
+#include "freertos/semphr.h"
 #include "library_state.h"
 #include "rtod_core.h"
 
@@ -254,15 +256,24 @@ bool ledcDetach(uint8_t pin) {
   return true;
 }
 
-bool ledcWrite(uint8_t x, uint32_t duty) {
-  int c = channel_of(x);
+static bool write_channel(int c, uint32_t duty) {
   charge(C_analog_write);
-  if (c < 0 || !ledc[c].used) return false;
+  if (c < 0 || c >= kChannels || !ledc[c].used) return false;
   mutate();
   ledc[c].duty = duty;
-  if (ledc[c].pin >= 0) pwm_event(ledc[c].pin, duty, ledc[c].bits);
+  map_ready();
+  bool any = false;
+  for (int pin = 0; pin < kNumPins; pin++)   // 3.x: every pin attached to the channel
+    if (pin_channel[pin] == c) {
+      pwm_event(pin, duty, ledc[c].bits);
+      any = true;
+    }
+  if (!any && ledc[c].pin >= 0) pwm_event(ledc[c].pin, duty, ledc[c].bits);   // 2.x ledcAttachPin
   return true;
 }
+
+bool ledcWrite(uint8_t x, uint32_t duty) { return write_channel(channel_of(x), duty); }
+bool ledcWriteChannel(uint8_t channel, uint32_t duty) { return write_channel(channel, duty); }
 
 uint32_t ledcRead(uint8_t x) {
   int c = channel_of(x);
@@ -545,4 +556,121 @@ String WiFiClass::softAPmacAddress() {
 String WiFiClass::SSID() {
   charge(C_wifi_call);
   return String(g.wifi.link ? g.wifi.sta_ssid.c_str() : "");
+}
+
+// --------------------------------------------------------------- MAC
+esp_err_t esp_read_mac(uint8_t* mac, esp_mac_type_t type) {
+  if (!mac) return ESP_ERR_INVALID_ARG;
+  memcpy(mac, kMac, 6);
+  if (type == ESP_MAC_WIFI_SOFTAP) mac[5] += 1;
+  else if (type == ESP_MAC_BT) mac[5] += 2;
+  else if (type == ESP_MAC_ETH) mac[5] += 3;
+  else if (type == ESP_MAC_IEEE802154 || type == ESP_MAC_EFUSE_EXT) return ESP_ERR_INVALID_ARG;   // no 802.15.4 on the ESP32
+  return ESP_OK;
+}
+esp_err_t esp_efuse_mac_get_default(uint8_t* mac) { return esp_read_mac(mac, ESP_MAC_BASE); }
+esp_err_t esp_base_mac_addr_get(uint8_t* mac) { return esp_read_mac(mac, ESP_MAC_BASE); }
+
+// ------------------------------------------------- FreeRTOS queues
+// One task (loopTask) and ISRs: a blocking call waits in virtual time
+// (wait_until) for an ISR to change the queue, or for its ticks (1 ms).
+struct rtod_queue {
+  UBaseType_t length = 0, item = 0, count = 0, head = 0;
+  uint8_t* data = nullptr;
+};
+
+QueueHandle_t xQueueCreate(UBaseType_t length, UBaseType_t item_size) {
+  if (length == 0) return nullptr;
+  mutate();
+  rtod_queue* q = new rtod_queue();
+  q->length = length;
+  q->item = item_size;
+  if (item_size) q->data = new uint8_t[(size_t)length * item_size];
+  charge_call();
+  return q;
+}
+
+SemaphoreHandle_t xSemaphoreCreateCounting(UBaseType_t max, UBaseType_t initial) {
+  QueueHandle_t q = xQueueCreate(max, 0);
+  if (q) q->count = initial > max ? max : initial;
+  return q;
+}
+
+void vQueueDelete(QueueHandle_t q) {
+  if (!q) return;
+  mutate();
+  delete[] q->data;
+  delete q;
+}
+
+static bool put(QueueHandle_t q, const void* item, BaseType_t pos) {
+  if (q->count >= q->length) {
+    if (pos != queueOVERWRITE) return false;
+    q->count = 0;   // overwrite: a queue of one item
+  }
+  mutate();
+  if (q->item && item) {
+    UBaseType_t slot = pos == queueSEND_TO_FRONT ? (q->head + q->length - 1) % q->length
+                                                  : (q->head + q->count) % q->length;
+    memcpy(q->data + (size_t)slot * q->item, item, q->item);
+    if (pos == queueSEND_TO_FRONT) q->head = slot;
+  }
+  q->count++;
+  return true;
+}
+
+static bool get(QueueHandle_t q, void* buf, bool remove) {
+  if (q->count == 0) return false;
+  mutate();
+  if (q->item && buf) memcpy(buf, q->data + (size_t)q->head * q->item, q->item);
+  if (remove) {
+    q->head = (q->head + 1) % q->length;
+    q->count--;
+  }
+  return true;
+}
+
+static uint64_t deadline_of(TickType_t wait) {
+  return wait == portMAX_DELAY ? kNever : g.now + (uint64_t)wait * portTICK_PERIOD_MS * 1000000ull;
+}
+
+BaseType_t xQueueGenericSend(QueueHandle_t q, const void* item, TickType_t wait, BaseType_t pos) {
+  if (!q) return pdFAIL;
+  charge(C_yield);
+  if (put(q, item, pos)) return pdPASS;
+  if (wait == 0) return errQUEUE_FULL;
+  if (g.in_isr) throw FirmwareError("xQueueSend with a wait inside an ISR (use xQueueSendFromISR)");
+  wait_until(deadline_of(wait), [q] { return q->count < q->length; });
+  return put(q, item, pos) ? pdPASS : errQUEUE_FULL;
+}
+
+BaseType_t xQueueGenericSendFromISR(QueueHandle_t q, const void* item, BaseType_t* woken, BaseType_t pos) {
+  if (woken) *woken = pdFALSE;
+  return q && put(q, item, pos) ? pdPASS : errQUEUE_FULL;
+}
+
+static BaseType_t receive(QueueHandle_t q, void* buf, TickType_t wait, bool remove) {
+  if (!q) return pdFAIL;
+  charge(C_yield);
+  if (get(q, buf, remove)) return pdPASS;
+  if (wait == 0) return errQUEUE_EMPTY;
+  if (g.in_isr) throw FirmwareError("xQueueReceive/xSemaphoreTake with a wait inside an ISR");
+  wait_until(deadline_of(wait), [q] { return q->count > 0; });
+  return get(q, buf, remove) ? pdPASS : errQUEUE_EMPTY;
+}
+
+BaseType_t xQueueReceive(QueueHandle_t q, void* buf, TickType_t wait) { return receive(q, buf, wait, true); }
+BaseType_t xQueuePeek(QueueHandle_t q, void* buf, TickType_t wait) { return receive(q, buf, wait, false); }
+BaseType_t xQueueReceiveFromISR(QueueHandle_t q, void* buf, BaseType_t* woken) {
+  if (woken) *woken = pdFALSE;
+  return q && get(q, buf, true) ? pdPASS : errQUEUE_EMPTY;
+}
+UBaseType_t uxQueueMessagesWaiting(QueueHandle_t q) { return q ? q->count : 0; }
+UBaseType_t uxQueueMessagesWaitingFromISR(QueueHandle_t q) { return q ? q->count : 0; }
+UBaseType_t uxQueueSpacesAvailable(QueueHandle_t q) { return q ? q->length - q->count : 0; }
+BaseType_t xQueueReset(QueueHandle_t q) {
+  if (!q) return pdFAIL;
+  mutate();
+  q->count = q->head = 0;
+  return pdPASS;
 }

@@ -15,6 +15,7 @@ bool ledcAttach(uint8_t pin, uint32_t freq, uint8_t resolution);
 bool ledcAttachChannel(uint8_t pin, uint32_t freq, uint8_t resolution, uint8_t channel);
 bool ledcDetach(uint8_t pin);
 bool ledcWrite(uint8_t pin_or_channel, uint32_t duty);
+bool ledcWriteChannel(uint8_t channel, uint32_t duty);   // 3.x: every pin of the channel
 uint32_t ledcRead(uint8_t pin_or_channel);
 uint32_t ledcReadFreq(uint8_t pin_or_channel);
 uint32_t ledcWriteTone(uint8_t pin_or_channel, uint32_t freq);
