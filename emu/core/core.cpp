@@ -114,6 +114,9 @@ template <bool kSerialEvents>
     ff_pass_begin();
     loop();
     if (kSerialEvents) serial_event_run();
+#if defined(RTOD_BOARD_HUZZAH32)
+    if (tasks_on) task_yield();   // loopTask's pass ends: equal-priority tasks get their turn
+#endif
     g.st.loops++;
     charge(C_loop);
     ff_pass_end();
@@ -687,7 +690,12 @@ unsigned long pulseInLong(uint8_t pin, uint8_t state, unsigned long timeout) {
   return pulse_in(pin, state, timeout, false);
 }
 
-void yield(void) { charge(C_yield); }
+void yield(void) {
+  charge(C_yield);
+#if defined(RTOD_BOARD_HUZZAH32)
+  if (tasks_on && !g.in_isr) task_yield();   // arduino-esp32's yield() is vPortYield
+#endif
+}
 
 void interrupts(void) {
   if (!g.in_isr) {

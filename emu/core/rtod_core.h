@@ -351,7 +351,28 @@ inline void charge(CostId id) { charge_ns(g.costs[id]); }
 // Inputs are applied (and ISRs run) at their instants meanwhile. Returns
 // true if pred() became true, false on timeout.
 template <class P>
+bool wait_alone(uint64_t deadline, P pred);
+#if defined(RTOD_BOARD_HUZZAH32)
+// FreeRTOS tasks (esp32/tasks.cpp): once the sketch created one, a blocking
+// wait of a task lets the others run (each task is a fiber of this board)
+extern bool tasks_on;
+bool task_wait(uint64_t deadline, bool (*pred)(void*), void* ctx);
+void task_yield();
+#endif
+template <class P>
 bool wait_until(uint64_t deadline, P pred) {
+#if defined(RTOD_BOARD_HUZZAH32)
+  if (tasks_on && !g.in_isr) {
+    if (pred()) return true;
+    if (g.now >= deadline) return false;
+    return task_wait(deadline, [](void* p) { return (bool)(*(P*)p)(); }, &pred);
+  }
+#endif
+  return wait_alone(deadline, pred);
+}
+// the board's one thread of firmware waits (no other task to run meanwhile)
+template <class P>
+bool wait_alone(uint64_t deadline, P pred) {
   Board& b = g;
   for (;;) {
     if (pred()) return true;
