@@ -54,6 +54,25 @@
 #define SERIAL_8O2 0x800003f
 #endif
 
+#if defined(RTOD_BOARD_HUZZAH32)
+#include <functional>
+typedef enum {
+  UART_NO_ERROR,
+  UART_BREAK_ERROR,
+  UART_BUFFER_FULL_ERROR,
+  UART_FIFO_OVF_ERROR,
+  UART_FRAME_ERROR,
+  UART_PARITY_ERROR
+} hardwareSerial_error_t;
+#define UART_HW_FLOWCTRL_DISABLE 0
+#define UART_HW_FLOWCTRL_RTS 1
+#define UART_HW_FLOWCTRL_CTS 2
+#define UART_HW_FLOWCTRL_CTS_RTS 3
+#define UART_MODE_UART 0
+#define UART_MODE_RS485_HALF_DUPLEX 1
+#define UART_MODE_IRDA 2
+#endif
+
 class HardwareSerial : public rtod::PrintCost<Stream> {
  public:
   explicit HardwareSerial(int uart_nr);
@@ -73,6 +92,17 @@ class HardwareSerial : public rtod::PrintCost<Stream> {
   size_t read(uint8_t* buffer, size_t size);
   size_t read(char* buffer, size_t size) { return read((uint8_t*)buffer, size); }
   void flush(bool txOnly) { (void)txOnly; flush(); }
+  // esp32/serial_events.cpp: pins of the GPIO matrix (recorded: the rig's
+  // UART is a line, not pins) and the receive callbacks of the UART event task
+  bool setPins(int8_t rxPin, int8_t txPin, int8_t ctsPin = -1, int8_t rtsPin = -1);
+  bool setHwFlowCtrlMode(uint8_t mode = 3, uint8_t threshold = 64);
+  bool setMode(uint8_t mode);
+  void onReceive(std::function<void(void)> function, bool onlyOnTimeout = false);
+  void onReceiveError(std::function<void(hardwareSerial_error_t)> function);
+  bool setRxTimeout(uint8_t symbols_timeout);
+  bool setRxFIFOFull(uint8_t fifoBytes);
+  int8_t rxPin() const;
+  int8_t txPin() const;
 #endif
   int available(void) override;
   int peek(void) override;

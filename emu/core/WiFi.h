@@ -16,6 +16,7 @@
 #include "Arduino.h"
 #include "IPAddress.h"
 #include "WiFiUdp.h"
+#include "WiFiEvents.h"
 
 typedef enum {
   WIFI_MODE_NULL = 0,
@@ -94,6 +95,13 @@ class WiFiClass {
   String macAddress();
   String softAPmacAddress();
   String SSID();
+  // events (esp32/wifi_events.cpp): called from the rig's event task
+  wifi_event_id_t onEvent(WiFiEventCb cb, arduino_event_id_t event = ARDUINO_EVENT_MAX);
+  wifi_event_id_t onEvent(WiFiEventFuncCb cb, arduino_event_id_t event = ARDUINO_EVENT_MAX);
+  wifi_event_id_t onEvent(WiFiEventSysCb cb, arduino_event_id_t event = ARDUINO_EVENT_MAX);
+  void removeEvent(WiFiEventCb cb, arduino_event_id_t event = ARDUINO_EVENT_MAX);
+  void removeEvent(WiFiEventSysCb cb, arduino_event_id_t event = ARDUINO_EVENT_MAX);
+  void removeEvent(wifi_event_id_t id);
 };
 
 extern WiFiClass WiFi;

@@ -15,12 +15,13 @@
 
 #include "IPAddress.h"
 #include "PrintCost.h"
+#include "Udp.h"
 
 namespace rtod {
 struct UdpSock;
 }
 
-class WiFiUDP : public rtod::PrintCost<Stream> {
+class WiFiUDP : public UDP {
  public:
   WiFiUDP();
   ~WiFiUDP();
@@ -28,27 +29,32 @@ class WiFiUDP : public rtod::PrintCost<Stream> {
   WiFiUDP& operator=(const WiFiUDP&) = delete;
 
   uint8_t begin(IPAddress address, uint16_t port);
-  uint8_t begin(uint16_t port);
-  void stop();
+  uint8_t begin(uint16_t port) override;
+  // a multicast group: bound to its port (the rig's datagrams carry no
+  // destination address); beginMulticastPacket() sends to the group
+  // (esp32/udp_multicast.cpp)
+  uint8_t beginMulticast(IPAddress multicast, uint16_t port) override;
+  int beginMulticastPacket();
+  void stop() override;
 
   int beginPacket();
-  int beginPacket(IPAddress ip, uint16_t port);
-  int beginPacket(const char* host, uint16_t port);
-  int endPacket();
+  int beginPacket(IPAddress ip, uint16_t port) override;
+  int beginPacket(const char* host, uint16_t port) override;
+  int endPacket() override;
   size_t write(uint8_t) override;
   size_t write(const uint8_t* buffer, size_t size) override;
   using Print::write;
 
-  int parsePacket();
+  int parsePacket() override;
   int available() override;
   int read() override;
-  int read(unsigned char* buffer, size_t len);
-  int read(char* buffer, size_t len) { return read((unsigned char*)buffer, len); }
+  int read(unsigned char* buffer, size_t len) override;
+  int read(char* buffer, size_t len) override { return read((unsigned char*)buffer, len); }
   int peek() override;
   void flush() override;
 
-  IPAddress remoteIP();
-  uint16_t remotePort();
+  IPAddress remoteIP() override;
+  uint16_t remotePort() override;
 
  private:
   rtod::UdpSock* sock_;
@@ -63,6 +69,8 @@ class WiFiUDP : public rtod::PrintCost<Stream> {
   uint32_t tx_ip_;
   uint16_t tx_port_;
   std::vector<uint8_t> tx_;
+  uint32_t multicast_ip_ = 0;
+  uint16_t multicast_port_ = 0;
 };
 
 #endif

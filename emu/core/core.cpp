@@ -125,6 +125,9 @@ template <bool kSerialEvents>
 
 static void fiber_main() {
   try {
+#if defined(RTOD_BOARD_HUZZAH32)
+    power_on_image();   // the memory a reboot restores (esp32/restart.cpp)
+#endif
     run_global_constructors();   // the C runtime's, before init() (ctors.cpp)
     bg_start();
     if (g.costs[C_boot]) charge(C_boot);   // the C runtime and init() before setup() (ROMEO)
@@ -141,6 +144,21 @@ static void fiber_main() {
   g.crashed = true;
   for (;;) swapcontext(&fiber_ctx, &main_ctx);
 }
+
+#if defined(RTOD_BOARD_HUZZAH32)
+// ESP.restart(): the firmware starts again on a fresh fiber stack (the old
+// frames, of whichever task called it, are abandoned)
+[[noreturn]] void fiber_restart() {
+  static ucontext_t fresh;
+  getcontext(&fresh);
+  fresh.uc_stack.ss_sp = (char*)fiber_stack + kGuard;
+  fresh.uc_stack.ss_size = kStackSize;
+  fresh.uc_link = nullptr;
+  makecontext(&fresh, fiber_main, 0);
+  setcontext(&fresh);
+  __builtin_unreachable();
+}
+#endif
 
 static std::string crash_text() {
   char buf[64];

@@ -72,8 +72,7 @@ __attribute__((constructor(103))) void take_constructors() {
 
 void run_global_constructors() {
   if (!g_deferred) return;
-  std::vector<InitFn> fns;
-  fns.swap(*g_deferred);
+  std::vector<InitFn> fns = *g_deferred;   // kept: a reboot (ESP.restart) runs them again
   for (InitFn f : fns) f(0, nullptr, nullptr);
 }
 

@@ -139,6 +139,13 @@ static void compute_regions() {
   if (!s.found) f.enabled = false;   // cannot see our own memory: no skipping
 }
 
+// the module's writable memory minus the core's own state (the regions the
+// fast-forward compares; esp32/restart.cpp restores them at a reboot)
+const std::vector<std::pair<uint8_t*, size_t>>& firmware_memory() {
+  if (!g.ff.regions_ready) compute_regions();
+  return g.ff.regions;
+}
+
 static void snapshot() {
   FastForward& f = g.ff;
   uint8_t* d = f.snap.data();

@@ -322,6 +322,11 @@ const void* fiber_guard_begin();               // the fiber stack's guard page(s
 size_t fiber_guard_size();
 const char* image_name();                      // module.cpp: the firmware image of this module
 void run_global_constructors();                // ctors.cpp: the firmware's, on the fiber at power-on
+#if defined(RTOD_BOARD_HUZZAH32)
+void power_on_image();                         // esp32/restart.cpp: keep the memory at power-on
+[[noreturn]] void fiber_restart();             // core.cpp: start the fiber again (ESP.restart)
+const std::vector<std::pair<uint8_t*, size_t>>& firmware_memory();   // ff.cpp
+#endif
 
 // Something observable is about to change (an output, an input consumed,
 // core or heap state): the pass is not idle; a fast-forward probe stops

@@ -5,6 +5,8 @@
 #pragma once
 #include <stdint.h>
 
+#include "Esp.h"
+
 // ---- LEDC. 2.x: channels (ledcSetup + ledcAttachPin, ledcWrite(channel));
 // 3.x: pins (ledcAttach, ledcWrite(pin)). ledcWrite's first argument is a
 // pin when that pin was attached with ledcAttach, else a 2.x channel.

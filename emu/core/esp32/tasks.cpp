@@ -150,6 +150,16 @@ void no_isr(const char* what) {
 }
 }  // namespace
 
+// a reboot: every task's stack but the one running goes (that one is
+// abandoned with the run: the reboot never returns to it); the table itself
+// is restored with the firmware's memory
+void tasks_forget() {
+  for (rtod_task* t : tasks)
+    if (t != cur && t->mem) munmap(t->mem, t->mem_size);
+  for (rtod_task* z : zombies)
+    if (z != cur && z->mem) munmap(z->mem, z->mem_size);
+}
+
 bool task_wait(uint64_t deadline, bool (*pred)(void*), void* ctx) {
   rtod_task* me = cur;
   me->blocked = true;
