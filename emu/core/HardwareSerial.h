@@ -71,6 +71,10 @@ typedef enum {
 #define UART_MODE_UART 0
 #define UART_MODE_RS485_HALF_DUPLEX 1
 #define UART_MODE_IRDA 2
+#define UART_CLK_SRC_DEFAULT 0
+#define UART_CLK_SRC_APB 1
+#define UART_CLK_SRC_RTC 2
+#define UART_CLK_SRC_REF_TICK 3
 #endif
 
 class HardwareSerial : public rtod::PrintCost<Stream> {
@@ -103,6 +107,7 @@ class HardwareSerial : public rtod::PrintCost<Stream> {
   bool setRxFIFOFull(uint8_t fifoBytes);
   int8_t rxPin() const;
   int8_t txPin() const;
+  bool setClockSource(int clkSrc);   // UART_CLK_SRC_*: the rig's baud is exact whatever the source
 #endif
   int available(void) override;
   int peek(void) override;

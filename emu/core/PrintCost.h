@@ -18,6 +18,7 @@
 
 #include <stdarg.h>
 #include <stdint.h>
+#include <time.h>
 
 #include <utility>
 
@@ -61,6 +62,16 @@ class PrintCost : public Base {
   size_t print(unsigned long long n, int base = DEC) { return print((unsigned long)n, base); }
   size_t println(long long n, int base = DEC) { return println((long)n, base); }
   size_t println(unsigned long long n, int base = DEC) { return println((unsigned long)n, base); }
+  // a broken-down time through strftime, as arduino-esp32's Print::print(struct tm*)
+  size_t print(struct tm* t, const char* format = nullptr) {
+    char buf[64];
+    size_t n = strftime(buf, sizeof(buf), format ? format : "%c", t);
+    return print((const char*)(n ? buf : ""));
+  }
+  size_t println(struct tm* t, const char* format = nullptr) {
+    size_t n = print(t, format);
+    return n + println();
+  }
 #endif
 
  private:

@@ -77,6 +77,7 @@ void suspend() {
 }
 const void* fiber_guard_begin() { return fiber_stack; }
 size_t fiber_guard_size() { return kGuard; }
+size_t fiber_stack_size() { return kStackSize; }
 
 // what the fast-forward's memory comparison must not look at (ff.cpp)
 void fiber_exclusions(std::vector<std::pair<const void*, size_t>>& out) {
@@ -457,6 +458,13 @@ size_t uart_write(int port, uint8_t c) {
   if (start > b.now) u.tx_start.push_back(start);
   u.tx_log.push_back(TxByte{end, c});
   u.tx_bytes++;
+  if (u.loopback) {   // the byte reaches the port's own RX when its stop bit ends
+    Event e;
+    e.type = EV_UART;
+    e.a = port;
+    e.b = c;
+    push_event(end, std::move(e));
+  }
   return 1;
 }
 
@@ -620,7 +628,7 @@ int analogRead(uint8_t pin) {
 }
 #else
 uint16_t analogRead(uint8_t pin) {
-  uint16_t v = valid_pin(pin) ? g.pins[pin].analog : 0;
+  uint16_t v = valid_pin(pin) ? (uint16_t)rtod_esp32_adc_value(pin, g.pins[pin].analog) : 0;
   charge(C_analog_read);
   return v;
 }

@@ -147,6 +147,7 @@ struct Uart {
   std::vector<TxByte> tx_log;      // taken by uart_take_tx
   uint64_t rx_overflows = 0, rx_bytes = 0, rx_dropped_closed = 0;
   uint64_t tx_bytes = 0, tx_dropped = 0, tx_blocked = 0, tx_blocked_ns = 0;
+  bool loopback = false;            // HUZZAH32 uart_internal_loopback: TX bytes arrive on RX
 };
 
 struct UdpDatagram {   // one UDP datagram in the emulated WiFi stack (rtod::Datagram is the link codec's)
@@ -320,6 +321,7 @@ bool guard_take_fault(std::string& msg);       // after: the fault that ended th
 [[noreturn]] void fiber_escape();              // core.cpp
 const void* fiber_guard_begin();               // the fiber stack's guard page(s)
 size_t fiber_guard_size();
+size_t fiber_stack_size();
 const char* image_name();                      // module.cpp: the firmware image of this module
 void run_global_constructors();                // ctors.cpp: the firmware's, on the fiber at power-on
 #if defined(RTOD_BOARD_HUZZAH32)

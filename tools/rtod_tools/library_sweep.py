@@ -59,7 +59,7 @@ def _example_dir(libs: Path, spec: str) -> Path:
     raise FileNotFoundError(f"{spec}: no example folder {ex} in {libs / lib / 'examples'}")
 
 
-def run_one(libs: Path, spec: str, board: str, seconds: float, work: Path) -> dict:
+def run_one(libs: Path, spec: str, board: str, seconds: float, work: Path, stimulus: str | None = None) -> dict:
     src = _example_dir(libs, spec)
     name = src.name.replace(" ", "_").replace("-", "_")
     sk = work / spec.split("/", 1)[0] / name
@@ -71,8 +71,9 @@ def run_one(libs: Path, spec: str, board: str, seconds: float, work: Path) -> di
         ino.rename(sk / f"{name}.ino")
     cmd = [sys.executable, "-m", "rtod_tools.cli", "sketch", "run", str(sk), "--board", board, "--seconds",
            str(seconds), "--json", "--library", str(libs)]
-    if spec in STIMULUS:
-        (sk.parent / f"{name}.stimulus.toml").write_text(STIMULUS[spec])
+    stimulus = stimulus if stimulus is not None else STIMULUS.get(spec)
+    if stimulus:
+        (sk.parent / f"{name}.stimulus.toml").write_text(stimulus)
         cmd += ["--stimulus", str(sk.parent / f"{name}.stimulus.toml")]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
     row = {"example": spec, "ok": False}

@@ -179,6 +179,22 @@ void et_event(int idx, int gen) {
   run_or_defer(t.pending, call_et);
 }
 
+struct Fade {
+  uint32_t target = 0;
+  void (*fn)() = nullptr;
+  void (*fn_arg)(void*) = nullptr;
+  void* arg = nullptr;
+  uint32_t gen = 0;
+  bool pending = false;
+};
+Fade fades[kChannels];
+Fade* current_fade = nullptr;
+
+void call_fade() {
+  if (current_fade->fn) current_fade->fn();
+  else if (current_fade->fn_arg) current_fade->fn_arg(current_fade->arg);
+}
+
 void deferred_service() {
   if (!pending_any) return;
   pending_any = false;
@@ -194,6 +210,13 @@ void deferred_service() {
       current_et = &t;
       run_handler(call_et);
     }
+  for (auto& f : fades)
+    if (f.pending && g.irq_enabled && !g.in_isr) {
+      f.pending = false;
+      current_fade = &f;
+      run_handler(call_fade);
+    }
+  for (auto& f : fades) pending_any |= f.pending;
   for (auto& t : hw) pending_any |= t.pending;
   for (auto& t : et) pending_any |= t.pending;
 }
@@ -206,6 +229,15 @@ void charge_call() { charge(C_attach_interrupt); }   // a driver call: as attach
 uint32_t ledcSetup(uint8_t channel, uint32_t freq, uint8_t bits) {
   charge_call();
   if (channel >= kChannels || bits == 0 || bits > 20 || freq == 0) return 0;
+  // the LEDC timer divides the 80 MHz APB clock (or the 1 MHz REF_TICK for
+  // low frequencies) by a divider of 10 integer and 8 fractional bits:
+  // freq << bits must leave a divider in [1, 1024)
+  bool feasible = false;
+  for (uint64_t clk : {80000000ull, 1000000ull}) {
+    uint64_t div = (clk << 8) / ((uint64_t)freq << bits);
+    if (div >= 256 && div < (1ull << 18)) feasible = true;
+  }
+  if (!feasible) return 0;
   mutate();
   ledc[channel].freq = freq;
   ledc[channel].bits = bits;
@@ -321,11 +353,71 @@ void analogWriteFrequency(uint32_t) {}   // the rig's PWM events carry the duty 
 bool analogWriteFrequency(uint8_t pin, uint32_t) { return pin < 40; }
 
 int rtod_esp32_pwm_duty(uint8_t pin, int value) {
+  map_ready();
+  if (pin < 40 && pin_channel[pin] < 0)   // analogWrite takes a LEDC channel for the pin (1 kHz), as 3.x
+    for (int c = 0; c < kChannels; c++)
+      if (!ledc[c].used) {
+        ledc[c].used = true;
+        ledc[c].freq = 1000;
+        ledc[c].bits = 8;
+        pin_channel[pin] = (int8_t)c;
+        break;
+      }
   uint8_t bits = pin < 40 && aw_bits[pin] ? aw_bits[pin] : 8;
   if (bits == 8) return value;
   uint32_t max = (1u << bits) - 1;
   uint32_t v = value < 0 ? 0 : ((uint32_t)value > max ? max : (uint32_t)value);
   return (int)(((uint64_t)v * 255 + max / 2) / max);
+}
+
+// ------------------------------------------------------------ LEDC fades
+namespace {
+void fade_end(int c, int gen) {
+  Fade& f = fades[c];
+  if ((uint32_t)gen != f.gen) return;
+  mutate();
+  write_channel(c, f.target);
+  if (f.fn || f.fn_arg) {
+    current_fade = &f;
+    run_or_defer(f.pending, call_fade);
+  }
+}
+
+bool fade(uint8_t pin, uint32_t start, uint32_t target, int ms, void (*fn)(), void (*fn_arg)(void*), void* arg) {
+  int c = channel_of(pin);
+  if (c < 0 || !ledc[c].used || ms < 0) {
+    charge_call();
+    return false;
+  }
+  uint32_t max = (1u << ledc[c].bits);   // the duty may be 2^bits (fully on)
+  if (start > max || target > max) {
+    charge_call();
+    return false;
+  }
+  write_channel(c, start);
+  Fade& f = fades[c];
+  f.gen++;
+  f.target = target;
+  f.fn = fn;
+  f.fn_arg = fn_arg;
+  f.arg = arg;
+  schedule_call(g.now + (uint64_t)ms * 1000000ull, fade_end, c, (int)f.gen);
+  return true;
+}
+}  // namespace
+
+bool ledcFade(uint8_t pin, uint32_t start, uint32_t target, int ms) {
+  return fade(pin, start, target, ms, nullptr, nullptr, nullptr);
+}
+bool ledcFadeWithInterrupt(uint8_t pin, uint32_t start, uint32_t target, int ms, void (*fn)(void)) {
+  return fade(pin, start, target, ms, fn, nullptr, nullptr);
+}
+bool ledcFadeWithInterruptArg(uint8_t pin, uint32_t start, uint32_t target, int ms, void (*fn)(void*), void* arg) {
+  return fade(pin, start, target, ms, nullptr, fn, arg);
+}
+int8_t analogGetChannel(uint8_t pin) {
+  map_ready();
+  return pin < 40 ? pin_channel[pin] : -1;
 }
 
 // ------------------------------------------------------ hardware timers

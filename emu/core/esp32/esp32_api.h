@@ -53,3 +53,5 @@ void timerAlarmWrite(hw_timer_t* timer, uint64_t alarm_value, bool autoreload); 
 void timerAlarmEnable(hw_timer_t* timer);
 void timerAlarmDisable(hw_timer_t* timer);
 bool timerAlarmEnabled(hw_timer_t* timer);
+
+#include "esp32_extras.h"

@@ -46,6 +46,10 @@ struct Persist {
   Nvs nvs;
   uint32_t boots = 0;
   esp_reset_reason_t reason = ESP_RST_POWERON;
+  // deep sleep's wakeup (kept across the reboot: the RTC controller's)
+  bool wake_timer = false;
+  uint64_t wake_us = 0;
+  esp_sleep_wakeup_cause_t woke_by = ESP_SLEEP_WAKEUP_UNDEFINED;
 };
 Persist* P = nullptr;
 
@@ -114,7 +118,11 @@ void power_on_image() {
   keep_image();
 }
 
-[[noreturn]] static void reboot(esp_reset_reason_t why) {
+// RTC_DATA_ATTR variables (esp32_extras.h): the section deep sleep keeps
+extern "C" char __start_rtod_rtc_data[] __attribute__((weak, visibility("hidden")));
+extern "C" char __stop_rtod_rtc_data[] __attribute__((weak, visibility("hidden")));
+
+[[noreturn]] static void reboot(esp_reset_reason_t why, uint64_t sleep_until = 0) {
   if (g.in_isr) {   // from an ISR (a watchdog timer): the reset does not return to it
     g.in_isr = false;
   }
@@ -123,7 +131,16 @@ void power_on_image() {
   tasks_forget();
   reset_board_state();
   P->reason = why;
+  if (why == ESP_RST_DEEPSLEEP) {
+    // asleep: nothing runs, inputs still arrive; then the RTC memory survives
+    wait_alone(sleep_until, [] { return false; });
+    reset_board_state();   // what inputs did meanwhile stays in the pins, the ISRs are gone
+  }
+  std::vector<char> rtc;
+  if (why == ESP_RST_DEEPSLEEP && __start_rtod_rtc_data && __stop_rtod_rtc_data > __start_rtod_rtc_data)
+    rtc.assign(__start_rtod_rtc_data, __stop_rtod_rtc_data);
   restore_image();
+  if (!rtc.empty()) memcpy(__start_rtod_rtc_data, rtc.data(), rtc.size());
   g.next_event_t = g.events.empty() ? kNever : g.events.begin()->first.first;
   update_wake();
   fiber_restart();
@@ -145,6 +162,40 @@ extern "C" int __cxa_atexit(void (*fn)(void*), void* arg, void* dso) {
 }
 
 void esp_restart(void) { reboot(ESP_RST_SW); }
+
+// ---- deep sleep (esp32_extras.h)
+esp_err_t esp_sleep_enable_timer_wakeup(uint64_t us) {
+  if (!P) P = new Persist();
+  mutate();
+  P->wake_us = us;
+  P->wake_timer = true;
+  return 0;
+}
+esp_err_t esp_sleep_pd_config(esp_sleep_pd_domain_t d, esp_sleep_pd_option_t) {
+  return d < ESP_PD_DOMAIN_MAX ? 0 : 0x102;   // ESP_ERR_INVALID_ARG
+}
+void esp_deep_sleep_start(void) {
+  if (!P) P = new Persist();
+  uint64_t until = P->wake_timer ? g.now + P->wake_us * 1000ull : kNever;
+  P->woke_by = P->wake_timer ? ESP_SLEEP_WAKEUP_TIMER : ESP_SLEEP_WAKEUP_UNDEFINED;
+  reboot(ESP_RST_DEEPSLEEP, until);
+}
+void esp_deep_sleep(uint64_t us) {
+  esp_sleep_enable_timer_wakeup(us);
+  esp_deep_sleep_start();
+}
+esp_sleep_wakeup_cause_t esp_sleep_get_wakeup_cause(void) {
+  return P && P->reason == ESP_RST_DEEPSLEEP ? P->woke_by : ESP_SLEEP_WAKEUP_UNDEFINED;
+}
+// the ROM's view: CPU0 by the reset's cause, CPU1 started by CPU0
+RESET_REASON rtc_get_reset_reason(int cpu) {
+  if (cpu != 0) return EXT_CPU_RESET;
+  switch (esp_reset_reason()) {
+    case ESP_RST_SW: return SW_CPU_RESET;
+    case ESP_RST_DEEPSLEEP: return DEEPSLEEP_RESET;
+    default: return POWERON_RESET;
+  }
+}
 void EspClass::restart() { reboot(ESP_RST_SW); }
 esp_reset_reason_t esp_reset_reason(void) { return P ? P->reason : ESP_RST_POWERON; }
 uint32_t EspClass::getBootCount() { return P ? P->boots : 1; }

@@ -94,6 +94,7 @@ int8_t HardwareSerial::txPin() const { return ports[port_].tx_pin >= 0 ? ports[p
 // the rig's line has no RTS/CTS or RS485 driver: accepted, nothing changes
 bool HardwareSerial::setHwFlowCtrlMode(uint8_t mode, uint8_t) { return mode <= UART_HW_FLOWCTRL_CTS_RTS; }
 bool HardwareSerial::setMode(uint8_t mode) { return mode <= UART_MODE_IRDA; }
+bool HardwareSerial::setClockSource(int src) { return src >= UART_CLK_SRC_DEFAULT && src <= UART_CLK_SRC_REF_TICK; }
 
 void HardwareSerial::onReceive(std::function<void(void)> function, bool onlyOnTimeout) {
   charge(C_attach_interrupt);

@@ -277,11 +277,11 @@ eTaskState eTaskGetState(TaskHandle_t h) {
 // the mapping, which starts zeroed); loopTask: its stack is the board's fiber
 UBaseType_t uxTaskGetStackHighWaterMark(TaskHandle_t h) {
   rtod_task* t = of(h);
-  if (!t->mem) return 0;
-  const uint8_t* p = t->mem + kTaskGuard;
-  const uint8_t* end = t->mem + t->mem_size;
+  const uint8_t* p = t->mem ? t->mem + kTaskGuard : (const uint8_t*)fiber_guard_begin() + fiber_guard_size();
+  const uint8_t* end = t->mem ? t->mem + t->mem_size : p + fiber_stack_size();
+  const uint8_t* bottom = p;
   while (p < end && *p == 0) p++;
-  return (UBaseType_t)(p - (t->mem + kTaskGuard));
+  return (UBaseType_t)(p - bottom);
 }
 UBaseType_t uxTaskGetNumberOfTasks(void) {
   ensure_loop_task();
