@@ -95,6 +95,17 @@ class WiFiClass {
   String macAddress();
   String softAPmacAddress();
   String SSID();
+  // scan (esp32/wifi_scan.cpp): the rig's access point, when its link is up
+  int16_t scanNetworks(bool async = false, bool show_hidden = false, bool passive = false,
+                       uint32_t max_ms_per_chan = 300, uint8_t channel = 0, const char* ssid = nullptr,
+                       const uint8_t* bssid = nullptr);
+  int16_t scanComplete();
+  void scanDelete();
+  String SSID(uint8_t networkItem);
+  wifi_auth_mode_t encryptionType(uint8_t networkItem);
+  int32_t RSSI(uint8_t networkItem);
+  int32_t channel(uint8_t networkItem);
+  int32_t channel();
   // events (esp32/wifi_events.cpp): called from the rig's event task
   wifi_event_id_t onEvent(WiFiEventCb cb, arduino_event_id_t event = ARDUINO_EVENT_MAX);
   wifi_event_id_t onEvent(WiFiEventFuncCb cb, arduino_event_id_t event = ARDUINO_EVENT_MAX);

@@ -83,7 +83,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("snippets", nargs="*", help="LIBRARY/EXAMPLE (default: the 33 of SNIPPETS)")
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--json", action="store_true")
-    a = ap.parse_args(argv)
+    ap.add_argument("--timeout", type=float, default=300, help="wall seconds per snippet (build and run)")
+    a = ap.parse_intermixed_args(argv)
     root = Path(a.dir).expanduser().resolve()
     if not root.is_dir():
         print(f"esp32_sweep: {root}: no such folder", file=sys.stderr)
@@ -92,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="rtod-esp32sweep-") as tmp:
         for spec in a.snippets or SNIPPETS:
             try:
-                row = run_one(root, spec, "huzzah32", a.seconds, Path(tmp), STIMULUS.get(spec, ""))
+                row = run_one(root, spec, "huzzah32", a.seconds, Path(tmp), STIMULUS.get(spec, ""), a.timeout)
             except (FileNotFoundError, ValueError) as e:
                 row = {"example": spec, "ok": False, "stage": "find", "error": str(e)}
             rows.append(row)

@@ -59,7 +59,8 @@ def _example_dir(libs: Path, spec: str) -> Path:
     raise FileNotFoundError(f"{spec}: no example folder {ex} in {libs / lib / 'examples'}")
 
 
-def run_one(libs: Path, spec: str, board: str, seconds: float, work: Path, stimulus: str | None = None) -> dict:
+def run_one(libs: Path, spec: str, board: str, seconds: float, work: Path, stimulus: str | None = None,
+            timeout: float = 1800) -> dict:
     src = _example_dir(libs, spec)
     name = src.name.replace(" ", "_").replace("-", "_")
     sk = work / spec.split("/", 1)[0] / name
@@ -75,7 +76,10 @@ def run_one(libs: Path, spec: str, board: str, seconds: float, work: Path, stimu
     if stimulus:
         (sk.parent / f"{name}.stimulus.toml").write_text(stimulus)
         cmd += ["--stimulus", str(sk.parent / f"{name}.stimulus.toml")]
-    p = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
+    try:
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return {"example": spec, "ok": False, "stage": "run", "error": f"not done in {timeout:g} s (wall)"}
     row = {"example": spec, "ok": False}
     if p.returncode not in (0, 1) or not p.stdout.strip().startswith("{"):
         err = [ln for ln in p.stderr.splitlines() if "error" in ln.lower()]

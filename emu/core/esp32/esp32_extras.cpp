@@ -57,52 +57,6 @@ void uart_internal_loopback(uint8_t uartNum, int8_t) {
   g.uarts[uartNum].loopback = true;
 }
 
-// ---- the console: the ESP32's stdout is UART0 (bytes to a port not begun
-// are dropped and counted, as the rig's UART does)
-static int console_vprintf(const char* fmt, va_list ap) {
-  char buf[512];
-  va_list cp;
-  va_copy(cp, ap);
-  int n = vsnprintf(buf, sizeof(buf), fmt, cp);
-  va_end(cp);
-  if (n < 0) return n;
-  if ((size_t)n < sizeof(buf)) {
-    Serial.write((const uint8_t*)buf, (size_t)n);
-  } else {
-    std::string big((size_t)n + 1, '\0');
-    vsnprintf(&big[0], big.size(), fmt, ap);
-    Serial.write((const uint8_t*)big.data(), (size_t)n);
-  }
-  return n;
-}
-extern "C" __attribute__((visibility("hidden"))) int ets_printf(const char* fmt, ...) {
-  va_list ap;
-  va_start(ap, fmt);
-  int n = console_vprintf(fmt, ap);
-  va_end(ap);
-  return n;
-}
-extern "C" __attribute__((visibility("hidden"))) int printf(const char* fmt, ...) {
-  va_list ap;
-  va_start(ap, fmt);
-  int n = console_vprintf(fmt, ap);
-  va_end(ap);
-  return n;
-}
-extern "C" __attribute__((visibility("hidden"))) int vprintf(const char* fmt, va_list ap) {
-  return console_vprintf(fmt, ap);
-}
-extern "C" __attribute__((visibility("hidden"))) int puts(const char* s) {
-  size_t n = strlen(s);
-  Serial.write((const uint8_t*)s, n);
-  Serial.write((uint8_t)'\n');
-  return (int)n + 1;
-}
-extern "C" __attribute__((visibility("hidden"))) int putchar(int c) {
-  Serial.write((uint8_t)c);
-  return c;
-}
-
 // ---- attachInterrupt(std::function)
 void attachInterrupt(uint8_t pin, std::function<void(void)> fn, int mode) {
   if (pin >= kNumPins) {

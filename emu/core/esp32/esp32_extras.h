@@ -9,6 +9,8 @@
 #include <stdint.h>
 #include <time.h>
 
+#include <string>   // arduino-esp32's Arduino.h brings std::string and std::to_string
+
 #include "esp_timer.h"
 
 // ---- ADC (12 bits by default, as the ESP32's)
