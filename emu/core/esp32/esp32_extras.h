@@ -99,3 +99,12 @@ void configTime(long gmtOffset_sec, int daylightOffset_sec, const char* server1,
                 const char* server3 = nullptr);
 void configTzTime(const char* tz, const char* server1, const char* server2 = nullptr, const char* server3 = nullptr);
 bool getLocalTime(struct tm* info, uint32_t ms = 5000);
+
+// ---- ESP_LOG's Arduino macros at arduino-esp32's default Core Debug Level
+// (None): they compile, their arguments are not evaluated, nothing prints
+#define log_e(format, ...) do { } while (0)
+#define log_w(format, ...) do { } while (0)
+#define log_i(format, ...) do { } while (0)
+#define log_d(format, ...) do { } while (0)
+#define log_v(format, ...) do { } while (0)
+#define log_n(format, ...) do { } while (0)

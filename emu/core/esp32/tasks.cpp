@@ -116,6 +116,7 @@ void run_others() {
     if (n == me) return;
     if (n) {
       switch_to(n);
+      if (ready(me)) return;   // resumed by a task that picked this one (else a ping-pong at one instant)
       continue;
     }
     uint64_t first = kNever;
