@@ -11,7 +11,6 @@
 
 #if defined(RTOD_BOARD_HUZZAH32)
 
-#include <dlfcn.h>
 #include <sys/mman.h>
 
 #include <cstring>
@@ -149,17 +148,14 @@ extern "C" char __stop_rtod_rtc_data[] __attribute__((weak, visibility("hidden")
 
 using namespace rtod;
 
-// the firmware's global destructors, registered by its constructors: once
-// per object, however often a reboot runs the constructors again
-extern "C" int __cxa_atexit(void (*fn)(void*), void* arg, void* dso) {
-  typedef int (*Real)(void (*)(void*), void*, void*);
-  static Real real = (Real)dlsym(RTLD_NEXT, "__cxa_atexit");
-  static std::vector<std::pair<void (*)(void*), void*>>* seen = new std::vector<std::pair<void (*)(void*), void*>>();
-  for (const auto& e : *seen)
-    if (e.first == fn && e.second == arg) return 0;
-  seen->push_back({fn, arg});
-  return real(fn, arg, dso);
-}
+// the firmware's global destructors: the chip never runs them (it has no
+// exit, only reset and power-off), and at the process's exit they would run
+// Arduino calls on a board that is gone (a destructor calling
+// detachInterrupt crashed the process). Registered with no one: nothing of
+// this module is destroyed at exit, however often a reboot runs the
+// constructors.
+__asm__(".hidden __cxa_atexit\n");   // the module's own calls bind here (see console.cpp)
+extern "C" int __cxa_atexit(void (*)(void*), void*, void*) { return 0; }
 
 void esp_restart(void) { reboot(ESP_RST_SW); }
 

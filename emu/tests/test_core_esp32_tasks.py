@@ -1,0 +1,35 @@
+"""arduino-esp32's FreeRTOS tasks, reboot, Preferences and WiFi events on the
+HUZZAH32 (emu/core/esp32/tasks.cpp, restart.cpp, wifi_events.cpp), in
+virtual time (emu/tests/sketches/esp32_tasks, esp32_reboot)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from rtod_emu.sketch import run_sketch
+from rtod_emu.stimulus import from_options
+
+SKETCHES = Path(__file__).resolve().parent / "sketches"
+
+
+@pytest.mark.parametrize("ff", [True, False])
+def test_tasks_queue_notify_and_delete(ff):
+    r = run_sketch(SKETCHES / "esp32_tasks", "huzzah32", seconds=2.0, fast_forward=ff)
+    assert r["firmware_error"] is None
+    assert r["serial_out"] == ("got 1 at 0 on core 1\ngot 2 at 100 on core 1\ngot 3 at 200 on core 1\n"
+                               "got 4 at 300 on core 1\ngot 5 at 400 on core 1\nnotified 1 at 500\n")
+
+
+def test_restart_keeps_preferences_and_resets_memory():
+    r = run_sketch(SKETCHES / "esp32_reboot", "huzzah32", seconds=3.5, stimulus=from_options(wifi="up"))
+    assert r["firmware_error"] is None
+    boot = "boot {n} ram 1 hello! reason {why} at {t}\nevent 2 at {t}\nevent 4 at {t}\nevent 7 at {t}\n192.168.1.50\r\n"
+    assert r["serial_out"] == (boot.format(n=1, why=1, t=0) + "restarting\r\n"
+                               + boot.format(n=2, why=3, t=2000) + "restarting\r\n"
+                               + boot.format(n=3, why=3, t=3000))
+
+
+def test_no_connect_event_without_the_link():
+    r = run_sketch(SKETCHES / "esp32_reboot", "huzzah32", seconds=0.5, stimulus=from_options(wifi="down"))
+    assert r["serial_out"] == "boot 1 ram 1 hello! reason 1 at 0\nevent 2 at 0\n"
