@@ -33,3 +33,12 @@ def test_restart_keeps_preferences_and_resets_memory():
 def test_no_connect_event_without_the_link():
     r = run_sketch(SKETCHES / "esp32_reboot", "huzzah32", seconds=0.5, stimulus=from_options(wifi="down"))
     assert r["serial_out"] == "boot 1 ram 1 hello! reason 1 at 0\nevent 2 at 0\n"
+
+
+def test_on_receive_after_the_rx_timeout():
+    r = run_sketch(SKETCHES / "esp32_uart_rx", "huzzah32", seconds=0.1)
+    assert r["firmware_error"] is None
+    n, _, at, _ = r["serial_out"].split()
+    # 10 frames of 10 bits at 9600 baud end 10.417 ms after the write (which
+    # follows setup's calls by some 30 us), + 2 symbols idle (2.083 ms)
+    assert n == "10" and 12_500 <= int(at) <= 12_560
