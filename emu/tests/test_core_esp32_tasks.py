@@ -38,7 +38,8 @@ def test_no_connect_event_without_the_link():
 def test_on_receive_after_the_rx_timeout():
     r = run_sketch(SKETCHES / "esp32_uart_rx", "huzzah32", seconds=0.1)
     assert r["firmware_error"] is None
-    n, _, at, _ = r["serial_out"].split()
+    assert r["serial_out"].count("\n") == 1
+    n, _, _, at, _ = r["serial_out"].split()
     # 10 frames of 10 bits at 9600 baud end 10.417 ms after the write (which
     # follows setup's calls by some 30 us), + 2 symbols idle (2.083 ms)
     assert n == "10" and 12_500 <= int(at) <= 12_560
