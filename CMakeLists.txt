@@ -103,7 +103,7 @@ set_source_files_properties("${RTOD_AVR_LIBS}/Wire/src/Wire.cpp" PROPERTIES
 add_library(rtod_libs_ROMEO STATIC ${RTOD_LIB_SOURCES} "${RTOD_AVR_LIBS}/Wire/src/Wire.cpp")
 target_include_directories(rtod_libs_ROMEO PRIVATE "${RTOD_CORE_DIR}" ${RTOD_LIB_DIRS})
 target_compile_definitions(rtod_libs_ROMEO PRIVATE RTOD_NATIVE=1 ARDUINO=10819 RTOD_BOARD_ROMEO=1 ARDUINO_ARCH_AVR=1
-                           ARDUINO_AVR_UNO=1)
+                           ARDUINO_AVR_UNO=1 __AVR__=1 __AVR_ATmega328P__=1 __AVR_ARCH__=5 F_CPU=16000000L)
 target_compile_options(rtod_libs_ROMEO PRIVATE ${RTOD_CXX_OPTIONS} "SHELL:-idirafter ${RTOD_AVR_CORE}"
                        "SHELL:-idirafter ${RTOD_AVR_LIBS}/EEPROM/src" "SHELL:-idirafter ${RTOD_AVR_LIBS}/Wire/src")
 target_link_libraries(rtod_libs_ROMEO PRIVATE pybind11::headers)
@@ -112,9 +112,13 @@ set_target_properties(rtod_libs_ROMEO PROPERTIES CXX_VISIBILITY_PRESET hidden C_
 # rtod_core_<BOARD>: the core (and the pybind11 glue) compiled once per board
 function(rtod_board_core BOARD)
   if(BOARD STREQUAL "ROMEO")
-    set(defs RTOD_BOARD_ROMEO=1 ARDUINO_ARCH_AVR=1 ARDUINO_AVR_UNO=1)
+    # the macros avr-gcc -mmcu=atmega328p and the Uno's boards.txt define
+    set(defs RTOD_BOARD_ROMEO=1 ARDUINO_ARCH_AVR=1 ARDUINO_AVR_UNO=1 __AVR__=1 __AVR_ATmega328P__=1
+        __AVR_ARCH__=5 F_CPU=16000000L)
   elseif(BOARD STREQUAL "HUZZAH32")
-    set(defs RTOD_BOARD_HUZZAH32=1 ARDUINO_ARCH_ESP32=1 ESP32=1 ARDUINO_FEATHER_ESP32=1)
+    # arduino-esp32's for the Feather ESP32 (boards.txt featheresp32)
+    set(defs RTOD_BOARD_HUZZAH32=1 ARDUINO_ARCH_ESP32=1 ESP32=1 ARDUINO_FEATHER_ESP32=1 ESP_PLATFORM=1
+        CONFIG_IDF_TARGET_ESP32=1 F_CPU=240000000L)
   else()
     message(FATAL_ERROR "rtod_board_core: unknown board '${BOARD}'")
   endif()
@@ -165,11 +169,28 @@ function(rtod_board_module NAME SKETCH_DIR BOARD)
   file(GLOB sketch_sources CONFIGURE_DEPENDS "${sketch_dir}/*.cpp" "${sketch_dir}/*.c")
   file(GLOB sketch_files CONFIGURE_DEPENDS "${sketch_dir}/*.ino" "${sketch_dir}/*.h" "${sketch_dir}/*.hpp"
        "${sketch_dir}/*.cpp" "${sketch_dir}/*.c")
+  # the sketch's src/ folder and the libraries it includes, as arduino-cli
+  # finds them (rtod_emu.libraries writes this file for `rtod sketch`):
+  # RTOD_SKETCH_LIB_ROOTS (hashed into the identity), _INCS, _SOURCES
+  set(RTOD_SKETCH_LIB_ROOTS)
+  set(RTOD_SKETCH_LIB_INCS)
+  set(RTOD_SKETCH_LIB_SOURCES)
+  if(EXISTS "${CMAKE_CURRENT_BINARY_DIR}/${NAME}.libraries.cmake")
+    include("${CMAKE_CURRENT_BINARY_DIR}/${NAME}.libraries.cmake")
+  endif()
+  list(APPEND sketch_sources ${RTOD_SKETCH_LIB_SOURCES})
+  foreach(d "${sketch_dir}/src" ${RTOD_SKETCH_LIB_ROOTS})
+    file(GLOB_RECURSE lib_files CONFIGURE_DEPENDS "${d}/*.h" "${d}/*.hpp" "${d}/*.cpp" "${d}/*.c")
+    list(APPEND sketch_files ${lib_files})
+  endforeach()
 
   # identity: rtod_build_id.h, the module's entry point and its manifest
   set(id_args --tree "${RTOD_SRC}" --image "${image}" --sketch "${sketch_rel}" --board "${BOARD}")
   foreach(d IN LISTS ARGN)
     list(APPEND id_args --define "${d}")
+  endforeach()
+  foreach(d IN LISTS RTOD_SKETCH_LIB_ROOTS)
+    list(APPEND id_args --library "${d}")
   endforeach()
   add_custom_command(
     OUTPUT "${gen}/rtod_build_id.h" "${gen}/image_entry.cpp" "${gen}/${NAME}.manifest.json"
@@ -193,7 +214,7 @@ function(rtod_board_module NAME SKETCH_DIR BOARD)
   foreach(d RTOD_NATIVE=1 ARDUINO=10819 ${RTOD_BOARD_DEFS_${BOARD}} ${ARGN})
     list(APPEND prep_args --define "${d}")
   endforeach()
-  foreach(i "${gen}" ${RTOD_BOARD_INCS_${BOARD}} "${RTOD_LINK_DIR}" "${sketch_dir}")
+  foreach(i "${gen}" ${RTOD_BOARD_INCS_${BOARD}} "${RTOD_LINK_DIR}" "${sketch_dir}" ${RTOD_SKETCH_LIB_INCS})
     list(APPEND prep_args --include "${i}")
   endforeach()
   add_custom_command(
@@ -215,7 +236,8 @@ function(rtod_board_module NAME SKETCH_DIR BOARD)
   pybind11_add_module(${NAME} MODULE ${excl} NO_EXTRAS
     "${gen}/image_entry.cpp" "${wrapper}" ${sketch_sources} ${RTOD_LINK_SOURCES}
     $<TARGET_OBJECTS:rtod_core_${BOARD}>)
-  target_include_directories(${NAME} PRIVATE "${gen}" ${RTOD_BOARD_INCS_${BOARD}} "${RTOD_LINK_DIR}" "${sketch_dir}")
+  target_include_directories(${NAME} PRIVATE "${gen}" ${RTOD_BOARD_INCS_${BOARD}} "${RTOD_LINK_DIR}" "${sketch_dir}"
+                             ${RTOD_SKETCH_LIB_INCS})
   target_compile_definitions(${NAME} PRIVATE RTOD_NATIVE=1 ARDUINO=10819 ${RTOD_BOARD_DEFS_${BOARD}} ${ARGN})
   target_compile_options(${NAME} PRIVATE ${RTOD_CXX_OPTIONS} "SHELL:-idirafter ${RTOD_AVR_CORE}")
   if(BOARD STREQUAL "ROMEO")

@@ -178,6 +178,9 @@ void yield(void);
 void interrupts(void);
 void noInterrupts(void);
 void attachInterrupt(uint8_t interruptNum, void (*userFunc)(void), int mode);
+#if defined(RTOD_BOARD_HUZZAH32)
+void attachInterruptArg(uint8_t pin, void (*userFunc)(void*), void* arg, int mode);   // arduino-esp32
+#endif
 void detachInterrupt(uint8_t interruptNum);
 
 #if defined(RTOD_BOARD_ROMEO)
@@ -243,7 +246,18 @@ void noTone(uint8_t pin);
 #include "HardwareSerial.h"
 #if defined(RTOD_BOARD_HUZZAH32)
 #include "IPAddress.h"   // arduino-esp32's Arduino.h has it; the AVR one does not
+#include "esp32_api.h"   // LEDC, hardware timers, analogWrite resolution (esp32-hal-*.h)
+#include "freertos/FreeRTOS.h"
+#include "freertos/semphr.h"   // arduino-esp32's Arduino.h brings FreeRTOS in
 #endif
 #endif  // __cplusplus
+
+#if defined(RTOD_BOARD_ROMEO)
+// the MCU as code on the chip sees it: avr-libc's register names (avr/io.h,
+// modelled ones act on the board: avr_regs.cpp) and the variant's pin maps
+#include <avr/io.h>
+#include <avr/interrupt.h>
+#include "pins_arduino.h"
+#endif
 
 #endif  // Arduino_h

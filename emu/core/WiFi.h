@@ -16,6 +16,7 @@
 #include "Arduino.h"
 #include "IPAddress.h"
 #include "WiFiUdp.h"
+#include "WiFiEvents.h"
 
 typedef enum {
   WIFI_MODE_NULL = 0,
@@ -41,6 +42,21 @@ typedef enum {
   WL_CONNECTION_LOST = 5,
   WL_DISCONNECTED = 6
 } wl_status_t;
+
+// the access point's security (arduino-esp32 / ESP-IDF wifi_auth_mode_t)
+typedef enum {
+  WIFI_AUTH_OPEN = 0,
+  WIFI_AUTH_WEP,
+  WIFI_AUTH_WPA_PSK,
+  WIFI_AUTH_WPA2_PSK,
+  WIFI_AUTH_WPA_WPA2_PSK,
+  WIFI_AUTH_WPA2_ENTERPRISE,
+  WIFI_AUTH_ENTERPRISE = WIFI_AUTH_WPA2_ENTERPRISE,
+  WIFI_AUTH_WPA3_PSK,
+  WIFI_AUTH_WPA2_WPA3_PSK,
+  WIFI_AUTH_WAPI_PSK,
+  WIFI_AUTH_MAX
+} wifi_auth_mode_t;
 
 class WiFiClass {
  public:
@@ -69,6 +85,34 @@ class WiFiClass {
   wl_status_t status();
   uint8_t waitForConnectResult(unsigned long timeoutLength = 60000);
   IPAddress localIP();
+  wl_status_t begin(const String& ssid, const String& passphrase = String(), int32_t channel = 0,
+                    const uint8_t* bssid = nullptr, bool connect = true) {
+    return begin(ssid.c_str(), passphrase.length() ? passphrase.c_str() : nullptr, channel, bssid, connect);
+  }
+  // esp32_api.cpp: no radio model, fixed values (emu/core/README.md)
+  int8_t RSSI();
+  uint8_t* macAddress(uint8_t* mac);
+  String macAddress();
+  String softAPmacAddress();
+  String SSID();
+  // scan (esp32/wifi_scan.cpp): the rig's access point, when its link is up
+  int16_t scanNetworks(bool async = false, bool show_hidden = false, bool passive = false,
+                       uint32_t max_ms_per_chan = 300, uint8_t channel = 0, const char* ssid = nullptr,
+                       const uint8_t* bssid = nullptr);
+  int16_t scanComplete();
+  void scanDelete();
+  String SSID(uint8_t networkItem);
+  wifi_auth_mode_t encryptionType(uint8_t networkItem);
+  int32_t RSSI(uint8_t networkItem);
+  int32_t channel(uint8_t networkItem);
+  int32_t channel();
+  // events (esp32/wifi_events.cpp): called from the rig's event task
+  wifi_event_id_t onEvent(WiFiEventCb cb, arduino_event_id_t event = ARDUINO_EVENT_MAX);
+  wifi_event_id_t onEvent(WiFiEventFuncCb cb, arduino_event_id_t event = ARDUINO_EVENT_MAX);
+  wifi_event_id_t onEvent(WiFiEventSysCb cb, arduino_event_id_t event = ARDUINO_EVENT_MAX);
+  void removeEvent(WiFiEventCb cb, arduino_event_id_t event = ARDUINO_EVENT_MAX);
+  void removeEvent(WiFiEventSysCb cb, arduino_event_id_t event = ARDUINO_EVENT_MAX);
+  void removeEvent(wifi_event_id_t id);
 };
 
 extern WiFiClass WiFi;

@@ -24,6 +24,7 @@ namespace rtod {
 
 // Constructed before the sketch's globals (whose constructors may touch it).
 Board g __attribute__((init_priority(101)));
+void (*vector_service)() = nullptr;
 
 static const uint64_t kDefaultCosts[C_COUNT] = {
 #if defined(RTOD_BOARD_ROMEO)
@@ -76,6 +77,7 @@ void suspend() {
 }
 const void* fiber_guard_begin() { return fiber_stack; }
 size_t fiber_guard_size() { return kGuard; }
+size_t fiber_stack_size() { return kStackSize; }
 
 // what the fast-forward's memory comparison must not look at (ff.cpp)
 void fiber_exclusions(std::vector<std::pair<const void*, size_t>>& out) {
@@ -113,6 +115,9 @@ template <bool kSerialEvents>
     ff_pass_begin();
     loop();
     if (kSerialEvents) serial_event_run();
+#if defined(RTOD_BOARD_HUZZAH32)
+    if (tasks_on) task_yield();   // loopTask's pass ends: equal-priority tasks get their turn
+#endif
     g.st.loops++;
     charge(C_loop);
     ff_pass_end();
@@ -121,6 +126,10 @@ template <bool kSerialEvents>
 
 static void fiber_main() {
   try {
+#if defined(RTOD_BOARD_HUZZAH32)
+    power_on_image();   // the memory a reboot restores (esp32/restart.cpp)
+#endif
+    run_global_constructors();   // the C runtime's, before init() (ctors.cpp)
     bg_start();
     if (g.costs[C_boot]) charge(C_boot);   // the C runtime and init() before setup() (ROMEO)
     setup();
@@ -136,6 +145,21 @@ static void fiber_main() {
   g.crashed = true;
   for (;;) swapcontext(&fiber_ctx, &main_ctx);
 }
+
+#if defined(RTOD_BOARD_HUZZAH32)
+// ESP.restart(): the firmware starts again on a fresh fiber stack (the old
+// frames, of whichever task called it, are abandoned)
+[[noreturn]] void fiber_restart() {
+  static ucontext_t fresh;
+  getcontext(&fresh);
+  fresh.uc_stack.ss_sp = (char*)fiber_stack + kGuard;
+  fresh.uc_stack.ss_size = kStackSize;
+  fresh.uc_link = nullptr;
+  makecontext(&fresh, fiber_main, 0);
+  setcontext(&fresh);
+  __builtin_unreachable();
+}
+#endif
 
 static std::string crash_text() {
   char buf[64];
@@ -239,7 +263,23 @@ static void run_isr(int pin) {
   b.isr_t0 = b.now;
   uint64_t t0 = b.now;
   charge(C_isr_entry);
-  q.fn();
+  if (q.fn_arg) q.fn_arg(q.arg);
+  else q.fn();
+  b.isr_ns_total += b.now - t0;
+  b.in_isr = false;
+  b.irq_enabled = true;   // RETI
+}
+
+// an interrupt handler that is not a pin's (AVR vectors, ESP32 timers): as run_isr
+void run_handler(void (*fn)()) {
+  Board& b = g;
+  mutate();
+  b.st.isr_calls++;
+  b.in_isr = true;
+  b.isr_t0 = b.now;
+  uint64_t t0 = b.now;
+  charge(C_isr_entry);
+  fn();
   b.isr_ns_total += b.now - t0;
   b.in_isr = false;
   b.irq_enabled = true;   // RETI
@@ -258,6 +298,7 @@ void service_irqs() {
       }
     }
   }
+  if (vector_service && b.irq_enabled && !b.in_isr) vector_service();   // timer1 (avr_regs.cpp)
   if (b.bg.on && b.npending == 0) bg_service();   // then the core's own ISRs (timing.cpp)
 }
 
@@ -426,6 +467,13 @@ size_t uart_write(int port, uint8_t c) {
   if (start > b.now) u.tx_start.push_back(start);
   u.tx_log.push_back(TxByte{end, c});
   u.tx_bytes++;
+  if (u.loopback) {   // the byte reaches the port's own RX when its stop bit ends
+    Event e;
+    e.type = EV_UART;
+    e.a = port;
+    e.b = c;
+    push_event(end, std::move(e));
+  }
   return 1;
 }
 
@@ -547,6 +595,9 @@ int digitalRead(uint8_t pin) {
 void analogWrite(uint8_t pin, int val) {
   if (valid_pin(pin)) {
     Pin& p = g.pins[pin];
+#if defined(RTOD_BOARD_HUZZAH32)
+    val = rtod_esp32_pwm_duty(pin, val);   // analogWriteResolution (esp32_api.cpp)
+#endif
     if (val < 0) val = 0;
     if (val > 255) val = 255;
     mutate();   // conservative: analogWrite is not an idle call
@@ -586,7 +637,7 @@ int analogRead(uint8_t pin) {
 }
 #else
 uint16_t analogRead(uint8_t pin) {
-  uint16_t v = valid_pin(pin) ? g.pins[pin].analog : 0;
+  uint16_t v = valid_pin(pin) ? (uint16_t)rtod_esp32_adc_value(pin, g.pins[pin].analog) : 0;
   charge(C_analog_read);
   return v;
 }
@@ -623,6 +674,9 @@ static void delay_ns(uint64_t d, CostId c) {
 }
 
 #if defined(RTOD_BOARD_ROMEO)
+// util/delay.h's _delay_us/_delay_ms
+void rtod_delay_ns(uint64_t ns) { delay_ns(ns, C_delay_us); }
+
 void delay(unsigned long ms) {
 #else
 void delay(uint32_t ms) {
@@ -671,7 +725,12 @@ unsigned long pulseInLong(uint8_t pin, uint8_t state, unsigned long timeout) {
   return pulse_in(pin, state, timeout, false);
 }
 
-void yield(void) { charge(C_yield); }
+void yield(void) {
+  charge(C_yield);
+#if defined(RTOD_BOARD_HUZZAH32)
+  if (tasks_on && !g.in_isr) task_yield();   // arduino-esp32's yield() is vPortYield
+#endif
+}
 
 void interrupts(void) {
   if (!g.in_isr) {
@@ -722,9 +781,22 @@ void attachInterrupt(uint8_t num, void (*fn)(void), int mode) {
     Irq& q = g.irqs[pin];
     q.fn = fn;
     q.mode = m;
+    q.fn_arg = nullptr;
   }
   charge(C_attach_interrupt);
 }
+
+#if defined(RTOD_BOARD_HUZZAH32)
+static void irq_with_arg() {}   // a non-null fn: the pin has a handler (fn_arg is called)
+
+void attachInterruptArg(uint8_t pin, void (*fn)(void*), void* arg, int mode) {
+  attachInterrupt(pin, irq_with_arg, mode);
+  if (irq_pin(pin) >= 0) {
+    g.irqs[pin].fn_arg = fn;
+    g.irqs[pin].arg = arg;
+  }
+}
+#endif
 
 void detachInterrupt(uint8_t num) {
   int pin = irq_pin(num);
@@ -732,6 +804,7 @@ void detachInterrupt(uint8_t num) {
     mutate();
     Irq& q = g.irqs[pin];
     q.fn = nullptr;
+    q.fn_arg = nullptr;
     if (q.pending) {
       q.pending = false;
       g.npending--;

@@ -33,6 +33,12 @@ constexpr const char* kBoardName = "HUZZAH32";
 
 constexpr uint64_t kNever = ~(uint64_t)0;
 
+// The core's own global objects (Serial, WiFi, SPI, the libraries' models)
+// are constructed when the module loads, right after the board `g` (101);
+// the firmware's global constructors run later, on the board at power-on
+// (ctors.cpp), and may use them.
+#define RTOD_CORE_OBJECT __attribute__((init_priority(102)))
+
 // Thrown by the core when the firmware does something the chip would not
 // survive (e.g. delay() inside an ISR). Caught at the top of the fiber and
 // turned into a Python RuntimeError by run_until().
@@ -113,6 +119,8 @@ struct Irq {
   void (*fn)() = nullptr;
   int mode = 0;             // RIG edge: 1 rising, 2 falling, 3 change
   bool pending = false;
+  void (*fn_arg)(void*) = nullptr;   // arduino-esp32 attachInterruptArg: called instead of fn, with arg
+  void* arg = nullptr;
 };
 
 struct PinEvent {
@@ -146,6 +154,7 @@ struct Uart {
   std::vector<TxByte> tx_log;      // taken by uart_take_tx
   uint64_t rx_overflows = 0, rx_bytes = 0, rx_dropped_closed = 0;
   uint64_t tx_bytes = 0, tx_dropped = 0, tx_blocked = 0, tx_blocked_ns = 0;
+  bool loopback = false;            // HUZZAH32 uart_internal_loopback: TX bytes arrive on RX
 };
 
 struct UdpDatagram {   // one UDP datagram in the emulated WiFi stack (rtod::Datagram is the link codec's)
@@ -321,7 +330,14 @@ bool guard_take_fault(std::string& msg);       // after: the fault that ended th
 [[noreturn]] void fiber_escape();              // core.cpp
 const void* fiber_guard_begin();               // the fiber stack's guard page(s)
 size_t fiber_guard_size();
+size_t fiber_stack_size();
 const char* image_name();                      // module.cpp: the firmware image of this module
+void run_global_constructors();                // ctors.cpp: the firmware's, on the fiber at power-on
+#if defined(RTOD_BOARD_HUZZAH32)
+void power_on_image();                         // esp32/restart.cpp: keep the memory at power-on
+[[noreturn]] void fiber_restart();             // core.cpp: start the fiber again (ESP.restart)
+const std::vector<std::pair<uint8_t*, size_t>>& firmware_memory();   // ff.cpp
+#endif
 
 // Something observable is about to change (an output, an input consumed,
 // core or heap state): the pass is not idle; a fast-forward probe stops
@@ -351,7 +367,28 @@ inline void charge(CostId id) { charge_ns(g.costs[id]); }
 // Inputs are applied (and ISRs run) at their instants meanwhile. Returns
 // true if pred() became true, false on timeout.
 template <class P>
+bool wait_alone(uint64_t deadline, P pred);
+#if defined(RTOD_BOARD_HUZZAH32)
+// FreeRTOS tasks (esp32/tasks.cpp): once the sketch created one, a blocking
+// wait of a task lets the others run (each task is a fiber of this board)
+extern bool tasks_on;
+bool task_wait(uint64_t deadline, bool (*pred)(void*), void* ctx);
+void task_yield();
+#endif
+template <class P>
 bool wait_until(uint64_t deadline, P pred) {
+#if defined(RTOD_BOARD_HUZZAH32)
+  if (tasks_on && !g.in_isr) {
+    if (pred()) return true;
+    if (g.now >= deadline) return false;
+    return task_wait(deadline, [](void* p) { return (bool)(*(P*)p)(); }, &pred);
+  }
+#endif
+  return wait_alone(deadline, pred);
+}
+// the board's one thread of firmware waits (no other task to run meanwhile)
+template <class P>
+bool wait_alone(uint64_t deadline, P pred) {
   Board& b = g;
   for (;;) {
     if (pred()) return true;
@@ -399,6 +436,9 @@ void apply_image_costs(const char* image);
 int pin_level(int pin);   // what digitalRead sees
 void log_pin(int pin, int kind, int value);
 void service_irqs();
+// pending interrupts of other sources than pins (avr_regs.cpp: timer1), run by service_irqs
+extern void (*vector_service)();
+void run_handler(void (*fn)());   // run fn as an ISR now (isr_entry charged, interrupts masked)
 
 // ------------------------------------------------------------------ uart
 void uart_configure(int port, size_t rx_size, size_t rx_cap, size_t tx_size, size_t tx_cap);

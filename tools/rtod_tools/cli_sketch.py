@@ -19,6 +19,7 @@ def register(sub) -> None:
     b.add_argument("dir", help="the sketch folder (or its main .ino)")
     b.add_argument("--board", choices=("romeo", "huzzah32"), default="romeo")
     b.add_argument("--json", action="store_true")
+    _library_option(b)
     b.set_defaults(func=build)
     r = ssub.add_parser("run", help="build if needed, then run in virtual time and print the serial output")
     r.add_argument("dir", help="the sketch folder (or its main .ino)")
@@ -29,8 +30,23 @@ def register(sub) -> None:
     r.add_argument("--no-fast-forward", action="store_true", help="run every loop() pass")
     r.add_argument("--json", action="store_true",
                    help="a JSON summary: serial_out, pin_events, firmware_error, sim_time_s, wall_time_s, ...")
+    _library_option(r)
+    g = r.add_argument_group("stimulus (rtod_emu.stimulus; times in virtual seconds)")
+    g.add_argument("--stimulus", metavar="FILE.toml", help="pin levels/pulses, analog values, serial bytes, wifi, I2C peers")
+    g.add_argument("--pin", action="append", default=[], metavar="PIN=LEVEL@T", help="drive an input pin from T on")
+    g.add_argument("--pulse", action="append", default=[], metavar="PIN@T:WIDTH_US", help="one high pulse")
+    g.add_argument("--analog", action="append", default=[], metavar="PIN=VALUE[@T]", help="what analogRead gives")
+    g.add_argument("--serial-at", action="append", default=[], metavar="T:TEXT", help="bytes on Serial at T")
+    g.add_argument("--wifi", choices=("up", "down"), help="HUZZAH32: the access point's link at power-on")
+    g.add_argument("--i2c", action="append", default=[], metavar="FILE.toml", help="I2C peers ([[i2c]] register maps)")
     r.set_defaults(func=run)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
+
+
+def _library_option(p) -> None:
+    p.add_argument("--library", action="append", default=[], metavar="DIR",
+                   help="a library folder, or a folder of libraries (repeatable); also searched: the sketch's "
+                        "libraries/, RTOD_LIBRARIES, the sketchbook's libraries/ (RTOD_SKETCHBOOK, ~/Arduino)")
 
 
 def _errors():
@@ -44,7 +60,7 @@ def build(a) -> int:
     from rtod_emu.sketch import build_sketch
 
     try:
-        r = build_sketch(a.dir, a.board)
+        r = build_sketch(a.dir, a.board, a.library)
     except _errors() as e:
         print(f"rtod sketch build: {e}", file=sys.stderr)
         return 1
@@ -60,11 +76,26 @@ def _unescape(text: str) -> bytes:
     return text.replace("\\n", "\n").replace("\\r", "\r").replace("\\t", "\t").encode()
 
 
+def _stimulus(a):
+    from rtod_emu import stimulus
+
+    st = stimulus.from_options(a.pin, a.pulse, a.analog, a.serial_at, a.wifi, a.i2c, seconds=a.seconds)
+    if a.stimulus:
+        st = stimulus.merge(stimulus.load(a.stimulus, a.seconds), st)
+    return st
+
+
 def run(a) -> int:
     from rtod_emu.sketch import run_sketch
+    from rtod_emu.stimulus import StimulusError
 
     try:
-        r = run_sketch(a.dir, a.board, a.seconds, _unescape(a.serial_in), fast_forward=not a.no_fast_forward)
+        st = _stimulus(a)
+        r = run_sketch(a.dir, a.board, a.seconds, _unescape(a.serial_in), fast_forward=not a.no_fast_forward,
+                       library_dirs=a.library, stimulus=st)
+    except StimulusError as e:
+        print(f"rtod sketch run: {e}", file=sys.stderr)
+        return 2
     except _errors() as e:
         print(f"rtod sketch run: {e}", file=sys.stderr)
         return 1
