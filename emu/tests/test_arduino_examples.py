@@ -28,5 +28,11 @@ def test_example_builds_and_runs_ten_seconds(name):
         assert ide_examples_dir() is None, f"{name}: not among the IDE examples at {ide_examples_dir()}"
         pytest.skip("the IDE examples are not unpacked: Debian's `arduino` package could not be "
                     "downloaded by tools/setup.sh (or set RTOD_ARDUINO_EXAMPLES)")
-    r = check_example(FOUND[name], "romeo", 10.0, timeout_s=120.0)
+    # the timeout catches a hang; on the gcov build (make coverage) a busy
+    # loop() is never idle (each pass moves its counters, which the exact
+    # fast-forward's memory check sees), so every pass runs: SerialEvent
+    # takes ~80 s of CPU there against ~1 s
+    from rtod_emu.native import coverage_mode
+
+    r = check_example(FOUND[name], "romeo", 10.0, timeout_s=600.0 if coverage_mode() else 120.0)
     assert r["status"] == "ok", r["detail"]
