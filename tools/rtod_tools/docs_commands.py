@@ -244,7 +244,28 @@ class Outcome:
         return False
 
 
+# a block that names a fixed address or port (the README's robot at
+# 127.0.0.2:8888, host 127.0.0.1:8889; a Dask scheduler on 8786) runs only
+# while it holds this machine-wide lock: two such blocks at once (pytest -n 2)
+# would take each other's ports
+FIXED_PORT = re.compile(r"\b\d{1,3}(?:\.\d{1,3}){3}:[1-9]\d{1,4}\b|--port\s+[1-9]\d*")
+PORT_LOCK = Path(tempfile.gettempdir()) / "rtod-docs-fixed-ports.lock"
+
+
 def run_block(b: Block, cwd: Path, timeout_s: float = BLOCK_TIMEOUT_S) -> Outcome:
+    if not FIXED_PORT.search(b.text):
+        return _run_block(b, cwd, timeout_s)
+    import fcntl
+
+    with open(PORT_LOCK, "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            return _run_block(b, cwd, timeout_s)
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def _run_block(b: Block, cwd: Path, timeout_s: float) -> Outcome:
     script = PROLOGUE + b.script()
     if b.rc:   # every command but the last must succeed; the last gives the documented code
         body = b.script().rstrip().splitlines()
