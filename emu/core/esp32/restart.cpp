@@ -52,6 +52,20 @@ struct Persist {
 };
 Persist* P = nullptr;
 
+// The firmware's writable memory, copied whole. In a sanitizer build (make
+// test-asan) it holds ASan's redzones around every global, which the
+// memcpy interceptor reports: there the copy is a plain byte loop without
+// instrumentation (volatile, so that it is not turned back into memcpy).
+#if defined(__SANITIZE_ADDRESS__)
+__attribute__((no_sanitize_address)) static void copy_memory(void* dst, const void* src, size_t n) {
+  volatile uint8_t* d = static_cast<volatile uint8_t*>(dst);
+  const volatile uint8_t* s = static_cast<const volatile uint8_t*>(src);
+  for (size_t i = 0; i < n; ++i) d[i] = s[i];
+}
+#else
+static void copy_memory(void* dst, const void* src, size_t n) { memcpy(dst, src, n); }
+#endif
+
 void keep_image() {
   const auto& regions = firmware_memory();
   size_t total = 0;
@@ -59,7 +73,7 @@ void keep_image() {
   P->image.resize(total);
   uint8_t* d = P->image.data();
   for (const auto& r : regions) {
-    memcpy(d, r.first, r.second);
+    copy_memory(d, r.first, r.second);
     d += r.second;
   }
 }
@@ -67,7 +81,7 @@ void keep_image() {
 void restore_image() {
   const uint8_t* d = P->image.data();
   for (const auto& r : firmware_memory()) {
-    memcpy(r.first, d, r.second);
+    copy_memory(r.first, d, r.second);
     d += r.second;
   }
 }
