@@ -190,16 +190,16 @@ def resolve(sketch: str | Path, board: str, extra: list[str | Path] | tuple = ()
     local = {p.relative_to(sketch).as_posix() for p in _files(sketch, HEADER_SUFFIXES + (".ino",), False)}
     src = sketch / "src"
     sketch_sources = _files(src, SOURCE_SUFFIXES, True)
-    todo = _files(sketch, (".ino",) + SOURCE_SUFFIXES + HEADER_SUFFIXES, False) + \
+    pending = _files(sketch, (".ino",) + SOURCE_SUFFIXES + HEADER_SUFFIXES, False) + \
         _files(src, SOURCE_SUFFIXES + HEADER_SUFFIXES, True)
     chosen: list[Library] = []
     unresolved: list[str] = []
     seen_headers: set[str] = set()
     scanned: set[Path] = set()
-    while todo:
-        files = [f for f in todo if f not in scanned]
+    while pending:
+        files = [f for f in pending if f not in scanned]
         scanned.update(files)
-        todo = []
+        pending = []
         for h in _includes(files):
             if h in seen_headers or h in rig or h in local or h.startswith("src/"):
                 continue
@@ -214,7 +214,7 @@ def resolve(sketch: str | Path, board: str, extra: list[str | Path] | tuple = ()
             stem = base.rsplit(".", 1)[0]
             rank, lib = min(fits, key=lambda rl: (rl[1].root.name != stem and rl[1].name != stem, rl[0]))
             chosen.append(lib)
-            todo += lib.sources + [p for d in lib.include_dirs for p in _files(d, HEADER_SUFFIXES, lib.layout == "1.5")]
+            pending += lib.sources + [p for d in lib.include_dirs for p in _files(d, HEADER_SUFFIXES, lib.layout == "1.5")]
     return Resolution(chosen, sketch_sources, unresolved)
 
 
