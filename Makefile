@@ -1,6 +1,7 @@
 # spiking-rtod-rig: the root build entry.
 #   make demo      set up, then run the E4 arena demo on the emulator
 #   make test      set up, then run the whole test suite (what CI runs)
+#   make lint      the layout: import-linter's layer contracts, no import cycle in a package
 #   make bench     set up, then run the benchmarks (prints figures)
 #   make firmware  real AVR build of the Romeo firmware + size check
 #   make fuzz      libFuzzer harnesses of the firmware, FUZZ_SECONDS each (20)
@@ -11,7 +12,7 @@
 PY ?= python3
 STAMP := build/.setup-stamp
 
-.PHONY: setup demo test test-asan bench firmware fuzz coverage coverage-ci mutate clean
+.PHONY: setup demo test lint test-asan bench firmware fuzz coverage coverage-ci mutate clean
 setup: $(STAMP)
 # not the firmware or core sources: an edit there is rebuilt by the rig's
 # stale-module guard (rtod_emu.native) in build/native, which setup shares
@@ -29,18 +30,27 @@ SPINNAKER_PY := $(CURDIR)/build/spinnaker-venv/bin/python
 # wiring, no boards), and on the lockstep emulator with fast-forward off
 # (every quantum stepped, every loop() pass run: the same results); then a
 # subset on both Romeo tiers, native and its AVR ELF on simavr, whose
-# verdicts must agree or be explained by a marginal decision (~20 s)
+# verdicts must agree or be explained by a marginal decision (~20 s).
+# --durations: the slowest tests of a stage, printed (the suite's time budget).
+# --dist worksteal: a worker that runs out takes queued tests from the other
+# (conftest.py starts the longest modules first)
 SIMAVR_SUBSET := e3_object_appearing or near_distance_fires or turn_timeout_500ms or wifi_stalls_across or boards_say_who
 # what a failing run leaves (docs/ci.md): JUnit XML per stage and, for each
 # failing rig test, its evidence under out/ci/<stage>/<test id>/
 CI_OUT := out/ci
 ci_args = --junitxml=$(CI_OUT)/junit-$(1).xml --rig-artifacts=$(CI_OUT)/$(1)
-test: setup
+# the packages' layers (pyproject.toml [tool.importlinter], docs/architecture.md)
+# and no import cycle inside a package ([tool.rtod.import-cycles]); a few seconds
+lint: setup
+	$(PY) -c "from importlinter.cli import lint_imports_command as m; m()" --no-cache
+	$(PY) -m rtod_tools.import_cycles
+
+test: setup lint
 	@rm -rf $(CI_OUT); mkdir -p $(CI_OUT)
 	@if [ -x $(SPINNAKER_PY) ]; then export RTOD_SPYNNAKER_PYTHON=$(SPINNAKER_PY); fi; \
-	$(PY) -m pytest -n 2 $(call ci_args,emu)
+	$(PY) -m pytest -n 2 --dist worksteal --durations=25 $(call ci_args,emu)
 	$(PY) -m pytest hil_tests --rig-target emu-rt -m "not realtime" -rs $(call ci_args,emu-rt)
-	$(PY) -m pytest hil_tests --rig-no-fast-forward -m "not realtime" $(call ci_args,no-ff)
+	$(PY) -m pytest hil_tests -n 2 --durations=10 --rig-no-fast-forward -m "not realtime" $(call ci_args,no-ff)
 	$(PY) -m pytest hil_tests --romeo-core both -m "not realtime" -k "$(SIMAVR_SUBSET)" $(call ci_args,both)
 
 # firmware coverage (tools/rtod_tools/coverage/README.md): the whole suite

@@ -43,7 +43,7 @@
 namespace rtod {
 namespace kernel {
 
-// One event-trace record (host/rtod_host/trace.py: Kind values, <= 8 bytes).
+// One event-trace record (firmware/rtod_link/python/rtod_link/trace.py: Kind values, <= 8 bytes).
 struct TraceRecord {
   int64_t t;
   int32_t kind;
@@ -52,7 +52,7 @@ struct TraceRecord {
   int64_t quantum_end;   // the quantum that produced it (for merging with the host's records)
 };
 
-enum TraceKind : int32_t {   // host/rtod_host/trace.py Kind
+enum TraceKind : int32_t {   // firmware/rtod_link/python/rtod_link/trace.py Kind
   TK_UART_UP = 0x101,
   TK_UART_DOWN = 0x102,
   TK_UDP_UP = 0x111,
@@ -113,7 +113,7 @@ class Robot {
   Robot& operator=(const Robot&) = delete;
 
   // ---- declaration (then finish())
-  SpikeLine& add_spike_line(const std::string& name, int64_t min_pulse_ns);
+  SpikeLine& add_spike_line(const std::string& name, int64_t min_pulse_ns, bool trace_pulses = true);
   UartChannel& add_uart(const std::string& name, double drop, double flip, uint64_t seed, int32_t trace_kind);
   MotorTracker& add_motors(const std::string& name, const MotorPins& pins, bool trace);
   DiffDrive& add_world(const std::string& name, Arena arena, double x, double y, double heading,
@@ -121,8 +121,14 @@ class Robot {
   // the sensor's distance source is set with set_sensor_source_* below
   HcSr04& add_sensor(const std::string& name, double temperature_c, double noise_std_us, double echo_delay_us,
                      double max_range_m, uint64_t seed);
+  // mount: the sensor's place on the robot (x forward, y left, m; heading,
+  // rad), SonarArenaSource::set_mount; null: the world's sensor_offset_m ahead
   void set_sensor_source_world(const std::string& sensor, const std::string& world, double cone_half_deg,
-                               int rays, double max_incidence_deg, double max_range_m);
+                               int rays, double max_incidence_deg, double max_range_m,
+                               const Pose* mount = nullptr);
+  // index > 0: the sensor's SENSOR trace records carry it as a 6th byte
+  // (which of a robot's HC-SR04s pinged; 0, the default: 5 bytes, as ever)
+  void set_sensor_trace_index(const std::string& sensor, int index);
   void set_sensor_source_steps(const std::string& sensor, std::vector<StepsProfileSource::Point> points);
   void set_sensor_source_none(const std::string& sensor);
   void set_sensor_source(const std::string& sensor, DistanceSource* source, std::shared_ptr<void> owner);

@@ -17,8 +17,9 @@ from pathlib import Path
 import pytest
 
 from rtod_emu import conformance
+from rtod_emu.tolerances import TOLERANCES
 from rtod_emu.board import Board, _load_copy
-from rtod_host.protocol import FrameDecoder, MsgType
+from rtod_link.protocol import FrameDecoder, MsgType
 
 pytestmark = pytest.mark.avr
 
@@ -34,7 +35,7 @@ def _toolchain():
 
 # ------------------------------------------------------------------ conformance
 def test_tolerances_are_the_issues_figures():
-    assert conformance.TOLERANCES == {
+    assert TOLERANCES == {
         "tof_diff_us_median": 2.0,
         "tof_diff_us_max_abs": 8.0,
         "spike_to_turn_diff_us_median": 5.0,
@@ -61,11 +62,34 @@ def test_production_build_conforms_to_its_elf(conformance_logs):
     assert rep["tof_frames_compared"] >= 15 and rep["echo_end_to_tx_samples"] >= 40
     assert len(rep["spike_to_turn_us_avr"]) >= 4 and len(rep["timeout_ms_avr"]) >= 4
     assert rep["pings_native"] == rep["pings_avr"] > 200
-    for key, tol in conformance.TOLERANCES.items():
+    for key, tol in TOLERANCES.items():
         assert rep[key] is not None and abs(rep[key]) <= tol, (key, rep[key], tol)
     assert rep["pass"] is True
     # the frame types the stimulus must produce on a production build
     assert {"TOF", "TLM_IDENT", "TLM_HELLO"} <= set(rep["frame_types"])
+
+
+def test_the_three_sonar_build_conforms_to_its_elf():
+    """romeo_multi (issue 27): the stimulus drives its three sensors and its
+    side lines; the same tolerances as romeo_ble."""
+    stim = conformance.stimulus("romeo_multi")
+    assert stim.pings_per_value == 24 and stim.spike_sides[:4] == [0, 1, 2, 0]
+    nat = conformance.run_core("romeo_multi", "native", stim)
+    avr = conformance.run_core("romeo_multi", "simavr", stim)
+    rep = conformance.compare(nat, avr, stim)
+    assert rep["frames_equal"], rep["first_mismatch"]
+    assert {"TOF_SONAR", "TLM_SONARS", "TLM_IDENT", "TLM_HELLO"} <= set(rep["frame_types"])
+    assert "TOF" not in rep["frame_types"]
+    assert rep["tof_frames_compared"] >= 50 and rep["pings_native"] == rep["pings_avr"] > 1000
+    # every sonar was pinged in turn, each on its own TRIG pin
+    trigs = [t for t, _ in conformance.sonar_pins("romeo_multi")]
+    rises = [e[1] for e in nat.pin_events if e[1] in trigs and e[2] == 0 and e[3] == 1]
+    assert rises[:6] == trigs + trigs
+    # the right sonar's trains turned left (M1 DIR), the others right: both measured
+    assert len(rep["spike_to_turn_us_avr"]) >= 12
+    for key, tol in TOLERANCES.items():
+        assert rep[key] is not None and abs(rep[key]) <= tol, (key, rep[key], tol)
+    assert rep["pass"] is True
 
 
 def test_an_uncalibrated_native_core_fails_the_tolerances(conformance_logs):
@@ -143,7 +167,7 @@ def test_a_crash_inside_the_closed_loop_stops_the_run_with_that_error(tmp_path, 
     """The ELF breaks in loop() (serviceSpikes replaced by an unknown
     opcode): a scenario run ends with the error, it does not hang."""
     from rtod_emu import simavr
-    from rtod_emu.cosim import LockstepRig
+    from rtod_tools.cosim import LockstepRig
     from rtod_emu.scenario import Scenario
 
     elf = _patched_elf(tmp_path, "serviceSpikes()", 0x95B8)   # a reserved opcode

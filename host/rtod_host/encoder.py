@@ -28,7 +28,7 @@ import math
 import numbers
 from fractions import Fraction
 
-from .protocol import TOF_MAX_US
+from rtod_link.protocol import TOF_MAX_US
 
 TOF_FULL_SCALE_US = TOF_MAX_US  # 5883 us ~ 100 cm: ISI 1.001 s
 _FS2 = TOF_FULL_SCALE_US * TOF_FULL_SCALE_US
@@ -61,6 +61,9 @@ def isi_s(tof_us) -> float:
 def isi_ticks(tof_us) -> int:
     """Smallest number of 1 ms ticks that is >= the ISI: the injector fires
     every `isi_ticks` ticks while the ToF stays the same."""
+    if type(tof_us) is int and tof_us >= 0:   # the wire's u16: the same ceiling in integers, no Fraction
+        x = min(tof_us, TOF_FULL_SCALE_US)
+        return 1 - (-1000 * x * x // _FS2)
     x = _clamped_tof(tof_us)
     r = 1000 * x * x / _FS2  # ISI - 1 ms, in ms, exact
     return 1 + math.ceil(r)
@@ -123,9 +126,67 @@ class Injector:
             raise ValueError(f"injector would fire by tick {self.next_spike_ms()}, not idle up to {now_ms}")
         self._prev_tick = now_ms
 
+    def fire_through(self, now_ms: int) -> range:
+        """Ticks up to now_ms ran with the ToF unchanged (a scheduler that
+        ran them in bulk, the injections included: HostStack.run_scheduled):
+        the same state as tick() for each of them. Returns the ticks at
+        which it fired (next_spike_ms(), then every isi_ticks)."""
+        now_ms = int(now_ms)
+        fired = range(self.next_spike_ms(), now_ms + 1, self._ticks)
+        if fired:
+            self.last_ms = fired[-1]
+            self.spikes += len(fired)
+        self._prev_tick = now_ms
+        return fired
+
     def next_spike_ms(self) -> int:
         """Tick of the next spike if the ToF does not change."""
         t = self.last_ms + self._ticks
         if self._prev_tick is not None and t <= self._prev_tick:
             t = self._prev_tick + 1
         return t
+
+
+class SonarInjectors:
+    """One Injector per sonar of a multi-sonar robot (the network replicated
+    per sensor: injector neuron i is sonar i's rate code), behind the one
+    Injector's interface, so a scheduler that asks `next_spike_ms()` and
+    calls `passed()` sees them as one source:
+
+    - `set_tof(x, sonar)` sets sonar `sonar`'s ToF (every sonar starts at
+      5883 us, no measurement yet);
+    - `tick(T)` ticks each; True when any fired, and `fired` lists the sonars
+      that did (in index order);
+    - `next_spike_ms()` is the earliest of theirs.
+    """
+
+    def __init__(self, sonars: int, start_ms: int = 0):
+        if sonars < 1:
+            raise ValueError(f"a robot has at least one sonar, got {sonars}")
+        self.start_ms = int(start_ms)
+        self.sonars = [Injector(start_ms=start_ms) for _ in range(int(sonars))]
+        self.fired: list[int] = []
+
+    @property
+    def isi_ticks(self) -> list[int]:
+        return [s.isi_ticks for s in self.sonars]
+
+    @property
+    def spikes(self) -> int:
+        return sum(s.spikes for s in self.sonars)
+
+    def set_tof(self, tof_us, sonar: int = 0) -> None:
+        if not 0 <= sonar < len(self.sonars):
+            raise ValueError(f"sonar {sonar} outside 0..{len(self.sonars) - 1}")
+        self.sonars[sonar].set_tof(tof_us)
+
+    def tick(self, now_ms: int) -> bool:
+        self.fired = [i for i, s in enumerate(self.sonars) if s.tick(now_ms)]
+        return bool(self.fired)
+
+    def passed(self, now_ms: int) -> None:
+        for s in self.sonars:
+            s.passed(now_ms)
+
+    def next_spike_ms(self) -> int:
+        return min(s.next_spike_ms() for s in self.sonars)

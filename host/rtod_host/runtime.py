@@ -39,29 +39,10 @@ from typing import Callable
 
 import numpy as np
 
-from .encoder import Injector
+from .encoder import Injector, SonarInjectors
 from .link import RobotLink
-from .protocol import BRIDGE_STATUS_FIELDS, ROMEO_STATUS_FIELDS, MsgType
-
-
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-
-@contextlib.contextmanager
-def stop_on_signals(on_stop: Callable[[int], None]):
-    """While inside: SIGINT and SIGTERM call `on_stop(signum)` (which should
-    only set a flag) instead of killing the process, so a run ends at a clean
-    point and still reports. A no-op outside the main thread (signals are
-    only delivered there)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = {s: signal.signal(s, lambda signum, _frame: on_stop(signum)) for s in STOP_SIGNALS}
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
+from rtod_link.protocol import BRIDGE_STATUS_FIELDS, ROMEO_STATUS_FIELDS, TOF_TYPES, MsgType
+from rtod_link.signals import stop_on_signals
 
 
 class HostStack:
@@ -72,7 +53,12 @@ class HostStack:
         self.link = link
         self.backend = backend
         self.t_ms = 0  # next tick to run
-        self.injector = injector if injector is not None else Injector(start_ms=self.t_ms)
+        # a network replicated per sonar (its injector population has one
+        # neuron per sonar: backend.sonars > 1) gets one rate code per sonar
+        self.sonars = int(getattr(backend, "sonars", 1) or 1)
+        if injector is None:
+            injector = Injector(start_ms=self.t_ms) if self.sonars == 1 else SonarInjectors(self.sonars, self.t_ms)
+        self.injector = injector
         self.max_datagrams_per_tick = max_datagrams_per_tick
         # receive work per tick, wall time (None: count only; the lockstep
         # emulator, whose results must not depend on the machine's speed)
@@ -84,6 +70,8 @@ class HostStack:
         self.tof_t = array("q")
         self.tof_us = array("l")
         self.tof_seq = array("l")       # robot (bridge) UDP sequence number of each TOF
+        self.tof_sonar = array("l")     # the sonar of each (TOF: 0; TOF_SONAR: its index)
+        self.tof_unrouted = 0           # TOF_SONARs of a sonar the network has no input for (counted, dropped)
         self.inj_t = array("q")
         self.out_t = array("q")
         self.out_neuron = array("l")
@@ -105,20 +93,31 @@ class HostStack:
         self.link.service(T)
         budget = self.rx_budget_ns if rx_budget_ns is None else rx_budget_ns
         for m in self.link.poll(self.max_datagrams_per_tick, budget, clock=self.rx_clock):
-            if m.type == MsgType.TOF:
+            if m.type in TOF_TYPES:
                 tof = m.values[0]
-                self.injector.set_tof(tof)
-                self.last_tof = tof
-                self.tof_t.append(T)
-                self.tof_us.append(tof)
-                self.tof_seq.append(m.seq)
+                sonar = m.sonar
+                if sonar >= self.sonars:
+                    self.tof_unrouted += 1
+                else:
+                    if self.sonars == 1:
+                        self.injector.set_tof(tof)
+                    else:
+                        self.injector.set_tof(tof, sonar)
+                    self.last_tof = tof
+                    self.tof_t.append(T)
+                    self.tof_us.append(tof)
+                    self.tof_seq.append(m.seq)
+                    self.tof_sonar.append(sonar if m.type == MsgType.TOF_SONAR else -1)
             else:
                 self.tlm.append((T, m.type.name, m.values))
                 self.tlm_seq.append(m.seq)
             if self.on_message is not None:
                 self.on_message(T, m)
         if self.injector.tick(T):
-            self.backend.inject()
+            if self.sonars == 1:
+                self.backend.inject()
+            else:
+                self.backend.inject_neurons(self.injector.fired)
             self.inj_t.append(T)
         spikes = self.backend.step()
         for n in spikes:
@@ -152,15 +151,60 @@ class HostStack:
         self.injector.passed(T0 + ran - 1)
         self.t_ms = T0 + ran
         if hit is not None:
-            T = T0 + hit[0]
-            if self.clock is not None:
-                self.clock(T)
-            for nid in hit[1]:
-                if self.send_spikes:
-                    self.link.send_spike(T, nid)
-                self.out_t.append(T)
-                self.out_neuron.append(int(nid))
+            self._sent_in_bulk(T0 + hit[0], hit[1])
         return ran
+
+    @property
+    def runs_injections(self) -> bool:
+        """The backend runs ticks with the injector's spikes in one call
+        (run_idle(n, inject=...), first_spike: the reference backend):
+        run_scheduled and next_output_ms are available."""
+        return callable(getattr(self.backend, "first_spike", None))
+
+    def _schedule(self) -> tuple[int, int]:
+        """The injector's next spikes as tick offsets from now: (first, period)."""
+        return max(0, self.injector.next_spike_ms() - self.t_ms), self.injector.isi_ticks
+
+    def run_scheduled(self, n: int) -> int:
+        """As run_idle, but across the injector's spikes: up to n ticks in
+        which nothing arrives, the injector firing on its schedule (its ToF
+        cannot change without an arrival), in one backend call
+        (runs_injections). Stops before the link's next send and after the
+        first tick with output spikes. Returns the number of ticks run."""
+        T0 = self.t_ms
+        n = min(n, self.link.next_due_ms() - T0)
+        if n <= 0:
+            return 0
+        hit = self.backend.run_idle(n, inject=self._schedule())
+        ran = n if hit is None else hit[0] + 1
+        self.inj_t.extend(self.injector.fire_through(T0 + ran - 1))
+        self.t_ms = T0 + ran
+        if hit is not None:
+            self._sent_in_bulk(T0 + hit[0], hit[1])
+        return ran
+
+    def next_output_ms(self, limit_ms: int) -> int | None:
+        """The first tick before limit_ms at which the backend spikes when
+        nothing arrives (the injector on its schedule), or None; nothing
+        changes (runs_injections)."""
+        n = limit_ms - self.t_ms
+        if n <= 0:
+            return None
+        hit = self.backend.first_spike(n, inject=self._schedule())
+        return None if hit is None else self.t_ms + hit
+
+    def _sent_in_bulk(self, T: int, neurons) -> None:
+        """The output spikes of tick T, the last of a bulk run, sent as tick() sends them."""
+        if self.clock is not None:
+            self.clock(T)
+        # the link's time at T, as tick() has it (a bulk run stops before the
+        # link's next send, so nothing is due: its peer-silence count is the tick's)
+        self.link.service(T)
+        for nid in neurons:
+            if self.send_spikes:
+                self.link.send_spike(T, nid)
+            self.out_t.append(T)
+            self.out_neuron.append(int(nid))
 
     # ---- reporting
     def summary(self) -> dict:
@@ -168,6 +212,7 @@ class HostStack:
         return {
             "ticks": self.t_ms,
             "tof_received": len(self.tof_t),
+            **({"sonars": self.sonars, "tof_unrouted": self.tof_unrouted} if self.sonars > 1 else {}),
             "last_tof_us": self.last_tof,
             "injected": len(self.inj_t),
             "output_spikes": len(self.out_t),
@@ -207,10 +252,10 @@ class HostStack:
              writer: "OutputWriter | None" = None) -> dict[str, str]:
         """Write timelines.npz, the host trace (host_events.tsv,
         host_trace.asc) and summary.json into out_dir, each complete or not
-        at all (rtod_host.atomic; `writer` records which are done); returns
+        at all (rtod_link.atomic; `writer` records which are done); returns
         the paths."""
-        from .atomic import OutputWriter
-        from .trace import from_host
+        from rtod_link.atomic import OutputWriter
+        from rtod_link.trace import from_host
 
         w = writer if writer is not None else OutputWriter()
         out = Path(out_dir)

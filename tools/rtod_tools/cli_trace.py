@@ -45,7 +45,7 @@ def register(sub) -> None:
 
 
 def _kinds(names) -> list[int] | None:
-    from rtod_host.trace import Kind
+    from rtod_link.trace import Kind
 
     if not names:
         return None
@@ -57,15 +57,21 @@ def _kinds(names) -> list[int] | None:
 
 
 def _load(path: str):
-    from rtod_host.trace import read
+    from rtod_link.trace import read
 
     return read(path)
 
 
+def _sonar(i: int) -> str:
+    from rtod_link.protocol import SONAR_NAMES
+
+    return f"{i} ({SONAR_NAMES[i]})" if i in SONAR_NAMES else str(i)
+
+
 def describe(kind: int, data: bytes) -> str:
     """One event in words."""
-    from rtod_host.protocol import MsgType
-    from rtod_host.trace import Kind
+    from rtod_link.protocol import TOF_TYPES, MsgType
+    from rtod_link.trace import Kind
 
     try:
         k = Kind(kind)
@@ -73,17 +79,28 @@ def describe(kind: int, data: bytes) -> str:
         return data.hex()
     try:
         if k in (Kind.UART_UP, Kind.UART_DOWN):
-            extra = f" tof {struct.unpack_from('<H', data, 2)[0]} us" if data[0] == MsgType.TOF else ""
+            extra = f" tof {struct.unpack_from('<H', data, 2)[0]} us" if data[0] in TOF_TYPES else ""
+            if data[0] == MsgType.TOF_SONAR and len(data) > 6:
+                extra += f" sonar {_sonar(data[6])}"
             return f"{MsgType(data[0]).name} seq {data[1]} payload {data[2:].hex()}{extra}"
         if k in (Kind.UDP_UP, Kind.UDP_DOWN, Kind.HOST_RX):
             name = MsgType(data[0]).name if data[0] in MsgType._value2member_map_ else f"0x{data[0]:02x}"
-            extra = f" tof {struct.unpack_from('<H', data, 3)[0]} us" if data[0] == MsgType.TOF else ""
+            extra = f" tof {struct.unpack_from('<H', data, 3)[0]} us" if data[0] in TOF_TYPES else ""
+            # the sonar: after tof_seq in a datagram's payload, right after the ToF in the host's record
+            at = 5 if k == Kind.HOST_RX else 7
+            if data[0] == MsgType.TOF_SONAR and len(data) > at:
+                extra += f" sonar {_sonar(data[at])}"
+            if data[0] == MsgType.SPIKE and k == Kind.UDP_DOWN and len(data) > 7 and data[7]:
+                extra += f" neuron {data[7]}"
             return f"{name} seq {struct.unpack_from('<H', data, 1)[0]}{extra}"
         if k == Kind.SPIKE_PULSE:
             return f"width {struct.unpack('<I', data[:4])[0] / 1000:.1f} us"
         if k == Kind.SENSOR:
             w = struct.unpack('<I', data[:4])[0]
-            return "no echo" if data[4] else f"echo {w} us"
+            which = f" (sonar {data[5]})" if len(data) > 5 else ""   # a robot's 2nd, 3rd ... hcsr04 part
+            return ("no echo" if data[4] else f"echo {w} us") + which
+        if k == Kind.HOST_SPIKE and len(data) > 4 and data[4]:   # a neuron other than 0: the sonar's
+            return f"tick {struct.unpack('<I', data[:4])[0]} neuron {data[4]}"
         if k in (Kind.HOST_INJECT, Kind.HOST_SPIKE):
             return f"tick {struct.unpack('<I', data[:4])[0]}"
         if k == Kind.MOTOR:
@@ -100,7 +117,7 @@ def describe(kind: int, data: bytes) -> str:
             return (f"{KINDS[data[0] - 1]} {'true' if data[1] else 'false'}, margin "
                     f"{struct.unpack_from('<I', data, 2)[0] / 1000:.3f} us")
         if k == Kind.LINK:
-            from rtod_host.trace import LINK_IDS
+            from rtod_link.trace import LINK_IDS
             return f"{LINK_IDS.get(data[0], f'link {data[0]}')} {'restored' if data[1] else 'cut'}"
     except (struct.error, IndexError, ValueError):
         pass
@@ -108,7 +125,7 @@ def describe(kind: int, data: bytes) -> str:
 
 
 def show(args) -> int:
-    from rtod_host.trace import Kind
+    from rtod_link.trace import Kind
 
     if Path(args.file).suffix.lower() == ".vcd":
         return show_vcd(args)
@@ -141,7 +158,7 @@ def show(args) -> int:
 
 def show_vcd(args) -> int:
     """A pins.vcd: its signals, their edge counts and the first edges."""
-    from rtod_host.trace import read_vcd
+    from rtod_link.trace import read_vcd
 
     try:
         sigs = read_vcd(args.file)
@@ -168,8 +185,8 @@ def show_vcd(args) -> int:
 
 
 def convert(args) -> int:
-    from rtod_host.atomic import atomic_path
-    from rtod_host.trace import Trace
+    from rtod_link.atomic import atomic_path
+    from rtod_link.trace import Trace
 
     try:
         recs = _load(args.src)
@@ -190,7 +207,7 @@ def convert(args) -> int:
 
 
 def compare(args) -> int:
-    from rtod_host.trace import compare as stats, differences
+    from rtod_link.trace import compare as stats, differences
 
     if args.tolerance_us < 0:
         print("rtod trace: --tolerance-us must be >= 0", file=sys.stderr)
@@ -229,7 +246,7 @@ def compare(args) -> int:
 
 
 def kinds(args) -> int:
-    from rtod_host.trace import Kind
+    from rtod_link.trace import Kind
 
     for k in Kind:
         print(f"  0x{int(k):03x}  {k.name}")

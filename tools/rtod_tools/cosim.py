@@ -29,15 +29,14 @@ from __future__ import annotations
 
 import random
 import time
+from pathlib import Path
 from typing import Callable
 
-from . import robot as _robot
-from .models import UdpNetwork
-from .models.motors import MOTOR_CODES, MOTOR_SETTLE_NS, MotorTracker  # noqa: F401  (re-exported)
-from .robot import (HOST_ADDR, HUZZAH_CONSOLE_PORT, HUZZAH_LINK_PORT, NS_PER_MS, ROBOT_ADDR,  # noqa: F401
-                    ROMEO_LINK_PORT, EmulatedRobot, _built, _seeds)
-from .scenario import SYNTH_MODES, Scenario, ScenarioError
-from rtod_host.trace import HostCursor, Kind, Trace
+from rtod_emu import robot as _robot
+from rtod_emu.models import UdpNetwork
+from rtod_emu.robot import HOST_ADDR, NS_PER_MS, ROBOT_ADDR, EmulatedRobot, _built, _seeds
+from rtod_emu.scenario import SYNTH_MODES, Scenario, ScenarioError
+from rtod_link.trace import HostCursor, Kind, Trace
 
 _NEVER = 2 ** 63 - 1   # a cut with no end
 
@@ -50,8 +49,7 @@ def _ns(t_s: float) -> int:
 # short quantum costs nothing (rig choice: 2 ms, the default network's).
 MAX_QUANTUM_NS = 2 * NS_PER_MS
 
-__all__ = ["LockstepRig", "LockstepTransport", "EmulatedRobot", "MotorTracker", "MOTOR_CODES", "ROBOT_ADDR",
-           "HOST_ADDR", "NS_PER_MS", "MAX_QUANTUM_NS"]
+__all__ = ["LockstepRig", "LockstepTransport", "MAX_QUANTUM_NS", "RIG_OBSERVERS", "check_network_consent"]
 
 
 ALLOW_SCRIPTS_ENV = "RTOD_ALLOW_NETWORK_SCRIPTS"
@@ -69,6 +67,10 @@ def check_network_consent(scn: Scenario, allow: bool | None = None) -> None:
     net = scn.host.get("network")
     if not (isinstance(net, str) and net.lower().endswith(".py")):
         return
+    from rtod_host.snn.registry import RIG_NETWORKS, rig_network
+
+    if Path(rig_network(net)).resolve().parent == RIG_NETWORKS:
+        return   # one of the rig's own networks (a robot file's, e.g. tri_sonar's): not a user's code
     if allow is None:
         allow = os.environ.get(ALLOW_SCRIPTS_ENV, "") == "1"
     if not allow:
@@ -176,12 +178,15 @@ class LockstepRig:
         self.host.clock = self._clock
         if self.fast_forward and hasattr(backend, "set_accelerator"):
             # the reference neuron's idle ticks in C++ (emu/kernel/neuron.cpp, exact)
-            from .native import load_rig_module
+            from rtod_emu.native import load_rig_module
 
             K = load_rig_module("kernel")
             backend.set_accelerator(K.fixed_neuron_run if getattr(backend, "mode", "") == "fixed"
                                     else K.float_neuron_run)
         self._quiet = getattr(backend, "quiet", None)   # the reference backend's; others: None
+        # the reference backend runs the host across its injector's spikes in
+        # one call and predicts its next output spike (HostStack.run_scheduled)
+        self._scheduled = self.fast_forward and self.host.runs_injections
         self.runner = LockstepRunner(self.host)
         self.t_ns = 0
         # (host tick, RobotLink method, args): what the host sends besides its
@@ -257,9 +262,14 @@ class LockstepRig:
             a = self.transport.next_arrival_ns()
             if a is not None:
                 k = min(k, -(-a // NS_PER_MS))   # the first tick that sees it
-            k = min(k, inj.next_spike_ms(), link.next_due_ms())
+            k = min(k, link.next_due_ms())
+            if not self._scheduled:
+                k = min(k, inj.next_spike_ms())
             if k > T:
-                host.run_idle(k - T)
+                if self._scheduled:
+                    host.run_scheduled(k - T)   # the injector's spikes included
+                else:
+                    host.run_idle(k - T)
             else:
                 self._host_tick()
             if stop_on_send and self._tx_count() != tx0:
@@ -345,18 +355,25 @@ class LockstepRig:
     def _host_quiet_until_ms(self) -> int | None:
         """The first host tick that can send anything, given no new arrival
         from the robot (None: not known, e.g. a backend without quiet() or a
-        neuron that may still spike). Before it the host only runs idle ticks."""
+        neuron that may still spike). Before it the host only runs idle ticks
+        (and, with the reference backend, its injector's spikes)."""
         host = self.host
-        quiet = self._quiet
-        if quiet is None or not quiet():
-            return None
-        k = min(host.injector.next_spike_ms(), host.link.next_due_ms())   # its heartbeats
+        k = host.link.next_due_ms()   # its heartbeats
         if self._commands:
             k = min(k, self._commands[0][0])
         for a in (self.transport.next_arrival_ns(), self.net.next_arrival_to(HOST_ADDR)):
             if a is not None:
                 k = min(k, -(-a // NS_PER_MS))
-        return max(k, host.t_ms)
+        k = max(k, host.t_ms)
+        if self._scheduled:
+            # the neuron's next spike, its injector firing on schedule (exact:
+            # the ToF that sets the schedule changes only with an arrival)
+            s = host.next_output_ms(k)
+            return k if s is None else s
+        quiet = self._quiet
+        if quiet is None or not quiet():
+            return None
+        return max(min(k, host.injector.next_spike_ms()), host.t_ms)
 
     def _robot_run_bound(self, end: int) -> int:
         """How far the robot may run on its own from t: before anything the
@@ -437,7 +454,7 @@ class LockstepRig:
         """The Romeo's decisions so far with their margins (rtod_emu.decisions):
         maxHits from the firmware's own readings, the time decisions from
         the trace (none when it is off)."""
-        from . import decisions as dec
+        from rtod_emu import decisions as dec
 
         romeo = self.robot.boards.get("romeo")   # a declaration may have none
         if romeo is not None:
@@ -449,7 +466,7 @@ class LockstepRig:
         """DECISION records of the decisions within TRACE_MARGIN_US of their
         threshold, at their instants (recomputed over the whole run, so a run
         in pieces gives the records of one run)."""
-        from . import decisions as dec
+        from rtod_emu import decisions as dec
 
         if not self.trace.enabled:
             return
@@ -498,6 +515,9 @@ class LockstepRig:
             "output_spikes": h["output_spikes"],
             "spike_pulses": rc["spike_line"]["pulses"],
             "turns": self.robot.motors.turns,
+            # turns by direction (the three-sonar robot turns both ways; `turns` counts right turns)
+            "turns_left": sum(1 for c in self.robot.motors.changes if c[1] == "turn_left"),
+            "turns_right": self.robot.motors.turns,
             "collisions": len(world.collisions) if world is not None else 0,
             # the Romeo's count (ROMEO_STATUS, as the host last heard it) and
             # the motor stops the emulator saw (ground truth)
@@ -517,7 +537,7 @@ class LockstepRig:
         }
 
     def _decision_summary(self) -> dict:
-        from . import decisions as dec
+        from rtod_emu import decisions as dec
 
         d = dec.summary(self.decisions())
         return {"min_decision_margin_us": d.pop("min_decision_margin_us"), "min_decision": d.pop("min_decision"),
