@@ -1,5 +1,5 @@
 # spiking-rtod-rig: native board modules (scikit-build-core calls this; the
-# rig's fast rebuild, rtod_emu.native, configures it into build/native).
+# rig's fast rebuild, rtod_link.native, configures it into build/native).
 #
 # Each firmware image = its sketch + the rtod_link library + the rig's
 # Arduino core (emu/core), compiled natively into one pybind11 module
@@ -301,13 +301,15 @@ unset(RTOD_MODULE_LISTED)
 # emulator in C++ (parts, nets, trace), an exact port of the Python models.
 # Floating point as Python's: IEEE double, no FMA contraction. It links the
 # link library for decoding frames into trace records, and carries a
-# manifest like the images (rtod_emu.native rebuilds it when stale).
+# manifest like the images (rtod_link.native rebuilds it when stale).
 set(RTOD_KERNEL_DIR "${RTOD_SRC}/emu/kernel")
 file(GLOB RTOD_KERNEL_SOURCES CONFIGURE_DEPENDS "${RTOD_KERNEL_DIR}/*.cpp")
 file(GLOB RTOD_KERNEL_FILES CONFIGURE_DEPENDS "${RTOD_KERNEL_DIR}/*.cpp" "${RTOD_KERNEL_DIR}/*.h")
 # A native module that is not a firmware image (the kernel, the simavr
 # board): its identity header and manifest from the files it is built from
-# (firmware/build_id.py), the manifest copied beside the module and installed.
+# (firmware/build_id.py), the manifest copied beside the module and installed
+# (into rtod_emu, or the package given after the name: rtod_link.native
+# RIG_MODULES says the same).
 function(rtod_identity NAME SKETCH BOARD)
   set(gen "${CMAKE_CURRENT_BINARY_DIR}/_${NAME}")
   add_custom_command(
@@ -320,12 +322,16 @@ function(rtod_identity NAME SKETCH BOARD)
 endfunction()
 function(rtod_identity_install NAME)
   set(gen "${CMAKE_CURRENT_BINARY_DIR}/_${NAME}")
+  set(pkg rtod_emu)
+  if(ARGC GREATER 1)
+    set(pkg "${ARGV1}")
+  endif()
   add_custom_command(TARGET _${NAME} POST_BUILD
     COMMAND "${CMAKE_COMMAND}" -E copy_if_different "${gen}/_${NAME}.manifest.json"
             "$<TARGET_FILE_DIR:_${NAME}>/_${NAME}.manifest.json"
     VERBATIM)
-  install(TARGETS _${NAME} LIBRARY DESTINATION rtod_emu)
-  install(FILES "${gen}/_${NAME}.manifest.json" DESTINATION rtod_emu)
+  install(TARGETS _${NAME} LIBRARY DESTINATION ${pkg})
+  install(FILES "${gen}/_${NAME}.manifest.json" DESTINATION ${pkg})
 endfunction()
 
 set(kgen "${CMAKE_CURRENT_BINARY_DIR}/_kernel")
@@ -339,22 +345,25 @@ rtod_identity_install(kernel)
 # rtod_host.pynn's tick path (host/pynn_kernel): the LIF neuron update and
 # the static synapses' delivery, an exact port of the engine's numpy path
 # (which stays as the oracle). IEEE double as numpy: no FMA contraction.
-# Loaded like the kernel (rtod_emu.native.load_rig_module("pynn"): rebuilt
-# when stale).
+# Loaded like the kernel (rtod_link.native.load_rig_module("pynn"): rebuilt
+# when stale), installed as rtod_host._pynn (the host's, not the emulator's).
 set(RTOD_PYNN_DIR "${RTOD_SRC}/host/pynn_kernel")
 file(GLOB RTOD_PYNN_FILES CONFIGURE_DEPENDS "${RTOD_PYNN_DIR}/*.cpp" "${RTOD_PYNN_DIR}/*.h")
 rtod_identity(pynn host/pynn_kernel PYNN ${RTOD_PYNN_FILES})
 pybind11_add_module(_pynn MODULE NO_EXTRAS "${RTOD_PYNN_DIR}/pynn_kernel.cpp"
   "${CMAKE_CURRENT_BINARY_DIR}/_pynn/rtod_build_id.h")
+# the identity header is included (MODULE_HASH): a new identity relinks the
+# module, so the manifest beside it (POST_BUILD) is never older than the build
+target_include_directories(_pynn PRIVATE "${CMAKE_CURRENT_BINARY_DIR}/_pynn")
 target_compile_options(_pynn PRIVATE -O2 -Wall -Wextra -ffp-contract=off -fno-fast-math)
 set_target_properties(_pynn PROPERTIES CXX_VISIBILITY_PRESET hidden)
-rtod_identity_install(pynn)
+rtod_identity_install(pynn rtod_host)
 
 # The real-binary tier (emu/simavr): the Romeo's AVR ELF on libsimavr
 # (Debian simavr + libsimavr-dev + libelf-dev) behind the board interface,
 # one module copy per board like the firmware images. Skipped, with a
 # message, on a machine without libsimavr; it carries a manifest like the
-# kernel (rtod_emu.native rebuilds it when stale).
+# kernel (rtod_link.native rebuilds it when stale).
 find_package(PkgConfig QUIET)
 if(PkgConfig_FOUND)
   pkg_check_modules(SIMAVR IMPORTED_TARGET simavr)
@@ -383,7 +392,7 @@ install(FILES firmware/romeo_ble/config.h DESTINATION rtod_emu/fwconfig RENAME r
 install(FILES firmware/huzzah32/config.h DESTINATION rtod_emu/fwconfig RENAME huzzah32.h)
 install(FILES firmware/romeo_multi/config.h DESTINATION rtod_emu/fwconfig RENAME romeo_multi.h)
 
-# Coverage build (gcov): rtod_emu.native configures build/coverage with
+# Coverage build (gcov): rtod_link.native configures build/coverage with
 # RTOD_COVERAGE=ON when the rig runs with RTOD_COVERAGE=1 (`make coverage`);
 # the normal build never has it. tools/rtod_tools/coverage/README.md
 option(RTOD_COVERAGE "gcov instrumentation of every native module (build/coverage)" OFF)
@@ -391,7 +400,7 @@ if(RTOD_COVERAGE)
   include("${RTOD_SRC}/tools/rtod_tools/coverage/coverage.cmake")
 endif()
 
-# Sanitizer build (`make test-asan`): rtod_emu.native configures build/asan
+# Sanitizer build (`make test-asan`): rtod_link.native configures build/asan
 # with RTOD_SANITIZE=ON when the rig runs with RTOD_SANITIZE=1. Every native
 # module (both cores, the kernel) with AddressSanitizer and UBSan; a report
 # aborts (no recovery), so a run with reports cannot pass.

@@ -15,7 +15,7 @@ STAMP := build/.setup-stamp
 .PHONY: setup demo test lint test-asan bench firmware fuzz coverage coverage-ci mutate clean
 setup: $(STAMP)
 # not the firmware or core sources: an edit there is rebuilt by the rig's
-# stale-module guard (rtod_emu.native) in build/native, which setup shares
+# stale-module guard (rtod_link.native) in build/native, which setup shares
 $(STAMP): CMakeLists.txt pyproject.toml tools/setup.sh
 	PY=$(PY) tools/setup.sh
 	@mkdir -p build && touch $@

@@ -21,7 +21,7 @@ File keys are relative to their root ("sketch/config.h", "rtod_link/...",
 Used three ways: by CMake and avr.mk at build time (`header`, `manifest`
 subcommands write rtod_build_id.h and <image>.manifest.json, rewriting them
 only when their content changes), and imported by the rig at run time
-(rtod_emu.native, rtod_tools) to compare a build with the tree.
+(rtod_link.native, rtod_tools) to compare a build with the tree.
 """
 from __future__ import annotations
 

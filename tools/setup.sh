@@ -55,11 +55,11 @@ if [ ! -d "$EX/usr/share/doc/arduino/examples" ] && [ ! -d /usr/share/doc/arduin
 fi
 
 # The build tools go into this environment (not only pip's isolated build):
-# the rig rebuilds a changed firmware image itself (emu/rtod_emu/native.py)
+# the rig rebuilds a changed firmware image itself (rtod_link.native)
 echo "setup: pip install build tools (scikit-build-core, pybind11, ninja)" >&2
 $PY -m pip install -q --disable-pip-version-check "scikit-build-core>=0.10" "pybind11>=2.12" "ninja>=1.11"
 echo "setup: pip install -e .[$EXTRAS] (builds the native board modules in build/native)" >&2
-# build/native is also the rig's build folder: hold its lock (rtod_emu.native)
+# build/native is also the rig's build folder: hold its lock (rtod_link.native)
 # while pip builds there; a failed build says its first compiler error first
 mkdir -p build/native
 log=build/native/logs/setup.log
@@ -67,12 +67,12 @@ mkdir -p "$(dirname "$log")"
 lock=(); command -v flock >/dev/null && lock=(flock build/native/.rtod-build.lock)
 set +e
 "${lock[@]}" $PY -m pip install -v --disable-pip-version-check --no-build-isolation -e ".[$EXTRAS]" 2>&1 |
-  $PY emu/rtod_emu/build_log.py --tee "$log" --label "setup build"
+  $PY firmware/rtod_link/python/rtod_link/build_log.py --tee "$log" --label "setup build"
 rc=${PIPESTATUS[0]}
 set -e
 if [ "$rc" != 0 ]; then
   echo "setup: the install failed:" >&2
-  $PY emu/rtod_emu/build_log.py "$log" >&2
+  $PY firmware/rtod_link/python/rtod_link/build_log.py "$log" >&2
   exit 1
 fi
 # the editable finder module must not make pytest warn in every suite (rtod_tools/dev_install.py)

@@ -19,9 +19,9 @@ import tempfile
 from pathlib import Path
 from typing import Any, Iterable, NamedTuple
 
-from . import native
+from rtod_link import native
 from .images import IMAGES, is_sketch_image
-from .native import NativeModuleMissing, StaleFirmware
+from rtod_link.native import NativeModuleMissing, StaleFirmware
 
 __all__ = [
     "BUILD_COMMAND",
@@ -126,7 +126,7 @@ def preloaded() -> int:
 
 def load_module(image: str, module_file: str | os.PathLike | None = None):
     """Load a fresh private copy of the image's native module, after checking
-    that it was built from the current sources (rtod_emu.native); or, with
+    that it was built from the current sources (rtod_link.native); or, with
     `module_file`, of that built module (a firmware variant built from
     another sketch folder: rtod_emu.native.build_variant), under the image
     name its manifest gives. A copy `preload`ed before is taken first."""

@@ -21,8 +21,8 @@ _BASE = {"romeo_multi": "romeo_ble"}
 
 def _search(sketch: str) -> list[Path]:
     """The source tree's config.h (the one the native modules are built
-    from, rtod_emu.native), then the copy an installed wheel carries."""
-    from .native import source_tree
+    from, rtod_link.native), then the copy an installed wheel carries."""
+    from rtod_link.native import source_tree
 
     tree = source_tree()
     out = [tree / "firmware" / sketch / "config.h"] if tree is not None else []

@@ -143,7 +143,7 @@ def search_folders(sketch: Path, extra: list[str | Path] | tuple = ()) -> list[P
 
 def _rig_headers(board: str) -> set[str]:
     """Header names the rig's own include path answers for this board."""
-    from . import native
+    from rtod_link import native
 
     names: set[str] = set()
     dirs = [_CORE]

@@ -180,7 +180,7 @@ class IrRanger(_Part):
         self.last = (None, 0.0, 0)   # (distance_m, volts, counts) of the latest reading
 
     def attach(self, robot) -> None:
-        from .native import load_rig_module
+        from rtod_link.native import load_rig_module
 
         super().attach(robot)
         K = load_rig_module("kernel")

@@ -96,7 +96,7 @@ class EmulatedRobot:
                  random_seed: int | None = None):
         from rtod_link.trace import Trace
 
-        from .native import load_rig_module
+        from rtod_link.native import load_rig_module
 
         K = load_rig_module("kernel")
         self.scn = scn

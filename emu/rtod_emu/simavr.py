@@ -5,7 +5,7 @@ and writes `<image>.manifest.json` beside it (firmware/build_id.py: the
 firmware id of the sources it was built from). The simavr Romeo
 (emu/simavr, module `rtod_emu._simavr`, loaded by `Board(image,
 core="simavr")`) runs that ELF, so the rig must never run a stale one, the
-same rule as for native modules (rtod_emu.native):
+same rule as for native modules (rtod_link.native):
 
 * an ELF is **current** when its manifest's firmware id equals the tree's
   and no file it is built from (the sketch folder, the rtod_link library,
@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 from .images import ROMEO_CORES
-from .native import FirmwareBuildError, NativeModuleMissing, StaleFirmware, build_id_module, source_tree
+from rtod_link.native import FirmwareBuildError, NativeModuleMissing, StaleFirmware, build_id_module, source_tree
 
 __all__ = ["AVR_IMAGES", "CORES", "elf_path", "check_elf", "ensure_elf", "symbol_address", "REBUILDS"]
 
@@ -128,7 +128,7 @@ def ensure_elf(image: str) -> tuple[Path, dict]:
         fcntl.flock(lock, fcntl.LOCK_EX)
         m, why_now = check_elf(image, tree)   # another process may have built it meanwhile
         if why_now:
-            from . import build_log
+            from rtod_link import build_log
 
             log = build / "logs" / f"{image}.log"
             rc, out = build_log.run(["make", "-s", "-C", str(tree / "firmware"), image], tree, log,

@@ -5,7 +5,7 @@ files, as the Arduino IDE opens it) becomes the image
 ``sketch_<board>_<12 hex of its absolute path>``, built by the same CMake
 function as the rig's own images (`rtod_board_module`, CMakeLists.txt) into
 the rig's build folder and checked by the same stale-firmware guard
-(`rtod_emu.native`: a module is used only while its module hash matches the
+(`rtod_link.native`: a module is used only while its module hash matches the
 sources, else it is rebuilt). The folders known to the build are listed in
 ``<tree>/build/native/rtod_sketches.cmake``, which CMakeLists.txt includes;
 this module adds a folder there when it is built. A listed sketch is built
@@ -24,7 +24,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from . import libraries, native
+from rtod_link import native
+
+from . import libraries
+from . import native as emu_native
 
 __all__ = ["BOARDS", "SketchError", "sketch_image", "build_sketch", "run_sketch"]
 
@@ -62,9 +65,9 @@ def _register(tree: Path, image: str, folder: Path, board: str, libs) -> bool:
     """Add the folder to the build's sketch list (once) with its libraries
     (rtod_emu.libraries); True when the libraries changed."""
     bdir = native.native_build_dir(tree)
-    with native._build_lock(bdir):
+    with native.build_lock(bdir):
         changed = libraries.write_cmake(bdir, f"_{image}", libs, folder)
-        native.register_sketch(bdir, f"_{image}", folder, BOARDS[board])
+        emu_native.register_sketch(bdir, f"_{image}", folder, BOARDS[board])
     return changed
 
 

@@ -32,7 +32,7 @@ def test_example_builds_and_runs_ten_seconds(name):
     # loop() is never idle (each pass moves its counters, which the exact
     # fast-forward's memory check sees), so every pass runs: SerialEvent
     # takes ~80 s of CPU there against ~1 s
-    from rtod_emu.native import coverage_mode
+    from rtod_link.native import coverage_mode
 
     r = check_example(FOUND[name], "romeo", 10.0, timeout_s=600.0 if coverage_mode() else 120.0)
     assert r["status"] == "ok", r["detail"]

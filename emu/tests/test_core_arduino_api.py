@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from rtod_emu import native
+from rtod_emu import native as emu_native
+from rtod_link import native
 from rtod_emu.sketch import build_sketch, run_sketch, sketch_image
 
 SKETCHES = Path(__file__).resolve().parent / "sketches"
@@ -122,7 +123,7 @@ def test_not_a_sketch_folder_is_a_clear_error(tmp_path):
 
 
 def test_a_compile_error_names_the_ino_line(tmp_path):
-    from rtod_emu.native import FirmwareBuildError
+    from rtod_link.native import FirmwareBuildError
 
     d = tmp_path / "broken"
     d.mkdir()
@@ -134,7 +135,7 @@ def test_a_compile_error_names_the_ino_line(tmp_path):
                         r"scope.*", first), first
     assert log.startswith("full build log: ") and "ninja: build stopped" in Path(log.split(": ", 1)[1]).read_text()
     # it left the build's sketch list: it cannot break a later build
-    listed = (native.native_build_dir(native.source_tree()) / native.SKETCH_LIST).read_text()
+    listed = (native.native_build_dir(native.source_tree()) / emu_native.SKETCH_LIST).read_text()
     assert str(d) not in listed
 
 

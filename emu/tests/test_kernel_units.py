@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 from rtod_emu.models.motors import MOTOR_CODES, MOTOR_SETTLE_NS, MotorTracker
 from rtod_emu.models import HcSr04, MotorPins, ProfileSource, SpikeLine, UartChannel, profiles
 from rtod_emu.models.hcsr04 import Echo
-from rtod_emu.native import load_rig_module
+from rtod_link.native import load_rig_module
 
 K = load_rig_module("kernel")
 

@@ -18,7 +18,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rtod_emu.models import world as W
-from rtod_emu.native import load_rig_module
+from rtod_link.native import load_rig_module
 
 K = load_rig_module("kernel")
 

@@ -1,5 +1,6 @@
 """Never a stale board: a native module is used only when it was built from
-the sources in front of the rig (emu/rtod_emu/native.py). These tests work
+the sources in front of the rig (rtod_link.native; the sketch list and
+`python -m rtod_emu.native`: emu/rtod_emu/native.py). These tests work
 on a copy of the tree (RTOD_REPO), as a firmware developer's checkout."""
 from __future__ import annotations
 
@@ -161,10 +162,11 @@ def test_a_session_takes_its_temporary_sketches_off_the_list(tmp_path):
     test = t / "emu" / "tests" / "test_listed_once.py"
     test.write_text(
         "from rtod_emu import native\n"
+        "from rtod_link.native import native_build_dir, source_tree\n"
         "def test_register(tmp_path):\n"
         "    d = tmp_path / 's'\n    d.mkdir()\n    (d / 's.ino').write_text('void setup(){}\\nvoid loop(){}\\n')\n"
-        f"    native.register_sketch(native.native_build_dir(native.source_tree()), '_s', d, 'ROMEO')\n"
-        f"    assert '_s' in (native.native_build_dir(native.source_tree()) / native.SKETCH_LIST).read_text()\n")
+        f"    native.register_sketch(native_build_dir(source_tree()), '_s', d, 'ROMEO')\n"
+        f"    assert '_s' in (native_build_dir(source_tree()) / native.SKETCH_LIST).read_text()\n")
     r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(test)], cwd=t,
                        env=_env(t), capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]

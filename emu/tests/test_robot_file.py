@@ -68,7 +68,7 @@ def test_an_on_axis_mount_is_the_one_sensor_robots_arithmetic_bit_for_bit():
     scn = Scenario.load("e4_arena").with_overrides(duration_s=1.0)
     rob = EmulatedRobot(scn)
     rob.run_quanta(500 * MS)
-    from rtod_emu.native import load_rig_module
+    from rtod_link.native import load_rig_module
 
     K = load_rig_module("kernel")
     src = K.SonarArenaSource(rob.arena, rob.world)

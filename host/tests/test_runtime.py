@@ -358,7 +358,7 @@ def _scheduled_pair(tof_us, accelerated):
     for _ in range(2):
         be = reference_backend()
         if accelerated:
-            native = pytest.importorskip("rtod_emu.native")
+            native = pytest.importorskip("rtod_link.native")
             be.set_accelerator(native.load_rig_module("kernel").fixed_neuron_run)
         tr, link = open_link()
         stack = HostStack(link, be)

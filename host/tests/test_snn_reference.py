@@ -211,7 +211,7 @@ def test_run_idle_with_injections_and_first_spike(mode, accelerated):
         n, first, period = rnd.randrange(1, 300), rnd.randrange(0, 30), rnd.randrange(1, 12)
         a, b = ReferenceBackend(mode=mode), ReferenceBackend(mode=mode)
         if accelerated:
-            native = pytest.importorskip("rtod_emu.native")
+            native = pytest.importorskip("rtod_link.native")
             k = native.load_rig_module("kernel")
             b.set_accelerator(k.fixed_neuron_run if mode == "fixed" else k.float_neuron_run)
         for be in (a, b):

@@ -71,7 +71,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer calls")
     a = ap.parse_args(argv)
-    from rtod_emu.native import load_rig_module
+    from rtod_link.native import load_rig_module
     K = load_rig_module("kernel")
     nc = 200_000 if a.quick else 2_000_000     # C++ calls
     npy = 5_000 if a.quick else 50_000         # Python calls

@@ -12,7 +12,7 @@ exact: they do not move with the machine's load.
     python tools/bench/callgrind_e4.py                     # this tree
     python tools/bench/callgrind_e4.py --tree /tmp/base    # and another checkout, side by side
 
-A tree's modules are the ones `rtod_emu.native` finds for it (RTOD_REPO):
+A tree's modules are the ones `rtod_link.native` finds for it (RTOD_REPO):
 build them there first (`RTOD_REPO=/tmp/base python -m rtod_emu.native`).
 Needs valgrind. Takes a few minutes per tree.
 """

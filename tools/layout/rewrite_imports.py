@@ -36,6 +36,7 @@ MODULES = {
     "rtod_emu.cosim": "rtod_tools.cosim",
     # the `rtod host` command line (it offers the live view, rtod_tools.view)
     "rtod_host.cli_host": "rtod_tools.cli_host",
+    "rtod_emu.build_log": "rtod_link.build_log",
 }
 # (old module, name, new module)
 SYMBOLS = [
@@ -59,6 +60,13 @@ SYMBOLS = [
     ("rtod_tools.coverage.cli", "load_map", "rtod_tools.coverage.folders"),
     # the network spec (TOML) does not import the PyNN runner; the loader of both is the registry's
     ("rtod_host.snn.network", "load_network", "rtod_host.snn.registry"),
+    # the native-module service, below emu and host (issue 25: the host's
+    # PyNN tick loads its module through it); rtod_emu.native keeps the
+    # sketch list, the firmware variants and its command line
+    *[("rtod_emu.native", n, "rtod_link.native") for n in
+      ("NativeModuleMissing", "StaleFirmware", "FirmwareBuildError", "source_tree", "locate", "load_rig_module",
+       "rebuild", "tree_identity", "build_id_module", "read_manifest", "REBUILD_HINT", "REBUILDS",
+       "coverage_mode", "sanitize_mode", "native_build_dir", "build_log_path", "manifest_summary")],
     # the closed-loop tier comparison runs the host too: above both
     *[("rtod_emu.conformance", n, "rtod_tools.conformance_loop") for n in
       ("run_scenario", "SCENARIO_QUANTA", "SPIKE_WIDTH_TOLERANCE_NS", "_trace_payload_same", "_by_message",
@@ -70,6 +78,8 @@ PATHS = {
     "host/rtod_host/atomic.py": f"{LINK}/atomic.py",
     "emu/rtod_emu/cosim.py": "tools/rtod_tools/cosim.py",
     "host/rtod_host/cli_host.py": "tools/rtod_tools/cli_host.py",
+    "emu/rtod_emu/build_log.py": f"{LINK}/build_log.py",
+    "emu/tests/test_build_log.py": "firmware/tests/test_build_log.py",
 }
 # a moved file -> the package it was in (its relative imports meant that one)
 MOVED_FILES = {"tools/rtod_tools/cosim.py": "rtod_emu", "tools/rtod_tools/cli_host.py": "rtod_host"}

@@ -54,7 +54,7 @@ LIBRARY_GROUPS = ("EEPROM", "Wire", "SPI", "SoftwareSerial")
 
 
 def _tree() -> Path:
-    from rtod_emu import native
+    from rtod_link import native
 
     return native.source_tree() or Path.cwd()
 
@@ -69,7 +69,7 @@ def ide_examples_dir() -> Path | None:
 
 def all_examples() -> dict[str, Path]:
     """name ('01.Basics/Blink', 'EEPROM/eeprom_read') -> sketch folder."""
-    from rtod_emu.native import build_id_module
+    from rtod_link.native import build_id_module
 
     out: dict[str, Path] = {}
     ide = ide_examples_dir()
@@ -85,13 +85,13 @@ def all_examples() -> dict[str, Path]:
 
 
 def _check_here(folder: Path, board: str, seconds: float) -> dict:
-    from rtod_emu.native import FirmwareBuildError
+    from rtod_link.native import FirmwareBuildError
     from rtod_emu.sketch import run_sketch
 
     try:
         r = run_sketch(folder, board, seconds)
     except FirmwareBuildError as e:
-        # the message's first line is the first compiler error (rtod_emu.build_log)
+        # the message's first line is the first compiler error (rtod_link.build_log)
         return {"status": "build_error", "detail": str(e).splitlines()[0]}
     if r["firmware_error"]:
         return {"status": "firmware_error", "detail": r["firmware_error"]}

@@ -5,7 +5,7 @@
 Runs E1-E4 and the fault scenarios (WiFi loss and stalls, one-way loss, a
 cut wire, UART bit flips, UDP loss, duplicates and reordering) on the
 lockstep emulator with every native module (both boards' cores, the kernel)
-built with AddressSanitizer and UBSan (build/asan, rtod_emu.native
+built with AddressSanitizer and UBSan (build/asan, rtod_link.native
 RTOD_SANITIZE=1), each shortened to at most S virtual seconds (default 12:
 every scenario's events fall inside it, shifted where needed). A sanitizer
 report aborts the process (halt_on_error, no UBSan recovery) and is written

@@ -50,7 +50,7 @@ def _library_option(p) -> None:
 
 
 def _errors():
-    from rtod_emu.native import FirmwareBuildError, NativeModuleMissing, StaleFirmware
+    from rtod_link.native import FirmwareBuildError, NativeModuleMissing, StaleFirmware
     from rtod_emu.sketch import SketchError
 
     return (SketchError, FirmwareBuildError, NativeModuleMissing, StaleFirmware)

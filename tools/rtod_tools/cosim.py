@@ -178,7 +178,7 @@ class LockstepRig:
         self.host.clock = self._clock
         if self.fast_forward and hasattr(backend, "set_accelerator"):
             # the reference neuron's idle ticks in C++ (emu/kernel/neuron.cpp, exact)
-            from rtod_emu.native import load_rig_module
+            from rtod_link.native import load_rig_module
 
             K = load_rig_module("kernel")
             backend.set_accelerator(K.fixed_neuron_run if getattr(backend, "mode", "") == "fixed"

@@ -90,7 +90,7 @@ def add_romeo_core(p) -> None:
 
 # what a Romeo on simavr can fail with (stale ELF that cannot be rebuilt, a crash of the ELF)
 def run_errors():
-    from rtod_emu.native import FirmwareBuildError, NativeModuleMissing, StaleFirmware
+    from rtod_link.native import FirmwareBuildError, NativeModuleMissing, StaleFirmware
 
     return (StaleFirmware, FirmwareBuildError, NativeModuleMissing, RuntimeError)
 

@@ -127,7 +127,7 @@ def run(cmd: list[str], dry_run: bool, cwd: Path | None = None) -> int:
 
 
 def _build_id(repo: Path):
-    from rtod_emu.native import build_id_module
+    from rtod_link.native import build_id_module
 
     return build_id_module(repo)
 

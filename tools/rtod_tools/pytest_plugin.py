@@ -145,11 +145,10 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
                   for k in ("passed", "failed", "xfailed", "xpassed"))
         terminalreporter.write_line(f"rtod rig: target {o.target}: {ran} tests ran, "
                                     f"{len(st.get('skipped', []))} skipped (each with its reason: -rs)")
-    native = sys.modules.get("rtod_emu.native")
+    native = sys.modules.get("rtod_link.native")
     for image, changed, dt in getattr(native, "REBUILDS", []):
         what = ", ".join(changed[:4]) or "no module matched the sources"
-        kind = "native module" if image == "kernel" else "firmware image"
-        terminalreporter.write_line(f"rtod rig: rebuilt {kind} {image} ({what}) in {dt:.1f} s")
+        terminalreporter.write_line(f"rtod rig: rebuilt {native.module_kind(image)} {image} ({what}) in {dt:.1f} s")
 
 
 def pytest_sessionfinish(session, exitstatus):
@@ -160,11 +159,12 @@ def pytest_sessionfinish(session, exitstatus):
     base = getattr(factory, "_basetemp", None)   # None: this session made no temporary folder
     if base is None:
         return
-    from rtod_emu import native   # also for sketches built by child processes
+    from rtod_emu.native import forget_sketches_under   # also for sketches built by child processes
+    from rtod_link.native import NativeModuleMissing
 
     try:
-        native.forget_sketches_under(base)
-    except native.NativeModuleMissing:   # RTOD_REPO is not a tree: nothing of ours to tidy
+        forget_sketches_under(base)
+    except NativeModuleMissing:   # RTOD_REPO is not a tree: nothing of ours to tidy
         pass
 
 
@@ -273,7 +273,7 @@ def make_rig(request):
             ids = dict(pytest_bench.strategy(opts).ids)
         elif opts.confirm_firmware:
             ids = rigmod.check_firmware(r, scn.firmware, r.identify())
-        elif r.emu is not None:   # lockstep: the boards are this tree's modules (rtod_emu.native)
+        elif r.emu is not None:   # lockstep: the boards are this tree's modules (rtod_link.native)
             ids = {"romeo": f"{r.emu.robot.romeo.firmware_id:08x}", "huzzah32": f"{r.emu.robot.huzzah.firmware_id:08x}"}
         else:
             ids = {board: f"{fid:08x}" for board, (_, fid) in rigmod.expected_firmware_ids(scn.firmware).items()}

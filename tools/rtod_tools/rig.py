@@ -737,8 +737,8 @@ def expected_firmware_ids(romeo_image: str) -> dict:
     """{board: (image, firmware id)} of the local tree's builds of
     `romeo_image` and the HUZZAH32 bridge: what a robot flashed from this
     tree reports (the id covers the firmware sources only, so the native
-    build the rig has, checked fresh by rtod_emu.native, has the same)."""
-    from rtod_emu import native
+    build the rig has, checked fresh by rtod_link.native, has the same)."""
+    from rtod_link import native
 
     out = {}
     for board, image in (("romeo", romeo_image), ("huzzah32", "huzzah32")):

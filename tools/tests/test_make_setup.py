@@ -1,5 +1,5 @@
 """The developer loop of the root Makefile: a firmware or core edit is the
-stale guard's to rebuild (rtod_emu.native), never a reason to run setup again."""
+stale guard's to rebuild (rtod_link.native), never a reason to run setup again."""
 from __future__ import annotations
 
 import os

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from rtod_emu.native import load_rig_module
+from rtod_link.native import load_rig_module
 from rtod_emu.scenario import Scenario
 from rtod_link.trace import Kind
 from rtod_tools.cli import main

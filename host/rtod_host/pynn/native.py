@@ -1,4 +1,4 @@
-"""The engine's tick path in C++: `rtod_emu._pynn` (host/pynn_kernel,
+"""The engine's tick path in C++: `rtod_host._pynn` (host/pynn_kernel,
 built with the rig's other native modules and rebuilt when stale, like the
 co-simulation kernel).
 
@@ -35,11 +35,11 @@ _KERNEL = None
 
 
 def kernel():
-    """The native module (loaded once; rtod_emu.native checks it against the
-    sources and rebuilds it when stale)."""
+    """The native module (loaded once; rtod_link.native checks it against
+    the sources and rebuilds it when stale)."""
     global _KERNEL
     if _KERNEL is None:
-        from rtod_emu.native import load_rig_module
+        from rtod_link.native import load_rig_module
 
         _KERNEL = load_rig_module("pynn")
     return _KERNEL

@@ -65,7 +65,7 @@ def expected_id(board: str, image: str) -> int | None:
             except (SketchError, RuntimeError) as e:
                 raise StrategyError(f"cannot build the sketch {image} to learn its firmware id: {e}") from None
         return rigmod.expected_firmware_ids(image)["romeo"][1]
-    from rtod_emu import native
+    from rtod_link import native
 
     try:
         _, manifest = native.locate(image)

@@ -39,9 +39,7 @@ def build(t: Path) -> float:
     """Configure (once) and build every target of build/coverage."""
     t0 = time.perf_counter()
     os.environ["RTOD_COVERAGE"] = "1"
-    from rtod_emu import native
-
-    from rtod_emu import build_log
+    from rtod_link import build_log, native
 
     try:
         native.rebuild("kernel", t, ["coverage build"])   # configures build/coverage once
@@ -50,7 +48,7 @@ def build(t: Path) -> float:
     bdir = native.native_build_dir(t)
     # every module of the tree (the listed sketches are not part of `all`)
     log = native.build_log_path(bdir, "all")
-    with native._build_lock(bdir):
+    with native.build_lock(bdir):
         rc, out = build_log.run(["cmake", "--build", str(bdir)], t, log, "coverage build")
     if rc != 0:
         raise SystemExit(f"rtod coverage build: {build_log.failure_message(out, log)}")

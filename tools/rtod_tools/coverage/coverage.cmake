@@ -1,6 +1,6 @@
 # Coverage build of the native modules (tools/rtod_tools/coverage):
 # included at the end of the root CMakeLists.txt when RTOD_COVERAGE is ON,
-# which rtod_emu.native does for the build folder build/coverage only
+# which rtod_link.native does for the build folder build/coverage only
 # (RTOD_COVERAGE=1), so the normal build in build/native never carries it.
 #
 # Every target gets gcov instrumentation at -O0 (appended after the targets'

@@ -7,7 +7,7 @@ from pathlib import Path
 
 
 def tree() -> Path:
-    from rtod_emu.native import source_tree
+    from rtod_link.native import source_tree
 
     t = source_tree()
     if t is None:

@@ -23,7 +23,7 @@ this machine's Debian, so this is the rig's own small driver:
    - `sdl`  a statement deleted (expression statements and the statement
             controlled by an if; declarations, returns and jumps kept).
 3. Per mutant: the mutated file is written into the scratch tree, only the
-   images that contain it are rebuilt (rtod_emu.native, RTOD_REPO = the
+   images that contain it are rebuilt (rtod_link.native, RTOD_REPO = the
    scratch tree; a mutant that does not compile is `invalid`), and pytest
    runs the covering tests (fastest first, `-x`) against it, with a
    timeout of 5x their measured time + 60 s (`timeout`). A mutant on a line

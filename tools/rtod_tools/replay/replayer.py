@@ -50,7 +50,8 @@ def resolve_image(spec: str | None, recorded: str, board: str) -> tuple[str, Pat
     None: the recorded image, built from this tree; an image name; a built
     native module (.so); or a sketch folder, built as a variant of the
     recorded image (rtod_emu.native.build_variant)."""
-    from rtod_emu import native
+    from rtod_emu.native import build_variant
+    from rtod_link import native
     from rtod_emu.images import IMAGES
 
     if spec is None:
@@ -60,7 +61,7 @@ def resolve_image(spec: str | None, recorded: str, board: str) -> tuple[str, Pat
     p = Path(spec).expanduser()
     if p.is_dir():
         try:
-            return recorded, native.build_variant(p, like=recorded)
+            return recorded, build_variant(p, like=recorded)
         except (native.FirmwareBuildError, native.NativeModuleMissing, native.StaleFirmware) as e:
             raise ReplayError(f"{board} image {spec}: {e}") from None
     if p.is_file():

@@ -15,10 +15,10 @@ board's core is silent for half a minute when captured. Here:
 * `failure_message` is what a failed build reports: that first error as the
   first line, then the path of the full log.
 
-Used by rtod_emu.native (stale-guard rebuilds, `rtod sketch build/run`,
-firmware variants), `rtod coverage build` and tools/setup.sh (run as a
-script: `--tee` for the progress of pip's build, then the first error of
-its log).
+Used by rtod_link.native (stale-guard rebuilds), rtod_emu.native (`rtod
+sketch build/run`, firmware variants), `rtod coverage build` and
+tools/setup.sh (run as a script: `--tee` for the progress of pip's build,
+then the first error of its log).
 """
 from __future__ import annotations
 

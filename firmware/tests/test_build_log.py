@@ -1,11 +1,11 @@
 """Native builds that talk while they work and put the first error first
-(emu/rtod_emu/build_log.py)."""
+(firmware/rtod_link/python/rtod_link/build_log.py)."""
 from __future__ import annotations
 
 import sys
 from pathlib import Path
 
-from rtod_emu import build_log
+from rtod_link import build_log
 
 NINJA_FAILURE = """[0/4] Re-checking globbed directories...
 [1/10] rtod: identity of sketch_romeo_c7b28a7dc8f6
