@@ -24,11 +24,14 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "rtod_build_id.h"  // generated (firmware/build_id.py): the module's identity
+
 #if __has_include(<valgrind/callgrind.h>)
 #include <valgrind/callgrind.h>
 #define RTOD_HAVE_CALLGRIND 1
 #endif
 
+#include <algorithm>
 #include <cstdint>
 #include <stdexcept>
 #include <string>
@@ -334,6 +337,16 @@ class Synapses {
       if (ip_[i + 1] < ip_[i]) throw std::invalid_argument("pynn kernel: indptr is not ascending");
     for (size_t j = 0; j < n_syn_; j++)
       if (tgt_[j] < 0 || (size_t)tgt_[j] >= n_post) throw std::invalid_argument("pynn kernel: a target is out of range");
+    // rows whose targets ascend (what the connectors build: connections made
+    // per target, then ordered by source) can be delivered a chunk of the
+    // ring slot at a time (deliver_chunked)
+    ascending_ = true;
+    for (size_t i = 0; i < n_pre_ && ascending_; i++)
+      for (size_t j = (size_t)ip_[i] + 1; j < (size_t)ip_[i + 1]; j++)
+        if (tgt_[j] < tgt_[j - 1]) {
+          ascending_ = false;
+          break;
+        }
     if (py::isinstance<py::array>(weight)) {
       weight_arr_ = weight.cast<py::array>();
       if (fixed)
@@ -372,46 +385,88 @@ class Synapses {
 
   size_t size() const { return n_syn_; }
 
+  // the ring elements one pass of deliver_chunked covers (tests set it small)
+  size_t chunk() const { return chunk_; }
+  void set_chunk(size_t c) {
+    if (c < 1) throw std::invalid_argument("pynn kernel: chunk must be at least 1");
+    chunk_ = c;
+  }
+  bool ascending() const { return ascending_; }
+
  private:
-  // integer sums: the order of the additions does not matter. With a big
-  // network the rows come from memory (3e7 targets are 120 MB) and the
-  // targets scatter over a ring slot of n_post int64s: the next rows and
-  // the slots a few synapses ahead are prefetched.
-  void deliver_fixed(const int64_t* ix, size_t m, int64_t tick, int64_t* rg, int64_t mask) const {
+  // Integer sums: the order of the additions does not matter (int64 adds
+  // wrap modulo 2^64, commutative and associative), so any order gives the
+  // numpy path's bits. With a big network the targets scatter over a ring
+  // slot of n_post int64s (800 kB at 100 000 neurons: L2-sized, not L1)
+  // and the rows come from memory (3e7 targets are 120 MB). Constant
+  // delay, ascending rows and a slot larger than a chunk: deliver_chunked.
+  void deliver_fixed(const int64_t* ix, size_t m, int64_t tick, int64_t* rg, int64_t mask) {
     const size_t n = n_post_;
-    int64_t* row = rg + (size_t)((tick + const_d_) & mask) * n;
-    constexpr size_t ROWS_AHEAD = 4, SYN_AHEAD = 16;
-    for (size_t a = 0; a < m && a < ROWS_AHEAD; a++) prefetch_row(ix[a]);
-    for (size_t a = 0; a < m; a++) {
-      if (a + ROWS_AHEAD < m) prefetch_row(ix[a + ROWS_AHEAD]);
-      const size_t b = (size_t)ip_[ix[a]], e = (size_t)ip_[ix[a] + 1];
-      if (d_ == nullptr) {
-        const size_t ahead = e > SYN_AHEAD ? e - SYN_AHEAD : 0;
-        size_t j = b;
-        if (wi_ == nullptr) {
-          for (; j < ahead; j++) {
-            __builtin_prefetch(row + tgt_[j + SYN_AHEAD], 1);
-            row[tgt_[j]] += const_wi_;
-          }
-          for (; j < e; j++) row[tgt_[j]] += const_wi_;
-        } else {
-          for (; j < ahead; j++) {
-            __builtin_prefetch(row + tgt_[j + SYN_AHEAD], 1);
-            row[tgt_[j]] += wi_[j];
-          }
-          for (; j < e; j++) row[tgt_[j]] += wi_[j];
-        }
-      } else {
-        for (size_t j = b; j < e; j++)
-          rg[(size_t)((tick + d_[j]) & mask) * n + tgt_[j]] += (wi_ == nullptr ? const_wi_ : (int64_t)wi_[j]);
+    if (d_ == nullptr) {
+      int64_t* row = rg + (size_t)((tick + const_d_) & mask) * n;
+      if (ascending_ && n > chunk_ && m > 1) {
+        if (wi_ == nullptr)
+          deliver_chunked<true>(ix, m, row);
+        else
+          deliver_chunked<false>(ix, m, row);
+        return;
       }
+      for (size_t a = 0; a < m; a++) {
+        const size_t b = (size_t)ip_[ix[a]], e = (size_t)ip_[ix[a] + 1];
+        if (wi_ == nullptr)
+          for (size_t j = b; j < e; j++) row[tgt_[j]] += const_wi_;
+        else
+          for (size_t j = b; j < e; j++) row[tgt_[j]] += wi_[j];
+      }
+      return;
     }
+    for (size_t a = 0; a < m; a++)
+      for (size_t j = (size_t)ip_[ix[a]], e = (size_t)ip_[ix[a] + 1]; j < e; j++)
+        rg[(size_t)((tick + d_[j]) & mask) * n + tgt_[j]] += (wi_ == nullptr ? const_wi_ : (int64_t)wi_[j]);
   }
 
-  void prefetch_row(int64_t i) const {
-    const int32_t* p = tgt_ + ip_[i];
-    const int32_t* e = tgt_ + ip_[i + 1];
-    for (int k = 0; k < 4 && p < e; k++, p += 16) __builtin_prefetch(p);
+  // The tick's rows a chunk of the slot at a time: every row's cursor moves
+  // through its (ascending) targets below the chunk's end, so each pass
+  // touches chunk_ ring elements (64 kB: L1/L2-resident) instead of
+  // scattering over the whole slot. The per-row cursors are scratch kept
+  // between calls (no allocation per tick once grown).
+  template <bool CONST_W>
+  void deliver_chunked(const int64_t* ix, size_t m, int64_t* row) {
+    if (cur_.size() < m) {
+      cur_.resize(m);
+      end_.resize(m);
+    }
+    size_t* cur = cur_.data();
+    size_t* end = end_.data();
+    size_t live = 0;  // rows with targets left, packed to the front
+    for (size_t a = 0; a < m; a++) {
+      const size_t b = (size_t)ip_[ix[a]], e = (size_t)ip_[ix[a] + 1];
+      if (b < e) {
+        cur[live] = b;
+        end[live] = e;
+        live++;
+      }
+    }
+    const int64_t w = const_wi_;
+    constexpr size_t ROWS_AHEAD = 16;
+    for (size_t lo = 0; lo < n_post_ && live; lo += chunk_) {
+      const int32_t hi = (int32_t)std::min(n_post_, lo + chunk_);
+      size_t keep = 0;
+      for (size_t a = 0; a < live; a++) {
+        // the row a few ahead: where its run in this chunk starts (each run
+        // is a cache line or two of a row somewhere in the 120 MB of targets)
+        if (a + ROWS_AHEAD < live) __builtin_prefetch(tgt_ + cur[a + ROWS_AHEAD]);
+        size_t j = cur[a];
+        const size_t e = end[a];
+        for (; j < e && tgt_[j] < hi; j++) row[tgt_[j]] += CONST_W ? w : (int64_t)wi_[j];
+        if (j < e) {  // the row goes on in a later chunk
+          cur[keep] = j;
+          end[keep] = e;
+          keep++;
+        }
+      }
+      live = keep;
+    }
   }
 
   // float sums round: numpy's order. _scatter_add takes bincount (the sums
@@ -459,6 +514,9 @@ class Synapses {
   const int32_t* d_ = nullptr;
   int64_t const_wi_ = 0, const_d_ = 0;
   size_t n_pre_ = 0, n_syn_ = 0, n_post_;
+  bool ascending_ = true;
+  size_t chunk_ = 8192;                 // int64 ring elements per pass: 64 kB
+  std::vector<size_t> cur_, end_;       // deliver_chunked's row cursors (scratch)
   std::vector<double> acc_;  // float64: the bincount sums (dense case), zero between calls
 };
 
@@ -480,6 +538,7 @@ void bind_lif(py::module_& m, const char* name) {
 
 PYBIND11_MODULE(_pynn, m) {
   m.doc() = "rtod_host.pynn's tick path in C++ (host/pynn_kernel): LIF exp neurons, static synapse delivery.";
+  m.attr("MODULE_HASH") = RTOD_MODULE_HASH;
   bind_lif<int64_t>(m, "FixedLif");
   bind_lif<double>(m, "FloatLif");
   m.attr("PARAMETERS") = py::make_tuple("R", "exp_TC", "T_refract", "v_rest", "v_reset", "v_thresh", "i_offset",
@@ -507,5 +566,7 @@ PYBIND11_MODULE(_pynn, m) {
       .def(py::init<bool, py::array, py::array, py::object, py::object, size_t>(), py::arg("fixed"),
            py::arg("indptr"), py::arg("target"), py::arg("weight"), py::arg("delay"), py::arg("n_post"))
       .def("deliver", &Synapses::deliver, py::arg("idx"), py::arg("tick"), py::arg("ring"), py::arg("mask"))
+      .def_property("chunk", &Synapses::chunk, &Synapses::set_chunk)
+      .def_property_readonly("ascending", &Synapses::ascending)
       .def("__len__", &Synapses::size);
 }

@@ -1,4 +1,4 @@
-"""rtod_host.pynn's C++ tick path (rtod_emu._pynn, rtod_host.pynn.native)
+"""rtod_host.pynn's C++ tick path (rtod_host._pynn, rtod_host.pynn.native)
 against the numpy path it was ported from: random networks (IF_curr_exp and
 IF_cond_exp populations with random and per-neuron parameters, Poisson and
 array sources, every kind of connector, constant and varying delays, both
@@ -137,6 +137,70 @@ def test_random_networks_native_equals_numpy(seed, mode, monkeypatch):
     _same(got, ref)
     if mode == "fixed":  # the plastic weights moved (and moved the same way on both paths)
         assert not np.array_equal(np.nan_to_num(ref["stdp"]), np.nan_to_num(_run_initial_stdp(seed, mode, monkeypatch)))
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_random_networks_chunked_delivery_equals_numpy(seed, monkeypatch):
+    """The same networks with the kernel's chunked delivery forced on every
+    static block (a pass covers 5 ring elements, so the populations of
+    20-120 neurons take many): bit for bit the numpy path's results."""
+    make = native.synapse_kernel
+    chunked = []
+
+    def small_chunks(b):
+        nat = make(b)
+        if nat:
+            nat.chunk = 5
+            chunked.append(nat.ascending)
+        return nat
+
+    ref, _, _ = _run(seed, "fixed", False, monkeypatch)
+    monkeypatch.setattr(native, "synapse_kernel", small_chunks)
+    got, _, b1 = _run(seed, "fixed", True, monkeypatch)
+    assert all(b1) and len(chunked) == len(b1)
+    assert sum(chunked) >= 5  # most connectors build ascending rows: those blocks took the chunked path
+    _same(got, ref)
+
+
+@pytest.mark.parametrize("weights", ["constant", "per-synapse"])
+@pytest.mark.parametrize("chunk", [1, 7, 64, 299, 300, 8192])
+def test_chunked_delivery_equals_numpy(weights, chunk):
+    """Rows with ascending targets (and repeats), a tick's spikes with
+    repeats, constant delay: the chunked delivery of every chunk size adds
+    exactly what the numpy path adds; a block with one descending row takes
+    the plain loop, with the same result."""
+    r = np.random.default_rng(chunk)
+    n_pre, n_post, n_syn = 200, 300, 5000
+    post = E.NeuronGroup(n_post, "post", "curr", "fixed", 1.0)
+    pre = E.InjectorGroup(n_pre, "pre")
+    pre_idx, post_idx = r.integers(0, n_pre, n_syn), r.integers(0, n_post, n_syn)
+    order = np.lexsort((post_idx, pre_idx))
+    pre_idx, post_idx = pre_idx[order], post_idx[order]
+    w = np.full(n_syn, 17) if weights == "constant" else r.integers(1, 900, n_syn)
+    post.set_ring_length(E.ring_length(3), 0)
+    base = r.integers(0, 100, post.rings.shape).astype(post.dtype)
+    idx = np.sort(np.concatenate([r.integers(0, n_pre, 150), [3, 3, 3]]))
+    for descending_row in (False, True):
+        if descending_row:  # row 3's targets reversed: not ascending any more
+            a, b = np.searchsorted(pre_idx, 3), np.searchsorted(pre_idx, 3, side="right")
+            assert b - a > 2 and post_idx[a] < post_idx[b - 1]
+            post_idx = post_idx.copy()
+            post_idx[a:b] = post_idx[a:b][::-1]
+        out = []
+        for use_native in (False, True):
+            blk = E.SynapseBlock(pre, post, E.EXC, pre_idx, post_idx, w, np.full(n_syn, 2))
+            if use_native:
+                blk._nat = native.synapse_kernel(blk)
+                blk._nat.chunk = chunk
+                assert blk._nat.ascending is not descending_row
+            else:
+                blk._nat = False
+            post.rings = base.copy()
+            for tick in (5, 6):
+                blk.deliver(idx, tick)
+            out.append(post.rings.copy())
+        _same(out[1], out[0])
+        assert not np.array_equal(out[0], base)
 
 
 def _run_initial_stdp(seed, mode, monkeypatch):
