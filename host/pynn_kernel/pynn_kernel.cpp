@@ -427,7 +427,7 @@ class Synapses {
 
   // The tick's rows a chunk of the slot at a time: every row's cursor moves
   // through its (ascending) targets below the chunk's end, so each pass
-  // touches chunk_ ring elements (64 kB: L1/L2-resident) instead of
+  // touches chunk_ ring elements (128 kB: L2-resident, 32 pages) instead of
   // scattering over the whole slot. The per-row cursors are scratch kept
   // between calls (no allocation per tick once grown).
   template <bool CONST_W>
@@ -515,7 +515,7 @@ class Synapses {
   int64_t const_wi_ = 0, const_d_ = 0;
   size_t n_pre_ = 0, n_syn_ = 0, n_post_;
   bool ascending_ = true;
-  size_t chunk_ = 8192;                 // int64 ring elements per pass: 64 kB
+  size_t chunk_ = 16384;                // int64 ring elements per pass: 128 kB
   std::vector<size_t> cur_, end_;       // deliver_chunked's row cursors (scratch)
   std::vector<double> acc_;  // float64: the bincount sums (dense case), zero between calls
 };

@@ -163,7 +163,7 @@ def test_random_networks_chunked_delivery_equals_numpy(seed, monkeypatch):
 
 
 @pytest.mark.parametrize("weights", ["constant", "per-synapse"])
-@pytest.mark.parametrize("chunk", [1, 7, 64, 299, 300, 8192])
+@pytest.mark.parametrize("chunk", [1, 7, 64, 299, 300, 16384])
 def test_chunked_delivery_equals_numpy(weights, chunk):
     """Rows with ascending targets (and repeats), a tick's spikes with
     repeats, constant delay: the chunked delivery of every chunk size adds
