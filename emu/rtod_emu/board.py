@@ -20,8 +20,10 @@ from pathlib import Path
 from typing import Any, Iterable, NamedTuple
 
 from rtod_link import native
-from .images import IMAGES, is_sketch_image
 from rtod_link.native import NativeModuleMissing, StaleFirmware
+
+from . import native as _sketch_list  # noqa: F401  (its build-failure hook: a listed sketch that fails leaves the list)
+from .images import IMAGES, is_sketch_image
 
 __all__ = [
     "BUILD_COMMAND",
