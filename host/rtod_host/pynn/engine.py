@@ -23,6 +23,11 @@ sources) and STDP (PlasticBlock) follow the same order; docs/snn.md
 ("sPyNNaker 7.4.1's models") has their formulas. Groups of up to SMALL_N
 LIF neurons take a scalar path with the same operations (_update_small).
 
+The tick of IF_curr_exp / IF_cond_exp groups and the delivery of static
+synapse blocks run in C++ (rtod_host.pynn.native, host/pynn_kernel), an
+exact port of the numpy code here, which stays as its oracle and runs the
+rest.
+
 A spike emitted at tick t over a synapse of d ticks is added to ring slot
 t + d of the target's receptor. Rings are a power of two > the largest
 incoming delay long, so any integer delay works (sPyNNaker reaches delays
@@ -36,6 +41,7 @@ from typing import Callable
 import numpy as np
 
 from ..snn import fixed as fx
+from . import native as _native
 from . import plasticity as _P
 
 MODES = ("fixed", "float64")
@@ -173,6 +179,20 @@ class SignalLog:
         self.entries = []
 
 
+def _sorted_unique(idx: np.ndarray) -> np.ndarray:
+    """np.unique(idx) without its sort (or hash) when idx is ascending
+    already, as a tick's spikes mostly are (np.unique of 3 000 indices costs
+    ~0.2 ms, a tenth of a 100 000-neuron tick)."""
+    if idx.size < 2:
+        return np.array(idx, dtype=np.int64)
+    d = idx[1:] > idx[:-1]
+    if d.all():
+        return np.array(idx, dtype=np.int64)
+    if (idx[1:] >= idx[:-1]).all():
+        return np.array(idx[np.concatenate(([True], d))], dtype=np.int64)
+    return np.unique(idx)
+
+
 class Group:
     """One population's part of the engine."""
 
@@ -188,7 +208,7 @@ class Group:
 
     def log_spikes(self, tick: int, idx: np.ndarray) -> None:
         if self.record_spikes and idx.size:
-            self.spike_log.append((tick, np.unique(idx)))
+            self.spike_log.append((tick, _sorted_unique(idx)))
 
     def clear_recording(self) -> None:
         self.spike_log = []
@@ -416,6 +436,7 @@ class NeuronGroup(Group):
         self.probe: Callable | None = None  # called with (tick, V, gsyn_exc) of neuron 0
         self.fast_input = -1
         self.small = False
+        self._nat = None  # the C++ kernel's group (rtod_host.pynn.native), False: numpy; None: not decided
         for var in ("v", "gsyn_exc", "gsyn_inh") + (("u",) if neuron == "izk" else ()):
             self.signals[var] = SignalLog()
 
@@ -461,6 +482,7 @@ class NeuronGroup(Group):
             vr = int(np.max(np.abs(np.asarray(self._v_rest))))
             self.fast_input = ((FAST_V - vr) << 15) // max(r, 1) if vr < FAST_V else -1
         self._prepare_small()
+        self._nat = None  # the kernel takes the new constants at the next tick
 
     def _lif_constants(self, params: dict) -> None:
         n = self.n
@@ -788,6 +810,11 @@ class NeuronGroup(Group):
     def update(self, tick: int) -> np.ndarray:
         if self.small and not self.sources:
             return self._update_small(tick)
+        nat = self._nat
+        if nat is None:
+            nat = self._nat = _native.lif_kernel(self)
+        if nat:
+            return _native.lif_tick(self, nat, tick)
         k = tick & self.mask
         rings = self.rings
         for r in (EXC, INH):
@@ -964,6 +991,7 @@ class SynapseBlock:
         self.max_delay = int(d.max()) if d.size else 1
         self.const_delay = int(d[0]) if d.size and (d == d[0]).all() else None
         self.delay = d.astype(np.int32) if small else d
+        self._nat = None  # the C++ kernel's block (rtod_host.pynn.native), False: numpy; None: not decided
 
     def __len__(self) -> int:
         return len(self.target)
@@ -990,6 +1018,13 @@ class SynapseBlock:
         return np.cumsum(step, dtype=self.idx_dtype)
 
     def deliver(self, idx: np.ndarray, tick: int) -> None:
+        nat = self._nat
+        if nat is None:
+            nat = self._nat = _native.synapse_kernel(self)
+        if nat:
+            post = self.post
+            nat.deliver(idx, tick, post.rings[self.receptor], post.mask)
+            return
         sel = self.rows(idx)
         if sel is None:
             return
