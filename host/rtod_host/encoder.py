@@ -188,5 +188,10 @@ class SonarInjectors:
         for s in self.sonars:
             s.passed(now_ms)
 
+    def fire_through(self, now_ms: int) -> list[int]:
+        """Injector.fire_through for each sonar; returns the ticks at which
+        any fired (in order, each once: tick() is True once per tick)."""
+        return sorted(set().union(*(s.fire_through(now_ms) for s in self.sonars)))
+
     def next_spike_ms(self) -> int:
         return min(s.next_spike_ms() for s in self.sonars)

@@ -161,8 +161,11 @@ class HostStack:
         run_scheduled and next_output_ms are available."""
         return callable(getattr(self.backend, "first_spike", None))
 
-    def _schedule(self) -> tuple[int, int]:
-        """The injector's next spikes as tick offsets from now: (first, period)."""
+    def _schedule(self):
+        """The injector's next spikes as tick offsets from now: (first,
+        period), or one such per sonar (SonarInjectors)."""
+        if self.sonars > 1:
+            return [(max(0, s.next_spike_ms() - self.t_ms), s.isi_ticks) for s in self.injector.sonars]
         return max(0, self.injector.next_spike_ms() - self.t_ms), self.injector.isi_ticks
 
     def run_scheduled(self, n: int) -> int:

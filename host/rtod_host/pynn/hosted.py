@@ -19,6 +19,10 @@ call ends the script there (HandOver), and everything under
   script's receive callbacks (label, T, ids) synchronously. The script's
   init callbacks run once; its start/resume callbacks do not (the rig's
   encoder is the spike source); pause/stop callbacks run at close();
+  a network that is the two-neuron network replicated (one injector
+  neuron -> one IF_curr_exp neuron per sonar, no callbacks or recording)
+  runs on the reference arithmetic instead, with the host stack's bulk
+  paths (pairs.py; the same results tick for tick);
 - `script_spec` describes the script as a NetworkSpec (what the reference,
   nest and spinnaker backends run) when it is the two-neuron topology:
   one SpikeInjector neuron -> one excitatory connection -> one IF_curr_exp
@@ -42,6 +46,7 @@ import numpy as np
 
 from ..snn.base import Recording
 from ..snn.network import CELL_KEYS, NetworkError, NetworkSpec
+from .pairs import pair_bank
 
 DEFAULT_SCRIPT = Path(__file__).resolve().parent / "networks" / "two_neuron.py"
 RUN_NAME = "__rtod_network__"
@@ -224,7 +229,7 @@ class ScriptBackend:
     name = "pynn-rtod"
 
     def __init__(self, spec: NetworkSpec | None = None, mode: str = "fixed", script: str | None = None,
-                 injector: str | None = None, injector_neurons=(0,), record: bool = True):
+                 injector: str | None = None, injector_neurons=(0,), record: bool = True, reduce_pairs: bool = True):
         from .simulator import state
 
         if script is None:
@@ -262,6 +267,13 @@ class ScriptBackend:
                 self._v.append(v)
                 self._g.append(g)
             first_out.probe = probe
+        # the two-neuron network (replicated per sonar) on the reference
+        # arithmetic, with its bulk paths (pairs.py; reduce_pairs=False: the engine)
+        self._bank = pair_bank(state, net, self._neurons.tolist(), self.mode, record) if reduce_pairs else None
+        if self._bank is not None:
+            bank = self._bank
+            self.run_idle, self.first_spike, self.quiet = bank.run_idle, bank.first_spike, bank.quiet
+            self.set_accelerator = bank.set_accelerator
         self._closed = False
 
     def _apply_spec(self, spec: NetworkSpec) -> None:
@@ -302,22 +314,33 @@ class ScriptBackend:
         return [q for q, _ in self._net.outputs]
 
     @property
+    def reduced(self) -> bool:
+        """The network runs on the reference arithmetic (pairs.py)."""
+        return self._bank is not None
+
+    @property
     def t_ms(self) -> int:
-        return self._engine.tick
+        return self._engine.tick if self._bank is None else self._bank.t_ms
 
     def inject(self) -> None:
         """One spike of the injector's neurons during the current tick."""
+        if self._bank is not None:
+            return self._bank.inject()
         t = self._engine.tick
         self._engine.inject(self._inj_group, self._neurons, t)
         self._inputs.append(t)
 
     def inject_neurons(self, neurons) -> None:
         """Spikes of the given injector neurons during the current tick."""
+        if self._bank is not None:
+            return self._bank.inject_neurons(neurons)
         t = self._engine.tick
         self._engine.inject(self._inj_group, np.asarray(neurons, dtype=np.int64), t)
         self._inputs.append(t)
 
     def step(self) -> list[int]:
+        if self._bank is not None:
+            return self._bank.step()
         t = self._engine.tick
         out = self._state.tick_once(late=False)
         ids: list[int] = []
@@ -331,6 +354,8 @@ class ScriptBackend:
         return ids
 
     def recording(self) -> Recording:
+        if self._bank is not None:
+            return self._bank.recording()
         return Recording(times_ms=np.asarray(self._times, dtype=np.int64), v=np.asarray(self._v, dtype=np.float64),
                          gsyn_exc=np.asarray(self._g, dtype=np.float64),
                          spikes_ms=np.asarray(self._spikes, dtype=np.int64),

@@ -46,6 +46,9 @@ def _ring_buffer(delay_ticks: int, zero):
     return [zero] * size, size - 1
 
 
+NO_INJECTIONS = (-1, 1)   # a neuron run's schedule without injections
+
+
 def _run_native(accel, consts, state, ring, n, record, times, vs, gs, spikes, inputs, inject):
     """n ticks in one call of the native tick loop (`set_accelerator`), with
     the injections of `inject` (run_idle), recorded as the Python loop
@@ -53,8 +56,9 @@ def _run_native(accel, consts, state, ring, n, record, times, vs, gs, spikes, in
     result: None, or (tick index, [0]) for the tick that spiked (the last
     one run)."""
     t0 = state[0]
-    first, period = inject if inject is not None else (-1, 1)
-    t, V, I, rt, Vq, hit, v_rec, g_rec = accel(consts, state, ring, n, record, first, period)
+    first, period = inject if inject is not None else NO_INJECTIONS
+    (state,), hit, _, v_rec, g_rec = accel(consts, [state], [ring], n, record, [(first, period)])
+    t = state[0]
     if record:
         times.extend(range(t0, t))
         vs.extend(v_rec)
@@ -63,14 +67,13 @@ def _run_native(accel, consts, state, ring, n, record, times, vs, gs, spikes, in
             inputs.extend(range(t0 + first, t, period))
         if hit >= 0:
             spikes.append(t - 1)
-    return (t, V, I, rt, Vq), (None if hit < 0 else (hit, [0]))
+    return state, (None if hit < 0 else (hit, [0]))
 
 
 def _peek_native(accel, consts, state, ring, n, inject) -> int | None:
     """The offset of the first of n ticks (run as run_idle runs them) that
     spikes, or None; on a copy of the ring, the state left as it is."""
-    first, period = inject if inject is not None else (-1, 1)
-    hit = accel(consts, state, list(ring), n, False, first, period)[5]
+    hit = accel(consts, [state], [list(ring)], n, False, [inject if inject is not None else NO_INJECTIONS])[1]
     return None if hit < 0 else hit
 
 
@@ -205,6 +208,13 @@ class ReferenceBackend:
 
         consts = (R, eTC, dec, init, v_rest, v_reset, v_th, i_off, T_ref, shift, LV, LI, mask, w_units, d)
 
+        def native_state():
+            return (t, V, I, rt, Vq)
+
+        def set_native_state(state):
+            nonlocal t, V, I, rt, Vq
+            t, V, I, rt, Vq = state
+
         def run_idle(n: int, inject: tuple[int, int] | None = None):
             """n ticks with no input but `inject` (None, or (first, period):
             the injector fires at tick offsets first, first + period, ...,
@@ -252,6 +262,9 @@ class ReferenceBackend:
             m = max(V, (((I + i_off) * R) >> 15) + v_rest, ((i_off * R) >> 15) + v_rest)
             return m < v_th
 
+        # what the native tick loop takes and gives back (ReferenceBank runs
+        # several neurons in one call of it)
+        self._native = (consts, native_state, set_native_state)
         self.inject = inject
         self.step = step
         self.run_idle = run_idle
@@ -322,6 +335,13 @@ class ReferenceBackend:
 
         consts = (R, eTC, dec, init, float(v_rest), float(v_reset), float(v_th), float(i_off), T_ref, mask, w, d)
 
+        def native_state():
+            return (t, V, I, rt, None)
+
+        def set_native_state(state):
+            nonlocal t, V, I, rt
+            t, V, I, rt, _vq = state
+
         def run_idle(n: int, inject: tuple[int, int] | None = None):
             nonlocal t, V, I, rt
             accel = self._accel
@@ -349,6 +369,9 @@ class ReferenceBackend:
             m = max(V, (I + i_off) * R + v_rest, i_off * R + v_rest)
             return m + 1e-6 < v_th
 
+        # what the native tick loop takes and gives back (ReferenceBank runs
+        # several neurons in one call of it)
+        self._native = (consts, native_state, set_native_state)
         self.inject = inject
         self.step = step
         self.run_idle = run_idle
