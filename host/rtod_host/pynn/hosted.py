@@ -371,6 +371,10 @@ class ScriptBackend:
             return
         self._closed = True
         self._state._notify_stop()
+        # the script's live connections end with its network (else the next
+        # network a process loads binds them, callbacks and all)
+        for conn in self._net.connections:
+            conn.close()
         _close_network()
 
 
