@@ -191,7 +191,10 @@ class SonarInjectors:
     def fire_through(self, now_ms: int) -> list[int]:
         """Injector.fire_through for each sonar; returns the ticks at which
         any fired (in order, each once: tick() is True once per tick)."""
-        return sorted(set().union(*(s.fire_through(now_ms) for s in self.sonars)))
+        fired = [r for r in (s.fire_through(now_ms) for s in self.sonars) if r]
+        if len(fired) <= 1:
+            return list(fired[0]) if fired else []
+        return sorted(set().union(*fired))
 
     def next_spike_ms(self) -> int:
         return min(s.next_spike_ms() for s in self.sonars)

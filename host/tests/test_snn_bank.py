@@ -26,6 +26,17 @@ FIELDS = ("times_ms", "v", "gsyn_exc", "spikes_ms", "input_spikes_ms")
 ROBOT = ("192.168.4.1", 8888)
 
 
+@pytest.fixture(autouse=True)
+def _no_stray_connections():
+    """Live connections other tests left open bind to any later network
+    whose labels fit (the replica's rule), callbacks and all, and keep it
+    on the replica: close them."""
+    from rtod_host.pynn import external_devices
+
+    for conn in external_devices.open_connections():
+        conn.close()
+
+
 def _kernel():
     return pytest.importorskip("rtod_emu.native").load_rig_module("kernel")
 

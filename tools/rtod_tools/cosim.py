@@ -195,6 +195,7 @@ class LockstepRig:
         self._commands = sorted(scn.start_commands() if commands is None else list(commands), key=lambda c: c[0])
         self._host_cursor = HostCursor()
         self._romeo_obs: list = []   # the Romeo firmware's decision inputs (Board.take_observations)
+        self._decided = None   # (what they came from, the decisions): decisions()
         self.wall_s = 0.0
         for observe in RIG_OBSERVERS:
             observe(self)
@@ -459,8 +460,16 @@ class LockstepRig:
         romeo = self.robot.boards.get("romeo")   # a declaration may have none
         if romeo is not None:
             self._romeo_obs += romeo.take_observations()
+        # what they are derived from: the run's time, the observations, the
+        # records (DECISION records are not an input: run() adds them, then
+        # summary() asks again, and gets the same list without a second pass)
+        key = (self.t_ns, len(self._romeo_obs), len(self.trace.records))
+        if self._decided is not None and self._decided[0] == key:
+            return list(self._decided[1])
         recs = [r for r in self.trace.records if r[1] != Kind.DECISION]
-        return dec.from_trace(recs, self._romeo_obs, int(self.scn.sensor["echo_delay_us"] * 1000))
+        ds = dec.from_trace(recs, self._romeo_obs, int(self.scn.sensor["echo_delay_us"] * 1000))
+        self._decided = (key, ds)
+        return list(ds)
 
     def _trace_decisions(self) -> None:
         """DECISION records of the decisions within TRACE_MARGIN_US of their
@@ -475,6 +484,7 @@ class LockstepRig:
         for d in ds:
             if d.margin_us <= dec.TRACE_MARGIN_US:
                 self.trace.add(d.t_ns, Kind.DECISION, d.trace_data())
+        self._decided = ((self.t_ns, len(self._romeo_obs), len(self.trace.records)), ds)
 
     # ------------------------------------------------------------ reporting
     def summary(self) -> dict:

@@ -22,7 +22,6 @@ per tick with any injection.
 """
 from __future__ import annotations
 
-import heapq
 from typing import Sequence
 
 import numpy as np
@@ -53,6 +52,10 @@ class ReferenceBank:
         self._spikes: list[int] = []
         self._inputs: list[int] = []
         self._consts = self.neurons[0]._native[0]
+        # per neuron: its native state's getter and setter, its ring (the native loop's arguments)
+        self._get = [b._native[1] for b in self.neurons]
+        self._put = [b._native[2] for b in self.neurons]
+        self._rings = [b._ring for b in self.neurons]
 
     # ------------------------------------------------------------------ state
     @property
@@ -93,15 +96,14 @@ class ReferenceBank:
         """One (first, period) per neuron (NO_INJECTIONS: none)."""
         if inject is None:
             return [NO_INJECTIONS] * self.n
-        if isinstance(inject, tuple) and len(inject) == 2 and not isinstance(inject[0], tuple):
+        if isinstance(inject, tuple):   # one (first, period): the neurons inject() feeds
             out = [NO_INJECTIONS] * self.n
             for j in self.inject_default:
                 out[j] = inject
             return out
-        out = [(int(f), int(p)) for f, p in inject]
-        if len(out) != self.n:
-            raise ValueError(f"{len(out)} schedules for {self.n} neurons")
-        return out
+        if len(inject) != self.n:
+            raise ValueError(f"{len(inject)} schedules for {self.n} neurons")
+        return inject
 
     def run_idle(self, n: int, inject=None):
         """n ticks with no input but the injectors' schedules (`inject`, see
@@ -121,25 +123,23 @@ class ReferenceBank:
         return None
 
     def _run_native(self, accel, n: int, sch):
-        nb = self.neurons
         t0 = self.t_ms
-        states = [b._native[1]() for b in nb]
-        states, hit, fired, v_rec, g_rec = accel(self._consts, states, [b._ring for b in nb], n, self.record, sch)
-        for b, s in zip(nb, states):
-            b._native[2](s)
+        states, hit, fired, v_rec, g_rec = accel(self._consts, [get() for get in self._get], self._rings, n,
+                                                 self.record, sch)
+        for put, state in zip(self._put, states):
+            put(state)
         t = states[0][0]
         if self.record:
-            b0 = nb[0]
+            b0 = self.neurons[0]
             b0._times.extend(range(t0, t))
             b0._v.extend(v_rec)
             b0._g.extend(g_rec)
             # one stamp per tick with any injection (as inject_neurons records)
-            trains = [range(t0 + f, t, p) for f, p in sch if f >= 0]
-            last = None
-            for x in heapq.merge(*trains):
-                if x != last:
-                    self._inputs.append(x)
-                    last = x
+            trains = [r for r in (range(t0 + f, t, p) for f, p in sch if f >= 0) if r]
+            if len(trains) == 1:
+                self._inputs.extend(trains[0])
+            elif trains:
+                self._inputs.extend(sorted(set().union(*trains)))
             if hit >= 0:
                 self._spikes.extend([t - 1] * len(fired))
         return None if hit < 0 else (hit, list(fired))
@@ -153,7 +153,7 @@ class ReferenceBank:
         sch = self._schedules(inject)
         nb = self.neurons
         if self._accel is not None:
-            hit = self._accel(self._consts, [b._native[1]() for b in nb], [list(b._ring) for b in nb], n, False,
+            hit = self._accel(self._consts, [get() for get in self._get], [list(r) for r in self._rings], n, False,
                               sch)[1]
             return None if hit < 0 else hit
         saved = [(b._native[1](), list(b._ring), [len(x) for x in (b._times, b._v, b._g, b._spikes, b._inputs)])
