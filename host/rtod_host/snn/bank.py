@@ -135,7 +135,8 @@ class ReferenceBank:
             b0._v.extend(v_rec)
             b0._g.extend(g_rec)
             # one stamp per tick with any injection (as inject_neurons records)
-            trains = [r for r in (range(t0 + f, t, p) for f, p in sch if f >= 0) if r]
+            ran = t - t0
+            trains = [range(t0 + f, t, p) for f, p in sch if 0 <= f < ran]   # each non-empty
             if len(trains) == 1:
                 self._inputs.extend(trains[0])
             elif trains:
