@@ -232,3 +232,27 @@ def test_host_stack_runs_the_sonars_scheduled_as_it_ticks(accelerated):
     assert bulk == ticked
     inj, out, neurons = ticked[:3]
     assert len(inj) > 100 and len(out) > 20 and set(neurons) == {0, 1, 2}
+
+
+@pytest.mark.parametrize("mode", ["fixed", "float64"])
+def test_e5_corridor_on_the_bank_fast_forwarded_equals_the_engine_stepped(mode, tmp_path):
+    """The three-sonar robot in lockstep (what e5_corridor runs): the bank
+    with fast-forward (the native loop, the host across its injections, the
+    robot run ahead of the predicted spikes) and the replica's engine without
+    give the same events.tsv byte for byte."""
+    from rtod_emu.scenario import Scenario
+    from rtod_tools.cosim import LockstepRig
+
+    out = {}
+    for reduce, ff in ((True, True), (False, False)):
+        scn = Scenario.load("e5_corridor").with_overrides(duration_s=20.0, host={"mode": mode})
+        be = ScriptBackend(script=str(TRI), mode=mode, reduce_pairs=reduce)
+        try:
+            assert be.reduced is reduce
+            rig = LockstepRig(scn, trace=True, fast_forward=ff, backend=be)
+            rig.run()
+            out[reduce] = (rig.trace.write_tsv(tmp_path / f"{reduce}.tsv").read_bytes(), list(rig.host.out_neuron))
+        finally:
+            be.close()
+    assert out[True] == out[False]
+    assert len(set(out[True][1])) >= 2   # spikes of more than one sonar
