@@ -153,16 +153,15 @@ def test_only_networks_the_bank_runs_exactly_are_reduced(tmp_path):
         "output.record('spikes')": "recorded",
         "live.add_receive_callback('output', lambda label, t, ids: None)": "callbacks",
         "sim.Projection(injector, output, sim.AllToAllConnector(), "
-        "synapse_type=sim.StaticSynapse(weight=0.5, delay=1.0))": "projection",
-        "output[1:2].set(v_thresh=-60.0)": "constants",
+        "synapse_type=sim.StaticSynapse(weight=0.5, delay=1.0))": "synapse blocks",
+        "output[1:2].set(v_thresh=-60.0)": "v_thresh differ",
     }
     for extra, why in cases.items():
         b = ScriptBackend(script=_script(tmp_path, extra))
         try:
             reason = pairs.why_not(b._state, b._net, [0])
             assert b.reduced is (why == ""), (extra, reason)
-            if why in ("recorded", "callbacks"):
-                assert why in reason
+            assert why in reason   # "" in everything
             assert (hasattr(b, "first_spike") and hasattr(b, "set_accelerator")) is b.reduced
         finally:
             b.close()

@@ -31,8 +31,8 @@ def _uniform(a, n: int):
     return v[0].item() if (v == v[0]).all() else None
 
 
-def why_not(state, net, neurons) -> str:
-    """"" when the built network is replicated pairs the bank can run, else why not."""
+def _topology(state, net, neurons) -> str:
+    """"" when the built network is replicated pairs, else why not."""
     from . import engine as E
     from .standardmodels import IF_curr_exp
 
@@ -71,11 +71,11 @@ def why_not(state, net, neurons) -> str:
     return ""
 
 
-def pair_bank(state, net, neurons, mode: str, record: bool) -> ReferenceBank | None:
-    """A ReferenceBank in the engine's state for the built network, or None
-    (why_not says why)."""
-    if why_not(state, net, neurons):
-        return None
+def _reduce(state, net, neurons, mode: str, record: bool) -> tuple[ReferenceBank | None, str]:
+    """(a ReferenceBank in the engine's state, "") or (None, why not)."""
+    why = _topology(state, net, neurons)
+    if why:
+        return None, why
     from . import engine as E
 
     out = net.outputs[0][0]
@@ -85,7 +85,7 @@ def pair_bank(state, net, neurons, mode: str, record: bool) -> ReferenceBank | N
     for k in CELL_KEYS:
         v = _uniform(out._parameters[k], n)
         if v is None:
-            return None
+            return None, f"the output neurons' {k} differ"
         cell[k] = float(v)
     w_raw = _uniform(b.weight, len(b))
     fixed = mode == "fixed"
@@ -93,22 +93,31 @@ def pair_bank(state, net, neurons, mode: str, record: bool) -> ReferenceBank | N
         spec = NetworkSpec(cell=cell, weight_nA=abs(float(state.projections[0]._values["weight"][0])),
                            delay_ms=float(b.const_delay) * state.dt, dt_ms=float(state.dt),
                            weight_shift=int(g.shift[E.EXC]) if fixed else NetworkSpec().weight_shift)
-    except NetworkError:
-        return None
+    except NetworkError as e:
+        return None, f"no reference network: {e}"
     bank = ReferenceBank(n, spec, mode=mode, record=record, inject_default=[int(j) for j in neurons])
     c = bank._consts
-    # the engine's constants per neuron, in the reference's order (R, eTC, dec, init, v_rest, v_reset, v_th, i_off, T_ref)
+    # the engine's constants per neuron, in the reference's order
+    # (R, eTC, dec, init, v_rest, v_reset, v_th, i_off, T_ref)
     mine = (g.R, g.eTC, g.dec[E.EXC], g.init[E.EXC], g._v_rest, g._v_reset, g._v_thresh, g._i_offset, g.T_ref)
-    for want, have in zip(c[:9], mine):
-        if _uniform(have, n) != want:
-            return None
-    if fixed:
-        if (c[13], c[14]) != (w_raw, b.const_delay):   # ring units per spike, delay in ticks
-            return None
-    elif (c[10], c[11]) != (w_raw, b.const_delay):
-        return None
+    if any(_uniform(have, n) != want for want, have in zip(c[:9], mine)):
+        return None, "the engine's neuron constants are not the reference's"
+    # ring units (fixed) or nA (float64) per spike, and the delay in ticks
+    if (c[13:15] if fixed else c[10:12]) != (w_raw, b.const_delay):
+        return None, "the engine's synapse is not the reference's"
     if g.Ii.any() or g.rings.any():
-        return None   # pending input or inhibitory current: the replica's own
+        return None, "input pending or an inhibitory current"
     bank.set_raw_states(state.engine.tick, g.V.tolist(), g.Ie.tolist(), g.rt.tolist())
-    return bank
+    return bank, ""
+
+
+def why_not(state, net, neurons, mode: str = "fixed") -> str:
+    """"" when the built network runs on a ReferenceBank, else why not."""
+    return _reduce(state, net, neurons, mode, False)[1]
+
+
+def pair_bank(state, net, neurons, mode: str, record: bool) -> ReferenceBank | None:
+    """A ReferenceBank in the engine's state for the built network, or None
+    (why_not says why)."""
+    return _reduce(state, net, neurons, mode, record)[0]
 
