@@ -27,6 +27,8 @@ every quantum and runs every loop() pass.
 """
 from __future__ import annotations
 
+import contextlib
+import gc
 import random
 import time
 from pathlib import Path
@@ -112,6 +114,21 @@ class LockstepTransport:
 
     def close(self) -> None:
         self._inbox.clear()
+
+
+@contextlib.contextmanager
+def _collector_paused():
+    """Python's cyclic collector off for a block that allocates many objects
+    and makes no cycles (the decisions' derivation over a run's trace): its
+    passes over the whole heap, the trace's records included, cost as much
+    as the work (e5_corridor, 300 s: 120 -> 55 ms)."""
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if collecting:
+            gc.enable()
 
 
 # called with every new LockstepRig (e.g. `pytest --romeo-core both` collects
@@ -466,8 +483,9 @@ class LockstepRig:
         key = (self.t_ns, len(self._romeo_obs), len(self.trace.records))
         if self._decided is not None and self._decided[0] == key:
             return list(self._decided[1])
-        recs = [r for r in self.trace.records if r[1] != Kind.DECISION]
-        ds = dec.from_trace(recs, self._romeo_obs, int(self.scn.sensor["echo_delay_us"] * 1000))
+        with _collector_paused():
+            recs = [r for r in self.trace.records if r[1] != Kind.DECISION]
+            ds = dec.from_trace(recs, self._romeo_obs, int(self.scn.sensor["echo_delay_us"] * 1000))
         self._decided = (key, ds)
         return list(ds)
 
@@ -480,10 +498,11 @@ class LockstepRig:
         if not self.trace.enabled:
             return
         ds = self.decisions()
-        self.trace.records = [r for r in self.trace.records if r[1] != Kind.DECISION]
-        for d in ds:
-            if d.margin_us <= dec.TRACE_MARGIN_US:
-                self.trace.add(d.t_ns, Kind.DECISION, d.trace_data())
+        with _collector_paused():
+            self.trace.records = [r for r in self.trace.records if r[1] != Kind.DECISION]
+            for d in ds:
+                if d.margin_us <= dec.TRACE_MARGIN_US:
+                    self.trace.add(d.t_ns, Kind.DECISION, d.trace_data())
         self._decided = ((self.t_ns, len(self._romeo_obs), len(self.trace.records)), ds)
 
     # ------------------------------------------------------------ reporting
