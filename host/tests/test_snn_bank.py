@@ -38,7 +38,7 @@ def _no_stray_connections():
 
 
 def _kernel():
-    return pytest.importorskip("rtod_emu.native").load_rig_module("kernel")
+    return pytest.importorskip("rtod_link.native").load_rig_module("kernel")
 
 
 def _accelerator(mode):
