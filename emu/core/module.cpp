@@ -9,6 +9,7 @@
 #include <cstring>
 
 #include "board_api.h"
+#include "drive_calls.h"
 #include "rtod_core.h"
 #include "rtod_module.h"
 
@@ -256,18 +257,6 @@ static void rtod_init_module(py::module_& m) {
       py::arg("pin"), py::arg("on") = true);
 
   m.def(
-      "drive_pin",
-      [](int pin, int64_t t, int level) {
-        check_pin(pin);
-        Event e;
-        e.type = EV_EDGE;
-        e.a = pin;
-        e.b = level ? 1 : 0;
-        push_event(event_time(t, g.st.late_edges), std::move(e));
-      },
-      py::arg("pin"), py::arg("t_ns"), py::arg("level"));
-
-  m.def(
       "drive_analog",
       [](int pin, int value) {
         check_pin(pin);
@@ -280,6 +269,10 @@ static void rtod_init_module(py::module_& m) {
   m.def("pending_outputs", &api_pending_outputs,
         "Bit 0: pin events; bit 1+port: UART TX bytes on that port; bit 8: UDP datagrams sent.");
 
+  // step, drive_pin, drive_pulse, take_pin_events, set_result_types: the
+  // Python driving loop's calls, without pybind11 (drive_calls.h)
+  if (rtod_drive::add(m.ptr(), &kApi, kNumPins, kNumUarts) < 0) throw py::error_already_set();
+
   m.def(
       "uart_baud",
       [](int port) {
@@ -287,13 +280,6 @@ static void rtod_init_module(py::module_& m) {
         return g.uarts[port].baud;
       },
       py::arg("port"), "The port's configured baud (0 before begin()).");
-
-  m.def("take_pin_events", [] {
-    py::list out;
-    for (const PinEvent& e : g.pin_events) out.append(py::make_tuple(e.t, e.pin, e.kind, e.value));
-    g.pin_events.clear();
-    return out;
-  });
 
   m.def("take_observations", [] {
     py::list out;

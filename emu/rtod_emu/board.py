@@ -28,6 +28,7 @@ __all__ = [
     "Board",
     "PinEvent",
     "PinState",
+    "Step",
     "TxByte",
     "Datagram",
     "NativeModuleMissing",
@@ -81,6 +82,16 @@ class PinState(NamedTuple):
     out_level: int
     pwm: int  # duty 0..255 while PWM is on, else 0
     in_level: int  # external level (pull-up level when undriven)
+
+
+class Step(NamedTuple):
+    """What `Board.step` returns: the board's clock, whether it stopped early
+    on a watched pin, and what it put out meanwhile."""
+
+    now_ns: int
+    stopped: bool  # a watched pin changed (at now_ns); else now_ns is the target
+    pin_events: list  # [PinEvent] since the last take
+    uart_tx: bytes  # the port's TX bytes since the last take (b"" without a port)
 
 
 class TxByte(NamedTuple):
@@ -211,6 +222,8 @@ class Board:
             self.image = self._m.IMAGE if module_file is not None else image
             self.firmware_id = int(getattr(self._m, "FIRMWARE_ID", 0))   # what the firmware reports
         self.name = name or self.image
+        # the driving loop's records built as these types in the module (emu/core/drive_calls.h)
+        self._m.set_result_types(PinEvent, Step)
         self.board = self._m.BOARD  # "ROMEO" or "HUZZAH32"
         self.num_pins = self._m.NUM_PINS
         self.num_uarts = self._m.NUM_UARTS
@@ -256,17 +269,26 @@ class Board:
     def run_for(self, dt_ns: int) -> bool:
         return self.run_until(self.now_ns + int(dt_ns))
 
+    def step(self, t_ns: int, uart_port: int = -1) -> Step:
+        """One step of a driving loop, in one native call: `run_until(t_ns)`,
+        then `take_pin_events()` and (uart_port >= 0) that port's TX bytes as
+        `uart_take_tx_bytes(uart_port)` gives them. A loop to the next watched edge::
+
+            now, stopped, events, tx = board.step(target, 0)
+        """
+        return self._m.step(t_ns, uart_port)
+
     # -- pins -------------------------------------------------------------
     def set_watch(self, pin: int, on: bool = True) -> None:
         self._m.set_watch(pin, on)
 
     def drive_pin(self, pin: int, t_ns: int, level: int) -> None:
-        self._m.drive_pin(pin, int(t_ns), 1 if level else 0)
+        """An external edge at t_ns (level: truthy = HIGH)."""
+        self._m.drive_pin(pin, t_ns, level)
 
     def drive_pulse(self, pin: int, t_ns: int, width_ns: int, level: int = 1) -> None:
         """Two edges: to `level` at t_ns, back at t_ns + width_ns."""
-        self.drive_pin(pin, t_ns, level)
-        self.drive_pin(pin, t_ns + width_ns, 0 if level else 1)
+        self._m.drive_pulse(pin, t_ns, width_ns, level)
 
     def drive_analog(self, pin: int, value: int) -> None:
         self._m.drive_analog(pin, int(value))
@@ -288,7 +310,7 @@ class Board:
         return self._m.uart_baud(port)
 
     def take_pin_events(self) -> list[PinEvent]:
-        return [PinEvent(*e) for e in self._m.take_pin_events()]
+        return self._m.take_pin_events()
 
     def take_observations(self) -> list[tuple[int, int, int, int, int]]:
         """(t_ns, point, a, b, c) of the firmware's decision inputs since the

@@ -316,9 +316,10 @@ def run_core(image: str, core: str, stim: Stimulus, pc_probes: list[int] | None 
         target = min(stim.end_ns, b.now_ns + step)
         if pending_uart and b.uart_baud(0):
             target = max(b.now_ns + 1, min(target, pending_uart[0][0] - lead(pending_uart[0])))
-        while b.now_ns < target:
-            stopped = b.run_until(target)
-            for e in b.take_pin_events():
+        now = b.now_ns
+        while now < target:
+            now, stopped, events, _ = b.step(target)
+            for e in events:
                 log.pin_events.append(tuple(e))
                 if e.pin not in level or e.kind != 0 or e.value == level[e.pin]:
                     continue

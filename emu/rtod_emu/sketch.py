@@ -135,8 +135,7 @@ def run_sketch(path: str | Path, board: str = "romeo", seconds: float = 10.0, se
         while b.now_ns < end:
             inputs.apply_due()
             step = 1_000_000 if inputs.at_begin else 100_000_000   # bytes waiting for begin(): look every 1 ms
-            b.run_until(inputs.next_stop(min(end, b.now_ns + step)))
-            for e in b.take_pin_events():
+            for e in b.step(inputs.next_stop(min(end, b.now_ns + step))).pin_events:
                 n_events += 1
                 if len(events) < max_pin_events:
                     events.append([e.t_ns, e.pin, e.kind, e.value])

@@ -530,12 +530,6 @@ size_t AvrBoard::take_pin_events(RtodPinEvent* out, size_t cap) {
   return n;
 }
 
-std::vector<PinEvent> AvrBoard::take_pin_events() {
-  std::vector<PinEvent> out;
-  out.swap(pin_events_);
-  return out;
-}
-
 AvrBoard::PinState AvrBoard::pin_state(int pin) const {
   if (pin < 0 || pin >= kNumPins) throw std::invalid_argument("pin " + std::to_string(pin) + " out of range");
   int port, bit;

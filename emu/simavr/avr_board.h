@@ -91,7 +91,6 @@ class AvrBoard {
   void drive_analog(int pin, int value);
   int pending_outputs() const;
   size_t take_pin_events(RtodPinEvent* out, size_t cap);
-  std::vector<PinEvent> take_pin_events();
   uint32_t uart_baud() const;
   size_t uart_take_tx(int64_t until, RtodTxByte* out, size_t cap);
   void uart_inject(const RtodTxByte* bytes, size_t n);

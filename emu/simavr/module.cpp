@@ -18,6 +18,7 @@
 
 #include "avr_board.h"
 #include "board_api.h"
+#include "drive_calls.h"
 #include "rtod_build_id.h"
 
 namespace py = pybind11;
@@ -95,11 +96,6 @@ void init_module(py::module_& m) {
     if (pin < 0 || pin >= rtod::simavr::kNumPins) throw py::value_error("pin " + std::to_string(pin) + " out of range");
     board().set_watch(pin, on);
   }, py::arg("pin"), py::arg("on") = true);
-  m.def("drive_pin", [](int pin, int64_t t, int level) {
-    if (pin < 0 || pin >= rtod::simavr::kNumPins) throw py::value_error("pin " + std::to_string(pin) + " out of range");
-    if (t < 0) throw py::value_error("negative time");
-    board().drive_pin(pin, t, level);
-  }, py::arg("pin"), py::arg("t_ns"), py::arg("level"));
   m.def("drive_analog", [](int pin, int value) { board().drive_analog(pin, value); }, py::arg("pin"),
         py::arg("value"), "What analogRead(pin) reads from now on (0..1023 at AVcc = 5 V).");
   m.def("pending_outputs", [] { return g_board ? g_board->pending_outputs() : 0; },
@@ -108,11 +104,9 @@ void init_module(py::module_& m) {
     check_port(port);
     return board().uart_baud();
   }, py::arg("port"), "The baud UBRR0/U2X0 give (0 while neither TXEN0 nor RXEN0 is set).");
-  m.def("take_pin_events", [] {
-    py::list out;
-    for (const auto& e : board().take_pin_events()) out.append(py::make_tuple(e.t, e.pin, e.kind, e.value));
-    return out;
-  });
+  // step, drive_pin, drive_pulse, take_pin_events, set_result_types: the
+  // Python driving loop's calls, shared with the native core (drive_calls.h)
+  if (rtod_drive::add(m.ptr(), &kApi, rtod::simavr::kNumPins, 1) < 0) throw py::error_already_set();
   m.def("pin_state", [](int pin) {
     auto s = board().pin_state(pin);
     return py::make_tuple(s.mode, s.out, s.pwm, s.in);

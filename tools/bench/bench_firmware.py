@@ -8,7 +8,9 @@ workload twice in one run, side by side:
 
 * native: the sketch compiled with the rig's Arduino core into the Python
   module rtod_emu._romeo_ble, driven from Python through rtod_emu.board.Board
-  (run_until / set_watch on TRIG / drive_pin / take_pin_events / uart_take_tx);
+  (set_watch on TRIG; per step Board.step: run_until to the chunk's end or the
+  next TRIG edge, the pin events and the UART bytes in one call; drive_pin /
+  drive_pulse);
   the wall time includes that Python driving loop, as in every rig run;
 * simavr: the real AVR build (firmware/build/romeo_ble/romeo_ble.elf, made by
   `make -C firmware romeo_ble` if needed) on libsimavr's ATmega328P at 16 MHz,
@@ -115,15 +117,19 @@ def run_native(seconds: float, echo_us: float, echo_delay_us: float, spike_hz: f
 
     t0 = time.perf_counter()
     b.set_watch(trig, True)
-    while b.now_ns < end:
-        target = min(end, b.now_ns + chunk)
+    now = b.now_ns
+    while now < end:
+        target = min(end, now + chunk)
         while period and next_spike < target:
             b.drive_pulse(spike, next_spike, width)
             n["spikes"] += 1
             next_spike += period
-        while b.now_ns < target:
-            stopped = b.run_until(target)
-            for e in b.take_pin_events():
+        while now < target:
+            # one call: run to the target or the next TRIG edge, take the
+            # pin events and the UART bytes (Board.step)
+            now, stopped, events, tx = b.step(target, 0)
+            uart += tx
+            for e in events:
                 if e.pin == m2dir and e.kind == 0 and e.value != m2_level:
                     m2_level = e.value
                     n["m2_dir_changes"] += 1
@@ -144,7 +150,6 @@ def run_native(seconds: float, echo_us: float, echo_delay_us: float, spike_hz: f
                 n["echoes"] += 1
             if not stopped:
                 break
-        uart += b.uart_take_tx_bytes(0)
     wall = time.perf_counter() - t0
     st = b.stats()
     return dict(n, sim_s=b.now_ns / NS_PER_S, wall_s=wall, init_s=init_s, uart=bytes(uart),
