@@ -124,10 +124,14 @@ def _pool_key(image: str, module_file) -> tuple:
 
 def preload(image: str, module_file: str | os.PathLike | None = None, n: int = 1) -> None:
     """Load `n` private copies now, for the next `load_module` calls of the
-    same image (and module file) to take instead of loading their own."""
+    same image (and module file) to take instead of loading their own (the
+    built module checked against the sources once for all n)."""
     pool = _preloaded.setdefault(_pool_key(image, module_file), [])
+    if n <= 0:
+        return
+    name, origin, manifest = _origin(image, module_file)
     for _ in range(n):
-        pool.append(_load_module_now(image, module_file))
+        pool.append(_load_copy(name, origin, manifest))
 
 
 def preloaded() -> int:
@@ -150,16 +154,23 @@ def load_module(image: str, module_file: str | os.PathLike | None = None):
 
 
 def _load_module_now(image: str, module_file: str | os.PathLike | None = None):
+    return _load_copy(*_origin(image, module_file))
+
+
+def _origin(image: str, module_file: str | os.PathLike | None = None) -> tuple[str, Path, dict | None]:
+    """(image name, built module, its manifest) to load a copy of, checked
+    fresh against the tree (rtod_emu.native), or the given module file."""
     if module_file is not None:
         origin = Path(module_file)
         manifest = native.read_manifest(origin)
         if not origin.is_file() or manifest is None:
             raise NativeModuleMissing(f"{origin}: not a native board module with a manifest beside it")
-        return _load_copy(manifest["image"], origin, manifest)
+        return manifest["image"], origin, manifest
     if image not in IMAGES and not is_sketch_image(image):
         raise ValueError(f"unknown image {image!r}; known: {', '.join(IMAGES)} "
                          "(or a sketch folder's image: rtod_emu.sketch)")
-    return _load_copy(image)
+    origin, manifest = native.locate(image)
+    return image, origin, manifest
 
 
 def _load_copy(image: str, origin: Path | None = None, manifest: dict | None = None):

@@ -76,6 +76,61 @@ def test_a_forked_run_is_the_run_on_a_fresh_rig_before_and_after_other_runs(spec
     assert all(untimed(r) != untimed(fresh) for r in others)
 
 
+def test_runs_after_others_in_one_run_process_are_the_runs_on_fresh_rigs(spec, tmp_path):
+    # a run process serving 7 runs (its template preloaded 7 sets): the target
+    # first, the other points, the target again, all in the same process
+    pts = spec.points()
+    target = pts[2]
+    first = {**task_for(spec, target), "events_tsv": str(tmp_path / "first.tsv")}
+    again = {**task_for(spec, target), "events_tsv": str(tmp_path / "again.tsv")}
+    fresh = run_point({**task_for(spec, target), "events_tsv": str(tmp_path / "fresh.tsv")})
+    tpl = Template(spec.base, spec.source, runs_per_child=7)
+    try:
+        assert tpl.info["error"] is None and tpl.info["runs_per_child"] == 7
+        assert tpl.info["preloaded"] == {"romeo_ble": 1, "huzzah32": 1}    # per run
+        rows = tpl.run_many([first, *[task_for(spec, p) for p in pts if p is not target], again])
+        more = tpl.run_many([task_for(spec, pts[0])])       # an eighth run: a new process, from the template
+    finally:
+        tpl.close()
+    assert [r["error"] for r in rows + more] == [None] * 8
+    # one process: the fork's cost on its first run only; every run took pristine copies
+    assert [r["fork_s"] > 0 for r in rows] == [True] + [False] * 6 and more[0]["fork_s"] > 0
+    assert [r["pooled_modules"] for r in rows + more] == [2] * 8
+    fresh_tsv = (tmp_path / "fresh.tsv").read_bytes()
+    assert (tmp_path / "first.tsv").read_bytes() == fresh_tsv
+    assert (tmp_path / "again.tsv").read_bytes() == fresh_tsv
+    assert untimed(rows[0]) == untimed(fresh) == untimed(rows[-1])
+    assert untimed(more[0]) == untimed(run_point(task_for(spec, pts[0])))
+
+
+def test_a_run_in_chunks_is_the_run_in_one_call(spec, tmp_path):
+    # a sweep run goes in chunks until the first detection (point.CHUNK_S);
+    # where it is cut does not change it: the events.tsv of one rig.run()
+    from rtod_emu.scenario import Scenario
+    from rtod_tools.cosim import LockstepRig
+
+    task = {**task_for(spec, spec.points()[3]), "events_tsv": str(tmp_path / "chunked.tsv")}
+    row = run_point(task)
+    scn = Scenario.from_dict(spec.base, spec.source).with_overrides(**task["overrides"], seed=task["seed"])
+    rig = LockstepRig(scn, trace=True)
+    s = rig.run()
+    rig.trace.write_tsv(tmp_path / "whole.tsv")
+    assert (tmp_path / "chunked.tsv").read_bytes() == (tmp_path / "whole.tsv").read_bytes()
+    assert row["output_spikes"] == s["output_spikes"] > 0 and row["first_detection_cm"] is not None
+
+
+def test_a_failed_run_ends_its_run_process_and_the_next_run_gets_a_new_one(spec):
+    bad = {**task_for(spec, spec.points()[0]), "overrides": {"links.udp.loss": 1.5}}
+    tpl = Template(spec.base, spec.source, runs_per_child=4)
+    try:
+        rows = tpl.run_many([task_for(spec, spec.points()[1]), bad, task_for(spec, spec.points()[1])])
+    finally:
+        tpl.close()
+    assert rows[0]["error"] is None and "loss" in rows[1]["error"] and rows[2]["error"] is None
+    assert rows[1]["fork_s"] == 0.0 and rows[2]["fork_s"] > 0     # the third run: a new process
+    assert untimed(rows[2]) == untimed(rows[0])
+
+
 def test_a_run_whose_process_dies_is_a_row_with_the_signal(spec):
     task = task_for(spec, spec.points()[0])
 

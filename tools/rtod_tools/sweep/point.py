@@ -8,7 +8,13 @@ import traceback
 
 from .metrics import INT_METRICS, STANDARD, DetectionWatch, metric
 
-CHUNK_S = 0.1        # run in chunks this long: the detection watch looks between them
+# Until the robot's first detection the run goes in chunks this long, the
+# detection watch looking between them (within the robot's 1 s of pose
+# history); from there on in one call. Where a run is cut does not change it
+# (the same events.tsv, tools/tests/test_sweep_warm.py), but every cut costs:
+# a summary, and a fast-forward window that ends at the cut (E4 30 s: 0.11 s
+# of CPU in 0.1 s chunks, 0.03 s in one call).
+CHUNK_S = 0.5
 
 
 def task_for(spec, point) -> dict:
@@ -48,7 +54,7 @@ def run_point(task: dict, base_scenario=None) -> dict:
         t = 0.0
         r0, c0 = time.perf_counter(), time.process_time()
         while t < end:
-            t = min(end, t + CHUNK_S)
+            t = end if watch.done else min(end, t + CHUNK_S)
             rig.run(duration_s=t)
             watch.poll()
         s = rig.run(duration_s=end)          # already there: returns the summary

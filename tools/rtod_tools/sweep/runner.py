@@ -4,8 +4,9 @@
   is single-threaded Python) on this machine, or an existing scheduler by
   address (`tcp://host:8786`); its workers need the rig installed.
 - Runs: each worker keeps a warmed template process of the sweep's scenario
-  and forks every run from it (warm.py: no firmware modules loaded per run);
-  short runs share a Dask task (`batch` runs per task, see `batch_size`).
+  and forks its run processes from it, each serving up to `runs_per_child`
+  runs (warm.py: no firmware modules loaded per run); short runs share a
+  Dask task (`batch` runs per task, see `batch_size`).
 - Each finished point is appended to `DIR/journal.jsonl` at once (the
   resume record), and `DIR/results.parquet` is written from it at the end
   (also after Ctrl-C): one row per point of the current spec.
@@ -73,6 +74,7 @@ class SweepResult:
     startup_s: float = 0.0           # the cluster and the workers' warmed templates (in wall_s)
     runs_wall_s: float = 0.0         # from the first task submitted to the last row (in wall_s)
     batch: int = 0                   # runs per Dask task
+    runs_per_child: int = 0          # runs per forked run process (warm.py)
     interrupted: bool = False
     plots: list = field(default_factory=list)
 
@@ -295,6 +297,15 @@ def batch_size(n_runs: int, duration_s: float, workers: int) -> int:
     return min(by_time, by_balance)
 
 
+def runs_per_child(n_runs: int, workers: int) -> int:
+    """Runs one forked run process serves (warm.py): a worker's share of the
+    sweep, at most warm.RUNS_PER_CHILD (each is a set of firmware copies the
+    worker's template preloads once)."""
+    from .warm import RUNS_PER_CHILD
+
+    return max(1, min(RUNS_PER_CHILD, math.ceil(n_runs / max(1, workers))))
+
+
 def _warm_workers(c, task: dict) -> None:
     """Every worker's template started at once, before the first run (a
     worker that joins later starts its own at its first run)."""
@@ -351,7 +362,8 @@ def run_sweep(spec: SweepSpec, out: str | Path, workers: int | None = None, sche
             # a template per sweep: a worker that outlives this sweep (--scheduler)
             # does not run the next one on firmware modules loaded before it
             sweep_id = uuid.uuid4().hex[:12]
-            tasks = [{**task_for(spec, p), "sweep": sweep_id} for p in todo]
+            res.runs_per_child = runs_per_child(len(todo), res.workers)
+            tasks = [{**task_for(spec, p), "sweep": sweep_id, "runs_per_child": res.runs_per_child} for p in todo]
             if point_fn is run_point:
                 _warm_workers(c, tasks[0])
             res.batch = batch or batch_size(len(tasks), spec.base.get("duration_s") or 0.0, res.workers)

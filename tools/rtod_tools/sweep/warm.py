@@ -1,22 +1,30 @@
 """Warm sweep runs: a worker keeps one template process per sweep (its
-scenario and firmware) and forks every run from it.
+scenario and firmware) and forks the processes its runs run in from it.
 
 The template is a single-threaded Python process (a Dask worker has threads,
 which a fork must not copy) that imported the rig, built and ran one rig of
 the sweep's scenario (every code path a run takes is loaded and warm), then
 loaded pristine copies of the firmware modules that rig needed
-(`rtod_emu.board.preload`) without running them. Each run is `os.fork()` of
-it: the child builds its rig from its own point, its Boards take the pristine
-copies (as fresh as a new load: nothing ever ran in them), runs, sends its
-row back and exits. Nothing a run does reaches the template or the next run,
-so a run gives the same result as one on a rig built from scratch in a new
-process (tools/tests/test_sweep_warm.py compares events.tsv and the rows);
-and a run that crashes its process (a firmware segfault) is that run's row
-with an error, not a dead worker.
+(`rtod_emu.board.preload`), one set per run a run process serves, without
+running them. A run process is an `os.fork()` of it that serves up to
+`runs_per_child` runs, one after the other, then exits: each run builds its
+rig from its own point, its Boards take a pristine set of firmware copies (as
+fresh as a new load: nothing ever ran in them), it runs, and its row goes
+back. Nothing a run does reaches the template; a run after another in the
+same process gets the same result as on a rig built from scratch in a new
+process (tools/tests/test_sweep_warm.py compares events.tsv and the rows),
+as runs one after the other in one process always did; and a run that
+crashes its process (a firmware segfault) is that run's row with an error,
+not a dead worker (the next run gets a new process). A run whose row has an
+error ends its process, so that the next one starts from the template again.
 
-What a run saves: copying and linking the firmware modules (about 0.1 s per
-run before), the imports and first-call costs; what it still pays: the fork
-and its copy-on-write pages, building the Python side of its rig.
+Why several runs per process: a fresh fork's first run pays for its memory
+(copy-on-write faults on every page of the template it writes to: the
+Python objects its code paths touch, about 1 300 faults, 4-5 ms of kernel
+time on this VM) and the process's exit (about 2 ms); the runs after it in
+the same process fault about 130 times. What a run saves against a rig
+built in a fresh process: copying and linking the firmware modules (about
+0.1 s per run before), the imports and first-call costs.
 
     python -m rtod_tools.sweep.warm CMD_FD REPLY_FD     (started by Template)
 """
@@ -25,6 +33,7 @@ from __future__ import annotations
 import gc
 import os
 import pickle
+import resource
 import struct
 import subprocess
 import sys
@@ -34,7 +43,11 @@ import time
 from .point import empty_row, run_point
 
 WARM_S = 0.2          # virtual seconds of the warm-up run in the template
+RUNS_PER_CHILD = 8    # the most runs one forked process serves (runner.runs_per_child)
 _base_scenario = None  # (base, source, its Scenario): the template's, built once (warm)
+_runs_per_child = 1    # this template's (warm)
+_child = None          # the template's run process now serving (_Child), or None
+_serve_fds: tuple = ()  # the template's own pipes to its worker (serve): a run process closes them
 _HEADER = struct.Struct("<Q")
 
 
@@ -83,39 +96,41 @@ def _status_text(status: int) -> str:
 
 
 # ---------------------------------------------------------------- the template process
-def warm(base: dict, source: str) -> dict:
+def warm(base: dict, source: str, runs_per_child: int = 1) -> dict:
     """Build and run one rig of the base scenario (imports, first calls),
-    then preload the firmware copies such a rig loads. Returns what it
-    preloaded; a base that does not build preloads nothing (each run then
-    loads its own modules and reports its own error)."""
+    then preload the firmware copies such a rig loads, one set per run a
+    run process serves. Returns what it preloaded (per run); a base that
+    does not build preloads nothing (each run then loads its own modules and
+    reports its own error)."""
     from rtod_emu import board
     from rtod_tools.cosim import LockstepRig
     from rtod_emu.scenario import Scenario
 
-    global _base_scenario
+    global _base_scenario, _runs_per_child
     t0 = time.perf_counter()
     before = board.loads.copy()
     _base_scenario = None
+    _runs_per_child = max(1, int(runs_per_child))
     try:
         scn = Scenario.from_dict(base, source)
         rig = LockstepRig(scn, trace=False)
         rig.run(duration_s=min(WARM_S, scn.duration_s))
     except Exception as e:  # noqa: BLE001 - the runs will say what is wrong with their own points
-        return {"preloaded": {}, "warm_s": time.perf_counter() - t0, "startup_cpu_s": time.process_time(),
-                "error": f"{type(e).__name__}: {e}"}
+        return {"preloaded": {}, "runs_per_child": _runs_per_child, "warm_s": time.perf_counter() - t0,
+                "startup_cpu_s": time.process_time(), "error": f"{type(e).__name__}: {e}"}
     # every run's overrides apply to this one (run_point), never given to a rig
     _base_scenario = (base, source, Scenario.from_dict(base, source))
     need = board.loads - before
     for (image, module_file), n in need.items():
-        board.preload(image, module_file, n)
+        board.preload(image, module_file, n * _runs_per_child)
     # what is here now stays for every fork: out of the collector's sight, so
     # a run's collections do not write to (and copy) every page of it
     del rig
     gc.collect()
     gc.freeze()
     return {"preloaded": {f"{i}{'' if m is None else ' (' + m + ')'}": n for (i, m), n in need.items()},
-            "warm_s": time.perf_counter() - t0, "error": None,
-            # this process's CPU so far (start, imports, the warm-up): what runs do not pay
+            "runs_per_child": _runs_per_child, "warm_s": time.perf_counter() - t0, "error": None,
+            # this process's CPU so far (start, imports, the warm-up, the preloads): what runs do not pay
             "startup_cpu_s": time.process_time()}
 
 
@@ -125,73 +140,158 @@ def _pooled() -> int:
     return board.preloaded()
 
 
-def fork_run(task: dict, point_fn=run_point) -> dict:
-    """One run in a forked child of this (warmed) process: its row, with
-    the child's CPU time (`proc_cpu_s`) and the fork's own cost (`fork_s`)."""
-    r, w = os.pipe()
-    t0 = time.perf_counter()
-    pid = os.fork()
-    if pid == 0:                                     # the run's own process
-        code = 0
-        try:
-            os.close(r)
-            forked = time.perf_counter() - t0
-            pooled = _pooled()
-            if point_fn is run_point and _base_scenario and _base_scenario[:2] == (task["base"], task["source"]):
-                row = run_point(task, _base_scenario[2])
-            else:
-                row = point_fn(task)
-            row["fork_s"] = forked
-            row["pooled_modules"] = pooled - _pooled()       # firmware copies the run took from the template
-            data = pickle.dumps(row, protocol=pickle.HIGHEST_PROTOCOL)
-            view = memoryview(data)
-            while view:
-                view = view[os.write(w, view):]
-        except BaseException:  # noqa: BLE001 - nothing may unwind into the template's loop
-            code = 70
-        finally:
-            os._exit(code)
-    os.close(w)
+def _cpu_s() -> float:
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def _child_main(cmd_fd: int, reply_fd: int, point_fn, runs: int, t_fork: float) -> None:
+    """A run process: up to `runs` tasks from cmd_fd, a row each to reply_fd."""
+    code = 0
     try:
-        data = _read_all(r)
+        forked = time.perf_counter() - t_fork
+        for fd in _serve_fds:      # the worker must see its template's pipes close with the template
+            os.close(fd)
+        with os.fdopen(cmd_fd, "rb") as cmd, os.fdopen(reply_fd, "wb") as reply:
+            cpu_before = 0.0                     # a fork starts with no CPU time of its own
+            for i in range(runs):
+                task = _recv(cmd)
+                if task is None:
+                    break
+                pooled = _pooled()
+                if point_fn is run_point and _base_scenario and _base_scenario[:2] == (task["base"], task["source"]):
+                    row = run_point(task, _base_scenario[2])
+                else:
+                    row = point_fn(task)
+                row["fork_s"] = forked if i == 0 else 0.0
+                row["pooled_modules"] = pooled - _pooled()       # firmware copies the run took from the template
+                cpu = _cpu_s()
+                row["proc_cpu_s"] = cpu - cpu_before             # this run's CPU in this process (the first: with the fork's)
+                cpu_before = cpu
+                _send(reply, row)
+                if row.get("error"):              # a failed run (a firmware crash ...) ends its process
+                    break
+    except BaseException:  # noqa: BLE001 - nothing may unwind into the template's loop
+        code = 70
     finally:
-        os.close(r)
-    _, status, ru = os.wait4(pid, 0)
-    if data:
-        row = pickle.loads(data)
-    else:
+        os._exit(code)
+
+
+class _Child:
+    """A forked run process and the template's ends of its pipes."""
+
+    def __init__(self, point_fn=run_point, runs: int = 1):
+        cmd_r, cmd_w = os.pipe()
+        rep_r, rep_w = os.pipe()
+        self.t_fork = time.perf_counter()
+        pid = os.fork()
+        if pid == 0:
+            os.close(cmd_w)
+            os.close(rep_r)
+            _child_main(cmd_r, rep_w, point_fn, runs, self.t_fork)
+        os.close(cmd_r)
+        os.close(rep_w)
+        self.pid, self.left, self.cpu_reported = pid, runs, 0.0
+        self._cmd = os.fdopen(cmd_w, "wb")
+        self._reply = os.fdopen(rep_r, "rb")
+
+    def run(self, task: dict) -> dict:
+        """The task's row, or (the process died on it) a RunDied row."""
+        t0 = time.perf_counter()
+        try:
+            _send(self._cmd, task)
+            row = _recv(self._reply)
+        except (BrokenPipeError, OSError):
+            row = None
+        self.left -= 1
+        if row is not None:
+            self.cpu_reported += row.get("proc_cpu_s", 0.0)
+            if row.get("error"):
+                self.end()
+            return row
+        status, ru = self.end()
         row = empty_row(task)
         row["error"] = f"RunDied: the run's process ended without a result ({_status_text(status)})"
         row["wall_time_s"] = round(time.perf_counter() - t0, 4)
-    row["proc_cpu_s"] = ru.ru_utime + ru.ru_stime
+        row["proc_cpu_s"] = max(0.0, ru.ru_utime + ru.ru_stime - self.cpu_reported)
+        return row
+
+    def end(self):
+        """Close the pipes, reap the process: (status, rusage); idempotent."""
+        if self.pid is None:
+            return self._ended
+        for f in (self._cmd, self._reply):
+            try:
+                f.close()
+            except OSError:
+                pass
+        _, status, ru = os.wait4(self.pid, 0)
+        self.pid = None
+        self._ended = (status, ru)
+        return self._ended
+
+
+def _end_child() -> None:
+    global _child
+    if _child is not None:
+        _child.end()
+        _child = None
+
+
+def run_forked(task: dict) -> dict:
+    """One run in this template's current run process (forked when there is
+    none, or the last one served its runs or failed)."""
+    global _child
+    if _child is None or _child.pid is None or _child.left <= 0:
+        _end_child()
+        _child = _Child(run_point, _runs_per_child)
+    row = _child.run(task)
+    if _child.pid is None or _child.left <= 0:
+        _end_child()
     return row
 
 
+def fork_run(task: dict, point_fn=run_point) -> dict:
+    """One run in a forked process of its own: its row, with the process's
+    CPU time (`proc_cpu_s`) and the fork's own cost (`fork_s`)."""
+    child = _Child(point_fn, 1)
+    try:
+        return child.run(task)
+    finally:
+        child.end()
+
+
 def serve(cmd_fd: int, reply_fd: int) -> int:
-    """The template's loop: ("warm", base, source) once, then ("runs",
-    tasks) per batch, until the worker closes the pipe."""
-    with os.fdopen(cmd_fd, "rb") as cmd, os.fdopen(reply_fd, "wb") as reply:
-        while True:
-            msg = _recv(cmd)
-            if msg is None:
-                return 0
-            op = msg[0]
-            if op == "warm":
-                _send(reply, ("warm", warm(msg[1], msg[2])))
-            elif op == "runs":                 # a batch: one message each way
-                _send(reply, ("rows", [fork_run(task) for task in msg[1]]))
-            elif op == "cpu":                  # this process and its finished runs, CPU seconds
-                t = os.times()
-                _send(reply, ("cpu", t.user + t.system + t.children_user + t.children_system))
-            else:
-                _send(reply, ("error", f"unknown request {op!r}"))
+    """The template's loop: ("warm", base, source, runs_per_child) once, then
+    ("runs", tasks) per batch, until the worker closes the pipe."""
+    global _serve_fds
+    _serve_fds = (cmd_fd, reply_fd)
+    try:
+        with os.fdopen(cmd_fd, "rb") as cmd, os.fdopen(reply_fd, "wb") as reply:
+            while True:
+                msg = _recv(cmd)
+                if msg is None:
+                    return 0
+                op = msg[0]
+                if op == "warm":
+                    _send(reply, ("warm", warm(*msg[1:])))
+                elif op == "runs":                 # a batch: one message each way
+                    _send(reply, ("rows", [run_forked(task) for task in msg[1]]))
+                elif op == "cpu":                  # this process and its run processes, CPU seconds
+                    _end_child()                   # (a living process's CPU is not in children_*)
+                    t = os.times()
+                    _send(reply, ("cpu", t.user + t.system + t.children_user + t.children_system))
+                else:
+                    _send(reply, ("error", f"unknown request {op!r}"))
+    finally:
+        _end_child()
 
 
 # ---------------------------------------------------------------- the worker's side
 class Template:
     """A template process for one (scenario data, source) on this worker."""
 
-    def __init__(self, base: dict, source: str):
+    def __init__(self, base: dict, source: str, runs_per_child: int = 1):
         cmd_r, cmd_w = os.pipe()
         rep_r, rep_w = os.pipe()
         try:
@@ -206,7 +306,7 @@ class Template:
         self._cmd = os.fdopen(cmd_w, "wb")
         self._reply = os.fdopen(rep_r, "rb")
         self._lock = threading.Lock()
-        self.info = self._ask(("warm", base, source))
+        self.info = self._ask(("warm", base, source, runs_per_child))
 
     def _ask(self, msg):
         with self._lock:
@@ -267,7 +367,7 @@ def template_for(task: dict) -> Template:
             t.close()
             t = None
         if t is None:
-            t = Template(task["base"], task["source"])
+            t = Template(task["base"], task["source"], task.get("runs_per_child", 1))
         _templates[key] = t
         while len(_templates) > KEEP:
             _templates.pop(next(iter(_templates))).close()
