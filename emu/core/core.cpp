@@ -54,26 +54,131 @@ Board::Board() {
 }
 
 // ------------------------------------------------------------------ fiber
-static ucontext_t main_ctx, fiber_ctx;
+// The switch between run_until (the Python thread's stack) and the fiber.
+// x86-64: a switch of the callee-saved registers and the stack pointer
+// (rtod_fiber_switch below), without the signal mask: glibc's swapcontext
+// saves and sets it with a system call on every switch, two per run_until,
+// which cost more than the rest of a short step (bench_firmware: 868 per
+// simulated 10 s). Nothing in the core changes the signal mask on the fiber;
+// the one way out of a signal handler (fiber_escape, guard.cpp) unblocks its
+// signal first. Elsewhere: ucontext, as before.
 static void* fiber_stack = nullptr;
 static const size_t kStackSize = 512 * 1024;
 static const size_t kGuard = 64 * 1024;
+static void fiber_main();
+
+#if defined(__x86_64__)
+// rtod_fiber_switch(save, to): push the callee-saved registers, MXCSR and the
+// x87 control word, store the stack pointer in *save, load `to` and pop the
+// same from there (a stack another switch saved, or fiber_start's frame).
+extern "C" void rtod_fiber_switch(void** save, void* to);
+asm(R"(
+  .text
+  .p2align 4
+  .hidden rtod_fiber_switch
+  .type rtod_fiber_switch, @function
+rtod_fiber_switch:
+  .cfi_startproc
+  pushq %rbp
+  pushq %rbx
+  pushq %r12
+  pushq %r13
+  pushq %r14
+  pushq %r15
+  subq $8, %rsp
+  stmxcsr (%rsp)
+  fnstcw 4(%rsp)
+  movq %rsp, (%rdi)
+  movq %rsi, %rsp
+  ldmxcsr (%rsp)
+  fldcw 4(%rsp)
+  addq $8, %rsp
+  popq %r15
+  popq %r14
+  popq %r13
+  popq %r12
+  popq %rbx
+  popq %rbp
+  ret
+  .cfi_endproc
+  .size rtod_fiber_switch, .-rtod_fiber_switch
+)");
+
+static void* main_sp = nullptr;    // run_until's side while the fiber runs
+static void* fiber_sp = nullptr;   // the fiber's while run_until has it suspended
+static void* dead_sp = nullptr;    // where a fiber left for good saves its stack pointer
+
+[[noreturn]] static void fiber_entry() {
+  fiber_main();
+  __builtin_unreachable();
+}
+
+// the fiber's first frame at the top of its stack: what rtod_fiber_switch pops
+// (the FP control state as it is now, as makecontext would inherit it), then
+// fiber_entry entered as if called (the stack 16-byte aligned at the call)
+static void* fiber_start_frame() {
+  uintptr_t top = ((uintptr_t)fiber_stack + kGuard + kStackSize) & ~(uintptr_t)15;
+  void** sp = (void**)top;
+  *--sp = nullptr;                    // fiber_entry's return address: it never returns
+  *--sp = (void*)&fiber_entry;
+  for (int i = 0; i < 6; i++) *--sp = nullptr;   // rbp rbx r12 r13 r14 r15
+  uint32_t fp[2];
+  __asm__ volatile("stmxcsr %0\n\tfnstcw %1" : "=m"(fp[0]), "=m"(*(uint16_t*)&fp[1]));
+  fp[1] &= 0xffff;
+  *--sp = nullptr;
+  memcpy((void*)sp, fp, sizeof fp);
+  return (void*)sp;
+}
+
+static void fiber_init() { fiber_sp = fiber_start_frame(); }
+static inline void switch_to_fiber() { rtod_fiber_switch(&main_sp, fiber_sp); }
+static inline void switch_to_main() { rtod_fiber_switch(&fiber_sp, main_sp); }
+[[noreturn]] static void leave_fiber() {
+  rtod_fiber_switch(&dead_sp, main_sp);
+  __builtin_unreachable();
+}
+static void fiber_exclude_switch(std::vector<std::pair<const void*, size_t>>& out) {
+  out.push_back({&main_sp, sizeof(main_sp)});
+  out.push_back({&fiber_sp, sizeof(fiber_sp)});
+  out.push_back({&dead_sp, sizeof(dead_sp)});
+}
+#else
+static ucontext_t main_ctx, fiber_ctx;
+
+static void fiber_init() {
+  getcontext(&fiber_ctx);
+  fiber_ctx.uc_stack.ss_sp = (char*)fiber_stack + kGuard;
+  fiber_ctx.uc_stack.ss_size = kStackSize;
+  fiber_ctx.uc_link = nullptr;
+  makecontext(&fiber_ctx, fiber_main, 0);
+}
+static inline void switch_to_fiber() { swapcontext(&main_ctx, &fiber_ctx); }
+static inline void switch_to_main() { swapcontext(&fiber_ctx, &main_ctx); }
+[[noreturn]] static void leave_fiber() {
+  setcontext(&main_ctx);
+  __builtin_unreachable();
+}
+static void fiber_exclude_switch(std::vector<std::pair<const void*, size_t>>& out) {
+  out.push_back({&main_ctx, sizeof(main_ctx)});
+  out.push_back({&fiber_ctx, sizeof(fiber_ctx)});
+}
+#endif
 
 void suspend() {
   if (g.ff.probing) probe_abort();   // a probe never leaves the window it was given
   g.st.yields++;
   g.ff.in_fiber = false;
-  swapcontext(&fiber_ctx, &main_ctx);
+  switch_to_main();
   g.ff.in_fiber = true;
   g.st.resumes++;
 }
 
 // leave the fiber for good (a fault, a hang, abort(): guard.cpp), back
-// into run_until as if the fiber had switched back
+// into run_until as if the fiber had switched back (from a signal handler:
+// its signal unblocked first, guard.cpp)
 [[noreturn]] void fiber_escape() {
   g.ff.in_fiber = false;
-  setcontext(&main_ctx);
-  __builtin_unreachable();
+  leave_fiber();
 }
 const void* fiber_guard_begin() { return fiber_stack; }
 size_t fiber_guard_size() { return kGuard; }
@@ -81,8 +186,7 @@ size_t fiber_stack_size() { return kStackSize; }
 
 // what the fast-forward's memory comparison must not look at (ff.cpp)
 void fiber_exclusions(std::vector<std::pair<const void*, size_t>>& out) {
-  out.push_back({&main_ctx, sizeof(main_ctx)});
-  out.push_back({&fiber_ctx, sizeof(fiber_ctx)});
+  fiber_exclude_switch(out);
   out.push_back({&fiber_stack, sizeof(fiber_stack)});
   out.push_back({&lib, sizeof(lib)});   // the libraries' models (library_state.h)
 }
@@ -143,7 +247,7 @@ static void fiber_main() {
     g.crash_msg = "unknown C++ exception";
   }
   g.crashed = true;
-  for (;;) swapcontext(&fiber_ctx, &main_ctx);
+  for (;;) switch_to_main();
 }
 
 #if defined(RTOD_BOARD_HUZZAH32)
@@ -178,18 +282,14 @@ int run_until(uint64_t t) {
     if (mem == MAP_FAILED) throw std::runtime_error("rtod: cannot allocate the firmware stack");
     mprotect(mem, kGuard, PROT_NONE);   // stack grows down into the guard: SIGSEGV, not corruption
     fiber_stack = mem;
-    getcontext(&fiber_ctx);
-    fiber_ctx.uc_stack.ss_sp = (char*)mem + kGuard;
-    fiber_ctx.uc_stack.ss_size = kStackSize;
-    fiber_ctx.uc_link = nullptr;
-    makecontext(&fiber_ctx, fiber_main, 0);
+    fiber_init();
     g.started = true;
   }
   g.horizon = t;
   g.watch_hit = false;
   guard_enter();
   g.ff.in_fiber = true;
-  swapcontext(&main_ctx, &fiber_ctx);
+  switch_to_fiber();
   g.ff.in_fiber = false;
   if (guard_take_fault(g.crash_msg)) g.crashed = true;
   if (g.crashed) throw std::runtime_error(crash_text());

@@ -9,10 +9,11 @@
 //   its guard page), SIGBUS, SIGFPE (an integer division by zero), SIGILL,
 //   SIGABRT from inside a library. The handler runs on an alternate signal
 //   stack; if the fault is this board's (its fiber runs on this thread) it
-//   records the signal and leaves the fiber for good (setcontext to the
-//   context run_until switched from). Any other fault goes to the handler
-//   that was there before (another board's copy of this module, Python's
-//   faulthandler, or the default action), so nothing else changes.
+//   records the signal, unblocks it and leaves the fiber for good (back to
+//   where run_until switched from, core.cpp's fiber switch). Any other
+//   fault goes to the handler that was there before (another board's copy
+//   of this module, Python's faulthandler, or the default action), so
+//   nothing else changes.
 // * abort() and a failed assert() in the firmware's own code: wrapped
 //   (-Wl,--wrap, wrap.cpp) into a C++ exception on the fiber, as the core's
 //   own errors are.
@@ -116,6 +117,11 @@ void on_signal(int sig, siginfo_t* si, void* uc) {
     }
     G_->fault_addr = si ? si->si_addr : nullptr;
     G_->fault_sig = sig;
+    // the jump leaves the handler (the fiber switch keeps no signal mask)
+    sigset_t s;
+    sigemptyset(&s);
+    sigaddset(&s, sig);
+    pthread_sigmask(SIG_UNBLOCK, &s, nullptr);
     fiber_escape();   // does not return
   }
   const struct sigaction& p = G_->prev[slot(sig)];

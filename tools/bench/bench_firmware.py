@@ -112,7 +112,7 @@ def run_native(seconds: float, echo_us: float, echo_delay_us: float, spike_hz: f
     next_spike = int(round(spike_phase_us * 1000))
     chunk = 100_000_000          # spikes are queued 100 ms of virtual time ahead
     trig_level, busy_until, m2_level = 0, -1, 0
-    n = {"trig_falls": 0, "echoes": 0, "ignored_busy": 0, "spikes": 0, "m2_dir_changes": 0}
+    trig_falls = echoes = ignored_busy = spikes = m2_dir_changes = 0
     uart = bytearray()
 
     t0 = time.perf_counter()
@@ -122,36 +122,40 @@ def run_native(seconds: float, echo_us: float, echo_delay_us: float, spike_hz: f
         target = min(end, now + chunk)
         while period and next_spike < target:
             b.drive_pulse(spike, next_spike, width)
-            n["spikes"] += 1
+            spikes += 1
             next_spike += period
         while now < target:
             # one call: run to the target or the next TRIG edge, take the
             # pin events and the UART bytes (Board.step)
             now, stopped, events, tx = b.step(target, 0)
             uart += tx
-            for e in events:
-                if e.pin == m2dir and e.kind == 0 and e.value != m2_level:
-                    m2_level = e.value
-                    n["m2_dir_changes"] += 1
+            for t_ns, pin, kind, value in events:
+                if kind != 0:                      # a PWM duty or a pin mode
                     continue
-                if e.pin != trig or e.kind != 0 or e.value == trig_level:
+                if pin == m2dir:
+                    if value != m2_level:
+                        m2_level = value
+                        m2_dir_changes += 1
                     continue
-                trig_level = e.value
+                if pin != trig or value == trig_level:
+                    continue
+                trig_level = value
                 if trig_level:
                     continue
-                n["trig_falls"] += 1
-                if e.t_ns < busy_until:
-                    n["ignored_busy"] += 1
+                trig_falls += 1
+                if t_ns < busy_until:              # the module ignores a trigger while its echo is out
+                    ignored_busy += 1
                     continue
-                rise = e.t_ns + delay_ns
-                b.drive_pin(echo, rise, 1)
-                b.drive_pin(echo, rise + echo_ns, 0)
+                rise = t_ns + delay_ns
+                b.drive_pulse(echo, rise, echo_ns)
                 busy_until = rise + echo_ns
-                n["echoes"] += 1
+                echoes += 1
             if not stopped:
                 break
     wall = time.perf_counter() - t0
     st = b.stats()
+    n = {"trig_falls": trig_falls, "echoes": echoes, "ignored_busy": ignored_busy, "spikes": spikes,
+         "m2_dir_changes": m2_dir_changes}
     return dict(n, sim_s=b.now_ns / NS_PER_S, wall_s=wall, init_s=init_s, uart=bytes(uart),
                 core={k: st.get(k) for k in ("steps", "loops", "isr_calls", "late_edges", "watch_stops")})
 
