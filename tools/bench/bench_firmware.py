@@ -23,9 +23,11 @@ fall with an ECHO (D9 = PB1) pulse of --echo-us (1500 us) that starts
 --echo-delay-us (460 us, the rig's HC-SR04 model default) after the fall; a
 retrigger while an echo is in progress is ignored. Spike pulses of 50 us on D2
 (PD2 = INT0) at --spike-hz (50 Hz), the first at 5 ms. Runs --seconds (10;
---quick 2) of simulated time. The UART bytes each sends are decoded with
-rtod_link.protocol.FrameDecoder; the TOF frame counts (and the TRIG/echo and
-spike counts) show both did the same work.
+--quick 2) of simulated time, --repeat times (3; --quick 1) on simavr and at
+least 21 times natively (about 1 ms each), the median wall time reported.
+The UART bytes each sends are decoded with rtod_link.protocol.FrameDecoder;
+the TOF frame counts (and the TRIG/echo and spike counts) show both did the
+same work.
 
 If libsimavr cannot be used (no headers / library / compiler), the `simavr`
 command is run instead, clearly labelled: it can neither answer TRIG nor stop
@@ -63,6 +65,7 @@ BUILD_DIR = HARNESS_SRC.parent / "build"     # git-ignored (build/)
 # pins (firmware/romeo_ble/config.h; read from it when rtod_emu is importable)
 PIN_TRIG, PIN_ECHO, PIN_SPIKE, PIN_M2_DIR = 8, 9, 2, 7
 NS_PER_S = 1_000_000_000
+NATIVE_MIN_REPEAT = 21   # native runs at least (the median of these), but with --quick
 
 
 # ------------------------------------------------------------------ helpers
@@ -243,7 +246,7 @@ def print_table(rows: list[tuple[str, dict | None, str]]) -> None:
         if s is None:
             table.append((name, "-", "-", "-", "-", f"n/a ({why})"))
         else:
-            table.append((name, f"{s['sim_s']:.3f}", f"{s['wall_s']:.3f}", f"{s['ms_per_sim_s']:.1f}",
+            table.append((name, f"{s['sim_s']:.3f}", f"{s['wall_s']:.4f}", f"{s['ms_per_sim_s']:.3f}",
                           f"{s['x_real_time']:.1f}", str(s["tof_frames"])))
     w = [max(len(r[i]) for r in table) for i in range(len(head))]
     for i, r in enumerate(table):
@@ -266,6 +269,9 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     seconds = a.seconds or (2.0 if a.quick else 10.0)
     repeat = max(1, a.repeat or (1 if a.quick else 3))
+    # the native side's run is about 1 ms of wall time: one preemption on a
+    # shared machine doubles it, so its median is taken over more runs
+    native_repeat = repeat if a.quick else max(repeat, NATIVE_MIN_REPEAT)
     wl = dict(echo_us=a.echo_us, echo_delay_us=a.echo_delay_us, spike_hz=a.spike_hz,
               spike_width_us=a.spike_width_us, spike_phase_us=5000.0)
 
@@ -274,7 +280,7 @@ def main(argv=None) -> int:
     print(f"machine: {machine_line()}")
     print(f"workload: {seconds:g} simulated s; ECHO {a.echo_us:g} us starting {a.echo_delay_us:g} us after each "
           f"TRIG fall; {a.spike_width_us:g} us spike pulses on D2 at {a.spike_hz:g} Hz; "
-          f"median wall time of {repeat} run(s) per build")
+          f"median wall time of {native_repeat} native and {repeat} simavr run(s)")
 
     rows: list[tuple[str, dict | None, str]] = []
     result = {"machine": m, "seconds": seconds, "repeat": repeat, "workload": wl}
@@ -283,7 +289,7 @@ def main(argv=None) -> int:
     # native
     if a.only in (None, "native"):
         try:
-            runs = [run_native(seconds, **wl) for _ in range(repeat)]
+            runs = [run_native(seconds, **wl) for _ in range(native_repeat)]
             s = summarize(runs)
             rows.append(("native (rig core, Python-driven)", s, ""))
             result["native"] = s
