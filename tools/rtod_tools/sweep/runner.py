@@ -225,11 +225,19 @@ class _Cluster:
         # counts that run alone (a scheduler of its own keeps its settings)
         # counted out of the runs' CPU (bench_sweep.py): the workers' sampling
         # profiler (every 10 ms) and a system monitor every 0.5 s
+        # and what wakes every process up many times a second, on the cores the
+        # runs need (2 workers on 2 cores): the event loops' tick monitor (20 ms,
+        # only a warning about a blocked loop), the memory monitors (100 ms),
+        # work stealing (nothing to steal: saturation 1.0 queues the tasks on
+        # the scheduler)
         self._cfg = dask.config.set({"distributed.scheduler.allowed-failures": retries,
                                      "distributed.scheduler.worker-saturation": 1.0,
                                      "distributed.admin.system-monitor.gil.enabled": False,
                                      "distributed.worker.profile.enabled": False,
-                                     "distributed.admin.system-monitor.interval": "2s"})
+                                     "distributed.admin.system-monitor.interval": "2s",
+                                     "distributed.admin.tick.interval": "1s",
+                                     "distributed.worker.memory.monitor-interval": "500ms",
+                                     "distributed.scheduler.work-stealing": False})
         self._cfg.__enter__()
         try:
             if scheduler:
