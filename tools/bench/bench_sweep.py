@@ -33,6 +33,10 @@ first task submitted to last row):
   (shared caches, SMT siblings): "with the contention taken out" divides
   the 2-worker estimate by that factor (the runs' simulation CPU, 2 workers
   over 1). At low load all three agree; the wall figure is the one to quote.
+- this machine's ceiling, before and after: 2 processes of independent
+  pure-CPU work against 1, the most any 2-worker speedup can be here and now
+  (2.00x on free cores; on a shared machine the kernel's autogroup gives this
+  session a fair share of the cores, not one per process).
 """
 from __future__ import annotations
 
@@ -115,6 +119,35 @@ def cluster(spec, workers: int) -> dict:
             "cpu_wall_estimate_s": max(max(per_worker), (sum(per_worker) + client_cpu) / cores)}
 
 
+def _spin(n: int) -> None:
+    s = 0
+    for i in range(n):
+        s += i
+
+
+def parallel_ceiling(n: int = 6_000_000) -> float:
+    """How much faster 2 processes of independent pure-CPU work ran than 1
+    (twice the work in the same wall time: 2.0x), here and now: the ceiling of
+    any 2-worker speedup in this run. On a shared machine it is far below 2x
+    when other sessions keep the cores busy (the kernel's autogroup gives
+    this session its fair share, not a core per process)."""
+    def run(k: int) -> float:
+        t0 = time.perf_counter()
+        pids = []
+        for _ in range(k):
+            pid = os.fork()
+            if pid == 0:
+                _spin(n)
+                os._exit(0)
+            pids.append(pid)
+        for pid in pids:
+            os.waitpid(pid, 0)
+        return time.perf_counter() - t0
+
+    one, two = min(run(1) for _ in range(2)), min(run(2) for _ in range(2))
+    return 2.0 * one / two
+
+
 def bench(name: str, spec) -> dict:
     fresh = fresh_serial(spec, limit=8)
     one, two = cluster(spec, 1), cluster(spec, 2)
@@ -145,6 +178,7 @@ def main(argv=None) -> int:
     import pyarrow.parquet  # noqa: F401
 
     print(f"machine: {machine_line()}; load average {os.getloadavg()[0]:.1f} at the start")
+    ceiling = [parallel_ceiling()]
     out = []
     with tempfile.TemporaryDirectory(prefix="rtod-bench-spec-") as d:
         if a.spec in ("e3", "both"):
@@ -153,6 +187,7 @@ def main(argv=None) -> int:
             p = _Path(d) / "e4.toml"
             p.write_text(e4_spec_text(duration, a.points, a.seeds))
             out.append(bench(f"e4_arena {a.points}x{a.seeds} of {duration:g} s", load_spec(p)))
+    ceiling.append(parallel_ceiling())
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
     print()
     print("| spec | workers | runs (per task) | start-up s | runs wall s | sim s per wall s | "
@@ -172,8 +207,12 @@ def main(argv=None) -> int:
               f"CPU-normalised, {b['speedup_cpu_decontended']:.2f}x with the contention taken out (the same "
               f"simulations took {b['contention']:.2f}x the CPU on 2 workers); a rig built per run (before) cost "
               f"{1e3 * b['fresh_rig_overhead_per_run_s']:.0f} ms of overhead per run")
+    print(f"this machine's ceiling: 2 processes of independent CPU work ran {ceiling[0]:.2f}x (before) and "
+          f"{ceiling[1]:.2f}x (after) the speed of 1 (2.00x on free cores; any 2-worker speedup above is "
+          f"bounded by it)")
     if a.json:
-        _Path(a.json).write_text(json.dumps({"machine": machine(), "benches": out}, indent=2) + "\n")
+        _Path(a.json).write_text(json.dumps({"machine": machine(), "benches": out, "parallel_ceiling": ceiling},
+                                            indent=2) + "\n")
     return 0
 
 
