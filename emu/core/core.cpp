@@ -70,7 +70,9 @@ static void fiber_main();
 #if defined(__x86_64__)
 // rtod_fiber_switch(save, to): push the callee-saved registers, MXCSR and the
 // x87 control word, store the stack pointer in *save, load `to` and pop the
-// same from there (a stack another switch saved, or fiber_start's frame).
+// same from there (a stack another switch saved, or fiber_start_frame's). No
+// unwind info: no exception crosses it (the fiber catches its own), and a
+// stack that changes midway has none a debugger could use.
 extern "C" void rtod_fiber_switch(void** save, void* to);
 asm(R"(
   .text
@@ -78,7 +80,6 @@ asm(R"(
   .hidden rtod_fiber_switch
   .type rtod_fiber_switch, @function
 rtod_fiber_switch:
-  .cfi_startproc
   pushq %rbp
   pushq %rbx
   pushq %r12
@@ -100,7 +101,6 @@ rtod_fiber_switch:
   popq %rbx
   popq %rbp
   ret
-  .cfi_endproc
   .size rtod_fiber_switch, .-rtod_fiber_switch
 )");
 
