@@ -30,6 +30,7 @@ __all__ = [
     "Board",
     "PinEvent",
     "PinState",
+    "Step",
     "TxByte",
     "Datagram",
     "NativeModuleMissing",
@@ -85,6 +86,16 @@ class PinState(NamedTuple):
     in_level: int  # external level (pull-up level when undriven)
 
 
+class Step(NamedTuple):
+    """What `Board.step` returns: the board's clock, whether it stopped early
+    on a watched pin, and what it put out meanwhile."""
+
+    now_ns: int
+    stopped: bool  # a watched pin changed (at now_ns); else now_ns is the target
+    pin_events: list  # [PinEvent] since the last take
+    uart_tx: bytes  # the port's TX bytes since the last take (b"" without a port)
+
+
 class TxByte(NamedTuple):
     t_ns: int  # end of the stop bit
     byte: int
@@ -115,10 +126,14 @@ def _pool_key(image: str, module_file) -> tuple:
 
 def preload(image: str, module_file: str | os.PathLike | None = None, n: int = 1) -> None:
     """Load `n` private copies now, for the next `load_module` calls of the
-    same image (and module file) to take instead of loading their own."""
+    same image (and module file) to take instead of loading their own (the
+    built module checked against the sources once for all n)."""
     pool = _preloaded.setdefault(_pool_key(image, module_file), [])
+    if n <= 0:
+        return
+    name, origin, manifest = _origin(image, module_file)
     for _ in range(n):
-        pool.append(_load_module_now(image, module_file))
+        pool.append(_load_copy(name, origin, manifest))
 
 
 def preloaded() -> int:
@@ -141,16 +156,23 @@ def load_module(image: str, module_file: str | os.PathLike | None = None):
 
 
 def _load_module_now(image: str, module_file: str | os.PathLike | None = None):
+    return _load_copy(*_origin(image, module_file))
+
+
+def _origin(image: str, module_file: str | os.PathLike | None = None) -> tuple[str, Path, dict | None]:
+    """(image name, built module, its manifest) to load a copy of, checked
+    fresh against the tree (rtod_emu.native), or the given module file."""
     if module_file is not None:
         origin = Path(module_file)
         manifest = native.read_manifest(origin)
         if not origin.is_file() or manifest is None:
             raise NativeModuleMissing(f"{origin}: not a native board module with a manifest beside it")
-        return _load_copy(manifest["image"], origin, manifest)
+        return manifest["image"], origin, manifest
     if image not in IMAGES and not is_sketch_image(image):
         raise ValueError(f"unknown image {image!r}; known: {', '.join(IMAGES)} "
                          "(or a sketch folder's image: rtod_emu.sketch)")
-    return _load_copy(image)
+    origin, manifest = native.locate(image)
+    return image, origin, manifest
 
 
 def _load_copy(image: str, origin: Path | None = None, manifest: dict | None = None):
@@ -213,6 +235,8 @@ class Board:
             self.image = self._m.IMAGE if module_file is not None else image
             self.firmware_id = int(getattr(self._m, "FIRMWARE_ID", 0))   # what the firmware reports
         self.name = name or self.image
+        # the driving loop's records built as these types in the module (emu/core/drive_calls.h)
+        self._m.set_result_types(PinEvent, Step)
         self.board = self._m.BOARD  # "ROMEO" or "HUZZAH32"
         self.num_pins = self._m.NUM_PINS
         self.num_uarts = self._m.NUM_UARTS
@@ -258,17 +282,26 @@ class Board:
     def run_for(self, dt_ns: int) -> bool:
         return self.run_until(self.now_ns + int(dt_ns))
 
+    def step(self, t_ns: int, uart_port: int = -1) -> Step:
+        """One step of a driving loop, in one native call: `run_until(t_ns)`,
+        then `take_pin_events()` and (uart_port >= 0) that port's TX bytes as
+        `uart_take_tx_bytes(uart_port)` gives them. A loop to the next watched edge::
+
+            now, stopped, events, tx = board.step(target, 0)
+        """
+        return self._m.step(t_ns, uart_port)
+
     # -- pins -------------------------------------------------------------
     def set_watch(self, pin: int, on: bool = True) -> None:
         self._m.set_watch(pin, on)
 
     def drive_pin(self, pin: int, t_ns: int, level: int) -> None:
-        self._m.drive_pin(pin, int(t_ns), 1 if level else 0)
+        """An external edge at t_ns (level: truthy = HIGH)."""
+        self._m.drive_pin(pin, t_ns, level)
 
     def drive_pulse(self, pin: int, t_ns: int, width_ns: int, level: int = 1) -> None:
         """Two edges: to `level` at t_ns, back at t_ns + width_ns."""
-        self.drive_pin(pin, t_ns, level)
-        self.drive_pin(pin, t_ns + width_ns, 0 if level else 1)
+        self._m.drive_pulse(pin, t_ns, width_ns, level)
 
     def drive_analog(self, pin: int, value: int) -> None:
         self._m.drive_analog(pin, int(value))
@@ -290,7 +323,7 @@ class Board:
         return self._m.uart_baud(port)
 
     def take_pin_events(self) -> list[PinEvent]:
-        return [PinEvent(*e) for e in self._m.take_pin_events()]
+        return self._m.take_pin_events()
 
     def take_observations(self) -> list[tuple[int, int, int, int, int]]:
         """(t_ns, point, a, b, c) of the firmware's decision inputs since the

@@ -8,7 +8,9 @@ workload twice in one run, side by side:
 
 * native: the sketch compiled with the rig's Arduino core into the Python
   module rtod_emu._romeo_ble, driven from Python through rtod_emu.board.Board
-  (run_until / set_watch on TRIG / drive_pin / take_pin_events / uart_take_tx);
+  (set_watch on TRIG; per step Board.step: run_until to the chunk's end or the
+  next TRIG edge, the pin events and the UART bytes in one call; drive_pin /
+  drive_pulse);
   the wall time includes that Python driving loop, as in every rig run;
 * simavr: the real AVR build (firmware/build/romeo_ble/romeo_ble.elf, made by
   `make -C firmware romeo_ble` if needed) on libsimavr's ATmega328P at 16 MHz,
@@ -21,9 +23,11 @@ fall with an ECHO (D9 = PB1) pulse of --echo-us (1500 us) that starts
 --echo-delay-us (460 us, the rig's HC-SR04 model default) after the fall; a
 retrigger while an echo is in progress is ignored. Spike pulses of 50 us on D2
 (PD2 = INT0) at --spike-hz (50 Hz), the first at 5 ms. Runs --seconds (10;
---quick 2) of simulated time. The UART bytes each sends are decoded with
-rtod_link.protocol.FrameDecoder; the TOF frame counts (and the TRIG/echo and
-spike counts) show both did the same work.
+--quick 2) of simulated time, --repeat times (3; --quick 1) on simavr and at
+least 21 times natively (about 1 ms each), the median wall time reported.
+The UART bytes each sends are decoded with rtod_link.protocol.FrameDecoder;
+the TOF frame counts (and the TRIG/echo and spike counts) show both did the
+same work.
 
 If libsimavr cannot be used (no headers / library / compiler), the `simavr`
 command is run instead, clearly labelled: it can neither answer TRIG nor stop
@@ -61,6 +65,7 @@ BUILD_DIR = HARNESS_SRC.parent / "build"     # git-ignored (build/)
 # pins (firmware/romeo_ble/config.h; read from it when rtod_emu is importable)
 PIN_TRIG, PIN_ECHO, PIN_SPIKE, PIN_M2_DIR = 8, 9, 2, 7
 NS_PER_S = 1_000_000_000
+NATIVE_MIN_REPEAT = 21   # native runs at least (the median of these), but with --quick
 
 
 # ------------------------------------------------------------------ helpers
@@ -110,43 +115,50 @@ def run_native(seconds: float, echo_us: float, echo_delay_us: float, spike_hz: f
     next_spike = int(round(spike_phase_us * 1000))
     chunk = 100_000_000          # spikes are queued 100 ms of virtual time ahead
     trig_level, busy_until, m2_level = 0, -1, 0
-    n = {"trig_falls": 0, "echoes": 0, "ignored_busy": 0, "spikes": 0, "m2_dir_changes": 0}
+    trig_falls = echoes = ignored_busy = spikes = m2_dir_changes = 0
     uart = bytearray()
 
     t0 = time.perf_counter()
     b.set_watch(trig, True)
-    while b.now_ns < end:
-        target = min(end, b.now_ns + chunk)
+    now = b.now_ns
+    while now < end:
+        target = min(end, now + chunk)
         while period and next_spike < target:
             b.drive_pulse(spike, next_spike, width)
-            n["spikes"] += 1
+            spikes += 1
             next_spike += period
-        while b.now_ns < target:
-            stopped = b.run_until(target)
-            for e in b.take_pin_events():
-                if e.pin == m2dir and e.kind == 0 and e.value != m2_level:
-                    m2_level = e.value
-                    n["m2_dir_changes"] += 1
+        while now < target:
+            # one call: run to the target or the next TRIG edge, take the
+            # pin events and the UART bytes (Board.step)
+            now, stopped, events, tx = b.step(target, 0)
+            uart += tx
+            for t_ns, pin, kind, value in events:
+                if kind != 0:                      # a PWM duty or a pin mode
                     continue
-                if e.pin != trig or e.kind != 0 or e.value == trig_level:
+                if pin == m2dir:
+                    if value != m2_level:
+                        m2_level = value
+                        m2_dir_changes += 1
                     continue
-                trig_level = e.value
+                if pin != trig or value == trig_level:
+                    continue
+                trig_level = value
                 if trig_level:
                     continue
-                n["trig_falls"] += 1
-                if e.t_ns < busy_until:
-                    n["ignored_busy"] += 1
+                trig_falls += 1
+                if t_ns < busy_until:              # the module ignores a trigger while its echo is out
+                    ignored_busy += 1
                     continue
-                rise = e.t_ns + delay_ns
-                b.drive_pin(echo, rise, 1)
-                b.drive_pin(echo, rise + echo_ns, 0)
+                rise = t_ns + delay_ns
+                b.drive_pulse(echo, rise, echo_ns)
                 busy_until = rise + echo_ns
-                n["echoes"] += 1
+                echoes += 1
             if not stopped:
                 break
-        uart += b.uart_take_tx_bytes(0)
     wall = time.perf_counter() - t0
     st = b.stats()
+    n = {"trig_falls": trig_falls, "echoes": echoes, "ignored_busy": ignored_busy, "spikes": spikes,
+         "m2_dir_changes": m2_dir_changes}
     return dict(n, sim_s=b.now_ns / NS_PER_S, wall_s=wall, init_s=init_s, uart=bytes(uart),
                 core={k: st.get(k) for k in ("steps", "loops", "isr_calls", "late_edges", "watch_stops")})
 
@@ -234,7 +246,7 @@ def print_table(rows: list[tuple[str, dict | None, str]]) -> None:
         if s is None:
             table.append((name, "-", "-", "-", "-", f"n/a ({why})"))
         else:
-            table.append((name, f"{s['sim_s']:.3f}", f"{s['wall_s']:.3f}", f"{s['ms_per_sim_s']:.1f}",
+            table.append((name, f"{s['sim_s']:.3f}", f"{s['wall_s']:.4f}", f"{s['ms_per_sim_s']:.3f}",
                           f"{s['x_real_time']:.1f}", str(s["tof_frames"])))
     w = [max(len(r[i]) for r in table) for i in range(len(head))]
     for i, r in enumerate(table):
@@ -257,6 +269,9 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     seconds = a.seconds or (2.0 if a.quick else 10.0)
     repeat = max(1, a.repeat or (1 if a.quick else 3))
+    # the native side's run is about 1 ms of wall time: one preemption on a
+    # shared machine doubles it, so its median is taken over more runs
+    native_repeat = repeat if a.quick else max(repeat, NATIVE_MIN_REPEAT)
     wl = dict(echo_us=a.echo_us, echo_delay_us=a.echo_delay_us, spike_hz=a.spike_hz,
               spike_width_us=a.spike_width_us, spike_phase_us=5000.0)
 
@@ -265,7 +280,7 @@ def main(argv=None) -> int:
     print(f"machine: {machine_line()}")
     print(f"workload: {seconds:g} simulated s; ECHO {a.echo_us:g} us starting {a.echo_delay_us:g} us after each "
           f"TRIG fall; {a.spike_width_us:g} us spike pulses on D2 at {a.spike_hz:g} Hz; "
-          f"median wall time of {repeat} run(s) per build")
+          f"median wall time of {native_repeat} native and {repeat} simavr run(s)")
 
     rows: list[tuple[str, dict | None, str]] = []
     result = {"machine": m, "seconds": seconds, "repeat": repeat, "workload": wl}
@@ -274,7 +289,7 @@ def main(argv=None) -> int:
     # native
     if a.only in (None, "native"):
         try:
-            runs = [run_native(seconds, **wl) for _ in range(repeat)]
+            runs = [run_native(seconds, **wl) for _ in range(native_repeat)]
             s = summarize(runs)
             rows.append(("native (rig core, Python-driven)", s, ""))
             result["native"] = s

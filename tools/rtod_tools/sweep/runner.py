@@ -4,8 +4,9 @@
   is single-threaded Python) on this machine, or an existing scheduler by
   address (`tcp://host:8786`); its workers need the rig installed.
 - Runs: each worker keeps a warmed template process of the sweep's scenario
-  and forks every run from it (warm.py: no firmware modules loaded per run);
-  short runs share a Dask task (`batch` runs per task, see `batch_size`).
+  and forks its run processes from it, each serving up to `runs_per_child`
+  runs (warm.py: no firmware modules loaded per run); short runs share a
+  Dask task (`batch` runs per task, see `batch_size`).
 - Each finished point is appended to `DIR/journal.jsonl` at once (the
   resume record), and `DIR/results.parquet` is written from it at the end
   (also after Ctrl-C): one row per point of the current spec.
@@ -73,6 +74,7 @@ class SweepResult:
     startup_s: float = 0.0           # the cluster and the workers' warmed templates (in wall_s)
     runs_wall_s: float = 0.0         # from the first task submitted to the last row (in wall_s)
     batch: int = 0                   # runs per Dask task
+    runs_per_child: int = 0          # runs per forked run process (warm.py)
     interrupted: bool = False
     plots: list = field(default_factory=list)
 
@@ -223,11 +225,19 @@ class _Cluster:
         # counts that run alone (a scheduler of its own keeps its settings)
         # counted out of the runs' CPU (bench_sweep.py): the workers' sampling
         # profiler (every 10 ms) and a system monitor every 0.5 s
+        # and what wakes every process up many times a second, on the cores the
+        # runs need (2 workers on 2 cores): the event loops' tick monitor (20 ms,
+        # only a warning about a blocked loop), the memory monitors (100 ms),
+        # work stealing (nothing to steal: saturation 1.0 queues the tasks on
+        # the scheduler)
         self._cfg = dask.config.set({"distributed.scheduler.allowed-failures": retries,
                                      "distributed.scheduler.worker-saturation": 1.0,
                                      "distributed.admin.system-monitor.gil.enabled": False,
                                      "distributed.worker.profile.enabled": False,
-                                     "distributed.admin.system-monitor.interval": "2s"})
+                                     "distributed.admin.system-monitor.interval": "2s",
+                                     "distributed.admin.tick.interval": "1s",
+                                     "distributed.worker.memory.monitor-interval": "500ms",
+                                     "distributed.scheduler.work-stealing": False})
         self._cfg.__enter__()
         try:
             if scheduler:
@@ -295,6 +305,15 @@ def batch_size(n_runs: int, duration_s: float, workers: int) -> int:
     return min(by_time, by_balance)
 
 
+def runs_per_child(n_runs: int, workers: int) -> int:
+    """Runs one forked run process serves (warm.py): a worker's share of the
+    sweep, at most warm.RUNS_PER_CHILD (each is a set of firmware copies the
+    worker's template preloads once)."""
+    from .warm import RUNS_PER_CHILD
+
+    return max(1, min(RUNS_PER_CHILD, math.ceil(n_runs / max(1, workers))))
+
+
 def _warm_workers(c, task: dict) -> None:
     """Every worker's template started at once, before the first run (a
     worker that joins later starts its own at its first run)."""
@@ -351,7 +370,8 @@ def run_sweep(spec: SweepSpec, out: str | Path, workers: int | None = None, sche
             # a template per sweep: a worker that outlives this sweep (--scheduler)
             # does not run the next one on firmware modules loaded before it
             sweep_id = uuid.uuid4().hex[:12]
-            tasks = [{**task_for(spec, p), "sweep": sweep_id} for p in todo]
+            res.runs_per_child = runs_per_child(len(todo), res.workers)
+            tasks = [{**task_for(spec, p), "sweep": sweep_id, "runs_per_child": res.runs_per_child} for p in todo]
             if point_fn is run_point:
                 _warm_workers(c, tasks[0])
             res.batch = batch or batch_size(len(tasks), spec.base.get("duration_s") or 0.0, res.workers)
