@@ -670,6 +670,14 @@ class EmuRtRig(BenchRig):
         cmd += ["--out", str(self.emu_out)]
         if random_seed is not None:   # its esp_random (session challenges) reproducible: a replay needs it
             cmd += ["--random-seed", str(int(random_seed))]
+        # the host's modules loaded before the robot powers on: imported
+        # after (seconds on a loaded machine) they held the host's session
+        # back past the robot's first ToFs
+        import rtod_host.runtime  # noqa: F401
+        import rtod_host.snn  # noqa: F401
+        if consoles:
+            import serial  # noqa: F401
+
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
             info = self._wait_ready_file(ready)
@@ -691,6 +699,24 @@ class EmuRtRig(BenchRig):
             time.sleep(0.001)
         if self.runner.start_ns is not None:
             self.origin_ms = self.runner.start_tick + round((int(robot_t0_ns) - self.runner.start_ns) / 1e6)
+
+    def lateness_ms(self, t_ms: int) -> tuple[float, float]:
+        """How far this run's own lateness records let the host's time of a
+        message it heard at `t_ms` (from the origin) sit from the robot's
+        instant of sending it, in ms: (early, late). Early: the host's ticks
+        ran behind the wall clock, so an arrival was counted at an earlier
+        tick (the worst lateness of that tick and the next: one preempted
+        in the middle shows in the next), plus one tick. Late: the emulated
+        robot ran behind the wall clock (`rtod emu`'s max_behind_ms: call
+        after close()), so it sent later than its own clock said, plus its
+        1 ms quantum."""
+        lat = self.runner.lateness_ns
+        i = t_ms + self.origin_ms - self.runner.start_tick
+        early = max((lat[k] for k in (i, i + 1) if 0 <= k < len(lat)), default=0) / 1e6 + 1.0
+        behind = getattr(self, "emu_summary", {}).get("max_behind_ms")
+        if behind is None:
+            raise RigError("the emulated robot's lateness is known once the rig is closed (its summary)")
+        return early, float(behind) + 1.0
 
     def _wait_ready_file(self, ready: Path, timeout_s: float = 30.0) -> dict:
         end = time.monotonic() + timeout_s
@@ -715,17 +741,19 @@ class EmuRtRig(BenchRig):
 
     def close(self) -> dict:
         super().close()
+        from .emu_process import wait_exit
+
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)
-        try:
-            out, err = self.proc.communicate(timeout=10)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            out, err = self.proc.communicate()
+        # it writes its files now: as long as that takes on a loaded machine
+        out, err, killed = wait_exit(self.proc)
         try:
             self.emu_summary = json.loads(out) if out.strip() else {}
         except json.JSONDecodeError:
             self.emu_summary = {"stdout": out[-2000:], "stderr": err[-2000:]}
+        if killed:
+            err += f"\nrtod_tools.rig: rtod emu killed at close: it {killed}\n"
+            self.emu_summary["killed"] = killed
         self.emu_stderr = err
         if self.keep_emu_out is not None and self.emu_out.is_dir():
             shutil.copytree(self.emu_out, self.keep_emu_out, dirs_exist_ok=True)

@@ -74,23 +74,81 @@ def test_expect_frame_types_payload_filter_and_not_matching(rig):
 BOX_30CM = {"sensor": {"source": "profile", "profile": [[0.0, 30.0]]}, "duration_s": 5.0}
 
 
+# the real-time target's tolerance on an idle machine (the emulated link's
+# latency, which loopback does not have, and the 1 ms grids)
+RT_TOLERANCE_MS = 5
+# the emu's run of the scene whose ToF values give their spread (83 ToFs)
+EMU_SPAN_S = 20.0
+
+
+def _first_tof_on_emu_rt_and_emu(rt_rig=EmuRtRig):
+    """The first TOF the emu-rt host heard and the emu's TOF of the same
+    tof_seq (the Romeo's TOF counter): on a loaded machine the host process
+    opens its session after the robot's first ToF, and hears a later one.
+    Returns (emu's (t_ms, values), the spread of emu's tof_us after its
+    first, emu-rt's (t_ms, values), emu-rt's (early, late) from its own
+    lateness records)."""
+    scn = Scenario.load("e3_appear").with_overrides(**BOX_30CM)
+    r = rt_rig(scn)
+    try:
+        r.wait_ready()
+        rt = r.expect_frame("TOF", timeout_s=1.0)
+    finally:
+        r.close()
+    slack = r.lateness_ms(rt.t_ms)
+    e = EmuRig(scn)
+    try:
+        e.run_for(max(EMU_SPAN_S, rt.t_ms / 1000 + 1.0))
+        tofs = [(T - e.origin_ms, m.values) for T, m in e._messages if m.type.name == "TOF"]
+    finally:
+        e.close()
+    emu = next((t, v) for t, v in tofs if v[1] == rt.values[1])
+    later = [v[0] for _, v in tofs if v[1] > 0]
+    return emu, max(later) - min(later), (rt.t_ms, rt.values), slack
+
+
+def _check_the_same_instant(emu, emu_spread, rt, slack):
+    """The same ToF: its time within the tolerance and the lateness; its
+    value the emu's when it is the Romeo's first (no heartbeat has reached
+    the Romeo yet on either target), else within the spread of the emu's
+    own values of the box: from the first heartbeat on, a UART byte during
+    an echo shortens pulseIn's count, and which pings that hits follows the
+    host's heartbeat grid, whose phase is the host's start."""
+    (t_emu, v_emu), (t_rt, v_rt), (early, late) = emu, rt, slack
+    print(f"TOF (tof_us, tof_seq) {v_rt}: emu {t_emu} ms {v_emu}, emu-rt {t_rt} ms; emu-rt may be early by "
+          f"{RT_TOLERANCE_MS} + {early:.1f} ms (its host's lateness), late by {RT_TOLERANCE_MS} + {late:.1f} ms "
+          f"(its robot's); the emu's ToFs after its first spread over {emu_spread} us")
+    assert v_emu[1] == v_rt[1]
+    assert abs(v_rt[0] - v_emu[0]) <= (0 if v_rt[1] == 0 else emu_spread)
+    lo, hi = -(RT_TOLERANCE_MS + early), RT_TOLERANCE_MS + late
+    assert lo <= t_rt - t_emu <= hi, f"emu-rt - emu = {t_rt - t_emu} ms: not in {lo:.1f}..{hi:.1f} ms"
+
+
 def test_the_first_tof_of_one_scene_agrees_on_emu_and_emu_rt():
     """t = 0 is the robot's power-on on both (emu-rt: the instant `rtod emu`
-    reports in its ready file), so the first ToF of a box at 30 cm comes
-    at the same time within the real-time target's tolerance (5 ms)."""
-    scn = Scenario.load("e3_appear").with_overrides(**BOX_30CM)
-    first = {}
-    for cls in (EmuRig, EmuRtRig):
-        r = cls(scn)
-        try:
-            r.wait_ready()
-            first[r.target] = r.tof_received()[0]
-        finally:
-            r.close()
-    (t_emu, v_emu), (t_rt, v_rt) = first["emu"], first["emu-rt"]
-    print(f"first ToF: emu {t_emu} ms ({v_emu} us), emu-rt {t_rt} ms ({v_rt} us)")
-    assert v_emu == v_rt
-    assert abs(t_emu - t_rt) <= 5
+    reports in its ready file), so a ToF of a box at 30 cm comes at the same
+    time on both: within the real-time target's tolerance (5 ms) widened by
+    what that run's own lateness records say its clocks slipped (the host's
+    ticks behind the wall clock make it early, the robot's quanta late)."""
+    _check_the_same_instant(*_first_tof_on_emu_rt_and_emu())
+
+
+@pytest.mark.realtime
+@pytest.mark.parametrize("fault_ms", [250, -250])
+def test_a_time_origin_off_by_a_quarter_second_fails_the_agreement_check(fault_ms):
+    """The lateness records widen the check only as far as the run's clocks
+    slipped: t = 0 off the robot's power-on by 250 ms either way (the
+    instant of the ready file misread; > 0: later) still fails it."""
+    class Faulty(EmuRtRig):
+        def _set_origin(self, robot_t0_ns):
+            super()._set_origin(robot_t0_ns + fault_ms * 1_000_000)
+
+    emu, spread, rt, (early, late) = _first_tof_on_emu_rt_and_emu(Faulty)
+    hides = early if fault_ms > 0 else late
+    if RT_TOLERANCE_MS + hides >= abs(fault_ms):
+        pytest.skip(f"this run's clocks slipped by {hides:.1f} ms: a {abs(fault_ms)} ms error is within them")
+    with pytest.raises(AssertionError, match=r"emu-rt - emu = -?\d+ ms: not in"):
+        _check_the_same_instant(emu, spread, rt, (early, late))
 
 
 def test_docs_plugin_md_lists_every_option_fixture_marker_and_rig_method(pytestconfig):

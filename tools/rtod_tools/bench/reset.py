@@ -16,6 +16,9 @@ from __future__ import annotations
 import time
 
 RESET_WAIT_S = 3.0     # the whole link reset: command, answer, new session (rig choice: ~10x the emulator's)
+# waiting steps with no host tick in between: the host stopped (a guard, not
+# a deadline: a loaded machine's host runs late but catches up)
+STALLED_STEPS = 100
 DTR_PULSE_S = 0.1      # Romeo: DTR low -> high; the 100 nF cap turns the edge into a RESET pulse
 EN_LOW_S = 0.1         # ESP32: EN held low this long (esptool uses 0.1 s)
 
@@ -27,41 +30,62 @@ class ResetError(RuntimeError):
 def link_reset(rig, timeout_s: float = RESET_WAIT_S) -> int:
     """CMD_RESET through `rig` and wait for the fresh state; returns the
     host tick (of the rig's own stack, not shifted) of the Romeo's hello.
-    Raises ResetError naming what did not come."""
+    `timeout_s` is rig time: the host's ticks (on a real-time rig they run
+    late when the machine is loaded, and the deadline with them). Raises
+    ResetError naming what did not come."""
     from rtod_link.protocol import MsgType
 
-    link = rig._stack().link
-    n0 = len(rig._messages)
-    rig._send_command("send_reset")
-    hello_t = None
-    status = None
-    opened_before = None
-    waited = 0.0
-    step = rig._wait_step_s()
-    i = n0
-    while True:
-        msgs = rig._messages
-        while i < len(msgs):
-            T, m = msgs[i]
-            i += 1
-            if hello_t is None and m.type == MsgType.TLM_HELLO:
-                hello_t = T
-                opened_before = link.sessions_opened
-            elif hello_t is not None and status is None and m.type == MsgType.ROMEO_STATUS:
-                status = tuple(m.values)
-        if status is not None and link.session_open and link.sessions_opened > opened_before:
-            break
-        if waited >= timeout_s:
-            if hello_t is None:
-                raise ResetError(f"no TLM_HELLO from the Romeo within {timeout_s:g} s of CMD_RESET (is the robot "
-                                 f"running firmware with CMD_RESET? host link: {_brief(link)})")
-            if status is None:
-                raise ResetError(f"the Romeo said hello after CMD_RESET but sent no ROMEO_STATUS within "
-                                 f"{timeout_s:g} s")
-            raise ResetError(f"the bridge did not close its session after CMD_RESET within {timeout_s:g} s "
-                             f"(no new session: {_brief(link)})")
-        rig.run_for(step)
-        waited += step
+    stack = rig._stack()
+    link = stack.link
+    # the hello's place among the rig's messages and the sessions opened by
+    # then, noted where it is handled (the host's thread on a real-time
+    # rig): read later, here, the host may have opened the new session
+    # already (on a loaded machine it had, and the wait for one more timed out)
+    hello = []
+    forward = stack.on_message
+
+    def note_hello(T, m):
+        if not hello and m.type == MsgType.TLM_HELLO:
+            hello.append((len(rig._messages), T, link.sessions_opened))
+        if forward is not None:
+            forward(T, m)
+
+    stack.on_message = note_hello
+    try:
+        rig._send_command("send_reset")
+        deadline = stack.t_ms + round(timeout_s * 1000)
+        status = None
+        step = rig._wait_step_s()
+        i = None
+        t_last, still = stack.t_ms, 0
+        while True:
+            if hello and status is None:
+                msgs = rig._messages
+                i = hello[0][0] + 1 if i is None else i
+                while i < len(msgs):
+                    if msgs[i][1].type == MsgType.ROMEO_STATUS:
+                        status = tuple(msgs[i][1].values)
+                        break
+                    i += 1
+            if status is not None and link.session_open and link.sessions_opened > hello[0][2]:
+                break
+            if stack.t_ms >= deadline:
+                if not hello:
+                    raise ResetError(f"no TLM_HELLO from the Romeo within {timeout_s:g} s of CMD_RESET (is the "
+                                     f"robot running firmware with CMD_RESET? host link: {_brief(link)})")
+                if status is None:
+                    raise ResetError(f"the Romeo said hello after CMD_RESET but sent no ROMEO_STATUS within "
+                                     f"{timeout_s:g} s")
+                raise ResetError(f"the bridge did not close its session after CMD_RESET within {timeout_s:g} s "
+                                 f"(no new session: {_brief(link)})")
+            rig.run_for(step)
+            rig._stack()   # raises when the host (or the emulator) failed
+            t_last, still = stack.t_ms, (still + 1 if stack.t_ms == t_last else 0)
+            if still >= STALLED_STEPS:
+                raise ResetError(f"the host's ticks stopped at {t_last} while waiting for the reset")
+    finally:
+        stack.on_message = forward
+    hello_t = hello[0][1]
     if any(status):
         from rtod_link.protocol import ROMEO_STATUS_FIELDS
 
