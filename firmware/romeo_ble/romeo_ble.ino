@@ -1,7 +1,9 @@
 // Romeo BLE firmware of the spiking obstacle-detection robot.
 //
 // Wiring only: the logic lives in maxhits.*, drive.*, synth.*, spike_ring.h,
-// link_rx.h and the rtod_link library; every pin and constant is in config.h.
+// link_rx.h, romeo_uart.h (the UART link's frames out, hello, ident,
+// status, RX drain: shared with romeo_multi) and the rtod_link library;
+// every pin and constant is in config.h.
 //  - ranging: one HC-SR04 ping at most every PING_PERIOD_MS, maxHits filter,
 //    each accepted ToF -> one TOF frame on Serial (the link to the HUZZAH32);
 //  - spike line on INT0 (RISING): the ISR stamps each edge into a ring; the
@@ -25,6 +27,7 @@
 #include "link_rx.h"
 #include "maxhits.h"
 #include "observe.h"
+#include "romeo_uart.h"
 #include "spike_ring.h"
 #include "uplink_ack.h"
 #if RTOD_TEST_BUILD
@@ -35,19 +38,15 @@
 void setup();
 void loop();
 static void onSpike();
-static bool sendFrame(uint8_t type, const uint8_t* payload, uint8_t len);
 static void applyMotors(DriveState s);
 static void motorChanged();
 static void serviceSpikes();
-static void serviceUart();
 static void handleFrame(const rtod::Message& m);
 static uint16_t ping();
 static void serviceRanging();
 static void sendTof(uint16_t tof);
 static void serviceStatus();
 static void sendStatus();
-static void sendIdent();
-static void sendHello();
 static void restart();
 #if RTOD_TEST_BUILD
 static void sendRaw(uint32_t trigUs, uint32_t doneUs, uint32_t echo);
@@ -57,17 +56,12 @@ static void sendRaw(uint32_t trigUs, uint32_t doneUs, uint32_t echo);
 static MaxHits filter(MAX_HITS, MAX_ERROR_US);
 static Drive drive(TURN_TIMEOUT_MS, HOST_SILENCE_STOP_MS);
 static SpikeRing<SPIKE_RING_SIZE> spikeRing;
-static LinkRx rx(UART_INTERBYTE_TIMEOUT_MS);
 static UplinkAck<UPLINK_ACK_RING> uplink(UPLINK_ACK_GRACE_MS, HOST_SILENCE_STOP_MS);   // send times of the ToFs the host has not acknowledged yet
 
-static uint8_t txSeq = 0;             // UART SEQ, advanced only when a frame is sent
-static uint32_t txFrames = 0;
-static uint32_t txDropped = 0;        // frames dropped: TX buffer full
 static uint32_t cmdIgnored = 0;       // CMD frames a production build ignores / unknown frames
 static uint32_t spikesSeen = 0;          // ISR count already given to the drive
 static uint32_t lastPingUs = 0;
 static bool pinged = false;
-static uint32_t lastStatusMs = 0;
 static bool resetAsked = false;       // CMD_RESET seen: restart() at the end of this loop pass
 
 #if RTOD_TEST_BUILD
@@ -86,20 +80,6 @@ static void onSpike() {
 }
 
 // ---------------------------------------------------------------- link out
-static bool sendFrame(uint8_t type, const uint8_t* payload, uint8_t len) {
-  uint8_t buf[rtod::FRAME_MAX];
-  size_t n = rtod::encode_frame(type, txSeq, payload, len, buf, sizeof(buf));
-  if (n == 0) return false;
-  if (Serial.availableForWrite() < (int)n) {
-    txDropped++;
-    return false;
-  }
-  Serial.write(buf, n);
-  txSeq++;
-  txFrames++;
-  return true;
-}
-
 static void sendTof(uint16_t tof) {
   uint8_t p[rtod::LEN_TLM_SENT > rtod::LEN_TOF ? rtod::LEN_TLM_SENT : rtod::LEN_TOF];
   rtod::put_u16(p, tof);
@@ -178,15 +158,6 @@ static void serviceSpikes() {
 }
 
 // ----------------------------------------------------------------- link in
-static void sendIdent() {
-  // who this board is (all builds): the rig checks it before testing
-  uint8_t p[rtod::LEN_TLM_IDENT];
-  p[0] = RTOD_TEST_BUILD ? rtod::BUILD_TEST : rtod::BUILD_PRODUCTION;
-  p[1] = rtod::PROTO_VERSION;
-  rtod::put_u32(p + 2, rtod::FIRMWARE_ID);
-  sendFrame(rtod::MSG_TLM_IDENT, p, rtod::LEN_TLM_IDENT);
-}
-
 static void handleFrame(const rtod::Message& m) {
   if (m.type == rtod::MSG_CMD_HEARTBEAT) {   // the fail-safe, every build
     if (m.len != rtod::LEN_CMD_HEARTBEAT) {   // not this protocol's heartbeat: no sign of life
@@ -232,20 +203,6 @@ static void handleFrame(const rtod::Message& m) {
   (void)m;
   cmdIgnored++;   // production: test-mode commands (and anything else) are ignored
 #endif
-}
-
-static void serviceUart() {
-  // Drain the RX buffer first, then judge the inter-byte timeout, so bytes
-  // that arrived while the loop was blocked in pulseIn are not mistaken for
-  // a stall.
-  while (Serial.available() > 0) {
-    int c = Serial.read();
-    if (c < 0) break;
-    rx.push((uint8_t)c, millis());
-    rtod::Message m;
-    while (rx.poll(&m)) handleFrame(m);
-  }
-  rx.check_timeout(millis());
 }
 
 // ----------------------------------------------------------------- ranging
@@ -320,30 +277,15 @@ static void sendStatus() {
 #if RTOD_TEST_BUILD
   ignored += cmdBad;
 #endif
-  uint8_t p[rtod::LEN_ROMEO_STATUS];
-  rtod::put_u16(p, (uint16_t)txDropped);
-  rtod::put_u16(p + 2, (uint16_t)rx.bad());
-  rtod::put_u16(p + 4, (uint16_t)ignored);
-  rtod::put_u16(p + 6, (uint16_t)lost);
-  rtod::put_u16(p + 8, (uint16_t)rx.lost());
-  rtod::put_u16(p + 10, (uint16_t)drive.failsafe_stops());
-  sendFrame(rtod::MSG_ROMEO_STATUS, p, rtod::LEN_ROMEO_STATUS);
+  sendStatusFrame(ignored, lost, drive);
 }
 
 static void serviceStatus() {
-  uint32_t now = millis();
-  if ((uint32_t)(now - lastStatusMs) < STATUS_PERIOD_MS) return;
-  lastStatusMs = now;
-  sendStatus();
+  if (statusDue()) sendStatus();
 }
 
 // ------------------------------------------------------------------- reset
-static void sendHello() {
-  uint8_t hello[rtod::LEN_TLM_HELLO];
-  hello[0] = RTOD_TEST_BUILD ? rtod::BUILD_TEST : rtod::BUILD_PRODUCTION;
-  hello[1] = rtod::PROTO_VERSION;
-  sendFrame(rtod::MSG_TLM_HELLO, hello, rtod::LEN_TLM_HELLO);
-}
+static void afterHello() {}   // one sonar: no multi-sonar extension to announce
 
 // CMD_RESET: every piece of state the link can observe back to its boot
 // value (no watchdog reboot: the same path on the chip, simavr and the
@@ -359,10 +301,7 @@ static void restart() {
   noInterrupts();
   spikeRing.clear();
   interrupts();
-  rx.restart();
-  txSeq = 0;
-  txFrames = 0;
-  txDropped = 0;
+  restartUart();
   cmdIgnored = 0;
   spikesSeen = 0;
   pinged = false;

@@ -2,9 +2,10 @@
 // robot's firmware (firmware/romeo_ble) with three HC-SR04s and a turn away
 // from the side that sees the obstacle (the published system's future work).
 //
-// Wiring only: the filter, the drive, the link receiver and the uplink
+// Wiring only: the filter, the drive, the link receiver, the UART link's
+// frames out, hello, ident and status (romeo_uart.h) and the uplink
 // acknowledgement are romeo_ble's units (maxhits.*, drive.*, link_rx.h,
-// uplink_ack.h, shared as a library folder: no copy);
+// romeo_uart.h, uplink_ack.h, shared as a library folder: no copy);
 // every pin and constant is in config.h (over romeo_ble's config.h).
 //  - ranging: one ping at a time, round robin centre, left, right, at most
 //    one every SONAR_PING_PERIOD_MS (so no sonar hears another's echo); one
@@ -27,6 +28,7 @@
 #include "link_rx.h"
 #include "maxhits.h"
 #include "observe.h"
+#include "romeo_uart.h"
 #include "side_drive.h"
 #include "uplink_ack.h"
 
@@ -34,18 +36,14 @@
 void setup();
 void loop();
 static void onSpike();
-static bool sendFrame(uint8_t type, const uint8_t* payload, uint8_t len);
 static void applyMotors(uint8_t s);
 static void serviceSpikes();
-static void serviceUart();
 static void handleFrame(const rtod::Message& m);
 static uint16_t ping(uint8_t sonar);
 static void serviceRanging();
 static void sendTof(uint8_t sonar, uint16_t tof);
 static void serviceStatus();
 static void sendStatus();
-static void sendIdent();
-static void sendHello();
 static void sendSonars();
 static void restart();
 
@@ -55,7 +53,6 @@ static const uint8_t ECHO_PINS[SONARS] = {PIN_ECHO, PIN_ECHO_LEFT, PIN_ECHO_RIGH
 static MaxHits filters[SONARS] = {MaxHits(MAX_HITS, MAX_ERROR_US), MaxHits(MAX_HITS, MAX_ERROR_US),
                                   MaxHits(MAX_HITS, MAX_ERROR_US)};
 static SideDrive drive(TURN_TIMEOUT_MS, HOST_SILENCE_STOP_MS);
-static LinkRx rx(UART_INTERBYTE_TIMEOUT_MS);
 static UplinkAck<UPLINK_ACK_RING> uplink(UPLINK_ACK_GRACE_MS, HOST_SILENCE_STOP_MS);
 
 // The spike ISR's count, the newest edge's millis() and the side lines then.
@@ -64,15 +61,11 @@ static UplinkAck<UPLINK_ACK_RING> uplink(UPLINK_ACK_GRACE_MS, HOST_SILENCE_STOP_
 static volatile uint32_t spikeCount = 0;
 static volatile uint32_t spikeLastMs = 0;
 static volatile uint8_t lastSide = rtod::SONAR_CENTRE;
-static uint8_t txSeq = 0;
-static uint32_t txFrames = 0;
-static uint32_t txDropped = 0;
 static uint32_t cmdIgnored = 0;
 static uint32_t spikesSeen = 0;
 static uint32_t lastPingUs = 0;
 static bool pinged = false;
 static uint8_t nextSonar = 0;
-static uint32_t lastStatusMs = 0;
 static bool resetAsked = false;
 
 // --------------------------------------------------------------------- ISR
@@ -83,20 +76,6 @@ static void onSpike() {
 }
 
 // ---------------------------------------------------------------- link out
-static bool sendFrame(uint8_t type, const uint8_t* payload, uint8_t len) {
-  uint8_t buf[rtod::FRAME_MAX];
-  size_t n = rtod::encode_frame(type, txSeq, payload, len, buf, sizeof(buf));
-  if (n == 0) return false;
-  if (Serial.availableForWrite() < (int)n) {
-    txDropped++;
-    return false;
-  }
-  Serial.write(buf, n);
-  txSeq++;
-  txFrames++;
-  return true;
-}
-
 static void sendTof(uint8_t sonar, uint16_t tof) {
   uint8_t p[rtod::LEN_TOF_SONAR];
   rtod::put_u16(p, tof);
@@ -131,14 +110,6 @@ static void serviceSpikes() {
 }
 
 // ----------------------------------------------------------------- link in
-static void sendIdent() {
-  uint8_t p[rtod::LEN_TLM_IDENT];
-  p[0] = rtod::BUILD_PRODUCTION;
-  p[1] = rtod::PROTO_VERSION;
-  rtod::put_u32(p + 2, rtod::FIRMWARE_ID);
-  sendFrame(rtod::MSG_TLM_IDENT, p, rtod::LEN_TLM_IDENT);
-}
-
 static void handleFrame(const rtod::Message& m) {
   if (m.type == rtod::MSG_CMD_HEARTBEAT) {
     if (m.len != rtod::LEN_CMD_HEARTBEAT) {
@@ -161,17 +132,6 @@ static void handleFrame(const rtod::Message& m) {
     return;
   }
   cmdIgnored++;   // production: test-mode commands (and anything else) are ignored
-}
-
-static void serviceUart() {
-  while (Serial.available() > 0) {
-    int c = Serial.read();
-    if (c < 0) break;
-    rx.push((uint8_t)c, millis());
-    rtod::Message m;
-    while (rx.poll(&m)) handleFrame(m);
-  }
-  rx.check_timeout(millis());
 }
 
 // ----------------------------------------------------------------- ranging
@@ -203,29 +163,15 @@ static void serviceRanging() {
 // ------------------------------------------------------------------ status
 static void sendStatus() {
   uint32_t lost = 0;   // no stamps kept (romeo_ble: its ring's overflow)
-  uint8_t p[rtod::LEN_ROMEO_STATUS];
-  rtod::put_u16(p, (uint16_t)txDropped);
-  rtod::put_u16(p + 2, (uint16_t)rx.bad());
-  rtod::put_u16(p + 4, (uint16_t)cmdIgnored);
-  rtod::put_u16(p + 6, (uint16_t)lost);
-  rtod::put_u16(p + 8, (uint16_t)rx.lost());
-  rtod::put_u16(p + 10, (uint16_t)drive.failsafe_stops());
-  sendFrame(rtod::MSG_ROMEO_STATUS, p, rtod::LEN_ROMEO_STATUS);
+  sendStatusFrame(cmdIgnored, lost, drive);
 }
 
 static void serviceStatus() {
-  uint32_t now = millis();
-  if ((uint32_t)(now - lastStatusMs) < STATUS_PERIOD_MS) return;
-  lastStatusMs = now;
-  sendStatus();
+  if (statusDue()) sendStatus();
 }
 
 // ------------------------------------------------------------------- reset
-static void sendHello() {
-  uint8_t hello[rtod::LEN_TLM_HELLO];
-  hello[0] = rtod::BUILD_PRODUCTION;
-  hello[1] = rtod::PROTO_VERSION;
-  sendFrame(rtod::MSG_TLM_HELLO, hello, rtod::LEN_TLM_HELLO);
+static void afterHello() {   // TLM_HELLO's sequel: the sonars
   sendSonars();
 }
 
@@ -248,10 +194,7 @@ static void restart() {
   spikeLastMs = 0;
   lastSide = rtod::SONAR_CENTRE;
   interrupts();
-  rx.restart();
-  txSeq = 0;
-  txFrames = 0;
-  txDropped = 0;
+  restartUart();
   cmdIgnored = 0;
   spikesSeen = 0;
   pinged = false;
