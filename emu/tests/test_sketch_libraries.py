@@ -70,3 +70,19 @@ def test_library_sweep_runs_a_library_example():
     assert lines[0].split()[:3] == ["Blinkies/PrintArch", "run", "ok"]
     assert "no example folder NoSuchExample" in lines[1]
     assert lines[-1] == "-- 1 of 2 build, 1 run 1 s with no firmware error (romeo)"
+
+
+def test_esp32_sweep_runs_an_example_on_the_huzzah32_through_the_same_sweep():
+    """tools: `python -m rtod_tools.esp32_sweep DIR SNIPPET` (emu/core/README.md):
+    library_sweep's sweep on the HUZZAH32, its lines 42 wide; a missing folder
+    is one error, exit 2."""
+    p = subprocess.run([sys.executable, "-m", "rtod_tools.esp32_sweep", str(SK / "lib15"), "Blinkies/PrintArch",
+                        "Blinkies/NoSuchExample", "--seconds", "1"], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 1, p.stderr
+    lines = p.stdout.splitlines()
+    assert lines[0].startswith("Blinkies/PrintArch" + " " * 24 + " run   ok")
+    assert "no example folder NoSuchExample" in lines[1]
+    assert lines[-1] == "-- 1 of 2 build, 1 run 1 s with no firmware error (huzzah32)"
+    p = subprocess.run([sys.executable, "-m", "rtod_tools.esp32_sweep", str(SK / "no_such_folder")],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and p.stderr.strip().endswith("no_such_folder: no such folder"), p.stderr

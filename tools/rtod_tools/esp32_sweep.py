@@ -17,12 +17,10 @@ left out. emu/core/README.md has the result.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-import tempfile
 from pathlib import Path
 
-from rtod_tools.library_sweep import run_one
+from rtod_tools.library_sweep import sweep
 
 #: library / example path under its examples/ folder
 SNIPPETS = (
@@ -85,29 +83,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--timeout", type=float, default=300, help="wall seconds per snippet (build and run)")
     a = ap.parse_intermixed_args(argv)
-    root = Path(a.dir).expanduser().resolve()
-    if not root.is_dir():
-        print(f"esp32_sweep: {root}: no such folder", file=sys.stderr)
-        return 2
-    rows = []
-    with tempfile.TemporaryDirectory(prefix="rtod-esp32sweep-") as tmp:
-        for spec in a.snippets or SNIPPETS:
-            try:
-                row = run_one(root, spec, "huzzah32", a.seconds, Path(tmp), STIMULUS.get(spec, ""), a.timeout)
-            except (FileNotFoundError, ValueError) as e:
-                row = {"example": spec, "ok": False, "stage": "find", "error": str(e)}
-            rows.append(row)
-            if not a.json:
-                what = "ok" if row["ok"] else (row.get("firmware_error") or row.get("error"))
-                extra = f" ({row.get('serial_bytes', 0)} serial bytes)" if row["ok"] else ""
-                print(f"{spec:42s} {row['stage']:5s} {what}{extra}", flush=True)
-    ok = sum(r["ok"] for r in rows)
-    built = sum(r["stage"] == "run" for r in rows)
-    if a.json:
-        print(json.dumps({"rows": rows, "built": built, "ran_ok": ok, "total": len(rows)}, indent=1))
-    else:
-        print(f"-- {built} of {len(rows)} build, {ok} run {a.seconds:g} s with no firmware error (huzzah32)")
-    return 0 if ok == len(rows) else 1
+    return sweep("esp32_sweep", Path(a.dir), a.snippets or SNIPPETS, "huzzah32", a.seconds, a.json,
+                 stimuli=STIMULUS, timeout=a.timeout, width=42)
 
 
 if __name__ == "__main__":

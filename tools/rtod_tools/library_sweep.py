@@ -93,6 +93,38 @@ def run_one(libs: Path, spec: str, board: str, seconds: float, work: Path, stimu
     return row
 
 
+def sweep(prog: str, root: Path, specs, board: str, seconds: float, as_json: bool, stimuli: dict | None = None,
+          timeout: float = 1800, width: int = 40) -> int:
+    """`run_one` for each of `specs` under `root`, one line each (or the
+    rows as JSON) and the counts; the exit status: 0 when every one ran
+    with no firmware error, 2 when `root` is not a folder. `stimuli`: each
+    spec's stimulus (none when missing; None: run_one's own STIMULUS)."""
+    root = Path(root).expanduser().resolve()
+    if not root.is_dir():
+        print(f"{prog}: {root}: no such folder", file=sys.stderr)
+        return 2
+    rows = []
+    with tempfile.TemporaryDirectory(prefix=f"rtod-{prog.replace('_', '')}-") as tmp:
+        for spec in specs:
+            try:
+                row = run_one(root, spec, board, seconds, Path(tmp),
+                              None if stimuli is None else stimuli.get(spec, ""), timeout)
+            except (FileNotFoundError, ValueError) as e:
+                row = {"example": spec, "ok": False, "stage": "find", "error": str(e)}
+            rows.append(row)
+            if not as_json:
+                what = "ok" if row["ok"] else (row.get("firmware_error") or row.get("error"))
+                extra = f" ({row.get('serial_bytes', 0)} serial bytes)" if row["ok"] else ""
+                print(f"{spec:{width}s} {row['stage']:5s} {what}{extra}", flush=True)
+    ok = sum(r["ok"] for r in rows)
+    built = sum(r["stage"] == "run" for r in rows)
+    if as_json:
+        print(json.dumps({"rows": rows, "built": built, "ran_ok": ok, "total": len(rows)}, indent=1))
+    else:
+        print(f"-- {built} of {len(rows)} build, {ok} run {seconds:g} s with no firmware error ({board})")
+    return 0 if ok == len(rows) else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m rtod_tools.library_sweep", description=__doc__.split("\n\n")[0])
     ap.add_argument("libs", help="a folder of library folders")
@@ -101,29 +133,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    libs = Path(a.libs).expanduser().resolve()
-    if not libs.is_dir():
-        print(f"library_sweep: {libs}: no such folder", file=sys.stderr)
-        return 2
-    rows = []
-    with tempfile.TemporaryDirectory(prefix="rtod-libsweep-") as tmp:
-        for spec in a.examples or DEFAULT:
-            try:
-                row = run_one(libs, spec, a.board, a.seconds, Path(tmp))
-            except (FileNotFoundError, ValueError) as e:
-                row = {"example": spec, "ok": False, "stage": "find", "error": str(e)}
-            rows.append(row)
-            if not a.json:
-                what = "ok" if row["ok"] else (row.get("firmware_error") or row.get("error"))
-                extra = f" ({row.get('serial_bytes', 0)} serial bytes)" if row["ok"] else ""
-                print(f"{spec:40s} {row['stage']:5s} {what}{extra}", flush=True)
-    ok = sum(r["ok"] for r in rows)
-    built = sum(r["stage"] == "run" for r in rows)
-    if a.json:
-        print(json.dumps({"rows": rows, "built": built, "ran_ok": ok, "total": len(rows)}, indent=1))
-    else:
-        print(f"-- {built} of {len(rows)} build, {ok} run {a.seconds:g} s with no firmware error ({a.board})")
-    return 0 if ok == len(rows) else 1
+    return sweep("library_sweep", Path(a.libs), a.examples or DEFAULT, a.board, a.seconds, a.json)
 
 
 if __name__ == "__main__":
