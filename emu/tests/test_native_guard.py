@@ -181,15 +181,40 @@ def _rtod(tree: Path, *args: str, coverage: bool = False, timeout: float = 1800)
                           timeout=timeout)
 
 
+# a small build description for the isolation test: the ROMEO core, one
+# healthy board module and the kernel (what `rtod coverage build` starts
+# with), without the HUZZAH32 core, the other images and the simavr module.
+# What it checks is how one build folder treats its sketch list, which does
+# not depend on how many modules the folder holds; the whole tree's build
+# is setup's (pip install) and make coverage's.
+SMALL_BUILD = ("_romeo_ble",)
+
+
+def trim_build(tree: Path, keep: tuple[str, ...] = SMALL_BUILD) -> None:
+    """The copy's CMakeLists.txt with only the board modules in `keep` (and
+    so a build description of its own: every module is built in the copy)."""
+    cm = tree / "CMakeLists.txt"
+    text = cm.read_text()
+    mods = re.findall(r"^rtod_board_module\((_\w+) ", text, re.M)
+    assert set(keep) < set(mods), (keep, mods)
+    text = re.sub(r"^rtod_board_module\((_\w+) .*\n", lambda m: m.group(0) if m.group(1) in keep else "",
+                  text, flags=re.M)
+    for old, new in (("\nrtod_board_core(HUZZAH32)\n", "\n"), ("\nif(SIMAVR_FOUND)\n", "\nif(FALSE)\n")):
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    cm.write_text(text)
+
+
 def test_a_sketch_that_does_not_compile_breaks_no_other_build(tmp_path):
-    """The issue's sequence, reduced, on a copy of the tree whose core has
-    changed (so every module is built there): a sketch that does not compile
-    is built, another listed sketch is broken after its build; then
-    `python -m rtod_emu.native` still builds every image, the coverage build
-    step builds every module, and board tests pass."""
+    """The issue's sequence, reduced, on a copy of the tree with a build
+    description of its own (trim_build: so every module is built there): a
+    sketch that does not compile is built, another listed sketch is broken
+    after its build; then `python -m rtod_emu.native` still builds a board
+    image, the coverage build step builds every module of the copy (`all`:
+    its image and the kernel, not the listed sketches), and board tests
+    pass."""
     t = copy_tree(tmp_path / "t")
-    core_h = t / "emu" / "core" / "rtod_core.h"
-    core_h.write_text(core_h.read_text() + "\n// a core edit: this copy's modules are its own\n")
+    trim_build(t)
     listed = _sketch(tmp_path / "sk" / "listed")
     broken = _sketch(tmp_path / "sk" / "broken", BROKEN)
     for cov in (False, True):
@@ -205,15 +230,19 @@ def test_a_sketch_that_does_not_compile_breaks_no_other_build(tmp_path):
         assert first.startswith(f"rtod sketch build: {t}/emu/core/WiFi.h:") and "only the HUZZAH32" in first
         assert len(_listed(bdir)) == 1                       # the broken one left the list
     (listed / "listed.ino").write_text(BROKEN)               # still listed twice, and does not compile now
-    r = _rtod(t, "-m", "rtod_emu.native")
+    r = _rtod(t, "-m", "rtod_emu.native", "romeo_ble")
     assert r.returncode == 0, r.stderr[-3000:]
-    from rtod_emu.images import IMAGES
-
     built = dict(x.split()[::2] for x in r.stdout.splitlines())
-    assert set(built) == {*IMAGES, "kernel"} and all(p.startswith(f"{t}/build/native/") for p in built.values())
+    assert set(built) == {"romeo_ble"} and built["romeo_ble"].startswith(f"{t}/build/native/"), built
+    assert "rebuilt firmware image romeo_ble" in r.stderr
     r = _rtod(t, "-m", "rtod_tools.cli", "coverage", "build", coverage=True)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    cov_dir = t / "build" / "coverage"
+    from rtod_emu import native
+
+    for name in ("romeo_ble", "kernel"):                     # `all`: every module of the copy, built
+        so = native._so_in(cov_dir, name)
+        assert so is not None and (native.read_manifest(so) or {}).get("image") == name, name
     r = _rtod(t, "-m", "pytest", "-q", "-p", "no:cacheprovider", "emu/tests/test_fw_romeo.py",
-              "emu/tests/test_fw_huzzah32.py", "-k", "test_consistent_readings_one_tof_per_four_with_first_value "
-              "or test_boot_lines_and_wifi")
+              "-k", "test_consistent_readings_one_tof_per_four_with_first_value or test_single_outlier")
     assert r.returncode == 0 and " passed" in r.stdout, r.stdout[-3000:]
