@@ -109,19 +109,37 @@ def test_every_bad_input_is_one_line_and_exit_2(tmp_path):
 def test_an_interrupted_command_leaves_no_temporary_file(tmp_path, cmd, sig, delay):
     """Interrupted at several points of its run (and of its writing, for the
     late ones): whatever it finished is complete, nothing else is there."""
-    for k in range(4):
-        d = tmp_path / f"run{k}"
-        d.mkdir()
-        p = subprocess.Popen([sys.executable, "-m", "rtod_tools.cli", *cmd], cwd=d, stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True)
-        # past the interpreter's own start-up (a signal there is Python's, not
-        # the command's): demo makes its --out folder before it runs
-        t0 = time.monotonic()
-        while not (d / "out").exists() and p.poll() is None and time.monotonic() - t0 < 5 + delay:
-            time.sleep(0.01)
-        time.sleep(0.35 * k)
-        p.send_signal(sig)
-        _, err = p.communicate(timeout=60)
-        assert "Traceback" not in err, err
-        left = [f for f in d.rglob("*") if ".partial" in f.name or f.name.endswith(".tmp")]
-        assert not left, (cmd, k, left, err)
+    # a command started with SIGINT ignored (this suite as a background job:
+    # .ci/run) ignores it too, so the demo would run to its end uninterrupted:
+    # a Python handler here is reset to the default in the child (exec), and
+    # the child's Python then turns SIGINT into KeyboardInterrupt
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    rcs = []
+    try:
+        for k in range(4):
+            rcs.append(_interrupt_once(tmp_path / f"run{k}", cmd, sig, delay, k))
+    finally:
+        signal.signal(signal.SIGINT, before)
+    # the demo runs for seconds after it made its folder: the first signal,
+    # sent right then, always ends it early (an interrupt's exit code)
+    assert cmd[0] != "demo" or rcs[0] in (130, 143), rcs
+
+
+def _interrupt_once(d: Path, cmd: list, sig: int, delay: float, k: int) -> int:
+    """One run of `cmd` in d, sent `sig` 0.35 k s after it made its output
+    folder; checks what it left and returns its exit code."""
+    d.mkdir()
+    p = subprocess.Popen([sys.executable, "-m", "rtod_tools.cli", *cmd], cwd=d, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    # past the interpreter's own start-up (a signal there is Python's, not
+    # the command's): demo makes its --out folder before it runs
+    t0 = time.monotonic()
+    while not (d / "out").exists() and p.poll() is None and time.monotonic() - t0 < 5 + delay:
+        time.sleep(0.01)
+    time.sleep(0.35 * k)
+    p.send_signal(sig)
+    _, err = p.communicate(timeout=60)
+    assert "Traceback" not in err, err
+    left = [f for f in d.rglob("*") if ".partial" in f.name or f.name.endswith(".tmp")]
+    assert not left, (cmd, k, left, err)
+    return p.returncode
