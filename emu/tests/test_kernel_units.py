@@ -22,6 +22,7 @@ from rtod_emu.models.motors import MOTOR_CODES, MOTOR_SETTLE_NS, MotorTracker
 from rtod_emu.models import HcSr04, MotorPins, ProfileSource, SpikeLine, UartChannel, profiles
 from rtod_emu.models.hcsr04 import Echo
 from rtod_emu.native import load_rig_module
+from rtod_tools.effort import cases   # hypothesis searches: a share in make test, all at RTOD_TEST_EFFORT=full
 
 K = load_rig_module("kernel")
 
@@ -523,7 +524,7 @@ _calls = st.lists(st.tuples(st.lists(st.tuples(st.integers(0, 2_000_000), st.int
                             st.one_of(st.none(), st.integers(-1_000_000, 20_000_000))), max_size=8)
 
 
-@settings(max_examples=250, deadline=None)
+@settings(max_examples=cases(250), deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), drop=st.sampled_from([0.0, 0.1, 0.9]), flip=st.sampled_from([0.0, 0.2, 1.0]),
        tol=st.floats(0.0, 1.0), calls=_calls)
 def test_uart_any_bauds(seed, drop, flip, tol, calls):
@@ -541,7 +542,7 @@ def test_uart_any_bauds(seed, drop, flip, tol, calls):
         assert exact(vars(py.counters), k.counters)
 
 
-@settings(max_examples=250, deadline=None)
+@settings(max_examples=cases(250), deadline=None)
 @given(mp=st.integers(0, 400), calls=st.lists(st.tuples(st.lists(st.tuples(st.integers(0, 500), st.integers(0, 2)),
                                                                   max_size=8), st.integers(-50, 600)), max_size=12))
 def test_spike_line_any_edges(mp, calls):
@@ -557,7 +558,7 @@ def test_spike_line_any_edges(mp, calls):
         assert py.pending_rise_ns == k.pending_rise_ns and py.horizon_ns(t + now) == k.horizon_ns(t + now)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=cases(200), deadline=None)
 @given(points=st.lists(st.tuples(st.floats(-1.0, 3.0), st.one_of(st.none(), st.floats(0.0, 600.0))),
                        min_size=1, max_size=8),
        temperature=st.floats(-60.0, 80.0), noise=st.one_of(st.just(0.0), st.floats(0.0, 10_000.0)),
@@ -578,7 +579,7 @@ def test_hcsr04_any_profile(points, temperature, noise, delay, min_trigger, seed
         assert exact(None if py.last_ping is None else tuple(py.last_ping), k.last_ping)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=cases(200), deadline=None)
 @given(events=st.lists(st.tuples(st.integers(0, 450_000), st.integers(3, 8), st.integers(0, 3),
                                  st.integers(-300, 300)), max_size=40),
        fwd=st.integers(0, 1))

@@ -4,7 +4,9 @@
 Values are compared by type and repr (a float's repr round-trips its bits,
 so this is bit-exact, with -0.0 != 0.0 and NaN == NaN), boxes by their
 index in the arena. Every randomized test is a seeded loop (and a few
-hypothesis searches), so a failure names its seed and case.
+hypothesis searches), so a failure names its seed and case. `make test` runs
+the first quarter of each search, RTOD_TEST_EFFORT=full all of it
+(rtod_tools.effort); the counts each search must reach scale with it.
 """
 from __future__ import annotations
 
@@ -18,6 +20,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rtod_emu.models import world as W
+from rtod_tools.effort import cases
 from rtod_emu.native import load_rig_module
 
 K = load_rig_module("kernel")
@@ -90,7 +93,7 @@ def rnd_box(r: random.Random, name: str, scale: float = 1.0, region=(-2.0, 2.0, 
 # ------------------------------------------------------------ scalar helpers
 def test_hypot_is_cpythons():
     r = random.Random(11)
-    for i in range(300_000):
+    for i in range(cases(300_000)):
         a, b = rnd_float(r), rnd_float(r)
         assert_same(math.hypot(a, b), K.world_hypot(a, b), f"case {i}: hypot({a!r}, {b!r})")
 
@@ -133,7 +136,8 @@ def test_box_validation_messages(args):
 def test_box_geometry_random():
     r = random.Random(1)
     n_hits = n_inside = 0
-    for case in range(1500):
+    n = cases(1500)
+    for case in range(n):
         pb, kb = rnd_box(r, f"b{case}", scale=r.choice([1.0, 1.0, 1e-3, 1e3]))
         assert_same(pb.corners(), kb.corners(), f"case {case} corners")
         corners = pb.corners()
@@ -166,13 +170,13 @@ def test_box_geometry_random():
                 assert_same(hp, hk, f"case {case} raycast({x!r}, {y!r}, {a!r})")
                 n_hits += hp is not None
                 n_inside += pb.signed_distance(x, y) < 0
-    assert n_hits > 50_000 and n_inside > 10_000
+    assert n_hits > 50_000 * n / 1500 and n_inside > 10_000 * n / 1500
 
 
 def test_box_grazing_rays():
     """Rays along a face's line, from a face, from inside, parallel within _EPS."""
     r = random.Random(2)
-    for case in range(3000):
+    for case in range(cases(3000)):
         angle = r.choice([0.0, 90.0, 180.0, 270.0, -90.0, 1e-10])
         args = (r.uniform(-1, 1), r.uniform(-1, 1), r.uniform(0.1, 1), r.uniform(0.1, 1), angle, "g")
         pb, kb = W.Box(*args), K.Box(*args)
@@ -188,7 +192,7 @@ def test_box_grazing_rays():
             assert_same(pb.signed_distance(x, y), kb.signed_distance(x, y), f"case {case} sd")
 
 
-@settings(max_examples=3000, deadline=None)
+@settings(max_examples=cases(3000), deadline=None)
 @given(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3), st.floats(1e-6, 1e3), st.floats(1e-6, 1e3),
        st.floats(-1e4, 1e4), st.floats(-1e3, 1e3), st.floats(-1e3, 1e3), st.floats(-10, 10))
 def test_box_hypothesis(cx, cy, w, h, ang, x, y, a):
@@ -240,7 +244,8 @@ def test_arena_walled_boxes_and_validation():
 def test_arena_queries_random():
     r = random.Random(6)
     n_hits = n_overlap = 0
-    for case in range(600):
+    n = cases(600)
+    for case in range(n):
         pa, ka = make_arenas(r)
         for _ in range(60):
             x, y = r.uniform(-4, 6), r.uniform(-4, 6)
@@ -259,7 +264,7 @@ def test_arena_queries_random():
             o = index_of(pa, pa.overlapping(x, y, rad))
             assert_same(o, ka.overlapping(x, y, rad), f"case {case} overlapping")
             n_overlap += o is not None
-    assert n_hits > 5_000 and n_overlap > 5_000
+    assert n_hits > 5_000 * n / 600 and n_overlap > 5_000 * n / 600
 
 
 # ---------------------------------------------------------------- DiffDrive
@@ -421,18 +426,20 @@ def run_drive_case(seed: int, steps: int = 150) -> dict:
 def test_diffdrive_random_runs():
     total = {}
     n = 0
-    for seed in range(300):
+    seeds = cases(300)
+    for seed in range(seeds):
         s = run_drive_case(seed)
         n += bool(s)
         for k, v in s.items():
             total[k] = total.get(k, 0) + v
-    assert n > 250
+    f = seeds / 300
+    assert n > 250 * f
     # the runs must have exercised what they claim to
-    assert total["collisions"] > 120, total
-    assert total["releases"] > 80, total
-    assert total["late"] > 1000, total
-    assert total["too_old"] > 1000, total
-    assert total["queries"] > 30_000, total
+    assert total["collisions"] > 120 * f, total
+    assert total["releases"] > 80 * f, total
+    assert total["late"] > 1000 * f, total
+    assert total["too_old"] > 1000 * f, total
+    assert total["queries"] > 30_000 * f, total
 
 
 def test_diffdrive_scheduler_like_runs():
@@ -440,7 +447,8 @@ def test_diffdrive_scheduler_like_runs():
     20 ms steps, commands at arbitrary instants (partial sub-steps), sonar
     pings at 60 ms: several virtual seconds, collisions and escapes."""
     n_coll = 0
-    for seed in range(40):
+    seeds = cases(40)
+    for seed in range(seeds):
         r = random.Random(1000 + seed)
         boxes = [("crate", 1.2, 0.75, 0.3, 0.2, r.uniform(-60, 60)), ("post", 0.5, 1.1, 0.1, 0.1, 45.0)]
         pa = W.Arena.walled(2.0, 1.5, boxes=[W.Box(cx, cy, w, h, a, n) for n, cx, cy, w, h, a in boxes])
@@ -469,7 +477,7 @@ def test_diffdrive_scheduler_like_runs():
         assert_same([tuple(c) for c in py.collisions], k.collisions, f"seed {seed} collisions")
         assert_same(list(py._hist), k.history, f"seed {seed} history")
         n_coll += len(py.collisions)
-    assert n_coll > 40
+    assert n_coll > 40 * seeds / 40
 
 
 def test_diffdrive_stale_room_overlap_is_ported():
@@ -564,7 +572,8 @@ def test_sonar_validation():
 def test_sonar_echo_random():
     r = random.Random(10)
     n_echo = 0
-    for case in range(400):
+    n = cases(400)
+    for case in range(n):
         pa, ka = make_arenas(r)
         # the robot in an empty arena: the sonar casts in its own
         py, k = W.DiffDrive(pose=(1.0, 0.5, 0.3)), K.DiffDrive(pose=(1.0, 0.5, 0.3))
@@ -579,7 +588,7 @@ def test_sonar_echo_random():
             n_echo += e is not None
         assert_same(echo(ps(0)), echo(ks(0)), f"case {case} at 0")
         assert_same(echo(ps(0)), echo(ks.at(0)), f"case {case} at(0)")
-    assert n_echo > 2000
+    assert n_echo > 2000 * n / 400
 
 
 def test_sonar_as_the_kernels_hcsr04_source():
