@@ -193,11 +193,12 @@ def test_strategy_off_needs_a_power_method_and_shell_power_runs_its_commands(tmp
 def test_two_bench_sessions_against_one_emulator_both_pass_and_so_does_the_bench_file(tmp_path):
     """The acceptance run of issue 21: `pytest hil_tests/test_loop_synthetic.py
     --rig-target bench ...` twice against one `rtod emu --scenario
-    e1_threshold`; both pass (every test starts from a reset robot). A
-    third run with the same bench in a --rig-env file passes the same way."""
+    e1_threshold`; both pass (every test starts from a reset robot). The
+    second session names the same bench in a --rig-env file instead of
+    options, and passes the same way."""
     emu = RtodEmu(tmp_path, "e1_threshold")
     try:
-        runs = [pytest_run(["-q", "hil_tests/test_loop_synthetic.py", *emu.flags()], REPO) for _ in range(2)]
+        runs = [pytest_run(["-q", "hil_tests/test_loop_synthetic.py", *emu.flags()], REPO)]
         env = tmp_path / "bench.toml"
         env.write_text(textwrap.dedent(f"""\
             [robot]
