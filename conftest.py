@@ -10,11 +10,15 @@ from __future__ import annotations
 
 # longest first; a module that moved or went is simply not found
 LONG_MODULES = (
-    "emu/tests/test_native_guard.py",        # builds every module in a copy of the tree
+    "emu/tests/test_native_guard.py",        # builds a small tree's modules, normal and gcov, in a copy
+    "tools/tests/test_coverage.py",          # the gcov build of romeo_ble
     "tools/tests/test_docs_commands.py",     # every docs command block, each its own process
-    "tools/tests/test_coverage.py",          # the gcov build
+    "tools/tests/test_bench.py",             # pytest sessions against a real-time rtod emu
+    "tools/tests/test_bad_inputs.py",        # a process per bad input, interrupted demos
     "emu/tests/test_core_arduino_api.py",    # sketch builds
-    "emu/tests/test_kernel_world.py",        # hypothesis searches
+    "host/tests/test_snn_spinnaker.py",      # sPyNNaker's virtual board
+    "tools/tests/test_view.py",              # headless chromium on the web viewer
+    "emu/tests/test_kernel_world.py",        # seeded loops and hypothesis searches
 )
 
 
