@@ -3,6 +3,7 @@ the sources in front of the rig (emu/rtod_emu/native.py). These tests work
 on a copy of the tree (RTOD_REPO), as a firmware developer's checkout."""
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -238,11 +239,9 @@ def test_a_sketch_that_does_not_compile_breaks_no_other_build(tmp_path):
     r = _rtod(t, "-m", "rtod_tools.cli", "coverage", "build", coverage=True)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
     cov_dir = t / "build" / "coverage"
-    from rtod_emu import native
-
     for name in ("romeo_ble", "kernel"):                     # `all`: every module of the copy, built
-        so = native._so_in(cov_dir, name)
-        assert so is not None and (native.read_manifest(so) or {}).get("image") == name, name
+        assert len(list(cov_dir.glob(f"_{name}.*.so"))) == 1, name
+        assert json.loads((cov_dir / f"_{name}.manifest.json").read_text())["image"] == name
     r = _rtod(t, "-m", "pytest", "-q", "-p", "no:cacheprovider", "emu/tests/test_fw_romeo.py",
               "-k", "test_consistent_readings_one_tof_per_four_with_first_value or test_single_outlier")
     assert r.returncode == 0 and " passed" in r.stdout, r.stdout[-3000:]
