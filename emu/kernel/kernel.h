@@ -56,6 +56,7 @@ void bind_hcsr04(pybind11::module_& m);
 void bind_echo_replay(pybind11::module_& m);
 void bind_motors(pybind11::module_& m);
 void bind_world(pybind11::module_& m);
+void bind_host_beats(pybind11::module_& m);
 void bind_robot(pybind11::module_& m);
 void bind_neuron(pybind11::module_& m);
 

@@ -11,6 +11,7 @@ PYBIND11_MODULE(_kernel, m) {
   rtod::kernel::bind_echo_replay(m);
   rtod::kernel::bind_motors(m);
   rtod::kernel::bind_world(m);
+  rtod::kernel::bind_host_beats(m);
   rtod::kernel::bind_robot(m);
   rtod::kernel::bind_neuron(m);
 }

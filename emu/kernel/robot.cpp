@@ -1,6 +1,8 @@
 // robot.cpp - the robot as parts and nets (robot.h), and its Python binding.
 #include "robot.h"
 
+#include "host_beats.h"
+
 #include <pybind11/functional.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
@@ -867,22 +869,48 @@ void Robot::step(int64_t t1, const std::vector<InDatagram>& in, std::vector<OutD
 }
 
 int64_t Robot::run_quanta(int64_t t_end, const std::vector<InDatagram>& in, size_t* used,
-                          std::vector<OutDatagram>& out) {
+                          std::vector<OutDatagram>& out, HostBeats* beats) {
   if (!finished_) finish();
   size_t k = 0;
   std::vector<InDatagram> now;
   while (t_ < t_end) {
+    if (beats) beats->send_before(t_ + quantum_ns_);   // the host's ticks of this quantum come first
     // as the scheduler does quantum by quantum: over an idle stretch in one
     // move (up to the quantum of the next arrival), then the quantum in
     // which something happens, with the datagrams that arrive in it
     int64_t act = next_activity();
     if (k < in.size()) act = std::min(act, std::max(in[k].t, t_));
+    if (beats) {
+      if (beats->delivered < beats->flight.size()) act = std::min(act, std::max(beats->flight[beats->delivered].t, t_));
+      act = std::min(act, beats->next_send());   // its quantum: sent at the loop's top
+    }
     const int64_t J = std::min(std::max(t_, (act / quantum_ns_) * quantum_ns_), t_end);
-    if (J > t_) advance_idle(J);
+    if (J > t_) {
+      advance_idle(J);
+      if (beats) continue;   // the heartbeats of the quantum reached first
+    }
     if (t_ >= t_end) break;
     const int64_t q1 = std::min((t_ / quantum_ns_ + 1) * quantum_ns_, t_end);
     now.clear();
-    while (k < in.size() && in[k].t <= q1 - 1) now.push_back(in[k++]);
+    if (!beats) {
+      while (k < in.size() && in[k].t <= q1 - 1) now.push_back(in[k++]);
+    } else {
+      // arrival order; a tie goes to the caller's (sent before any heartbeat of the run)
+      auto& f = beats->flight;
+      size_t& h = beats->delivered;
+      for (;;) {
+        const bool a = k < in.size() && in[k].t <= q1 - 1;
+        const bool b = h < f.size() && f[h].t <= q1 - 1;
+        if (a && (!b || in[k].t <= f[h].t)) {
+          now.push_back(in[k++]);
+        } else if (b) {
+          now.push_back(InDatagram{f[h].t, beats->src_ip, beats->src_port, f[h].payload});
+          h++;
+        } else {
+          break;
+        }
+      }
+    }
     step(q1, now, out);
     // a datagram, console or UART-sink bytes go to the caller now (its
     // instant matters to the network and the sinks' readers)
@@ -1158,22 +1186,23 @@ void bind_robot(py::module_& m) {
           "returns its datagrams [(t_ns, src, dst, payload)].")
       .def(
           "run_quanta",
-          [](Robot& r, int64_t t_end, py::list udp_in) {
+          [](Robot& r, int64_t t_end, py::list udp_in, HostBeats* beats) {
             std::vector<InDatagram> in = in_datagrams(udp_in);
             std::vector<OutDatagram> out;
             size_t used = 0;
-            r.run_quanta(t_end, in, &used, out);
+            r.run_quanta(t_end, in, &used, out, beats);
             py::list res;
             for (const auto& d : out)
               res.append(py::make_tuple(d.t, py::make_tuple(ip_str(d.src_ip), d.src_port),
                                         py::make_tuple(ip_str(d.dst_ip), d.dst_port), py::bytes(d.payload)));
             return py::make_tuple(res, used);
           },
-          py::arg("t_end_ns"), py::arg("udp_in"),
+          py::arg("t_end_ns"), py::arg("udp_in"), py::arg("beats") = nullptr,
           "Quanta up to t_end_ns, idle stretches in one move; udp_in [(t_ns, (ip, port), payload)]: every "
           "datagram arriving before t_end_ns, in arrival order, each delivered in its quantum as step() would; "
           "stops after the first quantum that sends a datagram or console/sink bytes. Returns (those "
-          "datagrams, how many of udp_in were delivered).")
+          "datagrams, how many of udp_in were delivered). beats (HostBeats): the host's heartbeats sent and "
+          "delivered during the run.")
       .def("next_activity", &Robot::next_activity)
       .def("advance_idle", &Robot::advance_idle)
       .def_property_readonly("t_ns", &Robot::t_ns)

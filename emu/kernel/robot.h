@@ -83,6 +83,8 @@ struct OutDatagram {
 
 // A part whose model is written in Python (robot.cpp): it listens to board
 // pins and drives board pins (e.g. a bumper switch, a second sensor).
+class HostBeats;
+
 class PyPart {
  public:
   virtual ~PyPart() {}
@@ -159,7 +161,12 @@ class Robot {
   // step() would be given it; stops after the first quantum in which a
   // datagram or console/sink bytes leave. Returns the time reached; *used:
   // how many of `in` were delivered (the rest arrive after it).
-  int64_t run_quanta(int64_t t_end, const std::vector<InDatagram>& in, size_t* used, std::vector<OutDatagram>& out);
+  // With `beats`, the host's heartbeats are sent into the network at their
+  // instants during the run (before the quantum's own datagrams, as the
+  // scheduler's host ticks run first) and delivered in the quanta they
+  // arrive in, merged with `in` by (arrival, push order) (host_beats.h).
+  int64_t run_quanta(int64_t t_end, const std::vector<InDatagram>& in, size_t* used, std::vector<OutDatagram>& out,
+                     HostBeats* beats = nullptr);
   int64_t next_activity() const;
   void advance_idle(int64_t t_to);
   int64_t t_ns() const { return t_; }

@@ -205,15 +205,17 @@ class EmulatedRobot:
         self.t_ns = int(t1)
         return out
 
-    def run_quanta(self, t_end: int, udp_in=()) -> tuple[list[tuple[int, tuple, tuple, bytes]], int]:
+    def run_quanta(self, t_end: int, udp_in=(), beats=None) -> tuple[list[tuple[int, tuple, tuple, bytes]], int]:
         """Quanta up to t_end, idle stretches in one move; `udp_in`: every
         datagram [(t_ns, (src_ip, src_port), payload)] that arrives at the
         HUZZAH32 before t_end (the caller knows them), in arrival order, each
         delivered in its quantum as step() would. Stops after the first
         quantum that sends a datagram or console/sink bytes (the caller hands
         those to the sinks with flush_sinks() at the instant it chooses).
-        Returns (the datagrams sent, how many of udp_in were delivered)."""
-        out, used = self.kernel.run_quanta(int(t_end), list(udp_in))
+        Returns (the datagrams sent, how many of udp_in were delivered).
+        `beats` (the kernel's HostBeats): the host's heartbeats, sent into
+        the network and delivered during the run (tools/rtod_tools/cosim.py)."""
+        out, used = self.kernel.run_quanta(int(t_end), list(udp_in), beats)
         self.t_ns = self.kernel.t_ns
         return out, used
 

@@ -360,6 +360,44 @@ class RobotLink:
             self._send_open()
         self._next_due = (t_ms // self.heartbeat_ms + 1) * self.heartbeat_ms
 
+    def heartbeats_known(self, n: int) -> bool:
+        """The next n sends of service() are heartbeats whose bytes are known
+        now (heartbeats_ahead), given nothing arrives: the session is open,
+        no tap watches, and no session renewal comes first."""
+        return self._open and self.tap is None and self.tx_seq + n + 1 < SESSION_SEQ_LIMIT
+
+    def heartbeats_ahead(self, before_ms: int, limit: int) -> list[tuple[int, bytes]]:
+        """The heartbeats service() will send at ticks < before_ms (at most
+        `limit`), as (tick, datagram), when nothing arrives before them (the
+        acknowledged ToF and the session stay); nothing changes. Empty while
+        not heartbeats_known(limit) (a SESSION_OPEN retry is due, a tap
+        watches, a session renewal comes first). The lockstep emulator's kernel sends
+        them (tools/rtod_tools/cosim.py); heartbeats_sent() then books them."""
+        if not self.heartbeats_known(limit):
+            return []
+        out: list[tuple[int, bytes]] = []
+        T, seq, hb = self._next_due, self.tx_seq, self.heartbeat_ms
+        ack = self.tof_ack
+        payload = protocol.pack_payload(MsgType.CMD_HEARTBEAT, 0 if ack is None else ack & 0xFFFF,
+                                        0 if ack is None else protocol.HEARTBEAT_ACK_VALID)
+        while T < before_ms and len(out) < limit and seq + 1 < SESSION_SEQ_LIMIT:
+            out.append((T, protocol.encode_datagram(MsgType.CMD_HEARTBEAT, seq, payload, self._session, self.key)))
+            seq += 1
+            T = (T // hb + 1) * hb
+        return out
+
+    def heartbeats_sent(self, ticks: list[int]) -> None:
+        """The first heartbeats of heartbeats_ahead(), at `ticks`, were sent
+        for this link: its state as service() leaves it after sending them."""
+        if not ticks:
+            return
+        n = len(ticks)
+        self.tx_seq += n
+        self.tx_datagrams += n
+        self.tx_heartbeats += n
+        self._now_ms = ticks[-1]
+        self._next_due = (ticks[-1] // self.heartbeat_ms + 1) * self.heartbeat_ms
+
     # ---- receive
     def _from_robot(self, src: Addr) -> bool:
         if src[0] != self.robot[0]:

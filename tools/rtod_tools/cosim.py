@@ -41,6 +41,18 @@ from rtod_link.trace import HostCursor, Kind, Trace
 _NEVER = 2 ** 63 - 1   # a cut with no end
 
 
+# a robot run crosses at most this many of the host's heartbeats (the host's
+# next output spike is predicted that far ahead: a longer horizon costs
+# neuron ticks at every run, and the robot's own datagrams end most runs
+# sooner; rig choice)
+BEATS_PER_RUN = 4
+
+
+def _ip_int(ip: str) -> int:
+    """An IPv4 address as the kernel keeps it (first octet in the low byte)."""
+    return int.from_bytes(bytes(int(p) for p in ip.split(".")), "little")
+
+
 def _ns(t_s: float) -> int:
     return _NEVER if t_s == float("inf") else int(round(t_s * 1e9))
 
@@ -188,6 +200,23 @@ class LockstepRig:
         # one call and predicts its next output spike (HostStack.run_scheduled)
         self._scheduled = self.fast_forward and self.host.runs_injections
         self.runner = LockstepRunner(self.host)
+        # the host's heartbeats sent by the kernel's robot run (HostBeats):
+        # the run crosses the heartbeat grid instead of a scheduler move per
+        # heartbeat. Needs the network's base model only (the kernel's port
+        # of it) and datagrams no faster than a quantum; else the Python path
+        self._beats = None
+        if self.fast_forward and self.net.base_model_only and self.net.min_latency_ns >= self.quantum_ns:
+            from rtod_emu.native import load_rig_module
+
+            K = load_rig_module("kernel")
+            stream = K.NetStream()
+            self.net.attach_stream(stream)
+            lo, hi = self.net.reorder_delay_ns
+            self._beats = K.HostBeats(stream, self.net.latency_ns, self.net.jitter_ns, self.net.loss_for(ROBOT_ADDR),
+                                      self.net.duplicate, self.net.reorder, lo, hi, self.net.corrupt,
+                                      self.net.cuts_to.get(ROBOT_ADDR, []), _ip_int(HOST_ADDR[0]), HOST_ADDR[1])
+        self._quiet_ms = 0   # the last robot run bound's first host tick that may send besides heartbeats
+        self.kernel_heartbeats = 0   # heartbeats the kernel's robot runs sent (the rest: the host's ticks)
         self.t_ns = 0
         # (host tick, RobotLink method, args): what the host sends besides its
         # spikes (default: the scenario's start commands; a closed-loop replay
@@ -328,6 +357,9 @@ class LockstepRig:
         if arr is not None:
             act = min(act, arr)
         J = max(t, min((act // Q) * Q, (end // Q) * Q))
+        if self._beats_usable():
+            # the heartbeat's tick is left to the robot run that follows (the kernel sends it)
+            J = max(t, min(J, (self.host.link.next_due_ms() * NS_PER_MS // Q) * Q))
         if J > t:
             pc = time.perf_counter
             a = pc()
@@ -359,6 +391,9 @@ class LockstepRig:
         (and, with the reference backend, its injector's spikes)."""
         host = self.host
         k = host.link.next_due_ms()   # its heartbeats
+        if self._beats_usable():
+            # the kernel's robot run sends the heartbeats before the host's next other send
+            k += (BEATS_PER_RUN - 1) * host.link.heartbeat_ms + 1
         if self._commands:
             k = min(k, self._commands[0][0])
         for a in (self.transport.next_arrival_ns(), self.net.next_arrival_to(HOST_ADDR)):
@@ -385,6 +420,7 @@ class LockstepRig:
         quiet = self._host_quiet_until_ms()
         if quiet is None:
             return t
+        self._quiet_ms = quiet
         bound = min(quiet * NS_PER_MS + self.net.min_latency_ns, end)
         return max(t, (bound // Q) * Q)
 
@@ -400,9 +436,19 @@ class LockstepRig:
         t0 = self.t_ns
         inbound = self.net.take_to(ROBOT_ADDR, R - 1)
         to_robot = [(e[2].t_ns, tuple(e[2].src), e[2].payload) for e in inbound]
-        sent, used = self.robot.run_quanta(R, to_robot)
+        beats = self._plan_beats(R)
+        sent, used = self.robot.run_quanta(R, to_robot, beats)
         if used < len(inbound):
             self.net.put_back(inbound[used:])   # they arrive after the robot's stop
+        if beats is not None and beats.sent:
+            link = self.host.link
+            T0 = link.next_due_ms()
+            ticks = [T0]
+            while len(ticks) < beats.sent:
+                ticks.append((ticks[-1] // link.heartbeat_ms + 1) * link.heartbeat_ms)
+            link.heartbeats_sent(ticks)
+            self.kernel_heartbeats += beats.sent
+            self.net.sent_by_kernel(HOST_ADDR, ROBOT_ADDR, beats)
         if used and self.on_robot_datagrams is not None:
             self.on_robot_datagrams(to_robot[:used])   # as _deliver reports its own
         t1 = self.robot.t_ns
@@ -417,6 +463,24 @@ class LockstepRig:
         self.timing["robot"] += b - a
         self.timing["host"] += c - b
         self._finish_move(sent, host_recs, t1, c)
+
+    def _beats_usable(self) -> bool:
+        """The kernel's robot run can send the host's heartbeats (HostBeats):
+        set up for this network, nobody hooked on the robot's datagrams, the
+        link's next BEATS_PER_RUN sends known heartbeats."""
+        return (self._beats is not None and self.on_robot_datagrams is None
+                and self.host.link.heartbeats_known(BEATS_PER_RUN))
+
+    def _plan_beats(self, R: int):
+        """The HostBeats for a robot run up to R: the host's heartbeats before
+        its next other send (the robot run bound's), or None."""
+        if not self._beats_usable():
+            return None
+        plan = self.host.link.heartbeats_ahead(min(self._quiet_ms, -(-R // NS_PER_MS)), BEATS_PER_RUN)
+        if not plan:
+            return None
+        self._beats.plan([T * NS_PER_MS for T, _ in plan], [d for _, d in plan], self.net._order)
+        return self._beats
 
     def _finish_move(self, sent: list, host_recs: list, t1: int, since: float) -> None:
         """After a move to t1: the robot's datagrams into the network, the

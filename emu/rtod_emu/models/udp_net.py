@@ -104,6 +104,7 @@ class UdpNetwork:
         self.reorder_delay_ns = (lo, hi)
         self.seed = seed
         self._rng = random.Random(seed)
+        self._stream = None   # the kernel's NetStream once attached (attach_stream): the base draws come from it
         self._queue: list[tuple[int, int, Delivery]] = []   # (arrival, order, delivery)
         self._order = 0
         self._counters: dict[tuple[Endpoint, Endpoint], LinkCounters] = {}
@@ -173,24 +174,29 @@ class UdpNetwork:
         payload = bytes(payload)
         c = self.counters(src, dst)
         c.sent += 1
-        r = self._rng
         # fixed set of draws per datagram (keeps streams aligned across
         # settings). randint(a, b) is a + _randbelow(b - a + 1) and
         # randrange(n) is _randbelow(n) (CPython's random.py): called
         # directly, the same stream without their argument checks, on the
         # lockstep scheduler's hot path (test_model_udp_net: the draws equal them)
-        below = r._randbelow
         j = self.jitter_ns
-        r_loss = r.random()
-        jit = below(2 * j + 1) - j if j else 0
-        r_reo = r.random()
         lo, hi = self.reorder_delay_ns
-        extra = lo + below(hi - lo + 1)
-        r_dup = r.random()
-        jit2 = below(2 * j + 1) - j if j else 0
-        r_cor = r.random()
-        cor_pos = below(max(1, len(payload)))
-        cor_val = 1 + below(255)
+        if self._stream is not None:
+            # the same draws from the kernel's copy of the stream (attach_stream)
+            r_loss, jit, r_reo, extra, r_dup, jit2, r_cor, cor_pos, cor_val = self._stream.draws(j, lo, hi,
+                                                                                                 len(payload))
+        else:
+            r = self._rng
+            below = r._randbelow
+            r_loss = r.random()
+            jit = below(2 * j + 1) - j if j else 0
+            r_reo = r.random()
+            extra = lo + below(hi - lo + 1)
+            r_dup = r.random()
+            jit2 = below(2 * j + 1) - j if j else 0
+            r_cor = r.random()
+            cor_pos = below(max(1, len(payload)))
+            cor_val = 1 + below(255)
         if self._wifi:
             # the effects' own stream: five draws per datagram whatever the settings
             w = self._wrng
@@ -245,6 +251,43 @@ class UdpNetwork:
             c.duplicated += 1
             a2 = max(t_ns, t_out + d2)
             self._push(a2, Delivery(a2, src, dst, payload, t_ns, 1))
+
+    def attach_stream(self, stream) -> None:
+        """From now on, draw the base stream from `stream` (the kernel's
+        NetStream, emu/kernel/host_beats.h), which continues this network's
+        stream where it stands: the same draws, in send order, whether this
+        model or the kernel's run (HostBeats: the host's heartbeats) sends."""
+        stream.setstate(self._rng.getstate())
+        self._stream = stream
+
+    @property
+    def base_model_only(self) -> bool:
+        """No realistic WiFi effect (wifi.py) is on: the kernel's port of
+        send() (HostBeats) is the whole model."""
+        return not self._wifi
+
+    def loss_for(self, dst: Endpoint) -> float:
+        """The loss probability of the datagrams towards `dst` (loss_to, or loss)."""
+        return self.loss_to.get(tuple(dst), self.loss)
+
+    def sent_by_kernel(self, src: Endpoint, dst: Endpoint, beats) -> None:
+        """The datagrams a kernel run sent from `src` to `dst` (HostBeats,
+        drawing from the attached stream): counted as send() counts them,
+        the robot's deliveries counted delivered, the rest in flight with
+        their arrival and push order."""
+        src, dst = tuple(src), tuple(dst)
+        c = self.counters(src, dst)
+        lost, cut_lost, corrupted, reordered, duplicated = beats.counts()
+        c.sent += beats.sent
+        c.lost += lost
+        c.cut_lost += cut_lost
+        c.corrupted += corrupted
+        c.reordered += reordered
+        c.duplicated += duplicated
+        c.delivered += beats.delivered
+        for arrival, order, sent_ns, copy, payload in beats.in_flight():
+            heapq.heappush(self._queue, (arrival, order, Delivery(arrival, src, dst, payload, sent_ns, copy)))
+        self._order = beats.order
 
     def next_arrival_ns(self) -> int | None:
         return self._queue[0][0] if self._queue else None

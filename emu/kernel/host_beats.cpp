@@ -1,0 +1,173 @@
+// host_beats.cpp - the host's heartbeats and the network's leg toward the
+// robot in the kernel's run (host_beats.h); an exact port of
+// UdpNetwork.send's base model (emu/rtod_emu/models/udp_net.py).
+#include "host_beats.h"
+
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <algorithm>
+#include <limits>
+#include <stdexcept>
+
+#include "kernel.h"
+
+namespace rtod {
+namespace kernel {
+
+NetDraws NetStream::draws(int64_t j, int64_t lo, int64_t hi, size_t len) {
+  // udp_net.py send(): r_loss, jit, r_reo, extra, r_dup, jit2, r_cor, cor_pos, cor_val
+  NetDraws d;
+  d.r_loss = rng.random();
+  d.jit = j ? (int64_t)rng.randbelow((uint64_t)(2 * j + 1)) - j : 0;
+  d.r_reo = rng.random();
+  d.extra = lo + (int64_t)rng.randbelow((uint64_t)(hi - lo + 1));
+  d.r_dup = rng.random();
+  d.jit2 = j ? (int64_t)rng.randbelow((uint64_t)(2 * j + 1)) - j : 0;
+  d.r_cor = rng.random();
+  d.cor_pos = (int64_t)rng.randbelow(std::max<uint64_t>(1, len));
+  d.cor_val = 1 + (int64_t)rng.randbelow(255);
+  return d;
+}
+
+HostBeats::HostBeats(NetStream* stream, int64_t latency_ns, int64_t jitter_ns, double loss, double duplicate,
+                     double reorder, int64_t reorder_lo_ns, int64_t reorder_hi_ns, double corrupt,
+                     std::vector<std::pair<int64_t, int64_t>> cuts, uint32_t ip, uint16_t port)
+    : src_ip(ip), src_port(port), stream_(stream), latency_(latency_ns), jitter_(jitter_ns),
+      lo_(reorder_lo_ns), hi_(reorder_hi_ns), loss_(loss), duplicate_(duplicate), reorder_(reorder),
+      corrupt_(corrupt), cuts_(std::move(cuts)) {
+  if (!stream_) throw std::invalid_argument("HostBeats needs the network's NetStream");
+}
+
+void HostBeats::plan(std::vector<int64_t> send_ns, std::vector<std::string> payloads, uint64_t order_base) {
+  if (send_ns.size() != payloads.size()) throw std::invalid_argument("HostBeats.plan: one datagram per instant");
+  for (size_t i = 1; i < send_ns.size(); i++)
+    if (send_ns[i] < send_ns[i - 1]) throw std::invalid_argument("HostBeats.plan: send instants must ascend");
+  send_ns_ = std::move(send_ns);
+  payloads_ = std::move(payloads);
+  order = order_base;
+  flight.clear();
+  delivered = sent = 0;
+  lost = cut_lost = corrupted = reordered = duplicated = 0;
+}
+
+int64_t HostBeats::next_send() const {
+  return sent < send_ns_.size() ? send_ns_[sent] : std::numeric_limits<int64_t>::max();
+}
+
+void HostBeats::send_before(int64_t t_ns) {
+  while (sent < send_ns_.size() && send_ns_[sent] < t_ns) {
+    send_one(send_ns_[sent], payloads_[sent]);
+    sent++;
+  }
+}
+
+void HostBeats::push(int64_t arrival, int64_t sent_ns, int copy, const std::string& payload) {
+  Flight f{arrival, order++, sent_ns, copy, payload};
+  // after every entry that arrives no later (those pushed before it: lower order)
+  auto it = std::upper_bound(flight.begin() + (std::ptrdiff_t)delivered, flight.end(), f,
+                             [](const Flight& a, const Flight& b) { return a.t < b.t; });
+  flight.insert(it, std::move(f));
+}
+
+void HostBeats::send_one(int64_t t, const std::string& data) {
+  const NetDraws d = stream_->draws(jitter_, lo_, hi_, data.size());
+  for (const auto& c : cuts_)
+    if (c.first <= t && t < c.second) {
+      lost++;
+      cut_lost++;
+      return;
+    }
+  if (d.r_loss < loss_) {
+    lost++;
+    return;
+  }
+  std::string payload = data;
+  if (!payload.empty() && d.r_cor < corrupt_) {
+    payload[(size_t)d.cor_pos] = (char)((uint8_t)payload[(size_t)d.cor_pos] ^ (uint8_t)d.cor_val);
+    corrupted++;
+  }
+  int64_t arrival = std::max(t, t + latency_ + d.jit);
+  if (d.r_reo < reorder_) {
+    arrival += d.extra;
+    reordered++;
+  }
+  push(arrival, t, 0, payload);
+  if (d.r_dup < duplicate_) {
+    duplicated++;
+    push(std::max(t, t + latency_ + d.jit2), t, 1, payload);
+  }
+}
+
+void bind_host_beats(pybind11::module_& m) {
+  namespace py = pybind11;
+  py::class_<NetStream>(m, "NetStream",
+                        "The UDP network's base random stream (UdpNetwork's draws), shared by the Python model "
+                        "and the kernel's HostBeats.")
+      .def(py::init<>())
+      .def_readonly("rng", &NetStream::rng, py::return_value_policy::reference_internal)
+      .def("setstate",
+           [](NetStream& s, py::tuple st) {
+             if (st.size() != 3 || st[0].cast<int>() != 3) throw std::invalid_argument("state with version 3 expected");
+             std::optional<double> g;
+             if (!st[2].is_none()) g = st[2].cast<double>();
+             s.rng.set_state(st[1].cast<std::vector<uint32_t>>(), g);
+           })
+      .def("draws",
+           [](NetStream& s, int64_t j, int64_t lo, int64_t hi, size_t len) {
+             NetDraws d = s.draws(j, lo, hi, len);
+             return py::make_tuple(d.r_loss, d.jit, d.r_reo, d.extra, d.r_dup, d.jit2, d.r_cor, d.cor_pos, d.cor_val);
+           },
+           py::arg("jitter_ns"), py::arg("reorder_lo_ns"), py::arg("reorder_hi_ns"), py::arg("payload_len"),
+           "UdpNetwork.send's draws for one datagram: (r_loss, jit, r_reo, extra, r_dup, jit2, r_cor, cor_pos, "
+           "cor_val).");
+  py::class_<HostBeats>(m, "HostBeats",
+                        "The host's heartbeats sent into the network toward the robot inside Robot.run_quanta "
+                        "(host_beats.h).")
+      .def(py::init([](NetStream& s, int64_t latency, int64_t jitter, double loss, double duplicate, double reorder,
+                       int64_t lo, int64_t hi, double corrupt, std::vector<std::pair<int64_t, int64_t>> cuts,
+                       uint32_t ip, uint16_t port) {
+             return new HostBeats(&s, latency, jitter, loss, duplicate, reorder, lo, hi, corrupt, std::move(cuts),
+                                  ip, port);
+           }),
+           py::keep_alive<1, 2>(), py::arg("stream"), py::arg("latency_ns"), py::arg("jitter_ns"), py::arg("loss"),
+           py::arg("duplicate"), py::arg("reorder"), py::arg("reorder_lo_ns"), py::arg("reorder_hi_ns"),
+           py::arg("corrupt"), py::arg("cuts"), py::arg("src_ip"), py::arg("src_port"))
+      .def("plan",
+           [](HostBeats& h, std::vector<int64_t> t, py::list payloads, uint64_t order_base) {
+             std::vector<std::string> p;
+             p.reserve(payloads.size());
+             for (auto o : payloads) p.push_back(o.cast<std::string>());
+             h.plan(std::move(t), std::move(p), order_base);
+           },
+           py::arg("send_ns"), py::arg("payloads"), py::arg("order_base"))
+      .def("send_before", &HostBeats::send_before, py::arg("t_ns"))
+      .def_readonly("sent", &HostBeats::sent)
+      .def_readonly("order", &HostBeats::order)
+      .def_readonly("delivered", &HostBeats::delivered)
+      .def("counts",
+           [](const HostBeats& h) {
+             return py::make_tuple(h.lost, h.cut_lost, h.corrupted, h.reordered, h.duplicated);
+           },
+           "(lost, cut_lost, corrupted, reordered, duplicated) of the heartbeats sent")
+      .def("in_flight",
+           [](const HostBeats& h) {
+             py::list out;
+             for (size_t i = h.delivered; i < h.flight.size(); i++) {
+               const Flight& f = h.flight[i];
+               out.append(py::make_tuple(f.t, f.order, f.sent_ns, f.copy, py::bytes(f.payload)));
+             }
+             return out;
+           },
+           "The heartbeats sent and not delivered: [(arrival, order, sent_ns, copy, payload)].")
+      .def("delivered_list",
+           [](const HostBeats& h) {
+             py::list out;
+             for (size_t i = 0; i < h.delivered; i++) out.append(py::make_tuple(h.flight[i].t, py::bytes(h.flight[i].payload)));
+             return out;
+           },
+           "The heartbeats the robot was handed: [(arrival, payload)].");
+}
+
+}  // namespace kernel
+}  // namespace rtod

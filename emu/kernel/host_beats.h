@@ -1,0 +1,95 @@
+// host_beats.h - the host's heartbeat grid and the UDP network's leg toward
+// the robot inside the kernel's run (Robot::run_quanta), so that the robot
+// runs across the host's CMD_HEARTBEATs (one every 100 ms) in one call
+// instead of a scheduler move per heartbeat (tools/rtod_tools/cosim.py).
+//
+// The host's link (host/rtod_host/link.py) encodes the heartbeats it will
+// send at its ticks (their bytes are known ahead: nothing arrives at the host
+// during a robot run, so the acknowledged ToF and the session stay); the
+// kernel sends each one into the network at its tick, in the quantum it falls
+// in and before the robot's own datagrams of that quantum (the quantum
+// scheduler's order: the host's ticks of a quantum run first), with the
+// draws of UdpNetwork.send (emu/rtod_emu/models/udp_net.py) from the
+// network's one stream (NetStream, shared with the Python model, which draws
+// the other direction's datagrams from it in send order), and delivers it in
+// the quantum it arrives in. Only the base model (latency +- jitter, loss,
+// one-way loss and cuts, reordering, duplicates, corruption): a network with
+// the realistic WiFi effects (wifi.py) keeps the Python path.
+#pragma once
+
+#include <stdint.h>
+
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "rng.h"
+
+namespace rtod {
+namespace kernel {
+
+// UdpNetwork's fixed set of draws for one datagram, in its order
+struct NetDraws {
+  double r_loss;
+  int64_t jit;
+  double r_reo;
+  int64_t extra;
+  double r_dup;
+  int64_t jit2;
+  double r_cor;
+  int64_t cor_pos;
+  int64_t cor_val;
+};
+
+// The network's base stream (UdpNetwork._rng's draws, moved into the kernel)
+class NetStream {
+ public:
+  PyRandom rng;
+  NetDraws draws(int64_t jitter_ns, int64_t reorder_lo_ns, int64_t reorder_hi_ns, size_t payload_len);
+};
+
+// A datagram in flight to the robot (UdpNetwork's heap entry: arrival, order)
+struct Flight {
+  int64_t t;        // arrival
+  uint64_t order;   // the network's push order (ties in arrival: sent first, delivered first)
+  int64_t sent_ns;
+  int copy;         // 0 original, 1 duplicate
+  std::string payload;
+};
+
+class HostBeats {
+ public:
+  HostBeats(NetStream* stream, int64_t latency_ns, int64_t jitter_ns, double loss, double duplicate,
+            double reorder, int64_t reorder_lo_ns, int64_t reorder_hi_ns, double corrupt,
+            std::vector<std::pair<int64_t, int64_t>> cuts, uint32_t src_ip, uint16_t src_port);
+
+  // the heartbeats the host will send (send instants ascending, their
+  // datagrams) and the network's next push order; clears the last run's results
+  void plan(std::vector<int64_t> send_ns, std::vector<std::string> payloads, uint64_t order_base);
+  int64_t next_send() const;         // INT64_MAX: none left
+  void send_before(int64_t t_ns);    // sends the planned heartbeats sent before t_ns
+
+  // in flight to the robot, (t, order) ascending; [0, delivered) taken by the robot
+  std::vector<Flight> flight;
+  size_t delivered = 0;
+  size_t sent = 0;                   // planned heartbeats sent so far
+  // UdpNetwork's counters of the direction, as send() counts them
+  int64_t lost = 0, cut_lost = 0, corrupted = 0, reordered = 0, duplicated = 0;
+  uint64_t order = 0;                // the network's next push order
+  uint32_t src_ip;
+  uint16_t src_port;
+
+ private:
+  void send_one(int64_t t_ns, const std::string& payload);
+  void push(int64_t arrival, int64_t sent_ns, int copy, const std::string& payload);
+
+  NetStream* stream_;
+  int64_t latency_, jitter_, lo_, hi_;
+  double loss_, duplicate_, reorder_, corrupt_;
+  std::vector<std::pair<int64_t, int64_t>> cuts_;
+  std::vector<int64_t> send_ns_;
+  std::vector<std::string> payloads_;
+};
+
+}  // namespace kernel
+}  // namespace rtod

@@ -1,0 +1,170 @@
+"""The host's heartbeats sent by the kernel's robot run (emu/kernel/host_beats.h,
+tools/rtod_tools/cosim.py): the network's draws from the kernel's stream
+equal the Python model's, HostBeats' port of UdpNetwork.send gives the same
+arrivals, payloads and counters, the link's heartbeats known ahead are the
+bytes service() sends, and a rig whose robot runs send the heartbeats gives
+the run of the Python path, record for record."""
+from __future__ import annotations
+
+import hashlib
+import random
+
+import pytest
+
+from rtod_emu.models import UdpNetwork
+from rtod_emu.native import load_rig_module
+from rtod_emu.robot import HOST_ADDR, ROBOT_ADDR
+from rtod_emu.scenario import Scenario
+from rtod_host.link import MemoryTransport, RobotLink
+from rtod_host.peer import BridgePeer
+from rtod_tools.cosim import LockstepRig, _ip_int
+
+K = load_rig_module("kernel")
+MS = 1_000_000
+FAULTS = dict(latency_ns=2 * MS, jitter_ns=1 * MS, loss=0.15, duplicate=0.25, reorder=0.2, corrupt=0.2,
+              loss_to={ROBOT_ADDR: 0.1}, cuts_to={ROBOT_ADDR: [(40 * MS, 55 * MS)]})
+
+
+def entries(net: UdpNetwork) -> list[tuple]:
+    """What is in flight, in delivery order: (arrival, order, src, dst, payload, sent, copy)."""
+    return [(a, o, d.src, d.dst, d.payload, d.sent_ns, d.copy) for a, o, d in sorted(net._queue)]
+
+
+def counters(net: UdpNetwork) -> dict:
+    return {k: vars(c) for k, c in net.stats.items()}
+
+
+@pytest.mark.parametrize("seed", [0, 7, 2 ** 40 + 3])
+def test_the_kernels_stream_draws_what_the_python_model_draws(seed):
+    py = UdpNetwork(seed=seed, **FAULTS)
+    nat = UdpNetwork(seed=seed, **FAULTS)
+    py._rng.random()                     # a stream already under way continues where it stands
+    nat._rng.random()
+    nat.attach_stream(K.NetStream())
+    rng = random.Random(seed + 1)
+    for i in range(400):
+        src, dst = (HOST_ADDR, ROBOT_ADDR) if i % 3 else (ROBOT_ADDR, HOST_ADDR)
+        payload = bytes(rng.randrange(256) for _ in range(rng.choice((0, 1, 17, 30))))
+        t = i * 250_000
+        py.send(t, src, dst, payload)
+        nat.send(t, src, dst, payload)
+    assert entries(py) == entries(nat)
+    assert counters(py) == counters(nat)
+    st = nat._stream.rng.getstate()
+    assert st == py._rng.getstate()      # the same draws, word for word
+    assert sum(c["corrupted"] for c in counters(py).values()) > 10   # every fault taken
+    assert sum(c["reordered"] for c in counters(py).values()) > 10
+    assert sum(c["duplicated"] for c in counters(py).values()) > 10
+    assert counters(py)[(HOST_ADDR, ROBOT_ADDR)]["cut_lost"] > 0
+
+
+def host_beats(net: UdpNetwork):
+    lo, hi = net.reorder_delay_ns
+    return K.HostBeats(net._stream, net.latency_ns, net.jitter_ns, net.loss_for(ROBOT_ADDR), net.duplicate,
+                       net.reorder, lo, hi, net.corrupt, net.cuts_to.get(ROBOT_ADDR, []), _ip_int(HOST_ADDR[0]),
+                       HOST_ADDR[1])
+
+
+def test_host_beats_sends_as_the_network_model_sends_interleaved_with_its_sends():
+    """Heartbeats sent by HostBeats between the Python model's own sends (the
+    other direction) leave the network as if the model had sent all of them."""
+    py = UdpNetwork(seed=11, **FAULTS)
+    nat = UdpNetwork(seed=11, **FAULTS)
+    nat.attach_stream(K.NetStream())
+    beats = host_beats(nat)
+    rng = random.Random(5)
+    t = 0
+    for burst in range(60):
+        up = bytes(rng.randrange(256) for _ in range(20))
+        py.send(t, ROBOT_ADDR, HOST_ADDR, up)
+        nat.send(t, ROBOT_ADDR, HOST_ADDR, up)
+        hb_t = [t + (k + 1) * MS for k in range(rng.randrange(4))]
+        hb = [bytes(rng.randrange(256) for _ in range(25)) for _ in hb_t]
+        for ti, d in zip(hb_t, hb):
+            py.send(ti, HOST_ADDR, ROBOT_ADDR, d)
+        beats.plan(hb_t, hb, nat._order)
+        beats.send_before(t + 10 * MS)
+        assert beats.sent == len(hb_t)
+        nat.sent_by_kernel(HOST_ADDR, ROBOT_ADDR, beats)
+        t += 10 * MS
+    assert entries(py) == entries(nat)
+    assert counters(py) == counters(nat)
+    assert nat._order == py._order
+
+
+def test_host_beats_sends_only_what_was_sent_before_the_instant():
+    net = UdpNetwork(seed=3, latency_ns=2 * MS, jitter_ns=0)
+    net.attach_stream(K.NetStream())
+    beats = host_beats(net)
+    beats.plan([100 * MS, 200 * MS], [b"a" * 20, b"b" * 20], net._order)
+    beats.send_before(200 * MS)
+    assert beats.sent == 1
+    assert [(a, s, p) for a, _, s, _, p in beats.in_flight()] == [(102 * MS, 100 * MS, b"a" * 20)]
+    with pytest.raises(ValueError, match="ascend"):
+        beats.plan([2, 1], [b"", b""], 0)
+
+
+def open_link(key):
+    tr = MemoryTransport()
+    link = RobotLink(tr, ROBOT_ADDR, key=key, session_nonce=iter(range(1, 1000)).__next__)
+    peer = BridgePeer(key=key)
+    link.service(0)
+    peer.serve(tr, link)
+    assert link.session_open
+    return tr, link
+
+
+@pytest.mark.parametrize("key", [None, b"k" * 16])
+def test_the_heartbeats_known_ahead_are_the_bytes_service_sends(key):
+    tr_a, a = open_link(key)
+    tr_b, b = open_link(key)
+    tr_a.take_sent()
+    tr_b.take_sent()
+    a.tof_ack = b.tof_ack = 77
+    ahead = a.heartbeats_ahead(350, 8)
+    assert [T for T, _ in ahead] == [100, 200, 300]
+    assert a.heartbeats_ahead(350, 2) == ahead[:2]
+    for T in range(1, 350):
+        b.service(T)
+    assert [d for d, _ in tr_b.take_sent()] == [d for _, d in ahead]
+    a.heartbeats_sent([T for T, _ in ahead])
+    assert a.counters() == b.counters()
+    assert (a.tx_seq, a.next_due_ms(), a._now_ms) == (b.tx_seq, b.next_due_ms(), 300)
+    assert tr_a.take_sent() == []        # booked, not sent again
+    a.tap = lambda *args: None
+    assert not a.heartbeats_known(1) and a.heartbeats_ahead(1000, 4) == []   # a tap sees every datagram
+
+
+def events_and_summary(rig, tmp_path, name):
+    s = rig.run()
+    # how the run was cut into kernel calls (passes the fast-forward skipped, quanta
+    # stepped) and its speed differ; everything the run did is the same
+    for k in ("wall_time_s", "speed_x_realtime", "time_breakdown_s", "quanta_stepped", "passes_skipped"):
+        s.pop(k)
+    return hashlib.sha256(rig.trace.write_tsv(tmp_path / name).read_bytes()).hexdigest(), s
+
+
+@pytest.mark.parametrize("links", [None, {"udp": {"loss": 0.1, "duplicate": 0.1, "reorder": 0.1, "corrupt": 0.05}}])
+def test_robot_runs_across_the_heartbeats_give_the_python_paths_run(tmp_path, links):
+    scn = Scenario.load("e4_arena").with_overrides(duration_s=12.0, **({"links": links} if links else {}))
+    kernel = LockstepRig(scn)
+    assert kernel._beats is not None
+    python = LockstepRig(scn)
+    python._beats = None                 # the host's ticks send every heartbeat
+    stepped = LockstepRig(scn, fast_forward=False)
+    a = events_and_summary(kernel, tmp_path, "a.tsv")
+    b = events_and_summary(python, tmp_path, "b.tsv")
+    c = events_and_summary(stepped, tmp_path, "c.tsv")
+    assert a == b
+    assert a[0] == c[0]
+    hb = kernel.host.link.tx_heartbeats
+    assert hb >= 110 and kernel.kernel_heartbeats > hb // 2
+    assert python.kernel_heartbeats == 0
+
+
+def test_a_network_with_wifi_effects_keeps_the_python_path():
+    scn = Scenario.load("wifi_stall").with_overrides(duration_s=1.0)
+    rig = LockstepRig(scn)
+    assert rig._beats is None
+    rig.run()
+    assert rig.kernel_heartbeats == 0 and rig.host.link.tx_heartbeats >= 9
