@@ -276,6 +276,7 @@ class RobotLink:
         self._done = SeqTracker()
         self._queue: collections.deque[tuple[MsgType, tuple]] = collections.deque()
         self._next_due = 0   # the first service() call sends the first SESSION_OPEN
+        self._beats_encoded: dict[tuple, bytes] = {}   # heartbeats_ahead's datagrams by (session, seq, payload)
         self._start_session(challenge=0, send=False)
 
     # ---- session
@@ -380,8 +381,17 @@ class RobotLink:
         ack = self.tof_ack
         payload = protocol.pack_payload(MsgType.CMD_HEARTBEAT, 0 if ack is None else ack & 0xFFFF,
                                         0 if ack is None else protocol.HEARTBEAT_ACK_VALID)
+        cache = self._beats_encoded
         while T < before_ms and len(out) < limit and seq + 1 < SESSION_SEQ_LIMIT:
-            out.append((T, protocol.encode_datagram(MsgType.CMD_HEARTBEAT, seq, payload, self._session, self.key)))
+            # most robot runs stop before their heartbeat: the next run asks for the same bytes
+            k = (self._session, seq, payload)
+            data = cache.get(k)
+            if data is None:
+                if len(cache) >= 16:
+                    cache.clear()
+                data = cache[k] = protocol.encode_datagram(MsgType.CMD_HEARTBEAT, seq, payload, self._session,
+                                                           self.key)
+            out.append((T, data))
             seq += 1
             T = (T // hb + 1) * hb
         return out

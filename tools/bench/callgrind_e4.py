@@ -11,6 +11,12 @@ exact: they do not move with the machine's load.
 
     python tools/bench/callgrind_e4.py                     # this tree
     python tools/bench/callgrind_e4.py --tree /tmp/base    # and another checkout, side by side
+    python tools/bench/callgrind_e4.py --tree /work/main --base-python python3   # its own interpreter too
+
+Each run also prints the whole process's count (the Python host stack,
+network and scheduler included). That one compares two trees only when
+each runs its own Python code: --base-python names an interpreter whose
+install is the base tree's (this interpreter imports this tree's packages).
 
 A tree's modules are the ones `rtod_emu.native` finds for it (RTOD_REPO):
 build them there first (`RTOD_REPO=/tmp/base python -m rtod_emu.native`).
@@ -52,42 +58,56 @@ def module_instructions(out: Path) -> int:
     return total
 
 
-def _interpreter() -> str:
+def _interpreter(executable: str | None = None) -> str:
     """This interpreter as valgrind must run it: its own path (a venv's
     python is a link whose path makes it the venv's: resolved, the run would
     import the base interpreter's packages), resolved only when it is a shim
     script (valgrind must see the ELF binary)."""
-    with open(sys.executable, "rb") as f:
+    exe = executable or sys.executable
+    with open(exe, "rb") as f:
         shim = f.read(2) == b"#!"
-    return os.path.realpath(sys.executable) if shim else sys.executable
+    if shim and executable is not None:
+        # a pyenv shim: the interpreter it runs
+        r = subprocess.run([exe, "-c", "import sys; print(sys.executable)"], capture_output=True, text=True, check=True)
+        return r.stdout.strip()
+    return os.path.realpath(exe) if shim else exe
 
 
-def run_one(tree: Path | None, ff: bool, d: float, work: Path) -> int:
+def process_instructions(out: Path) -> int:
+    """Ir of the whole process (callgrind's total)."""
+    for ln in out.read_text(errors="replace").splitlines():
+        if ln.startswith("totals:") or ln.startswith("summary:"):
+            return int(ln.split()[1])
+    raise RuntimeError(f"no totals in {out}")
+
+
+def run_one(tree: Path | None, ff: bool, d: float, work: Path, python: str | None = None) -> tuple[int, int]:
     out = work / f"cg.{'on' if ff else 'off'}.{d:g}.out"
     env = {**os.environ, "PYTHONHASHSEED": "0"}
     if tree is not None:
         env["RTOD_REPO"] = str(tree)
-    py = _interpreter()
+    py = _interpreter() if python is None else _interpreter(shutil.which(python) or python)
     subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", py, "-c",
                     RUN.format(d=d, ff=ff)], env=env, check=True, capture_output=True)
-    return module_instructions(out)
+    return module_instructions(out), process_instructions(out)
 
 
-def measure(tree: Path | None) -> dict[bool, int]:
+def measure(tree: Path | None, python: str | None = None) -> dict[bool, int]:
     with tempfile.TemporaryDirectory(prefix="rtod_cg_") as w:
         res = {}
         for ff, (long_d, short_d) in CONFIGS.items():
-            a = run_one(tree, ff, long_d, Path(w))
-            b = run_one(tree, ff, short_d, Path(w))
+            a, pa = run_one(tree, ff, long_d, Path(w), python)
+            b, pb = run_one(tree, ff, short_d, Path(w), python)
             res[ff] = a - b
-            print(f"  {'ff on ' if ff else 'ff off'}: {a - b:>13,} instructions "
-                  f"({long_d - short_d} simulated s)", flush=True)
+            print(f"  {'ff on ' if ff else 'ff off'}: {a - b:>13,} instructions of the native modules, "
+                  f"{pa - pb:>14,} of the whole process ({long_d - short_d} simulated s)", flush=True)
         return res
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--tree", type=Path, help="another checkout to measure first (the base)")
+    ap.add_argument("--base-python", help="the base tree's interpreter (an install of that tree's packages)")
     args = ap.parse_args(argv)
     if shutil.which("valgrind") is None or shutil.which("callgrind_annotate") is None:
         print("callgrind_e4: needs valgrind (apt-get install valgrind)", file=sys.stderr)
@@ -95,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     base = None
     if args.tree:
         print(f"base: {args.tree}")
-        base = measure(args.tree.resolve())
+        base = measure(args.tree.resolve(), args.base_python)
     print("this tree:")
     this = measure(None)
     if base:
