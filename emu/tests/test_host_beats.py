@@ -1,8 +1,8 @@
 """The host's heartbeats sent by the kernel's robot run (emu/kernel/host_beats.h,
 tools/rtod_tools/cosim.py): the network's draws from the kernel's stream
 equal the Python model's, HostBeats' port of UdpNetwork.send gives the same
-arrivals, payloads and counters, the link's heartbeats known ahead are the
-bytes service() sends, and a rig whose robot runs send the heartbeats gives
+arrivals, payloads and counters, the link's heartbeats and spikes known
+ahead are the bytes it sends, and a rig whose robot runs send the heartbeats gives
 the run of the Python path, record for record."""
 from __future__ import annotations
 
@@ -115,24 +115,26 @@ def open_link(key):
 
 
 @pytest.mark.parametrize("key", [None, b"k" * 16])
-def test_the_heartbeats_known_ahead_are_the_bytes_service_sends(key):
+def test_the_sends_known_ahead_are_the_bytes_the_link_sends(key):
     tr_a, a = open_link(key)
     tr_b, b = open_link(key)
     tr_a.take_sent()
     tr_b.take_sent()
     a.tof_ack = b.tof_ack = 77
-    ahead = a.heartbeats_ahead(350, 8)
-    assert [T for T, _ in ahead] == [100, 200, 300]
-    assert a.heartbeats_ahead(350, 2) == ahead[:2]
+    spikes = [57, 200, 201, 340, 420]
+    ahead = a.sends_ahead(350, spikes, 8)
+    assert [T for T, _ in ahead] == [57, 100, 200, 200, 201, 300, 340]   # a tick's heartbeat before its spike
+    assert a.sends_ahead(350, spikes, 3) == ahead[:3]
+    assert a.sends_ahead(350, spikes, 8) == ahead   # again, from the cache: the same bytes
     for T in range(1, 350):
         b.service(T)
+        if T in spikes:
+            b.send_spike(T, 0)
     assert [d for d, _ in tr_b.take_sent()] == [d for _, d in ahead]
-    a.heartbeats_sent([T for T, _ in ahead])
-    assert a.counters() == b.counters()
-    assert (a.tx_seq, a.next_due_ms(), a._now_ms) == (b.tx_seq, b.next_due_ms(), 300)
-    assert tr_a.take_sent() == []        # booked, not sent again
+    assert tr_a.take_sent() == []        # nothing sent, nothing changed
+    assert a.tx_seq == b.tx_seq - len(ahead)
     a.tap = lambda *args: None
-    assert not a.heartbeats_known(1) and a.heartbeats_ahead(1000, 4) == []   # a tap sees every datagram
+    assert not a.sends_known(1) and a.sends_ahead(1000, [], 4) == []   # a tap sees every datagram
 
 
 def events_and_summary(rig, tmp_path, name):
@@ -157,9 +159,10 @@ def test_robot_runs_across_the_heartbeats_give_the_python_paths_run(tmp_path, li
     c = events_and_summary(stepped, tmp_path, "c.tsv")
     assert a == b
     assert a[0] == c[0]
-    hb = kernel.host.link.tx_heartbeats
-    assert hb >= 110 and kernel.kernel_heartbeats > hb // 2
-    assert python.kernel_heartbeats == 0
+    c = kernel.host.link.counters()
+    assert c["tx_heartbeats"] >= 110 and kernel.kernel_sends > c["tx_heartbeats"] // 2
+    assert c["tx_spikes"] >= 1
+    assert python.kernel_sends == 0
 
 
 def test_a_network_with_wifi_effects_keeps_the_python_path():
@@ -167,4 +170,35 @@ def test_a_network_with_wifi_effects_keeps_the_python_path():
     rig = LockstepRig(scn)
     assert rig._beats is None
     rig.run()
-    assert rig.kernel_heartbeats == 0 and rig.host.link.tx_heartbeats >= 9
+    assert rig.kernel_sends == 0 and rig.host.link.tx_heartbeats >= 9
+
+
+@pytest.mark.parametrize("mode", ["fixed", "float64"])
+@pytest.mark.parametrize("tof_us", [300, 600, 900])
+def test_the_spikes_ahead_are_the_ticks_the_host_then_spikes_at(mode, tof_us):
+    """HostStack.outputs_ahead (the reference backend's spikes_ahead: the
+    native tick loop continued past each spike, the injector on schedule)
+    predicts the output spikes the host's ticks then give, tick for tick."""
+    from rtod_host.runtime import HostStack
+    from rtod_host.snn.reference import ReferenceBackend
+
+    def stack():
+        be = ReferenceBackend(mode=mode)
+        be.set_accelerator(K.fixed_neuron_run if mode == "fixed" else K.float_neuron_run)
+        tr = MemoryTransport()
+        h = HostStack(RobotLink(tr, ROBOT_ADDR), be, send_spikes=False)
+        h.injector.set_tof(tof_us)
+        return h
+
+    a, b = stack(), stack()
+    for h in (a, b):
+        for _ in range(37):
+            h.tick()
+    ahead = a.outputs_ahead(a.t_ms + 900, 1000)
+    assert a.t_ms == 37 and len(a.out_t) == len(b.out_t)    # nothing changed
+    while b.t_ms < 37 + 900:
+        b.tick()
+    assert ahead == [T for T in b.out_t if T >= 37]
+    assert len(ahead) >= 2                                   # spikes after the first predicted too
+    assert a.outputs_ahead(a.t_ms + 900, 1) == ahead[:1]
+    assert a.outputs_ahead(a.t_ms, 3) == []

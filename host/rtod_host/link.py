@@ -276,7 +276,7 @@ class RobotLink:
         self._done = SeqTracker()
         self._queue: collections.deque[tuple[MsgType, tuple]] = collections.deque()
         self._next_due = 0   # the first service() call sends the first SESSION_OPEN
-        self._beats_encoded: dict[tuple, bytes] = {}   # heartbeats_ahead's datagrams by (session, seq, payload)
+        self._sends_encoded: dict[tuple, bytes] = {}   # sends_ahead's datagrams by (session, seq, type, payload)
         self._start_session(challenge=0, send=False)
 
     # ---- session
@@ -361,52 +361,52 @@ class RobotLink:
             self._send_open()
         self._next_due = (t_ms // self.heartbeat_ms + 1) * self.heartbeat_ms
 
-    def heartbeats_known(self, n: int) -> bool:
-        """The next n sends of service() are heartbeats whose bytes are known
-        now (heartbeats_ahead), given nothing arrives: the session is open,
+    def sends_known(self, n: int) -> bool:
+        """The link's next n sends are heartbeats or spikes whose bytes are
+        known now (sends_ahead), given nothing arrives: the session is open,
         no tap watches, and no session renewal comes first."""
         return self._open and self.tap is None and self.tx_seq + n + 1 < SESSION_SEQ_LIMIT
 
-    def heartbeats_ahead(self, before_ms: int, limit: int) -> list[tuple[int, bytes]]:
-        """The heartbeats service() will send at ticks < before_ms (at most
-        `limit`), as (tick, datagram), when nothing arrives before them (the
-        acknowledged ToF and the session stay); nothing changes. Empty while
-        not heartbeats_known(limit) (a SESSION_OPEN retry is due, a tap
-        watches, a session renewal comes first). The lockstep emulator's kernel sends
-        them (tools/rtod_tools/cosim.py); heartbeats_sent() then books them."""
-        if not self.heartbeats_known(limit):
+    def sends_ahead(self, before_ms: int, spikes=(), limit: int = 8) -> list[tuple[int, bytes]]:
+        """The datagrams this link will send at ticks < before_ms when
+        nothing arrives before them (the acknowledged ToF and the session
+        stay): its heartbeats (service()) and a SPIKE of neuron 0 at each
+        tick of `spikes` (send_spike(), the host's predicted output spikes),
+        as (tick, datagram) in send order (a tick's heartbeat before its
+        spike), at most `limit`; nothing changes. Empty unless
+        sends_known(limit). The lockstep emulator's kernel sends them
+        (tools/rtod_tools/cosim.py) and the host's ticks then send the same
+        bytes into its transport, which knows them sent."""
+        if not self.sends_known(limit):
             return []
+        hb = self.heartbeat_ms
+        ticks = []
+        T = self._next_due
+        while T < before_ms and len(ticks) < limit:
+            ticks.append((T, 0))
+            T = (T // hb + 1) * hb
+        ticks += [(int(S), 1) for S in spikes if S < before_ms]
+        ticks.sort()
+        del ticks[limit:]
         out: list[tuple[int, bytes]] = []
-        T, seq, hb = self._next_due, self.tx_seq, self.heartbeat_ms
+        seq = self.tx_seq
         ack = self.tof_ack
-        payload = protocol.pack_payload(MsgType.CMD_HEARTBEAT, 0 if ack is None else ack & 0xFFFF,
-                                        0 if ack is None else protocol.HEARTBEAT_ACK_VALID)
-        cache = self._beats_encoded
-        while T < before_ms and len(out) < limit and seq + 1 < SESSION_SEQ_LIMIT:
-            # most robot runs stop before their heartbeat: the next run asks for the same bytes
-            k = (self._session, seq, payload)
+        beat = protocol.pack_payload(MsgType.CMD_HEARTBEAT, 0 if ack is None else ack & 0xFFFF,
+                                     0 if ack is None else protocol.HEARTBEAT_ACK_VALID)
+        cache = self._sends_encoded
+        for T, kind in ticks:
+            mtype, payload = ((MsgType.CMD_HEARTBEAT, beat) if kind == 0 else
+                              (MsgType.SPIKE, protocol.pack_payload(MsgType.SPIKE, T & 0xFFFFFFFF, 0)))
+            # most robot runs stop before these sends: the next run asks for the same bytes
+            k = (self._session, seq, mtype, payload)
             data = cache.get(k)
             if data is None:
                 if len(cache) >= 16:
                     cache.clear()
-                data = cache[k] = protocol.encode_datagram(MsgType.CMD_HEARTBEAT, seq, payload, self._session,
-                                                           self.key)
+                data = cache[k] = protocol.encode_datagram(mtype, seq, payload, self._session, self.key)
             out.append((T, data))
             seq += 1
-            T = (T // hb + 1) * hb
         return out
-
-    def heartbeats_sent(self, ticks: list[int]) -> None:
-        """The first heartbeats of heartbeats_ahead(), at `ticks`, were sent
-        for this link: its state as service() leaves it after sending them."""
-        if not ticks:
-            return
-        n = len(ticks)
-        self.tx_seq += n
-        self.tx_datagrams += n
-        self.tx_heartbeats += n
-        self._now_ms = ticks[-1]
-        self._next_due = (ticks[-1] // self.heartbeat_ms + 1) * self.heartbeat_ms
 
     # ---- receive
     def _from_robot(self, src: Addr) -> bool:

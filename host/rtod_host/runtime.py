@@ -193,6 +193,20 @@ class HostStack:
         hit = self.backend.first_spike(n, inject=self._schedule())
         return None if hit is None else self.t_ms + hit
 
+    def outputs_ahead(self, limit_ms: int, max_n: int) -> list[int] | None:
+        """The first max_n ticks before limit_ms at which the backend spikes
+        when nothing arrives (the injector on its schedule; next_output_ms
+        continued past each spike), or None when the backend cannot tell
+        (no spikes_ahead). Nothing changes."""
+        fn = getattr(self.backend, "spikes_ahead", None)
+        n = limit_ms - self.t_ms
+        if fn is None or self.sonars != 1:
+            return None
+        if n <= 0:
+            return []
+        hits = fn(n, self._schedule(), max_n)
+        return None if hits is None else [self.t_ms + h for h in hits]
+
     def _sent_in_bulk(self, T: int, neurons) -> None:
         """The output spikes of tick T, the last of a bulk run, sent as tick() sends them."""
         if self.clock is not None:

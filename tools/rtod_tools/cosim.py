@@ -27,6 +27,7 @@ every quantum and runs every loop() pass.
 """
 from __future__ import annotations
 
+import collections
 import random
 import time
 from pathlib import Path
@@ -41,11 +42,12 @@ from rtod_link.trace import HostCursor, Kind, Trace
 _NEVER = 2 ** 63 - 1   # a cut with no end
 
 
-# a robot run crosses at most this many of the host's heartbeats (the host's
-# next output spike is predicted that far ahead: a longer horizon costs
-# neuron ticks at every run, and the robot's own datagrams end most runs
-# sooner; rig choice)
+# a robot run crosses at most this many of the host's heartbeats and of its
+# output spikes (the host's output spikes are predicted that far ahead: a
+# longer horizon costs neuron ticks at every run, and the robot's own
+# datagrams end most runs sooner; rig choice)
 BEATS_PER_RUN = 4
+SPIKES_PER_RUN = 4
 
 
 def _ip_int(ip: str) -> int:
@@ -101,6 +103,7 @@ class LockstepTransport:
         self.now_ns = 0
         self._inbox: list[tuple[int, bytes, tuple]] = []
         self.late = 0
+        self._sent_ahead: collections.deque[tuple[int, bytes]] = collections.deque()
 
     def deliver(self, t_ns: int, payload: bytes, src: tuple) -> None:
         if t_ns < self.now_ns:
@@ -108,7 +111,24 @@ class LockstepTransport:
         self._inbox.append((t_ns, payload, src))
 
     def send(self, data: bytes, addr) -> None:
+        if self._sent_ahead:
+            # the kernel's robot run sent this one already (HostBeats): the
+            # host's tick sends the same bytes at the same instant, or the
+            # prediction was wrong (a bug: the run would not be the quantum one)
+            t, d = self._sent_ahead[0]
+            if t != self.now_ns or d != bytes(data) or tuple(addr) != ROBOT_ADDR:
+                raise RuntimeError(f"the host sent a datagram at {self.now_ns} ns that the kernel did not send "
+                                   f"for it (it sent one at {t} ns): please report this")
+            self._sent_ahead.popleft()
+            return
         self.net.send(self.now_ns, self.local, tuple(addr), bytes(data))
+
+    def sent_ahead(self, sends: list[tuple[int, bytes]]) -> None:
+        """The host's next sends [(t_ns, datagram)], in the network already (the kernel sent them)."""
+        self._sent_ahead.extend(sends)
+
+    def sent_ahead_left(self) -> int:
+        return len(self._sent_ahead)
 
     def recv_nowait(self):
         if self._inbox and self._inbox[0][0] <= self.now_ns:
@@ -216,7 +236,8 @@ class LockstepRig:
                                       self.net.duplicate, self.net.reorder, lo, hi, self.net.corrupt,
                                       self.net.cuts_to.get(ROBOT_ADDR, []), _ip_int(HOST_ADDR[0]), HOST_ADDR[1])
         self._quiet_ms = 0   # the last robot run bound's first host tick that may send besides heartbeats
-        self.kernel_heartbeats = 0   # heartbeats the kernel's robot runs sent (the rest: the host's ticks)
+        self.kernel_sends = 0   # the host's datagrams the kernel's robot runs sent (heartbeats, spikes)
+        self._spikes_ahead: list[int] = []   # the host's output spikes before _quiet_ms (the kernel sends them)
         self.t_ns = 0
         # (host tick, RobotLink method, args): what the host sends besides its
         # spikes (default: the scenario's start commands; a closed-loop replay
@@ -391,7 +412,9 @@ class LockstepRig:
         (and, with the reference backend, its injector's spikes)."""
         host = self.host
         k = host.link.next_due_ms()   # its heartbeats
-        if self._beats_usable():
+        self._spikes_ahead = []
+        kernel = self._beats_usable()
+        if kernel:
             # the kernel's robot run sends the heartbeats before the host's next other send
             k += (BEATS_PER_RUN - 1) * host.link.heartbeat_ms + 1
         if self._commands:
@@ -401,6 +424,15 @@ class LockstepRig:
                 k = min(k, -(-a // NS_PER_MS))
         k = max(k, host.t_ms)
         if self._scheduled:
+            if kernel and host.send_spikes:
+                # the neuron's spikes up to there, its injector firing on
+                # schedule: the kernel's run sends their SPIKEs too
+                spikes = host.outputs_ahead(k, SPIKES_PER_RUN + 1)
+                if spikes is not None:
+                    if len(spikes) > SPIKES_PER_RUN:
+                        k = spikes[SPIKES_PER_RUN]
+                    self._spikes_ahead = spikes[:SPIKES_PER_RUN]
+                    return k
             # the neuron's next spike, its injector firing on schedule (exact:
             # the ToF that sets the schedule changes only with an arrival)
             s = host.next_output_ms(k)
@@ -436,18 +468,15 @@ class LockstepRig:
         t0 = self.t_ns
         inbound = self.net.take_to(ROBOT_ADDR, R - 1)
         to_robot = [(e[2].t_ns, tuple(e[2].src), e[2].payload) for e in inbound]
-        beats = self._plan_beats(R)
+        plan = self._plan_sends(R)
+        beats = self._beats if plan else None
         sent, used = self.robot.run_quanta(R, to_robot, beats)
         if used < len(inbound):
             self.net.put_back(inbound[used:])   # they arrive after the robot's stop
         if beats is not None and beats.sent:
-            link = self.host.link
-            T0 = link.next_due_ms()
-            ticks = [T0]
-            while len(ticks) < beats.sent:
-                ticks.append((ticks[-1] // link.heartbeat_ms + 1) * link.heartbeat_ms)
-            link.heartbeats_sent(ticks)
-            self.kernel_heartbeats += beats.sent
+            # in the network now; the host's ticks below send the same bytes
+            self.transport.sent_ahead(plan[:beats.sent])
+            self.kernel_sends += beats.sent
             self.net.sent_by_kernel(HOST_ADDR, ROBOT_ADDR, beats)
         if used and self.on_robot_datagrams is not None:
             self.on_robot_datagrams(to_robot[:used])   # as _deliver reports its own
@@ -458,6 +487,9 @@ class LockstepRig:
         b = pc()
         self._deliver(t1 - 1, robot_ok=False)
         self._host_bulk(t1, stop_on_send=False)
+        if self.transport.sent_ahead_left():
+            raise RuntimeError(f"the kernel sent {self.transport.sent_ahead_left()} datagram(s) for the host that "
+                               f"its ticks to {t1} ns did not send: please report this")
         host_recs = self._host_cursor.pull(self.host) if self.trace.enabled else []
         c = pc()
         self.timing["robot"] += b - a
@@ -467,20 +499,22 @@ class LockstepRig:
     def _beats_usable(self) -> bool:
         """The kernel's robot run can send the host's heartbeats (HostBeats):
         set up for this network, nobody hooked on the robot's datagrams, the
-        link's next BEATS_PER_RUN sends known heartbeats."""
+        link's next sends known (its heartbeats, its predicted spikes)."""
         return (self._beats is not None and self.on_robot_datagrams is None
-                and self.host.link.heartbeats_known(BEATS_PER_RUN))
+                and self.host.link.sends_known(BEATS_PER_RUN + SPIKES_PER_RUN))
 
-    def _plan_beats(self, R: int):
-        """The HostBeats for a robot run up to R: the host's heartbeats before
-        its next other send (the robot run bound's), or None."""
+    def _plan_sends(self, R: int) -> list[tuple[int, bytes]]:
+        """What the host sends before its robot run bound's first other
+        send (its heartbeats and predicted output spikes), planned into the
+        kernel's HostBeats for a robot run up to R; [(t_ns, datagram)]."""
         if not self._beats_usable():
-            return None
-        plan = self.host.link.heartbeats_ahead(min(self._quiet_ms, -(-R // NS_PER_MS)), BEATS_PER_RUN)
-        if not plan:
-            return None
-        self._beats.plan([T * NS_PER_MS for T, _ in plan], [d for _, d in plan], self.net._order)
-        return self._beats
+            return []
+        plan = self.host.link.sends_ahead(min(self._quiet_ms, -(-R // NS_PER_MS)), self._spikes_ahead,
+                                          BEATS_PER_RUN + SPIKES_PER_RUN)
+        if plan:
+            plan = [(T * NS_PER_MS, d) for T, d in plan]
+            self._beats.plan([t for t, _ in plan], [d for _, d in plan], self.net._order)
+        return plan
 
     def _finish_move(self, sent: list, host_recs: list, t1: int, since: float) -> None:
         """After a move to t1: the robot's datagrams into the network, the

@@ -74,6 +74,26 @@ def _peek_native(accel, consts, state, ring, n, inject) -> int | None:
     return None if hit < 0 else hit
 
 
+def _peek_native_all(accel, consts, state, ring, n, inject, limit) -> list[int]:
+    """The offsets of the first `limit` of n ticks (run as run_idle runs
+    them, the injector on its schedule throughout) that spike; on copies."""
+    first, period = inject if inject is not None else (-1, 1)
+    ring = list(ring)
+    out: list[int] = []
+    off = 0
+    while off < n and len(out) < limit:
+        r = accel(consts, state, ring, n - off, False, first, period)
+        if r[5] < 0:
+            break
+        ran = r[5] + 1
+        out.append(off + r[5])
+        off += ran
+        state = r[:5]
+        if first >= 0:   # the schedule's next injection, from the new start
+            first = first - ran if first >= ran else -(ran - first) % period
+    return out
+
+
 def _run_python(n, inject, inject_fn, step) -> tuple[int, list[int]] | None:
     """run_idle with injections, tick by tick (no accelerator)."""
     nxt, period = inject
@@ -239,6 +259,11 @@ class ReferenceBackend:
                 return None if n <= 0 else self._peek_python(n, inject)
             return _peek_native(self._accel, consts, (t, V, I, rt, Vq), ring, n, inject)
 
+        def peek_all(n: int, inject, limit: int) -> list[int] | None:
+            if self._accel is None:
+                return None
+            return _peek_native_all(self._accel, consts, (t, V, I, rt, Vq), ring, n, inject, limit)
+
         def quiet() -> bool:
             """True when the neuron cannot spike before its next input: none
             queued, and M = max(V, alpha(I), alpha(0)) below threshold. Each
@@ -257,6 +282,7 @@ class ReferenceBackend:
         self.run_idle = run_idle
         self.quiet = quiet
         self._peek = peek
+        self._peek_all = peek_all
         self._get_state = get_state
         self._put_state = put_state
         self._ring = ring
@@ -341,6 +367,11 @@ class ReferenceBackend:
                 return None if n <= 0 else self._peek_python(n, inject)
             return _peek_native(self._accel, consts, (t, V, I, rt, None), ring, n, inject)
 
+        def peek_all(n: int, inject, limit: int) -> list[int] | None:
+            if self._accel is None:
+                return None
+            return _peek_native_all(self._accel, consts, (t, V, I, rt, None), ring, n, inject, limit)
+
         def quiet() -> bool:
             """As in fixed mode (V' a convex combination of V and alpha, I
             decaying towards 0), with a margin of 1e-6 mV for rounding."""
@@ -354,6 +385,7 @@ class ReferenceBackend:
         self.run_idle = run_idle
         self.quiet = quiet
         self._peek = peek
+        self._peek_all = peek_all
         self._get_state = get_state
         self._put_state = put_state
         self._ring = ring
@@ -366,6 +398,13 @@ class ReferenceBackend:
         ring and its recording are left as they are (the scheduler's
         prediction of the host's next output spike, cosim.py)."""
         return self._peek(n, inject)
+
+    def spikes_ahead(self, n: int, inject: tuple[int, int] | None, limit: int) -> list[int] | None:
+        """The offsets of the first `limit` of the next n ticks that spike
+        when they run as run_idle would run them, the injector on its
+        schedule throughout (first_spike, continued past each spike); None
+        without the native tick loop. Nothing changes."""
+        return self._peek_all(n, inject, limit)
 
     def _peek_python(self, n: int, inject) -> int | None:
         state, ring = self._get_state(), list(self._ring)
