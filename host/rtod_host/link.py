@@ -597,7 +597,9 @@ class RobotLink:
     # ---- send
     def _send(self, msg_type: MsgType, *values) -> None:
         payload = protocol.pack_payload(msg_type, *values)
-        data = protocol.encode_datagram(msg_type, self.tx_seq, payload, self._session, self.key)
+        data = self._sends_encoded.get((self._session, self.tx_seq, msg_type, payload))   # sends_ahead's
+        if data is None:
+            data = protocol.encode_datagram(msg_type, self.tx_seq, payload, self._session, self.key)
         self.transport.send(data, self.robot)
         if self.tap is not None:
             self.tap("tx", data, self.robot, "sent")

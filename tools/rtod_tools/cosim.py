@@ -320,6 +320,15 @@ class LockstepRig:
                     host.run_scheduled(k - T)   # the injector's spikes included
                 else:
                     host.run_idle(k - T)
+            elif (self._scheduled and T == link.next_due_ms() and (a is None or a > T * NS_PER_MS)
+                  and not (self._commands and self._commands[0][0] <= T)):
+                # the link's send is the tick's only work of its own (a heartbeat,
+                # a SESSION_OPEN retry): that, then the tick in the bulk call
+                self._clock(T)
+                link.service(T)
+                if stop_on_send and self._tx_count() != tx0:
+                    return T
+                continue
             else:
                 self._host_tick()
             if stop_on_send and self._tx_count() != tx0:
