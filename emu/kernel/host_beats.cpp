@@ -30,12 +30,25 @@ NetDraws NetStream::draws(int64_t j, int64_t lo, int64_t hi, size_t len) {
   return d;
 }
 
+WifiDraws NetStream::wifi_draws() {
+  // udp_net.py send(): u_burst = random(), then four uniform_open() (wifi.py)
+  auto open01 = [this]() { return ((double)wifi.getrandbits(53) + 0.5) / 9007199254740992.0; };
+  WifiDraws w;
+  w.u_burst = wifi.random();
+  w.u_pick1 = open01();
+  w.u_val1 = open01();
+  w.u_pick2 = open01();
+  w.u_val2 = open01();
+  return w;
+}
+
 HostBeats::HostBeats(NetStream* stream, int64_t latency_ns, int64_t jitter_ns, double loss, double duplicate,
                      double reorder, int64_t reorder_lo_ns, int64_t reorder_hi_ns, double corrupt,
-                     std::vector<std::pair<int64_t, int64_t>> cuts, uint32_t ip, uint16_t port)
+                     std::vector<std::pair<int64_t, int64_t>> cuts, uint32_t ip, uint16_t port, bool wifi,
+                     std::vector<std::pair<int64_t, int64_t>> stalls, bool stall_hold)
     : src_ip(ip), src_port(port), stream_(stream), latency_(latency_ns), jitter_(jitter_ns),
       lo_(reorder_lo_ns), hi_(reorder_hi_ns), loss_(loss), duplicate_(duplicate), reorder_(reorder),
-      corrupt_(corrupt), cuts_(std::move(cuts)) {
+      corrupt_(corrupt), cuts_(std::move(cuts)), wifi_(wifi), stalls_(std::move(stalls)), stall_hold_(stall_hold) {
   if (!stream_) throw std::invalid_argument("HostBeats needs the network's NetStream");
 }
 
@@ -48,7 +61,7 @@ void HostBeats::plan(std::vector<int64_t> send_ns, std::vector<std::string> payl
   order = order_base;
   flight.clear();
   delivered = sent = 0;
-  lost = cut_lost = corrupted = reordered = duplicated = 0;
+  lost = cut_lost = corrupted = reordered = duplicated = stall_lost = stalled = 0;
 }
 
 int64_t HostBeats::next_send() const {
@@ -72,6 +85,7 @@ void HostBeats::push(int64_t arrival, int64_t sent_ns, int copy, const std::stri
 
 void HostBeats::send_one(int64_t t, const std::string& data) {
   const NetDraws d = stream_->draws(jitter_, lo_, hi_, data.size());
+  if (wifi_) stream_->wifi_draws();   // drawn whatever the settings (only stalls are ported: no use here)
   for (const auto& c : cuts_)
     if (c.first <= t && t < c.second) {
       lost++;
@@ -82,12 +96,29 @@ void HostBeats::send_one(int64_t t, const std::string& data) {
     lost++;
     return;
   }
+  // the stall covering t (merged windows: _stall_end's bisect)
+  int64_t t_out = t;
+  bool in_stall = false;
+  {
+    auto it = std::upper_bound(stalls_.begin(), stalls_.end(), t,
+                               [](int64_t x, const std::pair<int64_t, int64_t>& w) { return x < w.first; });
+    if (it != stalls_.begin() && t < std::prev(it)->second) {
+      in_stall = true;
+      t_out = std::prev(it)->second;
+    }
+  }
+  if (in_stall && !stall_hold_) {
+    lost++;
+    stall_lost++;
+    return;
+  }
   std::string payload = data;
   if (!payload.empty() && d.r_cor < corrupt_) {
     payload[(size_t)d.cor_pos] = (char)((uint8_t)payload[(size_t)d.cor_pos] ^ (uint8_t)d.cor_val);
     corrupted++;
   }
-  int64_t arrival = std::max(t, t + latency_ + d.jit);
+  if (in_stall) stalled++;
+  int64_t arrival = std::max(t, t_out + latency_ + d.jit);
   if (d.r_reo < reorder_) {
     arrival += d.extra;
     reordered++;
@@ -95,7 +126,7 @@ void HostBeats::send_one(int64_t t, const std::string& data) {
   push(arrival, t, 0, payload);
   if (d.r_dup < duplicate_) {
     duplicated++;
-    push(std::max(t, t + latency_ + d.jit2), t, 1, payload);
+    push(std::max(t, t_out + latency_ + d.jit2), t, 1, payload);
   }
 }
 
@@ -113,6 +144,20 @@ void bind_host_beats(pybind11::module_& m) {
              if (!st[2].is_none()) g = st[2].cast<double>();
              s.rng.set_state(st[1].cast<std::vector<uint32_t>>(), g);
            })
+      .def("set_wifi_state",
+           [](NetStream& s, py::tuple st) {
+             if (st.size() != 3 || st[0].cast<int>() != 3) throw std::invalid_argument("state with version 3 expected");
+             std::optional<double> g;
+             if (!st[2].is_none()) g = st[2].cast<double>();
+             s.wifi.set_state(st[1].cast<std::vector<uint32_t>>(), g);
+           })
+      .def_readonly("wifi", &NetStream::wifi, py::return_value_policy::reference_internal)
+      .def("wifi_draws",
+           [](NetStream& s) {
+             WifiDraws w = s.wifi_draws();
+             return py::make_tuple(w.u_burst, w.u_pick1, w.u_val1, w.u_pick2, w.u_val2);
+           },
+           "UdpNetwork.send's draws of the effects' stream: (u_burst, u_pick1, u_val1, u_pick2, u_val2).")
       .def("draws",
            [](NetStream& s, int64_t j, int64_t lo, int64_t hi, size_t len) {
              NetDraws d = s.draws(j, lo, hi, len);
@@ -126,13 +171,15 @@ void bind_host_beats(pybind11::module_& m) {
                         "(host_beats.h).")
       .def(py::init([](NetStream& s, int64_t latency, int64_t jitter, double loss, double duplicate, double reorder,
                        int64_t lo, int64_t hi, double corrupt, std::vector<std::pair<int64_t, int64_t>> cuts,
-                       uint32_t ip, uint16_t port) {
+                       uint32_t ip, uint16_t port, bool wifi, std::vector<std::pair<int64_t, int64_t>> stalls,
+                       bool stall_hold) {
              return new HostBeats(&s, latency, jitter, loss, duplicate, reorder, lo, hi, corrupt, std::move(cuts),
-                                  ip, port);
+                                  ip, port, wifi, std::move(stalls), stall_hold);
            }),
            py::keep_alive<1, 2>(), py::arg("stream"), py::arg("latency_ns"), py::arg("jitter_ns"), py::arg("loss"),
            py::arg("duplicate"), py::arg("reorder"), py::arg("reorder_lo_ns"), py::arg("reorder_hi_ns"),
-           py::arg("corrupt"), py::arg("cuts"), py::arg("src_ip"), py::arg("src_port"))
+           py::arg("corrupt"), py::arg("cuts"), py::arg("src_ip"), py::arg("src_port"), py::arg("wifi") = false,
+           py::arg("stalls") = std::vector<std::pair<int64_t, int64_t>>{}, py::arg("stall_hold") = true)
       .def("plan",
            [](HostBeats& h, std::vector<int64_t> t, py::list payloads, uint64_t order_base) {
              std::vector<std::string> p;
@@ -147,9 +194,10 @@ void bind_host_beats(pybind11::module_& m) {
       .def_readonly("delivered", &HostBeats::delivered)
       .def("counts",
            [](const HostBeats& h) {
-             return py::make_tuple(h.lost, h.cut_lost, h.corrupted, h.reordered, h.duplicated);
+             return py::make_tuple(h.lost, h.cut_lost, h.corrupted, h.reordered, h.duplicated, h.stall_lost,
+                                   h.stalled);
            },
-           "(lost, cut_lost, corrupted, reordered, duplicated) of the heartbeats sent")
+           "(lost, cut_lost, corrupted, reordered, duplicated, stall_lost, stalled) of the datagrams sent")
       .def("in_flight",
            [](const HostBeats& h) {
              py::list out;

@@ -41,11 +41,18 @@ struct NetDraws {
   int64_t cor_val;
 };
 
-// The network's base stream (UdpNetwork._rng's draws, moved into the kernel)
+// UdpNetwork's draws of the realistic WiFi effects' own stream (wifi.py), in its order
+struct WifiDraws {
+  double u_burst, u_pick1, u_val1, u_pick2, u_val2;
+};
+
+// The network's streams (UdpNetwork._rng's and _wrng's draws, moved into the kernel)
 class NetStream {
  public:
   PyRandom rng;
+  PyRandom wifi;   // the effects' stream (drawn only by a network with an effect on)
   NetDraws draws(int64_t jitter_ns, int64_t reorder_lo_ns, int64_t reorder_hi_ns, size_t payload_len);
+  WifiDraws wifi_draws();
 };
 
 // A datagram in flight to the robot (UdpNetwork's heap entry: arrival, order)
@@ -59,9 +66,13 @@ struct Flight {
 
 class HostBeats {
  public:
+  // stalls: the network's merged [start, end) stall windows (wifi.py; hold:
+  // a datagram sent in one leaves at its end, else it is lost); wifi: the
+  // network draws the effects' stream (an effect is on)
   HostBeats(NetStream* stream, int64_t latency_ns, int64_t jitter_ns, double loss, double duplicate,
             double reorder, int64_t reorder_lo_ns, int64_t reorder_hi_ns, double corrupt,
-            std::vector<std::pair<int64_t, int64_t>> cuts, uint32_t src_ip, uint16_t src_port);
+            std::vector<std::pair<int64_t, int64_t>> cuts, uint32_t src_ip, uint16_t src_port,
+            bool wifi = false, std::vector<std::pair<int64_t, int64_t>> stalls = {}, bool stall_hold = true);
 
   // the heartbeats the host will send (send instants ascending, their
   // datagrams) and the network's next push order; clears the last run's results
@@ -74,7 +85,7 @@ class HostBeats {
   size_t delivered = 0;
   size_t sent = 0;                   // planned heartbeats sent so far
   // UdpNetwork's counters of the direction, as send() counts them
-  int64_t lost = 0, cut_lost = 0, corrupted = 0, reordered = 0, duplicated = 0;
+  int64_t lost = 0, cut_lost = 0, corrupted = 0, reordered = 0, duplicated = 0, stall_lost = 0, stalled = 0;
   uint64_t order = 0;                // the network's next push order
   uint32_t src_ip;
   uint16_t src_port;
@@ -87,6 +98,9 @@ class HostBeats {
   int64_t latency_, jitter_, lo_, hi_;
   double loss_, duplicate_, reorder_, corrupt_;
   std::vector<std::pair<int64_t, int64_t>> cuts_;
+  bool wifi_;
+  std::vector<std::pair<int64_t, int64_t>> stalls_;
+  bool stall_hold_;
   std::vector<int64_t> send_ns_;
   std::vector<std::string> payloads_;
 };

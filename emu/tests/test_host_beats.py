@@ -23,6 +23,9 @@ K = load_rig_module("kernel")
 MS = 1_000_000
 FAULTS = dict(latency_ns=2 * MS, jitter_ns=1 * MS, loss=0.15, duplicate=0.25, reorder=0.2, corrupt=0.2,
               loss_to={ROBOT_ADDR: 0.1}, cuts_to={ROBOT_ADDR: [(40 * MS, 55 * MS)]})
+# the WiFi effect the kernel has ported: stalls (overlapping ones merge), held or dropping
+STALLS = [{}, {"stalls": [(20 * MS, 10 * MS), (25 * MS, 30 * MS), (200 * MS, 40 * MS)], "stall_mode": "hold"},
+          {"stalls": [(20 * MS, 10 * MS), (300 * MS, 80 * MS)], "stall_mode": "drop"}]
 
 
 def entries(net: UdpNetwork) -> list[tuple]:
@@ -34,10 +37,11 @@ def counters(net: UdpNetwork) -> dict:
     return {k: vars(c) for k, c in net.stats.items()}
 
 
+@pytest.mark.parametrize("stalls", STALLS)
 @pytest.mark.parametrize("seed", [0, 7, 2 ** 40 + 3])
-def test_the_kernels_stream_draws_what_the_python_model_draws(seed):
-    py = UdpNetwork(seed=seed, **FAULTS)
-    nat = UdpNetwork(seed=seed, **FAULTS)
+def test_the_kernels_stream_draws_what_the_python_model_draws(seed, stalls):
+    py = UdpNetwork(seed=seed, **FAULTS, **stalls)
+    nat = UdpNetwork(seed=seed, **FAULTS, **stalls)
     py._rng.random()                     # a stream already under way continues where it stands
     nat._rng.random()
     nat.attach_stream(K.NetStream())
@@ -50,8 +54,8 @@ def test_the_kernels_stream_draws_what_the_python_model_draws(seed):
         nat.send(t, src, dst, payload)
     assert entries(py) == entries(nat)
     assert counters(py) == counters(nat)
-    st = nat._stream.rng.getstate()
-    assert st == py._rng.getstate()      # the same draws, word for word
+    assert nat._stream.rng.getstate() == py._rng.getstate()      # the same draws, word for word
+    assert nat._stream.wifi.getstate() == py._wrng.getstate()
     assert sum(c["corrupted"] for c in counters(py).values()) > 10   # every fault taken
     assert sum(c["reordered"] for c in counters(py).values()) > 10
     assert sum(c["duplicated"] for c in counters(py).values()) > 10
@@ -62,14 +66,15 @@ def host_beats(net: UdpNetwork):
     lo, hi = net.reorder_delay_ns
     return K.HostBeats(net._stream, net.latency_ns, net.jitter_ns, net.loss_for(ROBOT_ADDR), net.duplicate,
                        net.reorder, lo, hi, net.corrupt, net.cuts_to.get(ROBOT_ADDR, []), _ip_int(HOST_ADDR[0]),
-                       HOST_ADDR[1])
+                       HOST_ADDR[1], net.draws_wifi, net.stall_windows(), net.stall_mode == "hold")
 
 
-def test_host_beats_sends_as_the_network_model_sends_interleaved_with_its_sends():
+@pytest.mark.parametrize("stalls", STALLS)
+def test_host_beats_sends_as_the_network_model_sends_interleaved_with_its_sends(stalls):
     """Heartbeats sent by HostBeats between the Python model's own sends (the
     other direction) leave the network as if the model had sent all of them."""
-    py = UdpNetwork(seed=11, **FAULTS)
-    nat = UdpNetwork(seed=11, **FAULTS)
+    py = UdpNetwork(seed=11, **FAULTS, **stalls)
+    nat = UdpNetwork(seed=11, **FAULTS, **stalls)
     nat.attach_stream(K.NetStream())
     beats = host_beats(nat)
     rng = random.Random(5)
@@ -89,7 +94,11 @@ def test_host_beats_sends_as_the_network_model_sends_interleaved_with_its_sends(
         t += 10 * MS
     assert entries(py) == entries(nat)
     assert counters(py) == counters(nat)
-    assert nat._order == py._order
+    assert (nat._order, nat._n_sent) == (py._order, py._n_sent)
+    assert nat._stream.wifi.getstate() == py._wrng.getstate()
+    if stalls:
+        down = counters(py)[(HOST_ADDR, ROBOT_ADDR)]
+        assert down["stalled" if stalls["stall_mode"] == "hold" else "stall_lost"] > 0
 
 
 def test_host_beats_sends_only_what_was_sent_before_the_instant():
@@ -165,8 +174,21 @@ def test_robot_runs_across_the_heartbeats_give_the_python_paths_run(tmp_path, li
     assert python.kernel_sends == 0
 
 
-def test_a_network_with_wifi_effects_keeps_the_python_path():
-    scn = Scenario.load("wifi_stall").with_overrides(duration_s=1.0)
+def test_the_stalls_scenario_runs_across_its_stalls_as_the_python_path(tmp_path):
+    scn = Scenario.load("wifi_stall")
+    kernel = LockstepRig(scn)
+    assert kernel._beats is not None
+    python = LockstepRig(scn)
+    python._beats = None
+    assert events_and_summary(kernel, tmp_path, "a.tsv") == events_and_summary(python, tmp_path, "b.tsv")
+    down = kernel.net.stats[(HOST_ADDR, ROBOT_ADDR)]
+    assert down.stalled > 0 and kernel.kernel_sends > down.sent // 2
+
+
+def test_a_network_with_a_tail_delay_keeps_the_python_path():
+    scn = Scenario.load("wifi_stall").with_overrides(duration_s=1.0, links={"udp": {"tail": "lognormal",
+                                                                                    "tail_ms": 1.0,
+                                                                                    "tail_shape": 0.5}})
     rig = LockstepRig(scn)
     assert rig._beats is None
     rig.run()

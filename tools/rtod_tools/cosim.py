@@ -222,10 +222,10 @@ class LockstepRig:
         self.runner = LockstepRunner(self.host)
         # the host's heartbeats sent by the kernel's robot run (HostBeats):
         # the run crosses the heartbeat grid instead of a scheduler move per
-        # heartbeat. Needs the network's base model only (the kernel's port
-        # of it) and datagrams no faster than a quantum; else the Python path
+        # heartbeat. Needs a network model the kernel has ported (the base
+        # model and stalls) and datagrams no faster than a quantum; else the Python path
         self._beats = None
-        if self.fast_forward and self.net.base_model_only and self.net.min_latency_ns >= self.quantum_ns:
+        if self.fast_forward and self.net.kernel_model_ok and self.net.min_latency_ns >= self.quantum_ns:
             from rtod_emu.native import load_rig_module
 
             K = load_rig_module("kernel")
@@ -234,7 +234,9 @@ class LockstepRig:
             lo, hi = self.net.reorder_delay_ns
             self._beats = K.HostBeats(stream, self.net.latency_ns, self.net.jitter_ns, self.net.loss_for(ROBOT_ADDR),
                                       self.net.duplicate, self.net.reorder, lo, hi, self.net.corrupt,
-                                      self.net.cuts_to.get(ROBOT_ADDR, []), _ip_int(HOST_ADDR[0]), HOST_ADDR[1])
+                                      self.net.cuts_to.get(ROBOT_ADDR, []), _ip_int(HOST_ADDR[0]), HOST_ADDR[1],
+                                      self.net.draws_wifi, self.net.stall_windows(),
+                                      self.net.stall_mode == "hold")
         self._quiet_ms = 0   # the last robot run bound's first host tick that may send besides heartbeats
         self.kernel_sends = 0   # the host's datagrams the kernel's robot runs sent (heartbeats, spikes)
         self._spikes_ahead: list[int] = []   # the host's output spikes before _quiet_ms (the kernel sends them)

@@ -199,10 +199,13 @@ class UdpNetwork:
             cor_val = 1 + below(255)
         if self._wifi:
             # the effects' own stream: five draws per datagram whatever the settings
-            w = self._wrng
-            u_burst = w.random()
-            u_pick1, u_val1 = uniform_open(w), uniform_open(w)
-            u_pick2, u_val2 = uniform_open(w), uniform_open(w)
+            if self._stream is not None:
+                u_burst, u_pick1, u_val1, u_pick2, u_val2 = self._stream.wifi_draws()
+            else:
+                w = self._wrng
+                u_burst = w.random()
+                u_pick1, u_val1 = uniform_open(w), uniform_open(w)
+                u_pick2, u_val2 = uniform_open(w), uniform_open(w)
             n = self._n_sent
             self._n_sent += 1
         if any(t0 <= t_ns < t1 for t0, t1 in self.cuts_to.get(dst, ())):
@@ -258,13 +261,23 @@ class UdpNetwork:
         stream where it stands: the same draws, in send order, whether this
         model or the kernel's run (HostBeats: the host's heartbeats) sends."""
         stream.setstate(self._rng.getstate())
+        stream.set_wifi_state(self._wrng.getstate())
         self._stream = stream
 
     @property
-    def base_model_only(self) -> bool:
-        """No realistic WiFi effect (wifi.py) is on: the kernel's port of
-        send() (HostBeats) is the whole model."""
-        return not self._wifi
+    def kernel_model_ok(self) -> bool:
+        """The kernel's port of send() (HostBeats) is the whole model: the
+        base model and stalls (no tail delay, burst loss or delay trace)."""
+        return self.tail is None and self.burst is None and self.delay_trace is None
+
+    @property
+    def draws_wifi(self) -> bool:
+        """A realistic WiFi effect is on: every datagram draws the effects' stream too."""
+        return self._wifi
+
+    def stall_windows(self) -> list[tuple[int, int]]:
+        """The stalls as merged [start, end) windows, in time order."""
+        return list(zip(self._stall_starts, self._stall_ends))
 
     def loss_for(self, dst: Endpoint) -> float:
         """The loss probability of the datagrams towards `dst` (loss_to, or loss)."""
@@ -277,8 +290,12 @@ class UdpNetwork:
         their arrival and push order."""
         src, dst = tuple(src), tuple(dst)
         c = self.counters(src, dst)
-        lost, cut_lost, corrupted, reordered, duplicated = beats.counts()
+        lost, cut_lost, corrupted, reordered, duplicated, stall_lost, stalled = beats.counts()
         c.sent += beats.sent
+        c.stall_lost += stall_lost
+        c.stalled += stalled
+        if self._wifi:
+            self._n_sent += beats.sent
         c.lost += lost
         c.cut_lost += cut_lost
         c.corrupted += corrupted
