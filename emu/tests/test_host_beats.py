@@ -185,14 +185,16 @@ def test_the_stalls_scenario_runs_across_its_stalls_as_the_python_path(tmp_path)
     assert down.stalled > 0 and kernel.kernel_sends > down.sent // 2
 
 
-def test_a_network_with_a_tail_delay_keeps_the_python_path():
+def test_a_network_with_a_tail_delay_keeps_the_python_path(tmp_path):
     scn = Scenario.load("wifi_stall").with_overrides(duration_s=1.0, links={"udp": {"tail": "lognormal",
                                                                                     "tail_ms": 1.0,
                                                                                     "tail_shape": 0.5}})
     rig = LockstepRig(scn)
     assert rig._beats is None
-    rig.run()
+    stepped = LockstepRig(scn, fast_forward=False)
+    assert events_and_summary(rig, tmp_path, "a.tsv")[0] == events_and_summary(stepped, tmp_path, "b.tsv")[0]
     assert rig.kernel_sends == 0 and rig.host.link.tx_heartbeats >= 9
+    assert rig.net.stats[(HOST_ADDR, ROBOT_ADDR)].tail_delayed > 0
 
 
 @pytest.mark.parametrize("mode", ["fixed", "float64"])
@@ -224,3 +226,19 @@ def test_the_spikes_ahead_are_the_ticks_the_host_then_spikes_at(mode, tof_us):
     assert len(ahead) >= 2                                   # spikes after the first predicted too
     assert a.outputs_ahead(a.t_ms + 900, 1) == ahead[:1]
     assert a.outputs_ahead(a.t_ms, 3) == []
+
+
+def test_the_summarys_decisions_are_the_runs_computed_once(monkeypatch):
+    from rtod_emu import decisions as dec
+
+    calls = []
+    real = dec.from_trace
+    monkeypatch.setattr(dec, "from_trace", lambda *a: calls.append(1) or real(*a))
+    rig = LockstepRig(Scenario.load("e4_arena").with_overrides(duration_s=6.0))
+    s = rig.run()
+    assert len(calls) == 1                 # run() for the trace records; summary() reused them
+    rig._decisions_memo = None
+    assert rig.summary()["decisions"] == s["decisions"] and len(calls) == 2
+    assert s["decisions"]["by_kind"]["maxhits"]["count"] > 10
+    rig.run(duration_s=7.0)                # the run goes on: computed again, once
+    assert len(calls) == 3

@@ -247,6 +247,7 @@ class LockstepRig:
         self._commands = sorted(scn.start_commands() if commands is None else list(commands), key=lambda c: c[0])
         self._host_cursor = HostCursor()
         self._romeo_obs: list = []   # the Romeo firmware's decision inputs (Board.take_observations)
+        self._decisions_memo: tuple | None = None   # ((t_ns, observations, records), decisions)
         self.wall_s = 0.0
         for observe in RIG_OBSERVERS:
             observe(self)
@@ -568,8 +569,14 @@ class LockstepRig:
         romeo = self.robot.boards.get("romeo")   # a declaration may have none
         if romeo is not None:
             self._romeo_obs += romeo.take_observations()
+        # run() computes them for the trace and summary() again: the same inputs, once
+        key = (self.t_ns, len(self._romeo_obs), len(self.trace.records))
+        if self._decisions_memo is not None and self._decisions_memo[0] == key:
+            return list(self._decisions_memo[1])
         recs = [r for r in self.trace.records if r[1] != Kind.DECISION]
-        return dec.from_trace(recs, self._romeo_obs, int(self.scn.sensor["echo_delay_us"] * 1000))
+        ds = dec.from_trace(recs, self._romeo_obs, int(self.scn.sensor["echo_delay_us"] * 1000))
+        self._decisions_memo = (key, ds)
+        return list(ds)
 
     def _trace_decisions(self) -> None:
         """DECISION records of the decisions within TRACE_MARGIN_US of their
@@ -584,6 +591,8 @@ class LockstepRig:
         for d in ds:
             if d.margin_us <= dec.TRACE_MARGIN_US:
                 self.trace.add(d.t_ns, Kind.DECISION, d.trace_data())
+        # the records other than DECISION's are the same: so are the decisions
+        self._decisions_memo = ((self.t_ns, len(self._romeo_obs), len(self.trace.records)), ds)
 
     # ------------------------------------------------------------ reporting
     def summary(self) -> dict:
