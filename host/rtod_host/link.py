@@ -377,11 +377,11 @@ class RobotLink:
         sends_known(limit). The lockstep emulator's kernel sends them
         (tools/rtod_tools/cosim.py) and the host's ticks then send the same
         bytes into its transport, which knows them sent."""
-        if not self.sends_known(limit):
-            return []
+        T = self._next_due
+        if (T >= before_ms and not (spikes and spikes[0] < before_ms)) or not self.sends_known(limit):
+            return []   # most robot runs end before the host's next send
         hb = self.heartbeat_ms
         ticks = []
-        T = self._next_due
         while T < before_ms and len(ticks) < limit:
             ticks.append((T, 0))
             T = (T // hb + 1) * hb
