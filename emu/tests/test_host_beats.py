@@ -242,3 +242,16 @@ def test_the_summarys_decisions_are_the_runs_computed_once(monkeypatch):
     assert s["decisions"]["by_kind"]["maxhits"]["count"] > 10
     rig.run(duration_s=7.0)                # the run goes on: computed again, once
     assert len(calls) == 3
+
+
+def test_a_link_sending_elsewhere_keeps_the_python_path():
+    """HostBeats sends to the robot's address: a link pointed elsewhere (a
+    test's foreign robot) has its heartbeats sent by the host's ticks."""
+    rig = LockstepRig(Scenario.load("e1_threshold").with_overrides(duration_s=1.5))
+    rig.run(duration_s=0.5)
+    sent = rig.kernel_sends
+    hb = rig.host.link.tx_heartbeats
+    rig.host.link.robot = ("192.168.4.99", 8888)
+    rig.run()
+    assert rig.kernel_sends == sent and rig.host.link.tx_heartbeats >= hb + 9
+    assert rig.net.stats[(HOST_ADDR, ("192.168.4.99", 8888))].sent >= 9

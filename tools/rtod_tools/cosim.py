@@ -511,9 +511,11 @@ class LockstepRig:
     def _beats_usable(self) -> bool:
         """The kernel's robot run can send the host's heartbeats (HostBeats):
         set up for this network, nobody hooked on the robot's datagrams, the
-        link's next sends known (its heartbeats, its predicted spikes)."""
-        return (self._beats is not None and self.on_robot_datagrams is None
-                and self.host.link.sends_known(BEATS_PER_RUN + SPIKES_PER_RUN))
+        link sending to the robot's address (HostBeats' destination), its
+        next sends known (its heartbeats, its predicted spikes)."""
+        link = self.host.link
+        return (self._beats is not None and self.on_robot_datagrams is None and tuple(link.robot) == ROBOT_ADDR
+                and link.sends_known(BEATS_PER_RUN + SPIKES_PER_RUN))
 
     def _plan_sends(self, R: int) -> list[tuple[int, bytes]]:
         """What the host sends before its robot run bound's first other
