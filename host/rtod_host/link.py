@@ -276,6 +276,7 @@ class RobotLink:
         self._done = SeqTracker()
         self._queue: collections.deque[tuple[MsgType, tuple]] = collections.deque()
         self._next_due = 0   # the first service() call sends the first SESSION_OPEN
+        self._sends_encoded: dict[tuple, bytes] = {}   # sends_ahead's datagrams by (session, seq, type, payload)
         self._start_session(challenge=0, send=False)
 
     # ---- session
@@ -359,6 +360,53 @@ class RobotLink:
         else:
             self._send_open()
         self._next_due = (t_ms // self.heartbeat_ms + 1) * self.heartbeat_ms
+
+    def sends_known(self, n: int) -> bool:
+        """The link's next n sends are heartbeats or spikes whose bytes are
+        known now (sends_ahead), given nothing arrives: the session is open,
+        no tap watches, and no session renewal comes first."""
+        return self._open and self.tap is None and self.tx_seq + n + 1 < SESSION_SEQ_LIMIT
+
+    def sends_ahead(self, before_ms: int, spikes=(), limit: int = 8) -> list[tuple[int, bytes]]:
+        """The datagrams this link will send at ticks < before_ms when
+        nothing arrives before them (the acknowledged ToF and the session
+        stay): its heartbeats (service()) and a SPIKE of neuron 0 at each
+        tick of `spikes` (send_spike(), the host's predicted output spikes),
+        as (tick, datagram) in send order (a tick's heartbeat before its
+        spike), at most `limit`; nothing changes. Empty unless
+        sends_known(limit). The lockstep emulator's kernel sends them
+        (tools/rtod_tools/cosim.py) and the host's ticks then send the same
+        bytes into its transport, which knows them sent."""
+        T = self._next_due
+        if (T >= before_ms and not (spikes and spikes[0] < before_ms)) or not self.sends_known(limit):
+            return []   # most robot runs end before the host's next send
+        hb = self.heartbeat_ms
+        ticks = []
+        while T < before_ms and len(ticks) < limit:
+            ticks.append((T, 0))
+            T = (T // hb + 1) * hb
+        ticks += [(int(S), 1) for S in spikes if S < before_ms]
+        ticks.sort()
+        del ticks[limit:]
+        out: list[tuple[int, bytes]] = []
+        seq = self.tx_seq
+        ack = self.tof_ack
+        beat = protocol.pack_payload(MsgType.CMD_HEARTBEAT, 0 if ack is None else ack & 0xFFFF,
+                                     0 if ack is None else protocol.HEARTBEAT_ACK_VALID)
+        cache = self._sends_encoded
+        for T, kind in ticks:
+            mtype, payload = ((MsgType.CMD_HEARTBEAT, beat) if kind == 0 else
+                              (MsgType.SPIKE, protocol.pack_payload(MsgType.SPIKE, T & 0xFFFFFFFF, 0)))
+            # most robot runs stop before these sends: the next run asks for the same bytes
+            k = (self._session, seq, mtype, payload)
+            data = cache.get(k)
+            if data is None:
+                if len(cache) >= 16:
+                    cache.clear()
+                data = cache[k] = protocol.encode_datagram(mtype, seq, payload, self._session, self.key)
+            out.append((T, data))
+            seq += 1
+        return out
 
     # ---- receive
     def _from_robot(self, src: Addr) -> bool:
@@ -549,7 +597,9 @@ class RobotLink:
     # ---- send
     def _send(self, msg_type: MsgType, *values) -> None:
         payload = protocol.pack_payload(msg_type, *values)
-        data = protocol.encode_datagram(msg_type, self.tx_seq, payload, self._session, self.key)
+        data = self._sends_encoded.get((self._session, self.tx_seq, msg_type, payload))   # sends_ahead's
+        if data is None:
+            data = protocol.encode_datagram(msg_type, self.tx_seq, payload, self._session, self.key)
         self.transport.send(data, self.robot)
         if self.tap is not None:
             self.tap("tx", data, self.robot, "sent")

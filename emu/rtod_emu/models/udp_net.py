@@ -104,6 +104,7 @@ class UdpNetwork:
         self.reorder_delay_ns = (lo, hi)
         self.seed = seed
         self._rng = random.Random(seed)
+        self._stream = None   # the kernel's NetStream once attached (attach_stream): the base draws come from it
         self._queue: list[tuple[int, int, Delivery]] = []   # (arrival, order, delivery)
         self._order = 0
         self._counters: dict[tuple[Endpoint, Endpoint], LinkCounters] = {}
@@ -173,30 +174,38 @@ class UdpNetwork:
         payload = bytes(payload)
         c = self.counters(src, dst)
         c.sent += 1
-        r = self._rng
         # fixed set of draws per datagram (keeps streams aligned across
         # settings). randint(a, b) is a + _randbelow(b - a + 1) and
         # randrange(n) is _randbelow(n) (CPython's random.py): called
         # directly, the same stream without their argument checks, on the
         # lockstep scheduler's hot path (test_model_udp_net: the draws equal them)
-        below = r._randbelow
         j = self.jitter_ns
-        r_loss = r.random()
-        jit = below(2 * j + 1) - j if j else 0
-        r_reo = r.random()
         lo, hi = self.reorder_delay_ns
-        extra = lo + below(hi - lo + 1)
-        r_dup = r.random()
-        jit2 = below(2 * j + 1) - j if j else 0
-        r_cor = r.random()
-        cor_pos = below(max(1, len(payload)))
-        cor_val = 1 + below(255)
+        if self._stream is not None:
+            # the same draws from the kernel's copy of the stream (attach_stream)
+            r_loss, jit, r_reo, extra, r_dup, jit2, r_cor, cor_pos, cor_val = self._stream.draws(j, lo, hi,
+                                                                                                 len(payload))
+        else:
+            r = self._rng
+            below = r._randbelow
+            r_loss = r.random()
+            jit = below(2 * j + 1) - j if j else 0
+            r_reo = r.random()
+            extra = lo + below(hi - lo + 1)
+            r_dup = r.random()
+            jit2 = below(2 * j + 1) - j if j else 0
+            r_cor = r.random()
+            cor_pos = below(max(1, len(payload)))
+            cor_val = 1 + below(255)
         if self._wifi:
             # the effects' own stream: five draws per datagram whatever the settings
-            w = self._wrng
-            u_burst = w.random()
-            u_pick1, u_val1 = uniform_open(w), uniform_open(w)
-            u_pick2, u_val2 = uniform_open(w), uniform_open(w)
+            if self._stream is not None:
+                u_burst, u_pick1, u_val1, u_pick2, u_val2 = self._stream.wifi_draws()
+            else:
+                w = self._wrng
+                u_burst = w.random()
+                u_pick1, u_val1 = uniform_open(w), uniform_open(w)
+                u_pick2, u_val2 = uniform_open(w), uniform_open(w)
             n = self._n_sent
             self._n_sent += 1
         if any(t0 <= t_ns < t1 for t0, t1 in self.cuts_to.get(dst, ())):
@@ -245,6 +254,57 @@ class UdpNetwork:
             c.duplicated += 1
             a2 = max(t_ns, t_out + d2)
             self._push(a2, Delivery(a2, src, dst, payload, t_ns, 1))
+
+    def attach_stream(self, stream) -> None:
+        """From now on, draw the base stream from `stream` (the kernel's
+        NetStream, emu/kernel/host_beats.h), which continues this network's
+        stream where it stands: the same draws, in send order, whether this
+        model or the kernel's run (HostBeats: the host's heartbeats) sends."""
+        stream.setstate(self._rng.getstate())
+        stream.set_wifi_state(self._wrng.getstate())
+        self._stream = stream
+
+    @property
+    def kernel_model_ok(self) -> bool:
+        """The kernel's port of send() (HostBeats) is the whole model: the
+        base model and stalls (no tail delay, burst loss or delay trace)."""
+        return self.tail is None and self.burst is None and self.delay_trace is None
+
+    @property
+    def draws_wifi(self) -> bool:
+        """A realistic WiFi effect is on: every datagram draws the effects' stream too."""
+        return self._wifi
+
+    def stall_windows(self) -> list[tuple[int, int]]:
+        """The stalls as merged [start, end) windows, in time order."""
+        return list(zip(self._stall_starts, self._stall_ends))
+
+    def loss_for(self, dst: Endpoint) -> float:
+        """The loss probability of the datagrams towards `dst` (loss_to, or loss)."""
+        return self.loss_to.get(tuple(dst), self.loss)
+
+    def sent_by_kernel(self, src: Endpoint, dst: Endpoint, beats) -> None:
+        """The datagrams a kernel run sent from `src` to `dst` (HostBeats,
+        drawing from the attached stream): counted as send() counts them,
+        the robot's deliveries counted delivered, the rest in flight with
+        their arrival and push order."""
+        src, dst = tuple(src), tuple(dst)
+        c = self.counters(src, dst)
+        lost, cut_lost, corrupted, reordered, duplicated, stall_lost, stalled = beats.counts()
+        c.sent += beats.sent
+        c.stall_lost += stall_lost
+        c.stalled += stalled
+        if self._wifi:
+            self._n_sent += beats.sent
+        c.lost += lost
+        c.cut_lost += cut_lost
+        c.corrupted += corrupted
+        c.reordered += reordered
+        c.duplicated += duplicated
+        c.delivered += beats.delivered
+        for arrival, order, sent_ns, copy, payload in beats.in_flight():
+            heapq.heappush(self._queue, (arrival, order, Delivery(arrival, src, dst, payload, sent_ns, copy)))
+        self._order = beats.order
 
     def next_arrival_ns(self) -> int | None:
         return self._queue[0][0] if self._queue else None
