@@ -243,7 +243,7 @@ class LockstepRig:
         # model and stalls) and datagrams no faster than a quantum; else the Python path
         self._beats = None
         if self.fast_forward and self.net.kernel_model_ok and self.net.min_latency_ns >= self.quantum_ns:
-            from rtod_emu.native import load_rig_module
+            from rtod_link.native import load_rig_module
 
             K = load_rig_module("kernel")
             stream = K.NetStream()

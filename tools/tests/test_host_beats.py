@@ -12,7 +12,7 @@ import random
 import pytest
 
 from rtod_emu.models import UdpNetwork
-from rtod_emu.native import load_rig_module
+from rtod_link.native import load_rig_module
 from rtod_emu.robot import HOST_ADDR, ROBOT_ADDR
 from rtod_emu.scenario import Scenario
 from rtod_host.link import MemoryTransport, RobotLink
@@ -237,7 +237,7 @@ def test_the_summarys_decisions_are_the_runs_computed_once(monkeypatch):
     rig = LockstepRig(Scenario.load("e4_arena").with_overrides(duration_s=6.0))
     s = rig.run()
     assert len(calls) == 1                 # run() for the trace records; summary() reused them
-    rig._decisions_memo = None
+    rig._decided = None
     assert rig.summary()["decisions"] == s["decisions"] and len(calls) == 2
     assert s["decisions"]["by_kind"]["maxhits"]["count"] > 10
     rig.run(duration_s=7.0)                # the run goes on: computed again, once

@@ -80,18 +80,17 @@ def _peek_native(accel, consts, state, ring, n, inject) -> int | None:
 def _peek_native_all(accel, consts, state, ring, n, inject, limit) -> list[int]:
     """The offsets of the first `limit` of n ticks (run as run_idle runs
     them, the injector on its schedule throughout) that spike; on copies."""
-    first, period = inject if inject is not None else (-1, 1)
-    ring = list(ring)
+    first, period = inject if inject is not None else NO_INJECTIONS
+    ring = list(ring)   # the call advances it in place
     out: list[int] = []
     off = 0
     while off < n and len(out) < limit:
-        r = accel(consts, state, ring, n - off, False, first, period)
-        if r[5] < 0:
+        (state,), hit, _, _, _ = accel(consts, [state], [ring], n - off, False, [(first, period)])
+        if hit < 0:
             break
-        ran = r[5] + 1
-        out.append(off + r[5])
+        ran = hit + 1
+        out.append(off + hit)
         off += ran
-        state = r[:5]
         if first >= 0:   # the schedule's next injection, from the new start
             first = first - ran if first >= ran else -(ran - first) % period
     return out
