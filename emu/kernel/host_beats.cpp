@@ -130,6 +130,17 @@ void HostBeats::send_one(int64_t t, const std::string& data) {
   }
 }
 
+namespace {
+// a stream continued from Python's random.Random.getstate() (version 3)
+template <typename Stream>
+void set_from_python_state(Stream& r, pybind11::tuple st) {
+  if (st.size() != 3 || st[0].cast<int>() != 3) throw std::invalid_argument("state with version 3 expected");
+  std::optional<double> g;
+  if (!st[2].is_none()) g = st[2].cast<double>();
+  r.set_state(st[1].cast<std::vector<uint32_t>>(), g);
+}
+}  // namespace
+
 void bind_host_beats(pybind11::module_& m) {
   namespace py = pybind11;
   py::class_<NetStream>(m, "NetStream",
@@ -137,20 +148,8 @@ void bind_host_beats(pybind11::module_& m) {
                         "and the kernel's HostBeats.")
       .def(py::init<>())
       .def_readonly("rng", &NetStream::rng, py::return_value_policy::reference_internal)
-      .def("setstate",
-           [](NetStream& s, py::tuple st) {
-             if (st.size() != 3 || st[0].cast<int>() != 3) throw std::invalid_argument("state with version 3 expected");
-             std::optional<double> g;
-             if (!st[2].is_none()) g = st[2].cast<double>();
-             s.rng.set_state(st[1].cast<std::vector<uint32_t>>(), g);
-           })
-      .def("set_wifi_state",
-           [](NetStream& s, py::tuple st) {
-             if (st.size() != 3 || st[0].cast<int>() != 3) throw std::invalid_argument("state with version 3 expected");
-             std::optional<double> g;
-             if (!st[2].is_none()) g = st[2].cast<double>();
-             s.wifi.set_state(st[1].cast<std::vector<uint32_t>>(), g);
-           })
+      .def("setstate", [](NetStream& s, py::tuple st) { set_from_python_state(s.rng, st); })
+      .def("set_wifi_state", [](NetStream& s, py::tuple st) { set_from_python_state(s.wifi, st); })
       .def_readonly("wifi", &NetStream::wifi, py::return_value_policy::reference_internal)
       .def("wifi_draws",
            [](NetStream& s) {
