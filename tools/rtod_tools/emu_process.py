@@ -85,13 +85,21 @@ def start(scenario: str, ready_file: str | Path, *extra: str, bind: str = "127.0
                           "--bind", bind, "--host", host, "--duration", str(duration_s), "--json",
                           "--ready-file", str(ready), *extra],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return p, wait_ready(p, ready, timeout_s)
+
+
+def wait_ready(p: subprocess.Popen, ready: Path, timeout_s: float = 30.0) -> dict:
+    """What `rtod emu`'s ready file says once it is written whole; EmuProcessError
+    (with its stderr) if the process exits first, killed if it is not ready
+    within `timeout_s`."""
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         if p.poll() is not None:
-            raise EmuProcessError(f"rtod emu exited with {p.returncode} before it was ready: {p.stderr.read()[-2000:]}")
+            err = p.stderr.read() if p.stderr else ""
+            raise EmuProcessError(f"rtod emu exited with {p.returncode} before it was ready: {err[-2000:]}")
         if ready.is_file():
             try:
-                return p, json.loads(ready.read_text())
+                return json.loads(ready.read_text())
             except ValueError:
                 pass   # being written
         time.sleep(0.02)

@@ -679,11 +679,12 @@ class EmuRtRig(BenchRig):
             import serial  # noqa: F401
 
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        from .emu_process import EmuProcessError, wait_ready
         try:
-            info = self._wait_ready_file(ready)
-        except RigError:
+            info = wait_ready(self.proc, ready)
+        except EmuProcessError as e:
             transport.close()
-            raise
+            raise RigError(str(e)) from None
         console = info.get("consoles", {}).get("huzzah32") if consoles else None
         super().__init__(tuple(info["robot"]), host, console_port=console,
                          scheduled=scenario.start_commands(), transport=transport, **kw)
@@ -717,21 +718,6 @@ class EmuRtRig(BenchRig):
         if behind is None:
             raise RigError("the emulated robot's lateness is known once the rig is closed (its summary)")
         return early, float(behind) + 1.0
-
-    def _wait_ready_file(self, ready: Path, timeout_s: float = 30.0) -> dict:
-        end = time.monotonic() + timeout_s
-        while time.monotonic() < end:
-            if self.proc.poll() is not None:
-                err = self.proc.stderr.read() if self.proc.stderr else ""
-                raise RigError(f"rtod emu exited with {self.proc.returncode} before it was ready: {err[-2000:]}")
-            if ready.is_file():
-                try:
-                    return json.loads(ready.read_text())
-                except ValueError:
-                    pass   # being written
-            time.sleep(0.02)
-        self.proc.kill()
-        raise RigError(f"rtod emu was not ready within {timeout_s} s")
 
     def _stack(self):
         if self.proc.poll() not in (None, 0):
