@@ -315,7 +315,7 @@ class Rig:
         item that `test(pattern, item)` accepts for one of `pats` ->
         Expected; an item accepted by `not_matching` first raises."""
         bad = [] if not_matching is None else _patterns(not_matching)
-        waited = 0.0
+        t0 = self.now_s   # the timeout counts the rig's own clock, not the steps asked for
         while True:
             items = source()
             while getattr(self, cursor_attr) < len(items):
@@ -331,11 +331,10 @@ class Rig:
                     hit = test(p, item)
                     if hit is not False:
                         return Expected(k, p, item, hit, t_ms)
-            if waited >= timeout_s:
+            left = timeout_s - (self.now_s - t0)
+            if left <= 1e-9:
                 return None
-            step = self._wait_step_s()
-            self.run_for(step)
-            waited += step
+            self.run_for(min(self._wait_step_s(), left))
 
     def expect_frame(self, msg_type, timeout_s: float = 5.0, where=None, not_matching=None) -> Expected:
         """The next message the host accepts from the robot (after the

@@ -41,9 +41,10 @@ class Lines(Rig):
         super().__init__()
         self.console_lines[:] = lines
         self._console_t[:] = range(len(lines))
+        self.now_s = 0.0
 
-    def run_for(self, seconds):
-        pass
+    def run_for(self, seconds):   # its clock moves; no line comes
+        self.now_s += seconds
 
 
 def test_expect_console_exact_and_lists_on_known_lines():
@@ -54,6 +55,9 @@ def test_expect_console_exact_and_lists_on_known_lines():
     r = Lines(["EVENT t=5 ev=x"])
     with pytest.raises(RigTimeout, match="no console line equal to 'EVENT t=5'"):
         r.expect_console("EVENT t=5", exact=True, timeout_s=0)
+    with pytest.raises(RigTimeout):   # a timeout counts the rig's clock: 0.25 s, then it gives up
+        r.expect_console("EVENT t=5", exact=True, timeout_s=0.25)
+    assert r.now_s == pytest.approx(0.25)
 
 
 def test_expect_frame_types_payload_filter_and_not_matching(rig):
