@@ -27,6 +27,7 @@ import sys
 import time
 
 GOAL_X = 1000.0          # issue 8: E4 (rtod demo) at >= 1000x real time
+EVERY_X = 400.0          # issue 25: every shipped scenario at >= 400x
 QUICK_CAP_S = 20.0
 
 
@@ -63,19 +64,23 @@ def best_of(name: str, ff: bool, duration: float | None, repeat: int) -> dict:
 def profiled_run(name: str, ff: bool, duration: float | None) -> dict:
     """Seconds per part: the boards' firmware (run_until), the sensor with
     its ray cast, the world, the kernel's own routing and trace, the host
-    stack (ticks and bulk idle ticks), the network and the Python scheduler."""
+    stack (ticks and bulk idle ticks), the network and the Python scheduler.
+    Every part is timed by the wall clock (the kernel's and the rig's own
+    timers are), so the remainder is the run's wall time less the parts: a
+    CPU total would mix the two clocks and, on a loaded machine, shrink the
+    remainder."""
     rig = _rig(name, ff, duration)
     rig.robot.kernel.set_profile(True)
-    c0 = time.process_time()
+    c0, w0 = time.process_time(), time.perf_counter()
     s = rig.run()
-    cpu = time.process_time() - c0
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
     prof = dict(rig.robot.kernel.profile())
     robot = rig.timing["robot"]
     parts = {k: v for k, v in prof.items()}
     parts["kernel routing + trace (C++)"] = max(0.0, robot - sum(prof.values()))
     parts["host stack (Python + C++ idle ticks)"] = rig.timing["host"]
-    parts["network + scheduler (Python)"] = max(0.0, cpu - robot - rig.timing["host"])
-    return {"cpu_s": cpu, "sim_s": s["sim_time_s"], "parts_s": parts,
+    parts["network + scheduler (Python)"] = max(0.0, wall - robot - rig.timing["host"])
+    return {"cpu_s": cpu, "wall_s": wall, "sim_s": s["sim_time_s"], "parts_s": parts,
             "ms_per_sim_s": {k: 1e3 * v / s["sim_time_s"] for k, v in parts.items()}}
 
 
@@ -120,18 +125,24 @@ def main(argv=None) -> int:
               f"{off['cpu_s'] / on['cpu_s']:7.1f} | {on['passes_skipped']:15d} {on['passes_run']:11d} | "
               f"{on['quanta_stepped']:9d} {off['quanta_stepped']:10d} | {on['x_wall']:.0f}/{off['x_wall']:.0f}"
               + ("" if r["same_outcome"] else "   OUTCOME DIFFERS (a bug: see test_trace_reference)"))
-    print(f"  where the CPU time goes, {e4} ({prof_on['sim_s']:g} s simulated), ms per simulated second:")
+    print(f"  where the time goes, {e4} ({prof_on['sim_s']:g} s simulated), wall ms per simulated second:")
     print(f"    {'part':40s} {'ff on':>8s} {'ff off':>8s}")
     keys = list(dict.fromkeys(list(prof_off["ms_per_sim_s"]) + list(prof_on["ms_per_sim_s"])))
     for k in keys:
         print(f"    {k:40s} {prof_on['ms_per_sim_s'].get(k, 0):8.3f} {prof_off['ms_per_sim_s'].get(k, 0):8.3f}")
-    print(f"    {'total (profiled run)':40s} {1e3 * prof_on['cpu_s'] / prof_on['sim_s']:8.3f} "
+    print(f"    {'total (profiled run, wall)':40s} {1e3 * prof_on['wall_s'] / prof_on['sim_s']:8.3f} "
+          f"{1e3 * prof_off['wall_s'] / prof_off['sim_s']:8.3f}")
+    print(f"    {'  its CPU':40s} {1e3 * prof_on['cpu_s'] / prof_on['sim_s']:8.3f} "
           f"{1e3 * prof_off['cpu_s'] / prof_off['sim_s']:8.3f}")
-    e4row = next(r for r in rows if r["scenario"] == e4)
-    x = e4row["on"]["x_cpu"]
-    verdict = "met" if x >= GOAL_X else "MISSED (docs/benchmarks.md: the figure and the next lever)"
-    print(f"  goal: {e4} >= {GOAL_X:g}x real time with fast-forward: {x:.0f}x CPU ({e4row['on']['x_wall']:.0f}x "
-          f"wall) -> {verdict}")
+    if e4 == "e4_arena":
+        e4row = next(r for r in rows if r["scenario"] == e4)
+        x = e4row["on"]["x_cpu"]
+        verdict = "met" if x >= GOAL_X else "MISSED (docs/benchmarks.md: the figure and the next lever)"
+        print(f"  goal: {e4} >= {GOAL_X:g}x real time with fast-forward: {x:.0f}x CPU ({e4row['on']['x_wall']:.0f}x "
+              f"wall) -> {verdict}")
+    slow = [f"{r['scenario']} {r['on']['x_cpu']:.0f}x" for r in rows if r["on"]["x_cpu"] < EVERY_X]
+    print(f"  goal: every scenario run >= {EVERY_X:g}x with fast-forward -> "
+          + ("met" if not slow else "MISSED: " + ", ".join(slow)))
     return 0
 
 
