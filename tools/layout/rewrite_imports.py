@@ -7,7 +7,10 @@ tree):
     python3 tools/layout/rewrite_imports.py [ROOT]   (default: the current folder)
 
 It edits every tracked text file (git ls-files) in place and prints the
-files it changed. The tables below are the whole of the moves:
+files it changed. A module that names left, loaded by its name as a string
+(`pytest.importorskip("rtod_emu.native")`), cannot be rewritten: which of
+its names the code then uses is not in the statement. Each such place is
+printed on stderr as `file:line: check by hand: ...`. The tables below are the whole of the moves:
 
 - MODULES: old dotted module -> new (the file was moved with git mv);
 - SYMBOLS: a name that moved from one module to another;
@@ -185,6 +188,21 @@ def rewrite(text: str, rel: str) -> str:
     return text
 
 
+def loaded_by_name(text: str) -> list[tuple[int, str, list[str]]]:
+    """Where `text` names, as a string, a module that some names left
+    (importorskip("M"), import_module("M")): the rewriter cannot tell which
+    names the loaded module is then asked for, so these are for a person to
+    check. (line, module, the names that moved from it)."""
+    moved: dict[str, list[str]] = {}
+    for old, name, _new in SYMBOLS:
+        moved.setdefault(old, []).append(name)
+    hits = []
+    for old, names in moved.items():
+        for m in re.finditer(rf"""\b(?:importorskip|import_module|__import__)\(\s*["']{re.escape(old)}["']""", text):
+            hits.append((text.count("\n", 0, m.start()) + 1, old, names))
+    return sorted(hits)
+
+
 def main(argv: list[str]) -> int:
     root = Path(argv[1] if len(argv) > 1 else ".").resolve()
     files = subprocess.run(["git", "ls-files"], cwd=root, capture_output=True, text=True, check=True).stdout.split()
@@ -204,6 +222,9 @@ def main(argv: list[str]) -> int:
         if new != text:
             p.write_text(new)
             print(rel)
+        for line, mod, names in loaded_by_name(new):
+            print(f"{rel}:{line}: check by hand: {mod!r} is loaded by name; names that moved from it: "
+                  + ", ".join(names[:6]) + (", ..." if len(names) > 6 else ""), file=sys.stderr)
     return 0
 
 

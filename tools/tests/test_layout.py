@@ -162,3 +162,16 @@ def test_the_merge_rewriter_moves_modules_and_symbols_and_keeps_what_stays():
         "see firmware/rtod_link/python/rtod_link/trace.py and rtod_link.signals.stop_on_signals\n")
     same = "from rtod_host.link import RobotLink\nfrom .scenario import Scenario\n"
     assert rw(same, "emu/rtod_emu/x.py") == same
+
+
+def test_the_merge_rewriter_points_at_modules_loaded_by_name():
+    """A module loaded by a string is not rewritten (its names are used
+    later, on a variable); the rewriter says where it is instead."""
+    mod = _rewriter()
+    text = 'import pytest\nn = pytest.importorskip("rtod_emu.native")\nk = n.load_rig_module("kernel")\n'
+    assert mod.rewrite(text, "host/tests/x.py") == text
+    ((line, name, names),) = mod.loaded_by_name(text)
+    assert (line, name) == (2, "rtod_emu.native") and "load_rig_module" in names
+    assert mod.loaded_by_name('importorskip("rtod_link.native")\n') == []
+    # a command line naming it is not a load
+    assert mod.loaded_by_name('cmd = [sys.executable, "-m", "rtod_emu.native"]\n') == []
