@@ -86,37 +86,68 @@ def _worker_cpu():
             "templates_startup": sum(t.info.get("startup_cpu_s", 0.0) for t in ts)}
 
 
-def cluster(spec, workers: int) -> dict:
-    from rtod_tools.sweep.runner import JOURNAL, _Cluster, run_sweep
+def _journal(d: str) -> list[dict]:
+    from rtod_tools.sweep.runner import JOURNAL
+
+    return [json.loads(ln) for ln in (_Path(d) / JOURNAL).read_text().splitlines() if ln.strip()]
+
+
+def on_dask(spec, workers: int) -> tuple:
+    """The sweep on a Dask LocalCluster (`run_sweep(executor="dask")`; the
+    way of main before round 4): (result, journal rows, CPU per worker, of
+    which the Dask worker process's own, the client's and scheduler's CPU)."""
+    from rtod_tools.sweep.runner import _Cluster, run_sweep
 
     cl = _Cluster(workers, None, spec.retries)
     try:
         before = cl.client.run(_worker_cpu)
-        c0 = time.process_time()
         with tempfile.TemporaryDirectory(prefix="rtod-bench-sweep-") as d:
             res = run_sweep(spec, d, scheduler=cl.address, progress=False)
-            rows = [json.loads(ln) for ln in (_Path(d) / JOURNAL).read_text().splitlines() if ln.strip()]
-        client_cpu = time.process_time() - c0            # with the scheduler: it runs in this process
+            rows = _journal(d)
         after = cl.client.run(_worker_cpu)
     finally:
         cl.close()
-    assert res.failed == 0 and res.runs_run == res.runs_total, res
     per_worker = [after[w]["worker"] - before[w]["worker"] + after[w]["templates"] - after[w]["templates_startup"]
                   for w in after]
     worker_proc = [after[w]["worker"] - before[w]["worker"] for w in after]     # Dask's own side
+    # the runs phase's: the client's, and the scheduler's (it runs in this process)
+    return res, rows, per_worker, worker_proc, res.runs_cpu_s
+
+
+def on_local(spec, workers: int) -> tuple:
+    """The sweep as `rtod sweep` runs it here (no Dask: local.py): the
+    workers' CPU is their templates' and run processes' in the runs phase
+    (the template's relaying of runs and rows included: no part of it is
+    set apart), and this process's in the runs phase (handing out runs,
+    the journal)."""
+    from rtod_tools.sweep.runner import run_sweep
+
+    with tempfile.TemporaryDirectory(prefix="rtod-bench-sweep-") as d:
+        res = run_sweep(spec, d, workers=workers, progress=False, executor="local")
+        rows = _journal(d)
+    return res, rows, list(res.worker_cpu_s), [0.0] * len(res.worker_cpu_s), res.runs_cpu_s
+
+
+def cluster(spec, workers: int, executor: str = "local") -> dict:
+    res, rows, per_worker, worker_proc, client_cpu = (on_local if executor == "local" else on_dask)(spec, workers)
+    assert res.failed == 0 and res.runs_run == res.runs_total, res
     sim_wall = sum(r["run_s"] for r in rows)
     sim_cpu = sum(r["run_cpu_s"] for r in rows)
     n = len(rows)
     cores = os.cpu_count() or 1
-    return {"workers": workers, "runs": n, "batch": res.batch, "startup_s": res.startup_s,
+    return {"executor": executor, "workers": workers, "runs": n, "batch": res.batch, "startup_s": res.startup_s,
             "wall_s": res.runs_wall_s, "sim_s": res.sim_s, "sim_s_per_wall_s": res.sim_s / res.runs_wall_s,
             "overhead_per_run_s": (workers * res.runs_wall_s - sim_wall) / n,
             "cpu_overhead_per_run_s": (sum(per_worker) - sum(worker_proc) - sim_cpu) / n,
+            # everything that is not simulation, every process of the sweep, per run
+            "cpu_overhead_all_per_run_s": (sum(per_worker) + client_cpu - sim_cpu) / n,
             "fork_per_run_s": sum(r.get("fork_s", 0.0) for r in rows) / n,
             "cpu_per_worker_s": per_worker, "client_cpu_s": client_cpu, "sim_cpu_s": sim_cpu,
             "worker_process_cpu_s": worker_proc,
             "run_process_cpu_s": sum(r.get("proc_cpu_s", 0.0) for r in rows),
-            "cpu_wall_estimate_s": max(max(per_worker), (sum(per_worker) + client_cpu) / cores)}
+            "cpu_wall_estimate_s": max(max(per_worker), (sum(per_worker) + client_cpu) / cores),
+            "rows": sorted((r["point_id"], r["output_spikes"], r["turns"], r["collisions"],
+                            r["first_detection_cm"]) for r in rows)}
 
 
 def _spin(n: int) -> None:
@@ -148,18 +179,39 @@ def parallel_ceiling(n: int = 6_000_000) -> float:
     return 2.0 * one / two
 
 
-def bench(name: str, spec) -> dict:
-    fresh = fresh_serial(spec, limit=8)
-    one, two = cluster(spec, 1), cluster(spec, 2)
+def pair(spec, executor: str) -> dict:
+    """1 worker, then 2, one right after the other: their speedup."""
+    one, two = cluster(spec, 1, executor), cluster(spec, 2, executor)
+    assert one["rows"] == two["rows"], f"{executor}: 1 and 2 workers gave different rows"
     # the same simulations cost more CPU when both cores are busy on a loaded
     # machine (caches, SMT): their CPU ratio is that contention, taken out
     contention = two["sim_cpu_s"] / one["sim_cpu_s"]
-    return {"spec": name, "runs": one["runs"], "duration_s": spec.base.get("duration_s"),
-            "fresh_rig_overhead_per_run_s": fresh["overhead_per_run_s"], "rows": [one, two],
+    return {"executor": executor, "rows": [one, two],
             "speedup_wall": one["wall_s"] / two["wall_s"],
             "speedup_cpu": one["cpu_wall_estimate_s"] / two["cpu_wall_estimate_s"],
             "contention": contention,
             "speedup_cpu_decontended": one["cpu_wall_estimate_s"] / (two["cpu_wall_estimate_s"] / contention)}
+
+
+def bench(name: str, spec, executors=("local",), repeat: int = 1) -> dict:
+    fresh = fresh_serial(spec, limit=8)
+    pairs = []
+    for _ in range(repeat):                  # executors interleaved: the same minutes of load for each
+        for ex in executors:
+            pairs.append(pair(spec, ex))
+    rows = {ex: [p["rows"][0]["rows"] for p in pairs if p["executor"] == ex] for ex in executors}
+    first = next(iter(rows.values()))[0]
+    assert all(r == first for rs in rows.values() for r in rs), "the executors gave different rows"
+    for p in pairs:
+        for r in p["rows"]:
+            del r["rows"]
+    return {"spec": name, "runs": pairs[0]["rows"][0]["runs"], "duration_s": spec.base.get("duration_s"),
+            "fresh_rig_overhead_per_run_s": fresh["overhead_per_run_s"], "pairs": pairs}
+
+
+def _median(xs: list[float]) -> float:
+    xs = sorted(xs)
+    return xs[len(xs) // 2] if len(xs) % 2 else (xs[len(xs) // 2 - 1] + xs[len(xs) // 2]) / 2
 
 
 def main(argv=None) -> int:
@@ -169,6 +221,9 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, help="e4: simulated seconds per run (default 30)")
     ap.add_argument("--points", type=int, default=8, help="e4: wheel speeds (default 8)")
     ap.add_argument("--seeds", type=int, default=2, help="e4: seeds per point (default 2)")
+    ap.add_argument("--executor", choices=("local", "dask", "both"), default="both",
+                    help="local: rtod sweep's own (no Dask); dask: a Dask LocalCluster; both (default), side by side")
+    ap.add_argument("--repeat", type=int, default=1, help="1-vs-2-worker pairs per executor and spec (default 1)")
     ap.add_argument("--json", help="also write the figures to this JSON file")
     a = ap.parse_args(argv)
     duration = a.duration or (10.0 if a.quick else 30.0)
@@ -177,36 +232,48 @@ def main(argv=None) -> int:
     import distributed  # noqa: F401  (imported before any figure: not a sweep's cost)
     import pyarrow.parquet  # noqa: F401
 
+    executors = ("local", "dask") if a.executor == "both" else (a.executor,)
+    if a.repeat < 1:
+        ap.error("--repeat must be >= 1")
     print(f"machine: {machine_line()}; load average {os.getloadavg()[0]:.1f} at the start")
     ceiling = [parallel_ceiling()]
     out = []
     with tempfile.TemporaryDirectory(prefix="rtod-bench-spec-") as d:
         if a.spec in ("e3", "both"):
-            out.append(bench("e3_distance", load_spec(resolve_spec("e3_distance"))))
+            out.append(bench("e3_distance", load_spec(resolve_spec("e3_distance")), executors, a.repeat))
         if a.spec in ("e4", "both"):
             p = _Path(d) / "e4.toml"
             p.write_text(e4_spec_text(duration, a.points, a.seeds))
-            out.append(bench(f"e4_arena {a.points}x{a.seeds} of {duration:g} s", load_spec(p)))
+            out.append(bench(f"e4_arena {a.points}x{a.seeds} of {duration:g} s", load_spec(p), executors, a.repeat))
     ceiling.append(parallel_ceiling())
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
     print()
-    print("| spec | workers | runs (per task) | start-up s | runs wall s | sim s per wall s | "
-          "overhead per run, wall ms | overhead per run, CPU ms | simulation CPU per run ms | "
-          "CPU per worker s | of which Dask s | client + scheduler CPU s |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| spec | executor | workers | runs (per task) | start-up s | runs wall s | sim s per wall s | "
+          "overhead per run, wall ms | overhead per run, CPU ms | all processes' non-simulation CPU per run ms | "
+          "simulation CPU per run ms | CPU per worker s | of which Dask s | client (+ scheduler) CPU s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for b in out:
-        for r in b["rows"]:
-            print(f"| {b['spec']} | {r['workers']} | {r['runs']} ({r['batch']}) | {r['startup_s']:.2f} | "
-                  f"{r['wall_s']:.2f} | {r['sim_s_per_wall_s']:.0f} | {1e3 * r['overhead_per_run_s']:.1f} | "
-                  f"{1e3 * r['cpu_overhead_per_run_s']:.1f} | {1e3 * r['sim_cpu_s'] / r['runs']:.1f} | "
-                  f"{' + '.join(f'{c:.2f}' for c in r['cpu_per_worker_s'])} | "
-                  f"{' + '.join(f'{c:.2f}' for c in r['worker_process_cpu_s'])} | {r['client_cpu_s']:.2f} |")
+        for pr in b["pairs"]:
+            for r in pr["rows"]:
+                print(f"| {b['spec']} | {r['executor']} | {r['workers']} | {r['runs']} ({r['batch']}) | "
+                      f"{r['startup_s']:.2f} | {r['wall_s']:.2f} | {r['sim_s_per_wall_s']:.0f} | "
+                      f"{1e3 * r['overhead_per_run_s']:.1f} | {1e3 * r['cpu_overhead_per_run_s']:.1f} | "
+                      f"{1e3 * r['cpu_overhead_all_per_run_s']:.1f} | {1e3 * r['sim_cpu_s'] / r['runs']:.1f} | "
+                      f"{' + '.join(f'{c:.2f}' for c in r['cpu_per_worker_s'])} | "
+                      f"{' + '.join(f'{c:.2f}' for c in r['worker_process_cpu_s'])} | {r['client_cpu_s']:.2f} |")
     print()
     for b in out:
-        print(f"{b['spec']}: speedup 2 vs 1 worker {b['speedup_wall']:.2f}x wall, {b['speedup_cpu']:.2f}x "
-              f"CPU-normalised, {b['speedup_cpu_decontended']:.2f}x with the contention taken out (the same "
-              f"simulations took {b['contention']:.2f}x the CPU on 2 workers); a rig built per run (before) cost "
-              f"{1e3 * b['fresh_rig_overhead_per_run_s']:.0f} ms of overhead per run")
+        for ex in executors:
+            ps = [pr for pr in b["pairs"] if pr["executor"] == ex]
+            walls = ", ".join(f"{pr['speedup_wall']:.2f}x" for pr in ps)
+            many = f" (median of {len(ps)}: {_median([pr['speedup_wall'] for pr in ps]):.2f}x)" if len(ps) > 1 else ""
+            pr = ps[-1]
+            print(f"{b['spec']}, {ex}: speedup 2 vs 1 worker {walls} wall{many}; last pair {pr['speedup_cpu']:.2f}x "
+                  f"CPU-normalised, {pr['speedup_cpu_decontended']:.2f}x with the contention taken out (the same "
+                  f"simulations took {pr['contention']:.2f}x the CPU on 2 workers)")
+        print(f"{b['spec']}: a rig built per run (before the templates) cost "
+              f"{1e3 * b['fresh_rig_overhead_per_run_s']:.0f} ms of overhead per run; the rows were the same on "
+              f"every executor and worker count")
     print(f"this machine's ceiling: 2 processes of independent CPU work ran {ceiling[0]:.2f}x (before) and "
           f"{ceiling[1]:.2f}x (after) the speed of 1 (2.00x on free cores; any 2-worker speedup above is "
           f"bounded by it)")

@@ -1,6 +1,7 @@
-"""`rtod sweep` on a real Dask LocalCluster (2 workers): results, resume, a
-failing point, a worker that dies, plots; and the spec's errors, before
-anything runs."""
+"""`rtod sweep` on this machine (2 local workers, no Dask) and on a real
+Dask LocalCluster: results (the same rows whichever executor and however
+many workers), resume, progress, a failing point, a worker that dies, plots;
+and the spec's errors, before anything runs."""
 from __future__ import annotations
 
 import json
@@ -59,7 +60,9 @@ def swept(tmp_path_factory):
 def test_sweep_on_a_local_cluster_one_row_per_run(swept):
     spec, out, res = swept
     assert (res.points, res.seeds, res.runs_total, res.runs_run, res.workers) == (8, 2, 16, 16, 2)
-    assert res.batch == 2 and 0 < res.runs_wall_s < res.wall_s and res.startup_s > 0   # 8 tasks of 2 runs
+    assert (res.executor, res.scheduler, res.batch, res.worker_deaths) == ("local", "", 1, 0)
+    assert 0 < res.runs_wall_s < res.wall_s and res.startup_s > 0
+    assert len(res.worker_cpu_s) == 2 and all(c > 0 for c in res.worker_cpu_s)    # both workers ran runs
     t = pq.read_table(out / "results.parquet")
     assert t.column_names == COLUMNS
     rows = t.to_pylist()
@@ -77,6 +80,42 @@ def test_sweep_on_a_local_cluster_one_row_per_run(swept):
             assert 0 < near["reaction_ms"] < mid["reaction_ms"] < 600
             assert near["turns"] == 1 and near["collisions"] == 0 and near["tof_messages"] > 0
     assert res.sim_s == pytest.approx(12 * 1.6)
+
+
+TIMING = ("wall_time_s",)
+
+
+def untimed(rows: list[dict]) -> list[dict]:
+    return sorted(({k: v for k, v in r.items() if k not in TIMING} for r in rows), key=lambda r: r["point_id"])
+
+
+def test_the_rows_are_the_same_whichever_executor_and_however_many_workers(swept, tmp_path):
+    spec, out, _ = swept
+    local2 = untimed(rows_of(out))
+    one = run_sweep(load_spec(spec), tmp_path / "local1", workers=1, progress=False)
+    dask2 = run_sweep(load_spec(spec), tmp_path / "dask2", workers=2, progress=False, executor="dask")
+    assert (one.executor, one.workers, dask2.executor, dask2.workers) == ("local", 1, "dask", 2)
+    assert dask2.scheduler.startswith("tcp://127.0.0.1:") and dask2.batch == 2        # 8 Dask tasks of 2 runs
+    assert untimed(rows_of(tmp_path / "local1")) == local2 == untimed(rows_of(tmp_path / "dask2"))
+    assert sum(1 for r in local2 if r["error"] is None and r["output_spikes"] > 0) == 8
+
+
+def test_progress_on_a_terminal_counts_every_run(tmp_path, monkeypatch):
+    import io
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    err = Tty()
+    monkeypatch.setattr(sys, "stderr", err)
+    spec = write(tmp_path, SPEC.replace("duration_s = 1.6", "duration_s = 0.3"))
+    res = run_sweep(load_spec(spec), tmp_path / "out", workers=2, progress=True)
+    shown = err.getvalue().split("\r")
+    assert shown[1].startswith("sweep spec [") and " 0/16 runs, 0 failed, 0 retried" in shown[1]
+    assert [f" {i}/16 runs" in line for i, line in enumerate(shown[1:])] == [True] * 17     # every run, in order
+    assert shown[-1].startswith("sweep spec [" + "#" * 30 + "] 16/16 runs, 4 failed, 0 retried, ETA 0:00")
+    assert shown[-1].endswith("\n") and res.failed == 4
 
 
 def test_a_point_that_raises_is_a_row_with_its_error(swept):
@@ -137,7 +176,8 @@ def crash_once_then_always(task):
     return run_point(task)
 
 
-def test_a_worker_that_dies_mid_point_is_retried_and_counted(tmp_path, monkeypatch):
+@pytest.mark.parametrize("executor", ["local", "dask"])
+def test_a_worker_that_dies_mid_point_is_retried_and_counted(tmp_path, monkeypatch, executor):
     import cloudpickle
 
     cloudpickle.register_pickle_by_value(sys.modules[__name__])     # the workers cannot import this file
@@ -146,9 +186,10 @@ def test_a_worker_that_dies_mid_point_is_retried_and_counted(tmp_path, monkeypat
                  .replace("-5.0]", "]").replace("duration_s = 1.6", "duration_s = 0.5"))
     try:
         # a task per run (batch=1): the retry counts are per run; in a batched
-        # sweep a task's runs share its count (runner.py)
+        # sweep a task's runs share its count (runner.py). Locally the point
+        # function runs in the worker's template process: it is what dies
         res = run_sweep(load_spec(spec), tmp_path / "out", workers=2, progress=False,
-                        point_fn=crash_once_then_always, batch=1)
+                        point_fn=crash_once_then_always, batch=1, executor=executor)
     finally:
         cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
     rows = {(r["sensor.profile.1.1"], r["links.udp.loss"], r["seed"]): r for r in rows_of(tmp_path / "out")}
@@ -161,6 +202,26 @@ def test_a_worker_that_dies_mid_point_is_retried_and_counted(tmp_path, monkeypat
     # a run that was next in line on a dying worker is rescheduled (and counted) too
     assert res.failed == 1 and res.retried >= 2 and res.reschedules == sum(r["retries"] for r in rows.values())
     assert all(r["retries"] <= 1 for k, r in rows.items() if k != (45.0, 0.0, 2))
+    if executor == "local":          # three worker processes died, each was replaced
+        assert res.worker_deaths == 3 and "died 2 times" in always["error"] and "exit status 3" in always["error"]
+
+
+def test_local_workers_that_die_before_any_run_fail_the_runs_not_hang(tmp_path, monkeypatch):
+    import types
+
+    # a point function from a module only this process has (pickled by
+    # reference): every worker process dies loading it, before any run
+    mod = types.ModuleType("rtod_test_only_in_this_process")
+    exec("from rtod_tools.sweep.point import run_point as point", mod.__dict__)
+    monkeypatch.setitem(sys.modules, mod.__name__, mod)
+    exec("def point(task):\n    return run_point(task)\n", mod.__dict__)
+    mod.point.__module__ = mod.__name__
+    spec = write(tmp_path, SPEC.replace("-5.0]", "]").replace("duration_s = 1.6", "duration_s = 0.3"))
+    res = run_sweep(load_spec(spec), tmp_path / "out", workers=2, progress=False, point_fn=mod.point)
+    rows = rows_of(tmp_path / "out")
+    assert len(rows) == 12 and res.failed == 12 and res.worker_deaths >= 3     # 3 in a row, and those started
+    assert all(r["error"].startswith("TemplateError: the sweep's worker processes die before any run (exit status 1)")
+               for r in rows), rows[0]["error"]
 
 
 @pytest.mark.parametrize("text, words", [

@@ -145,7 +145,8 @@ def run(args: argparse.Namespace) -> int:
               f"({res.runs_run} run now, {res.runs_skipped} already done), {res.failed} with an error, "
               f"{res.retried} retried after a worker died")
         if res.runs_run:
-            print(f"  {res.workers} workers at {res.scheduler}; wall {res.wall_s:.1f} s, "
+            where = f"at {res.scheduler}" if res.scheduler else "on this machine"
+            print(f"  {res.workers} workers {where}; wall {res.wall_s:.1f} s, "
                   f"{res.sim_s:.0f} s simulated ({res.sim_s_per_wall_s} sim s per wall s), "
                   f"{res.mean_run_wall_s} s per run on a worker")
         print(f"  wrote {res.results}")

@@ -1,12 +1,18 @@
-"""Running a sweep on Dask: one task per point, results to Parquet, resumable.
+"""Running a sweep: on this machine or on Dask, results to Parquet, resumable.
 
-- Cluster: a `LocalCluster` of `workers` processes (one thread each: a rig
-  is single-threaded Python) on this machine, or an existing scheduler by
-  address (`tcp://host:8786`); its workers need the rig installed.
+- Where: on this machine (no `scheduler`), `workers` template processes fed
+  one run at a time by this process, without Dask (local.py: the executor
+  with the least CPU beside the runs); with a scheduler's address
+  (`tcp://host:8786`), that Dask cluster's workers (they need the rig
+  installed); `executor="dask"` without an address: a Dask `LocalCluster`
+  of `workers` processes (one thread each: a rig is single-threaded Python).
+  The rows are the same whichever way and however many workers
+  (tools/tests/test_sweep.py).
 - Runs: each worker keeps a warmed template process of the sweep's scenario
   and forks its run processes from it, each serving up to `runs_per_child`
-  runs (warm.py: no firmware modules loaded per run); short runs share a
-  Dask task (`batch` runs per task, see `batch_size`).
+  runs (warm.py: no firmware modules loaded per run). On Dask, short runs
+  share a task (`batch` runs per task, see `batch_size`); locally a worker
+  holds its run and the next, and the rest go to whichever finishes first.
 - Each finished point is appended to `DIR/journal.jsonl` at once (the
   resume record), and `DIR/results.parquet` is written from it at the end
   (also after Ctrl-C): one row per point of the current spec.
@@ -18,7 +24,9 @@
   (running it, or holding it next in line) has Dask reschedule the task, up
   to `retries` times (the scheduler's allowed-failures); the `retries`
   column of its rows is that count (the scheduler's `suspicious` count of
-  the task); past it the rows say KilledWorker.
+  the task); past it the rows say KilledWorker. Locally the same: a worker
+  (template) process that dies takes its running and next run with it, each
+  counted and run again on a new worker (local.py).
 """
 from __future__ import annotations
 
@@ -66,15 +74,19 @@ class SweepResult:
     retried: int = 0                 # runs of this invocation Dask rescheduled after a worker died
     reschedules: int = 0             # the sum of their `retries`
     workers: int = 0
-    scheduler: str = ""
+    executor: str = ""               # "local" (this machine, no Dask) or "dask"
+    scheduler: str = ""              # the Dask scheduler's address ("" locally)
     wall_s: float = 0.0
     sim_s: float = 0.0               # simulated seconds run by this invocation
     sim_s_per_wall_s: float | None = None
     mean_run_wall_s: float | None = None
     startup_s: float = 0.0           # the cluster and the workers' warmed templates (in wall_s)
     runs_wall_s: float = 0.0         # from the first task submitted to the last row (in wall_s)
-    batch: int = 0                   # runs per Dask task
+    runs_cpu_s: float = 0.0          # this process's CPU in that time (with a LocalCluster: its scheduler's too)
+    batch: int = 0                   # runs per Dask task (locally: runs per message, 1)
     runs_per_child: int = 0          # runs per forked run process (warm.py)
+    worker_deaths: int = 0           # local: worker processes that died (each replaced)
+    worker_cpu_s: list = field(default_factory=list)   # local: each worker's CPU in the runs phase
     interrupted: bool = False
     plots: list = field(default_factory=list)
 
@@ -330,19 +342,28 @@ def _warm_workers(c, task: dict) -> None:
         f.release()
 
 
+EXECUTORS = ("local", "dask")
+
+
 def run_sweep(spec: SweepSpec, out: str | Path, workers: int | None = None, scheduler: str | None = None,
               progress: bool = True, retry_failed: bool = False,
               point_fn: Callable[[dict], dict] = run_point,
               connect_timeout_s: float = CONNECT_TIMEOUT_S, max_runs: int | None = None,
-              batch: int | None = None) -> SweepResult:
-    """`batch`: runs per Dask task (default: `batch_size`). The default
-    `point_fn` runs forked from each worker's warmed template (warm.py);
-    another one (a test's) runs in the worker process itself."""
+              batch: int | None = None, executor: str | None = None) -> SweepResult:
+    """`executor`: "local" (the default without `scheduler`) or "dask" (a
+    LocalCluster without `scheduler`). `batch`: runs per Dask task (default:
+    `batch_size`). The default `point_fn` runs forked from each worker's
+    warmed template (warm.py); another one (a test's) runs in the worker
+    process itself (the template, locally)."""
     import uuid
 
-    from .warm import run_batch
     from .spec import DEFAULT_MAX_RUNS
 
+    executor = executor or ("dask" if scheduler else "local")
+    if executor not in EXECUTORS:
+        raise SweepError(f"unknown executor {executor!r} (one of {', '.join(EXECUTORS)})")
+    if executor == "local" and scheduler:
+        raise SweepError("a --scheduler address runs on Dask, not locally")
     points = spec.points(DEFAULT_MAX_RUNS if max_runs is None else max_runs)   # sized before any work
     out = Path(out)
     prepare_out(out)
@@ -354,78 +375,57 @@ def run_sweep(spec: SweepSpec, out: str | Path, workers: int | None = None, sche
                       points=len(points) // len(spec.seeds), seeds=len(spec.seeds), runs_total=len(points),
                       runs_skipped=len(points) - len(todo))
     prog = SweepProgress(f"sweep {spec.path.stem}", len(points), res.runs_skipped, enabled=progress)
-
-    def failed_total() -> int:
-        return sum(1 for pid in ids if pid in done and done[pid].get("error"))
+    n_failed = sum(1 for pid in ids if pid in done and done[pid].get("error"))
 
     t0 = time.perf_counter()
     point_walls = []
     if todo:
-        cl = _Cluster(workers, scheduler, spec.retries, connect_timeout_s)
-        res.scheduler, res.workers = cl.address, cl.n_workers
-        try:
-            from distributed import as_completed
+        # a template per sweep: a worker that outlives this sweep (--scheduler)
+        # does not run the next one on firmware modules loaded before it
+        sweep_id = uuid.uuid4().hex[:12]
+        jp = out / JOURNAL
+        torn = jp.is_file() and jp.stat().st_size > 0 and not jp.read_bytes().endswith(b"\n")
+        n_done = res.runs_skipped
+        journal = jp.open("a", encoding="utf-8")
+        if torn:                   # a run killed mid-line: start on a fresh one
+            journal.write("\n")
 
-            c = cl.client
-            # a template per sweep: a worker that outlives this sweep (--scheduler)
-            # does not run the next one on firmware modules loaded before it
-            sweep_id = uuid.uuid4().hex[:12]
-            res.runs_per_child = runs_per_child(len(todo), res.workers)
-            tasks = [{**task_for(spec, p), "sweep": sweep_id, "runs_per_child": res.runs_per_child} for p in todo]
-            if point_fn is run_point:
-                _warm_workers(c, tasks[0])
-            res.batch = batch or batch_size(len(tasks), spec.base.get("duration_s") or 0.0, res.workers)
-            res.startup_s = round(time.perf_counter() - t0, 3)
-            t_runs = time.perf_counter()
-            by_key = {}
-            futures = []
-            for i in range(0, len(tasks), res.batch):
-                chunk = tasks[i:i + res.batch]
-                f = c.submit(run_batch, chunk, None if point_fn is run_point else point_fn,
-                             key=f"rtod-sweep-{chunk[0]['point_id']}-{len(chunk)}", pure=False,
-                             retries=spec.retries)
-                by_key[f.key] = chunk
-                futures.append(f)
-            n_done = res.runs_skipped
-            prog(n_done, failed_total(), 0)
-            jp = out / JOURNAL
-            torn = jp.is_file() and jp.stat().st_size > 0 and not jp.read_bytes().endswith(b"\n")
-            with jp.open("a", encoding="utf-8") as journal:
-                if torn:                   # a run killed mid-line: start on a fresh one
-                    journal.write("\n")
-                for finished in as_completed(futures).batches():
-                    try:
-                        deaths = c.run_on_scheduler(_suspicious, keys=[f.key for f in finished])
-                    except Exception:  # noqa: BLE001 - a count we cannot read is not a failure
-                        deaths = {}
-                    for f, row in _rows_of(finished, by_key):
-                        row["retries"] = int(deaths.get(f.key, 0))
-                        res.reschedules += row["retries"]
-                        res.retried += 1 if row["retries"] else 0
-                        if row.get("error"):
-                            res.failed_this_run += 1
-                        if row.get("sim_time_s"):
-                            res.sim_s += row["sim_time_s"]
-                        if row.get("wall_time_s") is not None:
-                            point_walls.append(row["wall_time_s"])
-                        done[row["point_id"]] = row
-                        journal.write(json.dumps(row) + "\n")
-                        journal.flush()
-                        res.runs_run += 1
-                        n_done += 1
-                    for f in finished:
-                        f.release()
-                    prog(n_done, failed_total(), res.retried)
-            res.runs_wall_s = round(time.perf_counter() - t_runs, 3)
+        def record(row: dict) -> None:
+            """A finished run: counted, journaled at once."""
+            nonlocal n_done, n_failed
+            res.reschedules += row["retries"]
+            res.retried += 1 if row["retries"] else 0
+            old = done.get(row["point_id"])
+            n_failed += bool(row.get("error")) - bool(old and old.get("error"))
+            if row.get("error"):
+                res.failed_this_run += 1
+            if row.get("sim_time_s"):
+                res.sim_s += row["sim_time_s"]
+            if row.get("wall_time_s") is not None:
+                point_walls.append(row["wall_time_s"])
+            done[row["point_id"]] = row
+            journal.write(json.dumps(row) + "\n")
+            journal.flush()
+            res.runs_run += 1
+            n_done += 1
+
+        try:
+            if executor == "local":
+                _run_local(spec, res, todo, sweep_id, workers, point_fn, record,
+                           lambda: prog(n_done, n_failed, res.retried), t0)
+            else:
+                _run_dask(spec, res, todo, sweep_id, workers, scheduler, point_fn, batch, connect_timeout_s,
+                          record, lambda: prog(n_done, n_failed, res.retried), t0)
         except KeyboardInterrupt:
             res.interrupted = True
         finally:
             prog.close()
-            cl.close()
+            journal.close()
+    res.executor = executor
     res.wall_s = round(time.perf_counter() - t0, 3)
     rows = [done[p.point_id] for p in points if p.point_id in done]
     write_results(spec, out, rows)
-    res.failed = failed_total()
+    res.failed = sum(1 for pid in ids if pid in done and done[pid].get("error"))
     res.sim_s = round(res.sim_s, 3)
     if res.runs_run and res.wall_s > 0:
         res.sim_s_per_wall_s = round(res.sim_s / res.wall_s, 2)
@@ -436,6 +436,78 @@ def run_sweep(spec: SweepSpec, out: str | Path, workers: int | None = None, sche
     if res.interrupted:
         raise KeyboardInterrupt
     return res
+
+
+def _run_local(spec, res, todo, sweep_id, workers, point_fn, record, show, t0) -> None:
+    """This machine, no Dask (local.py)."""
+    from .local import LocalPool
+
+    n = max(1, min(workers or os.cpu_count() or 1, len(todo)))     # no worker without a run
+    res.workers, res.batch = n, 1
+    res.runs_per_child = runs_per_child(len(todo), n)
+    tasks = [{**task_for(spec, p), "sweep": sweep_id, "runs_per_child": res.runs_per_child} for p in todo]
+    pool = LocalPool(tasks[0], n, point_fn)
+    try:
+        pool.wait_warm()
+        res.startup_s = round(time.perf_counter() - t0, 3)
+        t_runs, c_runs = time.perf_counter(), time.process_time()
+        show()
+
+        def on_row(row):
+            record(row)
+            show()
+        pool.run(tasks, spec.retries, on_row)
+        res.runs_wall_s = round(time.perf_counter() - t_runs, 3)
+        res.runs_cpu_s = round(time.process_time() - c_runs, 4)
+        res.worker_deaths = pool.deaths
+        res.worker_cpu_s = [None if c is None else round(c, 4) for c in pool.cpu_s()]
+    finally:
+        pool.close()
+
+
+def _run_dask(spec, res, todo, sweep_id, workers, scheduler, point_fn, batch, connect_timeout_s,
+              record, show, t0) -> None:
+    """A Dask cluster: a LocalCluster, or the one at `scheduler`."""
+    from .warm import run_batch
+
+    cl = _Cluster(workers, scheduler, spec.retries, connect_timeout_s)
+    res.scheduler, res.workers = cl.address, cl.n_workers
+    try:
+        from distributed import as_completed
+
+        c = cl.client
+        res.runs_per_child = runs_per_child(len(todo), res.workers)
+        tasks = [{**task_for(spec, p), "sweep": sweep_id, "runs_per_child": res.runs_per_child} for p in todo]
+        if point_fn is run_point:
+            _warm_workers(c, tasks[0])
+        res.batch = batch or batch_size(len(tasks), spec.base.get("duration_s") or 0.0, res.workers)
+        res.startup_s = round(time.perf_counter() - t0, 3)
+        t_runs, c_runs = time.perf_counter(), time.process_time()
+        by_key = {}
+        futures = []
+        for i in range(0, len(tasks), res.batch):
+            chunk = tasks[i:i + res.batch]
+            f = c.submit(run_batch, chunk, None if point_fn is run_point else point_fn,
+                         key=f"rtod-sweep-{chunk[0]['point_id']}-{len(chunk)}", pure=False,
+                         retries=spec.retries)
+            by_key[f.key] = chunk
+            futures.append(f)
+        show()
+        for finished in as_completed(futures).batches():
+            try:
+                deaths = c.run_on_scheduler(_suspicious, keys=[f.key for f in finished])
+            except Exception:  # noqa: BLE001 - a count we cannot read is not a failure
+                deaths = {}
+            for f, row in _rows_of(finished, by_key):
+                row["retries"] = int(deaths.get(f.key, 0))
+                record(row)
+            for f in finished:
+                f.release()
+            show()
+        res.runs_wall_s = round(time.perf_counter() - t_runs, 3)
+        res.runs_cpu_s = round(time.process_time() - c_runs, 4)
+    finally:
+        cl.close()
 
 
 def _rows_of(futures, by_key):

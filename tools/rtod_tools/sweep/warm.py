@@ -45,6 +45,8 @@ from .point import empty_row, run_point
 WARM_S = 0.2          # virtual seconds of the warm-up run in the template
 RUNS_PER_CHILD = 8    # the most runs one forked process serves (runner.runs_per_child)
 _base_scenario = None  # (base, source, its Scenario): the template's, built once (warm)
+_warm_base: tuple = ()  # (base, source) the template warmed with: a task without "base" runs on it
+_point_fn = None       # a point function other than run_point (a test's): runs in the template itself
 _runs_per_child = 1    # this template's (warm)
 _child = None          # the template's run process now serving (_Child), or None
 _serve_fds: tuple = ()  # the template's own pipes to its worker (serve): a run process closes them
@@ -71,6 +73,36 @@ def _recv(f):
     if len(data) < n:
         return None
     return pickle.loads(data)
+
+
+def _read_exact(fd: int, n: int) -> bytes | None:
+    """n bytes from a raw fd, or None at its end: never more than asked (a
+    reader that select()s on the fd must find the next message there, not
+    in a buffer)."""
+    parts, left = [], n
+    while left:
+        b = os.read(fd, left)
+        if not b:
+            return None
+        parts.append(b)
+        left -= len(b)
+    return b"".join(parts)
+
+
+def _recv_fd(fd: int):
+    head = _read_exact(fd, _HEADER.size)
+    if head is None:
+        return None
+    data = _read_exact(fd, _HEADER.unpack(head)[0])
+    return None if data is None else pickle.loads(data)
+
+
+def _with_base(task: dict) -> dict:
+    """A task sent without its scenario data (the local executor's: every
+    run of a sweep has the same) gets the template's."""
+    if "base" in task or not _warm_base:
+        return task
+    return {**task, "base": _warm_base[0], "source": _warm_base[1]}
 
 
 def _read_all(fd: int) -> bytes:
@@ -106,10 +138,11 @@ def warm(base: dict, source: str, runs_per_child: int = 1) -> dict:
     from rtod_tools.cosim import LockstepRig
     from rtod_emu.scenario import Scenario
 
-    global _base_scenario, _runs_per_child
+    global _base_scenario, _runs_per_child, _warm_base
     t0 = time.perf_counter()
     before = board.loads.copy()
     _base_scenario = None
+    _warm_base = (base, source)
     _runs_per_child = max(1, int(runs_per_child))
     try:
         scn = Scenario.from_dict(base, source)
@@ -158,6 +191,7 @@ def _child_main(cmd_fd: int, reply_fd: int, point_fn, runs: int, t_fork: float) 
                 task = _recv(cmd)
                 if task is None:
                     break
+                task = _with_base(task)
                 pooled = _pooled()
                 if point_fn is run_point and _base_scenario and _base_scenario[:2] == (task["base"], task["source"]):
                     row = run_point(task, _base_scenario[2])
@@ -263,8 +297,11 @@ def fork_run(task: dict, point_fn=run_point) -> dict:
 
 def serve(cmd_fd: int, reply_fd: int) -> int:
     """The template's loop: ("warm", base, source, runs_per_child) once, then
-    ("runs", tasks) per batch, until the worker closes the pipe."""
-    global _serve_fds
+    ("runs", tasks) per batch, until the worker closes the pipe. ("fn",
+    pickled function): the runs after it call that function here, in this
+    process, instead of forking (a test's point function, as a Dask worker
+    runs one in itself)."""
+    global _serve_fds, _point_fn
     _serve_fds = (cmd_fd, reply_fd)
     try:
         with os.fdopen(cmd_fd, "rb") as cmd, os.fdopen(reply_fd, "wb") as reply:
@@ -276,7 +313,13 @@ def serve(cmd_fd: int, reply_fd: int) -> int:
                 if op == "warm":
                     _send(reply, ("warm", warm(*msg[1:])))
                 elif op == "runs":                 # a batch: one message each way
-                    _send(reply, ("rows", [run_forked(task) for task in msg[1]]))
+                    if _point_fn is not None:
+                        _send(reply, ("rows", [_point_fn(_with_base(task)) for task in msg[1]]))
+                    else:
+                        _send(reply, ("rows", [run_forked(task) for task in msg[1]]))
+                elif op == "fn":
+                    _point_fn = pickle.loads(msg[1])
+                    _send(reply, ("fn", None))
                 elif op == "cpu":                  # this process and its run processes, CPU seconds
                     _end_child()                   # (a living process's CPU is not in children_*)
                     t = os.times()
@@ -289,9 +332,11 @@ def serve(cmd_fd: int, reply_fd: int) -> int:
 
 # ---------------------------------------------------------------- the worker's side
 class Template:
-    """A template process for one (scenario data, source) on this worker."""
+    """A template process for one (scenario data, source) on this worker.
+    `wait=False`: the warm-up is asked for, not waited for (its reply is the
+    first `take()`; the local executor starts every worker's at once)."""
 
-    def __init__(self, base: dict, source: str, runs_per_child: int = 1):
+    def __init__(self, base: dict, source: str, runs_per_child: int = 1, wait: bool = True):
         cmd_r, cmd_w = os.pipe()
         rep_r, rep_w = os.pipe()
         try:
@@ -304,17 +349,35 @@ class Template:
             os.close(cmd_r)
             os.close(rep_w)
         self._cmd = os.fdopen(cmd_w, "wb")
-        self._reply = os.fdopen(rep_r, "rb")
+        self._reply = rep_r                 # read raw (_recv_fd): nothing read ahead of a select()
         self._lock = threading.Lock()
-        self.info = self._ask(("warm", base, source, runs_per_child))
+        self.info = None
+        if wait:
+            self.info = self._ask(("warm", base, source, runs_per_child))
+        else:
+            self.post(("warm", base, source, runs_per_child))
+
+    def fileno(self) -> int:
+        return self._reply
+
+    def post(self, msg) -> bool:
+        """Send a request without waiting for its reply; False if the process is gone."""
+        try:
+            _send(self._cmd, msg)
+            return True
+        except (BrokenPipeError, OSError, ValueError):
+            return False
+
+    def take(self):
+        """The next reply (in the order of the requests), or None: the process ended."""
+        try:
+            return _recv_fd(self._reply)
+        except (OSError, EOFError, pickle.UnpicklingError):
+            return None
 
     def _ask(self, msg):
         with self._lock:
-            try:
-                _send(self._cmd, msg)
-                got = _recv(self._reply)
-            except (BrokenPipeError, OSError):
-                got = None
+            got = self.take() if self.post(msg) else None
         if got is None:
             code = self.proc.poll()
             raise TemplateError(f"the sweep's template process died ({'running' if code is None else code})")
@@ -330,11 +393,13 @@ class Template:
         return self._ask(("cpu",))
 
     def close(self) -> None:
-        for f in (self._cmd, self._reply):
-            try:
-                f.close()
-            except OSError:
-                pass
+        try:
+            self._cmd.close()
+        except OSError:
+            pass
+        if self._reply is not None:
+            os.close(self._reply)
+            self._reply = None
         try:
             self.proc.wait(timeout=10)
         except subprocess.TimeoutExpired:
@@ -417,5 +482,15 @@ def run_batch(tasks: list[dict], point_fn=None) -> list[dict]:
     return out
 
 
+def _main(argv) -> int:
+    try:
+        return serve(int(argv[1]), int(argv[2]))
+    except (BrokenPipeError, KeyboardInterrupt):
+        # the worker went away (ended, or Ctrl-C reached the whole process
+        # group): nothing to tell, and nobody to tell it to
+        sys.stderr.flush()
+        os._exit(0)
+
+
 if __name__ == "__main__":
-    sys.exit(serve(int(sys.argv[1]), int(sys.argv[2])))
+    sys.exit(_main(sys.argv))

@@ -1,0 +1,210 @@
+"""A sweep on this machine without Dask: `workers` template processes
+(warm.py), and this process handing them runs one at a time as they finish.
+
+Why not a LocalCluster: a sweep's runs got cheap (an E3 run is ~6 ms of
+CPU, an E4 run of 30 s ~30 ms), and on the 2 cores they run on, Dask's
+client, scheduler and worker event loops (and a scheduler round trip per
+task, which is why short runs had to share tasks and so lost balancing)
+took CPU and wall time beside them: 2 workers made 1.5-1.6x one. Here the
+runs phase is this process asleep in select() on the workers' pipes, woken
+once per finished run to write its row and send the next one.
+
+- A worker is a template process (warm.Template: the scenario imported,
+  built and run once, firmware copies preloaded) forking the processes its
+  runs run in, as on a Dask worker; a custom point function (a test's) runs
+  in the template itself, as a Dask worker runs one in itself.
+- Balancing: every worker holds its running run and the next one (so it
+  never waits for this process between runs); the rest stay here and go to
+  whichever worker finishes first. A long run delays only itself.
+- A run is sent without the scenario's data (a template has it already):
+  one small pickle each way per run.
+- A worker process that dies (the OOM killer; a point function that exits)
+  takes its running and its next run with it: each is counted (`retries`)
+  and run again on a new worker, up to `retries` times, then it is a row
+  with `KilledWorker: ...`, as on Dask. A run that was on a dying worker
+  runs with nothing queued behind it from then on, so that a run which
+  kills every worker it runs on does not take others with it again.
+"""
+from __future__ import annotations
+
+import select
+import signal
+from collections import deque
+from typing import Callable
+
+from .point import empty_row, run_point
+from .warm import Template
+
+DEPTH = 2                 # runs a worker holds: the one it runs and the next
+START_DEATHS = 3          # worker processes in a row that die in their warm-up: the sweep's runs fail
+
+
+def _slim(task: dict) -> dict:
+    return {k: v for k, v in task.items() if k not in ("base", "source")}
+
+
+class _Worker:
+    def __init__(self, first: dict, fn_bytes: bytes | None):
+        self.tpl = Template(first["base"], first["source"], first.get("runs_per_child", 1), wait=False)
+        self.expect: deque = deque(["warm"])        # what each reply answers, in order
+        self.held: deque = deque()                  # the runs sent to it, oldest first
+        self.ran = 0                                # rows it returned
+        if fn_bytes is not None:
+            self.tpl.post(("fn", fn_bytes))
+            self.expect.append("fn")
+
+    def fileno(self) -> int:
+        return self.tpl.fileno()
+
+    def send(self, task: dict) -> bool:
+        self.held.append(task)
+        self.expect.append(task)
+        return self.tpl.post(("runs", [_slim(task)]))
+
+    @property
+    def warming(self) -> bool:
+        return bool(self.expect) and not isinstance(self.expect[0], dict)
+
+    def end(self) -> str:
+        """Reap a dead worker: its exit as text."""
+        self.tpl.close()
+        code = self.tpl.proc.returncode
+        if code is not None and code < 0:
+            try:
+                return f"killed by {signal.Signals(-code).name}"
+            except ValueError:
+                return f"killed by signal {-code}"
+        return f"exit status {code}"
+
+    def cpu_s(self) -> float | None:
+        """CPU seconds of its template and the runs it forked, since its start-up."""
+        if self.expect or not self.tpl.post(("cpu",)):
+            return None
+        got = self.tpl.take()
+        if got is None:
+            return None
+        return got[1] - (self.tpl.info or {}).get("startup_cpu_s", 0.0)
+
+
+class LocalPool:
+    """`workers` template processes for one sweep's tasks (every task has the
+    same "base" and "source")."""
+
+    def __init__(self, first_task: dict, workers: int, point_fn: Callable[[dict], dict] = run_point):
+        self.first = first_task
+        self.fn_bytes = None
+        if point_fn is not run_point:
+            import cloudpickle          # a test's function, by value when its module asks for it
+
+            self.fn_bytes = cloudpickle.dumps(point_fn)
+        self.pending: deque = deque()   # runs not sent to a worker yet
+        self.suspicious: dict[str, int] = {}    # point_id -> worker deaths while a worker held it
+        self.killed: list[dict] = []    # rows made here (past `retries`), not yet handed on
+        self.retries = 0
+        self.start_deaths = 0
+        self.broken = ""                # why no worker can start (START_DEATHS of them died before a run)
+        self.deaths = 0                 # worker processes that died (each replaced)
+        self.workers = [_Worker(first_task, self.fn_bytes) for _ in range(max(1, workers))]
+
+    def wait_warm(self) -> None:
+        """Every worker's warm-up reply (start-up, before the first run is sent)."""
+        for w in list(self.workers):
+            while w.warming:
+                if not self._take(w, None):
+                    break
+
+    def _take(self, w: _Worker, on_row) -> bool:
+        """One reply of worker w; False if it died (it is replaced)."""
+        got = w.tpl.take()
+        if got is None:
+            self._died(w)
+            return False
+        what = w.expect.popleft()
+        if isinstance(what, dict):
+            w.held.popleft()
+            w.ran += 1
+            for row in got[1]:
+                row["retries"] = self.suspicious.get(row["point_id"], 0)
+                on_row(row)
+            return True
+        if what == "warm":
+            w.tpl.info = got[1]
+        if not w.warming:
+            self.start_deaths = 0       # a worker that starts: the ones before died of something passing
+        return True
+
+    def _died(self, w: _Worker) -> None:
+        how = w.end()
+        self.deaths += 1
+        self.workers.remove(w)
+        if w.warming:                   # in its warm-up: the runs behind it never started
+            self.start_deaths += 1
+            self.pending.extendleft(reversed(w.held))
+            w.held.clear()
+        for task in reversed(w.held):
+            pid = task["point_id"]
+            n = self.suspicious[pid] = self.suspicious.get(pid, 0) + 1
+            if n > self.retries:
+                row = empty_row(task)
+                row["error"] = (f"KilledWorker: the run's worker process died {n} times while holding it "
+                                f"(the last: {how})")
+                row["retries"] = n
+                self.killed.append(row)
+            else:
+                self.pending.appendleft(task)
+        if self.start_deaths >= START_DEATHS:
+            self.broken = f"TemplateError: the sweep's worker processes die before any run ({how})"
+            self._fail_pending()
+        else:
+            self.workers.append(_Worker(self.first, self.fn_bytes))
+
+    def _fail_pending(self) -> None:
+        for task in self.pending:
+            row = empty_row(task)
+            row["error"] = self.broken
+            row["retries"] = self.suspicious.get(task["point_id"], 0)
+            self.killed.append(row)
+        self.pending.clear()
+
+    def _fill(self, w: _Worker) -> None:
+        while self.pending and len(w.held) < DEPTH:
+            nxt = self.pending[0]
+            # a run that was on a dying worker: nothing beside it on its worker
+            if w.held and (self.suspicious.get(nxt["point_id"]) or self.suspicious.get(w.held[-1]["point_id"])):
+                return
+            self.pending.popleft()
+            if not w.send(nxt):
+                return                  # it died: its reply pipe says so at the next select
+
+    def run(self, tasks: list[dict], retries: int, on_row: Callable[[dict], None]) -> None:
+        """Every task's row to on_row(row), in the order they finish (`retries`
+        set: the times a worker died holding the run)."""
+        self.pending = deque(tasks)
+        self.retries = retries
+        if self.broken:
+            self._fail_pending()
+        while True:
+            for row in self.killed:
+                on_row(row)
+            self.killed.clear()
+            for w in self.workers:
+                self._fill(w)           # a new worker's runs wait behind its warm-up, in its pipe
+            busy = [w for w in self.workers if w.expect]
+            if not busy:
+                if self.killed:
+                    continue
+                assert not self.pending, "runs left and no worker to run them"
+                return
+            ready, _, _ = select.select(busy, [], [])
+            for w in ready:
+                self._take(w, on_row)
+
+    def cpu_s(self) -> list[float | None]:
+        """Per worker: its CPU (template and run processes) since its start-up."""
+        return [w.cpu_s() for w in self.workers]
+
+    def close(self) -> None:
+        for w in self.workers:
+            w.tpl.close()
+        self.workers = []
+
