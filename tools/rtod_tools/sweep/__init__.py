@@ -1,6 +1,6 @@
 """`rtod sweep`: one lockstep rig per point of a grid (scenario keys x
-seeds) on Dask, results in Parquet, plots from `rtod sweep plot`
-(docs/sweeps.md).
+seeds) on this machine's worker processes or a Dask cluster, results in
+Parquet, plots from `rtod sweep plot` (docs/sweeps.md).
 
     rtod sweep SPEC.toml --out DIR [--workers N | --scheduler ADDRESS] [--json] [--retry-failed]
     rtod sweep plot DIR [--metric M --x KEY [--y KEY] --agg mean|median|min|max|rate] [--json]
@@ -42,9 +42,9 @@ def resolve_spec(name_or_path: str) -> Path:
 
 def register(sub) -> None:
     p = sub.add_parser(
-        "sweep", help="run a scenario over a grid of settings and seeds on Dask; plot the results",
-        description="rtod sweep SPEC.toml --out DIR: one lockstep run per point (grid x seeds) on a Dask "
-                    "LocalCluster (or --scheduler ADDRESS); DIR/results.parquet, resumable. "
+        "sweep", help="run a scenario over a grid of settings and seeds, here or on Dask; plot the results",
+        description="rtod sweep SPEC.toml --out DIR: one lockstep run per point (grid x seeds) on this "
+                    "machine's worker processes (or a Dask cluster: --scheduler ADDRESS); DIR/results.parquet, resumable. "
                     "rtod sweep plot DIR: heatmaps/curves of a metric into DIR. Specs: docs/sweeps.md; "
                     f"shipped: {', '.join(shipped_specs()) or 'none'}.",
         usage="rtod sweep SPEC --out DIR [--workers N | --scheduler ADDRESS] [--json] [--retry-failed]\n"
@@ -54,7 +54,7 @@ def register(sub) -> None:
     p.add_argument("dir", nargs="?", help=argparse.SUPPRESS)
     p.add_argument("--out", help="results folder (results.parquet, journal.jsonl, summary.json)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--workers", type=int, help="LocalCluster worker processes (default: the machine's cores)")
+    g.add_argument("--workers", type=int, help="worker processes on this machine (default: the machine's cores)")
     g.add_argument("--scheduler", help="an existing Dask scheduler, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--duration", type=float, metavar="S",
                    help="run each point for S seconds instead of the spec's duration (a quick check)")

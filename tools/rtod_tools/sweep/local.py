@@ -15,7 +15,9 @@ once per finished run to write its row and send the next one.
   in the template itself, as a Dask worker runs one in itself.
 - Balancing: every worker holds its running run and the next one (so it
   never waits for this process between runs); the rest stay here and go to
-  whichever worker finishes first. A long run delays only itself.
+  whichever worker finishes first. The last runs (no more left than
+  workers) go one at a time, to the first worker free: a long run delays
+  only itself.
 - A run is sent without the scenario's data (a template has it already):
   one small pickle each way per run.
 - A worker process that dies (the OOM killer; a point function that exits)
@@ -169,9 +171,15 @@ class LocalPool:
     def _fill(self, w: _Worker) -> None:
         while self.pending and len(w.held) < DEPTH:
             nxt = self.pending[0]
-            # a run that was on a dying worker: nothing beside it on its worker
-            if w.held and (self.suspicious.get(nxt["point_id"]) or self.suspicious.get(w.held[-1]["point_id"])):
-                return
+            if w.held:
+                # near the end, a run held behind another could wait there
+                # while a worker that finishes first has nothing: the last
+                # runs go one at a time to whichever worker is free
+                if len(self.pending) <= len(self.workers):
+                    return
+                # a run that was on a dying worker: nothing beside it on its worker
+                if self.suspicious.get(nxt["point_id"]) or self.suspicious.get(w.held[-1]["point_id"]):
+                    return
             self.pending.popleft()
             if not w.send(nxt):
                 return                  # it died: its reply pipe says so at the next select
