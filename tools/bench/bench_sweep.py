@@ -1,19 +1,21 @@
 #!/usr/bin/env python3
-"""`rtod sweep` scaling: the same spec on a LocalCluster of 1 and of 2
-workers, in one run, beside the old way (a rig and its firmware modules
-built per run, serially); per-run overhead and the speedup of 2 workers
-over 1, by wall clock and CPU-time normalised. Prints figures; asserts
-nothing.
+"""`rtod sweep` scaling: the same spec on 1 and on 2 workers, in one run,
+on this machine's executor (`rtod sweep`'s) and on a Dask LocalCluster,
+beside the old way (a rig and its firmware modules built per run,
+serially); per-run overhead and the speedup of 2 workers over 1, by wall
+clock and CPU-time normalised. Prints figures; asserts nothing but that
+every executor and worker count gave the same rows.
 
-    python3 tools/bench/bench_sweep.py [--quick] [--spec e3|e4|both] [--duration S] [--points N] [--seeds K] [--json FILE]
+    python3 tools/bench/bench_sweep.py [--quick] [--spec e3|e4|both] [--executor local|dask|both] [--repeat N]
+                                       [--duration S] [--points N] [--seeds K] [--json FILE]
 
 Specs: e3 is the shipped `e3_distance` (19 distances x 2 seeds = 38 runs
 of 3 s); e4 is `e4_arena` at `--points` wheel speeds x `--seeds` seeds
 (default 8 x 2 = 16 runs of `--duration` s, 30; `--quick`: 10).
 
-Figures, per spec and cluster size (start-up is the cluster's and the
-workers' warmed templates, paid once per sweep; the rest is the runs phase,
-first task submitted to last row):
+Figures, per spec, executor and worker count (start-up is the cluster's
+and the workers' warmed templates, paid once per sweep; the rest is the
+runs phase, first run sent to last row):
 - wall s: the runs phase; sim s per wall s; start-up s.
 - overhead per run, wall: (workers x runs-phase wall - sum of the runs'
   simulation wall) / runs: everything but simulating (fork, the rig's
@@ -23,9 +25,10 @@ first task submitted to last row):
   metrics and exit, minus the simulation's CPU), not moved much by other
   jobs on the machine. The Dask worker processes' CPU (their event loops,
   heartbeats, the tasks' pickles: mostly proportional to wall time, so
-  inflated on a loaded machine) and this process's (the client, the
-  scheduler, the journal and Parquet: mostly per sweep) are columns of
-  their own.
+  inflated on a loaded machine) and this process's in the runs phase (the
+  client, the scheduler, the journal; locally: handing out runs, the
+  journal) are columns of their own; "all processes' non-simulation CPU"
+  is every process's CPU in the runs phase but the simulations', per run.
 - speedup 2 vs 1: wall (noise on a loaded machine) and CPU-normalised: a
   sweep's wall on free cores estimated from its CPU as max(busiest
   worker's CPU, all CPU / cores), 1 worker's over 2 workers'. On a loaded
@@ -33,10 +36,16 @@ first task submitted to last row):
   (shared caches, SMT siblings): "with the contention taken out" divides
   the 2-worker estimate by that factor (the runs' simulation CPU, 2 workers
   over 1). At low load all three agree; the wall figure is the one to quote.
-- this machine's ceiling, before and after: 2 processes of independent
-  pure-CPU work against 1, the most any 2-worker speedup can be here and now
-  (2.00x on free cores; on a shared machine the kernel's autogroup gives this
-  session a fair share of the cores, not one per process).
+- this machine's ceiling, before and after, and before each pair: 2
+  processes of independent pure-CPU work against 1, the most any 2-worker
+  speedup can be here and now (2.00x on free cores; on a shared machine the
+  kernel's autogroup gives this session a fair share of the cores, not one
+  per process).
+- executors (`--executor`, default both, interleaved): `local` is what
+  `rtod sweep` runs without `--scheduler` (its own worker processes, no
+  Dask: sweep/local.py), `dask` a Dask LocalCluster (`run_sweep(executor=
+  "dask")`, main's way before round 4). The rows must be the same for every
+  executor and worker count (asserted).
 """
 from __future__ import annotations
 
@@ -180,13 +189,16 @@ def parallel_ceiling(n: int = 6_000_000) -> float:
 
 
 def pair(spec, executor: str) -> dict:
-    """1 worker, then 2, one right after the other: their speedup."""
+    """1 worker, then 2, one right after the other: their speedup, and the
+    machine's ceiling measured just before (on a shared machine it moves
+    within minutes: a speedup is read against the ceiling of its minute)."""
+    ceiling = parallel_ceiling(3_000_000)
     one, two = cluster(spec, 1, executor), cluster(spec, 2, executor)
     assert one["rows"] == two["rows"], f"{executor}: 1 and 2 workers gave different rows"
     # the same simulations cost more CPU when both cores are busy on a loaded
     # machine (caches, SMT): their CPU ratio is that contention, taken out
     contention = two["sim_cpu_s"] / one["sim_cpu_s"]
-    return {"executor": executor, "rows": [one, two],
+    return {"executor": executor, "rows": [one, two], "ceiling": ceiling,
             "speedup_wall": one["wall_s"] / two["wall_s"],
             "speedup_cpu": one["cpu_wall_estimate_s"] / two["cpu_wall_estimate_s"],
             "contention": contention,
@@ -265,7 +277,7 @@ def main(argv=None) -> int:
     for b in out:
         for ex in executors:
             ps = [pr for pr in b["pairs"] if pr["executor"] == ex]
-            walls = ", ".join(f"{pr['speedup_wall']:.2f}x" for pr in ps)
+            walls = ", ".join(f"{pr['speedup_wall']:.2f}x (ceiling {pr['ceiling']:.2f}x)" for pr in ps)
             many = f" (median of {len(ps)}: {_median([pr['speedup_wall'] for pr in ps]):.2f}x)" if len(ps) > 1 else ""
             pr = ps[-1]
             print(f"{b['spec']}, {ex}: speedup 2 vs 1 worker {walls} wall{many}; last pair {pr['speedup_cpu']:.2f}x "
