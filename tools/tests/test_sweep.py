@@ -206,6 +206,41 @@ def test_a_worker_that_dies_mid_point_is_retried_and_counted(tmp_path, monkeypat
         assert res.worker_deaths == 3 and "died 2 times" in always["error"] and "exit status 3" in always["error"]
 
 
+def slow_first_point(task):
+    """One run that takes 2 s of wall clock, the others none: which worker
+    process ran each (locally a point function runs in the worker)."""
+    import time
+
+    from rtod_tools.sweep.point import empty_row
+
+    if task["values"]["sensor.profile.1.1"] == 15.0 and task["values"]["links.udp.loss"] == 0.0 and task["seed"] == 1:
+        time.sleep(2.0)
+    row = empty_row(task)
+    row["turns"] = os.getpid()
+    return row
+
+
+def test_local_runs_go_to_whichever_worker_is_free(tmp_path):
+    import cloudpickle
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    spec = write(tmp_path, SPEC.replace("-5.0]", "]"))
+    try:
+        run_sweep(load_spec(spec), tmp_path / "out", workers=2, progress=False, point_fn=slow_first_point)
+    finally:
+        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+    by_worker: dict = {}
+    for r in rows_of(tmp_path / "out"):
+        by_worker.setdefault(r["turns"], []).append(r)
+    assert len(by_worker) == 2
+    slow, fast = sorted(by_worker.values(), key=len)
+    # the slow run's worker ran it and at most the one run it held next; the
+    # other worker ran the other 10 or 11 of the 12 meanwhile
+    assert len(slow) <= 2 and any(r["sensor.profile.1.1"] == 15.0 and r["seed"] == 1 and
+                                  r["links.udp.loss"] == 0.0 for r in slow)
+    assert len(fast) >= 10
+
+
 def test_local_workers_that_die_before_any_run_fail_the_runs_not_hang(tmp_path, monkeypatch):
     import types
 
