@@ -322,8 +322,8 @@ def serve(cmd_fd: int, reply_fd: int) -> int:
                     _send(reply, ("fn", None))
                 elif op == "cpu":                  # this process and its run processes, CPU seconds
                     _end_child()                   # (a living process's CPU is not in children_*)
-                    t = os.times()
-                    _send(reply, ("cpu", t.user + t.system + t.children_user + t.children_system))
+                    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+                    _send(reply, ("cpu", me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime))   # (us, not os.times()'s 10 ms)
                 else:
                     _send(reply, ("error", f"unknown request {op!r}"))
     finally:
