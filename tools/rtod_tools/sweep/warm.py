@@ -155,12 +155,19 @@ def warm(base: dict, source: str, runs_per_child: int = 1) -> dict:
     _base_scenario = (base, source, Scenario.from_dict(base, source))
     need = board.loads - before
     for (image, module_file), n in need.items():
-        board.preload(image, module_file, n * _runs_per_child)
+        # + one set for the first run process's warm-up run (_prewarm)
+        board.preload(image, module_file, n * (_runs_per_child + 1))
     # what is here now stays for every fork: out of the collector's sight, so
     # a run's collections do not write to (and copy) every page of it
     del rig
     gc.collect()
     gc.freeze()
+    # the first run process, forked and warmed now, in the start-up: the
+    # sweep's first runs do not wait for a fork and its first run's
+    # copy-on-write faults (later run processes are forked as runs need them)
+    global _child
+    _end_child()
+    _child = _Child(run_point, _runs_per_child, prewarm=True)
     return {"preloaded": {f"{i}{'' if m is None else ' (' + m + ')'}": n for (i, m), n in need.items()},
             "runs_per_child": _runs_per_child, "warm_s": time.perf_counter() - t0, "error": None,
             # this process's CPU so far (start, imports, the warm-up, the preloads): what runs do not pay
@@ -178,15 +185,33 @@ def _cpu_s() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def _child_main(cmd_fd: int, reply_fd: int, point_fn, runs: int, t_fork: float) -> None:
+def _prewarm() -> None:
+    """A short run of the template's scenario in a new run process, on the
+    extra set of firmware copies the template preloaded for it: the pages
+    a run writes to (the objects its code paths touch) become this
+    process's own before its first real run, which then faults as little
+    as a second run in a process does. A run after another in the same
+    process is the run on a fresh rig (tools/tests/test_sweep_warm.py)."""
+    if _base_scenario is None:
+        return
+    from rtod_tools.cosim import LockstepRig
+
+    scn = _base_scenario[2].with_overrides()
+    rig = LockstepRig(scn, trace=False)
+    rig.run(duration_s=min(WARM_S, scn.duration_s))
+
+
+def _child_main(cmd_fd: int, reply_fd: int, point_fn, runs: int, t_fork: float, prewarm: bool = False) -> None:
     """A run process: up to `runs` tasks from cmd_fd, a row each to reply_fd."""
     code = 0
     try:
         forked = time.perf_counter() - t_fork
         for fd in _serve_fds:      # the worker must see its template's pipes close with the template
             os.close(fd)
+        if prewarm:
+            _prewarm()
         with os.fdopen(cmd_fd, "rb") as cmd, os.fdopen(reply_fd, "wb") as reply:
-            cpu_before = 0.0                     # a fork starts with no CPU time of its own
+            cpu_before = _cpu_s() if prewarm else 0.0     # a fork starts with no CPU time of its own
             for i in range(runs):
                 task = _recv(cmd)
                 if task is None:
@@ -214,7 +239,7 @@ def _child_main(cmd_fd: int, reply_fd: int, point_fn, runs: int, t_fork: float) 
 class _Child:
     """A forked run process and the template's ends of its pipes."""
 
-    def __init__(self, point_fn=run_point, runs: int = 1):
+    def __init__(self, point_fn=run_point, runs: int = 1, prewarm: bool = False):
         cmd_r, cmd_w = os.pipe()
         rep_r, rep_w = os.pipe()
         self.t_fork = time.perf_counter()
@@ -222,7 +247,7 @@ class _Child:
         if pid == 0:
             os.close(cmd_w)
             os.close(rep_r)
-            _child_main(cmd_r, rep_w, point_fn, runs, self.t_fork)
+            _child_main(cmd_r, rep_w, point_fn, runs, self.t_fork, prewarm)
         os.close(cmd_r)
         os.close(rep_w)
         self.pid, self.left, self.cpu_reported = pid, runs, 0.0
