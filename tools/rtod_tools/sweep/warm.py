@@ -170,8 +170,9 @@ def warm(base: dict, source: str, runs_per_child: int = 1) -> dict:
     _child = _Child(run_point, _runs_per_child, prewarm=True)
     return {"preloaded": {f"{i}{'' if m is None else ' (' + m + ')'}": n for (i, m), n in need.items()},
             "runs_per_child": _runs_per_child, "warm_s": time.perf_counter() - t0, "error": None,
-            # this process's CPU so far (start, imports, the warm-up, the preloads): what runs do not pay
-            "startup_cpu_s": time.process_time()}
+            # this process's CPU so far (start, imports, the warm-up, the preloads)
+            # and its first run process's warm-up: what runs do not pay
+            "startup_cpu_s": time.process_time() + _child.prewarm_cpu_s}
 
 
 def _pooled() -> int:
@@ -208,10 +209,12 @@ def _child_main(cmd_fd: int, reply_fd: int, point_fn, runs: int, t_fork: float, 
         forked = time.perf_counter() - t_fork
         for fd in _serve_fds:      # the worker must see its template's pipes close with the template
             os.close(fd)
-        if prewarm:
-            _prewarm()
         with os.fdopen(cmd_fd, "rb") as cmd, os.fdopen(reply_fd, "wb") as reply:
-            cpu_before = _cpu_s() if prewarm else 0.0     # a fork starts with no CPU time of its own
+            cpu_before = 0.0                     # a fork starts with no CPU time of its own
+            if prewarm:
+                _prewarm()
+                cpu_before = _cpu_s()
+                _send(reply, ("ready", cpu_before))     # the template waits for it: start-up, not a run's
             for i in range(runs):
                 task = _recv(cmd)
                 if task is None:
@@ -253,6 +256,16 @@ class _Child:
         self.pid, self.left, self.cpu_reported = pid, runs, 0.0
         self._cmd = os.fdopen(cmd_w, "wb")
         self._reply = os.fdopen(rep_r, "rb")
+        self.prewarm_cpu_s = 0.0
+        if prewarm:
+            try:
+                ready = _recv(self._reply)
+            except (OSError, pickle.UnpicklingError):
+                ready = None
+            if ready is None:           # it died warming up: the first run forks another
+                self.end()
+            else:
+                self.prewarm_cpu_s = self.cpu_reported = ready[1]
 
     def run(self, task: dict) -> dict:
         """The task's row, or (the process died on it) a RunDied row."""
