@@ -17,6 +17,8 @@ as runs one after the other in one process always did; and a run that
 crashes its process (a firmware segfault) is that run's row with an error,
 not a dead worker (the next run gets a new process). A run whose row has an
 error ends its process, so that the next one starts from the template again.
+The first run process is forked at the end of the warm-up and runs a short
+warm-up run of its own first (_prewarm), in the start-up.
 
 Why several runs per process: a fresh fork's first run pays for its memory
 (copy-on-write faults on every page of the template it writes to: the
