@@ -17,6 +17,8 @@ as runs one after the other in one process always did; and a run that
 crashes its process (a firmware segfault) is that run's row with an error,
 not a dead worker (the next run gets a new process). A run whose row has an
 error ends its process, so that the next one starts from the template again.
+The first run process is forked at the end of the warm-up and runs a short
+warm-up run of its own first (_prewarm), in the start-up.
 
 Why several runs per process: a fresh fork's first run pays for its memory
 (copy-on-write faults on every page of the template it writes to: the
@@ -45,6 +47,8 @@ from .point import empty_row, run_point
 WARM_S = 0.2          # virtual seconds of the warm-up run in the template
 RUNS_PER_CHILD = 8    # the most runs one forked process serves (runner.runs_per_child)
 _base_scenario = None  # (base, source, its Scenario): the template's, built once (warm)
+_warm_base: tuple = ()  # (base, source) the template warmed with: a task without "base" runs on it
+_point_fn = None       # a point function other than run_point (a test's): runs in the template itself
 _runs_per_child = 1    # this template's (warm)
 _child = None          # the template's run process now serving (_Child), or None
 _serve_fds: tuple = ()  # the template's own pipes to its worker (serve): a run process closes them
@@ -71,6 +75,36 @@ def _recv(f):
     if len(data) < n:
         return None
     return pickle.loads(data)
+
+
+def _read_exact(fd: int, n: int) -> bytes | None:
+    """n bytes from a raw fd, or None at its end: never more than asked (a
+    reader that select()s on the fd must find the next message there, not
+    in a buffer)."""
+    parts, left = [], n
+    while left:
+        b = os.read(fd, left)
+        if not b:
+            return None
+        parts.append(b)
+        left -= len(b)
+    return b"".join(parts)
+
+
+def _recv_fd(fd: int):
+    head = _read_exact(fd, _HEADER.size)
+    if head is None:
+        return None
+    data = _read_exact(fd, _HEADER.unpack(head)[0])
+    return None if data is None else pickle.loads(data)
+
+
+def _with_base(task: dict) -> dict:
+    """A task sent without its scenario data (the local executor's: every
+    run of a sweep has the same) gets the template's."""
+    if "base" in task or not _warm_base:
+        return task
+    return {**task, "base": _warm_base[0], "source": _warm_base[1]}
 
 
 def _read_all(fd: int) -> bytes:
@@ -106,10 +140,11 @@ def warm(base: dict, source: str, runs_per_child: int = 1) -> dict:
     from rtod_tools.cosim import LockstepRig
     from rtod_emu.scenario import Scenario
 
-    global _base_scenario, _runs_per_child
+    global _base_scenario, _runs_per_child, _warm_base
     t0 = time.perf_counter()
     before = board.loads.copy()
     _base_scenario = None
+    _warm_base = (base, source)
     _runs_per_child = max(1, int(runs_per_child))
     try:
         scn = Scenario.from_dict(base, source)
@@ -122,16 +157,24 @@ def warm(base: dict, source: str, runs_per_child: int = 1) -> dict:
     _base_scenario = (base, source, Scenario.from_dict(base, source))
     need = board.loads - before
     for (image, module_file), n in need.items():
-        board.preload(image, module_file, n * _runs_per_child)
+        # + one set for the first run process's warm-up run (_prewarm)
+        board.preload(image, module_file, n * (_runs_per_child + 1))
     # what is here now stays for every fork: out of the collector's sight, so
     # a run's collections do not write to (and copy) every page of it
     del rig
     gc.collect()
     gc.freeze()
+    # the first run process, forked and warmed now, in the start-up: the
+    # sweep's first runs do not wait for a fork and its first run's
+    # copy-on-write faults (later run processes are forked as runs need them)
+    global _child
+    _end_child()
+    _child = _Child(run_point, _runs_per_child, prewarm=True)
     return {"preloaded": {f"{i}{'' if m is None else ' (' + m + ')'}": n for (i, m), n in need.items()},
             "runs_per_child": _runs_per_child, "warm_s": time.perf_counter() - t0, "error": None,
-            # this process's CPU so far (start, imports, the warm-up, the preloads): what runs do not pay
-            "startup_cpu_s": time.process_time()}
+            # this process's CPU so far (start, imports, the warm-up, the preloads)
+            # and its first run process's warm-up: what runs do not pay
+            "startup_cpu_s": time.process_time() + _child.prewarm_cpu_s}
 
 
 def _pooled() -> int:
@@ -145,7 +188,23 @@ def _cpu_s() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def _child_main(cmd_fd: int, reply_fd: int, point_fn, runs: int, t_fork: float) -> None:
+def _prewarm() -> None:
+    """A short run of the template's scenario in a new run process, on the
+    extra set of firmware copies the template preloaded for it: the pages
+    a run writes to (the objects its code paths touch) become this
+    process's own before its first real run, which then faults as little
+    as a second run in a process does. A run after another in the same
+    process is the run on a fresh rig (tools/tests/test_sweep_warm.py)."""
+    if _base_scenario is None:
+        return
+    from rtod_tools.cosim import LockstepRig
+
+    scn = _base_scenario[2].with_overrides()
+    rig = LockstepRig(scn, trace=False)
+    rig.run(duration_s=min(WARM_S, scn.duration_s))
+
+
+def _child_main(cmd_fd: int, reply_fd: int, point_fn, runs: int, t_fork: float, prewarm: bool = False) -> None:
     """A run process: up to `runs` tasks from cmd_fd, a row each to reply_fd."""
     code = 0
     try:
@@ -154,10 +213,15 @@ def _child_main(cmd_fd: int, reply_fd: int, point_fn, runs: int, t_fork: float) 
             os.close(fd)
         with os.fdopen(cmd_fd, "rb") as cmd, os.fdopen(reply_fd, "wb") as reply:
             cpu_before = 0.0                     # a fork starts with no CPU time of its own
+            if prewarm:
+                _prewarm()
+                cpu_before = _cpu_s()
+                _send(reply, ("ready", cpu_before))     # the template waits for it: start-up, not a run's
             for i in range(runs):
                 task = _recv(cmd)
                 if task is None:
                     break
+                task = _with_base(task)
                 pooled = _pooled()
                 if point_fn is run_point and _base_scenario and _base_scenario[:2] == (task["base"], task["source"]):
                     row = run_point(task, _base_scenario[2])
@@ -180,7 +244,7 @@ def _child_main(cmd_fd: int, reply_fd: int, point_fn, runs: int, t_fork: float) 
 class _Child:
     """A forked run process and the template's ends of its pipes."""
 
-    def __init__(self, point_fn=run_point, runs: int = 1):
+    def __init__(self, point_fn=run_point, runs: int = 1, prewarm: bool = False):
         cmd_r, cmd_w = os.pipe()
         rep_r, rep_w = os.pipe()
         self.t_fork = time.perf_counter()
@@ -188,12 +252,22 @@ class _Child:
         if pid == 0:
             os.close(cmd_w)
             os.close(rep_r)
-            _child_main(cmd_r, rep_w, point_fn, runs, self.t_fork)
+            _child_main(cmd_r, rep_w, point_fn, runs, self.t_fork, prewarm)
         os.close(cmd_r)
         os.close(rep_w)
         self.pid, self.left, self.cpu_reported = pid, runs, 0.0
         self._cmd = os.fdopen(cmd_w, "wb")
         self._reply = os.fdopen(rep_r, "rb")
+        self.prewarm_cpu_s = 0.0
+        if prewarm:
+            try:
+                ready = _recv(self._reply)
+            except (OSError, pickle.UnpicklingError):
+                ready = None
+            if ready is None:           # it died warming up: the first run forks another
+                self.end()
+            else:
+                self.prewarm_cpu_s = self.cpu_reported = ready[1]
 
     def run(self, task: dict) -> dict:
         """The task's row, or (the process died on it) a RunDied row."""
@@ -263,8 +337,11 @@ def fork_run(task: dict, point_fn=run_point) -> dict:
 
 def serve(cmd_fd: int, reply_fd: int) -> int:
     """The template's loop: ("warm", base, source, runs_per_child) once, then
-    ("runs", tasks) per batch, until the worker closes the pipe."""
-    global _serve_fds
+    ("runs", tasks) per batch, until the worker closes the pipe. ("fn",
+    pickled function): the runs after it call that function here, in this
+    process, instead of forking (a test's point function, as a Dask worker
+    runs one in itself)."""
+    global _serve_fds, _point_fn
     _serve_fds = (cmd_fd, reply_fd)
     try:
         with os.fdopen(cmd_fd, "rb") as cmd, os.fdopen(reply_fd, "wb") as reply:
@@ -276,11 +353,17 @@ def serve(cmd_fd: int, reply_fd: int) -> int:
                 if op == "warm":
                     _send(reply, ("warm", warm(*msg[1:])))
                 elif op == "runs":                 # a batch: one message each way
-                    _send(reply, ("rows", [run_forked(task) for task in msg[1]]))
+                    if _point_fn is not None:
+                        _send(reply, ("rows", [_point_fn(_with_base(task)) for task in msg[1]]))
+                    else:
+                        _send(reply, ("rows", [run_forked(task) for task in msg[1]]))
+                elif op == "fn":
+                    _point_fn = pickle.loads(msg[1])
+                    _send(reply, ("fn", None))
                 elif op == "cpu":                  # this process and its run processes, CPU seconds
                     _end_child()                   # (a living process's CPU is not in children_*)
-                    t = os.times()
-                    _send(reply, ("cpu", t.user + t.system + t.children_user + t.children_system))
+                    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+                    _send(reply, ("cpu", me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime))   # (us, not os.times()'s 10 ms)
                 else:
                     _send(reply, ("error", f"unknown request {op!r}"))
     finally:
@@ -289,9 +372,11 @@ def serve(cmd_fd: int, reply_fd: int) -> int:
 
 # ---------------------------------------------------------------- the worker's side
 class Template:
-    """A template process for one (scenario data, source) on this worker."""
+    """A template process for one (scenario data, source) on this worker.
+    `wait=False`: the warm-up is asked for, not waited for (its reply is the
+    first `take()`; the local executor starts every worker's at once)."""
 
-    def __init__(self, base: dict, source: str, runs_per_child: int = 1):
+    def __init__(self, base: dict, source: str, runs_per_child: int = 1, wait: bool = True):
         cmd_r, cmd_w = os.pipe()
         rep_r, rep_w = os.pipe()
         try:
@@ -304,17 +389,35 @@ class Template:
             os.close(cmd_r)
             os.close(rep_w)
         self._cmd = os.fdopen(cmd_w, "wb")
-        self._reply = os.fdopen(rep_r, "rb")
+        self._reply = rep_r                 # read raw (_recv_fd): nothing read ahead of a select()
         self._lock = threading.Lock()
-        self.info = self._ask(("warm", base, source, runs_per_child))
+        self.info = None
+        if wait:
+            self.info = self._ask(("warm", base, source, runs_per_child))
+        else:
+            self.post(("warm", base, source, runs_per_child))
+
+    def fileno(self) -> int:
+        return self._reply
+
+    def post(self, msg) -> bool:
+        """Send a request without waiting for its reply; False if the process is gone."""
+        try:
+            _send(self._cmd, msg)
+            return True
+        except (BrokenPipeError, OSError, ValueError):
+            return False
+
+    def take(self):
+        """The next reply (in the order of the requests), or None: the process ended."""
+        try:
+            return _recv_fd(self._reply)
+        except (OSError, EOFError, pickle.UnpicklingError):
+            return None
 
     def _ask(self, msg):
         with self._lock:
-            try:
-                _send(self._cmd, msg)
-                got = _recv(self._reply)
-            except (BrokenPipeError, OSError):
-                got = None
+            got = self.take() if self.post(msg) else None
         if got is None:
             code = self.proc.poll()
             raise TemplateError(f"the sweep's template process died ({'running' if code is None else code})")
@@ -330,11 +433,13 @@ class Template:
         return self._ask(("cpu",))
 
     def close(self) -> None:
-        for f in (self._cmd, self._reply):
-            try:
-                f.close()
-            except OSError:
-                pass
+        try:
+            self._cmd.close()
+        except OSError:
+            pass
+        if self._reply is not None:
+            os.close(self._reply)
+            self._reply = None
         try:
             self.proc.wait(timeout=10)
         except subprocess.TimeoutExpired:
@@ -417,5 +522,15 @@ def run_batch(tasks: list[dict], point_fn=None) -> list[dict]:
     return out
 
 
+def _main(argv) -> int:
+    try:
+        return serve(int(argv[1]), int(argv[2]))
+    except (BrokenPipeError, KeyboardInterrupt):
+        # the worker went away (ended, or Ctrl-C reached the whole process
+        # group): nothing to tell, and nobody to tell it to
+        sys.stderr.flush()
+        os._exit(0)
+
+
 if __name__ == "__main__":
-    sys.exit(serve(int(sys.argv[1]), int(sys.argv[2])))
+    sys.exit(_main(sys.argv))
