@@ -12,6 +12,8 @@
 # module. An image whose .ino does not exist yet is skipped (with a message).
 cmake_minimum_required(VERSION 3.18)
 project(spiking_rtod_rig LANGUAGES C CXX)
+# ccache as the compilers' launcher, when installed (build/ccache; tools/compiler_cache.cmake)
+include("${CMAKE_CURRENT_SOURCE_DIR}/tools/compiler_cache.cmake")
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

@@ -16,6 +16,8 @@ command -v simavr >/dev/null || need_apt+=(simavr)
 command -v arduino-ctags >/dev/null || need_apt+=(arduino-ctags)   # the IDE's sketch preprocessing
 command -v cmake >/dev/null || need_apt+=(cmake)
 command -v g++ >/dev/null || need_apt+=(g++)
+# the native builds' compiler cache (tools/compiler_cache.cmake: build/ccache)
+command -v ccache >/dev/null || need_apt+=(ccache)
 # `make fuzz` (libFuzzer) needs clang and its runtime; `make test-asan` gcc's libasan (with g++)
 command -v clang++-14 >/dev/null || need_apt+=(clang-14)
 compgen -G "/usr/lib/llvm-14/lib/clang/*/lib/linux/libclang_rt.fuzzer-x86_64.a" >/dev/null || need_apt+=(libclang-rt-14-dev)

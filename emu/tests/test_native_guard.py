@@ -45,6 +45,9 @@ def _env(tree: Path, **extra) -> dict:
     # by the hash of their sources, never by where they are)
     env = dict(os.environ, RTOD_REPO=str(tree), PYTHONDONTWRITEBYTECODE="1",
                RTOD_NATIVE_DIR=str(REPO / "build" / "native"))
+    # a copy compiles what the checkout compiled: the checkout's compiler
+    # cache (tools/compiler_cache.cmake), so only what differs is compiled
+    env.setdefault("CCACHE_DIR", str(REPO / "build" / "ccache"))
     env.update(extra)
     return env
 
@@ -186,7 +189,8 @@ def _rtod(tree: Path, *args: str, coverage: bool = False, timeout: float = 1800)
 
 # a small build description for the isolation test: the ROMEO core, one
 # healthy board module and the kernel (what `rtod coverage build` starts
-# with), without the HUZZAH32 core, the other images and the simavr module.
+# with), without the HUZZAH32 core, the other images, the PyNN replica's
+# tick (_pynn: the host's, no board test loads it) and the simavr module.
 # What it checks is how one build folder treats its sketch list, which does
 # not depend on how many modules the folder holds; the whole tree's build
 # is setup's (pip install) and make coverage's.
@@ -205,6 +209,9 @@ def trim_build(tree: Path, keep: tuple[str, ...] = SMALL_BUILD) -> None:
     for old, new in (("\nrtod_board_core(HUZZAH32)\n", "\n"), ("\nif(SIMAVR_FOUND)\n", "\nif(FALSE)\n")):
         assert text.count(old) == 1, old
         text = text.replace(old, new)
+    # the _pynn target: from its sources' folder to its install
+    text, n = re.subn(r"\nset\(RTOD_PYNN_DIR .*?\nrtod_identity_install\(pynn rtod_host\)\n", "\n", text, flags=re.S)
+    assert n == 1 and "(_pynn " not in text, "the _pynn target moved: trim_build needs its new shape"
     cm.write_text(text)
 
 
