@@ -45,6 +45,8 @@ lint: setup
 	$(PY) -c "from importlinter.cli import lint_imports_command as m; m()" --no-cache
 	$(PY) -m rtod_tools.import_cycles
 
+# the emu stage's pytest workers (the CI machine has 2 cores)
+TEST_WORKERS ?= 2
 # The emu-rt stage is bound by real time (~70 s of wall for ~20 s of CPU): it
 # runs beside the emu stage (its rigs on free loopback ports, their lateness
 # measured by the tests themselves), its output printed when both are done
@@ -54,7 +56,7 @@ test: setup lint
 	@if [ -x $(SPINNAKER_PY) ]; then export RTOD_SPYNNAKER_PYTHON=$(SPINNAKER_PY); fi; \
 	$(PY) -m pytest hil_tests --rig-target emu-rt -m "not realtime" -rs $(call ci_args,emu-rt) \
 	  >$(CI_OUT)/emu-rt.log 2>&1 & rt=$$!; \
-	$(PY) -m pytest -n 2 --dist worksteal --durations=25 $(call ci_args,emu); emu=$$?; \
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist worksteal --durations=25 $(call ci_args,emu); emu=$$?; \
 	wait $$rt; rtrc=$$?; echo "---- the emu-rt stage (beside the emu stage; exit $$rtrc): $(CI_OUT)/emu-rt.log"; \
 	cat $(CI_OUT)/emu-rt.log; [ $$emu = 0 ] && [ $$rtrc = 0 ]
 	$(PY) -m pytest hil_tests -n 2 --durations=10 --rig-no-fast-forward -m "not realtime" $(call ci_args,no-ff)
