@@ -29,7 +29,7 @@ if(RTOD_CCACHE_PROGRAM AND NOT "$ENV{RTOD_CCACHE}" STREQUAL "0")
   else()
     set(_rtod_ccache_dir "${CMAKE_CURRENT_SOURCE_DIR}/build/ccache")
   endif()
-  # 1 GB: the whole tree's three builds (normal, gcov, sanitizer) are ~0.3 GB
+  # 1 GB bounds it (ccache drops the oldest): setup plus a make test leave ~75 MB
   set(_rtod_ccache_env CCACHE_DIR=${_rtod_ccache_dir} CCACHE_MAXSIZE=1G)
   if(NOT RTOD_COVERAGE AND NOT RTOD_SANITIZE)
     list(APPEND _rtod_ccache_env CCACHE_BASEDIR=${CMAKE_CURRENT_SOURCE_DIR} CCACHE_ABSSTDERR=1)
