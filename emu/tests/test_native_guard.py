@@ -188,12 +188,14 @@ def _rtod(tree: Path, *args: str, coverage: bool = False, timeout: float = 1800)
 
 
 # a small build description for the isolation test: the ROMEO core, one
-# healthy board module and the kernel (what `rtod coverage build` starts
-# with), without the HUZZAH32 core, the other images, the PyNN replica's
-# tick (_pynn: the host's, no board test loads it) and the simavr module.
-# What it checks is how one build folder treats its sketch list, which does
-# not depend on how many modules the folder holds; the whole tree's build
-# is setup's (pip install) and make coverage's.
+# healthy board module and the PyNN replica's tick (_pynn: one small module
+# that is not a firmware image, so `all` holds both kinds), without the
+# HUZZAH32 core, the other images, the kernel (a dozen large sources, and
+# gcov objects record their folder, so no compiler cache shares a copy's
+# coverage build) and the simavr module. What it checks is how one build
+# folder treats its sketch list, which does not depend on how many modules
+# the folder holds; the whole tree's build is setup's (pip install) and
+# make coverage's.
 SMALL_BUILD = ("_romeo_ble",)
 
 
@@ -209,9 +211,9 @@ def trim_build(tree: Path, keep: tuple[str, ...] = SMALL_BUILD) -> None:
     for old, new in (("\nrtod_board_core(HUZZAH32)\n", "\n"), ("\nif(SIMAVR_FOUND)\n", "\nif(FALSE)\n")):
         assert text.count(old) == 1, old
         text = text.replace(old, new)
-    # the _pynn target: from its sources' folder to its install
-    text, n = re.subn(r"\nset\(RTOD_PYNN_DIR .*?\nrtod_identity_install\(pynn rtod_host\)\n", "\n", text, flags=re.S)
-    assert n == 1 and "(_pynn " not in text, "the _pynn target moved: trim_build needs its new shape"
+    # the _kernel target: from its identity to its install
+    text, n = re.subn(r"\nset\(kgen .*?\nrtod_identity_install\(kernel\)\n", "\n", text, flags=re.S)
+    assert n == 1 and "(_kernel " not in text, "the _kernel target moved: trim_build needs its new shape"
     cm.write_text(text)
 
 
@@ -221,7 +223,7 @@ def test_a_sketch_that_does_not_compile_breaks_no_other_build(tmp_path):
     sketch that does not compile is built, another listed sketch is broken
     after its build; then `python -m rtod_emu.native` still builds a board
     image, the coverage build step builds every module of the copy (`all`:
-    its image and the kernel, not the listed sketches), and board tests
+    its image and the PyNN tick, not the listed sketches), and board tests
     pass."""
     t = copy_tree(tmp_path / "t")
     trim_build(t)
@@ -231,8 +233,9 @@ def test_a_sketch_that_does_not_compile_breaks_no_other_build(tmp_path):
         bdir = t / "build" / ("coverage" if cov else "native")
         r = _rtod(t, "-m", "rtod_tools.cli", "sketch", "build", str(listed), coverage=cov)
         assert r.returncode == 0, r.stderr[-3000:]
-        # the first core build said what it was doing as it went
-        assert re.search(r"^rtod: building sketch_romeo_\w+: \[\d+/\d+\] rtod_core_ROMEO: ", r.stderr, re.M), r.stderr
+        # the build said what it was doing as it went (which steps: the compiler
+        # cache can make the core's compiles too quick to be sampled)
+        assert re.search(r"^rtod: building sketch_romeo_\w+: \[\d+/\d+\] \w+", r.stderr, re.M), r.stderr
         r = _rtod(t, "-m", "rtod_tools.cli", "sketch", "build", str(broken), coverage=cov)
         assert r.returncode == 1
         err = r.stderr.splitlines()
@@ -248,7 +251,7 @@ def test_a_sketch_that_does_not_compile_breaks_no_other_build(tmp_path):
     r = _rtod(t, "-m", "rtod_tools.cli", "coverage", "build", coverage=True)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
     cov_dir = t / "build" / "coverage"
-    for name in ("romeo_ble", "kernel"):                     # `all`: every module of the copy, built
+    for name in ("romeo_ble", "pynn"):                       # `all`: every module of the copy, built
         assert len(list(cov_dir.glob(f"_{name}.*.so"))) == 1, name
         assert json.loads((cov_dir / f"_{name}.manifest.json").read_text())["image"] == name
     r = _rtod(t, "-m", "pytest", "-q", "-p", "no:cacheprovider", "emu/tests/test_fw_romeo.py",

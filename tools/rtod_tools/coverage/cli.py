@@ -41,14 +41,17 @@ def build(t: Path) -> float:
     os.environ["RTOD_COVERAGE"] = "1"
     from rtod_link import build_log, native
 
-    try:
-        native.rebuild("kernel", t, ["coverage build"])   # configures build/coverage once
-    except native.FirmwareBuildError as e:
-        raise SystemExit(f"rtod coverage build: {e}") from None
+    problem = native.tool_problem()
+    if problem:
+        raise SystemExit(f"rtod coverage build: cannot build here: {problem}")
     bdir = native.native_build_dir(t)
     # every module of the tree (the listed sketches are not part of `all`)
     log = native.build_log_path(bdir, "all")
     with native.build_lock(bdir):
+        try:
+            native.configure_build(t, bdir)   # once: build/coverage with RTOD_COVERAGE=ON
+        except native.FirmwareBuildError as e:
+            raise SystemExit(f"rtod coverage build: {e}") from None
         rc, out = build_log.run(["cmake", "--build", str(bdir)], t, log, "coverage build")
     if rc != 0:
         raise SystemExit(f"rtod coverage build: {build_log.failure_message(out, log)}")
