@@ -219,7 +219,17 @@ std::pair<int64_t, std::vector<int64_t>> run_ticks(const C& c, std::vector<N>& n
   return {-1, fired};
 }
 
-py::tuple fixed_run(py::tuple consts, py::list states, py::list rings, int64_t n, bool record, py::list schedules) {
+// a recording as a Python list, or (raw) as its bytes in machine order (an
+// array.array('q' / 'd') takes them in one copy: reference.py records
+// every tick of a run, and a list's int objects cost more than the ticks)
+template <typename R>
+py::object recorded(const std::vector<R>& v, bool raw) {
+  if (raw) return py::bytes(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(R));
+  return py::cast(v);
+}
+
+py::tuple fixed_run(py::tuple consts, py::list states, py::list rings, int64_t n, bool record, py::list schedules,
+                    bool raw) {
   FixedConsts c{consts[0].cast<int64_t>(), consts[1].cast<int64_t>(), consts[2].cast<int64_t>(),
                 consts[3].cast<int64_t>(), consts[4].cast<int64_t>(), consts[5].cast<int64_t>(),
                 consts[6].cast<int64_t>(), consts[7].cast<int64_t>(), consts[8].cast<int64_t>(),
@@ -243,10 +253,11 @@ py::tuple fixed_run(py::tuple consts, py::list states, py::list rings, int64_t n
     put_ring(rings[j], u.rg);
     out.append(py::make_tuple(t, u.V, u.I, u.rt, u.has_vq ? py::object(py::int_(u.Vq)) : py::object(py::none())));
   }
-  return py::make_tuple(out, hit.first, hit.second, vs, gs);
+  return py::make_tuple(out, hit.first, hit.second, recorded(vs, raw), recorded(gs, raw));
 }
 
-py::tuple float_run(py::tuple consts, py::list states, py::list rings, int64_t n, bool record, py::list schedules) {
+py::tuple float_run(py::tuple consts, py::list states, py::list rings, int64_t n, bool record, py::list schedules,
+                    bool raw) {
   FloatConsts c{consts[0].cast<double>(), consts[1].cast<double>(), consts[2].cast<double>(),
                 consts[3].cast<double>(), consts[4].cast<double>(), consts[5].cast<double>(),
                 consts[6].cast<double>(), consts[7].cast<double>(), consts[8].cast<int64_t>(),
@@ -267,19 +278,20 @@ py::tuple float_run(py::tuple consts, py::list states, py::list rings, int64_t n
     put_ring(rings[j], u.rg);
     out.append(py::make_tuple(t, u.V, u.I, u.rt, py::none()));
   }
-  return py::make_tuple(out, hit.first, hit.second, vs, gs);
+  return py::make_tuple(out, hit.first, hit.second, recorded(vs, raw), recorded(gs, raw));
 }
 
 }  // namespace
 
 void bind_neuron(py::module_& m) {
   m.def("fixed_neuron_run", &fixed_run, py::arg("consts"), py::arg("states"), py::arg("rings"), py::arg("n"),
-        py::arg("record"), py::arg("schedules"),
+        py::arg("record"), py::arg("schedules"), py::arg("raw") = false,
         "n ticks of independent reference fixed-point neurons (reference.py), neuron j injecting at tick offsets "
         "first_j + k period_j (none: first_j = -1), stopping after the first tick in which any spikes: "
-        "([(t, V, I, rt, Vq)], hit or -1, [spiked], vs, gs) (vs, gs: neuron 0's recording).");
+        "([(t, V, I, rt, Vq)], hit or -1, [spiked], vs, gs) (vs, gs: neuron 0's recording; raw: as the bytes of int64 values).");
   m.def("float_neuron_run", &float_run, py::arg("consts"), py::arg("states"), py::arg("rings"), py::arg("n"),
-        py::arg("record"), py::arg("schedules"), "The same for the float64 mode.");
+        py::arg("record"), py::arg("schedules"), py::arg("raw") = false,
+        "The same for the float64 mode (raw: float64 values).");
 }
 
 }  // namespace kernel

@@ -27,6 +27,7 @@ with the same arithmetic.
 """
 from __future__ import annotations
 
+from array import array
 from typing import Iterable, Sequence
 
 import numpy as np
@@ -57,12 +58,13 @@ def _run_native(accel, consts, state, ring, n, record, times, vs, gs, spikes, in
     one run)."""
     t0 = state[0]
     first, period = inject if inject is not None else NO_INJECTIONS
-    (state,), hit, _, v_rec, g_rec = accel(consts, [state], [ring], n, record, [(first, period)])
+    # the recording as raw bytes into the arrays (one copy, no int objects)
+    (state,), hit, _, v_rec, g_rec = accel(consts, [state], [ring], n, record, [(first, period)], True)
     t = state[0]
     if record:
         times.extend(range(t0, t))
-        vs.extend(v_rec)
-        gs.extend(g_rec)
+        vs.frombytes(v_rec)
+        gs.frombytes(g_rec)
         if first >= 0:
             inputs.extend(range(t0 + first, t, period))
         if hit >= 0:
@@ -120,9 +122,11 @@ class ReferenceBackend:
         self.mode = mode
         self.record = record
         self._accel = None   # set_accelerator
+        # the recording, one row per tick (V and I in arrays: the native tick
+        # loop hands its rows over as bytes; raw int64 in fixed mode)
         self._times: list[int] = []
-        self._v: list = []
-        self._g: list = []
+        self._v = array("q" if mode == "fixed" else "d")
+        self._g = array("q" if mode == "fixed" else "d")
         self._spikes: list[int] = []
         self._inputs: list[int] = []
         if mode == "fixed":
