@@ -59,6 +59,7 @@ void HostBeats::plan(std::vector<int64_t> send_ns, std::vector<std::string> payl
   send_ns_ = std::move(send_ns);
   payloads_ = std::move(payloads);
   order = order_base;
+  up_ = false;
   flight.clear();
   delivered = sent = 0;
   lost = cut_lost = corrupted = reordered = duplicated = stall_lost = stalled = 0;
@@ -73,6 +74,41 @@ void HostBeats::send_before(int64_t t_ns) {
     send_one(send_ns_[sent], payloads_[sent]);
     sent++;
   }
+}
+
+void HostBeats::expect(uint32_t robot_ip, uint16_t robot_port, uint32_t host_ip, uint16_t host_port,
+                       const std::vector<int>& neutral, uint32_t seq_last, uint32_t seq_span, int64_t until_ns) {
+  up_ = true;
+  carries_until = until_ns;
+  src_ip = robot_ip;
+  src_port = robot_port;
+  dst_ip_ = host_ip;
+  dst_port_ = host_port;
+  for (bool& b : neutral_) b = false;
+  for (int t : neutral)
+    if (0 <= t && t < 256) neutral_[t] = true;
+  seq_last_ = seq_last;
+  seq_span_ = seq_span;
+}
+
+bool HostBeats::carries(uint32_t sip, uint16_t sport, uint32_t dip, uint16_t dport) const {
+  return up_ && sip == src_ip && sport == src_port && dip == dst_ip_ && dport == dst_port_;
+}
+
+bool HostBeats::neutral(const std::string& d) const {
+  // the header as the host reads it (rtod_link: magic, version, type, flags,
+  // session, SEQ u32 LE at 13); the CRC and the tag are the host's to check:
+  // a datagram failing them is a counted drop, which sends nothing either
+  if (!up_ || d.size() < 17 || !neutral_[(uint8_t)d[3]]) return false;
+  const uint32_t seq = (uint32_t)(uint8_t)d[13] | (uint32_t)(uint8_t)d[14] << 8 | (uint32_t)(uint8_t)d[15] << 16 |
+                       (uint32_t)(uint8_t)d[16] << 24;
+  const uint32_t ahead = seq - seq_last_;
+  return 1 <= ahead && ahead <= seq_span_;
+}
+
+void HostBeats::send(int64_t t_ns, const std::string& datagram) {
+  send_one(t_ns, datagram);
+  sent++;
 }
 
 void HostBeats::push(int64_t arrival, int64_t sent_ns, int copy, const std::string& payload) {
@@ -188,6 +224,12 @@ void bind_host_beats(pybind11::module_& m) {
            },
            py::arg("send_ns"), py::arg("payloads"), py::arg("order_base"))
       .def("send_before", &HostBeats::send_before, py::arg("t_ns"))
+      .def("expect", &HostBeats::expect, py::arg("robot_ip"), py::arg("robot_port"), py::arg("host_ip"),
+           py::arg("host_port"), py::arg("neutral"), py::arg("seq_last"), py::arg("seq_span"), py::arg("until_ns"),
+           "As the robot's leg toward the host for the next run (host_beats.h): the datagrams it carries, "
+           "the types and SEQ range the run goes on past.")
+      .def("neutral", [](const HostBeats& h, py::bytes d) { return h.neutral(std::string(d)); }, py::arg("datagram"),
+           "The run goes on past this datagram of the robot's (expect()).")
       .def_readonly("sent", &HostBeats::sent)
       .def_readonly("order", &HostBeats::order)
       .def_readonly("delivered", &HostBeats::delivered)

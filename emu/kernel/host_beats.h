@@ -80,6 +80,26 @@ class HostBeats {
   int64_t next_send() const;         // INT64_MAX: none left
   void send_before(int64_t t_ns);    // sends the planned heartbeats sent before t_ns
 
+  // As the robot's leg toward the host (the up leg, src = the robot): the
+  // robot's datagrams to the host sent into the network in the quantum the
+  // robot sends them, in the network's one send order with the heartbeats,
+  // so that the run can go on past a datagram that leaves the host's sends
+  // as planned. A datagram does when its type is one of `neutral` (the
+  // host's receive path only counts and records it: telemetry, status) and
+  // its SEQ is at most seq_span ahead of seq_last (the host's newest: no
+  // `far` verdict, whose resync would send). Anything else (a ToF, a
+  // session message) ends the run, as before (tools/rtod_tools/cosim.py).
+  // plan() with no sends first: a run's up leg starts empty.
+  // until_ns: the quanta it carries end by then (the host's first tick that
+  // may send besides the planned sends: its sends of a quantum are drawn
+  // before the robot's)
+  void expect(uint32_t robot_ip, uint16_t robot_port, uint32_t host_ip, uint16_t host_port,
+              const std::vector<int>& neutral, uint32_t seq_last, uint32_t seq_span, int64_t until_ns);
+  int64_t carries_until = 0;
+  bool carries(uint32_t src_ip, uint16_t src_port, uint32_t dst_ip, uint16_t dst_port) const;
+  bool neutral(const std::string& datagram) const;
+  void send(int64_t t_ns, const std::string& datagram);   // one of the robot's datagrams, counted in `sent`
+
   // in flight to the robot, (t, order) ascending; [0, delivered) taken by the robot
   std::vector<Flight> flight;
   size_t delivered = 0;
@@ -101,6 +121,10 @@ class HostBeats {
   bool wifi_;
   std::vector<std::pair<int64_t, int64_t>> stalls_;
   bool stall_hold_;
+  bool up_ = false;                  // expect()ed: the robot's leg
+  uint32_t dst_ip_ = 0, seq_last_ = 0, seq_span_ = 0;
+  uint16_t dst_port_ = 0;
+  bool neutral_[256] = {};
   std::vector<int64_t> send_ns_;
   std::vector<std::string> payloads_;
 };

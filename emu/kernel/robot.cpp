@@ -869,12 +869,16 @@ void Robot::step(int64_t t1, const std::vector<InDatagram>& in, std::vector<OutD
 }
 
 int64_t Robot::run_quanta(int64_t t_end, const std::vector<InDatagram>& in, size_t* used,
-                          std::vector<OutDatagram>& out, HostBeats* beats) {
+                          std::vector<OutDatagram>& out, HostBeats* beats, HostBeats* up) {
   if (!finished_) finish();
   size_t k = 0;
   std::vector<InDatagram> now;
   while (t_ < t_end) {
-    if (beats) beats->send_before(t_ + quantum_ns_);   // the host's ticks of this quantum come first
+    if (beats) {
+      if (up) beats->order = up->order;   // the network's one push order, both legs
+      beats->send_before(t_ + quantum_ns_);   // the host's ticks of this quantum come first
+      if (up) up->order = beats->order;
+    }
     // as the scheduler does quantum by quantum: over an idle stretch in one
     // move (up to the quantum of the next arrival), then the quantum in
     // which something happens, with the datagrams that arrive in it
@@ -911,7 +915,22 @@ int64_t Robot::run_quanta(int64_t t_end, const std::vector<InDatagram>& in, size
         }
       }
     }
+    const size_t o0 = out.size();
     step(q1, now, out);
+    if (up && out.size() > o0 && up->sent == o0 && q1 <= up->carries_until) {
+      bool carried = true, neutral = true;
+      for (size_t i = o0; i < out.size(); i++) {
+        const OutDatagram& d = out[i];
+        carried = carried && up->carries(d.src_ip, d.src_port, d.dst_ip, d.dst_port);
+        neutral = neutral && up->neutral(d.payload);
+      }
+      if (carried) {
+        for (size_t i = o0; i < out.size(); i++) up->send(out[i].t, out[i].payload);
+        if (beats) beats->order = up->order;
+        // the host only counts and records these: its sends stay as planned
+        if (neutral && console_.empty() && uart_sink_.empty()) continue;
+      }
+    }
     // a datagram, console or UART-sink bytes go to the caller now (its
     // instant matters to the network and the sinks' readers)
     if (!out.empty() || !console_.empty() || !uart_sink_.empty()) break;
@@ -1186,23 +1205,25 @@ void bind_robot(py::module_& m) {
           "returns its datagrams [(t_ns, src, dst, payload)].")
       .def(
           "run_quanta",
-          [](Robot& r, int64_t t_end, py::list udp_in, HostBeats* beats) {
+          [](Robot& r, int64_t t_end, py::list udp_in, HostBeats* beats, HostBeats* up) {
             std::vector<InDatagram> in = in_datagrams(udp_in);
             std::vector<OutDatagram> out;
             size_t used = 0;
-            r.run_quanta(t_end, in, &used, out, beats);
+            r.run_quanta(t_end, in, &used, out, beats, up);
             py::list res;
             for (const auto& d : out)
               res.append(py::make_tuple(d.t, py::make_tuple(ip_str(d.src_ip), d.src_port),
                                         py::make_tuple(ip_str(d.dst_ip), d.dst_port), py::bytes(d.payload)));
             return py::make_tuple(res, used);
           },
-          py::arg("t_end_ns"), py::arg("udp_in"), py::arg("beats") = nullptr,
+          py::arg("t_end_ns"), py::arg("udp_in"), py::arg("beats") = nullptr, py::arg("up") = nullptr,
           "Quanta up to t_end_ns, idle stretches in one move; udp_in [(t_ns, (ip, port), payload)]: every "
           "datagram arriving before t_end_ns, in arrival order, each delivered in its quantum as step() would; "
           "stops after the first quantum that sends a datagram or console/sink bytes. Returns (those "
           "datagrams, how many of udp_in were delivered). beats (HostBeats): the host's heartbeats sent and "
-          "delivered during the run.")
+          "delivered during the run. up (HostBeats expect()ed as the robot's leg): the robot's datagrams to the "
+          "host sent into the network (the first up.sent of those returned), the run going on past the neutral "
+          "ones.")
       .def("next_activity", &Robot::next_activity)
       .def("advance_idle", &Robot::advance_idle)
       .def_property_readonly("t_ns", &Robot::t_ns)

@@ -165,8 +165,14 @@ class Robot {
   // instants during the run (before the quantum's own datagrams, as the
   // scheduler's host ticks run first) and delivered in the quanta they
   // arrive in, merged with `in` by (arrival, push order) (host_beats.h).
+  // With `up` (a HostBeats expect()ed as the robot's leg), the datagrams a
+  // quantum sends to the host are sent into the network by `up` at the
+  // quantum's end (after the quantum's heartbeats, before the next's: the
+  // scheduler's order) when it carries them all, and the run goes on past
+  // them when they are all neutral for the host (host_beats.h); the first
+  // up->sent of `out` are the ones it sent.
   int64_t run_quanta(int64_t t_end, const std::vector<InDatagram>& in, size_t* used, std::vector<OutDatagram>& out,
-                     HostBeats* beats = nullptr);
+                     HostBeats* beats = nullptr, HostBeats* up = nullptr);
   int64_t next_activity() const;
   void advance_idle(int64_t t_to);
   int64_t t_ns() const { return t_; }

@@ -205,7 +205,7 @@ class EmulatedRobot:
         self.t_ns = int(t1)
         return out
 
-    def run_quanta(self, t_end: int, udp_in=(), beats=None) -> tuple[list[tuple[int, tuple, tuple, bytes]], int]:
+    def run_quanta(self, t_end: int, udp_in=(), beats=None, up=None) -> tuple[list[tuple[int, tuple, tuple, bytes]], int]:
         """Quanta up to t_end, idle stretches in one move; `udp_in`: every
         datagram [(t_ns, (src_ip, src_port), payload)] that arrives at the
         HUZZAH32 before t_end (the caller knows them), in arrival order, each
@@ -214,8 +214,11 @@ class EmulatedRobot:
         those to the sinks with flush_sinks() at the instant it chooses).
         Returns (the datagrams sent, how many of udp_in were delivered).
         `beats` (the kernel's HostBeats): the host's heartbeats, sent into
-        the network and delivered during the run (tools/rtod_tools/cosim.py)."""
-        out, used = self.kernel.run_quanta(int(t_end), list(udp_in), beats)
+        the network and delivered during the run (tools/rtod_tools/cosim.py);
+        `up` (a HostBeats as the robot's leg): the robot's datagrams to the
+        host sent into the network by the kernel, the run going on past the
+        ones the host only counts (the first up.sent returned are those)."""
+        out, used = self.kernel.run_quanta(int(t_end), list(udp_in), beats, up)
         self.t_ns = self.kernel.t_ns
         return out, used
 

@@ -59,6 +59,11 @@ FROM_ROBOT = frozenset({MsgType.TOF, MsgType.BRIDGE_STATUS, MsgType.ROMEO_STATUS
                         MsgType.TLM_MOTOR, MsgType.TLM_SENT, MsgType.TLM_HELLO, MsgType.BRIDGE_IDENT,
                         MsgType.TLM_IDENT, MsgType.TLM_RAW,
                         MsgType.SESSION_STATE, MsgType.TLM_SONARS, MsgType.TOF_SONAR})
+# what the link only counts and records on receipt (telemetry, status): no
+# send follows from one (a ToF sets the acknowledgement the heartbeats carry
+# and the injector's rate; a session message may open or renew the session).
+# The lockstep emulator's kernel runs the robot on past them (cosim.py)
+RECORD_ONLY = FROM_ROBOT - protocol.TOF_TYPES - {MsgType.SESSION_STATE}
 SEQ_DROP_REASONS = ("duplicate", "stale", "far")
 # commands waiting for the session to open (sent when it opens); more: dropped, counted
 COMMAND_QUEUE_MAX = 16
@@ -407,6 +412,18 @@ class RobotLink:
             out.append((T, data))
             seq += 1
         return out
+
+    def record_only_rule(self) -> tuple[list[int], int, int] | None:
+        """When a datagram from the robot sends nothing on receipt, given
+        that the session stays (sends_known): its type is RECORD_ONLY and its
+        SEQ is 1 .. span ahead of the newest accepted (no `far` verdict,
+        whose resync would open a new session); (types, newest, span), or
+        None before anything was accepted. A datagram that fails its CRC or
+        tag is a counted drop: it sends nothing either."""
+        last = self.tracker.last
+        if last is None or not self._open:
+            return None
+        return sorted(int(t) for t in RECORD_ONLY), last, protocol.SEQ_JUMP_MAX
 
     # ---- receive
     def _from_robot(self, src: Addr) -> bool:

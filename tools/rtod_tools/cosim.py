@@ -106,6 +106,10 @@ class LockstepTransport:
         self._inbox: list[tuple[int, bytes, tuple]] = []
         self.late = 0
         self._sent_ahead: collections.deque[tuple[int, bytes]] = collections.deque()
+        # the host sends nothing but the kernel's before this (a robot run's
+        # bound: what it sent after the run's robot datagrams would be drawn
+        # out of order)
+        self.planned_until_ns = 0
 
     def deliver(self, t_ns: int, payload: bytes, src: tuple) -> None:
         if t_ns < self.now_ns:
@@ -123,6 +127,9 @@ class LockstepTransport:
                                    f"for it (it sent one at {t} ns): please report this")
             self._sent_ahead.popleft()
             return
+        if self.now_ns < self.planned_until_ns:
+            raise RuntimeError(f"the host sent a datagram at {self.now_ns} ns, before its robot run's bound "
+                               f"{self.planned_until_ns} ns: please report this")
         self.net.send(self.now_ns, self.local, tuple(addr), bytes(data))
 
     def sent_ahead(self, sends: list[tuple[int, bytes]]) -> None:
@@ -140,6 +147,10 @@ class LockstepTransport:
 
     def next_arrival_ns(self) -> int | None:
         return self._inbox[0][0] if self._inbox else None
+
+    def inbox(self) -> list[tuple[int, bytes, tuple]]:
+        """What waits to be received: [(arrival, payload, src)], in arrival order."""
+        return self._inbox
 
     def wait(self, timeout: float) -> bool:
         return bool(self._inbox)
@@ -242,6 +253,13 @@ class LockstepRig:
         # heartbeat. Needs a network model the kernel has ported (the base
         # model and stalls) and datagrams no faster than a quantum; else the Python path
         self._beats = None
+        # the robot's leg toward the host, sent by the kernel's robot run too
+        # (a HostBeats as the up leg): the run goes on past the robot's
+        # datagrams the host only counts and records (telemetry, status)
+        # instead of a scheduler move per datagram; the host's Python stack
+        # receives them after the run, at their ticks (_host_bulk)
+        self._up = None
+        self.kernel_carried = 0   # the robot's datagrams to the host the kernel's runs sent into the network
         if self.fast_forward and self.net.kernel_model_ok and self.net.min_latency_ns >= self.quantum_ns:
             from rtod_link.native import load_rig_module
 
@@ -254,6 +272,10 @@ class LockstepRig:
                                       self.net.cuts_to.get(ROBOT_ADDR, []), _ip_int(HOST_ADDR[0]), HOST_ADDR[1],
                                       self.net.draws_wifi, self.net.stall_windows(),
                                       self.net.stall_mode == "hold")
+            self._up = K.HostBeats(stream, self.net.latency_ns, self.net.jitter_ns, self.net.loss_for(HOST_ADDR),
+                                   self.net.duplicate, self.net.reorder, lo, hi, self.net.corrupt,
+                                   self.net.cuts_to.get(HOST_ADDR, []), _ip_int(ROBOT_ADDR[0]), ROBOT_ADDR[1],
+                                   self.net.draws_wifi, self.net.stall_windows(), self.net.stall_mode == "hold")
         self._quiet_ms = 0   # the last robot run bound's first host tick that may send besides heartbeats
         self.kernel_sends = 0   # the host's datagrams the kernel's robot runs sent (heartbeats, spikes)
         self._spikes_ahead: list[int] = []   # the host's output spikes before _quiet_ms (the kernel sends them)
@@ -448,9 +470,9 @@ class LockstepRig:
             k += (BEATS_PER_RUN - 1) * host.link.heartbeat_ms + 1
         if self._commands:
             k = min(k, self._commands[0][0])
-        for a in (self.transport.next_arrival_ns(), self.net.next_arrival_to(HOST_ADDR)):
-            if a is not None:
-                k = min(k, -(-a // NS_PER_MS))
+        a = self._next_sending_arrival_ns()
+        if a is not None:
+            k = min(k, -(-a // NS_PER_MS))
         k = max(k, host.t_ms)
         if self._scheduled:
             if kernel and host.send_spikes:
@@ -499,7 +521,8 @@ class LockstepRig:
         to_robot = [(e[2].t_ns, tuple(e[2].src), e[2].payload) for e in inbound]
         plan = self._plan_sends(R)
         beats = self._beats if plan else None
-        sent, used = self.robot.run_quanta(R, to_robot, beats)
+        up = self._up_leg(self._quiet_ms * NS_PER_MS)
+        sent, used = self.robot.run_quanta(R, to_robot, beats, up)
         if used < len(inbound):
             self.net.put_back(inbound[used:])   # they arrive after the robot's stop
         if beats is not None and beats.sent:
@@ -507,6 +530,12 @@ class LockstepRig:
             self.transport.sent_ahead(plan[:beats.sent])
             self.kernel_sends += beats.sent
             self.net.sent_by_kernel(HOST_ADDR, ROBOT_ADDR, beats)
+        if up is not None and up.sent:
+            # the first up.sent of the robot's datagrams are in the network
+            # (in flight to the host: _deliver below hands it those arrived)
+            self.kernel_carried += up.sent
+            self.net.sent_by_kernel(ROBOT_ADDR, HOST_ADDR, up)
+            sent = sent[up.sent:]
         if used and self.on_robot_datagrams is not None:
             self.on_robot_datagrams(to_robot[:used])   # as _deliver reports its own
         t1 = self.robot.t_ns
@@ -515,7 +544,11 @@ class LockstepRig:
         self.robot.flush_sinks()
         b = pc()
         self._deliver(t1 - 1, robot_ok=False)
-        self._host_bulk(t1, stop_on_send=False)
+        self.transport.planned_until_ns = self._quiet_ms * NS_PER_MS
+        try:
+            self._host_bulk(t1, stop_on_send=False)
+        finally:
+            self.transport.planned_until_ns = 0
         if self.transport.sent_ahead_left():
             raise RuntimeError(f"the kernel sent {self.transport.sent_ahead_left()} datagram(s) for the host that "
                                f"its ticks to {t1} ns did not send: please report this")
@@ -533,6 +566,36 @@ class LockstepRig:
         link = self.host.link
         return (self._beats is not None and self.on_robot_datagrams is None and tuple(link.robot) == ROBOT_ADDR
                 and link.sends_known(BEATS_PER_RUN + SPIKES_PER_RUN))
+
+    def _up_leg(self, until_ns: int):
+        """The kernel's leg toward the host (HostBeats), set up for the next
+        robot run, or None where the run needs the Python path: the
+        heartbeats' conditions (_beats_usable: no replay hook, no link tap,
+        the session open), no message hook on the host (a user's callback
+        must see each datagram when it arrives), something accepted already
+        (RobotLink.record_only_rule). It carries the quanta that end by
+        until_ns (the host's sends before it are all planned)."""
+        if self._up is None or self.host.on_message is not None or not self._beats_usable():
+            return None
+        rule = self.host.link.record_only_rule()
+        if rule is None:
+            return None
+        self._up.plan([], [], self.net._order)
+        self._up.expect(_ip_int(ROBOT_ADDR[0]), ROBOT_ADDR[1], _ip_int(HOST_ADDR[0]), HOST_ADDR[1], *rule, until_ns)
+        return self._up
+
+    def _next_sending_arrival_ns(self) -> int | None:
+        """The first arrival at the host (in its transport, or in flight to
+        it) that may make it send: with the up leg, the datagrams the host
+        only records do not (RobotLink.record_only_rule)."""
+        up = self._up_leg(_NEVER)
+        if up is None:
+            firsts = (self.transport.next_arrival_ns(), self.net.next_arrival_to(HOST_ADDR))
+            return min((a for a in firsts if a is not None), default=None)
+        neutral = up.neutral
+        firsts = [t for t, d, _ in self.transport.inbox() if not neutral(d)]
+        firsts += [t for t, d in self.net.in_flight_to(HOST_ADDR) if not neutral(d)]
+        return min(firsts, default=None)
 
     def _plan_sends(self, R: int) -> list[tuple[int, bytes]]:
         """What the host sends before its robot run bound's first other

@@ -315,6 +315,11 @@ class UdpNetwork:
         times = [a for a, _, d in self._queue if tuple(d.dst) == dst]
         return min(times) if times else None
 
+    def in_flight_to(self, dst: Endpoint) -> list[tuple[int, bytes]]:
+        """The datagrams in flight to `dst`: [(arrival, payload)], in no order."""
+        dst = tuple(dst)
+        return [(a, d.payload) for a, _, d in self._queue if tuple(d.dst) == dst]
+
     def deliver_until(self, t_ns: int) -> list[Delivery]:
         """Datagrams arriving at or before ``t_ns`` (inclusive: for a quantum
         [t, t+Q) call ``deliver_until(t + Q - 1)``), in arrival order; ties in
