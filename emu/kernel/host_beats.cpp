@@ -11,6 +11,7 @@
 #include <stdexcept>
 
 #include "kernel.h"
+#include "rtod_link.h"
 
 namespace rtod {
 namespace kernel {
@@ -60,6 +61,9 @@ void HostBeats::plan(std::vector<int64_t> send_ns, std::vector<std::string> payl
   payloads_ = std::move(payloads);
   order = order_base;
   up_ = false;
+  receipts = false;
+  diverge_tick = INT64_MAX;
+  sent_datagrams.clear();
   flight.clear();
   delivered = sent = 0;
   lost = cut_lost = corrupted = reordered = duplicated = stall_lost = stalled = 0;
@@ -72,6 +76,7 @@ int64_t HostBeats::next_send() const {
 void HostBeats::send_before(int64_t t_ns) {
   while (sent < send_ns_.size() && send_ns_[sent] < t_ns) {
     send_one(send_ns_[sent], payloads_[sent]);
+    sent_datagrams.emplace_back(send_ns_[sent], payloads_[sent]);
     sent++;
   }
 }
@@ -104,6 +109,143 @@ bool HostBeats::neutral(const std::string& d) const {
                        (uint32_t)(uint8_t)d[16] << 24;
   const uint32_t ahead = seq - seq_last_;
   return 1 <= ahead && ahead <= seq_span_;
+}
+
+namespace {
+constexpr int64_t MS = 1000000;
+constexpr int64_t TOF_FULL_SCALE_US = 5883;   // rtod_host/encoder.py: ISI = (min(tof, 5883) / 5883)^2 + 1 ms
+int64_t isi_ticks(int64_t tof_us) {            // encoder.isi_ticks: 1 + ceil(1000 x^2 / 5883^2)
+  const int64_t x = std::min(tof_us, TOF_FULL_SCALE_US);
+  const int64_t fs2 = TOF_FULL_SCALE_US * TOF_FULL_SCALE_US;
+  return 1 + (1000 * x * x + fs2 - 1) / fs2;
+}
+int64_t tick_of(int64_t arrival_ns) { return arrival_ns <= 0 ? 0 : (arrival_ns + MS - 1) / MS; }   // the first tick that sees it
+}  // namespace
+
+void HostBeats::expect_receipts(uint64_t session, std::vector<std::tuple<int64_t, int64_t, std::string>> before,
+                                int64_t inj_last, int64_t inj_isi, int64_t inj_next, int64_t delay_ticks,
+                                int64_t min_latency_ns, int64_t quantum_ns) {
+  receipts = up_;
+  session_ = session;
+  before_.clear();
+  for (auto& b : before) before_.push_back(Flight{std::get<0>(b), (uint64_t)std::get<1>(b), 0, 0, std::get<2>(b)});
+  rx_b_ = rx_f_ = 0;
+  rx_last_ = seq_last_;
+  has_ack_ = false;
+  inj_last_ = inj_last;
+  inj_isi_ = std::max<int64_t>(1, inj_isi);
+  inj_next_ = inj_next;
+  delay_ = delay_ticks;
+  min_lat_ = min_latency_ns;
+  quantum_ = std::max<int64_t>(1, quantum_ns);
+  moved_ = false;
+  diverge_tick = INT64_MAX;
+}
+
+void HostBeats::receive(const std::string& raw, int64_t T) {
+  // link.py RobotLink._handle's order: header and CRC, session, tag; the
+  // challenge before the SEQ; then the SEQ verdict, the payload, the type
+  Datagram g;
+  if (decode_datagram((const uint8_t*)raw.data(), raw.size(), &g) != DGRAM_OK) return;   // malformed: a drop
+  if (g.session != session_) return;                                                      // old_session
+  if (g.flags & FLAG_AUTH) return;   // tagged: this host has no key (expect_receipts: untagged links)
+  if (g.type == MSG_SESSION_STATE || g.type == MSG_TOF_SONAR) {
+    diverge_tick = std::min(diverge_tick, T);   // a session message; a multi-sonar ToF: not followed here
+    return;
+  }
+  const uint32_t d = g.seq - rx_last_;
+  if (d == 0) return;                              // duplicate
+  if (d >= 0x80000000u) {                          // behind the newest: stale, duplicate or reordered
+    if (g.type == MSG_TOF) diverge_tick = std::min(diverge_tick, T);   // a reordered ToF sets the rate
+    return;
+  }
+  if (d > SEQ_JUMP_MAX) {                          // far: may resync (a new session)
+    diverge_tick = std::min(diverge_tick, T);
+    return;
+  }
+  rx_last_ = g.seq;                                // new
+  if (g.type != MSG_TOF || g.len != 4) return;     // recorded only (or a malformed payload: a drop)
+  const int64_t tof = (int64_t)g.payload[0] | (int64_t)g.payload[1] << 8;
+  ack_ = (uint16_t)(g.payload[2] | g.payload[3] << 8);
+  has_ack_ = true;
+  if (moved_) return;
+  // the planned firings before T happened (the rate was the planned one)
+  while (inj_next_ < T) {
+    inj_last_ = inj_next_;
+    inj_next_ += inj_isi_;
+  }
+  const int64_t isi = isi_ticks(tof);
+  if (isi == inj_isi_) return;                     // the same rate: the plan holds
+  // Injector.next_spike_ms after set_tof at tick T (its previous tick T - 1)
+  const int64_t a1 = std::max(inj_last_ + isi, T);
+  const int64_t p1 = inj_next_;
+  const int64_t first_moved = a1 != p1 ? std::min(a1, p1) : a1 + std::min(isi, inj_isi_);
+  diverge_tick = std::min(diverge_tick, first_moved + delay_);   // its input reaches the neuron then
+  moved_ = true;
+}
+
+void HostBeats::receive_before_tick(int64_t tick) {
+  if (!receipts) return;
+  for (;;) {
+    const bool b = rx_b_ < before_.size();
+    const bool f = rx_f_ < flight.size();
+    if (!b && !f) return;
+    // (arrival, push order): the network's delivery order
+    const bool from_b = b && (!f || before_[rx_b_].t < flight[rx_f_].t ||
+                              (before_[rx_b_].t == flight[rx_f_].t && before_[rx_b_].order < flight[rx_f_].order));
+    const Flight& x = from_b ? before_[rx_b_] : flight[rx_f_];
+    const int64_t T = tick_of(x.t);
+    if (T >= tick || T >= diverge_tick) return;
+    receive(x.payload, T);
+    if (from_b)
+      rx_b_++;
+    else
+      rx_f_++;
+  }
+}
+
+int64_t HostBeats::next_receipt_ns() const {
+  if (!receipts) return INT64_MAX;
+  int64_t t = INT64_MAX;
+  if (rx_b_ < before_.size()) t = std::min(t, tick_of(before_[rx_b_].t) * MS);
+  if (rx_f_ < flight.size()) t = std::min(t, tick_of(flight[rx_f_].t) * MS);
+  return t;
+}
+
+int64_t HostBeats::robot_stop_ns() const {
+  if (!receipts || diverge_tick == INT64_MAX) return INT64_MAX;
+  return (diverge_tick * MS + min_lat_) / quantum_ * quantum_;
+}
+
+bool HostBeats::carries_quantum(int64_t q_end_ns) const {
+  if (q_end_ns > carries_until) return false;
+  return !receipts || diverge_tick == INT64_MAX || q_end_ns <= diverge_tick * MS;
+}
+
+std::string HostBeats::as_sent(const std::string& planned) const {
+  if (!receipts || !has_ack_ || planned.size() < 22 || (uint8_t)planned[3] != MSG_CMD_HEARTBEAT ||
+      ((uint8_t)planned[4] & FLAG_AUTH))
+    return planned;
+  Datagram g;
+  if (decode_datagram((const uint8_t*)planned.data(), planned.size(), &g) != DGRAM_OK) return planned;
+  const uint8_t payload[3] = {(uint8_t)(ack_ & 0xFF), (uint8_t)(ack_ >> 8), HEARTBEAT_ACK_VALID};
+  uint8_t out[64];
+  const size_t n = encode_datagram(MSG_CMD_HEARTBEAT, g.session, g.seq, payload, 3, nullptr, out, sizeof out);
+  return std::string((const char*)out, n);
+}
+
+void HostBeats::send_before(int64_t t_ns, HostBeats& up) {
+  while (sent < send_ns_.size() && send_ns_[sent] < t_ns) {
+    const int64_t S = send_ns_[sent] / MS;
+    const std::string& p = payloads_[sent];
+    // a tick's heartbeat goes before its receipts (service, then poll); its spike after them
+    up.receive_before_tick((uint8_t)p[3] == MSG_CMD_HEARTBEAT ? S : S + 1);
+    if (S >= up.diverge_tick) return;   // the plan holds no further
+    std::string d = up.as_sent(p);
+    send_one(send_ns_[sent], d);
+    sent_datagrams.emplace_back(send_ns_[sent], std::move(d));
+    sent++;
+  }
 }
 
 void HostBeats::send(int64_t t_ns, const std::string& datagram) {
@@ -223,13 +365,27 @@ void bind_host_beats(pybind11::module_& m) {
              h.plan(std::move(t), std::move(p), order_base);
            },
            py::arg("send_ns"), py::arg("payloads"), py::arg("order_base"))
-      .def("send_before", &HostBeats::send_before, py::arg("t_ns"))
+      .def("send_before", static_cast<void (HostBeats::*)(int64_t)>(&HostBeats::send_before), py::arg("t_ns"))
       .def("expect", &HostBeats::expect, py::arg("robot_ip"), py::arg("robot_port"), py::arg("host_ip"),
            py::arg("host_port"), py::arg("neutral"), py::arg("seq_last"), py::arg("seq_span"), py::arg("until_ns"),
            "As the robot's leg toward the host for the next run (host_beats.h): the datagrams it carries, "
            "the types and SEQ range the run goes on past.")
       .def("neutral", [](const HostBeats& h, py::bytes d) { return h.neutral(std::string(d)); }, py::arg("datagram"),
            "The run goes on past this datagram of the robot's (expect()).")
+      .def("expect_receipts", &HostBeats::expect_receipts, py::arg("session"), py::arg("before"),
+           py::arg("inj_last"), py::arg("inj_isi"), py::arg("inj_next"), py::arg("delay_ticks"),
+           py::arg("min_latency_ns"), py::arg("quantum_ns"),
+           "As the up leg (after expect()), the host's receipts followed during the run too (host_beats.h).")
+      .def_readonly("receipts", &HostBeats::receipts)
+      .def_readonly("diverge_tick", &HostBeats::diverge_tick,
+                    "The host tick from which its planned sends may not hold (INT64_MAX: they all do).")
+      .def("sent_datagrams",
+           [](const HostBeats& h) {
+             py::list out;
+             for (const auto& s : h.sent_datagrams) out.append(py::make_tuple(s.first, py::bytes(s.second)));
+             return out;
+           },
+           "The planned datagrams sent, as sent: [(t_ns, datagram)].")
       .def_readonly("sent", &HostBeats::sent)
       .def_readonly("order", &HostBeats::order)
       .def_readonly("delivered", &HostBeats::delivered)

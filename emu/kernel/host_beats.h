@@ -20,6 +20,7 @@
 #include <stdint.h>
 
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -79,6 +80,10 @@ class HostBeats {
   void plan(std::vector<int64_t> send_ns, std::vector<std::string> payloads, uint64_t order_base);
   int64_t next_send() const;         // INT64_MAX: none left
   void send_before(int64_t t_ns);    // sends the planned heartbeats sent before t_ns
+  // the same, with `up`'s receipts taken at their ticks first (expect_receipts):
+  // the heartbeats as re-encoded, the plan cut at up's diverge_tick
+  void send_before(int64_t t_ns, HostBeats& up);
+  std::vector<std::pair<int64_t, std::string>> sent_datagrams;   // what send_before sent, as sent
 
   // As the robot's leg toward the host (the up leg, src = the robot): the
   // robot's datagrams to the host sent into the network in the quantum the
@@ -96,6 +101,32 @@ class HostBeats {
   void expect(uint32_t robot_ip, uint16_t robot_port, uint32_t host_ip, uint16_t host_port,
               const std::vector<int>& neutral, uint32_t seq_last, uint32_t seq_span, int64_t until_ns);
   int64_t carries_until = 0;
+
+  // The host's receipt of what arrives for it during the run (its ToFs
+  // above all), as host/rtod_host/link.py and runtime.py take them, so that
+  // the run goes on past the robot's ToFs too: a ToF changes the
+  // acknowledgement the host's next heartbeats carry (re-encoded here) and
+  // its injector's rate, which changes its neuron's input, so its planned
+  // spikes hold only up to the first injection the new rate moves (+ the
+  // synaptic delay): `diverge_tick`, where the kernel stops sending the plan
+  // and the robot stops a network latency later. Anything this port does
+  // not follow (a session message, a SEQ far ahead, a ToF behind the newest)
+  // sets diverge_tick at its tick. `before`: the datagrams for the host that
+  // are in flight or waiting already ((arrival, order, datagram), in the
+  // host's receive order); the injector: its last firing, its ISI in ticks
+  // and its next firing (all planned with that ISI), delay: the synapse's
+  // ticks. Untagged links only (a keyed one keeps its ToFs ending the run).
+  void expect_receipts(uint64_t session, std::vector<std::tuple<int64_t, int64_t, std::string>> before,
+                       int64_t inj_last, int64_t inj_isi, int64_t inj_next, int64_t delay_ticks,
+                       int64_t min_latency_ns, int64_t quantum_ns);
+  bool receipts = false;
+  int64_t diverge_tick = INT64_MAX;
+  void receive_before_tick(int64_t tick);   // the host's receipts at its ticks < tick
+  int64_t next_receipt_ns() const;          // the instant of the next receipt's tick (INT64_MAX: none)
+  int64_t robot_stop_ns() const;            // the robot runs no further (INT64_MAX: no bound)
+  bool carries_quantum(int64_t q_end_ns) const;
+  // the planned datagram as the host sends it now (a heartbeat with the newest acknowledgement)
+  std::string as_sent(const std::string& planned) const;
   bool carries(uint32_t src_ip, uint16_t src_port, uint32_t dst_ip, uint16_t dst_port) const;
   bool neutral(const std::string& datagram) const;
   void send(int64_t t_ns, const std::string& datagram);   // one of the robot's datagrams, counted in `sent`
@@ -121,6 +152,15 @@ class HostBeats {
   bool wifi_;
   std::vector<std::pair<int64_t, int64_t>> stalls_;
   bool stall_hold_;
+  void receive(const std::string& d, int64_t tick);
+  uint64_t session_ = 0;
+  std::vector<Flight> before_;
+  size_t rx_b_ = 0, rx_f_ = 0;       // the receipts taken of before_ and of flight
+  uint32_t rx_last_ = 0;              // the host tracker's newest SEQ
+  bool has_ack_ = false;
+  uint16_t ack_ = 0;
+  int64_t inj_last_ = 0, inj_isi_ = 1, inj_next_ = 0, delay_ = 1, min_lat_ = 0, quantum_ = 1;
+  bool moved_ = false;                // the injector's rate changed: diverge_tick set
   bool up_ = false;                  // expect()ed: the robot's leg
   uint32_t dst_ip_ = 0, seq_last_ = 0, seq_span_ = 0;
   uint16_t dst_port_ = 0;

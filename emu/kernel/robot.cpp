@@ -873,11 +873,23 @@ int64_t Robot::run_quanta(int64_t t_end, const std::vector<InDatagram>& in, size
   if (!finished_) finish();
   size_t k = 0;
   std::vector<InDatagram> now;
+  const bool receipts = up && up->receipts;
   while (t_ < t_end) {
     if (beats) {
       if (up) beats->order = up->order;   // the network's one push order, both legs
-      beats->send_before(t_ + quantum_ns_);   // the host's ticks of this quantum come first
+      // the host's ticks of this quantum come first
+      if (receipts)
+        beats->send_before(t_ + quantum_ns_, *up);
+      else
+        beats->send_before(t_ + quantum_ns_);
       if (up) up->order = beats->order;
+    }
+    if (receipts) {
+      // the host's receipts at its ticks in this quantum; past the plan's end
+      // the robot runs a network latency further, no more
+      up->receive_before_tick((t_ + quantum_ns_ - 1) / 1000000 + 1);
+      t_end = std::min(t_end, up->robot_stop_ns());
+      if (t_ >= t_end) break;
     }
     // as the scheduler does quantum by quantum: over an idle stretch in one
     // move (up to the quantum of the next arrival), then the quantum in
@@ -888,10 +900,11 @@ int64_t Robot::run_quanta(int64_t t_end, const std::vector<InDatagram>& in, size
       if (beats->delivered < beats->flight.size()) act = std::min(act, std::max(beats->flight[beats->delivered].t, t_));
       act = std::min(act, beats->next_send());   // its quantum: sent at the loop's top
     }
+    if (receipts) act = std::min(act, std::max(up->next_receipt_ns(), t_));   // its quantum: taken at the loop's top
     const int64_t J = std::min(std::max(t_, (act / quantum_ns_) * quantum_ns_), t_end);
     if (J > t_) {
       advance_idle(J);
-      if (beats) continue;   // the heartbeats of the quantum reached first
+      if (beats || receipts) continue;   // the heartbeats and receipts of the quantum reached first
     }
     if (t_ >= t_end) break;
     const int64_t q1 = std::min((t_ / quantum_ns_ + 1) * quantum_ns_, t_end);
@@ -917,7 +930,7 @@ int64_t Robot::run_quanta(int64_t t_end, const std::vector<InDatagram>& in, size
     }
     const size_t o0 = out.size();
     step(q1, now, out);
-    if (up && out.size() > o0 && up->sent == o0 && q1 <= up->carries_until) {
+    if (up && out.size() > o0 && up->sent == o0 && up->carries_quantum(q1)) {
       bool carried = true, neutral = true;
       for (size_t i = o0; i < out.size(); i++) {
         const OutDatagram& d = out[i];
@@ -927,13 +940,15 @@ int64_t Robot::run_quanta(int64_t t_end, const std::vector<InDatagram>& in, size
       if (carried) {
         for (size_t i = o0; i < out.size(); i++) up->send(out[i].t, out[i].payload);
         if (beats) beats->order = up->order;
-        // the host only counts and records these: its sends stay as planned
-        if (neutral && console_.empty() && uart_sink_.empty()) continue;
+        // the host only counts and records these (or its receipts follow
+        // them: a ToF moves the plan's end): its sends stay as planned
+        if ((neutral || receipts) && console_.empty() && uart_sink_.empty()) continue;
       }
     }
     // a datagram, console or UART-sink bytes go to the caller now (its
-    // instant matters to the network and the sinks' readers)
-    if (!out.empty() || !console_.empty() || !uart_sink_.empty()) break;
+    // instant matters to the network and the sinks' readers); the up leg's
+    // datagrams of earlier quanta are in the network already
+    if (out.size() > o0 || !console_.empty() || !uart_sink_.empty()) break;
   }
   if (used) *used = k;
   return t_;

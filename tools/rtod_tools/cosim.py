@@ -37,6 +37,7 @@ from typing import Callable
 
 from rtod_emu import robot as _robot
 from rtod_emu.models import UdpNetwork
+from rtod_host.encoder import Injector
 from rtod_emu.robot import HOST_ADDR, NS_PER_MS, ROBOT_ADDR, EmulatedRobot, _built, _seeds
 from rtod_emu.scenario import SYNTH_MODES, Scenario, ScenarioError
 from rtod_link.trace import HostCursor, Kind, Trace
@@ -522,12 +523,15 @@ class LockstepRig:
         plan = self._plan_sends(R)
         beats = self._beats if plan else None
         up = self._up_leg(self._quiet_ms * NS_PER_MS)
+        if up is not None and self._receipts_ok():
+            self._expect_receipts(up)
         sent, used = self.robot.run_quanta(R, to_robot, beats, up)
         if used < len(inbound):
             self.net.put_back(inbound[used:])   # they arrive after the robot's stop
         if beats is not None and beats.sent:
             # in the network now; the host's ticks below send the same bytes
-            self.transport.sent_ahead(plan[:beats.sent])
+            # (its heartbeats as the kernel re-encoded them after a ToF)
+            self.transport.sent_ahead(beats.sent_datagrams())
             self.kernel_sends += beats.sent
             self.net.sent_by_kernel(HOST_ADDR, ROBOT_ADDR, beats)
         if up is not None and up.sent:
@@ -544,7 +548,10 @@ class LockstepRig:
         self.robot.flush_sinks()
         b = pc()
         self._deliver(t1 - 1, robot_ok=False)
-        self.transport.planned_until_ns = self._quiet_ms * NS_PER_MS
+        planned = self._quiet_ms
+        if up is not None and up.receipts:
+            planned = min(planned, up.diverge_tick)   # a ToF moved the plan's end
+        self.transport.planned_until_ns = planned * NS_PER_MS
         try:
             self._host_bulk(t1, stop_on_send=False)
         finally:
@@ -592,10 +599,29 @@ class LockstepRig:
         if up is None:
             firsts = (self.transport.next_arrival_ns(), self.net.next_arrival_to(HOST_ADDR))
             return min((a for a in firsts if a is not None), default=None)
+        if self._receipts_ok():
+            return None   # the kernel's run follows the host's receipts itself (its plan's end moves)
         neutral = up.neutral
         firsts = [t for t, d, _ in self.transport.inbox() if not neutral(d)]
-        firsts += [t for t, d in self.net.in_flight_to(HOST_ADDR) if not neutral(d)]
+        firsts += [t for t, _, d, _ in self.net.in_flight_to(HOST_ADDR) if not neutral(d)]
         return min(firsts, default=None)
+
+    def _receipts_ok(self) -> bool:
+        """The kernel's up leg can follow the host's receipts (HostBeats.expect_receipts):
+        the reference backend running its injector's spikes (the plan's
+        spikes predicted), one sonar and its plain Injector, an untagged link."""
+        host = self.host
+        return (self._scheduled and host.sonars == 1 and type(host.injector) is Injector
+                and host.link.key is None and hasattr(host.backend, "spec"))
+
+    def _expect_receipts(self, up) -> None:
+        """The host's state its receipts during the next run start from."""
+        host = self.host
+        before = [(t, -1, d) for t, d, src in self.transport.inbox() if tuple(src) == ROBOT_ADDR]
+        before += [(t, o, d) for t, o, d, src in self.net.in_flight_to(HOST_ADDR) if src == ROBOT_ADDR]
+        inj = host.injector
+        up.expect_receipts(host.link.session, before, inj.last_ms, inj.isi_ticks, inj.next_spike_ms(),
+                           host.backend.spec.delay_ticks, self.net.min_latency_ns, self.quantum_ns)
 
     def _plan_sends(self, R: int) -> list[tuple[int, bytes]]:
         """What the host sends before its robot run bound's first other

@@ -315,10 +315,10 @@ class UdpNetwork:
         times = [a for a, _, d in self._queue if tuple(d.dst) == dst]
         return min(times) if times else None
 
-    def in_flight_to(self, dst: Endpoint) -> list[tuple[int, bytes]]:
-        """The datagrams in flight to `dst`: [(arrival, payload)], in no order."""
+    def in_flight_to(self, dst: Endpoint) -> list[tuple[int, int, bytes, Endpoint]]:
+        """The datagrams in flight to `dst`: [(arrival, push order, payload, src)], in delivery order."""
         dst = tuple(dst)
-        return [(a, d.payload) for a, _, d in self._queue if tuple(d.dst) == dst]
+        return sorted((a, o, d.payload, tuple(d.src)) for a, o, d in self._queue if tuple(d.dst) == dst)
 
     def deliver_until(self, t_ns: int) -> list[Delivery]:
         """Datagrams arriving at or before ``t_ns`` (inclusive: for a quantum
