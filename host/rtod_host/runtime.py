@@ -168,20 +168,31 @@ class HostStack:
             return [(max(0, s.next_spike_ms() - self.t_ms), s.isi_ticks) for s in self.injector.sonars]
         return max(0, self.injector.next_spike_ms() - self.t_ms), self.injector.isi_ticks
 
-    def run_scheduled(self, n: int) -> int:
+    def run_scheduled(self, n: int, through_sends: bool = False) -> int:
         """As run_idle, but across the injector's spikes: up to n ticks in
         which nothing arrives, the injector firing on its schedule (its ToF
         cannot change without an arrival), in one backend call
-        (runs_injections). Stops before the link's next send and after the
-        first tick with output spikes. Returns the number of ticks run."""
+        (runs_injections). Stops before the link's next send (through_sends:
+        runs across them, the link sending at their ticks as tick() would,
+        before the last tick's spikes: a caller that need not stop at a
+        send) and after the first tick with output spikes. Returns the
+        number of ticks run."""
         T0 = self.t_ms
-        n = min(n, self.link.next_due_ms() - T0)
+        if not through_sends:
+            n = min(n, self.link.next_due_ms() - T0)
         if n <= 0:
             return 0
         hit = self.backend.run_idle(n, inject=self._schedule())
         ran = n if hit is None else hit[0] + 1
         self.inj_t.extend(self.injector.fire_through(T0 + ran - 1))
         self.t_ms = T0 + ran
+        if through_sends:
+            link = self.link
+            while link.next_due_ms() < T0 + ran:   # its heartbeats (or SESSION_OPEN retries) in order
+                T = link.next_due_ms()
+                if self.clock is not None:
+                    self.clock(T)
+                link.service(T)
         if hit is not None:
             self._sent_in_bulk(T0 + hit[0], hit[1])
         return ran

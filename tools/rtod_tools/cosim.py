@@ -49,13 +49,17 @@ _NEVER = 2 ** 63 - 1   # a cut with no end
 # output spikes (the host's output spikes are predicted that far ahead: a
 # longer horizon costs neuron ticks at every run, and the robot's own
 # datagrams end most runs sooner; rig choice)
-BEATS_PER_RUN = 4
+BEATS_PER_RUN = 12
 SPIKES_PER_RUN = 4
 
 
 def _ip_int(ip: str) -> int:
     """An IPv4 address as the kernel keeps it (first octet in the low byte)."""
     return int.from_bytes(bytes(int(p) for p in ip.split(".")), "little")
+
+
+_ROBOT_IP = _ip_int(ROBOT_ADDR[0])
+_HOST_IP = _ip_int(HOST_ADDR[0])
 
 
 def _ns(t_s: float) -> int:
@@ -347,6 +351,8 @@ class LockstepRig:
         tx0 = self._tx_count()
         inj = host.injector
         link = host.link
+        # not stopping at a send, the reference backend's bulk runs cross the link's heartbeats
+        through = self._scheduled and not stop_on_send
         while host.t_ms < T_end:
             T = host.t_ms
             k = T_end
@@ -355,12 +361,13 @@ class LockstepRig:
             a = self.transport.next_arrival_ns()
             if a is not None:
                 k = min(k, -(-a // NS_PER_MS))   # the first tick that sees it
-            k = min(k, link.next_due_ms())
+            if not through:
+                k = min(k, link.next_due_ms())
             if not self._scheduled:
                 k = min(k, inj.next_spike_ms())
             if k > T:
                 if self._scheduled:
-                    host.run_scheduled(k - T)   # the injector's spikes included
+                    host.run_scheduled(k - T, through)   # the injector's spikes included
                 else:
                     host.run_idle(k - T)
             elif (self._scheduled and T == link.next_due_ms() and (a is None or a > T * NS_PER_MS)
@@ -588,7 +595,7 @@ class LockstepRig:
         if rule is None:
             return None
         self._up.plan([], [], self.net._order)
-        self._up.expect(_ip_int(ROBOT_ADDR[0]), ROBOT_ADDR[1], _ip_int(HOST_ADDR[0]), HOST_ADDR[1], *rule, until_ns)
+        self._up.expect(_ROBOT_IP, ROBOT_ADDR[1], _HOST_IP, HOST_ADDR[1], *rule, until_ns)
         return self._up
 
     def _next_sending_arrival_ns(self) -> int | None:
