@@ -47,9 +47,12 @@ _NEVER = 2 ** 63 - 1   # a cut with no end
 
 # a robot run crosses at most this many of the host's heartbeats and of its
 # output spikes (the host's output spikes are predicted that far ahead: a
-# longer horizon costs neuron ticks at every run, and the robot's own
-# datagrams end most runs sooner; rig choice)
-BEATS_PER_RUN = 12
+# longer horizon costs neuron ticks and encoded heartbeats at every run, and
+# the robot's own datagrams end most runs sooner; rig choice). Where the
+# kernel follows the host's receipts (HostBeats.expect_receipts) the robot's
+# ToFs no longer end its runs: they reach BEATS_PER_RUN_RX
+BEATS_PER_RUN = 4
+BEATS_PER_RUN_RX = 12
 SPIKES_PER_RUN = 4
 
 
@@ -475,7 +478,7 @@ class LockstepRig:
         kernel = self._beats_usable()
         if kernel:
             # the kernel's robot run sends the heartbeats before the host's next other send
-            k += (BEATS_PER_RUN - 1) * host.link.heartbeat_ms + 1
+            k += (self._beats_per_run() - 1) * host.link.heartbeat_ms + 1
         if self._commands:
             k = min(k, self._commands[0][0])
         a = self._next_sending_arrival_ns()
@@ -579,7 +582,7 @@ class LockstepRig:
         next sends known (its heartbeats, its predicted spikes)."""
         link = self.host.link
         return (self._beats is not None and self.on_robot_datagrams is None and tuple(link.robot) == ROBOT_ADDR
-                and link.sends_known(BEATS_PER_RUN + SPIKES_PER_RUN))
+                and link.sends_known(BEATS_PER_RUN_RX + SPIKES_PER_RUN))
 
     def _up_leg(self, until_ns: int):
         """The kernel's leg toward the host (HostBeats), set up for the next
@@ -600,18 +603,19 @@ class LockstepRig:
 
     def _next_sending_arrival_ns(self) -> int | None:
         """The first arrival at the host (in its transport, or in flight to
-        it) that may make it send: with the up leg, the datagrams the host
-        only records do not (RobotLink.record_only_rule)."""
-        up = self._up_leg(_NEVER)
-        if up is None:
-            firsts = (self.transport.next_arrival_ns(), self.net.next_arrival_to(HOST_ADDR))
-            return min((a for a in firsts if a is not None), default=None)
-        if self._receipts_ok():
-            return None   # the kernel's run follows the host's receipts itself (its plan's end moves)
-        neutral = up.neutral
-        firsts = [t for t, d, _ in self.transport.inbox() if not neutral(d)]
-        firsts += [t for t, _, d, _ in self.net.in_flight_to(HOST_ADDR) if not neutral(d)]
-        return min(firsts, default=None)
+        it) that may make it send; None when the next robot run follows the
+        host's receipts itself (HostBeats.expect_receipts: its plan's end
+        moves with them). Elsewhere every arrival bounds it (a scan for the
+        record-only ones cost e5_corridor's TOF_SONAR runs more than it
+        saved); the up leg still runs on past those the robot sends during
+        the run."""
+        if self._up_leg(_NEVER) is not None and self._receipts_ok():
+            return None
+        firsts = (self.transport.next_arrival_ns(), self.net.next_arrival_to(HOST_ADDR))
+        return min((a for a in firsts if a is not None), default=None)
+
+    def _beats_per_run(self) -> int:
+        return BEATS_PER_RUN_RX if self._up is not None and self._receipts_ok() else BEATS_PER_RUN
 
     def _receipts_ok(self) -> bool:
         """The kernel's up leg can follow the host's receipts (HostBeats.expect_receipts):
@@ -637,7 +641,7 @@ class LockstepRig:
         if not self._beats_usable():
             return []
         plan = self.host.link.sends_ahead(min(self._quiet_ms, -(-R // NS_PER_MS)), self._spikes_ahead,
-                                          BEATS_PER_RUN + SPIKES_PER_RUN)
+                                          self._beats_per_run() + SPIKES_PER_RUN)
         if plan:
             plan = [(T * NS_PER_MS, d) for T, d in plan]
             self._beats.plan([t for t, _ in plan], [d for _, d in plan], self.net._order)
