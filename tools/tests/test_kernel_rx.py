@@ -1,10 +1,11 @@
 """The robot's datagrams to the host sent by the kernel's robot run (the up
-leg: HostBeats.expect, emu/kernel/host_beats.h; tools/rtod_tools/cosim.py):
-the run goes on past the datagrams the host only counts and records, and the
-host's state, its counters, the network's and the trace are those of the
-Python path on the same run, faults on the uplink included (a corrupted,
-duplicated or reordered datagram is still the host's counted drop); the
-Python path is chosen by itself where a run needs it."""
+leg: HostBeats.expect, emu/kernel/host_beats.h; tools/rtod_tools/cosim.py)
+and the host's receipts of them followed there (expect_receipts): the run
+goes on past the datagrams the host only counts and records and past its
+ToFs, and the host's state, its counters, the network's and the trace are
+those of the Python path on the same run, faults on the uplink included (a
+corrupted, duplicated or reordered datagram is still the host's counted
+drop); the Python path is chosen by itself where a run needs it."""
 from __future__ import annotations
 
 import hashlib
@@ -76,7 +77,8 @@ def test_the_up_leg_gives_the_python_paths_host_state_and_trace(tmp_path, name, 
         assert sum(kernel.host.link.by_type.get(t.name, 0) for t in RECORD_ONLY) > 200
         assert runs[kernel] < runs[python] - 20
     else:
-        assert runs[kernel] < runs[python]
+        # the runs went on past its ToFs (the Python path: a run per ToF at least)
+        assert runs[kernel] < len(kernel.host.tof_t) < runs[python]
     if links:
         c = kernel.host.link.counters()
         # the uplink's faults reached the host's receive path and were counted there
@@ -84,7 +86,7 @@ def test_the_up_leg_gives_the_python_paths_host_state_and_trace(tmp_path, name, 
         assert c["malformed"].get("crc", 0) > 0 and c["duplicate"] > 0 and c["reordered"] > 0
 
 
-def test_the_up_leg_ends_the_run_at_a_tof_and_goes_on_past_telemetry():
+def test_the_record_only_rule_takes_telemetry_not_tofs_nor_session_messages():
     up = K.HostBeats(K.NetStream(), 3_000_000, 0, 0.0, 0.0, 0.0, 0, 0, 0.0, [], _ip_int(ROBOT_ADDR[0]),
                      ROBOT_ADDR[1])
     session = 0x1122334455667788
