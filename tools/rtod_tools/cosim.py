@@ -37,6 +37,7 @@ from typing import Callable
 
 from rtod_emu import robot as _robot
 from rtod_emu.models import UdpNetwork
+from rtod_host.encoder import Injector
 from rtod_emu.robot import HOST_ADDR, NS_PER_MS, ROBOT_ADDR, EmulatedRobot, _built, _seeds
 from rtod_emu.scenario import SYNTH_MODES, Scenario, ScenarioError
 from rtod_link.trace import HostCursor, Kind, Trace
@@ -46,15 +47,22 @@ _NEVER = 2 ** 63 - 1   # a cut with no end
 
 # a robot run crosses at most this many of the host's heartbeats and of its
 # output spikes (the host's output spikes are predicted that far ahead: a
-# longer horizon costs neuron ticks at every run, and the robot's own
-# datagrams end most runs sooner; rig choice)
+# longer horizon costs neuron ticks and encoded heartbeats at every run, and
+# the robot's own datagrams end most runs sooner; rig choice). Where the
+# kernel follows the host's receipts (HostBeats.expect_receipts) the robot's
+# ToFs no longer end its runs: they reach BEATS_PER_RUN_RX
 BEATS_PER_RUN = 4
+BEATS_PER_RUN_RX = 12
 SPIKES_PER_RUN = 4
 
 
 def _ip_int(ip: str) -> int:
     """An IPv4 address as the kernel keeps it (first octet in the low byte)."""
     return int.from_bytes(bytes(int(p) for p in ip.split(".")), "little")
+
+
+_ROBOT_IP = _ip_int(ROBOT_ADDR[0])
+_HOST_IP = _ip_int(HOST_ADDR[0])
 
 
 def _ns(t_s: float) -> int:
@@ -106,6 +114,10 @@ class LockstepTransport:
         self._inbox: list[tuple[int, bytes, tuple]] = []
         self.late = 0
         self._sent_ahead: collections.deque[tuple[int, bytes]] = collections.deque()
+        # the host sends nothing but the kernel's before this (a robot run's
+        # bound: what it sent after the run's robot datagrams would be drawn
+        # out of order)
+        self.planned_until_ns = 0
 
     def deliver(self, t_ns: int, payload: bytes, src: tuple) -> None:
         if t_ns < self.now_ns:
@@ -123,6 +135,9 @@ class LockstepTransport:
                                    f"for it (it sent one at {t} ns): please report this")
             self._sent_ahead.popleft()
             return
+        if self.now_ns < self.planned_until_ns:
+            raise RuntimeError(f"the host sent a datagram at {self.now_ns} ns, before its robot run's bound "
+                               f"{self.planned_until_ns} ns: please report this")
         self.net.send(self.now_ns, self.local, tuple(addr), bytes(data))
 
     def sent_ahead(self, sends: list[tuple[int, bytes]]) -> None:
@@ -140,6 +155,10 @@ class LockstepTransport:
 
     def next_arrival_ns(self) -> int | None:
         return self._inbox[0][0] if self._inbox else None
+
+    def inbox(self) -> list[tuple[int, bytes, tuple]]:
+        """What waits to be received: [(arrival, payload, src)], in arrival order."""
+        return self._inbox
 
     def wait(self, timeout: float) -> bool:
         return bool(self._inbox)
@@ -242,6 +261,13 @@ class LockstepRig:
         # heartbeat. Needs a network model the kernel has ported (the base
         # model and stalls) and datagrams no faster than a quantum; else the Python path
         self._beats = None
+        # the robot's leg toward the host, sent by the kernel's robot run too
+        # (a HostBeats as the up leg): the run goes on past the robot's
+        # datagrams the host only counts and records (telemetry, status)
+        # instead of a scheduler move per datagram; the host's Python stack
+        # receives them after the run, at their ticks (_host_bulk)
+        self._up = None
+        self.kernel_carried = 0   # the robot's datagrams to the host the kernel's runs sent into the network
         if self.fast_forward and self.net.kernel_model_ok and self.net.min_latency_ns >= self.quantum_ns:
             from rtod_link.native import load_rig_module
 
@@ -254,6 +280,10 @@ class LockstepRig:
                                       self.net.cuts_to.get(ROBOT_ADDR, []), _ip_int(HOST_ADDR[0]), HOST_ADDR[1],
                                       self.net.draws_wifi, self.net.stall_windows(),
                                       self.net.stall_mode == "hold")
+            self._up = K.HostBeats(stream, self.net.latency_ns, self.net.jitter_ns, self.net.loss_for(HOST_ADDR),
+                                   self.net.duplicate, self.net.reorder, lo, hi, self.net.corrupt,
+                                   self.net.cuts_to.get(HOST_ADDR, []), _ip_int(ROBOT_ADDR[0]), ROBOT_ADDR[1],
+                                   self.net.draws_wifi, self.net.stall_windows(), self.net.stall_mode == "hold")
         self._quiet_ms = 0   # the last robot run bound's first host tick that may send besides heartbeats
         self.kernel_sends = 0   # the host's datagrams the kernel's robot runs sent (heartbeats, spikes)
         self._spikes_ahead: list[int] = []   # the host's output spikes before _quiet_ms (the kernel sends them)
@@ -324,6 +354,8 @@ class LockstepRig:
         tx0 = self._tx_count()
         inj = host.injector
         link = host.link
+        # not stopping at a send, the reference backend's bulk runs cross the link's heartbeats
+        through = self._scheduled and not stop_on_send
         while host.t_ms < T_end:
             T = host.t_ms
             k = T_end
@@ -332,12 +364,13 @@ class LockstepRig:
             a = self.transport.next_arrival_ns()
             if a is not None:
                 k = min(k, -(-a // NS_PER_MS))   # the first tick that sees it
-            k = min(k, link.next_due_ms())
+            if not through:
+                k = min(k, link.next_due_ms())
             if not self._scheduled:
                 k = min(k, inj.next_spike_ms())
             if k > T:
                 if self._scheduled:
-                    host.run_scheduled(k - T)   # the injector's spikes included
+                    host.run_scheduled(k - T, through)   # the injector's spikes included
                 else:
                     host.run_idle(k - T)
             elif (self._scheduled and T == link.next_due_ms() and (a is None or a > T * NS_PER_MS)
@@ -445,12 +478,12 @@ class LockstepRig:
         kernel = self._beats_usable()
         if kernel:
             # the kernel's robot run sends the heartbeats before the host's next other send
-            k += (BEATS_PER_RUN - 1) * host.link.heartbeat_ms + 1
+            k += (self._beats_per_run() - 1) * host.link.heartbeat_ms + 1
         if self._commands:
             k = min(k, self._commands[0][0])
-        for a in (self.transport.next_arrival_ns(), self.net.next_arrival_to(HOST_ADDR)):
-            if a is not None:
-                k = min(k, -(-a // NS_PER_MS))
+        a = self._next_sending_arrival_ns()
+        if a is not None:
+            k = min(k, -(-a // NS_PER_MS))
         k = max(k, host.t_ms)
         if self._scheduled:
             if kernel and host.send_spikes:
@@ -499,14 +532,24 @@ class LockstepRig:
         to_robot = [(e[2].t_ns, tuple(e[2].src), e[2].payload) for e in inbound]
         plan = self._plan_sends(R)
         beats = self._beats if plan else None
-        sent, used = self.robot.run_quanta(R, to_robot, beats)
+        up = self._up_leg(self._quiet_ms * NS_PER_MS)
+        if up is not None and self._receipts_ok():
+            self._expect_receipts(up)
+        sent, used = self.robot.run_quanta(R, to_robot, beats, up)
         if used < len(inbound):
             self.net.put_back(inbound[used:])   # they arrive after the robot's stop
         if beats is not None and beats.sent:
             # in the network now; the host's ticks below send the same bytes
-            self.transport.sent_ahead(plan[:beats.sent])
+            # (its heartbeats as the kernel re-encoded them after a ToF)
+            self.transport.sent_ahead(beats.sent_datagrams())
             self.kernel_sends += beats.sent
             self.net.sent_by_kernel(HOST_ADDR, ROBOT_ADDR, beats)
+        if up is not None and up.sent:
+            # the first up.sent of the robot's datagrams are in the network
+            # (in flight to the host: _deliver below hands it those arrived)
+            self.kernel_carried += up.sent
+            self.net.sent_by_kernel(ROBOT_ADDR, HOST_ADDR, up)
+            sent = sent[up.sent:]
         if used and self.on_robot_datagrams is not None:
             self.on_robot_datagrams(to_robot[:used])   # as _deliver reports its own
         t1 = self.robot.t_ns
@@ -515,7 +558,14 @@ class LockstepRig:
         self.robot.flush_sinks()
         b = pc()
         self._deliver(t1 - 1, robot_ok=False)
-        self._host_bulk(t1, stop_on_send=False)
+        planned = self._quiet_ms
+        if up is not None and up.receipts:
+            planned = min(planned, up.diverge_tick)   # a ToF moved the plan's end
+        self.transport.planned_until_ns = planned * NS_PER_MS
+        try:
+            self._host_bulk(t1, stop_on_send=False)
+        finally:
+            self.transport.planned_until_ns = 0
         if self.transport.sent_ahead_left():
             raise RuntimeError(f"the kernel sent {self.transport.sent_ahead_left()} datagram(s) for the host that "
                                f"its ticks to {t1} ns did not send: please report this")
@@ -532,7 +582,57 @@ class LockstepRig:
         next sends known (its heartbeats, its predicted spikes)."""
         link = self.host.link
         return (self._beats is not None and self.on_robot_datagrams is None and tuple(link.robot) == ROBOT_ADDR
-                and link.sends_known(BEATS_PER_RUN + SPIKES_PER_RUN))
+                and link.sends_known(BEATS_PER_RUN_RX + SPIKES_PER_RUN))
+
+    def _up_leg(self, until_ns: int):
+        """The kernel's leg toward the host (HostBeats), set up for the next
+        robot run, or None where the run needs the Python path: the
+        heartbeats' conditions (_beats_usable: no replay hook, no link tap,
+        the session open), no message hook on the host (a user's callback
+        must see each datagram when it arrives), something accepted already
+        (RobotLink.record_only_rule). It carries the quanta that end by
+        until_ns (the host's sends before it are all planned)."""
+        if self._up is None or self.host.on_message is not None or not self._beats_usable():
+            return None
+        rule = self.host.link.record_only_rule()
+        if rule is None:
+            return None
+        self._up.plan([], [], self.net._order)
+        self._up.expect(_ROBOT_IP, ROBOT_ADDR[1], _HOST_IP, HOST_ADDR[1], *rule, until_ns)
+        return self._up
+
+    def _next_sending_arrival_ns(self) -> int | None:
+        """The first arrival at the host (in its transport, or in flight to
+        it) that may make it send; None when the next robot run follows the
+        host's receipts itself (HostBeats.expect_receipts: its plan's end
+        moves with them). Elsewhere every arrival bounds it (a scan for the
+        record-only ones cost e5_corridor's TOF_SONAR runs more than it
+        saved); the up leg still runs on past those the robot sends during
+        the run."""
+        if self._up_leg(_NEVER) is not None and self._receipts_ok():
+            return None
+        firsts = (self.transport.next_arrival_ns(), self.net.next_arrival_to(HOST_ADDR))
+        return min((a for a in firsts if a is not None), default=None)
+
+    def _beats_per_run(self) -> int:
+        return BEATS_PER_RUN_RX if self._up is not None and self._receipts_ok() else BEATS_PER_RUN
+
+    def _receipts_ok(self) -> bool:
+        """The kernel's up leg can follow the host's receipts (HostBeats.expect_receipts):
+        the reference backend running its injector's spikes (the plan's
+        spikes predicted), one sonar and its plain Injector, an untagged link."""
+        host = self.host
+        return (self._scheduled and host.sonars == 1 and type(host.injector) is Injector
+                and host.link.key is None and hasattr(host.backend, "spec"))
+
+    def _expect_receipts(self, up) -> None:
+        """The host's state its receipts during the next run start from."""
+        host = self.host
+        before = [(t, -1, d) for t, d, src in self.transport.inbox() if tuple(src) == ROBOT_ADDR]
+        before += [(t, o, d) for t, o, d, src in self.net.in_flight_to(HOST_ADDR) if src == ROBOT_ADDR]
+        inj = host.injector
+        up.expect_receipts(host.link.session, before, inj.last_ms, inj.isi_ticks, inj.next_spike_ms(),
+                           host.backend.spec.delay_ticks, self.net.min_latency_ns, self.quantum_ns)
 
     def _plan_sends(self, R: int) -> list[tuple[int, bytes]]:
         """What the host sends before its robot run bound's first other
@@ -541,7 +641,7 @@ class LockstepRig:
         if not self._beats_usable():
             return []
         plan = self.host.link.sends_ahead(min(self._quiet_ms, -(-R // NS_PER_MS)), self._spikes_ahead,
-                                          BEATS_PER_RUN + SPIKES_PER_RUN)
+                                          self._beats_per_run() + SPIKES_PER_RUN)
         if plan:
             plan = [(T * NS_PER_MS, d) for T, d in plan]
             self._beats.plan([t for t, _ in plan], [d for _, d in plan], self.net._order)
