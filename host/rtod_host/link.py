@@ -215,6 +215,17 @@ def new_session_nonce() -> int:
             return n
 
 
+class OutputSpike(int):
+    """A predicted output spike of a multi-sonar network (sends_ahead): its
+    tick, an int so that the scheduler compares and sorts it as a bare tick
+    (neuron 0's), and the neuron that spikes (the SPIKE's neuron byte)."""
+
+    def __new__(cls, tick: int, neuron: int):
+        spike = super().__new__(cls, tick)
+        spike.neuron = int(neuron)
+        return spike
+
+
 class RobotLink:
     """UDP endpoint of the host for one robot (see the module docstring).
 
@@ -370,8 +381,9 @@ class RobotLink:
     def sends_ahead(self, before_ms: int, spikes=(), limit: int = 8) -> list[tuple[int, bytes]]:
         """The datagrams this link will send at ticks < before_ms when
         nothing arrives before them (the acknowledged ToF and the session
-        stay): its heartbeats (service()) and a SPIKE of neuron 0 at each
-        tick of `spikes` (send_spike(), the host's predicted output spikes),
+        stay): its heartbeats (service()) and a SPIKE at each tick of
+        `spikes` (send_spike(), the host's predicted output spikes; of neuron
+        0, or of an OutputSpike's neuron),
         as (tick, datagram) in send order (a tick's heartbeat before its
         spike), at most `limit`; nothing changes. Empty unless
         sends_known(limit). The lockstep emulator's kernel sends them
@@ -383,9 +395,9 @@ class RobotLink:
         hb = self.heartbeat_ms
         ticks = []
         while T < before_ms and len(ticks) < limit:
-            ticks.append((T, 0))
+            ticks.append((T, 0, 0))
             T = (T // hb + 1) * hb
-        ticks += [(int(S), 1) for S in spikes if S < before_ms]
+        ticks += [(int(S), 1, getattr(S, "neuron", 0)) for S in spikes if S < before_ms]
         ticks.sort()
         del ticks[limit:]
         out: list[tuple[int, bytes]] = []
@@ -394,9 +406,9 @@ class RobotLink:
         beat = protocol.pack_payload(MsgType.CMD_HEARTBEAT, 0 if ack is None else ack & 0xFFFF,
                                      0 if ack is None else protocol.HEARTBEAT_ACK_VALID)
         cache = self._sends_encoded
-        for T, kind in ticks:
+        for T, kind, neuron in ticks:
             mtype, payload = ((MsgType.CMD_HEARTBEAT, beat) if kind == 0 else
-                              (MsgType.SPIKE, protocol.pack_payload(MsgType.SPIKE, T & 0xFFFFFFFF, 0)))
+                              (MsgType.SPIKE, protocol.pack_payload(MsgType.SPIKE, T & 0xFFFFFFFF, neuron & 0xFF)))
             # most robot runs stop before these sends: the next run asks for the same bytes
             k = (self._session, seq, mtype, payload)
             data = cache.get(k)

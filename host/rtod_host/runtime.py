@@ -40,7 +40,7 @@ from typing import Callable
 import numpy as np
 
 from .encoder import Injector, SonarInjectors
-from .link import RobotLink
+from .link import OutputSpike, RobotLink
 from rtod_link.protocol import BRIDGE_STATUS_FIELDS, ROMEO_STATUS_FIELDS, TOF_TYPES, MsgType
 from rtod_link.signals import stop_on_signals
 
@@ -200,15 +200,18 @@ class HostStack:
         """The first max_n ticks before limit_ms at which the backend spikes
         when nothing arrives (the injector on its schedule; next_output_ms
         continued past each spike), or None when the backend cannot tell
-        (no spikes_ahead). Nothing changes."""
+        (no spikes_ahead). With several sonars one entry per spike, an
+        OutputSpike (its tick, and the neuron). Nothing changes."""
         fn = getattr(self.backend, "spikes_ahead", None)
         n = limit_ms - self.t_ms
-        if fn is None or self.sonars != 1:
+        if fn is None:
             return None
         if n <= 0:
             return []
         hits = fn(n, self._schedule(), max_n)
-        return None if hits is None else [self.t_ms + h for h in hits]
+        if hits is None or self.sonars == 1:
+            return None if hits is None else [self.t_ms + h for h in hits]
+        return [OutputSpike(self.t_ms + h, j) for h, j in hits]
 
     def _sent_in_bulk(self, T: int, neurons) -> None:
         """The output spikes of tick T, the last of a bulk run, sent as tick() sends them."""

@@ -173,6 +173,74 @@ def test_only_networks_the_bank_runs_exactly_are_reduced(tmp_path):
         b.close()
 
 
+@pytest.mark.parametrize("mode", ["fixed", "float64"])
+def test_bank_spikes_ahead_are_the_spikes_its_step_by_step_run_gives(mode):
+    """spikes_ahead(n, schedules, limit): the (tick offset, neuron) of the
+    first `limit` output spikes of n ticks run step by step with every
+    injector on its schedule throughout (past each spiking tick), a tick's
+    neurons in index order; the bank, its rings and its recording unchanged;
+    None without the native loop. Random histories, schedules and lengths."""
+    rnd = random.Random(5)
+    spikes = multi = truncated = 0
+    for _ in range(120):
+        pre = _random_inputs(rnd.randrange(1 << 30), rnd.randrange(0, 40))
+        n = rnd.randrange(1, 600)
+        limit = rnd.choice([1, 3, 8, 1000])
+        sch = [(rnd.randrange(0, 30), rnd.randrange(1, 12)) if rnd.random() < 0.8 else (-1, 1) for _ in range(3)]
+        a, b = ReferenceBank(3, mode=mode), ReferenceBank(3, mode=mode)
+        for be in (a, b):
+            _drive(be, pre)
+        assert b.spikes_ahead(n, sch, limit) is None   # pure Python: cannot tell
+        b.set_accelerator(_accelerator(mode))
+        want = []
+        for i in range(n):
+            fire = [j for j, (f, p) in enumerate(sch) if f >= 0 and i >= f and (i - f) % p == 0]
+            if fire:
+                a.inject_neurons(fire)
+            want += [(i, j) for j in a.step()]
+        before = ([x._native[1]() for x in b.neurons], [list(x._ring) for x in b.neurons],
+                  [getattr(b.recording(), f).size for f in FIELDS])
+        got = b.spikes_ahead(n, sch, limit)
+        assert got == want[:limit]
+        assert ([x._native[1]() for x in b.neurons], [list(x._ring) for x in b.neurons],
+                [getattr(b.recording(), f).size for f in FIELDS]) == before
+        spikes += len(got)
+        multi += len({i for i, _ in want}) < len(want)
+        truncated += len(want) > limit
+    assert spikes > 300 and multi > 10 and truncated > 10
+
+
+def test_the_three_sonar_hosts_spikes_ahead_are_the_datagrams_its_ticks_send():
+    """HostStack.outputs_ahead with three sonars (the bank's spikes_ahead:
+    OutputSpike, tick and neuron) and RobotLink.sends_ahead on them: the
+    heartbeats and SPIKE datagrams, bytes and ticks, that the host's ticks
+    then send when nothing arrives."""
+    runs = []
+    for _ in range(2):
+        tr, s = _stack(True)
+        for t, (sonar, us) in enumerate([(0, 400), (1, 250), (2, 300)]):
+            tr.deliver(_tof_sonar(tr, t, us, sonar), ROBOT)
+        s.tick()
+        tr.take_sent()
+        runs.append((tr, s))
+    (_, a), (tb, b) = runs
+    try:
+        ahead = a.outputs_ahead(a.t_ms + 700, 1000)
+        plan = a.link.sends_ahead(a.t_ms + 700, ahead, 1000)
+        sent = []
+        while b.t_ms < a.t_ms + 700:
+            T = b.t_ms
+            b.tick()
+            sent += [(T, d) for d, _ in tb.take_sent()]
+        assert [int(x) for x in ahead] == [T for T in b.out_t if T >= a.t_ms]
+        assert [x.neuron for x in ahead] == list(b.out_neuron)[len(a.out_t):]
+        assert set(b.out_neuron) == {0, 1, 2}
+        assert plan == sent and len(plan) > len(ahead) > 20
+    finally:
+        a.close()
+        b.close()
+
+
 def _tof_sonar(tr, seq, us, sonar):
     return encode_datagram(MsgType.TOF_SONAR, seq + 1, pack_payload(MsgType.TOF_SONAR, us, 0, sonar),
                            tr.peer.session)

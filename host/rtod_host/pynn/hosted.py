@@ -273,6 +273,7 @@ class ScriptBackend:
         if self._bank is not None:
             bank = self._bank
             self.run_idle, self.first_spike, self.quiet = bank.run_idle, bank.first_spike, bank.quiet
+            self.spikes_ahead = bank.spikes_ahead
             self.set_accelerator = bank.set_accelerator
         self._closed = False
 

@@ -170,6 +170,33 @@ class ReferenceBank:
         del self._inputs[mine[1]:]
         return None if hit is None else hit[0]
 
+    def spikes_ahead(self, n: int, inject, limit: int) -> list[tuple[int, int]] | None:
+        """The first `limit` output spikes of the next n ticks when they run
+        as run_idle would run them, the injectors on their schedules
+        throughout (first_spike continued past each spiking tick): (tick
+        offset, neuron), a tick's neurons in index order (as step() and
+        run_idle list them); None without the native tick loop. Nothing
+        changes (the scheduler's prediction of the host's SPIKE sends,
+        HostStack.outputs_ahead)."""
+        if self._accel is None:
+            return None
+        sch = [tuple(s) for s in self._schedules(inject)]
+        states = [get() for get in self._get]
+        rings = [list(r) for r in self._rings]   # the call advances them in place
+        out: list[tuple[int, int]] = []
+        off = 0
+        while off < n and len(out) < limit:
+            states, hit, fired, _, _ = self._accel(self._consts, states, rings, n - off, False, sch)
+            if hit < 0:
+                break
+            out.extend((off + hit, int(j)) for j in fired)
+            ran = hit + 1
+            off += ran
+            # each schedule's next injection, counted from the new start
+            sch = [(f - ran if f >= ran else -(ran - f) % p, p) if f >= 0 else (f, p) for f, p in sch]
+        del out[limit:]
+        return out
+
     def quiet(self) -> bool:
         """No neuron can spike before its next input (ReferenceBackend.quiet)."""
         return all(b.quiet() for b in self.neurons)
