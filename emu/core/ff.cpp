@@ -269,16 +269,27 @@ static uint64_t event_limit(uint64_t t0) {
   return ev < t0 ? t0 : ev;
 }
 
-// Where the last window of the same signature (d, h) ended: its slot in the
-// predictor (FastForward::pred_*; inserted when new).
-static int prediction_slot(uint64_t d, uint64_t h) {
-  FastForward& f = g.ff;
-  const uint64_t key = h ^ (d * 0x9e3779b97f4a7c15ull);
+static uint64_t signature_key(uint64_t d, uint64_t h) { return h ^ (d * 0x9e3779b97f4a7c15ull); }
+
+// The predictor's slot of the signature (d, h) (FastForward::pred_*), -1
+// when no window of it was searched yet.
+static int find_slot(uint64_t d, uint64_t h) {
+  const FastForward& f = g.ff;
+  const uint64_t key = signature_key(d, h);
   for (int i = 0; i < FastForward::kPred; i++)
     if (f.pred_key[i] == key && f.pred_used[i]) return i;
+  return -1;
+}
+
+// Where the last window of the same signature (d, h) ended: its slot in the
+// predictor (inserted when new).
+static int prediction_slot(uint64_t d, uint64_t h) {
+  FastForward& f = g.ff;
+  const int found = find_slot(d, h);
+  if (found >= 0) return found;
   int i = f.pred_next;
   f.pred_next = (f.pred_next + 1) % FastForward::kPred;
-  f.pred_key[i] = key;
+  f.pred_key[i] = signature_key(d, h);
   f.pred_used[i] = true;
   f.pred_off[i] = 0;
   f.pred_at[i] = 0;
@@ -415,11 +426,15 @@ void ff_pass_begin() {
   if (f.enabled && f.want_snap) {
     if (!f.regions_ready) compute_regions();
     if (f.enabled) {
-      snapshot();
+      // nothing ran since the last verified pass matched the snapshot (any
+      // firmware code that can write memory between passes, an ISR, a
+      // restart, goes through mutate(); a change from Python moves epoch)
+      if (!(f.snap_fresh && f.mut == f.snap_mut && f.epoch == f.snap_epoch)) snapshot();
       f.p_snap = true;
     }
     f.want_snap = false;
   }
+  f.snap_fresh = false;   // this pass runs: the memory may move away from it
 }
 
 void ff_pass_end() {
@@ -440,7 +455,12 @@ void ff_pass_end() {
   f.prev_hash = h;
   f.prev_dur = dur;
   if (!f.p_snap) {
-    f.want_snap = same;   // a candidate: verify the next pass against a snapshot
+    // a candidate: verify the next pass against a snapshot; after one clean
+    // pass already when windows of its signature were skipped before (the
+    // idle pass after a wake: the skip still needs two passes alike, the
+    // second verified, so this only saves the pass that waited for the
+    // second before the snapshot)
+    f.want_snap = same || find_slot(dur, h) >= 0;
     return;
   }
   if (!memory_equal()) {   // the sketch changed its state: not idle
@@ -449,8 +469,11 @@ void ff_pass_end() {
     return;
   }
   f.verified++;
-  if (same) skip(dur, h, calls);
+  if (same) skip(dur, h, calls);   // its probes leave the memory equal to the snapshot
   f.want_snap = true;   // still idle: the pass after the window is a candidate again
+  f.snap_fresh = true;
+  f.snap_mut = f.mut;
+  f.snap_epoch = f.epoch;
 }
 
 }  // namespace rtod

@@ -230,6 +230,11 @@ struct FastForward {
   std::vector<std::pair<uint8_t*, size_t>> regions;
   std::vector<uint8_t> snap;
   bool regions_ready = false;
+  // the snapshot equals the memory as it stands (a verified idle pass just
+  // ended, its probes restored or matched it) while mut and epoch are these:
+  // the next pass's snapshot is that one, without a copy
+  bool snap_fresh = false;
+  uint64_t snap_mut = 0, snap_epoch = 0;
   // the verified idle window: every pass starting at win_t0 + i * win_d that
   // ends by win_end is idle (given no input before it); passes after a
   // skip continue in it without new probes while nothing changed
