@@ -146,11 +146,23 @@ const std::vector<std::pair<uint8_t*, size_t>>& firmware_memory() {
   return g.ff.regions;
 }
 
+// Copy src over dst where they differ, in blocks: between a snapshot and the
+// memory only the few bytes a pass wrote differ (a pass's own variables, a
+// probe's writes before its first mutate()), and comparing the rest costs
+// less than copying it.
+static void copy_changed(uint8_t* dst, const uint8_t* src, size_t n) {
+  static const size_t kBlock = 256;
+  for (size_t off = 0; off < n; off += kBlock) {
+    const size_t k = std::min(kBlock, n - off);
+    if (memcmp(dst + off, src + off, k) != 0) memcpy(dst + off, src + off, k);
+  }
+}
+
 static void snapshot() {
   FastForward& f = g.ff;
   uint8_t* d = f.snap.data();
   for (const auto& r : f.regions) {
-    memcpy(d, r.first, r.second);
+    copy_changed(d, r.first, r.second);
     d += r.second;
   }
 }
@@ -169,7 +181,7 @@ static void memory_restore() {
   FastForward& f = g.ff;
   const uint8_t* d = f.snap.data();
   for (const auto& r : f.regions) {
-    if (memcmp(d, r.first, r.second) != 0) memcpy(r.first, d, r.second);
+    copy_changed(r.first, d, r.second);
     d += r.second;
   }
 }
