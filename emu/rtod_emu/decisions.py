@@ -42,7 +42,7 @@ report them.
 from __future__ import annotations
 
 import bisect
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from . import firmware_config
 from .tolerances import TOLERANCES
@@ -70,8 +70,10 @@ def tolerance_us(kind: str) -> float:
     return float(TOLERANCES[TOLERANCE_KEY[kind]])
 
 
-@dataclass(frozen=True)
-class Decision:
+class Decision(NamedTuple):
+    """One decision (a tuple: a long run makes tens of thousands, and a
+    tuple is built several times faster than a frozen dataclass)."""
+
     t_ns: int
     kind: str
     index: int
@@ -202,13 +204,15 @@ def from_trace(records, obs: list[tuple], echo_delay_ns: int) -> list[Decision]:
     from rtod_link.trace import Kind
 
     pings, spikes, hb = [], [], []
+    sensor, pulse, down, beat = int(Kind.SENSOR), int(Kind.SPIKE_PULSE), int(Kind.UART_DOWN), int(MsgType.CMD_HEARTBEAT)
+    from_bytes = int.from_bytes
     for t, k, d in records:
-        if k == Kind.SENSOR:
-            width = int.from_bytes(d[:4], "little") * NS_PER_US
+        if k == sensor:
+            width = from_bytes(d[:4], "little") * NS_PER_US
             pings.append((t - width - echo_delay_ns, t))
-        elif k == Kind.SPIKE_PULSE:
+        elif k == pulse:
             spikes.append(t)
-        elif k == Kind.UART_DOWN and d and d[0] == MsgType.CMD_HEARTBEAT:
+        elif k == down and d and d[0] == beat:
             hb.append(t)
     pings.sort()
     return derive(obs, pings, spikes, hb)
