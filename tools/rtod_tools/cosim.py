@@ -35,6 +35,7 @@ import time
 from pathlib import Path
 from typing import Callable
 
+from rtod_emu import decisions as _decisions  # noqa: F401  (loaded with the rig, not at its first run's end)
 from rtod_emu import robot as _robot
 from rtod_emu.models import UdpNetwork
 from rtod_emu.robot import HOST_ADDR, NS_PER_MS, ROBOT_ADDR, EmulatedRobot, _built, _seeds
