@@ -305,6 +305,8 @@ static int prediction_slot(uint64_t d, uint64_t h) {
   f.pred_used[i] = true;
   f.pred_off[i] = 0;
   f.pred_at[i] = 0;
+  f.pred_period[i] = 0;
+  f.pred_cut[i] = true;
   return i;
 }
 
@@ -314,13 +316,18 @@ static int prediction_slot(uint64_t d, uint64_t h) {
 // above), so a search finds it, with as few probes as the guess allows:
 //  - the guess: the busy pass the last window of this signature found, if
 //    that instant still lies ahead (a window cut short by an input and
-//    resumed after it meets the same timer), else as far from the start as
-//    then (the sketch's timers: the next ping 60 ms after the last);
+//    resumed after it meets the same timer); else that instant moved on by
+//    the time between the last two busy passes (a periodic timer: the
+//    bridge's status, the next ping 40 ms after the last), else as far from
+//    the start as then (a timer restarted by the wake: the next ping 60 ms
+//    after the last);
 //  - a guess inside the window is probed first: busy, the idle pass is
 //    searched for below it with doubling steps (a right guess: two probes,
-//    the busy pass and the idle one before it); idle, the window's end is
-//    probed (a window cut short by an input is idle to its end: two
-//    probes), then the busy pass searched for above the guess;
+//    the busy pass and the idle one before it; a moved-on guess is most
+//    often one pass late, as the passes' grid starts anew with each window:
+//    three probes); idle, the window's end is probed (a window cut short by
+//    an input is idle to its end: two probes), then the busy pass searched
+//    for above the guess;
 //  - without one, a probe at the end first (a window idle to its end costs
 //    one probe), then bisection.
 static uint64_t pass_start(uint64_t t0, uint64_t i, uint64_t d) {
@@ -332,38 +339,65 @@ static uint64_t first_busy(uint64_t t0, uint64_t n, uint64_t d, uint64_t h) {
   FastForward& f = g.ff;
   auto idle_at = [&](int64_t i) { return probe(pass_start(t0, (uint64_t)i, d), d, h); };
   const int slot = prediction_slot(d, h);
+  const int64_t N = (int64_t)n;
   int64_t guess = 0;
-  if (f.pred_at[slot] > t0) guess = (int64_t)bg_passes_by(bg_cursor(), t0, d, f.pred_at[slot]);
-  else if (f.pred_off[slot] > 0) guess = (int64_t)(f.pred_off[slot] / d);
-  int64_t good = -1, bad = (int64_t)n;   // passes <= good: idle; >= bad: not (n: none in the window)
-  if (guess > 0 && guess < (int64_t)n) {
-    if (idle_at(guess)) {   // the guess was early: most often the window is idle to its end (cut by an input)
+  const bool ahead = f.pred_at[slot] > t0;
+  if (ahead) {
+    guess = (int64_t)bg_passes_by(bg_cursor(), t0, d, f.pred_at[slot]);
+  } else if (f.pred_period[slot] > 0) {
+    const uint64_t P = f.pred_period[slot];
+    guess = (int64_t)bg_passes_by(bg_cursor(), t0, d, f.pred_at[slot] + ((t0 - f.pred_at[slot]) / P + 1) * P);
+  } else if (f.pred_off[slot] > 0) {
+    guess = (int64_t)(f.pred_off[slot] / d);
+  }
+  int64_t good = -1, bad = N;   // passes <= good: idle; >= bad: not (n: none in the window)
+  if (guess > 0 && guess < N) {
+    if (idle_at(guess)) {
+      // the guess was early: the window is idle to its end (cut by an
+      // input), or the busy pass is the next one (a moved-on guess a pass
+      // early): first what the last early guess of the signature met
       good = guess;
-      if (idle_at((int64_t)n - 1)) return n;
-      bad = (int64_t)n - 1;
+      if (!f.pred_cut[slot] && guess + 1 < N - 1) {
+        if (!idle_at(guess + 1)) bad = guess + 1;
+        else good = guess + 1;
+      }
+      if (bad == N) {
+        f.pred_cut[slot] = idle_at(N - 1);
+        if (f.pred_cut[slot]) return n;
+        bad = N - 1;
+      } else {
+        f.pred_cut[slot] = false;
+      }
       for (int64_t step = 1; good + step < bad; step *= 2) {
         if (idle_at(good + step)) good += step;
         else { bad = good + step; break; }
       }
     } else {
+      // below it, 1, 2, 4 ... away: from the last busy pass found for a guess
+      // at the instant (exact or far off), from the guess for a moved-on one
+      // (a pass or two off: the passes' grid starts anew with each window)
       bad = guess;
-      for (int64_t step = 1; bad - step > good; step *= 2) {
-        if (!idle_at(bad - step)) bad -= step;
-        else { good = bad - step; break; }
+      for (int64_t step = 1;; step *= 2) {
+        const int64_t j = (ahead ? bad : guess) - step;
+        if (j <= good) break;
+        if (!idle_at(j)) bad = j;
+        else { good = j; break; }
       }
     }
   } else {
-    if (idle_at((int64_t)n - 1)) return n;
-    bad = (int64_t)n - 1;
+    if (idle_at(N - 1)) return n;
+    bad = N - 1;
   }
   while (bad - good > 1) {
     int64_t mid = good + (bad - good) / 2;
     if (idle_at(mid)) good = mid;
     else bad = mid;
   }
-  if (bad < (int64_t)n) {
+  if (bad < N) {
+    const uint64_t at = pass_start(t0, (uint64_t)bad, d);
+    f.pred_period[slot] = f.pred_at[slot] && at > f.pred_at[slot] ? at - f.pred_at[slot] : 0;
     f.pred_off[slot] = (uint64_t)bad * d;
-    f.pred_at[slot] = pass_start(t0, (uint64_t)bad, d);
+    f.pred_at[slot] = at;
   }
   return (uint64_t)bad;
 }

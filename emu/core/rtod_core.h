@@ -247,10 +247,12 @@ struct FastForward {
   // (the firmware does nothing observable before it but react to inputs)
   uint64_t blocked_until = 0;
   // where windows of a signature ended last time (ff.cpp first_busy): the
-  // offset from the window's start and the instant of the busy pass
+  // offset from the window's start and the instant of the busy pass, and the
+  // time from the busy pass before (0: none); whether the last window whose
+  // guess was early was idle to its end
   static const int kPred = 8;
-  uint64_t pred_key[kPred] = {}, pred_off[kPred] = {}, pred_at[kPred] = {};
-  bool pred_used[kPred] = {};
+  uint64_t pred_key[kPred] = {}, pred_off[kPred] = {}, pred_at[kPred] = {}, pred_period[kPred] = {};
+  bool pred_used[kPred] = {}, pred_cut[kPred] = {};
   int pred_next = 0;
   // counters (Board.stats())
   uint64_t skipped = 0, attempts = 0, probes = 0, probe_fails = 0, verified = 0, window_hits = 0;
