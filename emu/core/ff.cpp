@@ -493,6 +493,11 @@ void ff_pass_end() {
   if (!clean) {
     f.prev_clean = false;
     f.win_valid = false;
+    // the pass after a busy one is snapshotted: when it is idle with a
+    // signature skipped before, the window after it is searched at once
+    // (the pass after each UART byte or datagram that wakes the board;
+    // the copy is of the blocks the busy pass changed)
+    f.want_snap = true;
     return;
   }
   if (skip_in_window(dur, h, calls)) return;
@@ -515,7 +520,9 @@ void ff_pass_end() {
     return;
   }
   f.verified++;
-  if (same) skip(dur, h, calls);   // its probes leave the memory equal to the snapshot
+  // its probes leave the memory equal to the snapshot; what makes the skip
+  // exact is the verified pass and the probes, not the pass before it
+  if (same || find_slot(dur, h) >= 0) skip(dur, h, calls);
   f.want_snap = true;   // still idle: the pass after the window is a candidate again
   f.snap_fresh = true;
   f.snap_mut = f.mut;
