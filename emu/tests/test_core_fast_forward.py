@@ -65,6 +65,28 @@ def test_an_input_edge_inside_a_skipped_window_is_seen_at_its_instant(probe, ima
 
 
 @pytest.mark.parametrize("image", PROBE_IMAGES)
+def test_after_each_wake_the_first_idle_pass_opens_the_window(probe, image):
+    """Many input edges, each waking the sketch for one busy pass: the pass
+    after it is verified against a snapshot and, its signature skipped
+    before, opens the next window itself: about three passes run per edge
+    here, where waiting for two passes alike before the snapshot pass took
+    four or more (the busy one, two alike, the verified one); the same
+    events as without."""
+    on, off = pair(probe, M_MIRROR, image)
+    edges = [(3 * MS + k * 2 * MS + 7 * k, k % 2) for k in range(1, 201)]
+    for b in (on, off):
+        b.run_until(2 * MS)
+        for t, level in edges:
+            b.drive_pin(IN, t, level)
+        b.run_until(410 * MS)
+    a, b = observe(on), observe(off)
+    assert a == b
+    assert len([e for e in a["pins"] if e.pin == LED and e.kind == KIND_LEVEL]) == 200
+    st = on.stats()
+    assert st["passes_run"] < 3.5 * len(edges), st["passes_run"]
+
+
+@pytest.mark.parametrize("image", PROBE_IMAGES)
 def test_uart_bytes_arriving_in_an_idle_window_are_answered_at_the_same_instants(probe, image):
     on, off = pair(probe, 18, image)        # M_TIMESTAMPS: prints millis() micros() per byte
     for b in (on, off):
