@@ -323,11 +323,14 @@ static int prediction_slot(uint64_t d, uint64_t h) {
 //    after the last);
 //  - a guess inside the window is probed first: busy, the idle pass is
 //    searched for below it with doubling steps (a right guess: two probes,
-//    the busy pass and the idle one before it; a moved-on guess is most
-//    often one pass late, as the passes' grid starts anew with each window:
-//    three probes); idle, the window's end is probed (a window cut short by
-//    an input is idle to its end: two probes), then the busy pass searched
-//    for above the guess;
+//    the busy pass and the idle one before it); idle, the window's end is
+//    probed (a window cut short by an input is idle to its end: two
+//    probes), or first the next pass when the signature's last early guess
+//    had its busy pass there, then the busy pass searched for above the
+//    guess. A moved-on guess is most often one pass off either way (the
+//    passes' grid starts anew with each window; measured on e5_corridor's
+//    HUZZAH32: 12 837 one late, 647 right, 12 967 one early): two or three
+//    probes;
 //  - without one, a probe at the end first (a window idle to its end costs
 //    one probe), then bisection.
 static uint64_t pass_start(uint64_t t0, uint64_t i, uint64_t d) {
