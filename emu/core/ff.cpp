@@ -146,11 +146,23 @@ const std::vector<std::pair<uint8_t*, size_t>>& firmware_memory() {
   return g.ff.regions;
 }
 
+// Copy src over dst where they differ, in blocks: between a snapshot and the
+// memory only the few bytes a pass wrote differ (a pass's own variables, a
+// probe's writes before its first mutate()), and comparing the rest costs
+// less than copying it.
+static void copy_changed(uint8_t* dst, const uint8_t* src, size_t n) {
+  static const size_t kBlock = 256;
+  for (size_t off = 0; off < n; off += kBlock) {
+    const size_t k = std::min(kBlock, n - off);
+    if (memcmp(dst + off, src + off, k) != 0) memcpy(dst + off, src + off, k);
+  }
+}
+
 static void snapshot() {
   FastForward& f = g.ff;
   uint8_t* d = f.snap.data();
   for (const auto& r : f.regions) {
-    memcpy(d, r.first, r.second);
+    copy_changed(d, r.first, r.second);
     d += r.second;
   }
 }
@@ -169,7 +181,7 @@ static void memory_restore() {
   FastForward& f = g.ff;
   const uint8_t* d = f.snap.data();
   for (const auto& r : f.regions) {
-    if (memcmp(d, r.first, r.second) != 0) memcpy(r.first, d, r.second);
+    copy_changed(r.first, d, r.second);
     d += r.second;
   }
 }
@@ -269,19 +281,32 @@ static uint64_t event_limit(uint64_t t0) {
   return ev < t0 ? t0 : ev;
 }
 
-// Where the last window of the same signature (d, h) ended: its slot in the
-// predictor (FastForward::pred_*; inserted when new).
-static int prediction_slot(uint64_t d, uint64_t h) {
-  FastForward& f = g.ff;
-  const uint64_t key = h ^ (d * 0x9e3779b97f4a7c15ull);
+static uint64_t signature_key(uint64_t d, uint64_t h) { return h ^ (d * 0x9e3779b97f4a7c15ull); }
+
+// The predictor's slot of the signature (d, h) (FastForward::pred_*), -1
+// when no window of it was searched yet.
+static int find_slot(uint64_t d, uint64_t h) {
+  const FastForward& f = g.ff;
+  const uint64_t key = signature_key(d, h);
   for (int i = 0; i < FastForward::kPred; i++)
     if (f.pred_key[i] == key && f.pred_used[i]) return i;
+  return -1;
+}
+
+// Where the last window of the same signature (d, h) ended: its slot in the
+// predictor (inserted when new).
+static int prediction_slot(uint64_t d, uint64_t h) {
+  FastForward& f = g.ff;
+  const int found = find_slot(d, h);
+  if (found >= 0) return found;
   int i = f.pred_next;
   f.pred_next = (f.pred_next + 1) % FastForward::kPred;
-  f.pred_key[i] = key;
+  f.pred_key[i] = signature_key(d, h);
   f.pred_used[i] = true;
   f.pred_off[i] = 0;
   f.pred_at[i] = 0;
+  f.pred_period[i] = 0;
+  f.pred_cut[i] = true;
   return i;
 }
 
@@ -291,13 +316,21 @@ static int prediction_slot(uint64_t d, uint64_t h) {
 // above), so a search finds it, with as few probes as the guess allows:
 //  - the guess: the busy pass the last window of this signature found, if
 //    that instant still lies ahead (a window cut short by an input and
-//    resumed after it meets the same timer), else as far from the start as
-//    then (the sketch's timers: the next ping 60 ms after the last);
+//    resumed after it meets the same timer); else that instant moved on by
+//    the time between the last two busy passes (a periodic timer: the
+//    bridge's status, the next ping 40 ms after the last), else as far from
+//    the start as then (a timer restarted by the wake: the next ping 60 ms
+//    after the last);
 //  - a guess inside the window is probed first: busy, the idle pass is
 //    searched for below it with doubling steps (a right guess: two probes,
 //    the busy pass and the idle one before it); idle, the window's end is
 //    probed (a window cut short by an input is idle to its end: two
-//    probes), then the busy pass searched for above the guess;
+//    probes), or first the next pass when the signature's last early guess
+//    had its busy pass there, then the busy pass searched for above the
+//    guess. A moved-on guess is most often one pass off either way (the
+//    passes' grid starts anew with each window; measured on e5_corridor's
+//    HUZZAH32: 12 837 one late, 647 right, 12 967 one early): two or three
+//    probes;
 //  - without one, a probe at the end first (a window idle to its end costs
 //    one probe), then bisection.
 static uint64_t pass_start(uint64_t t0, uint64_t i, uint64_t d) {
@@ -309,38 +342,65 @@ static uint64_t first_busy(uint64_t t0, uint64_t n, uint64_t d, uint64_t h) {
   FastForward& f = g.ff;
   auto idle_at = [&](int64_t i) { return probe(pass_start(t0, (uint64_t)i, d), d, h); };
   const int slot = prediction_slot(d, h);
+  const int64_t N = (int64_t)n;
   int64_t guess = 0;
-  if (f.pred_at[slot] > t0) guess = (int64_t)bg_passes_by(bg_cursor(), t0, d, f.pred_at[slot]);
-  else if (f.pred_off[slot] > 0) guess = (int64_t)(f.pred_off[slot] / d);
-  int64_t good = -1, bad = (int64_t)n;   // passes <= good: idle; >= bad: not (n: none in the window)
-  if (guess > 0 && guess < (int64_t)n) {
-    if (idle_at(guess)) {   // the guess was early: most often the window is idle to its end (cut by an input)
+  const bool ahead = f.pred_at[slot] > t0;
+  if (ahead) {
+    guess = (int64_t)bg_passes_by(bg_cursor(), t0, d, f.pred_at[slot]);
+  } else if (f.pred_period[slot] > 0) {
+    const uint64_t P = f.pred_period[slot];
+    guess = (int64_t)bg_passes_by(bg_cursor(), t0, d, f.pred_at[slot] + ((t0 - f.pred_at[slot]) / P + 1) * P);
+  } else if (f.pred_off[slot] > 0) {
+    guess = (int64_t)(f.pred_off[slot] / d);
+  }
+  int64_t good = -1, bad = N;   // passes <= good: idle; >= bad: not (n: none in the window)
+  if (guess > 0 && guess < N) {
+    if (idle_at(guess)) {
+      // the guess was early: the window is idle to its end (cut by an
+      // input), or the busy pass is the next one (a moved-on guess a pass
+      // early): first what the last early guess of the signature met
       good = guess;
-      if (idle_at((int64_t)n - 1)) return n;
-      bad = (int64_t)n - 1;
+      if (!f.pred_cut[slot] && guess + 1 < N - 1) {
+        if (!idle_at(guess + 1)) bad = guess + 1;
+        else good = guess + 1;
+      }
+      if (bad == N) {
+        f.pred_cut[slot] = idle_at(N - 1);
+        if (f.pred_cut[slot]) return n;
+        bad = N - 1;
+      } else {
+        f.pred_cut[slot] = false;
+      }
       for (int64_t step = 1; good + step < bad; step *= 2) {
         if (idle_at(good + step)) good += step;
         else { bad = good + step; break; }
       }
     } else {
+      // below it, 1, 2, 4 ... away: from the last busy pass found for a guess
+      // at the instant (exact or far off), from the guess for a moved-on one
+      // (a pass or two off: the passes' grid starts anew with each window)
       bad = guess;
-      for (int64_t step = 1; bad - step > good; step *= 2) {
-        if (!idle_at(bad - step)) bad -= step;
-        else { good = bad - step; break; }
+      for (int64_t step = 1;; step *= 2) {
+        const int64_t j = (ahead ? bad : guess) - step;
+        if (j <= good) break;
+        if (!idle_at(j)) bad = j;
+        else { good = j; break; }
       }
     }
   } else {
-    if (idle_at((int64_t)n - 1)) return n;
-    bad = (int64_t)n - 1;
+    if (idle_at(N - 1)) return n;
+    bad = N - 1;
   }
   while (bad - good > 1) {
     int64_t mid = good + (bad - good) / 2;
     if (idle_at(mid)) good = mid;
     else bad = mid;
   }
-  if (bad < (int64_t)n) {
+  if (bad < N) {
+    const uint64_t at = pass_start(t0, (uint64_t)bad, d);
+    f.pred_period[slot] = f.pred_at[slot] && at > f.pred_at[slot] ? at - f.pred_at[slot] : 0;
     f.pred_off[slot] = (uint64_t)bad * d;
-    f.pred_at[slot] = pass_start(t0, (uint64_t)bad, d);
+    f.pred_at[slot] = at;
   }
   return (uint64_t)bad;
 }
@@ -415,11 +475,15 @@ void ff_pass_begin() {
   if (f.enabled && f.want_snap) {
     if (!f.regions_ready) compute_regions();
     if (f.enabled) {
-      snapshot();
+      // nothing ran since the last verified pass matched the snapshot (any
+      // firmware code that can write memory between passes, an ISR, a
+      // restart, goes through mutate(); a change from Python moves epoch)
+      if (!(f.snap_fresh && f.mut == f.snap_mut && f.epoch == f.snap_epoch)) snapshot();
       f.p_snap = true;
     }
     f.want_snap = false;
   }
+  f.snap_fresh = false;   // this pass runs: the memory may move away from it
 }
 
 void ff_pass_end() {
@@ -432,6 +496,11 @@ void ff_pass_end() {
   if (!clean) {
     f.prev_clean = false;
     f.win_valid = false;
+    // the pass after a busy one is snapshotted: when it is idle with a
+    // signature skipped before, the window after it is searched at once
+    // (the pass after each UART byte or datagram that wakes the board;
+    // the copy is of the blocks the busy pass changed)
+    f.want_snap = true;
     return;
   }
   if (skip_in_window(dur, h, calls)) return;
@@ -440,7 +509,12 @@ void ff_pass_end() {
   f.prev_hash = h;
   f.prev_dur = dur;
   if (!f.p_snap) {
-    f.want_snap = same;   // a candidate: verify the next pass against a snapshot
+    // a candidate: verify the next pass against a snapshot; after one clean
+    // pass already when windows of its signature were skipped before (the
+    // idle pass after a wake: the skip still needs two passes alike, the
+    // second verified, so this only saves the pass that waited for the
+    // second before the snapshot)
+    f.want_snap = same || find_slot(dur, h) >= 0;
     return;
   }
   if (!memory_equal()) {   // the sketch changed its state: not idle
@@ -449,8 +523,13 @@ void ff_pass_end() {
     return;
   }
   f.verified++;
-  if (same) skip(dur, h, calls);
+  // its probes leave the memory equal to the snapshot; what makes the skip
+  // exact is the verified pass and the probes, not the pass before it
+  if (same || find_slot(dur, h) >= 0) skip(dur, h, calls);
   f.want_snap = true;   // still idle: the pass after the window is a candidate again
+  f.snap_fresh = true;
+  f.snap_mut = f.mut;
+  f.snap_epoch = f.epoch;
 }
 
 }  // namespace rtod

@@ -230,6 +230,11 @@ struct FastForward {
   std::vector<std::pair<uint8_t*, size_t>> regions;
   std::vector<uint8_t> snap;
   bool regions_ready = false;
+  // the snapshot equals the memory as it stands (a verified idle pass just
+  // ended, its probes restored or matched it) while mut and epoch are these:
+  // the next pass's snapshot is that one, without a copy
+  bool snap_fresh = false;
+  uint64_t snap_mut = 0, snap_epoch = 0;
   // the verified idle window: every pass starting at win_t0 + i * win_d that
   // ends by win_end is idle (given no input before it); passes after a
   // skip continue in it without new probes while nothing changed
@@ -242,10 +247,12 @@ struct FastForward {
   // (the firmware does nothing observable before it but react to inputs)
   uint64_t blocked_until = 0;
   // where windows of a signature ended last time (ff.cpp first_busy): the
-  // offset from the window's start and the instant of the busy pass
+  // offset from the window's start and the instant of the busy pass, and the
+  // time from the busy pass before (0: none); whether the last window whose
+  // guess was early was idle to its end
   static const int kPred = 8;
-  uint64_t pred_key[kPred] = {}, pred_off[kPred] = {}, pred_at[kPred] = {};
-  bool pred_used[kPred] = {};
+  uint64_t pred_key[kPred] = {}, pred_off[kPred] = {}, pred_at[kPred] = {}, pred_period[kPred] = {};
+  bool pred_used[kPred] = {}, pred_cut[kPred] = {};
   int pred_next = 0;
   // counters (Board.stats())
   uint64_t skipped = 0, attempts = 0, probes = 0, probe_fails = 0, verified = 0, window_hits = 0;

@@ -35,6 +35,7 @@ import time
 from pathlib import Path
 from typing import Callable
 
+from rtod_emu import decisions as _decisions  # noqa: F401  (loaded with the rig, not at its first run's end)
 from rtod_emu import robot as _robot
 from rtod_emu.models import UdpNetwork
 from rtod_host.encoder import Injector
