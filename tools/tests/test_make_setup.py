@@ -3,6 +3,7 @@ stale guard's to rebuild (rtod_link.native), never a reason to run setup again."
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import time
@@ -33,7 +34,10 @@ def test_a_firmware_edit_runs_no_setup_step(tmp_path):
     os.utime(stamp, (later, later))     # set up after every file was written
 
     def dry(target: str = "test") -> str:
-        r = subprocess.run(["make", "-n", target, "PY=python3"], cwd=tmp_path, capture_output=True, text=True,
+        # a make of its own: not the variables of a make this suite runs under
+        # (`make test TEST_WORKERS=3` hands them down in MAKEFLAGS)
+        env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
+        r = subprocess.run(["make", "-n", target, "PY=python3"], cwd=tmp_path, capture_output=True, text=True, env=env,
                            timeout=60)
         assert r.returncode == 0, r.stderr
         return r.stdout
@@ -43,7 +47,7 @@ def test_a_firmware_edit_runs_no_setup_step(tmp_path):
         _touch_later(tmp_path / rel, stamp)
         out = dry()
         assert "setup.sh" not in out, (rel, out)
-        assert "-m pytest -n 2" in out
+        assert re.search(r"-m pytest -n \d+ ", out), out
     # what setup installs from does re-run it
     _touch_later(tmp_path / "pyproject.toml", tmp_path / "emu" / "kernel" / "robot.cpp")
     assert "tools/setup.sh" in dry()
