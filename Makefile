@@ -45,9 +45,9 @@ lint: setup
 	$(PY) -c "from importlinter.cli import lint_imports_command as m; m()" --no-cache
 	$(PY) -m rtod_tools.import_cycles
 
-# the emu stage's pytest workers: 3 on the 2-core CI machine (its real-time tests
-# hold a worker at little CPU; docs/ci.md "The suite's time")
-TEST_WORKERS ?= 3
+# the emu stage's pytest workers (the CI machine has 2 cores; 3 measured no
+# faster on a fresh clone: docs/ci.md "The suite's time")
+TEST_WORKERS ?= 2
 # The emu-rt stage is bound by real time (~70 s of wall for ~20 s of CPU): it
 # runs beside the emu stage (its rigs on free loopback ports, their lateness
 # measured by the tests themselves), its output printed when both are done
