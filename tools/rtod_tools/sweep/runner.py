@@ -438,14 +438,20 @@ def run_sweep(spec: SweepSpec, out: str | Path, workers: int | None = None, sche
     return res
 
 
+def _tasks(spec, res, todo, sweep_id) -> list[dict]:
+    """The runs to do as the workers take them, with the runs each forked
+    run process serves (for `res.workers` workers; either executor)."""
+    res.runs_per_child = runs_per_child(len(todo), res.workers)
+    return [{**task_for(spec, p), "sweep": sweep_id, "runs_per_child": res.runs_per_child} for p in todo]
+
+
 def _run_local(spec, res, todo, sweep_id, workers, point_fn, record, show, t0) -> None:
     """This machine, no Dask (local.py)."""
     from .local import LocalPool
 
     n = max(1, min(workers or os.cpu_count() or 1, len(todo)))     # no worker without a run
     res.workers, res.batch = n, 1
-    res.runs_per_child = runs_per_child(len(todo), n)
-    tasks = [{**task_for(spec, p), "sweep": sweep_id, "runs_per_child": res.runs_per_child} for p in todo]
+    tasks = _tasks(spec, res, todo, sweep_id)
     pool = LocalPool(tasks[0], n, point_fn)
     try:
         pool.wait_warm()
@@ -476,8 +482,7 @@ def _run_dask(spec, res, todo, sweep_id, workers, scheduler, point_fn, batch, co
         from distributed import as_completed
 
         c = cl.client
-        res.runs_per_child = runs_per_child(len(todo), res.workers)
-        tasks = [{**task_for(spec, p), "sweep": sweep_id, "runs_per_child": res.runs_per_child} for p in todo]
+        tasks = _tasks(spec, res, todo, sweep_id)
         if point_fn is run_point:
             _warm_workers(c, tasks[0])
         res.batch = batch or batch_size(len(tasks), spec.base.get("duration_s") or 0.0, res.workers)
