@@ -47,6 +47,7 @@ HardwareSerial Serial2 RTOD_CORE_OBJECT(2);
 void HardwareSerial::begin(unsigned long baud, uint32_t config, int8_t, int8_t, bool, unsigned long,
                            uint8_t) {
   uart_begin(port_, (uint32_t)baud, frame_bits(config));
+  serial_events_begun(port_, (uint32_t)baud);
   charge(C_serial_begin);
 }
 void HardwareSerial::end(bool) {

@@ -460,6 +460,7 @@ int uart_available_for_write(int port);
 void uart_flush(int port);
 size_t uart_set_rx_size(int port, size_t n);
 size_t uart_set_tx_size(int port, size_t n);
+void serial_events_begun(int port, uint32_t baud);   // HUZZAH32: onReceive's FIFO threshold (esp32/serial_events.cpp)
 
 // ------------------------------------------------------------------ helpers
 uint32_t parse_ip(const char* s, bool* ok);

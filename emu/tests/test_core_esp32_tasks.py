@@ -35,11 +35,20 @@ def test_no_connect_event_without_the_link():
     assert r["serial_out"] == "boot 1 ram 1 hello! reason 1 at 0\nevent 2 at 0\n"
 
 
-def test_on_receive_after_the_rx_timeout():
+def test_on_receive_after_the_rx_timeout_or_at_every_byte_below_57600_baud():
     r = run_sketch(SKETCHES / "esp32_uart_rx", "huzzah32", seconds=0.1)
     assert r["firmware_error"] is None
-    assert r["serial_out"].count("\n") == 1
-    n, _, _, at, _ = r["serial_out"].split()
-    # 10 frames of 10 bits at 9600 baud end 10.417 ms after the write (which
-    # follows setup's calls by some 30 us), + 2 symbols idle (2.083 ms)
+    lines = r["serial_out"].splitlines()
+    assert len(lines) == 2, r["serial_out"]
+    # Serial1, timeout only: 10 frames of 10 bits at 9600 baud end 10.417 ms
+    # after the write (which follows setup's calls by some 30 us), + 2
+    # symbols idle (2.083 ms), one call
+    n, _, _, at, _ = lines[0].split()
     assert n == "10" and 12_500 <= int(at) <= 12_560
+    # Serial2, the default: begin set the FIFO threshold to 1 byte at 9600
+    # baud, so a call per byte, the first at the first stop bit (1.042 ms
+    # after its write)
+    words = lines[1].split()
+    calls, first_us, nbytes = int(words[1]), int(words[6]), int(words[8])
+    assert calls == 10 and nbytes == 10
+    assert 1_042 <= first_us <= 1_200

@@ -1,9 +1,12 @@
 // serial_events.cpp - HardwareSerial's arduino-esp32 extras: setPins and
 // the receive callbacks. arduino-esp32 calls onReceive's function from its
-// UART event task when the RX FIFO reaches its threshold (setRxFIFOFull,
-// 120 bytes) or the line has been idle for the RX timeout after a byte
-// (setRxTimeout, 2 symbols of 10 bits at the baud rate); with onlyOnTimeout
-// only the latter. Here each port with a callback has such a task
+// UART event task when the RX FIFO reaches its threshold (setRxFIFOFull) or
+// the line has been idle for the RX timeout after a byte (setRxTimeout, 2
+// symbols of 10 bits at the baud rate); with onlyOnTimeout only the latter.
+// The threshold, unless the sketch set one: begin picks 1 byte at 57 600
+// baud and below ("to emulate byte-by-byte reading", arduino-esp32 2.0.x
+// and 3.x HardwareSerial::begin), 120 above or with a timeout-only
+// callback; onReceive(f, true) on a begun port sets 120. Here each port with a callback has such a task
 // (tasks.cpp) that waits in virtual time for the bytes the rig sends and the
 // gap after them, so the callback runs at the instant it would on the chip.
 // onReceiveError: the rig's line has no framing errors or breaks; a byte
@@ -23,7 +26,7 @@ struct PortEvents {
   std::function<void(hardwareSerial_error_t)> on_err;
   bool only_timeout = false;
   uint8_t timeout_symbols = 2;
-  uint8_t fifo_full = 120;
+  uint8_t fifo_full = 0;          // 0: not set yet (begin picks it)
   bool task_made = false;
   uint64_t seen_bytes = 0, seen_overflows = 0;
 };
@@ -48,11 +51,12 @@ void uart_event_task(void* arg) {
       uint64_t sym = u.byte_ns ? u.byte_ns : 1;
       uint64_t gap = (uint64_t)p.timeout_symbols * sym;
       uint64_t since = p.seen_bytes;
+      size_t full = p.fifo_full ? p.fifo_full : 120;
       bool more = wait_until(g.now + gap, [&] {
-        return u.rx_bytes != since || (!p.only_timeout && u.rx.size() >= p.fifo_full);
+        return u.rx_bytes != since || (!p.only_timeout && u.rx.size() >= full);
       });
-      if (!more) break;                                          // idle: the timeout
-      if (!p.only_timeout && u.rx.size() >= p.fifo_full) break;   // the FIFO threshold
+      if (!more) break;                                     // idle: the timeout
+      if (!p.only_timeout && u.rx.size() >= full) break;    // the FIFO threshold
     }
     p.seen_bytes = u.rx_bytes;
     if (p.on_rx && !u.rx.empty()) p.on_rx();
@@ -78,6 +82,14 @@ bool valid_gpio(int8_t pin, bool output) {
 
 using namespace rtod;
 
+namespace rtod {
+// HardwareSerial::begin: the FIFO threshold's default, as arduino-esp32 sets it
+void serial_events_begun(int port, uint32_t baud) {
+  PortEvents& p = ports[port];
+  if (!p.fifo_full) p.fifo_full = (baud > 57600 || (p.on_rx && p.only_timeout)) ? 120 : 1;
+}
+}  // namespace rtod
+
 bool HardwareSerial::setPins(int8_t rxPin, int8_t txPin, int8_t ctsPin, int8_t rtsPin) {
   charge(C_attach_interrupt);
   if (!valid_gpio(rxPin, false) || !valid_gpio(txPin, true) || !valid_gpio(ctsPin, false) ||
@@ -102,6 +114,8 @@ void HardwareSerial::onReceive(std::function<void(void)> function, bool onlyOnTi
   PortEvents& p = ports[port_];
   p.on_rx = function;
   p.only_timeout = onlyOnTimeout;
+  // timeout only: arduino-esp32 raises a begun port's threshold to 120
+  if (function && onlyOnTimeout && g.uarts[port_].baud) p.fifo_full = 120;
   if (function) ensure_task(port_);
 }
 void HardwareSerial::onReceiveError(std::function<void(hardwareSerial_error_t)> function) {
