@@ -155,8 +155,70 @@ def cluster(spec, workers: int, executor: str = "local") -> dict:
             "worker_process_cpu_s": worker_proc,
             "run_process_cpu_s": sum(r.get("proc_cpu_s", 0.0) for r in rows),
             "cpu_wall_estimate_s": max(max(per_worker), (sum(per_worker) + client_cpu) / cores),
+            "timeline": timeline(rows, res.runs_wall_s) if executor == "local" else None,
             "rows": sorted((r["point_id"], r["output_spikes"], r["turns"], r["collisions"],
                             r["first_detection_cm"]) for r in rows)}
+
+
+def timeline(rows: list[dict], runs_wall_s: float) -> dict:
+    """Where a local sweep's runs phase went, from its rows' clocks (the run
+    processes' and this process's perf_counter: one monotonic clock):
+    - cost_s: each run's CPU in its run process (set-up, simulation,
+      metrics; a run process's first run with its fork's faults), by
+      point_id; `order`: the point_ids as they were handed out;
+    - start_s: the runs phase's start to the first run's start in a run
+      process; gap_s: a worker's mean time between one run's row leaving
+      its run process and the next run starting there (the template's
+      relay, a fork);
+    - tail_s: the time the first worker to finish sat idle before the
+      sweep's last row; last_run_s: that last run's length (wall);
+    - forks: run processes forked in the runs phase (beyond each worker's
+      first, forked and warmed in the start-up); faults per run (minor:
+      copy-on-write and new pages), a run process's first run apart."""
+    t0 = min(r["t_sent"][0] for r in rows)
+    end = t0 + runs_wall_s
+    by_worker: dict = {}
+    for r in sorted(rows, key=lambda r: r["t_run"][0]):
+        by_worker.setdefault(r["template_pid"], []).append(r)
+    gaps = [b["t_run"][0] - a["t_run"][1] for rs in by_worker.values() for a, b in zip(rs, rs[1:])]
+    last_back = [max(r["t_sent"][1] for r in rs) for rs in by_worker.values()]
+    last = max(rows, key=lambda r: r["t_sent"][1])
+    pids = {r["run_pid"] for r in rows}
+    first_runs = [r for r in rows if r["fork_s"] > 0]
+    later = [r for r in rows if r["fork_s"] == 0]
+    return {"order": [r["point_id"] for r in sorted(rows, key=lambda r: r["t_sent"][0])],
+            "cost_s": {r["point_id"]: r["proc_cpu_s"] for r in rows},
+            "start_s": min(r["t_run"][0] for r in rows) - t0,
+            "gap_s": sum(gaps) / len(gaps) if gaps else 0.0,
+            "tail_s": end - min(last_back) if len(last_back) > 1 else 0.0,
+            "last_run_s": last["t_run"][1] - last["t_run"][0],
+            "runs_per_worker": sorted(len(rs) for rs in by_worker.values()),
+            "forks": len(pids) - len(by_worker),
+            "faults_first": sum(r["minflt"] for r in first_runs) / len(first_runs) if first_runs else None,
+            "faults_later": sum(r["minflt"] for r in later) / len(later) if later else None}
+
+
+def schedule_model(one: dict, two: dict) -> dict:
+    """The 2-worker runs phase modelled from measured per-run CPU (a check
+    that does not depend on the load): with the 1-worker run's costs (the
+    least contended), the ideal 2-worker schedule (max(all / 2, the
+    longest run)) and this executor's dispatch of them in its order
+    (local.model_makespan), against their sum (1 worker); and with the
+    2-worker run's own costs, what its schedule alone explains of its wall
+    time (the rest: the machine's cores not being there)."""
+    from rtod_tools.sweep.local import model_makespan
+
+    t1, t2 = one["timeline"], two["timeline"]
+    c1 = [t1["cost_s"][pid] for pid in t2["order"]]
+    c2 = [t2["cost_s"][pid] for pid in t2["order"]]
+    gap = t1["gap_s"]
+    one_s = model_makespan(c1, 1, gap)[0]
+    ideal = max(sum(c1) / 2 + gap * (len(c1) / 2 - 1), max(c1))
+    mine = model_makespan(c1, 2, gap)[0]
+    own = model_makespan(c2, 2, t2["gap_s"])[0]
+    return {"one_s": one_s, "ideal_s": ideal, "dispatch_s": mine, "own_costs_s": own,
+            "cost_ratio": sum(c2) / sum(c1), "longest_s": max(c1), "sum_s": sum(c1),
+            "ideal_x": one_s / ideal, "dispatch_x": one_s / mine}
 
 
 def _spin(n: int) -> None:
@@ -199,6 +261,7 @@ def pair(spec, executor: str) -> dict:
     # machine (caches, SMT): their CPU ratio is that contention, taken out
     contention = two["sim_cpu_s"] / one["sim_cpu_s"]
     return {"executor": executor, "rows": [one, two], "ceiling": ceiling,
+            "model": schedule_model(one, two) if executor == "local" else None,
             "speedup_wall": one["wall_s"] / two["wall_s"],
             "speedup_cpu": one["cpu_wall_estimate_s"] / two["cpu_wall_estimate_s"],
             "contention": contention,
@@ -219,6 +282,26 @@ def bench(name: str, spec, executors=("local",), repeat: int = 1) -> dict:
             del r["rows"]
     return {"spec": name, "runs": pairs[0]["rows"][0]["runs"], "duration_s": spec.base.get("duration_s"),
             "fresh_rig_overhead_per_run_s": fresh["overhead_per_run_s"], "pairs": pairs}
+
+
+def model_line(pr: dict) -> str:
+    """One pair's schedule model and timeline, as printed."""
+    m, (one, two) = pr["model"], pr["rows"]
+    t1, t2 = one["timeline"], two["timeline"]
+    ms = lambda x: f"{1e3 * x:.0f}"  # noqa: E731
+    return (f"per-run CPU (1 worker) sum {ms(m['sum_s'])} ms, longest {ms(m['longest_s'])}: 2 workers ideally "
+            f"{ms(m['ideal_s'])} ms ({m['ideal_x']:.2f}x), by this dispatch {ms(m['dispatch_s'])} ms "
+            f"({m['dispatch_x']:.2f}x); the 2-worker runs took {m['cost_ratio']:.2f}x that CPU, their own schedule "
+            f"{ms(m['own_costs_s'])} ms against {ms(two['wall_s'])} ms measured; 2 workers: runs per worker "
+            f"{'/'.join(map(str, t2['runs_per_worker']))}, tail {ms(t2['tail_s'])} ms (the last run "
+            f"{ms(t2['last_run_s'])} ms), first run started after {1e3 * t2['start_s']:.1f} ms, "
+            f"{1e3 * t2['gap_s']:.2f} ms between a worker's runs (1 worker: {1e3 * t1['gap_s']:.2f}); "
+            f"forks in the runs phase {t1['forks']} / {t2['forks']}; minor faults per run "
+            f"{_n(t2['faults_later'])} (a run process's first: {_n(t2['faults_first'])})")
+
+
+def _n(x) -> str:
+    return "-" if x is None else f"{x:.0f}"
 
 
 def _median(xs: list[float]) -> float:
@@ -283,6 +366,9 @@ def main(argv=None) -> int:
             print(f"{b['spec']}, {ex}: speedup 2 vs 1 worker {walls} wall{many}; last pair {pr['speedup_cpu']:.2f}x "
                   f"CPU-normalised, {pr['speedup_cpu_decontended']:.2f}x with the contention taken out (the same "
                   f"simulations took {pr['contention']:.2f}x the CPU on 2 workers)")
+            if ex == "local":
+                for k, pr in enumerate(ps):
+                    print(f"  pair {k + 1}: " + model_line(pr))
         print(f"{b['spec']}: a rig built per run (before the templates) cost "
               f"{1e3 * b['fresh_rig_overhead_per_run_s']:.0f} ms of overhead per run; the rows were the same on "
               f"every executor and worker count")

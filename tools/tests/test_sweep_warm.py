@@ -28,7 +28,8 @@ metrics = ["reaction_ms", "output_isi_ms_median", "pings", "udp_lost"]
 [grid]
 "sensor.profile.1.1" = [15.0, 30.0, 45.0]
 """
-TIMING = ("wall_time_s", "run_s", "run_cpu_s", "fork_s", "proc_cpu_s", "pooled_modules")
+TIMING = ("wall_time_s", "run_s", "run_cpu_s", "fork_s", "proc_cpu_s", "pooled_modules", "minflt", "t_run", "run_pid",
+          "template_pid")
 
 
 def untimed(row: dict) -> dict:

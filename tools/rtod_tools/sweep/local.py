@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import select
 import signal
+import time
 from collections import deque
 from typing import Callable
 
@@ -39,6 +40,56 @@ from .warm import Template
 
 DEPTH = 2                 # runs a worker holds: the one it runs and the next
 START_DEATHS = 3          # worker processes in a row that die in their warm-up: the sweep's runs fail
+
+
+def may_send(held: int, pending: int, workers: int) -> bool:
+    """Whether a worker holding `held` runs gets one more now, `pending` runs
+    left here: up to DEPTH, except near the end, where a run held behind
+    another could wait there while a worker that finishes first has nothing:
+    the last runs (no more left than workers) go one at a time to whichever
+    worker is free."""
+    return held < DEPTH and not (held and pending <= workers)
+
+
+def model_makespan(costs: list[float], workers: int, gap_s: float = 0.0) -> tuple[float, list[float]]:
+    """The runs phase this executor takes for runs of these costs (seconds
+    each, in the order they are handed out) on `workers` free cores, by the
+    dispatch above (may_send), with `gap_s` between a worker's runs: (the
+    makespan, each worker's busy seconds). A load-independent check of a
+    measured sweep: given each run's CPU, what its schedule alone costs."""
+    pending = deque(costs)
+    held: list[deque] = [deque() for _ in range(max(1, workers))]
+    ends: list[float | None] = [None] * len(held)      # when each worker's running run ends
+    busy = [0.0] * len(held)
+    t = 0.0
+
+    def fill() -> None:
+        for upto in range(1, DEPTH + 1):        # as LocalPool._fill_all
+            for w in range(len(held)):
+                while pending and len(held[w]) < upto and may_send(len(held[w]), len(pending), len(held)):
+                    held[w].append(pending.popleft())
+                    if ends[w] is None:     # an idle worker starts it now (after its gap, but for its first run)
+                        ends[w] = t + (gap_s if busy[w] else 0.0) + held[w][0]
+
+    fill()
+    while any(e is not None for e in ends):
+        t, w = min((e, w) for w, e in enumerate(ends) if e is not None)
+        busy[w] += held[w].popleft()
+        ends[w] = t + gap_s + held[w][0] if held[w] else None
+        fill()
+    return t, busy
+
+
+def longest_first(tasks: list[dict]) -> list[dict]:
+    """The runs in the order they are handed out: the longest first, by the
+    only estimate there is before a run (its simulated seconds: a grid over
+    duration_s), equal ones in the spec's order. A long run handed out last
+    would be the sweep's tail on one worker while the others sit idle."""
+    def sim_s(task: dict) -> float:
+        d = (task.get("overrides") or {}).get("duration_s", (task.get("base") or {}).get("duration_s"))
+        return float(d) if isinstance(d, (int, float)) else 0.0
+
+    return sorted(tasks, key=lambda t: -sim_s(t))
 
 
 def _slim(task: dict) -> dict:
@@ -51,6 +102,7 @@ class _Worker:
         self.expect: deque = deque(["warm"])        # what each reply answers, in order
         self.held: deque = deque()                  # the runs sent to it, oldest first
         self.ran = 0                                # rows it returned
+        self.sent_at: deque = deque()               # when each held run was sent (perf_counter)
         if fn_bytes is not None:
             self.tpl.post(("fn", fn_bytes))
             self.expect.append("fn")
@@ -61,6 +113,7 @@ class _Worker:
     def send(self, task: dict) -> bool:
         self.held.append(task)
         self.expect.append(task)
+        self.sent_at.append(time.perf_counter())
         return self.tpl.post(("runs", [_slim(task)]))
 
     @property
@@ -125,8 +178,11 @@ class LocalPool:
         if isinstance(what, dict):
             w.held.popleft()
             w.ran += 1
+            # the sweep's timeline (bench_sweep): sent, and its row back here
+            sent = (w.sent_at.popleft(), time.perf_counter())
             for row in got[1]:
                 row["retries"] = self.suspicious.get(row["point_id"], 0)
+                row["t_sent"] = sent
                 on_row(row)
             return True
         if what == "warm":
@@ -168,18 +224,20 @@ class LocalPool:
             self.killed.append(row)
         self.pending.clear()
 
-    def _fill(self, w: _Worker) -> None:
-        while self.pending and len(w.held) < DEPTH:
+    def _fill_all(self) -> None:
+        """Every worker a run before any gets a second (a worker given its
+        running and its next run at once, from the longest first, would
+        hold the two longest)."""
+        for upto in range(1, DEPTH + 1):
+            for w in self.workers:
+                self._fill(w, upto)         # a new worker's runs wait behind its warm-up, in its pipe
+
+    def _fill(self, w: _Worker, upto: int = DEPTH) -> None:
+        while self.pending and len(w.held) < upto and may_send(len(w.held), len(self.pending), len(self.workers)):
             nxt = self.pending[0]
-            if w.held:
-                # near the end, a run held behind another could wait there
-                # while a worker that finishes first has nothing: the last
-                # runs go one at a time to whichever worker is free
-                if len(self.pending) <= len(self.workers):
-                    return
-                # a run that was on a dying worker: nothing beside it on its worker
-                if self.suspicious.get(nxt["point_id"]) or self.suspicious.get(w.held[-1]["point_id"]):
-                    return
+            # a run that was on a dying worker: nothing beside it on its worker
+            if w.held and (self.suspicious.get(nxt["point_id"]) or self.suspicious.get(w.held[-1]["point_id"])):
+                return
             self.pending.popleft()
             if not w.send(nxt):
                 return                  # it died: its reply pipe says so at the next select
@@ -187,7 +245,7 @@ class LocalPool:
     def run(self, tasks: list[dict], retries: int, on_row: Callable[[dict], None]) -> None:
         """Every task's row to on_row(row), in the order they finish (`retries`
         set: the times a worker died holding the run)."""
-        self.pending = deque(tasks)
+        self.pending = deque(longest_first(tasks))
         self.retries = retries
         if self.broken:
             self._fail_pending()
@@ -195,8 +253,7 @@ class LocalPool:
             for row in self.killed:
                 on_row(row)
             self.killed.clear()
-            for w in self.workers:
-                self._fill(w)           # a new worker's runs wait behind its warm-up, in its pipe
+            self._fill_all()
             busy = [w for w in self.workers if w.expect]
             if not busy:
                 if self.killed:

@@ -51,6 +51,7 @@ _warm_base: tuple = ()  # (base, source) the template warmed with: a task withou
 _point_fn = None       # a point function other than run_point (a test's): runs in the template itself
 _runs_per_child = 1    # this template's (warm)
 _child = None          # the template's run process now serving (_Child), or None
+_spent: list = []      # run processes that served their last run, not reaped yet (_Child)
 _serve_fds: tuple = ()  # the template's own pipes to its worker (serve): a run process closes them
 _HEADER = struct.Struct("<Q")
 
@@ -188,6 +189,12 @@ def _cpu_s() -> float:
     return r.ru_utime + r.ru_stime
 
 
+def _usage() -> tuple[float, int]:
+    """This process's CPU seconds and minor (copy-on-write) page faults."""
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime, r.ru_minflt
+
+
 def _prewarm() -> None:
     """A short run of the template's scenario in a new run process, on the
     extra set of firmware copies the template preloaded for it: the pages
@@ -212,15 +219,16 @@ def _child_main(cmd_fd: int, reply_fd: int, point_fn, runs: int, t_fork: float, 
         for fd in _serve_fds:      # the worker must see its template's pipes close with the template
             os.close(fd)
         with os.fdopen(cmd_fd, "rb") as cmd, os.fdopen(reply_fd, "wb") as reply:
-            cpu_before = 0.0                     # a fork starts with no CPU time of its own
+            cpu_before, flt_before = 0.0, 0      # a fork starts with no CPU time or faults of its own
             if prewarm:
                 _prewarm()
-                cpu_before = _cpu_s()
+                cpu_before, flt_before = _usage()
                 _send(reply, ("ready", cpu_before))     # the template waits for it: start-up, not a run's
             for i in range(runs):
                 task = _recv(cmd)
                 if task is None:
                     break
+                t_got = time.perf_counter()
                 task = _with_base(task)
                 pooled = _pooled()
                 if point_fn is run_point and _base_scenario and _base_scenario[:2] == (task["base"], task["source"]):
@@ -229,9 +237,14 @@ def _child_main(cmd_fd: int, reply_fd: int, point_fn, runs: int, t_fork: float, 
                     row = point_fn(task)
                 row["fork_s"] = forked if i == 0 else 0.0
                 row["pooled_modules"] = pooled - _pooled()       # firmware copies the run took from the template
-                cpu = _cpu_s()
+                cpu, flt = _usage()
                 row["proc_cpu_s"] = cpu - cpu_before             # this run's CPU in this process (the first: with the fork's)
-                cpu_before = cpu
+                row["minflt"] = flt - flt_before                 # its copy-on-write (and new) page faults
+                cpu_before, flt_before = cpu, flt
+                # when the run process had it and when its row left, on the
+                # machine's monotonic clock (every process's): the sweep's timeline
+                row["t_run"] = (t_got, time.perf_counter())
+                row["run_pid"], row["template_pid"] = os.getpid(), os.getppid()
                 _send(reply, row)
                 if row.get("error"):              # a failed run (a firmware crash ...) ends its process
                     break
@@ -290,15 +303,28 @@ class _Child:
         row["proc_cpu_s"] = max(0.0, ru.ru_utime + ru.ru_stime - self.cpu_reported)
         return row
 
-    def end(self):
-        """Close the pipes, reap the process: (status, rusage); idempotent."""
-        if self.pid is None:
-            return self._ended
+    def close_pipes(self) -> None:
         for f in (self._cmd, self._reply):
             try:
                 f.close()
             except OSError:
                 pass
+
+    def exited(self) -> bool:
+        """Whether the process has ended (then end() does not wait)."""
+        if self.pid is None:
+            return True
+        pid, status, ru = os.wait4(self.pid, os.WNOHANG)
+        if pid == 0:
+            return False
+        self.pid, self._ended = None, (status, ru)
+        return True
+
+    def end(self):
+        """Close the pipes, reap the process: (status, rusage); idempotent."""
+        if self.pid is None:
+            return self._ended
+        self.close_pipes()
         _, status, ru = os.wait4(self.pid, 0)
         self.pid = None
         self._ended = (status, ru)
@@ -306,22 +332,41 @@ class _Child:
 
 
 def _end_child() -> None:
+    """End the current run process and reap every spent one (their CPU is
+    in RUSAGE_CHILDREN from then on)."""
     global _child
     if _child is not None:
         _child.end()
         _child = None
+    while _spent:
+        _spent.pop().end()
+
+
+def _reap_spent(block: bool = False) -> None:
+    for c in list(_spent):
+        if block or c.exited():
+            c.end()
+            _spent.remove(c)
 
 
 def run_forked(task: dict) -> dict:
     """One run in this template's current run process (forked when there is
-    none, or the last one served its runs or failed)."""
+    none, or the last one served its runs or failed). A process that served
+    its last run is not waited for here: it exits while its row goes back
+    (its exit, ~2 ms, is not on the way of the sweep's last row) and is
+    reaped later."""
     global _child
     if _child is None or _child.pid is None or _child.left <= 0:
-        _end_child()
+        if _child is not None and _child.pid is not None:
+            _spent.append(_child)
+        _child = None
+        _reap_spent()
         _child = _Child(run_point, _runs_per_child)
     row = _child.run(task)
-    if _child.pid is None or _child.left <= 0:
-        _end_child()
+    if _child.left <= 0 and _child.pid is not None:
+        _child.close_pipes()            # it has no more runs to wait for: it exits now
+        _spent.append(_child)
+        _child = None
     return row
 
 
