@@ -145,6 +145,7 @@ def cluster(spec, workers: int, executor: str = "local") -> dict:
     n = len(rows)
     cores = os.cpu_count() or 1
     return {"executor": executor, "workers": workers, "runs": n, "batch": res.batch, "startup_s": res.startup_s,
+            "runs_per_child": res.runs_per_child,
             "wall_s": res.runs_wall_s, "sim_s": res.sim_s, "sim_s_per_wall_s": res.sim_s / res.runs_wall_s,
             "overhead_per_run_s": (workers * res.runs_wall_s - sim_wall) / n,
             "cpu_overhead_per_run_s": (sum(per_worker) - sum(worker_proc) - sim_cpu) / n,
@@ -193,6 +194,10 @@ def timeline(rows: list[dict], runs_wall_s: float) -> dict:
             "tail_s": end - min(last_back) if len(last_back) > 1 else 0.0,
             "last_run_s": last["t_run"][1] - last["t_run"][0],
             "runs_per_worker": sorted(len(rs) for rs in by_worker.values()),
+            # a run's wall beyond its CPU, per worker: the run process ready but
+            # not on a core (other processes on it: this sweep's or not)
+            "waited_s": sorted(sum(max(0.0, r["t_run"][1] - r["t_run"][0] - r["proc_cpu_s"]) for r in rs)
+                               for rs in by_worker.values()),
             "forks": len(pids) - len(by_worker),
             "faults_first": sum(r["minflt"] for r in first_runs) / len(first_runs) if first_runs else None,
             "faults_later": sum(r["minflt"] for r in later) / len(later) if later else None}
@@ -213,7 +218,7 @@ def schedule_model(one: dict, two: dict) -> dict:
     c2 = [t2["cost_s"][pid] for pid in t2["order"]]
     gap = t1["gap_s"]
     one_s = model_makespan(c1, 1, gap)[0]
-    ideal = max(sum(c1) / 2 + gap * (len(c1) / 2 - 1), max(c1))
+    ideal = max((sum(c1) + gap * (len(c1) - 2)) / 2, max(c1))     # every worker's first run without a gap
     mine = model_makespan(c1, 2, gap)[0]
     own = model_makespan(c2, 2, t2["gap_s"])[0]
     return {"one_s": one_s, "ideal_s": ideal, "dispatch_s": mine, "own_costs_s": own,
@@ -295,7 +300,9 @@ def model_line(pr: dict) -> str:
             f"{ms(m['own_costs_s'])} ms against {ms(two['wall_s'])} ms measured; 2 workers: runs per worker "
             f"{'/'.join(map(str, t2['runs_per_worker']))}, tail {ms(t2['tail_s'])} ms (the last run "
             f"{ms(t2['last_run_s'])} ms), first run started after {1e3 * t2['start_s']:.1f} ms, "
-            f"{1e3 * t2['gap_s']:.2f} ms between a worker's runs (1 worker: {1e3 * t1['gap_s']:.2f}); "
+            f"{1e3 * t2['gap_s']:.2f} ms between a worker's runs (1 worker: {1e3 * t1['gap_s']:.2f}); runs off "
+            f"a core while running {' + '.join(ms(x) for x in t2['waited_s'])} ms (1 worker: "
+            f"{ms(t1['waited_s'][0])}); "
             f"forks in the runs phase {t1['forks']} / {t2['forks']}; minor faults per run "
             f"{_n(t2['faults_later'])} (a run process's first: {_n(t2['faults_first'])})")
 

@@ -241,6 +241,65 @@ def test_local_runs_go_to_whichever_worker_is_free(tmp_path):
     assert len(fast) >= 10
 
 
+def test_the_dispatch_model_gives_every_worker_a_run_before_a_second_and_keeps_the_last_runs_free():
+    from rtod_tools.sweep.local import model_makespan
+
+    # longest first: the 3 s run on one worker, the three 1 s runs on the
+    # other (holding the second 1 s run behind the 3 s one would end at 4 s)
+    assert model_makespan([3.0, 1.0, 1.0, 1.0], 2) == (3.0, [3.0, 3.0])
+    # the long run last: it starts when the first worker is free (at 1 s), not
+    # behind a run held on a busy worker
+    assert model_makespan([1.0, 1.0, 1.0, 3.0], 2) == (4.0, [2.0, 4.0])
+    # one worker: the runs and the gaps between them, one after the other
+    assert model_makespan([1.0, 2.0, 0.5], 1, gap_s=0.25) == (4.0, [3.5])
+    # a held run starts a gap after the one before it, on its worker
+    assert model_makespan([2.0, 2.0, 2.0, 2.0, 2.0], 2, gap_s=0.5) == (7.0, [6.0, 4.0])
+
+
+def test_local_runs_are_handed_out_longest_first(tmp_path):
+    from rtod_tools.sweep.local import longest_first
+
+    spec = write(tmp_path, 'scenario = "e3_appear"\nseeds = [1]\n[grid]\n"duration_s" = [0.2, 0.6, 0.4]\n')
+    tasks = [{"base": {"duration_s": 1.0}, "overrides": {"duration_s": d}, "n": i} for i, d in enumerate((0.2, 0.6, 0.4))]
+    assert [t["n"] for t in longest_first(tasks)] == [1, 2, 0]
+    assert [t["n"] for t in longest_first([{"base": {"duration_s": 1.0}, "overrides": {}, "n": i} for i in range(3)])] \
+        == [0, 1, 2]                                                   # equal: the spec's order
+    res = run_sweep(load_spec(spec), tmp_path / "out", workers=1, progress=False)
+    assert res.failed == 0 and res.runs_run == 3
+    done = [json.loads(line) for line in (tmp_path / "out" / "journal.jsonl").read_text().splitlines()]
+    assert [r["sim_time_s"] for r in done] == pytest.approx([0.6, 0.4, 0.2])    # one worker: in the order handed out
+
+
+def test_bench_sweep_timeline_and_model_of_a_local_sweep(tmp_path):
+    """bench_sweep.py's figures from a real local sweep's rows: the runs per
+    worker, the run processes forked in the runs phase, the per-run costs
+    the schedule model takes."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    try:
+        import bench_sweep
+    finally:
+        sys.path.pop(0)
+    spec = load_spec(write(tmp_path, SPEC.replace("-5.0]", "]").replace("duration_s = 1.6", "duration_s = 0.3")))
+    one, two = bench_sweep.cluster(spec, 1), bench_sweep.cluster(spec, 2)
+    assert one["rows"] == two["rows"]
+    t1, t2 = one["timeline"], two["timeline"]
+    assert t1["runs_per_worker"] == [12] and sum(t2["runs_per_worker"]) == 12 and len(t2["runs_per_worker"]) == 2
+    # a run process serves its worker's share and a quarter more (12 on 1
+    # worker: warm.RUNS_PER_CHILD; 8 on 2, whose shares are 6), so the run
+    # process each worker warmed in the start-up serves all its runs (unless
+    # the load gives one worker more than 8 of the 12: then it forks again)
+    assert (one["runs_per_child"], two["runs_per_child"]) == (12, 8)
+    assert t1["forks"] == 0 and t2["forks"] == sum(-(-k // 8) - 1 for k in t2["runs_per_worker"])
+    assert sorted(t1["order"]) == sorted(t2["order"]) == sorted(t1["cost_s"]) and len(set(t1["order"])) == 12
+    assert all(c > 0 for c in t1["cost_s"].values()) and t1["faults_first"] > 0 and t2["faults_later"] >= 0
+    assert 0 <= t2["start_s"] < two["wall_s"] and 0 <= t2["tail_s"] <= two["wall_s"] and t1["tail_s"] == 0.0
+    m = bench_sweep.schedule_model(one, two)
+    assert m["one_s"] == pytest.approx(sum(t1["cost_s"].values()) + 11 * t1["gap_s"])
+    assert m["ideal_s"] <= m["dispatch_s"] < m["one_s"] and 1.0 < m["dispatch_x"] <= m["ideal_x"]
+    assert 2 * m["ideal_s"] >= m["sum_s"] and m["ideal_s"] >= m["longest_s"] == max(t1["cost_s"].values())
+    assert "2 workers ideally" in bench_sweep.model_line({"model": m, "rows": [one, two]})
+
+
 def test_local_workers_that_die_before_any_run_fail_the_runs_not_hang(tmp_path, monkeypatch):
     import types
 

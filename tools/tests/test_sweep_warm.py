@@ -91,12 +91,17 @@ def test_runs_after_others_in_one_run_process_are_the_runs_on_fresh_rigs(spec, t
         assert tpl.info["preloaded"] == {"romeo_ble": 1, "huzzah32": 1}    # per run
         rows = tpl.run_many([first, *[task_for(spec, p) for p in pts if p is not target], again])
         more = tpl.run_many([task_for(spec, pts[0])])       # an eighth run: a new process, from the template
+        # the spent run process (not waited for before its last row went
+        # back) is reaped and counted: the template's CPU has every run's
+        cpu = tpl.cpu_s()
     finally:
         tpl.close()
     assert [r["error"] for r in rows + more] == [None] * 8
     # one process: the fork's cost on its first run only; every run took pristine copies
     assert [r["fork_s"] > 0 for r in rows] == [True] + [False] * 6 and more[0]["fork_s"] > 0
     assert [r["pooled_modules"] for r in rows + more] == [2] * 8
+    assert cpu > sum(r["proc_cpu_s"] for r in rows + more) + tpl.info["startup_cpu_s"]
+    assert len({r["run_pid"] for r in rows}) == 1 and more[0]["run_pid"] != rows[0]["run_pid"]
     fresh_tsv = (tmp_path / "fresh.tsv").read_bytes()
     assert (tmp_path / "first.tsv").read_bytes() == fresh_tsv
     assert (tmp_path / "again.tsv").read_bytes() == fresh_tsv

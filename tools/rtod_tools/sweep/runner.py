@@ -319,11 +319,17 @@ def batch_size(n_runs: int, duration_s: float, workers: int) -> int:
 
 def runs_per_child(n_runs: int, workers: int) -> int:
     """Runs one forked run process serves (warm.py): a worker's share of the
-    sweep, at most warm.RUNS_PER_CHILD (each is a set of firmware copies the
-    worker's template preloads once)."""
+    sweep and a quarter more, at most warm.RUNS_PER_CHILD (each is a set of
+    firmware copies the worker's template preloads once, ~3 ms in the
+    start-up). The quarter: runs go to whichever worker is free, so a worker
+    may run more than its share, and a run past what its run process
+    serves waits for a new fork (that run's copy-on-write faults, the old
+    process's exit: ~7 ms on the 2-core VM, on that worker's way to the
+    sweep's end)."""
     from .warm import RUNS_PER_CHILD
 
-    return max(1, min(RUNS_PER_CHILD, math.ceil(n_runs / max(1, workers))))
+    share = math.ceil(n_runs / max(1, workers))
+    return max(1, min(RUNS_PER_CHILD, n_runs, math.ceil(share * 1.25)))
 
 
 def _warm_workers(c, task: dict) -> None:

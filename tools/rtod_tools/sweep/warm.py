@@ -45,7 +45,7 @@ import time
 from .point import empty_row, run_point
 
 WARM_S = 0.2          # virtual seconds of the warm-up run in the template
-RUNS_PER_CHILD = 8    # the most runs one forked process serves (runner.runs_per_child)
+RUNS_PER_CHILD = 12   # the most runs one forked process serves (runner.runs_per_child)
 _base_scenario = None  # (base, source, its Scenario): the template's, built once (warm)
 _warm_base: tuple = ()  # (base, source) the template warmed with: a task without "base" runs on it
 _point_fn = None       # a point function other than run_point (a test's): runs in the template itself
