@@ -214,13 +214,14 @@ def schedule_model(one: dict, two: dict) -> dict:
     from rtod_tools.sweep.local import model_makespan
 
     t1, t2 = one["timeline"], two["timeline"]
-    c1 = [t1["cost_s"][pid] for pid in t2["order"]]
-    c2 = [t2["cost_s"][pid] for pid in t2["order"]]
-    gap = t1["gap_s"]
-    one_s = model_makespan(c1, 1, gap)[0]
-    ideal = max((sum(c1) + gap * (len(c1) - 2)) / 2, max(c1))     # every worker's first run without a gap
-    mine = model_makespan(c1, 2, gap)[0]
-    own = model_makespan(c2, 2, t2["gap_s"])[0]
+    # a run's cost: its CPU and the gap before the worker's next run (so the
+    # ideal is exactly 2x and the rest is the schedule's)
+    c1 = [t1["cost_s"][pid] + t1["gap_s"] for pid in t2["order"]]
+    c2 = [t2["cost_s"][pid] + t2["gap_s"] for pid in t2["order"]]
+    one_s = model_makespan(c1, 1)[0]
+    ideal = max(sum(c1) / 2, max(c1))
+    mine = model_makespan(c1, 2)[0]
+    own = model_makespan(c2, 2)[0]
     return {"one_s": one_s, "ideal_s": ideal, "dispatch_s": mine, "own_costs_s": own,
             "cost_ratio": sum(c2) / sum(c1), "longest_s": max(c1), "sum_s": sum(c1),
             "ideal_x": one_s / ideal, "dispatch_x": one_s / mine}
@@ -294,7 +295,7 @@ def model_line(pr: dict) -> str:
     m, (one, two) = pr["model"], pr["rows"]
     t1, t2 = one["timeline"], two["timeline"]
     ms = lambda x: f"{1e3 * x:.0f}"  # noqa: E731
-    return (f"per-run CPU (1 worker) sum {ms(m['sum_s'])} ms, longest {ms(m['longest_s'])}: 2 workers ideally "
+    return (f"per-run CPU + gap (1 worker) sum {ms(m['sum_s'])} ms, longest {ms(m['longest_s'])}: 2 workers ideally "
             f"{ms(m['ideal_s'])} ms ({m['ideal_x']:.2f}x), by this dispatch {ms(m['dispatch_s'])} ms "
             f"({m['dispatch_x']:.2f}x); the 2-worker runs took {m['cost_ratio']:.2f}x that CPU, their own schedule "
             f"{ms(m['own_costs_s'])} ms against {ms(two['wall_s'])} ms measured; 2 workers: runs per worker "

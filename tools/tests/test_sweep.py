@@ -294,9 +294,9 @@ def test_bench_sweep_timeline_and_model_of_a_local_sweep(tmp_path):
     assert all(c > 0 for c in t1["cost_s"].values()) and t1["faults_first"] > 0 and t2["faults_later"] >= 0
     assert 0 <= t2["start_s"] < two["wall_s"] and 0 <= t2["tail_s"] <= two["wall_s"] and t1["tail_s"] == 0.0
     m = bench_sweep.schedule_model(one, two)
-    assert m["one_s"] == pytest.approx(sum(t1["cost_s"].values()) + 11 * t1["gap_s"])
-    assert m["ideal_s"] <= m["dispatch_s"] < m["one_s"] and 1.0 < m["dispatch_x"] <= m["ideal_x"]
-    assert 2 * m["ideal_s"] >= m["sum_s"] and m["ideal_s"] >= m["longest_s"] == max(t1["cost_s"].values())
+    assert m["one_s"] == pytest.approx(m["sum_s"]) == pytest.approx(sum(t1["cost_s"].values()) + 12 * t1["gap_s"])
+    assert m["ideal_s"] <= m["dispatch_s"] < m["one_s"] and 1.0 < m["dispatch_x"] <= m["ideal_x"] <= 2.0 + 1e-9
+    assert m["longest_s"] == pytest.approx(max(t1["cost_s"].values()) + t1["gap_s"]) and m["ideal_s"] >= m["longest_s"]
     assert "2 workers ideally" in bench_sweep.model_line({"model": m, "rows": [one, two]})
 
 
