@@ -13,11 +13,14 @@ once per finished run to write its row and send the next one.
   built and run once, firmware copies preloaded) forking the processes its
   runs run in, as on a Dask worker; a custom point function (a test's) runs
   in the template itself, as a Dask worker runs one in itself.
-- Balancing: every worker holds its running run and the next one (so it
-  never waits for this process between runs); the rest stay here and go to
-  whichever worker finishes first. The last runs (no more left than
-  workers) go one at a time, to the first worker free: a long run delays
-  only itself.
+- Balancing: runs go out longest first (by simulated seconds: the only
+  estimate before a run), every worker a run before any gets a second;
+  every worker holds its running run and the next one (so it never waits
+  for this process between runs); the rest stay here and go to whichever
+  worker finishes first. The last runs (no more left than workers) go one
+  at a time, to the first worker free: a long run delays only itself.
+  model_makespan is this rule run on given per-run costs (bench_sweep.py
+  models a measured sweep's schedule with it).
 - A run is sent without the scenario's data (a template has it already):
   one small pickle each way per run.
 - A worker process that dies (the OOM killer; a point function that exits)

@@ -342,10 +342,10 @@ def _end_child() -> None:
         _spent.pop().end()
 
 
-def _reap_spent(block: bool = False) -> None:
+def _reap_spent() -> None:
+    """Reap the spent run processes that have exited (never waits)."""
     for c in list(_spent):
-        if block or c.exited():
-            c.end()
+        if c.exited():
             _spent.remove(c)
 
 
