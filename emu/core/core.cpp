@@ -483,6 +483,10 @@ void uart_begin(int port, uint32_t baud, uint32_t bits) {
 // must leave nothing behind, so only real (non-probe) calls drop the bytes
 // that have left (tx_prune).
 static size_t tx_waiting(const Uart& u) {
+  // the common cases without a search over the deque: none waits (an idle
+  // console), or all do (a real call: tx_prune dropped those that left)
+  if (u.tx_start.empty() || u.tx_start.back() <= g.now) return 0;
+  if (u.tx_start.front() > g.now) return u.tx_start.size();
   return (size_t)(u.tx_start.end() - std::upper_bound(u.tx_start.begin(), u.tx_start.end(), g.now));
 }
 

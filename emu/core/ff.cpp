@@ -149,12 +149,18 @@ const std::vector<std::pair<uint8_t*, size_t>>& firmware_memory() {
 // Copy src over dst where they differ, in blocks: between a snapshot and the
 // memory only the few bytes a pass wrote differ (a pass's own variables, a
 // probe's writes before its first mutate()), and comparing the rest costs
-// less than copying it.
+// less than copying it. Compared in chunks of 2 KB first and in blocks of
+// 256 bytes only inside a chunk that differs: one memcmp call per 256 bytes
+// cost about twice what the compare itself does.
 static void copy_changed(uint8_t* dst, const uint8_t* src, size_t n) {
-  static const size_t kBlock = 256;
-  for (size_t off = 0; off < n; off += kBlock) {
-    const size_t k = std::min(kBlock, n - off);
-    if (memcmp(dst + off, src + off, k) != 0) memcpy(dst + off, src + off, k);
+  static const size_t kChunk = 2048, kBlock = 256;
+  for (size_t c = 0; c < n; c += kChunk) {
+    const size_t m = std::min(kChunk, n - c);
+    if (memcmp(dst + c, src + c, m) == 0) continue;
+    for (size_t off = c; off < c + m; off += kBlock) {
+      const size_t k = std::min(kBlock, c + m - off);
+      if (memcmp(dst + off, src + off, k) != 0) memcpy(dst + off, src + off, k);
+    }
   }
 }
 
@@ -461,6 +467,21 @@ uint64_t ff_idle_until() {
 }
 
 // ------------------------------------------------------------------ hooks
+// UART bytes received so far, all ports (Uart::rx_bytes)
+static inline uint64_t uart_rx_total() {
+  uint64_t n = 0;
+  for (int p = 0; p < kNumUarts; p++) n += g.uarts[p].rx_bytes;
+  return n;
+}
+
+// A UART byte arrived during the pass that just ended and waits unread.
+static inline bool unread_arrival() {
+  if (uart_rx_total() == g.ff.p_rx) return false;
+  for (int p = 0; p < kNumUarts; p++)
+    if (!g.uarts[p].rx.empty()) return true;
+  return false;
+}
+
 void ff_pass_begin() {
   Board& b = g;
   FastForward& f = b.ff;
@@ -470,6 +491,7 @@ void ff_pass_begin() {
   f.p_api = b.st.api_calls;
   f.p_bg = b.bg.ns_total;
   f.p_irq = b.irq_enabled;
+  f.p_rx = uart_rx_total();
   f.hash = kHashSeed;
   f.p_snap = false;
   if (f.enabled && f.want_snap) {
@@ -478,7 +500,10 @@ void ff_pass_begin() {
       // nothing ran since the last verified pass matched the snapshot (any
       // firmware code that can write memory between passes, an ISR, a
       // restart, goes through mutate(); a change from Python moves epoch)
-      if (!(f.snap_fresh && f.mut == f.snap_mut && f.epoch == f.snap_epoch)) snapshot();
+      if (!(f.snap_fresh && f.mut == f.snap_mut && f.epoch == f.snap_epoch)) {
+        snapshot();
+        f.snapshots++;
+      }
       f.p_snap = true;
     }
     f.want_snap = false;
@@ -499,8 +524,14 @@ void ff_pass_end() {
     // the pass after a busy one is snapshotted: when it is idle with a
     // signature skipped before, the window after it is searched at once
     // (the pass after each UART byte or datagram that wakes the board;
-    // the copy is of the blocks the busy pass changed)
-    f.want_snap = true;
+    // the copy is of the blocks the busy pass changed). Not when a UART
+    // byte arrived during this pass and is still unread: the next pass
+    // reads it, so it is busy and its snapshot (a compare of the whole
+    // memory) would be wasted; the pass after it is snapshotted instead.
+    // (Which passes are snapshotted only decides where a skip can start,
+    // never what a pass does.)
+    f.want_snap = !unread_arrival();
+    if (!f.want_snap) f.snaps_deferred++;
     return;
   }
   if (skip_in_window(dur, h, calls)) return;

@@ -475,6 +475,8 @@ static void rtod_init_module(py::module_& m) {
     d["ff_probe_fails"] = g.ff.probe_fails;
     d["ff_memory_bytes"] = g.ff.snap.size();
     d["ff_window_hits"] = g.ff.window_hits;
+    d["ff_snapshots"] = g.ff.snapshots;
+    d["ff_snapshots_deferred"] = g.ff.snaps_deferred;
     // the ROMEO timing model's background ISRs (timing.cpp)
     d["timer0_isrs"] = g.bg.t0_isrs;
     d["uart_rx_isrs"] = g.bg.rx_isrs;

@@ -222,6 +222,7 @@ struct FastForward {
   uint64_t hash = 0;             // running hash of the call sequence (costs charged)
   // the pass in progress (p_bg: background ISR time at its start: passes are compared in CPU time)
   uint64_t p_start = 0, p_mut = 0, p_epoch = 0, p_hash = 0, p_api = 0, p_bg = 0;
+  uint64_t p_rx = 0;   // UART bytes received by the pass's start (all ports)
   bool p_irq = true, p_snap = false;
   // the previous clean pass (candidate signature)
   bool prev_clean = false, want_snap = false;
@@ -256,6 +257,7 @@ struct FastForward {
   int pred_next = 0;
   // counters (Board.stats())
   uint64_t skipped = 0, attempts = 0, probes = 0, probe_fails = 0, verified = 0, window_hits = 0;
+  uint64_t snapshots = 0, snaps_deferred = 0;
 };
 
 // The instant before which this board does nothing observable, given no new

@@ -712,7 +712,8 @@ void Robot::after_run(Board& b, std::vector<OutDatagram>& out) {
       if (d.kind == D_UART) {
         UartPart& u = *uarts_[d.index];
         Board& dst = *boards_[u.dst];
-        std::vector<TimedByte> rx;
+        std::vector<TimedByte>& rx = rx_buf_;
+        rx.clear();
         u.ch.carry(bytes_buf_.data(), bytes_buf_.size(), (int64_t)b.api->uart_baud(port),
                    (int64_t)dst.api->uart_baud(u.dst_port), now, rx);
         if (!rx.empty()) {
@@ -721,7 +722,8 @@ void Robot::after_run(Board& b, std::vector<OutDatagram>& out) {
           // (its late clamp). When a run ends inside the quantum, the same:
           // a run in pieces equals one run
           const bool ran_first = u.dst < me && quantum_end_ < grid_end_;
-          std::vector<RtodTxByte> inj(rx.size());
+          std::vector<RtodTxByte>& inj = inj_buf_;
+          inj.resize(rx.size());
           for (size_t i = 0; i < rx.size(); i++)
             inj[i] = RtodTxByte{ran_first && rx[i].t < grid_end_ ? grid_end_ : rx[i].t, rx[i].b};
           dst.api->uart_inject(u.dst_port, inj.data(), inj.size());

@@ -250,6 +250,8 @@ class Robot {
   std::vector<RtodPinEvent> pin_buf_;
   std::vector<RtodTxByte> tx_buf_;
   std::vector<TimedByte> bytes_buf_;
+  std::vector<TimedByte> rx_buf_;      // after_run: a UART part's received characters
+  std::vector<RtodTxByte> inj_buf_;    // ... as the receiving board's inputs
   std::vector<Edge> edge_buf_;
 };
 
