@@ -184,9 +184,20 @@ const void* fiber_guard_begin() { return fiber_stack; }
 size_t fiber_guard_size() { return kGuard; }
 size_t fiber_stack_size() { return kStackSize; }
 
+#if defined(RTOD_BOARD_HUZZAH32)
+// ESP.restart()'s fresh context (fiber_restart): set up anew at each
+// restart, after the memory is restored (esp32/restart.cpp), and no state
+// of the sketch: outside the compared (and restored) memory, which it would
+// otherwise add 968 bytes to
+static ucontext_t restart_ctx;
+#endif
+
 // what the fast-forward's memory comparison must not look at (ff.cpp)
 void fiber_exclusions(std::vector<std::pair<const void*, size_t>>& out) {
   fiber_exclude_switch(out);
+#if defined(RTOD_BOARD_HUZZAH32)
+  out.push_back({&restart_ctx, sizeof(restart_ctx)});
+#endif
   out.push_back({&fiber_stack, sizeof(fiber_stack)});
   out.push_back({&lib, sizeof(lib)});   // the libraries' models (library_state.h)
 }
@@ -254,7 +265,7 @@ static void fiber_main() {
 // ESP.restart(): the firmware starts again on a fresh fiber stack (the old
 // frames, of whichever task called it, are abandoned)
 [[noreturn]] void fiber_restart() {
-  static ucontext_t fresh;
+  ucontext_t& fresh = restart_ctx;
   getcontext(&fresh);
   fresh.uc_stack.ss_sp = (char*)fiber_stack + kGuard;
   fresh.uc_stack.ss_size = kStackSize;

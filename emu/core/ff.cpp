@@ -313,6 +313,7 @@ static int prediction_slot(uint64_t d, uint64_t h) {
   f.pred_at[i] = 0;
   f.pred_period[i] = 0;
   f.pred_cut[i] = true;
+  f.pred_by_off[i] = false;
   return i;
 }
 
@@ -350,14 +351,22 @@ static uint64_t first_busy(uint64_t t0, uint64_t n, uint64_t d, uint64_t h) {
   const int slot = prediction_slot(d, h);
   const int64_t N = (int64_t)n;
   int64_t guess = 0;
-  const bool ahead = f.pred_at[slot] > t0;
+  bool ahead = f.pred_at[slot] > t0;
   if (ahead) {
     guess = (int64_t)bg_passes_by(bg_cursor(), t0, d, f.pred_at[slot]);
   } else if (f.pred_period[slot] > 0) {
     const uint64_t P = f.pred_period[slot];
     guess = (int64_t)bg_passes_by(bg_cursor(), t0, d, f.pred_at[slot] + ((t0 - f.pred_at[slot]) / P + 1) * P);
-  } else if (f.pred_off[slot] > 0) {
-    guess = (int64_t)(f.pred_off[slot] / d);
+  }
+  // the offset guess (a timer restarted by the wake: the spike pulse's end
+  // after a datagram) where it, not the instant, met the last window's
+  // busy pass: the instants of the bridge's pulses follow the host's
+  // spikes, no period
+  const int64_t off_guess = f.pred_off[slot] > 0 ? (int64_t)(f.pred_off[slot] / d) : 0;
+  const int64_t main_guess = guess;
+  if (off_guess > 0 && (guess == 0 || f.pred_by_off[slot])) {
+    guess = off_guess;
+    ahead = false;
   }
   int64_t good = -1, bad = N;   // passes <= good: idle; >= bad: not (n: none in the window)
   if (guess > 0 && guess < N) {
@@ -403,6 +412,10 @@ static uint64_t first_busy(uint64_t t0, uint64_t n, uint64_t d, uint64_t h) {
     else bad = mid;
   }
   if (bad < N) {
+    // which guess would have met it (within a pass): the offset one, and
+    // not the instant's, is taken first next time
+    auto near = [&](int64_t g) { return g > 0 && g >= bad - 1 && g <= bad + 1; };
+    f.pred_by_off[slot] = near(off_guess) && !near(main_guess);
     const uint64_t at = pass_start(t0, (uint64_t)bad, d);
     f.pred_period[slot] = f.pred_at[slot] && at > f.pred_at[slot] ? at - f.pred_at[slot] : 0;
     f.pred_off[slot] = (uint64_t)bad * d;

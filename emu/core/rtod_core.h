@@ -254,6 +254,8 @@ struct FastForward {
   static const int kPred = 8;
   uint64_t pred_key[kPred] = {}, pred_off[kPred] = {}, pred_at[kPred] = {}, pred_period[kPred] = {};
   bool pred_used[kPred] = {}, pred_cut[kPred] = {};
+  bool pred_by_off[kPred] = {};   // the offset guess, not the instant's, met the last busy pass
+
   int pred_next = 0;
   // counters (Board.stats())
   uint64_t skipped = 0, attempts = 0, probes = 0, probe_fails = 0, verified = 0, window_hits = 0;
