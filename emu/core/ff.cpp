@@ -328,9 +328,12 @@ static int prediction_slot(uint64_t d, uint64_t h) {
 //    bridge's status, the next ping 40 ms after the last), else as far from
 //    the start as then (a timer restarted by the wake: the next ping 60 ms
 //    after the last);
+//  - a window that ends at the next input event: its end first (idle there,
+//    the whole window is: one probe), then the guess;
 //  - a guess inside the window is probed first: busy, the idle pass is
-//    searched for below it with doubling steps (a right guess: two probes,
-//    the busy pass and the idle one before it); idle, the window's end is
+//    searched for below it (a right guess: two probes, the busy pass and
+//    the idle one before it; then bisection for a guess at an instant,
+//    doubling steps for a moved-on one); idle, the window's end is
 //    probed (a window cut short by an input is idle to its end: two
 //    probes), or first the next pass when the signature's last early guess
 //    had its busy pass there, then the busy pass searched for above the
@@ -345,7 +348,7 @@ static uint64_t pass_start(uint64_t t0, uint64_t i, uint64_t d) {
   return bg_advance(c, t0, i * d, nullptr);
 }
 
-static uint64_t first_busy(uint64_t t0, uint64_t n, uint64_t d, uint64_t h) {
+static uint64_t first_busy(uint64_t t0, uint64_t n, uint64_t d, uint64_t h, bool input_bounded) {
   FastForward& f = g.ff;
   auto idle_at = [&](int64_t i) { return probe(pass_start(t0, (uint64_t)i, d), d, h); };
   const int slot = prediction_slot(d, h);
@@ -369,6 +372,14 @@ static uint64_t first_busy(uint64_t t0, uint64_t n, uint64_t d, uint64_t h) {
     ahead = false;
   }
   int64_t good = -1, bad = N;   // passes <= good: idle; >= bad: not (n: none in the window)
+  // a window that ends at the next input (a UART byte of a frame on its
+  // way) is most often idle to its end: that is probed first, one probe
+  // where the guess took two (e2_ramp's HUZZAH32: 10 548 of its 21 990
+  // windows); the guess when it is not
+  if (input_bounded && guess > 0 && guess < N - 1) {
+    if (idle_at(N - 1)) return n;
+    bad = N - 1;
+  }
   if (guess > 0 && guess < N) {
     if (idle_at(guess)) {
       // the guess was early: the window is idle to its end (cut by an
@@ -391,15 +402,25 @@ static uint64_t first_busy(uint64_t t0, uint64_t n, uint64_t d, uint64_t h) {
         else { bad = good + step; break; }
       }
     } else {
-      // below it, 1, 2, 4 ... away: from the last busy pass found for a guess
-      // at the instant (exact or far off), from the guess for a moved-on one
-      // (a pass or two off: the passes' grid starts anew with each window)
+      // a guess at the instant is exact or far off: the pass before it, then
+      // bisection (from it in doubling steps down, a guess far off cost
+      // twice the probes: e2_ramp's HUZZAH32, 17 per such window); a
+      // moved-on guess (a pass or two off: the passes' grid starts anew
+      // with each window), 1, 2, 4 ... below it
       bad = guess;
-      for (int64_t step = 1;; step *= 2) {
-        const int64_t j = (ahead ? bad : guess) - step;
-        if (j <= good) break;
-        if (!idle_at(j)) bad = j;
-        else { good = j; break; }
+      if (ahead) {
+        const int64_t j = guess - 1;
+        if (j > good) {
+          if (!idle_at(j)) bad = j;
+          else good = j;
+        }
+      } else {
+        for (int64_t step = 1;; step *= 2) {
+          const int64_t j = guess - step;
+          if (j <= good) break;
+          if (!idle_at(j)) bad = j;
+          else { good = j; break; }
+        }
       }
     }
   } else {
@@ -439,7 +460,7 @@ static void skip(uint64_t d, uint64_t h, uint64_t calls) {
   uint64_t n = bg_passes_by(c0, t0, d, vlimit);   // passes that end by vlimit
   if (n < 2) return;
   f.attempts++;
-  const uint64_t idle = first_busy(t0, n, d, h);
+  const uint64_t idle = first_busy(t0, n, d, h, event_limit(t0) <= std::max(b.horizon, f.peek_until));
   f.win_valid = true;
   f.win_t0 = t0;
   f.win_d = d;
