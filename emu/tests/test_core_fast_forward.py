@@ -97,6 +97,27 @@ def test_uart_bytes_arriving_in_an_idle_window_are_answered_at_the_same_instants
     assert on.stats()["passes_skipped"] > 0
 
 
+@pytest.mark.parametrize("image", PROBE_IMAGES)
+def test_a_pass_left_with_an_unread_byte_is_followed_by_no_snapshot(probe, image):
+    """Bytes one by one, each arriving during a pass after its read: the
+    next pass reads it (busy), so it is not snapshotted (a compare of the
+    whole memory wasted); the pass after it is, and opens the window. The
+    same bytes out at the same instants as without fast-forward, and about
+    one snapshot per byte."""
+    on, off = pair(probe, 18, image)        # M_TIMESTAMPS: prints millis() micros() per byte
+    times = [12 * MS + k * 3 * MS + 1_777 * k for k in range(40)]
+    for b in (on, off):
+        b.run_until(10 * MS)
+        for k, t in enumerate(times):
+            b.uart_inject_bytes(0, t, bytes([65 + k % 26]), 86_806)
+        b.run_until(140 * MS)
+    assert observe(on) == observe(off)
+    st = on.stats()
+    assert st["ff_snapshots_deferred"] > len(times) // 2, st
+    assert st["ff_snapshots"] <= len(times) + 8, st
+    assert st["passes_skipped"] > 0
+
+
 @pytest.mark.parametrize("mode,why", [(M_FF_RAND, "rand()"), (M_FF_HEAP, "malloc/free"),
                                       (M_FF_COUNT, "a static counter")])
 @pytest.mark.parametrize("image", PROBE_IMAGES)
