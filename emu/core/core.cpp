@@ -184,9 +184,20 @@ const void* fiber_guard_begin() { return fiber_stack; }
 size_t fiber_guard_size() { return kGuard; }
 size_t fiber_stack_size() { return kStackSize; }
 
+#if defined(RTOD_BOARD_HUZZAH32)
+// ESP.restart()'s fresh context (fiber_restart): set up anew at each
+// restart, after the memory is restored (esp32/restart.cpp), and no state
+// of the sketch: outside the compared (and restored) memory, which it would
+// otherwise add 968 bytes to
+static ucontext_t restart_ctx;
+#endif
+
 // what the fast-forward's memory comparison must not look at (ff.cpp)
 void fiber_exclusions(std::vector<std::pair<const void*, size_t>>& out) {
   fiber_exclude_switch(out);
+#if defined(RTOD_BOARD_HUZZAH32)
+  out.push_back({&restart_ctx, sizeof(restart_ctx)});
+#endif
   out.push_back({&fiber_stack, sizeof(fiber_stack)});
   out.push_back({&lib, sizeof(lib)});   // the libraries' models (library_state.h)
 }
@@ -254,7 +265,7 @@ static void fiber_main() {
 // ESP.restart(): the firmware starts again on a fresh fiber stack (the old
 // frames, of whichever task called it, are abandoned)
 [[noreturn]] void fiber_restart() {
-  static ucontext_t fresh;
+  ucontext_t& fresh = restart_ctx;
   getcontext(&fresh);
   fresh.uc_stack.ss_sp = (char*)fiber_stack + kGuard;
   fresh.uc_stack.ss_size = kStackSize;
@@ -483,6 +494,10 @@ void uart_begin(int port, uint32_t baud, uint32_t bits) {
 // must leave nothing behind, so only real (non-probe) calls drop the bytes
 // that have left (tx_prune).
 static size_t tx_waiting(const Uart& u) {
+  // the common cases without a search over the deque: none waits (an idle
+  // console), or all do (a real call: tx_prune dropped those that left)
+  if (u.tx_start.empty() || u.tx_start.back() <= g.now) return 0;
+  if (u.tx_start.front() > g.now) return u.tx_start.size();
   return (size_t)(u.tx_start.end() - std::upper_bound(u.tx_start.begin(), u.tx_start.end(), g.now));
 }
 

@@ -149,12 +149,18 @@ const std::vector<std::pair<uint8_t*, size_t>>& firmware_memory() {
 // Copy src over dst where they differ, in blocks: between a snapshot and the
 // memory only the few bytes a pass wrote differ (a pass's own variables, a
 // probe's writes before its first mutate()), and comparing the rest costs
-// less than copying it.
+// less than copying it. Compared in chunks of 2 KB first and in blocks of
+// 256 bytes only inside a chunk that differs: one memcmp call per 256 bytes
+// cost about twice what the compare itself does.
 static void copy_changed(uint8_t* dst, const uint8_t* src, size_t n) {
-  static const size_t kBlock = 256;
-  for (size_t off = 0; off < n; off += kBlock) {
-    const size_t k = std::min(kBlock, n - off);
-    if (memcmp(dst + off, src + off, k) != 0) memcpy(dst + off, src + off, k);
+  static const size_t kChunk = 2048, kBlock = 256;
+  for (size_t c = 0; c < n; c += kChunk) {
+    const size_t m = std::min(kChunk, n - c);
+    if (memcmp(dst + c, src + c, m) == 0) continue;
+    for (size_t off = c; off < c + m; off += kBlock) {
+      const size_t k = std::min(kBlock, c + m - off);
+      if (memcmp(dst + off, src + off, k) != 0) memcpy(dst + off, src + off, k);
+    }
   }
 }
 
@@ -307,6 +313,7 @@ static int prediction_slot(uint64_t d, uint64_t h) {
   f.pred_at[i] = 0;
   f.pred_period[i] = 0;
   f.pred_cut[i] = true;
+  f.pred_by_off[i] = false;
   return i;
 }
 
@@ -321,9 +328,12 @@ static int prediction_slot(uint64_t d, uint64_t h) {
 //    bridge's status, the next ping 40 ms after the last), else as far from
 //    the start as then (a timer restarted by the wake: the next ping 60 ms
 //    after the last);
+//  - a window that ends at the next input event: its end first (idle there,
+//    the whole window is: one probe), then the guess;
 //  - a guess inside the window is probed first: busy, the idle pass is
-//    searched for below it with doubling steps (a right guess: two probes,
-//    the busy pass and the idle one before it); idle, the window's end is
+//    searched for below it (a right guess: two probes, the busy pass and
+//    the idle one before it; then bisection for a guess at an instant,
+//    doubling steps for a moved-on one); idle, the window's end is
 //    probed (a window cut short by an input is idle to its end: two
 //    probes), or first the next pass when the signature's last early guess
 //    had its busy pass there, then the busy pass searched for above the
@@ -338,22 +348,38 @@ static uint64_t pass_start(uint64_t t0, uint64_t i, uint64_t d) {
   return bg_advance(c, t0, i * d, nullptr);
 }
 
-static uint64_t first_busy(uint64_t t0, uint64_t n, uint64_t d, uint64_t h) {
+static uint64_t first_busy(uint64_t t0, uint64_t n, uint64_t d, uint64_t h, bool input_bounded) {
   FastForward& f = g.ff;
   auto idle_at = [&](int64_t i) { return probe(pass_start(t0, (uint64_t)i, d), d, h); };
   const int slot = prediction_slot(d, h);
   const int64_t N = (int64_t)n;
   int64_t guess = 0;
-  const bool ahead = f.pred_at[slot] > t0;
+  bool ahead = f.pred_at[slot] > t0;
   if (ahead) {
     guess = (int64_t)bg_passes_by(bg_cursor(), t0, d, f.pred_at[slot]);
   } else if (f.pred_period[slot] > 0) {
     const uint64_t P = f.pred_period[slot];
     guess = (int64_t)bg_passes_by(bg_cursor(), t0, d, f.pred_at[slot] + ((t0 - f.pred_at[slot]) / P + 1) * P);
-  } else if (f.pred_off[slot] > 0) {
-    guess = (int64_t)(f.pred_off[slot] / d);
+  }
+  // the offset guess (a timer restarted by the wake: the spike pulse's end
+  // after a datagram) where it, not the instant, met the last window's
+  // busy pass: the instants of the bridge's pulses follow the host's
+  // spikes, no period
+  const int64_t off_guess = f.pred_off[slot] > 0 ? (int64_t)(f.pred_off[slot] / d) : 0;
+  const int64_t main_guess = guess;
+  if (off_guess > 0 && (guess == 0 || f.pred_by_off[slot])) {
+    guess = off_guess;
+    ahead = false;
   }
   int64_t good = -1, bad = N;   // passes <= good: idle; >= bad: not (n: none in the window)
+  // a window that ends at the next input (a UART byte of a frame on its
+  // way) is most often idle to its end: that is probed first, one probe
+  // where the guess took two (e2_ramp's HUZZAH32: 10 548 of its 21 990
+  // windows); the guess when it is not
+  if (input_bounded && guess > 0 && guess < N - 1) {
+    if (idle_at(N - 1)) return n;
+    bad = N - 1;
+  }
   if (guess > 0 && guess < N) {
     if (idle_at(guess)) {
       // the guess was early: the window is idle to its end (cut by an
@@ -376,15 +402,25 @@ static uint64_t first_busy(uint64_t t0, uint64_t n, uint64_t d, uint64_t h) {
         else { bad = good + step; break; }
       }
     } else {
-      // below it, 1, 2, 4 ... away: from the last busy pass found for a guess
-      // at the instant (exact or far off), from the guess for a moved-on one
-      // (a pass or two off: the passes' grid starts anew with each window)
+      // a guess at the instant is exact or far off: the pass before it, then
+      // bisection (from it in doubling steps down, a guess far off cost
+      // twice the probes: e2_ramp's HUZZAH32, 17 per such window); a
+      // moved-on guess (a pass or two off: the passes' grid starts anew
+      // with each window), 1, 2, 4 ... below it
       bad = guess;
-      for (int64_t step = 1;; step *= 2) {
-        const int64_t j = (ahead ? bad : guess) - step;
-        if (j <= good) break;
-        if (!idle_at(j)) bad = j;
-        else { good = j; break; }
+      if (ahead) {
+        const int64_t j = guess - 1;
+        if (j > good) {
+          if (!idle_at(j)) bad = j;
+          else good = j;
+        }
+      } else {
+        for (int64_t step = 1;; step *= 2) {
+          const int64_t j = guess - step;
+          if (j <= good) break;
+          if (!idle_at(j)) bad = j;
+          else { good = j; break; }
+        }
       }
     }
   } else {
@@ -397,6 +433,10 @@ static uint64_t first_busy(uint64_t t0, uint64_t n, uint64_t d, uint64_t h) {
     else bad = mid;
   }
   if (bad < N) {
+    // which guess would have met it (within a pass): the offset one, and
+    // not the instant's, is taken first next time
+    auto near = [&](int64_t g) { return g > 0 && g >= bad - 1 && g <= bad + 1; };
+    f.pred_by_off[slot] = near(off_guess) && !near(main_guess);
     const uint64_t at = pass_start(t0, (uint64_t)bad, d);
     f.pred_period[slot] = f.pred_at[slot] && at > f.pred_at[slot] ? at - f.pred_at[slot] : 0;
     f.pred_off[slot] = (uint64_t)bad * d;
@@ -420,7 +460,7 @@ static void skip(uint64_t d, uint64_t h, uint64_t calls) {
   uint64_t n = bg_passes_by(c0, t0, d, vlimit);   // passes that end by vlimit
   if (n < 2) return;
   f.attempts++;
-  const uint64_t idle = first_busy(t0, n, d, h);
+  const uint64_t idle = first_busy(t0, n, d, h, event_limit(t0) <= std::max(b.horizon, f.peek_until));
   f.win_valid = true;
   f.win_t0 = t0;
   f.win_d = d;
@@ -461,6 +501,21 @@ uint64_t ff_idle_until() {
 }
 
 // ------------------------------------------------------------------ hooks
+// UART bytes received so far, all ports (Uart::rx_bytes)
+static inline uint64_t uart_rx_total() {
+  uint64_t n = 0;
+  for (int p = 0; p < kNumUarts; p++) n += g.uarts[p].rx_bytes;
+  return n;
+}
+
+// A UART byte arrived during the pass that just ended and waits unread.
+static inline bool unread_arrival() {
+  if (uart_rx_total() == g.ff.p_rx) return false;
+  for (int p = 0; p < kNumUarts; p++)
+    if (!g.uarts[p].rx.empty()) return true;
+  return false;
+}
+
 void ff_pass_begin() {
   Board& b = g;
   FastForward& f = b.ff;
@@ -470,6 +525,7 @@ void ff_pass_begin() {
   f.p_api = b.st.api_calls;
   f.p_bg = b.bg.ns_total;
   f.p_irq = b.irq_enabled;
+  f.p_rx = uart_rx_total();
   f.hash = kHashSeed;
   f.p_snap = false;
   if (f.enabled && f.want_snap) {
@@ -478,7 +534,10 @@ void ff_pass_begin() {
       // nothing ran since the last verified pass matched the snapshot (any
       // firmware code that can write memory between passes, an ISR, a
       // restart, goes through mutate(); a change from Python moves epoch)
-      if (!(f.snap_fresh && f.mut == f.snap_mut && f.epoch == f.snap_epoch)) snapshot();
+      if (!(f.snap_fresh && f.mut == f.snap_mut && f.epoch == f.snap_epoch)) {
+        snapshot();
+        f.snapshots++;
+      }
       f.p_snap = true;
     }
     f.want_snap = false;
@@ -499,8 +558,14 @@ void ff_pass_end() {
     // the pass after a busy one is snapshotted: when it is idle with a
     // signature skipped before, the window after it is searched at once
     // (the pass after each UART byte or datagram that wakes the board;
-    // the copy is of the blocks the busy pass changed)
-    f.want_snap = true;
+    // the copy is of the blocks the busy pass changed). Not when a UART
+    // byte arrived during this pass and is still unread: the next pass
+    // reads it, so it is busy and its snapshot (a compare of the whole
+    // memory) would be wasted; the pass after it is snapshotted instead.
+    // (Which passes are snapshotted only decides where a skip can start,
+    // never what a pass does.)
+    f.want_snap = !unread_arrival();
+    if (!f.want_snap) f.snaps_deferred++;
     return;
   }
   if (skip_in_window(dur, h, calls)) return;
