@@ -12,6 +12,7 @@ exact: they do not move with the machine's load.
     python tools/bench/callgrind_e4.py                     # this tree
     python tools/bench/callgrind_e4.py --tree /tmp/base    # and another checkout, side by side
     python tools/bench/callgrind_e4.py --tree /work/main --base-python python3   # its own interpreter too
+    python tools/bench/callgrind_e4.py --scenario e2_ramp --ff on   # another scenario, ff on only
 
 Each run also prints the whole process's count (the Python host stack,
 network and scheduler included). That one compares two trees only when
@@ -34,7 +35,7 @@ import tempfile
 from pathlib import Path
 
 RUN = ("from rtod_tools.cosim import LockstepRig\nfrom rtod_emu.scenario import Scenario\n"
-       "LockstepRig(Scenario.load('e4_arena').with_overrides(duration_s={d}), trace=True, "
+       "LockstepRig(Scenario.load({scenario!r}).with_overrides(duration_s={d}), trace=True, "
        "fast_forward={ff}).run()\n")
 CONFIGS = {True: (20, 2), False: (8, 2)}   # ff -> (long, short) durations
 OBJECT = re.compile(r"\[(.*)\]\s*$")
@@ -81,23 +82,26 @@ def process_instructions(out: Path) -> int:
     raise RuntimeError(f"no totals in {out}")
 
 
-def run_one(tree: Path | None, ff: bool, d: float, work: Path, python: str | None = None) -> tuple[int, int]:
+def run_one(tree: Path | None, ff: bool, d: float, work: Path, python: str | None = None,
+            scenario: str = "e4_arena") -> tuple[int, int]:
     out = work / f"cg.{'on' if ff else 'off'}.{d:g}.out"
     env = {**os.environ, "PYTHONHASHSEED": "0"}
     if tree is not None:
         env["RTOD_REPO"] = str(tree)
     py = _interpreter() if python is None else _interpreter(shutil.which(python) or python)
     subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", py, "-c",
-                    RUN.format(d=d, ff=ff)], env=env, check=True, capture_output=True)
+                    RUN.format(scenario=scenario, d=d, ff=ff)], env=env, check=True, capture_output=True)
     return module_instructions(out), process_instructions(out)
 
 
-def measure(tree: Path | None, python: str | None = None) -> dict[bool, int]:
+def measure(tree: Path | None, python: str | None = None, scenario: str = "e4_arena",
+            ffs: tuple[bool, ...] = tuple(CONFIGS)) -> dict[bool, int]:
     with tempfile.TemporaryDirectory(prefix="rtod_cg_") as w:
         res = {}
-        for ff, (long_d, short_d) in CONFIGS.items():
-            a, pa = run_one(tree, ff, long_d, Path(w), python)
-            b, pb = run_one(tree, ff, short_d, Path(w), python)
+        for ff in ffs:
+            long_d, short_d = CONFIGS[ff]
+            a, pa = run_one(tree, ff, long_d, Path(w), python, scenario)
+            b, pb = run_one(tree, ff, short_d, Path(w), python, scenario)
             res[ff] = a - b
             print(f"  {'ff on ' if ff else 'ff off'}: {a - b:>13,} instructions of the native modules, "
                   f"{pa - pb:>14,} of the whole process ({long_d - short_d} simulated s)", flush=True)
@@ -108,18 +112,22 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--tree", type=Path, help="another checkout to measure first (the base)")
     ap.add_argument("--base-python", help="the base tree's interpreter (an install of that tree's packages)")
+    ap.add_argument("--scenario", default="e4_arena", help="the scenario run (default e4_arena; its durations "
+                    "as above, so a shorter one runs to its end)")
+    ap.add_argument("--ff", choices=("on", "off", "both"), default="both", help="fast-forward on, off or both (default)")
     args = ap.parse_args(argv)
+    ffs = {"on": (True,), "off": (False,), "both": tuple(CONFIGS)}[args.ff]
     if shutil.which("valgrind") is None or shutil.which("callgrind_annotate") is None:
         print("callgrind_e4: needs valgrind (apt-get install valgrind)", file=sys.stderr)
         return 2
     base = None
     if args.tree:
         print(f"base: {args.tree}")
-        base = measure(args.tree.resolve(), args.base_python)
-    print("this tree:")
-    this = measure(None)
+        base = measure(args.tree.resolve(), args.base_python, args.scenario, ffs)
+    print(f"this tree ({args.scenario}):")
+    this = measure(None, scenario=args.scenario, ffs=ffs)
     if base:
-        for ff in CONFIGS:
+        for ff in ffs:
             print(f"change {'ff on ' if ff else 'ff off'}: {100.0 * (this[ff] - base[ff]) / base[ff]:+.2f} %")
     return 0
 
