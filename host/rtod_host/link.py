@@ -32,12 +32,14 @@ does not understand its payload.
 """
 from __future__ import annotations
 
+import binascii
 import collections
 import errno
 import hmac
 import secrets
 import select
 import socket
+import struct
 import time
 from dataclasses import dataclass
 from typing import Callable, Protocol, runtime_checkable
@@ -64,12 +66,31 @@ FROM_ROBOT = frozenset({MsgType.TOF, MsgType.BRIDGE_STATUS, MsgType.ROMEO_STATUS
 # and the injector's rate; a session message may open or renew the session).
 # The lockstep emulator's kernel runs the robot on past them (cosim.py)
 RECORD_ONLY = FROM_ROBOT - protocol.TOF_TYPES - {MsgType.SESSION_STATE}
+_RECORD_ONLY_CODES = tuple(sorted(int(t) for t in RECORD_ONLY))
 SEQ_DROP_REASONS = ("duplicate", "stale", "far")
+# the accepted messages whose last values the link keeps (by type code: the attribute)
+_LAST_OF_TYPE = {int(MsgType.BRIDGE_STATUS): "last_bridge_status", int(MsgType.ROMEO_STATUS): "last_romeo_status",
+                 int(MsgType.TLM_HELLO): "last_hello", int(MsgType.TLM_SONARS): "sonars",
+                 int(MsgType.BRIDGE_IDENT): "bridge_ident", int(MsgType.TLM_IDENT): "romeo_ident"}
+# what _handle looks up on every datagram, bound once (protocol's constants and tables)
+_crc_hqx = binascii.crc_hqx   # protocol.crc16's routine
+_U32_AT = struct.Struct("<I").unpack_from
+_FLAG_AUTH, _TAG_LEN, _HEADER_LEN = protocol.FLAG_AUTH, protocol.TAG_LEN, protocol.DGRAM_HEADER
+_SESSION_STATE, _CHALLENGE = int(MsgType.SESSION_STATE), int(SessionState.CHALLENGE)
+_TOF_TYPES = frozenset(int(t) for t in protocol.TOF_TYPES)
+_NEW, _REORDERED, _FAR = SeqVerdict.NEW, SeqVerdict.REORDERED, SeqVerdict.FAR
+_DROP_VERDICTS = {v: v.name.lower() for v in SeqVerdict if v not in ACCEPTED_VERDICTS}   # the drop reasons
+_TYPE_NAMES = {int(t): t.name for t in MsgType}
 # commands waiting for the session to open (sent when it opens); more: dropped, counted
 COMMAND_QUEUE_MAX = 16
 # a robot unheard this long is not there for the spikes sent to it (counted
 # tx_no_peer, not tx_spikes); rig choice: the Romeo's own HOST_SILENCE_STOP_MS
 PEER_SILENCE_MS = 1000
+
+# sends_ahead's encoded datagrams kept (a robot run plans at most
+# BEATS_PER_RUN_RX + SPIKES_PER_RUN of them, cosim.py: the next run asks for
+# most of them again, perhaps with a new acknowledgement in its heartbeats)
+SENDS_CACHE_MAX = 64
 
 # poll() reads the clock every this many datagrams (a clock read costs about
 # as much as rejecting a cheap datagram)
@@ -411,19 +432,30 @@ class RobotLink:
         beat = protocol.pack_payload(MsgType.CMD_HEARTBEAT, 0 if ack is None else ack & 0xFFFF,
                                      0 if ack is None else protocol.HEARTBEAT_ACK_VALID)
         cache = self._sends_encoded
+        session = self._session
         for T, kind, neuron in ticks:
             mtype, payload = ((MsgType.CMD_HEARTBEAT, beat) if kind == 0 else
                               (MsgType.SPIKE, protocol.pack_payload(MsgType.SPIKE, T & 0xFFFFFFFF, neuron & 0xFF)))
             # most robot runs stop before these sends: the next run asks for the same bytes
-            k = (self._session, seq, mtype, payload)
+            k = (session, seq, mtype, payload)
             data = cache.get(k)
             if data is None:
-                if len(cache) >= 16:
-                    cache.clear()
-                data = cache[k] = protocol.encode_datagram(mtype, seq, payload, self._session, self.key)
+                if len(cache) >= SENDS_CACHE_MAX:
+                    self._prune_sends()
+                data = cache[k] = protocol.encode_datagram(mtype, seq, payload, session, self.key)
             out.append((T, data))
             seq += 1
         return out
+
+    def _prune_sends(self) -> None:
+        """sends_ahead's cache, full: the datagrams sent already (an older
+        SEQ, another session) go; the ones still ahead stay (the next robot
+        run asks for them again), unless they alone fill it."""
+        cache, tx, session = self._sends_encoded, self.tx_seq, self._session
+        for k in [k for k in cache if k[1] < tx or k[0] != session]:
+            del cache[k]
+        if len(cache) >= SENDS_CACHE_MAX:
+            cache.clear()
 
     def record_only_rule(self) -> tuple[list[int], int, int] | None:
         """When a datagram from the robot sends nothing on receipt, given
@@ -435,7 +467,7 @@ class RobotLink:
         last = self.tracker.last
         if last is None or not self._open:
             return None
-        return sorted(int(t) for t in RECORD_ONLY), last, protocol.SEQ_JUMP_MAX
+        return list(_RECORD_ONLY_CODES), last, protocol.SEQ_JUMP_MAX
 
     # ---- receive
     def _from_robot(self, src: Addr) -> bool:
@@ -446,19 +478,22 @@ class RobotLink:
     def handle(self, data: bytes, src: Addr) -> Received | None:
         """Process one datagram; returns the accepted message or None (dropped,
         counted, or a session message handled here)."""
-        r, verdict = self._handle(data, src)
+        msg, verdict = self._handle(data, src)
         if self.tap is not None:
             self.tap("rx", data, src, verdict)
-        return r
+        return None if msg is None else Received(*msg)
 
-    def _handle(self, data: bytes, src: Addr) -> tuple[Received | None, str]:
+    def _handle(self, data: bytes, src: Addr) -> tuple[tuple | None, str]:
+        """One datagram through the checks (the module docstring's order):
+        ((type, seq, values, src) of an accepted message, or None; the verdict)."""
         self.rx_datagrams += 1
         try:
             ip, port = src[0], src[1]
         except Exception:  # noqa: BLE001 - a transport handing us junk must not crash us
             self.foreign += 1
             return None, "foreign"
-        if ip != self.robot[0] or not (self.accept_any_port or port == self.robot[1]):
+        robot = self.robot
+        if ip != robot[0] or not (self.accept_any_port or port == robot[1]):
             self.foreign += 1
             return None, "foreign"
         # cheap checks on the raw bytes first (no copy, no CRC, no HMAC): a
@@ -475,13 +510,14 @@ class RobotLink:
             self.old_session += 1
             return None, "old_session"
         # then the CRC and the tag, inline (no exception on the flood path)
-        data = bytes(data)
-        if protocol.crc16(data[:-2]) != int.from_bytes(data[-2:], "little"):
+        if type(data) is not bytes:
+            data = bytes(data)
+        if _crc_hqx(data[:-2], 0xFFFF) != data[-2] | data[-1] << 8:   # protocol.crc16, on bytes
             self.malformed["crc"] += 1
-            self._arrived_corrupt(int.from_bytes(data[13:17], "little"))
+            self._arrived_corrupt(_U32_AT(data, 13)[0])
             return None, "crc"
-        tagged = bool(data[4] & protocol.FLAG_AUTH)
-        end = n - 2 - (protocol.TAG_LEN if tagged else 0)
+        tagged = data[4] & _FLAG_AUTH
+        end = n - 2 - (_TAG_LEN if tagged else 0)
         if self.key:
             if not tagged:
                 self.auth["unauthenticated"] += 1
@@ -492,57 +528,54 @@ class RobotLink:
         elif tagged:
             self.auth["tagged"] += 1     # the robot has a key, this host has none
             return None, "tagged"
-        msg = protocol.Datagram(data[3], int.from_bytes(data[13:17], "little"), data[protocol.DGRAM_HEADER:end],
-                                self._session, tagged)
-        if msg.type == MsgType.SESSION_STATE and len(msg.payload) == 13 and msg.payload[0] == SessionState.CHALLENGE:
-            _, challenge, echo = protocol.unpack_payload(msg.type, msg.payload)
+        t = data[3]
+        seq = _U32_AT(data, 13)[0]
+        payload = data[_HEADER_LEN:end]
+        if t == _SESSION_STATE and end - _HEADER_LEN == 13 and data[_HEADER_LEN] == _CHALLENGE:
+            _, challenge, echo = protocol.unpack_payload(t, payload)
             return None, "challenge" if self._on_challenge(challenge, echo) else "stale_challenge"
-        prev = self.tracker.last
-        verdict = self.tracker.check(msg.seq)
-        if verdict == SeqVerdict.NEW and prev is not None and self._corrupt:
-            self._excuse_gap(prev, msg.seq)
-        elif verdict == SeqVerdict.REORDERED and msg.seq in self._excused:
-            # a clean copy of a datagram that arrived corrupted (a duplicate):
-            # the tracker takes it off `lost`, which already had it off
-            self._excused.discard(msg.seq)
-            self.tracker.lost += 1
-        if verdict not in ACCEPTED_VERDICTS:
-            if verdict == SeqVerdict.FAR:
+        tracker = self.tracker
+        prev = tracker.last
+        verdict = tracker.check(seq)
+        if verdict is _NEW:
+            if prev is not None and self._corrupt:
+                self._excuse_gap(prev, seq)
+        elif verdict is _REORDERED:
+            if seq in self._excused:
+                # a clean copy of a datagram that arrived corrupted (a duplicate):
+                # the tracker takes it off `lost`, which already had it off
+                self._excused.discard(seq)
+                tracker.lost += 1
+        else:
+            if verdict is _FAR:
                 self._maybe_resync()
-            return None, verdict.name.lower()
+            return None, _DROP_VERDICTS[verdict]
         self._last_accept_ms = self._now_ms
         if not self._open:
             self._opened()   # only the bridge answers in our session: it is open there
         try:
-            values = protocol.unpack_payload(msg.type, msg.payload)
+            values = protocol.unpack_payload(t, payload)
         except ProtocolError as e:
             self.malformed[e.reason] += 1
             return None, e.reason
-        mtype = MsgType(msg.type)
-        if mtype not in FROM_ROBOT:
+        if t not in FROM_ROBOT:
             self.malformed["wrong_direction"] += 1
             return None, "wrong_direction"
         self.accepted += 1
         self._heard_ms = self._now_ms
-        self.by_type[mtype.name] = self.by_type.get(mtype.name, 0) + 1
-        if mtype == MsgType.SESSION_STATE:
+        name = _TYPE_NAMES[t]
+        by_type = self.by_type
+        by_type[name] = by_type.get(name, 0) + 1
+        if t == _SESSION_STATE:
             return None, "session"
-        if mtype in protocol.TOF_TYPES:
-            if verdict == SeqVerdict.NEW:
+        if t in _TOF_TYPES:
+            if verdict is _NEW:
                 self.tof_ack = values[1]   # the newest ToF heard: the next heartbeat acknowledges it
-        elif mtype == MsgType.BRIDGE_STATUS:
-            self.last_bridge_status = values
-        elif mtype == MsgType.ROMEO_STATUS:
-            self.last_romeo_status = values
-        elif mtype == MsgType.TLM_HELLO:
-            self.last_hello = values
-        elif mtype == MsgType.TLM_SONARS:
-            self.sonars = values
-        elif mtype == MsgType.BRIDGE_IDENT:
-            self.bridge_ident = values
-        elif mtype == MsgType.TLM_IDENT:
-            self.romeo_ident = values
-        return Received(mtype, msg.seq, values, src), verdict.value if verdict != SeqVerdict.NEW else "accepted"
+        else:
+            last = _LAST_OF_TYPE.get(t)   # status, hello, identity: the last of each kept
+            if last is not None:
+                setattr(self, last, values)
+        return (protocol.MSG_TYPES[t], seq, values, src), "accepted" if verdict is _NEW else "reordered"
 
     def _arrived_corrupt(self, seq: int) -> None:
         """A datagram of this session failed its CRC: it arrived, corrupted.
@@ -606,18 +639,38 @@ class RobotLink:
         datagrams; a budget of 0 still takes that many), so a flood cannot
         hold a tick; the rest waits in the socket. Accepted messages in
         arrival order."""
-        out: list[Received] = []
+        return [Received(*m) for m in self.receive(max_datagrams, budget_ns, clock)]
+
+    def receive(self, max_datagrams: int | None = None, budget_ns: int | None = None,
+                clock: Callable[[], int] = time.perf_counter_ns) -> list[tuple[MsgType, int, tuple, Addr]]:
+        """poll(), the accepted messages as plain (type, seq, values, src)
+        tuples (Received's fields): what HostStack's tick reads, on the
+        lockstep emulator's hot path, without an object per message."""
+        out: list[tuple] = []
+        recv = self.transport.recv_nowait
+        if max_datagrams is None and budget_ns is None:
+            # no limits (the lockstep emulator's host): the same loop without its checks
+            while (item := recv()) is not None:
+                data, src = item
+                msg, verdict = self._handle(data, src)
+                if self.tap is not None:
+                    self.tap("rx", data, src, verdict)
+                if msg is not None:
+                    out.append(msg)
+            return out
         n = 0
         deadline = None if budget_ns is None else clock() + budget_ns
-        recv = self.transport.recv_nowait
         while max_datagrams is None or n < max_datagrams:
             item = recv()
             if item is None:
                 break
             n += 1
-            r = self.handle(item[0], item[1])
-            if r is not None:
-                out.append(r)
+            data, src = item
+            msg, verdict = self._handle(data, src)
+            if self.tap is not None:
+                self.tap("rx", data, src, verdict)
+            if msg is not None:
+                out.append(msg)
             if deadline is not None and not n % POLL_CHECK_EVERY and clock() >= deadline:
                 self.poll_cut += 1
                 break

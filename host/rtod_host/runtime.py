@@ -40,8 +40,11 @@ from typing import Callable
 import numpy as np
 
 from .encoder import Injector, SonarInjectors
-from .link import OutputSpike, RobotLink
+from .link import OutputSpike, Received, RobotLink
 from rtod_link.protocol import BRIDGE_STATUS_FIELDS, ROMEO_STATUS_FIELDS, TOF_TYPES, MsgType
+
+_TOF_SONAR = MsgType.TOF_SONAR
+_TYPE_NAMES = {t: t.name for t in MsgType}   # MsgType.name without the enum's property on every message
 from rtod_link.signals import stop_on_signals
 
 
@@ -92,10 +95,12 @@ class HostStack:
             self.clock(T)
         self.link.service(T)
         budget = self.rx_budget_ns if rx_budget_ns is None else rx_budget_ns
-        for m in self.link.poll(self.max_datagrams_per_tick, budget, clock=self.rx_clock):
-            if m.type in TOF_TYPES:
-                tof = m.values[0]
-                sonar = m.sonar
+        # the accepted messages as (type, seq, values, src): a Received only for a hook
+        for m in self.link.receive(self.max_datagrams_per_tick, budget, clock=self.rx_clock):
+            mtype, seq, values = m[0], m[1], m[2]
+            if mtype in TOF_TYPES:
+                tof = values[0]
+                sonar = values[2] if mtype == _TOF_SONAR else 0   # Received.sonar
                 if sonar >= self.sonars:
                     self.tof_unrouted += 1
                 else:
@@ -106,13 +111,13 @@ class HostStack:
                     self.last_tof = tof
                     self.tof_t.append(T)
                     self.tof_us.append(tof)
-                    self.tof_seq.append(m.seq)
-                    self.tof_sonar.append(sonar if m.type == MsgType.TOF_SONAR else -1)
+                    self.tof_seq.append(seq)
+                    self.tof_sonar.append(sonar if mtype == _TOF_SONAR else -1)
             else:
-                self.tlm.append((T, m.type.name, m.values))
-                self.tlm_seq.append(m.seq)
+                self.tlm.append((T, _TYPE_NAMES[mtype], values))
+                self.tlm_seq.append(seq)
             if self.on_message is not None:
-                self.on_message(T, m)
+                self.on_message(T, Received(*m))
         if self.injector.tick(T):
             if self.sonars == 1:
                 self.backend.inject()

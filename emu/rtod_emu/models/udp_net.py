@@ -158,7 +158,11 @@ class UdpNetwork:
         return max(0, self.latency_ns - self.jitter_ns)
 
     def counters(self, src: Endpoint, dst: Endpoint) -> LinkCounters:
-        return self._counters.setdefault((tuple(src), tuple(dst)), LinkCounters())
+        k = (tuple(src), tuple(dst))
+        c = self._counters.get(k)
+        if c is None:   # (setdefault would build a LinkCounters on every call)
+            c = self._counters[k] = LinkCounters()
+        return c
 
     @property
     def stats(self) -> dict[tuple[Endpoint, Endpoint], LinkCounters]:

@@ -156,19 +156,32 @@ class Message:
         return unpack_payload(self.type, self.payload)
 
 
+# PAYLOAD_FORMATS compiled once, by type code: the host's receive and send
+# paths pack and unpack on every datagram (no enum call, no format parse)
+PAYLOAD_STRUCTS: dict[int, struct.Struct] = {int(t): struct.Struct(f) for t, f in PAYLOAD_FORMATS.items()}
+# the message types by code: MsgType(code) without a call through the enum machinery
+MSG_TYPES: dict[int, MsgType] = {int(t): t for t in MsgType}
+
+
 def pack_payload(msg_type: int, *values) -> bytes:
-    fmt = PAYLOAD_FORMATS[MsgType(msg_type)]
-    return struct.pack(fmt, *values)
+    try:
+        st = PAYLOAD_STRUCTS[msg_type]
+    except (KeyError, TypeError):
+        st = PAYLOAD_STRUCTS[MsgType(msg_type)]   # not a type: MsgType's ValueError
+    return st.pack(*values)
 
 
 def unpack_payload(msg_type: int, payload: bytes) -> tuple:
     try:
-        fmt = PAYLOAD_FORMATS[MsgType(msg_type)]
-    except ValueError:
-        raise ProtocolError("unknown_type", f"0x{msg_type:02x}") from None
-    if len(payload) != struct.calcsize(fmt):
+        st = PAYLOAD_STRUCTS[msg_type]
+    except (KeyError, TypeError):
+        try:
+            st = PAYLOAD_STRUCTS[MsgType(msg_type)]
+        except ValueError:
+            raise ProtocolError("unknown_type", f"0x{msg_type:02x}") from None
+    if len(payload) != st.size:
         raise ProtocolError("bad_length", f"type 0x{msg_type:02x} payload {len(payload)} bytes")
-    return struct.unpack(fmt, payload)
+    return st.unpack(payload)
 
 
 # ---------------------------------------------------------------- UART frames
@@ -258,12 +271,16 @@ def encode_datagram(msg_type: int, seq: int, payload: bytes = b"", session: int 
     is a non-empty key."""
     if len(payload) > MAX_PAYLOAD:
         raise ValueError(f"payload of {len(payload)} bytes exceeds {MAX_PAYLOAD}")
-    flags = FLAG_AUTH if key else 0
-    body = (MAGIC + bytes([VERSION, msg_type & 0xFF, flags])
-            + struct.pack("<QI", session & 0xFFFFFFFFFFFFFFFF, seq & 0xFFFFFFFF) + payload)
+    body = _HEADER.pack(MAGIC, VERSION, msg_type & 0xFF, FLAG_AUTH if key else 0, session & 0xFFFFFFFFFFFFFFFF,
+                        seq & 0xFFFFFFFF) + payload
     if key:
         body += datagram_tag(key, body)
-    return body + struct.pack("<H", crc16(body))
+    return body + _U16.pack(binascii.crc_hqx(body, 0xFFFF))   # crc16(body): body is bytes already
+
+
+# a datagram's header (magic, version, type, flags, session, seq) and its CRC
+_HEADER = struct.Struct("<2sBBBQI")
+_U16 = struct.Struct("<H")
 
 
 def decode_datagram(data: bytes, key: bytes | None = None) -> Datagram:

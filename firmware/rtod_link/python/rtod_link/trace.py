@@ -16,9 +16,12 @@ from __future__ import annotations
 
 import datetime as _dt
 import enum
+import operator
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from .protocol import PAYLOAD_STRUCTS, MsgType, trace_payload
 
 
 class Kind(enum.IntEnum):
@@ -186,41 +189,73 @@ class HostCursor:
 
     def pull(self, stack) -> list[tuple[int, int, bytes]]:
         n = self._n
-        if (n["tof"] == len(stack.tof_t) and n["tlm"] == len(stack.tlm) and n["inj"] == len(stack.inj_t)
-                and n["out"] == len(stack.out_t)):
+        n_tof, n_tlm, n_inj, n_out = len(stack.tof_t), len(stack.tlm), len(stack.inj_t), len(stack.out_t)
+        if n["tof"] == n_tof and n["tlm"] == n_tlm and n["inj"] == n_inj and n["out"] == n_out:
             return []   # nothing new (most calls of a lockstep run)
-        from .protocol import PAYLOAD_FORMATS, MsgType, trace_payload
-
         ms = 1_000_000
         recs = []
         sonars = getattr(stack, "tof_sonar", None)
-        for i in range(n["tof"], len(stack.tof_t)):
-            head = struct.pack("<HH", stack.tof_seq[i] & 0xFFFF, stack.tof_us[i])
-            if sonars is not None and sonars[i] >= 0:   # TOF_SONAR: the sonar index follows
-                rec = bytes([MsgType.TOF_SONAR]) + head + bytes([sonars[i] & 0xFF])
-            else:
-                rec = bytes([MsgType.TOF]) + head
-            recs.append((stack.tof_t[i] * ms, int(Kind.HOST_RX), rec))
-        n["tof"] = len(stack.tof_t)
-        for i in range(n["tlm"], len(stack.tlm)):
-            T, name, values = stack.tlm[i]
-            t = MsgType[name]
-            try:
-                payload = trace_payload(t, struct.pack(PAYLOAD_FORMATS[t], *values))
-            except (KeyError, struct.error):
-                payload = b""
-            recs.append((T * ms, int(Kind.HOST_RX),
-                         bytes([t]) + struct.pack("<H", stack.tlm_seq[i] & 0xFFFF) + payload[:5]))
-        n["tlm"] = len(stack.tlm)
-        for T in stack.inj_t[n["inj"]:]:
-            recs.append((T * ms, int(Kind.HOST_INJECT), u32(T)))
-        n["inj"] = len(stack.inj_t)
-        for i in range(n["out"], len(stack.out_t)):
-            T = stack.out_t[i]
-            recs.append((T * ms, int(Kind.HOST_SPIKE), u32(T) + bytes([stack.out_neuron[i] & 0xFF])))
-        n["out"] = len(stack.out_t)
-        recs.sort(key=lambda r: r[0])
+        if n["tof"] != n_tof:
+            rx = _HOST_RX
+            tof_t, tof_us, tof_seq = stack.tof_t, stack.tof_us, stack.tof_seq
+            for i in range(n["tof"], n_tof):
+                if sonars is not None and sonars[i] >= 0:   # TOF_SONAR: the sonar index follows
+                    rec = _TOF_SONAR_REC.pack(_TOF_SONAR, tof_seq[i] & 0xFFFF, tof_us[i], sonars[i] & 0xFF)
+                else:
+                    rec = _TOF_REC.pack(_TOF, tof_seq[i] & 0xFFFF, tof_us[i])
+                recs.append((tof_t[i] * ms, rx, rec))
+            n["tof"] = n_tof
+        if n["tlm"] != n_tlm:
+            rx = _HOST_RX
+            tlm, tlm_seq = stack.tlm, stack.tlm_seq
+            for i in range(n["tlm"], n_tlm):
+                T, name, values = tlm[i]
+                head, payload_struct, cut = _tlm_record_parts(name)
+                try:
+                    payload = payload_struct.pack(*values)[:cut]   # trace_payload's cut, then the record's 5 bytes
+                except struct.error:
+                    payload = b""
+                recs.append((T * ms, rx, head + _U16.pack(tlm_seq[i] & 0xFFFF) + payload))
+            n["tlm"] = n_tlm
+        if n["inj"] != n_inj:
+            inj = _HOST_INJECT
+            for T in stack.inj_t[n["inj"]:]:
+                recs.append((T * ms, inj, _U32.pack(T & 0xFFFFFFFF)))
+            n["inj"] = n_inj
+        if n["out"] != n_out:
+            spike = _HOST_SPIKE
+            out_t, out_neuron = stack.out_t, stack.out_neuron
+            for i in range(n["out"], n_out):
+                T = out_t[i]
+                recs.append((T * ms, spike, _SPIKE_REC.pack(T & 0xFFFFFFFF, out_neuron[i] & 0xFF)))
+            n["out"] = n_out
+        recs.sort(key=_t_of)
         return recs
+
+
+# HostCursor's records, packed by precompiled structs (one call per record)
+_HOST_RX, _HOST_INJECT, _HOST_SPIKE = int(Kind.HOST_RX), int(Kind.HOST_INJECT), int(Kind.HOST_SPIKE)
+_TOF_REC = struct.Struct("<BHH")      # type, seq (low 16 bits), tof_us
+_TOF_SONAR_REC = struct.Struct("<BHHB")   # ... and the sonar
+_SPIKE_REC = struct.Struct("<IB")     # tick, neuron
+_U16 = struct.Struct("<H")
+_U32 = struct.Struct("<I")
+_t_of = operator.itemgetter(0)
+_TLM_PARTS: dict[str, tuple[bytes, struct.Struct, int]] = {}
+
+
+def _tlm_record_parts(name: str) -> tuple[bytes, struct.Struct, int]:
+    """A message type's HOST_RX record parts, by its name: the type byte, its
+    payload's struct, how many payload bytes the record keeps (trace_payload's
+    cut of an identity message, at most 5). KeyError for a name that is not a type."""
+    parts = _TLM_PARTS.get(name)
+    if parts is None:
+        t = MsgType[name]
+        parts = _TLM_PARTS[name] = (bytes([t]), PAYLOAD_STRUCTS[t], len(trace_payload(t, bytes(5))))
+    return parts
+
+
+_TOF, _TOF_SONAR = int(MsgType.TOF), int(MsgType.TOF_SONAR)
 
 
 def from_host(stack) -> Trace:
