@@ -81,6 +81,7 @@ _TOF_TYPES = frozenset(int(t) for t in protocol.TOF_TYPES)
 _NEW, _REORDERED, _FAR = SeqVerdict.NEW, SeqVerdict.REORDERED, SeqVerdict.FAR
 _DROP_VERDICTS = {v: v.name.lower() for v in SeqVerdict if v not in ACCEPTED_VERDICTS}   # the drop reasons
 _TYPE_NAMES = {int(t): t.name for t in MsgType}
+_PAYLOAD_STRUCTS, _SPIKE, _HEARTBEAT = protocol.PAYLOAD_STRUCTS, MsgType.SPIKE, MsgType.CMD_HEARTBEAT
 # commands waiting for the session to open (sent when it opens); more: dropped, counted
 COMMAND_QUEUE_MAX = 16
 # a robot unheard this long is not there for the spikes sent to it (counted
@@ -391,8 +392,7 @@ class RobotLink:
             return
         if self._open:
             ack = self.tof_ack
-            self._send(MsgType.CMD_HEARTBEAT, 0 if ack is None else ack & 0xFFFF,
-                       0 if ack is None else protocol.HEARTBEAT_ACK_VALID)
+            self._send(_HEARTBEAT, 0 if ack is None else ack & 0xFFFF, 0 if ack is None else protocol.HEARTBEAT_ACK_VALID)
             self.tx_heartbeats += 1
         else:
             self._send_open()
@@ -647,25 +647,15 @@ class RobotLink:
         tuples (Received's fields): what HostStack's tick reads, on the
         lockstep emulator's hot path, without an object per message."""
         out: list[tuple] = []
-        recv = self.transport.recv_nowait
-        if max_datagrams is None and budget_ns is None:
-            # no limits (the lockstep emulator's host): the same loop without its checks
-            while (item := recv()) is not None:
-                data, src = item
-                msg, verdict = self._handle(data, src)
-                if self.tap is not None:
-                    self.tap("rx", data, src, verdict)
-                if msg is not None:
-                    out.append(msg)
-            return out
         n = 0
         deadline = None if budget_ns is None else clock() + budget_ns
+        recv = self.transport.recv_nowait
         while max_datagrams is None or n < max_datagrams:
             item = recv()
             if item is None:
                 break
             n += 1
-            data, src = item
+            data, src = item[0], item[1]
             msg, verdict = self._handle(data, src)
             if self.tap is not None:
                 self.tap("rx", data, src, verdict)
@@ -678,16 +668,17 @@ class RobotLink:
 
     # ---- send
     def _send(self, msg_type: MsgType, *values) -> None:
-        payload = protocol.pack_payload(msg_type, *values)
-        data = self._sends_encoded.get((self._session, self.tx_seq, msg_type, payload))   # sends_ahead's
+        payload = _PAYLOAD_STRUCTS[msg_type].pack(*values)   # protocol.pack_payload (a type of ours)
+        seq = self.tx_seq
+        data = self._sends_encoded.get((self._session, seq, msg_type, payload))   # sends_ahead's
         if data is None:
-            data = protocol.encode_datagram(msg_type, self.tx_seq, payload, self._session, self.key)
+            data = protocol.encode_datagram(msg_type, seq, payload, self._session, self.key)
         self.transport.send(data, self.robot)
         if self.tap is not None:
             self.tap("tx", data, self.robot, "sent")
-        self.tx_seq += 1
+        self.tx_seq = seq = seq + 1
         self.tx_datagrams += 1
-        if self.tx_seq >= SESSION_SEQ_LIMIT:
+        if seq >= SESSION_SEQ_LIMIT:
             self._start_session(self._challenge)   # never let a session's sequence wrap
 
     def _command(self, msg_type: MsgType, *values) -> None:
@@ -705,7 +696,7 @@ class RobotLink:
         if not self._open:
             self.spikes_no_session += 1   # the bridge would drop it: no session of ours there yet
             return
-        self._send(MsgType.SPIKE, int(t_ms) & 0xFFFFFFFF, int(neuron) & 0xFF)
+        self._send(_SPIKE, int(t_ms) & 0xFFFFFFFF, int(neuron) & 0xFF)
         if self.peer_silent_ms() >= PEER_SILENCE_MS:
             self.tx_no_peer += 1   # sent into a session nobody answers in: the robot may be gone
         else:

@@ -177,30 +177,41 @@ class HostStack:
         """As run_idle, but across the injector's spikes: up to n ticks in
         which nothing arrives, the injector firing on its schedule (its ToF
         cannot change without an arrival), in one backend call
-        (runs_injections). Stops before the link's next send (through_sends:
-        runs across them, the link sending at their ticks as tick() would,
-        before the last tick's spikes: a caller that need not stop at a
-        send) and after the first tick with output spikes. Returns the
-        number of ticks run."""
+        (runs_injections). Stops before the link's next send and after the
+        first tick with output spikes (sent as tick() sends them). With
+        through_sends (a caller that need not stop at a send) it runs all n
+        ticks, the link sending at their ticks as tick() would: its
+        heartbeats, and the output spikes, each tick's after its heartbeat;
+        one backend call per spike, in this call. Returns the number of
+        ticks run."""
         T0 = self.t_ms
+        link = self.link
         if not through_sends:
-            n = min(n, self.link.next_due_ms() - T0)
+            n = min(n, link.next_due_ms() - T0)
         if n <= 0:
             return 0
-        hit = self.backend.run_idle(n, inject=self._schedule())
-        ran = n if hit is None else hit[0] + 1
-        self.inj_t.extend(self.injector.fire_through(T0 + ran - 1))
-        self.t_ms = T0 + ran
-        if through_sends:
-            link = self.link
-            while link.next_due_ms() < T0 + ran:   # its heartbeats (or SESSION_OPEN retries) in order
-                T = link.next_due_ms()
-                if self.clock is not None:
-                    self.clock(T)
-                link.service(T)
-        if hit is not None:
-            self._sent_in_bulk(T0 + hit[0], hit[1])
-        return ran
+        end = T0 + n
+        backend, injector, inj_t = self.backend, self.injector, self.inj_t
+        T = T0
+        while True:
+            hit = backend.run_idle(end - T, inject=self._schedule())
+            if hit is None:
+                last = end - 1
+            else:
+                last = T + hit[0]
+            inj_t.extend(injector.fire_through(last))
+            self.t_ms = T = last + 1
+            if through_sends:
+                while link.next_due_ms() <= last:   # its heartbeats (or SESSION_OPEN retries) in order
+                    due = link.next_due_ms()
+                    if self.clock is not None:
+                        self.clock(due)
+                    link.service(due)
+            if hit is None:
+                return T - T0
+            self._sent_in_bulk(last, hit[1])
+            if not through_sends or T >= end:
+                return T - T0
 
     def next_output_ms(self, limit_ms: int) -> int | None:
         """The first tick before limit_ms at which the backend spikes when

@@ -212,7 +212,8 @@ class UdpNetwork:
                 u_pick2, u_val2 = uniform_open(w), uniform_open(w)
             n = self._n_sent
             self._n_sent += 1
-        if any(t0 <= t_ns < t1 for t0, t1 in self.cuts_to.get(dst, ())):
+        cuts = self.cuts_to.get(dst)
+        if cuts and any(t0 <= t_ns < t1 for t0, t1 in cuts):
             c.lost += 1
             c.cut_lost += 1
             return
