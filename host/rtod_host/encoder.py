@@ -146,6 +146,12 @@ class Injector:
             t = self._prev_tick + 1
         return t
 
+    def schedule(self, now_ms: int) -> tuple[int, int]:
+        """The next spikes as tick offsets from now_ms: (first, period),
+        first = next_spike_ms() - now_ms (at least 0), period = isi_ticks
+        (a backend's bulk run: HostStack.run_scheduled)."""
+        return max(0, self.next_spike_ms() - now_ms), self._ticks
+
 
 class SonarInjectors:
     """One Injector per sonar of a multi-sonar robot (the network replicated
@@ -198,3 +204,7 @@ class SonarInjectors:
 
     def next_spike_ms(self) -> int:
         return min(s.next_spike_ms() for s in self.sonars)
+
+    def schedule(self, now_ms: int) -> list[tuple[int, int]]:
+        """Injector.schedule of each sonar."""
+        return [s.schedule(now_ms) for s in self.sonars]

@@ -314,7 +314,8 @@ class RobotLink:
         self._done = SeqTracker()
         self._queue: collections.deque[tuple[MsgType, tuple]] = collections.deque()
         self._next_due = 0   # the first service() call sends the first SESSION_OPEN
-        self._sends_encoded: dict[tuple, bytes] = {}   # sends_ahead's datagrams by (session, seq, type, payload)
+        # sends_ahead's datagrams of this session: seq -> (type, payload, datagram)
+        self._sends_encoded: dict[int, tuple[MsgType, bytes, bytes]] = {}
         self._start_session(challenge=0, send=False)
 
     # ---- session
@@ -340,6 +341,7 @@ class RobotLink:
         self._open = False
         self._last_accept_ms = getattr(self, "_now_ms", 0)
         self.tx_seq = 0
+        self._sends_encoded.clear()   # sends_ahead's datagrams are the old session's
         self.tracker = SeqTracker()
         self._corrupt, self._excused = set(), set()
         self._challenge = challenge
@@ -432,28 +434,29 @@ class RobotLink:
         beat = protocol.pack_payload(MsgType.CMD_HEARTBEAT, 0 if ack is None else ack & 0xFFFF,
                                      0 if ack is None else protocol.HEARTBEAT_ACK_VALID)
         cache = self._sends_encoded
-        session = self._session
         for T, kind, neuron in ticks:
-            mtype, payload = ((MsgType.CMD_HEARTBEAT, beat) if kind == 0 else
-                              (MsgType.SPIKE, protocol.pack_payload(MsgType.SPIKE, T & 0xFFFFFFFF, neuron & 0xFF)))
+            mtype, payload = ((_HEARTBEAT, beat) if kind == 0 else
+                              (_SPIKE, _PAYLOAD_STRUCTS[_SPIKE].pack(T & 0xFFFFFFFF, neuron & 0xFF)))
             # most robot runs stop before these sends: the next run asks for the same bytes
-            k = (session, seq, mtype, payload)
-            data = cache.get(k)
-            if data is None:
+            e = cache.get(seq)
+            if e is not None and e[0] == mtype and e[1] == payload:
+                data = e[2]
+            else:
                 if len(cache) >= SENDS_CACHE_MAX:
                     self._prune_sends()
-                data = cache[k] = protocol.encode_datagram(mtype, seq, payload, session, self.key)
+                data = protocol.encode_datagram(mtype, seq, payload, self._session, self.key)
+                cache[seq] = (mtype, payload, data)
             out.append((T, data))
             seq += 1
         return out
 
     def _prune_sends(self) -> None:
         """sends_ahead's cache, full: the datagrams sent already (an older
-        SEQ, another session) go; the ones still ahead stay (the next robot
-        run asks for them again), unless they alone fill it."""
-        cache, tx, session = self._sends_encoded, self.tx_seq, self._session
-        for k in [k for k in cache if k[1] < tx or k[0] != session]:
-            del cache[k]
+        SEQ) go; the ones still ahead stay (the next robot run asks for them
+        again), unless they alone fill it."""
+        cache, tx = self._sends_encoded, self.tx_seq
+        for seq in [seq for seq in cache if seq < tx]:
+            del cache[seq]
         if len(cache) >= SENDS_CACHE_MAX:
             cache.clear()
 
@@ -670,8 +673,10 @@ class RobotLink:
     def _send(self, msg_type: MsgType, *values) -> None:
         payload = _PAYLOAD_STRUCTS[msg_type].pack(*values)   # protocol.pack_payload (a type of ours)
         seq = self.tx_seq
-        data = self._sends_encoded.get((self._session, seq, msg_type, payload))   # sends_ahead's
-        if data is None:
+        e = self._sends_encoded.get(seq)   # sends_ahead's encoding of this very datagram?
+        if e is not None and e[0] == msg_type and e[1] == payload:
+            data = e[2]
+        else:
             data = protocol.encode_datagram(msg_type, seq, payload, self._session, self.key)
         self.transport.send(data, self.robot)
         if self.tap is not None:

@@ -169,9 +169,7 @@ class HostStack:
     def _schedule(self):
         """The injector's next spikes as tick offsets from now: (first,
         period), or one such per sonar (SonarInjectors)."""
-        if self.sonars > 1:
-            return [(max(0, s.next_spike_ms() - self.t_ms), s.isi_ticks) for s in self.injector.sonars]
-        return max(0, self.injector.next_spike_ms() - self.t_ms), self.injector.isi_ticks
+        return self.injector.schedule(self.t_ms)
 
     def run_scheduled(self, n: int, through_sends: bool = False) -> int:
         """As run_idle, but across the injector's spikes: up to n ticks in

@@ -124,16 +124,17 @@ class ReferenceBank:
 
     def _run_native(self, accel, n: int, sch):
         t0 = self.t_ms
+        # the recording as raw bytes into neuron 0's arrays (ReferenceBackend's _run_native)
         states, hit, fired, v_rec, g_rec = accel(self._consts, [get() for get in self._get], self._rings, n,
-                                                 self.record, sch)
+                                                 self.record, sch, True)
         for put, state in zip(self._put, states):
             put(state)
         t = states[0][0]
         if self.record:
             b0 = self.neurons[0]
             b0._times.extend(range(t0, t))
-            b0._v.extend(v_rec)
-            b0._g.extend(g_rec)
+            b0._v.frombytes(v_rec)
+            b0._g.frombytes(g_rec)
             # one stamp per tick with any injection (as inject_neurons records)
             ran = t - t0
             trains = [range(t0 + f, t, p) for f, p in sch if 0 <= f < ran]   # each non-empty
