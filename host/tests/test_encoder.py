@@ -4,7 +4,7 @@ from fractions import Fraction
 
 import pytest
 
-from rtod_host.encoder import Injector, isi_exact_s, isi_s, isi_ticks
+from rtod_host.encoder import Injector, SonarInjectors, isi_exact_s, isi_s, isi_ticks
 
 
 def test_isi_values():
@@ -121,3 +121,15 @@ def test_isi_ticks_of_ints_equals_the_exact_rational():
         assert isi_ticks(x) == want == isi_ticks(float(x))
     with pytest.raises(ValueError):
         isi_ticks(-1)
+
+
+def test_schedule_is_the_next_spike_and_the_isi_as_offsets_from_now():
+    inj = Injector(start_ms=0)
+    inj.set_tof(2294)
+    assert inj.schedule(0) == (inj.next_spike_ms(), inj.isi_ticks) == (154, 154)
+    assert inj.schedule(200) == (0, 154)   # overdue: it fires at once
+    assert list(inj.fire_through(500)) == [154, 308, 462]
+    assert inj.schedule(501) == (616 - 501, 154) == (inj.next_spike_ms() - 501, inj.isi_ticks)
+    multi = SonarInjectors(3)
+    multi.set_tof(60, 1)
+    assert multi.schedule(10) == [s.schedule(10) for s in multi.sonars] == [(991, 1001), (0, 2), (991, 1001)]

@@ -421,3 +421,52 @@ def test_a_corrupted_datagram_is_counted_once_as_crc_not_also_lost():
     tr.deliver(tof(peer, 7), ROBOT)
     link.poll()
     assert link.counters()["lost"] == 1
+
+
+def test_receive_gives_the_accepted_messages_as_tuples_with_the_counters_of_handle():
+    """receive() (HostStack's tick reads it) and handle() per datagram: the
+    same accepted messages (Received's fields), drops and counters, for a
+    stream with telemetry, a corrupt copy, a duplicate and a foreign datagram."""
+    links = [make(), make()]
+    stream = []
+    _, _, peer = links[0]
+    for i in range(6):
+        d = peer.encode(MsgType.TLM_SPIKE, pack_payload(MsgType.TLM_SPIKE, i, 2 * i, 3)) if i % 2 else tof(peer, 100 + i)
+        stream.append((d, ROBOT))
+    bad = bytearray(stream[2][0])
+    bad[-1] ^= 0xFF
+    stream += [(bytes(bad), ROBOT), stream[1], (stream[3][0], ("10.0.0.9", 8888))]
+    (tr_a, a, _), (tr_b, b, _) = links
+    for d, src in stream:
+        tr_a.deliver(d, src)
+    got = a.receive()
+    want = [m for m in (b.handle(d, src) for d, src in stream) if m is not None]
+    assert [Received(*m) for m in got] == want and len(want) == 6
+    assert got[0][:3] == (MsgType.TOF, 1, (100, 0)) and type(got[0][0]) is MsgType
+    assert a.counters() == b.counters()
+    c = a.counters()
+    assert (c["malformed"]["crc"], c["duplicate"], c["foreign"], c["by_type"]["TLM_SPIKE"]) == (1, 1, 1, 3)
+
+
+def test_sends_ahead_cache_holds_the_datagrams_still_ahead_of_this_session():
+    """sends_ahead's datagrams come back from its cache while their bytes
+    stay (the same SEQ, type and payload), are encoded afresh when the
+    acknowledgement changes, stay bounded, and are the new session's after a
+    new session."""
+    tr, link, peer = make()
+    first = link.sends_ahead(1000, [150, 250], 8)
+    assert link.sends_ahead(1000, [150, 250], 8) == first
+    link.tof_ack = 5
+    acked = link.sends_ahead(1000, [150, 250], 8)
+    fresh = [protocol.encode_datagram(protocol.decode_datagram(d).type, link.tx_seq + i,
+                                      protocol.decode_datagram(d).payload, link.session) for i, (_, d) in enumerate(acked)]
+    assert [d for _, d in acked] == fresh and acked != first
+    for T in range(1, 2000):   # many sends, each planned first: the cache keeps what is still ahead
+        link.sends_ahead(T + 400, [T + 7], 16)
+        link.service(T)
+        assert len(link._sends_encoded) <= 64
+    old = link.session
+    link._start_session(challenge=0, send=False)
+    assert link.session != old and link._sends_encoded == {}
+    link._open = True
+    assert all(protocol.decode_datagram(d).session == link.session for _, d in link.sends_ahead(3000, [], 4))

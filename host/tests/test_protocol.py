@@ -258,3 +258,26 @@ def test_seq_tracker_accounting(seqs):
     assert len(set(got)) == len(got) == t.accepted
     if got:
         assert t.lost == (t.last - t.first + 1) - len(got)
+
+
+def test_payload_structs_are_the_payload_formats_and_errors_stay():
+    """pack_payload/unpack_payload through the compiled structs: every
+    type's format, by code or by MsgType; an unknown type is still
+    unknown_type (unpack) or MsgType's ValueError (pack)."""
+    import struct
+
+    from rtod_link.protocol import (MSG_TYPES, PAYLOAD_FORMATS, PAYLOAD_STRUCTS, MsgType, ProtocolError, pack_payload,
+                                    unpack_payload)
+
+    assert set(PAYLOAD_STRUCTS) == {int(t) for t in MsgType} and MSG_TYPES[0x20] is MsgType.TLM_SPIKE
+    for t, fmt in PAYLOAD_FORMATS.items():
+        assert PAYLOAD_STRUCTS[t].format == fmt
+        values = tuple(range(1, len(struct.unpack(fmt, bytes(struct.calcsize(fmt)))) + 1))
+        assert pack_payload(t, *values) == pack_payload(int(t), *values) == struct.pack(fmt, *values)
+        assert unpack_payload(int(t), struct.pack(fmt, *values)) == values
+    with pytest.raises(ProtocolError, match="unknown_type"):
+        unpack_payload(0x7F, b"")
+    with pytest.raises(ProtocolError, match="bad_length"):
+        unpack_payload(MsgType.TOF, b"\x00")
+    with pytest.raises(ValueError, match="not a valid MsgType"):
+        pack_payload(0x7F)

@@ -409,6 +409,32 @@ def test_run_scheduled_equals_tick_by_tick(tof_us, accelerated):
         assert np.array_equal(getattr(ra, f), getattr(rb, f)), f
 
 
+@pytest.mark.parametrize("accelerated", [False, True], ids=["python", "native"])
+@pytest.mark.parametrize("tof_us", [60, 900])
+def test_run_scheduled_through_sends_runs_across_heartbeats_and_spikes_in_one_call(tof_us, accelerated):
+    """through_sends: one call runs every tick asked for, the heartbeats and
+    the output spikes sent at their ticks (a tick's heartbeat before its
+    spike), one backend run per spike: the ticks' datagrams, timelines and
+    neuron state exactly."""
+    (tr_a, a), (tr_b, b) = _scheduled_pair(tof_us, accelerated)
+    end = 1500
+    while a.t_ms < end:
+        a.tick()
+    calls = 0
+    while b.t_ms < end:
+        b.run_scheduled(min(end, b.t_ms + 400) - b.t_ms, through_sends=True)
+        calls += 1
+    assert b.t_ms == end and calls == -(-(end - 38) // 400)   # each call ran all its ticks
+    assert len(b.out_t) > calls and b.link.tx_heartbeats > calls   # ... across spikes and heartbeats
+    assert list(a.inj_t) == list(b.inj_t) and list(a.out_t) == list(b.out_t)
+    assert a.backend.raw_state() == b.backend.raw_state() and a.injector.last_ms == b.injector.last_ms
+    assert [d for d, _ in tr_a.take_sent()] == [d for d, _ in tr_b.take_sent()]
+    assert a.link.counters() == b.link.counters()
+    ra, rb = a.backend.recording(), b.backend.recording()
+    for f in ("times_ms", "v", "gsyn_exc", "spikes_ms", "input_spikes_ms"):
+        assert np.array_equal(getattr(ra, f), getattr(rb, f)), f
+
+
 def test_run_scheduled_needs_a_backend_that_injects():
     tr, be, stack, run = lockstep()
     assert not stack.runs_injections   # FakeBackend: the scheduler keeps to run_idle
