@@ -40,8 +40,11 @@ from typing import Callable
 import numpy as np
 
 from .encoder import Injector, SonarInjectors
-from .link import OutputSpike, RobotLink
+from .link import OutputSpike, Received, RobotLink
 from rtod_link.protocol import BRIDGE_STATUS_FIELDS, ROMEO_STATUS_FIELDS, TOF_TYPES, MsgType
+
+_TOF_SONAR = MsgType.TOF_SONAR
+_TYPE_NAMES = {t: t.name for t in MsgType}   # MsgType.name without the enum's property on every message
 from rtod_link.signals import stop_on_signals
 
 
@@ -92,10 +95,12 @@ class HostStack:
             self.clock(T)
         self.link.service(T)
         budget = self.rx_budget_ns if rx_budget_ns is None else rx_budget_ns
-        for m in self.link.poll(self.max_datagrams_per_tick, budget, clock=self.rx_clock):
-            if m.type in TOF_TYPES:
-                tof = m.values[0]
-                sonar = m.sonar
+        # the accepted messages as (type, seq, values, src): a Received only for a hook
+        for m in self.link.receive(self.max_datagrams_per_tick, budget, clock=self.rx_clock):
+            mtype, seq, values = m[0], m[1], m[2]
+            if mtype in TOF_TYPES:
+                tof = values[0]
+                sonar = values[2] if mtype == _TOF_SONAR else 0   # Received.sonar
                 if sonar >= self.sonars:
                     self.tof_unrouted += 1
                 else:
@@ -106,13 +111,13 @@ class HostStack:
                     self.last_tof = tof
                     self.tof_t.append(T)
                     self.tof_us.append(tof)
-                    self.tof_seq.append(m.seq)
-                    self.tof_sonar.append(sonar if m.type == MsgType.TOF_SONAR else -1)
+                    self.tof_seq.append(seq)
+                    self.tof_sonar.append(sonar if mtype == _TOF_SONAR else -1)
             else:
-                self.tlm.append((T, m.type.name, m.values))
-                self.tlm_seq.append(m.seq)
+                self.tlm.append((T, _TYPE_NAMES[mtype], values))
+                self.tlm_seq.append(seq)
             if self.on_message is not None:
-                self.on_message(T, m)
+                self.on_message(T, Received(*m))
         if self.injector.tick(T):
             if self.sonars == 1:
                 self.backend.inject()
@@ -164,38 +169,47 @@ class HostStack:
     def _schedule(self):
         """The injector's next spikes as tick offsets from now: (first,
         period), or one such per sonar (SonarInjectors)."""
-        if self.sonars > 1:
-            return [(max(0, s.next_spike_ms() - self.t_ms), s.isi_ticks) for s in self.injector.sonars]
-        return max(0, self.injector.next_spike_ms() - self.t_ms), self.injector.isi_ticks
+        return self.injector.schedule(self.t_ms)
 
     def run_scheduled(self, n: int, through_sends: bool = False) -> int:
         """As run_idle, but across the injector's spikes: up to n ticks in
         which nothing arrives, the injector firing on its schedule (its ToF
         cannot change without an arrival), in one backend call
-        (runs_injections). Stops before the link's next send (through_sends:
-        runs across them, the link sending at their ticks as tick() would,
-        before the last tick's spikes: a caller that need not stop at a
-        send) and after the first tick with output spikes. Returns the
-        number of ticks run."""
+        (runs_injections). Stops before the link's next send and after the
+        first tick with output spikes (sent as tick() sends them). With
+        through_sends (a caller that need not stop at a send) it runs all n
+        ticks, the link sending at their ticks as tick() would: its
+        heartbeats, and the output spikes, each tick's after its heartbeat;
+        one backend call per spike, in this call. Returns the number of
+        ticks run."""
         T0 = self.t_ms
+        link = self.link
         if not through_sends:
-            n = min(n, self.link.next_due_ms() - T0)
+            n = min(n, link.next_due_ms() - T0)
         if n <= 0:
             return 0
-        hit = self.backend.run_idle(n, inject=self._schedule())
-        ran = n if hit is None else hit[0] + 1
-        self.inj_t.extend(self.injector.fire_through(T0 + ran - 1))
-        self.t_ms = T0 + ran
-        if through_sends:
-            link = self.link
-            while link.next_due_ms() < T0 + ran:   # its heartbeats (or SESSION_OPEN retries) in order
-                T = link.next_due_ms()
-                if self.clock is not None:
-                    self.clock(T)
-                link.service(T)
-        if hit is not None:
-            self._sent_in_bulk(T0 + hit[0], hit[1])
-        return ran
+        end = T0 + n
+        backend, injector, inj_t = self.backend, self.injector, self.inj_t
+        T = T0
+        while True:
+            hit = backend.run_idle(end - T, inject=self._schedule())
+            if hit is None:
+                last = end - 1
+            else:
+                last = T + hit[0]
+            inj_t.extend(injector.fire_through(last))
+            self.t_ms = T = last + 1
+            if through_sends:
+                while link.next_due_ms() <= last:   # its heartbeats (or SESSION_OPEN retries) in order
+                    due = link.next_due_ms()
+                    if self.clock is not None:
+                        self.clock(due)
+                    link.service(due)
+            if hit is None:
+                return T - T0
+            self._sent_in_bulk(last, hit[1])
+            if not through_sends or T >= end:
+                return T - T0
 
     def next_output_ms(self, limit_ms: int) -> int | None:
         """The first tick before limit_ms at which the backend spikes when
