@@ -16,6 +16,19 @@
 namespace rtod {
 namespace kernel {
 
+namespace {
+constexpr int64_t MS_NS = 1000000;   // a host tick
+constexpr int64_t TOF_FULL_SCALE_US = 5883;   // rtod_host/encoder.py: ISI = (min(tof, 5883) / 5883)^2 + 1 ms
+int64_t isi_ticks(int64_t tof_us) {            // encoder.isi_ticks: 1 + ceil(1000 x^2 / 5883^2)
+  const int64_t x = std::min(tof_us, TOF_FULL_SCALE_US);
+  const int64_t fs2 = TOF_FULL_SCALE_US * TOF_FULL_SCALE_US;
+  return 1 + (1000 * x * x + fs2 - 1) / fs2;
+}
+int64_t tick_of(int64_t arrival_ns) {   // the first tick that sees it
+  return arrival_ns <= 0 ? 0 : (arrival_ns + MS_NS - 1) / MS_NS;
+}
+}  // namespace
+
 NetDraws NetStream::draws(int64_t j, int64_t lo, int64_t hi, size_t len) {
   // udp_net.py send(): r_loss, jit, r_reo, extra, r_dup, jit2, r_cor, cor_pos, cor_val
   NetDraws d;
@@ -61,6 +74,9 @@ void HostBeats::plan(std::vector<int64_t> send_ns, std::vector<std::string> payl
   payloads_ = std::move(payloads);
   order = order_base;
   up_ = false;
+  follow_ = false;
+  host_ = rx_ = nullptr;
+  spikes_sent = beats_sent = 0;
   receipts = false;
   diverge_tick = INT64_MAX;
   sent_datagrams.clear();
@@ -69,7 +85,20 @@ void HostBeats::plan(std::vector<int64_t> send_ns, std::vector<std::string> payl
   lost = cut_lost = corrupted = reordered = duplicated = stall_lost = stalled = 0;
 }
 
-int64_t HostBeats::next_send() const {
+int64_t HostBeats::next_send() {
+  if (follow_) {
+    // the host's next send given no receipt it has not seen: its next
+    // heartbeat or its neurons' next spike, whichever is first, before it
+    // stops following (a receipt before it is an event of its own)
+    const int64_t stop = std::min(until_, rx_ ? rx_->diverge_tick : INT64_MAX);
+    if (nt_ >= stop) return INT64_MAX;
+    int64_t next = next_due_ < stop ? next_due_ : INT64_MAX;
+    if (send_spikes_) {
+      const int64_t horizon = std::min({next_due_, stop, rx_ ? rx_->next_receipt_tick() : INT64_MAX});
+      next = std::min(next, first_spike(horizon));
+    }
+    return next == INT64_MAX ? INT64_MAX : next * MS_NS;
+  }
   return sent < send_ns_.size() ? send_ns_[sent] : std::numeric_limits<int64_t>::max();
 }
 
@@ -111,77 +140,56 @@ bool HostBeats::neutral(const std::string& d) const {
   return 1 <= ahead && ahead <= seq_span_;
 }
 
-namespace {
-constexpr int64_t MS = 1000000;
-constexpr int64_t TOF_FULL_SCALE_US = 5883;   // rtod_host/encoder.py: ISI = (min(tof, 5883) / 5883)^2 + 1 ms
-int64_t isi_ticks(int64_t tof_us) {            // encoder.isi_ticks: 1 + ceil(1000 x^2 / 5883^2)
-  const int64_t x = std::min(tof_us, TOF_FULL_SCALE_US);
-  const int64_t fs2 = TOF_FULL_SCALE_US * TOF_FULL_SCALE_US;
-  return 1 + (1000 * x * x + fs2 - 1) / fs2;
-}
-int64_t tick_of(int64_t arrival_ns) { return arrival_ns <= 0 ? 0 : (arrival_ns + MS - 1) / MS; }   // the first tick that sees it
-}  // namespace
 
 void HostBeats::expect_receipts(uint64_t session, std::vector<std::tuple<int64_t, int64_t, std::string>> before,
-                                int64_t inj_last, int64_t inj_isi, int64_t inj_next, int64_t delay_ticks,
+                                uint32_t first, uint32_t last, uint64_t window, int64_t max_per_tick,
                                 int64_t min_latency_ns, int64_t quantum_ns) {
   receipts = up_;
   session_ = session;
   before_.clear();
   for (auto& b : before) before_.push_back(Flight{std::get<0>(b), (uint64_t)std::get<1>(b), 0, 0, std::get<2>(b)});
   rx_b_ = rx_f_ = 0;
-  rx_last_ = seq_last_;
-  has_ack_ = false;
-  inj_last_ = inj_last;
-  inj_isi_ = std::max<int64_t>(1, inj_isi);
-  inj_next_ = inj_next;
-  delay_ = delay_ticks;
+  tracker_ = SeqTracker();
+  tracker_.has_last = true;
+  tracker_.first = first;
+  tracker_.last = last;
+  tracker_.window = window;
+  rx_tick_ = -1;
+  rx_in_tick_ = 0;
+  max_per_tick_ = std::max<int64_t>(1, max_per_tick);
   min_lat_ = min_latency_ns;
   quantum_ = std::max<int64_t>(1, quantum_ns);
-  moved_ = false;
+  host_ = nullptr;
   diverge_tick = INT64_MAX;
 }
 
 void HostBeats::receive(const std::string& raw, int64_t T) {
   // link.py RobotLink._handle's order: header and CRC, session, tag; the
-  // challenge before the SEQ; then the SEQ verdict, the payload, the type
+  // challenge before the SEQ; then the SEQ verdict, the payload, the type;
+  // then runtime.py's tick: an accepted ToF sets its sonar's injector
   Datagram g;
   if (decode_datagram((const uint8_t*)raw.data(), raw.size(), &g) != DGRAM_OK) return;   // malformed: a drop
   if (g.session != session_) return;                                                      // old_session
   if (g.flags & FLAG_AUTH) return;   // tagged: this host has no key (expect_receipts: untagged links)
-  if (g.type == MSG_SESSION_STATE || g.type == MSG_TOF_SONAR) {
-    diverge_tick = std::min(diverge_tick, T);   // a session message; a multi-sonar ToF: not followed here
+  if (g.type == MSG_SESSION_STATE) {
+    diverge_tick = std::min(diverge_tick, T);   // a challenge or the bridge's session state: may open or renew
     return;
   }
-  const uint32_t d = g.seq - rx_last_;
-  if (d == 0) return;                              // duplicate
-  if (d >= 0x80000000u) {                          // behind the newest: stale, duplicate or reordered
-    if (g.type == MSG_TOF) diverge_tick = std::min(diverge_tick, T);   // a reordered ToF sets the rate
+  const SeqVerdict v = tracker_.check(g.seq);
+  if (v == SEQ_FAR) {
+    diverge_tick = std::min(diverge_tick, T);   // far: may resync (a new session)
     return;
   }
-  if (d > SEQ_JUMP_MAX) {                          // far: may resync (a new session)
-    diverge_tick = std::min(diverge_tick, T);
+  if (!SeqTracker::accepted_verdict(v)) return;   // duplicate, stale: dropped
+  const bool tof = g.type == MSG_TOF || g.type == MSG_TOF_SONAR;
+  if (!tof || g.len != (g.type == MSG_TOF ? 4 : 5)) return;   // recorded only (or a malformed payload: a drop)
+  if (!host_) {
+    diverge_tick = std::min(diverge_tick, T);   // no host ticks here to take it
     return;
   }
-  rx_last_ = g.seq;                                // new
-  if (g.type != MSG_TOF || g.len != 4) return;     // recorded only (or a malformed payload: a drop)
-  const int64_t tof = (int64_t)g.payload[0] | (int64_t)g.payload[1] << 8;
-  ack_ = (uint16_t)(g.payload[2] | g.payload[3] << 8);
-  has_ack_ = true;
-  if (moved_) return;
-  // the planned firings before T happened (the rate was the planned one)
-  while (inj_next_ < T) {
-    inj_last_ = inj_next_;
-    inj_next_ += inj_isi_;
-  }
-  const int64_t isi = isi_ticks(tof);
-  if (isi == inj_isi_) return;                     // the same rate: the plan holds
-  // Injector.next_spike_ms after set_tof at tick T (its previous tick T - 1)
-  const int64_t a1 = std::max(inj_last_ + isi, T);
-  const int64_t p1 = inj_next_;
-  const int64_t first_moved = a1 != p1 ? std::min(a1, p1) : a1 + std::min(isi, inj_isi_);
-  diverge_tick = std::min(diverge_tick, first_moved + delay_);   // its input reaches the neuron then
-  moved_ = true;
+  const int64_t tof_us = (int64_t)g.payload[0] | (int64_t)g.payload[1] << 8;
+  const uint16_t tof_seq = (uint16_t)(g.payload[2] | g.payload[3] << 8);
+  host_->tof_received(T, g.type == MSG_TOF ? 0 : g.payload[4], tof_us, v == SEQ_NEW, tof_seq);
 }
 
 void HostBeats::receive_before_tick(int64_t tick) {
@@ -196,6 +204,15 @@ void HostBeats::receive_before_tick(int64_t tick) {
     const Flight& x = from_b ? before_[rx_b_] : flight[rx_f_];
     const int64_t T = tick_of(x.t);
     if (T >= tick || T >= diverge_tick) return;
+    // the host's poll takes at most max_per_tick a tick (the rest waits): not followed
+    if (T != rx_tick_) {
+      rx_tick_ = T;
+      rx_in_tick_ = 0;
+    }
+    if (++rx_in_tick_ > max_per_tick_) {
+      diverge_tick = T;
+      return;
+    }
     receive(x.payload, T);
     if (from_b)
       rx_b_++;
@@ -204,47 +221,166 @@ void HostBeats::receive_before_tick(int64_t tick) {
   }
 }
 
-int64_t HostBeats::next_receipt_ns() const {
+int64_t HostBeats::next_receipt_tick() const {
   if (!receipts) return INT64_MAX;
   int64_t t = INT64_MAX;
-  if (rx_b_ < before_.size()) t = std::min(t, tick_of(before_[rx_b_].t) * MS);
-  if (rx_f_ < flight.size()) t = std::min(t, tick_of(flight[rx_f_].t) * MS);
+  if (rx_b_ < before_.size()) t = std::min(t, tick_of(before_[rx_b_].t));
+  if (rx_f_ < flight.size()) t = std::min(t, tick_of(flight[rx_f_].t));
   return t;
+}
+
+int64_t HostBeats::next_receipt_ns() const {
+  const int64_t T = next_receipt_tick();
+  return T == INT64_MAX ? INT64_MAX : T * MS_NS;
 }
 
 int64_t HostBeats::robot_stop_ns() const {
   if (!receipts || diverge_tick == INT64_MAX) return INT64_MAX;
-  return (diverge_tick * MS + min_lat_) / quantum_ * quantum_;
+  return (diverge_tick * MS_NS + min_lat_) / quantum_ * quantum_;
 }
 
 bool HostBeats::carries_quantum(int64_t q_end_ns) const {
   if (q_end_ns > carries_until) return false;
-  return !receipts || diverge_tick == INT64_MAX || q_end_ns <= diverge_tick * MS;
+  return !receipts || diverge_tick == INT64_MAX || q_end_ns <= diverge_tick * MS_NS;
 }
 
-std::string HostBeats::as_sent(const std::string& planned) const {
-  if (!receipts || !has_ack_ || planned.size() < 22 || (uint8_t)planned[3] != MSG_CMD_HEARTBEAT ||
-      ((uint8_t)planned[4] & FLAG_AUTH))
-    return planned;
-  Datagram g;
-  if (decode_datagram((const uint8_t*)planned.data(), planned.size(), &g) != DGRAM_OK) return planned;
-  const uint8_t payload[3] = {(uint8_t)(ack_ & 0xFF), (uint8_t)(ack_ >> 8), HEARTBEAT_ACK_VALID};
+void HostBeats::follow(NeuronBank bank, std::vector<std::pair<int64_t, int64_t>> injectors, uint64_t session,
+                       uint32_t tx_seq, uint32_t seq_limit, int64_t next_due, int64_t heartbeat_ms, bool has_ack,
+                       uint16_t ack, bool send_spikes, int64_t until_tick, uint64_t order_base) {
+  if (injectors.size() != bank.size())
+    throw std::invalid_argument("HostBeats.follow: one injector per neuron");
+  if (heartbeat_ms < 1) throw std::invalid_argument("HostBeats.follow: heartbeat_ms must be >= 1");
+  for (const auto& j : injectors)
+    if (j.second < 1) throw std::invalid_argument("HostBeats.follow: an injector's ISI must be >= 1 tick");
+  if (next_due < bank.t) throw std::invalid_argument("HostBeats.follow: a heartbeat due before the host's tick");
+  plan({}, {}, order_base);
+  follow_ = true;
+  bank_ = std::move(bank);
+  nt_ = bank_.t;
+  inj_last_.clear();
+  inj_isi_.clear();
+  for (const auto& j : injectors) {
+    inj_last_.push_back(j.first);
+    inj_isi_.push_back(j.second);
+  }
+  sch_.assign(inj_last_.size(), Schedule{0, 1});
+  h_session_ = session;
+  tx_seq_ = tx_seq;
+  seq_limit_ = seq_limit;
+  next_due_ = next_due;
+  hb_ms_ = heartbeat_ms;
+  has_ack_ = has_ack;
+  ack_ = ack;
+  send_spikes_ = send_spikes;
+  until_ = until_tick;
+  rate_ver_++;
+  pred_ver_ = ~0ULL;
+}
+
+void HostBeats::tof_received(int64_t T, int sonar, int64_t tof_us, bool newest, uint16_t tof_seq) {
+  if (!follow_ || T >= until_) return;   // past the ticks followed here: the host's Python stack's
+  if (T != nt_) throw std::logic_error("HostBeats: a ToF received at a tick the host's run is not at");
+  if (newest) {   // link.py: the newest ToF heard is what the next heartbeat acknowledges
+    has_ack_ = true;
+    ack_ = tof_seq;
+  }
+  if (sonar < 0 || (size_t)sonar >= inj_isi_.size()) return;   // a sonar the network has no input for
+  const int64_t isi = isi_ticks(tof_us);                       // Injector.set_tof
+  if (isi != inj_isi_[(size_t)sonar]) {
+    inj_isi_[(size_t)sonar] = isi;
+    rate_ver_++;
+  }
+}
+
+void HostBeats::schedule_from(int64_t tick) {
+  // Injector.next_spike_ms at tick (its previous tick tick - 1): max(last + ISI, tick)
+  for (size_t j = 0; j < sch_.size(); j++)
+    sch_[j] = Schedule{std::max(inj_last_[j] + inj_isi_[j], tick) - tick, inj_isi_[j]};
+}
+
+void HostBeats::fired_through(int64_t from, int64_t to) {
+  for (size_t j = 0; j < inj_last_.size(); j++) {
+    const int64_t first = std::max(inj_last_[j] + inj_isi_[j], from);
+    if (first < to) inj_last_[j] = first + (to - 1 - first) / inj_isi_[j] * inj_isi_[j];
+  }
+}
+
+int64_t HostBeats::first_spike(int64_t horizon) {
+  // the neurons from nt_ with the injectors' schedules as they stand (no
+  // receipt before horizon), on a copy; the answer holds while the rates
+  // do and its tick lies ahead (the ticks run since were these same ticks)
+  if (pred_ver_ == rate_ver_ && pred_from_ <= nt_ && (pred_ != INT64_MAX ? nt_ <= pred_ : horizon <= pred_h_))
+    return pred_;
+  pred_ver_ = rate_ver_;
+  pred_from_ = nt_;
+  pred_h_ = horizon;
+  pred_ = INT64_MAX;
+  if (horizon <= nt_) {
+    pred_h_ = nt_;
+    return pred_;
+  }
+  peek_ = bank_;
+  schedule_from(nt_);
+  const int64_t off = peek_.run(horizon - nt_, sch_, fired_);
+  if (off >= 0) pred_ = nt_ + off;
+  return pred_;
+}
+
+void HostBeats::host_send(int64_t T, uint8_t type, const uint8_t* payload, uint8_t len, HostBeats& up) {
+  // link.py _send: a send that would bring the SEQ to the limit renews the session (not followed)
+  if ((uint64_t)tx_seq_ + 1 >= seq_limit_) {
+    up.diverge_tick = std::min(up.diverge_tick, T);
+    return;
+  }
   uint8_t out[64];
-  const size_t n = encode_datagram(MSG_CMD_HEARTBEAT, g.session, g.seq, payload, 3, nullptr, out, sizeof out);
-  return std::string((const char*)out, n);
+  const size_t n = encode_datagram(type, h_session_, tx_seq_, payload, len, nullptr, out, sizeof out);
+  std::string d((const char*)out, n);
+  send_one(T * MS_NS, d);
+  sent_datagrams.emplace_back(T * MS_NS, std::move(d));
+  sent++;
+  tx_seq_++;
 }
 
 void HostBeats::send_before(int64_t t_ns, HostBeats& up) {
-  while (sent < send_ns_.size() && send_ns_[sent] < t_ns) {
-    const int64_t S = send_ns_[sent] / MS;
-    const std::string& p = payloads_[sent];
-    // a tick's heartbeat goes before its receipts (service, then poll); its spike after them
-    up.receive_before_tick((uint8_t)p[3] == MSG_CMD_HEARTBEAT ? S : S + 1);
-    if (S >= up.diverge_tick) return;   // the plan holds no further
-    std::string d = up.as_sent(p);
-    send_one(send_ns_[sent], d);
-    sent_datagrams.emplace_back(send_ns_[sent], std::move(d));
-    sent++;
+  if (!follow_) throw std::logic_error("HostBeats.send_before(t, up): follow() first");
+  up.host_ = this;
+  rx_ = &up;
+  // the host's ticks before t_ns, as HostStack.tick runs them: the link's
+  // service (a heartbeat on its grid), its poll (the receipts of the tick),
+  // the injectors, the neurons' update (a SPIKE per neuron that spiked);
+  // every receipt before t_ns is known (none is faster than a quantum)
+  const int64_t end = std::min(tick_of(t_ns), until_);
+  while (nt_ < end && nt_ < up.diverge_tick) {
+    const int64_t T = nt_;
+    if (T == next_due_) {
+      const uint8_t beat[3] = {(uint8_t)(has_ack_ ? ack_ & 0xFF : 0), (uint8_t)(has_ack_ ? ack_ >> 8 : 0),
+                               (uint8_t)(has_ack_ ? HEARTBEAT_ACK_VALID : 0)};
+      host_send(T, MSG_CMD_HEARTBEAT, beat, 3, up);
+      if (T >= up.diverge_tick) return;
+      beats_sent++;
+      next_due_ = (T / hb_ms_ + 1) * hb_ms_;
+    }
+    up.receive_before_tick(T + 1);
+    if (T >= up.diverge_tick) return;   // tick T took a receipt not followed here: the rest of it is Python's
+    // the ticks up to the next one with work of the link's own, the injectors firing on schedule
+    const int64_t stop = std::min({end, next_due_, up.next_receipt_tick(), up.diverge_tick});
+    while (nt_ < stop) {
+      const int64_t from = nt_;
+      schedule_from(from);
+      const int64_t off = bank_.run(stop - from, sch_, fired_);
+      nt_ = bank_.t;
+      fired_through(from, nt_);
+      if (off >= 0 && send_spikes_) {
+        for (int64_t j : fired_) {   // runtime.py: send_spike(T, n) per neuron that spiked, in index order
+          const uint32_t S = (uint32_t)(nt_ - 1);
+          const uint8_t spike[5] = {(uint8_t)S, (uint8_t)(S >> 8), (uint8_t)(S >> 16), (uint8_t)(S >> 24),
+                                    (uint8_t)j};
+          host_send(nt_ - 1, MSG_SPIKE, spike, 5, up);
+          if (nt_ - 1 >= up.diverge_tick) return;
+          spikes_sent++;
+        }
+      }
+    }
   }
 }
 
@@ -373,9 +509,31 @@ void bind_host_beats(pybind11::module_& m) {
       .def("neutral", [](const HostBeats& h, py::bytes d) { return h.neutral(std::string(d)); }, py::arg("datagram"),
            "The run goes on past this datagram of the robot's (expect()).")
       .def("expect_receipts", &HostBeats::expect_receipts, py::arg("session"), py::arg("before"),
-           py::arg("inj_last"), py::arg("inj_isi"), py::arg("inj_next"), py::arg("delay_ticks"),
+           py::arg("first"), py::arg("last"), py::arg("window"), py::arg("max_per_tick"),
            py::arg("min_latency_ns"), py::arg("quantum_ns"),
-           "As the up leg (after expect()), the host's receipts followed during the run too (host_beats.h).")
+           "As the up leg (after expect()), the host's receipts followed during the run too (host_beats.h): "
+           "before [(arrival, order, datagram)], the link's SeqTracker (first, last, window).")
+      .def("follow",
+           [](HostBeats& h, const std::string& mode, py::tuple consts, py::list states, py::list rings,
+              std::vector<std::pair<int64_t, int64_t>> injectors, uint64_t session, uint32_t tx_seq,
+              uint32_t seq_limit, int64_t next_due, int64_t heartbeat_ms, py::object ack, bool send_spikes,
+              int64_t until_tick, uint64_t order_base) {
+             h.follow(neuron_bank(mode, consts, states, rings), std::move(injectors), session, tx_seq, seq_limit,
+                      next_due, heartbeat_ms, !ack.is_none(), ack.is_none() ? 0 : (uint16_t)(ack.cast<int64_t>() & 0xFFFF),
+                      send_spikes, until_tick, order_base);
+           },
+           py::arg("mode"), py::arg("consts"), py::arg("states"), py::arg("rings"), py::arg("injectors"),
+           py::arg("session"), py::arg("tx_seq"), py::arg("seq_limit"), py::arg("next_due"), py::arg("heartbeat_ms"),
+           py::arg("tof_ack"), py::arg("send_spikes"), py::arg("until_tick"), py::arg("order_base"),
+           "The host's ticks run by the kernel's robot run (host_beats.h): its neurons as the native tick loop "
+           "takes them (mode, consts, [(t, V, I, rt, Vq)], rings; t: the host's next tick), its injectors "
+           "[(last firing, ISI ticks)], its link (session, next SEQ, the SEQ that renews it, the next heartbeat's "
+           "tick, the heartbeat period, the acknowledged tof_seq or None), SPIKEs sent or not, up to until_tick.")
+      .def_property_readonly("following", &HostBeats::following)
+      .def_property_readonly("host_tick", &HostBeats::host_tick,
+                             "Following: the host's ticks before this one ran in the kernel.")
+      .def_readonly("spikes_sent", &HostBeats::spikes_sent)
+      .def_readonly("beats_sent", &HostBeats::beats_sent)
       .def_readonly("receipts", &HostBeats::receipts)
       .def_readonly("diverge_tick", &HostBeats::diverge_tick,
                     "The host tick from which its planned sends may not hold (INT64_MAX: they all do).")

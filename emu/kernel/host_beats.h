@@ -15,6 +15,15 @@
 // the quantum it arrives in. Only the base model (latency +- jitter, loss,
 // one-way loss and cuts, reordering, duplicates, corruption): a network with
 // the realistic WiFi effects (wifi.py) keeps the Python path.
+//
+// With follow() the kernel runs the host's ticks itself instead of a plan:
+// its heartbeat grid, its injectors' schedules, its reference neurons
+// (neuron.h) and the SPIKEs they send, and (with the robot's leg, below)
+// its receipts of the robot's datagrams, a ToF setting the injector's rate
+// at its tick; so the run goes on through the host's rate changes and
+// output spikes to its real bound, sending the same bytes at the same
+// instants as the host's Python stack, which replays the run afterwards
+// and checks its sends against the kernel's (tools/rtod_tools/cosim.py).
 #pragma once
 
 #include <stdint.h>
@@ -24,7 +33,9 @@
 #include <utility>
 #include <vector>
 
+#include "neuron.h"
 #include "rng.h"
+#include "rtod_link.h"
 
 namespace rtod {
 namespace kernel {
@@ -78,12 +89,32 @@ class HostBeats {
   // the heartbeats the host will send (send instants ascending, their
   // datagrams) and the network's next push order; clears the last run's results
   void plan(std::vector<int64_t> send_ns, std::vector<std::string> payloads, uint64_t order_base);
-  int64_t next_send() const;         // INT64_MAX: none left
+  // The host's ticks run here instead (a plan of none): from its tick
+  // bank.t on (its neurons' state now; the host has run the ticks before
+  // it), each injector (last firing, ISI in ticks) firing on its schedule,
+  // the link's session, next SEQ (a send that would reach seq_limit renews
+  // the session: not followed), heartbeat grid (next_due, heartbeat_ms) and
+  // acknowledged ToF (has_ack, ack), SPIKEs sent or not (send_spikes), up
+  // to the tick until_tick (the host's next send of its own: a command).
+  // Its receipts come from the up leg given to send_before (expect_receipts).
+  void follow(NeuronBank bank, std::vector<std::pair<int64_t, int64_t>> injectors, uint64_t session,
+              uint32_t tx_seq, uint32_t seq_limit, int64_t next_due, int64_t heartbeat_ms, bool has_ack, uint16_t ack,
+              bool send_spikes, int64_t until_tick, uint64_t order_base);
+  bool following() const { return follow_; }
+  int64_t host_tick() const { return nt_; }   // following: the host's ticks before it have run here
+  // the next send's instant (INT64_MAX: none left); following: the host's
+  // next send given no receipt besides those in flight (a new one is an
+  // event of its own: HostBeats::next_receipt_ns)
+  int64_t next_send();
   void send_before(int64_t t_ns);    // sends the planned heartbeats sent before t_ns
-  // the same, with `up`'s receipts taken at their ticks first (expect_receipts):
-  // the heartbeats as re-encoded, the plan cut at up's diverge_tick
+  // following: the host's ticks before t_ns (their sends into the network),
+  // `up`'s receipts taken at their ticks
   void send_before(int64_t t_ns, HostBeats& up);
+  // following: the host's ToF receipt at tick T (the up leg's), newest:
+  // its tof_seq is the heartbeats' acknowledgement from now on
+  void tof_received(int64_t T, int sonar, int64_t tof_us, bool newest, uint16_t tof_seq);
   std::vector<std::pair<int64_t, std::string>> sent_datagrams;   // what send_before sent, as sent
+  int64_t spikes_sent = 0, beats_sent = 0;   // following: the host's SPIKEs and heartbeats among them
 
   // As the robot's leg toward the host (the up leg, src = the robot): the
   // robot's datagrams to the host sent into the network in the quantum the
@@ -103,30 +134,30 @@ class HostBeats {
   int64_t carries_until = 0;
 
   // The host's receipt of what arrives for it during the run (its ToFs
-  // above all), as host/rtod_host/link.py and runtime.py take them, so that
-  // the run goes on past the robot's ToFs too: a ToF changes the
-  // acknowledgement the host's next heartbeats carry (re-encoded here) and
-  // its injector's rate, which changes its neuron's input, so its planned
-  // spikes hold only up to the first injection the new rate moves (+ the
-  // synaptic delay): `diverge_tick`, where the kernel stops sending the plan
-  // and the robot stops a network latency later. Anything this port does
-  // not follow (a session message, a SEQ far ahead, a ToF behind the newest)
-  // sets diverge_tick at its tick. `before`: the datagrams for the host that
-  // are in flight or waiting already ((arrival, order, datagram), in the
-  // host's receive order); the injector: its last firing, its ISI in ticks
-  // and its next firing (all planned with that ISI), delay: the synapse's
-  // ticks. Untagged links only (a keyed one keeps its ToFs ending the run).
+  // above all), as host/rtod_host/link.py and runtime.py take them (header
+  // and CRC, session, tag, session messages, the SEQ verdict of the link's
+  // tracker, the payload), so that the run goes on past the robot's ToFs
+  // too: a ToF sets the acknowledgement the host's next heartbeats carry
+  // and its injector's rate (the down leg following the host's ticks:
+  // tof_received). Anything this port does not follow (a session message,
+  // a SEQ far ahead, whose resync would send, more than max_per_tick
+  // datagrams in one tick, a ToF with no host ticks following) sets
+  // diverge_tick at its tick: the host's ticks from there are its Python
+  // stack's, and the robot stops a network latency later. `before`: the
+  // datagrams for the host that are in flight or waiting already
+  // ((arrival, order, datagram), in the host's receive order); the
+  // tracker: the link's (first, last, window; something accepted).
+  // Untagged links only (a keyed one keeps its ToFs ending the run).
   void expect_receipts(uint64_t session, std::vector<std::tuple<int64_t, int64_t, std::string>> before,
-                       int64_t inj_last, int64_t inj_isi, int64_t inj_next, int64_t delay_ticks,
+                       uint32_t first, uint32_t last, uint64_t window, int64_t max_per_tick,
                        int64_t min_latency_ns, int64_t quantum_ns);
   bool receipts = false;
   int64_t diverge_tick = INT64_MAX;
   void receive_before_tick(int64_t tick);   // the host's receipts at its ticks < tick
   int64_t next_receipt_ns() const;          // the instant of the next receipt's tick (INT64_MAX: none)
+  int64_t next_receipt_tick() const;        // that tick
   int64_t robot_stop_ns() const;            // the robot runs no further (INT64_MAX: no bound)
   bool carries_quantum(int64_t q_end_ns) const;
-  // the planned datagram as the host sends it now (a heartbeat with the newest acknowledgement)
-  std::string as_sent(const std::string& planned) const;
   bool carries(uint32_t src_ip, uint16_t src_port, uint32_t dst_ip, uint16_t dst_port) const;
   bool neutral(const std::string& datagram) const;
   void send(int64_t t_ns, const std::string& datagram);   // one of the robot's datagrams, counted in `sent`
@@ -134,7 +165,7 @@ class HostBeats {
   // in flight to the robot, (t, order) ascending; [0, delivered) taken by the robot
   std::vector<Flight> flight;
   size_t delivered = 0;
-  size_t sent = 0;                   // planned heartbeats sent so far
+  size_t sent = 0;                   // datagrams sent so far (the plan's or the host's; the up leg: the robot's)
   // UdpNetwork's counters of the direction, as send() counts them
   int64_t lost = 0, cut_lost = 0, corrupted = 0, reordered = 0, duplicated = 0, stall_lost = 0, stalled = 0;
   uint64_t order = 0;                // the network's next push order
@@ -156,11 +187,30 @@ class HostBeats {
   uint64_t session_ = 0;
   std::vector<Flight> before_;
   size_t rx_b_ = 0, rx_f_ = 0;       // the receipts taken of before_ and of flight
-  uint32_t rx_last_ = 0;              // the host tracker's newest SEQ
-  bool has_ack_ = false;
+  SeqTracker tracker_;               // the host link's, from expect_receipts on
+  int64_t rx_tick_ = -1, rx_in_tick_ = 0, max_per_tick_ = 1;   // receipts in the host's tick rx_tick_
+  int64_t min_lat_ = 0, quantum_ = 1;
+  HostBeats* host_ = nullptr;        // the down leg following the host's ticks (send_before)
+
+  // following (follow()): the host's ticks
+  void host_send(int64_t T, uint8_t type, const uint8_t* payload, uint8_t len, HostBeats& up);
+  void schedule_from(int64_t tick);        // sch_: the injectors' schedules for a neuron run from tick
+  void fired_through(int64_t from, int64_t to);   // the injectors' last firings after ticks [from, to) ran
+  int64_t first_spike(int64_t horizon);   // the neurons' first spiking tick in [nt_, horizon) (INT64_MAX: none)
+  bool follow_ = false;
+  HostBeats* rx_ = nullptr;          // the up leg of the last send_before
+  NeuronBank bank_, peek_;
+  std::vector<int64_t> inj_last_, inj_isi_;
+  std::vector<Schedule> sch_;
+  std::vector<int64_t> fired_;
+  int64_t nt_ = 0, until_ = 0, next_due_ = 0, hb_ms_ = 1;
+  uint64_t h_session_ = 0;
+  uint32_t tx_seq_ = 0, seq_limit_ = 0;
+  bool has_ack_ = false, send_spikes_ = true;
   uint16_t ack_ = 0;
-  int64_t inj_last_ = 0, inj_isi_ = 1, inj_next_ = 0, delay_ = 1, min_lat_ = 0, quantum_ = 1;
-  bool moved_ = false;                // the injector's rate changed: diverge_tick set
+  uint64_t rate_ver_ = 0;            // bumped by each rate change (the neurons' future changes)
+  uint64_t pred_ver_ = ~0ULL;        // first_spike's last answer: pred_ from pred_from_ (none before pred_h_)
+  int64_t pred_from_ = 0, pred_h_ = 0, pred_ = 0;
   bool up_ = false;                  // expect()ed: the robot's leg
   uint32_t dst_ip_ = 0, seq_last_ = 0, seq_span_ = 0;
   uint16_t dst_port_ = 0;

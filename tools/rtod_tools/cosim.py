@@ -38,7 +38,8 @@ from typing import Callable
 from rtod_emu import decisions as _decisions  # noqa: F401  (loaded with the rig, not at its first run's end)
 from rtod_emu import robot as _robot
 from rtod_emu.models import UdpNetwork
-from rtod_host.encoder import Injector
+from rtod_host.encoder import Injector, SonarInjectors
+from rtod_host.link import SESSION_SEQ_LIMIT
 from rtod_emu.robot import HOST_ADDR, NS_PER_MS, ROBOT_ADDR, EmulatedRobot, _built, _seeds
 from rtod_emu.scenario import SYNTH_MODES, Scenario, ScenarioError
 from rtod_link.trace import HostCursor, Kind, Trace
@@ -46,14 +47,13 @@ from rtod_link.trace import HostCursor, Kind, Trace
 _NEVER = 2 ** 63 - 1   # a cut with no end
 
 
-# a robot run crosses at most this many of the host's heartbeats and of its
-# output spikes (the host's output spikes are predicted that far ahead: a
+# Where the kernel's robot run cannot run the host's ticks itself
+# (HostBeats.follow: a keyed link, a backend of another kind), it sends the
+# host's sends planned ahead in Python, and crosses at most this many of
+# its heartbeats and of its output spikes (predicted that far ahead: a
 # longer horizon costs neuron ticks and encoded heartbeats at every run, and
-# the robot's own datagrams end most runs sooner; rig choice). Where the
-# kernel follows the host's receipts (HostBeats.expect_receipts) the robot's
-# ToFs no longer end its runs: they reach BEATS_PER_RUN_RX
+# the robot's own datagrams end most such runs sooner; rig choice)
 BEATS_PER_RUN = 4
-BEATS_PER_RUN_RX = 12
 SPIKES_PER_RUN = 4
 
 
@@ -64,6 +64,28 @@ def _ip_int(ip: str) -> int:
 
 _ROBOT_IP = _ip_int(ROBOT_ADDR[0])
 _HOST_IP = _ip_int(HOST_ADDR[0])
+
+
+def _reference_neurons(backend, sonars: int) -> tuple | None:
+    """The host's reference neurons as the native tick loop takes them
+    (mode, consts, [(t, V, I, rt, Vq)], [ring]): a ReferenceBackend's one,
+    or a ReferenceBank's one per sonar (a PyNN script's network reduced to
+    one: hosted.py's `_bank`); None for another backend, or without the
+    native loop. Read as ReferenceBank reads its neurons' (reference.py
+    `_native`, `_ring`): the kernel's run continues them (HostBeats.follow)."""
+    from rtod_host.snn.bank import ReferenceBank
+    from rtod_host.snn.reference import ReferenceBackend
+
+    if type(backend) is ReferenceBackend:
+        if sonars != 1 or backend._accel is None:
+            return None
+        consts, state, _ = backend._native
+        return backend.mode, consts, [state()], [backend._ring]
+    bank = backend if type(backend) is ReferenceBank else getattr(backend, "_bank", None)
+    if type(bank) is not ReferenceBank or bank._accel is None or bank.n != sonars or \
+            (sonars == 1 and list(bank.inject_default) != [0]):
+        return None   # one neuron per sonar, sonar j's injector feeding neuron j
+    return bank.mode, bank._consts, [get() for get in bank._get], bank._rings
 
 
 def _ns(t_s: float) -> int:
@@ -112,7 +134,8 @@ class LockstepTransport:
         self.net = net
         self.local = local
         self.now_ns = 0
-        self._inbox: list[tuple[int, bytes, tuple]] = []
+        # (a robot run's arrivals at once: popped from the front)
+        self._inbox: collections.deque[tuple[int, bytes, tuple]] = collections.deque()
         self.late = 0
         self._sent_ahead: collections.deque[tuple[int, bytes]] = collections.deque()
         # the host sends nothing but the kernel's before this (a robot run's
@@ -150,14 +173,14 @@ class LockstepTransport:
 
     def recv_nowait(self):
         if self._inbox and self._inbox[0][0] <= self.now_ns:
-            _, payload, src = self._inbox.pop(0)
+            _, payload, src = self._inbox.popleft()
             return payload, src
         return None
 
     def next_arrival_ns(self) -> int | None:
         return self._inbox[0][0] if self._inbox else None
 
-    def inbox(self) -> list[tuple[int, bytes, tuple]]:
+    def inbox(self) -> "collections.deque[tuple[int, bytes, tuple]]":
         """What waits to be received: [(arrival, payload, src)], in arrival order."""
         return self._inbox
 
@@ -285,9 +308,13 @@ class LockstepRig:
                                    self.net.duplicate, self.net.reorder, lo, hi, self.net.corrupt,
                                    self.net.cuts_to.get(HOST_ADDR, []), _ip_int(ROBOT_ADDR[0]), ROBOT_ADDR[1],
                                    self.net.draws_wifi, self.net.stall_windows(), self.net.stall_mode == "hold")
-        self._quiet_ms = 0   # the last robot run bound's first host tick that may send besides heartbeats
+        self._quiet_ms = 0   # the last robot run bound's first host tick that may send besides the kernel's sends
         self.kernel_sends = 0   # the host's datagrams the kernel's robot runs sent (heartbeats, spikes)
         self._spikes_ahead: list[int] = []   # the host's output spikes before _quiet_ms (the kernel sends them)
+        # the next robot run runs the host's ticks in the kernel (HostBeats.follow;
+        # _host_quiet_until_ms decides): its neurons and injectors as they stand
+        self._follow: tuple | None = None
+        self._followable_at: tuple = (-1, None)
         self.t_ns = 0
         # (host tick, RobotLink method, args): what the host sends besides its
         # spikes (default: the scenario's start commands; a closed-loop replay
@@ -442,8 +469,9 @@ class LockstepRig:
             act = min(act, arr)
         J = max(t, min((act // Q) * Q, (end // Q) * Q))
         if self._beats_usable():
-            # the heartbeat's tick is left to the robot run that follows (the kernel sends it)
-            J = max(t, min(J, (self.host.link.next_due_ms() * NS_PER_MS // Q) * Q))
+            # the heartbeat's tick is left to the robot run that follows (the kernel sends it);
+            # a run that runs the host's ticks itself moves over the idle stretch too
+            J = t if self._followable() else max(t, min(J, (self.host.link.next_due_ms() * NS_PER_MS // Q) * Q))
         if J > t:
             pc = time.perf_counter
             a = pc()
@@ -472,19 +500,26 @@ class LockstepRig:
         """The first host tick that can send anything, given no new arrival
         from the robot (None: not known, e.g. a backend without quiet() or a
         neuron that may still spike). Before it the host only runs idle ticks
-        (and, with the reference backend, its injector's spikes)."""
+        (and, with the reference backend, its injector's spikes). Where the
+        next robot run runs the host's ticks itself (HostBeats.follow), the
+        first tick that sends besides them: its next command."""
         host = self.host
-        k = host.link.next_due_ms()   # its heartbeats
         self._spikes_ahead = []
+        self._follow = self._followable()
+        if self._follow is not None:
+            # its heartbeats, its receipts and its neurons' spikes are the kernel's
+            return max(self._commands[0][0] if self._commands else _NEVER // NS_PER_MS - 1, host.t_ms)
+        k = host.link.next_due_ms()   # its heartbeats
         kernel = self._beats_usable()
         if kernel:
             # the kernel's robot run sends the heartbeats before the host's next other send
-            k += (self._beats_per_run() - 1) * host.link.heartbeat_ms + 1
+            k += (BEATS_PER_RUN - 1) * host.link.heartbeat_ms + 1
         if self._commands:
             k = min(k, self._commands[0][0])
-        a = self._next_sending_arrival_ns()
+        firsts = (self.transport.next_arrival_ns(), self.net.next_arrival_to(HOST_ADDR))
+        a = min((a for a in firsts if a is not None), default=None)
         if a is not None:
-            k = min(k, -(-a // NS_PER_MS))
+            k = min(k, -(-a // NS_PER_MS))   # an arrival may make it send
         k = max(k, host.t_ms)
         if self._scheduled:
             if kernel and host.send_spikes:
@@ -531,17 +566,17 @@ class LockstepRig:
         t0 = self.t_ns
         inbound = self.net.take_to(ROBOT_ADDR, R - 1)
         to_robot = [(e[2].t_ns, tuple(e[2].src), e[2].payload) for e in inbound]
-        plan = self._plan_sends(R)
-        beats = self._beats if plan else None
         up = self._up_leg(self._quiet_ms * NS_PER_MS)
-        if up is not None and self._receipts_ok():
-            self._expect_receipts(up)
+        if self._follow is not None and up is not None:
+            beats = self._follow_host(up)
+        else:
+            beats = self._beats if self._plan_sends(R) else None
         sent, used = self.robot.run_quanta(R, to_robot, beats, up)
         if used < len(inbound):
             self.net.put_back(inbound[used:])   # they arrive after the robot's stop
         if beats is not None and beats.sent:
             # in the network now; the host's ticks below send the same bytes
-            # (its heartbeats as the kernel re-encoded them after a ToF)
+            # at the same instants, or the transport raises
             self.transport.sent_ahead(beats.sent_datagrams())
             self.kernel_sends += beats.sent
             self.net.sent_by_kernel(HOST_ADDR, ROBOT_ADDR, beats)
@@ -561,7 +596,7 @@ class LockstepRig:
         self._deliver(t1 - 1, robot_ok=False)
         planned = self._quiet_ms
         if up is not None and up.receipts:
-            planned = min(planned, up.diverge_tick)   # a ToF moved the plan's end
+            planned = min(planned, up.diverge_tick)   # the kernel followed the host's ticks up to there
         self.transport.planned_until_ns = planned * NS_PER_MS
         try:
             self._host_bulk(t1, stop_on_send=False)
@@ -583,7 +618,7 @@ class LockstepRig:
         next sends known (its heartbeats, its predicted spikes)."""
         link = self.host.link
         return (self._beats is not None and self.on_robot_datagrams is None and tuple(link.robot) == ROBOT_ADDR
-                and link.sends_known(BEATS_PER_RUN_RX + SPIKES_PER_RUN))
+                and link.sends_known(BEATS_PER_RUN + SPIKES_PER_RUN))
 
     def _up_leg(self, until_ns: int):
         """The kernel's leg toward the host (HostBeats), set up for the next
@@ -602,38 +637,56 @@ class LockstepRig:
         self._up.expect(_ROBOT_IP, ROBOT_ADDR[1], _HOST_IP, HOST_ADDR[1], *rule, until_ns)
         return self._up
 
-    def _next_sending_arrival_ns(self) -> int | None:
-        """The first arrival at the host (in its transport, or in flight to
-        it) that may make it send; None when the next robot run follows the
-        host's receipts itself (HostBeats.expect_receipts: its plan's end
-        moves with them). Elsewhere every arrival bounds it (a scan for the
-        record-only ones cost e5_corridor's TOF_SONAR runs more than it
-        saved); the up leg still runs on past those the robot sends during
-        the run."""
-        if self._up_leg(_NEVER) is not None and self._receipts_ok():
+    def _followable(self) -> tuple | None:
+        """_host_followable at this instant (asked twice a move: whether to
+        move over the idle stretch, then by the run's bound)."""
+        if self._followable_at[0] != self.t_ns:
+            self._followable_at = (self.t_ns, self._host_followable())
+        return self._followable_at[1]
+
+    def _host_followable(self) -> tuple | None:
+        """The host as the kernel's robot run can run its ticks itself
+        (HostBeats.follow: its heartbeats, its receipts of the robot's
+        datagrams, its injectors and reference neurons, their SPIKEs), or
+        None where the run needs the Python path: the up leg's conditions
+        (_up_leg: the heartbeats' ones, no message hook, something accepted
+        already), an untagged link, receipts not cut by a wall-clock budget,
+        the reference backend's neurons on the native tick loop, fed one per
+        sonar by the rig's injectors, at the scheduler's instant.
+        (mode, consts, states, rings, [(last firing, ISI)])."""
+        host = self.host
+        if (not self._scheduled or self._up is None or host.link.key is not None or host.rx_budget_ns is not None
+                or host.t_ms * NS_PER_MS != self.t_ns or self._up_leg(_NEVER) is None):
             return None
-        firsts = (self.transport.next_arrival_ns(), self.net.next_arrival_to(HOST_ADDR))
-        return min((a for a in firsts if a is not None), default=None)
+        neurons = _reference_neurons(host.backend, host.sonars)
+        if neurons is None:
+            return None
+        injectors = [host.injector] if host.sonars == 1 else getattr(host.injector, "sonars", None)
+        if (type(host.injector) is not (Injector if host.sonars == 1 else SonarInjectors)
+                or any(type(j) is not Injector for j in injectors)):
+            return None
+        T = host.t_ms
+        if any(j.next_spike_ms() != max(j.last_ms + j.isi_ticks, T) for j in injectors) or \
+                any(st[0] != T for st in neurons[2]):
+            return None   # not where a run from T starts them (Injector.next_spike_ms)
+        return (*neurons, [(j.last_ms, j.isi_ticks) for j in injectors])
 
-    def _beats_per_run(self) -> int:
-        return BEATS_PER_RUN_RX if self._up is not None and self._receipts_ok() else BEATS_PER_RUN
-
-    def _receipts_ok(self) -> bool:
-        """The kernel's up leg can follow the host's receipts (HostBeats.expect_receipts):
-        the reference backend running its injector's spikes (the plan's
-        spikes predicted), one sonar and its plain Injector, an untagged link."""
+    def _follow_host(self, up):
+        """The kernel's HostBeats set up to run the host's ticks during the
+        next robot run (_follow: the host as _host_followable found it), up
+        to its next command, and the up leg to take its receipts."""
         host = self.host
-        return (self._scheduled and host.sonars == 1 and type(host.injector) is Injector
-                and host.link.key is None and hasattr(host.backend, "spec"))
-
-    def _expect_receipts(self, up) -> None:
-        """The host's state its receipts during the next run start from."""
-        host = self.host
+        link = host.link
+        mode, consts, states, rings, injectors = self._follow
+        self._beats.follow(mode, consts, states, rings, injectors, link.session, link.tx_seq, SESSION_SEQ_LIMIT,
+                           link.next_due_ms(), link.heartbeat_ms, link.tof_ack, host.send_spikes, self._quiet_ms,
+                           self.net._order)
         before = [(t, -1, d) for t, d, src in self.transport.inbox() if tuple(src) == ROBOT_ADDR]
         before += [(t, o, d) for t, o, d, src in self.net.in_flight_to(HOST_ADDR) if src == ROBOT_ADDR]
-        inj = host.injector
-        up.expect_receipts(host.link.session, before, inj.last_ms, inj.isi_ticks, inj.next_spike_ms(),
-                           host.backend.spec.delay_ticks, self.net.min_latency_ns, self.quantum_ns)
+        tr = link.tracker
+        up.expect_receipts(link.session, before, tr.first, tr.last, tr.window, host.max_datagrams_per_tick,
+                           self.net.min_latency_ns, self.quantum_ns)
+        return self._beats
 
     def _plan_sends(self, R: int) -> list[tuple[int, bytes]]:
         """What the host sends before its robot run bound's first other
@@ -642,7 +695,7 @@ class LockstepRig:
         if not self._beats_usable():
             return []
         plan = self.host.link.sends_ahead(min(self._quiet_ms, -(-R // NS_PER_MS)), self._spikes_ahead,
-                                          self._beats_per_run() + SPIKES_PER_RUN)
+                                          BEATS_PER_RUN + SPIKES_PER_RUN)
         if plan:
             plan = [(T * NS_PER_MS, d) for T, d in plan]
             self._beats.plan([t for t, _ in plan], [d for _, d in plan], self.net._order)
