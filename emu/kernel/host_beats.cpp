@@ -502,6 +502,13 @@ void bind_host_beats(pybind11::module_& m) {
            },
            py::arg("send_ns"), py::arg("payloads"), py::arg("order_base"))
       .def("send_before", static_cast<void (HostBeats::*)(int64_t)>(&HostBeats::send_before), py::arg("t_ns"))
+      .def("send_before", static_cast<void (HostBeats::*)(int64_t, HostBeats&)>(&HostBeats::send_before),
+           py::arg("t_ns"), py::arg("up"),
+           "Following: the host's ticks before t_ns, up's receipts taken at their ticks (as run_quanta calls it).")
+      .def("next_send", &HostBeats::next_send,
+           "The next send's instant (INT64_MAX: none); following: the host's next send given no new receipt.")
+      .def("next_receipt_ns", &HostBeats::next_receipt_ns,
+           "As the up leg: the instant of the host's tick of its next receipt (INT64_MAX: none).")
       .def("expect", &HostBeats::expect, py::arg("robot_ip"), py::arg("robot_port"), py::arg("host_ip"),
            py::arg("host_port"), py::arg("neutral"), py::arg("seq_last"), py::arg("seq_span"), py::arg("until_ns"),
            "As the robot's leg toward the host for the next run (host_beats.h): the datagrams it carries, "

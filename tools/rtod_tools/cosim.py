@@ -310,6 +310,8 @@ class LockstepRig:
                                    self.net.draws_wifi, self.net.stall_windows(), self.net.stall_mode == "hold")
         self._quiet_ms = 0   # the last robot run bound's first host tick that may send besides the kernel's sends
         self.kernel_sends = 0   # the host's datagrams the kernel's robot runs sent (heartbeats, spikes)
+        self.kernel_spikes = 0   # ... of them the SPIKEs of the host's ticks run in the kernel (HostBeats.follow)
+        self.followed_runs = 0   # robot runs that ran the host's ticks (HostBeats.follow)
         self._spikes_ahead: list[int] = []   # the host's output spikes before _quiet_ms (the kernel sends them)
         # the next robot run runs the host's ticks in the kernel (HostBeats.follow;
         # _host_quiet_until_ms decides): its neurons and injectors as they stand
@@ -569,6 +571,7 @@ class LockstepRig:
         up = self._up_leg(self._quiet_ms * NS_PER_MS)
         if self._follow is not None and up is not None:
             beats = self._follow_host(up)
+            self.followed_runs += 1
         else:
             beats = self._beats if self._plan_sends(R) else None
         sent, used = self.robot.run_quanta(R, to_robot, beats, up)
@@ -579,6 +582,7 @@ class LockstepRig:
             # at the same instants, or the transport raises
             self.transport.sent_ahead(beats.sent_datagrams())
             self.kernel_sends += beats.sent
+            self.kernel_spikes += beats.spikes_sent
             self.net.sent_by_kernel(HOST_ADDR, ROBOT_ADDR, beats)
         if up is not None and up.sent:
             # the first up.sent of the robot's datagrams are in the network

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import random
+import struct
 
 import pytest
 
@@ -17,6 +18,8 @@ from rtod_emu.robot import HOST_ADDR, ROBOT_ADDR
 from rtod_emu.scenario import Scenario
 from rtod_host.link import MemoryTransport, RobotLink
 from rtod_host.peer import BridgePeer
+from rtod_link import protocol
+from rtod_link.protocol import MsgType
 from rtod_tools.cosim import LockstepRig, _ip_int
 
 K = load_rig_module("kernel")
@@ -255,3 +258,182 @@ def test_a_link_sending_elsewhere_keeps_the_python_path():
     rig.run()
     assert rig.kernel_sends == sent and rig.host.link.tx_heartbeats >= hb + 9
     assert rig.net.stats[(HOST_ADDR, ("192.168.4.99", 8888))].sent >= 9
+
+
+# ------------------------------------------------------------------ the host's ticks in the kernel (follow)
+
+def zeros(t: MsgType) -> bytes:
+    return bytes(struct.calcsize(protocol.PAYLOAD_FORMATS[t]))
+
+
+def followed_host(mode: str = "fixed", key=None):
+    """A host stack on the reference backend (the native tick loop), its
+    session open with a BridgePeer, 10 ticks run, one telemetry datagram
+    accepted; the peer to encode the robot's datagrams with."""
+    from rtod_host.runtime import HostStack
+    from rtod_host.snn.reference import ReferenceBackend
+
+    tr = MemoryTransport()
+    link = RobotLink(tr, ROBOT_ADDR, key=key, session_nonce=iter(range(1, 1000)).__next__)
+    peer = BridgePeer(key=key)
+    link.service(0)
+    peer.serve(tr, link)
+    assert link.session_open
+    be = ReferenceBackend(mode=mode)
+    be.set_accelerator(K.fixed_neuron_run if mode == "fixed" else K.float_neuron_run)
+    host = HostStack(link, be)
+    tr.deliver(peer.encode(MsgType.BRIDGE_STATUS, zeros(MsgType.BRIDGE_STATUS)), ROBOT_ADDR)
+    for _ in range(10):
+        host.tick()
+    tr.take_sent()
+    assert link.tracker.last is not None
+    return tr, host, peer
+
+
+def tof(peer, tof_us: int, tof_seq: int) -> bytes:
+    return peer.encode(MsgType.TOF, protocol.pack_payload(MsgType.TOF, tof_us, tof_seq))
+
+
+def python_sends(tr, host, arrivals, end_ms: int) -> list[tuple[int, bytes]]:
+    """The host's own ticks up to end_ms, each arrival handed to it at the
+    first tick that sees it: what it sends, [(t_ns, datagram)]."""
+    out = []
+    pending = sorted(arrivals, key=lambda a: a[0])
+    while host.t_ms < end_ms:
+        T = host.t_ms
+        while pending and pending[0][0] <= T * MS:
+            tr.deliver(pending.pop(0)[1], ROBOT_ADDR)
+        host.tick()
+        out += [(T * MS, d) for d, _ in tr.take_sent()]
+    return out
+
+
+def kernel_legs(host, arrivals, until_ms: int = 2 ** 40, max_per_tick: int = 1000):
+    """HostBeats following the host as it stands (cosim's _reference_neurons
+    and the link's state, as the rig hands them over), the up leg taking
+    `arrivals` [(arrival_ns, datagram)] as already in flight."""
+    from rtod_host.link import RECORD_ONLY, SESSION_SEQ_LIMIT
+    from rtod_tools.cosim import _reference_neurons
+
+    net = UdpNetwork(seed=1, latency_ns=2 * MS, jitter_ns=0)
+    net.attach_stream(K.NetStream())
+    down = host_beats(net)
+    up = K.HostBeats(net._stream, 2 * MS, 0, 0.0, 0.0, 0.0, 0, 0, 0.0, [], _ip_int(ROBOT_ADDR[0]), ROBOT_ADDR[1])
+    link, inj = host.link, host.injector
+    down.follow(*_reference_neurons(host.backend, 1), [(inj.last_ms, inj.isi_ticks)], link.session, link.tx_seq,
+                SESSION_SEQ_LIMIT, link.next_due_ms(), link.heartbeat_ms, link.tof_ack, host.send_spikes, until_ms,
+                0)
+    up.plan([], [], 0)
+    up.expect(_ip_int(ROBOT_ADDR[0]), ROBOT_ADDR[1], _ip_int(HOST_ADDR[0]), HOST_ADDR[1],
+              sorted(int(t) for t in RECORD_ONLY), link.tracker.last, protocol.SEQ_JUMP_MAX, until_ms * MS)
+    tr = link.tracker
+    up.expect_receipts(link.session, [(t, i, d) for i, (t, d) in enumerate(arrivals)], tr.first, tr.last, tr.window,
+                       max_per_tick, 2 * MS, 2 * MS)
+    return down, up
+
+
+def kernel_sends(down, up, start_ms: int, end_ms: int, python: list | None = None) -> list[tuple[int, bytes]]:
+    """The kernel's run of the host's ticks from start_ms to end_ms, moved
+    as run_quanta moves it (to its next send or receipt, then that tick);
+    with `python` (the host's own sends), every predicted next send checked
+    against them: none skipped, none early."""
+    t = start_ms * MS
+    while t < end_ms * MS:
+        nxt = down.next_send()
+        act = max(t, min(nxt, up.next_receipt_ns(), end_ms * MS))
+        if python is not None:
+            assert not [s for s, _ in python if t <= s < act], "a send before the kernel's predicted next one"
+            if nxt == act < end_ms * MS:
+                assert nxt in [s for s, _ in python], f"a send predicted at {nxt} ns the host does not make"
+        t = min(act + MS, end_ms * MS)
+        down.send_before(t, up)
+    return [(s, bytes(d)) for s, d in down.sent_datagrams()]
+
+
+@pytest.mark.parametrize("mode", ["fixed", "float64"])
+def test_the_kernels_host_ticks_send_the_python_hosts_spikes_and_heartbeats(mode):
+    """A run of the host's ticks in the kernel (HostBeats.follow), ToFs
+    arriving mid-run that change the injector's rate (a closer obstacle: the
+    next injection comes sooner, the neuron spikes; then far again, a
+    duplicate, one reordered behind the newest, telemetry between): the
+    SPIKEs and heartbeats the host's own Python ticks send, byte for byte at
+    the same instants, each predicted as the next send before it."""
+    tr, host, peer = followed_host(mode)
+    dgrams = [tof(peer, 5000, 1), tof(peer, 250, 2), tof(peer, 400, 3)]
+    tlm = peer.encode(MsgType.TLM_MOTOR, zeros(MsgType.TLM_MOTOR))
+    late = tof(peer, 300, 4)
+    newer = tof(peer, 5883, 5)
+    arrivals = [(37_400_000, dgrams[0]), (120 * MS, dgrams[1]), (120 * MS + 1, dgrams[1]),   # a duplicate
+                (260_500_000, tlm), (400 * MS, newer), (401 * MS, late),                       # reordered
+                (700 * MS, dgrams[2])]
+    down, up = kernel_legs(host, arrivals)
+    ref = python_sends(tr, host, arrivals, 1000)
+    got = kernel_sends(down, up, 10, 1000, ref)
+    assert got == ref
+    kinds = [d[3] for _, d in got]
+    assert kinds.count(MsgType.SPIKE) == down.spikes_sent >= 5
+    assert kinds.count(MsgType.CMD_HEARTBEAT) == down.beats_sent == 9   # ticks 100 .. 900
+    # (the ToF sent third arrives last: reordered too, and sets the rate)
+    assert host.link.counters()["reordered"] == 2 and host.link.counters()["duplicate"] == 1
+    assert up.diverge_tick >= 2 ** 62   # everything followed
+    # the rate changes moved the injections: a kernel that did not take the ToFs sends otherwise
+    tr2, host2, peer2 = followed_host(mode)
+    down2, up2 = kernel_legs(host2, [])
+    assert kernel_sends(down2, up2, 10, 1000) != got
+
+
+def test_a_rate_change_that_moves_the_next_injection_moves_the_spikes_with_it():
+    """A ToF received one tick before the injection its old rate planned:
+    the new ISI fires at once (its tick is past last + ISI) or later; the
+    kernel's injector is Injector's (next_spike_ms after set_tof), tick
+    for tick, and so are the neuron's spikes."""
+    for tick, tof_us in [(40, 200), (40, 3000), (41, 500), (60, 5883)]:
+        tr, host, peer = followed_host()
+        host.injector.set_tof(300)   # ISI 4 ticks: spikes every few ticks
+        for _ in range(20):
+            host.tick()
+        tr.take_sent()
+        d = tof(peer, tof_us, 9)
+        down, up = kernel_legs(host, [(tick * MS - 500_000, d)])
+        ref = python_sends(tr, host, [(tick * MS - 500_000, d)], 300)
+        assert kernel_sends(down, up, 30, 300, ref) == ref
+        assert any(s >= tick * MS for s, p in ref if p[3] == MsgType.SPIKE) or tof_us > 3000
+
+
+def test_what_the_kernel_does_not_follow_ends_its_sends_at_that_tick():
+    """A session message, a SEQ far ahead (a resync may send), more
+    datagrams in one tick than the host's poll takes, the SEQ at the
+    session's limit: the kernel's sends stop at that tick (diverge_tick),
+    the host's own ticks send the rest; what it sent is the host's prefix."""
+    def run(arrivals_of, max_per_tick=1000, seq_limit=None):
+        tr, host, peer = followed_host()
+        host.injector.set_tof(300)
+        arrivals = arrivals_of(peer)
+        down, up = kernel_legs(host, arrivals, max_per_tick=max_per_tick)
+        if seq_limit is not None:
+            from rtod_tools.cosim import _reference_neurons
+
+            link, inj = host.link, host.injector
+            down.follow(*_reference_neurons(host.backend, 1), [(inj.last_ms, inj.isi_ticks)], link.session,
+                        link.tx_seq, link.tx_seq + seq_limit, link.next_due_ms(), link.heartbeat_ms, link.tof_ack,
+                        True, 2 ** 40, 0)
+        ref = python_sends(tr, host, arrivals, 400)
+        got = kernel_sends(down, up, 10, 400)
+        return got, ref, up.diverge_tick
+
+    state = lambda p: p.encode(MsgType.SESSION_STATE, protocol.pack_payload(MsgType.SESSION_STATE, 1, 0, 0))
+    cases = [
+        (lambda p: [(150 * MS, state(p))], {}, 150),
+        (lambda p: [(150 * MS, protocol.encode_datagram(MsgType.TOF, p.tx_seq + 500,
+                                                         protocol.pack_payload(MsgType.TOF, 300, 1), p.session,
+                                                         None))], {}, 150),
+        (lambda p: [(150 * MS - 10, tof(p, 200, 1)), (150 * MS - 5, tof(p, 300, 2)), (150 * MS, tof(p, 400, 3))],
+         {"max_per_tick": 2}, 150),
+    ]
+    for arrivals_of, kw, tick in cases:
+        got, ref, diverge = run(arrivals_of, **kw)
+        assert diverge == tick
+        assert got == [s for s in ref if s[0] < tick * MS][:len(got)] and got and got[-1][0] < (tick + 1) * MS
+        assert len([s for s in ref if s[0] < tick * MS]) <= len(got) + 1   # at most the diverging tick's own
+    got, ref, diverge = run(lambda p: [], seq_limit=5)   # the 5th send would renew the session
+    assert len(got) == 4 and got == ref[:4] and diverge * MS == ref[4][0]

@@ -55,10 +55,15 @@ def pair(scn: Scenario) -> tuple[LockstepRig, LockstepRig]:
     return kernel, python
 
 
-@pytest.mark.parametrize("name, duration, links", [("e2_ramp", 8.0, None), ("e4_arena", 12.0, None),
-                                                    ("e2_ramp", 8.0, UPLINK_FAULTS)])
-def test_the_up_leg_gives_the_python_paths_host_state_and_trace(tmp_path, name, duration, links):
-    scn = Scenario.load(name).with_overrides(duration_s=duration, **({"links": links} if links else {}))
+@pytest.mark.parametrize("name, duration, links, host", [
+    ("e2_ramp", 8.0, None, None), ("e4_arena", 12.0, None, None), ("e2_ramp", 8.0, UPLINK_FAULTS, None),
+    ("e4_arena", 12.0, None, {"mode": "float64"}),
+    ("e5_corridor", 20.0, None, None)])   # the three-sonar bank (a PyNN script reduced to one)
+def test_the_up_leg_gives_the_python_paths_host_state_and_trace(tmp_path, name, duration, links, host):
+    over = {"links": links} if links else {}
+    if host:
+        over["host"] = host
+    scn = Scenario.load(name).with_overrides(duration_s=duration, **over)
     kernel, python = pair(scn)
     runs = {kernel: 0, python: 0}
     for rig in (kernel, python):
@@ -72,13 +77,16 @@ def test_the_up_leg_gives_the_python_paths_host_state_and_trace(tmp_path, name, 
     assert python.kernel_carried == 0
     up = kernel.net.stats[(ROBOT_ADDR, HOST_ADDR)]
     assert kernel.kernel_carried > up.sent // 2          # most of the robot's datagrams went the kernel's way
+    # the runs went on past the robot's telemetry and ToFs and the host's rate
+    # changes and spikes (HostBeats.follow): the session's opening, the
+    # scenario's commands and its end are what is left to end them (with the
+    # uplink's faults the session takes a few more rounds to open)
+    assert runs[kernel] <= (12 if links else 6) < len(kernel.host.tof_t) < runs[python]
+    assert kernel.followed_runs >= 1 and python.followed_runs == 0
+    assert kernel.kernel_spikes > 0 and kernel.kernel_spikes >= len(kernel.host.out_t) // 2
     if name == "e2_ramp":
-        # its telemetry: the robot runs went on past it, in fewer kernel calls
+        # its telemetry: the robot runs went on past it
         assert sum(kernel.host.link.by_type.get(t.name, 0) for t in RECORD_ONLY) > 200
-        assert runs[kernel] < runs[python] - 20
-    else:
-        # the runs went on past its ToFs (the Python path: a run per ToF at least)
-        assert runs[kernel] < len(kernel.host.tof_t) < runs[python]
     if links:
         c = kernel.host.link.counters()
         # the uplink's faults reached the host's receive path and were counted there
@@ -136,3 +144,22 @@ def test_a_host_send_before_the_robot_runs_bound_is_an_error_not_a_silent_misord
     tr.now_ns, tr.planned_until_ns = 10_000_000, 20_000_000
     with pytest.raises(RuntimeError, match="before its robot run's bound"):
         tr.send(b"x", ROBOT_ADDR)
+
+
+def test_a_keyed_link_or_another_backend_keeps_the_tofs_ending_the_runs(tmp_path):
+    """Where the kernel does not run the host's ticks (an authenticated link:
+    the kernel has no key; a backend it has no port of), ToFs end the robot
+    runs as on the Python path, and the run is that path's."""
+    scn = Scenario.load("e4_arena").with_overrides(duration_s=6.0, link={"authenticated": True})
+    keyed, python = LockstepRig(scn), LockstepRig(scn)
+    python._up = None
+    for rig in (keyed, python):
+        rig.run()
+    assert keyed.followed_runs == 0 and keyed.host.link.key is not None
+    assert len(keyed.host.tof_t) > 10 and keyed.host.link.counters()["auth"]["bad_tag"] == 0
+    assert host_state(keyed) == host_state(python)
+    assert trace_hash(keyed, tmp_path / "a.tsv") == trace_hash(python, tmp_path / "b.tsv")
+    rig = LockstepRig(Scenario.load("e4_arena").with_overrides(duration_s=2.0))
+    rig.host.backend.set_accelerator(None)   # the reference backend in pure Python: no native tick loop to continue
+    rig.run()
+    assert rig.followed_runs == 0 and rig.kernel_spikes == 0
