@@ -163,3 +163,17 @@ def test_a_keyed_link_or_another_backend_keeps_the_tofs_ending_the_runs(tmp_path
     rig.host.backend.set_accelerator(None)   # the reference backend in pure Python: no native tick loop to continue
     rig.run()
     assert rig.followed_runs == 0 and rig.kernel_spikes == 0
+
+
+def test_the_run_counting_bench_counts_every_run_and_why_it_ended():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "bench" / "bench_robot_runs.py"
+    spec = importlib.util.spec_from_file_location("bench_robot_runs", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    row = bench.counted_run("e4_arena", 6.0)
+    assert sum(row["run_ends"].values()) == row["robot_runs"] <= 6 < row["tofs"]
+    assert row["run_ends"]["scenario end"] == 1 and "host diverges" not in row["run_ends"]
+    assert row["moves"] == row["robot_runs"] + row["python_quanta"] and row["kernel_quanta"] > 100
