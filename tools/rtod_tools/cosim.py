@@ -673,6 +673,8 @@ class LockstepRig:
         if any(j.next_spike_ms() != max(j.last_ms + j.isi_ticks, T) for j in injectors) or \
                 any(st[0] != T for st in neurons[2]):
             return None   # not where a run from T starts them (Injector.next_spike_ms)
+        if any(a <= (T - 1) * NS_PER_MS for a, _, _ in self.transport.inbox()):
+            return None   # one left waiting by an earlier tick (its poll's limit): taken late, not at its tick
         return (*neurons, [(j.last_ms, j.isi_ticks) for j in injectors])
 
     def _follow_host(self, up):
@@ -720,6 +722,7 @@ class LockstepRig:
         """Run to `duration_s` of virtual time (default: the scenario's); never past it."""
         end = int(round((duration_s if duration_s is not None else self.scn.duration_s) * 1e9))
         w0 = time.perf_counter()
+        self._followable_at = (-1, None)   # a caller may have hooked or re-pointed the host since
         if self.fast_forward:
             self.robot.set_peek(end)
         next_report = 0.0
