@@ -116,40 +116,39 @@ std::vector<FloatNeuron> float_neurons(const py::list& states, const py::list& r
   return ns;
 }
 
-py::tuple fixed_run(py::tuple consts, py::list states, py::list rings, int64_t n, bool record, py::list schedules,
-                    bool raw) {
-  const FixedConsts c = fixed_consts(consts);
+py::object vq_of(const FixedNeuron& u) { return u.has_vq ? py::object(py::int_(u.Vq)) : py::object(py::none()); }
+py::object vq_of(const FloatNeuron&) { return py::none(); }
+
+// one run of a bank of neurons for Python: its states and rings in and out,
+// the tick of the first spike, the spikes, the recordings
+template <typename Rec, typename Consts, typename Neuron>
+py::tuple bank_run(Consts (*consts_of)(const py::tuple&),
+                   std::vector<Neuron> (*neurons_of)(const py::list&, const py::list&), py::tuple consts,
+                   py::list states, py::list rings, int64_t n, bool record, py::list schedules, bool raw) {
+  const Consts c = consts_of(consts);
   int64_t t = common_t(states);
   auto sch = schedules_of(schedules, states.size(), n);
-  std::vector<FixedNeuron> ns = fixed_neurons(states, rings);
-  std::vector<int64_t> vs, gs;
+  std::vector<Neuron> ns = neurons_of(states, rings);
+  std::vector<Rec> vs, gs;
   std::vector<int64_t> fired;
   const int64_t hit = run_ticks(c, ns, sch, t, n, record, vs, gs, fired);
   py::list out;
   for (size_t j = 0; j < ns.size(); j++) {
-    const FixedNeuron& u = ns[j];
+    const Neuron& u = ns[j];
     put_ring(rings[j], u.rg);
-    out.append(py::make_tuple(t, u.V, u.I, u.rt, u.has_vq ? py::object(py::int_(u.Vq)) : py::object(py::none())));
+    out.append(py::make_tuple(t, u.V, u.I, u.rt, vq_of(u)));
   }
   return py::make_tuple(out, hit, fired, recorded(vs, raw), recorded(gs, raw));
 }
 
+py::tuple fixed_run(py::tuple consts, py::list states, py::list rings, int64_t n, bool record, py::list schedules,
+                    bool raw) {
+  return bank_run<int64_t>(fixed_consts, fixed_neurons, consts, states, rings, n, record, schedules, raw);
+}
+
 py::tuple float_run(py::tuple consts, py::list states, py::list rings, int64_t n, bool record, py::list schedules,
                     bool raw) {
-  const FloatConsts c = float_consts(consts);
-  int64_t t = common_t(states);
-  auto sch = schedules_of(schedules, states.size(), n);
-  std::vector<FloatNeuron> ns = float_neurons(states, rings);
-  std::vector<double> vs, gs;
-  std::vector<int64_t> fired;
-  const int64_t hit = run_ticks(c, ns, sch, t, n, record, vs, gs, fired);
-  py::list out;
-  for (size_t j = 0; j < ns.size(); j++) {
-    const FloatNeuron& u = ns[j];
-    put_ring(rings[j], u.rg);
-    out.append(py::make_tuple(t, u.V, u.I, u.rt, py::none()));
-  }
-  return py::make_tuple(out, hit, fired, recorded(vs, raw), recorded(gs, raw));
+  return bank_run<double>(float_consts, float_neurons, consts, states, rings, n, record, schedules, raw);
 }
 
 }  // namespace

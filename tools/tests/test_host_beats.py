@@ -117,19 +117,21 @@ def test_host_beats_sends_only_what_was_sent_before_the_instant():
 
 
 def open_link(key):
+    """A RobotLink on a MemoryTransport, its session opened by a BridgePeer:
+    (transport, link, peer)."""
     tr = MemoryTransport()
     link = RobotLink(tr, ROBOT_ADDR, key=key, session_nonce=iter(range(1, 1000)).__next__)
     peer = BridgePeer(key=key)
     link.service(0)
     peer.serve(tr, link)
     assert link.session_open
-    return tr, link
+    return tr, link, peer
 
 
 @pytest.mark.parametrize("key", [None, b"k" * 16])
 def test_the_sends_known_ahead_are_the_bytes_the_link_sends(key):
-    tr_a, a = open_link(key)
-    tr_b, b = open_link(key)
+    tr_a, a, _ = open_link(key)
+    tr_b, b, _ = open_link(key)
     tr_a.take_sent()
     tr_b.take_sent()
     a.tof_ack = b.tof_ack = 77
@@ -273,12 +275,7 @@ def followed_host(mode: str = "fixed", key=None):
     from rtod_host.runtime import HostStack
     from rtod_host.snn.reference import ReferenceBackend
 
-    tr = MemoryTransport()
-    link = RobotLink(tr, ROBOT_ADDR, key=key, session_nonce=iter(range(1, 1000)).__next__)
-    peer = BridgePeer(key=key)
-    link.service(0)
-    peer.serve(tr, link)
-    assert link.session_open
+    tr, link, peer = open_link(key)
     be = ReferenceBackend(mode=mode)
     be.set_accelerator(K.fixed_neuron_run if mode == "fixed" else K.float_neuron_run)
     host = HostStack(link, be)
