@@ -48,18 +48,30 @@ lint: setup
 # the emu stage's pytest workers (the CI machine has 2 cores; 3 measured no
 # faster on a fresh clone: docs/ci.md "The suite's time")
 TEST_WORKERS ?= 2
-# The emu-rt stage is bound by real time (~70 s of wall for ~20 s of CPU): it
-# runs beside the emu stage (its rigs on free loopback ports, their lateness
-# measured by the tests themselves), its output printed when both are done
-# and kept in out/ci/emu-rt.log; either failing fails make test.
+# Two stages are bound by real time and run beside the emu stage (their
+# output printed when all three are done, kept in out/ci/<stage>.log; any
+# failing fails make test): emu-rt, hil_tests on the emulated robot in real
+# time over loopback (~80 s of wall for ~20 s of CPU), and realtime, the
+# tests marked `realtime` (processes paced to the wall clock: rtod emu
+# sessions, the live viewer, the bench path; ~3 min of wall for ~40 s of
+# CPU), which the emu stage leaves out so that its two workers never wait
+# on the wall clock. Their rigs use free loopback ports and the tests measure
+# their own lateness (EmuRtRig.lateness_ms). Each prints how long before
+# the emu stage it ended.
+beside = ( $(PY) -m pytest $(2) $(call ci_args,$(1)) >$(CI_OUT)/$(1).log 2>&1; \
+	  echo $$? $$(date +%s) >$(CI_OUT)/$(1).end ) &
+after = read rc end <$(CI_OUT)/$(1).end; d=$$((emu_end - end)); \
+	if [ $$d -ge 0 ]; then when="$$d s before"; else when="$$((-d)) s after"; fi; \
+	echo "---- the $(1) stage (beside the emu stage, ended $$when it; exit $$rc): $(CI_OUT)/$(1).log"; \
+	cat $(CI_OUT)/$(1).log; [ $$rc = 0 ] || bad=1
 test: setup lint
 	@rm -rf $(CI_OUT); mkdir -p $(CI_OUT)
 	@if [ -x $(SPINNAKER_PY) ]; then export RTOD_SPYNNAKER_PYTHON=$(SPINNAKER_PY); fi; \
-	$(PY) -m pytest hil_tests --rig-target emu-rt -m "not realtime" -rs $(call ci_args,emu-rt) \
-	  >$(CI_OUT)/emu-rt.log 2>&1 & rt=$$!; \
-	$(PY) -m pytest -n $(TEST_WORKERS) --dist worksteal --durations=25 $(call ci_args,emu); emu=$$?; \
-	wait $$rt; rtrc=$$?; echo "---- the emu-rt stage (beside the emu stage; exit $$rtrc): $(CI_OUT)/emu-rt.log"; \
-	cat $(CI_OUT)/emu-rt.log; [ $$emu = 0 ] && [ $$rtrc = 0 ]
+	$(call beside,emu-rt,hil_tests --rig-target emu-rt -m "not realtime" -rs) \
+	$(call beside,realtime,-m realtime -rs --durations=10) \
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist worksteal --durations=25 -m "not realtime" $(call ci_args,emu); emu=$$?; \
+	emu_end=$$(date +%s); wait; bad=0; $(call after,emu-rt); $(call after,realtime); \
+	[ $$emu = 0 ] && [ $$bad = 0 ]
 	$(PY) -m pytest hil_tests -n 2 --durations=10 --rig-no-fast-forward -m "not realtime" $(call ci_args,no-ff)
 	$(PY) -m pytest hil_tests --romeo-core both -m "not realtime" -k "$(SIMAVR_SUBSET)" $(call ci_args,both)
 

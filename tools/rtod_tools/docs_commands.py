@@ -66,6 +66,13 @@ class Block:
             lines.append(_reduced(raw, self.reduce))
         return "\n".join(lines) + "\n"
 
+    @property
+    def paced(self) -> bool:
+        """The block starts the real-time emulator (`rtod emu ... &`): it runs
+        for its wall-clock seconds whatever the machine, so the suite runs it
+        among its real-time tests (the `realtime` marker, docs/ci.md)."""
+        return any(re.match(r"\s*rtod emu\b(?!-).*&\s*(#.*)?$", line) for line in self.script().splitlines())
+
 
 def _reduced(line: str, reduce: list[tuple[str, str]]) -> str:
     stripped = line.lstrip()

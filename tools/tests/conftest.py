@@ -12,6 +12,7 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
     t = dc.tally(dc.discover())
     failed = sum(1 for r in reports if r.failed)
     terminalreporter.write_line(
-        f"docs commands: {len(reports)} blocks ran ({failed} failed); not run: {t['hardware']} need hardware, "
+        f"docs commands: {len(reports)} of {t['run']} blocks ran in this session ({failed} failed; make test runs the "
+        f"real-time ones in its realtime stage); not run: {t['hardware']} need hardware, "
         f"{t['skip']} skipped with a reason, {t['synopsis']} usage synopses (python -m rtod_tools.docs_commands "
         f"lists them)")

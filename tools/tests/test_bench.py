@@ -190,6 +190,7 @@ def test_strategy_off_needs_a_power_method_and_shell_power_runs_its_commands(tmp
 
 
 # ------------------------------------------------ against one long-running rtod emu
+@pytest.mark.realtime
 def test_two_bench_sessions_against_one_emulator_both_pass_and_so_does_the_bench_file(tmp_path):
     """The acceptance run of issue 21: `pytest hil_tests/test_loop_synthetic.py
     --rig-target bench ...` twice against one `rtod emu --scenario
@@ -229,6 +230,7 @@ def test_{i}(make_rig):
 ''' for i in range(5))
 
 
+@pytest.mark.realtime
 def test_an_identity_mismatch_stops_the_session_once_or_is_flashed(tmp_path):
     """`rtod emu` runs the production Romeo; five tests want the test build.
     Without --rig-flash-if-mismatch: one error naming the flash command, no

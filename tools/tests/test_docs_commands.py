@@ -30,7 +30,9 @@ def test_every_command_block_is_run_or_says_why_not():
     assert any("make demo" in b.text and b.kind == "run" for b in readme)
 
 
-@pytest.mark.parametrize("block", RUN, ids=[b.id for b in RUN])
+# a block paced by the wall clock runs in make test's realtime stage (docs/ci.md)
+@pytest.mark.parametrize("block", [pytest.param(b, marks=pytest.mark.realtime) if b.paced else b for b in RUN],
+                         ids=[b.id for b in RUN])
 def test_command_block_runs(block, scratch):
     o = dc.run_block(block, scratch)
     assert o.ok, (f"{block.id}: exit {o.rc} (documented: {block.rc})\n--- script\n{block.script()}"

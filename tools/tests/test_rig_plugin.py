@@ -50,7 +50,8 @@ def outside(tmp_path):
     return d
 
 
-@pytest.mark.parametrize("target,expect", [("emu", "2 passed"), ("emu-rt", "1 passed, 1 skipped")])
+@pytest.mark.parametrize("target,expect", [("emu", "2 passed"),
+                                           pytest.param("emu-rt", "1 passed, 1 skipped", marks=pytest.mark.realtime)])
 def test_a_scenario_test_outside_the_repo_passes(outside, target, expect):
     r = pytest_run(["-q", "-rs", "--rig-target", target, str(outside)], cwd=outside)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
@@ -72,6 +73,7 @@ def test_bad_options_are_one_clear_usage_error(outside, args, msg):
     assert "Traceback" not in r.stderr
 
 
+@pytest.mark.realtime
 def test_bench_with_nothing_listening_fails_once_with_one_message():
     """`pytest hil_tests --rig-target bench --rig-robot 127.0.0.9:8888` and
     no robot: the preflight fails once for the session, no test times out."""
@@ -95,6 +97,7 @@ def test_bench_refuses_overrides_it_cannot_honour(outside):
     assert "the bench cannot honour overrides of links" in r.stdout
 
 
+@pytest.mark.realtime
 def test_emu_rt_logs_identity_and_junit_properties(tmp_path):
     """The bench code path (BenchRig: pyserial console, CMD_HELLO identity
     check against the tree, per-test logs) against `rtod emu`."""
