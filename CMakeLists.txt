@@ -405,10 +405,14 @@ endif()
 # Sanitizer build (`make test-asan`): rtod_link.native configures build/asan
 # with RTOD_SANITIZE=ON when the rig runs with RTOD_SANITIZE=1. Every native
 # module (both cores, the kernel) with AddressSanitizer and UBSan; a report
-# aborts (no recovery), so a run with reports cannot pass.
+# aborts (no recovery), so a run with reports cannot pass. -O1 (after the
+# Release flags, so it wins) and -g1 (line tables: a report's stack names
+# function, file and line): the compile of the instrumented sources at -O2
+# with full debug info took 2.5x the CPU (emu/kernel/neuron.cpp 47.7 s vs
+# 19.0 s; docs/ci.md), and -O1 is the level ASan's authors recommend.
 option(RTOD_SANITIZE "AddressSanitizer + UBSan in every native module (build/asan)" OFF)
 if(RTOD_SANITIZE)
-  set(_rtod_san -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g)
+  set(_rtod_san -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -O1 -g1)
   get_property(_rtod_san_targets DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}" PROPERTY BUILDSYSTEM_TARGETS)
   foreach(t IN LISTS _rtod_san_targets)
     get_target_property(_type ${t} TYPE)

@@ -32,23 +32,46 @@ declare -A SRC=(
   [bridge]="$FW/huzzah32/bridge.cpp"
   [romeo_rx]="$FW/romeo_ble/drive.cpp"
 )
-status=0
-for h in frame_decoder datagram bridge romeo_rx; do
-  exe="$OUT/fuzz_$h"
+HARNESSES=(frame_decoder datagram bridge romeo_rx)
+# the harnesses run FUZZ_JOBS at a time (default: one per core; each is one
+# single-threaded process for FUZZ_SECONDS, so on 2 cores the four take
+# 2 x FUZZ_SECONDS instead of 4 x), each on its own corpus; their lines print
+# in the order above
+FUZZ_JOBS="${FUZZ_JOBS:-$(nproc 2>/dev/null || echo 1)}"
+for h in "${HARNESSES[@]}"; do
   # shellcheck disable=SC2086
-  "$CXX_FUZZ" "${FLAGS[@]}" "$FW/tests/fuzz/fuzz_$h.cpp" "${LINK[@]}" ${SRC[$h]} -o "$exe"
+  "$CXX_FUZZ" "${FLAGS[@]}" "$FW/tests/fuzz/fuzz_$h.cpp" "${LINK[@]}" ${SRC[$h]} -o "$OUT/fuzz_$h" &
+done
+for h in "${HARNESSES[@]}"; do wait -n || { echo "make fuzz: a harness did not build" >&2; exit 2; }; done
+fuzz_one() {   # one harness for FUZZ_SECONDS; its verdict line into $OUT/fuzz_$1.result
+  local h=$1 exe="$OUT/fuzz_$1" log="$OUT/fuzz_$1.log"
   mkdir -p "$OUT/corpus/$h"
-  log="$OUT/fuzz_$h.log"
   if ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
       "$exe" -max_total_time="$FUZZ_SECONDS" -artifact_prefix="$OUT/$h-" -print_final_stats=1 \
       "$OUT/corpus/$h" >"$log" 2>&1; then
     execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
     cov=$(grep -o 'cov: [0-9]*' "$log" | tail -1 || true)
-    echo "fuzz_$h: ok, ${execs:-?} execs in ${FUZZ_SECONDS} s (${cov:-cov ?})"
+    echo "fuzz_$h: ok, ${execs:-?} execs in ${FUZZ_SECONDS} s (${cov:-cov ?})" >"$OUT/fuzz_$h.result"
   else
-    echo "fuzz_$h: FAILED (see $log)" >&2
-    tail -30 "$log" >&2
+    echo "FAILED" >"$OUT/fuzz_$h.result"
+  fi
+}
+running=0
+for h in "${HARNESSES[@]}"; do
+  if [ "$running" -ge "$FUZZ_JOBS" ]; then wait -n || true; running=$((running - 1)); fi
+  rm -f "$OUT/fuzz_$h.result"
+  fuzz_one "$h" &
+  running=$((running + 1))
+done
+wait
+status=0
+for h in "${HARNESSES[@]}"; do
+  if [ "$(cat "$OUT/fuzz_$h.result" 2>/dev/null)" = FAILED ] || [ ! -s "$OUT/fuzz_$h.result" ]; then
+    echo "fuzz_$h: FAILED (see $OUT/fuzz_$h.log)" >&2
+    tail -30 "$OUT/fuzz_$h.log" >&2
     status=1
+  else
+    cat "$OUT/fuzz_$h.result"
   fi
 done
 exit $status

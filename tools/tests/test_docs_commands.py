@@ -54,3 +54,13 @@ def test_a_failing_block_is_reported_with_its_exit_code(tmp_path):
     b = dc.Block("x.md", 1, "rtod demo --scenario no_such_scenario\n")
     o = dc.run_block(b, tmp_path)
     assert not o.ok and o.rc == 2 and "no_such_scenario" in o.output
+
+
+def test_a_block_that_starts_the_real_time_emulator_is_paced():
+    """Such a block runs for its wall-clock seconds: make test runs it in its
+    realtime stage (the `realtime` marker), not on the emu stage's workers."""
+    assert dc.Block("x.md", 1, "rtod emu --scenario e1_threshold &   # robot\nrtod host --duration 10\n").paced
+    assert dc.Block("x.md", 1, "rtod emu &\npython examples/two_neuron.py --duration 10\n").paced
+    assert not dc.Block("x.md", 1, "rtod demo --scenario e1_threshold\n").paced
+    assert not dc.Block("x.md", 1, "rtod emu --help\n").paced          # not left running
+    assert {b.id for b in RUN if b.paced} >= {"examples/two_neuron.py:10"}
