@@ -34,8 +34,17 @@ if(RTOD_CCACHE_PROGRAM AND NOT "$ENV{RTOD_CCACHE}" STREQUAL "0")
   if(NOT RTOD_COVERAGE AND NOT RTOD_SANITIZE)
     list(APPEND _rtod_ccache_env CCACHE_BASEDIR=${CMAKE_CURRENT_SOURCE_DIR} CCACHE_ABSSTDERR=1)
   endif()
+  # ccache hashes the compiler's name as well as its binary, and the same
+  # g++ goes by several: setup's build (scikit-build-core) configures with
+  # sysconfig's CC/CXX (gcc, g++), rtod_link.native's folders (a test's copy
+  # of the tree, a fresh build/native) with CMake's default (cc, c++),
+  # symlinks to the same gcc-12. Named apart, no object of one was a hit in
+  # the other (a fresh clone's MAX_HITS copy compiled the ROMEO core again:
+  # 37 s of CPU); CCACHE_COMPILER names the binary itself in both.
   foreach(_lang C CXX)
-    set(CMAKE_${_lang}_COMPILER_LAUNCHER "${CMAKE_COMMAND}" -E env ${_rtod_ccache_env} "${RTOD_CCACHE_PROGRAM}")
+    get_filename_component(_rtod_real_compiler "${CMAKE_${_lang}_COMPILER}" REALPATH)
+    set(CMAKE_${_lang}_COMPILER_LAUNCHER "${CMAKE_COMMAND}" -E env ${_rtod_ccache_env}
+        CCACHE_COMPILER=${_rtod_real_compiler} "${RTOD_CCACHE_PROGRAM}")
   endforeach()
   message(STATUS "rtod: compiler cache ${RTOD_CCACHE_PROGRAM} in ${_rtod_ccache_dir}")
 endif()
