@@ -101,9 +101,29 @@ def _sigterm_as_interrupt() -> list:
         return got
 
     def on_term(signum, _frame):
-        got.append(signum)
+        if signum not in got:
+            got.append(signum)
         raise KeyboardInterrupt
     signal.signal(signal.SIGTERM, on_term)
+
+    def unraisable(u, default=sys.unraisablehook):
+        # the interrupt came while Python ran a __del__ (a ZipFile's, in a
+        # garbage collection): raised there, Python prints it and carries
+        # on, so the command would run to its end with a traceback on
+        # stderr. Deliver it again a moment later, from a thread: raised from
+        # here it would land in this hook (and a threading.Thread's start
+        # waits, so there too); a second landing in a __del__ comes back here.
+        if isinstance(u.exc_value, KeyboardInterrupt):
+            import _thread
+            import time
+
+            def again(signum=signal.SIGTERM if got else signal.SIGINT):
+                time.sleep(0.005)
+                _thread.interrupt_main(signum)
+            _thread.start_new_thread(again, ())
+            return
+        default(u)
+    sys.unraisablehook = unraisable
     return got
 
 

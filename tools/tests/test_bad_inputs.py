@@ -125,6 +125,32 @@ def test_an_interrupted_command_leaves_no_temporary_file(tmp_path, cmd, sig, del
     assert cmd[0] != "demo" or rcs[0] in (130, 143), rcs
 
 
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_an_interrupt_that_lands_in_a_destructor_still_ends_the_command(sig):
+    """A signal whose KeyboardInterrupt is raised inside a __del__ (a
+    ZipFile's in a garbage collection, as a demo's writer met it): Python
+    cannot raise it there, so the rig's handler raises it again outside;
+    no traceback, and the command ends."""
+    script = (
+        "import os, signal\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+        "from rtod_tools.cli import _sigterm_as_interrupt\n"
+        "got = _sigterm_as_interrupt()\n"
+        "class Closing:\n"
+        "    def __del__(self):\n"
+        f"        os.kill(os.getpid(), {int(sig)})\n"
+        "        for _ in range(10000): pass\n"
+        "try:\n"
+        "    Closing()\n"
+        "    for _ in range(10 ** 8): pass\n"
+        "    print('ran to its end')\n"
+        "except KeyboardInterrupt:\n"
+        "    print('interrupted', got)\n")
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert r.stdout.split() == ["interrupted", f"[{int(sig)}]" if sig == signal.SIGTERM else "[]"], r
+    assert "Traceback" not in r.stderr and "Exception ignored" not in r.stderr, r.stderr
+
+
 def _interrupt_once(d: Path, cmd: list, sig: int, delay: float, k: int) -> int:
     """One run of `cmd` in d, sent `sig` 0.35 k s after it made its output
     folder; checks what it left and returns its exit code."""
