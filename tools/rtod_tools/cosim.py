@@ -191,6 +191,24 @@ class LockstepTransport:
         self._inbox.clear()
 
 
+def _collect_after_move() -> None:
+    """The young generations' collection that the move's allocations were
+    due (the collector's own rule: generation 0 past its threshold, and
+    generation 1 with it after that many of generation 0's), at the end of a
+    scheduler move run with the collector off (LockstepRig.run). A move
+    allocates its datagrams, receipts and trace records by the thousand, most
+    of them kept (the trace, the timelines): a pass every 700 allocations
+    traverses them again and again, and now and then a full pass over the
+    heap (earlier rigs' objects too) lands inside the run (wifi_stall: 13 ms
+    in a 14 ms run). One pass a move instead, so what a move leaves for the
+    collector waits for one move at most; the full passes, with their
+    own condition on the heap's size, are left to the collector outside."""
+    c0, c1, _ = gc.get_count()
+    t0, t1, _ = gc.get_threshold()
+    if t0 and c0 > t0:
+        gc.collect(1 if c1 > t1 else 0)
+
+
 @contextlib.contextmanager
 def _collector_paused():
     """Python's cyclic collector off for a block that allocates many objects
@@ -726,13 +744,24 @@ class LockstepRig:
         if self.fast_forward:
             self.robot.set_peek(end)
         next_report = 0.0
-        while self.t_ns < end:
-            self._advance(end)
-            if progress is not None:
-                now = time.perf_counter()
-                if now >= next_report:
-                    progress(self.t_ns / 1e9, end / 1e9)
-                    next_report = now + 0.1
+        # Python's cyclic collector waits for the end of each move (_collect_after_move)
+        collecting = gc.isenabled()
+        try:
+            while self.t_ns < end:
+                if collecting:
+                    gc.disable()
+                self._advance(end)
+                if collecting:
+                    gc.enable()
+                    _collect_after_move()
+                if progress is not None:
+                    now = time.perf_counter()
+                    if now >= next_report:
+                        progress(self.t_ns / 1e9, end / 1e9)
+                        next_report = now + 0.1
+        finally:
+            if collecting:
+                gc.enable()
         if progress is not None:
             progress(self.t_ns / 1e9, end / 1e9)
         self.wall_s += time.perf_counter() - w0
