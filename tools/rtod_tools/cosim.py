@@ -148,6 +148,14 @@ class LockstepTransport:
             self.late += 1
         self._inbox.append((t_ns, payload, src))
 
+    def deliver_all(self, arrivals: list[tuple[int, bytes, tuple]]) -> None:
+        """deliver() of each of [(t_ns, payload, src)], in their order."""
+        if arrivals:
+            now = self.now_ns
+            if arrivals[0][0] < now:
+                self.late += sum(1 for t, _, _ in arrivals if t < now)
+            self._inbox.extend(arrivals)
+
     def send(self, data: bytes, addr) -> None:
         if self._sent_ahead:
             # the kernel's robot run sent this one already (HostBeats): the
@@ -602,15 +610,17 @@ class LockstepRig:
             self.kernel_sends += beats.sent
             self.kernel_spikes += beats.spikes_sent
             self.net.sent_by_kernel(HOST_ADDR, ROBOT_ADDR, beats)
+        t1 = self.robot.t_ns
         if up is not None and up.sent:
-            # the first up.sent of the robot's datagrams are in the network
-            # (in flight to the host: _deliver below hands it those arrived)
+            # the first up.sent of the robot's datagrams are in the network:
+            # those arrived by the robot's stop straight to the host's
+            # transport where _deliver below would hand them over in the same
+            # order, the rest in flight to the host
             self.kernel_carried += up.sent
-            self.net.sent_by_kernel(ROBOT_ADDR, HOST_ADDR, up)
+            self.transport.deliver_all(self.net.sent_by_kernel(ROBOT_ADDR, HOST_ADDR, up, arrived_by=t1 - 1))
             sent = sent[up.sent:]
         if used and self.on_robot_datagrams is not None:
             self.on_robot_datagrams(to_robot[:used])   # as _deliver reports its own
-        t1 = self.robot.t_ns
         # the sinks hear the last quantum's bytes at its start, as when stepped one by one
         self.t_ns = max(t0, t1 - self.quantum_ns)
         self.robot.flush_sinks()

@@ -79,6 +79,10 @@ def _check_endpoint(name: str, ep) -> Endpoint:
     return (ip, port)
 
 
+def _arrival(entry: tuple) -> int:
+    return entry[0]
+
+
 class UdpNetwork:
     def __init__(self, latency_ns: int = 2_000_000, jitter_ns: int = 1_000_000,
                  loss: float = 0.0, duplicate: float = 0.0, reorder: float = 0.0,
@@ -288,11 +292,16 @@ class UdpNetwork:
         """The loss probability of the datagrams towards `dst` (loss_to, or loss)."""
         return self.loss_to.get(tuple(dst), self.loss)
 
-    def sent_by_kernel(self, src: Endpoint, dst: Endpoint, beats) -> None:
+    def sent_by_kernel(self, src: Endpoint, dst: Endpoint, beats, arrived_by: int | None = None) -> list:
         """The datagrams a kernel run sent from `src` to `dst` (HostBeats,
         drawing from the attached stream): counted as send() counts them,
         the robot's deliveries counted delivered, the rest in flight with
-        their arrival and push order."""
+        their arrival and push order. With `arrived_by` (ns), those arriving
+        at or before it are returned instead, delivered (counted so), as
+        [(arrival, payload, src)] in arrival order, ties in push order:
+        what deliver_until(arrived_by) would hand out, without their trip
+        through the queue, where nothing else in flight arrives by then
+        (else [] and all of them in flight)."""
         src, dst = tuple(src), tuple(dst)
         c = self.counters(src, dst)
         lost, cut_lost, corrupted, reordered, duplicated, stall_lost, stalled = beats.counts()
@@ -307,9 +316,19 @@ class UdpNetwork:
         c.reordered += reordered
         c.duplicated += duplicated
         c.delivered += beats.delivered
-        for arrival, order, sent_ns, copy, payload in beats.in_flight():
-            heapq.heappush(self._queue, (arrival, order, Delivery(arrival, src, dst, payload, sent_ns, copy)))
+        flight = beats.in_flight()
         self._order = beats.order
+        arrived = []
+        if arrived_by is not None and flight and not (self._queue and self._queue[0][0] <= arrived_by):
+            flight.sort()   # (arrival, push order) first: unique, the payloads never compared
+            n = bisect.bisect_right(flight, arrived_by, key=_arrival)
+            arrived = [(e[0], e[4], src) for e in flight[:n]]
+            c.delivered += n
+            flight = flight[n:]
+        q = self._queue
+        for arrival, order, sent_ns, copy, payload in flight:
+            heapq.heappush(q, (arrival, order, Delivery(arrival, src, dst, payload, sent_ns, copy)))
+        return arrived
 
     def next_arrival_ns(self) -> int | None:
         return self._queue[0][0] if self._queue else None
