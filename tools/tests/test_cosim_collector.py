@@ -105,3 +105,25 @@ def test_trace_as_with_the_collector_on_throughout(monkeypatch):
     assert trace_reference.trace_hash(scn, seed) == ref
     monkeypatch.setattr("rtod_tools.cosim.gc.disable", lambda: None)
     assert trace_reference.trace_hash(scn, seed) == ref
+
+
+def test_a_run_in_pieces_has_the_decision_records_of_one_run():
+    """LockstepRig filters the trace's DECISION records by their kind (the
+    int _DECISION) before each derivation: a run in pieces re-derives them
+    over the whole trace and holds each once, as one run does."""
+    from rtod_link.trace import Kind
+    from rtod_tools.cosim import _DECISION
+
+    assert _DECISION == Kind.DECISION and type(_DECISION) is int
+    def e4():
+        return LockstepRig(Scenario.load("e4_arena").with_overrides(duration_s=3.0), trace=True, fast_forward=True)
+
+    one = e4()
+    one.run()
+    pieces = e4()
+    for d in (1.0, 2.0, 3.0):
+        pieces.run(d)
+    dec = [r for r in one.trace.records if r[1] == Kind.DECISION]
+    assert len(dec) >= 3   # E4's first 3 s hold marginal decisions (from 0.31 s on)
+    assert [r for r in pieces.trace.records if r[1] == Kind.DECISION] == dec
+    assert pieces.decisions() == one.decisions()
