@@ -148,6 +148,14 @@ class LockstepTransport:
             self.late += 1
         self._inbox.append((t_ns, payload, src))
 
+    def deliver_all(self, arrivals: list[tuple[int, bytes, tuple]]) -> None:
+        """deliver() of each of [(t_ns, payload, src)], in their order."""
+        if arrivals:
+            now = self.now_ns
+            if arrivals[0][0] < now:
+                self.late += sum(1 for t, _, _ in arrivals if t < now)
+            self._inbox.extend(arrivals)
+
     def send(self, data: bytes, addr) -> None:
         if self._sent_ahead:
             # the kernel's robot run sent this one already (HostBeats): the
@@ -189,6 +197,30 @@ class LockstepTransport:
 
     def close(self) -> None:
         self._inbox.clear()
+
+
+# Kind.DECISION as a plain int: the run's trace records are filtered by it
+# (thousands a run), and the enum member, looked up and compared per record,
+# costs 4x the int (e2_ramp's 9 224 records: 1.96 ms vs 0.48 ms a pass)
+_DECISION = int(Kind.DECISION)
+
+
+def _collect_after_move() -> None:
+    """The young generations' collection that the move's allocations were
+    due (the collector's own rule: generation 0 past its threshold, and
+    generation 1 with it after that many of generation 0's), at the end of a
+    scheduler move run with the collector off (LockstepRig.run). A move
+    allocates its datagrams, receipts and trace records by the thousand, most
+    of them kept (the trace, the timelines): a pass every 700 allocations
+    traverses them again and again, and now and then a full pass over the
+    heap (earlier rigs' objects too) lands inside the run (wifi_stall: 13 ms
+    in a 14 ms run). One pass a move instead, so what a move leaves for the
+    collector waits for one move at most; the full passes, with their
+    own condition on the heap's size, are left to the collector outside."""
+    c0, c1, _ = gc.get_count()
+    t0, t1, _ = gc.get_threshold()
+    if t0 and c0 > t0:
+        gc.collect(1 if c1 > t1 else 0)
 
 
 @contextlib.contextmanager
@@ -584,15 +616,17 @@ class LockstepRig:
             self.kernel_sends += beats.sent
             self.kernel_spikes += beats.spikes_sent
             self.net.sent_by_kernel(HOST_ADDR, ROBOT_ADDR, beats)
+        t1 = self.robot.t_ns
         if up is not None and up.sent:
-            # the first up.sent of the robot's datagrams are in the network
-            # (in flight to the host: _deliver below hands it those arrived)
+            # the first up.sent of the robot's datagrams are in the network:
+            # those arrived by the robot's stop straight to the host's
+            # transport where _deliver below would hand them over in the same
+            # order, the rest in flight to the host
             self.kernel_carried += up.sent
-            self.net.sent_by_kernel(ROBOT_ADDR, HOST_ADDR, up)
+            self.transport.deliver_all(self.net.sent_by_kernel(ROBOT_ADDR, HOST_ADDR, up, arrived_by=t1 - 1))
             sent = sent[up.sent:]
         if used and self.on_robot_datagrams is not None:
             self.on_robot_datagrams(to_robot[:used])   # as _deliver reports its own
-        t1 = self.robot.t_ns
         # the sinks hear the last quantum's bytes at its start, as when stepped one by one
         self.t_ns = max(t0, t1 - self.quantum_ns)
         self.robot.flush_sinks()
@@ -726,13 +760,24 @@ class LockstepRig:
         if self.fast_forward:
             self.robot.set_peek(end)
         next_report = 0.0
-        while self.t_ns < end:
-            self._advance(end)
-            if progress is not None:
-                now = time.perf_counter()
-                if now >= next_report:
-                    progress(self.t_ns / 1e9, end / 1e9)
-                    next_report = now + 0.1
+        # Python's cyclic collector waits for the end of each move (_collect_after_move)
+        collecting = gc.isenabled()
+        try:
+            while self.t_ns < end:
+                if collecting:
+                    gc.disable()
+                self._advance(end)
+                if collecting:
+                    gc.enable()
+                    _collect_after_move()
+                if progress is not None:
+                    now = time.perf_counter()
+                    if now >= next_report:
+                        progress(self.t_ns / 1e9, end / 1e9)
+                        next_report = now + 0.1
+        finally:
+            if collecting:
+                gc.enable()
         if progress is not None:
             progress(self.t_ns / 1e9, end / 1e9)
         self.wall_s += time.perf_counter() - w0
@@ -756,7 +801,7 @@ class LockstepRig:
         if self._decided is not None and self._decided[0] == key:
             return list(self._decided[1])
         with _collector_paused():
-            recs = [r for r in self.trace.records if r[1] != Kind.DECISION]
+            recs = [r for r in self.trace.records if r[1] != _DECISION]
             ds = dec.from_trace(recs, self._romeo_obs, int(self.scn.sensor["echo_delay_us"] * 1000))
         self._decided = (key, ds)
         return list(ds)
@@ -771,7 +816,7 @@ class LockstepRig:
             return
         ds = self.decisions()
         with _collector_paused():
-            self.trace.records = [r for r in self.trace.records if r[1] != Kind.DECISION]
+            self.trace.records = [r for r in self.trace.records if r[1] != _DECISION]
             for d in ds:
                 if d.margin_us <= dec.TRACE_MARGIN_US:
                     self.trace.add(d.t_ns, Kind.DECISION, d.trace_data())
