@@ -8,6 +8,7 @@ bootloader; 1536 B of the 2 KiB SRAM leaves 512 B for the stack).
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import subprocess
 import sys
@@ -35,8 +36,13 @@ def main(argv: list[str] | None = None) -> int:
     text, data, bss = s.get(".text", 0), s.get(".data", 0), s.get(".bss", 0)
     flash, ram = text + data, data + bss
     name = args.name or args.elf
-    print(f"{name}: flash {flash}/{args.flash_max} B ({100 * flash // args.flash_max}%), "
-          f"RAM {ram}/{args.ram_max} B ({100 * ram // args.ram_max}%)")
+    # one write(2) of the whole line: a parallel make runs one check per
+    # image on the same pipe, and print's text and newline as two writes (an
+    # unbuffered stdout) interleaved two images' lines
+    line = (f"{name}: flash {flash}/{args.flash_max} B ({100 * flash // args.flash_max}%), "
+            f"RAM {ram}/{args.ram_max} B ({100 * ram // args.ram_max}%)\n")
+    sys.stdout.flush()
+    os.write(sys.stdout.fileno(), line.encode())
     ok = True
     if flash > args.flash_max:
         print(f"{name}: FAIL flash {flash} B exceeds {args.flash_max} B", file=sys.stderr)
