@@ -79,6 +79,11 @@ if [ "$rc" != 0 ]; then
 fi
 # the editable finder module must not make pytest warn in every suite (rtod_tools/dev_install.py)
 $PY -m rtod_tools.dev_install
+# .pyc for the rig's sources and the suite's (pytest-rewritten) test modules,
+# written whatever PYTHONDONTWRITEBYTECODE says: each process the suite
+# starts reads them instead of compiling (tools/bytecode.sh, docs/ci.md)
+echo "setup: byte-compiling the rig's sources and test modules (tools/bytecode.sh)" >&2
+PY=$PY tools/bytecode.sh
 
 # sPyNNaker (optional extra, ~400 MB with its dependencies) in its own venv
 # that sees the system site-packages, so its pins cannot disturb the rig's

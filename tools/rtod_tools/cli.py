@@ -38,6 +38,16 @@ def version() -> str:
         return "unknown (not installed)"
 
 
+class _Version(argparse.Action):
+    """`rtod --version`, looked up only when asked: the package metadata
+    lookup is ~40 ms of CPU, an eighth of a short command's start, and the
+    suite starts hundreds of rtod processes (docs/ci.md)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"rtod (spiking-rtod-rig) {version()}")     # stdout, as argparse's own version action
+        parser.exit()
+
+
 class _Parser(argparse.ArgumentParser):
     """A bad command line is one line on stderr (`rtod X: error: ...`, exit
     2), as every other bad input; `rtod X --help` has the usage."""
@@ -48,7 +58,7 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="rtod", description="spiking-rtod-rig: robot, emulator and host tools")
-    parser.add_argument("--version", action="version", version=f"rtod (spiking-rtod-rig) {version()}")
+    parser.add_argument("--version", action=_Version, nargs=0, help="show the rig's version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMAND_MODULES:
         importlib.import_module(name).register(sub)

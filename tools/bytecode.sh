@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Bytecode for the rig's own Python sources and the suite's test modules
+# (tools/setup.sh runs it last; safe to run again at any time, a few seconds).
+#
+# Why: with PYTHONDONTWRITEBYTECODE=1 (set on some machines, this one among
+# them, and by the tests for the processes they start) no Python process
+# writes a .pyc, so every `rtod` command, docs block and pytest session the
+# suite starts compiles the rig's sources again, and every pytest session
+# rewrites (pytest's assertion rewriting) and compiles every test module it
+# collects. An interpreter still *reads* a .pyc whatever that variable says,
+# so writing them once here saves that in each process (docs/ci.md, "The
+# suite's time"). Both kinds are checked against their source (its mtime and
+# size, as Python's own .pyc are) before use: an edited file is compiled
+# again from its source, as without them.
+#
+# - compileall: every module of the four packages, the tests, the examples
+#   (build/ and out/ left out);
+# - a collection of the whole suite with bytecode writing on: pytest's
+#   rewritten test modules and conftest files
+#   (__pycache__/*.cpython-3X-pytest-*.pyc), which compileall cannot write.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PY:-python3}
+srcs=(firmware host emu tools hil_tests examples conftest.py)
+$PY -m compileall -q -j 0 -x '/(build|out)/' "${srcs[@]}" >/dev/null
+# a test module that cannot be collected here is the suite's to report, not setup's
+env -u PYTHONDONTWRITEBYTECODE $PY -m pytest --collect-only -q -p no:cacheprovider >/dev/null 2>&1 || true
