@@ -187,46 +187,17 @@ def _rtod(tree: Path, *args: str, coverage: bool = False, timeout: float = 1800)
                           timeout=timeout)
 
 
-# a small build description for the isolation test: the ROMEO core, one
-# healthy board module and the PyNN replica's tick (_pynn: one small module
-# that is not a firmware image, so `all` holds both kinds), without the
-# HUZZAH32 core, the other images, the kernel (a dozen large sources, and
-# gcov objects record their folder, so no compiler cache shares a copy's
-# coverage build) and the simavr module. What it checks is how one build
-# folder treats its sketch list, which does not depend on how many modules
-# the folder holds; the whole tree's build is setup's (pip install) and
-# make coverage's.
-SMALL_BUILD = ("_romeo_ble",)
-
-
-def trim_build(tree: Path, keep: tuple[str, ...] = SMALL_BUILD) -> None:
-    """The copy's CMakeLists.txt with only the board modules in `keep` (and
-    so a build description of its own: every module is built in the copy)."""
-    cm = tree / "CMakeLists.txt"
-    text = cm.read_text()
-    mods = re.findall(r"^rtod_board_module\((_\w+) ", text, re.M)
-    assert set(keep) < set(mods), (keep, mods)
-    text = re.sub(r"^rtod_board_module\((_\w+) .*\n", lambda m: m.group(0) if m.group(1) in keep else "",
-                  text, flags=re.M)
-    for old, new in (("\nrtod_board_core(HUZZAH32)\n", "\n"), ("\nif(SIMAVR_FOUND)\n", "\nif(FALSE)\n")):
-        assert text.count(old) == 1, old
-        text = text.replace(old, new)
-    # the _kernel target: from its identity to its install
-    text, n = re.subn(r"\nset\(kgen .*?\nrtod_identity_install\(kernel\)\n", "\n", text, flags=re.S)
-    assert n == 1 and "(_kernel " not in text, "the _kernel target moved: trim_build needs its new shape"
-    cm.write_text(text)
-
-
-def test_a_sketch_that_does_not_compile_breaks_no_other_build(tmp_path):
+def test_a_sketch_that_does_not_compile_breaks_no_other_build(tmp_path, small_gcov_tree):
     """The issue's sequence, reduced, on a copy of the tree with a build
-    description of its own (trim_build: so every module is built there): a
-    sketch that does not compile is built, another listed sketch is broken
-    after its build; then `python -m rtod_emu.native` still builds a board
-    image, the coverage build step builds every module of the copy (`all`:
-    its image and the PyNN tick, not the listed sketches), and board tests
-    pass."""
-    t = copy_tree(tmp_path / "t")
-    trim_build(t)
+    description of its own (the root conftest's small_gcov_tree: trim_build,
+    so every module is built there; its gcov build made once per session,
+    from scratch, by the coverage build step, and shared with
+    test_coverage.py): a sketch that does not compile is built, another
+    listed sketch is broken after its build; then `python -m rtod_emu.native`
+    still builds a board image, the coverage build step builds the copy's
+    modules again (`all`: its image and the PyNN tick, not the listed
+    sketches), and board tests pass."""
+    t = small_gcov_tree
     listed = _sketch(tmp_path / "sk" / "listed")
     broken = _sketch(tmp_path / "sk" / "broken", BROKEN)
     for cov in (False, True):
@@ -248,9 +219,13 @@ def test_a_sketch_that_does_not_compile_breaks_no_other_build(tmp_path):
     built = dict(x.split()[::2] for x in r.stdout.splitlines())
     assert set(built) == {"romeo_ble"} and built["romeo_ble"].startswith(f"{t}/build/native/"), built
     assert "rebuilt firmware image romeo_ble" in r.stderr
+    # the PyNN tick's gcov module taken away, so that `all` must build it again
+    # (romeo_ble's stays: test_coverage.py may be loading it on the other worker)
+    cov_dir = t / "build" / "coverage"
+    for so in cov_dir.glob("_pynn.*.so"):
+        so.unlink()
     r = _rtod(t, "-m", "rtod_tools.cli", "coverage", "build", coverage=True)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
-    cov_dir = t / "build" / "coverage"
     for name in ("romeo_ble", "pynn"):                       # `all`: every module of the copy, built
         assert len(list(cov_dir.glob(f"_{name}.*.so"))) == 1, name
         assert json.loads((cov_dir / f"_{name}.manifest.json").read_text())["image"] == name

@@ -125,10 +125,12 @@ print(json.dumps({"skipped": s["passes_skipped"], "run": s["passes_run"]}))
 """
 
 
-def _boards(n: int, prefix: Path, flush_to: str = "-", coverage: bool = True) -> list[dict]:
+def _boards(n: int, prefix: Path, flush_to: str = "-", tree: Path | None = None) -> list[dict]:
+    """n romeo_ble boards in one process: on `tree`'s gcov build, or the
+    normal build (tree None)."""
     env = dict(os.environ, GCOV_PREFIX=str(prefix), PYTHONDONTWRITEBYTECODE="1")
-    if coverage:
-        env["RTOD_COVERAGE"] = "1"
+    if tree is not None:
+        env.update(RTOD_COVERAGE="1", RTOD_REPO=str(tree))
     else:
         env.pop("RTOD_COVERAGE", None)
     r = subprocess.run([sys.executable, "-c", BOARDS, str(n), flush_to], env=env, capture_output=True, text=True,
@@ -152,23 +154,28 @@ def _push_count(prefix: Path) -> int:
 
 
 @pytest.mark.skipif(not GCOV, reason="gcov / gcov-tool not installed")
-def test_coverage_build_counts_every_board_copy_and_flushes_per_prefix(tmp_path):
-    one = _boards(1, tmp_path / "one")[0]
+def test_coverage_build_counts_every_board_copy_and_flushes_per_prefix(tmp_path, small_gcov_tree):
+    # the gcov romeo_ble of a small copy of the tree (the root conftest's
+    # small_gcov_tree, built once per session and shared with the
+    # build-isolation test): the same sources and coverage flags as the
+    # checkout's build/coverage, without a second gcov build of the ROMEO core
+    t = small_gcov_tree
+    one = _boards(1, tmp_path / "one", tree=t)[0]
     c1 = _push_count(tmp_path / "one")
     assert c1 > 10
     # two private copies in one process: both land in the same .gcda (merged at exit)
-    _boards(2, tmp_path / "two")
+    _boards(2, tmp_path / "two", tree=t)
     assert _push_count(tmp_path / "two") == 2 * c1
     # two processes writing the same files add up too
-    _boards(1, tmp_path / "two")
+    _boards(1, tmp_path / "two", tree=t)
     assert _push_count(tmp_path / "two") == 3 * c1
     # a flush writes what ran so far under its prefix and zeroes it
-    out = _boards(2, tmp_path / "rest", flush_to=str(tmp_path / "first"))
+    out = _boards(2, tmp_path / "rest", flush_to=str(tmp_path / "first"), tree=t)
     assert out[0]["flushed"] == 2
     assert _push_count(tmp_path / "first") == 2 * c1
     assert 0 < _push_count(tmp_path / "rest") < 2 * c1
     # the counters are no state of the sketch: idle passes are still skipped
-    normal = _boards(1, tmp_path / "normal", coverage=False)[0]
+    normal = _boards(1, tmp_path / "normal")[0]
     assert one == normal and one["skipped"] > 100 * one["run"]
 
 
