@@ -83,7 +83,7 @@ $PY -m rtod_tools.dev_install
 # written whatever PYTHONDONTWRITEBYTECODE says: each process the suite
 # starts reads them instead of compiling (tools/bytecode.sh, docs/ci.md)
 echo "setup: byte-compiling the rig's sources and test modules (tools/bytecode.sh)" >&2
-PY=$PY tools/bytecode.sh
+PY=$PY tools/bytecode.sh || echo "setup: could not write all of the bytecode (the suite runs without it, slower)" >&2
 
 # sPyNNaker (optional extra, ~400 MB with its dependencies) in its own venv
 # that sees the system site-packages, so its pins cannot disturb the rig's
