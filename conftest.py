@@ -129,7 +129,7 @@ def trim_build(tree: Path, keep: tuple[str, ...] = SMALL_BUILD) -> None:
     cm.write_text(text)
 
 
-def small_tree_env(tree: Path, coverage: bool) -> dict:
+def _small_tree_env(tree: Path, coverage: bool) -> dict:
     """The environment of a process on the small tree: its own modules (the
     checkout's compiler cache for the normal build)."""
     env = dict(os.environ, RTOD_REPO=str(tree), PYTHONDONTWRITEBYTECODE="1",
@@ -162,7 +162,7 @@ def small_gcov_tree(tmp_path_factory) -> Path:
             copy_tree(REPO, tree)
             trim_build(tree)
             r = subprocess.run([sys.executable, "-m", "rtod_tools.cli", "coverage", "build"], cwd=tree,
-                               env=small_tree_env(tree, coverage=True), capture_output=True, text=True,
+                               env=_small_tree_env(tree, coverage=True), capture_output=True, text=True,
                                timeout=1800)
             assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
             built.write_text(r.stderr[-3000:])
