@@ -154,12 +154,14 @@ def _push_count(prefix: Path) -> int:
 
 
 @pytest.mark.skipif(not GCOV, reason="gcov / gcov-tool not installed")
-def test_coverage_build_counts_every_board_copy_and_flushes_per_prefix(tmp_path, small_gcov_tree):
+def test_coverage_build_counts_every_board_copy_and_flushes_per_prefix(tmp_path, request):
     # the gcov romeo_ble of a small copy of the tree (the root conftest's
     # small_gcov_tree, built once per session and shared with the
     # build-isolation test): the same sources and coverage flags as the
-    # checkout's build/coverage, without a second gcov build of the ROMEO core
-    t = small_gcov_tree
+    # checkout's build/coverage, without a second gcov build of the ROMEO
+    # core; under `rtod coverage run` (RTOD_COVERAGE=1) the checkout's,
+    # which that run has built
+    t = REPO if os.environ.get("RTOD_COVERAGE", "") not in ("", "0") else request.getfixturevalue("small_gcov_tree")
     one = _boards(1, tmp_path / "one", tree=t)[0]
     c1 = _push_count(tmp_path / "one")
     assert c1 > 10
