@@ -77,6 +77,8 @@ void HostBeats::plan(std::vector<int64_t> send_ns, std::vector<std::string> payl
   follow_ = false;
   host_ = rx_ = nullptr;
   spikes_sent = beats_sent = 0;
+  track_ = false;
+  tracked = Tracked{};
   receipts = false;
   diverge_tick = INT64_MAX;
   sent_datagrams.clear();
@@ -167,10 +169,24 @@ void HostBeats::receive(const std::string& raw, int64_t T) {
   // link.py RobotLink._handle's order: header and CRC, session, tag; the
   // challenge before the SEQ; then the SEQ verdict, the payload, the type;
   // then runtime.py's tick: an accepted ToF sets its sonar's injector
+  HostBeats* h = host_ && host_->track_ ? host_ : nullptr;   // the host's end state kept there
+  if (h) {
+    h->tracked.rx++;   // link.py rx_datagrams; the tick ran by HostStack.tick (its clock)
+    h->tracked.last_clock = h->tracked.last_rx_tick = T;
+  }
   Datagram g;
-  if (decode_datagram((const uint8_t*)raw.data(), raw.size(), &g) != DGRAM_OK) return;   // malformed: a drop
-  if (g.session != session_) return;                                                      // old_session
-  if (g.flags & FLAG_AUTH) return;   // tagged: this host has no key (expect_receipts: untagged links)
+  if (decode_datagram((const uint8_t*)raw.data(), raw.size(), &g) != DGRAM_OK) {
+    if (h) h->tracked.unclean = true;   // malformed or a CRC failure: the reason and link.py's
+    return;                             // corrupt-arrival bookkeeping are the replay's
+  }
+  if (g.session != session_) {   // old_session (link.py checks it before the CRC: passed here)
+    if (h) h->tracked.old_session++;
+    return;
+  }
+  if (g.flags & FLAG_AUTH) {   // tagged: this host has no key (expect_receipts: untagged links)
+    if (h) h->tracked.tagged++;
+    return;
+  }
   if (g.type == MSG_SESSION_STATE) {
     diverge_tick = std::min(diverge_tick, T);   // a challenge or the bridge's session state: may open or renew
     return;
@@ -182,6 +198,25 @@ void HostBeats::receive(const std::string& raw, int64_t T) {
   }
   if (!SeqTracker::accepted_verdict(v)) return;   // duplicate, stale: dropped
   const bool tof = g.type == MSG_TOF || g.type == MSG_TOF_SONAR;
+  if (h) {
+    Tracked& r = h->tracked;
+    r.last_accept = T;   // link.py _last_accept_ms: the SEQ accepted it
+    if (h->psize_[g.type] != (int)g.len || !h->from_robot_[g.type]) {
+      r.unclean = true;   // unknown_type, bad_length, wrong_direction: the replay's
+      return;
+    }
+    r.accepted++;
+    r.heard = T;
+    if (!r.by_type[g.type]++) r.type_order.push_back((char)g.type);
+    r.last_payload[g.type].assign((const char*)g.payload, g.len);
+    r.has_last[g.type] = 1;
+    if (!tof) {   // runtime.py: the host's telemetry timeline
+      r.tlm_t.push_back(T);
+      r.tlm_seq.push_back(g.seq);
+      r.tlm_type.push_back((char)g.type);
+      r.tlm_payload.append((const char*)g.payload, g.len);
+    }
+  }
   if (!tof || g.len != (g.type == MSG_TOF ? 4 : 5)) return;   // recorded only (or a malformed payload: a drop)
   if (!host_) {
     diverge_tick = std::min(diverge_tick, T);   // no host ticks here to take it
@@ -189,7 +224,8 @@ void HostBeats::receive(const std::string& raw, int64_t T) {
   }
   const int64_t tof_us = (int64_t)g.payload[0] | (int64_t)g.payload[1] << 8;
   const uint16_t tof_seq = (uint16_t)(g.payload[2] | g.payload[3] << 8);
-  host_->tof_received(T, g.type == MSG_TOF ? 0 : g.payload[4], tof_us, v == SEQ_NEW, tof_seq);
+  host_->tof_received(T, g.type == MSG_TOF ? 0 : g.payload[4], tof_us, v == SEQ_NEW, tof_seq, g.type == MSG_TOF_SONAR,
+                      g.seq);
 }
 
 void HostBeats::receive_before_tick(int64_t tick) {
@@ -204,6 +240,9 @@ void HostBeats::receive_before_tick(int64_t tick) {
     const Flight& x = from_b ? before_[rx_b_] : flight[rx_f_];
     const int64_t T = tick_of(x.t);
     if (T >= tick || T >= diverge_tick) return;
+    // past the host's ticks followed here they are its Python stack's (nothing
+    // of the run depends on them: the robot runs no further than a latency past them)
+    if (host_ && host_->follow_ && T >= host_->until_) return;
     // the host's poll takes at most max_per_tick a tick (the rest waits): not followed
     if (T != rx_tick_) {
       rx_tick_ = T;
@@ -277,14 +316,27 @@ void HostBeats::follow(NeuronBank bank, std::vector<std::pair<int64_t, int64_t>>
   pred_ver_ = ~0ULL;
 }
 
-void HostBeats::tof_received(int64_t T, int sonar, int64_t tof_us, bool newest, uint16_t tof_seq) {
+void HostBeats::tof_received(int64_t T, int sonar, int64_t tof_us, bool newest, uint16_t tof_seq, bool sonar_msg,
+                             uint32_t seq) {
   if (!follow_ || T >= until_) return;   // past the ticks followed here: the host's Python stack's
   if (T != nt_) throw std::logic_error("HostBeats: a ToF received at a tick the host's run is not at");
   if (newest) {   // link.py: the newest ToF heard is what the next heartbeat acknowledges
     has_ack_ = true;
     ack_ = tof_seq;
   }
-  if (sonar < 0 || (size_t)sonar >= inj_isi_.size()) return;   // a sonar the network has no input for
+  if (sonar < 0 || (size_t)sonar >= inj_isi_.size()) {   // a sonar the network has no input for
+    if (track_) tracked.unrouted++;
+    return;
+  }
+  if (track_) {   // runtime.py HostStack.tick: the ToF timelines, the injector's ToF
+    Tracked& r = tracked;
+    r.tof_t.push_back(T);
+    r.tof_us.push_back(tof_us);
+    r.tof_seq.push_back(seq);
+    r.tof_sonar.push_back(sonar_msg ? sonar : -1);
+    r.sonar_tof[(size_t)sonar] = tof_us;
+    r.last_tof = tof_us;
+  }
   const int64_t isi = isi_ticks(tof_us);                       // Injector.set_tof
   if (isi != inj_isi_[(size_t)sonar]) {
     inj_isi_[(size_t)sonar] = isi;
@@ -301,8 +353,37 @@ void HostBeats::schedule_from(int64_t tick) {
 void HostBeats::fired_through(int64_t from, int64_t to) {
   for (size_t j = 0; j < inj_last_.size(); j++) {
     const int64_t first = std::max(inj_last_[j] + inj_isi_[j], from);
-    if (first < to) inj_last_[j] = first + (to - 1 - first) / inj_isi_[j] * inj_isi_[j];
+    if (first < to) {
+      inj_last_[j] = first + (to - 1 - first) / inj_isi_[j] * inj_isi_[j];
+      if (track_)
+        for (int64_t k = first; k < to; k += inj_isi_[j]) tracked.inj[j].push_back(k);
+    }
   }
+}
+
+int64_t HostBeats::run_bank(int64_t n) {
+  if (!record_) return bank_.run(n, sch_, fired_);
+  Tracked& r = tracked;
+  return bank_.run_recorded(n, sch_, fired_, r.rec_vi, r.rec_gi, r.rec_vd, r.rec_gd);
+}
+
+void HostBeats::track(std::vector<int> payload_sizes, std::vector<int> from_robot, int64_t heard_tick,
+                      int64_t peer_silence_ms, bool record) {
+  if (!follow_) throw std::logic_error("HostBeats.track: follow() first");
+  if (payload_sizes.size() != 256 || from_robot.size() != 256)
+    throw std::invalid_argument("HostBeats.track: one payload size and one direction flag per type code (256)");
+  track_ = true;
+  record_ = record;
+  silence_ms_ = peer_silence_ms;
+  psize_ = std::move(payload_sizes);
+  from_robot_.assign(from_robot.begin(), from_robot.end());
+  tracked = Tracked{};
+  tracked.heard = heard_tick;
+  tracked.by_type.assign(256, 0);
+  tracked.last_payload.assign(256, std::string());
+  tracked.has_last.assign(256, 0);
+  tracked.sonar_tof.assign(inj_isi_.size(), -1);
+  tracked.inj.assign(inj_isi_.size(), {});
 }
 
 int64_t HostBeats::first_spike(int64_t horizon) {
@@ -358,6 +439,7 @@ void HostBeats::send_before(int64_t t_ns, HostBeats& up) {
       host_send(T, MSG_CMD_HEARTBEAT, beat, 3, up);
       if (T >= up.diverge_tick) return;
       beats_sent++;
+      tracked.last_clock = T;   // the link's service at T (its clock, its _now_ms)
       next_due_ = (T / hb_ms_ + 1) * hb_ms_;
     }
     up.receive_before_tick(T + 1);
@@ -367,9 +449,16 @@ void HostBeats::send_before(int64_t t_ns, HostBeats& up) {
     while (nt_ < stop) {
       const int64_t from = nt_;
       schedule_from(from);
-      const int64_t off = bank_.run(stop - from, sch_, fired_);
+      const int64_t off = run_bank(stop - from);
       nt_ = bank_.t;
       fired_through(from, nt_);
+      if (off >= 0 && track_) {
+        tracked.last_clock = nt_ - 1;   // runtime.py _sent_in_bulk: the link's service at the spike's tick
+        for (int64_t j : fired_) {
+          tracked.out_t.push_back(nt_ - 1);
+          tracked.out_n.push_back(j);
+        }
+      }
       if (off >= 0 && send_spikes_) {
         for (int64_t j : fired_) {   // runtime.py: send_spike(T, n) per neuron that spiked, in index order
           const uint32_t S = (uint32_t)(nt_ - 1);
@@ -378,10 +467,44 @@ void HostBeats::send_before(int64_t t_ns, HostBeats& up) {
           host_send(nt_ - 1, MSG_SPIKE, spike, 5, up);
           if (nt_ - 1 >= up.diverge_tick) return;
           spikes_sent++;
+          // link.py send_spike: counted tx_no_peer when the robot was unheard PEER_SILENCE_MS
+          if (track_ && (nt_ - 1) - std::max<int64_t>(tracked.heard, 0) >= silence_ms_) tracked.no_peer++;
         }
       }
     }
   }
+}
+
+void HostBeats::report_link(pybind11::dict& d) const {
+  namespace py = pybind11;
+  d["tick"] = nt_;
+  d["tx_seq"] = tx_seq_;
+  d["next_due"] = next_due_;
+  d["tof_ack"] = has_ack_ ? py::object(py::int_(ack_)) : py::object(py::none());
+  d["beats"] = beats_sent;
+  d["spikes_sent"] = spikes_sent;
+  d["inj_last"] = inj_last_;
+  d["inj_isi"] = inj_isi_;
+  d["diverge_tick"] = rx_ ? rx_->diverge_tick : INT64_MAX;
+  if (rx_) {   // the link's tracker: where it stands, and what it counted during the run
+    const SeqTracker& t = rx_->tracker_;
+    d["tracker"] = py::make_tuple(t.first, t.last, t.window, t.accepted, t.duplicates, t.stale, t.reordered, t.far,
+                                  (int64_t)(int32_t)t.lost);
+  }
+  py::list states, rings;
+  if (bank_.fixed) {
+    for (const auto& u : bank_.fn) {
+      states.append(py::make_tuple(bank_.t, u.V, u.I, u.rt, u.has_vq ? py::object(py::int_(u.Vq)) : py::object(py::none())));
+      rings.append(py::cast(u.rg));
+    }
+  } else {
+    for (const auto& u : bank_.dn) {
+      states.append(py::make_tuple(bank_.t, u.V, u.I, u.rt, py::none()));
+      rings.append(py::cast(u.rg));
+    }
+  }
+  d["states"] = states;
+  d["rings"] = rings;
 }
 
 void HostBeats::send(int64_t t_ns, const std::string& datagram) {
@@ -454,6 +577,56 @@ void set_from_python_state(Stream& r, pybind11::tuple st) {
   r.set_state(st[1].cast<std::vector<uint32_t>>(), g);
 }
 }  // namespace
+
+template <typename V>
+pybind11::bytes raw_bytes(const std::vector<V>& v) {   // an array.array / numpy takes them in one copy
+  return pybind11::bytes(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(V));
+}
+
+// HostBeats.host_report: the host's end state after a followed, tracked run
+pybind11::dict host_report(const HostBeats& h) {
+  namespace py = pybind11;
+  if (!h.following() || !h.tracking()) throw std::logic_error("HostBeats.host_report: follow() and track() first");
+  const HostBeats::Tracked& r = h.tracked;
+  py::dict d;
+  h.report_link(d);
+  d["unclean"] = r.unclean;
+  d["heard"] = r.heard;
+  d["last_accept"] = r.last_accept;
+  d["last_clock"] = r.last_clock;
+  d["last_rx_tick"] = r.last_rx_tick;
+  d["rx"] = r.rx;
+  d["old_session"] = r.old_session;
+  d["tagged"] = r.tagged;
+  d["accepted"] = r.accepted;
+  d["unrouted"] = r.unrouted;
+  d["no_peer"] = r.no_peer;
+  d["last_tof"] = r.last_tof;
+  py::list by_type;   // [(type code, accepted)], in the order of their first acceptance
+  for (char c : r.type_order) by_type.append(py::make_tuple((int)(uint8_t)c, r.by_type[(uint8_t)c]));
+  py::dict last;
+  for (int t = 0; t < 256; t++)
+    if (r.has_last[(size_t)t]) last[py::int_(t)] = py::bytes(r.last_payload[(size_t)t]);
+  d["by_type"] = by_type;
+  d["last_payload"] = last;
+  d["tof_t"] = raw_bytes(r.tof_t);
+  d["tof_us"] = raw_bytes(r.tof_us);
+  d["tof_seq"] = raw_bytes(r.tof_seq);
+  d["tof_sonar"] = raw_bytes(r.tof_sonar);
+  d["sonar_tof"] = r.sonar_tof;
+  d["tlm_t"] = raw_bytes(r.tlm_t);
+  d["tlm_seq"] = raw_bytes(r.tlm_seq);
+  d["tlm_type"] = py::bytes(r.tlm_type);
+  d["tlm_payload"] = py::bytes(r.tlm_payload);
+  d["out_t"] = raw_bytes(r.out_t);
+  d["out_n"] = raw_bytes(r.out_n);
+  py::list inj;
+  for (const auto& v : r.inj) inj.append(raw_bytes(v));
+  d["inj"] = inj;
+  d["rec_v"] = h.bank().fixed ? raw_bytes(r.rec_vi) : raw_bytes(r.rec_vd);
+  d["rec_g"] = h.bank().fixed ? raw_bytes(r.rec_gi) : raw_bytes(r.rec_gd);
+  return d;
+}
 
 void bind_host_beats(pybind11::module_& m) {
   namespace py = pybind11;
@@ -536,7 +709,14 @@ void bind_host_beats(pybind11::module_& m) {
            "takes them (mode, consts, [(t, V, I, rt, Vq)], rings; t: the host's next tick), its injectors "
            "[(last firing, ISI ticks)], its link (session, next SEQ, the SEQ that renews it, the next heartbeat's "
            "tick, the heartbeat period, the acknowledged tof_seq or None), SPIKEs sent or not, up to until_tick.")
+      .def("track", &HostBeats::track, py::arg("payload_sizes"), py::arg("from_robot"), py::arg("heard_tick"),
+           py::arg("peer_silence_ms"), py::arg("record"),
+           "Following: keep the host's end state as its ticks run here (host_beats.h, Tracked), for host_report().")
+      .def("host_report", &host_report,
+           "Following and tracked: the host's end state after the run, in bulk (a dict of ints, lists and bytes of "
+           "int64 / float64 values): what its ticks before `tick` wrote (tools/rtod_tools/cosim.py _adopt_host).")
       .def_property_readonly("following", &HostBeats::following)
+      .def_property_readonly("tracking", &HostBeats::tracking, "Following and keeping the host's end state (track()).")
       .def_property_readonly("host_tick", &HostBeats::host_tick,
                              "Following: the host's ticks before this one ran in the kernel.")
       .def_readonly("spikes_sent", &HostBeats::spikes_sent)

@@ -37,6 +37,10 @@
 #include "rng.h"
 #include "rtod_link.h"
 
+namespace pybind11 {
+class dict;
+}  // namespace pybind11
+
 namespace rtod {
 namespace kernel {
 
@@ -112,8 +116,47 @@ class HostBeats {
   void send_before(int64_t t_ns, HostBeats& up);
   // following: the host's ToF receipt at tick T (the up leg's), newest:
   // its tof_seq is the heartbeats' acknowledgement from now on
-  void tof_received(int64_t T, int sonar, int64_t tof_us, bool newest, uint16_t tof_seq);
+  // (sonar_msg: a TOF_SONAR, sonar its index; seq: the datagram's SEQ, as the host's timelines keep it)
+  void tof_received(int64_t T, int sonar, int64_t tof_us, bool newest, uint16_t tof_seq, bool sonar_msg = false,
+                    uint32_t seq = 0);
   std::vector<std::pair<int64_t, std::string>> sent_datagrams;   // what send_before sent, as sent
+
+  // Following, the host's end state (track(), then HostBeatsReport: the
+  // binding's host_report()): everything its ticks would have written, kept
+  // as the ticks run here, so that the host's Python stack adopts it after
+  // the run instead of replaying the ticks (tools/rtod_tools/cosim.py
+  // `_adopt_host`, the host classes' adopt_followed entry points). payload_sizes:
+  // rtod_link.protocol's payload size per type code (-1: no such type),
+  // from_robot: the types the host accepts from the robot (link.py
+  // FROM_ROBOT), heard_tick: the link's last tick it heard the robot (-1:
+  // never), peer_silence_ms: link.py PEER_SILENCE_MS, record: the backend
+  // records neuron 0's V and I. A receipt this port does not keep exactly
+  // (a malformed datagram, a CRC failure, a payload of the wrong length,
+  // the link's corrupt-arrival bookkeeping non-empty: track(corrupt_pending))
+  // sets `unclean`: that run keeps the host's replay.
+  void track(std::vector<int> payload_sizes, std::vector<int> from_robot, int64_t heard_tick,
+             int64_t peer_silence_ms, bool record);
+  bool tracking() const { return track_; }
+  const NeuronBank& bank() const { return bank_; }
+  void report_link(pybind11::dict& d) const;   // host_report's link, injector and neuron parts
+  struct Tracked {
+    bool unclean = false;
+    int64_t heard = -1, last_accept = -1, last_clock = -1, last_rx_tick = -1;
+    int64_t rx = 0, old_session = 0, tagged = 0, accepted = 0, unrouted = 0, no_peer = 0;
+    int64_t last_tof = -1;                        // HostStack.last_tof: the last routed ToF (-1: none)
+    std::vector<int64_t> by_type;                 // accepted per type code (256)
+    std::string type_order;                       // the type codes in the order of their first acceptance
+    std::vector<std::string> last_payload;        // the last accepted payload per type code ("": none)
+    std::vector<char> has_last;
+    std::vector<int64_t> tof_t, tof_us, tof_seq, tof_sonar;   // HostStack's ToF timelines (routed ones)
+    std::vector<int64_t> sonar_tof;               // per sonar: its last ToF (-1: none in the run)
+    std::vector<int64_t> tlm_t, tlm_seq;          // the other accepted messages: tick, SEQ,
+    std::string tlm_type, tlm_payload;            // type code, payloads back to back
+    std::vector<int64_t> out_t, out_n;            // the output spikes: tick, neuron
+    std::vector<std::vector<int64_t>> inj;        // per sonar: its injector's firing ticks
+    std::vector<int64_t> rec_vi, rec_gi;          // neuron 0's V and I per tick (fixed)
+    std::vector<double> rec_vd, rec_gd;           // ... (float64)
+  } tracked;
   int64_t spikes_sent = 0, beats_sent = 0;   // following: the host's SPIKEs and heartbeats among them
 
   // As the robot's leg toward the host (the up leg, src = the robot): the
@@ -185,6 +228,12 @@ class HostBeats {
   bool stall_hold_;
   void receive(const std::string& d, int64_t tick);
   uint64_t session_ = 0;
+  // tracking (track()): the tables of the host's payload checks
+  bool track_ = false, record_ = false;
+  int64_t silence_ms_ = 1000;
+  std::vector<int> psize_;
+  std::vector<char> from_robot_;
+  int64_t run_bank(int64_t n);   // bank_.run, recorded when tracking
   std::vector<Flight> before_;
   size_t rx_b_ = 0, rx_f_ = 0;       // the receipts taken of before_ and of flight
   SeqTracker tracker_;               // the host link's, from expect_receipts on

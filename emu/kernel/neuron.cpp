@@ -179,6 +179,13 @@ int64_t NeuronBank::run(int64_t n, std::vector<Schedule>& sch, std::vector<int64
   return run_ticks(dc, dn, sch, t, n, false, none, none, fired);
 }
 
+int64_t NeuronBank::run_recorded(int64_t n, std::vector<Schedule>& sch, std::vector<int64_t>& fired,
+                                 std::vector<int64_t>& vi, std::vector<int64_t>& gi, std::vector<double>& vd,
+                                 std::vector<double>& gd) {
+  if (fixed) return run_ticks(fc, fn, sch, t, n, true, vi, gi, fired);
+  return run_ticks(dc, dn, sch, t, n, true, vd, gd, fired);
+}
+
 void bind_neuron(py::module_& m) {
   m.def("fixed_neuron_run", &fixed_run, py::arg("consts"), py::arg("states"), py::arg("rings"), py::arg("n"),
         py::arg("record"), py::arg("schedules"), py::arg("raw") = false,

@@ -150,7 +150,7 @@ template <typename C, typename N, typename R>
 int64_t run_ticks(const C& c, std::vector<N>& ns, std::vector<Schedule>& sch, int64_t& t, int64_t n, bool record,
                   std::vector<R>& vs, std::vector<R>& gs, std::vector<int64_t>& fired) {
   fired.clear();
-  if (record) {
+  if (record && vs.empty()) {   // (a tracked follow appends run after run: push_back's growth)
     vs.reserve((size_t)n);
     gs.reserve((size_t)n);
   }
@@ -192,6 +192,10 @@ class NeuronBank {
   // the first tick in which any neuron spikes: its offset, the neurons that
   // spiked then in `fired` (index order); -1: none did (all n ticks ran)
   int64_t run(int64_t n, std::vector<Schedule>& sch, std::vector<int64_t>& fired);
+  // the same, neuron 0's V (before each update) and I (after its input)
+  // appended per tick to vi/gi (fixed) or vd/gd (float64), as the backends record them
+  int64_t run_recorded(int64_t n, std::vector<Schedule>& sch, std::vector<int64_t>& fired, std::vector<int64_t>& vi,
+                       std::vector<int64_t>& gi, std::vector<double>& vd, std::vector<double>& gd);
 };
 
 // A bank from the native tick loop's arguments (mode "fixed" or "float64";

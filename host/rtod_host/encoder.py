@@ -139,6 +139,18 @@ class Injector:
         self._prev_tick = now_ms
         return fired
 
+    def adopt_followed(self, last_ms: int, fired: int, tof_us, prev_tick: int | None) -> None:
+        """The state after ticks that the lockstep emulator's kernel ran
+        for it (cosim.py `_adopt_host`): its last firing, how many times it
+        fired, its last ToF (None: unchanged), the last tick run (None: none
+        ran), as set_tof() and tick() / fire_through() would leave it."""
+        if tof_us is not None:
+            self.set_tof(tof_us)
+        self.last_ms = int(last_ms)
+        self.spikes += int(fired)
+        if prev_tick is not None:
+            self._prev_tick = int(prev_tick)
+
     def next_spike_ms(self) -> int:
         """Tick of the next spike if the ToF does not change."""
         t = self.last_ms + self._ticks
@@ -204,6 +216,15 @@ class SonarInjectors:
 
     def next_spike_ms(self) -> int:
         return min(s.next_spike_ms() for s in self.sonars)
+
+    def adopt_followed(self, per_sonar: list, fired_last: list[int] | None, prev_tick: int | None) -> None:
+        """Injector.adopt_followed of each sonar ((last_ms, fired, tof_us)
+        each), and `fired` as tick() left it at the last tick it ran
+        (fired_last; None: no tick() ran)."""
+        for s, (last, fired, tof) in zip(self.sonars, per_sonar):
+            s.adopt_followed(last, fired, tof, prev_tick)
+        if fired_last is not None:
+            self.fired = list(fired_last)
 
     def schedule(self, now_ms: int) -> list[tuple[int, int]]:
         """Injector.schedule of each sonar."""

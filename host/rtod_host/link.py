@@ -472,6 +472,60 @@ class RobotLink:
             return None
         return list(_RECORD_ONLY_CODES), last, protocol.SEQ_JUMP_MAX
 
+    def adopt_followed(self, r: dict) -> None:
+        """The link's state after host ticks that the lockstep emulator's
+        kernel ran for it (HostBeats.follow + track: emu/kernel/host_beats.h;
+        `r` its host_report(), tools/rtod_tools/cosim.py `_adopt_host`), as
+        if service(), receive() and send_spike() had run them here: what it
+        received (rx_datagrams, old_session, the `tagged` drops, its
+        tracker's window and counts, accepted and by_type, the robot heard,
+        the newest ToF acknowledged, the last status / hello / identity
+        message of each type) and what it sent (the SEQ, the heartbeats and
+        SPIKEs and their counters, the next heartbeat's tick), and its clock.
+        The kernel follows only an open, untagged session with no tap and
+        none of _handle's corrupt-arrival bookkeeping pending (a receipt it
+        cannot keep exactly makes the run replay the ticks instead)."""
+        self.rx_datagrams += r["rx"]
+        self.old_session += r["old_session"]
+        self.auth["tagged"] += r["tagged"]
+        tr = self.tracker
+        tr.first, tr.last, tr.window, acc, dup, stale, reo, far, lost = r["tracker"]
+        tr.accepted += acc
+        tr.duplicates += dup
+        tr.stale += stale
+        tr.reordered += reo
+        tr.far += far
+        tr.lost += lost
+        if r["last_accept"] >= 0:
+            self._last_accept_ms = r["last_accept"]
+        if r["heard"] >= 0:
+            self._heard_ms = r["heard"]
+        self.accepted += r["accepted"]
+        by_type = self.by_type
+        for code, n in r["by_type"]:
+            name = _TYPE_NAMES[code]
+            by_type[name] = by_type.get(name, 0) + n
+        self.tof_ack = r["tof_ack"]
+        for code, payload in r["last_payload"].items():
+            last = _LAST_OF_TYPE.get(code)
+            if last is not None:
+                setattr(self, last, protocol.unpack_payload(code, payload))
+        beats, spikes, no_peer = r["beats"], r["spikes_sent"], r["no_peer"]
+        self.tx_seq = r["tx_seq"]
+        self.tx_datagrams += beats + spikes
+        self.tx_heartbeats += beats
+        self.tx_spikes += spikes - no_peer
+        self.tx_no_peer += no_peer
+        self._next_due = r["next_due"]
+        if r["last_clock"] >= 0:
+            self._now_ms = r["last_clock"]
+
+    def followable(self) -> bool:
+        """Nothing of _handle's corrupt-arrival bookkeeping is pending (no
+        corrupted datagram's SEQ noted, no gap excused): the state
+        adopt_followed sets is all the receive path holds."""
+        return not self._corrupt and not self._excused
+
     # ---- receive
     def _from_robot(self, src: Addr) -> bool:
         if src[0] != self.robot[0]:

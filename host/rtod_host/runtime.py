@@ -41,7 +41,7 @@ import numpy as np
 
 from .encoder import Injector, SonarInjectors
 from .link import OutputSpike, Received, RobotLink
-from rtod_link.protocol import BRIDGE_STATUS_FIELDS, ROMEO_STATUS_FIELDS, TOF_TYPES, MsgType
+from rtod_link.protocol import BRIDGE_STATUS_FIELDS, PAYLOAD_STRUCTS, ROMEO_STATUS_FIELDS, TOF_TYPES, MsgType
 
 _TOF_SONAR = MsgType.TOF_SONAR
 _TYPE_NAMES = {t: t.name for t in MsgType}   # MsgType.name without the enum's property on every message
@@ -251,6 +251,55 @@ class HostStack:
             self.out_t.append(T)
             self.out_neuron.append(int(nid))
 
+    def adopt_followed(self, r: dict, neurons) -> None:
+        """The stack after its ticks from t_ms up to r["tick"] ran in the
+        lockstep emulator's kernel (HostBeats.follow + track,
+        emu/kernel/host_beats.h; `r` its host_report(); tools/rtod_tools/cosim.py
+        `_adopt_host`) instead of here: the link's state
+        (RobotLink.adopt_followed), the injectors' (Injector.adopt_followed),
+        the reference neurons' (`neurons`: the ReferenceBackend or
+        ReferenceBank the backend runs, adopt_followed), and the timelines
+        those ticks append to (ToFs, telemetry, injections, output spikes),
+        exactly as tick() / run_scheduled() would have left them: the kernel
+        runs the same ticks (a reference backend on its native tick loop,
+        an open untagged session, no message hook)."""
+        T0, T1 = self.t_ms, r["tick"]
+        self.link.adopt_followed(r)
+        _extend(self.tof_t, r["tof_t"])
+        _extend(self.tof_us, r["tof_us"])
+        _extend(self.tof_seq, r["tof_seq"])
+        _extend(self.tof_sonar, r["tof_sonar"])
+        self.tof_unrouted += r["unrouted"]
+        if r["last_tof"] >= 0:
+            self.last_tof = r["last_tof"]
+        payload, off = r["tlm_payload"], 0
+        tlm = self.tlm
+        for T, code in zip(array("q", r["tlm_t"]), r["tlm_type"]):
+            st = PAYLOAD_STRUCTS[code]
+            tlm.append((T, _TYPE_NAMES[code], st.unpack_from(payload, off)))
+            off += st.size
+        self.tlm_seq.extend(array("q", r["tlm_seq"]))
+        inj = [np.frombuffer(b, dtype=np.int64) for b in r["inj"]]
+        inj_t = inj[0] if len(inj) == 1 else np.unique(np.concatenate(inj))
+        self.inj_t.frombytes(inj_t.astype(np.int64).tobytes())
+        out_t, out_n = array("q", r["out_t"]), array("q", r["out_n"])
+        self.out_t.extend(out_t)
+        _extend(self.out_neuron, r["out_n"])
+        prev = T1 - 1 if T1 > T0 else None
+        ran = [(last, len(f), None if tof < 0 else tof) for last, f, tof in zip(r["inj_last"], inj, r["sonar_tof"])]
+        if self.sonars == 1:
+            self.injector.adopt_followed(*ran[0], prev)
+        else:
+            L = r["last_rx_tick"]   # the last tick() run (a receipt's): its `fired`
+            fired = None if L < 0 else [j for j, f in enumerate(inj) if np.any(f == L)]
+            self.injector.adopt_followed(ran, fired, prev)
+        if self.sonars == 1:
+            neurons.adopt_followed(r["states"][0], r["rings"][0], T0, r["rec_v"], r["rec_g"], out_t, inj_t.tolist())
+        else:
+            neurons.adopt_followed(r["states"], list(r["rings"]), T0, r["rec_v"], r["rec_g"],
+                                   list(zip(out_t, out_n)), inj_t.tolist(), inj[0].tolist())
+        self.t_ms = T1
+
     # ---- reporting
     def summary(self) -> dict:
         c = self.link.counters()
@@ -327,6 +376,14 @@ class HostStack:
             self.backend.close()
         finally:
             self.link.close()
+
+
+def _extend(arr: array, raw: bytes) -> None:
+    """arr extended by int64 values given as their raw bytes (machine order)."""
+    if arr.itemsize == 8:
+        arr.frombytes(raw)
+    else:
+        arr.extend(array("q", raw))
 
 
 def _named(names: tuple, values: tuple | None) -> dict | None:

@@ -39,6 +39,7 @@ from rtod_emu import decisions as _decisions  # noqa: F401  (loaded with the rig
 from rtod_emu import robot as _robot
 from rtod_emu.models import UdpNetwork
 from rtod_host.encoder import Injector, SonarInjectors
+from rtod_host import link as _link
 from rtod_host.link import SESSION_SEQ_LIMIT
 from rtod_emu.robot import HOST_ADDR, NS_PER_MS, ROBOT_ADDR, EmulatedRobot, _built, _seeds
 from rtod_emu.scenario import SYNTH_MODES, Scenario, ScenarioError
@@ -86,6 +87,31 @@ def _reference_neurons(backend, sonars: int) -> tuple | None:
             (sonars == 1 and list(bank.inject_default) != [0]):
         return None   # one neuron per sonar, sonar j's injector feeding neuron j
     return bank.mode, bank._consts, [get() for get in bank._get], bank._rings
+
+
+def _neurons_of(backend):
+    """The ReferenceBackend or ReferenceBank whose neurons the kernel's
+    followed run continues (_reference_neurons: the backend itself, or a
+    PyNN script's reduced bank): what adopts their state after it."""
+    from rtod_host.snn.reference import ReferenceBackend
+
+    return backend if type(backend) is ReferenceBackend or not hasattr(backend, "_bank") else backend._bank
+
+
+# what the kernel's followed run checks a host receipt's payload against
+# (HostBeats.track): rtod_link.protocol's payload sizes per type code, and
+# the types the host's link accepts from the robot
+_PAYLOAD_SIZES = [_link.protocol.PAYLOAD_STRUCTS[t].size if t in _link.protocol.PAYLOAD_STRUCTS else -1
+                  for t in range(256)]
+_FROM_ROBOT = [int(t in _link.FROM_ROBOT) for t in range(256)]
+
+# the environment variable that turns LockstepRig's check_follow on (the tests' runs)
+CHECK_FOLLOW_ENV = "RTOD_CHECK_FOLLOW"
+
+
+class FollowMismatch(RuntimeError):
+    """The host state adopted from a followed robot run differs from the
+    Python host's replay of the same ticks (LockstepRig check_follow)."""
 
 
 def _ns(t_s: float) -> int:
@@ -249,11 +275,20 @@ class LockstepRig:
     def __init__(self, scn: Scenario, trace: bool = True, backend=None, sample_path: bool = False,
                  console_sink: Callable[[bytes], None] | None = None, fast_forward: bool | None = None,
                  declaration: "_robot.Declaration | None" = None, commands: list | None = None,
-                 allow_network_scripts: bool | None = None, random_seed: int | None = None):
+                 allow_network_scripts: bool | None = None, random_seed: int | None = None,
+                 check_follow: bool | None = None):
         from rtod_host.link import RobotLink
         from rtod_host.runtime import HostStack, LockstepRunner
 
+        import os
+
         self.scn = scn
+        # after a followed robot run the host adopts the kernel's end state
+        # (_adopt_host); check_follow (default: RTOD_CHECK_FOLLOW=1) also
+        # replays the ticks in Python and raises FollowMismatch at the first
+        # field of the host's that differs
+        self.check_follow = (os.environ.get(CHECK_FOLLOW_ENV, "") == "1" if check_follow is None
+                             else bool(check_follow))
         self.fast_forward = bool(scn.fast_forward if fast_forward is None else fast_forward)
         self.trace = Trace(enabled=trace)
         u = scn.links["udp"]
@@ -344,6 +379,8 @@ class LockstepRig:
         self.kernel_sends = 0   # the host's datagrams the kernel's robot runs sent (heartbeats, spikes)
         self.kernel_spikes = 0   # ... of them the SPIKEs of the host's ticks run in the kernel (HostBeats.follow)
         self.followed_runs = 0   # robot runs that ran the host's ticks (HostBeats.follow)
+        self.adopted_runs = 0    # ... of them after which the host adopted the kernel's end state (_adopt_host)
+        self.checked_runs = 0    # ... and whose adopted state check_follow compared with the replay
         self._spikes_ahead: list[int] = []   # the host's output spikes before _quiet_ms (the kernel sends them)
         # the next robot run runs the host's ticks in the kernel (HostBeats.follow;
         # _host_quiet_until_ms decides): its neurons and injectors as they stand
@@ -609,14 +646,27 @@ class LockstepRig:
         sent, used = self.robot.run_quanta(R, to_robot, beats, up)
         if used < len(inbound):
             self.net.put_back(inbound[used:])   # they arrive after the robot's stop
+        t1 = self.robot.t_ns
+        report = None
+        if self._follow is not None and up is not None and beats.tracking:
+            # the host's ticks to the run's end that are still quiet (no
+            # send, no receipt: the run moved over them), then its end state
+            sent0 = beats.sent
+            beats.send_before(t1, up)
+            if beats.sent != sent0:
+                raise RuntimeError(f"the kernel's host ticks sent a datagram after its robot run's end ({t1} ns): "
+                                   f"please report this")
+            report = beats.host_report()
+            if report["unclean"] or report["diverge_tick"] < self._quiet_ms:
+                report = None   # a receipt the kernel does not keep exactly: the replay below
         if beats is not None and beats.sent:
             # in the network now; the host's ticks below send the same bytes
-            # at the same instants, or the transport raises
-            self.transport.sent_ahead(beats.sent_datagrams())
+            # at the same instants, or the transport raises (a replay)
+            if report is None or self.check_follow:
+                self.transport.sent_ahead(beats.sent_datagrams())
             self.kernel_sends += beats.sent
             self.kernel_spikes += beats.spikes_sent
             self.net.sent_by_kernel(HOST_ADDR, ROBOT_ADDR, beats)
-        t1 = self.robot.t_ns
         if up is not None and up.sent:
             # the first up.sent of the robot's datagrams are in the network:
             # those arrived by the robot's stop straight to the host's
@@ -637,7 +687,9 @@ class LockstepRig:
             planned = min(planned, up.diverge_tick)   # the kernel followed the host's ticks up to there
         self.transport.planned_until_ns = planned * NS_PER_MS
         try:
-            self._host_bulk(t1, stop_on_send=False)
+            if report is not None:
+                self._adopt_host(report, t1)
+            self._host_bulk(t1, stop_on_send=False)   # the ticks the kernel did not run (from its next command)
         finally:
             self.transport.planned_until_ns = 0
         if self.transport.sent_ahead_left():
@@ -726,7 +778,62 @@ class LockstepRig:
         tr = link.tracker
         up.expect_receipts(link.session, before, tr.first, tr.last, tr.window, host.max_datagrams_per_tick,
                            self.net.min_latency_ns, self.quantum_ns)
+        if link.followable():
+            # the host's end state kept as its ticks run there (_adopt_host)
+            self._beats.track(_PAYLOAD_SIZES, _FROM_ROBOT, -1 if link._heard_ms is None else link._heard_ms,
+                              _link.PEER_SILENCE_MS, bool(getattr(_neurons_of(host.backend), "record", False)))
         return self._beats
+
+    def _adopt_host(self, r: dict, t1: int) -> None:
+        """The host after a followed robot run: its ticks up to r["tick"]
+        (the run's end, or its next command's tick) adopted from the
+        kernel's end state (HostBeats.host_report: the host classes'
+        adopt_followed entry points) instead of replayed in Python, and the
+        datagrams its ticks received taken off its transport. With
+        check_follow the Python host replays them (the oracle) and a copy
+        adopts: FollowMismatch names the first field that differs."""
+        host, tr = self.host, self.transport
+        T1 = r["tick"]
+        if self.check_follow:
+            adopted = self._host_copy()
+            adopted.adopt_followed(r, _neurons_of(adopted.backend))
+            now = tr.now_ns if r["last_clock"] < 0 else r["last_clock"] * NS_PER_MS
+            inbox = [e for e in tr.inbox() if e[0] > (T1 - 1) * NS_PER_MS]
+            want = _host_fields(adopted, now, inbox)
+            self._host_bulk(T1 * NS_PER_MS, stop_on_send=False)
+            got = _host_fields(host, tr.now_ns, list(tr.inbox()))
+            _compare_fields(want, got, f"the robot run to {t1} ns (host ticks to {T1})")
+            self.checked_runs += 1
+            self.adopted_runs += 1
+            return
+        inbox = tr.inbox()
+        taken = 0
+        while inbox and inbox[0][0] <= (T1 - 1) * NS_PER_MS:   # received at a tick before T1
+            inbox.popleft()
+            taken += 1
+        if taken != r["rx"]:
+            raise RuntimeError(f"the kernel's host ticks to {T1} received {r['rx']} datagram(s), its transport "
+                               f"held {taken}: please report this")
+        host.adopt_followed(r, _neurons_of(host.backend))
+        if r["last_clock"] >= 0:
+            tr.now_ns = r["last_clock"] * NS_PER_MS
+        self.adopted_runs += 1
+
+    def _host_copy(self):
+        """A copy of the host stack for check_follow to adopt a run's end
+        state on: its link, injectors, neurons and timelines its own (the
+        transport and the rig's clock shared, never used by adopt_followed)."""
+        import copy
+
+        host = self.host
+        neurons = _neurons_of(host.backend)
+        memo = {id(self.transport): self.transport, id(self): self}
+        if neurons is not host.backend:   # a PyNN script's backend: only its reduced bank runs (copied alone)
+            shim = copy.copy(host.backend)
+            shim._bank = copy.deepcopy(neurons, memo)
+            memo[id(host.backend)] = shim
+        new = copy.deepcopy(host, memo)
+        return new
 
     def _plan_sends(self, R: int) -> list[tuple[int, bytes]]:
         """What the host sends before its robot run bound's first other
@@ -936,6 +1043,67 @@ class LockstepRig:
             "host_spikes_no_session": int(link.get("spikes_no_session", 0)),
         }
         return losses, bookkeeping
+
+
+def _host_fields(host, now_ns: int, inbox: list) -> dict:
+    """Everything the host's ticks write, as plain values by a dotted name
+    (check_follow's comparison): every attribute of the stack, its link and
+    the link's trackers, its injectors, its reference neurons (their
+    closures' state, rings and recordings), the transport's clock and what
+    waits in its inbox. Walked generically, so that an attribute the tick
+    path gains is compared too."""
+    out: dict = {"transport.now_ns": now_ns, "transport.inbox": [(t, bytes(d)) for t, d, _ in inbox]}
+
+    def plain(v):
+        if isinstance(v, dict):
+            return [(k, plain(x)) for k, x in v.items()]   # key order too (summary.json keeps it)
+        if isinstance(v, (set, frozenset)):
+            return sorted(v)
+        if isinstance(v, (list, tuple, collections.deque)) or type(v).__name__ == "array":
+            return [plain(x) for x in v]
+        return v
+
+    def walk(prefix: str, obj, skip=()):
+        for k, v in vars(obj).items():
+            if k in skip or callable(v):
+                continue
+            if hasattr(v, "__dict__") and not isinstance(v, type):
+                continue   # an object of its own: walked explicitly below, or not the host's state
+            out[f"{prefix}.{k}"] = plain(v)
+
+    walk("host", host)
+    link = host.link
+    walk("link", link, skip=("_sends_encoded",))   # (sends_ahead's cache: which bytes are encoded, not state)
+    walk("link.tracker", link.tracker)
+    walk("link._done", link._done)
+    injs = [host.injector] if host.sonars == 1 else host.injector.sonars
+    if host.sonars > 1:
+        walk("injector", host.injector, skip=("sonars",))
+    for j, inj in enumerate(injs):
+        walk(f"injector[{j}]", inj)
+    neurons = _neurons_of(host.backend)
+    each = [neurons] if not hasattr(neurons, "neurons") else neurons.neurons
+    if hasattr(neurons, "neurons"):
+        walk("neurons", neurons, skip=("_get", "_put", "_rings", "neurons", "_consts", "inject_default"))
+    for j, b in enumerate(each):
+        out[f"neuron[{j}].state"] = plain(b._native[1]())
+        out[f"neuron[{j}].ring"] = plain(b._ring)
+        for name in ("_times", "_v", "_g", "_spikes", "_inputs"):
+            out[f"neuron[{j}].{name}"] = plain(getattr(b, name))
+    return out
+
+
+def _compare_fields(want: dict, got: dict, where: str) -> None:
+    """FollowMismatch at the first field (in _host_fields' order) whose
+    adopted value (want) is not the replayed one (got)."""
+    for k in list(got) + [k for k in want if k not in got]:
+        a, b = want.get(k, "<missing>"), got.get(k, "<missing>")
+        if a != b:
+            def short(v):
+                t = repr(v)
+                return t if len(t) <= 300 else t[:300] + "..."
+            raise FollowMismatch(f"after {where} the host adopted from the kernel differs from its replay at "
+                                 f"{k}: adopted {short(a)}, replayed {short(b)}")
 
 
 _ = _robot   # robot.py is the declaration; importing it here keeps one place for the constants

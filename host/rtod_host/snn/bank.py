@@ -144,7 +144,49 @@ class ReferenceBank:
                 self._inputs.extend(sorted(set().union(*trains)))
             if hit >= 0:
                 self._spikes.extend([t - 1] * len(fired))
+            # neuron 0's own injections and spikes, as its inject() and step() record them tick by tick
+            f0, p0 = sch[0]
+            if 0 <= f0 < ran:
+                b0._inputs.extend(range(t0 + f0, t, p0))
+            if hit >= 0 and 0 in fired:
+                b0._spikes.append(t - 1)
         return None if hit < 0 else (hit, list(fired))
+
+    def adopt_followed(self, states: list, rings: list, t0: int, v_raw: bytes, g_raw: bytes, out_t, inj_t,
+                       inj_0) -> None:
+        """The neurons after ticks t0 .. their t - 1 that the lockstep
+        emulator's kernel ran for them (ReferenceBackend.adopt_followed, per
+        neuron): their states and rings, neuron 0's V and I per tick (raw
+        bytes) and its own injections (inj_0) and spikes, and the bank's
+        recording: a stamp per output spike (out_t: [(tick, neuron)]) and per
+        tick with any injection (inj_t)."""
+        for put, ring, state in zip(self._put, self._rings, states):
+            put(state)
+            ring[:] = rings.pop(0)
+        if self.record:
+            b0 = self.neurons[0]
+            b0._times.extend(range(t0, states[0][0]))
+            b0._v.frombytes(v_raw)
+            b0._g.frombytes(g_raw)
+            b0._inputs.extend(inj_0)
+            b0._spikes.extend(T for T, j in out_t if j == 0)
+            self._spikes.extend(T for T, _ in out_t)
+            self._inputs.extend(inj_t)
+
+    def __deepcopy__(self, memo):
+        """Neurons of their own in the same state (ReferenceBackend.__deepcopy__)."""
+        import copy
+
+        new = ReferenceBank.__new__(ReferenceBank)
+        new.__dict__.update(self.__dict__)
+        new.neurons = [copy.deepcopy(b, memo) for b in self.neurons]
+        new.inject_default = list(self.inject_default)
+        new._spikes, new._inputs = list(self._spikes), list(self._inputs)
+        new._get = [b._native[1] for b in new.neurons]
+        new._put = [b._native[2] for b in new.neurons]
+        new._rings = [b._ring for b in new.neurons]
+        memo[id(self)] = new
+        return new
 
     def first_spike(self, n: int, inject=None) -> int | None:
         """The offset of the first of the next n ticks in which a neuron

@@ -443,6 +443,34 @@ class ReferenceBackend:
             del x[k:]
         return None if hit is None else hit[0]
 
+    def adopt_followed(self, state: tuple, ring: list, t0: int, v_raw: bytes, g_raw: bytes, spikes, inputs) -> None:
+        """The neuron after ticks t0 .. state[0] - 1 that the lockstep
+        emulator's kernel ran for it (its port of this tick, neuron.h;
+        tools/rtod_tools/cosim.py `_adopt_host`): its state (t, V, I, rt,
+        Vq) and ring, and what those ticks record: V and I per tick as the
+        raw bytes of the mode's values, the ticks it spiked and was injected at."""
+        self._native[2](state)
+        self._ring[:] = ring
+        if self.record:
+            self._times.extend(range(t0, state[0]))
+            self._v.frombytes(v_raw)
+            self._g.frombytes(g_raw)
+            self._spikes.extend(spikes)
+            self._inputs.extend(inputs)
+
+    def __deepcopy__(self, memo):
+        """A neuron of its own in the same state (its state lives in the
+        closures, which copy.deepcopy would share): the lockstep rig's
+        check of an adopted host against its replay (cosim.py)."""
+        new = ReferenceBackend(self.spec, self.mode, self.record)
+        new._accel = self._accel
+        new._native[2](self._native[1]())
+        new._ring[:] = self._ring
+        for name in ("_times", "_v", "_g", "_spikes", "_inputs"):
+            getattr(new, name).extend(getattr(self, name))
+        memo[id(self)] = new
+        return new
+
     def set_accelerator(self, fn) -> None:
         """A native implementation of run_idle's tick loop (the emulator's
         kernel has one: rtod_emu._kernel.fixed_neuron_run / float_neuron_run,
