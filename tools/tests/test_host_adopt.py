@@ -9,6 +9,7 @@ entry, one neuron value off) fails that check by its field's name."""
 from __future__ import annotations
 
 import hashlib
+import re
 
 import pytest
 
@@ -55,14 +56,23 @@ def test_every_shipped_scenario_adopts_what_its_replay_gives(name, tmp_path):
         == _trace(checked, tmp_path / "c.tsv")
 
 
-def test_a_corrupted_uplink_keeps_the_replay_for_the_runs_it_touches(tmp_path):
-    """A CRC failure (link.py's corrupt-arrival bookkeeping) is not kept by
-    the kernel: that run replays; the others adopt; all of them check."""
-    scn = _scn("e2_ramp", links=UPLINK_FAULTS).with_overrides(duration_s=8.0)
+@pytest.mark.parametrize("faults", [{"loss": 0.1, "duplicate": 0.15, "reorder": 0.15}, UPLINK_FAULTS["udp"]],
+                         ids=["lost-duplicated-reordered", "corrupted-too"])
+def test_a_faulty_uplink_adopts_or_keeps_the_replay_as_its_receipts_allow(faults, tmp_path):
+    """Lost, duplicated and reordered datagrams are the tracker's (kept by
+    the kernel: those runs adopt); a CRC failure (link.py's corrupt-arrival
+    bookkeeping) is not kept by the kernel: a run with one replays. Either
+    way the host is the replay's."""
+    scn = _scn("e2_ramp", links={"udp": faults}).with_overrides(duration_s=8.0)
     checked = LockstepRig(scn, check_follow=True)
     checked.run()
-    assert checked.host.link.counters()["malformed"]["crc"] > 0
-    assert 1 <= checked.adopted_runs == checked.checked_runs < checked.followed_runs
+    c = checked.host.link.counters()
+    assert c["duplicate"] > 0 and c["reordered"] > 0 and c["lost"] > 0
+    assert checked.followed_runs >= 1 and checked.adopted_runs == checked.checked_runs
+    if "corrupt" in faults:
+        assert c["malformed"]["crc"] > 0 and checked.adopted_runs < checked.followed_runs
+    else:
+        assert checked.adopted_runs == checked.followed_runs
     plain = LockstepRig(scn, check_follow=False)
     plain.run()
     assert _state(plain) == _state(checked)
@@ -129,7 +139,7 @@ def test_the_check_fails_on_a_field_that_differs(field, monkeypatch):
 
     monkeypatch.setattr(LockstepRig, "_adopt_host", tampered)
     rig = LockstepRig(_scn("e2_ramp").with_overrides(duration_s=6.0), check_follow=True)
-    with pytest.raises(FollowMismatch, match=f"differs from its replay at {where.replace('.', '[.]')}:"):
+    with pytest.raises(FollowMismatch, match=f"differs from its replay at {re.escape(where)}:"):
         rig.run()
 
 
