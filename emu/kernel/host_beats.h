@@ -22,8 +22,13 @@
 // its receipts of the robot's datagrams, a ToF setting the injector's rate
 // at its tick; so the run goes on through the host's rate changes and
 // output spikes to its real bound, sending the same bytes at the same
-// instants as the host's Python stack, which replays the run afterwards
-// and checks its sends against the kernel's (tools/rtod_tools/cosim.py).
+// instants as the host's Python stack would. With track() it keeps what
+// those ticks write (Tracked), and after the run the Python host ADOPTS
+// that end state (host_report(), in bulk: tools/rtod_tools/cosim.py
+// `_adopt_host`, the host classes' adopt_followed) instead of replaying the
+// ticks; a run with a receipt it does not keep exactly replays them, and
+// the rig's check_follow replays every run and compares (docs/emulator.md,
+// mechanism 7).
 #pragma once
 
 #include <stdint.h>
