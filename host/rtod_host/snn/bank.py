@@ -28,7 +28,7 @@ import numpy as np
 
 from .base import Recording
 from .network import NetworkSpec
-from .reference import NO_INJECTIONS, ReferenceBackend
+from .reference import NO_INJECTIONS, ReferenceBackend, _extend_ticks
 
 class ReferenceBank:
     """n independent reference neurons (the network replicated per sonar)."""
@@ -132,7 +132,7 @@ class ReferenceBank:
         t = states[0][0]
         if self.record:
             b0 = self.neurons[0]
-            b0._times.extend(range(t0, t))
+            _extend_ticks(b0._times, t0, t)
             b0._v.frombytes(v_rec)
             b0._g.frombytes(g_rec)
             # one stamp per tick with any injection (as inject_neurons records)
@@ -165,7 +165,7 @@ class ReferenceBank:
             ring[:] = rings.pop(0)
         if self.record:
             b0 = self.neurons[0]
-            b0._times.extend(range(t0, states[0][0]))
+            _extend_ticks(b0._times, t0, states[0][0])
             b0._v.frombytes(v_raw)
             b0._g.frombytes(g_raw)
             b0._inputs.extend(inj_0)

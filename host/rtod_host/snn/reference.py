@@ -62,7 +62,7 @@ def _run_native(accel, consts, state, ring, n, record, times, vs, gs, spikes, in
     (state,), hit, _, v_rec, g_rec = accel(consts, [state], [ring], n, record, [(first, period)], True)
     t = state[0]
     if record:
-        times.extend(range(t0, t))
+        _extend_ticks(times, t0, t)
         vs.frombytes(v_rec)
         gs.frombytes(g_rec)
         if first >= 0:
@@ -70,6 +70,15 @@ def _run_native(accel, consts, state, ring, n, record, times, vs, gs, spikes, in
         if hit >= 0:
             spikes.append(t - 1)
     return state, (None if hit < 0 else (hit, [0]))
+
+
+def _extend_ticks(times: array, t0: int, t1: int) -> None:
+    """A recording's tick stamps t0 .. t1 - 1 appended (as raw int64: a
+    bulk run's thousands of ticks without an int object each)."""
+    if t1 - t0 > 16:
+        times.frombytes(np.arange(t0, t1, dtype=np.int64).tobytes())
+    else:
+        times.extend(range(t0, t1))
 
 
 def _peek_native(accel, consts, state, ring, n, inject) -> int | None:
@@ -124,7 +133,7 @@ class ReferenceBackend:
         self._accel = None   # set_accelerator
         # the recording, one row per tick (V and I in arrays: the native tick
         # loop hands its rows over as bytes; raw int64 in fixed mode)
-        self._times: list[int] = []
+        self._times = array("q")
         self._v = array("q" if mode == "fixed" else "d")
         self._g = array("q" if mode == "fixed" else "d")
         self._spikes: list[int] = []
@@ -257,7 +266,7 @@ class ReferenceBackend:
                     # at rest: every remaining tick records the same state
                     k = n - i
                     if record:
-                        times.extend(range(t, t + k))
+                        _extend_ticks(times, t, t + k)
                         vs.extend([V] * k)
                         gs.extend([0] * k)
                     t += k
@@ -452,7 +461,7 @@ class ReferenceBackend:
         self._native[2](state)
         self._ring[:] = ring
         if self.record:
-            self._times.extend(range(t0, state[0]))
+            _extend_ticks(self._times, t0, state[0])
             self._v.frombytes(v_raw)
             self._g.frombytes(g_raw)
             self._spikes.extend(spikes)
