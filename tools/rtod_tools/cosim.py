@@ -27,6 +27,7 @@ every quantum and runs every loop() pass.
 """
 from __future__ import annotations
 
+import bisect
 import contextlib
 import gc
 import collections
@@ -496,6 +497,23 @@ class LockstepRig:
         Q = self.quantum_ns
         if not robot_recs:
             self.trace.records.extend(host_recs)
+            return
+        hk = [t // Q for t, _, _ in host_recs]
+        rk = [(q - 1) // Q for _, _, _, q in robot_recs]
+        if hk == sorted(hk) and rk == sorted(rk):
+            # both sides in quantum order already (a pull sorts by time, the
+            # robot records in production order): merged, the host's first
+            # within a quantum, without a key per record and a sort
+            robot = [(t, k, d) for t, k, d, _ in robot_recs]
+            out = self.trace.records
+            i, n = 0, len(rk)
+            for h, rec in zip(hk, host_recs):
+                if i < n and rk[i] < h:
+                    j = bisect.bisect_left(rk, h, i)
+                    out.extend(robot[i:j])
+                    i = j
+                out.append(rec)
+            out.extend(robot[i:])
             return
         keyed = [((t // Q, 0), (t, k, d)) for t, k, d in host_recs]
         keyed += [(((q - 1) // Q, 1), (t, k, d)) for t, k, d, q in robot_recs]
