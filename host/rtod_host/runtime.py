@@ -26,6 +26,7 @@ so it never drifts; late ticks run back to back until caught up).
 """
 from __future__ import annotations
 
+import bisect
 import contextlib
 import json
 import os
@@ -279,9 +280,11 @@ class HostStack:
             tlm.append((T, _TYPE_NAMES[code], st.unpack_from(payload, off)))
             off += st.size
         self.tlm_seq.extend(array("q", r["tlm_seq"]))
-        inj = [np.frombuffer(b, dtype=np.int64) for b in r["inj"]]
-        inj_t = inj[0] if len(inj) == 1 else np.unique(np.concatenate(inj))
-        self.inj_t.frombytes(inj_t.astype(np.int64).tobytes())
+        inj = [array("q", b) for b in r["inj"]]   # per sonar its firing ticks
+        # one stamp per tick with any firing (tick() is True once per tick)
+        inj_t = inj[0] if len(inj) == 1 else array("q", np.unique(np.concatenate(
+            [np.frombuffer(b, dtype=np.int64) for b in r["inj"]])).tobytes())
+        self.inj_t.extend(inj_t)
         out_t, out_n = array("q", r["out_t"]), array("q", r["out_n"])
         self.out_t.extend(out_t)
         _extend(self.out_neuron, r["out_n"])
@@ -291,13 +294,13 @@ class HostStack:
             self.injector.adopt_followed(*ran[0], prev)
         else:
             L = r["last_rx_tick"]   # the last tick() run (a receipt's): its `fired`
-            fired = None if L < 0 else [j for j, f in enumerate(inj) if np.any(f == L)]
+            fired = None if L < 0 else [j for j, f in enumerate(inj) if _has(f, L)]
             self.injector.adopt_followed(ran, fired, prev)
         if self.sonars == 1:
-            neurons.adopt_followed(r["states"][0], r["rings"][0], T0, r["rec_v"], r["rec_g"], out_t, inj_t.tolist())
+            neurons.adopt_followed(r["states"][0], r["rings"][0], T0, r["rec_v"], r["rec_g"], out_t, inj_t)
         else:
             neurons.adopt_followed(r["states"], list(r["rings"]), T0, r["rec_v"], r["rec_g"],
-                                   list(zip(out_t, out_n)), inj_t.tolist(), inj[0].tolist())
+                                   list(zip(out_t, out_n)), inj_t, inj[0])
         self.t_ms = T1
 
     # ---- reporting
@@ -376,6 +379,12 @@ class HostStack:
             self.backend.close()
         finally:
             self.link.close()
+
+
+def _has(ticks: array, T: int) -> bool:
+    """T among the ascending ticks."""
+    i = bisect.bisect_left(ticks, T)
+    return i < len(ticks) and ticks[i] == T
 
 
 def _extend(arr: array, raw: bytes) -> None:
