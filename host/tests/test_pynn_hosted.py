@@ -214,3 +214,52 @@ def test_examples_build_on_spynnaker_with_only_the_import_line_changed(example, 
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
     assert "MODULE pyNN.spiNNaker" in p.stdout and "'injector'" in p.stdout
+
+
+def test_a_described_scripts_live_connections_close_with_it():
+    """load_network(SCRIPT) runs the script to describe its network; the
+    live connections it opened end with that network. Left open, the next
+    network the process loaded bound them, callbacks and all, and was no
+    longer reduced to the reference bank (an e5_corridor rig after this
+    file's tests took another path than alone)."""
+    from rtod_host.pynn import external_devices as ext
+
+    tri = Path(hosted.__file__).parent / "networks" / "tri_sonar.py"   # e5_corridor's network
+    b = make_backend("pynn-rtod", load_network(tri))
+    try:
+        assert b.reduced   # alone, the three-sonar script runs on the bank
+    finally:
+        b.close()
+    before = ext.last_serial()
+    load_network(TWO)   # its script opens a live connection with a callback
+    assert ext.last_serial() > before and ext.open_connections(since=before) == []
+    b = make_backend("pynn-rtod", load_network(tri))
+    try:
+        assert b.reduced
+    finally:
+        b.close()
+    assert ext.open_connections(since=before) == []
+
+
+def test_a_second_engine_network_stops_the_first_with_a_clear_error():
+    """The replica's simulator holds one network at a time: a backend run
+    on its engine (not reduced) whose network another script replaced says
+    so instead of running the other's (it saw none of its spikes), and its
+    close leaves the newer network alone."""
+    train = constant_isi_train(60, 1500)
+    lone = hosted.ScriptBackend(load_network(TWO), reduce_pairs=False)
+    try:
+        want = run_train_on(lone, train, 1500).spikes_ms.tolist()
+    finally:
+        lone.close()
+    assert want
+    old = hosted.ScriptBackend(load_network(TWO), reduce_pairs=False)
+    new = hosted.ScriptBackend(load_network(TWO), reduce_pairs=False)
+    try:
+        with pytest.raises(hosted.ScriptError, match="another network was loaded in this process"):
+            run_train_on(old, train, 1500)
+        old.close()
+        assert run_train_on(new, train, 1500).spikes_ms.tolist() == want
+    finally:
+        old.close()
+        new.close()

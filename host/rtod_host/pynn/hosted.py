@@ -105,21 +105,21 @@ def load_script(path: str | os.PathLike | None = None, mode: str | None = None, 
     except HandOver:
         pass
     except SystemExit as e:
-        release()
+        _close_connections(ext.open_connections(since=first_conn))
         raise ScriptError(f"{p}: the script exited while building its network (SystemExit {e.code})") from None
     except Exception as e:  # noqa: BLE001 - any failure of a user's script is reported with its file
-        release()
+        _close_connections(ext.open_connections(since=first_conn))
         raise ScriptError(f"{p}: {type(e).__name__}: {e}") from e
     release()
     conns = ext.open_connections(since=first_conn)
     if not state.populations:
-        release()
+        _close_connections(conns)
         raise ScriptError(f"{p}: the script built no populations")
     injectors = [q for q in state.populations if isinstance(q.celltype, SpikeInjector)]
     if injector is not None:
         chosen = [q for q in injectors if q.label == injector]
         if not chosen:
-            release()
+            _close_connections(conns)
             raise ScriptError(f"{p}: no SpikeInjector population labelled {injector!r} "
                               f"(SpikeInjector populations: {', '.join(repr(q.label) for q in injectors) or 'none'})")
         inj = chosen[0]
@@ -128,18 +128,18 @@ def load_script(path: str | os.PathLike | None = None, mode: str | None = None, 
     else:
         named = [q for q in injectors if q.label == "injector"]
         if len(named) != 1:
-            release()
+            _close_connections(conns)
             raise ScriptError(f"{p}: the host stack feeds one SpikeInjector population; the script has "
                               f"{len(injectors)} ({', '.join(repr(q.label) for q in injectors) or 'none'}) - "
                               f"label one 'injector' or pass injector=LABEL")
         inj = named[0]
     if not state.live_outputs:
-        release()
+        _close_connections(conns)
         raise ScriptError(f"{p}: the script activates no population for live output "
                           f"(sim.external_devices.activate_live_output_for(population)); the host stack "
                           f"sends the spikes of those populations to the robot")
     if abs(state.dt - 1.0) > 1e-12:
-        release()
+        _close_connections(conns)
         raise ScriptError(f"{p}: setup(timestep={state.dt}) - the host stack runs 1 ms ticks, the script "
                           f"must use timestep=1.0")
     outputs, first = [], 0
@@ -154,6 +154,15 @@ def release() -> None:
 
     state.hosted = False
     state.override_mode = None
+
+
+def _close_connections(conns) -> None:
+    """The live connections a script opened, closed with its network: left
+    open, the next network the process loads binds them (bind_live), their
+    callbacks and all, and is no longer reduced to the reference bank."""
+    release()
+    for conn in conns:
+        conn.close()
 
 
 # --------------------------------------------------------------------------- description
@@ -201,7 +210,7 @@ def script_spec(path: str | os.PathLike, overrides=None) -> ScriptNetworkSpec:
     try:
         fields, reason = _describe(net)
     finally:
-        _close_network()
+        _close_network(net.connections)
     if fields is None:
         if overrides:
             raise ScriptError(f"{path}: --param overrides need the two-neuron network; this script has {reason}")
@@ -213,9 +222,9 @@ def script_spec(path: str | os.PathLike, overrides=None) -> ScriptNetworkSpec:
     return spec.with_overrides(overrides) if overrides else spec
 
 
-def _close_network() -> None:
+def _close_network(connections=()) -> None:
     sim = _sim()
-    release()
+    _close_connections(connections)
     sim.end()
     sim.setup(timestep=1.0)
 
@@ -246,12 +255,16 @@ class ScriptBackend:
                                   f"{net.injector.label!r} (size {net.injector.size})")
             self._sonars = _sonars_of(net)
             self._engine = state.build()
-            state.bind_live()
+            # its own connections only: another backend's open ones stay with their network
+            state.bind_live(net.connections)
             state._notify_start(None, start_callbacks=False)  # the rig's encoder is the spike source
         except Exception:
-            _close_network()
+            _close_network(net.connections)
             raise
         self._state = state
+        # the simulator holds one network at a time (as a PyNN backend does):
+        # this backend's is the one of this setup() until another is loaded
+        self._network = state.setup_count
         self._inj_group = net.injector._group
         self._out_groups = {id(q._group): (q, first) for q, first in net.outputs}
         self.record = record
@@ -314,6 +327,17 @@ class ScriptBackend:
     def outputs(self) -> list:
         return [q for q, _ in self._net.outputs]
 
+    def _holds_network(self) -> bool:
+        """The simulator still holds this backend's network (no network
+        script loaded in this process since it was built)."""
+        return self._state.setup_count == self._network
+
+    def _check_network(self) -> None:
+        if not self._holds_network():
+            raise ScriptError(f"{self.script}: another network was loaded in this process since this backend was "
+                              f"built, and the replica's simulator holds one network at a time (as a PyNN "
+                              f"backend does): close this backend before building another, or build it again")
+
     @property
     def reduced(self) -> bool:
         """The network runs on the reference arithmetic (pairs.py)."""
@@ -327,6 +351,7 @@ class ScriptBackend:
         """One spike of the injector's neurons during the current tick."""
         if self._bank is not None:
             return self._bank.inject()
+        self._check_network()
         t = self._engine.tick
         self._engine.inject(self._inj_group, self._neurons, t)
         self._inputs.append(t)
@@ -335,6 +360,7 @@ class ScriptBackend:
         """Spikes of the given injector neurons during the current tick."""
         if self._bank is not None:
             return self._bank.inject_neurons(neurons)
+        self._check_network()
         t = self._engine.tick
         self._engine.inject(self._inj_group, np.asarray(neurons, dtype=np.int64), t)
         self._inputs.append(t)
@@ -342,6 +368,7 @@ class ScriptBackend:
     def step(self) -> list[int]:
         if self._bank is not None:
             return self._bank.step()
+        self._check_network()
         t = self._engine.tick
         out = self._state.tick_once(late=False)
         ids: list[int] = []
@@ -371,12 +398,11 @@ class ScriptBackend:
         if self._closed:
             return
         self._closed = True
+        if not self._holds_network():
+            _close_connections(self._net.connections)   # the simulator is another network's now: left to it
+            return
         self._state._notify_stop()
-        # the script's live connections end with its network (else the next
-        # network a process loads binds them, callbacks and all)
-        for conn in self._net.connections:
-            conn.close()
-        _close_network()
+        _close_network(self._net.connections)   # its live connections end with its network
 
 
 def _sonars_of(net: LoadedNetwork) -> int:

@@ -276,14 +276,15 @@ class State(common.control.BaseState):
             self._dispatcher = None
 
     # ---------------------------------------------------------------- live I/O
-    def bind_live(self) -> list:
-        """Check and bind every open live connection to this network (the
-        database handshake's role): send labels must be SpikeInjector
-        populations, receive labels populations activated for live output."""
+    def bind_live(self, connections=None) -> list:
+        """Check and bind every open live connection (or those given: a
+        hosted script's own) to this network (the database handshake's
+        role): send labels must be SpikeInjector populations, receive labels
+        populations activated for live output."""
         from .external_devices import open_connections
 
         bound = []
-        for conn in open_connections():
+        for conn in (open_connections() if connections is None else connections):
             if conn._bind(self):
                 bound.append(conn)
         self.bound_connections = bound
