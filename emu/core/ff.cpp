@@ -51,6 +51,11 @@ void fiber_exclusions(std::vector<std::pair<const void*, size_t>>& out);   // co
 extern "C" __attribute__((weak, visibility("hidden"))) char __rtod_gcov_counters_start[];
 extern "C" __attribute__((weak, visibility("hidden"))) char __rtod_gcov_counters_end[];
 
+// the core objects outside `g` that are changed only after a mutate()
+// (RTOD_CORE_STATE, rtod_core.h): restored at a reboot, never compared
+extern "C" __attribute__((weak, visibility("hidden"))) char __start_rtod_core_state[];
+extern "C" __attribute__((weak, visibility("hidden"))) char __stop_rtod_core_state[];
+
 static const uint64_t kHashSeed = 0xcbf29ce484222325ull;
 
 // A probe stops at its first mutate() with a jump back to the probe driver,
@@ -127,6 +132,10 @@ static void compute_regions() {
     ex.push_back({__rtod_gcov_counters_start, (size_t)(__rtod_gcov_counters_end - __rtod_gcov_counters_start)});
   for (const auto& e : ex) cut.push_back({(uintptr_t)e.first, (uintptr_t)e.first + e.second});
   subtract(v, cut);
+  for (const auto& r : v)
+    if (r.second > r.first) f.image_regions.push_back({(uint8_t*)r.first, r.second - r.first});
+  if (__start_rtod_core_state && __stop_rtod_core_state > __start_rtod_core_state)
+    subtract(v, {{(uintptr_t)__start_rtod_core_state, (uintptr_t)__stop_rtod_core_state}});
   size_t total = 0;
   for (const auto& r : v) {
     if (r.second > r.first) {
@@ -139,11 +148,12 @@ static void compute_regions() {
   if (!s.found) f.enabled = false;   // cannot see our own memory: no skipping
 }
 
-// the module's writable memory minus the core's own state (the regions the
-// fast-forward compares; esp32/restart.cpp restores them at a reboot)
+// the module's writable memory minus the board `g` and the fiber contexts
+// (esp32/restart.cpp restores it at a reboot): the regions the fast-forward
+// compares and the RTOD_CORE_STATE objects
 const std::vector<std::pair<uint8_t*, size_t>>& firmware_memory() {
   if (!g.ff.regions_ready) compute_regions();
-  return g.ff.regions;
+  return g.ff.image_regions;
 }
 
 // Copy src over dst where they differ, in blocks: between a snapshot and the

@@ -39,6 +39,13 @@ constexpr uint64_t kNever = ~(uint64_t)0;
 // (ctors.cpp), and may use them.
 #define RTOD_CORE_OBJECT __attribute__((init_priority(102)))
 
+// Core state outside the board `g` that the fast-forward does not compare
+// (ff.cpp): like `g`, every change of it during a loop() pass comes after a
+// mutate() in that pass (so a pass that changes it is not idle, and a probe
+// stops before the change). A reboot still restores it with the firmware's
+// memory (esp32/restart.cpp). Only writable objects (one section).
+#define RTOD_CORE_STATE __attribute__((section("rtod_core_state")))
+
 // Thrown by the core when the firmware does something the chip would not
 // survive (e.g. delay() inside an ISR). Caught at the top of the fiber and
 // turned into a Python RuntimeError by run_until().
@@ -230,6 +237,9 @@ struct FastForward {
   // the sketch's writable memory: regions and a snapshot of them
   std::vector<std::pair<uint8_t*, size_t>> regions;
   std::vector<uint8_t> snap;
+  // the whole writable memory of the firmware and the core objects outside
+  // `g` (what a reboot restores: regions plus the RTOD_CORE_STATE section)
+  std::vector<std::pair<uint8_t*, size_t>> image_regions;
   bool regions_ready = false;
   // the snapshot equals the memory as it stands (a verified idle pass just
   // ended, its probes restored or matched it) while mut and epoch are these:

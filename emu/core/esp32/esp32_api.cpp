@@ -33,13 +33,17 @@ struct Ledc {
   uint32_t duty = 0;
   bool used = false;
 };
-Ledc ledc[kChannels];
-int8_t pin_channel[40];   // 3.x: channel of a pin attached with ledcAttach, -1 none (set on first use)
-bool pin_map_ready = false;
-uint8_t aw_bits[40];      // analogWrite resolution per pin (0 = the default 8)
+// The tables of this file (LEDC, timers, fades) are core state changed only
+// after a mutate() (RTOD_CORE_STATE, rtod_core.h): outside the memory the
+// fast-forward compares (2.1 KB).
+Ledc ledc[kChannels] RTOD_CORE_STATE;
+int8_t pin_channel[40] RTOD_CORE_STATE;   // 3.x: channel of a pin attached with ledcAttach, -1 none (set on first use)
+bool pin_map_ready RTOD_CORE_STATE = false;
+uint8_t aw_bits[40] RTOD_CORE_STATE;      // analogWrite resolution per pin (0 = the default 8)
 
 void map_ready() {
   if (!pin_map_ready) {
+    mutate();   // the first use (from a query too) sets the table up
     memset(pin_channel, -1, sizeof(pin_channel));
     pin_map_ready = true;
   }
@@ -71,7 +75,7 @@ int channel_of(uint8_t x) {   // ledcWrite's argument: a 3.x pin, else a 2.x cha
 
 // --------------------------------------------------------------- timers
 void deferred_service();
-bool pending_any = false;
+bool pending_any RTOD_CORE_STATE = false;
 
 void run_or_defer(bool& pending, void (*fn)()) {
   if (g.irq_enabled && !g.in_isr) {
@@ -100,8 +104,8 @@ struct rtod_hw_timer {
 
 namespace {
 
-rtod_hw_timer hw[4];
-rtod_hw_timer* current_hw = nullptr;
+rtod_hw_timer hw[4] RTOD_CORE_STATE;
+rtod_hw_timer* current_hw RTOD_CORE_STATE = nullptr;
 
 uint64_t count_now(const rtod_hw_timer& t) {
   if (!t.running) return t.base_count;
@@ -160,8 +164,8 @@ struct EspTimer {
   uint32_t gen = 0;
   bool pending = false;
 };
-EspTimer et[16];
-EspTimer* current_et = nullptr;
+EspTimer et[16] RTOD_CORE_STATE;
+EspTimer* current_et RTOD_CORE_STATE = nullptr;
 
 void call_et() { current_et->cb(current_et->arg); }
 
@@ -187,8 +191,8 @@ struct Fade {
   uint32_t gen = 0;
   bool pending = false;
 };
-Fade fades[kChannels];
-Fade* current_fade = nullptr;
+Fade fades[kChannels] RTOD_CORE_STATE;
+Fade* current_fade RTOD_CORE_STATE = nullptr;
 
 void call_fade() {
   if (current_fade->fn) current_fade->fn();
@@ -197,6 +201,7 @@ void call_fade() {
 
 void deferred_service() {
   if (!pending_any) return;
+  mutate();   // a deferred handler runs now (interrupts are enabled here): before the flags change
   pending_any = false;
   for (auto& t : hw)
     if (t.pending && g.irq_enabled && !g.in_isr) {
@@ -282,6 +287,7 @@ bool ledcAttach(uint8_t pin, uint32_t freq, uint8_t bits) {
 bool ledcDetach(uint8_t pin) {
   map_ready();
   if (pin >= 40 || pin_channel[pin] < 0) return false;
+  mutate();
   ledc[pin_channel[pin]] = Ledc();
   pin_channel[pin] = -1;
   ledcDetachPin(pin);
@@ -357,6 +363,7 @@ int rtod_esp32_pwm_duty(uint8_t pin, int value) {
   if (pin < 40 && pin_channel[pin] < 0)   // analogWrite takes a LEDC channel for the pin (1 kHz), as 3.x
     for (int c = 0; c < kChannels; c++)
       if (!ledc[c].used) {
+        mutate();   // (analogWrite's own comes after this)
         ledc[c].used = true;
         ledc[c].freq = 1000;
         ledc[c].bits = 8;

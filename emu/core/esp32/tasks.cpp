@@ -47,20 +47,23 @@ struct rtod_task {
 };
 
 namespace rtod {
-bool tasks_on = false;
+// the task table is core state changed only after a mutate() (RTOD_CORE_STATE):
+// outside the memory the fast-forward compares (1.1 KB of loopTask alone)
+bool tasks_on RTOD_CORE_STATE = false;
 
 namespace {
 const size_t kTaskStack = 256 * 1024;   // native code needs more stack than Xtensa: one size for all
 const size_t kTaskGuard = 64 * 1024;
 
-rtod_task loop_task;
-std::vector<rtod_task*> tasks;   // creation order; [0] is loopTask
-rtod_task* cur = nullptr;
-std::vector<rtod_task*> zombies;   // deleted themselves: freed once off their stack
-uint64_t seq = 0;
+rtod_task loop_task RTOD_CORE_STATE;
+std::vector<rtod_task*> tasks RTOD_CORE_STATE;   // creation order; [0] is loopTask
+rtod_task* cur RTOD_CORE_STATE = nullptr;
+std::vector<rtod_task*> zombies RTOD_CORE_STATE;   // deleted themselves: freed once off their stack
+uint64_t seq RTOD_CORE_STATE = 0;
 
 void ensure_loop_task() {
   if (cur) return;
+  mutate();   // the table is made (from a query too: its first call changes core state)
   loop_task.id = 0;
   loop_task.name = "loopTask";
   loop_task.prio = 1;
@@ -329,7 +332,10 @@ static uint64_t deadline_of(TickType_t wait) {
 BaseType_t xTaskNotifyWait(uint32_t clear_on_entry, uint32_t clear_on_exit, uint32_t* value, TickType_t wait) {
   no_isr("xTaskNotifyWait");
   rtod_task* me = of(nullptr);
-  if (!me->notified) me->notify &= ~clear_on_entry;
+  if (!me->notified && (me->notify & clear_on_entry)) {
+    mutate();
+    me->notify &= ~clear_on_entry;
+  }
   charge(C_yield);
   bool got = wait_until(deadline_of(wait), [me] { return me->notified; });
   if (value) *value = me->notify;
@@ -349,12 +355,18 @@ uint32_t ulTaskNotifyTake(BaseType_t clear_on_exit, TickType_t wait) {
     mutate();
     me->notify = clear_on_exit ? 0 : v - 1;
   }
-  me->notified = false;
+  if (me->notified) {
+    mutate();
+    me->notified = false;
+  }
   return v;
 }
 BaseType_t xTaskNotifyStateClear(TaskHandle_t h) {
   rtod_task* t = of(h);
   BaseType_t was = t->notified ? pdTRUE : pdFALSE;
-  t->notified = false;
+  if (was) {
+    mutate();
+    t->notified = false;
+  }
   return was;
 }
