@@ -99,12 +99,19 @@ void UartChannel::carry(const TimedByte* tx, size_t n, int64_t src_baud, int64_t
 }
 
 void UartChannel::apply_faults(int64_t t, uint8_t b, bool framing_error, std::vector<TimedByte>& out) {
-  // three draws for every received character, whatever the settings
+  // three draws for every received character, whatever the settings (the
+  // stream, seeded per channel, is the Python model's); a channel that can
+  // neither drop nor flip (its probabilities are fixed at construction)
+  // never uses them, and nothing else reads its generator: none are drawn
   UartCounters& c = counters_;
   if (framing_error) c.framing_errors++;
-  double r_drop = rng_.random();
-  double r_flip = rng_.random();
-  int bit = static_cast<int>(rng_.randbelow(8));  // randrange(8)
+  double r_drop = 1.0, r_flip = 1.0;
+  int bit = 0;
+  if (drop_prob_ > 0.0 || flip_prob_ > 0.0) {
+    r_drop = rng_.random();
+    r_flip = rng_.random();
+    bit = static_cast<int>(rng_.randbelow(8));  // randrange(8)
+  }
   if (cut_) {
     c.cut++;
     return;
