@@ -17,8 +17,11 @@
 using namespace rtod;
 
 namespace {
-uint8_t adc_bits = 12;
-std::function<void(void)>* pin_fn[kNumPins];
+// core state changed only after a mutate() (RTOD_CORE_STATE: not compared by
+// the fast-forward): analogReadResolution; attachInterrupt's new/delete
+// (the heap's calls mutate) before its table changes
+uint8_t adc_bits RTOD_CORE_STATE = 12;
+std::function<void(void)>* pin_fn[kNumPins] RTOD_CORE_STATE;
 
 void call_pin_fn(void* p) { (*(std::function<void(void)>*)p)(); }
 }  // namespace

@@ -30,7 +30,10 @@ struct PortEvents {
   bool task_made = false;
   uint64_t seen_bytes = 0, seen_overflows = 0;
 };
-PortEvents ports[kNumUarts];
+// core state changed only after a mutate() (RTOD_CORE_STATE: not compared by
+// the fast-forward): the setters, begin() after uart_begin's, the event task
+// (with a task the board is not fast-forwarded)
+PortEvents ports[kNumUarts] RTOD_CORE_STATE;
 
 // default pins of the ESP32's UARTs (arduino-esp32 HardwareSerial.h)
 const int8_t kRx[3] = {3, 9, 16}, kTx[3] = {1, 10, 17};
