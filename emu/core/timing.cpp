@@ -271,15 +271,24 @@ uint64_t bg_passes_by(const BgCursor& c0, uint64_t t, uint64_t d, uint64_t limit
   // the most CPU time that ends by limit, cpu + isr_time(cpu) <= limit - t:
   // a fixpoint iteration (the ISRs take < 1 % of the time, so it settles in
   // a few steps), then the overshoot of the last step taken back
+  // (isr_time is nondecreasing in cpu, and each call walks the window's ISRs:
+  // the value of the last step is reused, and a fixpoint that fills the
+  // span exactly leaves no room for one more pass, as more CPU time takes
+  // no less ISR time)
   const uint64_t span = limit - t;
-  uint64_t cpu = span;
+  uint64_t cpu = span, isr = isr_time(cpu);
   for (int i = 0; i < 64; i++) {
-    const uint64_t isr = isr_time(cpu), next = isr < span ? span - isr : 0;
+    const uint64_t next = isr < span ? span - isr : 0;
     if (next == cpu) break;
     cpu = next;
+    isr = isr_time(cpu);
   }
-  for (uint64_t isr = isr_time(cpu); cpu + isr > span; isr = isr_time(cpu)) cpu = isr < span ? span - isr : 0;
+  while (cpu + isr > span) {
+    cpu = isr < span ? span - isr : 0;
+    isr = isr_time(cpu);
+  }
   uint64_t n = cpu / d;
+  if (cpu + isr == span) return n;   // (n + 1) d > cpu
   while ((n + 1) * d + isr_time((n + 1) * d) <= span) n++;
   return n;
 }
