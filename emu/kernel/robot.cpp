@@ -318,7 +318,36 @@ void Robot::add_uart_event(double t_s, bool up, const std::string& uart, int lin
 }
 
 void Robot::set_peek(int64_t t) {
+  peek_ = t;
+  board_peek_.assign(boards_.size(), t);
   for (auto& b : boards_) b->api->set_peek(t);
+}
+
+// How far beyond the horizon board `me` verifies its idle window: to the
+// end of the run (set_peek), but no further than a quantum past the instant
+// before which no board that ran before it in this quantum can send it a
+// UART byte (its idle_until: it does nothing observable before then without
+// new input). A byte ends the window there, and the search for the window's
+// busy pass past it is spent for nothing (e2_ramp: the HUZZAH32's windows
+// between telemetry frames searched up to its next status, seconds ahead).
+// The bound only limits the search: a window is exact whatever its extent,
+// and the kernel's next move (the least idle_until over the boards) stays
+// that of the sender, which bounds this one.
+int Robot::board_index_of(const Board& b) const {
+  for (size_t i = 0; i < boards_.size(); i++)
+    if (boards_[i].get() == &b) return (int)i;
+  return -1;
+}
+
+int64_t Robot::board_peek(int me) const {
+  int64_t p = peek_;
+  for (const auto& up : uarts_) {
+    const UartPart& u = *up;
+    if (u.dst != me || u.src < 0 || u.src >= me) continue;   // a board that ran before it
+    const int64_t idle = boards_[u.src]->api->idle_until();
+    if (idle < p - quantum_ns_) p = idle + quantum_ns_;
+  }
+  return p;
 }
 
 int Robot::vcd_index(const std::string& tap) const {
@@ -775,6 +804,14 @@ void Robot::run_board(Board& b, int64_t t1, std::vector<OutDatagram>& out) {
     if (s.line.has_pending()) target = std::min(target, s.line.horizon_ns(boards_[s.src]->api->now()));
   }
   const RtodBoardApi* a = b.api;
+  if (peek_ > 0) {
+    const int me = board_index_of(b);
+    const int64_t p = board_peek(me);
+    if (p != board_peek_[me]) {
+      board_peek_[me] = p;
+      a->set_peek(p);
+    }
+  }
   int64_t now = a->now();
   while (now < target) {
     int stopped;

@@ -209,6 +209,8 @@ class Robot {
   void vcd_edge(int idx, int64_t t, int level);
   void route_pins(Board& b, const RtodPinEvent* ev, size_t n);
   void run_board(Board& b, int64_t t1, std::vector<OutDatagram>& out);
+  int board_index_of(const Board& b) const;
+  int64_t board_peek(int me) const;
   void after_run(Board& b, std::vector<OutDatagram>& out);
   void world_tick(WorldPart& w, int64_t ref_now);
   void sample_path(int64_t quantum_end);
@@ -238,6 +240,11 @@ class Robot {
   int64_t quantum_end_ = 0;
   int64_t grid_end_ = 0;   // end of the quantum grid cell the step is in (>= quantum_end_)
   int64_t steps_ = 0;
+  // how far beyond its horizon a board may verify an idle window (set_peek;
+  // 0: to the horizon only), and per board what it was last given
+  // (run_board bounds it by the UART senders that ran before it)
+  int64_t peek_ = 0;
+  std::vector<int64_t> board_peek_;
   bool trace_on_ = true, console_on_ = false, uart_sink_on_ = false, finished_ = false;
   bool profile_on_ = false;
   double prof_sensor_ = 0, prof_world_ = 0, prof_py_ = 0;
