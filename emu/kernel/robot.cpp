@@ -333,6 +333,17 @@ void Robot::set_peek(int64_t t) {
 // The bound only limits the search: a window is exact whatever its extent,
 // and the kernel's next move (the least idle_until over the boards) stays
 // that of the sender, which bounds this one.
+// before a board runs (a quantum or an idle stretch): its peek as it stands
+void Robot::update_peek(Board& b) {
+  if (peek_ <= 0) return;
+  const int me = board_index_of(b);
+  const int64_t p = board_peek(me);
+  if (p != board_peek_[me]) {
+    board_peek_[me] = p;
+    b.api->set_peek(p);
+  }
+}
+
 int Robot::board_index_of(const Board& b) const {
   for (size_t i = 0; i < boards_.size(); i++)
     if (boards_[i].get() == &b) return (int)i;
@@ -804,14 +815,7 @@ void Robot::run_board(Board& b, int64_t t1, std::vector<OutDatagram>& out) {
     if (s.line.has_pending()) target = std::min(target, s.line.horizon_ns(boards_[s.src]->api->now()));
   }
   const RtodBoardApi* a = b.api;
-  if (peek_ > 0) {
-    const int me = board_index_of(b);
-    const int64_t p = board_peek(me);
-    if (p != board_peek_[me]) {
-      board_peek_[me] = p;
-      a->set_peek(p);
-    }
-  }
+  update_peek(b);
   int64_t now = a->now();
   while (now < target) {
     int stopped;
@@ -1013,6 +1017,7 @@ void Robot::advance_idle(int64_t t_to) {
   if (t_to <= t_) return;
   for (auto& b : boards_) {
     const RtodBoardApi* a = b->api;
+    update_peek(*b);
     if (a->now() < t_to) {
       int stopped;
       {

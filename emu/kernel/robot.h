@@ -211,6 +211,7 @@ class Robot {
   void run_board(Board& b, int64_t t1, std::vector<OutDatagram>& out);
   int board_index_of(const Board& b) const;
   int64_t board_peek(int me) const;
+  void update_peek(Board& b);
   void after_run(Board& b, std::vector<OutDatagram>& out);
   void world_tick(WorldPart& w, int64_t ref_now);
   void sample_path(int64_t quantum_end);
