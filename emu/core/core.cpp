@@ -23,7 +23,7 @@ void serialEvent2() __attribute__((weak, visibility("hidden")));
 namespace rtod {
 
 // Constructed before the sketch's globals (whose constructors may touch it).
-Board g __attribute__((init_priority(101)));
+Board g __attribute__((init_priority(101))) RTOD_CORE_PRIVATE;
 void (*vector_service)() = nullptr;
 
 static const uint64_t kDefaultCosts[C_COUNT] = {
@@ -62,7 +62,7 @@ Board::Board() {
 // simulated 10 s). Nothing in the core changes the signal mask on the fiber;
 // the one way out of a signal handler (fiber_escape, guard.cpp) unblocks its
 // signal first. Elsewhere: ucontext, as before.
-static void* fiber_stack = nullptr;
+static void* fiber_stack RTOD_CORE_PRIVATE = nullptr;
 static const size_t kStackSize = 512 * 1024;
 static const size_t kGuard = 64 * 1024;
 static void fiber_main();
@@ -104,9 +104,9 @@ rtod_fiber_switch:
   .size rtod_fiber_switch, .-rtod_fiber_switch
 )");
 
-static void* main_sp = nullptr;    // run_until's side while the fiber runs
-static void* fiber_sp = nullptr;   // the fiber's while run_until has it suspended
-static void* dead_sp = nullptr;    // where a fiber left for good saves its stack pointer
+static void* main_sp RTOD_CORE_PRIVATE = nullptr;    // run_until's side while the fiber runs
+static void* fiber_sp RTOD_CORE_PRIVATE = nullptr;   // the fiber's while run_until has it suspended
+static void* dead_sp RTOD_CORE_PRIVATE = nullptr;    // where a fiber left for good saves its stack pointer
 
 [[noreturn]] static void fiber_entry() {
   fiber_main();
@@ -143,7 +143,7 @@ static void fiber_exclude_switch(std::vector<std::pair<const void*, size_t>>& ou
   out.push_back({&dead_sp, sizeof(dead_sp)});
 }
 #else
-static ucontext_t main_ctx, fiber_ctx;
+static ucontext_t main_ctx RTOD_CORE_PRIVATE, fiber_ctx RTOD_CORE_PRIVATE;
 
 static void fiber_init() {
   getcontext(&fiber_ctx);
@@ -189,7 +189,7 @@ size_t fiber_stack_size() { return kStackSize; }
 // restart, after the memory is restored (esp32/restart.cpp), and no state
 // of the sketch: outside the compared (and restored) memory, which it would
 // otherwise add 968 bytes to
-static ucontext_t restart_ctx;
+static ucontext_t restart_ctx RTOD_CORE_PRIVATE;
 #endif
 
 // what the fast-forward's memory comparison must not look at (ff.cpp)

@@ -55,6 +55,9 @@ extern "C" __attribute__((weak, visibility("hidden"))) char __rtod_gcov_counters
 // (RTOD_CORE_STATE, rtod_core.h): restored at a reboot, never compared
 extern "C" __attribute__((weak, visibility("hidden"))) char __start_rtod_core_state[];
 extern "C" __attribute__((weak, visibility("hidden"))) char __stop_rtod_core_state[];
+// the core's state that is neither compared nor restored (RTOD_CORE_PRIVATE)
+extern "C" __attribute__((weak, visibility("hidden"))) char __start_rtod_core_private[];
+extern "C" __attribute__((weak, visibility("hidden"))) char __stop_rtod_core_private[];
 
 static const uint64_t kHashSeed = 0xcbf29ce484222325ull;
 
@@ -66,7 +69,7 @@ static const uint64_t kHashSeed = 0xcbf29ce484222325ull;
 // mutate() comes before every change, and the heap is never touched in a
 // pass that gets this far without one), and the memory is restored from the
 // snapshot anyway. (The jump buffer is not part of the compared memory.)
-static jmp_buf probe_jmp;
+static jmp_buf probe_jmp RTOD_CORE_PRIVATE;
 
 [[noreturn]] void probe_abort() {
   g.ff.abort_pending = true;
@@ -131,6 +134,8 @@ static void compute_regions() {
   if (__rtod_gcov_counters_start && __rtod_gcov_counters_end > __rtod_gcov_counters_start)
     ex.push_back({__rtod_gcov_counters_start, (size_t)(__rtod_gcov_counters_end - __rtod_gcov_counters_start)});
   for (const auto& e : ex) cut.push_back({(uintptr_t)e.first, (uintptr_t)e.first + e.second});
+  if (__start_rtod_core_private && __stop_rtod_core_private > __start_rtod_core_private)   // with its padding
+    cut.push_back({(uintptr_t)__start_rtod_core_private, (uintptr_t)__stop_rtod_core_private});
   subtract(v, cut);
   for (const auto& r : v)
     if (r.second > r.first) f.image_regions.push_back({(uint8_t*)r.first, r.second - r.first});

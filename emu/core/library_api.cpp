@@ -12,7 +12,7 @@ namespace py = pybind11;
 
 namespace rtod {
 
-LibState lib RTOD_CORE_OBJECT;
+LibState lib RTOD_CORE_OBJECT RTOD_CORE_PRIVATE;
 
 EepromModel::EepromModel() { memset(mem, 0xFF, sizeof(mem)); }
 

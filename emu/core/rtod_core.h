@@ -45,6 +45,12 @@ constexpr uint64_t kNever = ~(uint64_t)0;
 // stops before the change). A reboot still restores it with the firmware's
 // memory (esp32/restart.cpp). Only writable objects (one section).
 #define RTOD_CORE_STATE __attribute__((section("rtod_core_state")))
+// The core's state that is neither compared nor restored (the board `g`,
+// the fiber contexts, the probe's jump buffer, the libraries' models): in
+// one section of its own, so that what the fast-forward compares is a few
+// large regions, not one per gap between them (each region is a memcmp call
+// in every compare).
+#define RTOD_CORE_PRIVATE __attribute__((section("rtod_core_private")))
 
 // Thrown by the core when the firmware does something the chip would not
 // survive (e.g. delay() inside an ISR). Caught at the top of the fiber and
