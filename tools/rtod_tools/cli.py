@@ -92,7 +92,20 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
-        return 143 if terminated else 130
+        return _interrupted_code(terminated)
+    except ImportError:
+        # an interrupt inside an extension module's initialisation comes out
+        # as that module's ImportError ("initialization failed"): the
+        # command was interrupted, not broken
+        if terminated:
+            return _interrupted_code(terminated)
+        raise
+
+
+def _interrupted_code(got: list) -> int:
+    import signal
+
+    return 143 if signal.SIGTERM in got else 130
 
 
 def _sigterm_as_interrupt() -> list:
@@ -100,7 +113,8 @@ def _sigterm_as_interrupt() -> list:
     its cleanup runs: no temporary file left behind by demo, record, trace
     convert, sweep. Commands with their own handlers (rtod emu, rtod host:
     stop_on_signals) replace it while they run. Returns a list that holds
-    the signal once one came."""
+    the signals (SIGTERM, and SIGINT where Python's default handler had it)
+    once they came."""
     import signal
     import threading
 
@@ -115,6 +129,8 @@ def _sigterm_as_interrupt() -> list:
             got.append(signum)
         raise KeyboardInterrupt
     signal.signal(signal.SIGTERM, on_term)
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        signal.signal(signal.SIGINT, on_term)   # Ctrl-C as before, and remembered
 
     def unraisable(u, default=sys.unraisablehook):
         # the interrupt came while Python ran a __del__ (a ZipFile's, in a
@@ -127,7 +143,7 @@ def _sigterm_as_interrupt() -> list:
             import _thread
             import time
 
-            def again(signum=signal.SIGTERM if got else signal.SIGINT):
+            def again(signum=signal.SIGTERM if signal.SIGTERM in got else signal.SIGINT):
                 time.sleep(0.005)
                 _thread.interrupt_main(signum)
             _thread.start_new_thread(again, ())

@@ -147,8 +147,31 @@ def test_an_interrupt_that_lands_in_a_destructor_still_ends_the_command(sig):
         "except KeyboardInterrupt:\n"
         "    print('interrupted', got)\n")
     r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
-    assert r.stdout.split() == ["interrupted", f"[{int(sig)}]" if sig == signal.SIGTERM else "[]"], r
+    assert r.stdout.split() == ["interrupted", f"[{int(sig)}]"], r   # the signal remembered, either one
     assert "Traceback" not in r.stderr and "Exception ignored" not in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_an_interrupt_inside_an_extension_modules_import_ends_the_command(sig, code):
+    """A signal that lands while an extension module initialises comes out
+    of the import as ImportError ("initialization failed"; seen under load
+    with a demo interrupted at start-up): the command ends as interrupted,
+    with no traceback. Here the import is build_parser's, made to fail the
+    way such a module's does."""
+    script = (
+        "import os, signal, sys, time\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+        "from rtod_tools import cli\n"
+        "def build_parser():\n"
+        "    try:\n"
+        f"        os.kill(os.getpid(), {int(sig)})\n"
+        "        time.sleep(5)\n"
+        "    except KeyboardInterrupt as e:\n"
+        "        raise ImportError('initialization failed') from e\n"
+        "cli.build_parser = build_parser\n"
+        "sys.exit(cli.main(['demo']))\n")
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert r.returncode == code and "Traceback" not in r.stderr, (r.returncode, r.stderr[-2000:])
 
 
 def _interrupt_once(d: Path, cmd: list, sig: int, delay: float, k: int) -> int:
