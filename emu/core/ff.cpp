@@ -161,21 +161,20 @@ const std::vector<std::pair<uint8_t*, size_t>>& firmware_memory() {
   return g.ff.image_regions;
 }
 
-// Copy src over dst where they differ, in blocks: between a snapshot and the
-// memory only the few bytes a pass wrote differ (a pass's own variables, a
-// probe's writes before its first mutate()), and comparing the rest costs
-// less than copying it. Compared in chunks of 2 KB first and in blocks of
-// 256 bytes only inside a chunk that differs: one memcmp call per 256 bytes
-// cost about twice what the compare itself does.
+// Copy src over dst where they differ, in chunks: between a snapshot and
+// the memory only the few bytes a pass wrote differ (a pass's own variables,
+// a probe's writes before its first mutate()), and comparing the rest costs
+// less than copying it. A chunk of 2 KB that differs is copied whole: its
+// compare in 256-byte blocks (eight memcmp calls, each with its copy) cost
+// four times the instructions of one 2 KB memcpy (callgrind, e2_ramp's
+// HUZZAH32: a snapshot or a failed probe's restore 1 300 instructions,
+// the compare 900 of them). Copying equal bytes over equal bytes changes
+// nothing, so the memory ends the same either way.
 static void copy_changed(uint8_t* dst, const uint8_t* src, size_t n) {
-  static const size_t kChunk = 2048, kBlock = 256;
+  static const size_t kChunk = 2048;
   for (size_t c = 0; c < n; c += kChunk) {
     const size_t m = std::min(kChunk, n - c);
-    if (memcmp(dst + c, src + c, m) == 0) continue;
-    for (size_t off = c; off < c + m; off += kBlock) {
-      const size_t k = std::min(kBlock, c + m - off);
-      if (memcmp(dst + off, src + off, k) != 0) memcpy(dst + off, src + off, k);
-    }
+    if (memcmp(dst + c, src + c, m) != 0) memcpy(dst + c, src + c, m);
   }
 }
 
