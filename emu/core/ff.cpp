@@ -362,6 +362,10 @@ static uint64_t pass_start(uint64_t t0, uint64_t i, uint64_t d) {
   return bg_advance(c, t0, i * d, nullptr);
 }
 
+// a search range (passes) from which doubling steps from the start come
+// before bisection (below: bisection takes no more probes)
+static const int64_t kGallopFrom = 64;
+
 static uint64_t first_busy(uint64_t t0, uint64_t n, uint64_t d, uint64_t h, bool input_bounded) {
   FastForward& f = g.ff;
   auto idle_at = [&](int64_t i) { return probe(pass_start(t0, (uint64_t)i, d), d, h); };
@@ -440,6 +444,19 @@ static uint64_t first_busy(uint64_t t0, uint64_t n, uint64_t d, uint64_t h, bool
   } else {
     if (idle_at(N - 1)) return n;
     bad = N - 1;
+  }
+  if (!input_bounded && good < 0 && bad > kGallopFrom) {
+    // a window searched to the peek limit (the run's end, seconds ahead)
+    // with no idle pass found yet is most often cut a few passes from its
+    // start (e2_ramp's HUZZAH32: 334 of 756 such windows busy at pass 5,
+    // after a guess or an end seconds ahead): doubling steps up from the
+    // start find it in a few probes where bisection over millions of
+    // passes took 18 to 38; the same first busy pass (monotone window),
+    // then bisection below it
+    for (int64_t step = 1; good + step < bad; step *= 2) {
+      if (idle_at(good + step)) good += step;
+      else { bad = good + step; break; }
+    }
   }
   while (bad - good > 1) {
     int64_t mid = good + (bad - good) / 2;
