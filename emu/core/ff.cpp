@@ -161,21 +161,20 @@ const std::vector<std::pair<uint8_t*, size_t>>& firmware_memory() {
   return g.ff.image_regions;
 }
 
-// Copy src over dst where they differ, in blocks: between a snapshot and the
-// memory only the few bytes a pass wrote differ (a pass's own variables, a
-// probe's writes before its first mutate()), and comparing the rest costs
-// less than copying it. Compared in chunks of 2 KB first and in blocks of
-// 256 bytes only inside a chunk that differs: one memcmp call per 256 bytes
-// cost about twice what the compare itself does.
+// Copy src over dst where they differ, in chunks: between a snapshot and
+// the memory only the few bytes a pass wrote differ (a pass's own variables,
+// a probe's writes before its first mutate()), and comparing the rest costs
+// less than copying it. A chunk of 2 KB that differs is copied whole: its
+// compare in 256-byte blocks (eight memcmp calls, each with its copy) cost
+// four times the instructions of one 2 KB memcpy (callgrind, e2_ramp's
+// HUZZAH32: a snapshot or a failed probe's restore 1 300 instructions,
+// the compare 900 of them). Copying equal bytes over equal bytes changes
+// nothing, so the memory ends the same either way.
 static void copy_changed(uint8_t* dst, const uint8_t* src, size_t n) {
-  static const size_t kChunk = 2048, kBlock = 256;
+  static const size_t kChunk = 2048;
   for (size_t c = 0; c < n; c += kChunk) {
     const size_t m = std::min(kChunk, n - c);
-    if (memcmp(dst + c, src + c, m) == 0) continue;
-    for (size_t off = c; off < c + m; off += kBlock) {
-      const size_t k = std::min(kBlock, c + m - off);
-      if (memcmp(dst + off, src + off, k) != 0) memcpy(dst + off, src + off, k);
-    }
+    if (memcmp(dst + c, src + c, m) != 0) memcpy(dst + c, src + c, m);
   }
 }
 
@@ -363,6 +362,10 @@ static uint64_t pass_start(uint64_t t0, uint64_t i, uint64_t d) {
   return bg_advance(c, t0, i * d, nullptr);
 }
 
+// a search range (passes) from which doubling steps from the start come
+// before bisection (below: bisection takes no more probes)
+static const int64_t kGallopFrom = 64;
+
 static uint64_t first_busy(uint64_t t0, uint64_t n, uint64_t d, uint64_t h, bool input_bounded) {
   FastForward& f = g.ff;
   auto idle_at = [&](int64_t i) { return probe(pass_start(t0, (uint64_t)i, d), d, h); };
@@ -441,6 +444,19 @@ static uint64_t first_busy(uint64_t t0, uint64_t n, uint64_t d, uint64_t h, bool
   } else {
     if (idle_at(N - 1)) return n;
     bad = N - 1;
+  }
+  if (!input_bounded && good < 0 && bad > kGallopFrom) {
+    // a window searched to the peek limit (the run's end, seconds ahead)
+    // with no idle pass found yet is most often cut a few passes from its
+    // start (e2_ramp's HUZZAH32: 334 of 756 such windows busy at pass 5,
+    // after a guess or an end seconds ahead): doubling steps up from the
+    // start find it in a few probes where bisection over millions of
+    // passes took 18 to 38; the same first busy pass (monotone window),
+    // then bisection below it
+    for (int64_t step = 1; good + step < bad; step *= 2) {
+      if (idle_at(good + step)) good += step;
+      else { bad = good + step; break; }
+    }
   }
   while (bad - good > 1) {
     int64_t mid = good + (bad - good) / 2;
