@@ -42,6 +42,7 @@ report them.
 from __future__ import annotations
 
 import bisect
+from operator import itemgetter
 from typing import NamedTuple
 
 from . import firmware_config
@@ -132,24 +133,27 @@ def maxhits(obs: list[tuple], max_error_us: int | None = None) -> list[Decision]
     every push after the first of a count compares |m - first| with MAX_ERROR_US."""
     tol = firmware_config.get("romeo_ble", "MAX_ERROR_US") if max_error_us is None else max_error_us
     out = []
-    pushes = [o for o in obs if o[1] == OBS_MAXHITS]
-    for k, (t, _, m, first, hits) in enumerate(pushes):
+    append, new = out.append, tuple.__new__   # a Decision without its __new__'s Python frame
+    k = -1
+    for o in obs:
+        if o[1] != OBS_MAXHITS:
+            continue
+        k += 1   # the push's number among the pushes
+        t, _, m, first, hits = o
         if hits == 0:
             continue   # the first reading of a count is compared with nothing
         diff = abs(int(m) - int(first))
-        out.append(Decision(int(t), "maxhits", k, diff <= tol, float(abs(tol - diff))))
+        append(new(Decision, (int(t), "maxhits", k, diff <= tol, float(abs(tol - diff)))))
     return out
 
 
 def no_echo(pings: list[tuple[int, int]]) -> list[Decision]:
     """From (TRIG fall, echo end) per ping: pulseIn's timeout against the echo's end."""
     timeout = firmware_config.get("romeo_ble", "PULSEIN_TIMEOUT_US") * NS_PER_US
-    out = []
-    for k, (fall, end) in enumerate(pings):
-        took = end - fall
-        out.append(Decision(int(fall + min(took, timeout)), "no_echo_timeout", k, took <= timeout,
-                            abs(timeout - took) / NS_PER_US))
-    return out
+    new = tuple.__new__
+    return [new(Decision, (int(fall + (took if took < timeout else timeout)), "no_echo_timeout", k,
+                           took <= timeout, abs(timeout - took) / NS_PER_US))
+            for k, (fall, took) in enumerate((fall, end - fall) for fall, end in pings)]
 
 
 def _race(kind: str, events: list[int], threshold_ms: int, stamp_delay_ns: int, blocked: _Blocked,
@@ -158,12 +162,14 @@ def _race(kind: str, events: list[int], threshold_ms: int, stamp_delay_ns: int, 
     after each event (stamped in millis() at event + stamp_delay), the check
     that finds threshold_ms run out races the next event."""
     out = []
+    append, new = out.append, tuple.__new__
     prev = since0
     for k, t in enumerate(events):
         stamp = t + stamp_delay_ns
         if prev is not None:
             due = blocked.check_at(instant_of_millis(millis_at(prev) + threshold_ms))
-            out.append(Decision(int(min(due, stamp)), kind, k, due <= stamp, abs(stamp - due) / NS_PER_US))
+            append(new(Decision, (int(due if due < stamp else stamp), kind, k, due <= stamp,
+                                  abs(stamp - due) / NS_PER_US)))
         prev = stamp
     return out
 
@@ -184,7 +190,11 @@ def derive(obs: list[tuple], pings: list[tuple[int, int]], spikes: list[int], he
     timeout = firmware_config.get("romeo_ble", "PULSEIN_TIMEOUT_US") * NS_PER_US
     blocked = _Blocked([(f, min(e, f + timeout)) for f, e in pings])
     ds = maxhits(obs) + no_echo(pings) + turn_timeout(spikes, blocked) + failsafe(heartbeats, blocked)
-    return sorted(ds, key=lambda d: (d.t_ns, KIND_ID[d.kind], d.index))
+    # by (t_ns, kind id, index): the kinds are concatenated in KIND_ID order,
+    # each in index order, so a stable sort by the instant alone gives it
+    # (and (kind, index) is unique: no further tie)
+    ds.sort(key=_T_NS)
+    return ds
 
 
 def from_log(log) -> list[Decision]:
@@ -206,14 +216,14 @@ def from_trace(records, obs: list[tuple], echo_delay_ns: int) -> list[Decision]:
     pings, spikes, hb = [], [], []
     sensor, pulse, down, beat = int(Kind.SENSOR), int(Kind.SPIKE_PULSE), int(Kind.UART_DOWN), int(MsgType.CMD_HEARTBEAT)
     from_bytes = int.from_bytes
+    ping, spike, heard = pings.append, spikes.append, hb.append
     for t, k, d in records:
         if k == sensor:
-            width = from_bytes(d[:4], "little") * NS_PER_US
-            pings.append((t - width - echo_delay_ns, t))
+            ping((t - from_bytes(d[:4], "little") * NS_PER_US - echo_delay_ns, t))
         elif k == pulse:
-            spikes.append(t)
+            spike(t)
         elif k == down and d and d[0] == beat:
-            hb.append(t)
+            heard(t)
     pings.sort()
     return derive(obs, pings, spikes, hb)
 
@@ -222,19 +232,26 @@ def from_trace(records, obs: list[tuple], echo_delay_ns: int) -> list[Decision]:
 def summary(ds: list[Decision]) -> dict:
     """Per kind: count, outcomes, the smallest margin and how many were
     closer than the tier tolerance; overall the smallest margin and its decision."""
+    tols = {kind: tolerance_us(kind) for kind in KINDS}
+    of = {kind: [] for kind in KINDS}
+    for d in ds:
+        of[d[1]].append(d)   # one pass: each decision to its kind's list (an unknown kind: KeyError)
     per = {}
     for kind in KINDS:
-        of = [d for d in ds if d.kind == kind]
-        tol = tolerance_us(kind)
-        low = min(of, key=lambda d: d.margin_us, default=None)
-        per[kind] = {"count": len(of), "outcome_true": sum(d.outcome for d in of),
-                     "min_margin_us": None if low is None else round(low.margin_us, 3),
-                     "tolerance_us": tol, "marginal": sum(d.margin_us <= tol for d in of)}
-    low = min(ds, key=lambda d: d.margin_us, default=None)
+        margins = list(map(_MARGIN, of[kind]))
+        tol = tols[kind]
+        low = min(margins, default=None)
+        per[kind] = {"count": len(margins), "outcome_true": sum(map(_OUTCOME, of[kind])),
+                     "min_margin_us": None if low is None else round(low, 3),
+                     "tolerance_us": tol, "marginal": len([m for m in margins if m <= tol])}
+    low = min(ds, key=_MARGIN, default=None)
     return {"min_decision_margin_us": None if low is None else round(low.margin_us, 3),
             "min_decision": None if low is None else low.as_dict(),
-            "marginal": [d.as_dict() for d in ds if d.margin_us <= tolerance_us(d.kind)],
+            "marginal": [d.as_dict() for d in ds if d[4] <= tols[d[1]]],
             "by_kind": per}
+
+
+_T_NS, _OUTCOME, _MARGIN = itemgetter(0), itemgetter(3), itemgetter(4)   # Decision's fields
 
 
 def first_difference(a: list[Decision], b: list[Decision], before_ns: int | None = None) -> dict | None:
