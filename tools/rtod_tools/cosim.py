@@ -31,6 +31,7 @@ import bisect
 import contextlib
 import gc
 import collections
+import operator
 import random
 import time
 from pathlib import Path
@@ -230,6 +231,8 @@ class LockstepTransport:
 # (thousands a run), and the enum member, looked up and compared per record,
 # costs 4x the int (e2_ramp's 9 224 records: 1.96 ms vs 0.48 ms a pass)
 _DECISION = int(Kind.DECISION)
+# a robot record (t, kind, data, quantum end) from the kernel's take_trace: the trace's 3-tuple, its quantum end
+_ROBOT_REC, _ROBOT_Q_END = operator.itemgetter(0, 1, 2), operator.itemgetter(3)
 
 
 def _collect_after_move() -> None:
@@ -498,27 +501,31 @@ class LockstepRig:
         if not robot_recs:
             self.trace.records.extend(host_recs)
             return
-        hk = [t // Q for t, _, _ in host_recs]
-        rk = [(q - 1) // Q for _, _, _, q in robot_recs]
-        if hk == sorted(hk) and rk == sorted(rk):
-            # both sides in quantum order already (a pull sorts by time, the
-            # robot records in production order): merged, the host's first
-            # within a quantum, without a key per record and a sort
-            robot = [(t, k, d) for t, k, d, _ in robot_recs]
-            out = self.trace.records
-            i, n = 0, len(rk)
-            for h, rec in zip(hk, host_recs):
-                if i < n and rk[i] < h:
-                    j = bisect.bisect_left(rk, h, i)
-                    out.extend(robot[i:j])
-                    i = j
-                out.append(rec)
-            out.extend(robot[i:])
-            return
+        out = self.trace.records
+        qs = list(map(_ROBOT_Q_END, robot_recs))
+        if qs == sorted(qs):
+            # the robot records in quantum order (production order): merged
+            # with the host's (a pull sorts by time), the host's first within
+            # a quantum, without a key per robot record and a sort. A robot
+            # record's quantum (q - 1) // Q is before a host record's h
+            # exactly when q <= h * Q.
+            hk = [t // Q for t, _, _ in host_recs]
+            if hk == sorted(hk):
+                robot = list(map(_ROBOT_REC, robot_recs))
+                i, n = 0, len(qs)
+                for h, rec in zip(hk, host_recs):
+                    hq = h * Q
+                    if i < n and qs[i] <= hq:
+                        j = bisect.bisect_right(qs, hq, i)
+                        out.extend(robot[i:j])
+                        i = j
+                    out.append(rec)
+                out.extend(robot[i:])
+                return
         keyed = [((t // Q, 0), (t, k, d)) for t, k, d in host_recs]
         keyed += [(((q - 1) // Q, 1), (t, k, d)) for t, k, d, q in robot_recs]
         keyed.sort(key=lambda e: e[0])   # stable: production order within a quantum and side
-        self.trace.records.extend(r for _, r in keyed)
+        out.extend(r for _, r in keyed)
 
     def _quantum(self, t1: int) -> None:
         """Step the quantum that ends at t1 (or the run's end)."""
@@ -926,8 +933,8 @@ class LockstepRig:
         if self._decided is not None and self._decided[0] == key:
             return list(self._decided[1])
         with _collector_paused():
-            recs = [r for r in self.trace.records if r[1] != _DECISION]
-            ds = dec.from_trace(recs, self._romeo_obs, int(self.scn.sensor["echo_delay_us"] * 1000))
+            # (from_trace reads SENSOR, SPIKE_PULSE and UART_DOWN records only: the DECISION ones pass by)
+            ds = dec.from_trace(self.trace.records, self._romeo_obs, int(self.scn.sensor["echo_delay_us"] * 1000))
         self._decided = (key, ds)
         return list(ds)
 
