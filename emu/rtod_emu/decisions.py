@@ -42,8 +42,11 @@ report them.
 from __future__ import annotations
 
 import bisect
+from itertools import chain
 from operator import itemgetter
 from typing import NamedTuple
+
+import numpy as np
 
 from . import firmware_config
 from .tolerances import TOLERANCES
@@ -131,29 +134,36 @@ class _Blocked:
 def maxhits(obs: list[tuple], max_error_us: int | None = None) -> list[Decision]:
     """From (t_ns, point, m, first, hits) observations (Board.take_observations):
     every push after the first of a count compares |m - first| with MAX_ERROR_US."""
+    return _maxhits(obs, max_error_us).list()
+
+
+def _maxhits(obs: list[tuple], max_error_us: int | None = None) -> "Decisions":
     tol = firmware_config.get("romeo_ble", "MAX_ERROR_US") if max_error_us is None else max_error_us
-    out = []
-    append, new = out.append, tuple.__new__   # a Decision without its __new__'s Python frame
-    k = -1
-    for o in obs:
-        if o[1] != OBS_MAXHITS:
-            continue
-        k += 1   # the push's number among the pushes
-        t, _, m, first, hits = o
-        if hits == 0:
-            continue   # the first reading of a count is compared with nothing
-        diff = abs(int(m) - int(first))
-        append(new(Decision, (int(t), "maxhits", k, diff <= tol, float(abs(tol - diff)))))
-    return out
+    if not obs:
+        return Decisions.empty()
+    o = np.fromiter(chain.from_iterable(obs), np.int64, 5 * len(obs)).reshape(-1, 5)
+    o = o[o[:, 1] == OBS_MAXHITS]
+    index = np.flatnonzero(o[:, 4] != 0)   # the push's number; the first reading of a count is compared with nothing
+    o = o[index]
+    diff = np.abs(o[:, 2] - o[:, 3])
+    return Decisions(o[:, 0], np.full(len(o), KIND_ID["maxhits"], np.int8), index,
+                     diff <= tol, np.abs(tol - diff).astype(np.float64))
 
 
 def no_echo(pings: list[tuple[int, int]]) -> list[Decision]:
     """From (TRIG fall, echo end) per ping: pulseIn's timeout against the echo's end."""
+    return _no_echo(pings).list()
+
+
+def _no_echo(pings: list[tuple[int, int]]) -> "Decisions":
     timeout = firmware_config.get("romeo_ble", "PULSEIN_TIMEOUT_US") * NS_PER_US
-    new = tuple.__new__
-    return [new(Decision, (int(fall + (took if took < timeout else timeout)), "no_echo_timeout", k,
-                           took <= timeout, abs(timeout - took) / NS_PER_US))
-            for k, (fall, took) in enumerate((fall, end - fall) for fall, end in pings)]
+    if not pings:
+        return Decisions.empty()
+    p = np.fromiter(chain.from_iterable(pings), np.int64, 2 * len(pings)).reshape(-1, 2)
+    took = p[:, 1] - p[:, 0]
+    # int64 ns -> float64 is exact (< 2**53), so the division rounds as Python's int / int
+    return Decisions(p[:, 0] + np.minimum(took, timeout), np.full(len(p), KIND_ID["no_echo_timeout"], np.int8),
+                     np.arange(len(p)), took <= timeout, np.abs(timeout - took) / NS_PER_US)
 
 
 def _race(kind: str, events: list[int], threshold_ms: int, stamp_delay_ns: int, blocked: _Blocked,
@@ -187,14 +197,16 @@ def failsafe(heartbeats: list[int], blocked: _Blocked) -> list[Decision]:
 
 def derive(obs: list[tuple], pings: list[tuple[int, int]], spikes: list[int], heartbeats: list[int]) -> list[Decision]:
     """All four kinds, in time order."""
+    return derive_columns(obs, pings, spikes, heartbeats).list()
+
+
+def derive_columns(obs: list[tuple], pings: list[tuple[int, int]], spikes: list[int],
+                   heartbeats: list[int]) -> "Decisions":
+    """derive's decisions as columns (the list made only when asked)."""
     timeout = firmware_config.get("romeo_ble", "PULSEIN_TIMEOUT_US") * NS_PER_US
     blocked = _Blocked([(f, min(e, f + timeout)) for f, e in pings])
-    ds = maxhits(obs) + no_echo(pings) + turn_timeout(spikes, blocked) + failsafe(heartbeats, blocked)
-    # by (t_ns, kind id, index): the kinds are concatenated in KIND_ID order,
-    # each in index order, so a stable sort by the instant alone gives it
-    # (and (kind, index) is unique: no further tie)
-    ds.sort(key=_T_NS)
-    return ds
+    return Decisions.joined([_maxhits(obs), _no_echo(pings), Decisions.of(turn_timeout(spikes, blocked)),
+                             Decisions.of(failsafe(heartbeats, blocked))])
 
 
 def from_log(log) -> list[Decision]:
@@ -210,6 +222,11 @@ def from_trace(records, obs: list[tuple], echo_delay_ns: int) -> list[Decision]:
     """A closed-loop run's trace records (t, kind, data) and the Romeo's
     observations -> its decisions. The TRIG fall of a ping is its SENSOR
     record (at the echo's end) minus the width and the model's echo delay."""
+    return from_trace_columns(records, obs, echo_delay_ns).list()
+
+
+def from_trace_columns(records, obs: list[tuple], echo_delay_ns: int) -> "Decisions":
+    """from_trace's decisions as columns (the list made only when asked)."""
     from rtod_link.protocol import MsgType
     from rtod_link.trace import Kind
 
@@ -225,33 +242,93 @@ def from_trace(records, obs: list[tuple], echo_delay_ns: int) -> list[Decision]:
         elif k == down and d and d[0] == beat:
             heard(t)
     pings.sort()
-    return derive(obs, pings, spikes, hb)
+    return derive_columns(obs, pings, spikes, hb)
 
 
 # ------------------------------------------------------------ reporting
-def summary(ds: list[Decision]) -> dict:
+class Decisions:
+    """Decisions as columns (numpy arrays: t_ns, kind id, index, outcome,
+    margin_us), in the order given. A long run's tens of thousands are
+    summarized and filtered without making a Decision each; `list()` makes
+    them (once)."""
+
+    __slots__ = ("t_ns", "kind", "index", "outcome", "margin_us", "_list")
+
+    def __init__(self, t_ns, kind, index, outcome, margin_us, as_list: list[Decision] | None = None):
+        self.t_ns, self.kind, self.index = t_ns, kind, index
+        self.outcome, self.margin_us = outcome, margin_us
+        self._list = as_list
+
+    @classmethod
+    def empty(cls) -> "Decisions":
+        return cls(np.zeros(0, np.int64), np.zeros(0, np.int8), np.zeros(0, np.int64),
+                   np.zeros(0, bool), np.zeros(0, np.float64))
+
+    @classmethod
+    def of(cls, ds: list[Decision]) -> "Decisions":
+        """A list's columns (the list itself kept: its own objects are what
+        list() and the summary give back)."""
+        n = len(ds)
+        return cls(np.fromiter(map(_T_NS, ds), np.int64, n),
+                   np.fromiter(map(KIND_ID.__getitem__, map(_KIND, ds)), np.int8, n),   # an unknown kind: KeyError
+                   np.fromiter(map(_INDEX, ds), np.int64, n), np.fromiter(map(_OUTCOME, ds), bool, n),
+                   np.fromiter(map(_MARGIN, ds), np.float64, n), list(ds))
+
+    @classmethod
+    def joined(cls, parts: list["Decisions"]) -> "Decisions":
+        """Parts in one, by (t_ns, kind id, index) ((kind, index) is unique: a total order)."""
+        cols = [np.concatenate([getattr(p, f) for p in parts]) for f in ("t_ns", "kind", "index", "outcome", "margin_us")]
+        order = np.lexsort((cols[2], cols[1], cols[0]))
+        return cls(*(c[order] for c in cols))
+
+    def __len__(self) -> int:
+        return len(self.t_ns)
+
+    def _at(self, idx) -> list[Decision]:
+        if self._list is not None:
+            return [self._list[i] for i in idx.tolist()]
+        new, names = tuple.__new__, _KIND_OF_ID
+        return [new(Decision, (t, names[k], i, o, m)) for t, k, i, o, m in
+                zip(self.t_ns[idx].tolist(), self.kind[idx].tolist(), self.index[idx].tolist(),
+                    self.outcome[idx].tolist(), self.margin_us[idx].tolist())]
+
+    def list(self) -> list[Decision]:
+        """The Decisions (a new list each call; the objects made once)."""
+        if self._list is None:
+            self._list = self._at(np.arange(len(self)))
+        return list(self._list)
+
+    def within(self, margin_us: float) -> list[Decision]:
+        """The decisions at most margin_us from their thresholds, in order."""
+        return self._at(np.flatnonzero(self.margin_us <= margin_us))
+
+    def summary(self) -> dict:
+        """summary()'s report."""
+        tols = {kind: tolerance_us(kind) for kind in KINDS}
+        tol_of = np.array([0.0] + [tols[k] for k in KINDS])[self.kind]
+        per = {}
+        for kind in KINDS:
+            sel = np.flatnonzero(self.kind == KIND_ID[kind])
+            margins = self.margin_us[sel]
+            low = self._at(sel[[int(np.argmin(margins))]])[0] if len(sel) else None   # the first smallest
+            per[kind] = {"count": len(sel), "outcome_true": int(np.count_nonzero(self.outcome[sel])),
+                         "min_margin_us": None if low is None else round(low.margin_us, 3),
+                         "tolerance_us": tols[kind], "marginal": int(np.count_nonzero(margins <= tols[kind]))}
+        low = self._at(np.array([int(np.argmin(self.margin_us))]))[0] if len(self) else None
+        return {"min_decision_margin_us": None if low is None else round(low.margin_us, 3),
+                "min_decision": None if low is None else low.as_dict(),
+                "marginal": [d.as_dict() for d in self._at(np.flatnonzero(self.margin_us <= tol_of))],
+                "by_kind": per}
+
+
+def summary(ds: "list[Decision] | Decisions") -> dict:
     """Per kind: count, outcomes, the smallest margin and how many were
     closer than the tier tolerance; overall the smallest margin and its decision."""
-    tols = {kind: tolerance_us(kind) for kind in KINDS}
-    of = {kind: [] for kind in KINDS}
-    for d in ds:
-        of[d[1]].append(d)   # one pass: each decision to its kind's list (an unknown kind: KeyError)
-    per = {}
-    for kind in KINDS:
-        margins = list(map(_MARGIN, of[kind]))
-        tol = tols[kind]
-        low = min(margins, default=None)
-        per[kind] = {"count": len(margins), "outcome_true": sum(map(_OUTCOME, of[kind])),
-                     "min_margin_us": None if low is None else round(low, 3),
-                     "tolerance_us": tol, "marginal": len([m for m in margins if m <= tol])}
-    low = min(ds, key=_MARGIN, default=None)
-    return {"min_decision_margin_us": None if low is None else round(low.margin_us, 3),
-            "min_decision": None if low is None else low.as_dict(),
-            "marginal": [d.as_dict() for d in ds if d[4] <= tols[d[1]]],
-            "by_kind": per}
+    return (ds if isinstance(ds, Decisions) else Decisions.of(ds)).summary()
 
 
-_T_NS, _OUTCOME, _MARGIN = itemgetter(0), itemgetter(3), itemgetter(4)   # Decision's fields
+_T_NS, _KIND, _INDEX, _OUTCOME, _MARGIN = (itemgetter(i) for i in range(5))   # Decision's fields
+_KIND_OF_ID = (None,) + KINDS
 
 
 def first_difference(a: list[Decision], b: list[Decision], before_ns: int | None = None) -> dict | None:

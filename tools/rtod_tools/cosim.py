@@ -921,6 +921,11 @@ class LockstepRig:
         """The Romeo's decisions so far with their margins (rtod_emu.decisions):
         maxHits from the firmware's own readings, the time decisions from
         the trace (none when it is off)."""
+        return self._decision_columns().list()
+
+    def _decision_columns(self):
+        """decisions() as columns (rtod_emu.decisions.Decisions): what run()'s
+        DECISION records and the summary read, without a Decision each."""
         from rtod_emu import decisions as dec
 
         romeo = self.robot.boards.get("romeo")   # a declaration may have none
@@ -928,15 +933,16 @@ class LockstepRig:
             self._romeo_obs += romeo.take_observations()
         # what they are derived from: the run's time, the observations, the
         # records (DECISION records are not an input: run() adds them, then
-        # summary() asks again, and gets the same list without a second pass)
+        # summary() asks again, and gets the same ones without a second pass)
         key = (self.t_ns, len(self._romeo_obs), len(self.trace.records))
         if self._decided is not None and self._decided[0] == key:
-            return list(self._decided[1])
+            return self._decided[1]
         with _collector_paused():
             # (from_trace reads SENSOR, SPIKE_PULSE and UART_DOWN records only: the DECISION ones pass by)
-            ds = dec.from_trace(self.trace.records, self._romeo_obs, int(self.scn.sensor["echo_delay_us"] * 1000))
+            ds = dec.from_trace_columns(self.trace.records, self._romeo_obs,
+                                        int(self.scn.sensor["echo_delay_us"] * 1000))
         self._decided = (key, ds)
-        return list(ds)
+        return ds
 
     def _trace_decisions(self) -> None:
         """DECISION records of the decisions within TRACE_MARGIN_US of their
@@ -946,12 +952,11 @@ class LockstepRig:
 
         if not self.trace.enabled:
             return
-        ds = self.decisions()
+        ds = self._decision_columns()
         with _collector_paused():
             self.trace.records = [r for r in self.trace.records if r[1] != _DECISION]
-            for d in ds:
-                if d.margin_us <= dec.TRACE_MARGIN_US:
-                    self.trace.add(d.t_ns, Kind.DECISION, d.trace_data())
+            for d in ds.within(dec.TRACE_MARGIN_US):
+                self.trace.add(d.t_ns, Kind.DECISION, d.trace_data())
         self._decided = ((self.t_ns, len(self._romeo_obs), len(self.trace.records)), ds)
 
     # ------------------------------------------------------------ reporting
@@ -1017,7 +1022,7 @@ class LockstepRig:
     def _decision_summary(self) -> dict:
         from rtod_emu import decisions as dec
 
-        d = dec.summary(self.decisions())
+        d = dec.summary(self._decision_columns())
         return {"min_decision_margin_us": d.pop("min_decision_margin_us"), "min_decision": d.pop("min_decision"),
                 "decisions": d}
 

@@ -237,8 +237,8 @@ def test_the_summarys_decisions_are_the_runs_computed_once(monkeypatch):
     from rtod_emu import decisions as dec
 
     calls = []
-    real = dec.from_trace
-    monkeypatch.setattr(dec, "from_trace", lambda *a: calls.append(1) or real(*a))
+    real = dec.from_trace_columns   # the rig derives them as columns
+    monkeypatch.setattr(dec, "from_trace_columns", lambda *a: calls.append(1) or real(*a))
     rig = LockstepRig(Scenario.load("e4_arena").with_overrides(duration_s=6.0))
     s = rig.run()
     assert len(calls) == 1                 # run() for the trace records; summary() reused them
