@@ -97,22 +97,36 @@ class Decision(NamedTuple):
 # ------------------------------------------------------------ the AVR's clock
 def millis_at(t_ns: int) -> int:
     """millis() at t_ns (timer0 overflows taken by then)."""
-    if t_ns < TIMER0_START_NS + TIMER0_PERIOD_NS:
-        return 0
-    k = (t_ns - TIMER0_START_NS) // TIMER0_PERIOD_NS
-    return k + (3 * k) // 125
+    return int(_millis_at(np.array([t_ns], np.int64))[0])
 
 
 def instant_of_millis(ms: int) -> int:
     """The instant millis() first reads >= ms (the timer0 overflow that gets it there)."""
-    if ms <= 0:
-        return 0
-    k = max(1, (ms * 125) // 128 - 1)
-    while k + (3 * k) // 125 < ms:
-        k += 1
-    while k > 1 and (k - 1) + (3 * (k - 1)) // 125 >= ms:
-        k -= 1
-    return TIMER0_START_NS + k * TIMER0_PERIOD_NS
+    return int(_instant_of_millis(np.array([ms], np.int64))[0])
+
+
+def _millis_at(t_ns: np.ndarray) -> np.ndarray:
+    """millis_at of each instant (int64 ns)."""
+    k = (t_ns - TIMER0_START_NS) // TIMER0_PERIOD_NS
+    return np.where(t_ns < TIMER0_START_NS + TIMER0_PERIOD_NS, 0, k + (3 * k) // 125)
+
+
+def _instant_of_millis(ms: np.ndarray) -> np.ndarray:
+    """instant_of_millis of each: the first overflow k >= 1 with k + 3k/125 >= ms
+    (millis() never falls, so from a guess up to it, then down while the one before reaches it)."""
+    k = np.maximum(1, (ms * 125) // 128 - 1)
+    while True:
+        low = k + (3 * k) // 125 < ms
+        if not low.any():
+            break
+        k = k + low
+    while True:
+        j = k - 1
+        high = (k > 1) & (j + (3 * j) // 125 >= ms)
+        if not high.any():
+            break
+        k = k - high
+    return np.where(ms <= 0, 0, TIMER0_START_NS + k * TIMER0_PERIOD_NS)
 
 
 class _Blocked:
@@ -120,14 +134,21 @@ class _Blocked:
     inside one happens when pulseIn returns."""
 
     def __init__(self, windows: list[tuple[int, int]]):
-        self.w = sorted(windows)
-        self.starts = [a for a, _ in self.w]
+        w = sorted(windows)
+        self.starts = np.array([a for a, _ in w], np.int64)
+        self.ends = np.array([b for _, b in w], np.int64)
 
     def check_at(self, t: int) -> int:
-        i = bisect.bisect_right(self.starts, t) - 1
-        if i >= 0 and self.w[i][0] <= t < self.w[i][1]:
-            return self.w[i][1]
-        return t
+        return int(self.checks_at(np.array([t], np.int64))[0])
+
+    def checks_at(self, t: np.ndarray) -> np.ndarray:
+        """check_at of each instant: the end of the last window starting at
+        or before it, if it is still open."""
+        if not len(self.starts):
+            return t
+        i = np.searchsorted(self.starts, t, "right") - 1
+        end = self.ends[np.maximum(i, 0)]
+        return np.where((i >= 0) & (t < end), end, t)
 
 
 # ------------------------------------------------------------ derivations
@@ -166,32 +187,40 @@ def _no_echo(pings: list[tuple[int, int]]) -> "Decisions":
                      np.arange(len(p)), took <= timeout, np.abs(timeout - took) / NS_PER_US)
 
 
-def _race(kind: str, events: list[int], threshold_ms: int, stamp_delay_ns: int, blocked: _Blocked,
-          since0: int | None) -> list[Decision]:
+def _race(kind: str, events: np.ndarray, threshold_ms: int, stamp_delay_ns: int, blocked: _Blocked,
+          since0: int | None) -> "Decisions":
     """A polled elapsed-time decision against the event that restarts it:
     after each event (stamped in millis() at event + stamp_delay), the check
     that finds threshold_ms run out races the next event."""
-    out = []
-    append, new = out.append, tuple.__new__
-    prev = since0
-    for k, t in enumerate(events):
-        stamp = t + stamp_delay_ns
-        if prev is not None:
-            due = blocked.check_at(instant_of_millis(millis_at(prev) + threshold_ms))
-            append(new(Decision, (int(due if due < stamp else stamp), kind, k, due <= stamp,
-                                  abs(stamp - due) / NS_PER_US)))
-        prev = stamp
-    return out
+    if not len(events):
+        return Decisions.empty()
+    stamp = events + stamp_delay_ns
+    if since0 is None:   # the first event restarts a clock nothing started: no decision
+        prev, stamp, index = stamp[:-1], stamp[1:], np.arange(1, len(stamp))
+    else:
+        prev, index = np.concatenate([np.array([since0], np.int64), stamp[:-1]]), np.arange(len(stamp))
+    due = blocked.checks_at(_instant_of_millis(_millis_at(prev) + threshold_ms))
+    # int64 ns -> float64 is exact (< 2**53), so the division rounds as Python's int / int
+    return Decisions(np.minimum(due, stamp), np.full(len(stamp), KIND_ID[kind], np.int8), index,
+                     due <= stamp, np.abs(stamp - due) / NS_PER_US)
 
 
 def turn_timeout(spikes: list[int], blocked: _Blocked) -> list[Decision]:
-    return _race("turn_timeout", sorted(spikes), firmware_config.get("romeo_ble", "TURN_TIMEOUT_MS"),
+    return _turn_timeout(spikes, blocked).list()
+
+
+def _turn_timeout(spikes: list[int], blocked: _Blocked) -> "Decisions":
+    return _race("turn_timeout", np.sort(np.array(spikes, np.int64)), firmware_config.get("romeo_ble", "TURN_TIMEOUT_MS"),
                  SPIKE_STAMP_DELAY_NS, blocked, None)
 
 
 def failsafe(heartbeats: list[int], blocked: _Blocked) -> list[Decision]:
+    return _failsafe(heartbeats, blocked).list()
+
+
+def _failsafe(heartbeats: list[int], blocked: _Blocked) -> "Decisions":
     # the silence clock starts at power-on (last_heard_ms = 0)
-    return _race("failsafe_silence", [blocked.check_at(t) for t in sorted(heartbeats)],
+    return _race("failsafe_silence", blocked.checks_at(np.sort(np.array(heartbeats, np.int64))),
                  firmware_config.get("romeo_ble", "HOST_SILENCE_STOP_MS"), 0, blocked, 0)
 
 
@@ -205,8 +234,8 @@ def derive_columns(obs: list[tuple], pings: list[tuple[int, int]], spikes: list[
     """derive's decisions as columns (the list made only when asked)."""
     timeout = firmware_config.get("romeo_ble", "PULSEIN_TIMEOUT_US") * NS_PER_US
     blocked = _Blocked([(f, min(e, f + timeout)) for f, e in pings])
-    return Decisions.joined([_maxhits(obs), _no_echo(pings), Decisions.of(turn_timeout(spikes, blocked)),
-                             Decisions.of(failsafe(heartbeats, blocked))])
+    return Decisions.joined([_maxhits(obs), _no_echo(pings), _turn_timeout(spikes, blocked),
+                             _failsafe(heartbeats, blocked)])
 
 
 def from_log(log) -> list[Decision]:
