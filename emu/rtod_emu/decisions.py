@@ -37,7 +37,9 @@ Where the inputs come from (docs/fidelity.md, "Decision margins"):
 
 `from_log` works on a conformance log (rtod_emu.conformance), `from_trace`
 on an event trace (a closed-loop run); `summary` and `first_difference`
-report them.
+report them. The derivations run on numpy columns (`Decisions`: a long
+run's tens of thousands of decisions are summarized and filtered without
+a Decision object each; `from_trace_columns` is what the lockstep rig reads).
 """
 from __future__ import annotations
 

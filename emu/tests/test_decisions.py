@@ -39,6 +39,25 @@ def test_millis_model_is_the_avr_cores_arithmetic():
         assert decisions.millis_at(t) >= ms > decisions.millis_at(t - 1)
 
 
+def test_the_columns_give_the_lists_decisions_and_summary():
+    """Decisions (the columns a run's end reads) against the Decision list:
+    the same decisions in (t, kind, index) order, the same summary, the
+    near ones by margin, in order."""
+    obs = [(t * MS, 1, 1500 + (t * 37) % 200, 1500, t % 3) for t in range(1, 60)]
+    pings = [(t * 40 * MS, t * 40 * MS + w) for t, w in enumerate((1_000_000, 7_990_000, 8_000_000, 8_010_000, 38_000_000))]
+    spikes, beats = [100 * MS, 601 * MS, 1_101 * MS + 4_000, 1_200 * MS], [300 * MS, 1_300 * MS, 2_301 * MS]
+    cols = decisions.derive_columns(obs, pings, spikes, beats)
+    ds = cols.list()
+    assert ds == decisions.derive(obs, pings, spikes, beats) and len(ds) == len(cols) > 40
+    assert {d.kind for d in ds} == set(decisions.KINDS)
+    assert ds == sorted(ds, key=lambda d: (d.t_ns, decisions.KIND_ID[d.kind], d.index))
+    assert all(type(d.t_ns) is int and type(d.outcome) is bool and type(d.margin_us) is float for d in ds)
+    assert decisions.summary(cols) == decisions.summary(ds)
+    assert cols.within(50.0) == [d for d in ds if d.margin_us <= 50.0] != []
+    assert decisions.summary([])["by_kind"]["maxhits"] == {"count": 0, "outcome_true": 0, "min_margin_us": None,
+                                                          "tolerance_us": decisions.tolerance_us("maxhits"), "marginal": 0}
+
+
 def test_maxhits_margin_is_the_distance_from_the_window():
     # (t, point, m, first, hits): the first reading of a count compares nothing
     obs = [(0, 1, 1500, 0, 0), (1, 1, 1620, 1500, 1), (2, 1, 1621, 1620, 2), (3, 1, 1742, 1621, 1),
