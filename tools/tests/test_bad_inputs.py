@@ -192,3 +192,38 @@ def _interrupt_once(d: Path, cmd: list, sig: int, delay: float, k: int) -> int:
     left = [f for f in d.rglob("*") if ".partial" in f.name or f.name.endswith(".tmp")]
     assert not left, (cmd, k, left, err)
     return p.returncode
+
+
+def test_an_interrupt_inside_a_recordings_member_write_stays_an_interrupt(tmp_path, monkeypatch):
+    """A signal that comes while a member is written (ZipFile then refused
+    to close with that member's handle open, and its ValueError hid the
+    interrupt: a traceback from an interrupted `rtod record` on a clean
+    clone's CI) is delivered at the archive's end: the save raises the
+    interrupt, leaves no .tmp and nothing for ZipFile's __del__ to report."""
+    import gc
+    import zipfile
+
+    from rtod_tools.replay.recording import Recording
+
+    real = zipfile._get_compressor
+    sent = []
+
+    def compressor(*a, **k):
+        if not sent:
+            sent.append(os.getpid())
+            os.kill(os.getpid(), signal.SIGTERM)   # inside the first member's write
+        return real(*a, **k)
+
+    def on_term(*_):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(zipfile, "_get_compressor", compressor)
+    unraisable = []
+    monkeypatch.setattr(sys, "unraisablehook", unraisable.append)
+    before = signal.signal(signal.SIGTERM, on_term)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            Recording(meta={"target": "emu"}).save(tmp_path / "r.rtodrec")
+        gc.collect()
+    finally:
+        signal.signal(signal.SIGTERM, before)
+    assert sent and list(tmp_path.iterdir()) == [] and unraisable == []

@@ -34,7 +34,10 @@ reads.
 """
 from __future__ import annotations
 
+import contextlib
 import json
+import signal
+import threading
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -76,6 +79,32 @@ class Ping(NamedTuple):
     trig_fall_ns: int   # the TRIG fall that started it
     delay_ns: int       # TRIG fall -> ECHO rise
     width_ns: int       # ECHO high (no echo: the module's timeout, 38 ms)
+
+
+@contextlib.contextmanager
+def _interrupts_held():
+    """SIGINT and SIGTERM held back for the block: one that comes meanwhile
+    is remembered and delivered to the handler it had (the KeyboardInterrupt
+    of rtod_tools.cli's) at the block's end. Python's own handlers, swapped
+    (a thread's signal mask would not do: the kernel may hand a process's
+    signal to any thread without it, a numpy worker's)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    came: list[int] = []
+    before = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        h = signal.getsignal(sig)
+        if callable(h):   # a Python handler (raising KeyboardInterrupt): the others are left as they are
+            before[sig] = h
+            signal.signal(sig, lambda signum, _frame: came.append(signum))
+    try:
+        yield
+    finally:
+        for sig, h in before.items():
+            signal.signal(sig, h)
+        if came:
+            before[came[0]](came[0], None)
 
 
 @dataclass
@@ -140,12 +169,16 @@ class Recording:
         p.parent.mkdir(parents=True, exist_ok=True)
         tmp = p.with_name(p.name + ".tmp")
         try:
-            with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=9) as z:
-                for name, text in members:
-                    info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
-                    info.compress_type = zipfile.ZIP_DEFLATED
-                    info.external_attr = 0o644 << 16
-                    z.writestr(info, text.encode())
+            # the interrupts wait for the archive's end: one inside a member's
+            # write left ZipFile unable to close (a write handle open), and its
+            # ValueError hid the interrupt, then came again from its __del__
+            with _interrupts_held():
+                with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=9) as z:
+                    for name, text in members:
+                        info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
+                        info.compress_type = zipfile.ZIP_DEFLATED
+                        info.external_attr = 0o644 << 16
+                        z.writestr(info, text.encode())
             tmp.replace(p)
         except BaseException:   # interrupted (SIGINT, SIGTERM: rtod_tools.cli) or failed: no .tmp left
             tmp.unlink(missing_ok=True)
