@@ -32,6 +32,7 @@ import contextlib
 import gc
 import collections
 import operator
+import os
 import random
 import time
 from pathlib import Path
@@ -283,8 +284,6 @@ class LockstepRig:
                  check_follow: bool | None = None):
         from rtod_host.link import RobotLink
         from rtod_host.runtime import HostStack, LockstepRunner
-
-        import os
 
         self.scn = scn
         # after a followed robot run the host adopts the kernel's end state
