@@ -84,7 +84,7 @@ def pytest_terminal_summary(terminalreporter, config):
 # ------------------------------------------------------------------ a small tree's gcov build
 # The gcov build of the ROMEO core and romeo_ble is the suite's most expensive
 # compile (gcov objects record their folder, so no compiler cache shares one
-# folder's with another's: ~35 s of CPU at -O0 -g --coverage, two thirds of
+# folder's with another's: ~30 s of CPU at -O0 --coverage, two thirds of
 # it the core's two pybind11 files). Two tests need one: the build-isolation
 # test (emu/tests/test_native_guard.py: a copy's build folders and their
 # sketch lists) and the gcov runtime's counts per board copy

@@ -4,14 +4,17 @@
 # (RTOD_COVERAGE=1), so the normal build in build/native never carries it.
 #
 # Every target gets gcov instrumentation at -O0 (appended after the targets'
-# own -O2, so it wins; -O0 keeps lines and branches as written). The counters
+# own -O2, so it wins; -O0 keeps lines and branches as written), without
+# debug info: gcov reads its lines and branches from the .gcno notes, not
+# from DWARF, and -g cost a fifth of the build's CPU (a small tree's ROMEO
+# core, romeo_ble and PyNN tick: 54.3 -> 43.5 s; docs/ci.md). The counters
 # go to their own output section (counters.ld, one section per counter array
 # with -fdata-sections): the idle-pass fast-forward (emu/core/ff.cpp) leaves
 # [__rtod_gcov_counters_start, __rtod_gcov_counters_end) out of the memory
 # it compares, otherwise every loop() pass would look busy (its counters
 # change) and a coverage run would step every pass.
 set(_rtod_cov_dir "${CMAKE_CURRENT_LIST_DIR}")
-set(_rtod_cov_compile -O0 -g --coverage -fdata-sections)
+set(_rtod_cov_compile -O0 --coverage -fdata-sections)
 # -u: link gcov's dump and reset (exported) so runtime.py can call them per test
 set(_rtod_cov_link --coverage "-Wl,-T,${_rtod_cov_dir}/counters.ld" -Wl,-u,__gcov_dump -Wl,-u,__gcov_reset)
 get_property(_rtod_cov_targets DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}" PROPERTY BUILDSYSTEM_TARGETS)
