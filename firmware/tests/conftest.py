@@ -77,7 +77,9 @@ def native_build(tmp_path_factory):
     san = [] if COVERAGE else _sanitizer_flags(tmp_path_factory.mktemp("fw_native"))
 
     def build(name: str, sources: list[Path]) -> Path:
-        flags = [CXX, "-std=c++11", "-O1", "-g", *WARN, *san, *cov, *INCLUDES, *map(str, sources)]
+        # -g1: line tables, enough for a sanitizer report's file:line (as `make
+        # test-asan`); full -g made the unit tests' build 1.7x the CPU (16.2 -> 9.3 s)
+        flags = [CXX, "-std=c++11", "-O1", "-g1", *WARN, *san, *cov, *INCLUDES, *map(str, sources)]
         if COVERAGE:                       # a fresh build: its .gcno files go with this run's counts
             exe = out / name
             cmd = [*flags, "-o", str(exe)]
