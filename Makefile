@@ -49,17 +49,21 @@ lint: setup
 # faster on a fresh clone: docs/ci.md "The suite's time")
 TEST_WORKERS ?= 2
 # Two stages are bound by real time and run beside the emu stage (their
-# output printed when all three are done, kept in out/ci/<stage>.log; any
+# output printed when all are done, kept in out/ci/<stage>.log; any
 # failing fails make test): emu-rt, hil_tests on the emulated robot in real
 # time over loopback (~80 s of wall for ~20 s of CPU), and realtime, the
 # tests marked `realtime` (processes paced to the wall clock: rtod emu
 # sessions, the live viewer, the bench path; ~3 min of wall for ~40 s of
 # CPU), which the emu stage leaves out so that its two workers never wait
 # on the wall clock. Their rigs use free loopback ports and the tests measure
-# their own lateness (EmuRtRig.lateness_ms). Each prints how long before
-# the emu stage it ended.
-beside = ( $(PY) -m pytest $(2) $(call ci_args,$(1)) >$(CI_OUT)/$(1).log 2>&1; \
-	  echo $$? $$(date +%s) >$(CI_OUT)/$(1).end ) &
+# their own lateness (EmuRtRig.lateness_ms). The no-ff and both stages
+# (virtual time, ~25 s of CPU together) follow the realtime stage in its
+# background chain, so that they never load a core while a real-time test
+# runs and their ~20 s of wall overlap the emu stage's instead of following
+# it. Each prints how long before the emu stage it ended.
+stage = $(PY) -m pytest $(2) $(call ci_args,$(1)) >$(CI_OUT)/$(1).log 2>&1; \
+	  echo $$? $$(date +%s) >$(CI_OUT)/$(1).end
+beside = ( $(call stage,$(1),$(2)) ) &
 after = read rc end <$(CI_OUT)/$(1).end; d=$$((emu_end - end)); \
 	if [ $$d -ge 0 ]; then when="$$d s before"; else when="$$((-d)) s after"; fi; \
 	echo "---- the $(1) stage (beside the emu stage, ended $$when it; exit $$rc): $(CI_OUT)/$(1).log"; \
@@ -68,12 +72,12 @@ test: setup lint
 	@rm -rf $(CI_OUT); mkdir -p $(CI_OUT)
 	@if [ -x $(SPINNAKER_PY) ]; then export RTOD_SPYNNAKER_PYTHON=$(SPINNAKER_PY); fi; \
 	$(call beside,emu-rt,hil_tests --rig-target emu-rt -m "not realtime" -rs) \
-	$(call beside,realtime,-m realtime -rs --durations=10) \
+	( $(call stage,realtime,-m realtime -rs --durations=10); \
+	  $(call stage,no-ff,hil_tests -n 2 --durations=10 --rig-no-fast-forward -m "not realtime"); \
+	  $(call stage,both,hil_tests --romeo-core both -m "not realtime" -k "$(SIMAVR_SUBSET)") ) & \
 	$(PY) -m pytest -n $(TEST_WORKERS) --dist worksteal --durations=25 -m "not realtime" $(call ci_args,emu); emu=$$?; \
 	emu_end=$$(date +%s); wait; bad=0; $(call after,emu-rt); $(call after,realtime); \
-	[ $$emu = 0 ] && [ $$bad = 0 ]
-	$(PY) -m pytest hil_tests -n 2 --durations=10 --rig-no-fast-forward -m "not realtime" $(call ci_args,no-ff)
-	$(PY) -m pytest hil_tests --romeo-core both -m "not realtime" -k "$(SIMAVR_SUBSET)" $(call ci_args,both)
+	$(call after,no-ff); $(call after,both); [ $$emu = 0 ] && [ $$bad = 0 ]
 
 # firmware coverage (tools/rtod_tools/coverage/README.md): the whole suite
 # on the gcov build (build/coverage), then the mutation campaign, niced
