@@ -51,7 +51,10 @@ def _cpu_s() -> float:
 
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_setup(item):
-    item.stash[_CPU_AT_SETUP] = _cpu_s()
+    # from the first setup: a test that runs twice in one protocol (--romeo-core
+    # both, rtod_tools.tier_pair) is counted for both runs
+    if _CPU_AT_SETUP not in item.stash:
+        item.stash[_CPU_AT_SETUP] = _cpu_s()
     yield
 
 
@@ -59,7 +62,8 @@ def pytest_runtest_setup(item):
 def pytest_runtest_teardown(item, nextitem):
     yield
     if _CPU_AT_SETUP in item.stash:      # before the teardown report is made: it carries the property
-        item.user_properties.append(("cpu_s", round(_cpu_s() - item.stash[_CPU_AT_SETUP], 3)))
+        props = [kv for kv in item.user_properties if kv[0] != "cpu_s"]
+        item.user_properties[:] = props + [("cpu_s", round(_cpu_s() - item.stash[_CPU_AT_SETUP], 3))]
 
 
 def pytest_runtest_logreport(report):

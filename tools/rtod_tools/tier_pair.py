@@ -121,6 +121,10 @@ class TierPair:
         for r in reports:
             if r.when == "teardown":
                 setattr(r, PROPERTY, {"met": met, "explained": explained})
+                # the item's properties after both runs (a property a plugin
+                # keeps per item, e.g. the CPU the root conftest.py counts,
+                # covers the pair, not the first run alone)
+                r.user_properties = list(item.user_properties)
             item.ihook.pytest_runtest_logreport(report=r)
 
     def pytest_runtest_logreport(self, report):
