@@ -59,22 +59,25 @@ def profile(hits, fns, rets) -> dict[str, list[int]]:
             name, size = fns[a]
             if a <= r < a + size:
                 ret_owner[r] = a
-    open_calls: dict[int, list[tuple[int, int]]] = {}   # fn -> stack of (entry cycle, isr count at entry)
+    # per probe hit (millions): one dict lookup per kind, the names looked up once
+    vectors = {a for a, (name, _) in fns.items() if name.startswith("__vector_")}
+    names = {a: name for a, (name, _) in fns.items()}
+    open_calls: dict[int, list[tuple[int, int]]] = {a: [] for a in fns}   # fn -> stack of (entry cycle, isr count)
     isr_seen = 0
     samples: dict[str, list[int]] = {}
     for cyc, pc in hits:
-        if pc in fns:
-            if fns[pc][0].startswith("__vector_"):
+        st = open_calls.get(pc)
+        if st is not None:
+            if pc in vectors:
                 isr_seen += 1
-            open_calls.setdefault(pc, []).append((cyc, isr_seen))
-        if pc in ret_owner:
-            f = ret_owner[pc]
-            st = open_calls.get(f)
+            st.append((cyc, isr_seen))
+        f = ret_owner.get(pc)
+        if f is not None:
+            st = open_calls[f]
             if st:
                 c0, isr0 = st.pop()
-                is_vec = fns[f][0].startswith("__vector_")
-                if is_vec or isr_seen == isr0:
-                    samples.setdefault(fns[f][0], []).append(cyc + 4 - c0)
+                if isr_seen == isr0 or f in vectors:
+                    samples.setdefault(names[f], []).append(cyc + 4 - c0)
     return samples
 
 
