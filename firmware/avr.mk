@@ -34,8 +34,20 @@ ARDUINO_AVR ?= /usr/share/arduino/hardware/arduino/avr
 CORE_DIR    := $(ARDUINO_AVR)/cores/arduino
 VARIANT_DIR := $(ARDUINO_AVR)/variants/standard
 
-CC      := avr-gcc
-CXX     := avr-g++
+# The compiler cache when ccache is installed (RTOD_CCACHE=0: off), in the
+# tree's build/ccache as the native builds' (tools/compiler_cache.cmake;
+# CCACHE_DIR to put it elsewhere): the same sources built into another
+# BUILD_ROOT (the AVR build test's fresh tree, the docs' out/firmware-build,
+# the simavr tier's firmware/build) are hits, warnings replayed. The link
+# (LTO's code generation) always runs.
+CCACHE_BIN := $(if $(filter 0,$(RTOD_CCACHE)),,$(shell command -v ccache 2>/dev/null))
+ifneq ($(CCACHE_BIN),)
+CCACHE_DIR ?= $(abspath $(FW_DIR)/../build/ccache)
+CCACHE_MAXSIZE ?= 1G
+export CCACHE_DIR CCACHE_MAXSIZE
+endif
+CC      := $(CCACHE_BIN) avr-gcc
+CXX     := $(CCACHE_BIN) avr-g++
 OBJCOPY := avr-objcopy
 SIZE    := avr-size
 PYTHON  ?= python3
