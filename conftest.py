@@ -105,13 +105,14 @@ from pathlib import Path  # noqa: E402
 
 REPO = Path(__file__).resolve().parent
 
-# the small build description: the ROMEO core, one healthy board module and
-# the PyNN replica's tick (_pynn: one small module that is not a firmware
-# image, so `all` holds both kinds), without the HUZZAH32 core, the other
-# images, the kernel (a dozen large sources) and the simavr module. What the
-# isolation test checks is how one build folder treats its sketch list, which
-# does not depend on how many modules the folder holds; the whole tree's build
-# is setup's (pip install) and make coverage's.
+# the small build description: the ROMEO core and one healthy board module,
+# without the HUZZAH32 core, the other images, the kernel (a dozen large
+# sources), the PyNN replica's tick (its one pybind11 source was a fifth of
+# this build's CPU, 12.5 s at -O0 --coverage) and the simavr module. What the
+# isolation test checks is how one build folder treats its sketch list (which
+# modules its `all` holds, ninja's own query), which does not depend on how
+# many modules the folder holds; the whole tree's build is setup's (pip
+# install) and make coverage's.
 SMALL_BUILD = ("_romeo_ble",)
 
 
@@ -130,6 +131,10 @@ def trim_build(tree: Path, keep: tuple[str, ...] = SMALL_BUILD) -> None:
     # the _kernel target: from its identity to its install
     text, n = re.subn(r"\nset\(kgen .*?\nrtod_identity_install\(kernel\)\n", "\n", text, flags=re.S)
     assert n == 1 and "(_kernel " not in text, "the _kernel target moved: trim_build needs its new shape"
+    # the _pynn target: from its sources to its install
+    text, n = re.subn(r"\nset\(RTOD_PYNN_DIR .*?\nrtod_identity_install\(pynn rtod_host\)\n", "\n", text,
+                      flags=re.S)
+    assert n == 1 and "(_pynn " not in text, "the _pynn target moved: trim_build needs its new shape"
     cm.write_text(text)
 
 
@@ -147,7 +152,7 @@ def _small_tree_env(tree: Path, coverage: bool) -> dict:
 def small_gcov_tree(tmp_path_factory) -> Path:
     """A copy of the tree with the small build description (trim_build) whose
     build/coverage holds every module of it (`rtod coverage build`: the ROMEO
-    core, romeo_ble, the PyNN tick), built from scratch once per session.
+    core and romeo_ble), built from scratch once per session.
     Its build/native is left unbuilt (the isolation test builds it). Users
     never change its sources or its built romeo_ble: another worker's test
     may be using them."""

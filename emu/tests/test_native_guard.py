@@ -195,8 +195,8 @@ def test_a_sketch_that_does_not_compile_breaks_no_other_build(tmp_path, small_gc
     test_coverage.py): a sketch that does not compile is built, another
     listed sketch is broken after its build; then `python -m rtod_emu.native`
     still builds a board image, the coverage build step builds the copy's
-    modules again (`all`: its image and the PyNN tick, not the listed
-    sketches), and board tests pass."""
+    `all` (its modules, not the listed sketches: ninja's query of `all`),
+    and board tests pass."""
     t = small_gcov_tree
     listed = _sketch(tmp_path / "sk" / "listed")
     broken = _sketch(tmp_path / "sk" / "broken", BROKEN)
@@ -219,16 +219,24 @@ def test_a_sketch_that_does_not_compile_breaks_no_other_build(tmp_path, small_gc
     built = dict(x.split()[::2] for x in r.stdout.splitlines())
     assert set(built) == {"romeo_ble"} and built["romeo_ble"].startswith(f"{t}/build/native/"), built
     assert "rebuilt firmware image romeo_ble" in r.stderr
-    # the PyNN tick's gcov module taken away, so that `all` must build it again
-    # (romeo_ble's stays: test_coverage.py may be loading it on the other worker)
+    # the coverage build step builds `all` (romeo_ble's gcov module stays
+    # built: test_coverage.py may be loading it on the other worker)
     cov_dir = t / "build" / "coverage"
-    for so in cov_dir.glob("_pynn.*.so"):
-        so.unlink()
     r = _rtod(t, "-m", "rtod_tools.cli", "coverage", "build", coverage=True)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
-    for name in ("romeo_ble", "pynn"):                       # `all`: every module of the copy, built
-        assert len(list(cov_dir.glob(f"_{name}.*.so"))) == 1, name
-        assert json.loads((cov_dir / f"_{name}.manifest.json").read_text())["image"] == name
+    assert len(list(cov_dir.glob("_romeo_ble.*.so"))) == 1
+    assert json.loads((cov_dir / "_romeo_ble.manifest.json").read_text())["image"] == "romeo_ble"
+    # what `all` holds, from ninja itself: the copy's module, not the listed
+    # sketch's (a target of the same folder, built only by name)
+    ninja = re.search(r"^CMAKE_MAKE_PROGRAM:\w+=(.+)$", (cov_dir / "CMakeCache.txt").read_text(), re.M).group(1)
+    q = subprocess.run([ninja, "-C", str(cov_dir), "-t", "query", "all"], capture_output=True, text=True, check=True)
+    inputs = q.stdout.split("outputs:")[0].split()
+    assert any(x.startswith("_romeo_ble.") for x in inputs), q.stdout
+    targets = subprocess.run([ninja, "-C", str(cov_dir), "-t", "targets", "all"], capture_output=True, text=True,
+                             check=True).stdout
+    sketch_mods = set(re.findall(r"^(_sketch_romeo_\w+\.\S+\.so):", targets, re.M))
+    assert sketch_mods, targets[-2000:]                      # the listed sketch is a target of the folder
+    assert not sketch_mods & set(inputs), (sketch_mods, inputs)
     r = _rtod(t, "-m", "pytest", "-q", "-p", "no:cacheprovider", "emu/tests/test_fw_romeo.py",
               "-k", "test_consistent_readings_one_tof_per_four_with_first_value or test_single_outlier")
     assert r.returncode == 0 and " passed" in r.stdout, r.stdout[-3000:]
