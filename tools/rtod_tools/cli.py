@@ -2,7 +2,8 @@
 
 A subcommand module exposes `register(subparsers)`, which adds its parser and
 sets `func` (called with the parsed args, returns an exit code). This file
-only lists the modules; it knows nothing else about them.
+only lists the modules and the command names each registers; it knows
+nothing else about them.
 """
 from __future__ import annotations
 
@@ -10,22 +11,30 @@ import argparse
 import importlib
 import sys
 
-SUBCOMMAND_MODULES = [
-    "rtod_host.cli_snn",
-    "rtod_tools.cli_host",
-    "rtod_tools.flash",
-    "rtod_tools.demo",
-    "rtod_tools.threshold",
-    "rtod_tools.conformance",
-    "rtod_tools.cli_emu",
-    "rtod_tools.cli_trace",
-    "rtod_tools.replay.cli",
-    "rtod_tools.sweep",
-    "rtod_tools.cli_console",
-    "rtod_tools.cli_sketch",
-    "rtod_tools.coverage.cli",
-    "rtod_tools.view.cli",
-]
+# Each top-level command and the module whose register() adds it, in the
+# order `rtod --help` lists them. A command line imports only its command's
+# module (issue 25: a command imported all fourteen, numpy and the emulator
+# with them, ~0.1-0.25 s of CPU in each of the suite's ~120 rtod processes
+# and in every user's `rtod sketch build`); tools/tests/test_cli_commands.py
+# checks this table against what each module registers.
+COMMANDS = {
+    "snn": "rtod_host.cli_snn",
+    "host": "rtod_tools.cli_host",
+    "flash": "rtod_tools.flash",
+    "demo": "rtod_tools.demo",
+    "threshold": "rtod_tools.threshold",
+    "conformance": "rtod_tools.conformance",
+    "emu": "rtod_tools.cli_emu",
+    "trace": "rtod_tools.cli_trace",
+    "record": "rtod_tools.replay.cli",
+    "replay": "rtod_tools.replay.cli",
+    "sweep": "rtod_tools.sweep",
+    "console": "rtod_tools.cli_console",
+    "sketch": "rtod_tools.cli_sketch",
+    "coverage": "rtod_tools.coverage.cli",
+    "view": "rtod_tools.view.cli",
+}
+SUBCOMMAND_MODULES = list(dict.fromkeys(COMMANDS.values()))
 
 
 def version() -> str:
@@ -56,11 +65,29 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def modules_for(argv: list[str]) -> list[str]:
+    """The subcommand modules a parse of argv needs: its command's alone when
+    the first word that is not `--version` names one; none for `--version`
+    (argparse acts on it where it stands, before any command); every module
+    otherwise (`rtod`, `-h`/`--help`, an abbreviated option, `--`, an unknown
+    word), so the help, the list of commands and the "invalid choice" error
+    are the whole parser's."""
+    for word in argv:
+        if word == "--version":
+            return []
+        if word in COMMANDS:
+            return [COMMANDS[word]]
+        return SUBCOMMAND_MODULES
+    return SUBCOMMAND_MODULES
+
+
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser for argv (its command's module imported only), or with no
+    argv the whole parser, every subcommand module imported."""
     parser = _Parser(prog="rtod", description="spiking-rtod-rig: robot, emulator and host tools")
     parser.add_argument("--version", action=_Version, nargs=0, help="show the rig's version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in SUBCOMMAND_MODULES:
+    for name in SUBCOMMAND_MODULES if argv is None else modules_for(argv):
         importlib.import_module(name).register(sub)
     return parser
 
@@ -81,14 +108,16 @@ def _leaf_parser(parser: argparse.ArgumentParser, argv: list[str]) -> argparse.A
 def main(argv: list[str] | None = None) -> int:
     terminated = _sigterm_as_interrupt()
     try:
-        parser = build_parser()   # imports every subcommand: an interrupt may come here already
         argv = sys.argv[1:] if argv is None else list(argv)
+        parser = build_parser(argv)   # imports the command's module: an interrupt may come here already
         args, extra = parser.parse_known_args(argv)
         if extra:
             # report an unknown flag against the subcommand it was given to
             _leaf_parser(parser, argv).error(f"unrecognized arguments: {' '.join(extra)}")
         if not getattr(args, "func", None):
-            parser.print_help()
+            # `rtod`, or a command with no action of its own (`rtod coverage`):
+            # the whole parser's help, every command listed
+            build_parser().print_help()
             return 2
         return int(args.func(args) or 0)
     except KeyboardInterrupt:

@@ -162,7 +162,7 @@ def test_an_interrupt_inside_an_extension_modules_import_ends_the_command(sig, c
         "import os, signal, sys, time\n"
         "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
         "from rtod_tools import cli\n"
-        "def build_parser():\n"
+        "def build_parser(argv=None):\n"
         "    try:\n"
         f"        os.kill(os.getpid(), {int(sig)})\n"
         "        time.sleep(5)\n"
