@@ -122,13 +122,29 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         return _interrupted_code(terminated)
-    except ImportError:
-        # an interrupt inside an extension module's initialisation comes out
-        # as that module's ImportError ("initialization failed"): the
+    except Exception as e:
+        # an interrupt that lands inside machinery which wraps what it raises
+        # comes out as another exception: an extension module's
+        # initialisation (its ImportError "initialization failed"), a class
+        # body's __set_name__ while a module is imported (RuntimeError "Error
+        # calling __set_name__", the KeyboardInterrupt its cause: seen in
+        # matplotlib's import on a clean clone's CI). Once a signal came, the
         # command was interrupted, not broken
-        if terminated:
+        if terminated and (isinstance(e, ImportError) or _caused_by_interrupt(e)):
             return _interrupted_code(terminated)
         raise
+
+
+def _caused_by_interrupt(e: BaseException) -> bool:
+    """A KeyboardInterrupt among the exceptions that led to e (its causes
+    and contexts)."""
+    seen: set[int] = set()
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return False
 
 
 def _interrupted_code(got: list) -> int:

@@ -174,6 +174,35 @@ def test_an_interrupt_inside_an_extension_modules_import_ends_the_command(sig, c
     assert r.returncode == code and "Traceback" not in r.stderr, (r.returncode, r.stderr[-2000:])
 
 
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130), (None, 1)])
+def test_an_interrupt_inside_a_class_bodys_set_name_ends_the_command(sig, code):
+    """A signal that lands in a descriptor's __set_name__ while a module
+    defines a class comes out as RuntimeError ("Error calling __set_name__",
+    the KeyboardInterrupt its cause; seen in matplotlib's import when a demo
+    was interrupted before its figure on a clean clone's CI): the command
+    ends as interrupted, with no traceback. The same RuntimeError with no
+    signal behind it is a real error and keeps its traceback."""
+    script = (
+        "import os, signal, sys, time\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+        "from rtod_tools import cli\n"
+        "class Descr:\n"
+        "    def __set_name__(self, owner, name):\n"
+        + (f"        os.kill(os.getpid(), {int(sig)})\n        time.sleep(5)\n" if sig is not None else
+           "        raise ValueError('a real bug')\n") +
+        "def build_parser(argv=None):\n"
+        "    class C:\n"
+        "        x = Descr()\n"
+        "cli.build_parser = build_parser\n"
+        "sys.exit(cli.main(['demo']))\n")
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert r.returncode == code, (r.returncode, r.stderr[-2000:])
+    if sig is None:
+        assert "Error calling __set_name__" in r.stderr and "a real bug" in r.stderr, r.stderr[-2000:]
+    else:
+        assert "Traceback" not in r.stderr, r.stderr[-2000:]
+
+
 def _interrupt_once(d: Path, cmd: list, sig: int, delay: float, k: int) -> int:
     """One run of `cmd` in d, sent `sig` 0.35 k s after it made its output
     folder; checks what it left and returns its exit code."""
