@@ -29,7 +29,9 @@ import argparse
 import hashlib
 import json
 import os
+import stat
 import sys
+import time
 from pathlib import Path
 
 SCHEMA = 1
@@ -53,11 +55,70 @@ def _sha(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def _files(root: Path, suffixes: tuple[str, ...], recursive: bool) -> list[Path]:
-    if not root.is_dir():
+# Content hashes already taken in this process, by path: (stat key, hash).
+# The rig computes a tree's identity for every board it builds (the stale-
+# module guard, rtod_link.native), ~150 files a time; a file whose stat
+# (mtime, ctime, size, inode, device) is what it was is not read again. An
+# entry is kept only when the file had not changed for _SETTLED_NS before it
+# was read: a write within the file system clock's tick after the read could
+# leave its times as they were (git's "racy" case), so such a file is read
+# again next time. ctime cannot be set back by a user (touch -r, cp -p).
+_HASHES: dict[str, tuple[tuple, str]] = {}
+_SETTLED_NS = 2_000_000_000
+
+
+def _file_sha(path: str, st: os.stat_result) -> str:
+    key = (st.st_mtime_ns, st.st_ctime_ns, st.st_size, st.st_ino, st.st_dev)
+    hit = _HASHES.get(path)
+    if hit is not None and hit[0] == key:
+        return hit[1]
+    read_at = time.time_ns()
+    with open(path, "rb") as f:
+        h = _sha(f.read())
+    if read_at - max(st.st_mtime_ns, st.st_ctime_ns) > _SETTLED_NS:
+        _HASHES[path] = (key, h)
+    return h
+
+
+def _suffix(name: str) -> str:
+    i = name.rfind(".")                  # as pathlib's PurePath.suffix
+    return name[i:] if 0 < i < len(name) - 1 else ""
+
+
+def _entries(root: Path, suffixes: tuple[str, ...], recursive: bool) -> list[tuple[str, str, os.stat_result]]:
+    """(key relative to root, path, stat) of the files below root with these
+    suffixes, not hidden, in the order of their path parts; `recursive`: in
+    every folder below it too (not through links to folders). The files a
+    pathlib rglob/iterdir with is_file() finds, without its per-path cost."""
+    out = []
+    stack = [("", os.fspath(root))]
+    if not os.path.isdir(stack[0][1]):
         return []
-    it = root.rglob("*") if recursive else root.iterdir()
-    return sorted(p for p in it if p.is_file() and p.suffix in suffixes and not p.name.startswith("."))
+    while stack:
+        rel, d = stack.pop()
+        try:
+            it = os.scandir(d)
+        except OSError:
+            continue
+        with it:
+            for e in it:
+                name = e.name
+                try:
+                    if recursive and e.is_dir(follow_symlinks=False):
+                        stack.append((f"{rel}{name}/", e.path))
+                        continue
+                    if name.startswith(".") or _suffix(name) not in suffixes or not e.is_file():
+                        continue
+                    st = os.stat(e.path)      # a link's target, as is_file()
+                except OSError:
+                    continue
+                out.append((rel + name, e.path, st))
+    out.sort(key=lambda t: t[0].split("/"))
+    return out
+
+
+def _files(root: Path, suffixes: tuple[str, ...], recursive: bool) -> list[Path]:
+    return [Path(path) for _, path, _ in _entries(root, suffixes, recursive)]
 
 
 def file_hashes(tree: Path, sketch_dir: str, native: bool, libraries: list[str] | tuple = ()) -> dict[str, str]:
@@ -71,22 +132,24 @@ def file_hashes(tree: Path, sketch_dir: str, native: bool, libraries: list[str] 
              ("sketch/src", tree / sketch_dir / "src", SKETCH_SUFFIXES, True),
              ("rtod_link", tree / LINK_ROOT, SOURCE_SUFFIXES, True)]
     roots += [(f"sketch/lib/{Path(d).name}", Path(d), SKETCH_SUFFIXES, True) for d in libraries]
-    for key, root, suffixes, rec in roots:
-        for p in _files(root, suffixes, rec):
-            out[f"{key}/{p.relative_to(root).as_posix()}"] = _sha(p.read_bytes())
     if native:
-        for p in _files(tree / CORE_ROOT, SOURCE_SUFFIXES, True):
-            out[f"core/{p.relative_to(tree / CORE_ROOT).as_posix()}"] = _sha(p.read_bytes())
+        roots.append(("core", tree / CORE_ROOT, SOURCE_SUFFIXES, True))
         avr = arduino_avr_dir()
-        roots = [(avr / "cores" / "arduino", False)]
-        roots += [(d / "src", True) for d in sorted((avr / "libraries").glob("*"))]
-        for root, rec in roots:
-            for p in _files(root, SOURCE_SUFFIXES, rec):
-                out[f"arduino-avr/{p.relative_to(avr).as_posix()}"] = _sha(p.read_bytes())
+        roots.append(("arduino-avr/cores/arduino", avr / "cores" / "arduino", SOURCE_SUFFIXES, False))
+        roots += [(f"arduino-avr/libraries/{d.name}/src", d / "src", SOURCE_SUFFIXES, True)
+                  for d in sorted((avr / "libraries").glob("*"))]
+    for key, root, suffixes, rec in roots:
+        for rel, path, st in _entries(root, suffixes, rec):
+            out[f"{key}/{rel}"] = _file_sha(path, st)
+    if native:
         for name in BUILD_DESCRIPTION:
             cm = tree / name
-            if cm.is_file():
-                out[name] = _sha(cm.read_bytes())
+            try:
+                st = os.stat(cm)
+            except OSError:
+                continue
+            if stat.S_ISREG(st.st_mode):
+                out[name] = _file_sha(os.fspath(cm), st)
     return out
 
 

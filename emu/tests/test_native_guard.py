@@ -240,3 +240,64 @@ def test_a_sketch_that_does_not_compile_breaks_no_other_build(tmp_path, small_gc
     r = _rtod(t, "-m", "pytest", "-q", "-p", "no:cacheprovider", "emu/tests/test_fw_romeo.py",
               "-k", "test_consistent_readings_one_tof_per_four_with_first_value or test_single_outlier")
     assert r.returncode == 0 and " passed" in r.stdout, r.stdout[-3000:]
+
+
+# ------------------------------------------------------------------ the identity's file walk and hash cache
+def _build_id():
+    from rtod_link import native
+
+    return native.build_id_module(REPO)
+
+
+def _pathlib_files(root: Path, suffixes, recursive: bool) -> list[Path]:
+    """What build_id's walk finds, the way it found it before (pathlib)."""
+    if not root.is_dir():
+        return []
+    it = root.rglob("*") if recursive else root.iterdir()
+    return sorted(p for p in it if p.is_file() and p.suffix in suffixes and not p.name.startswith("."))
+
+
+def test_the_identity_walk_finds_what_pathlib_finds_in_its_order(tmp_path):
+    bid = _build_id()
+    r = tmp_path / "root"
+    for rel in ("a.h", "a/b.h", "a/c.cpp", "a.cpp", "b/.hidden.h", ".dot/x.h", "c/d/e/f.inc", "x.", "y.txt",
+                "dir.h/z.h", "A.h", "a-b.h", "a_b.h"):
+        (r / rel).parent.mkdir(parents=True, exist_ok=True)
+        (r / rel).write_text(rel)
+    (r / "linkdir").symlink_to(r / "c", target_is_directory=True)     # not walked through
+    (r / "linkfile.h").symlink_to(r / "a.h")                           # a file, as pathlib's is_file()
+    (r / "broken.h").symlink_to(r / "nowhere.h")
+    for rec in (True, False):
+        for suffixes in (bid.SOURCE_SUFFIXES, bid.SKETCH_SUFFIXES):
+            assert bid._files(r, suffixes, rec) == _pathlib_files(r, suffixes, rec), (rec, suffixes)
+    assert bid._files(tmp_path / "none", bid.SOURCE_SUFFIXES, True) == []
+
+
+def test_an_edit_that_keeps_size_and_mtime_still_changes_the_identity(tmp_path, monkeypatch):
+    """The per-process hash cache (build_id._HASHES) trusts a file's stat; an
+    edit of the same size with its mtime put back (touch -r, cp -p) changes
+    its ctime, so the edited content is read. A file changed within
+    _SETTLED_NS of its read is not cached at all."""
+    bid = _build_id()
+    t = tmp_path / "tree"
+    sk = t / "sketch"
+    sk.mkdir(parents=True)
+    f = sk / "config.h"
+    f.write_text("#define MAX_HITS 4\n")
+    monkeypatch.setattr(bid, "_HASHES", {})
+    assert bid.file_hashes(t, "sketch", native=False)          # just written: not settled, not kept
+    assert str(f) not in bid._HASHES
+    monkeypatch.setattr(bid, "_SETTLED_NS", -1)                 # every read kept from here on
+    first = bid.identity(t, "x", "sketch", [], native=False)
+    assert str(f) in bid._HASHES
+    reads = []
+    real_open = open
+    monkeypatch.setattr("builtins.open", lambda p, *a, **k: reads.append(p) or real_open(p, *a, **k))
+    assert bid.identity(t, "x", "sketch", [], native=False) == first and not reads   # the cached hash
+    st = f.stat()
+    f.write_text("#define MAX_HITS 3\n")                        # the same size
+    os.utime(f, ns=(st.st_atime_ns, st.st_mtime_ns))            # and the same mtime
+    second = bid.identity(t, "x", "sketch", [], native=False)
+    assert reads == [str(f)]
+    assert second["firmware_id"] != first["firmware_id"]
+    assert bid.changed_files(first, second) == ["sketch/config.h"]
