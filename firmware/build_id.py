@@ -117,10 +117,6 @@ def _entries(root: Path, suffixes: tuple[str, ...], recursive: bool) -> list[tup
     return out
 
 
-def _files(root: Path, suffixes: tuple[str, ...], recursive: bool) -> list[Path]:
-    return [Path(path) for _, path, _ in _entries(root, suffixes, recursive)]
-
-
 def file_hashes(tree: Path, sketch_dir: str, native: bool, libraries: list[str] | tuple = ()) -> dict[str, str]:
     """Content hash of every file that goes into an image, by key. The
     sketch's src/ folder (recursive, the IDE compiles it) and each library

@@ -267,10 +267,14 @@ def test_the_identity_walk_finds_what_pathlib_finds_in_its_order(tmp_path):
     (r / "linkdir").symlink_to(r / "c", target_is_directory=True)     # not walked through
     (r / "linkfile.h").symlink_to(r / "a.h")                           # a file, as pathlib's is_file()
     (r / "broken.h").symlink_to(r / "nowhere.h")
+    def walk(root, suffixes, rec):
+        found = bid._entries(root, suffixes, rec)
+        assert all(Path(path).relative_to(root).as_posix() == key for key, path, _ in found)
+        return [Path(path) for _, path, _ in found]
     for rec in (True, False):
         for suffixes in (bid.SOURCE_SUFFIXES, bid.SKETCH_SUFFIXES):
-            assert bid._files(r, suffixes, rec) == _pathlib_files(r, suffixes, rec), (rec, suffixes)
-    assert bid._files(tmp_path / "none", bid.SOURCE_SUFFIXES, True) == []
+            assert walk(r, suffixes, rec) == _pathlib_files(r, suffixes, rec), (rec, suffixes)
+    assert walk(tmp_path / "none", bid.SOURCE_SUFFIXES, True) == []
 
 
 def test_an_edit_that_keeps_size_and_mtime_still_changes_the_identity(tmp_path, monkeypatch):
