@@ -7,9 +7,13 @@ asserts nothing.
     python3 tools/bench/bench_emu.py [--quick] [--repeat N] [--scenario NAME ...] [--json]
 
 Each run is as `rtod demo` makes it (trace on, reference backend). x real
-time is simulated seconds per second of this process's CPU time (best of
---repeat runs: on a shared machine the CPU time moves less than the wall
-time; both are printed). The per-part table times the kernel's parts from
+time is simulated seconds per second of this process's CPU time, the best
+of --repeat runs (on a shared machine the CPU time moves less than the wall
+time; both are printed). The runs go in rounds (every scenario on and off,
+then again), so that one configuration's runs lie a round apart: this VM's
+speed moves by up to ~2x within seconds, and back-to-back runs would share
+its moment. A fixed Python loop timed at each round (benchinfo.gauge_ms)
+shows how far the machine moved. The per-part table times the kernel's parts from
 inside C++ (Robot.set_profile) in a separate run, so its clock reads do not
 touch the speed figures.
 """
@@ -19,7 +23,7 @@ import sys as _sys
 from pathlib import Path as _Path
 
 _sys.path.insert(0, str(_Path(__file__).resolve().parent))
-from benchinfo import machine, machine_line  # noqa: E402  (tools/bench/benchinfo.py)
+from benchinfo import gauge_line, gauge_ms, machine, machine_line  # noqa: E402  (tools/bench/benchinfo.py)
 
 import argparse
 import json
@@ -54,11 +58,26 @@ def timed_run(name: str, ff: bool, duration: float | None) -> dict:
             "output_spikes": s["output_spikes"], "turns": s["turns"]}
 
 
-def best_of(name: str, ff: bool, duration: float | None, repeat: int) -> dict:
-    runs = [timed_run(name, ff, duration) for _ in range(repeat)]
-    best = min(runs, key=lambda r: r["cpu_s"])
+def best_of(runs: list[dict]) -> dict:
+    best = dict(min(runs, key=lambda r: r["cpu_s"]))
     best["cpu_s_all"] = [round(r["cpu_s"], 4) for r in runs]
     return best
+
+
+def rounds(names: list[str], durations: dict, repeat: int, progress=None) -> tuple[dict, list[float]]:
+    """{(name, ff): [run, ...]} from `repeat` rounds over every scenario, ff
+    on and off, and the gauge's samples (one per round and one at the end)."""
+    runs: dict = {(n, ff): [] for n in names for ff in (True, False)}
+    gauge = []
+    for i in range(repeat):
+        gauge.append(gauge_ms())
+        for name in names:
+            for ff in (True, False):
+                runs[(name, ff)].append(timed_run(name, ff, durations[name]))
+            if progress:
+                progress(i, name, runs[(name, True)][-1], runs[(name, False)][-1])
+    gauge.append(gauge_ms())
+    return runs, gauge
 
 
 def profiled_run(name: str, ff: bool, duration: float | None) -> dict:
@@ -95,28 +114,33 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     repeat = a.repeat or (1 if a.quick else 3)
     names = a.scenario or shipped()
+    durations = {n: (min(Scenario.load(n).duration_s, QUICK_CAP_S) if a.quick else None) for n in names}
+
+    def progress(i, name, on, off):
+        if not a.json:
+            print(f"  round {i + 1}/{repeat}, {name}: on {on['x_cpu']:.0f}x, off {off['x_cpu']:.0f}x",
+                  file=sys.stderr, flush=True)
+
+    runs, gauge = rounds(names, durations, repeat, progress)
     rows = []
     for name in names:
-        shipped_s = Scenario.load(name).duration_s
-        dur = min(shipped_s, QUICK_CAP_S) if a.quick else None
-        on = best_of(name, True, dur, repeat)
-        off = best_of(name, False, dur, repeat)
-        same = all(on[k] == off[k] for k in ("output_spikes", "turns", "sim_s"))
+        on, off = best_of(runs[(name, True)]), best_of(runs[(name, False)])
+        same = all(r[k] == runs[(name, True)][0][k] for r in runs[(name, True)] + runs[(name, False)]
+                   for k in ("output_spikes", "turns", "sim_s"))
         rows.append({"scenario": name, "on": on, "off": off, "same_outcome": same})
-        if not a.json:
-            print(f"  ran {name}: on {on['x_cpu']:.0f}x, off {off['x_cpu']:.0f}x", file=sys.stderr, flush=True)
     e4 = "e4_arena" if "e4_arena" in names else names[0]
     e4_dur = min(Scenario.load(e4).duration_s, QUICK_CAP_S) if a.quick else None
     prof_on = profiled_run(e4, True, e4_dur)
     prof_off = profiled_run(e4, False, e4_dur)
     if a.json:
-        print(json.dumps({"machine": machine(), "repeat": repeat, "rows": rows,
+        print(json.dumps({"machine": machine(), "repeat": repeat, "rows": rows, "gauge_ms": gauge,
                           "profile": {"scenario": e4, "on": prof_on, "off": prof_off}}, indent=2))
         return 0
 
     print(f"bench_emu: lockstep emulator, every scenario with fast-forward on and off "
-          f"(trace on, as rtod demo; best CPU time of {repeat})")
+          f"(trace on, as rtod demo; best CPU time of {repeat}, in rounds)")
     print(f"machine: {machine_line()}")
+    print(f"  {gauge_line(gauge)}")
     print(f"  {'scenario':14s} {'sim s':>6s} | {'ff on x':>8s} {'ff off x':>8s} {'speedup':>7s} | "
           f"{'passes skipped':>15s} {'passes run':>11s} | {'quanta on':>9s} {'quanta off':>10s} | wall x on/off")
     for r in rows:

@@ -53,3 +53,31 @@ def loopback_peer(target, host_addr, *args):
     proc = ctx.Process(target=target, args=(peer_ip, host_addr, *args, ready, results), daemon=True)
     proc.start()
     return proc, tuple(ready.get(timeout=30)), results
+
+
+# ------------------------------------------------------------------ the machine's own drift
+# This kind of VM (a nested guest, no steal time reported) runs the same
+# instructions at speeds that differ by up to ~2x from one second to the
+# next: a CPU-time figure measures the code and the machine's moment
+# together. A fixed piece of work timed beside the runs says how far the
+# machine moved during a benchmark (its spread), so that a figure read in a
+# slow moment is not taken for a regression.
+GAUGE_LOOPS = 300_000
+
+
+def gauge_ms() -> float:
+    """CPU ms of a fixed pure-Python loop (GAUGE_LOOPS multiply-adds): about
+    11 ms on an idle 2-core AMD EPYC VM in its fast moments."""
+    import time
+
+    t = time.process_time()
+    s = 0
+    for i in range(GAUGE_LOOPS):
+        s += i * i
+    return 1e3 * (time.process_time() - t)
+
+
+def gauge_line(samples: list[float]) -> str:
+    lo, hi = min(samples), max(samples)
+    return (f"machine drift during the run: a fixed Python loop took {lo:.1f}-{hi:.1f} ms CPU over "
+            f"{len(samples)} samples (slowest / fastest {hi / lo:.2f}x)")
