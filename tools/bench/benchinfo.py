@@ -81,3 +81,32 @@ def gauge_line(samples: list[float]) -> str:
     lo, hi = min(samples), max(samples)
     return (f"machine drift during the run: a fixed Python loop took {lo:.1f}-{hi:.1f} ms CPU over "
             f"{len(samples)} samples (slowest / fastest {hi / lo:.2f}x)")
+
+
+def _main(argv=None) -> int:
+    """`python3 tools/bench/benchinfo.py gauge`: one sample of the gauge (ms);
+    `... summary FILE`: a line on the samples in FILE (one per line)."""
+    import sys
+
+    args = sys.argv[1:] if argv is None else argv
+    if args[:1] == ["gauge"] and len(args) == 1:
+        print(f"{gauge_ms():.2f}")
+        return 0
+    if args[:1] == ["summary"] and len(args) == 2:
+        try:
+            xs = sorted(float(x) for x in Path(args[1]).read_text().split())
+        except (OSError, ValueError) as e:
+            print(f"benchinfo: cannot read the gauge samples: {e}", file=sys.stderr)
+            return 2
+        if not xs:
+            print("no gauge samples")
+            return 0
+        print(f"a fixed Python loop took {xs[0]:.1f} / {xs[len(xs) // 2]:.1f} / {xs[-1]:.1f} ms CPU "
+              f"(fastest / median / slowest of {len(xs)} samples; ~11 ms in this VM kind's fast moments)")
+        return 0
+    print("usage: benchinfo.py gauge | summary FILE", file=sys.stderr)
+    return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(_main())
