@@ -86,7 +86,9 @@ list(APPEND RTOD_WRAPPED abort __assert_fail)
 # the ROMEO timing model charges their AVR time (emu/core/timing.cpp).
 list(APPEND RTOD_WRAPPED _ZN4rtod12encode_frameEhhPKhhPhm _ZN4rtod12FrameDecoder4pollEPNS_7MessageE
      _ZN5Drive5spikeEj)
-set(RTOD_LINK_OPTIONS -Wl,-z,now)
+# the binding layer's writable objects in a section of their own, which the
+# fast-forward does not compare (emu/core/binding.ld)
+set(RTOD_LINK_OPTIONS -Wl,-z,now "-Wl,-T,${RTOD_CORE_DIR}/binding.ld")
 foreach(sym IN LISTS RTOD_WRAPPED)
   list(APPEND RTOD_LINK_OPTIONS "-Wl,--wrap=${sym}")
 endforeach()
@@ -258,6 +260,7 @@ function(rtod_board_module NAME SKETCH_DIR BOARD)
     target_link_libraries(${NAME} PRIVATE rtod_libs_ROMEO)
   endif()
   target_link_options(${NAME} PRIVATE ${RTOD_LINK_OPTIONS})
+  set_property(TARGET ${NAME} APPEND PROPERTY LINK_DEPENDS "${RTOD_CORE_DIR}/binding.ld")
   set_target_properties(${NAME} PROPERTIES CXX_VISIBILITY_PRESET hidden C_VISIBILITY_PRESET hidden)
   # the manifest goes beside the module only once the module is linked
   add_custom_command(TARGET ${NAME} POST_BUILD

@@ -58,6 +58,10 @@ extern "C" __attribute__((weak, visibility("hidden"))) char __stop_rtod_core_sta
 // the core's state that is neither compared nor restored (RTOD_CORE_PRIVATE)
 extern "C" __attribute__((weak, visibility("hidden"))) char __start_rtod_core_private[];
 extern "C" __attribute__((weak, visibility("hidden"))) char __stop_rtod_core_private[];
+// the Python binding layer's objects (emu/core/binding.ld): neither compared
+// nor restored, written by Python between passes, never by the firmware
+extern "C" __attribute__((weak, visibility("hidden"))) char __rtod_binding_start[];
+extern "C" __attribute__((weak, visibility("hidden"))) char __rtod_binding_end[];
 
 static const uint64_t kHashSeed = 0xcbf29ce484222325ull;
 
@@ -136,6 +140,8 @@ static void compute_regions() {
   for (const auto& e : ex) cut.push_back({(uintptr_t)e.first, (uintptr_t)e.first + e.second});
   if (__start_rtod_core_private && __stop_rtod_core_private > __start_rtod_core_private)   // with its padding
     cut.push_back({(uintptr_t)__start_rtod_core_private, (uintptr_t)__stop_rtod_core_private});
+  if (__rtod_binding_start && __rtod_binding_end > __rtod_binding_start)
+    cut.push_back({(uintptr_t)__rtod_binding_start, (uintptr_t)__rtod_binding_end});
   subtract(v, cut);
   for (const auto& r : v)
     if (r.second > r.first) f.image_regions.push_back({(uint8_t*)r.first, r.second - r.first});
