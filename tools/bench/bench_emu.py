@@ -13,7 +13,11 @@ time; both are printed). The runs go in rounds (every scenario on and off,
 then again), so that one configuration's runs lie a round apart: this VM's
 speed moves by up to ~2x within seconds, and back-to-back runs would share
 its moment. A fixed Python loop timed at each round (benchinfo.gauge_ms)
-shows how far the machine moved. The per-part table times the kernel's parts from
+shows how far the machine moved. Five rounds by default: in the lead's
+log of the same loop 10 s apart (2026-12-25, 05:46-06:31 UTC, 258
+samples; `benchinfo.py log` takes one), 127 ran at the VM's slow speed
+(18-24 ms against 11-13 ms), in stretches of 10 s to a few minutes, so the
+best of five rounds is most often a fast one. The per-part table times the kernel's parts from
 inside C++ (Robot.set_profile) in a separate run, so its clock reads do not
 touch the speed figures.
 """
@@ -108,11 +112,11 @@ def main(argv=None) -> int:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help=f"cap every run at {QUICK_CAP_S:g} s simulated, 1 repeat")
-    ap.add_argument("--repeat", type=int, help="runs per configuration, best CPU time kept (default 3)")
+    ap.add_argument("--repeat", type=int, help="runs per configuration, best CPU time kept (default 5: rounds, see above)")
     ap.add_argument("--scenario", action="append", help="only these scenarios (default: every shipped one)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    repeat = a.repeat or (1 if a.quick else 3)
+    repeat = a.repeat or (1 if a.quick else 5)
     names = a.scenario or shipped()
     durations = {n: (min(Scenario.load(n).duration_s, QUICK_CAP_S) if a.quick else None) for n in names}
 

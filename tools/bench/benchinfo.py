@@ -85,27 +85,49 @@ def gauge_line(samples: list[float]) -> str:
 
 def _main(argv=None) -> int:
     """`python3 tools/bench/benchinfo.py gauge`: one sample of the gauge (ms);
+    `... log [--count N] [--every S]`: N samples S seconds apart, each with
+    its UTC time and the load average, then the fastest / median / slowest;
     `... summary FILE`: a line on the samples in FILE (one per line)."""
+    import argparse
     import sys
+    import time
 
-    args = sys.argv[1:] if argv is None else argv
-    if args[:1] == ["gauge"] and len(args) == 1:
+    ap = argparse.ArgumentParser(prog="benchinfo.py", description="This machine's own speed (a fixed Python loop).")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    sub.add_parser("gauge", help="one sample, ms of CPU")
+    lg = sub.add_parser("log", help="samples over time, then fastest / median / slowest")
+    lg.add_argument("--count", type=int, default=60, help="samples (default 60)")
+    lg.add_argument("--every", type=float, default=10.0, help="seconds between samples (default 10)")
+    sm = sub.add_parser("summary", help="a line on the samples in FILE (one per line)")
+    sm.add_argument("file")
+    a = ap.parse_args(argv)
+    if a.cmd == "gauge":
         print(f"{gauge_ms():.2f}")
         return 0
-    if args[:1] == ["summary"] and len(args) == 2:
-        try:
-            xs = sorted(float(x) for x in Path(args[1]).read_text().split())
-        except (OSError, ValueError) as e:
-            print(f"benchinfo: cannot read the gauge samples: {e}", file=sys.stderr)
-            return 2
-        if not xs:
-            print("no gauge samples")
-            return 0
-        print(f"a fixed Python loop took {xs[0]:.1f} / {xs[len(xs) // 2]:.1f} / {xs[-1]:.1f} ms CPU "
-              f"(fastest / median / slowest of {len(xs)} samples; ~11 ms in this VM kind's fast moments)")
+    if a.cmd == "log":
+        if a.count < 1 or a.every < 0:
+            ap.error("--count must be >= 1 and --every >= 0")
+        xs = []
+        for i in range(a.count):
+            if i:
+                time.sleep(a.every)
+            xs.append(gauge_ms())
+            print(f"{time.strftime('%H:%M:%S', time.gmtime())}  {xs[-1]:6.2f} ms  load {os.getloadavg()[0]:.2f}",
+                  flush=True)
+        xs.sort()
+        print(f"gauge: {xs[0]:.1f} / {xs[len(xs) // 2]:.1f} / {xs[-1]:.1f} ms (fastest / median / slowest of {a.count})")
         return 0
-    print("usage: benchinfo.py gauge | summary FILE", file=sys.stderr)
-    return 2
+    try:
+        xs = sorted(float(x) for x in Path(a.file).read_text().split())
+    except (OSError, ValueError) as e:
+        print(f"benchinfo: cannot read the gauge samples: {e}", file=sys.stderr)
+        return 2
+    if not xs:
+        print("no gauge samples")
+        return 0
+    print(f"a fixed Python loop took {xs[0]:.1f} / {xs[len(xs) // 2]:.1f} / {xs[-1]:.1f} ms CPU "
+          f"(fastest / median / slowest of {len(xs)} samples; ~11 ms in this VM kind's fast moments)")
+    return 0
 
 
 if __name__ == "__main__":
