@@ -1,8 +1,8 @@
 import pytest
 
 from rtod_host.snn.network import NetworkSpec
-from rtod_host.snn.windows import (check_prediction, firing_window, fires_from, minimum_firing_potential,
-                                   simulate_isi)
+from rtod_host.snn.windows import (check_prediction, fires_on_isi, firing_window, fires_from,
+                                   minimum_firing_potential, simulate_isi, threshold_isi)
 
 
 @pytest.mark.parametrize("mode", ["fixed", "float64"])
@@ -37,3 +37,20 @@ def test_prediction_matches_simulation(mode):
     assert all(p == sim for _, p, sim in res), [r for r in res if r[1] != r[2]]
     assert [isi for isi, _, sim in res if sim][-1] == 154
     assert simulate_isi(s, 154, 3000, mode) and not simulate_isi(s, 155, 3000, mode)
+
+
+@pytest.mark.parametrize("accelerated", [False, True])
+@pytest.mark.parametrize("mode", ["fixed", "float64"])
+def test_threshold_isi_is_the_last_isi_whose_train_fires(mode, accelerated):
+    """fires_on_isi (run_idle, stopped at the first spike; in Python or on
+    the kernel's native tick loop) says what the whole recorded run of
+    simulate_isi says, and the threshold is 154 ms."""
+    accel = None
+    if accelerated:
+        k = pytest.importorskip("rtod_link.native").load_rig_module("kernel")
+        accel = k.fixed_neuron_run if mode == "fixed" else k.float_neuron_run
+    s = NetworkSpec()
+    for isi in (1, 2, 7, 150, 153, 154, 155, 156, 200, 2999, 3000):
+        assert fires_on_isi(s, isi, 3000, mode, accel) == bool(simulate_isi(s, isi, 3000, mode)), isi
+    assert threshold_isi(s, mode, accelerator=accel) == 154
+    assert threshold_isi(s, mode, duration_ms=300, accelerator=accel) < 154    # fewer spikes to build up on

@@ -201,8 +201,12 @@ def run_tof_threshold_us(rig) -> float | None:
     spec; None for a backend without one)."""
     from .figures import tof_threshold_us
 
-    spec = getattr(rig.host.backend, "spec", None)
-    return None if spec is None else tof_threshold_us(spec, mode=getattr(rig.host.backend, "mode", "fixed"))
+    b = rig.host.backend
+    spec = getattr(b, "spec", None)
+    # the native tick loop the rig gave the backend (fast-forward on): the
+    # threshold's ~200 trains in a few ms instead of ~0.1 s of Python
+    return None if spec is None else tof_threshold_us(spec, mode=getattr(b, "mode", "fixed"),
+                                                      accelerator=getattr(b, "accelerator", None))
 
 
 def write_robot_files(trace, robot, out: Path, title: str, duration_s: float, path_xy=(),

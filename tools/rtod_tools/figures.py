@@ -18,13 +18,14 @@ MOTOR_NAMES = {0: "forward", 1: "turn right", 2: "stopped", 3: "turn left", 4: "
 RASTER_MAX_SPIKES = 400   # more input spikes than this make a solid raster at the figure's width: a rate instead
 
 
-def tof_threshold_us(spec=None, mode: str = "fixed") -> float:
+def tof_threshold_us(spec=None, mode: str = "fixed", accelerator=None) -> float:
     """The ToF below which the host network fires: the ToF whose injector
-    ISI (rtod_host.encoder) is the network's threshold ISI."""
+    ISI (rtod_host.encoder) is the network's threshold ISI (`accelerator`:
+    the reference neuron's native tick loop, or None: threshold_isi)."""
     from rtod_host.encoder import TOF_FULL_SCALE_US
     from rtod_host.snn.windows import threshold_isi
 
-    isi_ms = threshold_isi(spec, mode=mode)
+    isi_ms = threshold_isi(spec, mode=mode, accelerator=accelerator)
     return TOF_FULL_SCALE_US * ((isi_ms - 1) / 1000.0) ** 0.5
 
 

@@ -486,6 +486,11 @@ class ReferenceBackend:
         an exact port); None: pure Python."""
         self._accel = fn
 
+    @property
+    def accelerator(self):
+        """The native tick loop given to set_accelerator, or None."""
+        return self._accel
+
     # ----------------------------------------------------------------- Backend API
     @property
     def t_ms(self) -> int:

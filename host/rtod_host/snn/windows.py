@@ -202,12 +202,25 @@ def _window_from_raw(spec: NetworkSpec, mode: str, raw: tuple, max_delay_ms: int
     return W
 
 
-def threshold_isi(spec: NetworkSpec | None = None, mode: str = "fixed", duration_ms: int = 3000, max_isi: int = 1001) -> int:
-    """Largest constant ISI (ms) whose train produces any output within duration_ms."""
+def fires_on_isi(spec: NetworkSpec, isi_ms: int, duration_ms: int, mode: str = "fixed", accelerator=None) -> bool:
+    """Whether a constant-ISI train (constant_isi_train: every isi_ms from
+    isi_ms on) makes any output spike within duration_ms: simulate_isi's
+    run, without its recording and stopped at the first spike (run_idle with
+    the train as its injector schedule; `accelerator`: the native tick loop
+    of ReferenceBackend.set_accelerator, an exact port, or None)."""
+    b = ReferenceBackend(spec, mode, record=False)
+    b.set_accelerator(accelerator)
+    return b.run_idle(duration_ms, (isi_ms, isi_ms)) is not None
+
+
+def threshold_isi(spec: NetworkSpec | None = None, mode: str = "fixed", duration_ms: int = 3000, max_isi: int = 1001,
+                  accelerator=None) -> int:
+    """Largest constant ISI (ms) whose train produces any output within
+    duration_ms (`accelerator`: as fires_on_isi; the answer is the same)."""
     spec = spec or NetworkSpec()
     best = 0
     for isi in range(1, max_isi + 1):
-        if simulate_isi(spec, isi, duration_ms, mode):
+        if fires_on_isi(spec, isi, duration_ms, mode, accelerator):
             best = isi
         elif best and isi > best + 50:
             break
