@@ -338,6 +338,9 @@ def _viridis(frac: np.ndarray) -> np.ndarray:
 
 # ------------------------------------------------------------------ files
 def new_recording(name: str):
+    from .arrow import without_pandas
+
+    without_pandas()
     import rerun as rr
 
     return rr.RecordingStream(APPLICATION_ID, recording_id=name, send_properties=False)
