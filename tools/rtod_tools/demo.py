@@ -96,7 +96,6 @@ def run_errors():
 
 
 def run(args: argparse.Namespace) -> int:
-    from rtod_tools.cosim import LockstepRig
     from rtod_emu.scenario import ScenarioError
 
     try:
@@ -104,6 +103,10 @@ def run(args: argparse.Namespace) -> int:
         if args.network:
             host["network"] = str(Path(args.network).resolve())
         scn = scenario_from_args(args, **({"host": host} if host else {}))
+        # the emulator (numpy, the models: ~0.15 s) once the scenario reads:
+        # a bad one is refused before
+        from rtod_tools.cosim import LockstepRig
+
         allow = True if (args.allow_network_scripts or args.network) else None
         from .view.record import ConsoleLog, available
 
