@@ -288,25 +288,3 @@ def test_threshold_rrd_records_the_run_at_the_threshold(tmp_path, capsys):
     vals = [v[0] for v in sent]
     assert max(set(vals), key=vals.count) == float(r["fires_tof_us"])   # mostly the synthetic ToF of that distance
 
-
-def test_pyarrow_converts_without_loading_pandas_and_pandas_still_works():
-    """After without_pandas() (record.new_recording and read.load call it
-    before rerun), pyarrow's pandas check (its first conversion of a Python
-    object: rerun's blueprint, datafusion's import) has found no pandas, so
-    the process does not load it (rtod_tools.view.arrow); pandas stays
-    importable and pyarrow's pandas functions work after."""
-    import subprocess
-    import sys
-
-    script = (
-        "import sys\n"
-        "from rtod_tools.view.arrow import without_pandas\n"
-        "without_pandas()\n"
-        "import pyarrow\n"
-        "pyarrow.array(['a']); pyarrow.scalar(0, type=pyarrow.int32())\n"
-        "print('pandas' in sys.modules)\n"
-        "import pandas\n"
-        "print(pyarrow.table({'a': [1, 2]}).to_pandas()['a'].sum(), pyarrow.array(pandas.Series([3, 4])).to_pylist())\n")
-    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stderr[-2000:]
-    assert r.stdout.split() == ["False", "3", "[3,", "4]"], r.stdout

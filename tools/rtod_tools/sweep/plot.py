@@ -22,6 +22,9 @@ from .spec import AGGS, SpecError, check_plot
 
 
 def load_results(out: Path) -> tuple[list[dict], dict]:
+    from ..arrow import without_pandas
+
+    without_pandas()
     import pyarrow.parquet as pq
 
     p = out / RESULTS

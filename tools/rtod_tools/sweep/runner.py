@@ -108,6 +108,9 @@ def read_journal(out: Path) -> dict[str, dict]:
             if isinstance(r, dict) and "point_id" in r:
                 rows[r["point_id"]] = r
     elif (out / RESULTS).is_file():          # a results file without its journal: resume from it
+        from ..arrow import without_pandas
+
+        without_pandas()
         import pyarrow.parquet as pq
 
         for r in pq.read_table(out / RESULTS).to_pylist():
@@ -137,6 +140,9 @@ def columns(spec: SweepSpec) -> list[str]:
 def write_results(spec: SweepSpec, out: Path, rows: list[dict]) -> Path:
     """results.parquet: one row per point, columns in `columns(spec)` order
     (a metric with no value is null; swept values of mixed kinds as JSON)."""
+    from ..arrow import without_pandas
+
+    without_pandas()
     import pyarrow as pa
     import pyarrow.parquet as pq
 

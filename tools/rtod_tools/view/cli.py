@@ -48,7 +48,7 @@ def open_store(path: Path):
     a file that is not a complete Rerun recording (garbage, empty, cut short:
     a complete one ends with its footer)."""
     os.environ.setdefault("RUST_LOG", "error")   # rerun's own warnings would add lines to ours
-    from .arrow import without_pandas
+    from ..arrow import without_pandas
 
     without_pandas()
     try:

@@ -12,7 +12,7 @@ from .record import TIMELINE
 def load(path: str | Path):
     """The recording at `path` as a rerun.chunk.ChunkStore (the whole file
     in memory: a run's recording is a few MB)."""
-    from .arrow import without_pandas
+    from ..arrow import without_pandas
 
     without_pandas()
     from rerun.chunk import RrdReader

@@ -338,7 +338,7 @@ def _viridis(frac: np.ndarray) -> np.ndarray:
 
 # ------------------------------------------------------------------ files
 def new_recording(name: str):
-    from .arrow import without_pandas
+    from ..arrow import without_pandas
 
     without_pandas()
     import rerun as rr

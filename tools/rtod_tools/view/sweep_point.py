@@ -17,6 +17,9 @@ def point_scenario(folder: str | Path, point_id: str, seed: int | None = None):
     """The scenario of sweep point `point_id` in `folder` (with `seed`
     instead of the point's own when given); PointError when there is no such
     sweep or point."""
+    from ..arrow import without_pandas
+
+    without_pandas()
     import pyarrow.parquet as pq
 
     from rtod_emu.scenario import Scenario

@@ -3,10 +3,11 @@ pandas.
 
 pyarrow imports pandas the first time it converts a Python object
 (`pa.array(list)`, `pa.scalar(...)`: its check for a pandas Series), which
-rerun does when it saves a blueprint and `rerun.chunk` does at import
-(datafusion): ~0.2 s of CPU in every `rtod demo`, `rtod view --check` and
-test process that writes or reads a recording, for objects the rig never
-hands pyarrow. `without_pandas()` makes that first check find no pandas;
+rerun does when it saves a blueprint, `rerun.chunk` at import (datafusion)
+and a sweep when it writes or reads results.parquet: ~0.2 s of CPU in every
+`rtod demo`, `rtod view --check`, `rtod sweep` and test process that writes
+or reads a recording or a sweep's results, for objects the rig never hands
+pyarrow. `without_pandas()` makes that first check find no pandas;
 pyarrow remembers the answer for its checks, and pandas stays importable
 (pyarrow's own pandas functions, `to_pandas` and `from_pandas`, import it
 when called).
@@ -24,7 +25,7 @@ class _NoPandas:
     @staticmethod
     def find_spec(name, path=None, target=None):
         if name == "pandas" or name.startswith("pandas."):
-            raise ModuleNotFoundError("pandas left out for pyarrow's check (rtod_tools.view.arrow)", name=name)
+            raise ModuleNotFoundError("pandas left out for pyarrow's check (rtod_tools.arrow)", name=name)
         return None
 
 
