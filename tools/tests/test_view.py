@@ -287,4 +287,3 @@ def test_threshold_rrd_records_the_run_at_the_threshold(tmp_path, capsys):
     _, sent = column(load(rrd), "tof/sent_us", "Scalars:scalars")
     vals = [v[0] for v in sent]
     assert max(set(vals), key=vals.count) == float(r["fires_tof_us"])   # mostly the synthetic ToF of that distance
-
