@@ -9,11 +9,16 @@ import argparse
 import json
 import sys
 import time
+from typing import TYPE_CHECKING
 
 from rtod_host import config as hconfig
 from rtod_host.config import ConfigError, HostConfig
-from rtod_host.link import RobotLink, UdpTransport
-from rtod_host.runtime import HostStack, RealtimeRunner
+
+# the host stack (rtod_host.link, .runtime: numpy, the SNN) is imported by
+# run(), once the command line and the configuration read: a bad one is
+# refused without it (~0.1 s of CPU; tools/tests/test_bad_inputs.py)
+if TYPE_CHECKING:
+    from rtod_host.runtime import HostStack, RealtimeRunner
 
 
 class HostError(Exception):
@@ -211,6 +216,9 @@ def run(args, backend_factory=None) -> int:
     except (ConfigError, HostError) as e:
         print(f"rtod host: error: {e}", file=err)
         return 2
+    from rtod_host.link import RobotLink, UdpTransport
+    from rtod_host.runtime import HostStack, RealtimeRunner
+
     try:
         transport = UdpTransport(cfg.bind)
     except OSError as e:
