@@ -62,7 +62,7 @@ def register(sub) -> None:
     p.add_argument("--flash-socket", metavar="PATH",
                    help="accept `rtod flash romeo --image IMAGE --emu PATH` here: the robot powers on again "
                         "with that image (a bench file's flash command against the emulator)")
-    from .view.live import add_arguments
+    from .view.live_args import add_arguments
 
     add_arguments(p)
     p.set_defaults(func=run)
@@ -119,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     if args.status_every < 0:
         print("rtod emu: --status-every must be >= 0", file=sys.stderr)
         return 2
-    from .view.live import check_args
+    from .view.live_args import check_args
 
     if check_args(args):
         print(f"rtod emu: {check_args(args)}", file=sys.stderr)

@@ -66,7 +66,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--key-file", metavar="FILE",
                    help="datagram authentication key (the bridge's RTOD_LINK_KEY) [none: unauthenticated]")
     p.add_argument("--json", action="store_true", help="print the final summary as JSON (status lines go to stderr)")
-    from rtod_tools.view.live import add_arguments as add_view_arguments
+    from rtod_tools.view.live_args import add_arguments as add_view_arguments
 
     add_view_arguments(p)   # --view [--web]: the live view (docs/view.md)
 
@@ -199,7 +199,7 @@ def final_text(result: dict) -> str:
 
 def run(args, backend_factory=None) -> int:
     err = sys.stderr
-    from rtod_tools.view.live import check_args as check_view_args
+    from rtod_tools.view.live_args import check_args as check_view_args
 
     if hasattr(args, "view") and check_view_args(args):   # before binding: --view/--web (docs/view.md)
         print(f"rtod host: error: {check_view_args(args)}", file=err)

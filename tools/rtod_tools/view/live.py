@@ -17,6 +17,7 @@ import urllib.parse
 import numpy as np
 
 from .desktop import free_port, has_display
+from .live_args import add_arguments, check_args  # noqa: F401  (the commands' options: view/live_args.py)
 from .record import ARENA_RGB, TIMELINE, new_recording
 
 PERIOD_S = 0.1
@@ -179,13 +180,6 @@ class _HostSource:
                 + _scalars(rec, "spikes/output", out_t * ms, wall_ns, out_n))
 
 
-def add_arguments(p) -> None:
-    """--view / --web for a real-time command."""
-    p.add_argument("--view", action="store_true", help="stream the run live to the Rerun viewer (docs/view.md)")
-    p.add_argument("--web", action="store_true", help="with --view: serve the web viewer on 127.0.0.1 and print "
-                                                      "its URL instead of opening a window")
-
-
 def open_from_args(args, name: str, prog: str):
     """The LiveView that --view asks for (None without it); ViewError with
     the one line to print when it cannot be opened."""
@@ -200,17 +194,3 @@ def open_from_args(args, name: str, prog: str):
     if v.url:
         print(f"{prog}: live view at {v.url}", file=sys.stderr, flush=True)
     return v
-
-
-def check_args(args) -> str | None:
-    """Why --view/--web cannot be honoured (before a run starts), or None."""
-    if getattr(args, "web", False) and not getattr(args, "view", False):
-        return "--web goes with --view"
-    if getattr(args, "view", False):
-        from .record import available
-
-        if not available():
-            return "--view needs rerun-sdk (pip install -e '.[view]')"
-        if not getattr(args, "web", False) and not has_display():
-            return "--view: no display for the viewer window (DISPLAY is not set): use --view --web"
-    return None
