@@ -9,11 +9,16 @@ import argparse
 import json
 import sys
 import time
+from typing import TYPE_CHECKING
 
 from rtod_host import config as hconfig
 from rtod_host.config import ConfigError, HostConfig
-from rtod_host.link import RobotLink, UdpTransport
-from rtod_host.runtime import HostStack, RealtimeRunner
+
+# the host stack (rtod_host.link, .runtime: numpy, the SNN) is imported by
+# run(), once the command line and the configuration read: a bad one is
+# refused without it (~0.1 s of CPU; tools/tests/test_bad_inputs.py)
+if TYPE_CHECKING:
+    from rtod_host.runtime import HostStack, RealtimeRunner
 
 
 class HostError(Exception):
@@ -61,7 +66,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--key-file", metavar="FILE",
                    help="datagram authentication key (the bridge's RTOD_LINK_KEY) [none: unauthenticated]")
     p.add_argument("--json", action="store_true", help="print the final summary as JSON (status lines go to stderr)")
-    from rtod_tools.view.live import add_arguments as add_view_arguments
+    from rtod_tools.view.live_args import add_arguments as add_view_arguments
 
     add_view_arguments(p)   # --view [--web]: the live view (docs/view.md)
 
@@ -194,7 +199,7 @@ def final_text(result: dict) -> str:
 
 def run(args, backend_factory=None) -> int:
     err = sys.stderr
-    from rtod_tools.view.live import check_args as check_view_args
+    from rtod_tools.view.live_args import check_args as check_view_args
 
     if hasattr(args, "view") and check_view_args(args):   # before binding: --view/--web (docs/view.md)
         print(f"rtod host: error: {check_view_args(args)}", file=err)
@@ -211,6 +216,9 @@ def run(args, backend_factory=None) -> int:
     except (ConfigError, HostError) as e:
         print(f"rtod host: error: {e}", file=err)
         return 2
+    from rtod_host.link import RobotLink, UdpTransport
+    from rtod_host.runtime import HostStack, RealtimeRunner
+
     try:
         transport = UdpTransport(cfg.bind)
     except OSError as e:

@@ -96,7 +96,6 @@ def run_errors():
 
 
 def run(args: argparse.Namespace) -> int:
-    from rtod_tools.cosim import LockstepRig
     from rtod_emu.scenario import ScenarioError
 
     try:
@@ -104,6 +103,10 @@ def run(args: argparse.Namespace) -> int:
         if args.network:
             host["network"] = str(Path(args.network).resolve())
         scn = scenario_from_args(args, **({"host": host} if host else {}))
+        # the emulator (numpy, the models: ~0.15 s) once the scenario reads:
+        # a bad one is refused before
+        from rtod_tools.cosim import LockstepRig
+
         allow = True if (args.allow_network_scripts or args.network) else None
         from .view.record import ConsoleLog, available
 
@@ -201,8 +204,12 @@ def run_tof_threshold_us(rig) -> float | None:
     spec; None for a backend without one)."""
     from .figures import tof_threshold_us
 
-    spec = getattr(rig.host.backend, "spec", None)
-    return None if spec is None else tof_threshold_us(spec, mode=getattr(rig.host.backend, "mode", "fixed"))
+    b = rig.host.backend
+    spec = getattr(b, "spec", None)
+    # the native tick loop the rig gave the backend (fast-forward on): the
+    # threshold's ~200 trains in a few ms instead of ~0.1 s of Python
+    return None if spec is None else tof_threshold_us(spec, mode=getattr(b, "mode", "fixed"),
+                                                      accelerator=getattr(b, "accelerator", None))
 
 
 def write_robot_files(trace, robot, out: Path, title: str, duration_s: float, path_xy=(),
