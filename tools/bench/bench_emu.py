@@ -13,13 +13,13 @@ time; both are printed). The runs go in rounds (every scenario on and off,
 then again), so that one configuration's runs lie a round apart: this VM's
 speed moves by up to ~2x within seconds, and back-to-back runs would share
 its moment. A fixed Python loop timed at each round (benchinfo.gauge_ms)
-shows how far the machine moved. Five rounds by default: in the lead's
-log of the same loop 10 s apart (2026-12-25, 05:46-06:31 UTC, 258
-samples; `benchinfo.py log` takes one), 127 ran at the VM's slow speed
-(18-24 ms against 11-13 ms), in stretches of 10 s to a few minutes, so the
-best of five rounds is most often a fast one. The per-part table times the kernel's parts from
-inside C++ (Robot.set_profile) in a separate run, so its clock reads do not
-touch the speed figures.
+shows how far the machine moved. Five rounds by default: in the lead's log
+of the same loop 10 s apart (2026-12-25, 05:46-06:50 UTC, 380 samples;
+`benchinfo.py log` takes one), 176 ran at the VM's slow speed (18-25 ms
+against 10-14 ms), in stretches of 10 s to a few minutes, so the best of
+five rounds is most often a fast one. The per-part table times the
+kernel's parts from inside C++ (Robot.set_profile) in a separate run, so
+its clock reads do not touch the speed figures.
 """
 from __future__ import annotations
 
@@ -116,6 +116,8 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", action="append", help="only these scenarios (default: every shipped one)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
+    if a.repeat is not None and a.repeat < 1:
+        ap.error("--repeat must be >= 1")
     repeat = a.repeat or (1 if a.quick else 5)
     names = a.scenario or shipped()
     durations = {n: (min(Scenario.load(n).duration_s, QUICK_CAP_S) if a.quick else None) for n in names}
