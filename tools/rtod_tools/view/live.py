@@ -17,7 +17,6 @@ import urllib.parse
 import numpy as np
 
 from .desktop import free_port, has_display
-from .live_args import add_arguments, check_args  # noqa: F401  (the commands' options: view/live_args.py)
 from .record import ARENA_RGB, TIMELINE, new_recording
 
 PERIOD_S = 0.1
