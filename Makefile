@@ -1,7 +1,7 @@
 # spiking-rtod-rig: the root build entry.
 #   make demo      set up, then run the E4 arena demo on the emulator
 #   make test      set up, then run the whole test suite (what CI runs)
-#   make lint      the layout: import-linter's layer contracts, no import cycle in a package
+#   make lint      the layout: import-linter's layer contracts, no import cycle in a package, pyflakes' checks (ruff)
 #   make bench     set up, then run the benchmarks (prints figures)
 #   make firmware  real AVR build of the Romeo firmware + size check
 #   make fuzz      libFuzzer harnesses of the firmware, FUZZ_SECONDS each (20)
@@ -39,9 +39,11 @@ SIMAVR_SUBSET := e3_object_appearing or near_distance_fires or turn_timeout_500m
 # failing rig test, its evidence under out/ci/<stage>/<test id>/
 CI_OUT := out/ci
 ci_args = --junitxml=$(CI_OUT)/junit-$(1).xml --rig-artifacts=$(CI_OUT)/$(1)
-# the packages' layers (pyproject.toml [tool.importlinter], docs/architecture.md)
-# and no import cycle inside a package ([tool.rtod.import-cycles]); a few seconds
+# the packages' layers (pyproject.toml [tool.importlinter], docs/architecture.md),
+# no import cycle inside a package ([tool.rtod.import-cycles]) and pyflakes'
+# checks (ruff, [tool.ruff]: an undefined or unused name); a few seconds
 lint: setup
+	$(PY) -m ruff check --no-cache .
 	$(PY) -c "from importlinter.cli import lint_imports_command as m; m()" --no-cache
 	$(PY) -m rtod_tools.import_cycles
 

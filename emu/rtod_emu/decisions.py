@@ -43,7 +43,6 @@ a Decision object each; `from_trace_columns` is what the lockstep rig reads).
 """
 from __future__ import annotations
 
-import bisect
 from itertools import chain
 from operator import itemgetter
 from typing import NamedTuple

@@ -169,8 +169,8 @@ def test_a_session_takes_its_temporary_sketches_off_the_list(tmp_path):
         "from rtod_link.native import native_build_dir, source_tree\n"
         "def test_register(tmp_path):\n"
         "    d = tmp_path / 's'\n    d.mkdir()\n    (d / 's.ino').write_text('void setup(){}\\nvoid loop(){}\\n')\n"
-        f"    native.register_sketch(native_build_dir(source_tree()), '_s', d, 'ROMEO')\n"
-        f"    assert '_s' in (native_build_dir(source_tree()) / native.SKETCH_LIST).read_text()\n")
+        "    native.register_sketch(native_build_dir(source_tree()), '_s', d, 'ROMEO')\n"
+        "    assert '_s' in (native_build_dir(source_tree()) / native.SKETCH_LIST).read_text()\n")
     r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(test)], cwd=t,
                        env=_env(t), capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]

@@ -42,6 +42,7 @@ import numpy as np
 
 from .encoder import Injector, SonarInjectors
 from .link import OutputSpike, Received, RobotLink
+from rtod_link.atomic import OutputWriter
 from rtod_link.protocol import BRIDGE_STATUS_FIELDS, PAYLOAD_STRUCTS, ROMEO_STATUS_FIELDS, TOF_TYPES, MsgType
 
 _TOF_SONAR = MsgType.TOF_SONAR
@@ -351,7 +352,6 @@ class HostStack:
         host_trace.asc) and summary.json into out_dir, each complete or not
         at all (rtod_link.atomic; `writer` records which are done); returns
         the paths."""
-        from rtod_link.atomic import OutputWriter
         from rtod_link.trace import from_host
 
         w = writer if writer is not None else OutputWriter()

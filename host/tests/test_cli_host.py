@@ -13,7 +13,7 @@ from rtod_tools import cli_host
 from rtod_host import config
 from rtod_host.config import ConfigError, HostConfig
 from rtod_host.peer import BridgePeer
-from rtod_link.protocol import MsgType, encode_datagram, pack_payload
+from rtod_link.protocol import MsgType, pack_payload
 from rtod_host.snn.base import Recording
 
 

@@ -72,7 +72,7 @@ NATIVE_MIN_REPEAT = 21   # native runs at least (the median of these), but with 
 def _import_rig():
     """(Board, FrameDecoder, MsgType, firmware_config) or raise ImportError."""
     try:
-        import rtod_emu  # noqa: F401
+        import rtod_emu
     except ImportError:
         sys.path[:0] = [str(ROOT / "emu"), str(ROOT / "host")]
     import rtod_emu

@@ -672,7 +672,7 @@ class EmuRtRig(BenchRig):
         # the host's modules loaded before the robot powers on: imported
         # after (seconds on a loaded machine) they held the host's session
         # back past the robot's first ToFs
-        import rtod_host.runtime  # noqa: F401
+        import rtod_host.runtime
         import rtod_host.snn  # noqa: F401
         if consoles:
             import serial  # noqa: F401

@@ -3,7 +3,6 @@ no traceback, no file left behind; and SIGTERM / SIGINT to a command that
 writes files leaves no temporary file."""
 from __future__ import annotations
 
-import io
 import os
 import signal
 import subprocess

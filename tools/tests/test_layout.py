@@ -1,7 +1,7 @@
 """The layout (docs/architecture.md, "Packages and layers"): the import-linter
 contracts of pyproject.toml hold, no package has an import cycle (but the one
-allowed there), emu imports nothing of the host, and the cycle check does
-fail on a cycle."""
+allowed there), emu imports nothing of the host, pyflakes' checks (ruff)
+pass, and the cycle check and ruff do fail on what they are for."""
 from __future__ import annotations
 
 import re
@@ -23,6 +23,32 @@ def _lint_imports() -> list[str]:
     if exe is None:
         pytest.fail("lint-imports is missing: pip install -e '.[test]' (import-linter)")
     return [exe]
+
+
+def _ruff() -> list[str]:
+    try:
+        import ruff  # noqa: F401  (the wheel that holds the binary)
+    except ImportError:
+        pytest.fail("ruff is missing: pip install -e '.[test]'")
+    return [sys.executable, "-m", "ruff", "check", "--no-cache"]
+
+
+def test_pyflakes_checks_pass_on_the_tree():
+    r = subprocess.run([*_ruff(), str(ROOT)], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-2000:]
+
+
+def test_pyflakes_checks_fail_on_an_undefined_name_and_name_it(tmp_path):
+    """What landed once: an import removed as unused (its `noqa: F401` hid
+    that the module used it) left a NameError for the first call."""
+    (tmp_path / "m.py").write_text("def f(args):\n    return check_args(args)\n")
+    (tmp_path / "n.py").write_text("import os  # noqa: F401\n\nHERE = os.getcwd()\n")
+    r = subprocess.run([*_ruff(), "--config", str(PYPROJECT), "--output-format", "concise", str(tmp_path)],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert re.search(r"m\.py:2:\d+: F821 Undefined name `check_args`", r.stdout), r.stdout
+    # the noqa that hid it: on an import the module uses, it suppresses nothing
+    assert re.search(r"n\.py:1:\d+: RUF100", r.stdout), r.stdout
 
 
 def test_the_import_linter_contracts_are_kept():

@@ -41,7 +41,7 @@ import warnings
 
 from pyNN import common, errors, random, space  # noqa: F401
 from pyNN.common.control import DEFAULT_TIMESTEP
-from pyNN.connectors import *  # noqa: F401,F403
+from pyNN.connectors import *  # noqa: F403
 from pyNN.network import Network  # noqa: F401
 from pyNN.random import GSLRNG, NumpyRNG, RandomDistribution  # noqa: F401
 from pyNN.recording import get_io
@@ -56,9 +56,9 @@ from . import simulator
 from . import utilities  # noqa: F401
 from .engine import MODES, EngineError  # noqa: F401
 from .populations import Assembly, Population, PopulationView  # noqa: F401
-from .projections import Projection  # noqa: F401
+from .projections import Projection
 from .simulator import ConfigurationError, state  # noqa: F401
-from .standardmodels import *  # noqa: F401,F403
+from .standardmodels import *  # noqa: F403
 from .standardmodels import StaticSynapse
 
 

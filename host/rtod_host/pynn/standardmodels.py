@@ -222,9 +222,11 @@ for _n in _NOT_RECEPTORS:
 
 NOT_IMPLEMENTED = _NOT_CELLS + _NOT_SYNAPSES + _NOT_ELECTRODES + _NOT_COMPONENTS + _NOT_RECEPTORS
 
-from .plasticity import (AdditiveWeightDependence, MultiplicativeWeightDependence, SpikePairRule,  # noqa: E402
+# re-exported through __all__ below (built from the IMPLEMENTED_* lists, so a
+# checker cannot see the names in it)
+from .plasticity import (AdditiveWeightDependence, MultiplicativeWeightDependence, SpikePairRule,  # noqa: E402,F401
                          STDPMechanism)
-from .electrodes import ACSource, DCSource, NoisyCurrentSource, StepCurrentSource  # noqa: E402
+from .electrodes import ACSource, DCSource, NoisyCurrentSource, StepCurrentSource  # noqa: E402,F401
 
 STDPMechanism.parameter_checks = {"weight": _check_weights}
 

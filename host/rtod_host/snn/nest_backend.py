@@ -57,8 +57,8 @@ def _import_nest():
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            import pyNN.nest as sim  # noqa: F401
-            import nest  # noqa: F401
+            import pyNN.nest as sim
+            import nest
     except Exception as e:  # ImportError, or NEST failing to start
         raise NestUnavailable(
             "backend 'nest' needs PyNN 0.13 and NEST (pip install 'PyNN==0.13.0' nest-simulator, "

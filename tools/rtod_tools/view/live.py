@@ -17,6 +17,7 @@ import urllib.parse
 import numpy as np
 
 from .desktop import free_port, has_display
+from .live_args import check_args  # the commands' options live in view/live_args.py
 from .record import ARENA_RGB, TIMELINE, new_recording
 
 PERIOD_S = 0.1

@@ -41,9 +41,7 @@ import importlib.machinery
 import importlib.util
 import json
 import os
-import re
 import shutil
-import subprocess
 import sys
 import time
 from pathlib import Path
