@@ -7,6 +7,17 @@
 
 namespace rtod {
 
+// CRC-16/CCITT-FALSE (poly 0x1021, MSB first). On the AVR one bit per step:
+// no table in its 2 KB of RAM or its flash, and the Romeo's timing is that
+// loop's (the simavr tier runs its cycles; the native tier's frame costs are
+// calibrated on them). Elsewhere (the HUZZAH32, the native boards, the
+// kernel's network and host) four bits per step from a 16-entry table of
+// the polynomial's multiples: the CRC is linear, so shifting the top nibble
+// n out of crc XORs in n's 4-step remainder, n * 0x1021 (carry-less, fits
+// in 16 bits for n < 16). Same values (unit_tests.cpp crc16_table_matches_bitwise,
+// every crc and byte); a quarter of the instructions (callgrind, e2_ramp).
+// const: in read-only memory, outside what the fast-forward compares.
+#if defined(__AVR__)
 uint16_t crc16_update(uint16_t crc, uint8_t byte) {
   crc ^= (uint16_t)((uint16_t)byte << 8);
   for (uint8_t i = 0; i < 8; i++) {
@@ -18,6 +29,19 @@ uint16_t crc16_update(uint16_t crc, uint8_t byte) {
   }
   return crc;
 }
+#else
+static const uint16_t kCrcNibble[16] = {
+    0x0000, 0x1021, 0x2042, 0x3063, 0x4084, 0x50A5, 0x60C6, 0x70E7,
+    0x8108, 0x9129, 0xA14A, 0xB16B, 0xC18C, 0xD1AD, 0xE1CE, 0xF1EF,
+};
+
+uint16_t crc16_update(uint16_t crc, uint8_t byte) {
+  crc ^= (uint16_t)((uint16_t)byte << 8);
+  crc = (uint16_t)((crc << 4) ^ kCrcNibble[crc >> 12]);
+  crc = (uint16_t)((crc << 4) ^ kCrcNibble[crc >> 12]);
+  return crc;
+}
+#endif
 
 uint16_t crc16(const uint8_t* data, size_t len, uint16_t crc) {
   for (size_t i = 0; i < len; i++) crc = crc16_update(crc, data[i]);

@@ -550,6 +550,25 @@ TEST(spike_ring_order_and_overflow) {
   CHECK_EQ(r.overflow(), 2u);
 }
 
+// ==================================================================== CRC16
+// the AVR's bitwise loop, as rtod_link.cpp has it under __AVR__: the
+// reference the table-driven crc16_update of every other target must equal
+static uint16_t crc16_bitwise(uint16_t crc, uint8_t byte) {
+  crc ^= (uint16_t)((uint16_t)byte << 8);
+  for (int i = 0; i < 8; i++) crc = (crc & 0x8000) ? (uint16_t)((crc << 1) ^ 0x1021) : (uint16_t)(crc << 1);
+  return crc;
+}
+
+TEST(crc16_table_matches_bitwise) {
+  long long differ = 0;
+  for (uint32_t crc = 0; crc <= 0xFFFF; crc++)   // every state and every byte: 2^24 pairs
+    for (uint32_t b = 0; b <= 0xFF; b++)
+      if (rtod::crc16_update((uint16_t)crc, (uint8_t)b) != crc16_bitwise((uint16_t)crc, (uint8_t)b)) differ++;
+  CHECK_EQ(differ, 0);
+  const uint8_t check[] = {'1', '2', '3', '4', '5', '6', '7', '8', '9'};
+  CHECK_EQ(rtod::crc16(check, sizeof check), 0x29B1);   // CRC-16/CCITT-FALSE's check value
+}
+
 // ======================================================= FrameDecoder extra
 
 TEST(frame_decoder_reset_and_pending) {
