@@ -546,6 +546,17 @@ class RealtimeHostRig(Rig):
     def now_s(self) -> float:
         return time.monotonic() - self._t0
 
+    def stop_host(self) -> None:
+        """Stop the host's runner at a tick boundary and wait for it: from
+        here on the stack holds still (what a recording reads must be of
+        one instant: the runner's tick starts and the stack's records).
+        The robot and the sockets stay as they are; close() still closes."""
+        self._stop.set()
+        self._thread.join(timeout=5)
+        if self._thread.is_alive():
+            raise RigError("the host runner did not stop within 5 s")
+        self._stack()   # a runner that failed says so here
+
     def close(self) -> None:
         self._stop.set()
         self._thread.join(timeout=5)

@@ -109,6 +109,65 @@ def test_a_bench_path_recording_against_rtod_emu_replays_with_exit_0(tmp_path, c
     assert s["comparison"]["kinds"]["SENSOR"]["a"]["count"] > 80
 
 
+class _TickingStack:
+    """A host stack whose runner is still ticking while it is read: each
+    read of its telemetry runs one more tick first (a TLM_RAW in it), until
+    the runner is stopped."""
+
+    def __init__(self, runner):
+        self.runner, self.t_ms, self._tlm = runner, 0, []
+        self.tof_t, self.tof_us, self.tof_seq, self.tof_sonar = [], [], [], []
+        self.tlm_seq, self.inj_t, self.out_t, self.out_neuron = [], [], [], []
+
+    def tick(self):
+        T = self.t_ms
+        self.runner.lateness_ns.append(300_000 + 7 * T)   # every tick late by its own amount
+        self._tlm.append((T, "TLM_RAW", (T, 0, 0, T * 1000)))
+        self.tlm_seq.append(T)
+        self.t_ms = T + 1
+
+    @property
+    def tlm(self):
+        if self.runner.running:
+            self.tick()
+        return self._tlm
+
+
+class _StoppableRig:
+    def __init__(self):
+        from rtod_host.runtime import RealtimeRunner
+
+        self.runner = RealtimeRunner(stack=None)
+        self.runner.start_ns, self.runner.start_tick, self.runner.running = 5_000_000_000, 0, True
+        self.stack = _TickingStack(self.runner)
+        self.console_lines = []
+
+    def identify(self):
+        return {b: {"build": "test", "firmware_id": 1} for b in ("romeo", "huzzah32")}
+
+    def run_for(self, seconds):
+        for _ in range(round(seconds * 1000)):
+            self.stack.tick()
+
+    def stop_host(self):
+        self.runner.running = False
+
+
+def test_a_bench_capture_times_every_record_by_the_tick_it_ran_in():
+    """What a bench recording reads is of one instant: the host stops before
+    it, so every record's tick has its own start (with its lateness), never
+    its tick number instead. (Read while the runner ticked on, the records
+    ran past the tick starts taken; one late tick at the end set the clock
+    offset 30-40 ms off and the replay failed.)"""
+    from rtod_tools.replay.bench import _capture, _HostTx
+
+    rig = _StoppableRig()
+    cap = _capture(rig, _HostTx(), 0.02)
+    n = cap["duration_ticks"]
+    assert n == 20 and [T for T, _, _ in cap["tlm"]] == list(range(n))
+    assert [cap["host_ns"](T) for T in range(n)] == [T * 1_000_000 + 300_000 + 7 * T for T in range(n)]
+
+
 def test_bench_comparison_starts_and_ends_at_quiet_instants():
     """The comparison of a bench recording starts where no event can cross
     the boundary; with a tolerance wider than half the gaps between the

@@ -311,17 +311,26 @@ def _capture(rig, host_tx: _HostTx, duration_s: float) -> dict:
         raise BenchRecordError("the Romeo runs a production build: bench recordings need romeo_ble_test "
                                "(TLM_RAW); flash it with `rtod flash romeo --image romeo_ble_test`")
     rig.run_for(max(0.0, duration_s - (time.monotonic() - t0)))
+    # the runner stopped first: read while it ticks on, the stack's records
+    # ran past the tick starts taken, and a record of a later tick was put
+    # at its tick number instead of its instant (its lateness lost). The
+    # smallest delay of a TLM_RAW sets the clock's offset: one such record,
+    # from a late tick at the end, moved the whole recording 30-40 ms.
+    rig.stop_host()
     runner = rig.runner
-    starts = {T: runner.tick_started_ns(T) for T in range(stack.t_ms)}
+    n_ticks = stack.t_ms
+    starts = [runner.tick_started_ns(T) for T in range(n_ticks)]
+    if None in starts:
+        raise BenchRecordError(f"the host ran {n_ticks} ticks but has no start time for tick {starts.index(None)} "
+                               f"(its runner's ticks begin at {runner.start_tick})")
 
     def host_ns(T: int) -> int:   # when tick T ran, on the runner's clock
-        t = starts.get(T)
-        return T * 1_000_000 if t is None else t - runner.start_ns
+        return starts[T] - runner.start_ns
 
     lat = runner.lateness_so_far()
     return {"host_tx": list(host_tx.sent), "host_rx": [r for r in from_host(stack).records if r[1] == K.HOST_RX],
             "tlm": list(stack.tlm), "console": list(rig.console_lines),
-            "idents": {b: got[b]["firmware_id"] for b in ("romeo", "huzzah32")}, "duration_ticks": stack.t_ms,
+            "idents": {b: got[b]["firmware_id"] for b in ("romeo", "huzzah32")}, "duration_ticks": n_ticks,
             "host_ns": host_ns,
             "extra_meta": {"host_lateness_us": {k: lat[k] for k in ("lateness_p99_us", "lateness_max_us")}}}
 
