@@ -37,6 +37,10 @@ from pathlib import Path
 SCHEMA = 1
 SKETCH_SUFFIXES = (".ino", ".h", ".hpp", ".c", ".cpp")
 SOURCE_SUFFIXES = (".h", ".hpp", ".c", ".cpp", ".inc")
+# the native core: its sources and its linker script (binding.ld: which
+# objects sit outside the fast-forward's compare; an edit rebuilds the
+# modules, and moves module_hash, never firmware_id)
+CORE_SUFFIXES = SOURCE_SUFFIXES + (".ld",)
 LINK_ROOT = "firmware/rtod_link/src"
 CORE_ROOT = "emu/core"
 # the build description: CMake and the IDE-style sketch preprocessing
@@ -129,7 +133,7 @@ def file_hashes(tree: Path, sketch_dir: str, native: bool, libraries: list[str] 
              ("rtod_link", tree / LINK_ROOT, SOURCE_SUFFIXES, True)]
     roots += [(f"sketch/lib/{Path(d).name}", Path(d), SKETCH_SUFFIXES, True) for d in libraries]
     if native:
-        roots.append(("core", tree / CORE_ROOT, SOURCE_SUFFIXES, True))
+        roots.append(("core", tree / CORE_ROOT, CORE_SUFFIXES, True))
         avr = arduino_avr_dir()
         roots.append(("arduino-avr/cores/arduino", avr / "cores" / "arduino", SOURCE_SUFFIXES, False))
         roots += [(f"arduino-avr/libraries/{d.name}/src", d / "src", SOURCE_SUFFIXES, True)

@@ -277,6 +277,30 @@ def test_the_identity_walk_finds_what_pathlib_finds_in_its_order(tmp_path):
     assert walk(tmp_path / "none", bid.SOURCE_SUFFIXES, True) == []
 
 
+def test_the_core_linker_script_is_part_of_the_module_identity_only(tmp_path, monkeypatch):
+    """emu/core/binding.ld decides which objects the fast-forward leaves out
+    of its compare: an edit makes the stale guard rebuild (module_hash), and
+    is no change of the firmware (firmware_id, what a board reports)."""
+    bid = _build_id()
+    monkeypatch.setattr(bid, "_SETTLED_NS", -1)
+    t = tmp_path / "tree"
+    (t / "sketch").mkdir(parents=True)
+    (t / "sketch" / "sketch.ino").write_text("void setup(){}\nvoid loop(){}\n")
+    core = t / bid.CORE_ROOT
+    core.mkdir(parents=True)
+    (core / "core.cpp").write_text("int x;\n")
+    ld = core / "binding.ld"
+    ld.write_text("SECTIONS { rtod_binding : { *(.data.a) } } INSERT AFTER .data;\n")
+    monkeypatch.setattr(bid, "arduino_avr_dir", lambda: tmp_path / "no-avr")
+    first = bid.identity(t, "x", "sketch", [], board="HUZZAH32")
+    assert "core/binding.ld" in first["files"]
+    ld.write_text("SECTIONS { rtod_binding : { *(.data.a) *(.data.b) } } INSERT AFTER .data;\n")
+    second = bid.identity(t, "x", "sketch", [], board="HUZZAH32")
+    assert second["module_hash"] != first["module_hash"]
+    assert second["firmware_id"] == first["firmware_id"]
+    assert bid.changed_files(first, second) == ["core/binding.ld"]
+
+
 def test_an_edit_that_keeps_size_and_mtime_still_changes_the_identity(tmp_path, monkeypatch):
     """The per-process hash cache (build_id._HASHES) trusts a file's stat; an
     edit of the same size with its mtime put back (touch -r, cp -p) changes
