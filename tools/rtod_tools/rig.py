@@ -551,15 +551,18 @@ class RealtimeHostRig(Rig):
         here on the stack holds still (what a recording reads must be of
         one instant: the runner's tick starts and the stack's records).
         The robot and the sockets stay as they are; close() still closes."""
-        self._stop.set()
-        self._thread.join(timeout=5)
-        if self._thread.is_alive():
+        if not self._halt():
             raise RigError("the host runner did not stop within 5 s")
         self._stack()   # a runner that failed says so here
 
-    def close(self) -> None:
+    def _halt(self) -> bool:
+        """Ask the runner to stop after its tick, wait up to 5 s; True when it has."""
         self._stop.set()
         self._thread.join(timeout=5)
+        return not self._thread.is_alive()
+
+    def close(self) -> None:
+        self._halt()
         self.stack.close()
         super().close()
 
